@@ -1,0 +1,214 @@
+"""The 14-DOF torso-arm-neck-head linkage and its batched forward kinematics.
+
+Conventions (used by every module):
+- Lab frame ``L``: origin at the H-point (HPT), x forward, y left, z up, right-handed.
+- Each joint has a frame; at the zero posture every joint frame is parallel to ``L``.
+  ``rot_joint_to_L[..., j]`` maps vectors in joint j's frame (after its rotation) to ``L``;
+  ``pos_joint_in_L_m[..., j]`` is the joint's origin (a point on its axis) in ``L``.
+- A joint rotates about a fixed unit axis of its parent's frame (a signed coordinate axis),
+  by the right-hand rule, ``R_j = R_parent @ Rot(axis_j, q_j)``.
+- The eye frame looks along its +z axis, x to the subject's right, y down (the camera
+  convention of visual servoing, Hashimoto 1999): at the zero posture z_eye = +x_L,
+  x_eye = -y_L, y_eye = -z_L.
+- Shapes: ``q`` is ``(..., 14)`` in [rad], any leading batch shape; positions come out as
+  ``(..., 11, 3)`` in [m] and rotations as ``(..., 11, 3, 3)``, landmark order
+  :data:`mocapik.joints.LANDMARKS`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mocapik.anthropometry import Anthropometry, from_stature
+from mocapik.errors import MocapikError
+from mocapik.joints import JOINT_NAMES, LANDMARKS, LIMITS_RAD, N_JOINTS
+
+FloatArray = NDArray[np.float64]
+
+BASE = -1  # parent index of joints and landmarks fixed in L
+
+# Parent joint of each joint, and its rotation axis in the parent's frame: (coordinate, sign).
+JOINT_PARENT = np.array([BASE, 0, 1, 2, 3, 4, 5, 6, 7, 2, 9, 10, 11, 12])
+JOINT_AXIS = np.array([1, 0, 2, 2, 0, 1, 0, 2, 1, 1, 2, 1, 0, 2])
+JOINT_AXIS_SIGN = np.array([-1.0, -1, 1, 1, -1, -1, -1, 1, -1, -1, 1, -1, -1, 1])
+# Joint frame each landmark is fixed to (HPT is fixed in L).
+LANDMARK_PARENT = np.array([BASE, 2, 2, 4, 7, 8, 8, 10, 13, 13, 13])
+ROT_EYE_TO_HEAD = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+EYE = LANDMARKS.index("EYE")
+FT = LANDMARKS.index("FT")
+
+
+class LinkageError(MocapikError):
+    """Bad input to the linkage: wrong shape of q, unknown landmark, bad limits."""
+
+
+@dataclass(frozen=True, eq=False)
+class Linkage:
+    """One subject's linkage: geometry in [m], limits in [rad].
+
+    Attributes:
+        anthropometry: what the geometry was built from.
+        joint_offset_m: origin of joint j in its parent's frame, shape (14, 3).
+        landmark_offset_m: landmark in its parent joint's frame, shape (11, 3).
+        landmark_rot_to_parent: rotation of each landmark frame in its parent's, (11, 3, 3).
+        limits_rad: lower and upper joint limits, shape (14, 2).
+    """
+
+    anthropometry: Anthropometry
+    joint_offset_m: FloatArray
+    landmark_offset_m: FloatArray
+    landmark_rot_to_parent: FloatArray
+    limits_rad: FloatArray = field(default_factory=lambda: LIMITS_RAD.copy())
+
+    def __post_init__(self) -> None:
+        for name, shape in (
+            ("joint_offset_m", (N_JOINTS, 3)),
+            ("landmark_offset_m", (len(LANDMARKS), 3)),
+            ("landmark_rot_to_parent", (len(LANDMARKS), 3, 3)),
+            ("limits_rad", (N_JOINTS, 2)),
+        ):
+            value = np.array(getattr(self, name), dtype=np.float64)
+            if value.shape != shape:
+                raise LinkageError(f"{name} must have shape {shape}, got {value.shape}")
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        bad = np.flatnonzero(self.limits_rad[:, 0] >= self.limits_rad[:, 1])
+        if bad.size:
+            raise LinkageError(
+                "lower limit must be below upper limit for "
+                + ", ".join(JOINT_NAMES[i] for i in bad)
+            )
+
+    @property
+    def eye_offset_m(self) -> FloatArray:
+        """The cyclopean eye in the head frame [m], shape (3,)."""
+        return self.landmark_offset_m[EYE]
+
+
+def build_linkage(
+    anthropometry: Anthropometry | None = None,
+    *,
+    stature_m: float = 1.75,
+    limits_rad: FloatArray | None = None,
+) -> Linkage:
+    """The linkage of a subject with the given anthropometry (default: scaled from stature)."""
+    a = anthropometry if anthropometry is not None else from_stature(stature_m)
+    t1 = np.array([0.0, 0.0, a.torso_m])
+    sc = t1 + np.asarray(a.sc_from_t1_m)
+    gh = np.asarray(a.gh_from_sc_m)
+    elbow = np.array([0.0, 0.0, -a.upper_arm_m])
+    wrist = np.array([0.0, 0.0, -a.forearm_m])
+    tip = np.array([0.0, 0.0, -(a.forearm_m + a.hand_m)])
+    hnj = np.array([0.0, 0.0, a.neck_m])
+    tr_left = np.asarray(a.tragion_from_hnj_m)
+    tr_right = tr_left * np.array([1.0, -1.0, 1.0])
+    zero = np.zeros(3)
+    joint_offset = np.array(
+        [zero, zero, zero, sc, zero, gh, zero, zero, elbow, t1, zero, hnj, zero, zero]
+    )
+    landmark_offset = np.array(
+        [zero, t1, sc, gh, elbow, wrist, tip, hnj, np.asarray(a.eye_from_hnj_m), tr_left, tr_right]
+    )
+    rots = np.repeat(np.eye(3)[None], len(LANDMARKS), axis=0)
+    rots[EYE] = ROT_EYE_TO_HEAD
+    return Linkage(
+        anthropometry=a,
+        joint_offset_m=joint_offset,
+        landmark_offset_m=landmark_offset,
+        landmark_rot_to_parent=rots,
+        limits_rad=LIMITS_RAD.copy() if limits_rad is None else np.asarray(limits_rad),
+    )
+
+
+def elementary_rotation(axis: int, angle_rad: FloatArray) -> FloatArray:
+    """Rotation matrices about coordinate axis 0, 1 or 2 by ``angle_rad``, shape (..., 3, 3)."""
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    out = np.zeros((*np.shape(angle_rad), 3, 3))
+    i, k = (axis + 1) % 3, (axis + 2) % 3
+    out[..., axis, axis] = 1.0
+    out[..., i, i] = c
+    out[..., k, k] = c
+    out[..., i, k] = -s
+    out[..., k, i] = s
+    return out
+
+
+def _check_q(q: FloatArray) -> FloatArray:
+    q = np.asarray(q, dtype=np.float64)
+    if q.ndim < 1 or q.shape[-1] != N_JOINTS:
+        raise LinkageError(f"q must have shape (..., {N_JOINTS}), got {q.shape}")
+    return q
+
+
+def joint_frames(linkage: Linkage, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Pose of every joint frame in ``L``.
+
+    Args:
+        linkage: the subject's linkage.
+        q: joint angles in [rad], shape (..., 14).
+
+    Returns:
+        ``pos_joint_in_L_m`` (..., 14, 3) in [m] and ``rot_joint_to_L`` (..., 14, 3, 3).
+    """
+    q = _check_q(q)
+    batch = q.shape[:-1]
+    pos = np.empty((*batch, N_JOINTS, 3))
+    rot = np.empty((*batch, N_JOINTS, 3, 3))
+    for j in range(N_JOINTS):
+        local = elementary_rotation(int(JOINT_AXIS[j]), JOINT_AXIS_SIGN[j] * q[..., j])
+        parent = JOINT_PARENT[j]
+        if parent == BASE:
+            pos[..., j, :] = linkage.joint_offset_m[j]
+            rot[..., j, :, :] = local
+        else:
+            rot_parent = rot[..., parent, :, :]
+            pos[..., j, :] = pos[..., parent, :] + rot_parent @ linkage.joint_offset_m[j]
+            rot[..., j, :, :] = rot_parent @ local
+    return pos, rot
+
+
+def landmark_frames_from_joints(
+    linkage: Linkage, pos_joint_in_L_m: FloatArray, rot_joint_to_L: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Landmark poses from joint poses: (..., 11, 3) in [m] and (..., 11, 3, 3)."""
+    batch = pos_joint_in_L_m.shape[:-2]
+    pos = np.empty((*batch, len(LANDMARKS), 3))
+    rot = np.empty((*batch, len(LANDMARKS), 3, 3))
+    for i, parent in enumerate(LANDMARK_PARENT):
+        if parent == BASE:
+            pos[..., i, :] = linkage.landmark_offset_m[i]
+            rot[..., i, :, :] = linkage.landmark_rot_to_parent[i]
+        else:
+            r = rot_joint_to_L[..., parent, :, :]
+            pos[..., i, :] = pos_joint_in_L_m[..., parent, :] + r @ linkage.landmark_offset_m[i]
+            rot[..., i, :, :] = r @ linkage.landmark_rot_to_parent[i]
+    return pos, rot
+
+
+def forward_kinematics(linkage: Linkage, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Every landmark frame in ``L``.
+
+    Args:
+        linkage: the subject's linkage.
+        q: joint angles in [rad], shape (..., 14).
+
+    Returns:
+        ``pos_landmark_in_L_m`` (..., 11, 3) in [m] and ``rot_landmark_to_L`` (..., 11, 3, 3),
+        landmark order :data:`mocapik.joints.LANDMARKS`.
+    """
+    pos, rot = joint_frames(linkage, q)
+    return landmark_frames_from_joints(linkage, pos, rot)
+
+
+def ancestors(parent: int) -> tuple[int, ...]:
+    """Joints that move a frame fixed to joint ``parent``, root first."""
+    chain: list[int] = []
+    j = int(parent)
+    while j != BASE:
+        chain.append(j)
+        j = int(JOINT_PARENT[j])
+    return tuple(reversed(chain))
