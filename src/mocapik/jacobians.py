@@ -22,7 +22,7 @@ from mocapik.linkage import (
     JOINT_AXIS,
     JOINT_AXIS_SIGN,
     LANDMARK_PARENT,
-    Linkage,
+    HasGeometry,
     ancestors,
     joint_frames,
     landmark_frames_from_joints,
@@ -61,7 +61,7 @@ def point_jacobian(
     return jac
 
 
-def manual_jacobian(linkage: Linkage, q: FloatArray) -> FloatArray:
+def manual_jacobian(linkage: HasGeometry, q: FloatArray) -> FloatArray:
     """``J_m``: fingertip (FT) velocity in ``L`` per joint speed, shape (..., 3, 14) [m/rad]."""
     pos_j, rot_j = joint_frames(linkage, q)
     pos_l, _ = landmark_frames_from_joints(linkage, pos_j, rot_j)
@@ -69,7 +69,7 @@ def manual_jacobian(linkage: Linkage, q: FloatArray) -> FloatArray:
 
 
 def target_in_eye(
-    linkage: Linkage, q: FloatArray, pos_target_in_L_m: FloatArray
+    linkage: HasGeometry, q: FloatArray, pos_target_in_L_m: FloatArray
 ) -> FloatArray:
     """The target's position in the eye frame [m], shape (..., 3)."""
     pos_j, rot_j = joint_frames(linkage, q)
@@ -79,7 +79,7 @@ def target_in_eye(
 
 
 def visual_task(
-    linkage: Linkage,
+    linkage: HasGeometry,
     q: FloatArray,
     pos_target_in_L_m: FloatArray,
     *,
@@ -95,13 +95,34 @@ def visual_task(
         k: the spatial scale factor of Eq. 2.
         projection: ``"angular"`` (default) or ``"pinhole"`` (Eq. 2); see :mod:`mocapik.vision`.
     """
+    _, _, image, jac_v = task_jacobians(
+        linkage, q, pos_target_in_L_m, k=k, projection=projection
+    )
+    return image, jac_v
+
+
+def task_jacobians(
+    linkage: HasGeometry,
+    q: FloatArray,
+    pos_target_in_L_m: FloatArray,
+    *,
+    k: float = 1.0,
+    projection: Projection = "angular",
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Both tasks from one forward-kinematics pass.
+
+    Returns:
+        fingertip position (..., 3) [m], ``J_m`` (..., 3, 14), image coordinates ``p_v``
+        (..., 2) and ``J_v`` (..., 2, 14).
+    """
     pos_j, rot_j = joint_frames(linkage, q)
     pos_l, rot_l = landmark_frames_from_joints(linkage, pos_j, rot_j)
-    target = np.broadcast_to(np.asarray(pos_target_in_L_m, dtype=np.float64), pos_l[..., 0, :].shape)
+    ft = pos_l[..., FT, :]
+    jac_m = point_jacobian(pos_j, rot_j, ft, int(LANDMARK_PARENT[FT]))
+    target = np.broadcast_to(np.asarray(pos_target_in_L_m, dtype=np.float64), ft.shape)
     rot_eye = rot_l[..., EYE, :, :]
     p_eye = np.einsum("...ji,...j->...i", rot_eye, target - pos_l[..., EYE, :])
-    jac_target_in_L = point_jacobian(pos_j, rot_j, target, int(LANDMARK_PARENT[EYE]))
-    # d p_eye / dq = -R_eye^T (a_j x (t - o_j)): the target seen from a moving eye.
-    jac_eye = -np.einsum("...ji,...jk->...ik", rot_eye, jac_target_in_L)
+    jac_target = point_jacobian(pos_j, rot_j, target, int(LANDMARK_PARENT[EYE]))
+    jac_eye = -np.einsum("...ji,...jk->...ik", rot_eye, jac_target)
     d_image = image_derivative(p_eye, k=k, projection=projection)
-    return image_coordinates(p_eye, k=k, projection=projection), d_image @ jac_eye
+    return ft, jac_m, image_coordinates(p_eye, k=k, projection=projection), d_image @ jac_eye

@@ -18,6 +18,7 @@ Conventions (used by every module):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -44,6 +45,34 @@ FT = LANDMARKS.index("FT")
 
 class LinkageError(MocapikError):
     """Bad input to the linkage: wrong shape of q, unknown landmark, bad limits."""
+
+
+class HasGeometry(Protocol):
+    """Anything with a linkage's geometry arrays; leading batch axes allowed (one per trial)."""
+
+    @property
+    def joint_offset_m(self) -> FloatArray: ...  # (..., 14, 3)
+    @property
+    def landmark_offset_m(self) -> FloatArray: ...  # (..., 11, 3)
+    @property
+    def landmark_rot_to_parent(self) -> FloatArray: ...  # (..., 11, 3, 3)
+
+
+class Geometry(NamedTuple):
+    """Geometry arrays of one or many linkages (batched: one subject per trial)."""
+
+    joint_offset_m: FloatArray
+    landmark_offset_m: FloatArray
+    landmark_rot_to_parent: FloatArray
+
+
+def stack_geometry(linkages: list[Linkage]) -> Geometry:
+    """The geometry of several linkages stacked along a new axis 0."""
+    return Geometry(
+        np.stack([lk.joint_offset_m for lk in linkages]),
+        np.stack([lk.landmark_offset_m for lk in linkages]),
+        np.stack([lk.landmark_rot_to_parent for lk in linkages]),
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,7 +173,11 @@ def _check_q(q: FloatArray) -> FloatArray:
     return q
 
 
-def joint_frames(linkage: Linkage, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _apply(rot: FloatArray, vec: FloatArray) -> FloatArray:
+    return np.einsum("...ab,...b->...a", rot, vec)
+
+
+def joint_frames(linkage: HasGeometry, q: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Pose of every joint frame in ``L``.
 
     Args:
@@ -162,17 +195,18 @@ def joint_frames(linkage: Linkage, q: FloatArray) -> tuple[FloatArray, FloatArra
         local = elementary_rotation(int(JOINT_AXIS[j]), JOINT_AXIS_SIGN[j] * q[..., j])
         parent = JOINT_PARENT[j]
         if parent == BASE:
-            pos[..., j, :] = linkage.joint_offset_m[j]
+            pos[..., j, :] = linkage.joint_offset_m[..., j, :]
             rot[..., j, :, :] = local
         else:
             rot_parent = rot[..., parent, :, :]
-            pos[..., j, :] = pos[..., parent, :] + rot_parent @ linkage.joint_offset_m[j]
+            offset = linkage.joint_offset_m[..., j, :]
+            pos[..., j, :] = pos[..., parent, :] + _apply(rot_parent, offset)
             rot[..., j, :, :] = rot_parent @ local
     return pos, rot
 
 
 def landmark_frames_from_joints(
-    linkage: Linkage, pos_joint_in_L_m: FloatArray, rot_joint_to_L: FloatArray
+    linkage: HasGeometry, pos_joint_in_L_m: FloatArray, rot_joint_to_L: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
     """Landmark poses from joint poses: (..., 11, 3) in [m] and (..., 11, 3, 3)."""
     batch = pos_joint_in_L_m.shape[:-2]
@@ -180,16 +214,17 @@ def landmark_frames_from_joints(
     rot = np.empty((*batch, len(LANDMARKS), 3, 3))
     for i, parent in enumerate(LANDMARK_PARENT):
         if parent == BASE:
-            pos[..., i, :] = linkage.landmark_offset_m[i]
-            rot[..., i, :, :] = linkage.landmark_rot_to_parent[i]
+            pos[..., i, :] = linkage.landmark_offset_m[..., i, :]
+            rot[..., i, :, :] = linkage.landmark_rot_to_parent[..., i, :, :]
         else:
             r = rot_joint_to_L[..., parent, :, :]
-            pos[..., i, :] = pos_joint_in_L_m[..., parent, :] + r @ linkage.landmark_offset_m[i]
-            rot[..., i, :, :] = r @ linkage.landmark_rot_to_parent[i]
+            offset = linkage.landmark_offset_m[..., i, :]
+            pos[..., i, :] = pos_joint_in_L_m[..., parent, :] + _apply(r, offset)
+            rot[..., i, :, :] = r @ linkage.landmark_rot_to_parent[..., i, :, :]
     return pos, rot
 
 
-def forward_kinematics(linkage: Linkage, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+def forward_kinematics(linkage: HasGeometry, q: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Every landmark frame in ``L``.
 
     Args:
