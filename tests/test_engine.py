@@ -155,9 +155,7 @@ def test_property5_singularity_is_bounded_and_flagged(model: str) -> None:
 
 def test_pinhole_behind_the_eye_is_flagged_not_crashed() -> None:
     batch, _ = reach_batch(4, seed=7)
-    behind = SimulationBatch(
-        **{**batch.__dict__, "target_m": np.tile([0.0, -0.9, 0.7], (4, 1))}
-    )
+    behind = SimulationBatch(**{**batch.__dict__, "target_m": np.tile([0.0, -0.9, 0.7], (4, 1))})
     result = simulate(behind, "visual", EngineParams(projection="pinhole"))
     assert np.all(result.flags & Flag.NONFINITE)
     assert np.all(np.isfinite(result.q_rad))
@@ -185,8 +183,12 @@ def test_property6_batched_equals_per_trial(model: str) -> None:
         )  # fmt: skip
         alone = simulate(one, model)  # type: ignore[arg-type]
         alone_ref = simulate_reference(one, model)  # type: ignore[arg-type]
-        np.testing.assert_allclose(alone.q_rad[0], batched.q_rad[i, : lengths[i]], atol=SAME_MATH_TOL, rtol=0)
-        np.testing.assert_allclose(alone_ref.q_rad[0], ref.q_rad[i, : lengths[i]], atol=SAME_MATH_TOL, rtol=0)
+        np.testing.assert_allclose(
+            alone.q_rad[0], batched.q_rad[i, : lengths[i]], atol=SAME_MATH_TOL, rtol=0
+        )
+        np.testing.assert_allclose(
+            alone_ref.q_rad[0], ref.q_rad[i, : lengths[i]], atol=SAME_MATH_TOL, rtol=0
+        )
         assert np.all(batched.q_rad[i, lengths[i] :] == batched.q_rad[i, lengths[i] - 1])
         assert alone.flags[0] == batched.flags[i]
 
@@ -197,7 +199,9 @@ def test_joint_limits_hold_and_others_take_over() -> None:
     limits[:, 2, :] = [-0.02, 0.02]  # torso axial rotation nearly locked
     q0 = batch.q0_rad.copy()
     q0[:, 2] = 0.0  # start inside the new limits, and the path from where the hand now is
-    geom = Geometry(batch.joint_offset_m, batch.landmark_offset_m, build_linkage().landmark_rot_to_parent)
+    geom = Geometry(
+        batch.joint_offset_m, batch.landmark_offset_m, build_linkage().landmark_rot_to_parent
+    )
     ft0, _, _, _ = task_jacobians(geom, q0, batch.target_m)
     ft_des = minimum_jerk(ft0, batch.target_m, batch.ft_des_m.shape[1])
     limited = SimulationBatch(

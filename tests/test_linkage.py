@@ -140,9 +140,11 @@ def test_measured_values_override_proportions() -> None:
 
 
 def test_bad_anthropometry_messages() -> None:
-    with pytest.raises(AnthropometryError, match=r"stature_m must be within \[1.0, 2.5\] m, got 175"):
+    with pytest.raises(
+        AnthropometryError, match=r"stature_m must be within \[1.0, 2.5\] m, got 175"
+    ):
         from_stature(175.0)
-    with pytest.raises(AnthropometryError, match="unknown anthropometry field.*femur_m"):
+    with pytest.raises(AnthropometryError, match=r"unknown anthropometry field.*femur_m"):
         from_stature(1.75, femur_m=0.4)
     with pytest.raises(AnthropometryError, match="upper_arm_m must be positive"):
         from_stature(1.75, upper_arm_m=-0.1)

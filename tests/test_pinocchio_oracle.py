@@ -41,9 +41,10 @@ def test_urdf_has_contract_names(linkage: Linkage) -> None:
     for name in JOINT_NAMES:
         assert model.existJointName(name)
         jid = model.getJointId(name)
-        assert model.lowerPositionLimit[model.idx_qs[jid]] == linkage.limits_rad[
-            JOINT_NAMES.index(name), 0
-        ]
+        assert (
+            model.lowerPositionLimit[model.idx_qs[jid]]
+            == linkage.limits_rad[JOINT_NAMES.index(name), 0]
+        )
     for name in LANDMARKS:
         assert model.existFrame(name)
 

@@ -43,7 +43,7 @@ def joint_axes_in_L(rot_joint_to_L: FloatArray) -> FloatArray:
     The axis is fixed in the parent's frame and, being the axis of the joint's own rotation,
     is the same column in the joint's frame.
     """
-    return np.einsum("...jab,jb->...ja", rot_joint_to_L, LOCAL_AXES)
+    return np.asarray(np.einsum("...jab,jb->...ja", rot_joint_to_L, LOCAL_AXES), dtype=np.float64)
 
 
 def point_jacobian(
@@ -68,14 +68,12 @@ def manual_jacobian(linkage: HasGeometry, q: FloatArray) -> FloatArray:
     return point_jacobian(pos_j, rot_j, pos_l[..., FT, :], int(LANDMARK_PARENT[FT]))
 
 
-def target_in_eye(
-    linkage: HasGeometry, q: FloatArray, pos_target_in_L_m: FloatArray
-) -> FloatArray:
+def target_in_eye(linkage: HasGeometry, q: FloatArray, pos_target_in_L_m: FloatArray) -> FloatArray:
     """The target's position in the eye frame [m], shape (..., 3)."""
     pos_j, rot_j = joint_frames(linkage, q)
     pos_l, rot_l = landmark_frames_from_joints(linkage, pos_j, rot_j)
     rel = np.asarray(pos_target_in_L_m) - pos_l[..., EYE, :]
-    return np.einsum("...ji,...j->...i", rot_l[..., EYE, :, :], rel)
+    return np.asarray(np.einsum("...ji,...j->...i", rot_l[..., EYE, :, :], rel), dtype=np.float64)
 
 
 def visual_task(
@@ -95,9 +93,7 @@ def visual_task(
         k: the spatial scale factor of Eq. 2.
         projection: ``"angular"`` (default) or ``"pinhole"`` (Eq. 2); see :mod:`mocapik.vision`.
     """
-    _, _, image, jac_v = task_jacobians(
-        linkage, q, pos_target_in_L_m, k=k, projection=projection
-    )
+    _, _, image, jac_v = task_jacobians(linkage, q, pos_target_in_L_m, k=k, projection=projection)
     return image, jac_v
 
 

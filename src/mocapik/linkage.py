@@ -51,11 +51,16 @@ class HasGeometry(Protocol):
     """Anything with a linkage's geometry arrays; leading batch axes allowed (one per trial)."""
 
     @property
-    def joint_offset_m(self) -> FloatArray: ...  # (..., 14, 3)
+    def joint_offset_m(self) -> FloatArray:
+        """Joint origins in their parents' frames [m], (..., 14, 3)."""
+
     @property
-    def landmark_offset_m(self) -> FloatArray: ...  # (..., 11, 3)
+    def landmark_offset_m(self) -> FloatArray:
+        """Landmarks in their parent joints' frames [m], (..., 11, 3)."""
+
     @property
-    def landmark_rot_to_parent(self) -> FloatArray: ...  # (..., 11, 3, 3)
+    def landmark_rot_to_parent(self) -> FloatArray:
+        """Landmark frame rotations in their parents' frames, (..., 11, 3, 3)."""
 
 
 class Geometry(NamedTuple):
@@ -115,7 +120,7 @@ class Linkage:
     @property
     def eye_offset_m(self) -> FloatArray:
         """The cyclopean eye in the head frame [m], shape (3,)."""
-        return self.landmark_offset_m[EYE]
+        return np.asarray(self.landmark_offset_m[EYE], dtype=np.float64)
 
 
 def build_linkage(
@@ -174,7 +179,7 @@ def _check_q(q: FloatArray) -> FloatArray:
 
 
 def _apply(rot: FloatArray, vec: FloatArray) -> FloatArray:
-    return np.einsum("...ab,...b->...a", rot, vec)
+    return np.asarray(np.einsum("...ab,...b->...a", rot, vec), dtype=np.float64)
 
 
 def joint_frames(linkage: HasGeometry, q: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -60,7 +60,7 @@ def image_coordinates(
 def image_derivative(
     pos_target_in_eye_m: FloatArray, *, k: float = 1.0, projection: Projection = "angular"
 ) -> FloatArray:
-    """d p_v / d p (eye frame), shape (..., 2, 3) in [1/m]; ``nan`` where undefined."""
+    """D p_v / d p (eye frame), shape (..., 2, 3) in [1/m]; ``nan`` where undefined."""
     _check(projection)
     p = np.asarray(pos_target_in_eye_m, dtype=np.float64)
     px, py, pz = p[..., 0], p[..., 1], p[..., 2]

@@ -1,0 +1,1 @@
+"""The ``mocapik`` command line (typer)."""

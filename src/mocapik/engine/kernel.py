@@ -62,7 +62,9 @@ def _tasks(q, joff, ft_off, eye_off, target, k, proj, pos, rot, jm, jv, ft, pv):
         else:
             for r in range(3):
                 pos[j, r] = pos[p, r] + (
-                    rot[p, r, 0] * joff[j, 0] + rot[p, r, 1] * joff[j, 1] + rot[p, r, 2] * joff[j, 2]
+                    rot[p, r, 0] * joff[j, 0]
+                    + rot[p, r, 1] * joff[j, 1]
+                    + rot[p, r, 2] * joff[j, 2]
                 )
                 a1 = rot[p, r, i1]
                 a2 = rot[p, r, i2]
@@ -268,7 +270,9 @@ def _law(model, jm, jv, winv, pm_cmd, pv_cmd, alpha, thr_m, lam_m, thr_v, lam_v,
     z1 = ab[1, 0] * y0 + ab[1, 1] * y1
     z2 = ab[2, 0] * y0 + ab[2, 1] * y1
     for cidx in range(9):
-        qdot[cidx] += alpha * (-winv[cidx] * (jm[0, cidx] * z0 + jm[1, cidx] * z1 + jm[2, cidx] * z2))
+        qdot[cidx] += alpha * (
+            -winv[cidx] * (jm[0, cidx] * z0 + jm[1, cidx] * z1 + jm[2, cidx] * z2)
+        )
     for cidx in range(8):
         j = _VISUAL_COLS[cidx]
         qdot[j] += alpha * (winv[j] * (jv[0, cidx] * y0 + jv[1, cidx] * y1))
@@ -301,7 +305,7 @@ def _max_nan(current, value):  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True)
-def simulate_trials(  # type: ignore[no-untyped-def]  # noqa: PLR0913
+def simulate_trials(  # type: ignore[no-untyped-def]
     model, q0, ft_des, img_des, target, dt, n_samples, w_inv0, joff, loff, limits,
     alpha, gain_m, gain_v, substeps, proj, k, thr_m, lam_m, thr_v, lam_v,
     max_err_m, max_err_v, max_speed, limit_passes, track_m, track_v, q_out, flags,

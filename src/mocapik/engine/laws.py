@@ -25,7 +25,7 @@ FloatArray = NDArray[np.float64]
 
 
 def _apply(mat: FloatArray, vec: FloatArray) -> FloatArray:
-    return np.einsum("...ij,...j->...i", mat, vec)
+    return np.asarray(np.einsum("...ij,...j->...i", mat, vec), dtype=np.float64)
 
 
 def task_law(

@@ -7,9 +7,11 @@ targets (n, 3) [m] in ``L``.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Final, Literal
+from typing import Any, Final, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -96,6 +98,18 @@ class EngineParams:
                 raise EngineError(f"{name} must be finite and >= 0, got {value}")
         if not np.isfinite(self.alpha):
             raise EngineError(f"alpha must be finite, got {self.alpha}")
+
+    @classmethod
+    def from_config(cls, table: Mapping[str, Any]) -> EngineParams:
+        """Parameters from the ``[simulate]`` table of a pipeline config; unknown keys fail."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(table) - known)
+        if unknown:
+            raise EngineError(
+                f"unknown [simulate] key(s) {', '.join(unknown)}; expected any of "
+                f"{', '.join(sorted(known))}"
+            )
+        return cls(**dict(table))
 
 
 @dataclass(frozen=True, eq=False)

@@ -36,9 +36,7 @@ _DEFAULT_ROTS = build_linkage().landmark_rot_to_parent
 def active_joints(model: Model) -> NDArray[np.bool_]:
     """Which joints a model moves, shape (14,)."""
     active = np.zeros(N_JOINTS, dtype=bool)
-    active[list({"manual": MANUAL, "visual": VISUAL, "coordinated": range(N_JOINTS)}[model])] = (
-        True
-    )
+    active[list({"manual": MANUAL, "visual": VISUAL, "coordinated": range(N_JOINTS)}[model])] = True
     return active
 
 
@@ -129,10 +127,16 @@ def simulate_reference(
         for s in range(params.substeps):
             frac = s / params.substeps
             ft_d = batch.ft_des_m[:, i] + frac * (batch.ft_des_m[:, i + 1] - batch.ft_des_m[:, i])
-            pv_d = batch.image_des[:, i] + frac * (batch.image_des[:, i + 1] - batch.image_des[:, i])
+            pv_d = batch.image_des[:, i] + frac * (
+                batch.image_des[:, i + 1] - batch.image_des[:, i]
+            )
             e_m, e_v, jac_m, jac_v = measure(q, ft_d, pv_d)
-            err_m_max = np.where(moving, np.maximum(err_m_max, np.linalg.norm(e_m, axis=-1)), err_m_max)
-            err_v_max = np.where(moving, np.maximum(err_v_max, np.linalg.norm(e_v, axis=-1)), err_v_max)
+            err_m_max = np.where(
+                moving, np.maximum(err_m_max, np.linalg.norm(e_m, axis=-1)), err_m_max
+            )
+            err_v_max = np.where(
+                moving, np.maximum(err_v_max, np.linalg.norm(e_v, axis=-1)), err_v_max
+            )
             e_m, clamped_m = clamp_norm(e_m, params.max_error_m)
             e_v, clamped_v = clamp_norm(e_v, params.max_error_image)
             clamped = (clamped_m & tracks_m) | (clamped_v & tracks_v)
@@ -147,9 +151,12 @@ def simulate_reference(
                 w_inv = np.where(outward, 0.0, w_inv)
             speed = np.abs(qdot).max(axis=-1)
             too_fast = speed > params.max_joint_speed_rad_s
-            qdot = qdot * np.where(
-                too_fast, params.max_joint_speed_rad_s / np.where(too_fast, speed, 1.0), 1.0
-            )[:, None]
+            qdot = (
+                qdot
+                * np.where(
+                    too_fast, params.max_joint_speed_rad_s / np.where(too_fast, speed, 1.0), 1.0
+                )[:, None]
+            )
             finite = np.all(np.isfinite(qdot), axis=-1)
             step = moving & finite
             q_new = q + h[:, None] * qdot

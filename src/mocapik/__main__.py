@@ -1,0 +1,5 @@
+"""``python -m mocapik``."""
+
+from mocapik.cli.main import app
+
+app()

@@ -1,0 +1,31 @@
+"""The ``mocapik`` command: wiring only; each command lives in its own module."""
+
+from __future__ import annotations
+
+import typer
+
+from mocapik import __version__
+from mocapik.cli import model_cmd
+
+app = typer.Typer(
+    name="mocapik",
+    help="Head-hand coordination in seated reaches by differential inverse kinematics.",
+    no_args_is_help=True,
+    add_completion=False,
+)
+app.add_typer(model_cmd.app, name="model")
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"mocapik {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
+    ),
+) -> None:
+    """Head-hand coordination in seated reaches by differential inverse kinematics."""

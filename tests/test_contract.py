@@ -1,0 +1,32 @@
+"""The package agrees with data_schema/ and pipeline/default.toml, and finds them installed."""
+
+import dataclasses
+
+from mocapik.engine import EngineParams
+from mocapik.joints import JOINT_IDS, JOINT_NAMES, LANDMARKS
+from mocapik.resources import contract_schema, default_pipeline_config
+
+
+def test_joint_table_matches_schema() -> None:
+    schema = contract_schema()
+    assert [j["id"] for j in schema["joints"]] == list(JOINT_IDS)
+    assert [j["name"] for j in schema["joints"]] == list(JOINT_NAMES)
+    assert schema["landmarks"] == list(LANDMARKS)
+    assert schema["outputs"]["columns"]["data/simulated.parquet"][4:] == list(JOINT_NAMES)
+
+
+def test_engine_defaults_are_the_pipeline_defaults() -> None:
+    table = default_pipeline_config()["simulate"]
+    assert EngineParams.from_config(table) == EngineParams()
+    assert set(table) == {f.name for f in dataclasses.fields(EngineParams)}
+
+
+def test_unknown_simulate_key_is_named() -> None:
+    import pytest
+
+    from mocapik.engine.params import EngineError
+
+    with pytest.raises(
+        EngineError, match="unknown \\[simulate\\] key\\(s\\) gain; expected any of"
+    ):
+        EngineParams.from_config({"gain": 3.0})
