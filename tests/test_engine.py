@@ -234,3 +234,21 @@ def test_undamped_engine_still_matches_reference() -> None:
 
 def test_default_linkage_is_used_by_scenarios() -> None:
     assert build_linkage().joint_offset_m.shape == (14, 3)
+
+
+def test_sequential_law_is_manual_arm_plus_head_tracking() -> None:
+    batch, linkages = reach_batch(10, seed=12)
+    sequential = simulate(batch, "sequential", UNDAMPED)
+    manual = simulate(batch, "manual", UNDAMPED)
+    # torso and arm move by the manual law alone ...
+    np.testing.assert_allclose(
+        sequential.q_rad[:, :, list(MANUAL)], manual.q_rad[:, :, list(MANUAL)], atol=1e-12
+    )
+    # ... and the neck and head bring the gaze onto the target
+    for i, lk in enumerate(linkages):
+        _, _, image, _ = task_jacobians(lk, sequential.q_rad[i, -1], batch.target_m[i])
+        assert np.linalg.norm(image) < GAZE_TOL
+    ref = simulate_reference(batch, "sequential")
+    np.testing.assert_allclose(
+        simulate(batch, "sequential").q_rad, ref.q_rad, atol=SAME_MATH_TOL, rtol=0
+    )

@@ -32,7 +32,7 @@ _VISUAL_COLS = np.array([0, 1, 2, 9, 10, 11, 12, 13], dtype=np.int64)  # the eye
 _FT_PARENT = 8
 _EYE_PARENT = 13
 
-MODEL_MANUAL, MODEL_VISUAL, MODEL_COORDINATED = 0, 1, 2
+MODEL_MANUAL, MODEL_VISUAL, MODEL_COORDINATED, MODEL_SEQUENTIAL = 0, 1, 2, 3
 PROJ_ANGULAR, PROJ_PINHOLE = 0, 1
 # Flag bits, as in mocapik.engine.params.Flag (numba cannot use the enum).
 _DAMPED, _SPEED, _ERRCLAMP, _TASK, _NONFINITE, _LIMIT = 1, 2, 4, 8, 16, 32
@@ -230,6 +230,32 @@ def _law(model, jm, jv, winv, pm_cmd, pv_cmd, alpha, thr_m, lam_m, thr_v, lam_v,
     for cidx in range(9):
         qdot[cidx] = winv[cidx] * (jm[0, cidx] * x0 + jm[1, cidx] * x1 + jm[2, cidx] * x2)
     if model == MODEL_MANUAL:
+        return damped
+    if model == MODEL_SEQUENTIAL:
+        # The neck and head alone track the image, given the torso motion of the manual law.
+        r0 = pv_cmd[0]
+        r1 = pv_cmd[1]
+        for cidx in range(3):
+            r0 -= jv[0, cidx] * qdot[cidx]
+            r1 -= jv[1, cidx] * qdot[cidx]
+        c00 = c01 = c11 = 0.0
+        for cidx in range(3, 8):
+            wi = winv[_VISUAL_COLS[cidx]]
+            c00 += wi * jv[0, cidx] * jv[0, cidx]
+            c01 += wi * jv[0, cidx] * jv[1, cidx]
+            c11 += wi * jv[1, cidx] * jv[1, cidx]
+        manip = math.sqrt(max(c00 * c11 - c01 * c01, 0.0))
+        lam2 = _damp(manip, thr_v, lam_v)
+        if thr_v > 0.0 and manip < thr_v:
+            damped = True
+        c00 += lam2
+        c11 += lam2
+        det = c00 * c11 - c01 * c01
+        y0 = (c11 * r0 - c01 * r1) / det
+        y1 = (-c01 * r0 + c00 * r1) / det
+        for cidx in range(3, 8):
+            j = _VISUAL_COLS[cidx]
+            qdot[j] = winv[j] * (jv[0, cidx] * y0 + jv[1, cidx] * y1)
         return damped
     # Secondary task: only the shared torso columns (visual cols 0-2 = joints 0-2) couple B.
     b = np.zeros((3, 2))

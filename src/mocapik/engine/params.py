@@ -22,9 +22,13 @@ from mocapik.vision import PROJECTIONS, Projection
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-Model = Literal["manual", "visual", "coordinated"]
-MODELS: Final = ("manual", "visual", "coordinated")
-MODEL_CODE: Final = {"manual": 0, "visual": 1, "coordinated": 2}
+Model = Literal["manual", "visual", "coordinated", "sequential"]
+MODELS: Final = ("manual", "visual", "coordinated")  # the three models the pipeline compares
+# "sequential" is the non-coordinated truth of `mocapik synth`: the manual law drives the
+# torso and arm, and the visual law on the neck and head joints alone tracks the target given
+# that torso motion (the two subsystems do not share the torso).
+ENGINE_MODELS: Final = (*MODELS, "sequential")
+MODEL_CODE: Final = {"manual": 0, "visual": 1, "coordinated": 2, "sequential": 3}
 
 
 class EngineError(MocapikError):

@@ -36,7 +36,8 @@ _DEFAULT_ROTS = build_linkage().landmark_rot_to_parent
 def active_joints(model: Model) -> NDArray[np.bool_]:
     """Which joints a model moves, shape (14,)."""
     active = np.zeros(N_JOINTS, dtype=bool)
-    active[list({"manual": MANUAL, "visual": VISUAL, "coordinated": range(N_JOINTS)}[model])] = True
+    moved = {"manual": MANUAL, "visual": VISUAL}.get(model, range(N_JOINTS))
+    active[list(moved)] = True
     return active
 
 
@@ -74,6 +75,16 @@ def _law(
     if model == "visual":
         qdot, manip = task_law(jac_v, w_inv, pv_cmd, **damp_v)
         return qdot, manip < params.manip_threshold_visual
+    if model == "sequential":
+        w_manual = np.where(active_joints("manual"), w_inv, 0.0)
+        w_head = np.where(active_joints("manual"), 0.0, w_inv)
+        qdot_m, manip_m = task_law(jac_m, w_manual, pm_cmd, **damp_m)
+        residual = pv_cmd - np.einsum("...ij,...j->...i", jac_v, qdot_m)
+        qdot_v, manip_v = task_law(jac_v, w_head, residual, **damp_v)
+        damped = (manip_m < params.manip_threshold_manual) | (
+            manip_v < params.manip_threshold_visual
+        )
+        return qdot_m + qdot_v, damped
     qdot, manip_m, manip_v = coordinated_law(
         jac_m,
         jac_v,
@@ -101,8 +112,8 @@ def simulate_reference(
     geom = Geometry(batch.joint_offset_m, batch.landmark_offset_m, _DEFAULT_ROTS)
     lo, hi = batch.limits_rad[..., 0], batch.limits_rad[..., 1]
     w_inv0 = normalised_inverse_weights(batch.weights, active_joints(model))
-    tracks_m = model in ("manual", "coordinated")
-    tracks_v = model == "visual" or (model == "coordinated" and params.alpha != 0.0)
+    tracks_m = model in ("manual", "coordinated", "sequential")
+    tracks_v = model in ("visual", "sequential") or (model == "coordinated" and params.alpha != 0.0)
 
     flags = np.zeros(n, dtype=np.int64)
     q = np.clip(batch.q0_rad, lo, hi)

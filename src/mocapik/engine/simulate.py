@@ -6,8 +6,8 @@ import numpy as np
 
 from mocapik.engine import kernel
 from mocapik.engine.params import (
+    ENGINE_MODELS,
     MODEL_CODE,
-    MODELS,
     EngineError,
     EngineParams,
     Flag,
@@ -27,8 +27,8 @@ def simulate(
     Same algorithm and results (to rounding) as
     :func:`mocapik.engine.reference.simulate_reference`, compiled.
     """
-    if model not in MODELS:
-        raise EngineError(f"unknown model {model!r}; expected one of {', '.join(MODELS)}")
+    if model not in ENGINE_MODELS:
+        raise EngineError(f"unknown model {model!r}; expected one of {', '.join(ENGINE_MODELS)}")
     p = params if params is not None else EngineParams()
     n, t_max = batch.n_trials, batch.ft_des_m.shape[1]
     q_out = np.empty((n, t_max, 14))
@@ -36,8 +36,8 @@ def simulate(
     err_m = np.zeros(n)
     err_v = np.zeros(n)
     w_inv = normalised_inverse_weights(batch.weights, active_joints(model))
-    tracks_m = model in ("manual", "coordinated")
-    tracks_v = model == "visual" or (model == "coordinated" and p.alpha != 0.0)
+    tracks_m = model in ("manual", "coordinated", "sequential")
+    tracks_v = model in ("visual", "sequential") or (model == "coordinated" and p.alpha != 0.0)
     kernel.simulate_trials(
         MODEL_CODE[model], batch.q0_rad, batch.ft_des_m, batch.image_des, batch.target_m,
         batch.dt_s, batch.n_samples, np.ascontiguousarray(w_inv), batch.joint_offset_m,
