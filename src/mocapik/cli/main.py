@@ -5,7 +5,7 @@ from __future__ import annotations
 import typer
 
 from mocapik import __version__
-from mocapik.cli import model_cmd
+from mocapik.cli import model_cmd, synth_cmd
 
 app = typer.Typer(
     name="mocapik",
@@ -14,6 +14,7 @@ app = typer.Typer(
     add_completion=False,
 )
 app.add_typer(model_cmd.app, name="model")
+app.command("synth")(synth_cmd.synth)
 
 
 def _version(value: bool) -> None:

@@ -1,0 +1,42 @@
+"""``mocapik synth``: write a synthetic dataset with its known truth."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+from mocapik.errors import MocapikError
+from mocapik.synth import SynthOptions, generate, write_dataset
+
+
+def synth(
+    out: Path = typer.Argument(..., help="New dataset folder (must not exist or be empty)."),
+    subjects: int = typer.Option(10, "--subjects", help="Number of subjects."),
+    repetitions: int = typer.Option(3, "--repetitions", help="Repetitions of each target."),
+    seed: int = typer.Option(0, "--seed", help="Random seed: same seed, same bytes."),
+    truth: str = typer.Option(
+        "coordinated", "--truth", help="coordinated (Eq. 9) or noncoordinated (sequential)."
+    ),
+    artifacts: str = typer.Option("none", "--artifacts", help="none or realistic."),
+    length_unit: str = typer.Option("in", "--length-unit", help="in, cm or m."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+) -> None:
+    """Generate subjects, reaches, tracker records and the truth, per CONTRACT.md."""
+    try:
+        options = SynthOptions(
+            subjects=subjects, repetitions=repetitions, seed=seed,
+            truth=truth, artifacts=artifacts, length_unit=length_unit,  # type: ignore[arg-type]
+        )  # fmt: skip
+        dataset = generate(options)
+        with Progress(
+            "[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
+            TimeRemainingColumn(), disable=quiet, transient=True,
+        ) as bar:  # fmt: skip
+            task = bar.add_task("writing trials", total=len(dataset.specs))
+            write_dataset(dataset, out, progress=lambda done, _: bar.update(task, completed=done))
+    except MocapikError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(code=2) from None
+    typer.echo(str(out))

@@ -1,0 +1,320 @@
+"""`mocapik synth`: a synthetic dataset directory (CONTRACT.md) with its truth.
+
+:func:`generate` is pure (arrays and tables in, a :class:`SyntheticDataset` out);
+:func:`write_dataset` is the I/O shell, writing into a temporary folder renamed at the end.
+Same seed and options, same bytes.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from mocapik import __version__
+from mocapik.errors import MocapikError
+from mocapik.joints import JOINT_NAMES
+from mocapik.synth import artifacts as art
+from mocapik.synth import motion, population, sensors
+from mocapik.urdf import to_urdf
+
+FloatArray = NDArray[np.float64]
+LengthUnit = Literal["in", "cm", "m"]
+METRES_PER_UNIT = {"in": 0.0254, "cm": 0.01, "m": 1.0}
+POSITION_DECIMALS = {"in": 5, "cm": 4, "m": 6}
+
+
+class SynthError(MocapikError):
+    """The synthetic dataset cannot be written as asked."""
+
+
+@dataclass(frozen=True)
+class SynthOptions:
+    """What to generate."""
+
+    subjects: int = 10
+    repetitions: int = 3
+    seed: int = 0
+    truth: Literal["coordinated", "noncoordinated"] = "coordinated"
+    artifacts: Literal["none", "realistic"] = "none"
+    length_unit: LengthUnit = "in"
+    noise: bool = True
+
+    def __post_init__(self) -> None:
+        if self.subjects < 1 or self.repetitions < 1:
+            raise SynthError("--subjects and --repetitions must be at least 1")
+        if self.truth not in ("coordinated", "noncoordinated"):
+            raise SynthError(f"--truth must be coordinated or noncoordinated, got {self.truth!r}")
+        if self.artifacts not in ("none", "realistic"):
+            raise SynthError(f"--artifacts must be none or realistic, got {self.artifacts!r}")
+        if self.length_unit not in METRES_PER_UNIT:
+            raise SynthError(f"--length-unit must be in, cm or m, got {self.length_unit!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class SyntheticDataset:
+    """Everything a dataset directory holds, in memory (SI units)."""
+
+    options: SynthOptions
+    subjects: list[population.Subject]
+    specs: list[motion.TrialSpec]
+    truth: motion.TrueMotion
+    mountings: dict[str, sensors.Mounting]
+    landmarks: dict[str, list[tuple[str, int | None, FloatArray]]]
+    artifacts: list[art.Artifact] = field(default_factory=list)
+
+
+def generate(options: SynthOptions) -> SyntheticDataset:
+    """Subjects, schedule, true motion, bird mountings and the artifact plan (no raw rows yet)."""
+    rng = np.random.default_rng(options.seed)
+    coordinated = options.truth == "coordinated"
+    subjects = population.draw_subjects(options.subjects, rng, coordinated=coordinated)
+    specs = motion.schedule(subjects, options.repetitions, rng)
+    truth = motion.generate_motion(subjects, specs, rng, coordinated=coordinated)
+    realistic = options.artifacts == "realistic"
+    mountings = {
+        s.subject_id: sensors.draw_mounting(s.linkage, rng, backward_torso=realistic)
+        for s in subjects
+    }
+    landmarks = {
+        s.subject_id: sensors.landmark_table(s.linkage, mountings[s.subject_id], rng)
+        for s in subjects
+    }
+    planned: list[art.Artifact] = []
+    if realistic:
+        planned = art.plan_artifacts(
+            [(sp.subject_id, sp.trial_id, float(truth.onset_s[i]), float(truth.offset_s[i]))
+             for i, sp in enumerate(specs)],
+            rng,
+        )  # fmt: skip
+    return SyntheticDataset(options, subjects, specs, truth, mountings, landmarks, planned)
+
+
+def _fmt(values: FloatArray, decimals: int) -> NDArray[np.str_]:
+    text = np.char.mod(f"%.{decimals}f", values)
+    return np.where(np.isnan(values), "", text)
+
+
+def raw_csv(ds: SyntheticDataset, index: int, rng: np.random.Generator) -> str:
+    """The raw file of trial ``index`` as text (units of the dataset)."""
+    spec = ds.specs[index]
+    subject = next(s for s in ds.subjects if s.subject_id == spec.subject_id)
+    n = int(ds.truth.n_samples[index])
+    rows = sensors.records(
+        subject.linkage,
+        ds.mountings[spec.subject_id],
+        ds.truth.time_s[:n],
+        ds.truth.q_rad[index, :n],
+        rng,
+        noise=ds.options.noise,
+    )
+    if ds.options.artifacts == "realistic":
+        mine = [
+            a
+            for a in ds.artifacts
+            if (a.subject_id, a.trial_id) == (spec.subject_id, spec.trial_id)
+        ]
+        rows = art.apply_artifacts(rows, mine, rng, jitter=True)
+    unit = METRES_PER_UNIT[ds.options.length_unit]
+    dec = POSITION_DECIMALS[ds.options.length_unit]
+    cols = [
+        _fmt(rows[:, 0], 4),
+        np.char.mod("%d", rows[:, 1].astype(np.int64)),
+        *(_fmt(rows[:, c] / unit, dec) for c in (2, 3, 4)),
+        *(_fmt(np.rad2deg(rows[:, c]), 3) for c in (5, 6, 7)),
+    ]
+    body = cols[0]
+    for col in cols[1:]:
+        body = np.char.add(np.char.add(body, ","), col)
+    return "time_s,bird,x,y,z,azimuth,elevation,roll\n" + "\n".join(body.tolist()) + "\n"
+
+
+def _dataset_toml(ds: SyntheticDataset) -> str:
+    unit = METRES_PER_UNIT[ds.options.length_unit]
+    t = ", ".join(repr(round(float(v) / unit, 6)) for v in sensors.TRANSMITTER_POS_IN_L_M)
+    rot = ", ".join(
+        "[" + ", ".join(repr(float(v)) for v in row) + "]" for row in sensors.TRANSMITTER_ROT_TO_L
+    )
+    birds = "\n".join(f'{b} = "{seg}"' for b, seg in sensors.BIRDS.items())
+    return (
+        f'name = "synthetic-{ds.options.truth}-seed{ds.options.seed}"\n'
+        "format_version = 1\n\n[units]\n"
+        f'length = "{ds.options.length_unit}"\nangle = "deg"\n\n'
+        '[tracker]\nkind = "flock-of-birds"\nsampling_hz = 100.0\neuler = "zyx"\n\n'
+        f"[transmitter]\nrotation = [{rot}]\ntranslation = [{t}]\n\n"
+        f"[birds]\n{birds}\n\n[seat]\nhip_point = [0.0, 0.0, 0.0]\n"
+    )
+
+
+def _generator_toml(ds: SyntheticDataset) -> str:
+    o = ds.options
+    lines = [
+        "# Every parameter that generated this dataset (mocapik synth). Lengths m, angles rad.",
+        f'mocapik_version = "{__version__}"',
+        f"seed = {o.seed}",
+        f"subjects = {o.subjects}",
+        f"repetitions = {o.repetitions}",
+        f'truth = "{o.truth}"',
+        f'artifacts = "{o.artifacts}"',
+        f'length_unit = "{o.length_unit}"',
+        f"noise = {str(o.noise).lower()}",
+        "",
+        "[motion]",
+        f"rate_hz = {motion.RATE_HZ}",
+        f"rest_pre_s = {motion.REST_PRE_S}",
+        f"rest_post_s = {motion.REST_POST_S}",
+        f"speed_shape_beta = {list(motion.SPEED_SHAPE)}",
+        f"bow_m = {list(motion.BOW_M)}",
+        f"head_lead_s = {list(motion.LEAD_S)}",
+        f"head_duration_fraction = {list(motion.HEAD_FRACTION)}",
+        'movement_time_s = "0.8 + 0.7 * clip((travel_m - 0.35) / 0.6, 0, 1) + N(0, 0.04)"',
+        "",
+        "[weights]",
+        f"joints = {list(JOINT_NAMES)}",
+        f"log_mean = {[round(float(v), 6) for v in population.LOG_WEIGHT_MEAN]}",
+        f"log_low_target = {population.LOG_WEIGHT_LOW.tolist()}",
+        f"log_per_eccentricity = {population.LOG_WEIGHT_ECC.tolist()}",
+        f"log_subject_sd = {population.LOG_WEIGHT_SUBJECT_SD}",
+        f"log_trial_sd = {population.LOG_WEIGHT_TRIAL_SD}",
+        f"alpha_mean = {population.ALPHA_MEAN if o.truth == 'coordinated' else 0.0}",
+        f"alpha_sd = {population.ALPHA_SD if o.truth == 'coordinated' else 0.0}",
+        "",
+        "[sensors]",
+        f"position_noise_rms_m = {sensors.POSITION_NOISE_RMS_M if o.noise else 0.0}",
+        f"orientation_noise_rms_deg = {sensors.ORIENTATION_NOISE_RMS_DEG if o.noise else 0.0}",
+        f"digitising_sd_m = {sensors.DIGITISING_SD_M}",
+        f"bird_delay_s = {sensors.BIRD_DELAY_S}",
+    ]
+    for s in ds.subjects:
+        lines += [
+            "",
+            "[[subject]]",
+            f'subject_id = "{s.subject_id}"',
+            f"alpha = {s.alpha!r}",
+            f"stature_m = {s.anthropometry.stature_m!r}",
+            f"log_weight_offset = {[round(float(v), 9) for v in s.log_weight_offset]}",
+            f"start_q_rad = {[round(float(v), 9) for v in s.start_q_rad]}",
+        ]
+    for a in ds.artifacts:
+        lines += [
+            "",
+            "[[artifact]]",
+            f'kind = "{a.kind}"',
+            f'subject_id = "{a.subject_id}"',
+            f'trial_id = "{a.trial_id}"',
+            f"bird = {a.bird}",
+            f"start_s = {a.start_s!r}",
+            f"end_s = {a.end_s!r}",
+        ]
+    if o.artifacts == "realistic":
+        lines += ["", "[[artifact]]", 'kind = "time_jitter"', 'subject_id = "*"',
+                  'trial_id = "*"', "bird = 0", f"sd_s = {art.JITTER_SD_S}"]  # fmt: skip
+        lines += ["", "[[artifact]]", 'kind = "angle_wrap"', 'subject_id = "*"',
+                  'trial_id = "*"', "bird = 1"]  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def write_dataset(
+    ds: SyntheticDataset,
+    out: Path,
+    *,
+    progress: Callable[[int, int], None] | None = None,
+) -> Path:
+    """Write ``ds`` as a dataset directory at ``out`` (which must not exist or be empty)."""
+    out = Path(out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise SynthError(f"{out}: exists and is not an empty folder; choose a new path")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        _write_into(ds, tmp, progress)
+        if out.exists():
+            out.rmdir()
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+def _write_into(
+    ds: SyntheticDataset, root: Path, progress: Callable[[int, int], None] | None
+) -> None:
+    unit = METRES_PER_UNIT[ds.options.length_unit]
+    dec = POSITION_DECIMALS[ds.options.length_unit]
+    (root / "truth").mkdir(parents=True)
+    (root / "dataset.toml").write_text(_dataset_toml(ds), encoding="utf-8")
+    pd.DataFrame(
+        {
+            "subject_id": [s.subject_id for s in ds.subjects],
+            "sex": [s.sex for s in ds.subjects],
+            "age_years": [s.age_years for s in ds.subjects],
+            "stature_cm": [round(s.anthropometry.stature_m * 100, 1) for s in ds.subjects],
+        }
+    ).to_csv(root / "subjects.csv", index=False, lineterminator="\n")
+    lm_rows = [
+        (sid, name, "" if bird is None else bird, *np.round(xyz / unit, dec))
+        for sid, table in ds.landmarks.items()
+        for name, bird, xyz in table
+    ]
+    pd.DataFrame(lm_rows, columns=["subject_id", "landmark", "bird", "x", "y", "z"]).to_csv(
+        root / "landmarks.csv", index=False, lineterminator="\n"
+    )
+    by_id = {s.subject_id: s for s in ds.subjects}
+    trial_rows = []
+    for i, sp in enumerate(ds.specs):
+        tgt = ds.truth.target_m[i] / unit
+        home = motion.home_target_in_L(by_id[sp.subject_id]) / unit
+        trial_rows.append(
+            (sp.subject_id, sp.trial_id, f"raw/{sp.subject_id}/{sp.trial_id}.csv", sp.azimuth_deg,
+             sp.height, sp.distance_cm, *np.round(tgt, dec), sp.repetition, *np.round(home, dec))
+        )  # fmt: skip
+    pd.DataFrame(
+        trial_rows,
+        columns=["subject_id", "trial_id", "file", "target_azimuth_deg", "target_height",
+                 "target_distance_cm", "target_x", "target_y", "target_z", "repetition",
+                 "home_x", "home_y", "home_z"],
+    ).to_csv(root / "trials.csv", index=False, lineterminator="\n")  # fmt: skip
+    # One random stream per trial, derived from the seed: files do not depend on write order.
+    seeds = np.random.SeedSequence([ds.options.seed, 1]).spawn(len(ds.specs))
+    for i, sp in enumerate(ds.specs):
+        folder = root / "raw" / sp.subject_id
+        folder.mkdir(parents=True, exist_ok=True)
+        text = raw_csv(ds, i, np.random.default_rng(seeds[i]))
+        (folder / f"{sp.trial_id}.csv").write_text(text, encoding="utf-8")
+        if progress is not None:
+            progress(i + 1, len(ds.specs))
+    frames = []
+    for i, sp in enumerate(ds.specs):
+        n = int(ds.truth.n_samples[i])
+        frame = pd.DataFrame(ds.truth.q_rad[i, :n], columns=list(JOINT_NAMES))
+        frame.insert(0, "time_s", ds.truth.time_s[:n])
+        frame.insert(0, "trial_id", sp.trial_id)
+        frame.insert(0, "subject_id", sp.subject_id)
+        frames.append(frame)
+    pd.concat(frames, ignore_index=True).to_parquet(
+        root / "truth" / "joint_angles.parquet", index=False
+    )
+    pd.DataFrame(
+        {
+            "subject_id": [sp.subject_id for sp in ds.specs],
+            "trial_id": [sp.trial_id for sp in ds.specs],
+            "onset_s": ds.truth.onset_s,
+            "offset_s": ds.truth.offset_s,
+            "engine_flags": ds.truth.flags,
+            "ft_error_end_m": ds.truth.ft_error_end_m,
+        }
+    ).to_csv(root / "truth" / "trials.csv", index=False, lineterminator="\n", float_format="%.9g")
+    (root / "truth" / "generator.toml").write_text(_generator_toml(ds), encoding="utf-8")
+    for s in ds.subjects:
+        (root / "truth" / f"{s.subject_id}.urdf").write_text(
+            to_urdf(s.linkage, robot_name=s.subject_id), encoding="utf-8"
+        )
