@@ -250,3 +250,15 @@ def test_fk_of_truth_is_a_seated_reach() -> None:
     lk = ds.subjects[0].linkage
     pos, _ = forward_kinematics(lk, ds.truth.q_rad[0, 0])
     assert pos[landmark_index("FT")][2] < pos[landmark_index("GH")][2]  # hand starts low
+
+
+def test_builtin_dataset_is_generated_once(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from mocapik.synth.builtin import builtin_dataset
+
+    monkeypatch.setenv("MOCAPIK_CACHE", str(tmp_path / "cache"))
+    options = SynthOptions(**SMALL)
+    first = builtin_dataset(options)
+    assert (first / "dataset.toml").is_file() and first.parent == tmp_path / "cache"
+    stamp = (first / "trials.csv").stat().st_mtime_ns
+    assert builtin_dataset(options) == first
+    assert (first / "trials.csv").stat().st_mtime_ns == stamp  # not regenerated

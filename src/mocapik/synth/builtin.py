@@ -1,0 +1,41 @@
+"""The built-in synthetic dataset: `mocapik synth`'s defaults, generated once into a cache.
+
+The cache folder is ``$MOCAPIK_CACHE`` if set, else ``$XDG_CACHE_HOME/mocapik`` or
+``~/.cache/mocapik``; the dataset's folder name carries the package version and the seed, so
+a new version regenerates it. Generation writes under a temporary name and renames, so two
+processes racing to create it both end with a complete dataset.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from mocapik import __version__
+from mocapik.synth.dataset import SynthOptions, generate, write_dataset
+
+BUILTIN_OPTIONS = SynthOptions()
+
+
+def cache_dir() -> Path:
+    """Where mocapik keeps generated data."""
+    if "MOCAPIK_CACHE" in os.environ:
+        return Path(os.environ["MOCAPIK_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "mocapik"
+
+
+def builtin_dataset(options: SynthOptions = BUILTIN_OPTIONS) -> Path:
+    """Path of the built-in dataset, generating it on first use."""
+    name = f"builtin-{__version__}-{options.truth}-seed{options.seed}-n{options.subjects}"
+    path = cache_dir() / name
+    if (path / "dataset.toml").is_file():
+        return path
+    try:
+        write_dataset(generate(options), path)
+    except FileExistsError:
+        pass  # another process finished first
+    except OSError:
+        if not (path / "dataset.toml").is_file():
+            raise
+    return path
