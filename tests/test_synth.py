@@ -262,3 +262,26 @@ def test_builtin_dataset_is_generated_once(tmp_path: Path, monkeypatch: pytest.M
     stamp = (first / "trials.csv").stat().st_mtime_ns
     assert builtin_dataset(options) == first
     assert (first / "trials.csv").stat().st_mtime_ns == stamp  # not regenerated
+
+
+def test_builtin_dataset_race(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import mocapik.synth.builtin as builtin
+
+    monkeypatch.setenv("MOCAPIK_CACHE", str(tmp_path / "cache"))
+    options = SynthOptions(**SMALL)
+
+    def other_process_wins(ds, path, **_):  # type: ignore[no-untyped-def]
+        write_dataset(ds, path)  # the other process's dataset lands first ...
+        raise SynthError(f"{path}: exists and is not an empty folder")  # ... and ours loses
+
+    monkeypatch.setattr(builtin, "write_dataset", other_process_wins)
+    path = builtin.builtin_dataset(options)
+    assert (path / "dataset.toml").is_file()
+
+    def disk_full(ds, path, **_):  # type: ignore[no-untyped-def]
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(builtin, "write_dataset", disk_full)
+    monkeypatch.setenv("MOCAPIK_CACHE", str(tmp_path / "other"))
+    with pytest.raises(OSError, match="No space left"):
+        builtin.builtin_dataset(options)

@@ -68,14 +68,6 @@ def manual_jacobian(linkage: HasGeometry, q: FloatArray) -> FloatArray:
     return point_jacobian(pos_j, rot_j, pos_l[..., FT, :], int(LANDMARK_PARENT[FT]))
 
 
-def target_in_eye(linkage: HasGeometry, q: FloatArray, pos_target_in_L_m: FloatArray) -> FloatArray:
-    """The target's position in the eye frame [m], shape (..., 3)."""
-    pos_j, rot_j = joint_frames(linkage, q)
-    pos_l, rot_l = landmark_frames_from_joints(linkage, pos_j, rot_j)
-    rel = np.asarray(pos_target_in_L_m) - pos_l[..., EYE, :]
-    return np.asarray(np.einsum("...ji,...j->...i", rot_l[..., EYE, :, :], rel), dtype=np.float64)
-
-
 def visual_task(
     linkage: HasGeometry,
     q: FloatArray,

@@ -38,6 +38,19 @@ PROJ_ANGULAR, PROJ_PINHOLE = 0, 1
 _DAMPED, _SPEED, _ERRCLAMP, _TASK, _NONFINITE, _LIMIT = 1, 2, 4, 8, 16, 32
 
 
+@nb.njit(cache=True, inline="always")
+def _axis_cross(rot, pos, j, p0, p1, p2):  # type: ignore[no-untyped-def]
+    """``a_j x (p - o_j)``: the velocity of point p per unit speed of joint j."""
+    ax = _AXIS[j]
+    a0 = _SIGN[j] * rot[j, 0, ax]
+    a1 = _SIGN[j] * rot[j, 1, ax]
+    a2 = _SIGN[j] * rot[j, 2, ax]
+    l0 = p0 - pos[j, 0]
+    l1 = p1 - pos[j, 1]
+    l2 = p2 - pos[j, 2]
+    return a1 * l2 - a2 * l1, a2 * l0 - a0 * l2, a0 * l1 - a1 * l0
+
+
 @nb.njit(cache=True, fastmath=False)
 def _tasks(q, joff, ft_off, eye_off, target, k, proj, pos, rot, jm, jv, ft, pv):  # type: ignore[no-untyped-def]
     """FK, fingertip, image coordinates and both reduced Jacobians, written into the buffers."""
@@ -93,17 +106,10 @@ def _tasks(q, joff, ft_off, eye_off, target, k, proj, pos, rot, jm, jv, ft, pv):
             )
     # Fingertip Jacobian: a_j x (ft - o_j).
     for cidx in range(9):
-        j = _MANUAL_COLS[cidx]
-        ax = _AXIS[j]
-        a0 = _SIGN[j] * rot[j, 0, ax]
-        a1 = _SIGN[j] * rot[j, 1, ax]
-        a2 = _SIGN[j] * rot[j, 2, ax]
-        l0 = ft[0] - pos[j, 0]
-        l1 = ft[1] - pos[j, 1]
-        l2 = ft[2] - pos[j, 2]
-        jm[0, cidx] = a1 * l2 - a2 * l1
-        jm[1, cidx] = a2 * l0 - a0 * l2
-        jm[2, cidx] = a0 * l1 - a1 * l0
+        v0, v1, v2 = _axis_cross(rot, pos, _MANUAL_COLS[cidx], ft[0], ft[1], ft[2])
+        jm[0, cidx] = v0
+        jm[1, cidx] = v1
+        jm[2, cidx] = v2
     # Target in the eye frame and the image derivative.
     rel0 = target[0] - eye[0]
     rel1 = target[1] - eye[1]
@@ -133,17 +139,10 @@ def _tasks(q, joff, ft_off, eye_off, target, k, proj, pos, rot, jm, jv, ft, pv):
         d[1, 2] = k * (-py * inv * inv)
     # Image Jacobian: D R_eye^T (-(a_j x (t - o_j))).
     for cidx in range(8):
-        j = _VISUAL_COLS[cidx]
-        ax = _AXIS[j]
-        a0 = _SIGN[j] * rot[j, 0, ax]
-        a1 = _SIGN[j] * rot[j, 1, ax]
-        a2 = _SIGN[j] * rot[j, 2, ax]
-        l0 = target[0] - pos[j, 0]
-        l1 = target[1] - pos[j, 1]
-        l2 = target[2] - pos[j, 2]
-        v0 = -(a1 * l2 - a2 * l1)
-        v1 = -(a2 * l0 - a0 * l2)
-        v2 = -(a0 * l1 - a1 * l0)
+        c0, c1, c2 = _axis_cross(rot, pos, _VISUAL_COLS[cidx], target[0], target[1], target[2])
+        v0 = -c0
+        v1 = -c1
+        v2 = -c2
         e0 = reye[0, 0] * v0 + reye[1, 0] * v1 + reye[2, 0] * v2
         e1 = reye[0, 1] * v0 + reye[1, 1] * v1 + reye[2, 1] * v2
         e2 = reye[0, 2] * v0 + reye[1, 2] * v1 + reye[2, 2] * v2

@@ -12,7 +12,7 @@ import os
 from pathlib import Path
 
 from mocapik import __version__
-from mocapik.synth.dataset import SynthOptions, generate, write_dataset
+from mocapik.synth.dataset import SynthError, SynthOptions, generate, write_dataset
 
 BUILTIN_OPTIONS = SynthOptions()
 
@@ -33,9 +33,8 @@ def builtin_dataset(options: SynthOptions = BUILTIN_OPTIONS) -> Path:
         return path
     try:
         write_dataset(generate(options), path)
-    except FileExistsError:
-        pass  # another process finished first
-    except OSError:
+    except (SynthError, OSError):
+        # Losing a race to another process is fine once its complete dataset is in place.
         if not (path / "dataset.toml").is_file():
             raise
     return path
