@@ -21,13 +21,16 @@ def synth(
     ),
     artifacts: str = typer.Option("none", "--artifacts", help="none or realistic."),
     length_unit: str = typer.Option("in", "--length-unit", help="in, cm or m."),
+    noise: bool = typer.Option(
+        True, "--noise/--no-noise", help="Tracker noise and landmark digitising error."
+    ),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ) -> None:
     """Generate subjects, reaches, tracker records and the truth, per CONTRACT.md."""
     try:
         options = SynthOptions(
             subjects=subjects, repetitions=repetitions, seed=seed,
-            truth=truth, artifacts=artifacts, length_unit=length_unit,  # type: ignore[arg-type]
+            truth=truth, artifacts=artifacts, length_unit=length_unit, noise=noise,  # type: ignore[arg-type]
         )  # fmt: skip
         dataset = generate(options)
         with Progress(

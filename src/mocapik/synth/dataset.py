@@ -85,7 +85,10 @@ def generate(options: SynthOptions) -> SyntheticDataset:
         for s in subjects
     }
     landmarks = {
-        s.subject_id: sensors.landmark_table(s.linkage, mountings[s.subject_id], rng)
+        s.subject_id: sensors.landmark_table(
+            s.linkage, mountings[s.subject_id], rng,
+            sensors.DIGITISING_SD_M if options.noise else 0.0,
+        )
         for s in subjects
     }
     planned: list[art.Artifact] = []
@@ -190,7 +193,7 @@ def _generator_toml(ds: SyntheticDataset) -> str:
         "[sensors]",
         f"position_noise_rms_m = {sensors.POSITION_NOISE_RMS_M if o.noise else 0.0}",
         f"orientation_noise_rms_deg = {sensors.ORIENTATION_NOISE_RMS_DEG if o.noise else 0.0}",
-        f"digitising_sd_m = {sensors.DIGITISING_SD_M}",
+        f"digitising_sd_m = {sensors.DIGITISING_SD_M if o.noise else 0.0}",
         f"bird_delay_s = {sensors.BIRD_DELAY_S}",
     ]
     for s in ds.subjects:

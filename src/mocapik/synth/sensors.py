@@ -69,9 +69,12 @@ def draw_mounting(linkage: Linkage, rng: np.random.Generator, *, backward_torso:
 
 
 def landmark_table(
-    linkage: Linkage, mounting: Mounting, rng: np.random.Generator
+    linkage: Linkage,
+    mounting: Mounting,
+    rng: np.random.Generator,
+    digitising_sd_m: float = DIGITISING_SD_M,
 ) -> list[tuple[str, int | None, FloatArray]]:
-    """Each landmark in its bird's frame [m], digitised with ``DIGITISING_SD_M`` of error."""
+    """Each landmark in its bird's frame [m], digitised with ``digitising_sd_m`` of error."""
     rows: list[tuple[str, int | None, FloatArray]] = []
     for i, name in enumerate(LANDMARKS):
         bird = LANDMARK_BIRD[name]
@@ -86,7 +89,7 @@ def landmark_table(
             # EJC likewise belongs to the upper arm frame.
             in_parent = _landmark_in_joint_frame(linkage, name, seg_joint)
         local = mounting.rot_bird_to_segment[bird].T @ (in_parent - mounting.pos_in_segment_m[bird])
-        rows.append((name, bird, local + rng.normal(0.0, DIGITISING_SD_M, 3)))
+        rows.append((name, bird, local + rng.normal(0.0, digitising_sd_m, 3)))
     return rows
 
 

@@ -1,0 +1,118 @@
+"""Landmark paths in ``L`` from bird poses, movement onset/offset, and segment lengths.
+
+Pure functions on arrays. A landmark digitised in its bird's frame moves as
+``x_L = p_bird + R_bird x_bird``; HPT is the seat's hip point when no bird carries it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from mocapik.anthropometry import Anthropometry, from_stature
+from mocapik.ingest.raw import TrialError, TrialPoses
+from mocapik.joints import LANDMARKS
+
+FloatArray = NDArray[np.float64]
+FT = LANDMARKS.index("FT")
+
+# Lengths measured between landmark pairs, and the anthropometry field each one sets. Vectors
+# (clavicle, eye, tragion) keep the stature template's direction, scaled to the measured length.
+LENGTH_PAIRS: dict[str, tuple[str, str]] = {
+    "torso_m": ("HPT", "T1"),
+    "upper_arm_m": ("GH", "EJC"),
+    "forearm_m": ("EJC", "WJC"),
+    "hand_m": ("WJC", "FT"),
+    "neck_m": ("T1", "HNJ"),
+    "sc_from_t1_m": ("T1", "SC"),
+    "gh_from_sc_m": ("SC", "GH"),
+    "eye_from_hnj_m": ("HNJ", "EYE"),
+    "tragion_from_hnj_m": ("HNJ", "TRL"),
+}
+FOREARM_RANGE_M = (0.15, 0.45)
+
+
+def landmark_table_arrays(
+    table: pd.DataFrame, birds: tuple[int, ...], hip_point_m: FloatArray
+) -> tuple[NDArray[np.int64], FloatArray]:
+    """Per landmark (order :data:`LANDMARKS`): index into ``birds`` (-1 = seat) and offset [m].
+
+    ``table`` is one subject's rows of landmarks.csv (with ``x_m, y_m, z_m``).
+    """
+    index = np.full(len(LANDMARKS), -1, dtype=np.int64)
+    offset = np.zeros((len(LANDMARKS), 3))
+    by_name = table.set_index("landmark")
+    for i, name in enumerate(LANDMARKS):
+        if name not in by_name.index or pd.isna(by_name.loc[name, "bird"]):
+            offset[i] = hip_point_m if name == "HPT" else np.nan
+            continue
+        index[i] = birds.index(int(by_name.loc[name, "bird"]))
+        offset[i] = by_name.loc[name, ["x_m", "y_m", "z_m"]].to_numpy(np.float64)
+    return index, offset
+
+
+def landmark_paths(
+    poses: TrialPoses, bird_index: NDArray[np.int64], offset_m: FloatArray
+) -> FloatArray:
+    """Landmark positions in ``L`` [m], (T, 11, 3)."""
+    n = len(poses.time_s)
+    out = np.empty((n, len(LANDMARKS), 3))
+    for i in range(len(LANDMARKS)):
+        b = int(bird_index[i])
+        if b < 0:
+            out[:, i] = offset_m[i]
+        else:
+            out[:, i] = poses.pos_m[:, b] + poses.rot[:, b] @ offset_m[i]
+    return out
+
+
+def movement_window(
+    time_s: FloatArray, fingertip_m: FloatArray, fraction: float
+) -> tuple[float, float]:
+    """Onset and offset [s] where fingertip speed crosses ``fraction`` of its peak.
+
+    Raises:
+        TrialError: the fingertip does not move (peak speed under 5 cm/s).
+    """
+    speed = np.linalg.norm(np.gradient(fingertip_m, time_s, axis=0), axis=1)
+    peak = int(np.argmax(speed))
+    if speed[peak] < 0.05:
+        raise TrialError(f"the fingertip never moves faster than {speed[peak] * 100:.1f} cm/s: "
+                         "no reach to detect")  # fmt: skip
+    slow = speed < fraction * speed[peak]
+    before = np.flatnonzero(slow[:peak])
+    after = np.flatnonzero(slow[peak:])
+    onset = int(before[-1]) if before.size else 0
+    offset = peak + int(after[0]) if after.size else len(time_s) - 1
+    return float(time_s[onset]), float(time_s[offset])
+
+
+def measured_anthropometry(stature_m: float, paths_m: list[FloatArray]) -> Anthropometry:
+    """A subject's anthropometry with lengths from the median landmark distances [m].
+
+    Args:
+        stature_m: standing height [m] (the template for what is not measured).
+        paths_m: landmark paths (T_i, 11, 3) of the subject's trials.
+
+    Raises:
+        TrialError: the forearm length is implausible (most often a wrong length unit).
+    """
+    template = from_stature(stature_m)
+    stacked = np.concatenate(paths_m, axis=0)
+    overrides: dict[str, object] = {}
+    for name, (a, b) in LENGTH_PAIRS.items():
+        d = np.linalg.norm(stacked[:, LANDMARKS.index(a)] - stacked[:, LANDMARKS.index(b)], axis=1)
+        length = float(np.median(d))
+        current = getattr(template, name)
+        if np.ndim(current):
+            vec = np.asarray(current)
+            overrides[name] = tuple(vec * (length / np.linalg.norm(vec)))
+        else:
+            overrides[name] = length
+    forearm = float(overrides["forearm_m"])  # type: ignore[arg-type]
+    if not FOREARM_RANGE_M[0] <= forearm <= FOREARM_RANGE_M[1]:
+        raise TrialError(f"the elbow-to-wrist distance is {forearm:.3f} m, outside the human "
+                         f"{FOREARM_RANGE_M[0]}-{FOREARM_RANGE_M[1]} m: are the raw positions in "
+                         "another length unit than dataset.toml says?")  # fmt: skip
+    return from_stature(stature_m, **overrides)

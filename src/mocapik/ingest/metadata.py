@@ -1,0 +1,421 @@
+"""Read and validate a dataset directory's metadata (CONTRACT.md): dataset.toml and the tables.
+
+Every problem is collected in one pass. Problems that make the dataset unusable (no or broken
+dataset.toml, an unknown unit, a missing or malformed table) are fatal; problems of one trial or
+one subject set those trials aside. Positions are converted to [m] here; nothing else is.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from mocapik.ingest.problems import IngestError, Problem
+from mocapik.joints import LANDMARKS
+
+FloatArray = NDArray[np.float64]
+
+METRES_PER_UNIT = {"in": 0.0254, "cm": 0.01, "m": 1.0}
+RADIANS_PER_UNIT = {"deg": float(np.pi / 180.0), "rad": 1.0}
+SEGMENTS = ("torso", "head", "upper_arm", "forearm", "hand")
+# The joint frame each tracked segment moves with (joint indices of mocapik.joints).
+SEGMENT_JOINT = {"torso": 2, "head": 13, "upper_arm": 7, "forearm": 8, "hand": 8}
+# The segment each landmark belongs to; a landmark on a joint centre may sit on either side.
+LANDMARK_SEGMENTS: dict[str, tuple[str, ...]] = {
+    "HPT": (),
+    "T1": ("torso",),
+    "SC": ("torso",),
+    "GH": ("upper_arm", "torso"),
+    "EJC": ("upper_arm", "forearm"),
+    "WJC": ("forearm", "hand"),
+    "FT": ("hand", "forearm"),
+    "HNJ": ("head",),
+    "EYE": ("head",),
+    "TRL": ("head",),
+    "TRR": ("head",),
+}
+SUBJECT_COLUMNS = ("subject_id", "sex", "age_years", "stature_cm")
+LANDMARK_COLUMNS = ("subject_id", "landmark", "bird", "x", "y", "z")
+TRIAL_COLUMNS = (
+    "subject_id", "trial_id", "file", "target_azimuth_deg", "target_height",
+    "target_distance_cm", "target_x", "target_y", "target_z", "repetition",
+)  # fmt: skip
+HEIGHTS = ("eye", "low")
+
+
+@dataclass(frozen=True, eq=False)
+class DatasetSpec:
+    """What dataset.toml says, in SI units.
+
+    Attributes:
+        root: the dataset directory.
+        name: the dataset's name.
+        metres_per_unit: factor from the raw length unit to [m].
+        radians_per_unit: factor from the raw angle unit to [rad].
+        length_unit, angle_unit: the units' names as written.
+        sampling_hz: nominal tracker rate [Hz].
+        rot_tx_to_L: transmitter rotation, (3, 3); ``p_L = R p_tx + t``.
+        pos_tx_in_L_m: transmitter origin ``t`` in ``L`` [m], (3,).
+        birds: bird number -> segment name.
+        hip_point_m: HPT in ``L`` [m], (3,).
+    """
+
+    root: Path
+    name: str
+    metres_per_unit: float
+    radians_per_unit: float
+    length_unit: str
+    angle_unit: str
+    sampling_hz: float
+    rot_tx_to_L: FloatArray
+    pos_tx_in_L_m: FloatArray
+    birds: dict[int, str]
+    hip_point_m: FloatArray
+
+
+@dataclass(frozen=True, eq=False)
+class Dataset:
+    """A validated dataset's metadata; positions in [m] in ``L`` (targets) or bird frames.
+
+    Attributes:
+        spec: dataset.toml.
+        subjects: subjects.csv (``stature_m`` added).
+        landmarks: landmarks.csv with ``x_m, y_m, z_m`` (bird frame) and ``bird`` as Int64.
+        trials: trials.csv with ``target_x_m, target_y_m, target_z_m`` and ``onset_s,
+            offset_s`` (NaN when not given), only the usable trials.
+        problems: every non-fatal problem found (their trials are not in ``trials``).
+    """
+
+    spec: DatasetSpec
+    subjects: pd.DataFrame
+    landmarks: pd.DataFrame
+    trials: pd.DataFrame
+    problems: list[Problem] = field(default_factory=list)
+
+
+def _need(table: dict[str, Any], key: str, kind: type | tuple[type, ...], where: str,
+          fatal: list[Problem]) -> Any:  # fmt: skip
+    if key not in table:
+        fatal.append(Problem("dataset.toml", f"missing key {where}{key}", fatal=True))
+        return None
+    value = table[key]
+    if not isinstance(value, kind):
+        fatal.append(Problem("dataset.toml", f"{where}{key} has the wrong type "
+                             f"({type(value).__name__}: {value!r})", fatal=True))  # fmt: skip
+        return None
+    return value
+
+
+def read_spec(root: Path) -> DatasetSpec:
+    """Parse and check ``root/dataset.toml``.
+
+    Raises:
+        IngestError: the folder or the file is missing, not TOML, or has bad values.
+    """
+    root = Path(root)
+    path = root / "dataset.toml"
+    if not root.is_dir():
+        raise IngestError([Problem(str(root), "no such dataset directory", fatal=True)])
+    if not path.is_file():
+        raise IngestError([Problem("dataset.toml", f"missing in {root}: every dataset needs one "
+                                   "(CONTRACT.md)", fatal=True)])  # fmt: skip
+    try:
+        doc = tomllib.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise IngestError([Problem("dataset.toml", f"not UTF-8 text ({exc.reason} at byte "
+                                   f"{exc.start})", fatal=True)]) from None  # fmt: skip
+    except tomllib.TOMLDecodeError as exc:
+        raise IngestError([Problem("dataset.toml", f"not valid TOML: {exc}", fatal=True)]) from None
+    fatal: list[Problem] = []
+    name = _need(doc, "name", str, "", fatal)
+    version = _need(doc, "format_version", int, "", fatal)
+    if version is not None and version != 1:
+        fatal.append(Problem("dataset.toml", f"format_version {version} is not supported "
+                             "(expected 1)", fatal=True))  # fmt: skip
+    units = _need(doc, "units", dict, "", fatal) or {}
+    length = _need(units, "length", str, "[units].", fatal) if units else None
+    angle = _need(units, "angle", str, "[units].", fatal) if units else None
+    if length is not None and length not in METRES_PER_UNIT:
+        fatal.append(Problem("dataset.toml", f"unknown length unit {length!r} in [units]; "
+                             "expected one of in, cm, m", fatal=True))  # fmt: skip
+    if angle is not None and angle not in RADIANS_PER_UNIT:
+        fatal.append(Problem("dataset.toml", f"unknown angle unit {angle!r} in [units]; "
+                             "expected deg or rad", fatal=True))  # fmt: skip
+    tracker = _need(doc, "tracker", dict, "", fatal) or {}
+    rate = _need(tracker, "sampling_hz", (int, float), "[tracker].", fatal) if tracker else None
+    if rate is not None and not (np.isfinite(rate) and 1.0 <= rate <= 10000.0):
+        fatal.append(Problem("dataset.toml", f"[tracker].sampling_hz must be within 1..10000 Hz, "
+                             f"got {rate}", fatal=True))  # fmt: skip
+    euler = tracker.get("euler", "zyx")
+    if euler != "zyx":
+        fatal.append(Problem("dataset.toml", f"[tracker].euler {euler!r} is not supported "
+                             "(expected \"zyx\")", fatal=True))  # fmt: skip
+    tx = _need(doc, "transmitter", dict, "", fatal) or {}
+    rot = _matrix(tx.get("rotation"), (3, 3), "[transmitter].rotation", fatal)
+    if rot is not None and not np.allclose(rot @ rot.T, np.eye(3), atol=1e-6):
+        fatal.append(Problem("dataset.toml", "[transmitter].rotation is not a rotation matrix "
+                             "(R R^T != I)", fatal=True))  # fmt: skip
+    trans = _matrix(tx.get("translation"), (3,), "[transmitter].translation", fatal)
+    birds_table = _need(doc, "birds", dict, "", fatal) or {}
+    birds: dict[int, str] = {}
+    for key, segment in birds_table.items():
+        if not str(key).isdigit():
+            fatal.append(Problem("dataset.toml", f"[birds] key {key!r} is not a bird number",
+                                 fatal=True))  # fmt: skip
+        elif segment not in SEGMENTS:
+            fatal.append(Problem("dataset.toml", f"[birds].{key} = {segment!r} is not a segment; "
+                                 f"expected one of {', '.join(SEGMENTS)}", fatal=True))  # fmt: skip
+        else:
+            birds[int(key)] = str(segment)
+    seat = doc.get("seat", {})
+    hip = _matrix(seat.get("hip_point", [0.0, 0.0, 0.0]), (3,), "[seat].hip_point", fatal)
+    if fatal:
+        raise IngestError(fatal)
+    m = METRES_PER_UNIT[str(length)]
+    assert rot is not None and trans is not None and hip is not None
+    return DatasetSpec(
+        root=root, name=str(name), metres_per_unit=m,
+        radians_per_unit=RADIANS_PER_UNIT[str(angle)], length_unit=str(length),
+        angle_unit=str(angle), sampling_hz=float(rate), rot_tx_to_L=rot,
+        pos_tx_in_L_m=trans * m, birds=birds, hip_point_m=hip * m,
+    )  # fmt: skip
+
+
+def _matrix(value: Any, shape: tuple[int, ...], where: str, fatal: list[Problem]) -> Any:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        arr = np.empty(0)
+    if arr.shape != shape or not np.all(np.isfinite(arr)):
+        fatal.append(Problem("dataset.toml", f"{where} must be {len(shape)}-D numbers of shape "
+                             f"{shape}, got {value!r}", fatal=True))  # fmt: skip
+        return None
+    return arr
+
+
+def _read_table(root: Path, name: str, required: tuple[str, ...],
+                fatal: list[Problem]) -> pd.DataFrame | None:  # fmt: skip
+    path = root / name
+    if not path.is_file():
+        fatal.append(Problem(name, "missing: every dataset needs it (CONTRACT.md)", fatal=True))
+        return None
+    try:
+        frame = pd.read_csv(path, dtype=str, keep_default_na=False, encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        fatal.append(Problem(name, f"not UTF-8 text ({exc.reason} at byte {exc.start})",
+                             fatal=True))  # fmt: skip
+        return None
+    except (pd.errors.EmptyDataError, pd.errors.ParserError) as exc:
+        fatal.append(Problem(name, f"not a CSV table: {str(exc).strip()}", fatal=True))
+        return None
+    missing = [c for c in required if c not in frame.columns]
+    if missing:
+        fatal.append(Problem(name, f"missing column(s) {', '.join(missing)}; expected at least "
+                             f"{', '.join(required)}", row=1, fatal=True))  # fmt: skip
+        return None
+    return frame
+
+
+def _numbers(frame: pd.DataFrame, name: str, columns: tuple[str, ...],
+             bad: list[Problem], *, optional: bool = False) -> NDArray[np.bool_]:  # fmt: skip
+    """Convert ``columns`` in place to float; rows with text or non-finite values come back True."""
+    wrong = np.zeros(len(frame), dtype=bool)
+    for col in columns:
+        text = frame[col].astype(str).str.strip()
+        values = pd.to_numeric(text, errors="coerce").to_numpy(dtype=np.float64)
+        empty = text.eq("").to_numpy()
+        not_ok = ~np.isfinite(values) & ~(optional & empty)
+        for i in np.flatnonzero(not_ok):
+            sid = str(frame["subject_id"].iloc[i]) if "subject_id" in frame else ""
+            tid = str(frame["trial_id"].iloc[i]) if "trial_id" in frame else ""
+            bad.append(Problem(name, f"expected a finite number, got {text.iloc[i]!r}",
+                               row=int(i) + 2, column=col, subject_id=sid, trial_id=tid))
+        frame[col] = values
+        wrong |= not_ok
+    return wrong
+
+
+def read_dataset(root: Path) -> Dataset:
+    """Read and validate every metadata file of the dataset at ``root``.
+
+    Raises:
+        IngestError: a fatal problem (listed in full).
+    """
+    spec = read_spec(root)
+    root = spec.root
+    fatal: list[Problem] = []
+    subjects = _read_table(root, "subjects.csv", SUBJECT_COLUMNS, fatal)
+    landmarks = _read_table(root, "landmarks.csv", LANDMARK_COLUMNS, fatal)
+    trials = _read_table(root, "trials.csv", TRIAL_COLUMNS, fatal)
+    if fatal:
+        raise IngestError(fatal)
+    assert subjects is not None and landmarks is not None and trials is not None
+    problems: list[Problem] = []
+    bad_subjects = _check_subjects(subjects, problems, fatal)
+    bad_subjects |= _check_landmarks(spec, subjects, landmarks, problems)
+    listed = [str(f) for f in trials["file"]]
+    trials = _check_trials(spec, subjects, trials, bad_subjects, problems, fatal)
+    if fatal:
+        raise IngestError(fatal)
+    _unlisted_raw_files(root, listed, problems)
+    return Dataset(spec, subjects, landmarks, trials, problems)
+
+
+def _check_subjects(subjects: pd.DataFrame, problems: list[Problem],
+                    fatal: list[Problem]) -> set[str]:  # fmt: skip
+    dup = subjects["subject_id"][subjects["subject_id"].duplicated()]
+    for i, sid in dup.items():
+        fatal.append(Problem("subjects.csv", f"subject_id {sid!r} appears more than once",
+                             row=int(str(i)) + 2, column="subject_id", fatal=True))  # fmt: skip
+    if subjects.empty:
+        fatal.append(Problem("subjects.csv", "no subjects", fatal=True))
+    wrong = _numbers(subjects, "subjects.csv", ("stature_cm",), problems)
+    bad = set(subjects["subject_id"][wrong])
+    stature = subjects["stature_cm"].to_numpy()
+    for i in np.flatnonzero(~wrong & ((stature < 100.0) | (stature > 250.0))):
+        sid = str(subjects["subject_id"].iloc[i])
+        problems.append(Problem("subjects.csv", f"stature_cm {stature[i]} is outside 100..250 cm",
+                                row=int(i) + 2, column="stature_cm", subject_id=sid))  # fmt: skip
+        bad.add(sid)
+    subjects["stature_m"] = stature / 100.0
+    return bad
+
+
+def _check_landmarks(spec: DatasetSpec, subjects: pd.DataFrame, landmarks: pd.DataFrame,
+                     problems: list[Problem]) -> set[str]:  # fmt: skip
+    bad: set[str] = set()
+    wrong = _numbers(landmarks, "landmarks.csv", ("x", "y", "z"), problems)
+    bad |= set(landmarks["subject_id"][wrong])
+    bird_text = landmarks["bird"].astype(str).str.strip()
+    bird = pd.to_numeric(bird_text, errors="coerce")
+    for i in np.flatnonzero(bird.isna().to_numpy() & bird_text.ne("").to_numpy()):
+        sid = str(landmarks["subject_id"].iloc[i])
+        problems.append(Problem("landmarks.csv", f"bird must be a bird number or empty, got "
+                                f"{bird_text.iloc[i]!r}", row=int(i) + 2, column="bird",
+                                subject_id=sid))  # fmt: skip
+        bad.add(sid)
+    landmarks["bird"] = bird.astype("Int64")
+    m = spec.metres_per_unit
+    for axis in "xyz":
+        landmarks[f"{axis}_m"] = landmarks[axis] * m
+    for i, row in enumerate(landmarks.itertuples(index=False)):
+        sid, name, b = str(row.subject_id), str(row.landmark), row.bird
+        if name not in LANDMARK_SEGMENTS:
+            problems.append(Problem("landmarks.csv", f"unknown landmark {name!r}; expected one of "
+                                    f"{', '.join(LANDMARKS)}", row=i + 2, column="landmark",
+                                    subject_id=sid))  # fmt: skip
+            continue
+        if pd.isna(b):
+            if name != "HPT":
+                problems.append(Problem("landmarks.csv", f"{name} has no bird (only HPT may be "
+                                        "given by the seat)", row=i + 2, column="bird",
+                                        subject_id=sid))  # fmt: skip
+                bad.add(sid)
+            continue
+        if int(b) not in spec.birds:
+            problems.append(Problem("landmarks.csv", f"bird {int(b)} is not in dataset.toml "
+                                    f"[birds] ({', '.join(map(str, spec.birds))})", row=i + 2,
+                                    column="bird", subject_id=sid))  # fmt: skip
+            bad.add(sid)
+        elif spec.birds[int(b)] not in LANDMARK_SEGMENTS[name]:
+            problems.append(Problem("landmarks.csv", f"{name} is digitised on bird {int(b)} "
+                                    f"({spec.birds[int(b)]}); expected a bird on "
+                                    f"{' or '.join(LANDMARK_SEGMENTS[name])}", row=i + 2,
+                                    column="bird", subject_id=sid))  # fmt: skip
+            bad.add(sid)
+        elif np.isfinite(row.x_m) and np.linalg.norm([row.x_m, row.y_m, row.z_m]) > 0.6:
+            problems.append(Problem("landmarks.csv", f"{name} lies {np.linalg.norm([row.x_m, row.y_m, row.z_m]):.2f} m "  # noqa: E501
+                                    f"from its bird: more than a segment's length (0.6 m); is "
+                                    f"[units].length = {spec.length_unit!r} right?", row=i + 2,
+                                    subject_id=sid))  # fmt: skip
+            bad.add(sid)
+    for sid in subjects["subject_id"]:
+        mine = landmarks[landmarks["subject_id"] == sid]
+        dups = mine["landmark"][mine["landmark"].duplicated()]
+        for name in dups:
+            problems.append(Problem("landmarks.csv", f"landmark {name} given twice",
+                                    subject_id=str(sid)))  # fmt: skip
+            bad.add(str(sid))
+        missing = [n for n in LANDMARKS if n != "HPT" and n not in set(mine["landmark"])]
+        if missing:
+            problems.append(Problem("landmarks.csv", f"subject {sid} has no {', '.join(missing)}; "
+                                    "its trials are set aside", subject_id=str(sid)))  # fmt: skip
+            bad.add(str(sid))
+    return bad
+
+
+def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFrame,
+                  bad_subjects: set[str], problems: list[Problem],
+                  fatal: list[Problem]) -> pd.DataFrame:  # fmt: skip
+    trials = trials.copy()
+    trials["_line"] = np.arange(len(trials)) + 2
+    numeric = ("target_azimuth_deg", "target_distance_cm", "target_x", "target_y", "target_z",
+               "repetition")  # fmt: skip
+    wrong = _numbers(trials, "trials.csv", numeric, problems)
+    for col in ("onset_s", "offset_s"):
+        if col in trials:
+            wrong |= _numbers(trials, "trials.csv", (col,), problems, optional=True)
+        else:
+            trials[col] = np.nan
+    key = trials["subject_id"] + "/" + trials["trial_id"]
+    for i in np.flatnonzero(key.duplicated().to_numpy()):
+        fatal.append(Problem("trials.csv", f"trial {key.iloc[i]} appears more than once",
+                             row=int(i) + 2, column="trial_id", fatal=True))  # fmt: skip
+    known = set(subjects["subject_id"])
+    keep = ~wrong
+    for i, row in enumerate(trials.itertuples(index=False)):
+        sid, tid, line = str(row.subject_id), str(row.trial_id), i + 2
+
+        def reject(message: str, column: str | None = None) -> None:
+            problems.append(Problem("trials.csv", message, row=line, column=column,  # noqa: B023
+                                    subject_id=sid, trial_id=tid))  # noqa: B023  # fmt: skip
+            keep[i] = False  # noqa: B023
+
+        if sid not in known:
+            reject(f"subject {sid!r} is not in subjects.csv", "subject_id")
+        elif sid in bad_subjects:
+            keep[i] = False
+            problems.append(Problem(str(row.file), f"set aside: subject {sid} has bad "
+                                    "metadata (see its other rows)", subject_id=sid,
+                                    trial_id=tid))  # fmt: skip
+        if str(row.target_height) not in HEIGHTS:
+            reject(f"target_height must be eye or low, got {row.target_height!r}",
+                   "target_height")  # fmt: skip
+        file = str(row.file)
+        resolved = (spec.root / file).resolve()
+        if not resolved.is_relative_to(spec.root.resolve()):
+            reject(f"file {file!r} points outside the dataset directory", "file")
+        elif not resolved.is_file():
+            reject(f"raw file {file} is listed but does not exist", "file")
+    trials = trials[keep].copy()
+    m = spec.metres_per_unit
+    for axis in "xyz":
+        trials[f"target_{axis}_m"] = trials[f"target_{axis}"] * m
+    far = np.linalg.norm(trials[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(), axis=1)
+    for i in np.flatnonzero(far > 3.0):
+        r = trials.iloc[i]
+        problems.append(Problem("trials.csv", f"target {far[i]:.1f} m from the hip point is not "
+                                f"a seated reach; is [units].length = {spec.length_unit!r} "
+                                "right?", row=int(r["_line"]), column="target_x",
+                                subject_id=str(r["subject_id"]), trial_id=str(r["trial_id"])))
+    trials = trials[far <= 3.0]
+    trials["repetition"] = trials["repetition"].astype(np.int64)
+    return trials.reset_index(drop=True)
+
+
+def _unlisted_raw_files(root: Path, files: list[str], problems: list[Problem]) -> None:
+    listed = {str((root / f).resolve()) for f in files}
+    raw = root / "raw"
+    if not raw.is_dir():
+        return
+    for path in sorted(raw.rglob("*.csv")):
+        if str(path.resolve()) not in listed:
+            rel = path.relative_to(root).as_posix()
+            problems.append(Problem(rel, "raw file not listed in trials.csv: ignored",
+                                    subject_id=path.parent.name, trial_id=path.stem))

@@ -1,0 +1,66 @@
+"""Problems found in a dataset: where (file, row, column), what was expected, and how bad.
+
+A fatal problem stops the run before any work (:class:`IngestError` lists every one found);
+any other sets one trial (or one subject's trials) aside into quarantine, and the run goes on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pandas as pd
+
+from mocapik.errors import MocapikError
+
+QUARANTINE_COLUMNS = ("subject_id", "trial_id", "file", "stage", "reason")
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One thing wrong with the input.
+
+    Attributes:
+        file: path relative to the dataset directory.
+        message: what is wrong and what was expected.
+        row: 1-based line number in the file (the header is line 1), or None.
+        column: the column's name, or None.
+        subject_id, trial_id: what it concerns ("" for the whole dataset / subject).
+        fatal: True if the run cannot go on.
+        stage: the pipeline stage that found it.
+    """
+
+    file: str
+    message: str
+    row: int | None = None
+    column: str | None = None
+    subject_id: str = ""
+    trial_id: str = ""
+    fatal: bool = False
+    stage: str = "ingest"
+
+    def __str__(self) -> str:
+        where = self.file
+        if self.row is not None:
+            where += f", line {self.row}"
+        if self.column is not None:
+            where += f", column {self.column!r}"
+        return f"{where}: {self.message}"
+
+
+class IngestError(MocapikError):
+    """The dataset cannot be read at all; ``problems`` lists every fatal problem found."""
+
+    def __init__(self, problems: list[Problem]) -> None:
+        self.problems = problems
+        lines = [str(p) for p in problems]
+        head = f"the dataset cannot be used ({len(lines)} problem{'s' * (len(lines) != 1)})"
+        super().__init__(head + ":\n  " + "\n  ".join(lines))
+
+
+def quarantine_frame(problems: list[Problem]) -> pd.DataFrame:
+    """The quarantine table (CONTRACT.md columns), one row per trial or file set aside."""
+    rows = [
+        (p.subject_id, p.trial_id, p.file, p.stage, str(p)) for p in problems if not p.fatal
+    ]
+    frame = pd.DataFrame(rows, columns=list(QUARANTINE_COLUMNS))
+    return frame.sort_values(["subject_id", "trial_id", "file", "stage"], kind="stable")

@@ -1,0 +1,228 @@
+"""One trial's Flock-of-Birds records: parse, repair, and resample onto one time base.
+
+Pure functions on arrays after :func:`read_records`. Steps, per bird: rows with a blank or
+non-finite field are dropped (a dropout); rows are sorted by time and duplicated time stamps
+dropped; hemisphere flips (the position's sign flips) are undone; poses go to ``L``; gaps up to
+``max_gap_s`` are filled by a cubic spline and longer ones set the trial aside; positions and
+quaternions (sign-continuous, so angle wrapping at +-180 degrees does not matter) are resampled
+onto one uniform time base and low-pass filtered with a zero-lag Butterworth filter.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+from scipy.interpolate import CubicSpline
+from scipy.signal import butter, sosfiltfilt
+from scipy.spatial.transform import Rotation
+
+from mocapik.errors import MocapikError
+from mocapik.ingest.metadata import DatasetSpec
+
+FloatArray = NDArray[np.float64]
+
+RAW_COLUMNS = ("time_s", "bird", "x", "y", "z", "azimuth", "elevation", "roll")
+MAX_RAW_BYTES = 64 * 1024 * 1024  # a 5-bird, 100 Hz trial of 10 minutes is about 20 MB
+FLIP_MIN_JUMP_M = 0.2  # a jump this large between two samples is no human movement
+
+
+class TrialError(MocapikError):
+    """This trial cannot be used; the message says why (it goes to quarantine)."""
+
+
+@dataclass(frozen=True)
+class CleaningParams:
+    """How raw records are repaired (the ``[ingest]`` table of the pipeline config).
+
+    Attributes:
+        max_gap_s: longest gap of one bird that is filled by a spline [s].
+        cutoff_hz: Butterworth low-pass cut-off [Hz] (0 turns filtering off).
+        filter_order: order of the Butterworth filter (doubled by the forward-backward pass).
+        min_samples: fewest samples a trial may have (the filter needs a few periods).
+        onset_fraction: movement onset and offset where fingertip speed crosses this fraction
+            of its peak (used when trials.csv has no onset_s, offset_s).
+    """
+
+    max_gap_s: float = 0.05
+    cutoff_hz: float = 6.0
+    filter_order: int = 2
+    min_samples: int = 30
+    onset_fraction: float = 0.05
+
+
+@dataclass(frozen=True, eq=False)
+class TrialPoses:
+    """Bird poses of one trial on a uniform time base, in ``L``.
+
+    Attributes:
+        time_s: (T,) sample times [s].
+        birds: bird numbers, order of the second axis below.
+        pos_m: (T, B, 3) bird origins in ``L`` [m].
+        rot: (T, B, 3, 3) bird-to-``L`` rotations.
+        notes: repairs made (dropped rows, flips undone, gaps filled).
+    """
+
+    time_s: FloatArray
+    birds: tuple[int, ...]
+    pos_m: FloatArray
+    rot: FloatArray
+    notes: list[str] = field(default_factory=list)
+
+
+def read_records(path: Path, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
+    """Rows ``(time_s, bird, x, y, z [m], azimuth, elevation, roll [rad])`` of one raw file.
+
+    The file is opened read-only. Rows with a blank, non-numeric or non-finite field become NaN
+    in that field (dropped later, counted in the notes).
+
+    Raises:
+        TrialError: unreadable, empty, too large, not UTF-8, or the wrong columns.
+    """
+    size = path.stat().st_size
+    if size > MAX_RAW_BYTES:
+        raise TrialError(f"{size / 2**20:.0f} MiB is larger than the {MAX_RAW_BYTES // 2**20} MiB "
+                         "a trial file may have; split the recording into trials")  # fmt: skip
+    data = path.read_bytes()
+    if not data.strip():
+        raise TrialError("the file is empty")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise TrialError(f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    header = text.split("\n", 1)[0].strip().split(",")
+    if tuple(h.strip() for h in header) != RAW_COLUMNS:
+        missing = [c for c in RAW_COLUMNS if c not in header]
+        extra = [c for c in header if c not in RAW_COLUMNS]
+        detail = []
+        if missing:
+            detail.append(f"missing {', '.join(missing)}")
+        if extra:
+            detail.append(f"unexpected {', '.join(repr(c) for c in extra)}")
+        raise TrialError(f"line 1: the header must be {','.join(RAW_COLUMNS)} "
+                         f"({'; '.join(detail) or 'in that order'})")  # fmt: skip
+    notes: list[str] = []
+    try:
+        frame = pd.read_csv(path, dtype=str, keep_default_na=False, on_bad_lines="error")
+    except pd.errors.ParserError as exc:
+        raise TrialError(f"not a CSV table of {len(RAW_COLUMNS)} columns: {exc}") from None
+    if frame.empty:
+        raise TrialError("no records after the header")
+    rows = np.empty((len(frame), len(RAW_COLUMNS)))
+    for c, col in enumerate(RAW_COLUMNS):
+        values = pd.to_numeric(frame[col].str.strip(), errors="coerce").to_numpy(np.float64)
+        text_col = frame[col].str.strip()
+        wrong = np.isnan(values) & text_col.ne("").to_numpy()
+        if wrong.any():
+            first = int(np.flatnonzero(wrong)[0])
+            notes.append(f"{int(wrong.sum())} row(s) with text in {col} (first: line "
+                         f"{first + 2}, {text_col.iloc[first]!r}) dropped")  # fmt: skip
+        rows[:, c] = values
+    if not text.endswith("\n"):
+        last = rows[-1]
+        if np.isnan(last).any():
+            notes.append(f"line {len(rows) + 1} is truncated (no end of line): dropped")
+    rows[:, 2:5] *= spec.metres_per_unit
+    rows[:, 5:8] *= spec.radians_per_unit
+    return rows, notes
+
+
+def _flip_signs(pos_tx: FloatArray) -> tuple[FloatArray, int]:
+    """+1/-1 per sample undoing hemisphere flips, and how many flips were found."""
+    if len(pos_tx) < 2:
+        return np.ones(len(pos_tx)), 0
+    direct = np.linalg.norm(np.diff(pos_tx, axis=0), axis=1)
+    mirrored = np.linalg.norm(pos_tx[1:] + pos_tx[:-1], axis=1)
+    flip = (direct > FLIP_MIN_JUMP_M) & (mirrored < 0.5 * direct)
+    sign = np.concatenate([[1.0], np.cumprod(np.where(flip, -1.0, 1.0))])
+    if np.sum(sign < 0) > len(sign) / 2:
+        sign = -sign
+    return sign, int(flip.sum())
+
+
+def clean_records(
+    rows: FloatArray, spec: DatasetSpec, params: CleaningParams, notes: list[str] | None = None
+) -> TrialPoses:
+    """Repair and resample one trial's rows (from :func:`read_records`).
+
+    Raises:
+        TrialError: a bird is missing or constant, a gap is too long, or the trial too short.
+    """
+    notes = list(notes or [])
+    finite = np.all(np.isfinite(rows), axis=1)
+    if (~finite).sum():
+        notes.append(f"{int((~finite).sum())} row(s) with a blank or non-finite field dropped")
+    rows = rows[finite]
+    birds = tuple(sorted(spec.birds))
+    unknown = sorted(set(np.unique(rows[:, 1]).astype(int)) - set(birds))
+    if unknown:
+        raise TrialError(f"bird number(s) {', '.join(map(str, unknown))} in column bird are not in "
+                         f"dataset.toml [birds] ({', '.join(map(str, birds))})")  # fmt: skip
+    per_bird = []
+    for b in birds:
+        mine = rows[rows[:, 1] == b]
+        if len(mine) < 2:
+            raise TrialError(f"bird {b} ({spec.birds[b]}) has no records in this trial")
+        order = np.argsort(mine[:, 0], kind="stable")
+        if np.any(order != np.arange(len(order))):
+            notes.append(f"bird {b}: rows out of time order, sorted")
+        mine = mine[order]
+        dup = np.concatenate([[False], np.diff(mine[:, 0]) <= 0.0])
+        if dup.any():
+            notes.append(f"bird {b}: {int(dup.sum())} duplicated time stamp(s) dropped")
+        mine = mine[~dup]
+        if np.ptp(mine[:, 2:5], axis=0).max() == 0.0:
+            raise TrialError(f"bird {b} ({spec.birds[b]}): position is constant over the trial "
+                             "(a dead sensor)")  # fmt: skip
+        sign, n_flips = _flip_signs(mine[:, 2:5])
+        if n_flips:
+            notes.append(f"bird {b}: {n_flips} hemisphere flip(s) undone")
+        mine[:, 2:5] *= sign[:, None]
+        per_bird.append(mine)
+    period = 1.0 / spec.sampling_hz
+    t0 = max(m[0, 0] for m in per_bird)
+    t1 = min(m[-1, 0] for m in per_bird)
+    n = int(np.floor((t1 - t0) / period + 1e-9)) + 1
+    if n < params.min_samples:
+        raise TrialError(f"{max(n, 0)} samples common to all birds; the filter needs at least "
+                         f"{params.min_samples}")  # fmt: skip
+    time_s = t0 + period * np.arange(n)
+    pos = np.empty((n, len(birds), 3))
+    quat = np.empty((n, len(birds), 4))
+    for k, (b, mine) in enumerate(zip(birds, per_bird, strict=True)):
+        t = mine[:, 0]
+        gaps = np.diff(t)
+        longest = int(np.argmax(gaps))
+        if gaps[longest] > params.max_gap_s + 1.5 * period:
+            raise TrialError(f"bird {b} ({spec.birds[b]}) has no records for "
+                             f"{gaps[longest]:.3f} s from t = {t[longest]:.3f} s, longer than the "
+                             f"{params.max_gap_s:.3f} s a spline may fill")  # fmt: skip
+        n_filled = int(np.sum(gaps > 1.5 * period))
+        if n_filled:
+            notes.append(f"bird {b}: {n_filled} gap(s) filled by a spline")
+        p_l = mine[:, 2:5] @ spec.rot_tx_to_L.T + spec.pos_tx_in_L_m
+        r_tx = Rotation.from_euler("ZYX", mine[:, 5:8]).as_matrix()
+        q = Rotation.from_matrix(np.einsum("ij,njk->nik", spec.rot_tx_to_L, r_tx)).as_quat()
+        q = _continuous(q)
+        pos[:, k] = CubicSpline(t, p_l, axis=0)(time_s)
+        quat[:, k] = CubicSpline(t, q, axis=0)(time_s)
+    if params.cutoff_hz > 0.0:
+        nyquist = 0.5 * spec.sampling_hz
+        if params.cutoff_hz >= nyquist:
+            raise TrialError(f"cut-off {params.cutoff_hz} Hz is not below the Nyquist frequency "
+                             f"{nyquist} Hz")  # fmt: skip
+        sos = butter(params.filter_order, params.cutoff_hz / nyquist, output="sos")
+        pos = sosfiltfilt(sos, pos, axis=0)
+        quat = sosfiltfilt(sos, quat, axis=0)
+    rot = Rotation.from_quat(quat.reshape(-1, 4)).as_matrix().reshape(n, len(birds), 3, 3)
+    return TrialPoses(time_s, birds, np.ascontiguousarray(pos), rot, notes)
+
+
+def _continuous(quat: FloatArray) -> FloatArray:
+    """Quaternions (N, 4) with signs chosen so neighbours are on the same hemisphere."""
+    dots = np.sum(quat[1:] * quat[:-1], axis=1)
+    sign = np.concatenate([[1.0], np.cumprod(np.where(dots < 0.0, -1.0, 1.0))])
+    return quat * sign[:, None]

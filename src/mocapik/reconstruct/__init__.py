@@ -1,0 +1,10 @@
+"""Stage 2, reconstruct: joint angles per sample by least-squares inverse kinematics."""
+
+from mocapik.reconstruct.solve import (
+    Reconstruction,
+    ReconstructParams,
+    joint_angle_frame,
+    reconstruct,
+)
+
+__all__ = ["ReconstructParams", "Reconstruction", "joint_angle_frame", "reconstruct"]

@@ -1,0 +1,223 @@
+"""Least-squares inverse kinematics per sample, compiled: projected Levenberg-Marquardt.
+
+For each trial (in parallel over trials) and each sample (in order, each warm-started from the
+previous sample's solution) it minimises ``sum_m w_m |x_m(q) - y_m|^2`` over the 14 angles,
+where ``x_m(q)`` is marker m (a point fixed to a joint frame) by forward kinematics and ``y_m``
+its measured position in ``L``; markers with a non-finite measurement are skipped. The normal
+equations use only each marker's chain columns (a point's Jacobian column for joint c is
+``a_c x (x - o_c)``); a tiny prior ``sum_j p_j q_j^2`` makes the minimum unique where the
+markers leave a direction free (see :mod:`mocapik.reconstruct.solve`); the step is damped (Levenberg-Marquardt, the damping adapted to the cost),
+and angles are clamped to the joint limits after each step (a projected method).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from mocapik.linkage import JOINT_AXIS, JOINT_AXIS_SIGN, JOINT_PARENT
+
+_PARENT = np.ascontiguousarray(JOINT_PARENT, dtype=np.int64)
+_AXIS = np.ascontiguousarray(JOINT_AXIS, dtype=np.int64)
+_SIGN = np.ascontiguousarray(JOINT_AXIS_SIGN, dtype=np.float64)
+
+
+@nb.njit(cache=True)
+def _fk(q, joff, pos, rot):  # type: ignore[no-untyped-def]
+    """Joint frames into ``pos`` (14, 3) and ``rot`` (14, 3, 3)."""
+    for j in range(14):
+        p = _PARENT[j]
+        ax = _AXIS[j]
+        i1 = (ax + 1) % 3
+        i2 = (ax + 2) % 3
+        c = math.cos(_SIGN[j] * q[j])
+        s = math.sin(_SIGN[j] * q[j])
+        if p < 0:
+            for r in range(3):
+                pos[j, r] = joff[j, r]
+                rot[j, r, 0] = 0.0
+                rot[j, r, 1] = 0.0
+                rot[j, r, 2] = 0.0
+            rot[j, ax, ax] = 1.0
+            rot[j, i1, i1] = c
+            rot[j, i2, i2] = c
+            rot[j, i1, i2] = -s
+            rot[j, i2, i1] = s
+        else:
+            for r in range(3):
+                pos[j, r] = pos[p, r] + (
+                    rot[p, r, 0] * joff[j, 0] + rot[p, r, 1] * joff[j, 1] + rot[p, r, 2] * joff[j, 2]
+                )
+                a1 = rot[p, r, i1]
+                a2 = rot[p, r, i2]
+                rot[j, r, ax] = rot[p, r, ax]
+                rot[j, r, i1] = c * a1 + s * a2
+                rot[j, r, i2] = -s * a1 + c * a2
+
+
+@nb.njit(cache=True)
+def _marker_positions(pos, rot, parent, offset, out):  # type: ignore[no-untyped-def]
+    for m in range(parent.shape[0]):
+        p = parent[m]
+        for r in range(3):
+            if p < 0:
+                out[m, r] = offset[m, r]
+            else:
+                out[m, r] = pos[p, r] + (
+                    rot[p, r, 0] * offset[m, 0] + rot[p, r, 1] * offset[m, 1]
+                    + rot[p, r, 2] * offset[m, 2]
+                )
+
+
+@nb.njit(cache=True)
+def _normal_equations(q, joff, meas, parent, offset, weight, chain, chain_len, prior,  # type: ignore[no-untyped-def]
+                      pos, rot, x, h, g):
+    """Cost, and ``h = J^T W J + P``, ``g = J^T W r + P q`` at ``q`` (buffers filled in place)."""
+    _fk(q, joff, pos, rot)
+    _marker_positions(pos, rot, parent, offset, x)
+    h[:, :] = 0.0
+    cost = 0.0
+    for i in range(14):
+        h[i, i] = prior[i]
+        g[i] = prior[i] * q[i]
+        cost += prior[i] * q[i] * q[i]
+    jc = np.empty((14, 3))
+    for m in range(parent.shape[0]):
+        w = weight[m]
+        if w <= 0.0 or not (np.isfinite(meas[m, 0]) and np.isfinite(meas[m, 1])
+                            and np.isfinite(meas[m, 2])):
+            continue
+        r0 = x[m, 0] - meas[m, 0]
+        r1 = x[m, 1] - meas[m, 1]
+        r2 = x[m, 2] - meas[m, 2]
+        cost += w * (r0 * r0 + r1 * r1 + r2 * r2)
+        n = chain_len[m]
+        for k in range(n):
+            j = chain[m, k]
+            ax = _AXIS[j]
+            a0 = _SIGN[j] * rot[j, 0, ax]
+            a1 = _SIGN[j] * rot[j, 1, ax]
+            a2 = _SIGN[j] * rot[j, 2, ax]
+            l0 = x[m, 0] - pos[j, 0]
+            l1 = x[m, 1] - pos[j, 1]
+            l2 = x[m, 2] - pos[j, 2]
+            jc[k, 0] = a1 * l2 - a2 * l1
+            jc[k, 1] = a2 * l0 - a0 * l2
+            jc[k, 2] = a0 * l1 - a1 * l0
+        for k in range(n):
+            j = chain[m, k]
+            g[j] += w * (jc[k, 0] * r0 + jc[k, 1] * r1 + jc[k, 2] * r2)
+            for kk in range(k + 1):
+                jj = chain[m, kk]
+                v = w * (jc[k, 0] * jc[kk, 0] + jc[k, 1] * jc[kk, 1] + jc[k, 2] * jc[kk, 2])
+                h[j, jj] += v
+                if jj != j:
+                    h[jj, j] += v
+    return cost
+
+
+@nb.njit(cache=True)
+def _solve_sample(q, joff, meas, parent, offset, weight, chain, chain_len, prior, limits,  # type: ignore[no-untyped-def]
+                  max_iter, tol, pos, rot, x, h, g, a, trial_q):
+    """Projected LM from ``q`` (updated in place); returns iterations used."""
+    lam = 1e-6
+    cost = _normal_equations(q, joff, meas, parent, offset, weight, chain, chain_len, prior,
+                             pos, rot, x, h, g)
+    used = 0
+    for it in range(max_iter):
+        used = it + 1
+        for i in range(14):
+            for k in range(14):
+                a[i, k] = h[i, k]
+            a[i, i] += lam * (1.0 + h[i, i])
+        step = np.linalg.solve(a, -g)
+        for i in range(14):
+            v = q[i] + step[i]
+            trial_q[i] = min(max(v, limits[i, 0]), limits[i, 1])
+        new_cost = _normal_equations(trial_q, joff, meas, parent, offset, weight, chain,
+                                     chain_len, prior, pos, rot, x, h, g)
+        if new_cost <= cost:
+            moved = 0.0
+            for i in range(14):
+                moved = max(moved, abs(trial_q[i] - q[i]))
+                q[i] = trial_q[i]
+            cost = new_cost
+            lam = max(lam * 0.3, 1e-9)
+            if moved < tol:
+                break
+        else:
+            lam *= 10.0
+            # h and g now belong to the rejected point: recompute them at q.
+            cost = _normal_equations(q, joff, meas, parent, offset, weight, chain, chain_len,
+                                     prior, pos, rot, x, h, g)
+            if lam > 1e6:
+                break
+    return used
+
+
+@nb.njit(cache=True, parallel=True)
+def solve_trials(meas, trial_start, trial_geometry, q_start, joff, parent, offset, weight,  # type: ignore[no-untyped-def]
+                 chain, chain_len, prior, limits, first_iter, max_iter, tol, q_out, iters_out):
+    """Solve every sample of every trial.
+
+    Args:
+        meas: (N, M, 3) measured marker positions [m] in ``L``, trials concatenated.
+        trial_start: (n + 1,) first sample of each trial in ``meas``.
+        trial_geometry: (n,) index of each trial's subject into ``joff``, ``offset``.
+        q_start: (n, 14) initial guess for each trial's first sample [rad].
+        joff: (S, 14, 3) joint offsets; offset: (S, M, 3) markers in their parent frames.
+        parent: (M,) parent joint of each marker (-1: fixed in ``L``); weight: (M,).
+        chain, chain_len: (M, 14) and (M,): the joints that move each marker.
+        prior: (14,) weight [m^2/rad^2] of a pull of each angle toward 0 (resolves redundancy).
+        limits: (14, 2) [rad]; first_iter, max_iter: iteration caps for the first and the
+            other samples; tol: step size [rad] at which a sample has converged.
+        q_out: (N, 14) solution; iters_out: (N,) iterations used.
+    """
+    n = trial_start.shape[0] - 1
+    for t in nb.prange(n):
+        s = trial_geometry[t]
+        q = q_start[t].copy()
+        pos = np.empty((14, 3))
+        rot = np.empty((14, 3, 3))
+        x = np.empty((parent.shape[0], 3))
+        h = np.empty((14, 14))
+        g = np.empty(14)
+        a = np.empty((14, 14))
+        trial_q = np.empty(14)
+        for i in range(trial_start[t], trial_start[t + 1]):
+            cap = first_iter if i == trial_start[t] else max_iter
+            iters_out[i] = _solve_sample(q, joff[s], meas[i], parent, offset[s], weight, chain,
+                                         chain_len, prior, limits, cap, tol, pos, rot, x, h, g, a,
+                                         trial_q)
+            q_out[i] = q
+
+
+@nb.njit(cache=True, parallel=True)
+def marker_positions(q, sample_geometry, joff, parent, offset, out):  # type: ignore[no-untyped-def]
+    """Model marker positions (N, M, 3) at angles ``q`` (N, 14)."""
+    for i in nb.prange(q.shape[0]):
+        s = sample_geometry[i]
+        pos = np.empty((14, 3))
+        rot = np.empty((14, 3, 3))
+        _fk(q[i], joff[s], pos, rot)
+        _marker_positions(pos, rot, parent, offset[s], out[i])
+
+
+@nb.njit(cache=True, parallel=True)
+def segment_points(q, sample_geometry, joff, joint, points, out):  # type: ignore[no-untyped-def]
+    """Points measured in ``L`` (N, P, 3) expressed in their joint's frame (``joint``: (P,))."""
+    for i in nb.prange(q.shape[0]):
+        s = sample_geometry[i]
+        pos = np.empty((14, 3))
+        rot = np.empty((14, 3, 3))
+        _fk(q[i], joff[s], pos, rot)
+        for k in range(joint.shape[0]):
+            j = joint[k]
+            for c in range(3):
+                out[i, k, c] = (
+                    rot[j, 0, c] * (points[i, k, 0] - pos[j, 0])
+                    + rot[j, 1, c] * (points[i, k, 1] - pos[j, 1])
+                    + rot[j, 2, c] * (points[i, k, 2] - pos[j, 2])
+                )

@@ -1,0 +1,183 @@
+"""Stage 2, reconstruct: joint angles of every sample by least-squares IK on the linkage.
+
+Two passes, both compiled (:mod:`mocapik.reconstruct.kernel`), batched over all trials:
+
+1. landmarks only, on every ``calibration_stride``-th sample: a first posture estimate;
+2. landmarks plus three points on each bird's axes (``axis_length_m`` from its origin): the
+   tracker's orientations enter as positions, so the same solver weighs them against landmark
+   positions (``orientation_weight``; at 0.1 m, one degree of orientation error is 1.7 mm). A
+   bird's mounting on its segment is not digitised, so each axis point's place in its segment's
+   frame is estimated per subject from pass 1 (the mean over that subject's samples).
+
+Pass 2 fixes what landmark positions leave open, chiefly upper-arm axial rotation while the
+elbow is straight. Residuals (RMS and max landmark error [mm]) are kept per sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from mocapik.anthropometry import Anthropometry
+from mocapik.engine.scenarios import seated_start_posture
+from mocapik.ingest import IngestedTrial
+from mocapik.ingest.metadata import SEGMENT_JOINT
+from mocapik.joints import JOINT_NAMES, LANDMARKS, LIMITS_RAD
+from mocapik.linkage import LANDMARK_PARENT, Linkage, ancestors, build_linkage
+from mocapik.reconstruct import kernel
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+IK_LANDMARKS = tuple(i for i, name in enumerate(LANDMARKS) if name != "HPT")
+
+
+@dataclass(frozen=True)
+class ReconstructParams:
+    """Parameters of the IK (the ``[reconstruct]`` table of the pipeline config).
+
+    Attributes:
+        orientation_weight: weight of each bird-axis point relative to a landmark.
+        axis_length_m: distance of the axis points from the bird's origin [m].
+        first_iterations: iteration cap for a trial's first sample (a cold start).
+        max_iterations: iteration cap for the other samples (warm-started).
+        tolerance_rad: a sample has converged when no angle moves more than this [rad].
+        calibration_stride: pass 1 solves every n-th sample.
+        prior_weight: weight [m^2/rad^2] pulling every angle toward 0. It decides only what the
+            markers cannot: neck_horizontal turns about T1's vertical axis, on which HNJ lies,
+            so with the neck upright it and head_axial_rotation turn the head alike and only
+            their sum is observable; the prior splits it evenly (minimum norm). Elsewhere its
+            effect is below 1e-3 degree.
+    """
+
+    orientation_weight: float = 1.0
+    axis_length_m: float = 0.1
+    first_iterations: int = 200
+    max_iterations: int = 30
+    tolerance_rad: float = 1e-8
+    calibration_stride: int = 4
+    prior_weight: float = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class Reconstruction:
+    """Joint angles of every usable sample, trials concatenated in ingest order.
+
+    Attributes:
+        q_rad: (N, 14) joint angles [rad].
+        residual_rms_mm, residual_max_mm: (N,) landmark residuals [mm].
+        iterations: (N,) solver iterations per sample.
+        trial_start: (n + 1,) first row of each trial.
+        linkages: each subject's linkage, by subject id.
+    """
+
+    q_rad: FloatArray
+    residual_rms_mm: FloatArray
+    residual_max_mm: FloatArray
+    iterations: IntArray
+    trial_start: IntArray
+    linkages: dict[str, Linkage]
+
+
+def _chains(parents: IntArray) -> tuple[IntArray, IntArray]:
+    chain = np.zeros((len(parents), 14), dtype=np.int64)
+    length = np.zeros(len(parents), dtype=np.int64)
+    for m, p in enumerate(parents):
+        joints = ancestors(int(p))
+        chain[m, : len(joints)] = joints
+        length[m] = len(joints)
+    return chain, length
+
+
+def _axis_points(trial: IngestedTrial, length_m: float) -> FloatArray:
+    """(T, 3 B, 3): bird origin + length times each bird axis, in ``L``."""
+    pos, rot = trial.poses.pos_m, trial.poses.rot
+    pts = pos[:, :, None, :] + length_m * np.swapaxes(rot, -1, -2)  # rows: the axes in L
+    return pts.reshape(len(pos), -1, 3)
+
+
+def reconstruct(
+    trials: list[IngestedTrial],
+    anthropometry: dict[str, Anthropometry],
+    birds: dict[int, str],
+    params: ReconstructParams | None = None,
+) -> Reconstruction:
+    """Joint angles of every sample of ``trials`` (see the module docstring)."""
+    p = params if params is not None else ReconstructParams()
+    subjects = sorted(anthropometry)
+    linkages = {sid: build_linkage(anthropometry[sid]) for sid in subjects}
+    geom_index = np.array([subjects.index(t.subject_id) for t in trials], dtype=np.int64)
+    joff = np.stack([linkages[s].joint_offset_m for s in subjects])
+    lm_parent = LANDMARK_PARENT[list(IK_LANDMARKS)].astype(np.int64)
+    lm_offset = np.stack([linkages[s].landmark_offset_m[list(IK_LANDMARKS)] for s in subjects])
+    bird_joint = np.array([SEGMENT_JOINT[birds[b]] for b in sorted(birds)], dtype=np.int64)
+    axis_joint = np.repeat(bird_joint, 3)
+    lengths = np.array([len(t.poses.time_s) for t in trials], dtype=np.int64)
+    trial_start = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    lm_meas = np.ascontiguousarray(np.concatenate([t.landmarks_m[:, list(IK_LANDMARKS)]
+                                                   for t in trials]))  # fmt: skip
+    axis_meas = np.ascontiguousarray(
+        np.concatenate([_axis_points(t, p.axis_length_m) for t in trials])
+    )
+    limits = np.ascontiguousarray(LIMITS_RAD)
+    prior = np.full(14, p.prior_weight)
+    q_start = np.repeat(seated_start_posture()[None], len(trials), axis=0)
+
+    # Pass 1: landmarks on every stride-th sample.
+    sub = np.concatenate([np.arange(a, b, p.calibration_stride)
+                          for a, b in zip(trial_start[:-1], trial_start[1:], strict=True)])  # fmt: skip
+    sub_len = np.array([len(range(0, n, p.calibration_stride)) for n in lengths])
+    sub_start = np.concatenate([[0], np.cumsum(sub_len)]).astype(np.int64)
+    chain, chain_len = _chains(lm_parent)
+    q1 = np.empty((len(sub), 14))
+    it1 = np.empty(len(sub), dtype=np.int64)
+    kernel.solve_trials(np.ascontiguousarray(lm_meas[sub]), sub_start, geom_index, q_start, joff,
+                        lm_parent, lm_offset, np.ones(len(lm_parent)), chain, chain_len, prior, limits,
+                        p.first_iterations, p.max_iterations, p.tolerance_rad, q1, it1)  # fmt: skip
+
+    # Each bird-axis point in its segment's frame: the subject's mean over pass-1 samples.
+    sample_geom = np.repeat(geom_index, sub_len)
+    local = np.empty((len(sub), len(axis_joint), 3))
+    kernel.segment_points(q1, sample_geom, joff, axis_joint,
+                          np.ascontiguousarray(axis_meas[sub]), local)  # fmt: skip
+    axis_offset = np.stack([local[sample_geom == s].mean(axis=0) for s in range(len(subjects))])
+
+    # Pass 2: landmarks and bird axes on every sample.
+    parent = np.concatenate([lm_parent, axis_joint])
+    offset = np.ascontiguousarray(np.concatenate([lm_offset, axis_offset], axis=1))
+    weight = np.concatenate([np.ones(len(lm_parent)),
+                             np.full(len(axis_joint), p.orientation_weight)])  # fmt: skip
+    chain, chain_len = _chains(parent)
+    meas = np.ascontiguousarray(np.concatenate([lm_meas, axis_meas], axis=1))
+    q = np.empty((len(meas), 14))
+    iters = np.empty(len(meas), dtype=np.int64)
+    kernel.solve_trials(meas, trial_start, geom_index, np.ascontiguousarray(q1[sub_start[:-1]]),
+                        joff, parent, offset, weight, chain, chain_len, prior, limits,
+                        p.first_iterations, p.max_iterations, p.tolerance_rad, q, iters)  # fmt: skip
+
+    model = np.empty_like(lm_meas)
+    kernel.marker_positions(q, np.repeat(geom_index, lengths), joff, lm_parent, lm_offset, model)
+    err_mm = np.linalg.norm(model - lm_meas, axis=-1) * 1000.0
+    return Reconstruction(
+        q_rad=q,
+        residual_rms_mm=np.sqrt(np.mean(err_mm**2, axis=1)),
+        residual_max_mm=err_mm.max(axis=1),
+        iterations=iters,
+        trial_start=trial_start,
+        linkages=linkages,
+    )
+
+
+def joint_angle_frame(trials: list[IngestedTrial], rec: Reconstruction) -> pd.DataFrame:
+    """``data/joint_angles.parquet`` (CONTRACT.md): one row per trial sample, angles in [rad]."""
+    lengths = np.diff(rec.trial_start)
+    frame = pd.DataFrame(rec.q_rad, columns=list(JOINT_NAMES))
+    frame.insert(0, "time_s", np.concatenate([t.poses.time_s for t in trials]))
+    frame.insert(0, "trial_id", np.repeat([t.trial_id for t in trials], lengths))
+    frame.insert(0, "subject_id", np.repeat([t.subject_id for t in trials], lengths))
+    frame["residual_rms_mm"] = rec.residual_rms_mm
+    frame["residual_max_mm"] = rec.residual_max_mm
+    return frame
