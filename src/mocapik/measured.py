@@ -1,0 +1,88 @@
+"""What the later stages need of the measurement: one table row and one slice per trial.
+
+Built by the reconstruct stage; arrays are the concatenation of every usable trial's samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from mocapik.ingest import IngestedTrial
+from mocapik.ingest.landmarks import FT
+from mocapik.linkage import Linkage
+from mocapik.reconstruct import Reconstruction
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+TRIAL_COLUMNS = (
+    "subject_id", "trial_id", "file", "target_azimuth_deg", "target_height",
+    "target_distance_cm", "repetition", "target_x_m", "target_y_m", "target_z_m",
+    "onset_s", "offset_s", "onset_index", "offset_index",
+)  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class MeasuredTrials:
+    """Reconstructed trials (SI, ``L``).
+
+    Attributes:
+        table: one row per trial (:data:`TRIAL_COLUMNS`; indices are into the trial's samples).
+        time_s: (N,) sample times [s].
+        q_rad: (N, 14) reconstructed angles [rad].
+        fingertip_m: (N, 3) measured fingertip (FT landmark) path [m].
+        residual_rms_mm: (N,) IK residual [mm].
+        trial_start: (n + 1,) first sample of each trial.
+        linkages: each subject's linkage.
+        sampling_hz: the uniform sample rate [Hz].
+    """
+
+    table: pd.DataFrame
+    time_s: FloatArray
+    q_rad: FloatArray
+    fingertip_m: FloatArray
+    residual_rms_mm: FloatArray
+    trial_start: IntArray
+    linkages: dict[str, Linkage]
+    sampling_hz: float
+
+    def rows(self, i: int) -> slice:
+        """The samples of trial ``i``."""
+        return slice(int(self.trial_start[i]), int(self.trial_start[i + 1]))
+
+    def movement(self, i: int) -> slice:
+        """The samples of trial ``i`` from onset to offset (inclusive)."""
+        a = int(self.trial_start[i])
+        row = self.table.iloc[i]
+        return slice(a + int(row["onset_index"]), a + int(row["offset_index"]) + 1)
+
+
+def measured_trials(
+    trials: list[IngestedTrial], rec: Reconstruction, sampling_hz: float
+) -> MeasuredTrials:
+    """Bundle ingest and reconstruction results for the later stages."""
+    rows = []
+    for t in trials:
+        time = t.poses.time_s
+        on = int(np.clip(np.searchsorted(time, t.onset_s - 1e-9), 0, len(time) - 1))
+        off = int(np.clip(np.searchsorted(time, t.offset_s - 1e-9), on, len(time) - 1))
+        info = t.info
+        rows.append((t.subject_id, t.trial_id, str(info["file"]), float(info["target_azimuth_deg"]),
+                     str(info["target_height"]), float(info["target_distance_cm"]),
+                     int(info["repetition"]), float(info["target_x_m"]), float(info["target_y_m"]),
+                     float(info["target_z_m"]), float(time[on]), float(time[off]), on, off))  # fmt: skip
+    return MeasuredTrials(
+        table=pd.DataFrame(rows, columns=list(TRIAL_COLUMNS)),
+        time_s=np.concatenate([t.poses.time_s for t in trials]) if trials else np.empty(0),
+        q_rad=rec.q_rad,
+        fingertip_m=np.concatenate([t.landmarks_m[:, FT] for t in trials]) if trials
+        else np.empty((0, 3)),
+        residual_rms_mm=rec.residual_rms_mm,
+        trial_start=rec.trial_start,
+        linkages=rec.linkages,
+        sampling_hz=float(sampling_hz),
+    )

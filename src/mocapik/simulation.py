@@ -1,0 +1,129 @@
+"""Stage 4, simulate: each trial under the manual, visual and coordinated models.
+
+Each trial starts from its reconstructed posture at movement onset; the manual task follows
+the measured fingertip path and the visual task the target's image coordinates seen from the
+reconstructed head at each sample, on the measurement's time base from onset to offset, with
+closed-loop (CLIK) feedback. W is the trial's from the leave-one-subject-out regression.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from mocapik.engine import EngineParams, SimulationBatch, simulate
+from mocapik.engine.params import MODELS, Flag
+from mocapik.jacobians import visual_task
+from mocapik.joints import JOINT_NAMES
+from mocapik.linkage import Geometry
+from mocapik.measured import MeasuredTrials
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True, eq=False)
+class SimulatedTrials:
+    """Simulated angles of every trial under every model.
+
+    Attributes:
+        models: model names, order of axis 0 below.
+        q_rad: (3, n, T, 14) angles [rad]; past a trial's ``n_samples`` its last posture.
+        n_samples: (n,) samples of each trial's movement.
+        flags: (3, n) :class:`mocapik.engine.Flag` bit masks.
+        max_error_m: (3, n) largest fingertip error [m]; max_error_image likewise.
+    """
+
+    models: tuple[str, ...]
+    q_rad: FloatArray
+    n_samples: IntArray
+    flags: IntArray
+    max_error_m: FloatArray
+    max_error_image: FloatArray
+
+
+def movement_batch(measured: MeasuredTrials, weights: FloatArray,
+                   params: EngineParams) -> SimulationBatch:  # fmt: skip
+    """The engine's input for every trial's movement (onset to offset)."""
+    table = measured.table
+    n = len(table)
+    lengths = (table["offset_index"] - table["onset_index"] + 1).to_numpy(np.int64)
+    t_max = int(lengths.max())
+    ft = np.empty((n, t_max, 3))
+    image = np.empty((n, t_max, 2))
+    q0 = np.empty((n, 14))
+    subj = table["subject_id"].to_numpy()
+    joff = np.stack([measured.linkages[s].joint_offset_m for s in subj])
+    loff = np.stack([measured.linkages[s].landmark_offset_m for s in subj])
+    lrot = np.stack([measured.linkages[s].landmark_rot_to_parent for s in subj])
+    limits = np.stack([measured.linkages[s].limits_rad for s in subj])
+    targets = table[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(np.float64)
+    for i in range(n):
+        sl = measured.movement(i)
+        q = measured.q_rad[sl]
+        k = len(q)
+        geom = Geometry(joff[i], loff[i], lrot[i])
+        img, _ = visual_task(geom, q, targets[i], k=params.k, projection=params.projection)
+        q0[i] = q[0]
+        ft[i, :k] = measured.fingertip_m[sl]
+        ft[i, k:] = ft[i, k - 1]
+        image[i, :k] = img
+        image[i, k:] = img[-1]
+    return SimulationBatch(
+        q0_rad=q0, ft_des_m=ft, image_des=image, target_m=targets,
+        dt_s=np.full(n, 1.0 / measured.sampling_hz), n_samples=lengths, weights=weights,
+        joint_offset_m=joff, landmark_offset_m=loff, limits_rad=limits,
+    )  # fmt: skip
+
+
+def simulate_trials(measured: MeasuredTrials, weights: FloatArray,
+                    params: EngineParams) -> SimulatedTrials:  # fmt: skip
+    """All three models for every trial."""
+    batch = movement_batch(measured, weights, params)
+    results = [simulate(batch, m, params) for m in MODELS]
+    return SimulatedTrials(
+        models=MODELS,
+        q_rad=np.stack([r.q_rad for r in results]),
+        n_samples=batch.n_samples,
+        flags=np.stack([r.flags for r in results]),
+        max_error_m=np.stack([r.max_error_m for r in results]),
+        max_error_image=np.stack([r.max_error_image for r in results]),
+    )
+
+
+def simulated_frame(measured: MeasuredTrials, sim: SimulatedTrials) -> pd.DataFrame:
+    """``data/simulated.parquet``: one row per trial x model x sample, angles in [rad]."""
+    parts = []
+    table = measured.table
+    for m, model in enumerate(sim.models):
+        for i in range(len(table)):
+            k = int(sim.n_samples[i])
+            time = measured.time_s[measured.movement(i)]
+            frame = pd.DataFrame(sim.q_rad[m, i, :k], columns=list(JOINT_NAMES))
+            frame.insert(0, "time_s", time)
+            frame.insert(0, "model", model)
+            frame.insert(0, "trial_id", table["trial_id"].iat[i])
+            frame.insert(0, "subject_id", table["subject_id"].iat[i])
+            parts.append(frame)
+    return pd.concat(parts, ignore_index=True)
+
+
+def flag_table(measured: MeasuredTrials, sim: SimulatedTrials) -> pd.DataFrame:
+    """One row per trial x model: the engine's flags by name, and the largest task errors."""
+    rows = []
+    table = measured.table
+    for m, model in enumerate(sim.models):
+        for i in range(len(table)):
+            f = Flag(int(sim.flags[m, i]))
+            rows.append({
+                "subject_id": table["subject_id"].iat[i], "trial_id": table["trial_id"].iat[i],
+                "model": model, "flags": int(f),
+                "flag_names": "|".join(x.name or "" for x in Flag if x in f),
+                "failed": bool(f & Flag.failures()),
+                "max_fingertip_error_mm": float(sim.max_error_m[m, i] * 1000.0),
+                "max_image_error": float(sim.max_error_image[m, i]),
+            })  # fmt: skip
+    return pd.DataFrame(rows)

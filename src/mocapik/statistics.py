@@ -1,0 +1,110 @@
+"""Stage 5b, statistics: the repeated-measures ANOVA per joint and measure, Tables 2 and 3.
+
+Design: within-subject factors coordination (noncoordinated, coordinated) x target height
+(eye, low) x eccentricity (the azimuths) x distance, on subject-level cell means (repetitions
+averaged). A subject missing any cell of a joint's design (every repetition of a target set
+aside) is dropped from that joint's ANOVA, as R's afex does, and the table says so. p values of
+effects with more than one degree of freedom are reported Greenhouse-Geisser corrected
+(``p_reported``) where the correction exists (n - 1 >= df); Holm's adjustment across the 14
+joints is an extra column (statsmodels ``multipletests(method="holm")``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+from statsmodels.stats.multitest import multipletests
+
+from mocapik.joints import JOINT_IDS, JOINT_NAMES
+from mocapik.stats import rm_anova
+
+FloatArray = NDArray[np.float64]
+
+FACTORS = ("coordination", "height", "eccentricity", "distance")
+COORDINATION = ("noncoordinated", "coordinated")
+MEASURES = {"rms": "rms_deg", "end_error": "end_error_deg"}
+ALPHA = 0.05
+
+
+def cell_means(errors: pd.DataFrame, joint: str, column: str) -> tuple[FloatArray, list[str],
+                                                                        list[str]]:  # fmt: skip
+    """Subject cell means (n, 2, 2, k_ecc, k_dist), kept subjects, dropped subjects."""
+    sel = errors[(errors["joint"] == joint) & errors["model"].isin(COORDINATION)]
+    heights = ("eye", "low")
+    az = sorted(errors["target_azimuth_deg"].unique())
+    dist = sorted(errors["target_distance_cm"].unique())
+    means = sel.groupby(["subject_id", "model", "target_height", "target_azimuth_deg",
+                         "target_distance_cm"])[column].mean()  # fmt: skip
+    subjects = sorted(errors["subject_id"].unique())
+    index = pd.MultiIndex.from_product([subjects, COORDINATION, heights, az, dist])
+    y = means.reindex(index).to_numpy().reshape(len(subjects), 2, 2, len(az), len(dist))
+    complete = np.all(np.isfinite(y.reshape(len(subjects), -1)), axis=1)
+    kept = [s for s, ok in zip(subjects, complete, strict=True) if ok]
+    dropped = [s for s, ok in zip(subjects, complete, strict=True) if not ok]
+    return y[complete], kept, dropped
+
+
+def anova_table(errors: pd.DataFrame) -> pd.DataFrame:
+    """``tables/anova.csv``: every effect, per measure and joint."""
+    rows = []
+    for measure, column in MEASURES.items():
+        for j, joint in enumerate(JOINT_IDS):
+            y, kept, dropped = cell_means(errors, joint, column)
+            base = {"measure": measure, "joint": joint, "name": JOINT_NAMES[j],
+                    "n_subjects": len(kept), "subjects_dropped": " ".join(dropped)}  # fmt: skip
+            if len(kept) < 2:
+                rows.append({**base, "effect": "", "note": "fewer than 2 complete subjects"})
+                continue
+            for eff in rm_anova(y, FACTORS):
+                corrected = eff.df_effect > 1 and np.isfinite(eff.p_gg)
+                note = "" if eff.df_effect == 1 or corrected else (
+                    "no sphericity correction: needs n - 1 >= df")  # fmt: skip
+                if dropped:
+                    note = (note + "; " if note else "") + f"dropped (missing cells): {' '.join(dropped)}"
+                rows.append({
+                    **base, "effect": eff.effect, "df_effect": eff.df_effect,
+                    "df_error": eff.df_error, "ss_effect": eff.ss_effect,
+                    "ss_error": eff.ss_error, "F": eff.f, "p": eff.p, "eps_gg": eff.eps_gg,
+                    "p_gg": eff.p_gg, "eps_hf": eff.eps_hf, "p_hf": eff.p_hf,
+                    "mauchly_w": eff.mauchly_w, "mauchly_p": eff.mauchly_p,
+                    "partial_eta_sq": eff.partial_eta_sq,
+                    "p_reported": eff.p_gg if corrected else eff.p,
+                    "correction": "GG" if corrected else "none", "note": note,
+                })  # fmt: skip
+    table = pd.DataFrame(rows)
+    table["p_holm"] = np.nan
+    valid = table["effect"].ne("") & table["p_reported"].notna()
+    for _, idx in table[valid].groupby(["measure", "effect"]).groups.items():
+        table.loc[idx, "p_holm"] = multipletests(table.loc[idx, "p_reported"], method="holm")[1]
+    return table
+
+
+def paper_table(errors: pd.DataFrame, anova: pd.DataFrame, measure: str) -> pd.DataFrame:
+    """Table 2 (``measure="rms"``) or Table 3 (``"end_error"``) of CONTRACT.md.
+
+    Means and standard errors [deg] over subjects of each subject's mean over trials.
+    """
+    column = MEASURES[measure]
+    subject_means = (errors[errors["model"].isin(COORDINATION)]
+                     .groupby(["joint", "model", "subject_id"])[column].mean())  # fmt: skip
+    rows = []
+    for j, joint in enumerate(JOINT_IDS):
+        row: dict[str, object] = {"joint": joint, "name": JOINT_NAMES[j]}
+        for model in COORDINATION:
+            values = subject_means.loc[(joint, model)].to_numpy()
+            row[f"{model}_mean_deg"] = float(values.mean())
+            row[f"{model}_se_deg"] = float(values.std(ddof=1) / np.sqrt(len(values))) \
+                if len(values) > 1 else np.nan
+        mine = anova[(anova["measure"] == measure) & (anova["joint"] == joint)]
+        for effect, key in (("coordination", "p_coordination"),
+                            ("coordination:height", "p_coordination_x_height"),
+                            ("coordination:eccentricity", "p_coordination_x_eccentricity")):
+            hit = mine[mine["effect"] == effect]
+            row[key] = float(hit["p_reported"].iloc[0]) if len(hit) else np.nan
+            row[f"{key}_holm"] = float(hit["p_holm"].iloc[0]) if len(hit) else np.nan
+        row["n_subjects"] = int(mine["n_subjects"].iloc[0]) if len(mine) else 0
+        row["significant"] = bool(np.isfinite(row["p_coordination"])  # type: ignore[arg-type]
+                                  and row["p_coordination"] < ALPHA)  # type: ignore[operator]
+        rows.append(row)
+    return pd.DataFrame(rows)

@@ -1,0 +1,195 @@
+"""Stage 3, weights: peak joint speeds regressed on target location, and the W they give.
+
+The paper's method for the visual subsystem (and, by default, for the manual one): for every
+trial and joint, the peak angular speed over the movement; its logarithm is regressed on the
+target's place (design below: speeds are positive and their effects multiplicative, so a
+log-linear model keeps every prediction positive); the predicted speed ``v`` at a target gives
+the joint's weight ``W_ii = v^-exponent`` (default exponent 2: a joint that moves fast is cheap).
+Fits are leave-one-subject-out: a subject's weights never come from its own trials.
+
+Design columns: intercept, ``a = azimuth / 90 deg``, ``a^2``, ``low`` (target 50 cm below eye
+level), ``far`` (95 cm rather than 60 cm).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from mocapik.errors import MocapikError
+from mocapik.joints import JOINT_IDS, JOINT_NAMES, MANUAL, VISUAL
+from mocapik.measured import MeasuredTrials
+
+FloatArray = NDArray[np.float64]
+
+TERMS = ("intercept", "azimuth", "azimuth_sq", "low", "far")
+MIN_PEAK_SPEED_RAD_S = 1e-3  # a joint that does not move at all: log of this floor
+
+
+class WeightsError(MocapikError):
+    """The weights cannot be estimated (too few subjects or trials)."""
+
+
+@dataclass(frozen=True)
+class WeightsParams:
+    """The ``[weights]`` table of the pipeline config.
+
+    Attributes:
+        manual: "regression" (peak-speed regression, default) or "fixed".
+        exponent: ``W_ii = v^-exponent`` for predicted peak speed v [rad/s].
+        fixed: the 14 weights used when manual = "fixed" (manual joints only are taken).
+    """
+
+    manual: str = "regression"
+    exponent: float = 2.0
+    fixed: tuple[float, ...] = (8.0, 10.0, 6.0, 4.0, 5.0, 1.0, 1.5, 2.0, 1.0, 8.0, 6.0, 4.0,
+                                12.0, 4.0)  # fmt: skip
+
+    def __post_init__(self) -> None:
+        if self.manual not in ("regression", "fixed"):
+            raise WeightsError(f"weights.manual must be regression or fixed, got {self.manual!r}")
+        if len(self.fixed) != 14 or not all(np.isfinite(self.fixed)) or min(self.fixed) <= 0:
+            raise WeightsError("weights.fixed must be 14 positive numbers")
+        if not np.isfinite(self.exponent) or self.exponent <= 0:
+            raise WeightsError(f"weights.exponent must be positive, got {self.exponent}")
+
+
+def design(azimuth_deg: FloatArray, low: FloatArray, far: FloatArray) -> FloatArray:
+    """Design matrix (n, 5) of :data:`TERMS`."""
+    a = np.asarray(azimuth_deg, dtype=np.float64) / 90.0
+    ones = np.ones_like(a)
+    return np.stack([ones, a, a * a, np.asarray(low, float), np.asarray(far, float)], axis=1)
+
+
+def trial_design(table: pd.DataFrame) -> FloatArray:
+    """The design matrix of a trial table (trials.csv columns)."""
+    return design(
+        table["target_azimuth_deg"].to_numpy(np.float64),
+        (table["target_height"] == "low").to_numpy(np.float64),
+        (table["target_distance_cm"].to_numpy(np.float64) > 77.5).astype(np.float64),
+    )
+
+
+def peak_speeds(measured: MeasuredTrials) -> FloatArray:
+    """Peak |dq/dt| [rad/s] of every trial and joint over its movement, (n, 14)."""
+    out = np.empty((len(measured.table), 14))
+    for i in range(len(measured.table)):
+        sl = measured.movement(i)
+        q, t = measured.q_rad[sl], measured.time_s[sl]
+        out[i] = np.abs(np.gradient(q, t, axis=0)).max(axis=0) if len(t) >= 2 else np.nan
+    return out
+
+
+def _fit(x: FloatArray, y: FloatArray) -> FloatArray:
+    coef, *_ = np.linalg.lstsq(x, y, rcond=None)
+    return np.asarray(coef, dtype=np.float64)
+
+
+@dataclass(frozen=True, eq=False)
+class SpeedModel:
+    """The fitted regression of log peak speed, all joints at once.
+
+    Attributes:
+        coef: (5, 14) coefficients of :data:`TERMS` on log(peak speed [rad/s]).
+        r2: (14,) coefficient of determination (log scale, all subjects).
+        cv_rmse: (14,) leave-one-subject-out RMS prediction error (log scale).
+        loso_coef: subject id -> (5, 14) coefficients fitted without that subject.
+        exponent: the speed-to-weight exponent.
+    """
+
+    coef: FloatArray
+    r2: FloatArray
+    cv_rmse: FloatArray
+    loso_coef: dict[str, FloatArray]
+    exponent: float
+
+    def weights(self, x: FloatArray, subject_id: str | None = None) -> FloatArray:
+        """W diagonal (n, 14) at design rows ``x``; with a subject, from its LOSO fit."""
+        coef = self.coef if subject_id is None else self.loso_coef[subject_id]
+        speed = np.exp(x @ coef)
+        return np.asarray(speed ** (-self.exponent), dtype=np.float64)
+
+    def predicted_speed(self, x: FloatArray, subject_id: str | None = None) -> FloatArray:
+        """Predicted peak speed [rad/s], (n, 14)."""
+        coef = self.coef if subject_id is None else self.loso_coef[subject_id]
+        return np.asarray(np.exp(x @ coef), dtype=np.float64)
+
+
+def fit_speed_model(measured: MeasuredTrials, params: WeightsParams) -> SpeedModel:
+    """Fit the regression on every subject and leave-one-subject-out.
+
+    Raises:
+        WeightsError: fewer than two subjects, or too few trials to fit the terms.
+    """
+    table = measured.table
+    x = trial_design(table)
+    y = np.log(np.maximum(peak_speeds(measured), MIN_PEAK_SPEED_RAD_S))
+    subjects = sorted(table["subject_id"].unique())
+    if len(subjects) < 2:
+        raise WeightsError(f"leave-one-subject-out weights need at least 2 subjects, got "
+                           f"{len(subjects)}")  # fmt: skip
+    if np.linalg.matrix_rank(x) < x.shape[1]:
+        raise WeightsError("the targets do not span azimuth, height and distance: the speed "
+                           "regression cannot be fitted")  # fmt: skip
+    coef = _fit(x, y)
+    resid = y - x @ coef
+    ss_tot = np.sum((y - y.mean(axis=0)) ** 2, axis=0)
+    r2 = 1.0 - np.sum(resid**2, axis=0) / np.where(ss_tot > 0, ss_tot, np.nan)
+    loso: dict[str, FloatArray] = {}
+    cv_err = np.empty_like(y)
+    sid = table["subject_id"].to_numpy()
+    for s in subjects:
+        mine = sid == s
+        others = ~mine
+        if np.linalg.matrix_rank(x[others]) < x.shape[1]:
+            raise WeightsError(f"without subject {s} the targets do not span the design")
+        loso[s] = _fit(x[others], y[others])
+        cv_err[mine] = y[mine] - x[mine] @ loso[s]
+    cv_rmse = np.sqrt(np.mean(cv_err**2, axis=0))
+    return SpeedModel(coef, r2, cv_rmse, loso, params.exponent)
+
+
+def trial_weights(measured: MeasuredTrials, model: SpeedModel, params: WeightsParams) -> FloatArray:
+    """Each trial's W diagonal (n, 14) from its subject's leave-one-out fit (or fixed, manual)."""
+    table = measured.table
+    x = trial_design(table)
+    w = np.empty((len(table), 14))
+    for s, idx in table.groupby("subject_id", sort=True).indices.items():
+        w[idx] = model.weights(x[idx], str(s))
+    if params.manual == "fixed":
+        manual_only = [j for j in MANUAL if j not in VISUAL]
+        w[:, manual_only] = np.asarray(params.fixed)[manual_only]
+    return w
+
+
+def weights_table(model: SpeedModel, joints: tuple[int, ...]) -> pd.DataFrame:
+    """``tables/visual_weights.csv`` (or the manual one): per joint and target of the design.
+
+    One row per joint x target (7 azimuths x 2 heights x 2 distances): the joint's fitted
+    coefficients, R^2 and cross-validated error (log scale), the predicted peak speed [deg/s],
+    and the weight W_ii (all-subject fit; normalised so the subsystem's weights at each target
+    have geometric mean 1, since only their ratios matter).
+    """
+    az = np.repeat(np.arange(0.0, 91.0, 15.0), 4)
+    low = np.tile([0.0, 0.0, 1.0, 1.0], 7)
+    far = np.tile([0.0, 1.0, 0.0, 1.0], 7)
+    x = design(az, low, far)
+    speed = model.predicted_speed(x)[:, list(joints)]
+    w = speed ** (-model.exponent)
+    w = w / np.exp(np.mean(np.log(w), axis=1, keepdims=True))
+    rows = []
+    for k, j in enumerate(joints):
+        for t in range(len(az)):
+            rows.append({
+                "joint": JOINT_IDS[j], "name": JOINT_NAMES[j],
+                "target_azimuth_deg": az[t], "target_height": "low" if low[t] else "eye",
+                "target_distance_cm": 95.0 if far[t] else 60.0,
+                "predicted_peak_speed_deg_s": float(np.rad2deg(speed[t, k])),
+                "weight": float(w[t, k]),
+                **{f"coef_{term}": float(model.coef[i, j]) for i, term in enumerate(TERMS)},
+                "r2_log": float(model.r2[j]), "cv_rmse_log": float(model.cv_rmse[j]),
+            })  # fmt: skip
+    return pd.DataFrame(rows)
