@@ -111,8 +111,16 @@ def simulated_frame(measured: MeasuredTrials, sim: SimulatedTrials) -> pd.DataFr
     return pd.concat(parts, ignore_index=True)
 
 
-def flag_table(measured: MeasuredTrials, sim: SimulatedTrials) -> pd.DataFrame:
-    """One row per trial x model: the engine's flags by name, and the largest task errors."""
+def flag_table(measured: MeasuredTrials, sim: SimulatedTrials, params: EngineParams) -> pd.DataFrame:
+    """One row per trial x model: the engine's flags by name, the largest task errors, and
+    whether the model failed on the trial.
+
+    A model fails on a trial when the integration broke down (NONFINITE) or its primary task
+    missed by more than the tolerance: the fingertip for ``manual`` and ``coordinated``, the
+    gaze for ``visual``. The coordinated model's gaze is its secondary task (Eq. 9 pursues it
+    in the null space only, and only fully at alpha = 1), so a gaze miss there is flagged
+    (TASK_ERROR) but is not a failure.
+    """
     rows = []
     table = measured.table
     for m, model in enumerate(sim.models):
@@ -122,7 +130,9 @@ def flag_table(measured: MeasuredTrials, sim: SimulatedTrials) -> pd.DataFrame:
                 "subject_id": table["subject_id"].iat[i], "trial_id": table["trial_id"].iat[i],
                 "model": model, "flags": int(f),
                 "flag_names": "|".join(x.name or "" for x in Flag if x in f),
-                "failed": bool(f & Flag.failures()),
+                "failed": bool(f & Flag.NONFINITE) or (
+                    sim.max_error_image[m, i] > params.tolerance_image if model == "visual"
+                    else sim.max_error_m[m, i] > params.tolerance_m),
                 "max_fingertip_error_mm": float(sim.max_error_m[m, i] * 1000.0),
                 "max_image_error": float(sim.max_error_image[m, i]),
             })  # fmt: skip

@@ -25,6 +25,11 @@ FACTORS = ("coordination", "height", "eccentricity", "distance")
 COORDINATION = ("noncoordinated", "coordinated")
 MEASURES = {"rms": "rms_deg", "end_error": "end_error_deg"}
 ALPHA = 0.05
+ANOVA_COLUMNS = (
+    "measure", "joint", "name", "effect", "df_effect", "df_error", "ss_effect", "ss_error", "F",
+    "p", "eps_gg", "p_gg", "eps_hf", "p_hf", "mauchly_w", "mauchly_p", "partial_eta_sq",
+    "p_reported", "correction", "p_holm", "n_subjects", "subjects_dropped", "note",
+)  # fmt: skip
 
 
 def cell_means(errors: pd.DataFrame, joint: str, column: str) -> tuple[FloatArray, list[str],
@@ -72,9 +77,9 @@ def anova_table(errors: pd.DataFrame) -> pd.DataFrame:
                     "p_reported": eff.p_gg if corrected else eff.p,
                     "correction": "GG" if corrected else "none", "note": note,
                 })  # fmt: skip
-    table = pd.DataFrame(rows)
+    table = pd.DataFrame(rows).reindex(columns=ANOVA_COLUMNS)
     table["p_holm"] = np.nan
-    valid = table["effect"].ne("") & table["p_reported"].notna()
+    valid = table["effect"].fillna("").ne("") & table["p_reported"].notna()
     for _, idx in table[valid].groupby(["measure", "effect"]).groups.items():
         table.loc[idx, "p_holm"] = multipletests(table.loc[idx, "p_reported"], method="holm")[1]
     return table

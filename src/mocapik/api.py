@@ -1,0 +1,48 @@
+"""The Python API: :func:`run` does what ``mocapik run`` does, for notebooks and scripts."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from mocapik.pipeline.config import load_config
+from mocapik.pipeline.runner import Reporter, RunResult, run_pipeline
+
+
+def default_out(dataset_name: str) -> Path:
+    """Where results go without ``--out``: ``./reports/<dataset name>/``."""
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in dataset_name) or "dataset"
+    return Path("reports") / safe
+
+
+def run(
+    dataset: str | Path | None = None,
+    out: str | Path | None = None,
+    *,
+    config_file: str | Path | None = None,
+    overrides: list[str] | None = None,
+    force: bool = False,
+    until: str = "report",
+    reporter: Reporter | None = None,
+) -> RunResult:
+    """Run the pipeline (see :mod:`mocapik.pipeline.runner`).
+
+    Args:
+        dataset: a dataset directory; None runs the built-in synthetic dataset (generated once
+            into the user cache, see :mod:`mocapik.synth.builtin`).
+        out: the output folder; None gives ``./reports/<dataset name>/``.
+        config_file: a TOML file of parameters overriding ``pipeline/default.toml``.
+        overrides: ``stage.key=value`` strings, applied last.
+        force: recompute every stage even if cached.
+        until: the last stage to run (``reconstruct``, ``simulate``, ... ``report``).
+        reporter: progress callback ``(stage, done, total)``.
+    """
+    from mocapik.ingest.metadata import read_spec
+
+    if dataset is None:
+        from mocapik.synth.builtin import builtin_dataset
+
+        dataset = builtin_dataset()
+    dataset = Path(dataset)
+    config = load_config(Path(config_file) if config_file is not None else None, overrides)
+    target = Path(out) if out is not None else default_out(read_spec(dataset).name)
+    return run_pipeline(dataset, target, config, force=force, until=until, reporter=reporter)

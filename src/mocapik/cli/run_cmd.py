@@ -1,0 +1,109 @@
+"""``mocapik run`` (and ``reconstruct``, ``simulate``: the same pipeline, stopped earlier)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TaskID,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
+from mocapik.errors import MocapikError
+from mocapik.pipeline.runner import STAGES, RunResult
+
+DATASET_ARG = typer.Argument(None, help="Dataset directory (default: the built-in synthetic one).")
+OUT_OPT = typer.Option(None, "--out", help="Output folder (default: ./reports/<dataset name>/).")
+CONFIG_OPT = typer.Option(None, "--config", help="TOML file of parameters (pipeline/default.toml).")
+SET_OPT = typer.Option(None, "--set", help="Override one parameter: stage.key=value (repeatable).")
+FORCE_OPT = typer.Option(False, "--force", help="Recompute every stage, ignoring the cache.")
+QUIET_OPT = typer.Option(False, "--quiet", help="No progress or summary; print only the path.")
+
+
+def _execute(dataset: Path | None, out: Path | None, config: Path | None, sets: list[str] | None,
+             force: bool, quiet: bool, until: str) -> RunResult:  # fmt: skip
+    from mocapik.api import run
+
+    console = Console(stderr=True)
+    progress = Progress(
+        TextColumn("{task.description:<12}"), BarColumn(), MofNCompleteColumn(),
+        TimeElapsedColumn(), TimeRemainingColumn(), console=console, disable=quiet,
+        transient=False,
+    )  # fmt: skip
+    tasks: dict[str, TaskID] = {}
+
+    def reporter(stage: str, done: int, total: int) -> None:
+        if stage not in tasks:
+            tasks[stage] = progress.add_task(stage, total=None)
+        if total > 0:
+            progress.update(tasks[stage], completed=done, total=total)
+
+    try:
+        with progress:
+            result = run(dataset, out, config_file=config, overrides=sets, force=force,
+                         until=until, reporter=reporter)  # fmt: skip
+    except MocapikError as exc:
+        console.print(f"[red]error:[/red] {exc}", highlight=False)
+        raise typer.Exit(code=2) from None
+    except Exception as exc:  # a bug: one line here, the traceback in run.log
+        console.print(f"[red]error:[/red] unexpected {type(exc).__name__}: {exc} (the traceback "
+                      "is in the output folder's run.log; please report it)", highlight=False)
+        raise typer.Exit(code=3) from None
+    if not quiet:
+        _summary(console, result)
+    return result
+
+
+def _summary(console: Console, result: RunResult) -> None:
+    c = result.counts
+    ran = ", ".join(result.stages_run) or "none (everything was cached)"
+    console.print(f"stages run: {ran}; {result.seconds.get('total', 0.0):.1f} s", highlight=False)
+    if c:
+        failed = c.get("trials_failed_simulation", 0)
+        console.print(
+            f"subjects {c.get('subjects', 0)}; trials listed {c.get('trials_listed', 0)}, "
+            f"reconstructed {c.get('trials_reconstructed', 0)}, set aside "
+            f"{c.get('trials_set_aside', 0)}, failed in simulation {failed}; in the statistics "
+            f"{c.get('trials_in_statistics', '-')}", highlight=False)  # fmt: skip
+    console.print(f"results in {result.out} (tables/, data/, provenance.json, run.log)",
+                  highlight=False)  # fmt: skip
+
+
+def run_command(
+    dataset: Path | None = DATASET_ARG, out: Path | None = OUT_OPT,
+    config: Path | None = CONFIG_OPT, set_: list[str] | None = SET_OPT,
+    force: bool = FORCE_OPT, quiet: bool = QUIET_OPT,
+) -> None:  # fmt: skip
+    """Run every stage, from raw tracker files to report.html; prints the report's path last."""
+    result = _execute(dataset, out, config, set_, force, quiet, "report")
+    typer.echo(str(result.report))
+
+
+def reconstruct_command(
+    dataset: Path | None = DATASET_ARG, out: Path | None = OUT_OPT,
+    config: Path | None = CONFIG_OPT, set_: list[str] | None = SET_OPT,
+    force: bool = FORCE_OPT, quiet: bool = QUIET_OPT,
+) -> None:  # fmt: skip
+    """Ingest and reconstruct only: data/joint_angles.parquet and tables/quarantine.csv."""
+    result = _execute(dataset, out, config, set_, force, quiet, "reconstruct")
+    typer.echo(str(result.out / "data" / "joint_angles.parquet"))
+
+
+def simulate_command(
+    dataset: Path | None = DATASET_ARG, out: Path | None = OUT_OPT,
+    config: Path | None = CONFIG_OPT, set_: list[str] | None = SET_OPT,
+    force: bool = FORCE_OPT, quiet: bool = QUIET_OPT,
+) -> None:  # fmt: skip
+    """Run up to the simulated models and their errors (tables/trial_errors.csv)."""
+    result = _execute(dataset, out, config, set_, force, quiet, "evaluate")
+    typer.echo(str(result.out / "tables" / "trial_errors.csv"))
+
+
+__all__ = ["STAGES", "reconstruct_command", "run_command", "simulate_command"]

@@ -1,0 +1,1 @@
+"""The staged, cached pipeline behind ``mocapik run`` (and :func:`mocapik.run`)."""

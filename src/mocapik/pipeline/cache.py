@@ -1,0 +1,110 @@
+"""Content-addressed stage cache, input hashing, and the run lock.
+
+A stage's key hashes the code (every source file of the package), its parameters and its
+inputs' keys (the dataset's content for ingest), so a rerun with nothing changed finds every
+stage, and changing one parameter reruns only what depends on it. Entries are pickles written
+atomically: a crash leaves either a complete entry or none.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import json
+import os
+import pickle
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from mocapik import __version__
+from mocapik.atomic import write_bytes_atomic
+from mocapik.errors import MocapikError
+
+_PACKAGE = Path(__file__).resolve().parents[1]
+DATASET_FILES = ("dataset.toml", "subjects.csv", "landmarks.csv", "trials.csv")
+
+
+class LockedError(MocapikError):
+    """Another mocapik run holds the output folder."""
+
+
+def code_hash() -> str:
+    """sha256 over the package's version and source files (a code change invalidates caches)."""
+    h = hashlib.sha256(__version__.encode())
+    for path in sorted(_PACKAGE.rglob("*.py")):
+        h.update(path.relative_to(_PACKAGE).as_posix().encode())
+        h.update(path.read_bytes())
+    for path in sorted(_PACKAGE.rglob("*.toml")):
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def dataset_hash(root: Path) -> tuple[str, dict[str, str]]:
+    """sha256 of the dataset's metadata and raw files (not truth/), and per-file hashes."""
+    root = Path(root)
+    files = [root / f for f in DATASET_FILES if (root / f).is_file()]
+    raw = root / "raw"
+    if raw.is_dir():
+        files += sorted(p for p in raw.rglob("*") if p.is_file())
+    per_file: dict[str, str] = {}
+    total = hashlib.sha256()
+    for path in files:
+        rel = path.relative_to(root).as_posix()
+        digest = hashlib.sha256()
+        with path.open("rb") as fh:  # read-only; streamed so a huge file costs no memory
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                digest.update(block)
+        per_file[rel] = digest.hexdigest()
+        total.update(rel.encode() + b"\0" + per_file[rel].encode())
+    return total.hexdigest(), per_file
+
+
+def stage_key(stage: str, code: str, params: Any, inputs: list[str]) -> str:
+    """The cache key of a stage."""
+    doc = json.dumps({"stage": stage, "code": code, "params": params, "inputs": inputs},
+                     sort_keys=True, default=str)  # fmt: skip
+    return hashlib.sha256(doc.encode()).hexdigest()
+
+
+class StageCache:
+    """Pickled stage results under ``folder``, one file per stage and key."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = Path(folder)
+
+    def path(self, stage: str, key: str) -> Path:
+        """Where a stage's entry lives."""
+        return self.folder / f"{stage}-{key[:24]}.pkl"
+
+    def has(self, stage: str, key: str) -> bool:
+        """Whether a complete entry exists."""
+        return self.path(stage, key).is_file()
+
+    def load(self, stage: str, key: str) -> Any:
+        """A stored result."""
+        with self.path(stage, key).open("rb") as fh:
+            return pickle.load(fh)
+
+    def store(self, stage: str, key: str, value: Any) -> None:
+        """Store a result atomically."""
+        write_bytes_atomic(self.path(stage, key), pickle.dumps(value, protocol=5))
+
+
+@contextmanager
+def run_lock(out: Path) -> Iterator[None]:
+    """Hold ``out/.lock`` for the run; a second run on the same folder fails at once."""
+    out.mkdir(parents=True, exist_ok=True)
+    fd = os.open(out / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise LockedError(f"{out}: another mocapik run is using this output folder (it holds "
+                              f"{out / '.lock'}); wait for it or choose another --out") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode())
+        yield
+    finally:
+        os.close(fd)

@@ -1,0 +1,336 @@
+"""``mocapik run``: the staged, cached pipeline from a dataset directory to report.html.
+
+Stages: ingest -> reconstruct -> weights -> simulate -> evaluate -> statistics -> report. Each
+stage's result is cached under ``OUT/.cache`` by a key over the code, its parameters and its
+inputs' keys. A run first computes every key, then loads only what the first stage to compute
+needs; a rerun with nothing changed checks the recorded outputs and returns at once. Outputs are
+written atomically, provenance.json last: a run killed at any point leaves no file that looks
+finished but is not, and the next run completes from the cache.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from mocapik import __version__
+from mocapik.atomic import write_bytes_atomic, write_text_atomic
+from mocapik.errors import MocapikError
+from mocapik.ingest import IngestResult, quarantine_frame
+from mocapik.pipeline import stages
+from mocapik.pipeline.cache import StageCache, code_hash, dataset_hash, run_lock, stage_key
+from mocapik.pipeline.config import Config, load_config, stage_params
+from mocapik.report.html import ReportInputs, render
+
+STAGES = ("ingest", "reconstruct", "weights", "simulate", "evaluate", "statistics", "report")
+DEPENDS: dict[str, tuple[str, ...]] = {
+    "ingest": (),
+    "reconstruct": ("ingest",),
+    "weights": ("reconstruct",),
+    "simulate": ("reconstruct", "weights"),
+    "evaluate": ("reconstruct", "simulate"),
+    "statistics": ("evaluate",),
+    "report": ("ingest", "reconstruct", "weights", "simulate", "evaluate", "statistics"),
+}
+PARAM_TABLES: dict[str, tuple[str, ...]] = {
+    "ingest": ("ingest",), "reconstruct": ("reconstruct",), "weights": ("weights",),
+    "simulate": ("simulate",), "evaluate": (), "statistics": (), "report": (),
+}  # fmt: skip
+FLOAT_FORMAT = "%.10g"
+log = logging.getLogger("mocapik")
+
+
+class RunError(MocapikError):
+    """The run cannot start or finish (the message says why)."""
+
+
+@dataclass
+class RunResult:
+    """What a run produced."""
+
+    out: Path
+    report: Path | None
+    stages_run: list[str] = field(default_factory=list)
+    stages_cached: list[str] = field(default_factory=list)
+    seconds: dict[str, float] = field(default_factory=dict)
+    counts: dict[str, Any] = field(default_factory=dict)
+
+
+# Callback for progress: (stage, done, total); total 0 means "started", done == total "done".
+Reporter = Callable[[str, int, int], None]
+
+
+def _csv_bytes(frame: pd.DataFrame) -> bytes:
+    return frame.to_csv(index=False, lineterminator="\n", float_format=FLOAT_FORMAT).encode()
+
+
+def _parquet_bytes(frame: pd.DataFrame) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    frame.to_parquet(buf, index=False, compression="zstd")
+    return buf.getvalue()
+
+
+def _check_out(out: Path, name: str, input_hash: str, force: bool) -> None:
+    prov = out / "provenance.json"
+    if out.exists() and not out.is_dir():
+        raise RunError(f"{out}: exists and is not a folder")
+    if prov.is_file() and not force:
+        try:
+            old = json.loads(prov.read_text("utf-8"))
+        except (OSError, ValueError):
+            return
+        if old.get("input_hash") not in (None, input_hash) and old.get("dataset") != name:
+            raise RunError(f"{out} holds the results of another dataset ({old.get('dataset')!r}); "
+                           "choose another --out, or pass --force to replace them")  # fmt: skip
+
+
+def run_pipeline(
+    dataset: Path,
+    out: Path,
+    config: Config | None = None,
+    *,
+    force: bool = False,
+    until: str = "report",
+    reporter: Reporter | None = None,
+) -> RunResult:
+    """Run the stages up to ``until`` (see the module docstring).
+
+    Raises:
+        RunError, IngestError, ConfigError: with a one-line reason.
+    """
+    t_start = time.perf_counter()
+    config = config if config is not None else load_config()
+    params = stage_params(config)
+    dataset, out = Path(dataset), Path(out)
+    if until not in STAGES:
+        raise RunError(f"unknown stage {until!r}; expected one of {', '.join(STAGES)}")
+    input_hash, file_hashes = dataset_hash(dataset)
+    name = _dataset_name(dataset)
+    _check_out(out, name, input_hash, force)
+    with run_lock(out):
+        handler = logging.FileHandler(out / "run.log", encoding="utf-8")
+        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
+        log.addHandler(handler)
+        log.setLevel(logging.INFO)
+        try:
+            return _run_locked(dataset, out, config, params, input_hash, file_hashes, name,
+                               force, until, reporter, t_start)  # fmt: skip
+        except MocapikError as exc:
+            log.error("run failed: %s", exc)
+            raise
+        except Exception:
+            log.exception("run failed")
+            raise
+        finally:
+            log.removeHandler(handler)
+            handler.close()
+
+
+def _dataset_name(dataset: Path) -> str:
+    from mocapik.ingest.metadata import read_spec
+
+    return read_spec(dataset).name
+
+
+def _run_locked(dataset: Path, out: Path, config: Config, params: stages.StageParams,
+                input_hash: str, file_hashes: dict[str, str], name: str, force: bool, until: str,
+                reporter: Reporter | None, t_start: float) -> RunResult:  # fmt: skip
+    code = code_hash()
+    keys: dict[str, str] = {}
+    wanted = STAGES[: STAGES.index(until) + 1]
+    for stage in wanted:
+        inputs = [keys[d] for d in DEPENDS[stage]] + ([input_hash] if stage == "ingest" else [])
+        keys[stage] = stage_key(stage, code, {t: config[t] for t in PARAM_TABLES[stage]}, inputs)
+    run_key = hashlib.sha256(json.dumps(keys, sort_keys=True).encode()).hexdigest()
+    log.info("run %s on %s -> %s (until %s)", run_key[:12], dataset, out, until)
+    result = RunResult(out=out, report=None)
+    if not force and _outputs_current(out, run_key):
+        result.stages_cached = list(wanted)
+        result.report = out / "report.html" if until == "report" else None
+        prov = json.loads((out / "provenance.json").read_text("utf-8"))
+        result.counts = prov.get("counts", {})
+        result.seconds = {"total": time.perf_counter() - t_start}
+        log.info("nothing changed: every stage and output is current")
+        return result
+    cache = StageCache(out / ".cache")
+    values: dict[str, Any] = {}
+
+    def get(stage: str) -> Any:
+        if stage not in values:
+            values[stage] = cache.load(stage, keys[stage])
+        return values[stage]
+
+    def progress_of(stage: str) -> Callable[[int, int], None]:
+        return lambda done, total: reporter(stage, done, total) if reporter else None
+
+    for stage in wanted:
+        if not force and cache.has(stage, keys[stage]):
+            result.stages_cached.append(stage)
+            if reporter:
+                reporter(stage, 1, 1)
+            continue
+        t0 = time.perf_counter()
+        if reporter:
+            reporter(stage, 0, 0)
+        log.info("stage %s: running", stage)
+        value = _compute(stage, dataset, params, get, progress_of(stage), name, out, config,
+                         input_hash, file_hashes, keys, result)  # fmt: skip
+        cache.store(stage, keys[stage], value)
+        values[stage] = value
+        result.stages_run.append(stage)
+        result.seconds[stage] = time.perf_counter() - t0
+        log.info("stage %s: done in %.2f s", stage, result.seconds[stage])
+        if reporter:
+            reporter(stage, 1, 1)
+    _write_outputs(out, wanted, get, keys, run_key, config, input_hash, file_hashes, name, result,
+                   t_start)  # fmt: skip
+    return result
+
+
+def _compute(stage: str, dataset: Path, params: stages.StageParams, get: Callable[[str], Any],
+             progress: Callable[[int, int], None], name: str, out: Path, config: Config,
+             input_hash: str, file_hashes: dict[str, str], keys: dict[str, str],
+             result: RunResult) -> Any:  # fmt: skip
+    if stage == "ingest":
+        return stages.run_ingest(dataset, params, progress)
+    if stage == "reconstruct":
+        return stages.run_reconstruct(get("ingest"), params)
+    if stage == "weights":
+        return stages.run_weights(get("reconstruct"), params)
+    if stage == "simulate":
+        return stages.run_simulate(get("reconstruct"), get("weights"), params)
+    if stage == "evaluate":
+        return stages.run_evaluate(get("reconstruct"), get("simulate"))
+    if stage == "statistics":
+        return stages.run_statistics(get("evaluate"))
+    ing: IngestResult = get("ingest")
+    rec: stages.ReconstructResult = get("reconstruct")
+    simr: stages.SimulateResult = get("simulate")
+    st: stages.StatisticsResult = get("statistics")
+    counts = _counts(ing, rec, simr, st)
+    inputs = ReportInputs(
+        dataset_name=name, n_subjects=rec.n_subjects, n_trials_listed=counts["trials_listed"],
+        measured=rec.measured, quarantine=_quarantine(ing, simr), errors=get("evaluate"),
+        table2=st.table2, table3=st.table3, anova=st.anova,
+        simulated_q=dict(zip(simr.sim.models, simr.sim.q_rad, strict=True)),
+        n_samples=simr.sim.n_samples, flags=stages.flagged_counts(simr),
+        speed_model=get("weights").model,
+        provenance=_provenance(config, input_hash, {}, name, keys, counts, {}),
+    )  # fmt: skip
+    return render(inputs)
+
+
+def _quarantine(ing: IngestResult, simr: stages.SimulateResult | None) -> pd.DataFrame:
+    problems = list(ing.problems) + (list(simr.problems) if simr is not None else [])
+    return quarantine_frame(problems)
+
+
+def _counts(ing: IngestResult, rec: stages.ReconstructResult | None,
+            simr: stages.SimulateResult | None,
+            st: stages.StatisticsResult | None) -> dict[str, Any]:  # fmt: skip
+    listed = len(ing.dataset.trials) + len({(p.subject_id, p.trial_id) for p in ing.problems
+                                            if p.trial_id and p.file != "trials.csv"
+                                            and p.subject_id})  # fmt: skip
+    counts: dict[str, Any] = {
+        "subjects": len(ing.anthropometry),
+        "trials_listed": int(listed),
+        "trials_reconstructed": len(rec.measured.table) if rec is not None else 0,
+        "trials_set_aside": len({(p.subject_id, p.trial_id) for p in ing.problems if p.trial_id}),
+        "problems": len(ing.problems),
+    }
+    if simr is not None:
+        counts["flagged"] = stages.flagged_counts(simr)
+        counts["trials_failed_simulation"] = len({(p.subject_id, p.trial_id)
+                                                  for p in simr.problems})  # fmt: skip
+    if st is not None:
+        counts["trials_in_statistics"] = st.n_trials_used
+    return counts
+
+
+def _provenance(config: Config, input_hash: str, file_hashes: dict[str, str], name: str,
+                keys: dict[str, str], counts: dict[str, Any],
+                seconds: dict[str, float]) -> dict[str, Any]:  # fmt: skip
+    import numba
+    import numpy
+    import scipy
+    import statsmodels
+
+    return {
+        "dataset": name, "input_hash": input_hash, "input_files": file_hashes,
+        "parameters": config, "stage_keys": keys, "counts": counts, "seconds": seconds,
+        "random_seeds": "none: every stage is deterministic (the synthetic generator's seed is "
+                        "in the dataset's truth/generator.toml)",
+        "versions": {"mocapik": __version__, "python": platform.python_version(),
+                     "numpy": numpy.__version__, "scipy": scipy.__version__,
+                     "pandas": pd.__version__, "numba": numba.__version__,
+                     "statsmodels": statsmodels.__version__},
+    }  # fmt: skip
+
+
+def _outputs_current(out: Path, run_key: str) -> bool:
+    prov = out / "provenance.json"
+    if not prov.is_file():
+        return False
+    try:
+        doc = json.loads(prov.read_text("utf-8"))
+    except (OSError, ValueError):
+        return False
+    if doc.get("run_key") != run_key:
+        return False
+    for rel, digest in doc.get("outputs", {}).items():
+        path = out / rel
+        if not path.is_file() or hashlib.sha256(path.read_bytes()).hexdigest() != digest:
+            return False
+    return True
+
+
+def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any],
+                   keys: dict[str, str], run_key: str, config: Config, input_hash: str,
+                   file_hashes: dict[str, str], name: str, result: RunResult,
+                   t_start: float) -> None:  # fmt: skip
+    files: dict[str, bytes] = {}
+    ing: IngestResult = get("ingest")
+    rec = get("reconstruct") if "reconstruct" in wanted else None
+    simr = get("simulate") if "simulate" in wanted else None
+    st = get("statistics") if "statistics" in wanted else None
+    files["tables/quarantine.csv"] = _csv_bytes(_quarantine(ing, simr))
+    if rec is not None:
+        files["data/joint_angles.parquet"] = _parquet_bytes(rec.joint_angles)
+        files["data/trials.csv"] = _csv_bytes(rec.measured.table)
+    if "weights" in wanted:
+        w: stages.WeightsResult = get("weights")
+        files["tables/visual_weights.csv"] = _csv_bytes(w.visual_table)
+        files["tables/manual_weights.csv"] = _csv_bytes(w.manual_table)
+    if simr is not None:
+        files["data/simulated.parquet"] = _parquet_bytes(simr.simulated)
+        files["tables/simulation_flags.csv"] = _csv_bytes(simr.flags)
+    if "evaluate" in wanted:
+        files["tables/trial_errors.csv"] = _csv_bytes(get("evaluate"))
+    if st is not None:
+        files["tables/anova.csv"] = _csv_bytes(st.anova)
+        files["tables/table2_rms.csv"] = _csv_bytes(st.table2)
+        files["tables/table3_end_posture.csv"] = _csv_bytes(st.table3)
+    if "report" in wanted:
+        files["report.html"] = str(get("report")).encode("utf-8")
+    for rel, data in files.items():
+        write_bytes_atomic(out / rel, data)
+    result.counts = _counts(ing, rec, simr, st)
+    result.seconds["total"] = time.perf_counter() - t_start
+    prov = _provenance(config, input_hash, file_hashes, name, keys, result.counts, result.seconds)
+    prov["run_key"] = run_key
+    prov["stages_run"] = result.stages_run
+    prov["stages_cached"] = result.stages_cached
+    prov["outputs"] = {rel: hashlib.sha256(data).hexdigest() for rel, data in files.items()}
+    write_text_atomic(out / "provenance.json", json.dumps(prov, indent=2, sort_keys=True) + "\n")
+    result.report = out / "report.html" if "report" in wanted else None

@@ -1,0 +1,1 @@
+"""Stage 6, report: a self-contained HTML file with the tables and figures."""

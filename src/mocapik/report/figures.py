@@ -1,0 +1,153 @@
+"""The report's figures, each a function of arrays and tables returning PNG bytes.
+
+matplotlib's Agg backend only (no screen needed); every figure is closed after saving.
+"""
+
+from __future__ import annotations
+
+import io
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from numpy.typing import NDArray  # noqa: E402
+
+from mocapik.evaluate import normalise_time  # noqa: E402
+from mocapik.joints import JOINT_IDS, JOINT_NAMES, LANDMARKS, VISUAL  # noqa: E402
+from mocapik.linkage import Linkage, forward_kinematics  # noqa: E402
+from mocapik.weights import SpeedModel, design, peak_speeds  # noqa: E402
+
+FloatArray = NDArray[np.float64]
+MODEL_COLOURS = {"measured": "black", "manual": "tab:blue", "visual": "tab:green",
+                 "coordinated": "tab:red", "noncoordinated": "tab:blue"}  # fmt: skip
+CHAINS = (("HPT", "T1", "SC", "GH", "EJC", "WJC", "FT"), ("T1", "HNJ", "EYE"), ("HNJ", "TRL"))
+
+
+def png(fig: Figure) -> bytes:
+    """The figure as PNG bytes (and closed)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight", metadata={"Software": None})
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def stick_figures(linkage: Linkage, postures: dict[str, FloatArray], target_m: FloatArray,
+                  title: str) -> bytes:  # fmt: skip
+    """Sagittal (x-z) and top (x-y) views of postures (model -> (k, 14)) at k instants."""
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.6))
+    for ax, (a, b), label in ((axes[0], (0, 2), "sagittal (x forward, z up)"),
+                              (axes[1], (0, 1), "top (x forward, y left)")):  # fmt: skip
+        for model, q in postures.items():
+            pos, _ = forward_kinematics(linkage, q)
+            k = len(q)
+            for i in range(k):
+                alpha = 0.25 + 0.75 * (i + 1) / k
+                for chain in CHAINS:
+                    idx = [LANDMARKS.index(n) for n in chain]
+                    ax.plot(pos[i, idx, a], pos[i, idx, b], color=MODEL_COLOURS[model],
+                            alpha=alpha, lw=1.5, label=model if (i == k - 1 and chain is CHAINS[0])
+                            else None)  # fmt: skip
+        ax.plot(target_m[a], target_m[b], marker="*", color="goldenrod", ms=14, ls="none",
+                label="target")  # fmt: skip
+        ax.set_aspect("equal")
+        ax.set_title(label)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("z [m]" if b == 2 else "y [m]")
+        ax.grid(alpha=0.3)
+    axes[1].legend(loc="best", fontsize=8)
+    fig.suptitle(title)
+    return png(fig)
+
+
+def torso_series(measured_q: FloatArray, model_q: dict[str, FloatArray], title: str) -> bytes:
+    """q1-q3 over normalised movement time [deg], measured and per model."""
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), sharex=True)
+    u = np.linspace(0, 100, 101)
+    series = {"measured": measured_q, **model_q}
+    for j, ax in enumerate(axes):
+        for model, q in series.items():
+            ax.plot(u, np.rad2deg(normalise_time(q)[:, j]), color=MODEL_COLOURS[model],
+                    lw=2.2 if model == "measured" else 1.4,
+                    ls="-" if model in ("measured", "coordinated") else "--", label=model)
+        ax.set_title(f"{JOINT_IDS[j]} {JOINT_NAMES[j]}")
+        ax.set_xlabel("movement [%]")
+        ax.set_ylabel("angle [deg]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(title)
+    return png(fig)
+
+
+def interaction_plots(errors: pd.DataFrame, column: str, ylabel: str) -> bytes:
+    """Mean error by eccentricity, per height and model (non-coordinated vs coordinated)."""
+    sel = errors[errors["model"].isin(("noncoordinated", "coordinated"))]
+    subject = sel.groupby(["joint", "model", "target_height", "target_azimuth_deg",
+                           "subject_id"])[column].mean()  # fmt: skip
+    mean = subject.groupby(level=[0, 1, 2, 3]).mean()
+    fig, axes = plt.subplots(2, 7, figsize=(16, 5.5), sharex=True)
+    for j, ax in enumerate(axes.reshape(-1)):
+        joint = JOINT_IDS[j]
+        for model in ("noncoordinated", "coordinated"):
+            for height, ls in (("eye", "-"), ("low", ":")):
+                try:
+                    s = mean.loc[(joint, model, height)]
+                except KeyError:
+                    continue
+                ax.plot(s.index, s.to_numpy(), color=MODEL_COLOURS[model], ls=ls, marker=".",
+                        label=f"{model}, {height}")  # fmt: skip
+        ax.set_title(f"{joint} {JOINT_NAMES[j]}", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel(ylabel, fontsize=8)
+    axes[1, 0].set_ylabel(ylabel, fontsize=8)
+    for ax in axes[1]:
+        ax.set_xlabel("azimuth [deg]", fontsize=8)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    return png(fig)
+
+
+def weight_regression(measured_speeds: FloatArray, table: pd.DataFrame, model: SpeedModel) -> bytes:
+    """Peak speed vs azimuth per visual joint: trials (dots) and the fitted regression (lines)."""
+    fig, axes = plt.subplots(2, 4, figsize=(14, 5.5), sharex=True)
+    az_line = np.linspace(0, 90, 31)
+    for ax, j in zip(axes.reshape(-1), VISUAL, strict=True):
+        for height, colour in (("eye", "tab:purple"), ("low", "tab:orange")):
+            for far, ls in ((0.0, "-"), (1.0, "--")):
+                mine = (table["target_height"] == height).to_numpy() & (
+                    (table["target_distance_cm"].to_numpy() > 77.5) == bool(far))
+                ax.plot(table["target_azimuth_deg"].to_numpy()[mine],
+                        np.rad2deg(measured_speeds[mine, j]), ".", color=colour, alpha=0.25, ms=3)
+                x = design(az_line, np.full_like(az_line, height == "low", dtype=float),
+                           np.full_like(az_line, far))  # fmt: skip
+                ax.plot(az_line, np.rad2deg(model.predicted_speed(x)[:, j]), ls, color=colour,
+                        label=f"{height}, {'95' if far else '60'} cm")  # fmt: skip
+        ax.set_title(f"{JOINT_IDS[j]} {JOINT_NAMES[j]} (R² {model.r2[j]:.2f})", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.tick_params(labelsize=7)
+    for ax in axes[1]:
+        ax.set_xlabel("azimuth [deg]")
+    axes[0, 0].set_ylabel("peak speed [deg/s]")
+    axes[1, 0].set_ylabel("peak speed [deg/s]")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    return png(fig)
+
+
+def residual_histogram(residual_rms_mm: FloatArray) -> bytes:
+    """Distribution of the per-sample IK residual [mm]."""
+    fig, ax = plt.subplots(figsize=(5, 3))
+    ax.hist(residual_rms_mm, bins=60, color="tab:gray")
+    ax.set_xlabel("RMS landmark residual per sample [mm]")
+    ax.set_ylabel("samples")
+    ax.grid(alpha=0.3)
+    return png(fig)
+
+
+__all__ = ["interaction_plots", "peak_speeds", "residual_histogram", "stick_figures",
+           "torso_series", "weight_regression"]  # fmt: skip
