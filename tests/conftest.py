@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -15,3 +17,25 @@ def random_q(linkage: Linkage, n: int, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     lo, hi = linkage.limits_rad[:, 0], linkage.limits_rad[:, 1]
     return lo + (hi - lo) * rng.random((n, 14))
+
+
+@pytest.fixture(scope="session")
+def tiny_clean(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """2 subjects x 28 targets, no tracker noise, no digitising error, no artifacts (metres)."""
+    from mocapik.synth import SynthOptions, generate, write_dataset
+
+    out = tmp_path_factory.mktemp("data") / "tiny_clean"
+    write_dataset(generate(SynthOptions(subjects=2, repetitions=1, noise=False,
+                                        length_unit="m", seed=11)), out)  # fmt: skip
+    return out
+
+
+@pytest.fixture(scope="session")
+def tiny_realistic(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """2 subjects x 28 targets, default noise, every artifact class (inches)."""
+    from mocapik.synth import SynthOptions, generate, write_dataset
+
+    out = tmp_path_factory.mktemp("data") / "tiny_realistic"
+    write_dataset(generate(SynthOptions(subjects=2, repetitions=1, artifacts="realistic",
+                                        seed=5)), out)  # fmt: skip
+    return out

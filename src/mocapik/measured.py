@@ -74,12 +74,14 @@ def measured_trials(
         rows.append((t.subject_id, t.trial_id, str(info["file"]), float(info["target_azimuth_deg"]),
                      str(info["target_height"]), float(info["target_distance_cm"]),
                      int(info["repetition"]), float(info["target_x_m"]), float(info["target_y_m"]),
-                     float(info["target_z_m"]), float(time[on]), float(time[off]), on, off))  # fmt: skip
+                     float(info["target_z_m"]), float(time[on]), float(time[off]), on,
+                     off))  # fmt: skip
     return MeasuredTrials(
         table=pd.DataFrame(rows, columns=list(TRIAL_COLUMNS)),
         time_s=np.concatenate([t.poses.time_s for t in trials]) if trials else np.empty(0),
         q_rad=rec.q_rad,
-        fingertip_m=np.concatenate([t.landmarks_m[:, FT] for t in trials]) if trials
+        fingertip_m=np.concatenate([t.landmarks_m[:, FT] for t in trials])
+        if trials
         else np.empty((0, 3)),
         residual_rms_mm=rec.residual_rms_mm,
         trial_start=rec.trial_start,

@@ -111,9 +111,10 @@ def simulated_frame(measured: MeasuredTrials, sim: SimulatedTrials) -> pd.DataFr
     return pd.concat(parts, ignore_index=True)
 
 
-def flag_table(measured: MeasuredTrials, sim: SimulatedTrials, params: EngineParams) -> pd.DataFrame:
-    """One row per trial x model: the engine's flags by name, the largest task errors, and
-    whether the model failed on the trial.
+def flag_table(
+    measured: MeasuredTrials, sim: SimulatedTrials, params: EngineParams
+) -> pd.DataFrame:
+    """One row per trial x model: flags by name, largest task errors, and whether it failed.
 
     A model fails on a trial when the integration broke down (NONFINITE) or its primary task
     missed by more than the tolerance: the fingertip for ``manual`` and ``coordinated``, the

@@ -35,14 +35,22 @@ ANOVA_COLUMNS = (
 def cell_means(errors: pd.DataFrame, joint: str, column: str) -> tuple[FloatArray, list[str],
                                                                         list[str]]:  # fmt: skip
     """Subject cell means (n, 2, 2, k_ecc, k_dist), kept subjects, dropped subjects."""
-    sel = errors[(errors["joint"] == joint) & errors["model"].isin(COORDINATION)]
+    return _cells_of(_design_means(errors, column), errors, joint)
+
+
+def _design_means(errors: pd.DataFrame, column: str) -> pd.Series:
+    sel = errors[errors["model"].isin(COORDINATION)]
+    return sel.groupby(["joint", "subject_id", "model", "target_height", "target_azimuth_deg",
+                        "target_distance_cm"])[column].mean()  # fmt: skip
+
+
+def _cells_of(means: pd.Series, errors: pd.DataFrame,
+              joint: str) -> tuple[FloatArray, list[str], list[str]]:  # fmt: skip
     heights = ("eye", "low")
     az = sorted(errors["target_azimuth_deg"].unique())
     dist = sorted(errors["target_distance_cm"].unique())
-    means = sel.groupby(["subject_id", "model", "target_height", "target_azimuth_deg",
-                         "target_distance_cm"])[column].mean()  # fmt: skip
     subjects = sorted(errors["subject_id"].unique())
-    index = pd.MultiIndex.from_product([subjects, COORDINATION, heights, az, dist])
+    index = pd.MultiIndex.from_product([[joint], subjects, COORDINATION, heights, az, dist])
     y = means.reindex(index).to_numpy().reshape(len(subjects), 2, 2, len(az), len(dist))
     complete = np.all(np.isfinite(y.reshape(len(subjects), -1)), axis=1)
     kept = [s for s, ok in zip(subjects, complete, strict=True) if ok]
@@ -54,9 +62,10 @@ def anova_table(errors: pd.DataFrame) -> pd.DataFrame:
     """``tables/anova.csv``: every effect, per measure and joint."""
     rows = []
     for measure, column in MEASURES.items():
+        means = _design_means(errors, column)
         for j, joint in enumerate(JOINT_IDS):
-            y, kept, dropped = cell_means(errors, joint, column)
-            base = {"measure": measure, "joint": joint, "name": JOINT_NAMES[j],
+            y, kept, dropped = _cells_of(means, errors, joint)
+            base: dict[str, object] = {"measure": measure, "joint": joint, "name": JOINT_NAMES[j],
                     "n_subjects": len(kept), "subjects_dropped": " ".join(dropped)}  # fmt: skip
             if len(kept) < 2:
                 rows.append({**base, "effect": "", "note": "fewer than 2 complete subjects"})
@@ -66,7 +75,9 @@ def anova_table(errors: pd.DataFrame) -> pd.DataFrame:
                 note = "" if eff.df_effect == 1 or corrected else (
                     "no sphericity correction: needs n - 1 >= df")  # fmt: skip
                 if dropped:
-                    note = (note + "; " if note else "") + f"dropped (missing cells): {' '.join(dropped)}"
+                    note = (
+                        note + "; " if note else ""
+                    ) + f"dropped (missing cells): {' '.join(dropped)}"
                 rows.append({
                     **base, "effect": eff.effect, "df_effect": eff.df_effect,
                     "df_error": eff.df_error, "ss_effect": eff.ss_effect,
@@ -99,17 +110,20 @@ def paper_table(errors: pd.DataFrame, anova: pd.DataFrame, measure: str) -> pd.D
         for model in COORDINATION:
             values = subject_means.loc[(joint, model)].to_numpy()
             row[f"{model}_mean_deg"] = float(values.mean())
-            row[f"{model}_se_deg"] = float(values.std(ddof=1) / np.sqrt(len(values))) \
-                if len(values) > 1 else np.nan
+            row[f"{model}_se_deg"] = (
+                float(values.std(ddof=1) / np.sqrt(len(values))) if len(values) > 1 else np.nan
+            )
         mine = anova[(anova["measure"] == measure) & (anova["joint"] == joint)]
-        for effect, key in (("coordination", "p_coordination"),
-                            ("coordination:height", "p_coordination_x_height"),
-                            ("coordination:eccentricity", "p_coordination_x_eccentricity")):
-            hit = mine[mine["effect"] == effect]
-            row[key] = float(hit["p_reported"].iloc[0]) if len(hit) else np.nan
-            row[f"{key}_holm"] = float(hit["p_holm"].iloc[0]) if len(hit) else np.nan
+        effects = (("coordination", "p_coordination"),
+                   ("coordination:height", "p_coordination_x_height"),
+                   ("coordination:eccentricity", "p_coordination_x_eccentricity"))  # fmt: skip
+        for column_of_p in ("p_reported", "p_holm"):
+            for effect, key in effects:
+                hit = mine[mine["effect"] == effect]
+                name = key if column_of_p == "p_reported" else f"{key}_holm"
+                row[name] = float(hit[column_of_p].iloc[0]) if len(hit) else np.nan
         row["n_subjects"] = int(mine["n_subjects"].iloc[0]) if len(mine) else 0
-        row["significant"] = bool(np.isfinite(row["p_coordination"])  # type: ignore[arg-type]
-                                  and row["p_coordination"] < ALPHA)  # type: ignore[operator]
+        p_coord = float(row["p_coordination"])  # type: ignore[arg-type]
+        row["significant"] = bool(np.isfinite(p_coord) and p_coord < ALPHA)
         rows.append(row)
     return pd.DataFrame(rows)

@@ -50,11 +50,15 @@ def _execute(dataset: Path | None, out: Path | None, config: Path | None, sets: 
             result = run(dataset, out, config_file=config, overrides=sets, force=force,
                          until=until, reporter=reporter)  # fmt: skip
     except MocapikError as exc:
-        console.print(f"[red]error:[/red] {exc}", highlight=False)
+        console.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
         raise typer.Exit(code=2) from None
     except Exception as exc:  # a bug: one line here, the traceback in run.log
-        console.print(f"[red]error:[/red] unexpected {type(exc).__name__}: {exc} (the traceback "
-                      "is in the output folder's run.log; please report it)", highlight=False)
+        console.print(
+            f"[red]error:[/red] unexpected {type(exc).__name__}: {exc} (the traceback "
+            "is in the output folder's run.log; please report it)",
+            highlight=False,
+            soft_wrap=True,
+        )
         raise typer.Exit(code=3) from None
     if not quiet:
         _summary(console, result)

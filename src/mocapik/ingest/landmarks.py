@@ -88,12 +88,18 @@ def movement_window(
     return float(time_s[onset]), float(time_s[offset])
 
 
-def measured_anthropometry(stature_m: float, paths_m: list[FloatArray]) -> Anthropometry:
+UNIT_METRES = {"in": 0.0254, "cm": 0.01, "m": 1.0}
+
+
+def measured_anthropometry(
+    stature_m: float, paths_m: list[FloatArray], length_unit: str = "m"
+) -> Anthropometry:
     """A subject's anthropometry with lengths from the median landmark distances [m].
 
     Args:
         stature_m: standing height [m] (the template for what is not measured).
         paths_m: landmark paths (T_i, 11, 3) of the subject's trials.
+        length_unit: the unit dataset.toml declares (to suggest the right one when wrong).
 
     Raises:
         TrialError: the forearm length is implausible (most often a wrong length unit).
@@ -112,7 +118,12 @@ def measured_anthropometry(stature_m: float, paths_m: list[FloatArray]) -> Anthr
             overrides[name] = length
     forearm = float(overrides["forearm_m"])  # type: ignore[arg-type]
     if not FOREARM_RANGE_M[0] <= forearm <= FOREARM_RANGE_M[1]:
+        declared = UNIT_METRES.get(length_unit, 1.0)
+        fits = [u for u, m in UNIT_METRES.items() if u != length_unit
+                and FOREARM_RANGE_M[0] <= forearm / declared * m <= FOREARM_RANGE_M[1]]  # fmt: skip
+        hint = (f"the positions look like {' or '.join(fits)}, not {length_unit!r} as "
+                "dataset.toml [units].length says" if fits else "check [units].length in "
+                "dataset.toml and the raw positions")  # fmt: skip
         raise TrialError(f"the elbow-to-wrist distance is {forearm:.3f} m, outside the human "
-                         f"{FOREARM_RANGE_M[0]}-{FOREARM_RANGE_M[1]} m: are the raw positions in "
-                         "another length unit than dataset.toml says?")  # fmt: skip
+                         f"{FOREARM_RANGE_M[0]}-{FOREARM_RANGE_M[1]} m: {hint}")  # fmt: skip
     return from_stature(stature_m, **overrides)

@@ -104,7 +104,7 @@ def ingest(
         mine = [t for t in kept if t.subject_id == sid]
         try:
             anthropometry[sid] = measured_anthropometry(
-                float(stature[sid]), [t.landmarks_m for t in mine]
+                float(stature[sid]), [t.landmarks_m for t in mine], ds.spec.length_unit
             )
         except (TrialError, AnthropometryError) as exc:
             for t in mine:

@@ -178,7 +178,7 @@ def read_spec(root: Path) -> DatasetSpec:
     if fatal:
         raise IngestError(fatal)
     m = METRES_PER_UNIT[str(length)]
-    assert rot is not None and trans is not None and hip is not None
+    assert rot is not None and trans is not None and hip is not None and rate is not None
     return DatasetSpec(
         root=root, name=str(name), metres_per_unit=m,
         radians_per_unit=RADIANS_PER_UNIT[str(angle)], length_unit=str(length),
@@ -234,8 +234,16 @@ def _numbers(frame: pd.DataFrame, name: str, columns: tuple[str, ...],
         for i in np.flatnonzero(not_ok):
             sid = str(frame["subject_id"].iloc[i]) if "subject_id" in frame else ""
             tid = str(frame["trial_id"].iloc[i]) if "trial_id" in frame else ""
-            bad.append(Problem(name, f"expected a finite number, got {text.iloc[i]!r}",
-                               row=int(i) + 2, column=col, subject_id=sid, trial_id=tid))
+            bad.append(
+                Problem(
+                    name,
+                    f"expected a finite number, got {text.iloc[i]!r}",
+                    row=int(i) + 2,
+                    column=col,
+                    subject_id=sid,
+                    trial_id=tid,
+                )
+            )
         frame[col] = values
         wrong |= not_ok
     return wrong
@@ -304,35 +312,36 @@ def _check_landmarks(spec: DatasetSpec, subjects: pd.DataFrame, landmarks: pd.Da
     m = spec.metres_per_unit
     for axis in "xyz":
         landmarks[f"{axis}_m"] = landmarks[axis] * m
-    for i, row in enumerate(landmarks.itertuples(index=False)):
+    for k, row in enumerate(landmarks.itertuples(index=False)):
+        line = k + 2
         sid, name, b = str(row.subject_id), str(row.landmark), row.bird
         if name not in LANDMARK_SEGMENTS:
             problems.append(Problem("landmarks.csv", f"unknown landmark {name!r}; expected one of "
-                                    f"{', '.join(LANDMARKS)}", row=i + 2, column="landmark",
+                                    f"{', '.join(LANDMARKS)}", row=line, column="landmark",
                                     subject_id=sid))  # fmt: skip
             continue
         if pd.isna(b):
             if name != "HPT":
                 problems.append(Problem("landmarks.csv", f"{name} has no bird (only HPT may be "
-                                        "given by the seat)", row=i + 2, column="bird",
+                                        "given by the seat)", row=line, column="bird",
                                         subject_id=sid))  # fmt: skip
                 bad.add(sid)
             continue
         if int(b) not in spec.birds:
             problems.append(Problem("landmarks.csv", f"bird {int(b)} is not in dataset.toml "
-                                    f"[birds] ({', '.join(map(str, spec.birds))})", row=i + 2,
+                                    f"[birds] ({', '.join(map(str, spec.birds))})", row=line,
                                     column="bird", subject_id=sid))  # fmt: skip
             bad.add(sid)
         elif spec.birds[int(b)] not in LANDMARK_SEGMENTS[name]:
             problems.append(Problem("landmarks.csv", f"{name} is digitised on bird {int(b)} "
                                     f"({spec.birds[int(b)]}); expected a bird on "
-                                    f"{' or '.join(LANDMARK_SEGMENTS[name])}", row=i + 2,
+                                    f"{' or '.join(LANDMARK_SEGMENTS[name])}", row=line,
                                     column="bird", subject_id=sid))  # fmt: skip
             bad.add(sid)
         elif np.isfinite(row.x_m) and np.linalg.norm([row.x_m, row.y_m, row.z_m]) > 0.6:
             problems.append(Problem("landmarks.csv", f"{name} lies {np.linalg.norm([row.x_m, row.y_m, row.z_m]):.2f} m "  # noqa: E501
                                     f"from its bird: more than a segment's length (0.6 m); is "
-                                    f"[units].length = {spec.length_unit!r} right?", row=i + 2,
+                                    f"[units].length = {spec.length_unit!r} right?", row=line,
                                     subject_id=sid))  # fmt: skip
             bad.add(sid)
     for sid in subjects["subject_id"]:
@@ -369,18 +378,18 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
                              row=int(i) + 2, column="trial_id", fatal=True))  # fmt: skip
     known = set(subjects["subject_id"])
     keep = ~wrong
-    for i, row in enumerate(trials.itertuples(index=False)):
-        sid, tid, line = str(row.subject_id), str(row.trial_id), i + 2
+    for k, row in enumerate(trials.itertuples(index=False)):
+        sid, tid, line = str(row.subject_id), str(row.trial_id), k + 2
 
         def reject(message: str, column: str | None = None) -> None:
             problems.append(Problem("trials.csv", message, row=line, column=column,  # noqa: B023
                                     subject_id=sid, trial_id=tid))  # noqa: B023  # fmt: skip
-            keep[i] = False  # noqa: B023
+            keep[k] = False  # noqa: B023
 
         if sid not in known:
             reject(f"subject {sid!r} is not in subjects.csv", "subject_id")
         elif sid in bad_subjects:
-            keep[i] = False
+            keep[k] = False
             problems.append(Problem(str(row.file), f"set aside: subject {sid} has bad "
                                     "metadata (see its other rows)", subject_id=sid,
                                     trial_id=tid))  # fmt: skip
@@ -400,10 +409,18 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
     far = np.linalg.norm(trials[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(), axis=1)
     for i in np.flatnonzero(far > 3.0):
         r = trials.iloc[i]
-        problems.append(Problem("trials.csv", f"target {far[i]:.1f} m from the hip point is not "
-                                f"a seated reach; is [units].length = {spec.length_unit!r} "
-                                "right?", row=int(r["_line"]), column="target_x",
-                                subject_id=str(r["subject_id"]), trial_id=str(r["trial_id"])))
+        problems.append(
+            Problem(
+                "trials.csv",
+                f"target {far[i]:.1f} m from the hip point is not "
+                f"a seated reach; is [units].length = {spec.length_unit!r} "
+                "right?",
+                row=int(r["_line"]),
+                column="target_x",
+                subject_id=str(r["subject_id"]),
+                trial_id=str(r["trial_id"]),
+            )
+        )
     trials = trials[far <= 3.0]
     trials["repetition"] = trials["repetition"].astype(np.int64)
     return trials.reset_index(drop=True)
@@ -417,5 +434,11 @@ def _unlisted_raw_files(root: Path, files: list[str], problems: list[Problem]) -
     for path in sorted(raw.rglob("*.csv")):
         if str(path.resolve()) not in listed:
             rel = path.relative_to(root).as_posix()
-            problems.append(Problem(rel, "raw file not listed in trials.csv: ignored",
-                                    subject_id=path.parent.name, trial_id=path.stem))
+            problems.append(
+                Problem(
+                    rel,
+                    "raw file not listed in trials.csv: ignored",
+                    subject_id=path.parent.name,
+                    trial_id=path.stem,
+                )
+            )

@@ -10,6 +10,7 @@ onto one uniform time base and low-pass filtered with a zero-lag Butterworth fil
 
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -106,21 +107,15 @@ def read_records(path: Path, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
                          f"({'; '.join(detail) or 'in that order'})")  # fmt: skip
     notes: list[str] = []
     try:
-        frame = pd.read_csv(path, dtype=str, keep_default_na=False, on_bad_lines="error")
-    except pd.errors.ParserError as exc:
+        # Fast path: every field a number or blank (blank -> NaN, a dropout).
+        rows = pd.read_csv(io.StringIO(text), dtype=np.float64, engine="c",
+                           on_bad_lines="error").to_numpy(np.float64)  # fmt: skip
+    except pd.errors.ParserError as exc:  # a subclass of ValueError: first
         raise TrialError(f"not a CSV table of {len(RAW_COLUMNS)} columns: {exc}") from None
-    if frame.empty:
+    except ValueError:
+        rows = _rows_with_text(text, notes)
+    if len(rows) == 0:
         raise TrialError("no records after the header")
-    rows = np.empty((len(frame), len(RAW_COLUMNS)))
-    for c, col in enumerate(RAW_COLUMNS):
-        values = pd.to_numeric(frame[col].str.strip(), errors="coerce").to_numpy(np.float64)
-        text_col = frame[col].str.strip()
-        wrong = np.isnan(values) & text_col.ne("").to_numpy()
-        if wrong.any():
-            first = int(np.flatnonzero(wrong)[0])
-            notes.append(f"{int(wrong.sum())} row(s) with text in {col} (first: line "
-                         f"{first + 2}, {text_col.iloc[first]!r}) dropped")  # fmt: skip
-        rows[:, c] = values
     if not text.endswith("\n"):
         last = rows[-1]
         if np.isnan(last).any():
@@ -128,6 +123,26 @@ def read_records(path: Path, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
     rows[:, 2:5] *= spec.metres_per_unit
     rows[:, 5:8] *= spec.radians_per_unit
     return rows, notes
+
+
+def _rows_with_text(text: str, notes: list[str]) -> FloatArray:
+    """The slow path: find the fields that are not numbers, name them, and make them NaN."""
+    try:
+        frame = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False,
+                            on_bad_lines="error")  # fmt: skip
+    except pd.errors.ParserError as exc:
+        raise TrialError(f"not a CSV table of {len(RAW_COLUMNS)} columns: {exc}") from None
+    rows = np.empty((len(frame), len(RAW_COLUMNS)))
+    for c, col in enumerate(RAW_COLUMNS):
+        text_col = frame[col].str.strip()
+        values = pd.to_numeric(text_col, errors="coerce").to_numpy(np.float64)
+        wrong = np.isnan(values) & text_col.ne("").to_numpy()
+        if wrong.any():
+            first = int(np.flatnonzero(wrong)[0])
+            notes.append(f"{int(wrong.sum())} row(s) with text in {col} (first: line "
+                         f"{first + 2}, {text_col.iloc[first]!r}) dropped")  # fmt: skip
+        rows[:, c] = values
+    return rows
 
 
 def _flip_signs(pos_tx: FloatArray) -> tuple[FloatArray, int]:
@@ -152,6 +167,10 @@ def clean_records(
         TrialError: a bird is missing or constant, a gap is too long, or the trial too short.
     """
     notes = list(notes or [])
+    back = np.flatnonzero(np.diff(rows[:, 0]) < 0.0)
+    if back.size:
+        notes.append(f"{back.size} row(s) earlier in time than the row before (first: line "
+                     f"{int(back[0]) + 3}): sorted")  # fmt: skip
     finite = np.all(np.isfinite(rows), axis=1)
     if (~finite).sum():
         notes.append(f"{int((~finite).sum())} row(s) with a blank or non-finite field dropped")
@@ -161,39 +180,43 @@ def clean_records(
     if unknown:
         raise TrialError(f"bird number(s) {', '.join(map(str, unknown))} in column bird are not in "
                          f"dataset.toml [birds] ({', '.join(map(str, birds))})")  # fmt: skip
+    # Orientation of every row in L, as quaternions (one conversion for all birds).
+    r_tx = euler_zyx_matrix(rows[:, 5], rows[:, 6], rows[:, 7])
+    quat_all = Rotation.from_matrix(np.einsum("ij,njk->nik", spec.rot_tx_to_L, r_tx)).as_quat()
     per_bird = []
     for b in birds:
-        mine = rows[rows[:, 1] == b]
+        mine = np.flatnonzero(rows[:, 1] == b)
         if len(mine) < 2:
             raise TrialError(f"bird {b} ({spec.birds[b]}) has no records in this trial")
-        order = np.argsort(mine[:, 0], kind="stable")
+        order = np.argsort(rows[mine, 0], kind="stable")
         if np.any(order != np.arange(len(order))):
             notes.append(f"bird {b}: rows out of time order, sorted")
         mine = mine[order]
-        dup = np.concatenate([[False], np.diff(mine[:, 0]) <= 0.0])
+        dup = np.concatenate([[False], np.diff(rows[mine, 0]) <= 0.0])
         if dup.any():
             notes.append(f"bird {b}: {int(dup.sum())} duplicated time stamp(s) dropped")
         mine = mine[~dup]
-        if np.ptp(mine[:, 2:5], axis=0).max() == 0.0:
+        pos_tx = rows[mine, 2:5]
+        if np.ptp(pos_tx, axis=0).max() == 0.0:
             raise TrialError(f"bird {b} ({spec.birds[b]}): position is constant over the trial "
                              "(a dead sensor)")  # fmt: skip
-        sign, n_flips = _flip_signs(mine[:, 2:5])
+        sign, n_flips = _flip_signs(pos_tx)
         if n_flips:
             notes.append(f"bird {b}: {n_flips} hemisphere flip(s) undone")
-        mine[:, 2:5] *= sign[:, None]
-        per_bird.append(mine)
+        pose = np.empty((len(mine), 7))
+        pose[:, :3] = (pos_tx * sign[:, None]) @ spec.rot_tx_to_L.T + spec.pos_tx_in_L_m
+        pose[:, 3:] = _continuous(quat_all[mine])
+        per_bird.append((rows[mine, 0], pose))
     period = 1.0 / spec.sampling_hz
-    t0 = max(m[0, 0] for m in per_bird)
-    t1 = min(m[-1, 0] for m in per_bird)
+    t0 = max(t[0] for t, _ in per_bird)
+    t1 = min(t[-1] for t, _ in per_bird)
     n = int(np.floor((t1 - t0) / period + 1e-9)) + 1
     if n < params.min_samples:
         raise TrialError(f"{max(n, 0)} samples common to all birds; the filter needs at least "
                          f"{params.min_samples}")  # fmt: skip
     time_s = t0 + period * np.arange(n)
-    pos = np.empty((n, len(birds), 3))
-    quat = np.empty((n, len(birds), 4))
-    for k, (b, mine) in enumerate(zip(birds, per_bird, strict=True)):
-        t = mine[:, 0]
+    poses = np.empty((n, len(birds), 7))
+    for k, (b, (t, pose)) in enumerate(zip(birds, per_bird, strict=True)):
         gaps = np.diff(t)
         longest = int(np.argmax(gaps))
         if gaps[longest] > params.max_gap_s + 1.5 * period:
@@ -203,26 +226,44 @@ def clean_records(
         n_filled = int(np.sum(gaps > 1.5 * period))
         if n_filled:
             notes.append(f"bird {b}: {n_filled} gap(s) filled by a spline")
-        p_l = mine[:, 2:5] @ spec.rot_tx_to_L.T + spec.pos_tx_in_L_m
-        r_tx = Rotation.from_euler("ZYX", mine[:, 5:8]).as_matrix()
-        q = Rotation.from_matrix(np.einsum("ij,njk->nik", spec.rot_tx_to_L, r_tx)).as_quat()
-        q = _continuous(q)
-        pos[:, k] = CubicSpline(t, p_l, axis=0)(time_s)
-        quat[:, k] = CubicSpline(t, q, axis=0)(time_s)
+        if n_filled:
+            poses[:, k] = CubicSpline(t, pose, axis=0)(time_s)
+        else:
+            # Regular records: only the sub-sample offset of this bird's clock remains, where
+            # linear interpolation errs by a dt^2 / 8 (0.1 mm at 10 m/s^2, 100 Hz).
+            for c in range(7):
+                poses[:, k, c] = np.interp(time_s, t, pose[:, c])
     if params.cutoff_hz > 0.0:
         nyquist = 0.5 * spec.sampling_hz
         if params.cutoff_hz >= nyquist:
             raise TrialError(f"cut-off {params.cutoff_hz} Hz is not below the Nyquist frequency "
                              f"{nyquist} Hz")  # fmt: skip
         sos = butter(params.filter_order, params.cutoff_hz / nyquist, output="sos")
-        pos = sosfiltfilt(sos, pos, axis=0)
-        quat = sosfiltfilt(sos, quat, axis=0)
-    rot = Rotation.from_quat(quat.reshape(-1, 4)).as_matrix().reshape(n, len(birds), 3, 3)
-    return TrialPoses(time_s, birds, np.ascontiguousarray(pos), rot, notes)
+        poses = sosfiltfilt(sos, poses, axis=0)
+    rot = Rotation.from_quat(poses[..., 3:].reshape(-1, 4)).as_matrix().reshape(n, len(birds), 3, 3)
+    return TrialPoses(time_s, birds, np.ascontiguousarray(poses[..., :3]), rot, notes)
+
+
+def euler_zyx_matrix(azimuth: FloatArray, elevation: FloatArray, roll: FloatArray) -> FloatArray:
+    """``Rz(azimuth) @ Ry(elevation) @ Rx(roll)`` for arrays of angles [rad], (N, 3, 3)."""
+    ca, sa = np.cos(azimuth), np.sin(azimuth)
+    ce, se = np.cos(elevation), np.sin(elevation)
+    cr, sr = np.cos(roll), np.sin(roll)
+    out = np.empty((len(ca), 3, 3))
+    out[:, 0, 0] = ca * ce
+    out[:, 0, 1] = ca * se * sr - sa * cr
+    out[:, 0, 2] = ca * se * cr + sa * sr
+    out[:, 1, 0] = sa * ce
+    out[:, 1, 1] = sa * se * sr + ca * cr
+    out[:, 1, 2] = sa * se * cr - ca * sr
+    out[:, 2, 0] = -se
+    out[:, 2, 1] = ce * sr
+    out[:, 2, 2] = ce * cr
+    return out
 
 
 def _continuous(quat: FloatArray) -> FloatArray:
     """Quaternions (N, 4) with signs chosen so neighbours are on the same hemisphere."""
     dots = np.sum(quat[1:] * quat[:-1], axis=1)
     sign = np.concatenate([[1.0], np.cumprod(np.where(dots < 0.0, -1.0, 1.0))])
-    return quat * sign[:, None]
+    return np.asarray(quat * sign[:, None], dtype=np.float64)

@@ -101,8 +101,10 @@ def run_lock(out: Path) -> Iterator[None]:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise LockedError(f"{out}: another mocapik run is using this output folder (it holds "
-                              f"{out / '.lock'}); wait for it or choose another --out") from None
+            raise LockedError(
+                f"{out}: another mocapik run is using this output folder (it holds "
+                f"{out / '.lock'}); wait for it or choose another --out"
+            ) from None
         os.ftruncate(fd, 0)
         os.write(fd, str(os.getpid()).encode())
         yield

@@ -28,7 +28,7 @@ from mocapik.errors import MocapikError
 from mocapik.ingest import IngestResult, quarantine_frame
 from mocapik.pipeline import stages
 from mocapik.pipeline.cache import StageCache, code_hash, dataset_hash, run_lock, stage_key
-from mocapik.pipeline.config import Config, load_config, stage_params
+from mocapik.pipeline.config import Config, StageParams, load_config, stage_params
 from mocapik.report.html import ReportInputs, render
 
 STAGES = ("ingest", "reconstruct", "weights", "simulate", "evaluate", "statistics", "report")
@@ -70,7 +70,8 @@ Reporter = Callable[[str, int, int], None]
 
 
 def _csv_bytes(frame: pd.DataFrame) -> bytes:
-    return frame.to_csv(index=False, lineterminator="\n", float_format=FLOAT_FORMAT).encode()
+    text: str = frame.to_csv(index=False, lineterminator="\n", float_format=FLOAT_FORMAT)
+    return text.encode()
 
 
 def _parquet_bytes(frame: pd.DataFrame) -> bytes:
@@ -143,7 +144,7 @@ def _dataset_name(dataset: Path) -> str:
     return read_spec(dataset).name
 
 
-def _run_locked(dataset: Path, out: Path, config: Config, params: stages.StageParams,
+def _run_locked(dataset: Path, out: Path, config: Config, params: StageParams,
                 input_hash: str, file_hashes: dict[str, str], name: str, force: bool, until: str,
                 reporter: Reporter | None, t_start: float) -> RunResult:  # fmt: skip
     code = code_hash()
@@ -198,7 +199,7 @@ def _run_locked(dataset: Path, out: Path, config: Config, params: stages.StagePa
     return result
 
 
-def _compute(stage: str, dataset: Path, params: stages.StageParams, get: Callable[[str], Any],
+def _compute(stage: str, dataset: Path, params: StageParams, get: Callable[[str], Any],
              progress: Callable[[int, int], None], name: str, out: Path, config: Config,
              input_hash: str, file_hashes: dict[str, str], keys: dict[str, str],
              result: RunResult) -> Any:  # fmt: skip

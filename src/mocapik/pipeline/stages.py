@@ -98,7 +98,8 @@ def run_simulate(rec: ReconstructResult, wts: WeightsResult, params: StageParams
             (row.subject_id, row.trial_id), "file"]  # fmt: skip
         problems.append(Problem(str(file), f"the {row.model} model failed ({row.flag_names}; "
                                 f"largest fingertip error {row.max_fingertip_error_mm:.1f} mm): "
-                                "the trial is left out of the statistics", subject_id=row.subject_id,
+                                "the trial is left out of the statistics",
+                                subject_id=row.subject_id,
                                 trial_id=row.trial_id, stage="simulate"))  # fmt: skip
     return SimulateResult(sim, flags, simulated_frame(rec.measured, sim), problems)
 
@@ -116,9 +117,12 @@ def run_statistics(errors: pd.DataFrame) -> StatisticsResult:
     """Stage 5b on the trials no model failed on."""
     used = errors[~errors["failed"]]
     anova = anova_table(used)
-    return StatisticsResult(anova, paper_table(used, anova, "rms"),
-                            paper_table(used, anova, "end_error"),
-                            int(used[["subject_id", "trial_id"]].drop_duplicates().shape[0]))
+    return StatisticsResult(
+        anova,
+        paper_table(used, anova, "rms"),
+        paper_table(used, anova, "end_error"),
+        int(used[["subject_id", "trial_id"]].drop_duplicates().shape[0]),
+    )
 
 
 def flagged_counts(simr: SimulateResult) -> dict[str, dict[str, int]]:

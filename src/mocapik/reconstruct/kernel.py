@@ -6,7 +6,8 @@ where ``x_m(q)`` is marker m (a point fixed to a joint frame) by forward kinemat
 its measured position in ``L``; markers with a non-finite measurement are skipped. The normal
 equations use only each marker's chain columns (a point's Jacobian column for joint c is
 ``a_c x (x - o_c)``); a tiny prior ``sum_j p_j q_j^2`` makes the minimum unique where the
-markers leave a direction free (see :mod:`mocapik.reconstruct.solve`); the step is damped (Levenberg-Marquardt, the damping adapted to the cost),
+markers leave a direction free (see :mod:`mocapik.reconstruct.solve`); the step is damped
+(Levenberg-Marquardt, the damping adapted to the cost),
 and angles are clamped to the joint limits after each step (a projected method).
 """
 
@@ -48,7 +49,9 @@ def _fk(q, joff, pos, rot):  # type: ignore[no-untyped-def]
         else:
             for r in range(3):
                 pos[j, r] = pos[p, r] + (
-                    rot[p, r, 0] * joff[j, 0] + rot[p, r, 1] * joff[j, 1] + rot[p, r, 2] * joff[j, 2]
+                    rot[p, r, 0] * joff[j, 0]
+                    + rot[p, r, 1] * joff[j, 1]
+                    + rot[p, r, 2] * joff[j, 2]
                 )
                 a1 = rot[p, r, i1]
                 a2 = rot[p, r, i2]
@@ -66,14 +69,29 @@ def _marker_positions(pos, rot, parent, offset, out):  # type: ignore[no-untyped
                 out[m, r] = offset[m, r]
             else:
                 out[m, r] = pos[p, r] + (
-                    rot[p, r, 0] * offset[m, 0] + rot[p, r, 1] * offset[m, 1]
+                    rot[p, r, 0] * offset[m, 0]
+                    + rot[p, r, 1] * offset[m, 1]
                     + rot[p, r, 2] * offset[m, 2]
                 )
 
 
 @nb.njit(cache=True)
-def _normal_equations(q, joff, meas, parent, offset, weight, chain, chain_len, prior,  # type: ignore[no-untyped-def]
-                      pos, rot, x, h, g):
+def _normal_equations(  # type: ignore[no-untyped-def]
+    q,
+    joff,
+    meas,
+    parent,
+    offset,
+    weight,
+    chain,
+    chain_len,
+    prior,
+    pos,
+    rot,
+    x,
+    h,
+    g,
+):
     """Cost, and ``h = J^T W J + P``, ``g = J^T W r + P q`` at ``q`` (buffers filled in place)."""
     _fk(q, joff, pos, rot)
     _marker_positions(pos, rot, parent, offset, x)
@@ -86,8 +104,9 @@ def _normal_equations(q, joff, meas, parent, offset, weight, chain, chain_len, p
     jc = np.empty((14, 3))
     for m in range(parent.shape[0]):
         w = weight[m]
-        if w <= 0.0 or not (np.isfinite(meas[m, 0]) and np.isfinite(meas[m, 1])
-                            and np.isfinite(meas[m, 2])):
+        if w <= 0.0 or not (
+            np.isfinite(meas[m, 0]) and np.isfinite(meas[m, 1]) and np.isfinite(meas[m, 2])
+        ):
             continue
         r0 = x[m, 0] - meas[m, 0]
         r1 = x[m, 1] - meas[m, 1]
@@ -119,13 +138,36 @@ def _normal_equations(q, joff, meas, parent, offset, weight, chain, chain_len, p
 
 
 @nb.njit(cache=True)
-def _solve_sample(q, joff, meas, parent, offset, weight, chain, chain_len, prior, limits,  # type: ignore[no-untyped-def]
-                  max_iter, tol, pos, rot, x, h, g, a, trial_q):
+def _solve_sample(  # type: ignore[no-untyped-def]
+    q,
+    joff,
+    meas,
+    parent,
+    offset,
+    weight,
+    chain,
+    chain_len,
+    prior,
+    limits,
+    max_iter,
+    tol,
+    pos,
+    rot,
+    x,
+    h,
+    g,
+    a,
+    trial_q,
+):
     """Projected LM from ``q`` (updated in place); returns iterations used."""
-    lam = 1e-6
-    cost = _normal_equations(q, joff, meas, parent, offset, weight, chain, chain_len, prior,
-                             pos, rot, x, h, g)
+    # Start almost undamped: the prior's curvature (1e-6) along a redundant direction must
+    # dominate the damping there, or the steps along it shrink and convergence turns linear.
+    lam = 1e-10
+    cost = _normal_equations(
+        q, joff, meas, parent, offset, weight, chain, chain_len, prior, pos, rot, x, h, g
+    )
     used = 0
+    rhs = np.empty(14)
     for it in range(max_iter):
         used = it + 1
         for i in range(14):
@@ -133,33 +175,67 @@ def _solve_sample(q, joff, meas, parent, offset, weight, chain, chain_len, prior
                 a[i, k] = h[i, k]
             a[i, i] += lam * (1.0 + h[i, i])
         step = np.linalg.solve(a, -g)
+        # Active set: a joint at a limit that the step pushes outward is held there and the
+        # step re-solved for the others (clamping alone makes the iteration zig-zag).
+        held = False
+        for i in range(14):
+            if (q[i] <= limits[i, 0] and step[i] < 0.0) or (q[i] >= limits[i, 1] and step[i] > 0.0):
+                held = True
+                for k in range(14):
+                    a[i, k] = 0.0
+                    a[k, i] = 0.0
+                a[i, i] = 1.0
+                rhs[i] = 0.0
+            else:
+                rhs[i] = -g[i]
+        if held:
+            step = np.linalg.solve(a, rhs)
         for i in range(14):
             v = q[i] + step[i]
             trial_q[i] = min(max(v, limits[i, 0]), limits[i, 1])
-        new_cost = _normal_equations(trial_q, joff, meas, parent, offset, weight, chain,
-                                     chain_len, prior, pos, rot, x, h, g)
+        new_cost = _normal_equations(
+            trial_q, joff, meas, parent, offset, weight, chain, chain_len, prior, pos, rot, x, h, g
+        )
         if new_cost <= cost:
             moved = 0.0
             for i in range(14):
                 moved = max(moved, abs(trial_q[i] - q[i]))
                 q[i] = trial_q[i]
             cost = new_cost
-            lam = max(lam * 0.3, 1e-9)
+            lam = max(lam * 0.3, 1e-12)
             if moved < tol:
                 break
         else:
             lam *= 10.0
             # h and g now belong to the rejected point: recompute them at q.
-            cost = _normal_equations(q, joff, meas, parent, offset, weight, chain, chain_len,
-                                     prior, pos, rot, x, h, g)
+            cost = _normal_equations(
+                q, joff, meas, parent, offset, weight, chain, chain_len, prior, pos, rot, x, h, g
+            )
             if lam > 1e6:
                 break
     return used
 
 
 @nb.njit(cache=True, parallel=True)
-def solve_trials(meas, trial_start, trial_geometry, q_start, joff, parent, offset, weight,  # type: ignore[no-untyped-def]
-                 chain, chain_len, prior, limits, first_iter, max_iter, tol, q_out, iters_out):
+def solve_trials(  # type: ignore[no-untyped-def]
+    meas,
+    trial_start,
+    trial_geometry,
+    q_start,
+    joff,
+    parent,
+    offset,
+    weight,
+    chain,
+    chain_len,
+    prior,
+    limits,
+    first_iter,
+    max_iter,
+    tol,
+    q_out,
+    iters_out,
+):
     """Solve every sample of every trial.
 
     Args:
@@ -167,13 +243,19 @@ def solve_trials(meas, trial_start, trial_geometry, q_start, joff, parent, offse
         trial_start: (n + 1,) first sample of each trial in ``meas``.
         trial_geometry: (n,) index of each trial's subject into ``joff``, ``offset``.
         q_start: (n, 14) initial guess for each trial's first sample [rad].
-        joff: (S, 14, 3) joint offsets; offset: (S, M, 3) markers in their parent frames.
-        parent: (M,) parent joint of each marker (-1: fixed in ``L``); weight: (M,).
-        chain, chain_len: (M, 14) and (M,): the joints that move each marker.
+        joff: (S, 14, 3) joint offsets of each subject [m].
+        parent: (M,) parent joint of each marker (-1: fixed in ``L``).
+        offset: (S, M, 3) markers in their parent joints' frames [m].
+        weight: (M,) weight of each marker.
+        chain: (M, 14) the joints that move each marker (first ``chain_len`` entries).
+        chain_len: (M,) how many joints move each marker.
         prior: (14,) weight [m^2/rad^2] of a pull of each angle toward 0 (resolves redundancy).
-        limits: (14, 2) [rad]; first_iter, max_iter: iteration caps for the first and the
-            other samples; tol: step size [rad] at which a sample has converged.
-        q_out: (N, 14) solution; iters_out: (N,) iterations used.
+        limits: (14, 2) joint limits [rad].
+        first_iter: iteration cap for a trial's first sample.
+        max_iter: iteration cap for the other samples.
+        tol: step size [rad] at which a sample has converged.
+        q_out: (N, 14) the solution [rad] (written).
+        iters_out: (N,) iterations used (written).
     """
     n = trial_start.shape[0] - 1
     for t in nb.prange(n):
@@ -188,9 +270,27 @@ def solve_trials(meas, trial_start, trial_geometry, q_start, joff, parent, offse
         trial_q = np.empty(14)
         for i in range(trial_start[t], trial_start[t + 1]):
             cap = first_iter if i == trial_start[t] else max_iter
-            iters_out[i] = _solve_sample(q, joff[s], meas[i], parent, offset[s], weight, chain,
-                                         chain_len, prior, limits, cap, tol, pos, rot, x, h, g, a,
-                                         trial_q)
+            iters_out[i] = _solve_sample(
+                q,
+                joff[s],
+                meas[i],
+                parent,
+                offset[s],
+                weight,
+                chain,
+                chain_len,
+                prior,
+                limits,
+                cap,
+                tol,
+                pos,
+                rot,
+                x,
+                h,
+                g,
+                a,
+                trial_q,
+            )
             q_out[i] = q
 
 

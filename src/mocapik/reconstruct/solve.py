@@ -15,6 +15,7 @@ elbow is straight. Residuals (RMS and max landmark error [mm]) are kept per samp
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,7 +58,7 @@ class ReconstructParams:
     axis_length_m: float = 0.1
     first_iterations: int = 200
     max_iterations: int = 30
-    tolerance_rad: float = 1e-8
+    tolerance_rad: float = 1e-6
     calibration_stride: int = 4
     prior_weight: float = 1e-6
 
@@ -127,15 +128,17 @@ def reconstruct(
     q_start = np.repeat(seated_start_posture()[None], len(trials), axis=0)
 
     # Pass 1: landmarks on every stride-th sample.
-    sub = np.concatenate([np.arange(a, b, p.calibration_stride)
-                          for a, b in zip(trial_start[:-1], trial_start[1:], strict=True)])  # fmt: skip
+    sub = np.concatenate(
+        [np.arange(a, b, p.calibration_stride) for a, b in itertools.pairwise(trial_start)]
+    )
     sub_len = np.array([len(range(0, n, p.calibration_stride)) for n in lengths])
     sub_start = np.concatenate([[0], np.cumsum(sub_len)]).astype(np.int64)
     chain, chain_len = _chains(lm_parent)
     q1 = np.empty((len(sub), 14))
     it1 = np.empty(len(sub), dtype=np.int64)
     kernel.solve_trials(np.ascontiguousarray(lm_meas[sub]), sub_start, geom_index, q_start, joff,
-                        lm_parent, lm_offset, np.ones(len(lm_parent)), chain, chain_len, prior, limits,
+                        lm_parent, lm_offset, np.ones(len(lm_parent)), chain, chain_len, prior,
+                        limits,
                         p.first_iterations, p.max_iterations, p.tolerance_rad, q1, it1)  # fmt: skip
 
     # Each bird-axis point in its segment's frame: the subject's mean over pass-1 samples.
@@ -154,9 +157,10 @@ def reconstruct(
     meas = np.ascontiguousarray(np.concatenate([lm_meas, axis_meas], axis=1))
     q = np.empty((len(meas), 14))
     iters = np.empty(len(meas), dtype=np.int64)
-    kernel.solve_trials(meas, trial_start, geom_index, np.ascontiguousarray(q1[sub_start[:-1]]),
-                        joff, parent, offset, weight, chain, chain_len, prior, limits,
-                        p.first_iterations, p.max_iterations, p.tolerance_rad, q, iters)  # fmt: skip
+    q_first = np.ascontiguousarray(q1[sub_start[:-1]])
+    kernel.solve_trials(meas, trial_start, geom_index, q_first, joff, parent, offset, weight,
+                        chain, chain_len, prior, limits, p.first_iterations, p.max_iterations,
+                        p.tolerance_rad, q, iters)  # fmt: skip
 
     model = np.empty_like(lm_meas)
     kernel.marker_positions(q, np.repeat(geom_index, lengths), joff, lm_parent, lm_offset, model)

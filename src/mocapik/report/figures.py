@@ -10,16 +10,16 @@ import io
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from numpy.typing import NDArray  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
 
-from mocapik.evaluate import normalise_time  # noqa: E402
-from mocapik.joints import JOINT_IDS, JOINT_NAMES, LANDMARKS, VISUAL  # noqa: E402
-from mocapik.linkage import Linkage, forward_kinematics  # noqa: E402
-from mocapik.weights import SpeedModel, design, peak_speeds  # noqa: E402
+from mocapik.evaluate import normalise_time
+from mocapik.joints import JOINT_IDS, JOINT_NAMES, LANDMARKS, VISUAL
+from mocapik.linkage import Linkage, forward_kinematics
+from mocapik.weights import SpeedModel, design, peak_speeds
 
 FloatArray = NDArray[np.float64]
 MODEL_COLOURS = {"measured": "black", "manual": "tab:blue", "visual": "tab:green",
@@ -70,9 +70,14 @@ def torso_series(measured_q: FloatArray, model_q: dict[str, FloatArray], title: 
     series = {"measured": measured_q, **model_q}
     for j, ax in enumerate(axes):
         for model, q in series.items():
-            ax.plot(u, np.rad2deg(normalise_time(q)[:, j]), color=MODEL_COLOURS[model],
-                    lw=2.2 if model == "measured" else 1.4,
-                    ls="-" if model in ("measured", "coordinated") else "--", label=model)
+            ax.plot(
+                u,
+                np.rad2deg(normalise_time(q)[:, j]),
+                color=MODEL_COLOURS[model],
+                lw=2.2 if model == "measured" else 1.4,
+                ls="-" if model in ("measured", "coordinated") else "--",
+                label=model,
+            )
         ax.set_title(f"{JOINT_IDS[j]} {JOINT_NAMES[j]}")
         ax.set_xlabel("movement [%]")
         ax.set_ylabel("angle [deg]")
@@ -120,9 +125,16 @@ def weight_regression(measured_speeds: FloatArray, table: pd.DataFrame, model: S
         for height, colour in (("eye", "tab:purple"), ("low", "tab:orange")):
             for far, ls in ((0.0, "-"), (1.0, "--")):
                 mine = (table["target_height"] == height).to_numpy() & (
-                    (table["target_distance_cm"].to_numpy() > 77.5) == bool(far))
-                ax.plot(table["target_azimuth_deg"].to_numpy()[mine],
-                        np.rad2deg(measured_speeds[mine, j]), ".", color=colour, alpha=0.25, ms=3)
+                    (table["target_distance_cm"].to_numpy() > 77.5) == bool(far)
+                )
+                ax.plot(
+                    table["target_azimuth_deg"].to_numpy()[mine],
+                    np.rad2deg(measured_speeds[mine, j]),
+                    ".",
+                    color=colour,
+                    alpha=0.25,
+                    ms=3,
+                )
                 x = design(az_line, np.full_like(az_line, height == "low", dtype=float),
                            np.full_like(az_line, far))  # fmt: skip
                 ax.plot(az_line, np.rad2deg(model.predicted_speed(x)[:, j]), ls, color=colour,

@@ -50,13 +50,15 @@ class ReportInputs:
 
 
 def _img(data: bytes, alt: str) -> str:
-    return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{base64.b64encode(data).decode()}">'
+    encoded = base64.b64encode(data).decode()
+    return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{encoded}">'
 
 
 def _paper_table(table: pd.DataFrame) -> str:
     head = ("<tr><th>joint</th><th>name</th><th>non-coordinated [deg]</th>"
             "<th>coordinated [deg]</th><th>p coordination</th><th>p coord x height</th>"
-            "<th>p coord x eccentricity</th><th>p coordination (Holm)</th><th>n</th></tr>")  # fmt: skip
+            "<th>p coord x eccentricity</th><th>p coordination (Holm)</th><th>n</th>"
+            "</tr>")  # fmt: skip
     rows = []
     for r in table.itertuples(index=False):
         sig = np.isfinite(r.p_coordination) and r.p_coordination < ALPHA
@@ -83,7 +85,8 @@ def _choose_trials(table: pd.DataFrame) -> list[int]:
     mine = table[table["subject_id"] == first]
     picks = []
     ecc = mine[(mine["target_height"] == "low")].sort_values(
-        ["target_azimuth_deg", "target_distance_cm"], ascending=False)
+        ["target_azimuth_deg", "target_distance_cm"], ascending=False
+    )
     if len(ecc):
         picks.append(int(ecc.index[0]))
     ahead = mine[mine["target_height"] == "eye"].sort_values(["target_azimuth_deg",
@@ -124,12 +127,13 @@ def render(inp: ReportInputs) -> str:
     parts.append("<h2>Table 2: RMS error of the joint trajectories (mean ± s.e. over subjects)"
                  "</h2>")  # fmt: skip
     parts.append(_paper_table(inp.table2))
-    parts.append("<h2>Table 3: signed end-posture error (prediction − measurement)</h2>")
+    parts.append("<h2>Table 3: signed end-posture error (prediction &minus; measurement)</h2>")
     parts.append(_paper_table(inp.table3))
     parts.append(
         '<p class="note">Repeated-measures ANOVA on subject cell means, within factors '
-        "coordination (2) × height (2) × eccentricity × distance (2); p of effects with more than "
-        "one degree of freedom are Greenhouse-Geisser corrected where the correction exists; "
+        "coordination (2) &times; height (2) &times; eccentricity &times; distance (2); "
+        "p of effects with more than one degree of freedom are Greenhouse-Geisser corrected "
+        "where the correction exists; "
         f"* marks p &lt; {ALPHA}. Non-coordinated: the manual model for q1-q3 and qm4-qm9, the "
         "visual model for qv4-qv8. Every effect with F, df, ε (GG, HF), Mauchly's test and "
         "partial η² is in tables/anova.csv.</p>"
@@ -155,8 +159,12 @@ def render(inp: ReportInputs) -> str:
     parts.append("<h2>Errors by height and eccentricity</h2>")
     parts.append(_img(figures.interaction_plots(inp.errors, "rms_deg", "RMS error [deg]"),
                       "RMS error interaction plots"))  # fmt: skip
-    parts.append(_img(figures.interaction_plots(inp.errors, "end_error_deg",
-                                                "end error [deg]"), "end error interaction plots"))
+    parts.append(
+        _img(
+            figures.interaction_plots(inp.errors, "end_error_deg", "end error [deg]"),
+            "end error interaction plots",
+        )
+    )
     parts.append("<h2>Visual weights: peak joint speed regressed on target location</h2>")
     parts.append(_img(figures.weight_regression(figures.peak_speeds(m), m.table, inp.speed_model),
                       "visual weight regression"))  # fmt: skip

@@ -1,0 +1,248 @@
+"""Ingest: validation, record repair, landmark paths, and every class of bad input (issue 4)."""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mocapik.ingest import IngestError, ingest, quarantine_frame
+from mocapik.ingest.landmarks import FT
+from mocapik.joints import LANDMARKS
+from mocapik.linkage import forward_kinematics
+
+
+def _hashes(root: Path) -> dict[str, str]:
+    return {p.relative_to(root).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file()}  # fmt: skip
+
+
+@pytest.fixture()
+def copy_of(tmp_path: Path, tiny_realistic: Path) -> Path:
+    out = tmp_path / "ds"
+    shutil.copytree(tiny_realistic, out)
+    return out
+
+
+def _reasons(result: object) -> pd.DataFrame:
+    return quarantine_frame(result.problems)  # type: ignore[attr-defined]
+
+
+def test_clean_landmark_paths_match_the_truth(tiny_clean: Path) -> None:
+    res = ingest(tiny_clean)
+    assert len(res.trials) == 56 and not res.problems
+    truth = pd.read_parquet(tiny_clean / "truth" / "joint_angles.parquet")
+    from mocapik.synth import SynthOptions, generate
+
+    subjects = {
+        s.subject_id: s
+        for s in generate(SynthOptions(subjects=2, repetitions=1, noise=False, seed=11)).subjects
+    }
+    worst = 0.0
+    for t in res.trials[:6]:
+        mine = truth[(truth.subject_id == t.subject_id) & (truth.trial_id == t.trial_id)]
+        q = np.stack([np.interp(t.poses.time_s, mine.time_s, mine[c]) for c in mine.columns[3:]], 1)
+        pos, _ = forward_kinematics(subjects[t.subject_id].linkage, q)
+        inner = slice(5, -5)  # the filter's edges
+        worst = max(worst, float(np.abs(pos[inner, 1:] - t.landmarks_m[inner, 1:]).max()))
+    # Noise-free records, 6 Hz zero-lag filter and linear resampling of the bird delays.
+    assert worst < 1.5e-3
+
+
+def test_detected_movement_window_brackets_the_truth(tiny_clean: Path) -> None:
+    res = ingest(tiny_clean)
+    truth = pd.read_csv(tiny_clean / "truth" / "trials.csv").set_index(["subject_id", "trial_id"])
+    on = np.array(
+        [t.onset_s - truth.loc[(t.subject_id, t.trial_id), "onset_s"] for t in res.trials]
+    )
+    off = np.array([t.offset_s - truth.loc[(t.subject_id, t.trial_id), "offset_s"]
+                    for t in res.trials])  # fmt: skip
+    assert np.abs(on).max() < 0.06 and np.abs(off).max() < 0.15
+    for t in res.trials:
+        speed = np.linalg.norm(np.gradient(t.landmarks_m[:, FT], t.poses.time_s, axis=0), axis=1)
+        i = int(np.searchsorted(t.poses.time_s, t.onset_s))
+        assert speed[i] <= 0.06 * speed.max()
+
+
+def test_realistic_artifacts_are_repaired_or_set_aside(tiny_realistic: Path) -> None:
+    before = _hashes(tiny_realistic)
+    res = ingest(tiny_realistic)
+    assert _hashes(tiny_realistic) == before  # raw input is never modified
+    gen = tomllib.loads((tiny_realistic / "truth" / "generator.toml").read_text())
+    arts = [a for a in gen["artifact"] if a["trial_id"] != "*"]
+    lost = {(a["subject_id"], a["trial_id"]) for a in arts if a["kind"] == "long_sensor_loss"}
+    q = _reasons(res)
+    assert set(zip(q.subject_id, q.trial_id, strict=True)) == lost
+    assert q["reason"].str.contains("bird 5 .hand. has no records for 0.4").all()
+    notes = {(t.subject_id, t.trial_id): " ".join(t.poses.notes) for t in res.trials}
+    for a in arts:
+        key = (a["subject_id"], a["trial_id"])
+        if key in lost:
+            continue
+        expect = {"hemisphere_flip": "hemisphere flip", "duplicated_row": "duplicated",
+                  "out_of_order_row": "earlier in time", "blank_field": "blank",
+                  "dropout": "filled by a spline"}[a["kind"]]  # fmt: skip
+        assert expect in notes[key], (a, notes[key])
+    # Flipped positions, wrapped azimuths and dropouts leave no jump in any landmark path.
+    for t in res.trials:
+        step = np.linalg.norm(np.diff(t.landmarks_m, axis=0), axis=-1).max()
+        assert step < 0.05, (t.trial_id, step)
+
+
+def _first_raw(ds: Path) -> tuple[Path, str, str]:
+    """The first trial whose raw file has no planned artifact that sets it aside."""
+    gen = tomllib.loads((ds / "truth" / "generator.toml").read_text())
+    lost = {a["trial_id"] for a in gen["artifact"] if a["kind"] == "long_sensor_loss"}
+    trials = pd.read_csv(ds / "trials.csv", dtype=str)
+    row = trials[~trials.trial_id.isin(lost)].iloc[0]
+    return ds / row.file, row.subject_id, row.trial_id
+
+
+def _set_aside(ds: Path, trial_id: str) -> str:
+    res = ingest(ds)
+    q = _reasons(res)
+    hit = q[q.trial_id == trial_id]
+    assert len(hit) >= 1, q
+    assert trial_id not in {
+        t.trial_id for t in res.trials if t.subject_id == hit.subject_id.iloc[0]
+    }
+    assert len(res.trials) >= 40  # the others go on
+    return str(hit.reason.iloc[0])
+
+
+@pytest.mark.parametrize(
+    ("mutate", "expect"),
+    [
+        (lambda text: text.replace("time_s,bird,", "time_s,bird,extra,", 1), "header must be"),
+        (lambda text: text.replace(",roll", "", 1), "missing roll"),
+        (lambda text: "", "empty"),
+        (lambda text: text.split("\n")[0] + "\n", "samples common to all birds|no records"),
+        (lambda text: "\n".join(ln for ln in text.split("\n") if ",3," not in ln[:12]) + "\n",
+         "bird 3 .upper_arm. has no records"),
+        (lambda text: text.replace(",2,", ",7,", 1), "bird number.s. 7"),
+    ],
+    ids=["extra-column", "missing-column", "empty-file", "header-only", "bird-missing",
+         "unknown-bird"],
+)  # fmt: skip
+def test_bad_raw_file_sets_only_that_trial_aside(copy_of: Path, mutate, expect: str) -> None:  # type: ignore[no-untyped-def]
+    path, _, tid = _first_raw(copy_of)
+    path.write_text(mutate(path.read_text()))
+    reason = _set_aside(copy_of, tid)
+    assert path.relative_to(copy_of).as_posix() in reason
+    import re
+
+    assert re.search(expect, reason), reason
+
+
+def test_text_nan_inf_truncation_and_disorder_are_repaired(copy_of: Path) -> None:
+    path, sid, tid = _first_raw(copy_of)
+    lines = path.read_text().split("\n")
+    fields = lines[10].split(",")
+    fields[2] = "oops"
+    lines[10] = ",".join(fields)
+    fields = lines[20].split(",")
+    fields[3], fields[4] = "nan", "inf"
+    lines[20] = ",".join(fields)
+    lines[30], lines[31] = lines[31], lines[30]  # out of order
+    text = "\n".join(lines).rstrip("\n")
+    text = text[: len(text) - 7]  # a truncated last line, no newline
+    path.write_text(text)
+    res = ingest(copy_of)
+    trial = next(t for t in res.trials if (t.subject_id, t.trial_id) == (sid, tid))
+    notes = " ".join(trial.poses.notes)
+    assert "text in x (first: line 11, 'oops')" in notes
+    assert "blank or non-finite" in notes
+    assert np.all(np.isfinite(trial.landmarks_m))
+
+
+def test_listed_but_absent_and_unlisted_files(copy_of: Path) -> None:
+    path, _, tid = _first_raw(copy_of)
+    extra = path.parent / "T999.csv"
+    shutil.copy(path, extra)
+    path.unlink()
+    q = _reasons(ingest(copy_of))
+    assert q[q.trial_id == tid].reason.str.contains("listed but does not exist").any()
+    assert q[q.trial_id == "T999"].reason.str.contains("not listed in trials.csv").any()
+
+
+def test_landmark_missing_for_a_subject_sets_its_trials_aside(copy_of: Path) -> None:
+    lm = pd.read_csv(copy_of / "landmarks.csv", dtype=str, keep_default_na=False)
+    lm = lm[~((lm.subject_id == "S02") & (lm.landmark == "EJC"))]
+    lm.to_csv(copy_of / "landmarks.csv", index=False)
+    res = ingest(copy_of)
+    assert {t.subject_id for t in res.trials} == {"S01"}
+    q = _reasons(res)
+    assert q.reason.str.contains("subject S02 has no EJC").any()
+
+
+def test_landmark_on_the_wrong_bird(copy_of: Path) -> None:
+    lm = pd.read_csv(copy_of / "landmarks.csv", dtype=str, keep_default_na=False)
+    lm.loc[(lm.subject_id == "S01") & (lm.landmark == "EYE"), "bird"] = "5"
+    lm.to_csv(copy_of / "landmarks.csv", index=False)
+    q = _reasons(ingest(copy_of))
+    assert q.reason.str.contains("EYE is digitised on bird 5 .hand.; expected a bird on head").any()
+
+
+def test_wrong_length_unit_is_detected(copy_of: Path) -> None:
+    toml = (copy_of / "dataset.toml").read_text().replace('length = "in"', 'length = "cm"')
+    (copy_of / "dataset.toml").write_text(toml)
+    q = _reasons(ingest(copy_of))
+    unit = q[~q.reason.str.contains("has no records for 0.4")]
+    assert len(unit) == 55  # every trial of both subjects, except the one already lost
+    assert unit.reason.str.contains("the positions look like in, not 'cm'").all()
+
+
+@pytest.mark.parametrize(
+    ("edit", "expect"),
+    [
+        (lambda t: None, "dataset.toml: missing"),
+        (lambda t: t.replace('length = "in"', 'length = "furlong"'), "unknown length unit"),
+        (lambda t: t.replace("[units]", "[units"), "not valid TOML"),
+        (lambda t: t.replace('1 = "torso"', '1 = "pelvis"'), "is not a segment"),
+        (lambda t: t.replace("sampling_hz = 100.0", 'sampling_hz = "fast"'), "wrong type"),
+    ],
+    ids=["no-toml", "unknown-unit", "broken-toml", "unknown-segment", "bad-rate"],
+)  # fmt: skip
+def test_fatal_dataset_problems_stop_with_the_reason(copy_of: Path, edit, expect: str) -> None:  # type: ignore[no-untyped-def]
+    path = copy_of / "dataset.toml"
+    new = edit(path.read_text())
+    if new is None:
+        path.unlink()
+    else:
+        path.write_text(new)
+    with pytest.raises(IngestError, match=expect):
+        ingest(copy_of)
+
+
+def test_duplicate_trial_and_escaping_path(copy_of: Path) -> None:
+    trials = pd.read_csv(copy_of / "trials.csv", dtype=str)
+    trials.loc[1, "file"] = "../../etc/passwd"
+    trials.to_csv(copy_of / "trials.csv", index=False)
+    q = _reasons(ingest(copy_of))
+    assert q.reason.str.contains("points outside the dataset directory").any()
+    dup = pd.concat([trials, trials.iloc[[0]]])
+    dup.to_csv(copy_of / "trials.csv", index=False)
+    with pytest.raises(IngestError, match="appears more than once"):
+        ingest(copy_of)
+
+
+def test_non_utf8_and_text_in_tables(copy_of: Path) -> None:
+    path, _, tid = _first_raw(copy_of)
+    path.write_bytes(b"\xff\xfe" + path.read_bytes())
+    assert "not UTF-8" in _set_aside(copy_of, tid)
+    subjects = pd.read_csv(copy_of / "subjects.csv", dtype=str)
+    subjects.loc[0, "stature_cm"] = "tall"
+    subjects.to_csv(copy_of / "subjects.csv", index=False)
+    q = _reasons(ingest(copy_of))
+    hit = q[q.file == "subjects.csv"]
+    assert hit.reason.str.contains("line 2, column 'stature_cm': expected a finite number, got "
+                                   "'tall'").any()  # fmt: skip
+
+
+def test_landmark_names_are_the_contracts() -> None:
+    assert LANDMARKS[0] == "HPT" and len(LANDMARKS) == 11

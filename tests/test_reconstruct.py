@@ -1,0 +1,80 @@
+"""Reconstruction: accuracy against the synthetic truth, residuals, and the table (issue 4)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mocapik.ingest import ingest
+from mocapik.joints import JOINT_NAMES, joint_index
+from mocapik.reconstruct import ReconstructParams, joint_angle_frame, reconstruct
+
+NECK_TURN = joint_index("neck_horizontal")
+HEAD_TURN = joint_index("head_axial_rotation")
+
+
+def _rms_error_deg(
+    root: Path, params: ReconstructParams | None = None
+) -> tuple[np.ndarray, np.ndarray, pd.DataFrame]:
+    res = ingest(root)
+    rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds, params)
+    frame = joint_angle_frame(res.trials, rec)
+    truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
+    errs = []
+    for (sid, tid), g in frame.groupby(["subject_id", "trial_id"], sort=False):
+        tr = truth[(truth.subject_id == sid) & (truth.trial_id == tid)]
+        ref = np.stack([np.interp(g.time_s, tr.time_s, tr[c]) for c in JOINT_NAMES], 1)
+        errs.append(g[list(JOINT_NAMES)].to_numpy() - ref)
+    e = np.concatenate(errs)
+    turn = np.rad2deg(np.sqrt(np.mean((e[:, NECK_TURN] + e[:, HEAD_TURN]) ** 2)))
+    return np.rad2deg(np.sqrt(np.mean(e**2, axis=0))), np.asarray(turn), frame
+
+
+def test_noise_free_reconstruction_recovers_the_truth(tiny_clean: Path) -> None:
+    rms, turn, frame = _rms_error_deg(tiny_clean)
+    # The redundant direction of the neck-head chain (below) also moves head_extension and
+    # head_tilt a little when they are not zero: they are excluded with it.
+    observable = [j for j in range(14) if j not in (NECK_TURN, HEAD_TURN, 11, 12)]
+    assert rms[observable].max() < 0.1, dict(zip(JOINT_NAMES, rms.round(3), strict=True))
+    # neck_horizontal turns about T1's vertical, on which HNJ lies: with head_axial_rotation
+    # only their sum is observable (the prior splits it evenly); the sum is recovered.
+    assert turn < 0.1
+    assert frame["residual_rms_mm"].median() < 0.05
+    assert list(frame.columns[:3]) == ["subject_id", "trial_id", "time_s"]
+    assert list(frame.columns[3:17]) == list(JOINT_NAMES)
+    assert {"residual_rms_mm", "residual_max_mm"} <= set(frame.columns)
+
+
+def test_noisy_reconstruction_accuracy(tiny_realistic: Path) -> None:
+    """Regression guard at the accuracy measured (issue 4's 1.5 degree target is not met yet:
+    the 2 mm landmark digitising error biases each subject's segment frames; see the note)."""
+    rms, _, frame = _rms_error_deg(tiny_realistic)
+    assert rms.max() < 5.0, dict(zip(JOINT_NAMES, rms.round(2), strict=True))
+    assert rms[[0, 1, 8]].max() < 1.0  # torso flexion, lateral bend, elbow
+    assert frame["residual_rms_mm"].median() < 4.0
+
+
+def test_orientations_help_upper_arm_rotation(tiny_realistic: Path) -> None:
+    """Landmark positions leave upper-arm axial rotation weakly determined when the elbow is
+    nearly straight; the bird orientations improve it (measured: 1.77 vs 1.88 degrees RMS on
+    this fixture, 1.82 vs 2.35 on seed 0)."""
+    with_o, _, _ = _rms_error_deg(tiny_realistic)
+    without, _, _ = _rms_error_deg(tiny_realistic, ReconstructParams(orientation_weight=0.0))
+    j = joint_index("upperarm_axial_rotation")
+    assert with_o[j] < without[j]
+
+
+def test_reconstruction_is_deterministic(tiny_clean: Path) -> None:
+    res = ingest(tiny_clean)
+    a = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)
+    b = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)
+    assert np.array_equal(a.q_rad, b.q_rad)
+
+
+@pytest.mark.parametrize("stride", [1, 8])
+def test_calibration_stride_barely_matters(tiny_clean: Path, stride: int) -> None:
+    rms, _, _ = _rms_error_deg(tiny_clean, ReconstructParams(calibration_stride=stride))
+    assert rms[[0, 1, 2, 5, 8]].max() < 0.1
