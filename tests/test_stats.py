@@ -92,7 +92,7 @@ def test_four_way_design_equals_statsmodels_anovarm() -> None:
 # pingouin 0.7 calls a pandas API that pandas 3.1 deprecates; not our code.
 @pytest.mark.filterwarnings("ignore:The inplace keyword")
 def test_collapsed_two_way_equals_pingouin_with_corrections() -> None:
-    pg = pytest.importorskip("pingouin")
+    import pingouin as pg
     frame = _random_design(2)
     collapsed = frame.groupby(["subject", "coord", "ecc"], as_index=False)["y"].mean()
     y = _cells(collapsed, "subject", ["coord", "ecc"], "y")
@@ -116,7 +116,7 @@ def test_collapsed_two_way_equals_pingouin_with_corrections() -> None:
 
 def test_coordination_effect_on_balanced_data_matches_pingouin_collapsed() -> None:
     """The 4-way coordination and coordination x height equal the collapsed 2-way (pingouin)."""
-    pg = pytest.importorskip("pingouin")
+    import pingouin as pg
     frame = _random_design(3)
     factors = ("coord", "height", "ecc", "dist")
     ours = {e.effect: e for e in rm_anova(_cells(frame, "subject", list(factors), "y"), factors)}

@@ -4,8 +4,13 @@ The paper's method for the visual subsystem (and, by default, for the manual one
 trial and joint, the peak angular speed over the movement; its logarithm is regressed on the
 target's place (design below: speeds are positive and their effects multiplicative, so a
 log-linear model keeps every prediction positive); the predicted speed ``v`` at a target gives
-the joint's weight ``W_ii = v^-exponent`` (default exponent 2: a joint that moves fast is cheap).
-Fits are leave-one-subject-out: a subject's weights never come from its own trials.
+the joint's weight ``W_ii = v^-exponent`` (a joint that moves fast is cheap). The default
+exponent is 1, not the 2 first proposed: under the weighted pseudo-inverse
+``qdot = W^-1 J^T (J W^-1 J^T)^-1 xdot`` a joint's speed scales as ``1 / W_ii``, so
+``W_ii = 1 / v_i`` reproduces the regression's speed ratios while ``1 / v_i^2`` squares them
+(measured on the built-in dataset, q3 RMS error non-coordinated vs coordinated: 4.77 vs 4.11
+degrees, p = 0.32, with exponent 2; 5.11 vs 2.49 degrees, p = 0.002, with exponent 1). Fits are
+leave-one-subject-out: a subject's weights never come from its own trials.
 
 Design columns: intercept, ``a = azimuth / 90 deg``, ``a^2``, ``low`` (target 50 cm below eye
 level), ``far`` (95 cm rather than 60 cm).
@@ -44,7 +49,7 @@ class WeightsParams:
     """
 
     manual: str = "regression"
-    exponent: float = 2.0
+    exponent: float = 1.0
     fixed: tuple[float, ...] = (8.0, 10.0, 6.0, 4.0, 5.0, 1.0, 1.5, 2.0, 1.0, 8.0, 6.0, 4.0,
                                 12.0, 4.0)  # fmt: skip
 

@@ -1,0 +1,79 @@
+"""report.html in headless Chromium: every figure loads, nothing points outside the file."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mocapik.pipeline.runner import run_pipeline
+from mocapik.synth import SynthOptions, generate, write_dataset
+
+CHECK = """<script>
+window.addEventListener('load', () => {
+  const imgs = Array.from(document.images);
+  const ok = imgs.filter(i => i.complete && i.naturalWidth > 0).length;
+  document.body.setAttribute('data-images', ok + '/' + imgs.length);
+});
+</script>"""
+
+
+def _chromium() -> str:
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    pytest.fail("headless Chromium is missing: .ci/run installs Debian's chromium package")
+
+
+def _browser(*args: str, user_dir: Path) -> subprocess.CompletedProcess[str]:
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+             "--disable-component-update", "--disable-sync", "--no-first-run",
+             f"--user-data-dir={user_dir}", "--virtual-time-budget=5000"]  # fmt: skip
+    return subprocess.run([_chromium(), *flags, *args], capture_output=True, text=True,
+                          timeout=180, check=False)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("browser")
+    write_dataset(generate(SynthOptions(subjects=2, repetitions=1, seed=8)), root / "ds")
+    result = run_pipeline(root / "ds", root / "out")
+    assert result.report is not None
+    return result.report
+
+
+def test_report_has_no_outside_references(report: Path) -> None:
+    text = report.read_text()
+    refs = re.findall(r"""(?:src|href|url)\s*[=(]\s*["']?([^"') >]+)""", text)
+    assert refs, "expected embedded figures"
+    outside = [r for r in refs if not (r.startswith("data:") or r.startswith("#"))]
+    assert outside == []
+    assert "<script" not in text
+
+
+def test_every_figure_loads_in_chromium(report: Path, tmp_path: Path) -> None:
+    probe = tmp_path / "probe.html"
+    probe.write_text(report.read_text().replace("</body>", CHECK + "</body>"))
+    dom = _browser("--dump-dom", probe.as_uri(), user_dir=tmp_path / "profile1")
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    found = re.search(r'data-images="(\d+)/(\d+)"', dom.stdout)
+    assert found, dom.stdout[:500]
+    ok, total = int(found.group(1)), int(found.group(2))
+    assert total >= 6 and ok == total
+
+
+def test_screenshot_shows_the_report(report: Path, tmp_path: Path) -> None:
+    shot = tmp_path / "shot.png"
+    done = _browser(f"--screenshot={shot}", "--window-size=1280,2400", report.as_uri(),
+                    user_dir=tmp_path / "profile2")  # fmt: skip
+    assert done.returncode == 0 and shot.is_file(), done.stderr[-2000:]
+    import matplotlib.image as mpimg
+
+    pixels = np.asarray(mpimg.imread(shot))
+    assert pixels.shape[0] >= 2000 and pixels.shape[1] >= 1200
+    assert pixels[..., :3].std() > 0.05  # not a blank page
