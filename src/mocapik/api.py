@@ -43,6 +43,7 @@ def run(
 
         dataset = builtin_dataset()
     dataset = Path(dataset)
-    config = load_config(Path(config_file) if config_file is not None else None, overrides)
+    config = load_config(Path(config_file) if config_file is not None else None, overrides,
+                         validate=False)  # fmt: skip
     target = Path(out) if out is not None else default_out(read_spec(dataset).name)
     return run_pipeline(dataset, target, config, force=force, until=until, reporter=reporter)

@@ -8,17 +8,16 @@ closed-loop (CLIK) feedback. W is the trial's from the leave-one-subject-out reg
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from mocapik.engine import EngineParams, SimulationBatch, simulate
+from mocapik.engine import EngineParams, SimulationBatch, kernel, simulate
 from mocapik.engine.params import MODELS, Flag
-from mocapik.jacobians import visual_task
 from mocapik.joints import JOINT_NAMES
-from mocapik.linkage import Geometry
 from mocapik.measured import MeasuredTrials
 
 FloatArray = NDArray[np.float64]
@@ -45,35 +44,32 @@ class SimulatedTrials:
     max_error_image: FloatArray
 
 
-def movement_batch(measured: MeasuredTrials, weights: FloatArray,
-                   params: EngineParams) -> SimulationBatch:  # fmt: skip
+def movement_batch(
+    measured: MeasuredTrials, weights: FloatArray, params: EngineParams
+) -> SimulationBatch:
     """The engine's input for every trial's movement (onset to offset)."""
     table = measured.table
     n = len(table)
-    lengths = (table["offset_index"] - table["onset_index"] + 1).to_numpy(np.int64)
+    onset = table["onset_index"].to_numpy(np.int64)
+    lengths = (table["offset_index"].to_numpy(np.int64) - onset + 1).astype(np.int64)
     t_max = int(lengths.max())
-    ft = np.empty((n, t_max, 3))
-    image = np.empty((n, t_max, 2))
-    q0 = np.empty((n, 14))
     subj = table["subject_id"].to_numpy()
     joff = np.stack([measured.linkages[s].joint_offset_m for s in subj])
     loff = np.stack([measured.linkages[s].landmark_offset_m for s in subj])
-    lrot = np.stack([measured.linkages[s].landmark_rot_to_parent for s in subj])
     limits = np.stack([measured.linkages[s].limits_rad for s in subj])
     targets = table[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(np.float64)
-    for i in range(n):
-        sl = measured.movement(i)
-        q = measured.q_rad[sl]
-        k = len(q)
-        geom = Geometry(joff[i], loff[i], lrot[i])
-        img, _ = visual_task(geom, q, targets[i], k=params.k, projection=params.projection)
-        q0[i] = q[0]
-        ft[i, :k] = measured.fingertip_m[sl]
-        ft[i, k:] = ft[i, k - 1]
-        image[i, :k] = img
-        image[i, k:] = img[-1]
+    # Sample k of trial i, padded by repeating the last sample (the engine ignores the rest).
+    k = np.minimum(np.arange(t_max)[None, :], lengths[:, None] - 1)
+    rows = (measured.trial_start[:-1, None] + onset[:, None] + k).reshape(-1)
+    trial = np.repeat(np.arange(n), t_max)
+    image = np.empty((len(rows), 2))
+    kernel.image_paths(np.ascontiguousarray(measured.q_rad[rows]), trial, joff, loff, targets,
+                       float(params.k), kernel.PROJ_ANGULAR if params.projection == "angular"
+                       else kernel.PROJ_PINHOLE, image)  # fmt: skip
     return SimulationBatch(
-        q0_rad=q0, ft_des_m=ft, image_des=image, target_m=targets,
+        q0_rad=measured.q_rad[measured.trial_start[:-1] + onset],
+        ft_des_m=measured.fingertip_m[rows].reshape(n, t_max, 3),
+        image_des=image.reshape(n, t_max, 2), target_m=targets,
         dt_s=np.full(n, 1.0 / measured.sampling_hz), n_samples=lengths, weights=weights,
         joint_offset_m=joff, landmark_offset_m=loff, limits_rad=limits,
     )  # fmt: skip
@@ -83,7 +79,9 @@ def simulate_trials(measured: MeasuredTrials, weights: FloatArray,
                     params: EngineParams) -> SimulatedTrials:  # fmt: skip
     """All three models for every trial."""
     batch = movement_batch(measured, weights, params)
-    results = [simulate(batch, m, params) for m in MODELS]
+    # The kernel releases the GIL: one thread per model.
+    with ThreadPoolExecutor(max_workers=len(MODELS)) as pool:
+        results = list(pool.map(lambda m: simulate(batch, m, params), MODELS))
     return SimulatedTrials(
         models=MODELS,
         q_rad=np.stack([r.q_rad for r in results]),
@@ -96,19 +94,23 @@ def simulate_trials(measured: MeasuredTrials, weights: FloatArray,
 
 def simulated_frame(measured: MeasuredTrials, sim: SimulatedTrials) -> pd.DataFrame:
     """``data/simulated.parquet``: one row per trial x model x sample, angles in [rad]."""
-    parts = []
     table = measured.table
-    for m, model in enumerate(sim.models):
-        for i in range(len(table)):
-            k = int(sim.n_samples[i])
-            time = measured.time_s[measured.movement(i)]
-            frame = pd.DataFrame(sim.q_rad[m, i, :k], columns=list(JOINT_NAMES))
-            frame.insert(0, "time_s", time)
-            frame.insert(0, "model", model)
-            frame.insert(0, "trial_id", table["trial_id"].iat[i])
-            frame.insert(0, "subject_id", table["subject_id"].iat[i])
-            parts.append(frame)
-    return pd.concat(parts, ignore_index=True)
+    n, t_max = sim.q_rad.shape[1], sim.q_rad.shape[2]
+    valid = (np.arange(t_max)[None, :] < sim.n_samples[:, None]).reshape(-1)
+    onset = table["onset_index"].to_numpy(np.int64)
+    rows = (measured.trial_start[:-1, None] + onset[:, None] + np.arange(t_max)[None, :])
+    time = measured.time_s[np.minimum(rows.reshape(-1), len(measured.time_s) - 1)][valid]
+    trial = np.repeat(np.arange(n), t_max)[valid]
+    n_models = len(sim.models)
+    frame = pd.DataFrame(
+        sim.q_rad.reshape(n_models, n * t_max, 14)[:, valid].reshape(-1, 14),
+        columns=list(JOINT_NAMES),
+    )
+    frame.insert(0, "time_s", np.tile(time, n_models))
+    frame.insert(0, "model", np.repeat(np.array(sim.models), len(time)))
+    frame.insert(0, "trial_id", np.tile(table["trial_id"].to_numpy()[trial], n_models))
+    frame.insert(0, "subject_id", np.tile(table["subject_id"].to_numpy()[trial], n_models))
+    return frame
 
 
 def flag_table(

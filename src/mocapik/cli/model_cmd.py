@@ -11,7 +11,6 @@ from mocapik.anthropometry import from_stature
 from mocapik.atomic import write_text_atomic
 from mocapik.errors import MocapikError
 from mocapik.linkage import Linkage, build_linkage
-from mocapik.urdf import to_urdf
 
 app = typer.Typer(help="The 14-DOF linkage: export it as URDF (Pinocchio, ROS).")
 
@@ -67,6 +66,8 @@ def export(
             raise MocapikError(f"--stature-cm must be within [100, 250] cm, got {stature_cm}")
         else:
             linkage = build_linkage(from_stature(stature_cm / 100.0))
+        from mocapik.urdf import to_urdf  # scipy: imported when used
+
         write_text_atomic(out, to_urdf(linkage))
     except MocapikError as exc:
         typer.echo(f"error: {exc}", err=True)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 from rich.console import Console
@@ -17,7 +18,9 @@ from rich.progress import (
 )
 
 from mocapik.errors import MocapikError
-from mocapik.pipeline.runner import STAGES, RunResult
+
+if TYPE_CHECKING:
+    from mocapik.pipeline.runner import RunResult
 
 DATASET_ARG = typer.Argument(None, help="Dataset directory (default: the built-in synthetic one).")
 OUT_OPT = typer.Option(None, "--out", help="Output folder (default: ./reports/<dataset name>/).")
@@ -110,4 +113,4 @@ def simulate_command(
     typer.echo(str(result.out / "tables" / "trial_errors.csv"))
 
 
-__all__ = ["STAGES", "reconstruct_command", "run_command", "simulate_command"]
+__all__ = ["reconstruct_command", "run_command", "simulate_command"]

@@ -8,7 +8,6 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
 from mocapik.errors import MocapikError
-from mocapik.synth import SynthOptions, generate, write_dataset
 
 
 def synth(
@@ -27,6 +26,8 @@ def synth(
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ) -> None:
     """Generate subjects, reaches, tracker records and the truth, per CONTRACT.md."""
+    from mocapik.synth import SynthOptions, generate, write_dataset
+
     try:
         options = SynthOptions(
             subjects=subjects, repetitions=repetitions, seed=seed,

@@ -8,7 +8,8 @@ zero), and Eq. 9 through the 3x3 and 2x2 systems
     qdot = W^-1 J_m^T A^-1 pm + alpha (W^-1 J_v^T - W^-1 J_m^T A^-1 B) M^-1 (pv - J_v qdot_m),
 
 so the 14x14 projector ``N`` is never formed (``J_v N W^-1 J_v^T = M``). Trials run one after
-another on one core; parallelism is the caller's (one process per chunk of trials).
+another on one core, without the GIL; parallelism is the caller's (threads per model,
+processes per chunk of trials).
 """
 
 from __future__ import annotations
@@ -329,7 +330,7 @@ def _max_nan(current, value):  # type: ignore[no-untyped-def]
     return current
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)  # nogil: the three models run in threads at once
 def simulate_trials(  # type: ignore[no-untyped-def]
     model, q0, ft_des, img_des, target, dt, n_samples, w_inv0, joff, loff, limits,
     alpha, gain_m, gain_v, substeps, proj, k, thr_m, lam_m, thr_v, lam_v,
@@ -460,3 +461,24 @@ def simulate_trials(  # type: ignore[no-untyped-def]
         flags[tr] = fl
         err_m_max[tr] = em_max
         err_v_max[tr] = ev_max
+
+
+@nb.njit(cache=True)
+def image_paths(q, trial, joff, loff, target, k, proj, out):  # type: ignore[no-untyped-def]
+    """Image coordinates of each trial's target along given postures.
+
+    ``q`` (N, 14) [rad], ``trial`` (N,) index into the per-trial ``joff`` (n, 14, 3), ``loff``
+    (n, 11, 3) and ``target`` (n, 3) [m]; writes ``out`` (N, 2).
+    """
+    pos = np.empty((14, 3))
+    rot = np.empty((14, 3, 3))
+    jm = np.empty((3, 9))
+    jv = np.empty((2, 8))
+    ft = np.empty(3)
+    pv = np.empty(2)
+    for i in range(q.shape[0]):
+        tr = trial[i]
+        _tasks(q[i], joff[tr], loff[tr, FT], loff[tr, EYE], target[tr], k, proj, pos, rot, jm,
+               jv, ft, pv)  # fmt: skip
+        out[i, 0] = pv[0]
+        out[i, 1] = pv[1]

@@ -1,8 +1,24 @@
-"""Stage 1, ingest: dataset directory -> validated, cleaned trials with landmark paths in L."""
+"""Stage 1, ingest: dataset directory -> validated, cleaned trials with landmark paths in L.
 
-from mocapik.ingest.load import IngestedTrial, IngestResult, ingest
-from mocapik.ingest.problems import IngestError, Problem, quarantine_frame
-from mocapik.ingest.raw import CleaningParams, TrialError
+Names are imported on first use, so reading dataset.toml (``mocapik.ingest.metadata``) does
+not pay for scipy.signal.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from mocapik.ingest.load import IngestedTrial, IngestResult, ingest
+    from mocapik.ingest.problems import IngestError, Problem, quarantine_frame
+    from mocapik.ingest.raw import CleaningParams, TrialError
+
+_WHERE = {
+    "IngestedTrial": "load", "IngestResult": "load", "ingest": "load",
+    "IngestError": "problems", "Problem": "problems", "quarantine_frame": "problems",
+    "CleaningParams": "raw", "TrialError": "raw",
+}  # fmt: skip
 
 __all__ = [
     "CleaningParams",
@@ -14,3 +30,9 @@ __all__ = [
     "ingest",
     "quarantine_frame",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        return getattr(importlib.import_module(f"mocapik.ingest.{_WHERE[name]}"), name)
+    raise AttributeError(f"module 'mocapik.ingest' has no attribute {name!r}")

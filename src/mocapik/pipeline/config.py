@@ -10,14 +10,16 @@ import copy
 import dataclasses
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from mocapik.engine import EngineParams
 from mocapik.errors import MocapikError
-from mocapik.ingest import CleaningParams
-from mocapik.reconstruct import ReconstructParams
 from mocapik.resources import default_pipeline_config
-from mocapik.weights import WeightsParams
+
+if TYPE_CHECKING:  # the stages' modules are heavy; imported when parameters are built
+    from mocapik.engine.params import EngineParams
+    from mocapik.ingest.raw import CleaningParams
+    from mocapik.reconstruct.solve import ReconstructParams
+    from mocapik.weights import WeightsParams
 
 Config = dict[str, dict[str, Any]]
 
@@ -85,13 +87,20 @@ def merge_file(config: Config, path: Path) -> Config:
     return out
 
 
-def load_config(config_file: Path | None = None, overrides: list[str] | None = None) -> Config:
-    """Defaults, then the file, then the overrides; checked by building every stage's params."""
+def load_config(
+    config_file: Path | None = None, overrides: list[str] | None = None, *, validate: bool = True
+) -> Config:
+    """Defaults, then the file, then the overrides; checked by building every stage's params.
+
+    Names and types are always checked; ``validate=False`` leaves the value checks (which
+    import every stage) to the first stage that runs.
+    """
     config: Config = default_pipeline_config()
     if config_file is not None:
         config = merge_file(config, config_file)
     config = apply_overrides(config, overrides or [])
-    stage_params(config)
+    if validate:
+        stage_params(config)
     return config
 
 
@@ -107,6 +116,11 @@ class StageParams:
 
 def stage_params(config: Config) -> StageParams:
     """Typed parameters from a config (raises ConfigError with the stage named)."""
+    from mocapik.engine.params import EngineParams
+    from mocapik.ingest.raw import CleaningParams
+    from mocapik.reconstruct.solve import ReconstructParams
+    from mocapik.weights import WeightsParams
+
     try:
         weights = dict(config["weights"])
         weights["fixed"] = tuple(float(v) for v in weights["fixed"])

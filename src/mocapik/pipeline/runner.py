@@ -18,18 +18,19 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
-
-import pandas as pd
+from typing import TYPE_CHECKING, Any
 
 from mocapik import __version__
 from mocapik.atomic import write_bytes_atomic, write_text_atomic
 from mocapik.errors import MocapikError
-from mocapik.ingest import IngestResult, quarantine_frame
-from mocapik.pipeline import stages
 from mocapik.pipeline.cache import StageCache, code_hash, dataset_hash, run_lock, stage_key
 from mocapik.pipeline.config import Config, StageParams, load_config, stage_params
-from mocapik.report.html import ReportInputs, render
+
+if TYPE_CHECKING:  # the stages import numba, scipy, statsmodels, matplotlib: only when run
+    import pandas as pd
+
+    from mocapik.ingest import IngestResult
+    from mocapik.pipeline import stages
 
 STAGES = ("ingest", "reconstruct", "weights", "simulate", "evaluate", "statistics", "report")
 DEPENDS: dict[str, tuple[str, ...]] = {
@@ -111,8 +112,7 @@ def run_pipeline(
         RunError, IngestError, ConfigError: with a one-line reason.
     """
     t_start = time.perf_counter()
-    config = config if config is not None else load_config()
-    params = stage_params(config)
+    config = config if config is not None else load_config(validate=False)
     dataset, out = Path(dataset), Path(out)
     if until not in STAGES:
         raise RunError(f"unknown stage {until!r}; expected one of {', '.join(STAGES)}")
@@ -125,8 +125,8 @@ def run_pipeline(
         log.addHandler(handler)
         log.setLevel(logging.INFO)
         try:
-            return _run_locked(dataset, out, config, params, input_hash, file_hashes, name,
-                               force, until, reporter, t_start)  # fmt: skip
+            return _run_locked(dataset, out, config, input_hash, file_hashes, name, force, until,
+                               reporter, t_start)  # fmt: skip
         except MocapikError as exc:
             log.error("run failed: %s", exc)
             raise
@@ -144,8 +144,8 @@ def _dataset_name(dataset: Path) -> str:
     return read_spec(dataset).name
 
 
-def _run_locked(dataset: Path, out: Path, config: Config, params: StageParams,
-                input_hash: str, file_hashes: dict[str, str], name: str, force: bool, until: str,
+def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
+                file_hashes: dict[str, str], name: str, force: bool, until: str,
                 reporter: Reporter | None, t_start: float) -> RunResult:  # fmt: skip
     code = code_hash()
     keys: dict[str, str] = {}
@@ -164,6 +164,7 @@ def _run_locked(dataset: Path, out: Path, config: Config, params: StageParams,
         result.seconds = {"total": time.perf_counter() - t_start}
         log.info("nothing changed: every stage and output is current")
         return result
+    params = stage_params(config)  # the value checks, now that a stage will run
     cache = StageCache(out / ".cache")
     values: dict[str, Any] = {}
 
@@ -203,6 +204,9 @@ def _compute(stage: str, dataset: Path, params: StageParams, get: Callable[[str]
              progress: Callable[[int, int], None], name: str, out: Path, config: Config,
              input_hash: str, file_hashes: dict[str, str], keys: dict[str, str],
              result: RunResult) -> Any:  # fmt: skip
+    from mocapik.pipeline import stages
+    from mocapik.report.html import ReportInputs, render
+
     if stage == "ingest":
         return stages.run_ingest(dataset, params, progress)
     if stage == "reconstruct":
@@ -233,6 +237,8 @@ def _compute(stage: str, dataset: Path, params: StageParams, get: Callable[[str]
 
 
 def _quarantine(ing: IngestResult, simr: stages.SimulateResult | None) -> pd.DataFrame:
+    from mocapik.ingest import quarantine_frame
+
     problems = list(ing.problems) + (list(simr.problems) if simr is not None else [])
     return quarantine_frame(problems)
 
@@ -251,7 +257,9 @@ def _counts(ing: IngestResult, rec: stages.ReconstructResult | None,
         "problems": len(ing.problems),
     }
     if simr is not None:
-        counts["flagged"] = stages.flagged_counts(simr)
+        from mocapik.pipeline.stages import flagged_counts
+
+        counts["flagged"] = flagged_counts(simr)
         counts["trials_failed_simulation"] = len({(p.subject_id, p.trial_id)
                                                   for p in simr.problems})  # fmt: skip
     if st is not None:
@@ -264,6 +272,7 @@ def _provenance(config: Config, input_hash: str, file_hashes: dict[str, str], na
                 seconds: dict[str, float]) -> dict[str, Any]:  # fmt: skip
     import numba
     import numpy
+    import pandas as pd
     import scipy
     import statsmodels
 
@@ -300,6 +309,7 @@ def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any]
                    keys: dict[str, str], run_key: str, config: Config, input_hash: str,
                    file_hashes: dict[str, str], name: str, result: RunResult,
                    t_start: float) -> None:  # fmt: skip
+
     files: dict[str, bytes] = {}
     ing: IngestResult = get("ingest")
     rec = get("reconstruct") if "reconstruct" in wanted else None
