@@ -43,19 +43,25 @@ class WeightsParams:
     """The ``[weights]`` table of the pipeline config.
 
     Attributes:
-        manual: "regression" (peak-speed regression, default) or "fixed".
+        manual: "regression" (peak-speed regression, default) or "fixed", for qm4-qm9.
+        visual: "regression" (the paper's method, default) or "fixed", for q1-q3 and qv4-qv8.
         exponent: ``W_ii = v^-exponent`` for predicted peak speed v [rad/s].
-        fixed: the 14 weights used when manual = "fixed" (manual joints only are taken).
+        fixed: the 14 weights used by a "fixed" subsystem. Only ratios within a model matter,
+            but a fixed subsystem beside a regressed one shares q1-q3 with it: give fixed
+            weights on the regression's scale then (1 / predicted peak speed in rad/s).
     """
 
     manual: str = "regression"
+    visual: str = "regression"
     exponent: float = 1.0
     fixed: tuple[float, ...] = (8.0, 10.0, 6.0, 4.0, 5.0, 1.0, 1.5, 2.0, 1.0, 8.0, 6.0, 4.0,
                                 12.0, 4.0)  # fmt: skip
 
     def __post_init__(self) -> None:
-        if self.manual not in ("regression", "fixed"):
-            raise WeightsError(f"weights.manual must be regression or fixed, got {self.manual!r}")
+        for name in ("manual", "visual"):
+            if getattr(self, name) not in ("regression", "fixed"):
+                raise WeightsError(f"weights.{name} must be regression or fixed, got "
+                                   f"{getattr(self, name)!r}")  # fmt: skip
         if len(self.fixed) != 14 or not all(np.isfinite(self.fixed)) or min(self.fixed) <= 0:
             raise WeightsError("weights.fixed must be 14 positive numbers")
         if not np.isfinite(self.exponent) or self.exponent <= 0:
@@ -164,9 +170,12 @@ def trial_weights(measured: MeasuredTrials, model: SpeedModel, params: WeightsPa
     w = np.empty((len(table), 14))
     for s, idx in table.groupby("subject_id", sort=True).indices.items():
         w[idx] = model.weights(x[idx], str(s))
+    fixed = np.asarray(params.fixed, dtype=np.float64)
     if params.manual == "fixed":
         manual_only = [j for j in MANUAL if j not in VISUAL]
-        w[:, manual_only] = np.asarray(params.fixed)[manual_only]
+        w[:, manual_only] = fixed[manual_only]
+    if params.visual == "fixed":
+        w[:, list(VISUAL)] = fixed[list(VISUAL)]
     return w
 
 

@@ -23,6 +23,9 @@ def synth(
     noise: bool = typer.Option(
         True, "--noise/--no-noise", help="Tracker noise and landmark digitising error."
     ),
+    exact: bool = typer.Option(
+        False, "--exact", help="Tests: every trial by the mean W and alpha 1, no noise."
+    ),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ) -> None:
     """Generate subjects, reaches, tracker records and the truth, per CONTRACT.md."""
@@ -31,7 +34,7 @@ def synth(
     try:
         options = SynthOptions(
             subjects=subjects, repetitions=repetitions, seed=seed,
-            truth=truth, artifacts=artifacts, length_unit=length_unit, noise=noise,  # type: ignore[arg-type]
+            truth=truth, artifacts=artifacts, length_unit=length_unit, noise=noise, exact=exact,  # type: ignore[arg-type]
         )  # fmt: skip
         dataset = generate(options)
         with Progress(

@@ -124,9 +124,11 @@ def stage_params(config: Config) -> StageParams:
     try:
         weights = dict(config["weights"])
         weights["fixed"] = tuple(float(v) for v in weights["fixed"])
+        recon = dict(config["reconstruct"])
+        recon["prior_joint_weights"] = tuple(float(v) for v in recon["prior_joint_weights"])
         return StageParams(
             ingest=CleaningParams(**config["ingest"]),
-            reconstruct=ReconstructParams(**config["reconstruct"]),
+            reconstruct=ReconstructParams(**recon),
             weights=WeightsParams(**weights),
             simulate=EngineParams.from_config(config["simulate"]),
         )

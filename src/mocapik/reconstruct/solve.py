@@ -52,6 +52,9 @@ class ReconstructParams:
             so with the neck upright it and head_axial_rotation turn the head alike and only
             their sum is observable; the prior splits it evenly (minimum norm). Elsewhere its
             effect is below 1e-3 degree.
+        prior_joint_weights: relative weight of each joint in the prior (default all 1, the
+            even split). Giving the simulation's W here resolves the redundancy the way the
+            weighted pseudo-inverse does (W-weighted minimum norm).
     """
 
     orientation_weight: float = 1.0
@@ -61,6 +64,19 @@ class ReconstructParams:
     tolerance_rad: float = 1e-6
     calibration_stride: int = 4
     prior_weight: float = 1e-6
+    prior_joint_weights: tuple[float, ...] = (1.0,) * 14
+
+    def __post_init__(self) -> None:
+        w = np.asarray(self.prior_joint_weights, dtype=np.float64)
+        if w.shape != (14,) or not np.all(np.isfinite(w)) or np.any(w < 0):
+            raise ValueError("reconstruct.prior_joint_weights must be 14 non-negative numbers")
+        for name in ("orientation_weight", "axis_length_m", "tolerance_rad", "prior_weight"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"reconstruct.{name} must be finite and >= 0, got {value}")
+        if self.axis_length_m <= 0 or self.calibration_stride < 1 or self.max_iterations < 1:
+            raise ValueError("reconstruct.axis_length_m must be > 0, calibration_stride and "
+                             "max_iterations >= 1")  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,7 +140,7 @@ def reconstruct(
         np.concatenate([_axis_points(t, p.axis_length_m) for t in trials])
     )
     limits = np.ascontiguousarray(LIMITS_RAD)
-    prior = np.full(14, p.prior_weight)
+    prior = p.prior_weight * np.asarray(p.prior_joint_weights, dtype=np.float64)
     q_start = np.repeat(seated_start_posture()[None], len(trials), axis=0)
 
     # Pass 1: landmarks on every stride-th sample.

@@ -7,6 +7,7 @@ Same seed and options, same bytes.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 import tempfile
@@ -47,6 +48,7 @@ class SynthOptions:
     artifacts: Literal["none", "realistic"] = "none"
     length_unit: LengthUnit = "in"
     noise: bool = True
+    exact: bool = False  # every trial by the population-mean W, alpha 1; implies no noise
 
     def __post_init__(self) -> None:
         if self.subjects < 1 or self.repetitions < 1:
@@ -76,9 +78,13 @@ def generate(options: SynthOptions) -> SyntheticDataset:
     """Subjects, schedule, true motion, bird mountings and the artifact plan (no raw rows yet)."""
     rng = np.random.default_rng(options.seed)
     coordinated = options.truth == "coordinated"
-    subjects = population.draw_subjects(options.subjects, rng, coordinated=coordinated)
+    if options.exact and options.noise:
+        options = dataclasses.replace(options, noise=False)
+    subjects = population.draw_subjects(options.subjects, rng, coordinated=coordinated,
+                                        exact=options.exact)  # fmt: skip
     specs = motion.schedule(subjects, options.repetitions, rng)
-    truth = motion.generate_motion(subjects, specs, rng, coordinated=coordinated)
+    truth = motion.generate_motion(subjects, specs, rng, coordinated=coordinated,
+                                   exact=options.exact)  # fmt: skip
     realistic = options.artifacts == "realistic"
     mountings = {
         s.subject_id: sensors.draw_mounting(s.linkage, rng, backward_torso=realistic)
@@ -169,6 +175,7 @@ def _generator_toml(ds: SyntheticDataset) -> str:
         f'artifacts = "{o.artifacts}"',
         f'length_unit = "{o.length_unit}"',
         f"noise = {str(o.noise).lower()}",
+        f"exact = {str(o.exact).lower()}",
         "",
         "[motion]",
         f"rate_hz = {motion.RATE_HZ}",

@@ -127,6 +127,7 @@ def generate_motion(
     *,
     coordinated: bool,
     params: EngineParams | None = None,
+    exact: bool = False,
 ) -> TrueMotion:
     """True joint angles of every trial (one engine call per subject: alpha is per subject)."""
     params = params if params is not None else EngineParams()
@@ -147,7 +148,8 @@ def generate_motion(
         q0[i] = subject.start_q_rad + np.deg2rad(rng.normal(0.0, 1.0, 14)) * (np.arange(14) < 9)
         targets[i] = target_in_L(subject, spec)
         weights[i] = trial_weights(
-            subject, low=spec.height == "low", eccentricity=spec.azimuth_deg / 90.0, rng=rng
+            subject, low=spec.height == "low", eccentricity=spec.azimuth_deg / 90.0, rng=rng,
+            exact=exact,
         )
     geom = stack_geometry([by_id[s.subject_id].linkage for s in specs])
     ft0, _, image0, _ = task_jacobians(geom, q0, targets)

@@ -59,8 +59,14 @@ class Subject:
     alpha: float
 
 
-def draw_subjects(n: int, rng: np.random.Generator, *, coordinated: bool) -> list[Subject]:
-    """``n`` subjects, alternating sexes, everything drawn from ``rng``."""
+def draw_subjects(
+    n: int, rng: np.random.Generator, *, coordinated: bool, exact: bool = False
+) -> list[Subject]:
+    """``n`` subjects, alternating sexes, everything drawn from ``rng``.
+
+    ``exact``: every subject's weights are the population means and alpha is 1 (the random
+    draws still happen, so the rest of the dataset is the same as without it).
+    """
     subjects = []
     for i in range(n):
         sex = "f" if i % 2 else "m"
@@ -95,17 +101,26 @@ def draw_subjects(n: int, rng: np.random.Generator, *, coordinated: bool) -> lis
                 anthropometry=anthro,
                 linkage=build_linkage(anthro),
                 start_q_rad=start,
-                log_weight_offset=rng.normal(0.0, LOG_WEIGHT_SUBJECT_SD, N_JOINTS),
-                alpha=float(rng.normal(ALPHA_MEAN, ALPHA_SD)) if coordinated else 0.0,
+                log_weight_offset=rng.normal(0.0, LOG_WEIGHT_SUBJECT_SD, N_JOINTS) * (not exact),
+                alpha=(1.0 if exact else float(rng.normal(ALPHA_MEAN, ALPHA_SD)))
+                if coordinated else 0.0,
             )
         )
     return subjects
 
 
 def trial_weights(
-    subject: Subject, *, low: bool, eccentricity: float, rng: np.random.Generator
+    subject: Subject,
+    *,
+    low: bool,
+    eccentricity: float,
+    rng: np.random.Generator,
+    exact: bool = False,
 ) -> FloatArray:
-    """Joint weights (diagonal of W) of one trial, (14,)."""
+    """Joint weights (diagonal of W) of one trial, (14,); ``exact``: the population means."""
+    trial_noise = rng.normal(0, LOG_WEIGHT_TRIAL_SD, N_JOINTS)
+    if exact:
+        return np.asarray(np.exp(LOG_WEIGHT_MEAN), dtype=np.float64)
     log_w = LOG_WEIGHT_MEAN + subject.log_weight_offset + LOG_WEIGHT_LOW * float(low)
-    log_w = log_w + LOG_WEIGHT_ECC * eccentricity + rng.normal(0, LOG_WEIGHT_TRIAL_SD, N_JOINTS)
+    log_w = log_w + LOG_WEIGHT_ECC * eccentricity + trial_noise
     return np.asarray(np.exp(log_w), dtype=np.float64)
