@@ -5,7 +5,7 @@ from __future__ import annotations
 import typer
 
 from mocapik import __version__
-from mocapik.cli import model_cmd, run_cmd, synth_cmd
+from mocapik.cli import export_cmd, model_cmd, run_cmd, synth_cmd
 
 app = typer.Typer(
     name="mocapik",
@@ -18,6 +18,7 @@ app.command("synth")(synth_cmd.synth)
 app.command("run")(run_cmd.run_command)
 app.command("reconstruct")(run_cmd.reconstruct_command)
 app.command("simulate")(run_cmd.simulate_command)
+app.command("export")(export_cmd.export_command)
 
 
 def _version(value: bool) -> None:

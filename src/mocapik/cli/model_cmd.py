@@ -14,7 +14,7 @@ from mocapik.linkage import Linkage, build_linkage
 
 app = typer.Typer(help="The 14-DOF linkage: export it as URDF (Pinocchio, ROS).")
 
-FORMATS = ("urdf",)
+FORMATS = ("urdf", "osim")
 
 
 class SubjectError(MocapikError):
@@ -56,7 +56,7 @@ def export(
         None, "--subject", help="DATASET:ID: the linkage of that subject (overrides stature)."
     ),
 ) -> None:
-    """Write the linkage (one revolute joint per joint, one link per landmark)."""
+    """Write the linkage as URDF (Pinocchio, ROS) or an OpenSim 4 model (.osim)."""
     try:
         if fmt not in FORMATS:
             raise MocapikError(f"unknown --format {fmt!r}; expected one of {', '.join(FORMATS)}")
@@ -66,9 +66,14 @@ def export(
             raise MocapikError(f"--stature-cm must be within [100, 250] cm, got {stature_cm}")
         else:
             linkage = build_linkage(from_stature(stature_cm / 100.0))
-        from mocapik.urdf import to_urdf  # scipy: imported when used
+        if fmt == "osim":
+            from mocapik.osim import to_osim
 
-        write_text_atomic(out, to_urdf(linkage))
+            write_text_atomic(out, to_osim(linkage, out.stem))
+        else:
+            from mocapik.urdf import to_urdf  # scipy: imported when used
+
+            write_text_atomic(out, to_urdf(linkage))
     except MocapikError as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(code=2) from None

@@ -144,15 +144,39 @@ def _dataset_name(dataset: Path) -> str:
     return read_spec(dataset).name
 
 
-def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
-                file_hashes: dict[str, str], name: str, force: bool, until: str,
-                reporter: Reporter | None, t_start: float) -> RunResult:  # fmt: skip
-    code = code_hash()
+def stage_keys(dataset: Path, config: Config, until: str = "report") -> dict[str, str]:
+    """The cache key of every stage up to ``until`` for this dataset and config."""
+    input_hash, _ = dataset_hash(dataset)
+    return _keys(code_hash(), config, input_hash, STAGES[: STAGES.index(until) + 1])
+
+
+def _keys(code: str, config: Config, input_hash: str, wanted: tuple[str, ...]) -> dict[str, str]:
     keys: dict[str, str] = {}
-    wanted = STAGES[: STAGES.index(until) + 1]
     for stage in wanted:
         inputs = [keys[d] for d in DEPENDS[stage]] + ([input_hash] if stage == "ingest" else [])
         keys[stage] = stage_key(stage, code, {t: config[t] for t in PARAM_TABLES[stage]}, inputs)
+    return keys
+
+
+def load_stage(dataset: Path, out: Path, stage: str, config: Config | None = None) -> Any:
+    """A stage's cached result for this dataset and config (run the pipeline first).
+
+    Raises:
+        RunError: the stage has not been computed into ``out`` with these inputs.
+    """
+    config = config if config is not None else load_config(validate=False)
+    keys = stage_keys(Path(dataset), config, stage)
+    cache = StageCache(Path(out) / ".cache")
+    if not cache.has(stage, keys[stage]):
+        raise RunError(f"{out}: no {stage} result for these inputs and parameters; run it first")
+    return cache.load(stage, keys[stage])
+
+
+def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
+                file_hashes: dict[str, str], name: str, force: bool, until: str,
+                reporter: Reporter | None, t_start: float) -> RunResult:  # fmt: skip
+    wanted = STAGES[: STAGES.index(until) + 1]
+    keys = _keys(code_hash(), config, input_hash, wanted)
     run_key = hashlib.sha256(json.dumps(keys, sort_keys=True).encode()).hexdigest()
     log.info("run %s on %s -> %s (until %s)", run_key[:12], dataset, out, until)
     result = RunResult(out=out, report=None)

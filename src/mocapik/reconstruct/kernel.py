@@ -76,6 +76,51 @@ def _marker_positions(pos, rot, parent, offset, out):  # type: ignore[no-untyped
 
 
 @nb.njit(cache=True)
+def _cholesky_solve(a, b, out):  # type: ignore[no-untyped-def]
+    """Solve ``a out = b`` for a symmetric positive definite ``a``, in place.
+
+    ``a`` is overwritten by its Cholesky factor; returns False if it is not numerically
+    positive definite.
+    """
+    n = a.shape[0]
+    for j in range(n):
+        d = a[j, j]
+        for k in range(j):
+            d -= a[j, k] * a[j, k]
+        if not d > 0.0:
+            return False
+        d = math.sqrt(d)
+        a[j, j] = d
+        for i in range(j + 1, n):
+            s = a[i, j]
+            for k in range(j):
+                s -= a[i, k] * a[j, k]
+            a[i, j] = s / d
+    for i in range(n):  # forward: L y = b
+        s = b[i]
+        for k in range(i):
+            s -= a[i, k] * out[k]
+        out[i] = s / a[i, i]
+    for i in range(n - 1, -1, -1):  # back: L^T x = y
+        s = out[i]
+        for k in range(i + 1, n):
+            s -= a[k, i] * out[k]
+        out[i] = s / a[i, i]
+    return True
+
+
+@nb.njit(cache=True)
+def _solve_into(a, b, work, out):  # type: ignore[no-untyped-def]
+    """``out = a^-1 b`` by Cholesky on a copy (``work``); LU if ``a`` is not definite."""
+    n = a.shape[0]
+    for i in range(n):
+        for k in range(n):
+            work[i, k] = a[i, k]
+    if not _cholesky_solve(work, b, out):
+        out[:] = np.linalg.solve(a, b)
+
+
+@nb.njit(cache=True)
 def _normal_equations(  # type: ignore[no-untyped-def]
     q,
     joff,
@@ -101,7 +146,7 @@ def _normal_equations(  # type: ignore[no-untyped-def]
         h[i, i] = prior[i]
         g[i] = prior[i] * q[i]
         cost += prior[i] * q[i] * q[i]
-    jc = np.empty((14, 3))
+    jc = x[parent.shape[0] :]  # scratch rows after the markers (see solve_trials)
     for m in range(parent.shape[0]):
         w = weight[m]
         if w <= 0.0 or not (
@@ -168,13 +213,16 @@ def _solve_sample(  # type: ignore[no-untyped-def]
     )
     used = 0
     rhs = np.empty(14)
+    step = np.empty(14)
+    work = np.empty((14, 14))
     for it in range(max_iter):
         used = it + 1
         for i in range(14):
             for k in range(14):
                 a[i, k] = h[i, k]
             a[i, i] += lam * (1.0 + h[i, i])
-        step = np.linalg.solve(a, -g)
+            rhs[i] = -g[i]
+        _solve_into(a, rhs, work, step)
         # Active set: a joint at a limit that the step pushes outward is held there and the
         # step re-solved for the others (clamping alone makes the iteration zig-zag).
         held = False
@@ -189,7 +237,7 @@ def _solve_sample(  # type: ignore[no-untyped-def]
             else:
                 rhs[i] = -g[i]
         if held:
-            step = np.linalg.solve(a, rhs)
+            _solve_into(a, rhs, work, step)
         for i in range(14):
             v = q[i] + step[i]
             trial_q[i] = min(max(v, limits[i, 0]), limits[i, 1])
@@ -263,13 +311,18 @@ def solve_trials(  # type: ignore[no-untyped-def]
         q = q_start[t].copy()
         pos = np.empty((14, 3))
         rot = np.empty((14, 3, 3))
-        x = np.empty((parent.shape[0], 3))
+        x = np.empty((parent.shape[0] + 14, 3))  # markers, then Jacobian scratch rows
         h = np.empty((14, 14))
         g = np.empty(14)
         a = np.empty((14, 14))
         trial_q = np.empty(14)
         for i in range(trial_start[t], trial_start[t + 1]):
             cap = first_iter if i == trial_start[t] else max_iter
+            if i >= trial_start[t] + 2:
+                # Warm start by linear extrapolation of the last two solutions (within limits).
+                for j in range(14):
+                    v = 2.0 * q_out[i - 1, j] - q_out[i - 2, j]
+                    q[j] = min(max(v, limits[j, 0]), limits[j, 1])
             iters_out[i] = _solve_sample(
                 q,
                 joff[s],

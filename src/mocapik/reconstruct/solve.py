@@ -57,7 +57,7 @@ class ReconstructParams:
             weighted pseudo-inverse does (W-weighted minimum norm).
     """
 
-    orientation_weight: float = 1.0
+    orientation_weight: float = 0.5
     axis_length_m: float = 0.1
     first_iterations: int = 200
     max_iterations: int = 30
@@ -124,7 +124,7 @@ def reconstruct(
 ) -> Reconstruction:
     """Joint angles of every sample of ``trials`` (see the module docstring)."""
     p = params if params is not None else ReconstructParams()
-    subjects = sorted(anthropometry)
+    subjects = sorted({t.subject_id for t in trials})
     linkages = {sid: build_linkage(anthropometry[sid]) for sid in subjects}
     geom_index = np.array([subjects.index(t.subject_id) for t in trials], dtype=np.int64)
     joff = np.stack([linkages[s].joint_offset_m for s in subjects])

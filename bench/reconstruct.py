@@ -1,0 +1,124 @@
+"""Benchmark: ingest + reconstruction at paper size, against OpenSim and scipy (issue 4).
+
+    python bench/reconstruct.py --json OUT.json
+
+(a) mocapik: ingest and reconstruct the built-in synthetic dataset (840 trials), timed;
+(b) OpenSim 4.6's InverseKinematicsSolver on the exported .osim and .trc of ``--opensim-trials``
+    trials spread over the dataset; (c) ``scipy.optimize.least_squares`` per sample (the same
+    residuals as mocapik's landmark pass, warm-started) on ``--scipy-samples`` samples. Frames
+    per second of each; accuracy (RMS error per joint against the truth, max over joints, on the
+    OpenSim trials) of mocapik and OpenSim. Needs the test extra (opensim).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import least_squares
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from mocapik.export import trc_text
+from mocapik.ingest import ingest
+from mocapik.joints import JOINT_NAMES, LIMITS_RAD, joint_index
+from mocapik.linkage import forward_kinematics
+from mocapik.osim import to_osim
+from mocapik.reconstruct import reconstruct
+from mocapik.synth.builtin import builtin_dataset
+from tests.oracles.opensim_ik import solve
+
+TARGETS = {"ratio_over_opensim": (">=", 100.0), "seconds_ingest_and_reconstruct": ("<", 5.0)}
+REDUNDANT = [joint_index(n) for n in ("neck_horizontal", "head_axial_rotation")]
+
+
+def _truth_at(truth: pd.DataFrame, sid: str, tid: str, times: np.ndarray) -> np.ndarray:
+    tr = truth[(truth.subject_id == sid) & (truth.trial_id == tid)]
+    return np.stack([np.interp(times, tr.time_s, tr[c]) for c in JOINT_NAMES], axis=1)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", type=Path, help="write the figures to this file")
+    parser.add_argument("--opensim-trials", type=int, default=24)
+    parser.add_argument("--scipy-samples", type=int, default=400)
+    args = parser.parse_args()
+    root = builtin_dataset()
+    truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
+
+    res = ingest(root)  # warm the caches (numba, file system)
+    reconstruct(res.trials[:4], res.anthropometry, res.dataset.spec.birds)
+    start = time.perf_counter()
+    res = ingest(root)
+    t_ingest = time.perf_counter() - start
+    rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)
+    t_total = time.perf_counter() - start
+    n_frames = len(rec.q_rad)
+
+    picks = np.linspace(0, len(res.trials) - 1, args.opensim_trials).round().astype(int)
+    err_os, err_mk = [], []
+    t_os, n_os = 0.0, 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in picks:
+            trial = res.trials[k]
+            (Path(tmp) / "m.osim").write_text(to_osim(rec.linkages[trial.subject_id]))
+            (Path(tmp) / "m.trc").write_text(trc_text("m", trial.poses.time_s, trial.landmarks_m,
+                                                      100.0))  # fmt: skip
+            t0 = time.perf_counter()
+            q_os, times = solve(Path(tmp) / "m.osim", Path(tmp) / "m.trc")
+            t_os += time.perf_counter() - t0
+            n_os += len(times)
+            ref = _truth_at(truth, trial.subject_id, trial.trial_id, times)
+            err_os.append(q_os - ref)
+            err_mk.append(rec.q_rad[rec.trial_start[k] : rec.trial_start[k + 1]] - ref)
+    rms_os = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_os) ** 2, axis=0)))
+    rms_mk = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_mk) ** 2, axis=0)))
+
+    # scipy: landmark residuals per sample, warm-started, bounds = limits.
+    trial = res.trials[picks[len(picks) // 2]]
+    linkage = rec.linkages[trial.subject_id]
+    lm = trial.landmarks_m[:, 1:]
+    q = rec.q_rad[rec.trial_start[picks[len(picks) // 2]]].copy()
+    n_sc = min(args.scipy_samples, len(lm))
+    t0 = time.perf_counter()
+    for i in range(n_sc):
+        def residual(x: np.ndarray, i: int = i) -> np.ndarray:
+            pos, _ = forward_kinematics(linkage, x)
+            return (pos[1:] - lm[i]).reshape(-1)
+
+        q = least_squares(residual, np.clip(q, LIMITS_RAD[:, 0], LIMITS_RAD[:, 1]),
+                          bounds=(LIMITS_RAD[:, 0], LIMITS_RAD[:, 1])).x  # fmt: skip
+    t_sc = time.perf_counter() - t0
+
+    keep = [j for j in range(14) if j not in REDUNDANT]
+    figures = {
+        "trials": len(res.trials), "frames": n_frames,
+        "seconds_ingest": t_ingest, "seconds_ingest_and_reconstruct": t_total,
+        "frames_per_s_mocapik": n_frames / (t_total - t_ingest),
+        "frames_per_s_opensim": n_os / t_os,
+        "frames_per_s_scipy": n_sc / t_sc,
+        "ratio_over_opensim": (n_frames / (t_total - t_ingest)) / (n_os / t_os),
+        "rms_deg_max_mocapik": float(rms_mk.max()), "rms_deg_max_opensim": float(rms_os.max()),
+        "rms_deg_max_observable_mocapik": float(rms_mk[keep].max()),
+        "rms_deg_max_observable_opensim": float(rms_os[keep].max()),
+        "rms_deg_mocapik": dict(zip(JOINT_NAMES, rms_mk.round(3).tolist(), strict=True)),
+        "rms_deg_opensim": dict(zip(JOINT_NAMES, rms_os.round(3).tolist(), strict=True)),
+        "opensim_frames_compared": n_os, "machine": platform.platform(),
+    }  # fmt: skip
+    for key, value in figures.items():
+        target = TARGETS.get(key)
+        mark = f"   (target {target[0]} {target[1]})" if target else ""
+        print(f"{key:34s} {value}{mark}")
+    if args.json:
+        args.json.write_text(json.dumps(figures, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,57 @@
+"""``mocapik export DATASET --format mot|trc``: the dataset in OpenSim's file formats."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from mocapik.errors import MocapikError
+
+FORMATS = ("mot", "trc")
+
+
+def export_command(
+    dataset: Path = typer.Argument(..., help="Dataset directory."),
+    fmt: str = typer.Option("mot", "--format", help="mot (joint angles) or trc (landmarks)."),
+    out: Path | None = typer.Option(None, "--out", help="Output folder of the run (cache)."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress output."),
+) -> None:
+    """Write one OpenSim file per trial, and each subject's .osim model, under OUT/opensim/.
+
+    ``mot``: reconstructed joint angles (degrees; coordinates named as the joint columns);
+    ``trc``: landmark paths in the lab frame (metres). Reuses the cached stages in OUT.
+    """
+    from mocapik.api import default_out, run
+    from mocapik.atomic import write_text_atomic
+    from mocapik.export import mot_text, trc_text
+    from mocapik.ingest.metadata import read_spec
+    from mocapik.osim import to_osim
+    from mocapik.pipeline.runner import load_stage
+
+    try:
+        if fmt not in FORMATS:
+            raise MocapikError(f"unknown --format {fmt!r}; expected one of {', '.join(FORMATS)}")
+        target = out if out is not None else default_out(read_spec(dataset).name)
+        run(dataset, target, until="reconstruct")
+        ing = load_stage(dataset, target, "ingest")
+        rec = load_stage(dataset, target, "reconstruct")
+        folder = target / "opensim"
+        m = rec.measured
+        for sid, linkage in m.linkages.items():
+            write_text_atomic(folder / f"{sid}.osim", to_osim(linkage, sid))
+        rate = float(m.sampling_hz)
+        for i, trial in enumerate(ing.trials):
+            name = f"{trial.subject_id}_{trial.trial_id}"
+            path = folder / trial.subject_id / f"{trial.trial_id}.{fmt}"
+            if fmt == "trc":
+                text = trc_text(name, trial.poses.time_s, trial.landmarks_m, rate)
+            else:
+                text = mot_text(name, m.time_s[m.rows(i)], m.q_rad[m.rows(i)])
+            write_text_atomic(path, text)
+    except MocapikError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(code=2) from None
+    if not quiet:
+        typer.echo(f"{len(ing.trials)} .{fmt} files and {len(m.linkages)} models", err=True)
+    typer.echo(str(folder))

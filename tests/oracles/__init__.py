@@ -1,0 +1,1 @@
+"""Independent oracles shared by tests and benchmarks (test dependencies only)."""
