@@ -7,6 +7,7 @@ import json
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from typer.testing import CliRunner
@@ -165,3 +166,19 @@ def test_python_api(small: Path, first_run: Path, tmp_path: Path) -> None:
     shutil.copytree(first_run, out)
     result = mocapik.run(small, out)
     assert result.report == out / "report.html" and result.stages_run == []
+
+
+def test_sweep_shares_stages_and_writes_one_table(small: Path, tmp_path: Path) -> None:
+    from mocapik.sweep import sweep
+
+    path = sweep(small, tmp_path / "sw", ["simulate.alpha=0,1"])
+    table = pd.read_csv(path)
+    assert list(table["simulate.alpha"].unique()) == [0, 1]
+    assert len(table) == 28
+    cached = sorted(p.name.split("-")[0] for p in (tmp_path / "sw" / ".cache").iterdir())
+    assert cached.count("ingest") == 1 and cached.count("reconstruct") == 1
+    assert cached.count("simulate") == 2
+    at0 = table[table["simulate.alpha"] == 0].set_index("joint")
+    # alpha = 0 turns Eq. 9 into the manual law: the two models agree on the manual joints.
+    q1 = at0.loc["q1"]
+    assert np.isclose(q1["coordinated_mean_deg"], q1["noncoordinated_mean_deg"])

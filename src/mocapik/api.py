@@ -23,6 +23,8 @@ def run(
     force: bool = False,
     until: str = "report",
     reporter: Reporter | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
 ) -> RunResult:
     """Run the pipeline (see :mod:`mocapik.pipeline.runner`).
 
@@ -35,8 +37,13 @@ def run(
         force: recompute every stage even if cached.
         until: the last stage to run (``reconstruct``, ``simulate``, ... ``report``).
         reporter: progress callback ``(stage, done, total)``.
+        workers: local worker processes and threads (default: every core); results are the
+            same for any number.
+        scheduler: a Dask scheduler address (``tcp://host:port``) to run the chunked stages
+            on (needs ``mocapik[dask]``).
     """
     from mocapik.ingest.metadata import read_spec
+    from mocapik.parallel import Execution, default_workers
 
     if dataset is None:
         from mocapik.synth.builtin import builtin_dataset
@@ -46,4 +53,6 @@ def run(
     config = load_config(Path(config_file) if config_file is not None else None, overrides,
                          validate=False)  # fmt: skip
     target = Path(out) if out is not None else default_out(read_spec(dataset).name)
-    return run_pipeline(dataset, target, config, force=force, until=until, reporter=reporter)
+    execution = Execution(workers if workers is not None else default_workers(), scheduler)
+    return run_pipeline(dataset, target, config, force=force, until=until, reporter=reporter,
+                        execution=execution)  # fmt: skip

@@ -75,12 +75,12 @@ def movement_batch(
     )  # fmt: skip
 
 
-def simulate_trials(measured: MeasuredTrials, weights: FloatArray,
-                    params: EngineParams) -> SimulatedTrials:  # fmt: skip
-    """All three models for every trial."""
+def simulate_trials(measured: MeasuredTrials, weights: FloatArray, params: EngineParams,
+                    threads: int = 3) -> SimulatedTrials:  # fmt: skip
+    """All three models for every trial (the models in up to ``threads`` threads at once)."""
     batch = movement_batch(measured, weights, params)
     # The kernel releases the GIL: one thread per model.
-    with ThreadPoolExecutor(max_workers=len(MODELS)) as pool:
+    with ThreadPoolExecutor(max_workers=max(1, min(threads, len(MODELS)))) as pool:
         results = list(pool.map(lambda m: simulate(batch, m, params), MODELS))
     return SimulatedTrials(
         models=MODELS,

@@ -19,6 +19,7 @@ app.command("run")(run_cmd.run_command)
 app.command("reconstruct")(run_cmd.reconstruct_command)
 app.command("simulate")(run_cmd.simulate_command)
 app.command("export")(export_cmd.export_command)
+app.command("sweep")(run_cmd.sweep_command)
 
 
 def _version(value: bool) -> None:

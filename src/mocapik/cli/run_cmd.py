@@ -28,10 +28,15 @@ CONFIG_OPT = typer.Option(None, "--config", help="TOML file of parameters (pipel
 SET_OPT = typer.Option(None, "--set", help="Override one parameter: stage.key=value (repeatable).")
 FORCE_OPT = typer.Option(False, "--force", help="Recompute every stage, ignoring the cache.")
 QUIET_OPT = typer.Option(False, "--quiet", help="No progress or summary; print only the path.")
+WORKERS_OPT = typer.Option(None, "--workers", help="Worker processes (default: every core).")
+SCHEDULER_OPT = typer.Option(
+    None, "--scheduler", help="Dask scheduler, tcp://HOST:PORT (needs mocapik[dask])."
+)
 
 
 def _execute(dataset: Path | None, out: Path | None, config: Path | None, sets: list[str] | None,
-             force: bool, quiet: bool, until: str) -> RunResult:  # fmt: skip
+             force: bool, quiet: bool, until: str, workers: int | None = None,
+             scheduler: str | None = None) -> RunResult:  # fmt: skip
     from mocapik.api import run
 
     console = Console(stderr=True)
@@ -51,7 +56,8 @@ def _execute(dataset: Path | None, out: Path | None, config: Path | None, sets: 
     try:
         with progress:
             result = run(dataset, out, config_file=config, overrides=sets, force=force,
-                         until=until, reporter=reporter)  # fmt: skip
+                         until=until, reporter=reporter, workers=workers,
+                         scheduler=scheduler)  # fmt: skip
     except MocapikError as exc:
         console.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
         raise typer.Exit(code=2) from None
@@ -86,31 +92,65 @@ def _summary(console: Console, result: RunResult) -> None:
 def run_command(
     dataset: Path | None = DATASET_ARG, out: Path | None = OUT_OPT,
     config: Path | None = CONFIG_OPT, set_: list[str] | None = SET_OPT,
-    force: bool = FORCE_OPT, quiet: bool = QUIET_OPT,
+    force: bool = FORCE_OPT, quiet: bool = QUIET_OPT, workers: int | None = WORKERS_OPT,
+    scheduler: str | None = SCHEDULER_OPT,
 ) -> None:  # fmt: skip
     """Run every stage, from raw tracker files to report.html; prints the report's path last."""
-    result = _execute(dataset, out, config, set_, force, quiet, "report")
+    result = _execute(dataset, out, config, set_, force, quiet, "report", workers,
+                      scheduler)
     typer.echo(str(result.report))
 
 
 def reconstruct_command(
     dataset: Path | None = DATASET_ARG, out: Path | None = OUT_OPT,
     config: Path | None = CONFIG_OPT, set_: list[str] | None = SET_OPT,
-    force: bool = FORCE_OPT, quiet: bool = QUIET_OPT,
+    force: bool = FORCE_OPT, quiet: bool = QUIET_OPT, workers: int | None = WORKERS_OPT,
+    scheduler: str | None = SCHEDULER_OPT,
 ) -> None:  # fmt: skip
     """Ingest and reconstruct only: data/joint_angles.parquet and tables/quarantine.csv."""
-    result = _execute(dataset, out, config, set_, force, quiet, "reconstruct")
+    result = _execute(dataset, out, config, set_, force, quiet, "reconstruct", workers,
+                      scheduler)
     typer.echo(str(result.out / "data" / "joint_angles.parquet"))
 
 
 def simulate_command(
     dataset: Path | None = DATASET_ARG, out: Path | None = OUT_OPT,
     config: Path | None = CONFIG_OPT, set_: list[str] | None = SET_OPT,
-    force: bool = FORCE_OPT, quiet: bool = QUIET_OPT,
+    force: bool = FORCE_OPT, quiet: bool = QUIET_OPT, workers: int | None = WORKERS_OPT,
+    scheduler: str | None = SCHEDULER_OPT,
 ) -> None:  # fmt: skip
     """Run up to the simulated models and their errors (tables/trial_errors.csv)."""
-    result = _execute(dataset, out, config, set_, force, quiet, "evaluate")
+    result = _execute(dataset, out, config, set_, force, quiet, "evaluate", workers,
+                      scheduler)
     typer.echo(str(result.out / "tables" / "trial_errors.csv"))
 
 
 __all__ = ["reconstruct_command", "run_command", "simulate_command"]
+
+
+def sweep_command(
+    dataset: Path | None = DATASET_ARG, out: Path | None = OUT_OPT,
+    config: Path | None = CONFIG_OPT,
+    set_: list[str] = typer.Option(..., "--set", help="stage.key=v1,v2,... (repeatable: a grid)."),
+    quiet: bool = QUIET_OPT, workers: int | None = WORKERS_OPT,
+    scheduler: str | None = SCHEDULER_OPT,
+) -> None:  # fmt: skip
+    """Run a grid of parameter values; writes OUT/sweep.csv (one row per point and joint)."""
+    from mocapik.api import default_out
+    from mocapik.ingest.metadata import read_spec
+    from mocapik.parallel import Execution, default_workers
+    from mocapik.sweep import sweep
+
+    console = Console(stderr=True)
+    try:
+        if dataset is None:
+            from mocapik.synth.builtin import builtin_dataset
+
+            dataset = builtin_dataset()
+        target = out if out is not None else default_out(read_spec(dataset).name) / "sweep"
+        execution = Execution(workers or default_workers(), scheduler)
+        path = sweep(dataset, target, set_, config_file=config, execution=execution)
+    except MocapikError as exc:
+        console.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
+        raise typer.Exit(code=2) from None
+    typer.echo(str(path))

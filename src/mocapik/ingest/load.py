@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -18,11 +19,13 @@ from mocapik.ingest.landmarks import (
     measured_anthropometry,
     movement_window,
 )
-from mocapik.ingest.metadata import Dataset, read_dataset
+from mocapik.ingest.metadata import Dataset, DatasetSpec, read_dataset
 from mocapik.ingest.problems import Problem
 from mocapik.ingest.raw import CleaningParams, TrialError, TrialPoses, clean_records, read_records
+from mocapik.parallel import Execution, chunked, map_ordered
 
 FloatArray = NDArray[np.float64]
+MIN_TRIALS_PER_CHUNK = 40  # smaller chunks cost more in process start-up than they save
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,17 +59,51 @@ class IngestResult:
     problems: list[Problem] = field(default_factory=list)
 
 
+def _ingest_chunk(
+    task: tuple[DatasetSpec, CleaningParams, dict[str, tuple[Any, Any]], pd.DataFrame],
+) -> tuple[list[IngestedTrial], list[Problem]]:
+    """Ingest some trials (rows of trials.csv); runs in a worker process."""
+    spec, p, lm_tables, trials = task
+    kept: list[IngestedTrial] = []
+    problems: list[Problem] = []
+    for i, row in enumerate(trials.itertuples(index=False)):
+        sid, tid, file = str(row.subject_id), str(row.trial_id), str(row.file)
+        try:
+            rows, notes = read_records(spec.root / file, spec)
+            poses = clean_records(rows, spec, p, notes)
+            index, offset = lm_tables[sid]
+            paths = landmark_paths(poses, index, offset)
+            onset, offset_s = float(row.onset_s), float(row.offset_s)
+            if not (np.isfinite(onset) and np.isfinite(offset_s)):
+                onset, offset_s = movement_window(poses.time_s, paths[:, FT], p.onset_fraction)
+            if offset_s - onset < 10.0 / spec.sampling_hz:
+                raise TrialError(f"movement from {onset:.3f} s to {offset_s:.3f} s is shorter "
+                                 "than 10 samples")  # fmt: skip
+            kept.append(IngestedTrial(sid, tid, poses, paths, onset, offset_s, trials.iloc[i]))
+        except TrialError as exc:
+            problems.append(Problem(file, str(exc), subject_id=sid, trial_id=tid))
+        except (OSError, ValueError, KeyError, IndexError, FloatingPointError) as exc:
+            problems.append(Problem(file, f"unexpected problem ({type(exc).__name__}: {exc})",
+                                    subject_id=sid, trial_id=tid))  # fmt: skip
+    return kept, problems
+
+
 def ingest(
     root: Path,
     params: CleaningParams | None = None,
     progress: Callable[[int, int], None] | None = None,
+    execution: Execution | None = None,
 ) -> IngestResult:
     """Read, validate and clean a dataset; one bad trial is set aside, never fatal.
+
+    Trials are cleaned in chunks, in worker processes when ``execution`` says so; the result
+    does not depend on it. ``progress`` is called with (chunks done, chunks).
 
     Raises:
         IngestError: the dataset as a whole cannot be used (listing every fatal problem).
     """
     p = params if params is not None else CleaningParams()
+    execution = execution if execution is not None else Execution()
     ds = read_dataset(Path(root))
     problems = list(ds.problems)
     birds = tuple(sorted(ds.spec.birds))
@@ -74,30 +111,14 @@ def ingest(
         sid: landmark_table_arrays(tab, birds, ds.spec.hip_point_m)
         for sid, tab in ds.landmarks.groupby("subject_id", sort=True)
     }
+    positions = list(range(len(ds.trials)))
+    n_chunks = 1 if execution.workers <= 1 and not execution.scheduler else max(
+        1, min(len(positions) // MIN_TRIALS_PER_CHUNK, 4 * max(execution.workers, 1)))
+    chunks = [(ds.spec, p, lm_tables, ds.trials.iloc[c]) for c in chunked(positions, n_chunks)]
     kept: list[IngestedTrial] = []
-    total = len(ds.trials)
-    for i, row in enumerate(ds.trials.itertuples(index=False)):
-        sid, tid, file = str(row.subject_id), str(row.trial_id), str(row.file)
-        try:
-            rows, notes = read_records(ds.spec.root / file, ds.spec)
-            poses = clean_records(rows, ds.spec, p, notes)
-            index, offset = lm_tables[sid]
-            paths = landmark_paths(poses, index, offset)
-            onset, offset_s = float(row.onset_s), float(row.offset_s)
-            if not (np.isfinite(onset) and np.isfinite(offset_s)):
-                onset, offset_s = movement_window(poses.time_s, paths[:, FT], p.onset_fraction)
-            if offset_s - onset < 10.0 / ds.spec.sampling_hz:
-                raise TrialError(f"movement from {onset:.3f} s to {offset_s:.3f} s is shorter "
-                                 "than 10 samples")  # fmt: skip
-            kept.append(IngestedTrial(sid, tid, poses, paths, onset, offset_s,
-                                      ds.trials.iloc[i]))  # fmt: skip
-        except TrialError as exc:
-            problems.append(Problem(file, str(exc), subject_id=sid, trial_id=tid))
-        except (OSError, ValueError, KeyError, IndexError, FloatingPointError) as exc:
-            problems.append(Problem(file, f"unexpected problem ({type(exc).__name__}: {exc})",
-                                    subject_id=sid, trial_id=tid))  # fmt: skip
-        if progress is not None:
-            progress(i + 1, total)
+    for part_kept, part_problems in map_ordered(_ingest_chunk, chunks, execution, progress):
+        kept.extend(part_kept)
+        problems.extend(part_problems)
     anthropometry: dict[str, Anthropometry] = {}
     stature = dict(zip(ds.subjects["subject_id"], ds.subjects["stature_m"], strict=True))
     for sid in sorted({t.subject_id for t in kept}):

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 from mocapik import __version__
 from mocapik.atomic import write_bytes_atomic, write_text_atomic
 from mocapik.errors import MocapikError
+from mocapik.parallel import Execution
 from mocapik.pipeline.cache import StageCache, code_hash, dataset_hash, run_lock, stage_key
 from mocapik.pipeline.config import Config, StageParams, load_config, stage_params
 
@@ -105,8 +106,14 @@ def run_pipeline(
     force: bool = False,
     until: str = "report",
     reporter: Reporter | None = None,
+    execution: Execution | None = None,
+    cache_dir: Path | None = None,
 ) -> RunResult:
     """Run the stages up to ``until`` (see the module docstring).
+
+    ``execution``: worker processes / threads or a Dask scheduler; results do not depend on it.
+    ``cache_dir``: where stage results are cached (default ``out/.cache``); runs that share one
+    share every stage they have in common (``mocapik sweep``).
 
     Raises:
         RunError, IngestError, ConfigError: with a one-line reason.
@@ -126,7 +133,8 @@ def run_pipeline(
         log.setLevel(logging.INFO)
         try:
             return _run_locked(dataset, out, config, input_hash, file_hashes, name, force, until,
-                               reporter, t_start)  # fmt: skip
+                               reporter, t_start, execution or Execution(),
+                               Path(cache_dir) if cache_dir else out / ".cache")  # fmt: skip
         except MocapikError as exc:
             log.error("run failed: %s", exc)
             raise
@@ -174,7 +182,8 @@ def load_stage(dataset: Path, out: Path, stage: str, config: Config | None = Non
 
 def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
                 file_hashes: dict[str, str], name: str, force: bool, until: str,
-                reporter: Reporter | None, t_start: float) -> RunResult:  # fmt: skip
+                reporter: Reporter | None, t_start: float,
+                execution: Execution, cache_dir: Path) -> RunResult:  # fmt: skip
     wanted = STAGES[: STAGES.index(until) + 1]
     keys = _keys(code_hash(), config, input_hash, wanted)
     run_key = hashlib.sha256(json.dumps(keys, sort_keys=True).encode()).hexdigest()
@@ -189,7 +198,7 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
         log.info("nothing changed: every stage and output is current")
         return result
     params = stage_params(config)  # the value checks, now that a stage will run
-    cache = StageCache(out / ".cache")
+    cache = StageCache(cache_dir)
     values: dict[str, Any] = {}
 
     def get(stage: str) -> Any:
@@ -210,8 +219,8 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
         if reporter:
             reporter(stage, 0, 0)
         log.info("stage %s: running", stage)
-        value = _compute(stage, dataset, params, get, progress_of(stage), name, out, config,
-                         input_hash, file_hashes, keys, result)  # fmt: skip
+        value = _compute(stage, dataset, params, get, progress_of(stage), name, config,
+                         input_hash, keys, execution)  # fmt: skip
         cache.store(stage, keys[stage], value)
         values[stage] = value
         result.stages_run.append(stage)
@@ -225,20 +234,19 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
 
 
 def _compute(stage: str, dataset: Path, params: StageParams, get: Callable[[str], Any],
-             progress: Callable[[int, int], None], name: str, out: Path, config: Config,
-             input_hash: str, file_hashes: dict[str, str], keys: dict[str, str],
-             result: RunResult) -> Any:  # fmt: skip
+             progress: Callable[[int, int], None], name: str, config: Config,
+             input_hash: str, keys: dict[str, str], execution: Execution) -> Any:  # fmt: skip
     from mocapik.pipeline import stages
     from mocapik.report.html import ReportInputs, render
 
     if stage == "ingest":
-        return stages.run_ingest(dataset, params, progress)
+        return stages.run_ingest(dataset, params, progress, execution)
     if stage == "reconstruct":
-        return stages.run_reconstruct(get("ingest"), params)
+        return stages.run_reconstruct(get("ingest"), params, execution)
     if stage == "weights":
         return stages.run_weights(get("reconstruct"), params)
     if stage == "simulate":
-        return stages.run_simulate(get("reconstruct"), get("weights"), params)
+        return stages.run_simulate(get("reconstruct"), get("weights"), params, execution)
     if stage == "evaluate":
         return stages.run_evaluate(get("reconstruct"), get("simulate"))
     if stage == "statistics":

@@ -18,6 +18,7 @@ from mocapik.evaluate import trial_errors
 from mocapik.ingest import IngestResult, Problem, ingest
 from mocapik.joints import MANUAL, VISUAL
 from mocapik.measured import MeasuredTrials, measured_trials
+from mocapik.parallel import Execution
 from mocapik.pipeline.config import StageParams
 from mocapik.reconstruct import joint_angle_frame, reconstruct
 from mocapik.simulation import SimulatedTrials, flag_table, simulate_trials, simulated_frame
@@ -67,14 +68,25 @@ class StatisticsResult:
     n_trials_used: int
 
 
-def run_ingest(root: Path, params: StageParams, progress: Progress | None) -> IngestResult:
-    """Stage 1."""
-    return ingest(root, params.ingest, progress)
+def run_ingest(root: Path, params: StageParams, progress: Progress | None,
+               execution: Execution | None = None) -> IngestResult:  # fmt: skip
+    """Stage 1 (in worker processes as ``execution`` says)."""
+    return ingest(root, params.ingest, progress, execution)
 
 
-def run_reconstruct(ing: IngestResult, params: StageParams) -> ReconstructResult:
-    """Stage 2."""
-    rec = reconstruct(ing.trials, ing.anthropometry, ing.dataset.spec.birds, params.reconstruct)
+def run_reconstruct(ing: IngestResult, params: StageParams,
+                    execution: Execution | None = None) -> ReconstructResult:  # fmt: skip
+    """Stage 2 (compiled; ``execution.workers`` threads)."""
+    import numba
+
+    threads = min(numba.config.NUMBA_NUM_THREADS, (execution or Execution()).workers)  # type: ignore[attr-defined]
+    previous = numba.get_num_threads()
+    numba.set_num_threads(max(1, threads))
+    try:
+        rec = reconstruct(ing.trials, ing.anthropometry, ing.dataset.spec.birds,
+                          params.reconstruct)  # fmt: skip
+    finally:
+        numba.set_num_threads(previous)
     measured = measured_trials(ing.trials, rec, ing.dataset.spec.sampling_hz)
     return ReconstructResult(measured, joint_angle_frame(ing.trials, rec), ing.dataset.spec.name,
                              len(ing.anthropometry))  # fmt: skip
@@ -88,9 +100,11 @@ def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
                          weights_table(model, tuple(MANUAL)))  # fmt: skip
 
 
-def run_simulate(rec: ReconstructResult, wts: WeightsResult, params: StageParams) -> SimulateResult:
+def run_simulate(rec: ReconstructResult, wts: WeightsResult, params: StageParams,
+                 execution: Execution | None = None) -> SimulateResult:  # fmt: skip
     """Stage 4; trials a model failed on are reported (stage ``simulate``) and kept flagged."""
-    sim = simulate_trials(rec.measured, wts.weights, params.simulate)
+    sim = simulate_trials(rec.measured, wts.weights, params.simulate,
+                          threads=(execution or Execution()).workers)  # fmt: skip
     flags = flag_table(rec.measured, sim, params.simulate)
     problems = []
     for row in flags[flags["failed"]].itertuples(index=False):

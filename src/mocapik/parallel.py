@@ -1,0 +1,113 @@
+"""Where chunks of independent work run: in this process, a local process pool, or Dask.
+
+:func:`map_ordered` returns results in the order of the chunks whatever the executor, so the
+tables do not depend on it. Chunks should take a second or more (a process-pool task costs
+about 0.2 ms, a Dask task 2-3 ms; TRAPS.md). Local pools use the ``forkserver`` start method:
+forking a process whose numba threads are running is not safe.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+from mocapik.errors import MocapikError
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+class ExecutionError(MocapikError):
+    """The executor cannot be used (bad worker count, unreachable scheduler)."""
+
+
+@dataclass(frozen=True)
+class Execution:
+    """How to run parallel work.
+
+    Attributes:
+        workers: local worker processes (and threads in compiled stages); 1 = serial.
+        scheduler: a Dask scheduler address (``tcp://host:port``); overrides ``workers``.
+    """
+
+    workers: int = 1
+    scheduler: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.workers < 1:
+            raise ExecutionError(f"--workers must be at least 1, got {self.workers}")
+
+
+def default_workers() -> int:
+    """The number of cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def chunked(items: Sequence[T], n_chunks: int) -> list[list[T]]:
+    """``items`` in ``n_chunks`` contiguous, nearly equal, non-empty pieces."""
+    n = max(1, min(n_chunks, len(items)))
+    size, extra = divmod(len(items), n)
+    out, start = [], 0
+    for k in range(n):
+        stop = start + size + (k < extra)
+        out.append(list(items[start:stop]))
+        start = stop
+    return [c for c in out if c]
+
+
+def map_ordered(
+    fn: Callable[[T], R],
+    chunks: Sequence[T],
+    execution: Execution,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[R]:
+    """``[fn(c) for c in chunks]``, run as ``execution`` says; results in chunk order."""
+    total = len(chunks)
+    if execution.scheduler:
+        return _dask_map(fn, chunks, execution.scheduler, progress)
+    if execution.workers <= 1 or total <= 1:
+        results = []
+        for k, chunk in enumerate(chunks):
+            results.append(fn(chunk))
+            if progress is not None:
+                progress(k + 1, total)
+        return results
+    context = multiprocessing.get_context("forkserver")
+    with ProcessPoolExecutor(max_workers=min(execution.workers, total),
+                             mp_context=context) as pool:  # fmt: skip
+        futures = [pool.submit(fn, c) for c in chunks]
+        results = []
+        for k, fut in enumerate(futures):
+            results.append(fut.result())
+            if progress is not None:
+                progress(k + 1, total)
+    return results
+
+
+def _dask_map(fn: Callable[[Any], R], chunks: Sequence[Any], address: str,
+              progress: Callable[[int, int], None] | None) -> list[R]:  # fmt: skip
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ExecutionError("--scheduler needs Dask: pip install 'mocapik[dask]'") from None
+    try:
+        client = Client(address, timeout=10, set_as_default=False)  # type: ignore[no-untyped-call]
+    except OSError as exc:
+        raise ExecutionError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+    try:
+        futures = client.map(fn, list(chunks), pure=False)
+        results = []
+        for k, fut in enumerate(futures):  # in order: the results' order is the chunks'
+            results.append(fut.result())
+            if progress is not None:
+                progress(k + 1, len(futures))
+        return results
+    finally:
+        client.close()  # type: ignore[no-untyped-call]

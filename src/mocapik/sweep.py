@@ -1,0 +1,68 @@
+"""``mocapik sweep``: a grid of parameter values, sharing the cached stages they have in common.
+
+Each grid point runs the pipeline into ``OUT/points/<label>/`` with one cache, ``OUT/.cache``:
+points that differ only in ``simulate.*`` share ingest, reconstruction and weights. The
+comparison table ``OUT/sweep.csv`` has one row per point and joint (Table 2's columns and the
+point's parameters).
+"""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import pandas as pd
+
+from mocapik.atomic import write_bytes_atomic
+from mocapik.parallel import Execution
+from mocapik.pipeline.config import ConfigError, _parse_value, load_config
+from mocapik.pipeline.runner import Reporter, run_pipeline
+
+
+def parse_grid(items: list[str]) -> list[tuple[str, list[str]]]:
+    """``stage.key=v1,v2,...`` strings as (key, [values as text])."""
+    grid = []
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r}: expected stage.key=v1,v2,...")
+        key, values = item.split("=", 1)
+        texts = [v.strip() for v in values.split(",") if v.strip()]
+        if not texts:
+            raise ConfigError(f"--set {item!r}: no values")
+        grid.append((key.strip(), texts))
+    return grid
+
+
+def _label(point: dict[str, str]) -> str:
+    text = "_".join(f"{k.split('.')[-1]}={v}" for k, v in point.items())
+    return "".join(c if c.isalnum() or c in "-_=." else "_" for c in text) or "default"
+
+
+def sweep(
+    dataset: Path,
+    out: Path,
+    items: list[str],
+    *,
+    config_file: Path | None = None,
+    execution: Execution | None = None,
+    reporter: Reporter | None = None,
+) -> Path:
+    """Run every grid point (up to the statistics); returns the path of ``sweep.csv``."""
+    grid = parse_grid(items)
+    keys = [k for k, _ in grid]
+    rows = []
+    for values in itertools.product(*(v for _, v in grid)):
+        point = dict(zip(keys, values, strict=True))
+        config = load_config(config_file, [f"{k}={v}" for k, v in point.items()])
+        target = out / "points" / _label(point)
+        run_pipeline(dataset, target, config, until="statistics", reporter=reporter,
+                     execution=execution, cache_dir=out / ".cache")  # fmt: skip
+        table = pd.read_csv(target / "tables" / "table2_rms.csv")
+        for key, value in point.items():
+            table.insert(0, key, _parse_value(value))
+        rows.append(table)
+    frame = pd.concat(rows, ignore_index=True)
+    path = out / "sweep.csv"
+    write_bytes_atomic(path, frame.to_csv(index=False, lineterminator="\n",
+                                          float_format="%.10g").encode())  # fmt: skip
+    return path

@@ -1,0 +1,66 @@
+"""Parallel execution: the same bytes for 1 or 2 workers and on a Dask cluster (issues 7, 8)."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import pytest
+
+from mocapik.parallel import Execution, ExecutionError, chunked, map_ordered
+from mocapik.pipeline.runner import run_pipeline
+from mocapik.synth import SynthOptions, generate, write_dataset
+
+TABLES = ("table2_rms.csv", "table3_end_posture.csv", "anova.csv", "trial_errors.csv",
+          "visual_weights.csv", "quarantine.csv")  # fmt: skip
+
+
+def _square(chunk: list[int]) -> list[int]:
+    return [x * x for x in chunk]
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("par") / "ds"
+    write_dataset(generate(SynthOptions(subjects=3, repetitions=1, seed=21,
+                                        artifacts="realistic")), out)  # fmt: skip
+    return out
+
+
+def _digests(out: Path) -> dict[str, str]:
+    return {n: hashlib.sha256((out / "tables" / n).read_bytes()).hexdigest() for n in TABLES}
+
+
+def test_chunks_cover_everything_in_order() -> None:
+    items = list(range(23))
+    parts = chunked(items, 5)
+    assert [x for p in parts for x in p] == items and len(parts) == 5
+    assert chunked(items, 100) == [[x] for x in items]
+    assert map_ordered(_square, parts, Execution(workers=2)) == [_square(p) for p in parts]
+    with pytest.raises(ExecutionError):
+        Execution(workers=0)
+
+
+def test_one_and_two_workers_give_identical_tables(dataset: Path, tmp_path: Path) -> None:
+    run_pipeline(dataset, tmp_path / "w1", until="statistics", execution=Execution(workers=1))
+    run_pipeline(dataset, tmp_path / "w2", until="statistics", execution=Execution(workers=2))
+    assert _digests(tmp_path / "w1") == _digests(tmp_path / "w2")
+
+
+def test_dask_local_cluster_gives_identical_tables(dataset: Path, tmp_path: Path) -> None:
+    import dask
+    from distributed import LocalCluster
+
+    # TRAPS.md: the nanny's MALLOC_TRIM_THRESHOLD_ slows numpy work in the workers.
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
+                          dashboard_address=None, processes=True) as cluster:  # fmt: skip
+            run_pipeline(dataset, tmp_path / "dask", until="statistics",
+                         execution=Execution(scheduler=cluster.scheduler_address))  # fmt: skip
+    run_pipeline(dataset, tmp_path / "local", until="statistics", execution=Execution(workers=1))
+    assert _digests(tmp_path / "dask") == _digests(tmp_path / "local")
+
+
+def test_unreachable_scheduler_is_a_clear_error(dataset: Path, tmp_path: Path) -> None:
+    with pytest.raises(ExecutionError, match="cannot reach the Dask scheduler"):
+        map_ordered(_square, [[1], [2]], Execution(scheduler="tcp://127.0.0.1:9"))
