@@ -1,0 +1,187 @@
+"""Reliability (issue 7): crashes, kills, disk faults, fuzzed input, read-only raw data."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from mocapik.ingest import IngestError, ingest
+from mocapik.pipeline.runner import RunError, run_pipeline
+from mocapik.synth import SynthOptions, generate, write_dataset
+
+TABLES = ("table2_rms.csv", "table3_end_posture.csv", "anova.csv", "trial_errors.csv",
+          "visual_weights.csv", "quarantine.csv")  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("rel") / "ds"
+    write_dataset(generate(SynthOptions(subjects=3, repetitions=1, seed=31,
+                                        artifacts="realistic")), out)  # fmt: skip
+    return out
+
+
+@pytest.fixture(scope="module")
+def reference(dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("rel") / "reference"
+    run_pipeline(dataset, out)
+    return out
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _tree_hashes(root: Path) -> dict[str, str]:
+    return {p.relative_to(root).as_posix(): _digest(p) for p in sorted(root.rglob("*"))
+            if p.is_file()}  # fmt: skip
+
+
+def _assert_nothing_looks_finished_unless_it_is(out: Path) -> None:
+    prov = out / "provenance.json"
+    if not prov.is_file():
+        return
+    doc = json.loads(prov.read_text())
+    for rel, digest in doc["outputs"].items():
+        assert _digest(out / rel) == digest, rel
+
+
+KILL_AFTER_S = (1.5, 3.0, 4.5, 6.0, 8.0)
+
+
+def test_killed_runs_finish_byte_identical(dataset: Path, reference: Path, tmp_path: Path) -> None:
+    """SIGKILL `mocapik run` at several moments; the rerun's tables equal an uninterrupted run."""
+    code = ("import sys; from mocapik.cli.main import app; "
+            "sys.argv = ['mocapik', 'run', sys.argv[1], '--out', sys.argv[2], '--quiet', "
+            "'--workers', '1']; app()")  # fmt: skip
+    killed_at = []
+    for k, delay in enumerate(KILL_AFTER_S):
+        out = tmp_path / f"run{k}"
+        child = subprocess.Popen([sys.executable, "-c", code, str(dataset), str(out)],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+        time.sleep(delay)
+        if child.poll() is None:
+            os.kill(child.pid, signal.SIGKILL)
+            killed_at.append(delay)
+        child.wait()
+        if out.exists():
+            _assert_nothing_looks_finished_unless_it_is(out)
+        run_pipeline(dataset, out)
+        for name in TABLES:
+            assert _digest(out / "tables" / name) == _digest(reference / "tables" / name), name
+    assert len(killed_at) >= 3, "the run finished before most kill points: make them earlier"
+
+
+def test_raw_input_is_never_modified(dataset: Path, reference: Path) -> None:
+    before = _tree_hashes(dataset)
+    run_pipeline(dataset, reference)  # a cached rerun reads everything again
+    assert _tree_hashes(dataset) == before
+
+
+def test_disk_full_mid_run_leaves_nothing_that_looks_complete(
+    dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import errno
+
+    import mocapik.pipeline.runner as runner
+
+    real = runner.write_bytes_atomic
+    calls = {"n": 0}
+
+    def failing(path: Path, data: bytes) -> None:
+        calls["n"] += 1
+        if calls["n"] == 4:
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        real(path, data)
+
+    monkeypatch.setattr(runner, "write_bytes_atomic", failing)
+    out = tmp_path / "full"
+    with pytest.raises(OSError, match="No space left"):
+        run_pipeline(dataset, out)
+    assert not (out / "provenance.json").exists()
+    assert not list(out.rglob("*.tmp"))
+    monkeypatch.setattr(runner, "write_bytes_atomic", real)
+    run_pipeline(dataset, out)  # the next run completes from the cache
+    _assert_nothing_looks_finished_unless_it_is(out)
+
+
+def test_out_that_is_a_file_is_refused(dataset: Path, tmp_path: Path) -> None:
+    out = tmp_path / "file"
+    out.write_text("not a folder")
+    with pytest.raises((RunError, OSError)):
+        run_pipeline(dataset, out)
+
+
+def _copy(src: Path, dst: Path) -> Path:
+    shutil.copytree(src, dst)
+    return dst
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    cuts=st.lists(st.integers(min_value=0, max_value=20000), max_size=3),
+    junk=st.lists(st.text(min_size=1, max_size=12), max_size=3),
+    scale=st.sampled_from([1.0, -1.0, 1e6, 0.0]),
+)
+def test_fuzzed_raw_file_is_accepted_or_set_aside(dataset: Path, tmp_path: Path, cuts: list[int],
+                                                  junk: list[str], scale: float) -> None:  # fmt: skip
+    work = tmp_path / f"fz{abs(hash((tuple(cuts), tuple(junk), scale))) % 10**9}"
+    _copy(dataset, work)
+    raw = sorted((work / "raw").rglob("*.csv"))[3]
+    text = raw.read_text()
+    lines = text.split("\n")
+    body = lines[1:]
+    for c in cuts:  # delete, duplicate or corrupt lines
+        if body:
+            i = c % len(body)
+            body[i] = body[i][: c % (len(body[i]) + 1)]
+    for k, j in enumerate(junk):
+        body.insert((k * 37) % (len(body) + 1), j)
+    if scale != 1.0 and len(body) > 5:
+        f = body[5].split(",")
+        if len(f) == 8:
+            f[2] = repr(float(f[2] or 0) * scale)
+            body[5] = ",".join(f)
+    raw.write_text("\n".join([lines[0], *body]))
+    try:
+        result = ingest(work)
+    except IngestError as exc:
+        assert "raw/" in str(exc) or "dataset" in str(exc)
+        return
+    for trial in result.trials:
+        assert np.all(np.isfinite(trial.landmarks_m))
+    reasons = [str(p) for p in result.problems]
+    rel = raw.relative_to(work).as_posix()
+    kept = any(t.poses.time_s.size and f"raw/{t.subject_id}/{t.trial_id}.csv" == rel
+               for t in result.trials)  # fmt: skip
+    assert kept or any(rel in r for r in reasons)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(edit=st.text(max_size=40), where=st.integers(min_value=0, max_value=2000))
+def test_fuzzed_dataset_toml_is_accepted_or_a_clear_error(dataset: Path, tmp_path: Path,
+                                                          edit: str, where: int) -> None:  # fmt: skip
+    work = tmp_path / f"tz{abs(hash((edit, where))) % 10**9}"
+    _copy(dataset, work)
+    toml = (work / "dataset.toml").read_text()
+    i = where % (len(toml) + 1)
+    (work / "dataset.toml").write_text(toml[:i] + edit + toml[i + len(edit) // 2 :])
+    try:
+        result = ingest(work)
+    except IngestError as exc:
+        assert str(exc).startswith("the dataset cannot be used")
+        return
+    for trial in result.trials:
+        assert np.all(np.isfinite(trial.landmarks_m))
