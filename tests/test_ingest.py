@@ -246,3 +246,63 @@ def test_non_utf8_and_text_in_tables(copy_of: Path) -> None:
 
 def test_landmark_names_are_the_contracts() -> None:
     assert LANDMARKS[0] == "HPT" and len(LANDMARKS) == 11
+
+
+def test_duplicate_subject_is_fatal(copy_of: Path) -> None:
+    subjects = pd.read_csv(copy_of / "subjects.csv", dtype=str)
+    pd.concat([subjects, subjects.iloc[[0]]]).to_csv(copy_of / "subjects.csv", index=False)
+    with pytest.raises(IngestError, match="subject_id 'S01' appears more than once"):
+        ingest(copy_of)
+
+
+def _edit_bird(path: Path, bird: int, column: int, value: str) -> None:
+    lines = path.read_text().split("\n")
+    for k in range(1, len(lines)):
+        f = lines[k].split(",")
+        if len(f) == 8 and f[1] == str(bird):
+            f[column] = value
+            lines[k] = ",".join(f)
+    path.write_text("\n".join(lines))
+
+
+def test_all_nan_channel(copy_of: Path) -> None:
+    path, _, tid = _first_raw(copy_of)
+    _edit_bird(path, 4, 2, "nan")
+    assert "bird 4 (forearm) has no records" in _set_aside(copy_of, tid)
+
+
+def test_constant_channel_is_a_dead_sensor(copy_of: Path) -> None:
+    path, _, tid = _first_raw(copy_of)
+    lines = path.read_text().split("\n")
+    first = {}
+    for k in range(1, len(lines)):
+        f = lines[k].split(",")
+        if len(f) == 8 and f[1] == "2":
+            first.setdefault("v", f[2:5])
+            f[2:5] = first["v"]
+            lines[k] = ",".join(f)
+    path.write_text("\n".join(lines))
+    assert "position is constant over the trial (a dead sensor)" in _set_aside(copy_of, tid)
+
+
+def test_trial_shorter_than_the_filter_needs(copy_of: Path) -> None:
+    path, _, tid = _first_raw(copy_of)
+    lines = path.read_text().split("\n")
+    path.write_text("\n".join(lines[:1 + 5 * 12]) + "\n")
+    assert "the filter needs at least 30" in _set_aside(copy_of, tid)
+
+
+def test_huge_raw_file_is_refused_without_reading_it(copy_of: Path) -> None:
+    path, _, tid = _first_raw(copy_of)
+    with path.open("r+b") as fh:
+        fh.truncate(200 * 2**20)  # sparse: 200 MiB on paper, nothing on disk
+    assert "200 MiB is larger than the 64 MiB a trial file may have" in _set_aside(copy_of, tid)
+
+
+def test_target_out_of_reach_or_wrong_is_set_aside(copy_of: Path) -> None:
+    trials = pd.read_csv(copy_of / "trials.csv", dtype=str)
+    _, _, tid = _first_raw(copy_of)
+    row = trials.index[trials.trial_id == tid][0]
+    trials.loc[row, "target_y"] = str(float(trials.loc[row, "target_y"]) - 40.0)  # inches
+    trials.to_csv(copy_of / "trials.csv", index=False)
+    assert "out of the subject's reach or its coordinates" in _set_aside(copy_of, tid)

@@ -59,6 +59,7 @@ def _assert_nothing_looks_finished_unless_it_is(out: Path) -> None:
 
 
 KILL_AFTER_S = (1.5, 3.0, 4.5, 6.0, 8.0)
+FIXTURE_OK = [HealthCheck.function_scoped_fixture]  # each example copies into its own folder
 
 
 def test_killed_runs_finish_byte_identical(dataset: Path, reference: Path, tmp_path: Path) -> None:
@@ -129,14 +130,15 @@ def _copy(src: Path, dst: Path) -> Path:
     return dst
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=25, deadline=None, suppress_health_check=FIXTURE_OK)
 @given(
     cuts=st.lists(st.integers(min_value=0, max_value=20000), max_size=3),
     junk=st.lists(st.text(min_size=1, max_size=12), max_size=3),
     scale=st.sampled_from([1.0, -1.0, 1e6, 0.0]),
 )
-def test_fuzzed_raw_file_is_accepted_or_set_aside(dataset: Path, tmp_path: Path, cuts: list[int],
-                                                  junk: list[str], scale: float) -> None:  # fmt: skip
+def test_fuzzed_raw_file_is_accepted_or_set_aside(
+    dataset: Path, tmp_path: Path, cuts: list[int], junk: list[str], scale: float
+) -> None:
     work = tmp_path / f"fz{abs(hash((tuple(cuts), tuple(junk), scale))) % 10**9}"
     _copy(dataset, work)
     raw = sorted((work / "raw").rglob("*.csv"))[3]
@@ -169,10 +171,11 @@ def test_fuzzed_raw_file_is_accepted_or_set_aside(dataset: Path, tmp_path: Path,
     assert kept or any(rel in r for r in reasons)
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=25, deadline=None, suppress_health_check=FIXTURE_OK)
 @given(edit=st.text(max_size=40), where=st.integers(min_value=0, max_value=2000))
-def test_fuzzed_dataset_toml_is_accepted_or_a_clear_error(dataset: Path, tmp_path: Path,
-                                                          edit: str, where: int) -> None:  # fmt: skip
+def test_fuzzed_dataset_toml_is_accepted_or_a_clear_error(
+    dataset: Path, tmp_path: Path, edit: str, where: int
+) -> None:
     work = tmp_path / f"tz{abs(hash((edit, where))) % 10**9}"
     _copy(dataset, work)
     toml = (work / "dataset.toml").read_text()

@@ -11,6 +11,8 @@ joints is an extra column (statsmodels ``multipletests(method="holm")``).
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
@@ -127,3 +129,43 @@ def paper_table(errors: pd.DataFrame, anova: pd.DataFrame, measure: str) -> pd.D
         row["significant"] = bool(np.isfinite(p_coord) and p_coord < ALPHA)
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def mixed_model_sensitivity(errors: pd.DataFrame, anova: pd.DataFrame) -> pd.DataFrame:
+    """A sensitivity analysis where the ANOVA dropped subjects (missing cells); not primary.
+
+    For each measure and joint whose ANOVA dropped a subject, a linear mixed model (statsmodels
+    MixedLM, random intercept per subject) of the subject cell means of every subject, with
+    fixed effects coordination x height + eccentricity + distance; the Wald test of the
+    coordination effect. A random-intercept model is anti-conservative for this design (it
+    ignores the subject x condition variance the ANOVA's error terms hold), so these p values
+    are a check, labelled as such, never the result.
+    """
+    import statsmodels.formula.api as smf
+
+    rows = []
+    affected = anova[anova["subjects_dropped"].fillna("").ne("")][["measure", "joint"]]
+    for measure, joint in affected.drop_duplicates().itertuples(index=False):
+        column = MEASURES[str(measure)]
+        sel = errors[(errors["joint"] == joint) & errors["model"].isin(COORDINATION)]
+        cells = (sel.groupby(["subject_id", "model", "target_height", "target_azimuth_deg",
+                              "target_distance_cm"], as_index=False)[column].mean())  # fmt: skip
+        cells = cells.rename(columns={column: "y"})
+        cells["coordinated"] = (cells["model"] == "coordinated").astype(float)
+        model = smf.mixedlm("y ~ coordinated * C(target_height) + C(target_azimuth_deg) + "
+                            "C(target_distance_cm)", cells, groups=cells["subject_id"])  # fmt: skip
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                fit = model.fit(reml=True, method="lbfgs")
+            est, p = float(fit.params["coordinated"]), float(fit.pvalues["coordinated"])
+            note = "sensitivity analysis (random intercept; anti-conservative), not the result"
+            if caught:
+                note += f"; optimiser: {str(caught[0].message)[:80]}"
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            est, p, note = np.nan, np.nan, f"MixedLM failed: {exc}"
+        rows.append({"measure": measure, "joint": joint, "effect": "coordination",
+                     "estimate_deg": est, "p": p, "n_subjects": int(cells["subject_id"].nunique()),
+                     "note": note})  # fmt: skip
+    return pd.DataFrame(rows, columns=["measure", "joint", "effect", "estimate_deg", "p",
+                                       "n_subjects", "note"])  # fmt: skip

@@ -79,6 +79,14 @@ def _ingest_chunk(
             if offset_s - onset < 10.0 / spec.sampling_hz:
                 raise TrialError(f"movement from {onset:.3f} s to {offset_s:.3f} s is shorter "
                                  "than 10 samples")  # fmt: skip
+            end = int(np.clip(np.searchsorted(poses.time_s, offset_s), 0, len(paths) - 1))
+            target = np.array([row.target_x_m, row.target_y_m, row.target_z_m])
+            miss = float(np.linalg.norm(paths[end, FT] - target))
+            if miss > p.max_target_miss_m:
+                raise TrialError(f"the fingertip ends {miss:.2f} m from the listed target (more "
+                                 f"than {p.max_target_miss_m} m): the target is out of the "
+                                 "subject's reach or its coordinates in trials.csv are "
+                                 "wrong")  # fmt: skip
             kept.append(IngestedTrial(sid, tid, poses, paths, onset, offset_s, trials.iloc[i]))
         except TrialError as exc:
             problems.append(Problem(file, str(exc), subject_id=sid, trial_id=tid))

@@ -46,6 +46,8 @@ class CleaningParams:
         min_samples: fewest samples a trial may have (the filter needs a few periods).
         onset_fraction: movement onset and offset where fingertip speed crosses this fraction
             of its peak (used when trials.csv has no onset_s, offset_s).
+        max_target_miss_m: a trial whose fingertip ends farther than this from its listed
+            target [m] is set aside (a wrong target, or one out of the subject's reach).
     """
 
     max_gap_s: float = 0.05
@@ -53,6 +55,7 @@ class CleaningParams:
     filter_order: int = 2
     min_samples: int = 30
     onset_fraction: float = 0.05
+    max_target_miss_m: float = 0.15
 
 
 @dataclass(frozen=True, eq=False)

@@ -259,7 +259,7 @@ def _compute(stage: str, dataset: Path, params: StageParams, get: Callable[[str]
     inputs = ReportInputs(
         dataset_name=name, n_subjects=rec.n_subjects, n_trials_listed=counts["trials_listed"],
         measured=rec.measured, quarantine=_quarantine(ing, simr), errors=get("evaluate"),
-        table2=st.table2, table3=st.table3, anova=st.anova,
+        table2=st.table2, table3=st.table3, anova=st.anova, sensitivity=st.sensitivity,
         simulated_q=dict(zip(simr.sim.models, simr.sim.q_rad, strict=True)),
         n_samples=simr.sim.n_samples, flags=stages.flagged_counts(simr),
         speed_model=get("weights").model,
@@ -364,6 +364,7 @@ def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any]
         files["tables/anova.csv"] = _csv_bytes(st.anova)
         files["tables/table2_rms.csv"] = _csv_bytes(st.table2)
         files["tables/table3_end_posture.csv"] = _csv_bytes(st.table3)
+        files["tables/mixed_model_sensitivity.csv"] = _csv_bytes(st.sensitivity)
     if "report" in wanted:
         files["report.html"] = str(get("report")).encode("utf-8")
     for rel, data in files.items():

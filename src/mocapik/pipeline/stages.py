@@ -22,7 +22,7 @@ from mocapik.parallel import Execution
 from mocapik.pipeline.config import StageParams
 from mocapik.reconstruct import joint_angle_frame, reconstruct
 from mocapik.simulation import SimulatedTrials, flag_table, simulate_trials, simulated_frame
-from mocapik.statistics import anova_table, paper_table
+from mocapik.statistics import anova_table, mixed_model_sensitivity, paper_table
 from mocapik.weights import SpeedModel, fit_speed_model, trial_weights, weights_table
 
 Progress = Callable[[int, int], None]
@@ -66,6 +66,7 @@ class StatisticsResult:
     table2: pd.DataFrame
     table3: pd.DataFrame
     n_trials_used: int
+    sensitivity: pd.DataFrame
 
 
 def run_ingest(root: Path, params: StageParams, progress: Progress | None,
@@ -136,6 +137,7 @@ def run_statistics(errors: pd.DataFrame) -> StatisticsResult:
         paper_table(used, anova, "rms"),
         paper_table(used, anova, "end_error"),
         int(used[["subject_id", "trial_id"]].drop_duplicates().shape[0]),
+        mixed_model_sensitivity(used, anova),
     )
 
 

@@ -42,6 +42,7 @@ class ReportInputs:
     table2: pd.DataFrame
     table3: pd.DataFrame
     anova: pd.DataFrame
+    sensitivity: pd.DataFrame
     simulated_q: dict[str, np.ndarray]  # model -> (n, T, 14)
     n_samples: np.ndarray
     flags: dict[str, dict[str, int]]
@@ -138,6 +139,16 @@ def render(inp: ReportInputs) -> str:
         "visual model for qv4-qv8. Every effect with F, df, ε (GG, HF), Mauchly's test and "
         "partial η² is in tables/anova.csv.</p>"
     )
+    dropped = inp.anova[inp.anova["subjects_dropped"].fillna("").ne("")]
+    if len(dropped):
+        parts.append("<h3>Missing cells</h3><p>Subjects dropped from a joint's ANOVA because "
+                     "every repetition of a target was set aside:</p>")  # fmt: skip
+        parts.append(dropped[["measure", "joint", "n_subjects", "subjects_dropped"]]
+                     .drop_duplicates().to_html(index=False, border=0))  # fmt: skip
+        parts.append("<p><b>Sensitivity analysis, not the primary result</b> (linear mixed "
+                     "model with a random intercept per subject on all subjects' cell means; "
+                     "such a model is anti-conservative for this design):</p>")  # fmt: skip
+        parts.append(inp.sensitivity.to_html(index=False, border=0))
     parts.append("<h2>Postures: measured and simulated (cf. the paper's Figure 3)</h2>")
     for i in _choose_trials(m.table):
         row = m.table.iloc[i]
