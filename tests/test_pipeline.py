@@ -182,3 +182,26 @@ def test_sweep_shares_stages_and_writes_one_table(small: Path, tmp_path: Path) -
     # alpha = 0 turns Eq. 9 into the manual law: the two models agree on the manual joints.
     q1 = at0.loc["q1"]
     assert np.isclose(q1["coordinated_mean_deg"], q1["noncoordinated_mean_deg"])
+
+
+def test_predict_a_new_target(small: Path, first_run: Path, tmp_path: Path) -> None:
+    out = tmp_path / "pred"
+    shutil.copytree(first_run, out)
+    result = CliRunner().invoke(app, ["predict", "--subject", f"{small}:S01", "--target", "0.45",
+                                      "-0.35", "0.55", "--out", str(out), "--quiet"])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    csv = Path(result.output.strip().splitlines()[-1])
+    frame = pd.read_csv(csv)
+    assert list(frame.columns) == ["time_s", *(f"{n}_deg" for n in JOINT_NAMES)]
+    assert 0.3 <= frame["time_s"].iloc[-1] <= 3.0
+    assert csv.with_name(csv.stem + ".mot").is_file() and csv.with_name(csv.stem + ".png").is_file()
+    from mocapik.linkage import FT, forward_kinematics
+    from mocapik.pipeline.runner import load_stage
+
+    linkage = load_stage(small, out, "reconstruct").measured.linkages["S01"]
+    end = np.deg2rad(frame.iloc[-1, 1:].to_numpy(np.float64))
+    tip = forward_kinematics(linkage, end)[0][FT]
+    assert np.linalg.norm(tip - np.array([0.45, -0.35, 0.55])) < 0.005
+    bad = CliRunner().invoke(app, ["predict", "--subject", f"{small}:S99", "--target", "0.4",
+                                   "0", "0.5", "--out", str(out)])  # fmt: skip
+    assert bad.exit_code == 2 and "no reconstructed trials of subject 'S99'" in bad.output

@@ -5,7 +5,7 @@ from __future__ import annotations
 import typer
 
 from mocapik import __version__
-from mocapik.cli import export_cmd, model_cmd, run_cmd, synth_cmd
+from mocapik.cli import export_cmd, model_cmd, predict_cmd, run_cmd, synth_cmd
 
 app = typer.Typer(
     name="mocapik",
@@ -20,6 +20,7 @@ app.command("reconstruct")(run_cmd.reconstruct_command)
 app.command("simulate")(run_cmd.simulate_command)
 app.command("export")(export_cmd.export_command)
 app.command("sweep")(run_cmd.sweep_command)
+app.command("predict")(predict_cmd.predict_command)
 
 
 def _version(value: bool) -> None:
