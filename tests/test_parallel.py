@@ -15,6 +15,15 @@ TABLES = ("table2_rms.csv", "table3_end_posture.csv", "anova.csv", "trial_errors
           "visual_weights.csv", "quarantine.csv")  # fmt: skip
 
 
+NANNY_ENV = {"OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1, "OPENBLAS_NUM_THREADS": 1}
+
+
+def _worker_env() -> str | None:
+    import os
+
+    return os.environ.get("MALLOC_TRIM_THRESHOLD_")
+
+
 def _square(chunk: list[int]) -> list[int]:
     return [x * x for x in chunk]
 
@@ -51,10 +60,15 @@ def test_dask_local_cluster_gives_identical_tables(dataset: Path, tmp_path: Path
     import dask
     from distributed import LocalCluster
 
-    # TRAPS.md: the nanny's MALLOC_TRIM_THRESHOLD_ slows numpy work in the workers.
-    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+    # TRAPS.md: the nanny's MALLOC_TRIM_THRESHOLD_ slows numpy work in the workers; the whole
+    # table must be replaced (a None entry is not enough), keeping the single-thread BLAS.
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": NANNY_ENV}):
         with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
                           dashboard_address=None, processes=True) as cluster:  # fmt: skip
+            from distributed import Client
+
+            with Client(cluster) as client:
+                assert set(client.run(_worker_env).values()) == {None}
             run_pipeline(dataset, tmp_path / "dask", until="statistics",
                          execution=Execution(scheduler=cluster.scheduler_address))  # fmt: skip
     run_pipeline(dataset, tmp_path / "local", until="statistics", execution=Execution(workers=1))
