@@ -97,6 +97,7 @@ class Dataset:
     landmarks: pd.DataFrame
     trials: pd.DataFrame
     problems: list[Problem] = field(default_factory=list)
+    n_trials_listed: int = 0
 
 
 def _need(table: dict[str, Any], key: str, kind: type | tuple[type, ...], where: str,
@@ -272,7 +273,7 @@ def read_dataset(root: Path) -> Dataset:
     if fatal:
         raise IngestError(fatal)
     _unlisted_raw_files(root, listed, problems)
-    return Dataset(spec, subjects, landmarks, trials, problems)
+    return Dataset(spec, subjects, landmarks, trials, problems, len(listed))
 
 
 def _check_subjects(subjects: pd.DataFrame, problems: list[Problem],

@@ -13,13 +13,13 @@ import hashlib
 import json
 import os
 import pickle
+import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from mocapik import __version__
-from mocapik.atomic import write_bytes_atomic
 from mocapik.errors import MocapikError
 
 _PACKAGE = Path(__file__).resolve().parents[1]
@@ -88,8 +88,19 @@ class StageCache:
             return pickle.load(fh)
 
     def store(self, stage: str, key: str, value: Any) -> None:
-        """Store a result atomically."""
-        write_bytes_atomic(self.path(stage, key), pickle.dumps(value, protocol=5))
+        """Store a result atomically (streamed: no second copy of it in memory)."""
+        path = self.path(stage, key)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                pickle.dump(value, fh, protocol=5)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
 
 
 @contextmanager

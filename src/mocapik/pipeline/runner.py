@@ -30,7 +30,6 @@ from mocapik.pipeline.config import Config, StageParams, load_config, stage_para
 if TYPE_CHECKING:  # the stages import numba, scipy, statsmodels, matplotlib: only when run
     import pandas as pd
 
-    from mocapik.ingest import IngestResult
     from mocapik.pipeline import stages
 
 STAGES = ("ingest", "reconstruct", "weights", "simulate", "evaluate", "statistics", "report")
@@ -223,6 +222,8 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
                          input_hash, keys, execution)  # fmt: skip
         cache.store(stage, keys[stage], value)
         values[stage] = value
+        if stage == "reconstruct":
+            values.pop("ingest", None)  # its bird poses are the run's largest object
         result.stages_run.append(stage)
         result.seconds[stage] = time.perf_counter() - t0
         log.info("stage %s: done in %.2f s", stage, result.seconds[stage])
@@ -251,10 +252,10 @@ def _compute(stage: str, dataset: Path, params: StageParams, get: Callable[[str]
         return stages.run_evaluate(get("reconstruct"), get("simulate"))
     if stage == "statistics":
         return stages.run_statistics(get("evaluate"))
-    ing: IngestResult = get("ingest")
     rec: stages.ReconstructResult = get("reconstruct")
     simr: stages.SimulateResult = get("simulate")
     st: stages.StatisticsResult = get("statistics")
+    ing = rec.ingest
     counts = _counts(ing, rec, simr, st)
     inputs = ReportInputs(
         dataset_name=name, n_subjects=rec.n_subjects, n_trials_listed=counts["trials_listed"],
@@ -268,22 +269,19 @@ def _compute(stage: str, dataset: Path, params: StageParams, get: Callable[[str]
     return render(inputs)
 
 
-def _quarantine(ing: IngestResult, simr: stages.SimulateResult | None) -> pd.DataFrame:
+def _quarantine(ing: stages.IngestSummary, simr: stages.SimulateResult | None) -> pd.DataFrame:
     from mocapik.ingest import quarantine_frame
 
     problems = list(ing.problems) + (list(simr.problems) if simr is not None else [])
     return quarantine_frame(problems)
 
 
-def _counts(ing: IngestResult, rec: stages.ReconstructResult | None,
+def _counts(ing: stages.IngestSummary, rec: stages.ReconstructResult | None,
             simr: stages.SimulateResult | None,
             st: stages.StatisticsResult | None) -> dict[str, Any]:  # fmt: skip
-    listed = len(ing.dataset.trials) + len({(p.subject_id, p.trial_id) for p in ing.problems
-                                            if p.trial_id and p.file != "trials.csv"
-                                            and p.subject_id})  # fmt: skip
     counts: dict[str, Any] = {
-        "subjects": len(ing.anthropometry),
-        "trials_listed": int(listed),
+        "subjects": ing.n_subjects,
+        "trials_listed": int(ing.n_trials_listed),
         "trials_reconstructed": len(rec.measured.table) if rec is not None else 0,
         "trials_set_aside": len({(p.subject_id, p.trial_id) for p in ing.problems if p.trial_id}),
         "problems": len(ing.problems),
@@ -343,8 +341,8 @@ def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any]
                    t_start: float) -> None:  # fmt: skip
 
     files: dict[str, bytes] = {}
-    ing: IngestResult = get("ingest")
     rec = get("reconstruct") if "reconstruct" in wanted else None
+    ing = rec.ingest if rec is not None else stages.summarise(get("ingest"))
     simr = get("simulate") if "simulate" in wanted else None
     st = get("statistics") if "statistics" in wanted else None
     files["tables/quarantine.csv"] = _csv_bytes(_quarantine(ing, simr))

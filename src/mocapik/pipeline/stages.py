@@ -29,6 +29,20 @@ Progress = Callable[[int, int], None]
 
 
 @dataclass(frozen=True, eq=False)
+class IngestSummary:
+    """What later stages need of ingest (the trials' bird poses are not carried on)."""
+
+    problems: list[Problem]
+    n_trials_listed: int
+    n_subjects: int
+
+
+def summarise(ing: IngestResult) -> IngestSummary:
+    """The ingest result without its poses."""
+    return IngestSummary(list(ing.problems), ing.dataset.n_trials_listed, len(ing.anthropometry))
+
+
+@dataclass(frozen=True, eq=False)
 class ReconstructResult:
     """Measured trials for later stages and the joint-angle table."""
 
@@ -36,6 +50,7 @@ class ReconstructResult:
     joint_angles: pd.DataFrame
     dataset_name: str
     n_subjects: int
+    ingest: IngestSummary
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,8 +104,9 @@ def run_reconstruct(ing: IngestResult, params: StageParams,
     finally:
         numba.set_num_threads(previous)
     measured = measured_trials(ing.trials, rec, ing.dataset.spec.sampling_hz)
+    summary = summarise(ing)
     return ReconstructResult(measured, joint_angle_frame(ing.trials, rec), ing.dataset.spec.name,
-                             len(ing.anthropometry))  # fmt: skip
+                             len(ing.anthropometry), summary)  # fmt: skip
 
 
 def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:

@@ -122,8 +122,35 @@ def reconstruct(
     birds: dict[int, str],
     params: ReconstructParams | None = None,
 ) -> Reconstruction:
-    """Joint angles of every sample of ``trials`` (see the module docstring)."""
+    """Joint angles of every sample of ``trials`` (see the module docstring).
+
+    Solved one subject at a time (a subject's calibration uses only its own samples), so the
+    working arrays scale with the largest subject, not the dataset.
+    """
     p = params if params is not None else ReconstructParams()
+    lengths = np.array([len(t.poses.time_s) for t in trials], dtype=np.int64)
+    trial_start = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    n = int(trial_start[-1])
+    q, rms, worst = np.empty((n, 14)), np.empty(n), np.empty(n)
+    iters = np.empty(n, dtype=np.int64)
+    linkages: dict[str, Linkage] = {}
+    for sid in sorted({t.subject_id for t in trials}):
+        mine = [i for i, t in enumerate(trials) if t.subject_id == sid]
+        part = _reconstruct_group([trials[i] for i in mine], anthropometry, birds, p)
+        rows = np.concatenate([np.arange(trial_start[i], trial_start[i + 1]) for i in mine])
+        q[rows], rms[rows], worst[rows] = part.q_rad, part.residual_rms_mm, part.residual_max_mm
+        iters[rows] = part.iterations
+        linkages.update(part.linkages)
+    return Reconstruction(q, rms, worst, iters, trial_start, linkages)
+
+
+def _reconstruct_group(
+    trials: list[IngestedTrial],
+    anthropometry: dict[str, Anthropometry],
+    birds: dict[int, str],
+    p: ReconstructParams,
+) -> Reconstruction:
+    """:func:`reconstruct` of some trials at once (all arrays for them in memory)."""
     subjects = sorted({t.subject_id for t in trials})
     linkages = {sid: build_linkage(anthropometry[sid]) for sid in subjects}
     geom_index = np.array([subjects.index(t.subject_id) for t in trials], dtype=np.int64)
