@@ -306,3 +306,56 @@ def test_target_out_of_reach_or_wrong_is_set_aside(copy_of: Path) -> None:
     trials.loc[row, "target_y"] = str(float(trials.loc[row, "target_y"]) - 40.0)  # inches
     trials.to_csv(copy_of / "trials.csv", index=False)
     assert "out of the subject's reach or its coordinates" in _set_aside(copy_of, tid)
+
+
+def test_missing_table_column_is_fatal(copy_of: Path) -> None:
+    trials = pd.read_csv(copy_of / "trials.csv", dtype=str).drop(columns=["file"])
+    trials.to_csv(copy_of / "trials.csv", index=False)
+    with pytest.raises(IngestError, match=r"trials.csv, line 1: missing column\(s\) file"):
+        ingest(copy_of)
+
+
+def test_unknown_bird_in_landmarks(copy_of: Path) -> None:
+    lm = pd.read_csv(copy_of / "landmarks.csv", dtype=str, keep_default_na=False)
+    lm.loc[(lm.subject_id == "S02") & (lm.landmark == "FT"), "bird"] = "9"
+    lm.to_csv(copy_of / "landmarks.csv", index=False)
+    res = ingest(copy_of)
+    assert {t.subject_id for t in res.trials} == {"S01"}
+    assert _reasons(res).reason.str.contains(r"bird 9 is not in dataset.toml \[birds\]").any()
+
+
+def test_landmark_implausibly_far_from_its_bird(copy_of: Path) -> None:
+    lm = pd.read_csv(copy_of / "landmarks.csv", dtype=str, keep_default_na=False)
+    row = (lm.subject_id == "S01") & (lm.landmark == "GH")
+    lm.loc[row, "x"] = str(float(lm.loc[row, "x"].iloc[0]) + 50.0)  # 1.27 m off: a unit slip
+    lm.to_csv(copy_of / "landmarks.csv", index=False)
+    reasons = _reasons(ingest(copy_of)).reason
+    assert reasons.str.contains(r"GH lies .* m from its bird: more than a segment's length").any()
+
+
+def test_trial_without_a_reach(copy_of: Path) -> None:
+    path, _, tid = _first_raw(copy_of)
+    lines = path.read_text().split("\n")
+    fixed = {}
+    for k in range(1, len(lines)):
+        f = lines[k].split(",")
+        if len(f) == 8:
+            first = fixed.setdefault(f[1], f[2:])
+            f[2:] = [first[0], first[1], first[2], first[3], first[4], first[5]]
+            # tiny jitter keeps the sensors alive but nothing moves
+            f[2] = repr(float(first[0]) + 1e-4 * (k % 3)) if first[0] else f[2]
+            lines[k] = ",".join(f)
+    path.write_text("\n".join(lines))
+    assert "no reach to detect" in _set_aside(copy_of, tid)
+
+
+def test_too_few_subjects_for_the_weights(tmp_path: Path) -> None:
+    from mocapik.pipeline.runner import run_pipeline
+    from mocapik.synth import SynthOptions, generate, write_dataset
+    from mocapik.weights import WeightsError
+
+    write_dataset(generate(SynthOptions(subjects=1, repetitions=1, seed=2)), tmp_path / "one")
+    with pytest.raises(WeightsError, match="need at least 2 subjects, got 1"):
+        run_pipeline(tmp_path / "one", tmp_path / "out", until="weights")
+    # ... and the stages before it are kept: the reconstruction is in the cache and the table.
+    assert (tmp_path / "out" / ".cache").is_dir()

@@ -118,6 +118,7 @@ def ingest(
     lm_tables = {
         sid: landmark_table_arrays(tab, birds, ds.spec.hip_point_m)
         for sid, tab in ds.landmarks.groupby("subject_id", sort=True)
+        if sid in set(ds.trials["subject_id"])  # subjects with bad landmarks have no trials left
     }
     positions = list(range(len(ds.trials)))
     n_chunks = 1 if execution.workers <= 1 and not execution.scheduler else max(
