@@ -64,3 +64,14 @@ def test_weight_parameters_are_checked(bad: str) -> None:
 
     with pytest.raises(ConfigError):
         load_config(overrides=[bad])
+
+
+def test_manual_weights_fitted_leave_one_subject_out(tmp_path: Path) -> None:
+    write_dataset(generate(SynthOptions(subjects=3, repetitions=1, seed=6)), tmp_path / "ds")
+    config = load_config(overrides=["weights.manual=fit"])
+    run_pipeline(tmp_path / "ds", tmp_path / "out", config, until="evaluate")
+    fit = pd.read_csv(tmp_path / "out" / "tables" / "manual_weight_fit.csv")
+    assert list(fit["left_out_subject"]) == ["S01", "S02", "S03"]
+    assert fit["train_rms_deg"].between(0.1, 20).all() and (fit["log_weight_elbow"] == 0).all()
+    errors = pd.read_csv(tmp_path / "out" / "tables" / "trial_errors.csv")
+    assert errors["rms_deg"].notna().all()

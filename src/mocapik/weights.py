@@ -43,7 +43,8 @@ class WeightsParams:
     """The ``[weights]`` table of the pipeline config.
 
     Attributes:
-        manual: "regression" (peak-speed regression, default) or "fixed", for qm4-qm9.
+        manual: "regression" (peak-speed regression, default), "fixed", or "fit" (group
+            weights fitted to the trials, leave-one-subject-out: :mod:`mocapik.weight_fit`).
         visual: "regression" (the paper's method, default) or "fixed", for q1-q3 and qv4-qv8.
         exponent: ``W_ii = v^-exponent`` for predicted peak speed v [rad/s].
         fixed: the 14 weights used by a "fixed" subsystem. Only ratios within a model matter,
@@ -58,10 +59,12 @@ class WeightsParams:
                                 12.0, 4.0)  # fmt: skip
 
     def __post_init__(self) -> None:
-        for name in ("manual", "visual"):
-            if getattr(self, name) not in ("regression", "fixed"):
-                raise WeightsError(f"weights.{name} must be regression or fixed, got "
-                                   f"{getattr(self, name)!r}")  # fmt: skip
+        if self.manual not in ("regression", "fixed", "fit"):
+            raise WeightsError(f"weights.manual must be regression, fixed or fit, got "
+                               f"{self.manual!r}")  # fmt: skip
+        if self.visual not in ("regression", "fixed"):
+            raise WeightsError(f"weights.visual must be regression or fixed, got "
+                               f"{self.visual!r}")  # fmt: skip
         if len(self.fixed) != 14 or not all(np.isfinite(self.fixed)) or min(self.fixed) <= 0:
             raise WeightsError("weights.fixed must be 14 positive numbers")
         if not np.isfinite(self.exponent) or self.exponent <= 0:

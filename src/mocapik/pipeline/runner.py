@@ -43,7 +43,8 @@ DEPENDS: dict[str, tuple[str, ...]] = {
     "report": ("ingest", "reconstruct", "weights", "simulate", "evaluate", "statistics"),
 }
 PARAM_TABLES: dict[str, tuple[str, ...]] = {
-    "ingest": ("ingest",), "reconstruct": ("reconstruct",), "weights": ("weights",),
+    "ingest": ("ingest",), "reconstruct": ("reconstruct",),
+    "weights": ("weights", "simulate"),  # "fit" simulates the manual model
     "simulate": ("simulate",), "evaluate": (), "statistics": (), "report": (),
 }  # fmt: skip
 FLOAT_FORMAT = "%.10g"
@@ -353,6 +354,8 @@ def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any]
         w: stages.WeightsResult = get("weights")
         files["tables/visual_weights.csv"] = _csv_bytes(w.visual_table)
         files["tables/manual_weights.csv"] = _csv_bytes(w.manual_table)
+        if len(w.manual_fit):
+            files["tables/manual_weight_fit.csv"] = _csv_bytes(w.manual_fit)
     if simr is not None:
         files["data/simulated.parquet"] = _parquet_bytes(simr.simulated)
         files["tables/simulation_flags.csv"] = _csv_bytes(simr.flags)

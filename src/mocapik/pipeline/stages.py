@@ -61,6 +61,7 @@ class WeightsResult:
     weights: np.ndarray
     visual_table: pd.DataFrame
     manual_table: pd.DataFrame
+    manual_fit: pd.DataFrame = field(default_factory=pd.DataFrame)
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,8 +114,17 @@ def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
     """Stage 3."""
     model = fit_speed_model(rec.measured, params.weights)
     w = trial_weights(rec.measured, model, params.weights)
+    fit_table = pd.DataFrame()
+    if params.weights.manual == "fit":
+        from mocapik.simulation import movement_batch
+        from mocapik.weight_fit import fit_manual_weights, group_weights
+
+        batch = movement_batch(rec.measured, w, params.simulate)
+        fits, fit_table = fit_manual_weights(rec.measured, batch, params.simulate)
+        for s, idx in rec.measured.table.groupby("subject_id", sort=True).indices.items():
+            w[idx] = group_weights(w[idx], fits[str(s)])
     return WeightsResult(model, w, weights_table(model, tuple(VISUAL)),
-                         weights_table(model, tuple(MANUAL)))  # fmt: skip
+                         weights_table(model, tuple(MANUAL)), fit_table)  # fmt: skip
 
 
 def run_simulate(rec: ReconstructResult, wts: WeightsResult, params: StageParams,
