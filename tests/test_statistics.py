@@ -65,3 +65,13 @@ def test_too_few_subjects_for_greenhouse_geisser() -> None:
     ecc = anova[anova.effect == "eccentricity"]
     assert (ecc["correction"] == "none").all()
     assert ecc["note"].str.contains("needs n - 1 >= df").all()
+
+
+def test_holm_equals_statsmodels() -> None:
+    from mocapik.statistics import holm
+
+    rng = np.random.default_rng(5)
+    for n in (1, 3, 14):
+        p = rng.uniform(0, 0.2, n) ** 2
+        p[rng.integers(0, n)] = p[0]  # ties
+        np.testing.assert_allclose(holm(p), multipletests(p, method="holm")[1], rtol=0, atol=1e-15)

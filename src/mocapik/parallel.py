@@ -2,8 +2,9 @@
 
 :func:`map_ordered` returns results in the order of the chunks whatever the executor, so the
 tables do not depend on it. Chunks should take a second or more (a process-pool task costs
-about 0.2 ms, a Dask task 2-3 ms; TRAPS.md). Local pools use the ``forkserver`` start method:
-forking a process whose numba threads are running is not safe.
+about 0.2 ms, a Dask task 2-3 ms; TRAPS.md). Local pools fork where the platform can (the
+workers then need no imports: forkserver cost 1.5 s of imports per worker, measured) and the
+chunked work uses no numba threads; elsewhere they use ``spawn``.
 """
 
 from __future__ import annotations
@@ -79,7 +80,8 @@ def map_ordered(
             if progress is not None:
                 progress(k + 1, total)
         return results
-    context = multiprocessing.get_context("forkserver")
+    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+    context = multiprocessing.get_context(method)
     with ProcessPoolExecutor(max_workers=min(execution.workers, total),
                              mp_context=context) as pool:  # fmt: skip
         futures = [pool.submit(fn, c) for c in chunks]

@@ -6,7 +6,8 @@ averaged). A subject missing any cell of a joint's design (every repetition of a
 aside) is dropped from that joint's ANOVA, as R's afex does, and the table says so. p values of
 effects with more than one degree of freedom are reported Greenhouse-Geisser corrected
 (``p_reported``) where the correction exists (n - 1 >= df); Holm's adjustment across the 14
-joints is an extra column (statsmodels ``multipletests(method="holm")``).
+joints is an extra column (:func:`holm`, equal to statsmodels ``multipletests(method="holm")``,
+whose default would be Holm-Sidak).
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ import warnings
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
-from statsmodels.stats.multitest import multipletests
 
 from mocapik.joints import JOINT_IDS, JOINT_NAMES
 from mocapik.stats import rm_anova
@@ -32,6 +32,21 @@ ANOVA_COLUMNS = (
     "p", "eps_gg", "p_gg", "eps_hf", "p_hf", "mauchly_w", "mauchly_p", "partial_eta_sq",
     "p_reported", "correction", "p_holm", "n_subjects", "subjects_dropped", "note",
 )  # fmt: skip
+
+
+def holm(p: FloatArray) -> FloatArray:
+    """Holm's step-down adjusted p values.
+
+    Equal to statsmodels ``multipletests(p, method="holm")[1]`` (tested); that function calls
+    ``gc.collect()`` on every call, 70 ms with this pipeline's heap: 2 s for a run's 30 families.
+    """
+    p = np.asarray(p, dtype=np.float64)
+    order = np.argsort(p, kind="stable")
+    m = len(p)
+    adjusted = np.maximum.accumulate(p[order] * (m - np.arange(m)))
+    out = np.empty(m)
+    out[order] = np.minimum(adjusted, 1.0)
+    return out
 
 
 def cell_means(errors: pd.DataFrame, joint: str, column: str) -> tuple[FloatArray, list[str],
@@ -94,7 +109,7 @@ def anova_table(errors: pd.DataFrame) -> pd.DataFrame:
     table["p_holm"] = np.nan
     valid = table["effect"].fillna("").ne("") & table["p_reported"].notna()
     for _, idx in table[valid].groupby(["measure", "effect"]).groups.items():
-        table.loc[idx, "p_holm"] = multipletests(table.loc[idx, "p_reported"], method="holm")[1]
+        table.loc[idx, "p_holm"] = holm(table.loc[idx, "p_reported"].to_numpy(np.float64))
     return table
 
 
