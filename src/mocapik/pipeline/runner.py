@@ -43,8 +43,7 @@ DEPENDS: dict[str, tuple[str, ...]] = {
     "report": ("ingest", "reconstruct", "weights", "simulate", "evaluate", "statistics"),
 }
 PARAM_TABLES: dict[str, tuple[str, ...]] = {
-    "ingest": ("ingest",), "reconstruct": ("reconstruct",),
-    "weights": ("weights", "simulate"),  # "fit" simulates the manual model
+    "ingest": ("ingest",), "reconstruct": ("reconstruct",), "weights": ("weights",),
     "simulate": ("simulate",), "evaluate": (), "statistics": (), "report": (),
 }  # fmt: skip
 FLOAT_FORMAT = "%.10g"
@@ -162,7 +161,10 @@ def _keys(code: str, config: Config, input_hash: str, wanted: tuple[str, ...]) -
     keys: dict[str, str] = {}
     for stage in wanted:
         inputs = [keys[d] for d in DEPENDS[stage]] + ([input_hash] if stage == "ingest" else [])
-        keys[stage] = stage_key(stage, code, {t: config[t] for t in PARAM_TABLES[stage]}, inputs)
+        tables = PARAM_TABLES[stage]
+        if stage == "weights" and config["weights"].get("manual") == "fit":
+            tables = (*tables, "simulate")  # the fit simulates the manual model
+        keys[stage] = stage_key(stage, code, {t: config[t] for t in tables}, inputs)
     return keys
 
 
