@@ -269,7 +269,7 @@ def _compute(stage: str, dataset: Path, params: StageParams, get: Callable[[str]
         speed_model=get("weights").model,
         provenance=_provenance(config, input_hash, {}, name, keys, counts, {}),
     )  # fmt: skip
-    return render(inputs)
+    return render(inputs, workers=execution.workers if not execution.scheduler else 1)
 
 
 def _quarantine(ing: stages.IngestSummary, simr: stages.SimulateResult | None) -> pd.DataFrame:

@@ -5,7 +5,10 @@ from __future__ import annotations
 import base64
 import html
 import json
+import multiprocessing
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -48,6 +51,40 @@ class ReportInputs:
     flags: dict[str, dict[str, int]]
     speed_model: SpeedModel
     provenance: dict[str, Any]
+
+
+_JOBS: list[Callable[[], bytes]] = []
+
+
+def _draw(i: int) -> bytes:
+    return _JOBS[i]()
+
+
+class _Figures:
+    """Figures to draw: placeholders while the page is built, then drawn (in forked workers)."""
+
+    def __init__(self) -> None:
+        self.jobs: list[tuple[Callable[[], bytes], str]] = []
+
+    def add(self, job: Callable[[], bytes], alt: str) -> str:
+        self.jobs.append((job, alt))
+        return f"\x00figure{len(self.jobs) - 1}\x00"
+
+    def fill(self, text: str, workers: int) -> str:
+        global _JOBS
+        _JOBS = [job for job, _ in self.jobs]
+        try:
+            if workers > 1 and "fork" in multiprocessing.get_all_start_methods():
+                # Forked children inherit the jobs (no pickling of the data); order is kept.
+                with multiprocessing.get_context("fork").Pool(workers) as pool:
+                    images = pool.map(_draw, range(len(_JOBS)))
+            else:
+                images = [job() for job in _JOBS]
+        finally:
+            _JOBS = []
+        for k, (data, (_, alt)) in enumerate(zip(images, self.jobs, strict=True)):
+            text = text.replace(f"\x00figure{k}\x00", _img(data, alt))
+        return text
 
 
 def _img(data: bytes, alt: str) -> str:
@@ -97,8 +134,9 @@ def _choose_trials(table: pd.DataFrame) -> list[int]:
     return picks
 
 
-def render(inp: ReportInputs) -> str:
-    """The report as one HTML string."""
+def render(inp: ReportInputs, workers: int = 1) -> str:
+    """The report as one HTML string (figures drawn in ``workers`` processes)."""
+    figs = _Figures()
     m = inp.measured
     parts = [f"<h1>mocapik report: {html.escape(inp.dataset_name)}</h1>"]
     resid = m.residual_rms_mm
@@ -110,7 +148,7 @@ def render(inp: ReportInputs) -> str:
         f"Reconstruction residual per sample (RMS over landmarks): median {np.median(resid):.2f} "
         f"mm, 95th percentile {np.percentile(resid, 95):.2f} mm, max {resid.max():.2f} mm.</p>"
     )
-    parts.append(_img(figures.residual_histogram(resid), "reconstruction residuals"))
+    parts.append(figs.add(partial(figures.residual_histogram, resid), "reconstruction residuals"))
     parts.append("<h3>Set aside (quarantine.csv)</h3>")
     if len(q):
         parts.append(q.to_html(index=False, escape=True, border=0))
@@ -161,30 +199,27 @@ def render(inp: ReportInputs) -> str:
         title = (f"{row['subject_id']} {row['trial_id']}: {row['target_azimuth_deg']:.0f} deg, "
                  f"{row['target_height']}, {row['target_distance_cm']:.0f} cm")  # fmt: skip
         target = row[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(np.float64)
-        parts.append(_img(figures.stick_figures(m.linkages[row["subject_id"]], postures, target,
-                                                title + " (0, 33, 67, 100 % of the movement)"),
-                          "stick figures " + title))  # fmt: skip
-        parts.append(_img(figures.torso_series(meas, {mod: qs[i, :k] for mod, qs in
-                                                      inp.simulated_q.items()}, title),
-                          "torso angles " + title))  # fmt: skip
+        parts.append(figs.add(partial(figures.stick_figures, m.linkages[row["subject_id"]],
+                                      postures, target,
+                                      title + " (0, 33, 67, 100 % of the movement)"),
+                              "stick figures " + title))  # fmt: skip
+        series = {mod: qs[i, :k] for mod, qs in inp.simulated_q.items()}
+        parts.append(figs.add(partial(figures.torso_series, meas, series, title),
+                              "torso angles " + title))  # fmt: skip
     parts.append("<h2>Errors by height and eccentricity</h2>")
-    parts.append(_img(figures.interaction_plots(inp.errors, "rms_deg", "RMS error [deg]"),
-                      "RMS error interaction plots"))  # fmt: skip
-    parts.append(
-        _img(
-            figures.interaction_plots(inp.errors, "end_error_deg", "end error [deg]"),
-            "end error interaction plots",
-        )
-    )
+    parts.append(figs.add(partial(figures.interaction_plots, inp.errors, "rms_deg",
+                                  "RMS error [deg]"), "RMS error interaction plots"))  # fmt: skip
+    parts.append(figs.add(partial(figures.interaction_plots, inp.errors, "end_error_deg",
+                                  "end error [deg]"), "end error interaction plots"))  # fmt: skip
     parts.append("<h2>Visual weights: peak joint speed regressed on target location</h2>")
-    parts.append(_img(figures.weight_regression(figures.peak_speeds(m), m.table, inp.speed_model),
-                      "visual weight regression"))  # fmt: skip
+    parts.append(figs.add(partial(figures.weight_regression, figures.peak_speeds(m), m.table,
+                                  inp.speed_model), "visual weight regression"))  # fmt: skip
     parts.append('<p class="note">log(peak speed) ~ azimuth + azimuth² + low + far; W_ii = '
                  "v^-exponent of the predicted speed v; each subject's W comes from the fit "
                  "without that subject (tables/visual_weights.csv).</p>")  # fmt: skip
     parts.append("<h2>Provenance</h2>")
     parts.append(f"<pre>{html.escape(json.dumps(inp.provenance, indent=2, sort_keys=True))}</pre>")
-    body = "\n".join(parts)
+    body = figs.fill("\n".join(parts), workers)
     return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>mocapik: '
             f"{html.escape(inp.dataset_name)}</title><style>{CSS}</style></head><body>\n{body}\n"
             "</body></html>\n")  # fmt: skip
