@@ -31,6 +31,7 @@ from mocapik.ingest import ingest
 from mocapik.joints import JOINT_NAMES, LIMITS_RAD, joint_index
 from mocapik.linkage import forward_kinematics
 from mocapik.osim import to_osim
+from mocapik.parallel import Execution, default_workers
 from mocapik.reconstruct import reconstruct
 from mocapik.synth.builtin import builtin_dataset
 from tests.oracles.opensim_ik import solve
@@ -49,14 +50,17 @@ def main() -> None:
     parser.add_argument("--json", type=Path, help="write the figures to this file")
     parser.add_argument("--opensim-trials", type=int, default=24)
     parser.add_argument("--scipy-samples", type=int, default=400)
+    parser.add_argument("--workers", type=int, default=default_workers(),
+                        help="ingest worker processes (as mocapik run; default every core)")
     args = parser.parse_args()
     root = builtin_dataset()
     truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
 
-    res = ingest(root)  # warm the caches (numba, file system)
+    execution = Execution(workers=args.workers)
+    res = ingest(root, execution=execution)  # warm the caches (numba, file system)
     reconstruct(res.trials[:4], res.anthropometry, res.dataset.spec.birds)
     start = time.perf_counter()
-    res = ingest(root)
+    res = ingest(root, execution=execution)
     t_ingest = time.perf_counter() - start
     rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)
     t_total = time.perf_counter() - start
