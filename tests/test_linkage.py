@@ -6,7 +6,7 @@ import pytest
 from mocapik.anthropometry import AnthropometryError, from_stature
 from mocapik.jacobians import manual_jacobian, visual_task
 from mocapik.joints import JOINT_IDS, JOINT_NAMES, LANDMARKS, joint_index, landmark_index
-from mocapik.linkage import Linkage, LinkageError, build_linkage, forward_kinematics
+from mocapik.linkage import Linkage, LinkageError, build_linkage, forward_kinematics, joint_frames
 
 from .conftest import random_q
 
@@ -160,3 +160,16 @@ def test_joint_lookup() -> None:
     assert len(JOINT_IDS) == len(JOINT_NAMES) == 14
     with pytest.raises(KeyError, match="unknown joint 'wrist'; expected one of the ids q1"):
         joint_index("wrist")
+
+
+def test_compiled_joint_frames_equal_numpy(linkage) -> None:  # type: ignore[no-untyped-def]
+    from mocapik.engine.kernel import joint_frames_nb
+
+    q = random_q(linkage, 20, seed=3)
+    pos_ref, rot_ref = joint_frames(linkage, q)
+    pos, rot = np.empty((14, 3)), np.empty((14, 3, 3))
+    joff = np.ascontiguousarray(linkage.joint_offset_m)
+    for k in range(len(q)):
+        joint_frames_nb(q[k], joff, pos, rot)
+        np.testing.assert_allclose(pos, pos_ref[k], atol=1e-14)
+        np.testing.assert_allclose(rot, rot_ref[k], atol=1e-14)

@@ -52,9 +52,13 @@ def _axis_cross(rot, pos, j, p0, p1, p2):  # type: ignore[no-untyped-def]
     return a1 * l2 - a2 * l1, a2 * l0 - a0 * l2, a0 * l1 - a1 * l0
 
 
-@nb.njit(cache=True, fastmath=False)
-def _tasks(q, joff, ft_off, eye_off, target, k, proj, pos, rot, jm, jv, ft, pv):  # type: ignore[no-untyped-def]
-    """FK, fingertip, image coordinates and both reduced Jacobians, written into the buffers."""
+@nb.njit(cache=True, inline="always")
+def joint_frames_nb(q, joff, pos, rot):  # type: ignore[no-untyped-def]
+    """Joint frames of one posture into ``pos`` (14, 3) and ``rot`` (14, 3, 3), compiled.
+
+    Multiplies only the two columns an elementary rotation changes. Shared by the engine and
+    the reconstruction kernels; equal to :func:`mocapik.linkage.joint_frames` (tested).
+    """
     for j in range(14):
         p = _PARENT[j]
         ax = _AXIS[j]
@@ -85,6 +89,12 @@ def _tasks(q, joff, ft_off, eye_off, target, k, proj, pos, rot, jm, jv, ft, pv):
                 rot[j, r, ax] = rot[p, r, ax]
                 rot[j, r, i1] = c * a1 + s * a2
                 rot[j, r, i2] = -s * a1 + c * a2
+
+
+@nb.njit(cache=True, fastmath=False)
+def _tasks(q, joff, ft_off, eye_off, target, k, proj, pos, rot, jm, jv, ft, pv):  # type: ignore[no-untyped-def]
+    """FK, fingertip, image coordinates and both reduced Jacobians, written into the buffers."""
+    joint_frames_nb(q, joff, pos, rot)
     for r in range(3):
         ft[r] = pos[_FT_PARENT, r] + (
             rot[_FT_PARENT, r, 0] * ft_off[0]

@@ -50,15 +50,18 @@ def apply_overrides(config: Config, overrides: list[str]) -> Config:
         if key not in out[stage]:
             raise ConfigError(f"--set {item!r}: [{stage}] has no key {key!r}; expected one of "
                               f"{', '.join(out[stage])}")  # fmt: skip
-        value = _parse_value(text.strip())
-        current = out[stage][key]
-        if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if type(value) is not type(current):
-            raise ConfigError(f"--set {item!r}: [{stage}].{key} must be "
-                              f"{type(current).__name__}, got {type(value).__name__}")  # fmt: skip
-        out[stage][key] = value
+        out[stage][key] = _typed(out[stage][key], _parse_value(text.strip()),
+                                 f"--set {item!r}: [{stage}].{key}")  # fmt: skip
     return out
+
+
+def _typed(current: Any, value: Any, where: str) -> Any:
+    """``value`` if it has the type of the default ``current`` (an int is taken for a float)."""
+    if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if type(value) is not type(current):
+        raise ConfigError(f"{where} must be {type(current).__name__}, got {type(value).__name__}")
+    return value
 
 
 def merge_file(config: Config, path: Path) -> Config:
@@ -77,13 +80,7 @@ def merge_file(config: Config, path: Path) -> Config:
     for stage, key, value in items:
         if stage not in out or key not in out[stage]:
             raise ConfigError(f"{path}: unknown parameter [{stage}].{key}")
-        current = out[stage][key]
-        if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if type(value) is not type(current):
-            raise ConfigError(f"{path}: [{stage}].{key} must be {type(current).__name__}, got "
-                              f"{type(value).__name__}")  # fmt: skip
-        out[stage][key] = value
+        out[stage][key] = _typed(out[stage][key], value, f"{path}: [{stage}].{key}")
     return out
 
 

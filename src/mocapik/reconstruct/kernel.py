@@ -18,46 +18,11 @@ import math
 import numba as nb
 import numpy as np
 
-from mocapik.linkage import JOINT_AXIS, JOINT_AXIS_SIGN, JOINT_PARENT
+from mocapik.engine.kernel import joint_frames_nb
+from mocapik.linkage import JOINT_AXIS, JOINT_AXIS_SIGN
 
-_PARENT = np.ascontiguousarray(JOINT_PARENT, dtype=np.int64)
 _AXIS = np.ascontiguousarray(JOINT_AXIS, dtype=np.int64)
 _SIGN = np.ascontiguousarray(JOINT_AXIS_SIGN, dtype=np.float64)
-
-
-@nb.njit(cache=True)
-def _fk(q, joff, pos, rot):  # type: ignore[no-untyped-def]
-    """Joint frames into ``pos`` (14, 3) and ``rot`` (14, 3, 3)."""
-    for j in range(14):
-        p = _PARENT[j]
-        ax = _AXIS[j]
-        i1 = (ax + 1) % 3
-        i2 = (ax + 2) % 3
-        c = math.cos(_SIGN[j] * q[j])
-        s = math.sin(_SIGN[j] * q[j])
-        if p < 0:
-            for r in range(3):
-                pos[j, r] = joff[j, r]
-                rot[j, r, 0] = 0.0
-                rot[j, r, 1] = 0.0
-                rot[j, r, 2] = 0.0
-            rot[j, ax, ax] = 1.0
-            rot[j, i1, i1] = c
-            rot[j, i2, i2] = c
-            rot[j, i1, i2] = -s
-            rot[j, i2, i1] = s
-        else:
-            for r in range(3):
-                pos[j, r] = pos[p, r] + (
-                    rot[p, r, 0] * joff[j, 0]
-                    + rot[p, r, 1] * joff[j, 1]
-                    + rot[p, r, 2] * joff[j, 2]
-                )
-                a1 = rot[p, r, i1]
-                a2 = rot[p, r, i2]
-                rot[j, r, ax] = rot[p, r, ax]
-                rot[j, r, i1] = c * a1 + s * a2
-                rot[j, r, i2] = -s * a1 + c * a2
 
 
 @nb.njit(cache=True)
@@ -138,7 +103,7 @@ def _normal_equations(  # type: ignore[no-untyped-def]
     g,
 ):
     """Cost, and ``h = J^T W J + P``, ``g = J^T W r + P q`` at ``q`` (buffers filled in place)."""
-    _fk(q, joff, pos, rot)
+    joint_frames_nb(q, joff, pos, rot)
     _marker_positions(pos, rot, parent, offset, x)
     h[:, :] = 0.0
     cost = 0.0
@@ -354,7 +319,7 @@ def marker_positions(q, sample_geometry, joff, parent, offset, out):  # type: ig
         s = sample_geometry[i]
         pos = np.empty((14, 3))
         rot = np.empty((14, 3, 3))
-        _fk(q[i], joff[s], pos, rot)
+        joint_frames_nb(q[i], joff[s], pos, rot)
         _marker_positions(pos, rot, parent, offset[s], out[i])
 
 
@@ -365,7 +330,7 @@ def segment_points(q, sample_geometry, joff, joint, points, out):  # type: ignor
         s = sample_geometry[i]
         pos = np.empty((14, 3))
         rot = np.empty((14, 3, 3))
-        _fk(q[i], joff[s], pos, rot)
+        joint_frames_nb(q[i], joff[s], pos, rot)
         for k in range(joint.shape[0]):
             j = joint[k]
             for c in range(3):
