@@ -47,10 +47,16 @@ def _execute(dataset: Path | None, out: Path | None, config: Path | None, sets: 
     )  # fmt: skip
     tasks: dict[str, TaskID] = {}
 
+    totals: dict[str, int] = {}
+
     def reporter(stage: str, done: int, total: int) -> None:
+        # (0, 0): the stage started; (1, 1): it ended; otherwise items done of total.
         if stage not in tasks:
             tasks[stage] = progress.add_task(stage, total=None)
+        if (done, total) == (1, 1) and totals.get(stage, 1) > 1:
+            done = total = totals[stage]
         if total > 0:
+            totals[stage] = total
             progress.update(tasks[stage], completed=done, total=total)
 
     try:

@@ -105,7 +105,7 @@ def ingest(
     """Read, validate and clean a dataset; one bad trial is set aside, never fatal.
 
     Trials are cleaned in chunks, in worker processes when ``execution`` says so; the result
-    does not depend on it. ``progress`` is called with (chunks done, chunks).
+    does not depend on it. ``progress`` is called with (trials done, trials).
 
     Raises:
         IngestError: the dataset as a whole cannot be used (listing every fatal problem).
@@ -121,11 +121,20 @@ def ingest(
         if sid in set(ds.trials["subject_id"])  # subjects with bad landmarks have no trials left
     }
     positions = list(range(len(ds.trials)))
-    n_chunks = 1 if execution.workers <= 1 and not execution.scheduler else max(
-        1, min(len(positions) // MIN_TRIALS_PER_CHUNK, 4 * max(execution.workers, 1)))
-    chunks = [(ds.spec, p, lm_tables, ds.trials.iloc[c]) for c in chunked(positions, n_chunks)]
+    if execution.workers <= 1 and not execution.scheduler:
+        n_chunks = min(len(positions), 50)  # serial: chunks only pace the progress bar
+    else:
+        n_chunks = max(1, min(len(positions) // MIN_TRIALS_PER_CHUNK, 4 * execution.workers))
+    parts = chunked(positions, n_chunks)
+    chunks = [(ds.spec, p, lm_tables, ds.trials.iloc[c]) for c in parts]
+    done_trials = np.cumsum([len(c) for c in parts])
+
+    def trials_done(done: int, _total: int) -> None:
+        if progress is not None:
+            progress(int(done_trials[done - 1]), len(positions))
+
     kept: list[IngestedTrial] = []
-    for part_kept, part_problems in map_ordered(_ingest_chunk, chunks, execution, progress):
+    for part_kept, part_problems in map_ordered(_ingest_chunk, chunks, execution, trials_done):
         kept.extend(part_kept)
         problems.extend(part_problems)
     anthropometry: dict[str, Anthropometry] = {}
