@@ -13,33 +13,16 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import resource
 import shutil
-import subprocess
-import sys
 import tempfile
-import time
 from pathlib import Path
+
+from _common import report, run_mocapik
 
 from mocapik.synth.builtin import builtin_dataset
 
 TARGETS = {"seconds_total": ("<", 20.0), "peak_rss_mb": ("<", 1024.0),
            "seconds_cached_rerun": ("<", 2.0)}  # fmt: skip
-
-
-def _run(dataset: Path, out: Path) -> tuple[float, float]:
-    """Wall seconds and peak RSS [MB] of one `mocapik run` in a child process."""
-    code = ("import sys; from mocapik.cli.main import app; "
-            "sys.argv=['mocapik','run',sys.argv[1],'--out',sys.argv[2],'--quiet']; "
-            "app()")  # fmt: skip
-    start = time.perf_counter()
-    child = subprocess.run([sys.executable, "-c", code, str(dataset), str(out)], check=False,
-                           capture_output=True, text=True)  # fmt: skip
-    seconds = time.perf_counter() - start
-    if child.returncode != 0:
-        raise SystemExit(f"mocapik run failed:\n{child.stderr}")
-    rss_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
-    return seconds, rss_mb
 
 
 def main() -> None:
@@ -50,9 +33,9 @@ def main() -> None:
     work = Path(tempfile.mkdtemp(prefix="mocapik-bench-"))
     try:
         # Warm the numba cache in a throw-away run so the cold run measures mocapik, not LLVM.
-        _run(dataset, work / "warm")
-        cold_s, rss = _run(dataset, work / "out")
-        cached_s, _ = _run(dataset, work / "out")
+        run_mocapik(dataset, work / "warm")
+        cold_s, rss = run_mocapik(dataset, work / "out")
+        cached_s, _ = run_mocapik(dataset, work / "out")
         prov = json.loads((work / "out" / "provenance.json").read_text())
     finally:
         shutil.rmtree(work, ignore_errors=True)
@@ -65,12 +48,7 @@ def main() -> None:
         "peak_rss_mb": rss,
         "machine": platform.platform(),
     }
-    for key, value in figures.items():
-        target = TARGETS.get(key)
-        mark = f"   (target {target[0]} {target[1]})" if target else ""
-        print(f"{key:28s} {value}{mark}")
-    if args.json:
-        args.json.write_text(json.dumps(figures, indent=2) + "\n")
+    report(figures, TARGETS, args.json)
 
 
 if __name__ == "__main__":

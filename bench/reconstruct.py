@@ -13,7 +13,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import sys
 import tempfile
@@ -25,6 +24,8 @@ import pandas as pd
 from scipy.optimize import least_squares
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from _common import report
 
 from mocapik.export import trc_text
 from mocapik.ingest import ingest
@@ -116,12 +117,7 @@ def main() -> None:
         "rms_deg_opensim": dict(zip(JOINT_NAMES, rms_os.round(3).tolist(), strict=True)),
         "opensim_frames_compared": n_os, "machine": platform.platform(),
     }  # fmt: skip
-    for key, value in figures.items():
-        target = TARGETS.get(key)
-        mark = f"   (target {target[0]} {target[1]})" if target else ""
-        print(f"{key:34s} {value}{mark}")
-    if args.json:
-        args.json.write_text(json.dumps(figures, indent=2) + "\n")
+    report(figures, TARGETS, args.json)
 
 
 if __name__ == "__main__":

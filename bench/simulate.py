@@ -12,12 +12,12 @@
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import time
 from pathlib import Path
 
 import numpy as np
+from _common import report
 
 from mocapik.engine import EngineParams, SimulationBatch, simulate
 from mocapik.engine.reference import simulate_reference
@@ -104,12 +104,7 @@ def main() -> None:
         "steps_per_trial": steps_per_trial,
         "machine": platform.platform(),
     }
-    for key, value in figures.items():
-        target = TARGETS.get(key)
-        note = f"   (target {target[0]} {target[1]})" if target else ""
-        print(f"{key:42s} {value}{note}")
-    if args.json:
-        args.json.write_text(json.dumps(figures, indent=2) + "\n")
+    report(figures, TARGETS, args.json)
 
 
 if __name__ == "__main__":

@@ -12,12 +12,12 @@ Prints the figures and the ratio; checks that both give the same angles on those
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import time
 from pathlib import Path
 
 import numpy as np
+from _common import report
 
 from mocapik.engine import SimulationBatch
 from mocapik.engine.params import MODELS
@@ -72,12 +72,7 @@ def main() -> None:
         "max_abs_diff_engine_vs_loop_rad": worst,
         "machine": platform.platform(),
     }
-    for key, value in figures.items():
-        target = TARGETS.get(key)
-        mark = f"   (target {target[0]} {target[1]})" if target else ""
-        print(f"{key:40s} {value}{mark}")
-    if args.json:
-        args.json.write_text(json.dumps(figures, indent=2) + "\n")
+    report(figures, TARGETS, args.json)
 
 
 if __name__ == "__main__":

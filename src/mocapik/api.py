@@ -14,6 +14,22 @@ def default_out(dataset_name: str) -> Path:
     return Path("reports") / safe
 
 
+def resolve_dataset(dataset: str | Path | None) -> Path:
+    """The dataset folder, or the built-in synthetic dataset (generated once) for None."""
+    if dataset is None:
+        from mocapik.synth.builtin import builtin_dataset
+
+        return builtin_dataset()
+    return Path(dataset)
+
+
+def resolve_out(dataset: Path, out: str | Path | None) -> Path:
+    """``out``, or ``./reports/<dataset name>/`` for None."""
+    from mocapik.ingest.metadata import read_spec
+
+    return Path(out) if out is not None else default_out(read_spec(dataset).name)
+
+
 def run(
     dataset: str | Path | None = None,
     out: str | Path | None = None,
@@ -42,17 +58,12 @@ def run(
         scheduler: a Dask scheduler address (``tcp://host:port``) to run the chunked stages
             on (needs ``mocapik[dask]``).
     """
-    from mocapik.ingest.metadata import read_spec
     from mocapik.parallel import Execution, default_workers
 
-    if dataset is None:
-        from mocapik.synth.builtin import builtin_dataset
-
-        dataset = builtin_dataset()
-    dataset = Path(dataset)
+    dataset = resolve_dataset(dataset)
     config = load_config(Path(config_file) if config_file is not None else None, overrides,
                          validate=False)  # fmt: skip
-    target = Path(out) if out is not None else default_out(read_spec(dataset).name)
+    target = resolve_out(dataset, out)
     execution = Execution(workers if workers is not None else default_workers(), scheduler)
     return run_pipeline(dataset, target, config, force=force, until=until, reporter=reporter,
                         execution=execution)  # fmt: skip

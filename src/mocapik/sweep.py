@@ -17,6 +17,7 @@ from mocapik.atomic import write_bytes_atomic
 from mocapik.parallel import Execution
 from mocapik.pipeline.config import ConfigError, _parse_value, load_config
 from mocapik.pipeline.runner import Reporter, run_pipeline
+from mocapik.tables import csv_bytes
 
 
 def parse_grid(items: list[str]) -> list[tuple[str, list[str]]]:
@@ -63,6 +64,5 @@ def sweep(
         rows.append(table)
     frame = pd.concat(rows, ignore_index=True)
     path = out / "sweep.csv"
-    write_bytes_atomic(path, frame.to_csv(index=False, lineterminator="\n",
-                                          float_format="%.10g").encode())  # fmt: skip
+    write_bytes_atomic(path, csv_bytes(frame))
     return path

@@ -22,17 +22,16 @@ def export_command(
     ``mot``: reconstructed joint angles (degrees; coordinates named as the joint columns);
     ``trc``: landmark paths in the lab frame (metres). Reuses the cached stages in OUT.
     """
-    from mocapik.api import default_out, run
+    from mocapik.api import resolve_out, run
     from mocapik.atomic import write_text_atomic
     from mocapik.export import mot_text, trc_text
-    from mocapik.ingest.metadata import read_spec
     from mocapik.osim import to_osim
     from mocapik.pipeline.runner import load_stage
 
     try:
         if fmt not in FORMATS:
             raise MocapikError(f"unknown --format {fmt!r}; expected one of {', '.join(FORMATS)}")
-        target = out if out is not None else default_out(read_spec(dataset).name)
+        target = resolve_out(dataset, out)
         run(dataset, target, until="reconstruct")
         ing = load_stage(dataset, target, "ingest")
         rec = load_stage(dataset, target, "reconstruct")

@@ -29,6 +29,7 @@ def predict_command(
     from mocapik.pipeline.runner import load_stage
     from mocapik.predict import predict_reach, prediction_frame
     from mocapik.report.figures import stick_figures
+    from mocapik.tables import csv_bytes
 
     try:
         dataset, sep, sid = subject.rpartition(":")
@@ -46,8 +47,7 @@ def predict_command(
         name = f"{sid}_{model}_x{x:+.3f}_y{y:+.3f}_z{z:+.3f}".replace(".", "p")
         folder = out / "predictions"
         frame = prediction_frame(pred)
-        text = frame.to_csv(index=False, float_format="%.10g", lineterminator="\n")
-        write_text_atomic(folder / f"{name}.csv", text)
+        write_bytes_atomic(folder / f"{name}.csv", csv_bytes(frame))
         write_text_atomic(folder / f"{name}.mot", mot_text(name, pred.time_s, pred.q_rad))
         k = len(pred.q_rad)
         inst = np.linspace(0, k - 1, 4).round().astype(int)

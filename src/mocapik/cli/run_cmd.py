@@ -142,18 +142,14 @@ def sweep_command(
     scheduler: str | None = SCHEDULER_OPT,
 ) -> None:  # fmt: skip
     """Run a grid of parameter values; writes OUT/sweep.csv (one row per point and joint)."""
-    from mocapik.api import default_out
-    from mocapik.ingest.metadata import read_spec
+    from mocapik.api import resolve_dataset, resolve_out
     from mocapik.parallel import Execution, default_workers
     from mocapik.sweep import sweep
 
     console = Console(stderr=True)
     try:
-        if dataset is None:
-            from mocapik.synth.builtin import builtin_dataset
-
-            dataset = builtin_dataset()
-        target = out if out is not None else default_out(read_spec(dataset).name) / "sweep"
+        dataset = resolve_dataset(dataset)
+        target = out if out is not None else resolve_out(dataset, None) / "sweep"
         execution = Execution(workers or default_workers(), scheduler)
         path = sweep(dataset, target, set_, config_file=config, execution=execution)
     except MocapikError as exc:

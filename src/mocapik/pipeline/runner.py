@@ -26,6 +26,7 @@ from mocapik.errors import MocapikError
 from mocapik.parallel import Execution
 from mocapik.pipeline.cache import StageCache, code_hash, dataset_hash, run_lock, stage_key
 from mocapik.pipeline.config import Config, StageParams, load_config, stage_params
+from mocapik.tables import csv_bytes
 
 if TYPE_CHECKING:  # the stages import numba, scipy, statsmodels, matplotlib: only when run
     import pandas as pd
@@ -46,7 +47,6 @@ PARAM_TABLES: dict[str, tuple[str, ...]] = {
     "ingest": ("ingest",), "reconstruct": ("reconstruct",), "weights": ("weights",),
     "simulate": ("simulate",), "evaluate": (), "statistics": (), "report": (),
 }  # fmt: skip
-FLOAT_FORMAT = "%.10g"
 log = logging.getLogger("mocapik")
 
 
@@ -68,11 +68,6 @@ class RunResult:
 
 # Callback for progress: (stage, done, total); total 0 means "started", done == total "done".
 Reporter = Callable[[str, int, int], None]
-
-
-def _csv_bytes(frame: pd.DataFrame) -> bytes:
-    text: str = frame.to_csv(index=False, lineterminator="\n", float_format=FLOAT_FORMAT)
-    return text.encode()
 
 
 def _parquet_bytes(frame: pd.DataFrame) -> bytes:
@@ -348,26 +343,26 @@ def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any]
     ing = rec.ingest if rec is not None else stages.summarise(get("ingest"))
     simr = get("simulate") if "simulate" in wanted else None
     st = get("statistics") if "statistics" in wanted else None
-    files["tables/quarantine.csv"] = _csv_bytes(_quarantine(ing, simr))
+    files["tables/quarantine.csv"] = csv_bytes(_quarantine(ing, simr))
     if rec is not None:
         files["data/joint_angles.parquet"] = _parquet_bytes(rec.joint_angles)
-        files["data/trials.csv"] = _csv_bytes(rec.measured.table)
+        files["data/trials.csv"] = csv_bytes(rec.measured.table)
     if "weights" in wanted:
         w: stages.WeightsResult = get("weights")
-        files["tables/visual_weights.csv"] = _csv_bytes(w.visual_table)
-        files["tables/manual_weights.csv"] = _csv_bytes(w.manual_table)
+        files["tables/visual_weights.csv"] = csv_bytes(w.visual_table)
+        files["tables/manual_weights.csv"] = csv_bytes(w.manual_table)
         if len(w.manual_fit):
-            files["tables/manual_weight_fit.csv"] = _csv_bytes(w.manual_fit)
+            files["tables/manual_weight_fit.csv"] = csv_bytes(w.manual_fit)
     if simr is not None:
         files["data/simulated.parquet"] = _parquet_bytes(simr.simulated)
-        files["tables/simulation_flags.csv"] = _csv_bytes(simr.flags)
+        files["tables/simulation_flags.csv"] = csv_bytes(simr.flags)
     if "evaluate" in wanted:
-        files["tables/trial_errors.csv"] = _csv_bytes(get("evaluate"))
+        files["tables/trial_errors.csv"] = csv_bytes(get("evaluate"))
     if st is not None:
-        files["tables/anova.csv"] = _csv_bytes(st.anova)
-        files["tables/table2_rms.csv"] = _csv_bytes(st.table2)
-        files["tables/table3_end_posture.csv"] = _csv_bytes(st.table3)
-        files["tables/mixed_model_sensitivity.csv"] = _csv_bytes(st.sensitivity)
+        files["tables/anova.csv"] = csv_bytes(st.anova)
+        files["tables/table2_rms.csv"] = csv_bytes(st.table2)
+        files["tables/table3_end_posture.csv"] = csv_bytes(st.table3)
+        files["tables/mixed_model_sensitivity.csv"] = csv_bytes(st.sensitivity)
     if "report" in wanted:
         files["report.html"] = str(get("report")).encode("utf-8")
     for rel, data in files.items():

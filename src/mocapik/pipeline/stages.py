@@ -133,10 +133,12 @@ def run_simulate(rec: ReconstructResult, wts: WeightsResult, params: StageParams
     sim = simulate_trials(rec.measured, wts.weights, params.simulate,
                           threads=(execution or Execution()).workers)  # fmt: skip
     flags = flag_table(rec.measured, sim, params.simulate)
+    table = rec.measured.table
+    files = dict(zip(zip(table["subject_id"], table["trial_id"], strict=True), table["file"],
+                     strict=True))  # fmt: skip
     problems = []
     for row in flags[flags["failed"]].itertuples(index=False):
-        file = rec.measured.table.set_index(["subject_id", "trial_id"]).loc[
-            (row.subject_id, row.trial_id), "file"]  # fmt: skip
+        file = files[(row.subject_id, row.trial_id)]
         problems.append(Problem(str(file), f"the {row.model} model failed ({row.flag_names}; "
                                 f"largest fingertip error {row.max_fingertip_error_mm:.1f} mm): "
                                 "the trial is left out of the statistics",

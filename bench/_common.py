@@ -1,0 +1,44 @@
+"""What every benchmark script shares: printing figures against targets, and timing a
+`mocapik run` in a fresh process (with that process's own peak memory)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+Targets = dict[str, tuple[str, float]]
+
+_RUN = ("import sys; from mocapik.cli.main import app; "
+        "sys.argv = ['mocapik', 'run', sys.argv[1], '--out', sys.argv[2], '--quiet', "
+        "*sys.argv[3:]]; app()")  # fmt: skip
+# The child's own peak RSS: RUSAGE_CHILDREN of a wrapper that runs only that child (in the
+# benchmark process it would be the maximum over every child so far).
+_WRAP = ("import resource, subprocess, sys; r = subprocess.run(sys.argv[1:]); "
+         "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); sys.exit(r.returncode)")
+
+
+def run_mocapik(dataset: Path, out: Path, workers: int | None = None) -> tuple[float, float]:
+    """Wall seconds and peak resident memory [MB] of one `mocapik run` in a new process."""
+    extra = ["--workers", str(workers)] if workers is not None else []
+    start = time.perf_counter()
+    child = subprocess.run([sys.executable, "-c", _WRAP, sys.executable, "-c", _RUN,
+                            str(dataset), str(out), *extra], capture_output=True, text=True,
+                           check=False)  # fmt: skip
+    seconds = time.perf_counter() - start
+    if child.returncode != 0:
+        raise SystemExit(f"mocapik run failed:\n{child.stderr}")
+    return seconds, float(child.stdout.strip().splitlines()[-1]) / 1024.0
+
+
+def report(figures: dict[str, object], targets: Targets, json_path: Path | None) -> None:
+    """Print each figure (with its target, if any) and write them as JSON if asked."""
+    width = max(len(k) for k in figures) + 2
+    for key, value in figures.items():
+        target = targets.get(key)
+        mark = f"   (target {target[0]} {target[1]})" if target else ""
+        print(f"{key:{width}s} {value}{mark}")
+    if json_path:
+        json_path.write_text(json.dumps(figures, indent=2) + "\n")

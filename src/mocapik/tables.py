@@ -1,0 +1,16 @@
+"""CSV tables as bytes, in one format everywhere (so runs compare byte for byte)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+FLOAT_FORMAT = "%.10g"
+
+
+def csv_bytes(frame: pd.DataFrame) -> bytes:
+    """``frame`` as UTF-8 CSV: no index, Unix line ends, floats to 10 significant digits."""
+    text: str = frame.to_csv(index=False, lineterminator="\n", float_format=FLOAT_FORMAT)
+    return text.encode()
