@@ -175,7 +175,7 @@ def test_sweep_shares_stages_and_writes_one_table(small: Path, tmp_path: Path) -
     table = pd.read_csv(path)
     assert list(table["simulate.alpha"].unique()) == [0, 1]
     assert len(table) == 28
-    cached = sorted(p.name.split("-")[0] for p in (tmp_path / "sw" / ".cache").iterdir())
+    cached = sorted(p.name.split("-")[0] for p in (tmp_path / "sw" / ".cache").glob("*.pkl"))
     assert cached.count("ingest") == 1 and cached.count("reconstruct") == 1
     assert cached.count("simulate") == 2
     at0 = table[table["simulate.alpha"] == 0].set_index("joint")

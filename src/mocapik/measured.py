@@ -35,7 +35,7 @@ class MeasuredTrials:
         time_s: (N,) sample times [s].
         q_rad: (N, 14) reconstructed angles [rad].
         fingertip_m: (N, 3) measured fingertip (FT landmark) path [m].
-        residual_rms_mm: (N,) IK residual [mm].
+        residual_rms_mm, residual_max_mm: (N,) IK residual, RMS and largest landmark [mm].
         trial_start: (n + 1,) first sample of each trial.
         linkages: each subject's linkage.
         sampling_hz: the uniform sample rate [Hz].
@@ -46,6 +46,7 @@ class MeasuredTrials:
     q_rad: FloatArray
     fingertip_m: FloatArray
     residual_rms_mm: FloatArray
+    residual_max_mm: FloatArray
     trial_start: IntArray
     linkages: dict[str, Linkage]
     sampling_hz: float
@@ -84,7 +85,31 @@ def measured_trials(
         if trials
         else np.empty((0, 3)),
         residual_rms_mm=rec.residual_rms_mm,
+        residual_max_mm=rec.residual_max_mm,
         trial_start=rec.trial_start,
         linkages=rec.linkages,
+        sampling_hz=float(sampling_hz),
+    )
+
+
+def concat_measured(parts: list[MeasuredTrials], sampling_hz: float) -> MeasuredTrials:
+    """Several subjects' :class:`MeasuredTrials` as one, in the order given."""
+    if not parts:
+        return MeasuredTrials(pd.DataFrame(columns=list(TRIAL_COLUMNS)), np.empty(0),
+                              np.empty((0, 14)), np.empty((0, 3)), np.empty(0), np.empty(0),
+                              np.zeros(1, dtype=np.int64), {}, float(sampling_hz))  # fmt: skip
+    lengths = np.concatenate([np.diff(m.trial_start) for m in parts])
+    linkages: dict[str, Linkage] = {}
+    for m in parts:
+        linkages.update(m.linkages)
+    return MeasuredTrials(
+        table=pd.concat([m.table for m in parts], ignore_index=True),
+        time_s=np.concatenate([m.time_s for m in parts]),
+        q_rad=np.concatenate([m.q_rad for m in parts]),
+        fingertip_m=np.concatenate([m.fingertip_m for m in parts]),
+        residual_rms_mm=np.concatenate([m.residual_rms_mm for m in parts]),
+        residual_max_mm=np.concatenate([m.residual_max_mm for m in parts]),
+        trial_start=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
+        linkages=linkages,
         sampling_hz=float(sampling_hz),
     )

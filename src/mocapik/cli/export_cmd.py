@@ -26,7 +26,7 @@ def export_command(
     from mocapik.atomic import write_text_atomic
     from mocapik.export import mot_text, trc_text
     from mocapik.osim import to_osim
-    from mocapik.pipeline.runner import load_stage
+    from mocapik.pipeline.runner import ingest_folder, load_stage
 
     try:
         if fmt not in FORMATS:
@@ -40,7 +40,9 @@ def export_command(
         for sid, linkage in m.linkages.items():
             write_text_atomic(folder / f"{sid}.osim", to_osim(linkage, sid))
         rate = float(m.sampling_hz)
-        for i, trial in enumerate(ing.trials):
+        trials = (t for sid in ing.files
+                  for t in ing.subject_trials(ingest_folder(dataset, target), sid))  # fmt: skip
+        for i, trial in enumerate(trials):
             name = f"{trial.subject_id}_{trial.trial_id}"
             path = folder / trial.subject_id / f"{trial.trial_id}.{fmt}"
             if fmt == "trc":
@@ -52,5 +54,5 @@ def export_command(
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(code=2) from None
     if not quiet:
-        typer.echo(f"{len(ing.trials)} .{fmt} files and {len(m.linkages)} models", err=True)
+        typer.echo(f"{len(m.table)} .{fmt} files and {len(m.linkages)} models", err=True)
     typer.echo(str(folder))

@@ -10,12 +10,19 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from mocapik.ingest.load import IngestedTrial, IngestResult, ingest
+    from mocapik.ingest.load import (
+        IngestedTrial,
+        IngestManifest,
+        IngestResult,
+        ingest,
+        ingest_to_folder,
+    )
     from mocapik.ingest.problems import IngestError, Problem, quarantine_frame
     from mocapik.ingest.raw import CleaningParams, TrialError
 
 _WHERE = {
     "IngestedTrial": "load", "IngestResult": "load", "ingest": "load",
+    "IngestManifest": "load", "ingest_to_folder": "load",
     "IngestError": "problems", "Problem": "problems", "quarantine_frame": "problems",
     "CleaningParams": "raw", "TrialError": "raw",
 }  # fmt: skip
@@ -23,11 +30,13 @@ _WHERE = {
 __all__ = [
     "CleaningParams",
     "IngestError",
+    "IngestManifest",
     "IngestResult",
     "IngestedTrial",
     "Problem",
     "TrialError",
     "ingest",
+    "ingest_to_folder",
     "quarantine_frame",
 ]
 

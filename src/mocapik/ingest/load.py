@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pickle
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,6 +13,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.anthropometry import Anthropometry, AnthropometryError
+from mocapik.atomic import write_bytes_atomic
 from mocapik.ingest.landmarks import (
     FT,
     landmark_paths,
@@ -22,10 +24,9 @@ from mocapik.ingest.landmarks import (
 from mocapik.ingest.metadata import Dataset, DatasetSpec, read_dataset
 from mocapik.ingest.problems import Problem
 from mocapik.ingest.raw import CleaningParams, TrialError, TrialPoses, clean_records, read_records
-from mocapik.parallel import Execution, chunked, map_ordered
+from mocapik.parallel import Execution, map_ordered
 
 FloatArray = NDArray[np.float64]
-MIN_TRIALS_PER_CHUNK = 40  # smaller chunks cost more in process start-up than they save
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,11 +60,57 @@ class IngestResult:
     problems: list[Problem] = field(default_factory=list)
 
 
-def _ingest_chunk(
-    task: tuple[DatasetSpec, CleaningParams, dict[str, tuple[Any, Any]], pd.DataFrame],
-) -> tuple[list[IngestedTrial], list[Problem]]:
-    """Ingest some trials (rows of trials.csv); runs in a worker process."""
-    spec, p, lm_tables, trials = task
+@dataclass(frozen=True, eq=False)
+class SubjectIngest:
+    """One subject's ingest (what a worker hands back).
+
+    Attributes:
+        subject_id: its id.
+        trials: its usable trials, in trials.csv order (empty when they went to a folder).
+        n_trials: how many usable trials it has.
+        anthropometry: its measured segment lengths (``None``: the subject was set aside).
+        problems: what was set aside, and why.
+    """
+
+    subject_id: str
+    trials: list[IngestedTrial]
+    n_trials: int
+    anthropometry: Anthropometry | None
+    problems: list[Problem]
+
+
+@dataclass(frozen=True, eq=False)
+class IngestManifest:
+    """Ingest written to a folder, one file per subject (what the pipeline caches).
+
+    Attributes:
+        dataset: the metadata.
+        files: each subject with usable trials, sorted by id: its file in the folder.
+        n_trials: each of those subjects' usable trials.
+        anthropometry: each of those subjects' segment lengths.
+        problems: every problem found.
+    """
+
+    dataset: Dataset
+    files: dict[str, str]
+    n_trials: dict[str, int]
+    anthropometry: dict[str, Anthropometry]
+    problems: list[Problem] = field(default_factory=list)
+
+    def subject_trials(self, folder: Path, subject_id: str) -> list[IngestedTrial]:
+        """The usable trials of one subject, read from ``folder``."""
+        with (Path(folder) / self.files[subject_id]).open("rb") as fh:
+            trials: list[IngestedTrial] = pickle.load(fh)
+        return trials
+
+
+SubjectTask = tuple[DatasetSpec, CleaningParams, dict[str, tuple[Any, Any]], dict[str, float],
+                    list[tuple[str, pd.DataFrame]], str | None]  # fmt: skip
+
+
+def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any],
+                   trials: pd.DataFrame) -> tuple[list[IngestedTrial], list[Problem]]:  # fmt: skip
+    """Ingest some trials (rows of trials.csv) of one subject."""
     kept: list[IngestedTrial] = []
     problems: list[Problem] = []
     for i, row in enumerate(trials.itertuples(index=False)):
@@ -71,7 +118,7 @@ def _ingest_chunk(
         try:
             rows, notes = read_records(spec.root / file, spec)
             poses = clean_records(rows, spec, p, notes)
-            index, offset = lm_tables[sid]
+            index, offset = lm_table
             paths = landmark_paths(poses, index, offset)
             onset, offset_s = float(row.onset_s), float(row.offset_s)
             if not (np.isfinite(onset) and np.isfinite(offset_s)):
@@ -96,6 +143,80 @@ def _ingest_chunk(
     return kept, problems
 
 
+def _ingest_subjects(task: SubjectTask) -> list[SubjectIngest]:
+    """Ingest some subjects; runs in a worker process.
+
+    With a folder, each subject's trials are written there (``<file>``, atomically) and not
+    handed back, so a worker holds one subject's records at a time.
+    """
+    spec, p, lm_tables, stature, subjects, folder = task
+    out: list[SubjectIngest] = []
+    for file, rows in subjects:
+        sid = str(rows["subject_id"].iloc[0])
+        kept, problems = _ingest_trials(spec, p, lm_tables[sid], rows)
+        anthropometry: Anthropometry | None = None
+        if kept:
+            try:
+                anthropometry = measured_anthropometry(
+                    stature[sid], [t.landmarks_m for t in kept], spec.length_unit
+                )
+            except (TrialError, AnthropometryError) as exc:
+                problems += [
+                    Problem(str(t.info["file"]), f"subject {sid}: {exc}", subject_id=sid,
+                            trial_id=t.trial_id)
+                    for t in kept
+                ]  # fmt: skip
+        if anthropometry is None:
+            kept = []
+        n_kept = len(kept)
+        if folder is not None and kept:
+            write_bytes_atomic(Path(folder) / file, pickle.dumps(kept, protocol=5))
+            kept = []
+        out.append(SubjectIngest(sid, kept, n_kept, anthropometry, problems))
+    return out
+
+
+def ingest_subjects(
+    root: Path,
+    params: CleaningParams | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    execution: Execution | None = None,
+    folder: Path | None = None,
+) -> tuple[Dataset, list[tuple[str, SubjectIngest]], list[Problem]]:
+    """Ingest every subject (one task each, run as ``execution`` says).
+
+    Returns the metadata, each subject's file name and ingest (sorted by subject id), and the
+    problems of the dataset as a whole. ``progress`` is called with (trials done, trials).
+    """
+    p = params if params is not None else CleaningParams()
+    execution = execution if execution is not None else Execution()
+    ds = read_dataset(Path(root))
+    birds = tuple(sorted(ds.spec.birds))
+    groups = dict(sorted(ds.trials.groupby("subject_id", sort=True).indices.items()))
+    lm_tables = {
+        sid: landmark_table_arrays(tab, birds, ds.spec.hip_point_m)
+        for sid, tab in ds.landmarks.groupby("subject_id", sort=True)
+        if sid in groups  # subjects with bad landmarks have no trials left
+    }
+    stature = dict(zip(ds.subjects["subject_id"].astype(str),
+                       ds.subjects["stature_m"].astype(float), strict=True))  # fmt: skip
+    files = [f"subject-{k:05d}.pkl" for k in range(len(groups))]
+    tasks: list[SubjectTask] = [
+        (ds.spec, p, {str(sid): lm_tables[sid]}, stature,
+         [(file, ds.trials.iloc[np.sort(idx)])], None if folder is None else str(folder))
+        for file, (sid, idx) in zip(files, groups.items(), strict=True)
+    ]  # fmt: skip
+    done_trials = np.cumsum([len(idx) for idx in groups.values()])
+
+    def trials_done(done: int, _total: int) -> None:
+        if progress is not None:
+            progress(int(done_trials[done - 1]), len(ds.trials))
+
+    parts = [part for result in map_ordered(_ingest_subjects, tasks, execution, trials_done)
+             for part in result]  # fmt: skip
+    return ds, list(zip(files, parts, strict=True)), list(ds.problems)
+
+
 def ingest(
     root: Path,
     params: CleaningParams | None = None,
@@ -104,50 +225,42 @@ def ingest(
 ) -> IngestResult:
     """Read, validate and clean a dataset; one bad trial is set aside, never fatal.
 
-    Trials are cleaned in chunks, in worker processes when ``execution`` says so; the result
-    does not depend on it. ``progress`` is called with (trials done, trials).
+    Subjects are cleaned in worker processes when ``execution`` says so; the result does not
+    depend on it. Trials are in subject-id order, then trials.csv order. ``progress`` is called
+    with (trials done, trials). The whole dataset is held in memory: the pipeline streams it
+    to a folder instead (:func:`ingest_to_folder`).
 
     Raises:
         IngestError: the dataset as a whole cannot be used (listing every fatal problem).
     """
-    p = params if params is not None else CleaningParams()
-    execution = execution if execution is not None else Execution()
-    ds = read_dataset(Path(root))
-    problems = list(ds.problems)
-    birds = tuple(sorted(ds.spec.birds))
-    lm_tables = {
-        sid: landmark_table_arrays(tab, birds, ds.spec.hip_point_m)
-        for sid, tab in ds.landmarks.groupby("subject_id", sort=True)
-        if sid in set(ds.trials["subject_id"])  # subjects with bad landmarks have no trials left
-    }
-    positions = list(range(len(ds.trials)))
-    if execution.workers <= 1 and not execution.scheduler:
-        n_chunks = min(len(positions), 50)  # serial: chunks only pace the progress bar
-    else:
-        n_chunks = max(1, min(len(positions) // MIN_TRIALS_PER_CHUNK, 4 * execution.workers))
-    parts = chunked(positions, n_chunks)
-    chunks = [(ds.spec, p, lm_tables, ds.trials.iloc[c]) for c in parts]
-    done_trials = np.cumsum([len(c) for c in parts])
+    ds, parts, problems = ingest_subjects(root, params, progress, execution)
+    kept = [t for _, part in parts for t in part.trials]
+    anthropometry = {part.subject_id: part.anthropometry for _, part in parts
+                     if part.anthropometry is not None}  # fmt: skip
+    return IngestResult(ds, kept, anthropometry, problems + [q for _, part in parts
+                                                             for q in part.problems])  # fmt: skip
 
-    def trials_done(done: int, _total: int) -> None:
-        if progress is not None:
-            progress(int(done_trials[done - 1]), len(positions))
 
-    kept: list[IngestedTrial] = []
-    for part_kept, part_problems in map_ordered(_ingest_chunk, chunks, execution, trials_done):
-        kept.extend(part_kept)
-        problems.extend(part_problems)
-    anthropometry: dict[str, Anthropometry] = {}
-    stature = dict(zip(ds.subjects["subject_id"], ds.subjects["stature_m"], strict=True))
-    for sid in sorted({t.subject_id for t in kept}):
-        mine = [t for t in kept if t.subject_id == sid]
-        try:
-            anthropometry[sid] = measured_anthropometry(
-                float(stature[sid]), [t.landmarks_m for t in mine], ds.spec.length_unit
-            )
-        except (TrialError, AnthropometryError) as exc:
-            for t in mine:
-                problems.append(Problem(str(t.info["file"]), f"subject {sid}: {exc}",
-                                        subject_id=sid, trial_id=t.trial_id))  # fmt: skip
-    kept = [t for t in kept if t.subject_id in anthropometry]
-    return IngestResult(ds, kept, anthropometry, problems)
+def ingest_to_folder(
+    root: Path,
+    folder: Path,
+    params: CleaningParams | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    execution: Execution | None = None,
+) -> IngestManifest:
+    """:func:`ingest`, each subject's trials written to ``folder`` as soon as it is cleaned.
+
+    Memory holds one subject per worker, whatever the dataset's size. With a Dask scheduler,
+    ``folder`` must be on a filesystem the workers share.
+    """
+    Path(folder).mkdir(parents=True, exist_ok=True)
+    ds, parts, problems = ingest_subjects(root, params, progress, execution, Path(folder))
+    used = [(file, part) for file, part in parts if part.anthropometry is not None]
+    return IngestManifest(
+        dataset=ds,
+        files={part.subject_id: file for file, part in used},
+        n_trials={part.subject_id: part.n_trials for _, part in used},
+        anthropometry={part.subject_id: part.anthropometry for _, part in used
+                       if part.anthropometry is not None},
+        problems=problems + [q for _, part in parts for q in part.problems],
+    )  # fmt: skip

@@ -78,6 +78,10 @@ class StageCache:
         """Where a stage's entry lives."""
         return self.folder / f"{stage}-{key[:24]}.pkl"
 
+    def files_folder(self, stage: str, key: str) -> Path:
+        """A folder for a stage's files beside its entry (complete once the entry exists)."""
+        return self.folder / f"{stage}-{key[:24]}.d"
+
     def has(self, stage: str, key: str) -> bool:
         """Whether a complete entry exists."""
         return self.path(stage, key).is_file()

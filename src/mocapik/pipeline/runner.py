@@ -14,6 +14,7 @@ import hashlib
 import json
 import logging
 import platform
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -68,14 +69,6 @@ class RunResult:
 
 # Callback for progress: (stage, done, total); total 0 means "started", done == total "done".
 Reporter = Callable[[str, int, int], None]
-
-
-def _parquet_bytes(frame: pd.DataFrame) -> bytes:
-    import io
-
-    buf = io.BytesIO()
-    frame.to_parquet(buf, index=False, compression="zstd")
-    return buf.getvalue()
 
 
 def _check_out(out: Path, name: str, input_hash: str, force: bool) -> None:
@@ -140,6 +133,12 @@ def run_pipeline(
             handler.close()
 
 
+def _peak_rss_mb() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: kB
+
+
 def _dataset_name(dataset: Path) -> str:
     from mocapik.ingest.metadata import read_spec
 
@@ -175,6 +174,13 @@ def load_stage(dataset: Path, out: Path, stage: str, config: Config | None = Non
     if not cache.has(stage, keys[stage]):
         raise RunError(f"{out}: no {stage} result for these inputs and parameters; run it first")
     return cache.load(stage, keys[stage])
+
+
+def ingest_folder(dataset: Path, out: Path, config: Config | None = None) -> Path:
+    """Where the cached ingest stage keeps each subject's trials (see :func:`load_stage`)."""
+    config = config if config is not None else load_config(validate=False)
+    keys = stage_keys(Path(dataset), config, "ingest")
+    return StageCache(Path(out) / ".cache").files_folder("ingest", keys["ingest"])
 
 
 def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
@@ -216,15 +222,20 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
         if reporter:
             reporter(stage, 0, 0)
         log.info("stage %s: running", stage)
+        if stage == "ingest":  # a folder left by a killed run is incomplete: start afresh
+            shutil.rmtree(cache.files_folder(stage, keys[stage]), ignore_errors=True)
         value = _compute(stage, dataset, params, get, progress_of(stage), name, config,
-                         input_hash, keys, execution)  # fmt: skip
+                         input_hash, keys, execution, cache)  # fmt: skip
         cache.store(stage, keys[stage], value)
         values[stage] = value
-        if stage == "reconstruct":
-            values.pop("ingest", None)  # its bird poses are the run's largest object
         result.stages_run.append(stage)
         result.seconds[stage] = time.perf_counter() - t0
-        log.info("stage %s: done in %.2f s", stage, result.seconds[stage])
+        log.info(
+            "stage %s: done in %.2f s (peak memory so far %.0f MB)",
+            stage,
+            result.seconds[stage],
+            _peak_rss_mb(),
+        )
         if reporter:
             reporter(stage, 1, 1)
     _write_outputs(out, wanted, get, keys, run_key, config, input_hash, file_hashes, name, result,
@@ -234,14 +245,16 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
 
 def _compute(stage: str, dataset: Path, params: StageParams, get: Callable[[str], Any],
              progress: Callable[[int, int], None], name: str, config: Config,
-             input_hash: str, keys: dict[str, str], execution: Execution) -> Any:  # fmt: skip
+             input_hash: str, keys: dict[str, str], execution: Execution,
+             cache: StageCache) -> Any:  # fmt: skip
     from mocapik.pipeline import stages
     from mocapik.report.html import ReportInputs, render
 
+    ingest_folder = cache.files_folder("ingest", keys["ingest"])
     if stage == "ingest":
-        return stages.run_ingest(dataset, params, progress, execution)
+        return stages.run_ingest(dataset, ingest_folder, params, progress, execution)
     if stage == "reconstruct":
-        return stages.run_reconstruct(get("ingest"), params, execution)
+        return stages.run_reconstruct(get("ingest"), ingest_folder, params, execution, progress)
     if stage == "weights":
         return stages.run_weights(get("reconstruct"), params)
     if stage == "simulate":
@@ -337,6 +350,7 @@ def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any]
                    keys: dict[str, str], run_key: str, config: Config, input_hash: str,
                    file_hashes: dict[str, str], name: str, result: RunResult,
                    t_start: float) -> None:  # fmt: skip
+    from mocapik.pipeline.datafiles import joint_angle_batches, simulated_batches, write_parquet
 
     files: dict[str, bytes] = {}
     rec = get("reconstruct") if "reconstruct" in wanted else None
@@ -345,7 +359,6 @@ def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any]
     st = get("statistics") if "statistics" in wanted else None
     files["tables/quarantine.csv"] = csv_bytes(_quarantine(ing, simr))
     if rec is not None:
-        files["data/joint_angles.parquet"] = _parquet_bytes(rec.joint_angles)
         files["data/trials.csv"] = csv_bytes(rec.measured.table)
     if "weights" in wanted:
         w: stages.WeightsResult = get("weights")
@@ -354,7 +367,6 @@ def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any]
         if len(w.manual_fit):
             files["tables/manual_weight_fit.csv"] = csv_bytes(w.manual_fit)
     if simr is not None:
-        files["data/simulated.parquet"] = _parquet_bytes(simr.simulated)
         files["tables/simulation_flags.csv"] = csv_bytes(simr.flags)
     if "evaluate" in wanted:
         files["tables/trial_errors.csv"] = csv_bytes(get("evaluate"))
@@ -365,14 +377,24 @@ def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any]
         files["tables/mixed_model_sensitivity.csv"] = csv_bytes(st.sensitivity)
     if "report" in wanted:
         files["report.html"] = str(get("report")).encode("utf-8")
+    hashes: dict[str, str] = {}
+    if rec is not None:  # the large ones, streamed in row groups
+        hashes["data/joint_angles.parquet"] = write_parquet(
+            out / "data/joint_angles.parquet", joint_angle_batches(rec.measured)
+        )
+    if simr is not None and rec is not None:
+        hashes["data/simulated.parquet"] = write_parquet(
+            out / "data/simulated.parquet", simulated_batches(rec.measured, simr.sim)
+        )
     for rel, data in files.items():
         write_bytes_atomic(out / rel, data)
+        hashes[rel] = hashlib.sha256(data).hexdigest()
     result.counts = _counts(ing, rec, simr, st)
     result.seconds["total"] = time.perf_counter() - t_start
     prov = _provenance(config, input_hash, file_hashes, name, keys, result.counts, result.seconds)
     prov["run_key"] = run_key
     prov["stages_run"] = result.stages_run
     prov["stages_cached"] = result.stages_cached
-    prov["outputs"] = {rel: hashlib.sha256(data).hexdigest() for rel, data in files.items()}
+    prov["outputs"] = dict(sorted(hashes.items()))
     write_text_atomic(out / "provenance.json", json.dumps(prov, indent=2, sort_keys=True) + "\n")
     result.report = out / "report.html" if "report" in wanted else None

@@ -6,6 +6,7 @@ results into the files CONTRACT.md names.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,13 +16,13 @@ import pandas as pd
 
 from mocapik.engine.params import Flag
 from mocapik.evaluate import trial_errors
-from mocapik.ingest import IngestResult, Problem, ingest
+from mocapik.ingest import IngestManifest, Problem, ingest_to_folder
 from mocapik.joints import MANUAL, VISUAL
-from mocapik.measured import MeasuredTrials, measured_trials
-from mocapik.parallel import Execution
+from mocapik.measured import MeasuredTrials, concat_measured, measured_trials
+from mocapik.parallel import Execution, map_ordered
 from mocapik.pipeline.config import StageParams
-from mocapik.reconstruct import joint_angle_frame, reconstruct
-from mocapik.simulation import SimulatedTrials, flag_table, simulate_trials, simulated_frame
+from mocapik.reconstruct import ReconstructParams, reconstruct
+from mocapik.simulation import SimulatedTrials, flag_table, simulate_trials
 from mocapik.statistics import anova_table, mixed_model_sensitivity, paper_table
 from mocapik.weights import SpeedModel, fit_speed_model, trial_weights, weights_table
 
@@ -37,17 +38,16 @@ class IngestSummary:
     n_subjects: int
 
 
-def summarise(ing: IngestResult) -> IngestSummary:
+def summarise(ing: IngestManifest) -> IngestSummary:
     """The ingest result without its poses."""
     return IngestSummary(list(ing.problems), ing.dataset.n_trials_listed, len(ing.anthropometry))
 
 
 @dataclass(frozen=True, eq=False)
 class ReconstructResult:
-    """Measured trials for later stages and the joint-angle table."""
+    """Measured trials for later stages (``joint_angles.parquet`` is written from them)."""
 
     measured: MeasuredTrials
-    joint_angles: pd.DataFrame
     dataset_name: str
     n_subjects: int
     ingest: IngestSummary
@@ -66,11 +66,10 @@ class WeightsResult:
 
 @dataclass(frozen=True, eq=False)
 class SimulateResult:
-    """Simulated trials, their flags, and the simulated-angle table."""
+    """Simulated trials and their flags (``simulated.parquet`` is written from them)."""
 
     sim: SimulatedTrials
     flags: pd.DataFrame
-    simulated: pd.DataFrame
     problems: list[Problem] = field(default_factory=list)
 
 
@@ -85,29 +84,45 @@ class StatisticsResult:
     sensitivity: pd.DataFrame
 
 
-def run_ingest(root: Path, params: StageParams, progress: Progress | None,
-               execution: Execution | None = None) -> IngestResult:  # fmt: skip
-    """Stage 1 (in worker processes as ``execution`` says)."""
-    return ingest(root, params.ingest, progress, execution)
+def run_ingest(root: Path, folder: Path, params: StageParams, progress: Progress | None,
+               execution: Execution | None = None) -> IngestManifest:  # fmt: skip
+    """Stage 1: each subject's trials to ``folder`` (in worker processes as ``execution`` says)."""
+    return ingest_to_folder(root, folder, params.ingest, progress, execution)
 
 
-def run_reconstruct(ing: IngestResult, params: StageParams,
-                    execution: Execution | None = None) -> ReconstructResult:  # fmt: skip
-    """Stage 2 (compiled; ``execution.workers`` threads)."""
-    import numba
+ReconstructTask = tuple[str, IngestManifest, list[str], ReconstructParams]
 
-    threads = min(numba.config.NUMBA_NUM_THREADS, (execution or Execution()).workers)  # type: ignore[attr-defined]
-    previous = numba.get_num_threads()
-    numba.set_num_threads(max(1, threads))
-    try:
-        rec = reconstruct(ing.trials, ing.anthropometry, ing.dataset.spec.birds,
-                          params.reconstruct)  # fmt: skip
-    finally:
-        numba.set_num_threads(previous)
-    measured = measured_trials(ing.trials, rec, ing.dataset.spec.sampling_hz)
-    summary = summarise(ing)
-    return ReconstructResult(measured, joint_angle_frame(ing.trials, rec), ing.dataset.spec.name,
-                             len(ing.anthropometry), summary)  # fmt: skip
+
+def _reconstruct_subjects(task: ReconstructTask) -> MeasuredTrials:
+    """Reconstruct some subjects read from the ingest folder; runs in a worker process."""
+    folder, manifest, subjects, rp = task
+    spec = manifest.dataset.spec
+    parts = []
+    for sid in subjects:
+        trials = manifest.subject_trials(Path(folder), sid)
+        rec = reconstruct(trials, {sid: manifest.anthropometry[sid]}, spec.birds, rp,
+                          threaded=False)  # fmt: skip
+        parts.append(measured_trials(trials, rec, spec.sampling_hz))
+        del trials  # a worker holds one subject's poses at a time
+    return concat_measured(parts, spec.sampling_hz)
+
+
+def run_reconstruct(ing: IngestManifest, folder: Path, params: StageParams,
+                    execution: Execution | None = None,
+                    progress: Progress | None = None) -> ReconstructResult:  # fmt: skip
+    """Stage 2: one task per subject, each reading its trials from the ingest ``folder``.
+
+    Every executor runs the same single-threaded kernel on each subject, so the result does not
+    depend on it; only the subject's angles, fingertip path and residuals come back.
+    """
+    execution = execution if execution is not None else Execution()
+    manifest = dataclasses.replace(ing, problems=[])  # sent to every task: keep it small
+    tasks: list[ReconstructTask] = [(str(folder), manifest, [sid], params.reconstruct)
+                                    for sid in ing.files]  # fmt: skip
+    results = map_ordered(_reconstruct_subjects, tasks, execution, progress)
+    spec = ing.dataset.spec
+    measured = concat_measured(results, spec.sampling_hz)
+    return ReconstructResult(measured, spec.name, len(ing.anthropometry), summarise(ing))
 
 
 def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
@@ -144,7 +159,7 @@ def run_simulate(rec: ReconstructResult, wts: WeightsResult, params: StageParams
                                 "the trial is left out of the statistics",
                                 subject_id=row.subject_id,
                                 trial_id=row.trial_id, stage="simulate"))  # fmt: skip
-    return SimulateResult(sim, flags, simulated_frame(rec.measured, sim), problems)
+    return SimulateResult(sim, flags, problems)
 
 
 def run_evaluate(rec: ReconstructResult, simr: SimulateResult) -> pd.DataFrame:

@@ -1,0 +1,93 @@
+"""``data/joint_angles.parquet`` and ``data/simulated.parquet``, written in row groups.
+
+The tables are built a few hundred thousand rows at a time from the stage results' arrays, as
+Arrow columns (ids as Arrow strings, not Python objects), so writing a 100-subject run needs no
+whole-table copy in memory.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from mocapik.atomic import write_file_atomic
+from mocapik.joints import JOINT_NAMES
+from mocapik.measured import MeasuredTrials
+from mocapik.simulation import SimulatedTrials
+
+ROWS_PER_GROUP = 250_000
+
+
+def _ids(values: np.ndarray, index: np.ndarray) -> pa.Array:
+    """``values[index]`` as an Arrow string column (via a dictionary: no Python objects)."""
+    dictionary = pa.array([str(v) for v in values], type=pa.string())
+    return pa.DictionaryArray.from_arrays(pa.array(index, type=pa.int32()), dictionary).cast(
+        pa.string()
+    )
+
+
+def _trial_chunks(lengths: np.ndarray) -> Iterator[tuple[int, int]]:
+    """Consecutive trial ranges of about :data:`ROWS_PER_GROUP` rows."""
+    start, rows = 0, 0
+    for i, n in enumerate(lengths):
+        rows += int(n)
+        if rows >= ROWS_PER_GROUP:
+            yield start, i + 1
+            start, rows = i + 1, 0
+    if start < len(lengths) or len(lengths) == 0:
+        yield start, len(lengths)
+
+
+def joint_angle_batches(m: MeasuredTrials) -> Iterator[pa.RecordBatch]:
+    """Rows of ``joint_angles.parquet`` (CONTRACT.md): one per trial sample, angles [rad]."""
+    lengths = np.diff(m.trial_start)
+    subjects, trials = m.table["subject_id"].to_numpy(), m.table["trial_id"].to_numpy()
+    for a, b in _trial_chunks(lengths):
+        rows = slice(int(m.trial_start[a]), int(m.trial_start[b]))
+        trial = np.repeat(np.arange(a, b), lengths[a:b])
+        columns = [_ids(subjects, trial), _ids(trials, trial), pa.array(m.time_s[rows])]
+        columns += [pa.array(np.ascontiguousarray(m.q_rad[rows, j])) for j in range(14)]
+        columns += [pa.array(m.residual_rms_mm[rows]), pa.array(m.residual_max_mm[rows])]
+        names = ["subject_id", "trial_id", "time_s", *JOINT_NAMES, "residual_rms_mm",
+                 "residual_max_mm"]  # fmt: skip
+        yield pa.RecordBatch.from_arrays(columns, names=names)
+
+
+def simulated_batches(m: MeasuredTrials, sim: SimulatedTrials) -> Iterator[pa.RecordBatch]:
+    """Rows of ``simulated.parquet``: model by model, each trial's movement samples [rad]."""
+    subjects, trials = m.table["subject_id"].to_numpy(), m.table["trial_id"].to_numpy()
+    onset = m.table["onset_index"].to_numpy(np.int64)
+    models = np.array(sim.models)
+    for k in range(len(sim.models)):
+        for a, b in _trial_chunks(sim.n_samples):
+            n = sim.n_samples[a:b]
+            trial = np.repeat(np.arange(a, b), n)
+            step = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+            time = m.time_s[m.trial_start[trial] + onset[trial] + step]
+            q = sim.q_rad[k, trial, step]
+            columns = [_ids(subjects, trial), _ids(trials, trial),
+                       _ids(models, np.full(len(trial), k)), pa.array(time)]  # fmt: skip
+            columns += [pa.array(np.ascontiguousarray(q[:, j])) for j in range(14)]
+            names = ["subject_id", "trial_id", "model", "time_s", *JOINT_NAMES]
+            yield pa.RecordBatch.from_arrays(columns, names=names)
+
+
+def write_parquet(path: Path, batches: Iterator[pa.RecordBatch]) -> str:
+    """Write the batches as one Parquet file (zstd, a row group each), atomically; its sha256."""
+
+    def write(tmp: Path) -> None:
+        writer: pq.ParquetWriter | None = None
+        try:
+            for batch in batches:
+                if writer is None:
+                    writer = pq.ParquetWriter(tmp, batch.schema, compression="zstd")
+                writer.write_batch(batch, row_group_size=max(1, batch.num_rows))
+        finally:
+            if writer is not None:
+                writer.close()
+
+    return write_file_atomic(path, write)
