@@ -2,7 +2,8 @@
 
     python bench/reconstruct.py --json OUT.json
 
-(a) mocapik: ingest and reconstruct the built-in synthetic dataset (840 trials), timed;
+(a) mocapik: ingest and reconstruct the built-in synthetic dataset (840 trials) as
+    ``mocapik run`` does (``--workers`` processes, one subject per task), timed;
 (b) OpenSim 4.6's InverseKinematicsSolver on the exported .osim and .trc of ``--opensim-trials``
     trials spread over the dataset; (c) ``scipy.optimize.least_squares`` per sample (the same
     residuals as mocapik's landmark pass, warm-started) on ``--scipy-samples`` samples. Frames
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import platform
+import shutil
 import sys
 import tempfile
 import time
@@ -33,6 +35,8 @@ from mocapik.joints import JOINT_NAMES, LIMITS_RAD, joint_index
 from mocapik.linkage import forward_kinematics
 from mocapik.osim import to_osim
 from mocapik.parallel import Execution, default_workers
+from mocapik.pipeline.config import load_config, stage_params
+from mocapik.pipeline.stages import run_ingest, run_reconstruct
 from mocapik.reconstruct import reconstruct
 from mocapik.synth.builtin import builtin_dataset
 from tests.oracles.opensim_ik import solve
@@ -52,20 +56,27 @@ def main() -> None:
     parser.add_argument("--opensim-trials", type=int, default=24)
     parser.add_argument("--scipy-samples", type=int, default=400)
     parser.add_argument("--workers", type=int, default=default_workers(),
-                        help="ingest worker processes (as mocapik run; default every core)")
+                        help="worker processes (as mocapik run; default every core)")
     args = parser.parse_args()
     root = builtin_dataset()
     truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
 
     execution = Execution(workers=args.workers)
-    res = ingest(root, execution=execution)  # warm the caches (numba, file system)
-    reconstruct(res.trials[:4], res.anthropometry, res.dataset.spec.birds)
-    start = time.perf_counter()
-    res = ingest(root, execution=execution)
-    t_ingest = time.perf_counter() - start
+    params = stage_params(load_config(validate=False))
+    with tempfile.TemporaryDirectory() as tmp:
+        # As `mocapik run` does it: subjects cleaned in worker processes and written to a
+        # folder, then reconstructed one subject per task. First run warms the caches.
+        for _ in range(2):
+            shutil.rmtree(Path(tmp) / "ingest", ignore_errors=True)
+            start = time.perf_counter()
+            manifest = run_ingest(root, Path(tmp) / "ingest", params, None, execution)
+            t_ingest = time.perf_counter() - start
+            staged = run_reconstruct(manifest, Path(tmp) / "ingest", params, execution)
+            t_total = time.perf_counter() - start
+    n_frames = len(staged.measured.q_rad)
+    res = ingest(root, execution=execution)  # the trials in memory, for the comparisons
     rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)
-    t_total = time.perf_counter() - start
-    n_frames = len(rec.q_rad)
+    assert np.array_equal(rec.q_rad, staged.measured.q_rad), "threaded and staged kernels differ"
 
     picks = np.linspace(0, len(res.trials) - 1, args.opensim_trials).round().astype(int)
     err_os, err_mk = [], []

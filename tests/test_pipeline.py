@@ -205,3 +205,29 @@ def test_predict_a_new_target(small: Path, first_run: Path, tmp_path: Path) -> N
     bad = CliRunner().invoke(app, ["predict", "--subject", f"{small}:S99", "--target", "0.4",
                                    "0", "0.5", "--out", str(out)])  # fmt: skip
     assert bad.exit_code == 2 and "no reconstructed trials of subject 'S99'" in bad.output
+
+
+def test_ingest_streams_per_subject_and_matches_memory(small: Path, first_run: Path) -> None:
+    """Issue 8: the ingest stage keeps one file per subject, its cache entry holds no poses,
+    and the per-subject single-threaded reconstruction equals the in-memory threaded one."""
+    from mocapik.ingest import IngestManifest, ingest
+    from mocapik.pipeline.runner import ingest_folder, load_stage
+    from mocapik.reconstruct import reconstruct
+
+    folder = ingest_folder(small, first_run)
+    manifest = load_stage(small, first_run, "ingest")
+    assert isinstance(manifest, IngestManifest) and not hasattr(manifest, "trials")
+    assert sorted(p.name for p in folder.iterdir()) == sorted(manifest.files.values())
+    assert len(manifest.files) == 3
+    stored = [t for sid in manifest.files for t in manifest.subject_trials(folder, sid)]
+    res = ingest(small)
+    assert [(t.subject_id, t.trial_id) for t in stored] == [(t.subject_id, t.trial_id)
+                                                            for t in res.trials]  # fmt: skip
+    rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)  # numba threads
+    staged = load_stage(small, first_run, "reconstruct").measured
+    np.testing.assert_array_equal(staged.q_rad, rec.q_rad)
+    frame = pd.read_parquet(first_run / "data" / "joint_angles.parquet")
+    np.testing.assert_array_equal(frame[list(JOINT_NAMES)].to_numpy(), rec.q_rad)
+    np.testing.assert_array_equal(frame["residual_max_mm"].to_numpy(), rec.residual_max_mm)
+    lengths = np.diff(rec.trial_start)
+    assert list(frame["trial_id"]) == list(np.repeat([t.trial_id for t in res.trials], lengths))

@@ -8,8 +8,9 @@ closed-loop (CLIK) feedback. W is the trial's from the leave-one-subject-out reg
 
 from __future__ import annotations
 
+import itertools
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 import pandas as pd
@@ -17,7 +18,6 @@ from numpy.typing import NDArray
 
 from mocapik.engine import EngineParams, SimulationBatch, kernel, simulate
 from mocapik.engine.params import MODELS, Flag
-from mocapik.joints import JOINT_NAMES
 from mocapik.measured import MeasuredTrials
 
 FloatArray = NDArray[np.float64]
@@ -75,42 +75,43 @@ def movement_batch(
     )  # fmt: skip
 
 
+def _trials_of(batch: SimulationBatch, a: int, b: int) -> SimulationBatch:
+    """Trials ``a:b`` of a batch (every field's first axis is the trial)."""
+    return SimulationBatch(**{f.name: getattr(batch, f.name)[a:b] for f in fields(batch)})
+
+
 def simulate_trials(measured: MeasuredTrials, weights: FloatArray, params: EngineParams,
                     threads: int = 3) -> SimulatedTrials:  # fmt: skip
-    """All three models for every trial (the models in up to ``threads`` threads at once)."""
+    """All three models for every trial, in up to ``threads`` threads.
+
+    The work is split by model and into ``threads`` runs of trials, so the threads finish
+    together; each trial's result does not depend on the split (the kernel is per trial).
+    """
     batch = movement_batch(measured, weights, params)
-    # The kernel releases the GIL: one thread per model.
-    with ThreadPoolExecutor(max_workers=max(1, min(threads, len(MODELS)))) as pool:
-        results = list(pool.map(lambda m: simulate(batch, m, params), MODELS))
-    return SimulatedTrials(
-        models=MODELS,
-        q_rad=np.stack([r.q_rad for r in results]),
-        n_samples=batch.n_samples,
-        flags=np.stack([r.flags for r in results]),
-        max_error_m=np.stack([r.max_error_m for r in results]),
-        max_error_image=np.stack([r.max_error_image for r in results]),
-    )
+    n, t_max = batch.n_trials, batch.ft_des_m.shape[1]
+    threads = max(1, threads)
+    q = np.empty((len(MODELS), n, t_max, 14))
+    flags = np.zeros((len(MODELS), n), dtype=np.int64)
+    err_m, err_v = np.zeros((len(MODELS), n)), np.zeros((len(MODELS), n))
+    cuts = np.linspace(0, n, min(threads, n) + 1).round().astype(int) if n else np.zeros(1, int)
+    tasks = [(m, int(a), int(b)) for m in range(len(MODELS))
+             for a, b in itertools.pairwise(cuts) if b > a]  # fmt: skip
 
+    def run(task: tuple[int, int, int]) -> None:
+        m, a, b = task
+        r = simulate(_trials_of(batch, a, b), MODELS[m], params)
+        q[m, a:b], flags[m, a:b], err_m[m, a:b], err_v[m, a:b] = (
+            r.q_rad,
+            r.flags,
+            r.max_error_m,
+            r.max_error_image,
+        )
 
-def simulated_frame(measured: MeasuredTrials, sim: SimulatedTrials) -> pd.DataFrame:
-    """``data/simulated.parquet``: one row per trial x model x sample, angles in [rad]."""
-    table = measured.table
-    n, t_max = sim.q_rad.shape[1], sim.q_rad.shape[2]
-    valid = (np.arange(t_max)[None, :] < sim.n_samples[:, None]).reshape(-1)
-    onset = table["onset_index"].to_numpy(np.int64)
-    rows = (measured.trial_start[:-1, None] + onset[:, None] + np.arange(t_max)[None, :])
-    time = measured.time_s[np.minimum(rows.reshape(-1), len(measured.time_s) - 1)][valid]
-    trial = np.repeat(np.arange(n), t_max)[valid]
-    n_models = len(sim.models)
-    frame = pd.DataFrame(
-        sim.q_rad.reshape(n_models, n * t_max, 14)[:, valid].reshape(-1, 14),
-        columns=list(JOINT_NAMES),
-    )
-    frame.insert(0, "time_s", np.tile(time, n_models))
-    frame.insert(0, "model", np.repeat(np.array(sim.models), len(time)))
-    frame.insert(0, "trial_id", np.tile(table["trial_id"].to_numpy()[trial], n_models))
-    frame.insert(0, "subject_id", np.tile(table["subject_id"].to_numpy()[trial], n_models))
-    return frame
+    # The kernel releases the GIL, so threads run in parallel.
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        list(pool.map(run, tasks))
+    return SimulatedTrials(models=MODELS, q_rad=q, n_samples=batch.n_samples, flags=flags,
+                           max_error_m=err_m, max_error_image=err_v)  # fmt: skip
 
 
 def flag_table(
@@ -124,19 +125,21 @@ def flag_table(
     in the null space only, and only fully at alpha = 1), so a gaze miss there is flagged
     (TASK_ERROR) but is not a failure.
     """
-    rows = []
     table = measured.table
-    for m, model in enumerate(sim.models):
-        for i in range(len(table)):
-            f = Flag(int(sim.flags[m, i]))
-            rows.append({
-                "subject_id": table["subject_id"].iat[i], "trial_id": table["trial_id"].iat[i],
-                "model": model, "flags": int(f),
-                "flag_names": "|".join(x.name or "" for x in Flag if x in f),
-                "failed": bool(f & Flag.NONFINITE) or (
-                    sim.max_error_image[m, i] > params.tolerance_image if model == "visual"
-                    else sim.max_error_m[m, i] > params.tolerance_m),
-                "max_fingertip_error_mm": float(sim.max_error_m[m, i] * 1000.0),
-                "max_image_error": float(sim.max_error_image[m, i]),
-            })  # fmt: skip
-    return pd.DataFrame(rows)
+    n, k = len(table), len(sim.models)
+    names = {int(f): "|".join(x.name or "" for x in Flag if x in Flag(int(f)))
+             for f in np.unique(sim.flags)}  # fmt: skip
+    visual = np.array([m == "visual" for m in sim.models])[:, None]
+    missed = np.where(visual, sim.max_error_image > params.tolerance_image,
+                      sim.max_error_m > params.tolerance_m)  # fmt: skip
+    flags = sim.flags.astype(np.int64)
+    return pd.DataFrame({
+        "subject_id": np.tile(table["subject_id"].to_numpy(), k),
+        "trial_id": np.tile(table["trial_id"].to_numpy(), k),
+        "model": np.repeat(np.array(sim.models, dtype=object), n),
+        "flags": flags.reshape(-1),
+        "flag_names": [names[int(f)] for f in flags.reshape(-1)],
+        "failed": ((flags & int(Flag.NONFINITE)) != 0).reshape(-1) | missed.reshape(-1),
+        "max_fingertip_error_mm": (sim.max_error_m * 1000.0).reshape(-1),
+        "max_image_error": sim.max_error_image.reshape(-1),
+    })  # fmt: skip

@@ -156,11 +156,10 @@ def mixed_model_sensitivity(errors: pd.DataFrame, anova: pd.DataFrame) -> pd.Dat
     ignores the subject x condition variance the ANOVA's error terms hold), so these p values
     are a check, labelled as such, never the result.
     """
-    import statsmodels.formula.api as smf
-
     rows = []
     affected = anova[anova["subjects_dropped"].fillna("").ne("")][["measure", "joint"]]
     for measure, joint in affected.drop_duplicates().itertuples(index=False):
+        import statsmodels.formula.api as smf  # 0.25 s to import: only when there is a model
         column = MEASURES[str(measure)]
         sel = errors[(errors["joint"] == joint) & errors["model"].isin(COORDINATION)]
         cells = (sel.groupby(["subject_id", "model", "target_height", "target_azimuth_deg",

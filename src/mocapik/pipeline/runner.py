@@ -239,7 +239,7 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
         if reporter:
             reporter(stage, 1, 1)
     _write_outputs(out, wanted, get, keys, run_key, config, input_hash, file_hashes, name, result,
-                   t_start)  # fmt: skip
+                   t_start, execution)  # fmt: skip
     return result
 
 
@@ -349,7 +349,9 @@ def _outputs_current(out: Path, run_key: str) -> bool:
 def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any],
                    keys: dict[str, str], run_key: str, config: Config, input_hash: str,
                    file_hashes: dict[str, str], name: str, result: RunResult,
-                   t_start: float) -> None:  # fmt: skip
+                   t_start: float, execution: Execution) -> None:  # fmt: skip
+    from concurrent.futures import Future, ThreadPoolExecutor
+
     from mocapik.pipeline.datafiles import joint_angle_batches, simulated_batches, write_parquet
 
     files: dict[str, bytes] = {}
@@ -357,6 +359,20 @@ def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any]
     ing = rec.ingest if rec is not None else stages.summarise(get("ingest"))
     simr = get("simulate") if "simulate" in wanted else None
     st = get("statistics") if "statistics" in wanted else None
+    # The Parquet files (Arrow compresses without the GIL) in threads while the CSVs are made.
+    pool = ThreadPoolExecutor(max_workers=max(1, min(2, execution.workers - 1)))
+    parquet: dict[str, Future[str]] = {}
+    if rec is not None:
+        parquet["data/joint_angles.parquet"] = pool.submit(
+            write_parquet, out / "data/joint_angles.parquet", joint_angle_batches(rec.measured)
+        )
+    if simr is not None and rec is not None:
+        parquet["data/simulated.parquet"] = pool.submit(
+            write_parquet, out / "data/simulated.parquet", simulated_batches(rec.measured, simr.sim)
+        )
+    if execution.workers <= 1:  # one worker: one core, in order
+        for fut in parquet.values():
+            fut.result()
     files["tables/quarantine.csv"] = csv_bytes(_quarantine(ing, simr))
     if rec is not None:
         files["data/trials.csv"] = csv_bytes(rec.measured.table)
@@ -377,15 +393,8 @@ def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any]
         files["tables/mixed_model_sensitivity.csv"] = csv_bytes(st.sensitivity)
     if "report" in wanted:
         files["report.html"] = str(get("report")).encode("utf-8")
-    hashes: dict[str, str] = {}
-    if rec is not None:  # the large ones, streamed in row groups
-        hashes["data/joint_angles.parquet"] = write_parquet(
-            out / "data/joint_angles.parquet", joint_angle_batches(rec.measured)
-        )
-    if simr is not None and rec is not None:
-        hashes["data/simulated.parquet"] = write_parquet(
-            out / "data/simulated.parquet", simulated_batches(rec.measured, simr.sim)
-        )
+    with pool:
+        hashes = {rel: fut.result() for rel, fut in parquet.items()}
     for rel, data in files.items():
         write_bytes_atomic(out / rel, data)
         hashes[rel] = hashlib.sha256(data).hexdigest()

@@ -203,16 +203,22 @@ def _solve_sample(  # type: ignore[no-untyped-def]
                 rhs[i] = -g[i]
         if held:
             _solve_into(a, rhs, work, step)
+        moved = 0.0
         for i in range(14):
             v = q[i] + step[i]
             trial_q[i] = min(max(v, limits[i, 0]), limits[i, 1])
+            moved = max(moved, abs(trial_q[i] - q[i]))
+        if moved < tol and lam < 1e-6:
+            # Converged: a Gauss-Newton step this small cannot raise the cost measurably, so
+            # take it without evaluating the model there (saves one of about four evaluations).
+            for i in range(14):
+                q[i] = trial_q[i]
+            break
         new_cost = _normal_equations(
             trial_q, joff, meas, parent, offset, weight, chain, chain_len, prior, pos, rot, x, h, g
         )
         if new_cost <= cost:
-            moved = 0.0
             for i in range(14):
-                moved = max(moved, abs(trial_q[i] - q[i]))
                 q[i] = trial_q[i]
             cost = new_cost
             lam = max(lam * 0.3, 1e-12)
