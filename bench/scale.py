@@ -5,7 +5,8 @@
 Generates synthetic datasets of 10, 30 and 100 subjects (28 targets x 3 repetitions each; not
 timed) and times `mocapik run` on each in a fresh process (``seconds_<n>``, peak resident
 memory ``peak_rss_mb_<n>``), then the 10-subject run with 1 and with 2 workers
-(``speedup_2_workers``). The numba cache is warmed first so compilation is not counted.
+(``speedup_2_workers``), and the same at the second size (``speedup_2_workers_30``). The
+numba cache is warmed first so compilation is not counted.
 """
 
 from __future__ import annotations
@@ -51,6 +52,10 @@ def main() -> None:
         figures["seconds_1_worker"] = one
         figures["seconds_2_workers"] = two
         figures["speedup_2_workers"] = one / two
+        for n in sizes[1:2]:  # the same at the next size: how the fixed costs weigh
+            one, _ = run_mocapik(work / f"ds{n}", work / f"w1_{n}", 1)
+            two, _ = run_mocapik(work / f"ds{n}", work / f"w2_{n}", 2)
+            figures[f"speedup_2_workers_{n}"] = one / two
     finally:
         shutil.rmtree(work, ignore_errors=True)
     report(figures, TARGETS, args.json)

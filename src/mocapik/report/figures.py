@@ -27,10 +27,16 @@ MODEL_COLOURS = {"measured": "black", "manual": "tab:blue", "visual": "tab:green
 CHAINS = (("HPT", "T1", "SC", "GH", "EJC", "WJC", "FT"), ("T1", "HNJ", "EYE"), ("HNJ", "TRL"))
 
 
-def png(fig: Figure) -> bytes:
-    """The figure as PNG bytes (and closed)."""
+def png(fig: Figure, *, laid_out: bool = False) -> bytes:
+    """The figure as PNG bytes (and closed).
+
+    ``laid_out``: the figure has its layout already (``tight_layout``), so it is saved as it is
+    rather than cropped to its contents, which costs a second full draw (measured: 40 % of the
+    time of a 14-panel figure).
+    """
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight", metadata={"Software": None})
+    fig.savefig(buf, format="png", dpi=90, bbox_inches=None if laid_out else "tight",
+                metadata={"Software": None})  # fmt: skip
     plt.close(fig)
     return buf.getvalue()
 
@@ -114,7 +120,7 @@ def interaction_plots(errors: pd.DataFrame, column: str, ylabel: str) -> bytes:
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8)
     fig.tight_layout(rect=(0, 0.06, 1, 1))
-    return png(fig)
+    return png(fig, laid_out=True)
 
 
 def weight_regression(measured_speeds: FloatArray, table: pd.DataFrame, model: SpeedModel) -> bytes:
@@ -148,7 +154,7 @@ def weight_regression(measured_speeds: FloatArray, table: pd.DataFrame, model: S
     axes[1, 0].set_ylabel("peak speed [deg/s]")
     axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
-    return png(fig)
+    return png(fig, laid_out=True)
 
 
 def residual_histogram(residual_rms_mm: FloatArray) -> bytes:

@@ -65,9 +65,12 @@ class _Figures:
 
     def __init__(self) -> None:
         self.jobs: list[tuple[Callable[[], bytes], str]] = []
+        self.cost: list[float] = []
 
-    def add(self, job: Callable[[], bytes], alt: str) -> str:
+    def add(self, job: Callable[[], bytes], alt: str, cost: float = 1.0) -> str:
+        """A placeholder for a figure; ``cost``: its relative drawing time (largest go first)."""
         self.jobs.append((job, alt))
+        self.cost.append(cost)
         return f"\x00figure{len(self.jobs) - 1}\x00"
 
     def fill(self, text: str, workers: int) -> str:
@@ -75,9 +78,14 @@ class _Figures:
         _JOBS = [job for job, _ in self.jobs]
         try:
             if workers > 1 and "fork" in multiprocessing.get_all_start_methods():
-                # Forked children inherit the jobs (no pickling of the data); order is kept.
+                # Forked children inherit the jobs (no pickling of the data). Longest first,
+                # one at a time, so the workers finish together; results go back in order.
+                order = sorted(range(len(_JOBS)), key=lambda k: -self.cost[k])
                 with multiprocessing.get_context("fork").Pool(workers) as pool:
-                    images = pool.map(_draw, range(len(_JOBS)))
+                    drawn = pool.map(_draw, order, chunksize=1)
+                images = [b""] * len(_JOBS)
+                for k, data in zip(order, drawn, strict=True):
+                    images[k] = data
             else:
                 images = [job() for job in _JOBS]
         finally:
@@ -208,12 +216,15 @@ def render(inp: ReportInputs, workers: int = 1) -> str:
                               "torso angles " + title))  # fmt: skip
     parts.append("<h2>Errors by height and eccentricity</h2>")
     parts.append(figs.add(partial(figures.interaction_plots, inp.errors, "rms_deg",
-                                  "RMS error [deg]"), "RMS error interaction plots"))  # fmt: skip
+                                  "RMS error [deg]"), "RMS error interaction plots",
+                          cost=4.0))  # fmt: skip
     parts.append(figs.add(partial(figures.interaction_plots, inp.errors, "end_error_deg",
-                                  "end error [deg]"), "end error interaction plots"))  # fmt: skip
+                                  "end error [deg]"), "end error interaction plots",
+                          cost=4.0))  # fmt: skip
     parts.append("<h2>Visual weights: peak joint speed regressed on target location</h2>")
     parts.append(figs.add(partial(figures.weight_regression, figures.peak_speeds(m), m.table,
-                                  inp.speed_model), "visual weight regression"))  # fmt: skip
+                                  inp.speed_model), "visual weight regression",
+                          cost=2.0))  # fmt: skip
     parts.append('<p class="note">log(peak speed) ~ azimuth + azimuth² + low + far; W_ii = '
                  "v^-exponent of the predicted speed v; each subject's W comes from the fit "
                  "without that subject (tables/visual_weights.csv).</p>")  # fmt: skip
