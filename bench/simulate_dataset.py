@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import platform
+import tempfile
 import time
 from pathlib import Path
 
@@ -38,8 +39,9 @@ def main() -> None:
     args = parser.parse_args()
 
     params = stage_params(load_config())
-    ing = stages.run_ingest(builtin_dataset(), params, None)
-    rec = stages.run_reconstruct(ing, params)
+    with tempfile.TemporaryDirectory() as tmp:
+        ing = stages.run_ingest(builtin_dataset(), Path(tmp), params, None)
+        rec = stages.run_reconstruct(ing, Path(tmp), params)
     wts = stages.run_weights(rec, params)
     measured = rec.measured
     n = len(measured.table)

@@ -6,7 +6,7 @@ results into the files CONTRACT.md names.
 
 from __future__ import annotations
 
-import dataclasses
+import pickle
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from mocapik.anthropometry import Anthropometry
 from mocapik.engine.params import Flag
 from mocapik.evaluate import trial_errors
 from mocapik.ingest import IngestManifest, Problem, ingest_to_folder
@@ -90,21 +91,25 @@ def run_ingest(root: Path, folder: Path, params: StageParams, progress: Progress
     return ingest_to_folder(root, folder, params.ingest, progress, execution)
 
 
-ReconstructTask = tuple[str, IngestManifest, list[str], ReconstructParams]
+@dataclass(frozen=True, eq=False)
+class _SubjectWork:
+    """What a reconstruct task needs of one subject (small: sent to a worker)."""
+
+    path: Path
+    subject_id: str
+    anthropometry: Anthropometry
+    birds: dict[int, str]
+    sampling_hz: float
+    params: ReconstructParams
 
 
-def _reconstruct_subjects(task: ReconstructTask) -> MeasuredTrials:
-    """Reconstruct some subjects read from the ingest folder; runs in a worker process."""
-    folder, manifest, subjects, rp = task
-    spec = manifest.dataset.spec
-    parts = []
-    for sid in subjects:
-        trials = manifest.subject_trials(Path(folder), sid)
-        rec = reconstruct(trials, {sid: manifest.anthropometry[sid]}, spec.birds, rp,
-                          threaded=False)  # fmt: skip
-        parts.append(measured_trials(trials, rec, spec.sampling_hz))
-        del trials  # a worker holds one subject's poses at a time
-    return concat_measured(parts, spec.sampling_hz)
+def _reconstruct_subject(work: _SubjectWork) -> MeasuredTrials:
+    """Reconstruct one subject read from the ingest folder; runs in a worker process."""
+    with work.path.open("rb") as fh:
+        trials = pickle.load(fh)
+    rec = reconstruct(trials, {work.subject_id: work.anthropometry}, work.birds, work.params,
+                      threaded=False)  # fmt: skip
+    return measured_trials(trials, rec, work.sampling_hz)
 
 
 def run_reconstruct(ing: IngestManifest, folder: Path, params: StageParams,
@@ -116,11 +121,11 @@ def run_reconstruct(ing: IngestManifest, folder: Path, params: StageParams,
     depend on it; only the subject's angles, fingertip path and residuals come back.
     """
     execution = execution if execution is not None else Execution()
-    manifest = dataclasses.replace(ing, problems=[])  # sent to every task: keep it small
-    tasks: list[ReconstructTask] = [(str(folder), manifest, [sid], params.reconstruct)
-                                    for sid in ing.files]  # fmt: skip
-    results = map_ordered(_reconstruct_subjects, tasks, execution, progress)
     spec = ing.dataset.spec
+    tasks = [_SubjectWork(Path(folder) / file, sid, ing.anthropometry[sid], dict(spec.birds),
+                          spec.sampling_hz, params.reconstruct)
+             for sid, file in ing.files.items()]  # fmt: skip
+    results = map_ordered(_reconstruct_subject, tasks, execution, progress)
     measured = concat_measured(results, spec.sampling_hz)
     return ReconstructResult(measured, spec.name, len(ing.anthropometry), summarise(ing))
 

@@ -62,7 +62,7 @@ class ReconstructParams:
     first_iterations: int = 200
     max_iterations: int = 30
     tolerance_rad: float = 1e-5
-    calibration_stride: int = 4
+    calibration_stride: int = 16
     prior_weight: float = 1e-6
     prior_joint_weights: tuple[float, ...] = (1.0,) * 14
 
