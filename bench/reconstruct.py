@@ -3,7 +3,9 @@
     python bench/reconstruct.py --json OUT.json
 
 (a) mocapik: ingest and reconstruct the built-in synthetic dataset (840 trials) as
-    ``mocapik run`` does (``--workers`` processes, one subject per task), timed;
+    ``mocapik run`` does (``--workers`` processes, one subject per task), timed over
+    ``--repeats`` runs after a warm-up (the fastest whole run; frames per second from the
+    fastest reconstruction);
 (b) OpenSim 4.6's InverseKinematicsSolver on the exported .osim and .trc of ``--opensim-trials``
     trials spread over the dataset; (c) ``scipy.optimize.least_squares`` per sample (the same
     residuals as mocapik's landmark pass, warm-started) on ``--scipy-samples`` samples. Frames
@@ -55,6 +57,8 @@ def main() -> None:
     parser.add_argument("--json", type=Path, help="write the figures to this file")
     parser.add_argument("--opensim-trials", type=int, default=24)
     parser.add_argument("--scipy-samples", type=int, default=400)
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="timed runs of ingest + reconstruct; the fastest counts")
     parser.add_argument("--workers", type=int, default=default_workers(),
                         help="worker processes (as mocapik run; default every core)")
     args = parser.parse_args()
@@ -63,16 +67,22 @@ def main() -> None:
 
     execution = Execution(workers=args.workers)
     params = stage_params(load_config(validate=False))
+    runs: list[tuple[float, float]] = []  # (ingest, reconstruct) [s]
     with tempfile.TemporaryDirectory() as tmp:
         # As `mocapik run` does it: subjects cleaned in worker processes and written to a
-        # folder, then reconstructed one subject per task. First run warms the caches.
-        for _ in range(2):
+        # folder, then reconstructed one subject per task. The first run warms the caches; the
+        # fastest of the others counts (this machine is shared).
+        for k in range(1 + args.repeats):
             shutil.rmtree(Path(tmp) / "ingest", ignore_errors=True)
             start = time.perf_counter()
             manifest = run_ingest(root, Path(tmp) / "ingest", params, None, execution)
-            t_ingest = time.perf_counter() - start
+            mid = time.perf_counter()
             staged = run_reconstruct(manifest, Path(tmp) / "ingest", params, execution)
-            t_total = time.perf_counter() - start
+            end = time.perf_counter()
+            if k > 0:
+                runs.append((mid - start, end - mid))
+    t_ingest, t_total = min(runs, key=sum)[0], min(sum(r) for r in runs)
+    t_reconstruct = min(r[1] for r in runs)
     n_frames = len(staged.measured.q_rad)
     res = ingest(root, execution=execution)  # the trials in memory, for the comparisons
     rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)
@@ -117,10 +127,11 @@ def main() -> None:
     figures = {
         "trials": len(res.trials), "frames": n_frames,
         "seconds_ingest": t_ingest, "seconds_ingest_and_reconstruct": t_total,
-        "frames_per_s_mocapik": n_frames / (t_total - t_ingest),
+        "seconds_reconstruct_runs": [round(r[1], 3) for r in runs],
+        "frames_per_s_mocapik": n_frames / t_reconstruct,
         "frames_per_s_opensim": n_os / t_os,
         "frames_per_s_scipy": n_sc / t_sc,
-        "ratio_over_opensim": (n_frames / (t_total - t_ingest)) / (n_os / t_os),
+        "ratio_over_opensim": (n_frames / t_reconstruct) / (n_os / t_os),
         "rms_deg_max_mocapik": float(rms_mk.max()), "rms_deg_max_opensim": float(rms_os.max()),
         "rms_deg_max_observable_mocapik": float(rms_mk[keep].max()),
         "rms_deg_max_observable_opensim": float(rms_os[keep].max()),
