@@ -86,7 +86,7 @@ def main() -> None:
     n_frames = len(staged.measured.q_rad)
     res = ingest(root, execution=execution)  # the trials in memory, for the comparisons
     rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)
-    assert np.array_equal(rec.q_rad, staged.measured.q_rad), "threaded and staged kernels differ"
+    assert np.array_equal(rec.q_rad, staged.measured.q_rad), "in-memory and streamed stages differ"
 
     picks = np.linspace(0, len(res.trials) - 1, args.opensim_trials).round().astype(int)
     err_os, err_mk = [], []

@@ -209,7 +209,7 @@ def test_predict_a_new_target(small: Path, first_run: Path, tmp_path: Path) -> N
 
 def test_ingest_streams_per_subject_and_matches_memory(small: Path, first_run: Path) -> None:
     """Issue 8: the ingest stage keeps one file per subject, its cache entry holds no poses,
-    and the per-subject single-threaded reconstruction equals the in-memory threaded one."""
+    and the streamed per-subject reconstruction equals the in-memory one."""
     from mocapik.ingest import IngestManifest, ingest
     from mocapik.pipeline.runner import ingest_folder, load_stage
     from mocapik.reconstruct import reconstruct
@@ -223,7 +223,7 @@ def test_ingest_streams_per_subject_and_matches_memory(small: Path, first_run: P
     res = ingest(small)
     assert [(t.subject_id, t.trial_id) for t in stored] == [(t.subject_id, t.trial_id)
                                                             for t in res.trials]  # fmt: skip
-    rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)  # numba threads
+    rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)
     staged = load_stage(small, first_run, "reconstruct").measured
     np.testing.assert_array_equal(staged.q_rad, rec.q_rad)
     frame = pd.read_parquet(first_run / "data" / "joint_angles.parquet")

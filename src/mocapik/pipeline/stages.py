@@ -107,8 +107,7 @@ def _reconstruct_subject(work: _SubjectWork) -> MeasuredTrials:
     """Reconstruct one subject read from the ingest folder; runs in a worker process."""
     with work.path.open("rb") as fh:
         trials = pickle.load(fh)
-    rec = reconstruct(trials, {work.subject_id: work.anthropometry}, work.birds, work.params,
-                      threaded=False)  # fmt: skip
+    rec = reconstruct(trials, {work.subject_id: work.anthropometry}, work.birds, work.params)
     return measured_trials(trials, rec, work.sampling_hz)
 
 
@@ -117,8 +116,8 @@ def run_reconstruct(ing: IngestManifest, folder: Path, params: StageParams,
                     progress: Progress | None = None) -> ReconstructResult:  # fmt: skip
     """Stage 2: one task per subject, each reading its trials from the ingest ``folder``.
 
-    Every executor runs the same single-threaded kernel on each subject, so the result does not
-    depend on it; only the subject's angles, fingertip path and residuals come back.
+    Every executor runs the same kernel on each subject, so the result does not depend on it;
+    only the subject's angles, fingertip path and residuals come back.
     """
     execution = execution if execution is not None else Execution()
     spec = ing.dataset.spec

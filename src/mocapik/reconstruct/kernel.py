@@ -1,6 +1,6 @@
 """Least-squares inverse kinematics per sample, compiled: projected Levenberg-Marquardt.
 
-For each trial (in parallel over trials) and each sample (in order, each warm-started from the
+For each trial and each sample (in order, each warm-started from the
 previous sample's solution) it minimises ``sum_m w_m |x_m(q) - y_m|^2`` over the 14 angles,
 where ``x_m(q)`` is marker m (a point fixed to a joint frame) by forward kinematics and ``y_m``
 its measured position in ``L``; markers with a non-finite measurement are skipped. The normal
@@ -297,7 +297,7 @@ def _solve_trial(  # type: ignore[no-untyped-def]
         q_out[i] = q
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def solve_trials(  # type: ignore[no-untyped-def]
     meas,
     trial_start,
@@ -317,7 +317,10 @@ def solve_trials(  # type: ignore[no-untyped-def]
     q_out,
     iters_out,
 ):
-    """Solve every sample of every trial.
+    """Solve every sample of every trial, in this thread.
+
+    Parallelism is the caller's (one subject per worker process), so no numba threads run in
+    forked workers.
 
     Args:
         meas: (N, M, 3) measured marker positions [m] in ``L``, trials concatenated.
@@ -338,50 +341,6 @@ def solve_trials(  # type: ignore[no-untyped-def]
         q_out: (N, 14) the solution [rad] (written).
         iters_out: (N,) iterations used (written).
     """
-    for t in nb.prange(trial_start.shape[0] - 1):
-        _solve_trial(
-            t,
-            meas,
-            trial_start,
-            trial_geometry,
-            q_start,
-            joff,
-            parent,
-            offset,
-            weight,
-            chain,
-            chain_len,
-            prior,
-            limits,
-            first_iter,
-            max_iter,
-            tol,
-            q_out,
-            iters_out,
-        )
-
-
-@nb.njit(cache=True)
-def solve_trials_serial(  # type: ignore[no-untyped-def]
-    meas,
-    trial_start,
-    trial_geometry,
-    q_start,
-    joff,
-    parent,
-    offset,
-    weight,
-    chain,
-    chain_len,
-    prior,
-    limits,
-    first_iter,
-    max_iter,
-    tol,
-    q_out,
-    iters_out,
-):
-    """:func:`solve_trials` in one thread (for worker processes: no numba threads after fork)."""
     for t in range(trial_start.shape[0] - 1):
         _solve_trial(
             t,
@@ -414,16 +373,9 @@ def _marker_positions_at(i, q, sample_geometry, joff, parent, offset, out):  # t
     _marker_positions(pos, rot, parent, offset[s], out[i])
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def marker_positions(q, sample_geometry, joff, parent, offset, out):  # type: ignore[no-untyped-def]
     """Model marker positions (N, M, 3) at angles ``q`` (N, 14)."""
-    for i in nb.prange(q.shape[0]):
-        _marker_positions_at(i, q, sample_geometry, joff, parent, offset, out)
-
-
-@nb.njit(cache=True)
-def marker_positions_serial(q, sample_geometry, joff, parent, offset, out):  # type: ignore[no-untyped-def]
-    """:func:`marker_positions` in one thread."""
     for i in range(q.shape[0]):
         _marker_positions_at(i, q, sample_geometry, joff, parent, offset, out)
 
@@ -444,15 +396,8 @@ def _segment_points_at(i, q, sample_geometry, joff, joint, points, out):  # type
             )
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def segment_points(q, sample_geometry, joff, joint, points, out):  # type: ignore[no-untyped-def]
     """Points measured in ``L`` (N, P, 3) expressed in their joint's frame (``joint``: (P,))."""
-    for i in nb.prange(q.shape[0]):
-        _segment_points_at(i, q, sample_geometry, joff, joint, points, out)
-
-
-@nb.njit(cache=True)
-def segment_points_serial(q, sample_geometry, joff, joint, points, out):  # type: ignore[no-untyped-def]
-    """:func:`segment_points` in one thread."""
     for i in range(q.shape[0]):
         _segment_points_at(i, q, sample_geometry, joff, joint, points, out)

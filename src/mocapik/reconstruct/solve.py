@@ -121,14 +121,12 @@ def reconstruct(
     anthropometry: dict[str, Anthropometry],
     birds: dict[int, str],
     params: ReconstructParams | None = None,
-    *,
-    threaded: bool = True,
 ) -> Reconstruction:
     """Joint angles of every sample of ``trials`` (see the module docstring).
 
     Solved one subject at a time (a subject's calibration uses only its own samples), so the
-    working arrays scale with the largest subject, not the dataset. ``threaded``: numba threads
-    over trials; ``False`` runs the same per-trial code in this thread (worker processes).
+    working arrays scale with the largest subject, not the dataset. It runs in this thread;
+    the pipeline runs one subject per worker process.
     """
     p = params if params is not None else ReconstructParams()
     lengths = np.array([len(t.poses.time_s) for t in trials], dtype=np.int64)
@@ -139,7 +137,7 @@ def reconstruct(
     linkages: dict[str, Linkage] = {}
     for sid in sorted({t.subject_id for t in trials}):
         mine = [i for i, t in enumerate(trials) if t.subject_id == sid]
-        part = _reconstruct_group([trials[i] for i in mine], anthropometry, birds, p, threaded)
+        part = _reconstruct_group([trials[i] for i in mine], anthropometry, birds, p)
         rows = np.concatenate([np.arange(trial_start[i], trial_start[i + 1]) for i in mine])
         q[rows], rms[rows], worst[rows] = part.q_rad, part.residual_rms_mm, part.residual_max_mm
         iters[rows] = part.iterations
@@ -152,12 +150,8 @@ def _reconstruct_group(
     anthropometry: dict[str, Anthropometry],
     birds: dict[int, str],
     p: ReconstructParams,
-    threaded: bool,
 ) -> Reconstruction:
     """:func:`reconstruct` of some trials at once (all arrays for them in memory)."""
-    solve_trials = kernel.solve_trials if threaded else kernel.solve_trials_serial
-    segment_points = kernel.segment_points if threaded else kernel.segment_points_serial
-    marker_positions = kernel.marker_positions if threaded else kernel.marker_positions_serial
     subjects = sorted({t.subject_id for t in trials})
     linkages = {sid: build_linkage(anthropometry[sid]) for sid in subjects}
     geom_index = np.array([subjects.index(t.subject_id) for t in trials], dtype=np.int64)
@@ -186,7 +180,7 @@ def _reconstruct_group(
     chain, chain_len = _chains(lm_parent)
     q1 = np.empty((len(sub), 14))
     it1 = np.empty(len(sub), dtype=np.int64)
-    solve_trials(np.ascontiguousarray(lm_meas[sub]), sub_start, geom_index, q_start, joff,
+    kernel.solve_trials(np.ascontiguousarray(lm_meas[sub]), sub_start, geom_index, q_start, joff,
                         lm_parent, lm_offset, np.ones(len(lm_parent)), chain, chain_len, prior,
                         limits,
                         p.first_iterations, p.max_iterations, p.tolerance_rad, q1, it1)  # fmt: skip
@@ -194,7 +188,7 @@ def _reconstruct_group(
     # Each bird-axis point in its segment's frame: the subject's mean over pass-1 samples.
     sample_geom = np.repeat(geom_index, sub_len)
     local = np.empty((len(sub), len(axis_joint), 3))
-    segment_points(q1, sample_geom, joff, axis_joint,
+    kernel.segment_points(q1, sample_geom, joff, axis_joint,
                           np.ascontiguousarray(axis_meas[sub]), local)  # fmt: skip
     axis_offset = np.stack([local[sample_geom == s].mean(axis=0) for s in range(len(subjects))])
 
@@ -208,12 +202,12 @@ def _reconstruct_group(
     q = np.empty((len(meas), 14))
     iters = np.empty(len(meas), dtype=np.int64)
     q_first = np.ascontiguousarray(q1[sub_start[:-1]])
-    solve_trials(meas, trial_start, geom_index, q_first, joff, parent, offset, weight,
+    kernel.solve_trials(meas, trial_start, geom_index, q_first, joff, parent, offset, weight,
                         chain, chain_len, prior, limits, p.first_iterations, p.max_iterations,
                         p.tolerance_rad, q, iters)  # fmt: skip
 
     model = np.empty_like(lm_meas)
-    marker_positions(q, np.repeat(geom_index, lengths), joff, lm_parent, lm_offset, model)
+    kernel.marker_positions(q, np.repeat(geom_index, lengths), joff, lm_parent, lm_offset, model)
     err_mm = np.linalg.norm(model - lm_meas, axis=-1) * 1000.0
     return Reconstruction(
         q_rad=q,
