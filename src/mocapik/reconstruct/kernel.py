@@ -236,68 +236,6 @@ def _solve_sample(  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True)
-def _solve_trial(  # type: ignore[no-untyped-def]
-    t,
-    meas,
-    trial_start,
-    trial_geometry,
-    q_start,
-    joff,
-    parent,
-    offset,
-    weight,
-    chain,
-    chain_len,
-    prior,
-    limits,
-    first_iter,
-    max_iter,
-    tol,
-    q_out,
-    iters_out,
-):
-    """Solve trial ``t`` of :func:`solve_trials` (in place in ``q_out``, ``iters_out``)."""
-    s = trial_geometry[t]
-    q = q_start[t].copy()
-    pos = np.empty((14, 3))
-    rot = np.empty((14, 3, 3))
-    x = np.empty((parent.shape[0] + 14, 3))  # markers, then Jacobian scratch rows
-    h = np.empty((14, 14))
-    g = np.empty(14)
-    a = np.empty((14, 14))
-    trial_q = np.empty(14)
-    for i in range(trial_start[t], trial_start[t + 1]):
-        cap = first_iter if i == trial_start[t] else max_iter
-        if i >= trial_start[t] + 2:
-            # Warm start by linear extrapolation of the last two solutions (within limits).
-            for j in range(14):
-                v = 2.0 * q_out[i - 1, j] - q_out[i - 2, j]
-                q[j] = min(max(v, limits[j, 0]), limits[j, 1])
-        iters_out[i] = _solve_sample(
-            q,
-            joff[s],
-            meas[i],
-            parent,
-            offset[s],
-            weight,
-            chain,
-            chain_len,
-            prior,
-            limits,
-            cap,
-            tol,
-            pos,
-            rot,
-            x,
-            h,
-            g,
-            a,
-            trial_q,
-        )
-        q_out[i] = q
-
-
-@nb.njit(cache=True)
 def solve_trials(  # type: ignore[no-untyped-def]
     meas,
     trial_start,
@@ -342,62 +280,70 @@ def solve_trials(  # type: ignore[no-untyped-def]
         iters_out: (N,) iterations used (written).
     """
     for t in range(trial_start.shape[0] - 1):
-        _solve_trial(
-            t,
-            meas,
-            trial_start,
-            trial_geometry,
-            q_start,
-            joff,
-            parent,
-            offset,
-            weight,
-            chain,
-            chain_len,
-            prior,
-            limits,
-            first_iter,
-            max_iter,
-            tol,
-            q_out,
-            iters_out,
-        )
-
-
-@nb.njit(cache=True)
-def _marker_positions_at(i, q, sample_geometry, joff, parent, offset, out):  # type: ignore[no-untyped-def]
-    s = sample_geometry[i]
-    pos = np.empty((14, 3))
-    rot = np.empty((14, 3, 3))
-    joint_frames_nb(q[i], joff[s], pos, rot)
-    _marker_positions(pos, rot, parent, offset[s], out[i])
+        s = trial_geometry[t]
+        q = q_start[t].copy()
+        pos = np.empty((14, 3))
+        rot = np.empty((14, 3, 3))
+        x = np.empty((parent.shape[0] + 14, 3))  # markers, then Jacobian scratch rows
+        h = np.empty((14, 14))
+        g = np.empty(14)
+        a = np.empty((14, 14))
+        trial_q = np.empty(14)
+        for i in range(trial_start[t], trial_start[t + 1]):
+            cap = first_iter if i == trial_start[t] else max_iter
+            if i >= trial_start[t] + 2:
+                # Warm start by linear extrapolation of the last two solutions (within limits).
+                for j in range(14):
+                    v = 2.0 * q_out[i - 1, j] - q_out[i - 2, j]
+                    q[j] = min(max(v, limits[j, 0]), limits[j, 1])
+            iters_out[i] = _solve_sample(
+                q,
+                joff[s],
+                meas[i],
+                parent,
+                offset[s],
+                weight,
+                chain,
+                chain_len,
+                prior,
+                limits,
+                cap,
+                tol,
+                pos,
+                rot,
+                x,
+                h,
+                g,
+                a,
+                trial_q,
+            )
+            q_out[i] = q
 
 
 @nb.njit(cache=True)
 def marker_positions(q, sample_geometry, joff, parent, offset, out):  # type: ignore[no-untyped-def]
     """Model marker positions (N, M, 3) at angles ``q`` (N, 14)."""
-    for i in range(q.shape[0]):
-        _marker_positions_at(i, q, sample_geometry, joff, parent, offset, out)
-
-
-@nb.njit(cache=True)
-def _segment_points_at(i, q, sample_geometry, joff, joint, points, out):  # type: ignore[no-untyped-def]
-    s = sample_geometry[i]
     pos = np.empty((14, 3))
     rot = np.empty((14, 3, 3))
-    joint_frames_nb(q[i], joff[s], pos, rot)
-    for k in range(joint.shape[0]):
-        j = joint[k]
-        for c in range(3):
-            out[i, k, c] = (
-                rot[j, 0, c] * (points[i, k, 0] - pos[j, 0])
-                + rot[j, 1, c] * (points[i, k, 1] - pos[j, 1])
-                + rot[j, 2, c] * (points[i, k, 2] - pos[j, 2])
-            )
+    for i in range(q.shape[0]):
+        s = sample_geometry[i]
+        joint_frames_nb(q[i], joff[s], pos, rot)
+        _marker_positions(pos, rot, parent, offset[s], out[i])
 
 
 @nb.njit(cache=True)
 def segment_points(q, sample_geometry, joff, joint, points, out):  # type: ignore[no-untyped-def]
     """Points measured in ``L`` (N, P, 3) expressed in their joint's frame (``joint``: (P,))."""
+    pos = np.empty((14, 3))
+    rot = np.empty((14, 3, 3))
     for i in range(q.shape[0]):
-        _segment_points_at(i, q, sample_geometry, joff, joint, points, out)
+        s = sample_geometry[i]
+        joint_frames_nb(q[i], joff[s], pos, rot)
+        for k in range(joint.shape[0]):
+            j = joint[k]
+            for c in range(3):
+                out[i, k, c] = (
+                    rot[j, 0, c] * (points[i, k, 0] - pos[j, 0])
+                    + rot[j, 1, c] * (points[i, k, 1] - pos[j, 1])
+                    + rot[j, 2, c] * (points[i, k, 2] - pos[j, 2])
+                )
