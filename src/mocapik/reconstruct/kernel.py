@@ -291,7 +291,12 @@ def solve_trials(  # type: ignore[no-untyped-def]
         trial_q = np.empty(14)
         for i in range(trial_start[t], trial_start[t + 1]):
             cap = first_iter if i == trial_start[t] else max_iter
-            if i >= trial_start[t] + 2:
+            if i >= trial_start[t] + 3:
+                # Warm start by quadratic extrapolation of the last three solutions.
+                for j in range(14):
+                    v = 3.0 * (q_out[i - 1, j] - q_out[i - 2, j]) + q_out[i - 3, j]
+                    q[j] = min(max(v, limits[j, 0]), limits[j, 1])
+            elif i >= trial_start[t] + 2:
                 # Warm start by linear extrapolation of the last two solutions (within limits).
                 for j in range(14):
                     v = 2.0 * q_out[i - 1, j] - q_out[i - 2, j]
