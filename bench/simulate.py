@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from _common import report
 
-from mocapik.engine import EngineParams, SimulationBatch, simulate
+from mocapik.engine import EngineParams, simulate
 from mocapik.engine.reference import simulate_reference
 from mocapik.engine.scenarios import reach_batch
 from mocapik.joints import JOINT_NAMES
@@ -37,10 +37,6 @@ def _best_of(repeats: int, fn) -> float:  # type: ignore[no-untyped-def]
     return float(best)
 
 
-def _subset(batch: SimulationBatch, i: int) -> SimulationBatch:
-    return SimulationBatch(**{k: v[i : i + 1] for k, v in batch.__dict__.items()})
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, help="write the figures to this file")
@@ -52,14 +48,14 @@ def main() -> None:
     params = EngineParams()
     batch, linkages = reach_batch(args.trials, seed=0)
     steps_per_trial = (batch.ft_des_m.shape[1] - 1) * params.substeps
-    simulate(_subset(batch, 0), "coordinated", params)  # compile (or load the cache)
+    simulate(batch.select(slice(0, 1)), "coordinated", params)  # compile (or load the cache)
     engine_s = _best_of(args.repeats, lambda: simulate(batch, "coordinated", params))
     us_engine = engine_s / (args.trials * steps_per_trial) * 1e6
 
     loop_s = _best_of(
         1,
         lambda: [
-            simulate_reference(_subset(batch, i), "coordinated", params)
+            simulate_reference(batch.select(slice(i, i + 1)), "coordinated", params)
             for i in range(args.loop_trials)
         ],
     )
@@ -68,7 +64,7 @@ def main() -> None:
     check = slice(0, args.loop_trials)
     engine_q = simulate(batch, "coordinated", params).q_rad[check]
     ref_q = simulate_reference(
-        SimulationBatch(**{k: v[check] for k, v in batch.__dict__.items()}), "coordinated", params
+        batch.select(check), "coordinated", params
     ).q_rad
     max_diff = float(np.abs(engine_q - ref_q).max())
 

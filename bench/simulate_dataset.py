@@ -20,7 +20,6 @@ from pathlib import Path
 import numpy as np
 from _common import report
 
-from mocapik.engine import SimulationBatch
 from mocapik.engine.params import MODELS
 from mocapik.engine.reference import simulate_reference
 from mocapik.pipeline import stages
@@ -57,7 +56,7 @@ def main() -> None:
     start = time.perf_counter()
     worst = 0.0
     for i in picks:
-        one = SimulationBatch(**{k: v[i : i + 1] for k, v in batch.__dict__.items()})
+        one = batch.select(slice(i, i + 1))
         for m, model in enumerate(MODELS):
             ref = simulate_reference(one, model, params.simulate)
             k = int(batch.n_samples[i])

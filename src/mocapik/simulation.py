@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import itertools
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -75,11 +75,6 @@ def movement_batch(
     )  # fmt: skip
 
 
-def _trials_of(batch: SimulationBatch, a: int, b: int) -> SimulationBatch:
-    """Trials ``a:b`` of a batch (every field's first axis is the trial)."""
-    return SimulationBatch(**{f.name: getattr(batch, f.name)[a:b] for f in fields(batch)})
-
-
 def simulate_trials(measured: MeasuredTrials, weights: FloatArray, params: EngineParams,
                     threads: int = 3) -> SimulatedTrials:  # fmt: skip
     """All three models for every trial, in up to ``threads`` threads.
@@ -99,7 +94,7 @@ def simulate_trials(measured: MeasuredTrials, weights: FloatArray, params: Engin
 
     def run(task: tuple[int, int, int]) -> None:
         m, a, b = task
-        r = simulate(_trials_of(batch, a, b), MODELS[m], params)
+        r = simulate(batch.select(slice(a, b)), MODELS[m], params)
         q[m, a:b], flags[m, a:b], err_m[m, a:b], err_v[m, a:b] = (
             r.q_rad,
             r.flags,

@@ -26,10 +26,6 @@ GROUPS = {"torso": (0, 1, 2), "clavicle": (3, 4), "shoulder": (5, 6, 7), "elbow"
 FREE = ("torso", "clavicle", "shoulder")  # the elbow's weight is the unit
 
 
-def _subset(batch: SimulationBatch, idx: NDArray[np.int64]) -> SimulationBatch:
-    return SimulationBatch(**{k: np.asarray(v)[idx] for k, v in batch.__dict__.items()})
-
-
 def group_weights(base: FloatArray, log_w: FloatArray) -> FloatArray:
     """``base`` (n, 14) with the manual joints set from the group log-weights (3,).
 
@@ -74,7 +70,7 @@ def fit_manual_weights(
     rows = []
     for s in sorted(set(sid)):
         train = np.flatnonzero(sid != s)[::subsample]
-        sub = _subset(batch, train)
+        sub = batch.select(train)
         start = np.array([np.mean(np.log(batch.weights[train][:, list(GROUPS[g])])) for g in FREE])
         start -= np.mean(np.log(batch.weights[train][:, list(GROUPS["elbow"])]))
         res = minimize(_objective, start, args=(sub, [meas[i] for i in train], params),

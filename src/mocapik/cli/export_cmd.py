@@ -40,8 +40,8 @@ def export_command(
         for sid, linkage in m.linkages.items():
             write_text_atomic(folder / f"{sid}.osim", to_osim(linkage, sid))
         rate = float(m.sampling_hz)
-        trials = (t for sid in ing.files
-                  for t in ing.subject_trials(ingest_folder(dataset, target), sid))  # fmt: skip
+        stored = ingest_folder(dataset, target)
+        trials = (t for sid in ing.files for t in ing.subject_trials(stored, sid))
         for i, trial in enumerate(trials):
             name = f"{trial.subject_id}_{trial.trial_id}"
             path = folder / trial.subject_id / f"{trial.trial_id}.{fmt}"

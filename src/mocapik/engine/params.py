@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any, Final, Literal
 
 import numpy as np
@@ -177,6 +177,10 @@ class SimulationBatch:
     def n_trials(self) -> int:
         """Number of trials n."""
         return int(self.q0_rad.shape[0])
+
+    def select(self, trials: slice | NDArray[np.int64]) -> SimulationBatch:
+        """The batch of some trials (a slice or indices; every field's first axis is the trial)."""
+        return SimulationBatch(**{f.name: getattr(self, f.name)[trials] for f in fields(self)})
 
 
 @dataclass(frozen=True, eq=False)

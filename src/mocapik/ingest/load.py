@@ -67,14 +67,12 @@ class SubjectIngest:
     Attributes:
         subject_id: its id.
         trials: its usable trials, in trials.csv order (empty when they went to a folder).
-        n_trials: how many usable trials it has.
         anthropometry: its measured segment lengths (``None``: the subject was set aside).
         problems: what was set aside, and why.
     """
 
     subject_id: str
     trials: list[IngestedTrial]
-    n_trials: int
     anthropometry: Anthropometry | None
     problems: list[Problem]
 
@@ -86,26 +84,30 @@ class IngestManifest:
     Attributes:
         dataset: the metadata.
         files: each subject with usable trials, sorted by id: its file in the folder.
-        n_trials: each of those subjects' usable trials.
         anthropometry: each of those subjects' segment lengths.
         problems: every problem found.
     """
 
     dataset: Dataset
     files: dict[str, str]
-    n_trials: dict[str, int]
     anthropometry: dict[str, Anthropometry]
     problems: list[Problem] = field(default_factory=list)
 
     def subject_trials(self, folder: Path, subject_id: str) -> list[IngestedTrial]:
         """The usable trials of one subject, read from ``folder``."""
-        with (Path(folder) / self.files[subject_id]).open("rb") as fh:
-            trials: list[IngestedTrial] = pickle.load(fh)
-        return trials
+        return read_subject_trials(Path(folder) / self.files[subject_id])
 
 
-SubjectTask = tuple[DatasetSpec, CleaningParams, dict[str, tuple[Any, Any]], dict[str, float],
-                    list[tuple[str, pd.DataFrame]], str | None]  # fmt: skip
+def read_subject_trials(path: Path) -> list[IngestedTrial]:
+    """One subject's trials as :func:`ingest_to_folder` wrote them."""
+    with Path(path).open("rb") as fh:
+        trials: list[IngestedTrial] = pickle.load(fh)
+    return trials
+
+
+# (spec, cleaning, the subject's landmark table, its stature [m], its rows of trials.csv,
+#  where its trials go: a file or, with None, back to the caller)
+SubjectTask = tuple[DatasetSpec, CleaningParams, tuple[Any, Any], float, pd.DataFrame, str | None]
 
 
 def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any],
@@ -143,37 +145,28 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
     return kept, problems
 
 
-def _ingest_subjects(task: SubjectTask) -> list[SubjectIngest]:
-    """Ingest some subjects; runs in a worker process.
+def _ingest_subject(task: SubjectTask) -> SubjectIngest:
+    """Ingest one subject; runs in a worker process.
 
-    With a folder, each subject's trials are written there (``<file>``, atomically) and not
-    handed back, so a worker holds one subject's records at a time.
+    With a file, the subject's trials are written there (atomically) and not handed back, so a
+    worker holds one subject's records at a time.
     """
-    spec, p, lm_tables, stature, subjects, folder = task
-    out: list[SubjectIngest] = []
-    for file, rows in subjects:
-        sid = str(rows["subject_id"].iloc[0])
-        kept, problems = _ingest_trials(spec, p, lm_tables[sid], rows)
-        anthropometry: Anthropometry | None = None
-        if kept:
-            try:
-                anthropometry = measured_anthropometry(
-                    stature[sid], [t.landmarks_m for t in kept], spec.length_unit
-                )
-            except (TrialError, AnthropometryError) as exc:
-                problems += [
-                    Problem(str(t.info["file"]), f"subject {sid}: {exc}", subject_id=sid,
-                            trial_id=t.trial_id)
-                    for t in kept
-                ]  # fmt: skip
-        if anthropometry is None:
+    spec, p, lm_table, stature_m, rows, path = task
+    sid = str(rows["subject_id"].iloc[0])
+    kept, problems = _ingest_trials(spec, p, lm_table, rows)
+    anthropometry: Anthropometry | None = None
+    if kept:
+        try:
+            anthropometry = measured_anthropometry(stature_m, [t.landmarks_m for t in kept],
+                                                   spec.length_unit)  # fmt: skip
+        except (TrialError, AnthropometryError) as exc:
+            problems += [Problem(str(t.info["file"]), f"subject {sid}: {exc}", subject_id=sid,
+                                 trial_id=t.trial_id) for t in kept]  # fmt: skip
             kept = []
-        n_kept = len(kept)
-        if folder is not None and kept:
-            write_bytes_atomic(Path(folder) / file, pickle.dumps(kept, protocol=5))
-            kept = []
-        out.append(SubjectIngest(sid, kept, n_kept, anthropometry, problems))
-    return out
+    if path is not None and kept:
+        write_bytes_atomic(Path(path), pickle.dumps(kept, protocol=5))
+        kept = []
+    return SubjectIngest(sid, kept, anthropometry, problems)
 
 
 def ingest_subjects(
@@ -202,8 +195,8 @@ def ingest_subjects(
                        ds.subjects["stature_m"].astype(float), strict=True))  # fmt: skip
     files = [f"subject-{k:05d}.pkl" for k in range(len(groups))]
     tasks: list[SubjectTask] = [
-        (ds.spec, p, {str(sid): lm_tables[sid]}, stature,
-         [(file, ds.trials.iloc[np.sort(idx)])], None if folder is None else str(folder))
+        (ds.spec, p, lm_tables[sid], stature[str(sid)], ds.trials.iloc[np.sort(idx)],
+         None if folder is None else str(Path(folder) / file))
         for file, (sid, idx) in zip(files, groups.items(), strict=True)
     ]  # fmt: skip
     done_trials = np.cumsum([len(idx) for idx in groups.values()])
@@ -212,8 +205,7 @@ def ingest_subjects(
         if progress is not None:
             progress(int(done_trials[done - 1]), len(ds.trials))
 
-    parts = [part for result in map_ordered(_ingest_subjects, tasks, execution, trials_done)
-             for part in result]  # fmt: skip
+    parts = map_ordered(_ingest_subject, tasks, execution, trials_done)
     return ds, list(zip(files, parts, strict=True)), list(ds.problems)
 
 
@@ -259,7 +251,6 @@ def ingest_to_folder(
     return IngestManifest(
         dataset=ds,
         files={part.subject_id: file for file, part in used},
-        n_trials={part.subject_id: part.n_trials for _, part in used},
         anthropometry={part.subject_id: part.anthropometry for _, part in used
                        if part.anthropometry is not None},
         problems=problems + [q for _, part in parts for q in part.problems],

@@ -49,7 +49,8 @@ def joint_angle_batches(m: MeasuredTrials) -> Iterator[pa.RecordBatch]:
     for a, b in _trial_chunks(lengths):
         rows = slice(int(m.trial_start[a]), int(m.trial_start[b]))
         trial = np.repeat(np.arange(a, b), lengths[a:b])
-        columns = [_ids(subjects, trial), _ids(trials, trial), pa.array(m.time_s[rows])]
+        columns = [_ids(subjects[a:b], trial - a), _ids(trials[a:b], trial - a),
+                   pa.array(m.time_s[rows])]  # fmt: skip
         columns += [pa.array(np.ascontiguousarray(m.q_rad[rows, j])) for j in range(14)]
         columns += [pa.array(m.residual_rms_mm[rows]), pa.array(m.residual_max_mm[rows])]
         names = ["subject_id", "trial_id", "time_s", *JOINT_NAMES, "residual_rms_mm",
@@ -69,7 +70,7 @@ def simulated_batches(m: MeasuredTrials, sim: SimulatedTrials) -> Iterator[pa.Re
             step = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
             time = m.time_s[m.trial_start[trial] + onset[trial] + step]
             q = sim.q_rad[k, trial, step]
-            columns = [_ids(subjects, trial), _ids(trials, trial),
+            columns = [_ids(subjects[a:b], trial - a), _ids(trials[a:b], trial - a),
                        _ids(models, np.full(len(trial), k)), pa.array(time)]  # fmt: skip
             columns += [pa.array(np.ascontiguousarray(q[:, j])) for j in range(14)]
             names = ["subject_id", "trial_id", "model", "time_s", *JOINT_NAMES]

@@ -6,7 +6,6 @@ results into the files CONTRACT.md names.
 
 from __future__ import annotations
 
-import pickle
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +17,7 @@ from mocapik.anthropometry import Anthropometry
 from mocapik.engine.params import Flag
 from mocapik.evaluate import trial_errors
 from mocapik.ingest import IngestManifest, Problem, ingest_to_folder
+from mocapik.ingest.load import read_subject_trials
 from mocapik.joints import MANUAL, VISUAL
 from mocapik.measured import MeasuredTrials, concat_measured, measured_trials
 from mocapik.parallel import Execution, map_ordered
@@ -105,8 +105,7 @@ class _SubjectWork:
 
 def _reconstruct_subject(work: _SubjectWork) -> MeasuredTrials:
     """Reconstruct one subject read from the ingest folder; runs in a worker process."""
-    with work.path.open("rb") as fh:
-        trials = pickle.load(fh)
+    trials = read_subject_trials(work.path)
     rec = reconstruct(trials, {work.subject_id: work.anthropometry}, work.birds, work.params)
     return measured_trials(trials, rec, work.sampling_hz)
 
