@@ -13,6 +13,7 @@ import hashlib
 import json
 import os
 import pickle
+import shutil
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -78,9 +79,16 @@ class StageCache:
         """Where a stage's entry lives."""
         return self.folder / f"{stage}-{key[:24]}.pkl"
 
-    def files_folder(self, stage: str, key: str) -> Path:
-        """A folder for a stage's files beside its entry (complete once the entry exists)."""
-        return self.folder / f"{stage}-{key[:24]}.d"
+    def files_folder(self, stage: str, key: str, *, fresh: bool = False) -> Path:
+        """A folder for a stage's files beside its entry (complete once the entry exists).
+
+        ``fresh``: empty it first, for a stage about to write it (what a killed run left there
+        is incomplete).
+        """
+        folder = self.folder / f"{stage}-{key[:24]}.d"
+        if fresh:
+            shutil.rmtree(folder, ignore_errors=True)
+        return folder
 
     def has(self, stage: str, key: str) -> bool:
         """Whether a complete entry exists."""

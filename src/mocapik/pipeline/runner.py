@@ -14,7 +14,6 @@ import hashlib
 import json
 import logging
 import platform
-import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -222,8 +221,6 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
         if reporter:
             reporter(stage, 0, 0)
         log.info("stage %s: running", stage)
-        if stage == "ingest":  # a folder left by a killed run is incomplete: start afresh
-            shutil.rmtree(cache.files_folder(stage, keys[stage]), ignore_errors=True)
         value = _compute(stage, dataset, params, get, progress_of(stage), name, config,
                          input_hash, keys, execution, cache)  # fmt: skip
         cache.store(stage, keys[stage], value)
@@ -250,7 +247,7 @@ def _compute(stage: str, dataset: Path, params: StageParams, get: Callable[[str]
     from mocapik.pipeline import stages
     from mocapik.report.html import ReportInputs, render
 
-    ingest_folder = cache.files_folder("ingest", keys["ingest"])
+    ingest_folder = cache.files_folder("ingest", keys["ingest"], fresh=stage == "ingest")
     if stage == "ingest":
         return stages.run_ingest(dataset, ingest_folder, params, progress, execution)
     if stage == "reconstruct":
