@@ -11,9 +11,10 @@ from pathlib import Path
 
 Targets = dict[str, tuple[str, float]]
 
-_RUN = ("import sys; from mocapik.cli.main import app; "
+# What the `mocapik` console script runs (its entry point), with the arguments of one run.
+_RUN = ("import sys; from mocapik.cli.main import entry; "
         "sys.argv = ['mocapik', 'run', sys.argv[1], '--out', sys.argv[2], '--quiet', "
-        "*sys.argv[3:]]; app()")  # fmt: skip
+        "*sys.argv[3:]]; entry()")  # fmt: skip
 # The child's own peak RSS: RUSAGE_CHILDREN of a wrapper that runs only that child (in the
 # benchmark process it would be the maximum over every child so far).
 _WRAP = ("import resource, subprocess, sys; r = subprocess.run(sys.argv[1:]); "

@@ -22,6 +22,20 @@ def test_help_in_subprocess() -> None:
     assert "model" in done.stdout
 
 
+def test_console_entry_keeps_exit_codes_and_output(tmp_path: Path) -> None:
+    # The entry point skips the interpreter's teardown: codes and messages must survive it.
+    def entry(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "mocapik", *args], capture_output=True,
+                              text=True, check=False)  # fmt: skip
+
+    version = entry("--version")
+    assert version.returncode == 0 and version.stdout.startswith("mocapik ")
+    missing = entry("run", str(tmp_path / "absent"), "--out", str(tmp_path / "out"))
+    assert missing.returncode == 2
+    assert "no such dataset directory" in missing.stderr
+    assert entry("no-such-command").returncode == 2
+
+
 def test_model_export_urdf_loads_in_pinocchio(tmp_path: Path) -> None:
     out = tmp_path / "linkage.urdf"
     result = runner.invoke(

@@ -1,5 +1,5 @@
 """``python -m mocapik``."""
 
-from mocapik.cli.main import app
+from mocapik.cli.main import entry
 
-app()
+entry()

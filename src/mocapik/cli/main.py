@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import atexit
+import os
+import sys
+
 import typer
 
 from mocapik import __version__
@@ -36,3 +40,28 @@ def main(
     ),
 ) -> None:
     """Head-hand coordination in seated reaches by differential inverse kinematics."""
+
+
+def entry() -> None:
+    """The console script: :data:`app`, then a quick exit once its work is done.
+
+    The exit handlers still run and the standard streams are flushed; what is skipped is the
+    interpreter's teardown of every imported module (some 2,000 with scipy, pandas, matplotlib
+    and numba), which took 0.6 s after each run on the 2-core machine. Everything the commands
+    write is closed and renamed into place before they return. In-process callers (tests,
+    notebooks) use :data:`app` and keep the normal exit.
+    """
+    try:
+        app()
+        code = 0
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        if exc.code is not None and not isinstance(exc.code, int):
+            print(exc.code, file=sys.stderr)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # closed or broken pipe: nothing more can be said
+            pass
+    os._exit(code)

@@ -16,6 +16,7 @@ import logging
 import platform
 import time
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -211,33 +212,56 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
     def progress_of(stage: str) -> Callable[[int, int], None]:
         return lambda done, total: reporter(stage, done, total) if reporter else None
 
-    for stage in wanted:
-        if not force and cache.has(stage, keys[stage]):
-            result.stages_cached.append(stage)
-            if reporter:
-                reporter(stage, 1, 1)
-            continue
-        t0 = time.perf_counter()
-        if reporter:
-            reporter(stage, 0, 0)
-        log.info("stage %s: running", stage)
-        value = _compute(stage, dataset, params, get, progress_of(stage), name, config,
-                         input_hash, keys, execution, cache)  # fmt: skip
-        cache.store(stage, keys[stage], value)
-        values[stage] = value
-        result.stages_run.append(stage)
-        result.seconds[stage] = time.perf_counter() - t0
-        log.info(
-            "stage %s: done in %.2f s (peak memory so far %.0f MB)",
-            stage,
-            result.seconds[stage],
-            _peak_rss_mb(),
-        )
-        if reporter:
-            reporter(stage, 1, 1)
-    _write_outputs(out, wanted, get, keys, run_key, config, input_hash, file_hashes, name, result,
-                   t_start, execution)  # fmt: skip
+    # With a core to spare, each Parquet file is written in a thread as soon as its stage is
+    # ready, beside the stages that follow (mostly one core's work); with one worker, at the end.
+    early = ThreadPoolExecutor(max_workers=2) if execution.workers > 1 else None
+    parquet: dict[str, Future[str]] = {}
+    try:
+        for stage in wanted:
+            if not force and cache.has(stage, keys[stage]):
+                result.stages_cached.append(stage)
+                if reporter:
+                    reporter(stage, 1, 1)
+            else:
+                t0 = time.perf_counter()
+                if reporter:
+                    reporter(stage, 0, 0)
+                log.info("stage %s: running", stage)
+                value = _compute(stage, dataset, params, get, progress_of(stage), name, config,
+                                 input_hash, keys, execution, cache)  # fmt: skip
+                cache.store(stage, keys[stage], value)
+                values[stage] = value
+                result.stages_run.append(stage)
+                result.seconds[stage] = time.perf_counter() - t0
+                log.info("stage %s: done in %.2f s (peak memory so far %.0f MB)", stage,
+                         result.seconds[stage], _peak_rss_mb())  # fmt: skip
+                if reporter:
+                    reporter(stage, 1, 1)
+            if early is not None and stage in ("reconstruct", "simulate"):
+                _start_parquet(stage, out, get, early, parquet)
+        _write_outputs(out, wanted, get, keys, run_key, config, input_hash, file_hashes, name,
+                       result, t_start, execution, parquet)  # fmt: skip
+    finally:
+        if early is not None:
+            early.shutdown(wait=True)
     return result
+
+
+def _start_parquet(stage: str, out: Path, get: Callable[[str], Any], pool: ThreadPoolExecutor,
+                   parquet: dict[str, Future[str]]) -> None:  # fmt: skip
+    """Start writing the Parquet file that ``stage``'s result completes (digest as result)."""
+    from mocapik.pipeline.datafiles import joint_angle_batches, simulated_batches, write_parquet
+
+    measured = get("reconstruct").measured
+    if stage == "reconstruct":
+        rel = "data/joint_angles.parquet"
+        parquet[rel] = pool.submit(lambda: write_parquet(out / rel, joint_angle_batches(measured)))
+    else:
+        sim = get("simulate").sim
+        rel2 = "data/simulated.parquet"
+        parquet[rel2] = pool.submit(
+            lambda: write_parquet(out / rel2, simulated_batches(measured, sim))
+        )
 
 
 def _compute(stage: str, dataset: Path, params: StageParams, get: Callable[[str], Any],
@@ -346,9 +370,8 @@ def _outputs_current(out: Path, run_key: str) -> bool:
 def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any],
                    keys: dict[str, str], run_key: str, config: Config, input_hash: str,
                    file_hashes: dict[str, str], name: str, result: RunResult,
-                   t_start: float, execution: Execution) -> None:  # fmt: skip
-    from concurrent.futures import Future, ThreadPoolExecutor
-
+                   t_start: float, execution: Execution,
+                   early: dict[str, Future[str]]) -> None:  # fmt: skip
     from mocapik.pipeline.datafiles import joint_angle_batches, simulated_batches, write_parquet
 
     files: dict[str, bytes] = {}
@@ -358,12 +381,12 @@ def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any]
     st = get("statistics") if "statistics" in wanted else None
     # The Parquet files (Arrow compresses without the GIL) in threads while the CSVs are made.
     pool = ThreadPoolExecutor(max_workers=max(1, min(2, execution.workers - 1)))
-    parquet: dict[str, Future[str]] = {}
-    if rec is not None:
+    parquet = dict(early)  # those already under way
+    if rec is not None and "data/joint_angles.parquet" not in parquet:
         parquet["data/joint_angles.parquet"] = pool.submit(
             write_parquet, out / "data/joint_angles.parquet", joint_angle_batches(rec.measured)
         )
-    if simr is not None and rec is not None:
+    if simr is not None and rec is not None and "data/simulated.parquet" not in parquet:
         parquet["data/simulated.parquet"] = pool.submit(
             write_parquet, out / "data/simulated.parquet", simulated_batches(rec.measured, simr.sim)
         )
