@@ -8,6 +8,8 @@ qm4-qm9 with the visual model's qv4-qv8 (CONTRACT.md).
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
@@ -17,6 +19,7 @@ from mocapik.measured import MeasuredTrials
 from mocapik.simulation import SimulatedTrials
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 N_NORMALISED = 101
 ERROR_COLUMNS = (
@@ -27,26 +30,52 @@ VISUAL_ONLY = tuple(j for j in VISUAL if j not in MANUAL)
 
 
 def normalise_time(q: FloatArray, n_points: int = N_NORMALISED) -> FloatArray:
-    """A path (T, J) resampled to ``n_points`` equally spaced instants of its duration."""
-    u_old = np.linspace(0.0, 1.0, len(q))
+    """Paths (..., T, J) resampled to ``n_points`` equally spaced instants of their duration.
+
+    The arithmetic is ``np.interp``'s, to the bit, for every path at once.
+    """
+    below, above, offset, span, at_knot = _knots(q.shape[-2], n_points)
+    lo, hi = q[..., below, :], q[..., above, :]
+    out: FloatArray = (hi - lo) / span[:, None] * offset[:, None] + lo
+    out[..., at_knot, :] = lo[..., at_knot, :]
+    return out
+
+
+@cache
+def _knots(n_old: int, n_points: int) -> tuple[IntArray, IntArray, FloatArray, FloatArray,
+                                               NDArray[np.bool_]]:  # fmt: skip
+    """Where each new instant falls among the old samples.
+
+    Per new instant: the old samples either side, its distance past the first, their spacing,
+    and whether it falls on an old sample (where ``np.interp`` takes that sample as it is).
+    """
+    u_old = np.linspace(0.0, 1.0, n_old)
     u_new = np.linspace(0.0, 1.0, n_points)
-    return np.stack([np.interp(u_new, u_old, q[:, j]) for j in range(q.shape[1])], axis=1)
+    below = np.clip(np.searchsorted(u_old, u_new, side="right") - 1, 0, n_old - 1)
+    above = np.minimum(below + 1, n_old - 1)
+    at_knot = (below == n_old - 1) | (u_old[below] == u_new)
+    span = np.where(at_knot, 1.0, u_old[above] - u_old[below])
+    return below, above, u_new - u_old[below], span, at_knot
 
 
 def error_arrays(measured: MeasuredTrials, sim: SimulatedTrials) -> tuple[FloatArray, FloatArray]:
-    """RMS and end errors [rad], each (3, n, 14) in the order of ``sim.models``."""
+    """RMS and end errors [rad], each (3, n, 14) in the order of ``sim.models``.
+
+    Trials of equal movement length are done together (a few hundred lengths, not n trials).
+    """
     n = len(measured.table)
     rms = np.empty((len(sim.models), n, 14))
     end = np.empty((len(sim.models), n, 14))
-    for i in range(n):
-        meas = measured.q_rad[measured.movement(i)]
-        k = len(meas)
-        meas_n = normalise_time(meas)
-        for m in range(len(sim.models)):
-            pred = sim.q_rad[m, i, :k]
-            diff = normalise_time(pred) - meas_n
-            rms[m, i] = np.sqrt(np.mean(diff**2, axis=0))
-            end[m, i] = pred[-1] - meas[-1]
+    onset_index = measured.table["onset_index"].to_numpy(np.int64)
+    lengths = measured.table["offset_index"].to_numpy(np.int64) - onset_index + 1
+    onset = measured.trial_start[:-1] + onset_index
+    for k in np.unique(lengths):
+        group = np.flatnonzero(lengths == k)
+        meas = measured.q_rad[onset[group, None] + np.arange(k)]  # (g, k, 14)
+        pred = sim.q_rad[:, group, :k]  # (3, g, k, 14)
+        diff = normalise_time(pred) - normalise_time(meas)[None]
+        rms[:, group] = np.sqrt(np.mean(diff**2, axis=-2))
+        end[:, group] = pred[:, :, -1] - meas[None, :, -1]
     return rms, end
 
 

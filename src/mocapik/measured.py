@@ -6,6 +6,7 @@ Built by the reconstruct stage; arrays are the concatenation of every usable tri
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pandas as pd
@@ -57,9 +58,19 @@ class MeasuredTrials:
 
     def movement(self, i: int) -> slice:
         """The samples of trial ``i`` from onset to offset (inclusive)."""
-        a = int(self.trial_start[i])
-        row = self.table.iloc[i]
-        return slice(a + int(row["onset_index"]), a + int(row["offset_index"]) + 1)
+        start, stop = self.movement_bounds
+        return slice(int(start[i]), int(stop[i]))
+
+    @cached_property
+    def movement_bounds(self) -> tuple[IntArray, IntArray]:
+        """(n,) first and one-past-last sample of each trial's movement.
+
+        Computed once: a table row lookup per trial cost 0.1 ms, and the later stages ask
+        for every trial several times.
+        """
+        start = self.trial_start[:-1] + self.table["onset_index"].to_numpy(np.int64)
+        stop = self.trial_start[:-1] + self.table["offset_index"].to_numpy(np.int64) + 1
+        return start, stop
 
 
 def measured_trials(

@@ -68,11 +68,16 @@ def map_ordered(
     chunks: Sequence[T],
     execution: Execution,
     progress: Callable[[int, int], None] | None = None,
+    while_waiting: Callable[[], None] | None = None,
 ) -> list[R]:
-    """``[fn(c) for c in chunks]``, run as ``execution`` says; results in chunk order."""
+    """``[fn(c) for c in chunks]``, run as ``execution`` says; results in chunk order.
+
+    ``while_waiting``: work for this process while the workers run the chunks (it is called
+    once every worker has started; in serial runs it is not called).
+    """
     total = len(chunks)
     if execution.scheduler:
-        return _dask_map(fn, chunks, execution.scheduler, progress)
+        return _dask_map(fn, chunks, execution.scheduler, progress, while_waiting)
     if execution.workers <= 1 or total <= 1:
         results = []
         for k, chunk in enumerate(chunks):
@@ -84,7 +89,9 @@ def map_ordered(
     context = multiprocessing.get_context(method)
     with ProcessPoolExecutor(max_workers=min(execution.workers, total),
                              mp_context=context) as pool:  # fmt: skip
-        futures = [pool.submit(fn, c) for c in chunks]
+        futures = [pool.submit(fn, c) for c in chunks]  # a fork pool starts all at once
+        if while_waiting is not None:
+            while_waiting()
         results = []
         for k, fut in enumerate(futures):
             results.append(fut.result())
@@ -94,7 +101,8 @@ def map_ordered(
 
 
 def _dask_map(fn: Callable[[Any], R], chunks: Sequence[Any], address: str,
-              progress: Callable[[int, int], None] | None) -> list[R]:  # fmt: skip
+              progress: Callable[[int, int], None] | None,
+              while_waiting: Callable[[], None] | None) -> list[R]:  # fmt: skip
     try:
         from distributed import Client
     except ImportError:
@@ -105,6 +113,8 @@ def _dask_map(fn: Callable[[Any], R], chunks: Sequence[Any], address: str,
         raise ExecutionError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
     try:
         futures = client.map(fn, list(chunks), pure=False)
+        if while_waiting is not None:
+            while_waiting()
         results = []
         for k, fut in enumerate(futures):  # in order: the results' order is the chunks'
             results.append(fut.result())

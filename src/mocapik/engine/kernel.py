@@ -39,6 +39,21 @@ PROJ_ANGULAR, PROJ_PINHOLE = 0, 1
 _DAMPED, _SPEED, _ERRCLAMP, _TASK, _NONFINITE, _LIMIT = 1, 2, 4, 8, 16, 32
 
 
+@nb.njit(cache=True)
+def _identity(x: float) -> float:
+    return x
+
+
+def prepare_numba() -> None:
+    """Do numba's once-per-process set-up now (0.3-0.5 s on the 2-core machine).
+
+    The first compiled call in a process, cached or not, loads every typing and lowering
+    registry; later calls load only their own machine code. A process that forks workers after
+    this call hands the set-up down to them.
+    """
+    _identity(0.0)
+
+
 @nb.njit(cache=True, inline="always")
 def _axis_cross(rot, pos, j, p0, p1, p2):  # type: ignore[no-untyped-def]
     """``a_j x (p - o_j)``: the velocity of point p per unit speed of joint j."""

@@ -175,11 +175,13 @@ def ingest_subjects(
     progress: Callable[[int, int], None] | None = None,
     execution: Execution | None = None,
     folder: Path | None = None,
+    while_waiting: Callable[[], None] | None = None,
 ) -> tuple[Dataset, list[tuple[str, SubjectIngest]], list[Problem]]:
     """Ingest every subject (one task each, run as ``execution`` says).
 
     Returns the metadata, each subject's file name and ingest (sorted by subject id), and the
-    problems of the dataset as a whole. ``progress`` is called with (trials done, trials).
+    problems of the dataset as a whole. ``progress`` is called with (trials done, trials);
+    ``while_waiting`` as in :func:`mocapik.parallel.map_ordered`.
     """
     p = params if params is not None else CleaningParams()
     execution = execution if execution is not None else Execution()
@@ -205,7 +207,7 @@ def ingest_subjects(
         if progress is not None:
             progress(int(done_trials[done - 1]), len(ds.trials))
 
-    parts = map_ordered(_ingest_subject, tasks, execution, trials_done)
+    parts = map_ordered(_ingest_subject, tasks, execution, trials_done, while_waiting)
     return ds, list(zip(files, parts, strict=True)), list(ds.problems)
 
 
@@ -239,6 +241,7 @@ def ingest_to_folder(
     params: CleaningParams | None = None,
     progress: Callable[[int, int], None] | None = None,
     execution: Execution | None = None,
+    while_waiting: Callable[[], None] | None = None,
 ) -> IngestManifest:
     """:func:`ingest`, each subject's trials written to ``folder`` as soon as it is cleaned.
 
@@ -246,7 +249,8 @@ def ingest_to_folder(
     ``folder`` must be on a filesystem the workers share.
     """
     Path(folder).mkdir(parents=True, exist_ok=True)
-    ds, parts, problems = ingest_subjects(root, params, progress, execution, Path(folder))
+    ds, parts, problems = ingest_subjects(root, params, progress, execution, Path(folder),
+                                          while_waiting)  # fmt: skip
     used = [(file, part) for file, part in parts if part.anthropometry is not None]
     return IngestManifest(
         dataset=ds,

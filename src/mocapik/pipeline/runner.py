@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -33,6 +34,7 @@ if TYPE_CHECKING:  # the stages import numba, scipy, statsmodels, matplotlib: on
     import pandas as pd
 
     from mocapik.pipeline import stages
+    from mocapik.report.jobs import FigureJob, FigurePool
 
 STAGES = ("ingest", "reconstruct", "weights", "simulate", "evaluate", "statistics", "report")
 DEPENDS: dict[str, tuple[str, ...]] = {
@@ -201,6 +203,22 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
         log.info("nothing changed: every stage and output is current")
         return result
     params = stage_params(config)  # the value checks, now that a stage will run
+    # One BLAS thread (numpy's, scipy's, numba's LAPACK calls): the cores are the workers'
+    # already, and the matrices are small. Two OpenBLAS threads beside the workers made the
+    # weight fit's 840 x 5 least squares take 21 ms instead of 0.1 ms on 2 cores.
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _run_stages(dataset, out, config, input_hash, file_hashes, name, force, wanted,
+                           keys, run_key, reporter, t_start, execution, cache_dir, params,
+                           result)  # fmt: skip
+
+
+def _run_stages(dataset: Path, out: Path, config: Config, input_hash: str,
+                file_hashes: dict[str, str], name: str, force: bool, wanted: tuple[str, ...],
+                keys: dict[str, str], run_key: str, reporter: Reporter | None, t_start: float,
+                execution: Execution, cache_dir: Path, params: StageParams,
+                result: RunResult) -> RunResult:  # fmt: skip
     cache = StageCache(cache_dir)
     values: dict[str, Any] = {}
 
@@ -216,6 +234,16 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
     # ready, beside the stages that follow (mostly one core's work); with one worker, at the end.
     early = ThreadPoolExecutor(max_workers=2) if execution.workers > 1 else None
     parquet: dict[str, Future[str]] = {}
+    # Likewise the report's figures, in worker processes, from the stage each one needs.
+    from mocapik.report.jobs import FigurePool
+
+    draw_early = (early is not None and not execution.scheduler and "report" in wanted
+                  and (force or not cache.has("report", keys["report"]))
+                  and FigurePool.available())  # fmt: skip
+    figure_pool: FigurePool | None = None
+    # What the later stages set up in this process (numba, matplotlib) is done while the
+    # first pool of workers runs: a core's idle time, and the workers forked later inherit it.
+    warm: list[Callable[[], None]] = [] if early is None else [partial(_warm_up, draw_early)]
     try:
         for stage in wanted:
             if not force and cache.has(stage, keys[stage]):
@@ -228,7 +256,8 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
                     reporter(stage, 0, 0)
                 log.info("stage %s: running", stage)
                 value = _compute(stage, dataset, params, get, progress_of(stage), name, config,
-                                 input_hash, keys, execution, cache)  # fmt: skip
+                                 input_hash, keys, execution, cache, figure_pool,
+                                 warm.pop() if warm and stage in _POOLED else None)  # fmt: skip
                 cache.store(stage, keys[stage], value)
                 values[stage] = value
                 result.stages_run.append(stage)
@@ -237,14 +266,45 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
                          result.seconds[stage], _peak_rss_mb())  # fmt: skip
                 if reporter:
                     reporter(stage, 1, 1)
+            if draw_early and stage == "reconstruct":  # forked before any thread starts
+                figure_pool = FigurePool(max(1, execution.workers - 1))  # beside this process
+            if figure_pool is not None:
+                figure_pool.submit(_figures_ready(stage, get))
             if early is not None and stage in ("reconstruct", "simulate"):
                 _start_parquet(stage, out, get, early, parquet)
         _write_outputs(out, wanted, get, keys, run_key, config, input_hash, file_hashes, name,
                        result, t_start, execution, parquet)  # fmt: skip
     finally:
+        if figure_pool is not None:
+            figure_pool.close()
         if early is not None:
             early.shutdown(wait=True)
     return result
+
+
+_POOLED = ("ingest", "reconstruct")  # the stages that wait on a pool of workers
+
+
+def _warm_up(report: bool) -> None:
+    from mocapik.engine.kernel import prepare_numba
+
+    prepare_numba()
+    if report:
+        import mocapik.report.figures  # noqa: F401  (matplotlib: 0.5 s)
+
+
+def _figures_ready(stage: str, get: Callable[[str], Any]) -> list[FigureJob]:
+    """The report figures whose last input ``stage`` is."""
+    from mocapik.report import jobs
+
+    if stage == "weights":
+        measured = get("reconstruct").measured
+        return jobs.residual_jobs(measured) + jobs.weight_jobs(measured, get("weights").model)
+    if stage == "simulate":
+        sim = get("simulate").sim
+        return jobs.posture_jobs(get("reconstruct").measured,
+                                 dict(zip(sim.models, sim.q_rad, strict=True)), sim.n_samples)
+    return []  # the rest at the report stage, shared with this process
 
 
 def _start_parquet(stage: str, out: Path, get: Callable[[str], Any], pool: ThreadPoolExecutor,
@@ -267,15 +327,17 @@ def _start_parquet(stage: str, out: Path, get: Callable[[str], Any], pool: Threa
 def _compute(stage: str, dataset: Path, params: StageParams, get: Callable[[str], Any],
              progress: Callable[[int, int], None], name: str, config: Config,
              input_hash: str, keys: dict[str, str], execution: Execution,
-             cache: StageCache) -> Any:  # fmt: skip
+             cache: StageCache, figure_pool: FigurePool | None,
+             while_waiting: Callable[[], None] | None) -> Any:  # fmt: skip
     from mocapik.pipeline import stages
-    from mocapik.report.html import ReportInputs, render
 
     ingest_folder = cache.files_folder("ingest", keys["ingest"], fresh=stage == "ingest")
     if stage == "ingest":
-        return stages.run_ingest(dataset, ingest_folder, params, progress, execution)
+        return stages.run_ingest(dataset, ingest_folder, params, progress, execution,
+                                 while_waiting)  # fmt: skip
     if stage == "reconstruct":
-        return stages.run_reconstruct(get("ingest"), ingest_folder, params, execution, progress)
+        return stages.run_reconstruct(get("ingest"), ingest_folder, params, execution, progress,
+                                      while_waiting)  # fmt: skip
     if stage == "weights":
         return stages.run_weights(get("reconstruct"), params)
     if stage == "simulate":
@@ -284,6 +346,8 @@ def _compute(stage: str, dataset: Path, params: StageParams, get: Callable[[str]
         return stages.run_evaluate(get("reconstruct"), get("simulate"))
     if stage == "statistics":
         return stages.run_statistics(get("evaluate"))
+    from mocapik.report.html import ReportInputs, render
+
     rec: stages.ReconstructResult = get("reconstruct")
     simr: stages.SimulateResult = get("simulate")
     st: stages.StatisticsResult = get("statistics")
@@ -298,7 +362,8 @@ def _compute(stage: str, dataset: Path, params: StageParams, get: Callable[[str]
         speed_model=get("weights").model,
         provenance=_provenance(config, input_hash, {}, name, keys, counts, {}),
     )  # fmt: skip
-    return render(inputs, workers=execution.workers if not execution.scheduler else 1)
+    return render(inputs, workers=execution.workers if not execution.scheduler else 1,
+                  pool=figure_pool)
 
 
 def _quarantine(ing: stages.IngestSummary, simr: stages.SimulateResult | None) -> pd.DataFrame:

@@ -86,9 +86,13 @@ class StatisticsResult:
 
 
 def run_ingest(root: Path, folder: Path, params: StageParams, progress: Progress | None,
-               execution: Execution | None = None) -> IngestManifest:  # fmt: skip
-    """Stage 1: each subject's trials to ``folder`` (in worker processes as ``execution`` says)."""
-    return ingest_to_folder(root, folder, params.ingest, progress, execution)
+               execution: Execution | None = None,
+               while_waiting: Callable[[], None] | None = None) -> IngestManifest:  # fmt: skip
+    """Stage 1: each subject's trials to ``folder`` (in worker processes as ``execution`` says).
+
+    ``while_waiting``: as in :func:`mocapik.parallel.map_ordered`.
+    """
+    return ingest_to_folder(root, folder, params.ingest, progress, execution, while_waiting)
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,19 +115,21 @@ def _reconstruct_subject(work: _SubjectWork) -> MeasuredTrials:
 
 
 def run_reconstruct(ing: IngestManifest, folder: Path, params: StageParams,
-                    execution: Execution | None = None,
-                    progress: Progress | None = None) -> ReconstructResult:  # fmt: skip
+                    execution: Execution | None = None, progress: Progress | None = None,
+                    while_waiting: Callable[[], None] | None = None,
+                    ) -> ReconstructResult:  # fmt: skip
     """Stage 2: one task per subject, each reading its trials from the ingest ``folder``.
 
     Every executor runs the same kernel on each subject, so the result does not depend on it;
-    only the subject's angles, fingertip path and residuals come back.
+    only the subject's angles, fingertip path and residuals come back. ``while_waiting``: as
+    in :func:`mocapik.parallel.map_ordered`.
     """
     execution = execution if execution is not None else Execution()
     spec = ing.dataset.spec
     tasks = [_SubjectWork(Path(folder) / file, sid, ing.anthropometry[sid], dict(spec.birds),
                           spec.sampling_hz, params.reconstruct)
              for sid, file in ing.files.items()]  # fmt: skip
-    results = map_ordered(_reconstruct_subject, tasks, execution, progress)
+    results = map_ordered(_reconstruct_subject, tasks, execution, progress, while_waiting)
     measured = concat_measured(results, spec.sampling_hz)
     return ReconstructResult(measured, spec.name, len(ing.anthropometry), summarise(ing))
 

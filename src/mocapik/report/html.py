@@ -5,17 +5,15 @@ from __future__ import annotations
 import base64
 import html
 import json
-import multiprocessing
-from collections.abc import Callable
 from dataclasses import dataclass
-from functools import partial
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from mocapik.measured import MeasuredTrials
-from mocapik.report import figures
+from mocapik.report import jobs
+from mocapik.report.jobs import FigureJob, FigurePool, draw, share
 from mocapik.statistics import ALPHA
 from mocapik.weights import SpeedModel
 
@@ -53,45 +51,38 @@ class ReportInputs:
     provenance: dict[str, Any]
 
 
-_JOBS: list[Callable[[], bytes]] = []
-
-
-def _draw(i: int) -> bytes:
-    return _JOBS[i]()
-
-
 class _Figures:
-    """Figures to draw: placeholders while the page is built, then drawn (in forked workers)."""
+    """Figures to draw: placeholders while the page is built, then drawn and put in place."""
 
     def __init__(self) -> None:
-        self.jobs: list[tuple[Callable[[], bytes], str]] = []
-        self.cost: list[float] = []
+        self.jobs: list[FigureJob] = []
 
-    def add(self, job: Callable[[], bytes], alt: str, cost: float = 1.0) -> str:
-        """A placeholder for a figure; ``cost``: its relative drawing time (largest go first)."""
-        self.jobs.append((job, alt))
-        self.cost.append(cost)
-        return f"\x00figure{len(self.jobs) - 1}\x00"
+    def add(self, jobs: list[FigureJob]) -> str:
+        """Placeholders for ``jobs``' figures, in order."""
+        self.jobs.extend(jobs)
+        return "\n".join(f"\x00figure{job.key}\x00" for job in jobs)
 
-    def fill(self, text: str, workers: int) -> str:
-        global _JOBS
-        _JOBS = [job for job, _ in self.jobs]
+    def fill(self, text: str, workers: int, pool: FigurePool | None) -> str:
+        own = pool is None and workers > 1 and FigurePool.available()
+        if own:
+            pool = FigurePool(min(workers, len(self.jobs)))
         try:
-            if workers > 1 and "fork" in multiprocessing.get_all_start_methods():
-                # Forked children inherit the jobs (no pickling of the data). Longest first,
-                # one at a time, so the workers finish together; results go back in order.
-                order = sorted(range(len(_JOBS)), key=lambda k: -self.cost[k])
-                with multiprocessing.get_context("fork").Pool(workers) as pool:
-                    drawn = pool.map(_draw, order, chunksize=1)
-                images = [b""] * len(_JOBS)
-                for k, data in zip(order, drawn, strict=True):
-                    images[k] = data
+            if pool is not None:
+                # Those not handed out yet: shared between this process and the pool's workers
+                # (a pool of its own has every core already).
+                rest = [j for j in self.jobs if not pool.has(j)]
+                mine, theirs = ([], rest) if own else share(rest, pool.workers)
+                pool.submit(theirs)
+                drawn = {job.key: draw(job) for job in mine}
+                images = [drawn[job.key] if job.key in drawn else pool.take(job)
+                          for job in self.jobs]  # fmt: skip
             else:
-                images = [job() for job in _JOBS]
+                images = [draw(job) for job in self.jobs]
         finally:
-            _JOBS = []
-        for k, (data, (_, alt)) in enumerate(zip(images, self.jobs, strict=True)):
-            text = text.replace(f"\x00figure{k}\x00", _img(data, alt))
+            if own and pool is not None:
+                pool.close()
+        for job, data in zip(self.jobs, images, strict=True):
+            text = text.replace(f"\x00figure{job.key}\x00", _img(data, job.alt))
         return text
 
 
@@ -125,25 +116,12 @@ def _p(p: float) -> str:
     return "< 0.001" if p < 0.001 else f"{p:.3f}"
 
 
-def _choose_trials(table: pd.DataFrame) -> list[int]:
-    """An eccentric low far reach and a straight-ahead eye-level one (first subject)."""
-    first = table["subject_id"].min()
-    mine = table[table["subject_id"] == first]
-    picks = []
-    ecc = mine[(mine["target_height"] == "low")].sort_values(
-        ["target_azimuth_deg", "target_distance_cm"], ascending=False
-    )
-    if len(ecc):
-        picks.append(int(ecc.index[0]))
-    ahead = mine[mine["target_height"] == "eye"].sort_values(["target_azimuth_deg",
-                                                              "target_distance_cm"])  # fmt: skip
-    if len(ahead):
-        picks.append(int(ahead.index[0]))
-    return picks
+def render(inp: ReportInputs, workers: int = 1, pool: FigurePool | None = None) -> str:
+    """The report as one HTML string.
 
-
-def render(inp: ReportInputs, workers: int = 1) -> str:
-    """The report as one HTML string (figures drawn in ``workers`` processes)."""
+    Figures come from ``pool`` when given (drawn there, or drawing, since their stages were
+    done: :mod:`mocapik.report.jobs`), else are drawn in ``workers`` processes.
+    """
     figs = _Figures()
     m = inp.measured
     parts = [f"<h1>mocapik report: {html.escape(inp.dataset_name)}</h1>"]
@@ -156,7 +134,7 @@ def render(inp: ReportInputs, workers: int = 1) -> str:
         f"Reconstruction residual per sample (RMS over landmarks): median {np.median(resid):.2f} "
         f"mm, 95th percentile {np.percentile(resid, 95):.2f} mm, max {resid.max():.2f} mm.</p>"
     )
-    parts.append(figs.add(partial(figures.residual_histogram, resid), "reconstruction residuals"))
+    parts.append(figs.add(jobs.residual_jobs(m)))
     parts.append("<h3>Set aside (quarantine.csv)</h3>")
     if len(q):
         parts.append(q.to_html(index=False, escape=True, border=0))
@@ -196,41 +174,17 @@ def render(inp: ReportInputs, workers: int = 1) -> str:
                      "such a model is anti-conservative for this design):</p>")  # fmt: skip
         parts.append(inp.sensitivity.to_html(index=False, border=0))
     parts.append("<h2>Postures: measured and simulated (cf. the paper's Figure 3)</h2>")
-    for i in _choose_trials(m.table):
-        row = m.table.iloc[i]
-        k = int(inp.n_samples[i])
-        inst = np.linspace(0, k - 1, 4).round().astype(int)
-        meas = m.q_rad[m.movement(i)]
-        postures = {"measured": meas[inst]}
-        for model, qs in inp.simulated_q.items():
-            postures[model] = qs[i, inst]
-        title = (f"{row['subject_id']} {row['trial_id']}: {row['target_azimuth_deg']:.0f} deg, "
-                 f"{row['target_height']}, {row['target_distance_cm']:.0f} cm")  # fmt: skip
-        target = row[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(np.float64)
-        parts.append(figs.add(partial(figures.stick_figures, m.linkages[row["subject_id"]],
-                                      postures, target,
-                                      title + " (0, 33, 67, 100 % of the movement)"),
-                              "stick figures " + title))  # fmt: skip
-        series = {mod: qs[i, :k] for mod, qs in inp.simulated_q.items()}
-        parts.append(figs.add(partial(figures.torso_series, meas, series, title),
-                              "torso angles " + title))  # fmt: skip
+    parts.append(figs.add(jobs.posture_jobs(m, inp.simulated_q, inp.n_samples)))
     parts.append("<h2>Errors by height and eccentricity</h2>")
-    parts.append(figs.add(partial(figures.interaction_plots, inp.errors, "rms_deg",
-                                  "RMS error [deg]"), "RMS error interaction plots",
-                          cost=4.0))  # fmt: skip
-    parts.append(figs.add(partial(figures.interaction_plots, inp.errors, "end_error_deg",
-                                  "end error [deg]"), "end error interaction plots",
-                          cost=4.0))  # fmt: skip
+    parts.append(figs.add(jobs.interaction_jobs(inp.errors)))
     parts.append("<h2>Visual weights: peak joint speed regressed on target location</h2>")
-    parts.append(figs.add(partial(figures.weight_regression, figures.peak_speeds(m), m.table,
-                                  inp.speed_model), "visual weight regression",
-                          cost=2.0))  # fmt: skip
+    parts.append(figs.add(jobs.weight_jobs(m, inp.speed_model)))
     parts.append('<p class="note">log(peak speed) ~ azimuth + azimuth² + low + far; W_ii = '
                  "v^-exponent of the predicted speed v; each subject's W comes from the fit "
                  "without that subject (tables/visual_weights.csv).</p>")  # fmt: skip
     parts.append("<h2>Provenance</h2>")
     parts.append(f"<pre>{html.escape(json.dumps(inp.provenance, indent=2, sort_keys=True))}</pre>")
-    body = figs.fill("\n".join(parts), workers)
+    body = figs.fill("\n".join(parts), workers, pool)
     return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>mocapik: '
             f"{html.escape(inp.dataset_name)}</title><style>{CSS}</style></head><body>\n{body}\n"
             "</body></html>\n")  # fmt: skip
