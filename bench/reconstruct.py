@@ -30,7 +30,9 @@ from scipy.optimize import least_squares
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _common import report
+from threadpoolctl import threadpool_limits
 
+from mocapik.engine.kernel import prepare_numba
 from mocapik.export import trc_text
 from mocapik.ingest import ingest
 from mocapik.joints import JOINT_NAMES, LIMITS_RAD, joint_index
@@ -72,13 +74,17 @@ def main() -> None:
         # As `mocapik run` does it: subjects cleaned in worker processes and written to a
         # folder, then reconstructed one subject per task. The first run warms the caches; the
         # fastest of the others counts (this machine is shared).
+        # Also as the run does: one BLAS thread, and with workers numba's per-process set-up
+        # done here while the ingest workers run (the reconstruct workers inherit it).
+        warm = prepare_numba if execution.workers > 1 else None
         for k in range(1 + args.repeats):
             shutil.rmtree(Path(tmp) / "ingest", ignore_errors=True)
-            start = time.perf_counter()
-            manifest = run_ingest(root, Path(tmp) / "ingest", params, None, execution)
-            mid = time.perf_counter()
-            staged = run_reconstruct(manifest, Path(tmp) / "ingest", params, execution)
-            end = time.perf_counter()
+            with threadpool_limits(limits=1, user_api="blas"):
+                start = time.perf_counter()
+                manifest = run_ingest(root, Path(tmp) / "ingest", params, None, execution, warm)
+                mid = time.perf_counter()
+                staged = run_reconstruct(manifest, Path(tmp) / "ingest", params, execution)
+                end = time.perf_counter()
             if k > 0:
                 runs.append((mid - start, end - mid))
     t_ingest, t_total = min(runs, key=sum)[0], min(sum(r) for r in runs)

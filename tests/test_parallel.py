@@ -51,9 +51,13 @@ def test_chunks_cover_everything_in_order() -> None:
 
 
 def test_one_and_two_workers_give_identical_tables(dataset: Path, tmp_path: Path) -> None:
-    run_pipeline(dataset, tmp_path / "w1", until="statistics", execution=Execution(workers=1))
-    run_pipeline(dataset, tmp_path / "w2", until="statistics", execution=Execution(workers=2))
+    # Two workers also write the Parquet files in threads and draw the figures early, in a
+    # forked worker and this process: the same bytes as the serial run.
+    run_pipeline(dataset, tmp_path / "w1", execution=Execution(workers=1))
+    run_pipeline(dataset, tmp_path / "w2", execution=Execution(workers=2))
     assert _digests(tmp_path / "w1") == _digests(tmp_path / "w2")
+    for rel in ("report.html", "data/joint_angles.parquet", "data/simulated.parquet"):
+        assert (tmp_path / "w1" / rel).read_bytes() == (tmp_path / "w2" / rel).read_bytes(), rel
 
 
 def test_dask_local_cluster_gives_identical_tables(dataset: Path, tmp_path: Path) -> None:

@@ -141,9 +141,10 @@ def _normal_equations(  # type: ignore[no-untyped-def]
             for kk in range(k + 1):
                 jj = chain[m, kk]
                 v = w * (jc[k, 0] * jc[kk, 0] + jc[k, 1] * jc[kk, 1] + jc[k, 2] * jc[kk, 2])
-                h[j, jj] += v
-                if jj != j:
-                    h[jj, j] += v
+                h[max(j, jj), min(j, jj)] += v  # the lower triangle; mirrored below
+    for i in range(14):
+        for k in range(i):
+            h[k, i] = h[i, k]
     return cost
 
 
@@ -168,8 +169,14 @@ def _solve_sample(  # type: ignore[no-untyped-def]
     g,
     a,
     trial_q,
+    rhs,
+    step,
+    work,
 ):
-    """Projected LM from ``q`` (updated in place); returns iterations used."""
+    """Projected LM from ``q`` (updated in place); returns iterations used.
+
+    The arrays after ``limits``, ``max_iter`` and ``tol`` are the caller's scratch buffers.
+    """
     # Start almost undamped: the prior's curvature (1e-6) along a redundant direction must
     # dominate the damping there, or the steps along it shrink and convergence turns linear.
     lam = 1e-10
@@ -177,9 +184,6 @@ def _solve_sample(  # type: ignore[no-untyped-def]
         q, joff, meas, parent, offset, weight, chain, chain_len, prior, pos, rot, x, h, g
     )
     used = 0
-    rhs = np.empty(14)
-    step = np.empty(14)
-    work = np.empty((14, 14))
     for it in range(max_iter):
         used = it + 1
         for i in range(14):
@@ -289,6 +293,9 @@ def solve_trials(  # type: ignore[no-untyped-def]
         g = np.empty(14)
         a = np.empty((14, 14))
         trial_q = np.empty(14)
+        rhs = np.empty(14)
+        step = np.empty(14)
+        work = np.empty((14, 14))
         for i in range(trial_start[t], trial_start[t + 1]):
             cap = first_iter if i == trial_start[t] else max_iter
             if i >= trial_start[t] + 3:
@@ -321,6 +328,9 @@ def solve_trials(  # type: ignore[no-untyped-def]
                 g,
                 a,
                 trial_q,
+                rhs,
+                step,
+                work,
             )
             q_out[i] = q
 
