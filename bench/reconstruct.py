@@ -32,7 +32,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from _common import report
 from threadpoolctl import threadpool_limits
 
-from mocapik.engine.kernel import prepare_numba
 from mocapik.export import trc_text
 from mocapik.ingest import ingest
 from mocapik.joints import JOINT_NAMES, LIMITS_RAD, joint_index
@@ -40,6 +39,7 @@ from mocapik.linkage import forward_kinematics
 from mocapik.osim import to_osim
 from mocapik.parallel import Execution, default_workers
 from mocapik.pipeline.config import load_config, stage_params
+from mocapik.pipeline.runner import warm_up
 from mocapik.pipeline.stages import run_ingest, run_reconstruct
 from mocapik.reconstruct import reconstruct
 from mocapik.synth.builtin import builtin_dataset
@@ -75,8 +75,9 @@ def main() -> None:
         # folder, then reconstructed one subject per task. The first run warms the caches; the
         # fastest of the others counts (this machine is shared).
         # Also as the run does: one BLAS thread, and with workers numba's per-process set-up
-        # done here while the ingest workers run (the reconstruct workers inherit it).
-        warm = prepare_numba if execution.workers > 1 else None
+        # and the solver loaded here while the ingest workers run (the reconstruct workers
+        # inherit them).
+        warm = warm_up if execution.workers > 1 else None
         for k in range(1 + args.repeats):
             shutil.rmtree(Path(tmp) / "ingest", ignore_errors=True)
             with threadpool_limits(limits=1, user_api="blas"):

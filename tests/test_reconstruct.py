@@ -78,3 +78,33 @@ def test_reconstruction_is_deterministic(tiny_clean: Path) -> None:
 def test_calibration_stride_barely_matters(tiny_clean: Path, stride: int) -> None:
     rms, _, _ = _rms_error_deg(tiny_clean, ReconstructParams(calibration_stride=stride))
     assert rms[[0, 1, 2, 5, 8]].max() < 0.1
+
+
+def test_prepare_loads_what_the_solver_calls_and_residuals_are_numpys(tiny_realistic: Path) -> None:
+    from mocapik.linkage import LANDMARK_PARENT
+    from mocapik.reconstruct import kernel
+    from mocapik.reconstruct.solve import IK_LANDMARKS
+
+    kernel.prepare()
+    funcs = (kernel.solve_trials, kernel.segment_points, kernel.marker_residuals)
+    before = [list(f.signatures) for f in funcs]
+    res = ingest(tiny_realistic)
+    rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)
+    # The warm-up's argument types are the solver's: no second specialisation was made.
+    assert [list(f.signatures) for f in funcs] == before
+    assert all(len(f.signatures) == 1 for f in funcs)
+    # The in-kernel residuals against numpy on the model markers.
+    subjects = sorted(rec.linkages)
+    geom = np.repeat([subjects.index(t.subject_id) for t in res.trials],
+                     np.diff(rec.trial_start))  # fmt: skip
+    lm = list(IK_LANDMARKS)
+    joff = np.stack([rec.linkages[s].joint_offset_m for s in subjects])
+    offset = np.stack([rec.linkages[s].landmark_offset_m[lm] for s in subjects])
+    model = np.empty((len(rec.q_rad), len(lm), 3))
+    kernel.marker_positions(rec.q_rad, geom, joff, LANDMARK_PARENT[lm].astype(np.int64), offset,
+                            model)  # fmt: skip
+    meas = np.concatenate([t.landmarks_m[:, lm] for t in res.trials])
+    err_mm = np.linalg.norm(model - meas, axis=-1) * 1000.0
+    np.testing.assert_allclose(rec.residual_rms_mm, np.sqrt(np.mean(err_mm**2, axis=1)),
+                               rtol=1e-12)  # fmt: skip
+    np.testing.assert_array_equal(rec.residual_max_mm, err_mm.max(axis=1))

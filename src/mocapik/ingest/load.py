@@ -38,7 +38,8 @@ class IngestedTrial:
         poses: bird poses on the uniform time base.
         landmarks_m: (T, 11, 3) landmark paths.
         onset_s, offset_s: the movement window [s] (given or detected).
-        info: the trial's row of trials.csv.
+        info: the trial's row of trials.csv, column -> value (a dict, not a pandas row:
+            a subject's 84 rows as Series took 30 ms of a reconstruct task to unpickle).
     """
 
     subject_id: str
@@ -47,7 +48,7 @@ class IngestedTrial:
     landmarks_m: FloatArray
     onset_s: float
     offset_s: float
-    info: pd.Series
+    info: dict[str, Any]
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,7 +137,8 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
                                  f"than {p.max_target_miss_m} m): the target is out of the "
                                  "subject's reach or its coordinates in trials.csv are "
                                  "wrong")  # fmt: skip
-            kept.append(IngestedTrial(sid, tid, poses, paths, onset, offset_s, trials.iloc[i]))
+            kept.append(IngestedTrial(sid, tid, poses, paths, onset, offset_s,
+                                      trials.iloc[i].to_dict()))  # fmt: skip
         except TrialError as exc:
             problems.append(Problem(file, str(exc), subject_id=sid, trial_id=tid))
         except (OSError, ValueError, KeyError, IndexError, FloatingPointError) as exc:

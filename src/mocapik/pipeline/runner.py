@@ -243,7 +243,7 @@ def _run_stages(dataset: Path, out: Path, config: Config, input_hash: str,
     figure_pool: FigurePool | None = None
     # What the later stages set up in this process (numba, matplotlib) is done while the
     # first pool of workers runs: a core's idle time, and the workers forked later inherit it.
-    warm: list[Callable[[], None]] = [] if early is None else [partial(_warm_up, draw_early)]
+    warm: list[Callable[[], None]] = [] if early is None else [partial(warm_up, draw_early)]
     try:
         for stage in wanted:
             if not force and cache.has(stage, keys[stage]):
@@ -285,10 +285,17 @@ def _run_stages(dataset: Path, out: Path, config: Config, input_hash: str,
 _POOLED = ("ingest", "reconstruct")  # the stages that wait on a pool of workers
 
 
-def _warm_up(report: bool) -> None:
+def warm_up(report: bool = False) -> None:
+    """What a run does in this process while its first pool of workers runs (``--workers`` > 1).
+
+    Numba's per-process set-up and the IK solver's machine code (inherited by the reconstruct
+    workers forked later), and with ``report`` matplotlib (for the figure workers).
+    """
     from mocapik.engine.kernel import prepare_numba
+    from mocapik.reconstruct import kernel
 
     prepare_numba()
+    kernel.prepare()  # the reconstruct workers, forked later, inherit the loaded solver
     if report:
         import mocapik.report.figures  # noqa: F401  (matplotlib: 0.5 s)
 

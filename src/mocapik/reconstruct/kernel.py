@@ -347,6 +347,33 @@ def marker_positions(q, sample_geometry, joff, parent, offset, out):  # type: ig
 
 
 @nb.njit(cache=True)
+def marker_residuals(q, sample_geometry, joff, parent, offset, meas, rms_mm, max_mm):  # type: ignore[no-untyped-def]
+    """Per sample, the RMS and largest distance [mm] of model markers from ``meas`` (N, M, 3).
+
+    A marker with a non-finite measurement makes both non-finite (as numpy's would).
+    """
+    pos = np.empty((14, 3))
+    rot = np.empty((14, 3, 3))
+    x = np.empty((parent.shape[0], 3))
+    for i in range(q.shape[0]):
+        s = sample_geometry[i]
+        joint_frames_nb(q[i], joff[s], pos, rot)
+        _marker_positions(pos, rot, parent, offset[s], x)
+        total = 0.0
+        worst = -np.inf
+        for m in range(parent.shape[0]):
+            d0 = x[m, 0] - meas[i, m, 0]
+            d1 = x[m, 1] - meas[i, m, 1]
+            d2 = x[m, 2] - meas[i, m, 2]
+            e = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * 1000.0
+            total += e * e
+            if worst == worst and not e <= worst:  # larger, or NaN (kept once seen)
+                worst = e
+        rms_mm[i] = math.sqrt(total / parent.shape[0])
+        max_mm[i] = worst
+
+
+@nb.njit(cache=True)
 def segment_points(q, sample_geometry, joff, joint, points, out):  # type: ignore[no-untyped-def]
     """Points measured in ``L`` (N, P, 3) expressed in their joint's frame (``joint``: (P,))."""
     pos = np.empty((14, 3))
@@ -362,3 +389,27 @@ def segment_points(q, sample_geometry, joff, joint, points, out):  # type: ignor
                     + rot[j, 1, c] * (points[i, k, 1] - pos[j, 1])
                     + rot[j, 2, c] * (points[i, k, 2] - pos[j, 2])
                 )
+
+
+def prepare() -> None:
+    """Load the compiled kernels now, as :func:`mocapik.reconstruct.reconstruct` calls them.
+
+    A tiny problem (one sample, one marker on the first joint) with the argument types the
+    solver passes, so the machine code loaded here is the one later calls use (no second
+    load or compilation). Worker processes forked afterwards inherit it.
+    """
+    from mocapik.joints import LIMITS_RAD
+
+    meas = np.zeros((1, 1, 3))
+    one = np.zeros(1, dtype=np.int64)
+    bounds = np.array([0, 1], dtype=np.int64)
+    q = np.zeros((1, 14))
+    joff = np.zeros((1, 14, 3))
+    offset = np.zeros((1, 1, 3))
+    chain = np.zeros((1, 14), dtype=np.int64)
+    limits = np.ascontiguousarray(LIMITS_RAD)
+    solve_trials(meas, bounds, one, q.copy(), joff, one, offset, np.ones(1), chain,
+                 np.ones(1, dtype=np.int64), np.ones(14), limits, 1, 1, 1e-5, q,
+                 np.zeros(1, dtype=np.int64))  # fmt: skip
+    segment_points(q, one, joff, one, meas, np.empty((1, 1, 3)))
+    marker_residuals(q, one, joff, one, offset, meas, np.empty(1), np.empty(1))

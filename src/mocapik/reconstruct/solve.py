@@ -206,13 +206,13 @@ def _reconstruct_group(
                         chain, chain_len, prior, limits, p.first_iterations, p.max_iterations,
                         p.tolerance_rad, q, iters)  # fmt: skip
 
-    model = np.empty_like(lm_meas)
-    kernel.marker_positions(q, np.repeat(geom_index, lengths), joff, lm_parent, lm_offset, model)
-    err_mm = np.linalg.norm(model - lm_meas, axis=-1) * 1000.0
+    rms_mm, max_mm = np.empty(len(q)), np.empty(len(q))
+    kernel.marker_residuals(q, np.repeat(geom_index, lengths), joff, lm_parent, lm_offset,
+                            lm_meas, rms_mm, max_mm)  # fmt: skip
     return Reconstruction(
         q_rad=q,
-        residual_rms_mm=np.sqrt(np.mean(err_mm**2, axis=1)),
-        residual_max_mm=err_mm.max(axis=1),
+        residual_rms_mm=rms_mm,
+        residual_max_mm=max_mm,
         iterations=iters,
         trial_start=trial_start,
         linkages=linkages,
