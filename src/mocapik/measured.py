@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -15,7 +16,9 @@ from numpy.typing import NDArray
 from mocapik.ingest import IngestedTrial
 from mocapik.ingest.landmarks import FT
 from mocapik.linkage import Linkage
-from mocapik.reconstruct import Reconstruction
+
+if TYPE_CHECKING:  # the solver (numba) is not needed to hold its results
+    from mocapik.reconstruct import Reconstruction
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]

@@ -18,7 +18,7 @@ from mocapik.resources import default_pipeline_config
 if TYPE_CHECKING:  # the stages' modules are heavy; imported when parameters are built
     from mocapik.engine.params import EngineParams
     from mocapik.ingest.raw import CleaningParams
-    from mocapik.reconstruct.solve import ReconstructParams
+    from mocapik.reconstruct.params import ReconstructParams
     from mocapik.weights import WeightsParams
 
 Config = dict[str, dict[str, Any]]
@@ -115,7 +115,7 @@ def stage_params(config: Config) -> StageParams:
     """Typed parameters from a config (raises ConfigError with the stage named)."""
     from mocapik.engine.params import EngineParams
     from mocapik.ingest.raw import CleaningParams
-    from mocapik.reconstruct.solve import ReconstructParams
+    from mocapik.reconstruct.params import ReconstructParams
     from mocapik.weights import WeightsParams
 
     try:

@@ -291,6 +291,7 @@ def warm_up(report: bool = False) -> None:
     Numba's per-process set-up and the IK solver's machine code (inherited by the reconstruct
     workers forked later), and with ``report`` matplotlib (for the figure workers).
     """
+    import mocapik.pipeline.stages  # every later stage's modules, numba too
     from mocapik.engine.kernel import prepare_numba
     from mocapik.reconstruct import kernel
 
@@ -336,12 +337,14 @@ def _compute(stage: str, dataset: Path, params: StageParams, get: Callable[[str]
              input_hash: str, keys: dict[str, str], execution: Execution,
              cache: StageCache, figure_pool: FigurePool | None,
              while_waiting: Callable[[], None] | None) -> Any:  # fmt: skip
+    ingest_folder = cache.files_folder("ingest", keys["ingest"], fresh=stage == "ingest")
+    if stage == "ingest":  # the later stages' modules (numba...) are not needed yet
+        from mocapik.ingest.load import ingest_to_folder
+
+        return ingest_to_folder(dataset, ingest_folder, params.ingest, progress, execution,
+                                while_waiting)  # fmt: skip
     from mocapik.pipeline import stages
 
-    ingest_folder = cache.files_folder("ingest", keys["ingest"], fresh=stage == "ingest")
-    if stage == "ingest":
-        return stages.run_ingest(dataset, ingest_folder, params, progress, execution,
-                                 while_waiting)  # fmt: skip
     if stage == "reconstruct":
         return stages.run_reconstruct(get("ingest"), ingest_folder, params, execution, progress,
                                       while_waiting)  # fmt: skip
