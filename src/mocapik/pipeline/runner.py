@@ -203,22 +203,6 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
         log.info("nothing changed: every stage and output is current")
         return result
     params = stage_params(config)  # the value checks, now that a stage will run
-    # One BLAS thread (numpy's, scipy's, numba's LAPACK calls): the cores are the workers'
-    # already, and the matrices are small. Two OpenBLAS threads beside the workers made the
-    # weight fit's 840 x 5 least squares take 21 ms instead of 0.1 ms on 2 cores.
-    from threadpoolctl import threadpool_limits
-
-    with threadpool_limits(limits=1, user_api="blas"):
-        return _run_stages(dataset, out, config, input_hash, file_hashes, name, force, wanted,
-                           keys, run_key, reporter, t_start, execution, cache_dir, params,
-                           result)  # fmt: skip
-
-
-def _run_stages(dataset: Path, out: Path, config: Config, input_hash: str,
-                file_hashes: dict[str, str], name: str, force: bool, wanted: tuple[str, ...],
-                keys: dict[str, str], run_key: str, reporter: Reporter | None, t_start: float,
-                execution: Execution, cache_dir: Path, params: StageParams,
-                result: RunResult) -> RunResult:  # fmt: skip
     cache = StageCache(cache_dir)
     values: dict[str, Any] = {}
 
@@ -235,6 +219,8 @@ def _run_stages(dataset: Path, out: Path, config: Config, input_hash: str,
     early = ThreadPoolExecutor(max_workers=2) if execution.workers > 1 else None
     parquet: dict[str, Future[str]] = {}
     # Likewise the report's figures, in worker processes, from the stage each one needs.
+    from threadpoolctl import threadpool_limits
+
     from mocapik.report.jobs import FigurePool
 
     draw_early = (early is not None and not execution.scheduler and "report" in wanted
@@ -255,9 +241,14 @@ def _run_stages(dataset: Path, out: Path, config: Config, input_hash: str,
                 if reporter:
                     reporter(stage, 0, 0)
                 log.info("stage %s: running", stage)
-                value = _compute(stage, dataset, params, get, progress_of(stage), name, config,
-                                 input_hash, keys, execution, cache, figure_pool,
-                                 warm.pop() if warm and stage in _POOLED else None)  # fmt: skip
+                # One BLAS thread (numpy's, scipy's, numba's LAPACK calls), set per stage so
+                # that libraries loaded by an earlier stage are held too: the cores are the
+                # workers' already, and the matrices are small. Two OpenBLAS threads beside
+                # the workers made the weight fit's 840 x 5 least squares take 21 ms, not 0.1.
+                with threadpool_limits(limits=1, user_api="blas"):
+                    value = _compute(stage, dataset, params, get, progress_of(stage), name,
+                                     config, input_hash, keys, execution, cache, figure_pool,
+                                     warm.pop() if warm and stage in _POOLED else None)  # fmt: skip
                 cache.store(stage, keys[stage], value)
                 values[stage] = value
                 result.stages_run.append(stage)
