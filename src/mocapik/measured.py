@@ -75,6 +75,20 @@ class MeasuredTrials:
         stop = self.trial_start[:-1] + self.table["offset_index"].to_numpy(np.int64) + 1
         return start, stop
 
+    @cached_property
+    def peak_speed_rad_s(self) -> FloatArray:
+        """(n, 14) peak |dq/dt| [rad/s] of every trial and joint over its movement (read-only).
+
+        Computed once: the weight fit and the report's weight figure both use it.
+        """
+        out = np.empty((len(self.table), 14))
+        for i in range(len(self.table)):
+            sl = self.movement(i)
+            q, t = self.q_rad[sl], self.time_s[sl]
+            out[i] = np.abs(np.gradient(q, t, axis=0)).max(axis=0) if len(t) >= 2 else np.nan
+        out.flags.writeable = False
+        return out
+
 
 def measured_trials(
     trials: list[IngestedTrial], rec: Reconstruction, sampling_hz: float

@@ -88,13 +88,11 @@ def trial_design(table: pd.DataFrame) -> FloatArray:
 
 
 def peak_speeds(measured: MeasuredTrials) -> FloatArray:
-    """Peak |dq/dt| [rad/s] of every trial and joint over its movement, (n, 14)."""
-    out = np.empty((len(measured.table), 14))
-    for i in range(len(measured.table)):
-        sl = measured.movement(i)
-        q, t = measured.q_rad[sl], measured.time_s[sl]
-        out[i] = np.abs(np.gradient(q, t, axis=0)).max(axis=0) if len(t) >= 2 else np.nan
-    return out
+    """Peak |dq/dt| [rad/s] of every trial and joint over its movement, (n, 14), read-only.
+
+    :attr:`MeasuredTrials.peak_speed_rad_s`: computed once per trials object.
+    """
+    return measured.peak_speed_rad_s
 
 
 def _fit(x: FloatArray, y: FloatArray) -> FloatArray:

@@ -261,10 +261,10 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
                 figure_pool = FigurePool(max(1, execution.workers - 1))  # beside this process
             if figure_pool is not None:
                 figure_pool.submit(_figures_ready(stage, get))
-            if early is not None and stage in ("reconstruct", "simulate"):
-                _start_parquet(stage, out, get, early, parquet)
+            if early is not None and stage in PARQUET:
+                parquet[PARQUET[stage]] = early.submit(_parquet_writer(stage, out, get))
         _write_outputs(out, wanted, get, keys, run_key, config, input_hash, file_hashes, name,
-                       result, t_start, execution, parquet)  # fmt: skip
+                       result, t_start, parquet)  # fmt: skip
     finally:
         if figure_pool is not None:
             figure_pool.close()
@@ -306,21 +306,19 @@ def _figures_ready(stage: str, get: Callable[[str], Any]) -> list[FigureJob]:
     return []  # the rest at the report stage, shared with this process
 
 
-def _start_parquet(stage: str, out: Path, get: Callable[[str], Any], pool: ThreadPoolExecutor,
-                   parquet: dict[str, Future[str]]) -> None:  # fmt: skip
-    """Start writing the Parquet file that ``stage``'s result completes (digest as result)."""
+PARQUET = {"reconstruct": "data/joint_angles.parquet", "simulate": "data/simulated.parquet"}
+
+
+def _parquet_writer(stage: str, out: Path, get: Callable[[str], Any]) -> Callable[[], str]:
+    """Writes the Parquet file that ``stage``'s result completes; returns its digest."""
     from mocapik.pipeline.datafiles import joint_angle_batches, simulated_batches, write_parquet
 
     measured = get("reconstruct").measured
+    path = out / PARQUET[stage]
     if stage == "reconstruct":
-        rel = "data/joint_angles.parquet"
-        parquet[rel] = pool.submit(lambda: write_parquet(out / rel, joint_angle_batches(measured)))
-    else:
-        sim = get("simulate").sim
-        rel2 = "data/simulated.parquet"
-        parquet[rel2] = pool.submit(
-            lambda: write_parquet(out / rel2, simulated_batches(measured, sim))
-        )
+        return lambda: write_parquet(path, joint_angle_batches(measured))
+    sim = get("simulate").sim
+    return lambda: write_parquet(path, simulated_batches(measured, sim))
 
 
 def _compute(stage: str, dataset: Path, params: StageParams, get: Callable[[str], Any],
@@ -436,29 +434,17 @@ def _outputs_current(out: Path, run_key: str) -> bool:
 def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any],
                    keys: dict[str, str], run_key: str, config: Config, input_hash: str,
                    file_hashes: dict[str, str], name: str, result: RunResult,
-                   t_start: float, execution: Execution,
-                   early: dict[str, Future[str]]) -> None:  # fmt: skip
-    from mocapik.pipeline.datafiles import joint_angle_batches, simulated_batches, write_parquet
-
+                   t_start: float, parquet: dict[str, Future[str]]) -> None:  # fmt: skip
+    """Every output file, then provenance.json. ``parquet``: those already being written."""
     files: dict[str, bytes] = {}
     rec = get("reconstruct") if "reconstruct" in wanted else None
     ing = rec.ingest if rec is not None else stages.summarise(get("ingest"))
     simr = get("simulate") if "simulate" in wanted else None
     st = get("statistics") if "statistics" in wanted else None
-    # The Parquet files (Arrow compresses without the GIL) in threads while the CSVs are made.
-    pool = ThreadPoolExecutor(max_workers=max(1, min(2, execution.workers - 1)))
-    parquet = dict(early)  # those already under way
-    if rec is not None and "data/joint_angles.parquet" not in parquet:
-        parquet["data/joint_angles.parquet"] = pool.submit(
-            write_parquet, out / "data/joint_angles.parquet", joint_angle_batches(rec.measured)
-        )
-    if simr is not None and rec is not None and "data/simulated.parquet" not in parquet:
-        parquet["data/simulated.parquet"] = pool.submit(
-            write_parquet, out / "data/simulated.parquet", simulated_batches(rec.measured, simr.sim)
-        )
-    if execution.workers <= 1:  # one worker: one core, in order
-        for fut in parquet.values():
-            fut.result()
+    hashes: dict[str, str] = {}
+    for stage, rel in PARQUET.items():  # not under way (one worker): written now, in order
+        if stage in wanted and rel not in parquet:
+            hashes[rel] = _parquet_writer(stage, out, get)()
     files["tables/quarantine.csv"] = csv_bytes(_quarantine(ing, simr))
     if rec is not None:
         files["data/trials.csv"] = csv_bytes(rec.measured.table)
@@ -479,8 +465,7 @@ def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any]
         files["tables/mixed_model_sensitivity.csv"] = csv_bytes(st.sensitivity)
     if "report" in wanted:
         files["report.html"] = str(get("report")).encode("utf-8")
-    with pool:
-        hashes = {rel: fut.result() for rel, fut in parquet.items()}
+    hashes.update({rel: fut.result() for rel, fut in parquet.items()})
     for rel, data in files.items():
         write_bytes_atomic(out / rel, data)
         hashes[rel] = hashlib.sha256(data).hexdigest()

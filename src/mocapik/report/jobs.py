@@ -44,14 +44,14 @@ class FigureJob:
 
 def draw(job: FigureJob) -> bytes:
     """The figure's PNG bytes (imports matplotlib on first use)."""
+    return _draw(job.draw, job.args)
+
+
+def _draw(name: str, args: tuple[Any, ...]) -> bytes:  # what a pool worker is sent
     from mocapik.report import figures
 
-    data: bytes = getattr(figures, job.draw)(*job.args)
+    data: bytes = getattr(figures, name)(*args)
     return data
-
-
-def _draw(name: str, args: tuple[Any, ...]) -> bytes:
-    return draw(FigureJob(key="", draw=name, args=args, alt=""))
 
 
 def share(jobs: Sequence[FigureJob], workers: int) -> tuple[list[FigureJob], list[FigureJob]]:
