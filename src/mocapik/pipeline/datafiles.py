@@ -78,14 +78,21 @@ def simulated_batches(m: MeasuredTrials, sim: SimulatedTrials) -> Iterator[pa.Re
 
 
 def write_parquet(path: Path, batches: Iterator[pa.RecordBatch]) -> str:
-    """Write the batches as one Parquet file (zstd, a row group each), atomically; its sha256."""
+    """Write the batches as one Parquet file, atomically; its sha256.
+
+    zstd, a row group per batch, dictionary pages for the id (string) columns only.
+    """
 
     def write(tmp: Path) -> None:
         writer: pq.ParquetWriter | None = None
         try:
             for batch in batches:
                 if writer is None:
-                    writer = pq.ParquetWriter(tmp, batch.schema, compression="zstd")
+                    # Dictionary pages for the id columns only: on the angle columns they
+                    # made the file 20 % larger and the write 4x slower (every value distinct).
+                    ids = [f.name for f in batch.schema if pa.types.is_string(f.type)]
+                    writer = pq.ParquetWriter(tmp, batch.schema, compression="zstd",
+                                              use_dictionary=ids)  # fmt: skip
                 writer.write_batch(batch, row_group_size=max(1, batch.num_rows))
         finally:
             if writer is not None:

@@ -303,7 +303,9 @@ def _figures_ready(stage: str, get: Callable[[str], Any]) -> list[FigureJob]:
         sim = get("simulate").sim
         return jobs.posture_jobs(get("reconstruct").measured,
                                  dict(zip(sim.models, sim.q_rad, strict=True)), sim.n_samples)
-    return []  # the rest at the report stage, shared with this process
+    if stage == "evaluate":  # drawn while this process runs the statistics
+        return jobs.interaction_jobs(get("evaluate"))
+    return []
 
 
 PARQUET = {"reconstruct": "data/joint_angles.parquet", "simulate": "data/simulated.parquet"}

@@ -13,7 +13,7 @@ import pandas as pd
 
 from mocapik.measured import MeasuredTrials
 from mocapik.report import jobs
-from mocapik.report.jobs import FigureJob, FigurePool, draw, share
+from mocapik.report.jobs import FigureJob, FigurePool, draw
 from mocapik.statistics import ALPHA
 from mocapik.weights import SpeedModel
 
@@ -68,12 +68,12 @@ class _Figures:
             pool = FigurePool(min(workers, len(self.jobs)))
         try:
             if pool is not None:
-                # Those not handed out yet: shared between this process and the pool's workers
-                # (a pool of its own has every core already).
-                rest = [j for j in self.jobs if not pool.has(j)]
-                mine, theirs = ([], rest) if own else share(rest, pool.workers)
-                pool.submit(theirs)
-                drawn = {job.key: draw(job) for job in mine}
+                # Every figure goes to the pool; unless the pool is this call's own (it has
+                # every core then), this process draws the ones no worker has started yet.
+                pool.submit(self.jobs)
+                drawn: dict[str, bytes] = {}
+                while not own and (job := pool.steal()) is not None:
+                    drawn[job.key] = draw(job)
                 images = [drawn[job.key] if job.key in drawn else pool.take(job)
                           for job in self.jobs]  # fmt: skip
             else:

@@ -11,6 +11,7 @@ stage only collects them. The images are the same bytes wherever they are drawn.
 from __future__ import annotations
 
 import multiprocessing
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from multiprocessing.pool import AsyncResult
@@ -52,21 +53,6 @@ def _draw(name: str, args: tuple[Any, ...]) -> bytes:  # what a pool worker is s
 
     data: bytes = getattr(figures, name)(*args)
     return data
-
-
-def share(jobs: Sequence[FigureJob], workers: int) -> tuple[list[FigureJob], list[FigureJob]]:
-    """``jobs`` split between this process and ``workers`` others: (this process's, theirs).
-
-    By cost: largest first, each to the least loaded.
-    """
-    loads = [0.0] * (workers + 1)
-    mine: list[FigureJob] = []
-    theirs: list[FigureJob] = []
-    for job in sorted(jobs, key=lambda j: -j.cost):
-        k = loads.index(min(loads))
-        loads[k] += job.cost
-        (mine if k == 0 else theirs).append(job)
-    return mine, theirs
 
 
 def residual_jobs(measured: MeasuredTrials) -> list[FigureJob]:
@@ -146,6 +132,10 @@ def interaction_jobs(errors: pd.DataFrame) -> list[FigureJob]:
 class FigurePool:
     """Worker processes drawing figures; results kept by job key until taken.
 
+    Each worker has at most one job in hand; the others wait here, largest first, where this
+    process can take them back (:meth:`steal`) and draw them itself. So whichever process is
+    free draws the next figure, and none is left waiting on a queue it cannot reach.
+
     The workers are forked when the pool is made: make it while this process runs no other
     thread (a fork copies locks other threads may hold).
     """
@@ -153,25 +143,46 @@ class FigurePool:
     def __init__(self, workers: int) -> None:
         self.workers = workers
         self._pool = multiprocessing.get_context("fork").Pool(workers)
-        self._pending: dict[str, AsyncResult[bytes]] = {}
+        self._lock = threading.Lock()
+        self._waiting: list[FigureJob] = []  # not handed out yet, largest cost first
+        self._sent: dict[str, AsyncResult[bytes]] = {}
+        self._busy = 0  # jobs in the workers' hands
+        self._closed = False
 
     def has(self, job: FigureJob) -> bool:
-        """Whether ``job`` was handed to the pool (and not taken yet)."""
-        return job.key in self._pending
+        """Whether ``job`` was submitted (and not taken or stolen yet)."""
+        with self._lock:
+            return job.key in self._sent or any(j.key == job.key for j in self._waiting)
 
     def submit(self, jobs: Sequence[FigureJob]) -> None:
-        """Start drawing ``jobs``, largest first."""
-        for job in sorted(jobs, key=lambda j: -j.cost):
-            if job.key not in self._pending:
-                self._pending[job.key] = self._pool.apply_async(_draw, (job.draw, job.args))
+        """Queue ``jobs`` (those not queued already); idle workers start on the largest."""
+        with self._lock:
+            known = set(self._sent) | {j.key for j in self._waiting}
+            self._waiting.extend(j for j in jobs if j.key not in known)
+            self._waiting.sort(key=lambda j: -j.cost)  # stable: equal costs keep their order
+            self._dispatch()
+
+    def steal(self) -> FigureJob | None:
+        """The largest job no worker has started, now this caller's to draw (None if none)."""
+        with self._lock:
+            return self._waiting.pop(0) if self._waiting else None
 
     def take(self, job: FigureJob) -> bytes:
-        """The job's image: drawn already, or now (submitted first if it was not)."""
-        self.submit([job])
-        return self._pending.pop(job.key).get()
+        """The job's image: drawn already, or once a worker has drawn it."""
+        with self._lock:
+            if job.key not in self._sent:
+                waiting = [j for j in self._waiting if j.key == job.key]
+                if not waiting:
+                    raise KeyError(f"figure {job.key!r} was not submitted to this pool")
+                self._waiting.remove(waiting[0])
+                self._send(waiting[0])
+            result = self._sent.pop(job.key)
+        return result.get()
 
     def close(self) -> None:
         """Stop the workers (whatever they were drawing is dropped)."""
+        with self._lock:
+            self._closed = True
         self._pool.terminate()
         self._pool.join()
 
@@ -179,3 +190,18 @@ class FigurePool:
     def available() -> bool:
         """Whether this platform can fork (elsewhere the report draws its figures itself)."""
         return "fork" in multiprocessing.get_all_start_methods()
+
+    def _dispatch(self) -> None:  # with the lock held
+        while self._waiting and self._busy < self.workers and not self._closed:
+            self._send(self._waiting.pop(0))
+
+    def _send(self, job: FigureJob) -> None:  # with the lock held
+        self._busy += 1
+        self._sent[job.key] = self._pool.apply_async(_draw, (job.draw, job.args),
+                                                     callback=self._done,
+                                                     error_callback=self._done)  # fmt: skip
+
+    def _done(self, _result: object) -> None:  # in the pool's result thread
+        with self._lock:
+            self._busy -= 1
+            self._dispatch()
