@@ -9,6 +9,7 @@ chunked work uses no numba threads; elsewhere they use ``spawn``.
 
 from __future__ import annotations
 
+import gc
 import multiprocessing
 import os
 from collections.abc import Callable, Sequence
@@ -51,6 +52,19 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def freeze_long_lived() -> None:
+    """Move every object so far out of the garbage collector's reach.
+
+    Called before forking workers, and by the pipeline before each stage. Full collections
+    otherwise walk the million-odd objects of the imported libraries and of the earlier
+    stages' results again and again: 0.7 s of a 1-worker run and 0.2 s per collection in a
+    forked figure worker, measured, where walking them also copies the parent's pages. The
+    objects stay alive as before; only cycles among them are never collected, and the
+    modules and stage results they are made of live for the whole run.
+    """
+    gc.freeze()
+
+
 def chunked(items: Sequence[T], n_chunks: int) -> list[list[T]]:
     """``items`` in ``n_chunks`` contiguous, nearly equal, non-empty pieces."""
     n = max(1, min(n_chunks, len(items)))
@@ -87,6 +101,8 @@ def map_ordered(
         return results
     method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
     context = multiprocessing.get_context(method)
+    if method == "fork":
+        freeze_long_lived()
     with ProcessPoolExecutor(max_workers=min(execution.workers, total),
                              mp_context=context) as pool:  # fmt: skip
         futures = [pool.submit(fn, c) for c in chunks]  # a fork pool starts all at once

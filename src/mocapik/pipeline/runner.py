@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 from mocapik import __version__
 from mocapik.atomic import write_bytes_atomic, write_text_atomic
 from mocapik.errors import MocapikError
-from mocapik.parallel import Execution
+from mocapik.parallel import Execution, freeze_long_lived
 from mocapik.pipeline.cache import StageCache, code_hash, dataset_hash, run_lock, stage_key
 from mocapik.pipeline.config import Config, StageParams, load_config, stage_params
 from mocapik.tables import csv_bytes
@@ -245,6 +245,7 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
                 # that libraries loaded by an earlier stage are held too: the cores are the
                 # workers' already, and the matrices are small. Two OpenBLAS threads beside
                 # the workers made the weight fit's 840 x 5 least squares take 21 ms, not 0.1.
+                freeze_long_lived()  # what the run holds so far is long-lived
                 with threadpool_limits(limits=1, user_api="blas"):
                     value = _compute(stage, dataset, params, get, progress_of(stage), name,
                                      config, input_hash, keys, execution, cache, figure_pool,

@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from mocapik.measured import MeasuredTrials
+from mocapik.parallel import freeze_long_lived
 from mocapik.weights import SpeedModel, peak_speeds
 
 
@@ -142,6 +143,7 @@ class FigurePool:
 
     def __init__(self, workers: int) -> None:
         self.workers = workers
+        freeze_long_lived()
         self._pool = multiprocessing.get_context("fork").Pool(workers)
         self._lock = threading.Lock()
         self._waiting: list[FigureJob] = []  # not handed out yet, largest cost first
