@@ -4,8 +4,10 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -15,23 +17,27 @@ Targets = dict[str, tuple[str, float]]
 _RUN = ("import sys; from mocapik.cli.main import entry; "
         "sys.argv = ['mocapik', 'run', sys.argv[1], '--out', sys.argv[2], '--quiet', "
         "*sys.argv[3:]]; entry()")  # fmt: skip
-# The child's own peak RSS: RUSAGE_CHILDREN of a wrapper that runs only that child (in the
-# benchmark process it would be the maximum over every child so far).
-_WRAP = ("import resource, subprocess, sys; r = subprocess.run(sys.argv[1:]); "
-         "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); sys.exit(r.returncode)")
 
 
 def run_mocapik(dataset: Path, out: Path, workers: int | None = None) -> tuple[float, float]:
-    """Wall seconds and peak resident memory [MB] of one `mocapik run` in a new process."""
+    """Wall seconds and peak resident memory [MB] of one `mocapik run` in a new process.
+
+    The child is reaped with ``os.wait4``, which gives its own usage (its workers included:
+    the largest resident set of any of them) without a wrapper process, whose start-up would
+    be timed too.
+    """
     extra = ["--workers", str(workers)] if workers is not None else []
-    start = time.perf_counter()
-    child = subprocess.run([sys.executable, "-c", _WRAP, sys.executable, "-c", _RUN,
-                            str(dataset), str(out), *extra], capture_output=True, text=True,
-                           check=False)  # fmt: skip
-    seconds = time.perf_counter() - start
-    if child.returncode != 0:
-        raise SystemExit(f"mocapik run failed:\n{child.stderr}")
-    return seconds, float(child.stdout.strip().splitlines()[-1]) / 1024.0
+    with tempfile.TemporaryFile() as err:
+        start = time.perf_counter()
+        child = subprocess.Popen([sys.executable, "-c", _RUN, str(dataset), str(out), *extra],
+                                 stdout=subprocess.DEVNULL, stderr=err)  # fmt: skip
+        _, status, usage = os.wait4(child.pid, 0)
+        seconds = time.perf_counter() - start
+        child.returncode = os.waitstatus_to_exitcode(status)
+        if child.returncode != 0:
+            err.seek(0)
+            raise SystemExit(f"mocapik run failed:\n{err.read().decode(errors='replace')}")
+    return seconds, usage.ru_maxrss / 1024.0  # [KiB] on Linux
 
 
 def report(figures: dict[str, object], targets: Targets, json_path: Path | None) -> None:
