@@ -57,7 +57,10 @@ def _truth_at(truth: pd.DataFrame, sid: str, tid: str, times: np.ndarray) -> np.
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, help="write the figures to this file")
-    parser.add_argument("--opensim-trials", type=int, default=24)
+    parser.add_argument("--opensim-trials", type=int, default=84,
+                        help="trials compared with OpenSim, spread evenly over the dataset "
+                             "(every subject's digitising error is in its joints' error: too "
+                             "few trials and one subject decides a joint)")
     parser.add_argument("--scipy-samples", type=int, default=400)
     parser.add_argument("--repeats", type=int, default=3,
                         help="timed runs of ingest + reconstruct; the fastest counts")
@@ -144,7 +147,9 @@ def main() -> None:
         "rms_deg_max_observable_opensim": float(rms_os[keep].max()),
         "rms_deg_mocapik": dict(zip(JOINT_NAMES, rms_mk.round(3).tolist(), strict=True)),
         "rms_deg_opensim": dict(zip(JOINT_NAMES, rms_os.round(3).tolist(), strict=True)),
-        "opensim_frames_compared": n_os, "machine": platform.platform(),
+        "opensim_frames_compared": n_os, "opensim_trials_compared": len(picks),
+        "joints_mocapik_at_least_as_accurate": int(np.sum(rms_mk <= rms_os)),
+        "machine": platform.platform(),
     }  # fmt: skip
     report(figures, TARGETS, args.json)
 
