@@ -4,11 +4,8 @@
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
-import tempfile
-import time
 from pathlib import Path
 
 Targets = dict[str, tuple[str, float]]
@@ -19,25 +16,29 @@ _RUN = ("import sys; from mocapik.cli.main import entry; "
         "*sys.argv[3:]]; entry()")  # fmt: skip
 
 
+# A small launcher times the run and reads its peak memory. The benchmark process itself can
+# hold gigabytes (the synthetic datasets): a child forked from it starts with that resident
+# set, and Linux keeps the high-water mark across exec, so the run is started from here.
+_LAUNCH = ("import resource, subprocess, sys, time; t = time.perf_counter(); "
+           "r = subprocess.run(sys.argv[1:]); s = time.perf_counter() - t; "
+           "print(s, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); "
+           "sys.exit(r.returncode)")  # fmt: skip
+
+
 def run_mocapik(dataset: Path, out: Path, workers: int | None = None) -> tuple[float, float]:
     """Wall seconds and peak resident memory [MB] of one `mocapik run` in a new process.
 
-    The child is reaped with ``os.wait4``, which gives its own usage (its workers included:
-    the largest resident set of any of them) without a wrapper process, whose start-up would
-    be timed too.
+    Both are measured by the launcher around the run alone (not the launcher's own start-up);
+    the memory is the largest resident set of the run's processes (its workers included).
     """
     extra = ["--workers", str(workers)] if workers is not None else []
-    with tempfile.TemporaryFile() as err:
-        start = time.perf_counter()
-        child = subprocess.Popen([sys.executable, "-c", _RUN, str(dataset), str(out), *extra],
-                                 stdout=subprocess.DEVNULL, stderr=err)  # fmt: skip
-        _, status, usage = os.wait4(child.pid, 0)
-        seconds = time.perf_counter() - start
-        child.returncode = os.waitstatus_to_exitcode(status)
-        if child.returncode != 0:
-            err.seek(0)
-            raise SystemExit(f"mocapik run failed:\n{err.read().decode(errors='replace')}")
-    return seconds, usage.ru_maxrss / 1024.0  # [KiB] on Linux
+    child = subprocess.run([sys.executable, "-c", _LAUNCH, sys.executable, "-c", _RUN,
+                            str(dataset), str(out), *extra], capture_output=True, text=True,
+                           check=False)  # fmt: skip
+    if child.returncode != 0:
+        raise SystemExit(f"mocapik run failed:\n{child.stderr}")
+    seconds, rss_kib = child.stdout.strip().splitlines()[-1].split()
+    return float(seconds), float(rss_kib) / 1024.0
 
 
 def report(figures: dict[str, object], targets: Targets, json_path: Path | None) -> None:
