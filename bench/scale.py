@@ -4,9 +4,10 @@
 
 Generates synthetic datasets of 10, 30 and 100 subjects (28 targets x 3 repetitions each; not
 timed) and times `mocapik run` on each in a fresh process (``seconds_<n>``, peak resident
-memory ``peak_rss_mb_<n>``), then the 10-subject run with 1 and with 2 workers
-(``speedup_2_workers``), and the same at the second size (``speedup_2_workers_30``). The
-numba cache is warmed first so compilation is not counted.
+memory ``peak_rss_mb_<n>``); then the 10-subject run with 1 and with 2 workers, in turns,
+``--repeats`` times each (``speedup_2_workers``: the fastest of each), and one pair at the
+second size (``speedup_2_workers_30``). The numba cache is warmed first so compilation is
+not counted.
 """
 
 from __future__ import annotations
@@ -29,6 +30,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, help="write the figures to this file")
     parser.add_argument("--sizes", default="10,30,100")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="runs with 1 and with 2 workers at the first size; the fastest "
+                             "of each gives speedup_2_workers")
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
     work = Path(tempfile.mkdtemp(prefix="mocapik-scale-"))
@@ -47,12 +51,18 @@ def main() -> None:
             figures["time_per_trial_ratio_100_over_10"] = (
                 figures["ms_per_trial_100"] / figures["ms_per_trial_10"]  # type: ignore[operator]
             )
-        one, _ = run_mocapik(work / f"ds{sizes[0]}", work / "w1", 1)
-        two, _ = run_mocapik(work / f"ds{sizes[0]}", work / "w2", 2)
-        figures["seconds_1_worker"] = one
-        figures["seconds_2_workers"] = two
-        figures["speedup_2_workers"] = one / two
-        for n in sizes[1:2]:  # the same at the next size: how the fixed costs weigh
+        # 1 and 2 workers in turns, each the fastest of --repeats runs: noise on a shared
+        # machine only ever adds time, and one pair of runs here varied by 10-15 % each.
+        runs: dict[int, list[float]] = {1: [], 2: []}
+        for k in range(args.repeats):
+            for w in (1, 2):
+                runs[w].append(run_mocapik(work / f"ds{sizes[0]}", work / f"w{w}_{k}", w)[0])
+        figures["seconds_1_worker"] = min(runs[1])
+        figures["seconds_2_workers"] = min(runs[2])
+        figures["speedup_2_workers"] = min(runs[1]) / min(runs[2])
+        figures["seconds_1_worker_runs"] = [round(t, 2) for t in runs[1]]
+        figures["seconds_2_workers_runs"] = [round(t, 2) for t in runs[2]]
+        for n in sizes[1:2]:  # the same at the next size (one pair): how the fixed costs weigh
             one, _ = run_mocapik(work / f"ds{n}", work / f"w1_{n}", 1)
             two, _ = run_mocapik(work / f"ds{n}", work / f"w2_{n}", 2)
             figures[f"speedup_2_workers_{n}"] = one / two
