@@ -359,3 +359,15 @@ def test_too_few_subjects_for_the_weights(tmp_path: Path) -> None:
         run_pipeline(tmp_path / "one", tmp_path / "out", until="weights")
     # ... and the stages before it are kept: the reconstruction is in the cache and the table.
     assert (tmp_path / "out" / ".cache").is_dir()
+
+
+def test_ingest_error_survives_pickling() -> None:
+    """A worker's (or Dask's) copy of the error keeps its problems and its message."""
+    import pickle
+
+    from mocapik.ingest.problems import Problem
+
+    err = IngestError([Problem("trials.csv", "no such column", row=3, column="file"),
+                       Problem("dataset.toml", "missing", fatal=True)])  # fmt: skip
+    copy = pickle.loads(pickle.dumps(err))
+    assert str(copy) == str(err) and copy.problems == err.problems

@@ -56,6 +56,9 @@ class IngestError(MocapikError):
         head = f"the dataset cannot be used ({len(lines)} problem{'s' * (len(lines) != 1)})"
         super().__init__(head + ":\n  " + "\n  ".join(lines))
 
+    def __reduce__(self) -> tuple[type[IngestError], tuple[list[Problem]]]:
+        return (IngestError, (self.problems,))  # pickled (from a worker) by its problems
+
 
 def quarantine_frame(problems: list[Problem]) -> pd.DataFrame:
     """The quarantine table (CONTRACT.md columns), one row per trial or file set aside."""
