@@ -14,9 +14,8 @@ def csv_bytes(frame: pd.DataFrame) -> bytes:
     """``frame`` as UTF-8 CSV: no index, Unix line ends, floats to 10 significant digits.
 
     The bytes pandas' ``to_csv`` gives with ``float_format=FLOAT_FORMAT`` (NaN as an empty
-    field). The float columns are formatted here first: pandas formats each
-    value through a slower path, and trial_errors.csv (47,040 rows at paper size) took 0.9 s
-    instead of 0.5 s.
+    field). The float columns are formatted here first: pandas formats each value through a
+    slower path, and trial_errors.csv (47,040 rows at paper size) took 0.9 s instead of 0.5 s.
     """
     import numpy as np
     import pandas as pd
