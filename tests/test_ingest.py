@@ -371,3 +371,25 @@ def test_ingest_error_survives_pickling() -> None:
                        Problem("dataset.toml", "missing", fatal=True)])  # fmt: skip
     copy = pickle.loads(pickle.dumps(err))
     assert str(copy) == str(err) and copy.problems == err.problems
+
+
+def test_linked_raw_files_resolve_like_their_targets(copy_of: Path) -> None:
+    """A raw file (or folder) that is a link is followed: outside the dataset, it is set aside."""
+    trials = pd.read_csv(copy_of / "trials.csv", dtype=str)
+    outside = copy_of.parent / "elsewhere"
+    outside.mkdir()
+    first, second = copy_of / trials.loc[0, "file"], copy_of / trials.loc[1, "file"]
+    shutil.copy(first, outside / "t.csv")
+    first.unlink()
+    first.symlink_to(outside / "t.csv")  # a file linked out of the dataset
+    inside = copy_of / "raw" / "inside.csv"
+    shutil.move(second, inside)
+    second.symlink_to(inside)  # a file linked within it: still usable
+    (copy_of / "raw" / "out").symlink_to(outside)  # a folder linked out of the dataset
+    trials.loc[2, "file"] = "raw/out/t.csv"
+    trials.to_csv(copy_of / "trials.csv", index=False)
+    res = ingest(copy_of)
+    q = _reasons(res)
+    escaped = q[q.reason.str.contains("points outside the dataset directory")]
+    assert set(escaped.trial_id) == {trials.loc[0, "trial_id"], trials.loc[2, "trial_id"]}
+    assert trials.loc[1, "trial_id"] in {t.trial_id for t in res.trials}
