@@ -56,7 +56,7 @@ def main() -> None:
         runs: dict[int, list[float]] = {1: [], 2: []}
         for k in range(args.repeats):
             for w in (1, 2):
-                runs[w].append(run_mocapik(work / f"ds{sizes[0]}", work / f"w{w}_{k}", w)[0])
+                runs[w].append(run_mocapik(work / f"ds{sizes[0]}", work / f"w{w}_run{k}", w)[0])
         figures["seconds_1_worker"] = min(runs[1])
         figures["seconds_2_workers"] = min(runs[2])
         figures["speedup_2_workers"] = min(runs[1]) / min(runs[2])

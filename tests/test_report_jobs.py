@@ -1,4 +1,7 @@
-"""The figure pool: every figure drawn once, by a worker or by the caller, to the same bytes."""
+"""The figure pool: every figure drawn once, by a worker or by the caller, to the same bytes.
+
+The pool forks (Linux, where CI runs; elsewhere the report draws its figures itself).
+"""
 
 from __future__ import annotations
 
@@ -6,8 +9,6 @@ import numpy as np
 import pytest
 
 from mocapik.report.jobs import FigureJob, FigurePool, draw
-
-pytestmark = pytest.mark.skipif(not FigurePool.available(), reason="needs fork")
 
 
 def _jobs() -> list[FigureJob]:

@@ -271,10 +271,11 @@ def read_dataset(root: Path) -> Dataset:
     bad_subjects = _check_subjects(subjects, problems, fatal)
     bad_subjects |= _check_landmarks(spec, subjects, landmarks, problems)
     listed = [str(f) for f in trials["file"]]
-    trials = _check_trials(spec, subjects, trials, bad_subjects, problems, fatal)
+    resolve = _resolver(spec.root)  # shared: each folder resolved once for both checks
+    trials = _check_trials(spec, subjects, trials, bad_subjects, problems, fatal, resolve)
     if fatal:
         raise IngestError(fatal)
-    _unlisted_raw_files(root, listed, problems)
+    _unlisted_raw_files(spec.root, listed, problems, resolve)
     return Dataset(spec, subjects, landmarks, trials, problems, len(listed))
 
 
@@ -363,8 +364,8 @@ def _check_landmarks(spec: DatasetSpec, subjects: pd.DataFrame, landmarks: pd.Da
 
 
 def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFrame,
-                  bad_subjects: set[str], problems: list[Problem],
-                  fatal: list[Problem]) -> pd.DataFrame:  # fmt: skip
+                  bad_subjects: set[str], problems: list[Problem], fatal: list[Problem],
+                  resolve: Callable[[str], Path]) -> pd.DataFrame:  # fmt: skip
     trials = trials.copy()
     trials["_line"] = np.arange(len(trials)) + 2
     numeric = ("target_azimuth_deg", "target_distance_cm", "target_x", "target_y", "target_z",
@@ -381,7 +382,7 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
                              row=int(i) + 2, column="trial_id", fatal=True))  # fmt: skip
     known = set(subjects["subject_id"])
     keep = ~wrong
-    root, resolve = spec.root.resolve(), _resolver(spec.root)
+    root = spec.root.resolve()
     for k, row in enumerate(trials.itertuples(index=False)):
         sid, tid, line = str(row.subject_id), str(row.trial_id), k + 2
 
@@ -449,8 +450,8 @@ def _resolver(root: Path) -> Callable[[str], Path]:
     return resolve
 
 
-def _unlisted_raw_files(root: Path, files: list[str], problems: list[Problem]) -> None:
-    resolve = _resolver(root)
+def _unlisted_raw_files(root: Path, files: list[str], problems: list[Problem],
+                        resolve: Callable[[str], Path]) -> None:  # fmt: skip
     listed = {resolve(f) for f in files}
     raw = root / "raw"
     if not raw.is_dir():
