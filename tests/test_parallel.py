@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import hashlib
+import json
 from pathlib import Path
 
 import pytest
 
 from mocapik.parallel import Execution, ExecutionError, chunked, map_ordered
+from mocapik.pipeline.cache import dataset_hash
 from mocapik.pipeline.runner import run_pipeline
 from mocapik.synth import SynthOptions, generate, write_dataset
 
@@ -58,6 +60,23 @@ def test_one_and_two_workers_give_identical_tables(dataset: Path, tmp_path: Path
     assert _digests(tmp_path / "w1") == _digests(tmp_path / "w2")
     for rel in ("report.html", "data/joint_angles.parquet", "data/simulated.parquet"):
         assert (tmp_path / "w1" / rel).read_bytes() == (tmp_path / "w2" / rel).read_bytes(), rel
+    # Two workers hash the dataset in a forked process and encode the tables before the
+    # report stage: the same digests, of inputs and of every output.
+    prov = [json.loads((tmp_path / w / "provenance.json").read_text()) for w in ("w1", "w2")]
+    for key in ("input_hash", "input_files", "outputs", "stage_keys"):
+        assert prov[0][key] == prov[1][key], key
+    assert prov[0]["input_hash"] == dataset_hash(dataset)[0]
+    assert len(prov[0]["input_files"]) > 4  # the metadata files and every raw file
+
+
+def test_a_run_can_stop_after_ingest(dataset: Path, tmp_path: Path) -> None:
+    for workers in (1, 2):
+        result = run_pipeline(dataset, tmp_path / f"w{workers}", until="ingest",
+                              execution=Execution(workers=workers))  # fmt: skip
+        assert result.stages_run == ["ingest"] and result.report is None
+        prov = json.loads((tmp_path / f"w{workers}" / "provenance.json").read_text())
+        assert sorted(prov["outputs"]) == ["tables/quarantine.csv"]
+        assert prov["input_hash"] == dataset_hash(dataset)[0]
 
 
 def test_dask_local_cluster_gives_identical_tables(dataset: Path, tmp_path: Path) -> None:

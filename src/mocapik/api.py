@@ -25,9 +25,11 @@ def resolve_dataset(dataset: str | Path | None) -> Path:
 
 def resolve_out(dataset: Path, out: str | Path | None) -> Path:
     """``out``, or ``./reports/<dataset name>/`` for None."""
-    from mocapik.ingest.metadata import read_spec
+    if out is not None:
+        return Path(out)
+    from mocapik.ingest.metadata import read_spec  # pandas: only when needed
 
-    return Path(out) if out is not None else default_out(read_spec(dataset).name)
+    return default_out(read_spec(dataset).name)
 
 
 def run(

@@ -42,7 +42,10 @@ def code_hash() -> str:
     return h.hexdigest()
 
 
-def dataset_hash(root: Path) -> tuple[str, dict[str, str]]:
+DatasetHash = tuple[str, dict[str, str]]  # the dataset's sha256, and each file's
+
+
+def dataset_hash(root: Path) -> DatasetHash:
     """sha256 of the dataset's metadata and raw files (not truth/), and per-file hashes."""
     root = Path(root)
     files = [root / f for f in DATASET_FILES if (root / f).is_file()]

@@ -13,10 +13,12 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import multiprocessing
 import platform
 import time
-from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
+from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -26,7 +28,14 @@ from mocapik import __version__
 from mocapik.atomic import write_bytes_atomic, write_text_atomic
 from mocapik.errors import MocapikError
 from mocapik.parallel import Execution, freeze_long_lived
-from mocapik.pipeline.cache import StageCache, code_hash, dataset_hash, run_lock, stage_key
+from mocapik.pipeline.cache import (
+    DatasetHash,
+    StageCache,
+    code_hash,
+    dataset_hash,
+    run_lock,
+    stage_key,
+)
 from mocapik.pipeline.config import Config, StageParams, load_config, stage_params
 from mocapik.tables import csv_bytes
 
@@ -112,8 +121,10 @@ def run_pipeline(
     dataset, out = Path(dataset), Path(out)
     if until not in STAGES:
         raise RunError(f"unknown stage {until!r}; expected one of {', '.join(STAGES)}")
-    input_hash, file_hashes = dataset_hash(dataset)
-    name = _dataset_name(dataset)
+    execution = execution or Execution()
+    with _hashing(dataset, execution) as digest:
+        name = _dataset_name(dataset)  # imports pandas (0.3 s) while the files are hashed
+        input_hash, file_hashes = digest()
     _check_out(out, name, input_hash, force)
     with run_lock(out):
         handler = logging.FileHandler(out / "run.log", encoding="utf-8")
@@ -122,7 +133,7 @@ def run_pipeline(
         log.setLevel(logging.INFO)
         try:
             return _run_locked(dataset, out, config, input_hash, file_hashes, name, force, until,
-                               reporter, t_start, execution or Execution(),
+                               reporter, t_start, execution,
                                Path(cache_dir) if cache_dir else out / ".cache")  # fmt: skip
         except MocapikError as exc:
             log.error("run failed: %s", exc)
@@ -133,6 +144,21 @@ def run_pipeline(
         finally:
             log.removeHandler(handler)
             handler.close()
+
+
+@contextmanager
+def _hashing(dataset: Path, execution: Execution) -> Iterator[Callable[[], DatasetHash]]:
+    """:func:`dataset_hash` of ``dataset``, in a forked process with a core to spare.
+
+    The files are read and hashed there while this process imports what it needs next: in
+    this process a thread would wait for the GIL at every read, behind the imports.
+    """
+    if execution.workers < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        yield lambda: dataset_hash(dataset)
+        return
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool:
+        digest = pool.submit(dataset_hash, dataset)
+        yield digest.result
 
 
 def _peak_rss_mb() -> float:
@@ -218,6 +244,7 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
     # ready, beside the stages that follow (mostly one core's work); with one worker, at the end.
     early = ThreadPoolExecutor(max_workers=2) if execution.workers > 1 else None
     parquet: dict[str, Future[str]] = {}
+    tables: dict[str, bytes] | None = None  # the CSV tables, once encoded
     # Likewise the report's figures, in worker processes, from the stage each one needs.
     from threadpoolctl import threadpool_limits
 
@@ -247,6 +274,8 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
                 # the workers made the weight fit's 840 x 5 least squares take 21 ms, not 0.1.
                 freeze_long_lived()  # what the run holds so far is long-lived
                 with threadpool_limits(limits=1, user_api="blas"):
+                    if stage == "report" and figure_pool is not None:
+                        tables = _table_files(wanted, get)  # beside the figure workers
                     value = _compute(stage, dataset, params, get, progress_of(stage), name,
                                      config, input_hash, keys, execution, cache, figure_pool,
                                      warm.pop() if warm and stage in _POOLED else None)  # fmt: skip
@@ -265,7 +294,7 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
             if early is not None and stage in PARQUET:
                 parquet[PARQUET[stage]] = early.submit(_parquet_writer(stage, out, get))
         _write_outputs(out, wanted, get, keys, run_key, config, input_hash, file_hashes, name,
-                       result, t_start, parquet)  # fmt: skip
+                       result, t_start, parquet, tables)  # fmt: skip
     finally:
         if figure_pool is not None:
             figure_pool.close()
@@ -297,9 +326,10 @@ def _figures_ready(stage: str, get: Callable[[str], Any]) -> list[FigureJob]:
     """The report figures whose last input ``stage`` is."""
     from mocapik.report import jobs
 
+    if stage == "reconstruct":  # drawn while this process fits the weights
+        return jobs.residual_jobs(get("reconstruct").measured)
     if stage == "weights":
-        measured = get("reconstruct").measured
-        return jobs.residual_jobs(measured) + jobs.weight_jobs(measured, get("weights").model)
+        return jobs.weight_jobs(get("reconstruct").measured, get("weights").model)
     if stage == "simulate":
         sim = get("simulate").sim
         return jobs.posture_jobs(get("reconstruct").measured,
@@ -434,20 +464,19 @@ def _outputs_current(out: Path, run_key: str) -> bool:
     return True
 
 
-def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any],
-                   keys: dict[str, str], run_key: str, config: Config, input_hash: str,
-                   file_hashes: dict[str, str], name: str, result: RunResult,
-                   t_start: float, parquet: dict[str, Future[str]]) -> None:  # fmt: skip
-    """Every output file, then provenance.json. ``parquet``: those already being written."""
+def _summary(ing: Any) -> stages.IngestSummary:
+    from mocapik.pipeline.stages import summarise
+
+    return summarise(ing)
+
+
+def _table_files(wanted: tuple[str, ...], get: Callable[[str], Any]) -> dict[str, bytes]:
+    """The CSV tables of the stages in ``wanted``, by output path."""
     files: dict[str, bytes] = {}
     rec = get("reconstruct") if "reconstruct" in wanted else None
-    ing = rec.ingest if rec is not None else stages.summarise(get("ingest"))
+    ing = rec.ingest if rec is not None else _summary(get("ingest"))
     simr = get("simulate") if "simulate" in wanted else None
     st = get("statistics") if "statistics" in wanted else None
-    hashes: dict[str, str] = {}
-    for stage, rel in PARQUET.items():  # not under way (one worker): written now, in order
-        if stage in wanted and rel not in parquet:
-            hashes[rel] = _parquet_writer(stage, out, get)()
     files["tables/quarantine.csv"] = csv_bytes(_quarantine(ing, simr))
     if rec is not None:
         files["data/trials.csv"] = csv_bytes(rec.measured.table)
@@ -466,6 +495,28 @@ def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any]
         files["tables/table2_rms.csv"] = csv_bytes(st.table2)
         files["tables/table3_end_posture.csv"] = csv_bytes(st.table3)
         files["tables/mixed_model_sensitivity.csv"] = csv_bytes(st.sensitivity)
+    return files
+
+
+def _write_outputs(out: Path, wanted: tuple[str, ...], get: Callable[[str], Any],
+                   keys: dict[str, str], run_key: str, config: Config, input_hash: str,
+                   file_hashes: dict[str, str], name: str, result: RunResult,
+                   t_start: float, parquet: dict[str, Future[str]],
+                   tables: dict[str, bytes] | None) -> None:  # fmt: skip
+    """Every output file, then provenance.json.
+
+    ``parquet``: the files already being written; ``tables``: the CSV tables if encoded
+    already.
+    """
+    rec = get("reconstruct") if "reconstruct" in wanted else None
+    ing = rec.ingest if rec is not None else _summary(get("ingest"))
+    simr = get("simulate") if "simulate" in wanted else None
+    st = get("statistics") if "statistics" in wanted else None
+    hashes: dict[str, str] = {}
+    for stage, rel in PARQUET.items():  # not under way (one worker): written now, in order
+        if stage in wanted and rel not in parquet:
+            hashes[rel] = _parquet_writer(stage, out, get)()
+    files = dict(tables) if tables is not None else _table_files(wanted, get)
     if "report" in wanted:
         files["report.html"] = str(get("report")).encode("utf-8")
     hashes.update({rel: fut.result() for rel, fut in parquet.items()})
