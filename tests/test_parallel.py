@@ -52,11 +52,22 @@ def test_chunks_cover_everything_in_order() -> None:
         Execution(workers=0)
 
 
-def test_one_and_two_workers_give_identical_tables(dataset: Path, tmp_path: Path) -> None:
-    # Two workers also write the Parquet files in threads and draw the figures early, in a
-    # forked worker and this process: the same bytes as the serial run.
+def test_one_and_two_workers_give_identical_tables(
+    dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Two workers also read the raw files ahead in a forked helper, write the Parquet files in
+    # threads and draw the figures early, in a forked worker and this process: the same bytes
+    # as the serial run.
+    import tempfile
+
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
     run_pipeline(dataset, tmp_path / "w1", execution=Execution(workers=1))
     run_pipeline(dataset, tmp_path / "w2", execution=Execution(workers=2))
+    assert "read ahead: " in (tmp_path / "w2" / "run.log").read_text()
+    assert "read ahead" not in (tmp_path / "w1" / "run.log").read_text()
+    assert list(scratch.iterdir()) == []  # the read-ahead folder is gone
     assert _digests(tmp_path / "w1") == _digests(tmp_path / "w2")
     for rel in ("report.html", "data/joint_angles.parquet", "data/simulated.parquet"):
         assert (tmp_path / "w1" / rel).read_bytes() == (tmp_path / "w2" / rel).read_bytes(), rel

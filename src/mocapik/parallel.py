@@ -15,7 +15,7 @@ import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any, Generic, TypeVar
 
 from mocapik.errors import MocapikError
 
@@ -63,6 +63,58 @@ def freeze_long_lived() -> None:
     modules and stage results they are made of live for the whole run.
     """
     gc.freeze()
+
+
+class Forked(Generic[R]):
+    """``fn(*args)`` running in a forked process; :meth:`result` waits for it.
+
+    The result (or exception) comes back through a pipe. Unlike a process pool, this starts
+    no thread in this process, which forks its worker pools later. Fork only (check
+    :func:`can_fork`); start it while this process runs no other thread.
+    """
+
+    def __init__(self, fn: Callable[..., R], *args: Any) -> None:
+        context = multiprocessing.get_context("fork")
+        self._name = getattr(fn, "__name__", "a function")
+        self._receive, send = context.Pipe(duplex=False)
+        freeze_long_lived()
+        self._process = context.Process(target=_call_and_send, args=(send, fn, args),
+                                        daemon=True)  # fmt: skip
+        self._process.start()
+        send.close()
+        self._outcome: tuple[bool, Any] | None = None  # (returned, its value or exception)
+
+    def result(self) -> R:
+        """``fn``'s return value, once it has returned; its exception if it raised."""
+        if self._outcome is None:
+            try:
+                self._outcome = self._receive.recv()
+            except EOFError:
+                self._outcome = (False, ExecutionError(
+                    f"the forked process running {self._name} ended without a result "
+                    f"(exit code {self._process.exitcode})"))  # fmt: skip
+            finally:
+                self._receive.close()
+                self._process.join()
+        ok: bool = self._outcome[0]
+        value: Any = self._outcome[1]
+        if not ok:
+            raise value
+        return value  # type: ignore[no-any-return]
+
+
+def can_fork() -> bool:
+    """Whether this platform starts processes by fork."""
+    return "fork" in multiprocessing.get_all_start_methods()
+
+
+def _call_and_send(send: Any, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
+    try:
+        out = (True, fn(*args))
+    except BaseException as exc:  # handed to the caller, which raises it
+        out = (False, exc)
+    send.send(out)
+    send.close()
 
 
 def chunked(items: Sequence[T], n_chunks: int) -> list[list[T]]:

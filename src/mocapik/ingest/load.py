@@ -22,6 +22,7 @@ from mocapik.ingest.landmarks import (
     movement_window,
 )
 from mocapik.ingest.metadata import Dataset, DatasetSpec, read_dataset
+from mocapik.ingest.prefetch import take_records
 from mocapik.ingest.problems import Problem
 from mocapik.ingest.raw import CleaningParams, TrialError, TrialPoses, clean_records, read_records
 from mocapik.parallel import Execution, map_ordered
@@ -107,19 +108,27 @@ def read_subject_trials(path: Path) -> list[IngestedTrial]:
 
 
 # (spec, cleaning, the subject's landmark table, its stature [m], its rows of trials.csv,
-#  where its trials go: a file or, with None, back to the caller)
-SubjectTask = tuple[DatasetSpec, CleaningParams, tuple[Any, Any], float, pd.DataFrame, str | None]
+#  where its trials go: a file or, with None, back to the caller, and a folder of raw files'
+#  records read ahead, or None)
+SubjectTask = tuple[DatasetSpec, CleaningParams, tuple[Any, Any], float, pd.DataFrame,
+                    str | None, str | None]  # fmt: skip
 
 
 def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any],
-                   trials: pd.DataFrame) -> tuple[list[IngestedTrial], list[Problem]]:  # fmt: skip
-    """Ingest some trials (rows of trials.csv) of one subject."""
+                   trials: pd.DataFrame, records: str | None = None,
+                   ) -> tuple[list[IngestedTrial], list[Problem]]:  # fmt: skip
+    """Ingest some trials (rows of trials.csv) of one subject.
+
+    ``records``: a folder of raw files read ahead (:mod:`mocapik.ingest.prefetch`); a file
+    not there yet is read here.
+    """
     kept: list[IngestedTrial] = []
     problems: list[Problem] = []
     for i, row in enumerate(trials.itertuples(index=False)):
         sid, tid, file = str(row.subject_id), str(row.trial_id), str(row.file)
         try:
-            rows, notes = read_records(spec.root / file, spec)
+            ahead = take_records(records, file) if records is not None else None
+            rows, notes = ahead if ahead is not None else read_records(spec.root / file, spec)
             poses = clean_records(rows, spec, p, notes)
             index, offset = lm_table
             paths = landmark_paths(poses, index, offset)
@@ -153,9 +162,9 @@ def _ingest_subject(task: SubjectTask) -> SubjectIngest:
     With a file, the subject's trials are written there (atomically) and not handed back, so a
     worker holds one subject's records at a time.
     """
-    spec, p, lm_table, stature_m, rows, path = task
+    spec, p, lm_table, stature_m, rows, path, records = task
     sid = str(rows["subject_id"].iloc[0])
-    kept, problems = _ingest_trials(spec, p, lm_table, rows)
+    kept, problems = _ingest_trials(spec, p, lm_table, rows, records)
     anthropometry: Anthropometry | None = None
     if kept:
         try:
@@ -178,12 +187,14 @@ def ingest_subjects(
     execution: Execution | None = None,
     folder: Path | None = None,
     while_waiting: Callable[[], None] | None = None,
+    records: Path | None = None,
 ) -> tuple[Dataset, list[tuple[str, SubjectIngest]], list[Problem]]:
     """Ingest every subject (one task each, run as ``execution`` says).
 
     Returns the metadata, each subject's file name and ingest (sorted by subject id), and the
     problems of the dataset as a whole. ``progress`` is called with (trials done, trials);
-    ``while_waiting`` as in :func:`mocapik.parallel.map_ordered`.
+    ``while_waiting`` as in :func:`mocapik.parallel.map_ordered`; ``records``: a folder the
+    raw files are being read ahead into (:class:`mocapik.ingest.prefetch.ReadAhead`).
     """
     p = params if params is not None else CleaningParams()
     execution = execution if execution is not None else Execution()
@@ -200,7 +211,8 @@ def ingest_subjects(
     files = [f"subject-{k:05d}.pkl" for k in range(len(groups))]
     tasks: list[SubjectTask] = [
         (ds.spec, p, lm_tables[sid], stature[str(sid)], ds.trials.iloc[np.sort(idx)],
-         None if folder is None else str(Path(folder) / file))
+         None if folder is None else str(Path(folder) / file),
+         None if records is None else str(records))
         for file, (sid, idx) in zip(files, groups.items(), strict=True)
     ]  # fmt: skip
     done_trials = np.cumsum([len(idx) for idx in groups.values()])
@@ -244,6 +256,7 @@ def ingest_to_folder(
     progress: Callable[[int, int], None] | None = None,
     execution: Execution | None = None,
     while_waiting: Callable[[], None] | None = None,
+    records: Path | None = None,
 ) -> IngestManifest:
     """:func:`ingest`, each subject's trials written to ``folder`` as soon as it is cleaned.
 
@@ -252,7 +265,7 @@ def ingest_to_folder(
     """
     Path(folder).mkdir(parents=True, exist_ok=True)
     ds, parts, problems = ingest_subjects(root, params, progress, execution, Path(folder),
-                                          while_waiting)  # fmt: skip
+                                          while_waiting, records)  # fmt: skip
     used = [(file, part) for file, part in parts if part.anthropometry is not None]
     return IngestManifest(
         dataset=ds,

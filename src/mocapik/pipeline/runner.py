@@ -13,12 +13,11 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import multiprocessing
 import platform
 import time
 from collections.abc import Callable, Iterator
-from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
-from contextlib import contextmanager
+from concurrent.futures import Future, ThreadPoolExecutor
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -27,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 from mocapik import __version__
 from mocapik.atomic import write_bytes_atomic, write_text_atomic
 from mocapik.errors import MocapikError
-from mocapik.parallel import Execution, freeze_long_lived
+from mocapik.parallel import Execution, Forked, can_fork, freeze_long_lived
 from mocapik.pipeline.cache import (
     DatasetHash,
     StageCache,
@@ -42,6 +41,7 @@ from mocapik.tables import csv_bytes
 if TYPE_CHECKING:  # the stages import numba, scipy, statsmodels, matplotlib: only when run
     import pandas as pd
 
+    from mocapik.ingest.prefetch import ReadAhead
     from mocapik.pipeline import stages
     from mocapik.report.jobs import FigureJob, FigurePool
 
@@ -153,12 +153,15 @@ def _hashing(dataset: Path, execution: Execution) -> Iterator[Callable[[], Datas
     The files are read and hashed there while this process imports what it needs next: in
     this process a thread would wait for the GIL at every read, behind the imports.
     """
-    if execution.workers < 2 or "fork" not in multiprocessing.get_all_start_methods():
+    if execution.workers < 2 or not can_fork():
         yield lambda: dataset_hash(dataset)
         return
-    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool:
-        digest = pool.submit(dataset_hash, dataset)
+    digest = Forked(dataset_hash, dataset)
+    try:
         yield digest.result
+    finally:
+        with suppress(Exception):
+            digest.result()  # the process is collected even when the caller failed first
 
 
 def _peak_rss_mb() -> float:
@@ -228,8 +231,14 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
         result.seconds = {"total": time.perf_counter() - t_start}
         log.info("nothing changed: every stage and output is current")
         return result
-    params = stage_params(config)  # the value checks, now that a stage will run
     cache = StageCache(cache_dir)
+    ahead = _read_ahead(dataset, execution, force or not cache.has("ingest", keys["ingest"]))
+    try:
+        params = stage_params(config)  # the value checks (scipy, 0.7 s), now a stage will run
+    except BaseException:
+        if ahead is not None:
+            ahead.stop()
+        raise
     values: dict[str, Any] = {}
 
     def get(stage: str) -> Any:
@@ -278,7 +287,8 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
                         tables = _table_files(wanted, get)  # beside the figure workers
                     value = _compute(stage, dataset, params, get, progress_of(stage), name,
                                      config, input_hash, keys, execution, cache, figure_pool,
-                                     warm.pop() if warm and stage in _POOLED else None)  # fmt: skip
+                                     warm.pop() if warm and stage in _POOLED else None,
+                                     ahead.folder if ahead is not None else None)  # fmt: skip
                 cache.store(stage, keys[stage], value)
                 values[stage] = value
                 result.stages_run.append(stage)
@@ -287,6 +297,9 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
                          result.seconds[stage], _peak_rss_mb())  # fmt: skip
                 if reporter:
                     reporter(stage, 1, 1)
+            if stage == "ingest" and ahead is not None:
+                ahead.stop()
+                ahead = None
             if draw_early and stage == "reconstruct":  # forked before any thread starts
                 figure_pool = FigurePool(max(1, execution.workers - 1))  # beside this process
             if figure_pool is not None:
@@ -296,6 +309,8 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
         _write_outputs(out, wanted, get, keys, run_key, config, input_hash, file_hashes, name,
                        result, t_start, parquet, tables)  # fmt: skip
     finally:
+        if ahead is not None:
+            ahead.stop()
         if figure_pool is not None:
             figure_pool.close()
         if early is not None:
@@ -304,6 +319,18 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
 
 
 _POOLED = ("ingest", "reconstruct")  # the stages that wait on a pool of workers
+
+
+def _read_ahead(dataset: Path, execution: Execution, ingest_runs: bool) -> ReadAhead | None:
+    """The raw files read ahead while this process imports scipy (with a core to spare).
+
+    Not with Dask: its workers may not see this machine's scratch folder.
+    """
+    from mocapik.ingest.prefetch import ReadAhead
+
+    if not ingest_runs or execution.workers < 2 or execution.scheduler:
+        return None
+    return ReadAhead(dataset) if ReadAhead.available() else None
 
 
 def warm_up(report: bool = False) -> None:
@@ -358,13 +385,13 @@ def _compute(stage: str, dataset: Path, params: StageParams, get: Callable[[str]
              progress: Callable[[int, int], None], name: str, config: Config,
              input_hash: str, keys: dict[str, str], execution: Execution,
              cache: StageCache, figure_pool: FigurePool | None,
-             while_waiting: Callable[[], None] | None) -> Any:  # fmt: skip
+             while_waiting: Callable[[], None] | None, records: Path | None) -> Any:  # fmt: skip
     ingest_folder = cache.files_folder("ingest", keys["ingest"], fresh=stage == "ingest")
     if stage == "ingest":  # the later stages' modules (numba...) are not needed yet
         from mocapik.ingest.load import ingest_to_folder
 
         return ingest_to_folder(dataset, ingest_folder, params.ingest, progress, execution,
-                                while_waiting)  # fmt: skip
+                                while_waiting, records)  # fmt: skip
     from mocapik.pipeline import stages
 
     if stage == "reconstruct":
