@@ -52,6 +52,33 @@ def test_chunks_cover_everything_in_order() -> None:
         Execution(workers=0)
 
 
+def _negate(x: int) -> int:
+    return -x
+
+
+def _boom(x: int) -> int:
+    if x == 9:
+        raise ValueError("no third")
+    return x
+
+
+def test_chained_tasks_run_in_one_pool_and_come_back_in_order() -> None:
+    from mocapik.parallel import map_chained
+
+    items = list(range(7))
+    firsts_seen: list[tuple[int, int]] = []
+    seconds_seen: list[int] = []
+    firsts, seconds = map_chained(
+        _square, [[x] for x in items], lambda k, r: None if k % 3 == 0 else r[0], _negate, 2,
+        (lambda done, total: firsts_seen.append((done, total)), seconds_seen.append))
+    assert firsts == [[x * x] for x in items]
+    assert seconds == {k: -k * k for k in items if k % 3}  # none for items 0, 3 and 6
+    assert firsts_seen == [(k, 7) for k in range(1, 8)]
+    assert sorted(seconds_seen) == list(range(1, 5))
+    with pytest.raises(ValueError, match="no third"):
+        map_chained(_square, [[x] for x in items], lambda k, r: r[0], _boom, 2)
+
+
 def test_one_and_two_workers_give_identical_tables(
     dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -78,6 +105,9 @@ def test_one_and_two_workers_give_identical_tables(
         assert prov[0][key] == prov[1][key], key
     assert prov[0]["input_hash"] == dataset_hash(dataset)[0]
     assert len(prov[0]["input_files"]) > 4  # the metadata files and every raw file
+    # With two workers ingest and reconstruct share one pool: both are still timed apart.
+    assert prov[1]["stages_run"] == prov[0]["stages_run"]
+    assert all(prov[1]["seconds"][s] > 0 for s in ("ingest", "reconstruct"))
 
 
 def test_a_run_can_stop_after_ingest(dataset: Path, tmp_path: Path) -> None:

@@ -21,6 +21,7 @@ from mocapik.errors import MocapikError
 
 T = TypeVar("T")
 R = TypeVar("R")
+S = TypeVar("S")
 
 
 class ExecutionError(MocapikError):
@@ -166,6 +167,55 @@ def map_ordered(
             if progress is not None:
                 progress(k + 1, total)
     return results
+
+
+def map_chained(
+    first: Callable[[T], R],
+    items: Sequence[T],
+    then: Callable[[int, R], Any],
+    second: Callable[[Any], S],
+    workers: int,
+    progress: tuple[Callable[[int, int], None] | None, Callable[[int], None] | None] = (None, None),
+    while_waiting: Callable[[], None] | None = None,
+) -> tuple[list[R], dict[int, S]]:
+    """``first`` on every item, and ``second`` on each of its results, in one pool of workers.
+
+    ``then(k, first(items[k]))`` gives item ``k``'s second task (None: it has none), which is
+    queued as soon as the first one is done, behind the first tasks not started yet: no
+    worker waits for the slowest first task before starting on the second ones. Returns the
+    first results in item order and the second ones by item index. ``progress``: called with
+    (first tasks done, items) and with (second tasks done). Fork only (see
+    :func:`can_fork`); ``while_waiting`` as in :func:`map_ordered`.
+    """
+    from concurrent.futures import FIRST_COMPLETED, Future, wait
+
+    context = multiprocessing.get_context("fork")
+    freeze_long_lived()
+    firsts: dict[int, R] = {}
+    seconds: dict[int, S] = {}
+    with ProcessPoolExecutor(max_workers=max(1, min(workers, len(items))),
+                             mp_context=context) as pool:  # fmt: skip
+        pending: dict[Future[Any], tuple[bool, int]] = {
+            pool.submit(first, item): (True, k) for k, item in enumerate(items)
+        }
+        if while_waiting is not None:
+            while_waiting()
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in sorted(done, key=lambda f: (not pending[f][0], pending[f][1])):
+                is_first, k = pending.pop(fut)
+                if is_first:
+                    firsts[k] = fut.result()
+                    task = then(k, firsts[k])
+                    if task is not None:
+                        pending[pool.submit(second, task)] = (False, k)
+                    if progress[0] is not None:
+                        progress[0](len(firsts), len(items))
+                else:
+                    seconds[k] = fut.result()
+                    if progress[1] is not None:
+                        progress[1](len(seconds))
+    return [firsts[k] for k in range(len(items))], seconds
 
 
 def _dask_map(fn: Callable[[Any], R], chunks: Sequence[Any], address: str,

@@ -156,7 +156,7 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
     return kept, problems
 
 
-def _ingest_subject(task: SubjectTask) -> SubjectIngest:
+def ingest_one_subject(task: SubjectTask) -> SubjectIngest:
     """Ingest one subject; runs in a worker process.
 
     With a file, the subject's trials are written there (atomically) and not handed back, so a
@@ -180,24 +180,31 @@ def _ingest_subject(task: SubjectTask) -> SubjectIngest:
     return SubjectIngest(sid, kept, anthropometry, problems)
 
 
-def ingest_subjects(
-    root: Path,
-    params: CleaningParams | None = None,
-    progress: Callable[[int, int], None] | None = None,
-    execution: Execution | None = None,
-    folder: Path | None = None,
-    while_waiting: Callable[[], None] | None = None,
-    records: Path | None = None,
-) -> tuple[Dataset, list[tuple[str, SubjectIngest]], list[Problem]]:
-    """Ingest every subject (one task each, run as ``execution`` says).
+@dataclass(frozen=True, eq=False)
+class SubjectTasks:
+    """Every subject's ingest task, and what their results are assembled with.
 
-    Returns the metadata, each subject's file name and ingest (sorted by subject id), and the
-    problems of the dataset as a whole. ``progress`` is called with (trials done, trials);
-    ``while_waiting`` as in :func:`mocapik.parallel.map_ordered`; ``records``: a folder the
-    raw files are being read ahead into (:class:`mocapik.ingest.prefetch.ReadAhead`).
+    Attributes:
+        dataset: the metadata.
+        files: each task's file name in the folder (sorted by subject id, as the tasks).
+        tasks: one per subject, for :func:`ingest_one_subject`.
+        trials_done: (n_subjects,) trials done once the first k + 1 subjects are.
+    """
+
+    dataset: Dataset
+    files: list[str]
+    tasks: list[SubjectTask]
+    trials_done: NDArray[np.int64]
+
+
+def subject_tasks(root: Path, params: CleaningParams | None = None, folder: Path | None = None,
+                  records: Path | None = None) -> SubjectTasks:  # fmt: skip
+    """Read and validate the metadata, and make one ingest task per subject (by subject id).
+
+    ``folder``: where each subject's trials are written (None: handed back); ``records``: a
+    folder the raw files are being read ahead into (:class:`mocapik.ingest.prefetch.ReadAhead`).
     """
     p = params if params is not None else CleaningParams()
-    execution = execution if execution is not None else Execution()
     ds = read_dataset(Path(root))
     birds = tuple(sorted(ds.spec.birds))
     groups = dict(sorted(ds.trials.groupby("subject_id", sort=True).indices.items()))
@@ -215,14 +222,49 @@ def ingest_subjects(
          None if records is None else str(records))
         for file, (sid, idx) in zip(files, groups.items(), strict=True)
     ]  # fmt: skip
-    done_trials = np.cumsum([len(idx) for idx in groups.values()])
+    done = np.cumsum([len(idx) for idx in groups.values()]).astype(np.int64)
+    return SubjectTasks(ds, files, tasks, done)
+
+
+def ingest_subjects(
+    root: Path,
+    params: CleaningParams | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    execution: Execution | None = None,
+    folder: Path | None = None,
+    while_waiting: Callable[[], None] | None = None,
+    records: Path | None = None,
+) -> tuple[Dataset, list[tuple[str, SubjectIngest]], list[Problem]]:
+    """Ingest every subject (one task each, run as ``execution`` says).
+
+    Returns the metadata, each subject's file name and ingest (sorted by subject id), and the
+    problems of the dataset as a whole. ``progress`` is called with (trials done, trials);
+    ``while_waiting`` as in :func:`mocapik.parallel.map_ordered`; ``folder`` and ``records``
+    as in :func:`subject_tasks`.
+    """
+    work = subject_tasks(root, params, folder, records)
+    n_trials = len(work.dataset.trials)
 
     def trials_done(done: int, _total: int) -> None:
         if progress is not None:
-            progress(int(done_trials[done - 1]), len(ds.trials))
+            progress(int(work.trials_done[done - 1]), n_trials)
 
-    parts = map_ordered(_ingest_subject, tasks, execution, trials_done, while_waiting)
-    return ds, list(zip(files, parts, strict=True)), list(ds.problems)
+    parts = map_ordered(ingest_one_subject, work.tasks, execution or Execution(), trials_done,
+                        while_waiting)  # fmt: skip
+    return work.dataset, list(zip(work.files, parts, strict=True)), list(work.dataset.problems)
+
+
+def manifest(ds: Dataset, parts: list[tuple[str, SubjectIngest]],
+             problems: list[Problem]) -> IngestManifest:  # fmt: skip
+    """The manifest of subjects ingested to a folder (``parts`` as :func:`ingest_subjects`'s)."""
+    used = [(file, part) for file, part in parts if part.anthropometry is not None]
+    return IngestManifest(
+        dataset=ds,
+        files={part.subject_id: file for file, part in used},
+        anthropometry={part.subject_id: part.anthropometry for _, part in used
+                       if part.anthropometry is not None},
+        problems=problems + [q for _, part in parts for q in part.problems],
+    )  # fmt: skip
 
 
 def ingest(
@@ -266,11 +308,4 @@ def ingest_to_folder(
     Path(folder).mkdir(parents=True, exist_ok=True)
     ds, parts, problems = ingest_subjects(root, params, progress, execution, Path(folder),
                                           while_waiting, records)  # fmt: skip
-    used = [(file, part) for file, part in parts if part.anthropometry is not None]
-    return IngestManifest(
-        dataset=ds,
-        files={part.subject_id: file for file, part in used},
-        anthropometry={part.subject_id: part.anthropometry for _, part in used
-                       if part.anthropometry is not None},
-        problems=problems + [q for _, part in parts for q in part.problems],
-    )  # fmt: skip
+    return manifest(ds, parts, problems)

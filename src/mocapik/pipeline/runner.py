@@ -266,6 +266,13 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
     # What the later stages set up in this process (numba, matplotlib) is done while the
     # first pool of workers runs: a core's idle time, and the workers forked later inherit it.
     warm: list[Callable[[], None]] = [] if early is None else [partial(warm_up, draw_early)]
+    # With a core to spare, ingest and reconstruct share one pool when both run: each subject
+    # is reconstructed as soon as it is ingested, with no barrier between the stages.
+    chain = (early is not None and not execution.scheduler and can_fork()
+             and "reconstruct" in wanted
+             and all(force or not cache.has(s, keys[s]) for s in ("ingest", "reconstruct")))
+    chained: dict[str, Any] = {}
+    t_ingest = 0.0
     try:
         for stage in wanted:
             if not force and cache.has(stage, keys[stage]):
@@ -285,14 +292,28 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
                 with threadpool_limits(limits=1, user_api="blas"):
                     if stage == "report" and figure_pool is not None:
                         tables = _table_files(wanted, get)  # beside the figure workers
-                    value = _compute(stage, dataset, params, get, progress_of(stage), name,
-                                     config, input_hash, keys, execution, cache, figure_pool,
-                                     warm.pop() if warm and stage in _POOLED else None,
-                                     ahead.folder if ahead is not None else None)  # fmt: skip
+                    if stage in chained:  # reconstruct: computed beside ingest
+                        value = chained.pop(stage)
+                    elif stage == "ingest" and chain:
+                        value, chained["reconstruct"], t_ingest = _chain(
+                            dataset, params, cache, keys, execution, reporter, draw_early,
+                            ahead.folder if ahead is not None else None)  # fmt: skip
+                        warm.clear()
+                    else:
+                        value = _compute(stage, dataset, params, get, progress_of(stage), name,
+                                         config, input_hash, keys, execution, cache,
+                                         figure_pool,
+                                         warm.pop() if warm and stage in _POOLED else None,
+                                         ahead.folder if ahead is not None else None)  # fmt: skip
                 cache.store(stage, keys[stage], value)
                 values[stage] = value
                 result.stages_run.append(stage)
                 result.seconds[stage] = time.perf_counter() - t0
+                if stage == "ingest" and "reconstruct" in chained:  # split the pool's time
+                    result.seconds["reconstruct"] = result.seconds["ingest"] - t_ingest
+                    result.seconds["ingest"] = t_ingest
+                elif stage == "reconstruct" and stage in result.seconds:
+                    result.seconds[stage] += time.perf_counter() - t0
                 log.info("stage %s: done in %.2f s (peak memory so far %.0f MB)", stage,
                          result.seconds[stage], _peak_rss_mb())  # fmt: skip
                 if reporter:
@@ -339,14 +360,49 @@ def warm_up(report: bool = False) -> None:
     Numba's per-process set-up and the IK solver's machine code (inherited by the reconstruct
     workers forked later), and with ``report`` matplotlib (for the figure workers).
     """
-    import mocapik.pipeline.stages  # every later stage's modules, numba too
+    warm_up_workers()
+    if report:
+        _warm_up_report()
+
+
+def _warm_up_report() -> None:
+    import mocapik.report.figures  # noqa: F401  (matplotlib: 0.35-0.5 s)
+
+
+def warm_up_workers() -> None:
+    """What the reconstruct workers need set up, done here so that they inherit it (0.5 s)."""
+    import mocapik.pipeline.stages  # noqa: F401  (every later stage's modules, numba too)
     from mocapik.engine.kernel import prepare_numba
     from mocapik.reconstruct import kernel
 
     prepare_numba()
     kernel.prepare()  # the reconstruct workers, forked later, inherit the loaded solver
-    if report:
-        import mocapik.report.figures  # noqa: F401  (matplotlib: 0.5 s)
+
+
+def _chain(dataset: Path, params: StageParams, cache: StageCache, keys: dict[str, str],
+           execution: Execution, reporter: Reporter | None, report: bool,
+           records: Path | None) -> tuple[Any, Any, float]:  # fmt: skip
+    """Ingest and reconstruct in one pool (``stages.run_ingest_and_reconstruct``).
+
+    The workers are forked once this process has set up what reconstruction needs; until
+    then the raw files are being read ahead on the other core. Returns both stages' results
+    and the seconds ingest took.
+    """
+    from mocapik.pipeline import stages
+
+    warm_up_workers()
+    if reporter:
+        reporter("reconstruct", 0, 0)
+    folder = cache.files_folder("ingest", keys["ingest"], fresh=True)
+    folder.mkdir(parents=True, exist_ok=True)
+
+    def progress(done: int, total: int) -> None:
+        if reporter:
+            reporter("ingest", done, total)
+
+    later = _warm_up_report if report else None  # matplotlib, beside the workers
+    return stages.run_ingest_and_reconstruct(dataset, folder, params, execution,
+                                             (progress, None), later, records)  # fmt: skip
 
 
 def _figures_ready(stage: str, get: Callable[[str], Any]) -> list[FigureJob]:

@@ -6,6 +6,7 @@ results into the files CONTRACT.md names.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,10 +18,16 @@ from mocapik.anthropometry import Anthropometry
 from mocapik.engine.params import Flag
 from mocapik.evaluate import trial_errors
 from mocapik.ingest import IngestManifest, Problem, ingest_to_folder
-from mocapik.ingest.load import read_subject_trials
+from mocapik.ingest.load import (
+    SubjectIngest,
+    ingest_one_subject,
+    manifest,
+    read_subject_trials,
+    subject_tasks,
+)
 from mocapik.joints import MANUAL, VISUAL
 from mocapik.measured import MeasuredTrials, concat_measured, measured_trials
-from mocapik.parallel import Execution, map_ordered
+from mocapik.parallel import Execution, map_chained, map_ordered
 from mocapik.pipeline.config import StageParams
 from mocapik.reconstruct import ReconstructParams, reconstruct
 from mocapik.simulation import SimulatedTrials, flag_table, simulate_trials
@@ -132,6 +139,54 @@ def run_reconstruct(ing: IngestManifest, folder: Path, params: StageParams,
     results = map_ordered(_reconstruct_subject, tasks, execution, progress, while_waiting)
     measured = concat_measured(results, spec.sampling_hz)
     return ReconstructResult(measured, spec.name, len(ing.anthropometry), summarise(ing))
+
+
+def run_ingest_and_reconstruct(
+    root: Path, folder: Path, params: StageParams, execution: Execution,
+    progress: tuple[Progress | None, Progress | None] = (None, None),
+    while_waiting: Callable[[], None] | None = None, records: Path | None = None,
+) -> tuple[IngestManifest, ReconstructResult, float]:  # fmt: skip
+    """Stages 1 and 2 in one pool of local workers, with no barrier between them.
+
+    A subject is queued for reconstruction as soon as its ingest is done, so no worker waits
+    for the last subject's ingest. The results are those of :func:`run_ingest` then
+    :func:`run_reconstruct`: the same task functions on the same inputs. Returns both and
+    the seconds until the last ingest task was done. Fork only; ``progress``: each stage's
+    (done, total); ``while_waiting`` and ``records`` as in :func:`run_ingest`.
+    """
+    t0 = time.perf_counter()
+    work = subject_tasks(root, params.ingest, folder, records)
+    spec = work.dataset.spec
+    ingest_done = [0.0]
+
+    def reconstruct_task(k: int, part: SubjectIngest) -> _SubjectWork | None:
+        if len(ingest_progress) == len(work.tasks) - 1:
+            ingest_done[0] = time.perf_counter() - t0
+        ingest_progress.append(k)
+        if part.anthropometry is None:  # set aside: no file
+            return None
+        return _SubjectWork(Path(folder) / work.files[k], part.subject_id, part.anthropometry,
+                            dict(spec.birds), spec.sampling_hz, params.reconstruct)  # fmt: skip
+
+    ingest_progress: list[int] = []
+    on_ingest, on_reconstruct = progress
+    n_trials = len(work.dataset.trials)
+
+    def trials_done(done: int, _total: int) -> None:
+        if on_ingest is not None:
+            on_ingest(int(work.trials_done[done - 1]), n_trials)
+
+    parts, measured = map_chained(ingest_one_subject, work.tasks, reconstruct_task,
+                                  _reconstruct_subject, execution.workers,
+                                  (trials_done, None), while_waiting)  # fmt: skip
+    ing = manifest(work.dataset, list(zip(work.files, parts, strict=True)),
+                   list(work.dataset.problems))  # fmt: skip
+    if on_reconstruct is not None:
+        on_reconstruct(len(measured), len(measured))
+    subjects = [measured[k] for k in sorted(measured)]  # by subject id, as ing.files
+    rec = ReconstructResult(concat_measured(subjects, spec.sampling_hz), spec.name,
+                            len(ing.anthropometry), summarise(ing))  # fmt: skip
+    return ing, rec, ingest_done[0]
 
 
 def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
