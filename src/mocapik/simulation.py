@@ -79,8 +79,10 @@ def simulate_trials(measured: MeasuredTrials, weights: FloatArray, params: Engin
                     threads: int = 3) -> SimulatedTrials:  # fmt: skip
     """All three models for every trial, in up to ``threads`` threads.
 
-    The work is split by model and into ``threads`` runs of trials, so the threads finish
-    together; each trial's result does not depend on the split (the kernel is per trial).
+    The work is split by model and, with more than one thread, into four runs of trials per
+    thread, taken in turn: the threads finish together even when another process shares a
+    core with one of them. Each trial's result does not depend on the split (the kernel is
+    per trial).
     """
     batch = movement_batch(measured, weights, params)
     n, t_max = batch.n_trials, batch.ft_des_m.shape[1]
@@ -88,7 +90,8 @@ def simulate_trials(measured: MeasuredTrials, weights: FloatArray, params: Engin
     q = np.empty((len(MODELS), n, t_max, 14))
     flags = np.zeros((len(MODELS), n), dtype=np.int64)
     err_m, err_v = np.zeros((len(MODELS), n)), np.zeros((len(MODELS), n))
-    cuts = np.linspace(0, n, min(threads, n) + 1).round().astype(int) if n else np.zeros(1, int)
+    runs = 1 if threads == 1 else 4 * threads
+    cuts = np.linspace(0, n, min(runs, n) + 1).round().astype(int) if n else np.zeros(1, int)
     tasks = [(m, int(a), int(b)) for m in range(len(MODELS))
              for a, b in itertools.pairwise(cuts) if b > a]  # fmt: skip
 

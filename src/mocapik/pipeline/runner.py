@@ -325,8 +325,9 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
                 figure_pool = FigurePool(max(1, execution.workers - 1))  # beside this process
             if figure_pool is not None:
                 figure_pool.submit(_figures_ready(stage, get))
-            if early is not None and stage in PARQUET:
-                parquet[PARQUET[stage]] = early.submit(_parquet_writer(stage, out, get))
+            for source, start in PARQUET_START.items():
+                if early is not None and stage == start and source in wanted:
+                    parquet[PARQUET[source]] = early.submit(_parquet_writer(source, out, get))
         _write_outputs(out, wanted, get, keys, run_key, config, input_hash, file_hashes, name,
                        result, t_start, parquet, tables)  # fmt: skip
     finally:
@@ -423,6 +424,10 @@ def _figures_ready(stage: str, get: Callable[[str], Any]) -> list[FigureJob]:
 
 
 PARQUET = {"reconstruct": "data/joint_angles.parquet", "simulate": "data/simulated.parquet"}
+# The stage after which each is started in a thread: joint_angles.parquet after weights, not
+# reconstruct, so that building its batches (which holds the GIL) runs beside simulate's
+# kernel (which lets go of it), not beside the weight fit in this thread.
+PARQUET_START = {"reconstruct": "weights", "simulate": "simulate"}
 
 
 def _parquet_writer(stage: str, out: Path, get: Callable[[str], Any]) -> Callable[[], str]:

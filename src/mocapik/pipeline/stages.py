@@ -157,22 +157,19 @@ def run_ingest_and_reconstruct(
     t0 = time.perf_counter()
     work = subject_tasks(root, params.ingest, folder, records)
     spec = work.dataset.spec
-    ingest_done = [0.0]
+    on_ingest, on_reconstruct = progress
+    n_trials = len(work.dataset.trials)
+    ingest_seconds = [0.0]
 
     def reconstruct_task(k: int, part: SubjectIngest) -> _SubjectWork | None:
-        if len(ingest_progress) == len(work.tasks) - 1:
-            ingest_done[0] = time.perf_counter() - t0
-        ingest_progress.append(k)
         if part.anthropometry is None:  # set aside: no file
             return None
         return _SubjectWork(Path(folder) / work.files[k], part.subject_id, part.anthropometry,
                             dict(spec.birds), spec.sampling_hz, params.reconstruct)  # fmt: skip
 
-    ingest_progress: list[int] = []
-    on_ingest, on_reconstruct = progress
-    n_trials = len(work.dataset.trials)
-
-    def trials_done(done: int, _total: int) -> None:
+    def trials_done(done: int, total: int) -> None:
+        if done == total:
+            ingest_seconds[0] = time.perf_counter() - t0
         if on_ingest is not None:
             on_ingest(int(work.trials_done[done - 1]), n_trials)
 
@@ -186,7 +183,7 @@ def run_ingest_and_reconstruct(
     subjects = [measured[k] for k in sorted(measured)]  # by subject id, as ing.files
     rec = ReconstructResult(concat_measured(subjects, spec.sampling_hz), spec.name,
                             len(ing.anthropometry), summarise(ing))  # fmt: skip
-    return ing, rec, ingest_done[0]
+    return ing, rec, ingest_seconds[0]
 
 
 def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
