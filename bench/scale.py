@@ -5,7 +5,8 @@
 Generates synthetic datasets of 10, 30 and 100 subjects (28 targets x 3 repetitions each; not
 timed) and times `mocapik run` on each in a fresh process (``seconds_<n>``, peak resident
 memory ``peak_rss_mb_<n>``); then the 10-subject run with 1 and with 2 workers, in turns,
-``--repeats`` times each (``speedup_2_workers``: the fastest of each), and one pair at the
+``--repeats`` (5) times each (``speedup_2_workers``: the fastest of each;
+``speedup_2_workers_median``: the medians'), and one pair at the
 second size (``speedup_2_workers_30``). The numba cache is warmed first so compilation is
 not counted.
 """
@@ -15,6 +16,7 @@ from __future__ import annotations
 import argparse
 import platform
 import shutil
+import statistics
 import tempfile
 from pathlib import Path
 
@@ -30,7 +32,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, help="write the figures to this file")
     parser.add_argument("--sizes", default="10,30,100")
-    parser.add_argument("--repeats", type=int, default=3,
+    parser.add_argument("--repeats", type=int, default=5,
                         help="runs with 1 and with 2 workers at the first size; the fastest "
                              "of each gives speedup_2_workers")
     args = parser.parse_args()
@@ -52,7 +54,8 @@ def main() -> None:
                 figures["ms_per_trial_100"] / figures["ms_per_trial_10"]  # type: ignore[operator]
             )
         # 1 and 2 workers in turns, each the fastest of --repeats runs: noise on a shared
-        # machine only ever adds time, and one pair of runs here varied by 10-15 % each.
+        # machine only ever adds time; one pair of runs here varied by 10-15 % each, and
+        # 1-worker runs took 11.7-16.4 s within ten minutes. The medians' ratio is beside it.
         runs: dict[int, list[float]] = {1: [], 2: []}
         for k in range(args.repeats):
             for w in (1, 2):
@@ -60,6 +63,8 @@ def main() -> None:
         figures["seconds_1_worker"] = min(runs[1])
         figures["seconds_2_workers"] = min(runs[2])
         figures["speedup_2_workers"] = min(runs[1]) / min(runs[2])
+        figures["speedup_2_workers_median"] = (statistics.median(runs[1])
+                                               / statistics.median(runs[2]))  # fmt: skip
         figures["seconds_1_worker_runs"] = [round(t, 2) for t in runs[1]]
         figures["seconds_2_workers_runs"] = [round(t, 2) for t in runs[2]]
         for n in sizes[1:2]:  # the same at the next size (one pair): how the fixed costs weigh
