@@ -110,6 +110,28 @@ def test_one_and_two_workers_give_identical_tables(
     assert all(prov[1]["seconds"][s] > 0 for s in ("ingest", "reconstruct"))
 
 
+def test_the_shared_pool_is_timed_as_two_stages(
+    dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import time
+
+    from mocapik.pipeline import stages
+
+    real = stages.run_ingest_and_reconstruct
+
+    def timed(*args, **kwargs):  # type: ignore[no-untyped-def]
+        ing, rec, _ = real(*args, **kwargs)
+        time.sleep(0.3)
+        return ing, rec, 0.25  # reconstruction alone: the last 0.25 s of the pool's time
+
+    monkeypatch.setattr(stages, "run_ingest_and_reconstruct", timed)
+    result = run_pipeline(dataset, tmp_path / "w2", until="reconstruct",
+                          execution=Execution(workers=2))  # fmt: skip
+    assert result.stages_run == ["ingest", "reconstruct"]
+    assert 0.25 <= result.seconds["reconstruct"] < 0.25 + 1.0
+    assert result.seconds["ingest"] >= 0.05
+
+
 def test_a_run_can_stop_after_ingest(dataset: Path, tmp_path: Path) -> None:
     for workers in (1, 2):
         result = run_pipeline(dataset, tmp_path / f"w{workers}", until="ingest",

@@ -272,7 +272,8 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
              and "reconstruct" in wanted
              and all(force or not cache.has(s, keys[s]) for s in ("ingest", "reconstruct")))
     chained: dict[str, Any] = {}
-    t_ingest = 0.0
+    beside: dict[str, float] = {}  # seconds a stage ran within an earlier stage's pool
+    after_ingest = 0.0
     try:
         for stage in wanted:
             if not force and cache.has(stage, keys[stage]):
@@ -295,7 +296,7 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
                     if stage in chained:  # reconstruct: computed beside ingest
                         value = chained.pop(stage)
                     elif stage == "ingest" and chain:
-                        value, chained["reconstruct"], t_ingest = _chain(
+                        value, chained["reconstruct"], after_ingest = _chain(
                             dataset, params, cache, keys, execution, reporter, draw_early,
                             ahead.folder if ahead is not None else None)  # fmt: skip
                         warm.clear()
@@ -308,12 +309,11 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
                 cache.store(stage, keys[stage], value)
                 values[stage] = value
                 result.stages_run.append(stage)
-                result.seconds[stage] = time.perf_counter() - t0
-                if stage == "ingest" and "reconstruct" in chained:  # split the pool's time
-                    result.seconds["reconstruct"] = result.seconds["ingest"] - t_ingest
-                    result.seconds["ingest"] = t_ingest
-                elif stage == "reconstruct" and stage in result.seconds:
-                    result.seconds[stage] += time.perf_counter() - t0
+                elapsed = time.perf_counter() - t0
+                if stage == "ingest" and "reconstruct" in chained:  # the pool's time, split
+                    beside["reconstruct"] = after_ingest
+                    elapsed -= after_ingest
+                result.seconds[stage] = elapsed + beside.pop(stage, 0.0)
                 log.info("stage %s: done in %.2f s (peak memory so far %.0f MB)", stage,
                          result.seconds[stage], _peak_rss_mb())  # fmt: skip
                 if reporter:
@@ -387,7 +387,7 @@ def _chain(dataset: Path, params: StageParams, cache: StageCache, keys: dict[str
 
     The workers are forked once this process has set up what reconstruction needs; until
     then the raw files are being read ahead on the other core. Returns both stages' results
-    and the seconds ingest took.
+    and the seconds from the last ingest task's end to the end (reconstruction alone).
     """
     from mocapik.pipeline import stages
 

@@ -151,15 +151,14 @@ def run_ingest_and_reconstruct(
     A subject is queued for reconstruction as soon as its ingest is done, so no worker waits
     for the last subject's ingest. The results are those of :func:`run_ingest` then
     :func:`run_reconstruct`: the same task functions on the same inputs. Returns both and
-    the seconds until the last ingest task was done. Fork only; ``progress``: each stage's
+    the seconds from the last ingest task's end to the end. Fork only; ``progress``: each stage's
     (done, total); ``while_waiting`` and ``records`` as in :func:`run_ingest`.
     """
-    t0 = time.perf_counter()
     work = subject_tasks(root, params.ingest, folder, records)
     spec = work.dataset.spec
     on_ingest, on_reconstruct = progress
     n_trials = len(work.dataset.trials)
-    ingest_seconds = [0.0]
+    last_ingest = [time.perf_counter()]
 
     def reconstruct_task(k: int, part: SubjectIngest) -> _SubjectWork | None:
         if part.anthropometry is None:  # set aside: no file
@@ -169,7 +168,7 @@ def run_ingest_and_reconstruct(
 
     def trials_done(done: int, total: int) -> None:
         if done == total:
-            ingest_seconds[0] = time.perf_counter() - t0
+            last_ingest[0] = time.perf_counter()
         if on_ingest is not None:
             on_ingest(int(work.trials_done[done - 1]), n_trials)
 
@@ -183,7 +182,7 @@ def run_ingest_and_reconstruct(
     subjects = [measured[k] for k in sorted(measured)]  # by subject id, as ing.files
     rec = ReconstructResult(concat_measured(subjects, spec.sampling_hz), spec.name,
                             len(ing.anthropometry), summarise(ing))  # fmt: skip
-    return ing, rec, ingest_seconds[0]
+    return ing, rec, time.perf_counter() - last_ingest[0]
 
 
 def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
