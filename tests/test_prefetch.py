@@ -96,3 +96,24 @@ def test_forked_call_returns_raises_or_says_it_died() -> None:
         Forked(_dies).result()
     job = Forked(sum, [4])
     assert job.result() == job.result() == 4  # asked twice: the same answer
+
+
+def test_a_run_without_a_scratch_folder_reads_the_files_itself(
+    dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import tempfile
+
+    from mocapik.ingest import ingest
+    from mocapik.parallel import Execution
+    from mocapik.pipeline.runner import load_stage, run_pipeline
+
+    def full(*args: object, **kwargs: object) -> str:
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(tempfile, "mkdtemp", full)
+    out = tmp_path / "out"
+    result = run_pipeline(dataset, out, until="ingest", execution=Execution(workers=2))
+    assert result.stages_run == ["ingest"]
+    assert "no read-ahead: [Errno 28] No space left on device" in (out / "run.log").read_text()
+    manifest = load_stage(dataset, out, "ingest")
+    assert [p.message for p in manifest.problems] == [p.message for p in ingest(dataset).problems]

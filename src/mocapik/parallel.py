@@ -91,6 +91,7 @@ class Forked(Generic[R]):
             try:
                 self._outcome = self._receive.recv()
             except EOFError:
+                self._process.join()  # for its exit code
                 self._outcome = (False, ExecutionError(
                     f"the forked process running {self._name} ended without a result "
                     f"(exit code {self._process.exitcode})"))  # fmt: skip

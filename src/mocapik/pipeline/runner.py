@@ -150,8 +150,8 @@ def run_pipeline(
 def _hashing(dataset: Path, execution: Execution) -> Iterator[Callable[[], DatasetHash]]:
     """:func:`dataset_hash` of ``dataset``, in a forked process with a core to spare.
 
-    The files are read and hashed there while this process imports what it needs next: in
-    this process a thread would wait for the GIL at every read, behind the imports.
+    The files are read and hashed there while this process imports what it needs next (a
+    thread here would have to win the GIL back from the imports at every file).
     """
     if execution.workers < 2 or not can_fork():
         yield lambda: dataset_hash(dataset)
@@ -352,7 +352,13 @@ def _read_ahead(dataset: Path, execution: Execution, ingest_runs: bool) -> ReadA
 
     if not ingest_runs or execution.workers < 2 or execution.scheduler:
         return None
-    return ReadAhead(dataset) if ReadAhead.available() else None
+    if not ReadAhead.available():
+        return None
+    try:
+        return ReadAhead(dataset)
+    except OSError as exc:  # no scratch folder: the workers read every file themselves
+        log.info("no read-ahead: %s", exc)
+        return None
 
 
 def warm_up(report: bool = False) -> None:
