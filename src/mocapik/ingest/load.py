@@ -207,23 +207,35 @@ def subject_tasks(root: Path, params: CleaningParams | None = None, folder: Path
     p = params if params is not None else CleaningParams()
     ds = read_dataset(Path(root))
     birds = tuple(sorted(ds.spec.birds))
-    groups = dict(sorted(ds.trials.groupby("subject_id", sort=True).indices.items()))
+    groups = ds.subject_rows()
     lm_tables = {
-        sid: landmark_table_arrays(tab, birds, ds.spec.hip_point_m)
+        str(sid): landmark_table_arrays(tab, birds, ds.spec.hip_point_m)
         for sid, tab in ds.landmarks.groupby("subject_id", sort=True)
-        if sid in groups  # subjects with bad landmarks have no trials left
+        if str(sid) in groups  # subjects with bad landmarks have no trials left
     }
     stature = dict(zip(ds.subjects["subject_id"].astype(str),
                        ds.subjects["stature_m"].astype(float), strict=True))  # fmt: skip
     files = [f"subject-{k:05d}.pkl" for k in range(len(groups))]
     tasks: list[SubjectTask] = [
-        (ds.spec, p, lm_tables[sid], stature[str(sid)], ds.trials.iloc[np.sort(idx)],
+        (ds.spec, p, lm_tables[sid], stature[sid], ds.trials.iloc[idx],
          None if folder is None else str(Path(folder) / file),
          None if records is None else str(records))
         for file, (sid, idx) in zip(files, groups.items(), strict=True)
     ]  # fmt: skip
     done = np.cumsum([len(idx) for idx in groups.values()]).astype(np.int64)
     return SubjectTasks(ds, files, tasks, done)
+
+
+def trials_progress(work: SubjectTasks, progress: Callable[[int, int], None] | None,
+                    ) -> Callable[[int, int], None]:  # fmt: skip
+    """A (subjects done, subjects) callback that calls ``progress`` with (trials done, trials)."""
+    n_trials = len(work.dataset.trials)
+
+    def subjects_done(done: int, _total: int) -> None:
+        if progress is not None:
+            progress(int(work.trials_done[done - 1]), n_trials)
+
+    return subjects_done
 
 
 def ingest_subjects(
@@ -243,14 +255,8 @@ def ingest_subjects(
     as in :func:`subject_tasks`.
     """
     work = subject_tasks(root, params, folder, records)
-    n_trials = len(work.dataset.trials)
-
-    def trials_done(done: int, _total: int) -> None:
-        if progress is not None:
-            progress(int(work.trials_done[done - 1]), n_trials)
-
-    parts = map_ordered(ingest_one_subject, work.tasks, execution or Execution(), trials_done,
-                        while_waiting)  # fmt: skip
+    parts = map_ordered(ingest_one_subject, work.tasks, execution or Execution(),
+                        trials_progress(work, progress), while_waiting)  # fmt: skip
     return work.dataset, list(zip(work.files, parts, strict=True)), list(work.dataset.problems)
 
 

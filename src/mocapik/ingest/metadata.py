@@ -101,6 +101,14 @@ class Dataset:
     problems: list[Problem] = field(default_factory=list)
     n_trials_listed: int = 0
 
+    def subject_rows(self) -> dict[str, NDArray[np.intp]]:
+        """Each subject's rows of ``trials`` (positions, in trials.csv order), by subject id.
+
+        The order in which ingest hands the subjects out, and the raw files are read ahead.
+        """
+        groups = self.trials.groupby("subject_id", sort=True).indices.items()
+        return {str(sid): np.sort(idx) for sid, idx in sorted(groups)}
+
 
 def _need(table: dict[str, Any], key: str, kind: type | tuple[type, ...], where: str,
           fatal: list[Problem]) -> Any:  # fmt: skip

@@ -39,15 +39,14 @@ def read_ahead(root: Path, folder: Path, max_waiting: int = MAX_WAITING,
                check_every: int = 64) -> int:  # fmt: skip
     """Read every listed trial's raw file into ``folder``, in the ingest workers' order.
 
-    That order is subject id, then trials.csv order (:func:`mocapik.ingest.load.ingest_subjects`
-    hands the subjects out in it). A file that cannot be read is left to its worker, which
-    reads it again and reports why. Every ``check_every`` files it waits while more than
-    ``max_waiting`` are in the folder (the workers take them out). Returns the number of
-    files read.
+    That order is :meth:`mocapik.ingest.metadata.Dataset.subject_rows`. A file that cannot be
+    read is left to its worker, which reads it again and reports why. Every ``check_every``
+    files it waits while more than ``max_waiting`` are in the folder (the workers take them
+    out). Returns the number of files read.
     """
     ds = read_dataset(Path(root))
-    groups = sorted(ds.trials.groupby("subject_id", sort=True).indices.items())
-    files = [str(ds.trials["file"].iloc[i]) for _, idx in groups for i in sorted(idx)]
+    column = ds.trials["file"].to_numpy()
+    files = [str(column[i]) for idx in ds.subject_rows().values() for i in idx]
     stop = Path(folder) / STOP
     done = 0
     for k, file in enumerate(files):

@@ -24,7 +24,9 @@ from mocapik.ingest.load import (
     manifest,
     read_subject_trials,
     subject_tasks,
+    trials_progress,
 )
+from mocapik.ingest.metadata import DatasetSpec
 from mocapik.joints import MANUAL, VISUAL
 from mocapik.measured import MeasuredTrials, concat_measured, measured_trials
 from mocapik.parallel import Execution, map_chained, map_ordered
@@ -114,6 +116,12 @@ class _SubjectWork:
     params: ReconstructParams
 
 
+def _subject_work(path: Path, subject_id: str, anthropometry: Anthropometry, spec: DatasetSpec,
+                  params: StageParams) -> _SubjectWork:  # fmt: skip
+    return _SubjectWork(path, subject_id, anthropometry, dict(spec.birds), spec.sampling_hz,
+                        params.reconstruct)  # fmt: skip
+
+
 def _reconstruct_subject(work: _SubjectWork) -> MeasuredTrials:
     """Reconstruct one subject read from the ingest folder; runs in a worker process."""
     trials = read_subject_trials(work.path)
@@ -133,8 +141,7 @@ def run_reconstruct(ing: IngestManifest, folder: Path, params: StageParams,
     """
     execution = execution if execution is not None else Execution()
     spec = ing.dataset.spec
-    tasks = [_SubjectWork(Path(folder) / file, sid, ing.anthropometry[sid], dict(spec.birds),
-                          spec.sampling_hz, params.reconstruct)
+    tasks = [_subject_work(Path(folder) / file, sid, ing.anthropometry[sid], spec, params)
              for sid, file in ing.files.items()]  # fmt: skip
     results = map_ordered(_reconstruct_subject, tasks, execution, progress, while_waiting)
     measured = concat_measured(results, spec.sampling_hz)
@@ -157,20 +164,19 @@ def run_ingest_and_reconstruct(
     work = subject_tasks(root, params.ingest, folder, records)
     spec = work.dataset.spec
     on_ingest, on_reconstruct = progress
-    n_trials = len(work.dataset.trials)
+    ingest_progress = trials_progress(work, on_ingest)
     last_ingest = [time.perf_counter()]
 
     def reconstruct_task(k: int, part: SubjectIngest) -> _SubjectWork | None:
         if part.anthropometry is None:  # set aside: no file
             return None
-        return _SubjectWork(Path(folder) / work.files[k], part.subject_id, part.anthropometry,
-                            dict(spec.birds), spec.sampling_hz, params.reconstruct)  # fmt: skip
+        return _subject_work(Path(folder) / work.files[k], part.subject_id, part.anthropometry,
+                             spec, params)  # fmt: skip
 
     def trials_done(done: int, total: int) -> None:
         if done == total:
             last_ingest[0] = time.perf_counter()
-        if on_ingest is not None:
-            on_ingest(int(work.trials_done[done - 1]), n_trials)
+        ingest_progress(done, total)
 
     parts, measured = map_chained(ingest_one_subject, work.tasks, reconstruct_task,
                                   _reconstruct_subject, execution.workers,
