@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 from mocapik import __version__
 from mocapik.atomic import write_bytes_atomic, write_text_atomic
 from mocapik.errors import MocapikError
+from mocapik.heap import reuse_freed_memory
 from mocapik.parallel import Execution, Forked, can_fork, freeze_long_lived
 from mocapik.pipeline.cache import (
     DatasetHash,
@@ -117,6 +118,7 @@ def run_pipeline(
         RunError, IngestError, ConfigError: with a one-line reason.
     """
     t_start = time.perf_counter()
+    reuse_freed_memory()  # before any worker is forked: they inherit it
     config = config if config is not None else load_config(validate=False)
     dataset, out = Path(dataset), Path(out)
     if until not in STAGES:
@@ -306,10 +308,16 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
                                          figure_pool,
                                          warm.pop() if warm and stage in _POOLED else None,
                                          ahead.folder if ahead is not None else None)  # fmt: skip
-                cache.store(stage, keys[stage], value)
                 values[stage] = value
+                # Its figures go out before it is stored (0.1 s for simulate's 42 MB), not
+                # after: the figure worker would wait meanwhile. (Not its Parquet file: the
+                # writer's thread would fill cached properties while this one pickles them.)
+                t_out = time.perf_counter()
+                figure_pool = _hand_out_figures(stage, figure_pool, draw_early, execution, get)
+                handed_out = time.perf_counter() - t_out
+                cache.store(stage, keys[stage], value)
                 result.stages_run.append(stage)
-                elapsed = time.perf_counter() - t0
+                elapsed = time.perf_counter() - t0 - handed_out
                 if stage == "ingest" and "reconstruct" in chained:  # the pool's time, split
                     beside["reconstruct"] = after_ingest
                     elapsed -= after_ingest
@@ -321,10 +329,8 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
             if stage == "ingest" and ahead is not None:
                 ahead.stop()
                 ahead = None
-            if draw_early and stage == "reconstruct":  # forked before any thread starts
-                figure_pool = FigurePool(max(1, execution.workers - 1))  # beside this process
-            if figure_pool is not None:
-                figure_pool.submit(_figures_ready(stage, get))
+            if stage in result.stages_cached:
+                figure_pool = _hand_out_figures(stage, figure_pool, draw_early, execution, get)
             for source, start in PARQUET_START.items():
                 if early is not None and stage == start and source in wanted:
                     parquet[PARQUET[source]] = early.submit(_parquet_writer(source, out, get))
@@ -410,6 +416,18 @@ def _chain(dataset: Path, params: StageParams, cache: StageCache, keys: dict[str
     later = _warm_up_report if report else None  # matplotlib, beside the workers
     return stages.run_ingest_and_reconstruct(dataset, folder, params, execution,
                                              (progress, None), later, records)  # fmt: skip
+
+
+def _hand_out_figures(stage: str, pool: FigurePool | None, draw_early: bool,
+                      execution: Execution, get: Callable[[str], Any]) -> FigurePool | None:
+    """The figure pool (made after reconstruct) with ``stage``'s figures handed to it."""
+    from mocapik.report.jobs import FigurePool
+
+    if draw_early and stage == "reconstruct" and pool is None:  # before any thread starts
+        pool = FigurePool(max(1, execution.workers - 1))  # beside this process
+    if pool is not None:
+        pool.submit(_figures_ready(stage, get))
+    return pool
 
 
 def _figures_ready(stage: str, get: Callable[[str], Any]) -> list[FigureJob]:
