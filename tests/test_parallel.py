@@ -79,6 +79,58 @@ def test_chained_tasks_run_in_one_pool_and_come_back_in_order() -> None:
         map_chained(_square, [[x] for x in items], lambda k, r: r[0], _boom, 2)
 
 
+_PREPARED: list[str] = []  # set by a prepare() in this process; seen by forked workers
+
+
+def _write_marker(path: str) -> str:
+    import os
+
+    Path(path).write_text(str(os.getpid()))
+    return path
+
+
+def _prepared(_: object) -> list[str]:
+    return list(_PREPARED)
+
+
+def _dies(_: object) -> None:
+    import os
+
+    os._exit(3)
+
+
+def test_chained_first_tasks_run_beside_prepare_and_second_tasks_inherit_it(
+    tmp_path: Path,
+) -> None:
+    import os
+    import time
+
+    from mocapik.parallel import map_chained
+
+    marker = tmp_path / "first-task-ran"
+    seen_during_prepare: list[bool] = []
+
+    def prepare() -> None:  # waits (up to 20 s) for a first task started before it
+        deadline = time.monotonic() + 20
+        while not marker.exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        seen_during_prepare.append(marker.exists())
+        _PREPARED.append("compiled")
+
+    try:
+        firsts, seconds = map_chained(_write_marker, [str(marker)] + [str(tmp_path / f"m{k}")
+                                                                       for k in range(5)],
+                                      lambda k, r: k, _prepared, 2, prepare=prepare)  # fmt: skip
+    finally:
+        _PREPARED.clear()
+    assert seen_during_prepare == [True]  # the early worker did not wait for prepare()
+    assert int(marker.read_text()) != os.getpid()
+    assert seconds == {k: ["compiled"] for k in range(6)}  # forked after prepare()
+    assert firsts[0] == str(marker) and len(firsts) == 6
+    with pytest.raises(ExecutionError, match="ended abruptly"):
+        map_chained(_dies, [1, 2, 3], lambda k, r: None, _prepared, 2)
+
+
 def test_one_and_two_workers_give_identical_tables(
     dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -115,16 +167,16 @@ def test_the_shared_pool_is_timed_as_two_stages(
 ) -> None:
     import time
 
-    from mocapik.pipeline import stages
+    from mocapik.pipeline import chain
 
-    real = stages.run_ingest_and_reconstruct
+    real = chain.run_ingest_and_reconstruct
 
     def timed(*args, **kwargs):  # type: ignore[no-untyped-def]
         ing, rec, _ = real(*args, **kwargs)
         time.sleep(0.3)
         return ing, rec, 0.25  # reconstruction alone: the last 0.25 s of the pool's time
 
-    monkeypatch.setattr(stages, "run_ingest_and_reconstruct", timed)
+    monkeypatch.setattr(chain, "run_ingest_and_reconstruct", timed)
     result = run_pipeline(dataset, tmp_path / "w2", until="reconstruct",
                           execution=Execution(workers=2))  # fmt: skip
     assert result.stages_run == ["ingest", "reconstruct"]

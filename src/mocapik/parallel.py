@@ -178,45 +178,178 @@ def map_chained(
     workers: int,
     progress: tuple[Callable[[int, int], None] | None, Callable[[int], None] | None] = (None, None),
     while_waiting: Callable[[], None] | None = None,
+    prepare: Callable[[], None] | None = None,
 ) -> tuple[list[R], dict[int, S]]:
-    """``first`` on every item, and ``second`` on each of its results, in one pool of workers.
+    """``first`` on every item, and ``second`` on each of its results, with no barrier between.
 
     ``then(k, first(items[k]))`` gives item ``k``'s second task (None: it has none), which is
-    queued as soon as the first one is done, behind the first tasks not started yet: no
-    worker waits for the slowest first task before starting on the second ones. Returns the
-    first results in item order and the second ones by item index. ``progress``: called with
-    (first tasks done, items) and with (second tasks done). Fork only (see
-    :func:`can_fork`); ``while_waiting`` as in :func:`map_ordered`.
+    started as soon as the first one is done: no worker waits for the slowest first task.
+    This process first runs ``prepare()`` (what the second tasks need set up, such as
+    compiled code) and ``while_waiting()`` (more work of its own), with ``workers - 1`` processes
+    forked beforehand taking first tasks beside it; then a pool of ``workers`` processes,
+    which inherits what ``prepare`` set up, takes the remaining first tasks and every second
+    one. So no core waits for ``prepare``, and no more processes than ``workers`` are busy at
+    a time (more, measured, slowed every task). Items are taken in order, by whichever
+    process is free. Returns the first results in item order and the second ones by item
+    index. ``progress``: called with (first tasks done, items) and with (second tasks done).
+    Fork only (see :func:`can_fork`); start it while this process runs no other thread.
+
+    Raises:
+        the first exception of a task; ExecutionError if a worker died.
     """
     from concurrent.futures import FIRST_COMPLETED, Future, wait
+    from concurrent.futures.process import BrokenProcessPool
+    from multiprocessing.connection import wait as wait_connections
 
     context = multiprocessing.get_context("fork")
     freeze_long_lived()
     firsts: dict[int, R] = {}
     seconds: dict[int, S] = {}
-    with ProcessPoolExecutor(max_workers=max(1, min(workers, len(items))),
-                             mp_context=context) as pool:  # fmt: skip
-        pending: dict[Future[Any], tuple[bool, int]] = {
-            pool.submit(first, item): (True, k) for k, item in enumerate(items)
-        }
+    n = max(1, min(workers, len(items)))
+    shared = _Shared(context.Value("l", 0), context.Value("b", 0), first, items)
+    readers, processes = [], []
+    for _ in range(n - 1):  # forked before any thread starts here (no pool yet)
+        receive, send = context.Pipe(duplex=False)
+        process = context.Process(target=_take_items, args=(send, shared), daemon=True)
+        process.start()
+        send.close()
+        readers.append(receive)
+        processes.append(process)
+    owner: dict[Any, Any] = dict(zip(readers, processes, strict=True))
+    woken, wake = os.pipe()  # a pool task is done: wakes the wait below
+
+    def got_first(k: int, value: R, pool: ProcessPoolExecutor) -> None:
+        firsts[k] = value
+        task = then(k, value)
+        if task is not None:
+            fut = pool.submit(second, task)
+            pending[fut] = k
+            fut.add_done_callback(lambda _: os.write(wake, b"."))
+        if progress[0] is not None:
+            progress[0](len(firsts), len(items))
+
+    def take_more(pool: ProcessPoolExecutor) -> None:
+        fut = pool.submit(_take_one)
+        taking.add(fut)
+        fut.add_done_callback(lambda _: os.write(wake, b"."))
+
+    pending: dict[Future[Any], int] = {}  # second tasks
+    taking: set[Future[Any]] = set()  # first tasks of the pool
+    try:
+        if prepare is not None:
+            prepare()
         if while_waiting is not None:
             while_waiting()
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in sorted(done, key=lambda f: (not pending[f][0], pending[f][1])):
-                is_first, k = pending.pop(fut)
-                if is_first:
-                    firsts[k] = fut.result()
-                    task = then(k, firsts[k])
-                    if task is not None:
-                        pending[pool.submit(second, task)] = (False, k)
-                    if progress[0] is not None:
-                        progress[0](len(firsts), len(items))
-                else:
-                    seconds[k] = fut.result()
+        shared.stop.value = 1  # the early workers finish the item in hand and end
+        with ProcessPoolExecutor(max_workers=n, mp_context=context, initializer=_share,
+                                 initargs=(shared,)) as pool:  # fmt: skip
+            for _ in range(n):
+                take_more(pool)
+            running: list[Any] = list(readers)
+            while running or pending or taking:
+                for conn in wait_connections([*running, woken]):
+                    if conn == woken:
+                        os.read(woken, 4096)
+                        continue
+                    message = _receive_first(conn, owner[conn])
+                    if message is None:  # that worker has ended
+                        running.remove(conn)
+                    else:
+                        got_first(message[0], message[1], pool)
+                done, _ = wait(taking, timeout=0, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    taking.discard(fut)
+                    taken = fut.result()
+                    if taken is not None:  # else no items are left
+                        got_first(taken[0], taken[1], pool)
+                        take_more(pool)
+                done, _ = wait(pending, timeout=0, return_when=FIRST_COMPLETED)
+                for fut in sorted(done, key=lambda f: pending[f]):
+                    seconds[pending.pop(fut)] = fut.result()
                     if progress[1] is not None:
                         progress[1](len(seconds))
+    except BrokenProcessPool:
+        raise ExecutionError("a worker process ended abruptly (killed, or out of memory?)"
+                             ) from None  # fmt: skip
+    finally:  # the pool has shut down: no callback writes to the pipe any more
+        os.close(woken)
+        os.close(wake)
+        for process in processes:
+            if process.is_alive():
+                process.terminate()
+            process.join()
+        for conn in readers:
+            conn.close()
     return [firsts[k] for k in range(len(items))], seconds
+
+
+@dataclass(frozen=True)
+class _Shared:
+    """What :func:`map_chained`'s workers share: inherited when forked, never pickled."""
+
+    next_item: Any  # multiprocessing.Value: the index of the next item to take
+    stop: Any  # multiprocessing.Value: set once the pool takes over
+    first: Callable[[Any], Any]
+    items: Sequence[Any]
+
+    def take(self) -> int | None:
+        """The next item's index, now the caller's (None: no items are left)."""
+        with self.next_item.get_lock():
+            k = int(self.next_item.value)
+            if k >= len(self.items):
+                return None
+            self.next_item.value = k + 1
+        return k
+
+
+_SHARED: list[_Shared] = []  # in a pool worker of map_chained: set by its initializer
+
+
+def _share(shared: _Shared) -> None:
+    _SHARED[:] = [shared]
+
+
+def _take_one() -> tuple[int, Any] | None:
+    """A pool task of :func:`map_chained`: the next item's first task."""
+    shared = _SHARED[0]
+    k = shared.take()
+    return None if k is None else (k, shared.first(shared.items[k]))
+
+
+def _take_items(send: Any, shared: _Shared) -> None:
+    """An early worker of :func:`map_chained`: takes items until the pool takes over."""
+    while not shared.stop.value:
+        k = shared.take()
+        if k is None:
+            break
+        try:
+            out: tuple[int, bool, Any] = (k, True, shared.first(shared.items[k]))
+        except BaseException as exc:  # handed to the caller, which raises it
+            out = (k, False, exc)
+        try:
+            send.send(out)
+        except Exception as exc:  # an unpicklable result or exception
+            send.send((k, False, ExecutionError(f"item {k}'s result cannot be sent back: {exc}")))
+        if not out[1]:
+            break
+    send.send(None)
+    send.close()
+
+
+def _receive_first(conn: Any, process: Any) -> tuple[int, Any] | None:
+    """An early worker's next (item index, result); None once it has ended."""
+    try:
+        message = conn.recv()
+    except EOFError:
+        process.join()
+        raise ExecutionError(f"a worker process ended abruptly, without its results "
+                             f"(exit code {process.exitcode})") from None  # fmt: skip
+    if message is None:
+        return None
+    k, ok, value = message
+    if not ok:
+        raise value
+    return k, value
 
 
 def _dask_map(fn: Callable[[Any], R], chunks: Sequence[Any], address: str,

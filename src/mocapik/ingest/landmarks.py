@@ -42,13 +42,21 @@ def landmark_table_arrays(
     """
     index = np.full(len(LANDMARKS), -1, dtype=np.int64)
     offset = np.zeros((len(LANDMARKS), 3))
-    by_name = table.set_index("landmark")
+    # Plain arrays, not a .loc lookup per landmark: that was 12 ms a subject, most of the
+    # ingest stage's set-up, which runs before the workers start.
+    names = [str(n) for n in table["landmark"]]
+    if len(set(names)) != len(names):
+        raise ValueError("a landmark is given twice in this subject's rows")
+    row = {name: k for k, name in enumerate(names)}
+    bird = table["bird"].to_numpy(dtype=np.float64, na_value=np.nan)
+    xyz = table[["x_m", "y_m", "z_m"]].to_numpy(np.float64)
     for i, name in enumerate(LANDMARKS):
-        if name not in by_name.index or pd.isna(by_name.loc[name, "bird"]):
+        k = row.get(name)
+        if k is None or np.isnan(bird[k]):
             offset[i] = hip_point_m if name == "HPT" else np.nan
             continue
-        index[i] = birds.index(int(by_name.loc[name, "bird"]))
-        offset[i] = by_name.loc[name, ["x_m", "y_m", "z_m"]].to_numpy(np.float64)
+        index[i] = birds.index(int(bird[k]))
+        offset[i] = xyz[k]
     return index, offset
 
 

@@ -395,15 +395,15 @@ def warm_up_workers() -> None:
 def _chain(dataset: Path, params: StageParams, cache: StageCache, keys: dict[str, str],
            execution: Execution, reporter: Reporter | None, report: bool,
            records: Path | None) -> tuple[Any, Any, float]:  # fmt: skip
-    """Ingest and reconstruct in one pool (``stages.run_ingest_and_reconstruct``).
+    """Ingest and reconstruct with no barrier between (``chain.run_ingest_and_reconstruct``).
 
-    The workers are forked once this process has set up what reconstruction needs; until
-    then the raw files are being read ahead on the other core. Returns both stages' results
-    and the seconds from the last ingest task's end to the end (reconstruction alone).
+    The ingest workers are forked first; this process then sets up what reconstruction needs
+    beside them (:func:`warm_up_workers`: until then the other core only read files ahead)
+    and forks the reconstruct workers, which inherit it. Returns both stages' results and the
+    seconds from the last ingest task's end to the end (reconstruction alone).
     """
-    from mocapik.pipeline import stages
+    from mocapik.pipeline import chain
 
-    warm_up_workers()
     if reporter:
         reporter("reconstruct", 0, 0)
     folder = cache.files_folder("ingest", keys["ingest"], fresh=True)
@@ -413,9 +413,10 @@ def _chain(dataset: Path, params: StageParams, cache: StageCache, keys: dict[str
         if reporter:
             reporter("ingest", done, total)
 
-    later = _warm_up_report if report else None  # matplotlib, beside the workers
-    return stages.run_ingest_and_reconstruct(dataset, folder, params, execution,
-                                             (progress, None), later, records)  # fmt: skip
+    later = _warm_up_report if report else None  # matplotlib, beside the ingest workers
+    return chain.run_ingest_and_reconstruct(dataset, folder, params, execution,
+                                            (progress, None), later, records,
+                                            warm_up_workers)  # fmt: skip
 
 
 def _hand_out_figures(stage: str, pool: FigurePool | None, draw_early: bool,

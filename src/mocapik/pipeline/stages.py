@@ -6,7 +6,6 @@ results into the files CONTRACT.md names.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,17 +18,12 @@ from mocapik.engine.params import Flag
 from mocapik.evaluate import trial_errors
 from mocapik.ingest import IngestManifest, Problem, ingest_to_folder
 from mocapik.ingest.load import (
-    SubjectIngest,
-    ingest_one_subject,
-    manifest,
     read_subject_trials,
-    subject_tasks,
-    trials_progress,
 )
 from mocapik.ingest.metadata import DatasetSpec
 from mocapik.joints import MANUAL, VISUAL
 from mocapik.measured import MeasuredTrials, concat_measured, measured_trials
-from mocapik.parallel import Execution, map_chained, map_ordered
+from mocapik.parallel import Execution, map_ordered
 from mocapik.pipeline.config import StageParams
 from mocapik.reconstruct import ReconstructParams, reconstruct
 from mocapik.simulation import SimulatedTrials, flag_table, simulate_trials
@@ -146,49 +140,6 @@ def run_reconstruct(ing: IngestManifest, folder: Path, params: StageParams,
     results = map_ordered(_reconstruct_subject, tasks, execution, progress, while_waiting)
     measured = concat_measured(results, spec.sampling_hz)
     return ReconstructResult(measured, spec.name, len(ing.anthropometry), summarise(ing))
-
-
-def run_ingest_and_reconstruct(
-    root: Path, folder: Path, params: StageParams, execution: Execution,
-    progress: tuple[Progress | None, Progress | None] = (None, None),
-    while_waiting: Callable[[], None] | None = None, records: Path | None = None,
-) -> tuple[IngestManifest, ReconstructResult, float]:  # fmt: skip
-    """Stages 1 and 2 in one pool of local workers, with no barrier between them.
-
-    A subject is queued for reconstruction as soon as its ingest is done, so no worker waits
-    for the last subject's ingest. The results are those of :func:`run_ingest` then
-    :func:`run_reconstruct`: the same task functions on the same inputs. Returns both and
-    the seconds from the last ingest task's end to the end. Fork only; ``progress``: each stage's
-    (done, total); ``while_waiting`` and ``records`` as in :func:`run_ingest`.
-    """
-    work = subject_tasks(root, params.ingest, folder, records)
-    spec = work.dataset.spec
-    on_ingest, on_reconstruct = progress
-    ingest_progress = trials_progress(work, on_ingest)
-    last_ingest = [time.perf_counter()]
-
-    def reconstruct_task(k: int, part: SubjectIngest) -> _SubjectWork | None:
-        if part.anthropometry is None:  # set aside: no file
-            return None
-        return _subject_work(Path(folder) / work.files[k], part.subject_id, part.anthropometry,
-                             spec, params)  # fmt: skip
-
-    def trials_done(done: int, total: int) -> None:
-        if done == total:
-            last_ingest[0] = time.perf_counter()
-        ingest_progress(done, total)
-
-    parts, measured = map_chained(ingest_one_subject, work.tasks, reconstruct_task,
-                                  _reconstruct_subject, execution.workers,
-                                  (trials_done, None), while_waiting)  # fmt: skip
-    ing = manifest(work.dataset, list(zip(work.files, parts, strict=True)),
-                   list(work.dataset.problems))  # fmt: skip
-    if on_reconstruct is not None:
-        on_reconstruct(len(measured), len(measured))
-    subjects = [measured[k] for k in sorted(measured)]  # by subject id, as ing.files
-    rec = ReconstructResult(concat_measured(subjects, spec.sampling_hz), spec.name,
-                            len(ing.anthropometry), summarise(ing))  # fmt: skip
-    return ing, rec, time.perf_counter() - last_ingest[0]
 
 
 def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
