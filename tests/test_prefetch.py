@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 import threading
@@ -12,7 +13,14 @@ import numpy as np
 import pytest
 
 from mocapik.ingest.metadata import read_dataset
-from mocapik.ingest.prefetch import STOP, ReadAhead, read_ahead, records_name, take_records
+from mocapik.ingest.prefetch import (
+    STOP,
+    ReadAhead,
+    read_ahead,
+    records_name,
+    take_dataset,
+    take_records,
+)
 from mocapik.ingest.records import read_records
 from mocapik.parallel import ExecutionError, Forked
 
@@ -35,7 +43,14 @@ def test_records_read_ahead_are_the_ones_a_worker_reads(dataset: Path, tmp_path:
     folder = tmp_path / "ahead"
     folder.mkdir()
     assert read_ahead(dataset, folder) == len(files) - 1
-    spec = read_dataset(dataset).spec
+    want = read_dataset(dataset)
+    ahead = take_dataset(folder)  # the metadata too, as read and checked here
+    assert ahead is not None and take_dataset(folder) is None
+    np.testing.assert_equal(dataclasses.asdict(ahead.spec), dataclasses.asdict(want.spec))
+    assert ahead.problems == want.problems
+    for table in ("subjects", "landmarks", "trials"):
+        assert getattr(ahead, table).equals(getattr(want, table)), table
+    spec = want.spec
     for file in files:
         if file == files[3]:
             assert take_records(folder, file) is None
@@ -53,12 +68,15 @@ def test_read_ahead_stops_and_waits_for_the_workers(dataset: Path, tmp_path: Pat
     folder.mkdir()
     (folder / STOP).touch()
     assert read_ahead(dataset, folder) == 0
+    assert take_dataset(folder) is not None  # the metadata is left before any file is read
     (folder / STOP).unlink()
     files = _listed(dataset)
     done: list[int] = []
     helper = threading.Thread(target=lambda: done.append(read_ahead(dataset, folder, 8, 8)))
     helper.start()
     deadline = time.monotonic() + 30
+    while take_dataset(folder) is None and time.monotonic() < deadline:  # as the ingest does
+        time.sleep(0.01)
     while len(os.listdir(folder)) < 16 and time.monotonic() < deadline:
         time.sleep(0.01)
     time.sleep(0.3)

@@ -22,7 +22,7 @@ from mocapik.ingest.landmarks import (
     movement_window,
 )
 from mocapik.ingest.metadata import Dataset, DatasetSpec, read_dataset
-from mocapik.ingest.prefetch import take_records
+from mocapik.ingest.prefetch import take_dataset, take_records
 from mocapik.ingest.problems import Problem
 from mocapik.ingest.raw import CleaningParams, TrialError, TrialPoses, clean_records, read_records
 from mocapik.parallel import Execution, map_ordered
@@ -202,10 +202,12 @@ def subject_tasks(root: Path, params: CleaningParams | None = None, folder: Path
     """Read and validate the metadata, and make one ingest task per subject (by subject id).
 
     ``folder``: where each subject's trials are written (None: handed back); ``records``: a
-    folder the raw files are being read ahead into (:class:`mocapik.ingest.prefetch.ReadAhead`).
+    folder the raw files are being read ahead into (:class:`mocapik.ingest.prefetch.ReadAhead`),
+    with the metadata too once the helper has read it.
     """
     p = params if params is not None else CleaningParams()
-    ds = read_dataset(Path(root))
+    ahead = take_dataset(records) if records is not None else None
+    ds = ahead if ahead is not None else read_dataset(Path(root))
     birds = tuple(sorted(ds.spec.birds))
     groups = ds.subject_rows()
     lm_tables = {

@@ -21,11 +21,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from mocapik.ingest.metadata import read_dataset
+from mocapik.ingest.metadata import Dataset, read_dataset
 from mocapik.ingest.records import TrialError, read_records
 from mocapik.parallel import Forked, can_fork
 
 STOP = "STOP"  # made in the folder when the workers are done: the helper stops
+DATASET = "dataset.pkl"  # the metadata the helper read (and checked) first
 MAX_WAITING = 4096  # files read and not yet taken (about 260 MB at 100 Hz) before it waits
 log = logging.getLogger("mocapik")
 
@@ -45,6 +46,7 @@ def read_ahead(root: Path, folder: Path, max_waiting: int = MAX_WAITING,
     out). Returns the number of files read.
     """
     ds = read_dataset(Path(root))
+    _put(Path(folder), DATASET, ds)  # the main process would read it again: 0.1 s at paper size
     column = ds.trials["file"].to_numpy()
     files = [str(column[i]) for idx in ds.subject_rows().values() for i in idx]
     stop = Path(folder) / STOP
@@ -59,19 +61,34 @@ def read_ahead(root: Path, folder: Path, max_waiting: int = MAX_WAITING,
             records = read_records(ds.spec.root / file, ds.spec)
         except (TrialError, OSError, ValueError):
             continue
-        # A scratch file of this run: renamed into place (a worker sees all of it or none),
-        # not synced to disk.
-        name = records_name(file)
-        tmp = Path(folder) / f".{name}.tmp"
-        tmp.write_bytes(pickle.dumps(records, protocol=5))
-        os.replace(tmp, Path(folder) / name)
+        _put(Path(folder), records_name(file), records)
         done += 1
     return done
 
 
+def _put(folder: Path, name: str, value: Any) -> None:
+    # A scratch file of this run: renamed into place (a reader sees all of it or none), not
+    # synced to disk.
+    tmp = folder / f".{name}.tmp"
+    tmp.write_bytes(pickle.dumps(value, protocol=5))
+    os.replace(tmp, folder / name)
+
+
+def take_dataset(folder: str | Path) -> Dataset | None:
+    """The dataset's metadata as the helper read it (removed), or None if it has not yet.
+
+    The same :func:`mocapik.ingest.metadata.read_dataset` of the same files as the caller's.
+    """
+    value = _take(Path(folder) / DATASET)
+    return value if isinstance(value, Dataset) else None
+
+
 def take_records(folder: str | Path, file: str) -> Any | None:
     """A file's records read ahead into ``folder`` (removed from it), or None if not there."""
-    path = Path(folder) / records_name(file)
+    return _take(Path(folder) / records_name(file))
+
+
+def _take(path: Path) -> Any | None:
     try:
         data = path.read_bytes()
     except FileNotFoundError:
