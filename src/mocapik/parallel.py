@@ -182,8 +182,9 @@ def map_chained(
 ) -> tuple[list[R], dict[int, S]]:
     """``first`` on every item, and ``second`` on each of its results, with no barrier between.
 
-    ``then(k, first(items[k]))`` gives item ``k``'s second task (None: it has none), which is
-    started as soon as the first one is done: no worker waits for the slowest first task.
+    ``then(k, first(items[k]))`` gives item ``k``'s second task (None: it has none), queued
+    behind the first tasks once every item is taken: no worker waits for the slowest first
+    task, and the second tasks balance the workers at the end.
     This process first runs ``prepare()`` (what the second tasks need set up, such as
     compiled code) and ``while_waiting()`` (more work of its own), with ``workers - 1`` processes
     forked beforehand taking first tasks beside it; then a pool of ``workers`` processes,
@@ -218,21 +219,31 @@ def map_chained(
     owner: dict[Any, Any] = dict(zip(readers, processes, strict=True))
     woken, wake = os.pipe()  # a pool task is done: wakes the wait below
 
-    def got_first(k: int, value: R, pool: ProcessPoolExecutor) -> None:
+    def got_first(k: int, value: R) -> None:
         firsts[k] = value
         task = then(k, value)
         if task is not None:
+            backlog.append((k, task))
+        if progress[0] is not None:
+            progress[0](len(firsts), len(items))
+
+    def send_backlog(pool: ProcessPoolExecutor) -> None:
+        for k, task in backlog:
             fut = pool.submit(second, task)
             pending[fut] = k
             fut.add_done_callback(lambda _: os.write(wake, b"."))
-        if progress[0] is not None:
-            progress[0](len(firsts), len(items))
+        backlog.clear()
 
     def take_more(pool: ProcessPoolExecutor) -> None:
         fut = pool.submit(_take_one)
         taking.add(fut)
         fut.add_done_callback(lambda _: os.write(wake, b"."))
 
+    # Second tasks wait here until every item is taken: they go behind the first tasks, so
+    # the run ends on many short second tasks, spread over the workers, and not on the last
+    # item's two tasks in a row while the other workers have nothing left (measured: 0.25 s
+    # with one of two cores idle at paper size).
+    backlog: list[tuple[int, Any]] = []
     pending: dict[Future[Any], int] = {}  # second tasks
     taking: set[Future[Any]] = set()  # first tasks of the pool
     try:
@@ -246,7 +257,9 @@ def map_chained(
             for _ in range(n):
                 take_more(pool)
             running: list[Any] = list(readers)
-            while running or pending or taking:
+            while running or pending or taking or backlog:
+                if backlog and (shared.next_item.value >= len(items) or not taking):
+                    send_backlog(pool)
                 for conn in wait_connections([*running, woken]):
                     if conn == woken:
                         os.read(woken, 4096)
@@ -255,13 +268,13 @@ def map_chained(
                     if message is None:  # that worker has ended
                         running.remove(conn)
                     else:
-                        got_first(message[0], message[1], pool)
+                        got_first(message[0], message[1])
                 done, _ = wait(taking, timeout=0, return_when=FIRST_COMPLETED)
                 for fut in done:
                     taking.discard(fut)
                     taken = fut.result()
                     if taken is not None:  # else no items are left
-                        got_first(taken[0], taken[1], pool)
+                        got_first(taken[0], taken[1])
                         take_more(pool)
                 done, _ = wait(pending, timeout=0, return_when=FIRST_COMPLETED)
                 for fut in sorted(done, key=lambda f: pending[f]):
