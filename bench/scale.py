@@ -6,7 +6,8 @@ Generates synthetic datasets of 10, 30 and 100 subjects (28 targets x 3 repetiti
 timed) and times `mocapik run` on each in a fresh process (``seconds_<n>``, peak resident
 memory ``peak_rss_mb_<n>``); then the 10-subject run with 1 and with 2 workers, in turns,
 ``--repeats`` (5) times each (``speedup_2_workers``: the fastest of each;
-``speedup_2_workers_median``: the medians'), and one pair at the
+``speedup_2_workers_median``: the medians'; ``speedup_2_workers_paired_median``: the median
+of each pair's ratio), and one pair at the
 second size (``speedup_2_workers_30``). The numba cache is warmed first so compilation is
 not counted.
 """
@@ -65,6 +66,10 @@ def main() -> None:
         figures["speedup_2_workers"] = min(runs[1]) / min(runs[2])
         figures["speedup_2_workers_median"] = (statistics.median(runs[1])
                                                / statistics.median(runs[2]))  # fmt: skip
+        # Each 1-worker run with the 2-worker run right after it: the machine's drift over
+        # minutes cancels within a pair (beside the fastest runs' ratio, not instead of it).
+        figures["speedup_2_workers_paired_median"] = statistics.median(
+            one / two for one, two in zip(runs[1], runs[2], strict=True))
         figures["seconds_1_worker_runs"] = [round(t, 2) for t in runs[1]]
         figures["seconds_2_workers_runs"] = [round(t, 2) for t in runs[2]]
         for n in sizes[1:2]:  # the same at the next size (one pair): how the fixed costs weigh
