@@ -62,7 +62,7 @@ def _boom(x: int) -> int:
     return x
 
 
-def test_chained_tasks_run_in_one_pool_and_come_back_in_order() -> None:
+def test_chained_tasks_come_back_in_order_and_errors_are_raised() -> None:
     from mocapik.parallel import map_chained
 
     items = list(range(7))
@@ -157,7 +157,7 @@ def test_one_and_two_workers_give_identical_tables(
         assert prov[0][key] == prov[1][key], key
     assert prov[0]["input_hash"] == dataset_hash(dataset)[0]
     assert len(prov[0]["input_files"]) > 4  # the metadata files and every raw file
-    # With two workers ingest and reconstruct share one pool: both are still timed apart.
+    # With two workers ingest and reconstruct share their workers: both are still timed apart.
     assert prov[1]["stages_run"] == prov[0]["stages_run"]
     assert all(prov[1]["seconds"][s] > 0 for s in ("ingest", "reconstruct"))
 

@@ -268,8 +268,8 @@ def _run_locked(dataset: Path, out: Path, config: Config, input_hash: str,
     # What the later stages set up in this process (numba, matplotlib) is done while the
     # first pool of workers runs: a core's idle time, and the workers forked later inherit it.
     warm: list[Callable[[], None]] = [] if early is None else [partial(warm_up, draw_early)]
-    # With a core to spare, ingest and reconstruct share one pool when both run: each subject
-    # is reconstructed as soon as it is ingested, with no barrier between the stages.
+    # With a core to spare, ingest and reconstruct share their workers when both run, with no
+    # barrier between the stages (no worker waits for the slowest subject's ingest).
     chain = (early is not None and not execution.scheduler and can_fork()
              and "reconstruct" in wanted
              and all(force or not cache.has(s, keys[s]) for s in ("ingest", "reconstruct")))
