@@ -6,27 +6,37 @@ import os
 import subprocess
 import sys
 
-import pytest
-
 # In a fresh interpreter: where a 20 MB array comes from, and whether its memory is kept once
-# freed. mallinfo2: glibc >= 2.33; hblkhd = bytes in separately mapped blocks, fordblks = free
-# bytes kept in the heap.
+# freed. glibc's mallinfo2 (>= 2.33; mallinfo's int fields before it, enough for these sizes):
+# hblkhd = bytes in separately mapped blocks, fordblks = free bytes kept in the heap.
 _PROBE = """
 import ctypes, sys
 import numpy as np
 from mocapik.heap import reuse_freed_memory
-class Info(ctypes.Structure):
-    _fields_ = [(n, ctypes.c_size_t) for n in ("arena ordblks smblks hblks hblkhd usmblks "
-                                               "fsmblks uordblks fordblks keepcost").split()]
 libc = ctypes.CDLL(None)
-libc.mallinfo2.restype = Info
+info = libc.mallinfo2 if hasattr(libc, "mallinfo2") else libc.mallinfo
+field = ctypes.c_size_t if hasattr(libc, "mallinfo2") else ctypes.c_int
+class Info(ctypes.Structure):
+    _fields_ = [(n, field) for n in ("arena ordblks smblks hblks hblkhd usmblks "
+                                     "fsmblks uordblks fordblks keepcost").split()]
+info.restype = Info
 tuned = reuse_freed_memory() if sys.argv[1] == "tune" else None
-before = libc.mallinfo2()
+before = info()
 a = np.ones(20 * 2**20 // 8)
-mapped = libc.mallinfo2().hblkhd - before.hblkhd
+mapped = info().hblkhd - before.hblkhd
 del a
-print(tuned, mapped, libc.mallinfo2().fordblks)
+print(tuned, mapped, info().fordblks)
 """
+
+
+def _glibc() -> bool:
+    try:
+        return os.confstr("CS_GNU_LIBC_VERSION") is not None
+    except (AttributeError, ValueError, OSError):  # Windows; a C library without the name
+        return False
+
+
+GLIBC = sys.platform.startswith("linux") and _glibc()
 
 
 def _probe(mode: str, **env: str) -> tuple[str, int, int]:
@@ -36,17 +46,18 @@ def _probe(mode: str, **env: str) -> tuple[str, int, int]:
     return out[0], int(out[1]), int(out[2])
 
 
-@pytest.fixture(autouse=True)
-def _glibc() -> None:
-    if not sys.platform.startswith("linux"):
-        pytest.skip("glibc only")
-    import ctypes
+def test_other_c_libraries_are_left_alone() -> None:
+    if not GLIBC:  # musl, macOS, Windows: nothing to set
+        from mocapik.heap import reuse_freed_memory
 
-    if not hasattr(ctypes.CDLL(None), "mallinfo2"):
-        pytest.skip("glibc older than 2.33 (no mallinfo2)")
+        assert reuse_freed_memory() is False
+        return
+    assert _probe("tune")[0] == "True"
 
 
 def test_arrays_of_a_few_mb_stay_on_the_heap_and_are_kept_once_freed() -> None:
+    if not GLIBC:
+        return  # test_other_c_libraries_are_left_alone covers it
     tuned, mapped, free = _probe("tune")
     assert tuned == "True"
     assert mapped == 0  # from the heap, not a mapping of its own
@@ -54,12 +65,16 @@ def test_arrays_of_a_few_mb_stay_on_the_heap_and_are_kept_once_freed() -> None:
 
 
 def test_glibc_default_maps_them_separately() -> None:  # what the setting changes
+    if not GLIBC:
+        return  # test_other_c_libraries_are_left_alone covers it
     _, mapped, free = _probe("default")
     assert mapped >= 20 * 2**20
     assert free < 20 * 2**20
 
 
 def test_a_users_own_setting_is_left_alone() -> None:
+    if not GLIBC:
+        return  # test_other_c_libraries_are_left_alone covers it
     tuned, mapped, _ = _probe("tune", MALLOC_TRIM_THRESHOLD_="131072")
     assert tuned == "False"
     assert mapped >= 20 * 2**20

@@ -37,9 +37,10 @@ def run_ingest_and_reconstruct(
     while_waiting: Callable[[], None] | None = None, records: Path | None = None,
     prepare: Callable[[], None] | None = None,
 ) -> tuple[IngestManifest, ReconstructResult, float]:  # fmt: skip
-    """Stages 1 and 2; a subject is reconstructed as soon as it is ingested.
+    """Stages 1 and 2 with no barrier between them (:func:`mocapik.parallel.map_chained`).
 
-    The results are those of :func:`mocapik.pipeline.stages.run_ingest` then
+    The reconstructions are queued behind the ingests. The results are those of
+    :func:`mocapik.pipeline.stages.run_ingest` then
     :func:`~mocapik.pipeline.stages.run_reconstruct`: the same task functions on the same
     inputs. ``prepare``: run in this process once the ingest workers have started; it must
     import :mod:`mocapik.pipeline.stages` (the reconstruct workers, forked after it, inherit
