@@ -30,7 +30,7 @@ CHAINS = (("HPT", "T1", "SC", "GH", "EJC", "WJC", "FT"), ("T1", "HNJ", "EYE"), (
 def png(fig: Figure, *, laid_out: bool = False) -> bytes:
     """The figure as PNG bytes (and closed).
 
-    ``laid_out``: the figure has its layout already (``tight_layout``), so it is saved as it is
+    ``laid_out``: the figure has its layout already (``subplots_adjust``), so it is saved as it is
     rather than cropped to its contents, which costs a second full draw (measured: 40 % of the
     time of a 14-panel figure).
     """
@@ -119,7 +119,9 @@ def interaction_plots(errors: pd.DataFrame, column: str, ylabel: str) -> bytes:
         ax.set_xlabel("azimuth [deg]", fontsize=8)
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8)
-    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    # A fixed layout, not tight_layout: that measures every label by drawing (half this
+    # figure's time), and these panels' labels are the same whatever the data.
+    fig.subplots_adjust(left=0.04, right=0.99, bottom=0.17, top=0.95, wspace=0.3, hspace=0.25)
     return png(fig, laid_out=True)
 
 
@@ -153,8 +155,8 @@ def weight_regression(measured_speeds: FloatArray, table: pd.DataFrame, model: S
     axes[0, 0].set_ylabel("peak speed [deg/s]")
     axes[1, 0].set_ylabel("peak speed [deg/s]")
     axes[0, 0].legend(fontsize=7)
-    fig.tight_layout()
-    return png(fig, laid_out=True)
+    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.1, top=0.95, wspace=0.25, hspace=0.25)
+    return png(fig, laid_out=True)  # a fixed layout, as interaction_plots
 
 
 def residual_histogram(residual_rms_mm: FloatArray) -> bytes:
