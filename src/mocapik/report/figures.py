@@ -120,7 +120,8 @@ def interaction_plots(errors: pd.DataFrame, column: str, ylabel: str) -> bytes:
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8)
     # A fixed layout, not tight_layout: that measures every label by drawing (half this
-    # figure's time), and these panels' labels are the same whatever the data.
+    # figure's time). The titles and axis labels are fixed text and the tick labels short
+    # numbers, which these margins leave room for.
     fig.subplots_adjust(left=0.04, right=0.99, bottom=0.17, top=0.95, wspace=0.3, hspace=0.25)
     return png(fig, laid_out=True)
 
