@@ -28,7 +28,6 @@ _M_TRIM_THRESHOLD = -1  # mallopt parameters, from glibc's malloc.h
 _M_MMAP_THRESHOLD = -3
 
 
-
 def reuse_freed_memory() -> bool:
     """Make glibc keep freed memory for reuse (see the module docstring); True if it was set.
 

@@ -219,6 +219,9 @@ def map_chained(
     owner: dict[Any, Any] = dict(zip(readers, processes, strict=True))
     woken, wake = os.pipe()  # a pool task is done: wakes the wait below
 
+    def wake_up(_: Future[Any]) -> None:
+        os.write(wake, b".")
+
     def got_first(k: int, value: R) -> None:
         firsts[k] = value
         task = then(k, value)
@@ -231,13 +234,13 @@ def map_chained(
         for k, task in backlog:
             fut = pool.submit(second, task)
             pending[fut] = k
-            fut.add_done_callback(lambda _: os.write(wake, b"."))
+            fut.add_done_callback(wake_up)
         backlog.clear()
 
     def take_more(pool: ProcessPoolExecutor) -> None:
         fut = pool.submit(_take_one)
         taking.add(fut)
-        fut.add_done_callback(lambda _: os.write(wake, b"."))
+        fut.add_done_callback(wake_up)
 
     # Second tasks wait here until every item is taken: they go behind the first tasks, so
     # the run ends on many short second tasks, spread over the workers, and not on the last

@@ -17,9 +17,7 @@ from mocapik.anthropometry import Anthropometry
 from mocapik.engine.params import Flag
 from mocapik.evaluate import trial_errors
 from mocapik.ingest import IngestManifest, Problem, ingest_to_folder
-from mocapik.ingest.load import (
-    read_subject_trials,
-)
+from mocapik.ingest.load import read_subject_trials
 from mocapik.ingest.metadata import DatasetSpec
 from mocapik.joints import MANUAL, VISUAL
 from mocapik.measured import MeasuredTrials, concat_measured, measured_trials
