@@ -49,4 +49,5 @@ def report(figures: dict[str, object], targets: Targets, json_path: Path | None)
         mark = f"   (target {target[0]} {target[1]})" if target else ""
         print(f"{key:{width}s} {value}{mark}")
     if json_path:
-        json_path.write_text(json.dumps(figures, indent=2) + "\n")
+        doc = {**figures, "targets": {k: list(t) for k, t in targets.items()}}
+        json_path.write_text(json.dumps(doc, indent=2) + "\n")

@@ -4,8 +4,8 @@
 
 (a) mocapik: ingest and reconstruct the built-in synthetic dataset (840 trials) as
     ``mocapik run`` does (``--workers`` processes, one subject per task), timed over
-    ``--repeats`` runs after a warm-up (the fastest whole run; frames per second from the
-    fastest reconstruction);
+    ``--repeats`` runs after a warm-up (medians; frames per second from the reconstruction
+    alone, rerun on the cleaned trials);
 (b) OpenSim 4.6's InverseKinematicsSolver on the exported .osim and .trc of ``--opensim-trials``
     trials spread over the dataset; (c) ``scipy.optimize.least_squares`` per sample (the same
     residuals as mocapik's landmark pass, warm-started) on ``--scipy-samples`` samples. Frames
@@ -39,8 +39,8 @@ from mocapik.linkage import forward_kinematics
 from mocapik.osim import to_osim
 from mocapik.parallel import Execution, default_workers
 from mocapik.pipeline.config import load_config, stage_params
-from mocapik.pipeline.runner import warm_up
-from mocapik.pipeline.stages import run_ingest, run_reconstruct
+from mocapik.pipeline.record import TaskMap
+from mocapik.pipeline.subjects import ingest_and_reconstruct, reconstruct_ingested
 from mocapik.reconstruct import reconstruct
 from mocapik.synth.builtin import builtin_dataset
 from tests.oracles.opensim_ik import solve
@@ -74,29 +74,33 @@ def main() -> None:
     params = stage_params(load_config(validate=False))
     runs: list[tuple[float, float]] = []  # (ingest, reconstruct) [s]
     with tempfile.TemporaryDirectory() as tmp:
-        # As `mocapik run` does it: subjects cleaned in worker processes and written to a
-        # folder, then reconstructed one subject per task. The first run warms the caches; the
-        # fastest of the others counts (this machine is shared).
-        # Also as the run does: one BLAS thread, and with workers numba's per-process set-up
-        # and the solver loaded here while the ingest workers run (the reconstruct workers
-        # inherit them).
-        warm = warm_up if execution.workers > 1 else None
+        # As `mocapik run` does it: one task per subject, which cleans the subject's trials,
+        # writes them to a folder and reconstructs them, with one BLAS thread; then the
+        # reconstruction alone, from that folder (as a rerun with new reconstruct parameters
+        # does). The first round warms the caches; medians of the others count (this
+        # machine is shared), the two kinds of run interleaved.
+        folder = Path(tmp) / "ingest"
         for k in range(1 + args.repeats):
-            shutil.rmtree(Path(tmp) / "ingest", ignore_errors=True)
+            shutil.rmtree(folder, ignore_errors=True)
+            folder.mkdir()
             with threadpool_limits(limits=1, user_api="blas"):
                 start = time.perf_counter()
-                manifest = run_ingest(root, Path(tmp) / "ingest", params, None, execution, warm)
+                manifest, parts = ingest_and_reconstruct(root, folder, params,
+                                                         TaskMap(execution))  # fmt: skip
                 mid = time.perf_counter()
-                staged = run_reconstruct(manifest, Path(tmp) / "ingest", params, execution)
+                again = reconstruct_ingested(manifest, folder, params, TaskMap(execution))
                 end = time.perf_counter()
             if k > 0:
                 runs.append((mid - start, end - mid))
-    t_ingest, t_total = min(runs, key=sum)[0], min(sum(r) for r in runs)
-    t_reconstruct = min(r[1] for r in runs)
-    n_frames = len(staged.measured.q_rad)
+    t_total = float(np.median([r[0] for r in runs]))
+    t_reconstruct = float(np.median([r[1] for r in runs]))
+    t_ingest = t_total - t_reconstruct
+    staged_q = np.concatenate([p.q_rad for p in parts])
+    assert np.array_equal(staged_q, np.concatenate([p.q_rad for p in again]))
+    n_frames = len(staged_q)
     res = ingest(root, execution=execution)  # the trials in memory, for the comparisons
     rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)
-    assert np.array_equal(rec.q_rad, staged.measured.q_rad), "in-memory and streamed stages differ"
+    assert np.array_equal(rec.q_rad, staged_q), "in-memory and streamed stages differ"
 
     picks = np.linspace(0, len(res.trials) - 1, args.opensim_trials).round().astype(int)
     err_os, err_mk = [], []
@@ -137,6 +141,7 @@ def main() -> None:
     figures = {
         "trials": len(res.trials), "frames": n_frames,
         "seconds_ingest": t_ingest, "seconds_ingest_and_reconstruct": t_total,
+        "seconds_ingest_and_reconstruct_runs": [round(r[0], 3) for r in runs],
         "seconds_reconstruct_runs": [round(r[1], 3) for r in runs],
         "frames_per_s_mocapik": n_frames / t_reconstruct,
         "frames_per_s_opensim": n_os / t_os,

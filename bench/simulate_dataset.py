@@ -22,8 +22,12 @@ from _common import report
 
 from mocapik.engine.params import MODELS
 from mocapik.engine.reference import simulate_reference
+from mocapik.measured import concat_measured
+from mocapik.parallel import Execution
 from mocapik.pipeline import stages
 from mocapik.pipeline.config import load_config, stage_params
+from mocapik.pipeline.record import TaskMap
+from mocapik.pipeline.subjects import ingest_and_reconstruct
 from mocapik.simulation import movement_batch, simulate_trials
 from mocapik.synth.builtin import builtin_dataset
 
@@ -39,8 +43,10 @@ def main() -> None:
 
     params = stage_params(load_config())
     with tempfile.TemporaryDirectory() as tmp:
-        ing = stages.run_ingest(builtin_dataset(), Path(tmp), params, None)
-        rec = stages.run_reconstruct(ing, Path(tmp), params)
+        ing, parts = ingest_and_reconstruct(builtin_dataset(), Path(tmp), params,
+                                            TaskMap(Execution()))  # fmt: skip
+        rec = stages.ReconstructResult(concat_measured(parts, ing.dataset.spec.sampling_hz),
+                                       ing.dataset.spec.name, len(ing.anthropometry))  # fmt: skip
     wts = stages.run_weights(rec, params)
     measured = rec.measured
     n = len(measured.table)

@@ -393,3 +393,20 @@ def test_linked_raw_files_resolve_like_their_targets(copy_of: Path) -> None:
     escaped = q[q.reason.str.contains("points outside the dataset directory")]
     assert set(escaped.trial_id) == {trials.loc[0, "trial_id"], trials.loc[2, "trial_id"]}
     assert trials.loc[1, "trial_id"] in {t.trial_id for t in res.trials}
+
+
+def test_euler_zyx_matrix_equals_scipy_intrinsic_zyx() -> None:
+    # CONTRACT: R_tx_bird = Rz(azimuth) @ Ry(elevation) @ Rx(roll), scipy's intrinsic "ZYX"
+    # (capitals; lower-case "zyx" is extrinsic, another rotation for the same numbers).
+    from scipy.spatial.transform import Rotation
+
+    from mocapik.ingest.cleaning import euler_zyx_matrix
+
+    rng = np.random.default_rng(8)
+    angles = rng.uniform(-np.pi, np.pi, (200, 3))
+    angles[:, 1] /= 2  # elevation within +-90 degrees
+    ours = euler_zyx_matrix(angles[:, 0], angles[:, 1], angles[:, 2])
+    oracle = Rotation.from_euler("ZYX", angles).as_matrix()
+    np.testing.assert_allclose(ours, oracle, rtol=0, atol=1e-14)
+    extrinsic = Rotation.from_euler("zyx", angles).as_matrix()
+    assert np.max(np.abs(ours - extrinsic)) > 0.1

@@ -67,11 +67,12 @@ def test_too_few_subjects_for_greenhouse_geisser() -> None:
     assert ecc["note"].str.contains("needs n - 1 >= df").all()
 
 
-def test_holm_equals_statsmodels() -> None:
+def test_holm_by_hand() -> None:
+    # Holm (1979): sort p ascending, multiply the i-th smallest (0-based) by m - i, take the
+    # running maximum, cap at 1. Worked by hand: 0.01 * 3 = 0.03, 0.03 * 2 = 0.06, then
+    # 0.04 * 1 = 0.04 raised to the running maximum 0.06.
     from mocapik.statistics import holm
 
-    rng = np.random.default_rng(5)
-    for n in (1, 3, 14):
-        p = rng.uniform(0, 0.2, n) ** 2
-        p[rng.integers(0, n)] = p[0]  # ties
-        np.testing.assert_allclose(holm(p), multipletests(p, method="holm")[1], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(holm(np.array([0.04, 0.01, 0.03])), [0.06, 0.03, 0.06],
+                               rtol=0, atol=1e-15)  # fmt: skip
+    np.testing.assert_allclose(holm(np.array([0.5, 0.6])), [1.0, 1.0])

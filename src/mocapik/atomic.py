@@ -1,4 +1,8 @@
-"""Atomic file writes: a temporary file in the same folder, then a rename."""
+"""Atomic file writes: a temporary file in the same folder, then a rename.
+
+Every file mocapik writes goes through this module, so a crash leaves the old file or the whole
+new one, never a part.
+"""
 
 from __future__ import annotations
 
@@ -22,7 +26,7 @@ def _umask() -> int:
 
 
 @contextmanager
-def _replacing(path: Path) -> Iterator[Path]:
+def replacing(path: Path) -> Iterator[Path]:
     """A temporary file beside ``path`` that replaces it when the block ends without error.
 
     The caller writes (and fsyncs) it; it gets the permissions a plain ``open`` would give
@@ -43,7 +47,7 @@ def _replacing(path: Path) -> Iterator[Path]:
 
 def write_bytes_atomic(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically (same-folder temporary file, fsync, rename)."""
-    with _replacing(path) as tmp, open(tmp, "wb") as fh:
+    with replacing(path) as tmp, open(tmp, "wb") as fh:
         fh.write(data)
         fh.flush()
         os.fsync(fh.fileno())
@@ -55,7 +59,7 @@ def write_file_atomic(path: Path, write: Callable[[Path], None]) -> str:
     For large outputs written in pieces (no copy of the whole file in memory).
     """
     digest = hashlib.sha256()
-    with _replacing(path) as tmp:
+    with replacing(path) as tmp:
         write(tmp)
         with open(tmp, "rb+") as fh:
             for block in iter(lambda: fh.read(1 << 20), b""):

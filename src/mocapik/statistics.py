@@ -6,8 +6,7 @@ averaged). A subject missing any cell of a joint's design (every repetition of a
 aside) is dropped from that joint's ANOVA, as R's afex does, and the table says so. p values of
 effects with more than one degree of freedom are reported Greenhouse-Geisser corrected
 (``p_reported``) where the correction exists (n - 1 >= df); Holm's adjustment across the 14
-joints is an extra column (:func:`holm`, equal to statsmodels ``multipletests(method="holm")``,
-whose default would be Holm-Sidak).
+joints is an extra column (:func:`holm`: statsmodels ``multipletests(method="holm")``).
 """
 
 from __future__ import annotations
@@ -35,18 +34,14 @@ ANOVA_COLUMNS = (
 
 
 def holm(p: FloatArray) -> FloatArray:
-    """Holm's step-down adjusted p values.
+    """Holm's step-down adjusted p values (statsmodels' ``multipletests``, ``method="holm"``).
 
-    Equal to statsmodels ``multipletests(p, method="holm")[1]`` (tested); that function calls
-    ``gc.collect()`` on every call, 70 ms with this pipeline's heap: 2 s for a run's 30 families.
+    The method is named: statsmodels' default would be Holm-Sidak.
     """
-    p = np.asarray(p, dtype=np.float64)
-    order = np.argsort(p, kind="stable")
-    m = len(p)
-    adjusted = np.maximum.accumulate(p[order] * (m - np.arange(m)))
-    out = np.empty(m)
-    out[order] = np.minimum(adjusted, 1.0)
-    return out
+    from statsmodels.stats.multitest import multipletests
+
+    adjusted: FloatArray = multipletests(np.asarray(p, dtype=np.float64), method="holm")[1]
+    return adjusted
 
 
 def cell_means(errors: pd.DataFrame, joint: str, column: str) -> tuple[FloatArray, list[str],

@@ -11,7 +11,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.anthropometry import Anthropometry, from_stature
-from mocapik.ingest.raw import TrialError, TrialPoses
+from mocapik.ingest.cleaning import TrialError, TrialPoses
 from mocapik.joints import LANDMARKS
 
 FloatArray = NDArray[np.float64]
@@ -71,7 +71,7 @@ def landmark_paths(
         if b < 0:
             out[:, i] = offset_m[i]
         else:
-            out[:, i] = poses.pos_m[:, b] + poses.rot[:, b] @ offset_m[i]
+            out[:, i] = poses.pos_m[:, b] + poses.rot_bird_to_L[:, b] @ offset_m[i]
     return out
 
 

@@ -14,6 +14,13 @@ from numpy.typing import NDArray
 
 from mocapik.anthropometry import Anthropometry, AnthropometryError
 from mocapik.atomic import write_bytes_atomic
+from mocapik.ingest.cleaning import (
+    CleaningParams,
+    TrialError,
+    TrialPoses,
+    clean_records,
+    read_records,
+)
 from mocapik.ingest.landmarks import (
     FT,
     landmark_paths,
@@ -22,9 +29,7 @@ from mocapik.ingest.landmarks import (
     movement_window,
 )
 from mocapik.ingest.metadata import Dataset, DatasetSpec, read_dataset
-from mocapik.ingest.prefetch import take_dataset, take_records
 from mocapik.ingest.problems import Problem
-from mocapik.ingest.raw import CleaningParams, TrialError, TrialPoses, clean_records, read_records
 from mocapik.parallel import Execution, map_ordered
 
 FloatArray = NDArray[np.float64]
@@ -107,28 +112,36 @@ def read_subject_trials(path: Path) -> list[IngestedTrial]:
     return trials
 
 
-# (spec, cleaning, the subject's landmark table, its stature [m], its rows of trials.csv,
-#  where its trials go: a file or, with None, back to the caller, and a folder of raw files'
-#  records read ahead, or None)
-SubjectTask = tuple[DatasetSpec, CleaningParams, tuple[Any, Any], float, pd.DataFrame,
-                    str | None, str | None]  # fmt: skip
+@dataclass(frozen=True, eq=False)
+class SubjectTask:
+    """What ingesting one subject needs (small: sent to a worker).
+
+    Attributes:
+        spec: the dataset's dataset.toml.
+        cleaning: how raw records are repaired.
+        landmark_table: the subject's landmarks as (bird index, offset [m]) arrays.
+        stature_m: the subject's stature [m].
+        rows: the subject's rows of trials.csv.
+        path: where its cleaned trials are written (None: handed back to the caller).
+    """
+
+    spec: DatasetSpec
+    cleaning: CleaningParams
+    landmark_table: tuple[Any, Any]
+    stature_m: float
+    rows: pd.DataFrame
+    path: Path | None
 
 
 def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any],
-                   trials: pd.DataFrame, records: str | None = None,
-                   ) -> tuple[list[IngestedTrial], list[Problem]]:  # fmt: skip
-    """Ingest some trials (rows of trials.csv) of one subject.
-
-    ``records``: a folder of raw files read ahead (:mod:`mocapik.ingest.prefetch`); a file
-    not there yet is read here.
-    """
+                   trials: pd.DataFrame) -> tuple[list[IngestedTrial], list[Problem]]:  # fmt: skip
+    """Ingest some trials (rows of trials.csv) of one subject."""
     kept: list[IngestedTrial] = []
     problems: list[Problem] = []
     for i, row in enumerate(trials.itertuples(index=False)):
         sid, tid, file = str(row.subject_id), str(row.trial_id), str(row.file)
         try:
-            ahead = take_records(records, file) if records is not None else None
-            rows, notes = ahead if ahead is not None else read_records(spec.root / file, spec)
+            rows, notes = read_records(spec.root / file, spec)
             poses = clean_records(rows, spec, p, notes)
             index, offset = lm_table
             paths = landmark_paths(poses, index, offset)
@@ -162,20 +175,20 @@ def ingest_one_subject(task: SubjectTask) -> SubjectIngest:
     With a file, the subject's trials are written there (atomically) and not handed back, so a
     worker holds one subject's records at a time.
     """
-    spec, p, lm_table, stature_m, rows, path, records = task
+    spec, rows = task.spec, task.rows
     sid = str(rows["subject_id"].iloc[0])
-    kept, problems = _ingest_trials(spec, p, lm_table, rows, records)
+    kept, problems = _ingest_trials(spec, task.cleaning, task.landmark_table, rows)
     anthropometry: Anthropometry | None = None
     if kept:
         try:
-            anthropometry = measured_anthropometry(stature_m, [t.landmarks_m for t in kept],
+            anthropometry = measured_anthropometry(task.stature_m, [t.landmarks_m for t in kept],
                                                    spec.length_unit)  # fmt: skip
         except (TrialError, AnthropometryError) as exc:
             problems += [Problem(str(t.info["file"]), f"subject {sid}: {exc}", subject_id=sid,
                                  trial_id=t.trial_id) for t in kept]  # fmt: skip
             kept = []
-    if path is not None and kept:
-        write_bytes_atomic(Path(path), pickle.dumps(kept, protocol=5))
+    if task.path is not None and kept:
+        write_bytes_atomic(task.path, pickle.dumps(kept, protocol=5))
         kept = []
     return SubjectIngest(sid, kept, anthropometry, problems)
 
@@ -197,17 +210,14 @@ class SubjectTasks:
     trials_done: NDArray[np.int64]
 
 
-def subject_tasks(root: Path, params: CleaningParams | None = None, folder: Path | None = None,
-                  records: Path | None = None) -> SubjectTasks:  # fmt: skip
+def subject_tasks(root: Path, params: CleaningParams | None = None,
+                  folder: Path | None = None) -> SubjectTasks:  # fmt: skip
     """Read and validate the metadata, and make one ingest task per subject (by subject id).
 
-    ``folder``: where each subject's trials are written (None: handed back); ``records``: a
-    folder the raw files are being read ahead into (:class:`mocapik.ingest.prefetch.ReadAhead`),
-    with the metadata too once the helper has read it.
+    ``folder``: where each subject's trials are written (None: handed back).
     """
     p = params if params is not None else CleaningParams()
-    ahead = take_dataset(records) if records is not None else None
-    ds = ahead if ahead is not None else read_dataset(Path(root))
+    ds = read_dataset(Path(root))
     birds = tuple(sorted(ds.spec.birds))
     groups = ds.subject_rows()
     lm_tables = {
@@ -218,12 +228,9 @@ def subject_tasks(root: Path, params: CleaningParams | None = None, folder: Path
     stature = dict(zip(ds.subjects["subject_id"].astype(str),
                        ds.subjects["stature_m"].astype(float), strict=True))  # fmt: skip
     files = [f"subject-{k:05d}.pkl" for k in range(len(groups))]
-    tasks: list[SubjectTask] = [
-        (ds.spec, p, lm_tables[sid], stature[sid], ds.trials.iloc[idx],
-         None if folder is None else str(Path(folder) / file),
-         None if records is None else str(records))
-        for file, (sid, idx) in zip(files, groups.items(), strict=True)
-    ]  # fmt: skip
+    tasks = [SubjectTask(ds.spec, p, lm_tables[sid], stature[sid], ds.trials.iloc[idx],
+                         None if folder is None else Path(folder) / file)
+             for file, (sid, idx) in zip(files, groups.items(), strict=True)]  # fmt: skip
     done = np.cumsum([len(idx) for idx in groups.values()]).astype(np.int64)
     return SubjectTasks(ds, files, tasks, done)
 
@@ -246,19 +253,16 @@ def ingest_subjects(
     progress: Callable[[int, int], None] | None = None,
     execution: Execution | None = None,
     folder: Path | None = None,
-    while_waiting: Callable[[], None] | None = None,
-    records: Path | None = None,
 ) -> tuple[Dataset, list[tuple[str, SubjectIngest]], list[Problem]]:
     """Ingest every subject (one task each, run as ``execution`` says).
 
     Returns the metadata, each subject's file name and ingest (sorted by subject id), and the
     problems of the dataset as a whole. ``progress`` is called with (trials done, trials);
-    ``while_waiting`` as in :func:`mocapik.parallel.map_ordered`; ``folder`` and ``records``
-    as in :func:`subject_tasks`.
+    ``folder`` as in :func:`subject_tasks`.
     """
-    work = subject_tasks(root, params, folder, records)
+    work = subject_tasks(root, params, folder)
     parts = map_ordered(ingest_one_subject, work.tasks, execution or Execution(),
-                        trials_progress(work, progress), while_waiting)  # fmt: skip
+                        trials_progress(work, progress))  # fmt: skip
     return work.dataset, list(zip(work.files, parts, strict=True)), list(work.dataset.problems)
 
 
@@ -305,8 +309,6 @@ def ingest_to_folder(
     params: CleaningParams | None = None,
     progress: Callable[[int, int], None] | None = None,
     execution: Execution | None = None,
-    while_waiting: Callable[[], None] | None = None,
-    records: Path | None = None,
 ) -> IngestManifest:
     """:func:`ingest`, each subject's trials written to ``folder`` as soon as it is cleaned.
 
@@ -314,6 +316,5 @@ def ingest_to_folder(
     ``folder`` must be on a filesystem the workers share.
     """
     Path(folder).mkdir(parents=True, exist_ok=True)
-    ds, parts, problems = ingest_subjects(root, params, progress, execution, Path(folder),
-                                          while_waiting, records)  # fmt: skip
+    ds, parts, problems = ingest_subjects(root, params, progress, execution, Path(folder))
     return manifest(ds, parts, problems)

@@ -7,9 +7,7 @@ one subject set those trials aside. Positions are converted to [m] here; nothing
 
 from __future__ import annotations
 
-import os
 import tomllib
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -279,11 +277,10 @@ def read_dataset(root: Path) -> Dataset:
     bad_subjects = _check_subjects(subjects, problems, fatal)
     bad_subjects |= _check_landmarks(spec, subjects, landmarks, problems)
     listed = [str(f) for f in trials["file"]]
-    resolve = _resolver(spec.root)  # shared: each folder resolved once for both checks
-    trials = _check_trials(spec, subjects, trials, bad_subjects, problems, fatal, resolve)
+    trials = _check_trials(spec, subjects, trials, bad_subjects, problems, fatal)
     if fatal:
         raise IngestError(fatal)
-    _unlisted_raw_files(spec.root, listed, problems, resolve)
+    _unlisted_raw_files(spec.root, listed, problems)
     return Dataset(spec, subjects, landmarks, trials, problems, len(listed))
 
 
@@ -372,8 +369,8 @@ def _check_landmarks(spec: DatasetSpec, subjects: pd.DataFrame, landmarks: pd.Da
 
 
 def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFrame,
-                  bad_subjects: set[str], problems: list[Problem], fatal: list[Problem],
-                  resolve: Callable[[str], Path]) -> pd.DataFrame:  # fmt: skip
+                  bad_subjects: set[str], problems: list[Problem],
+                  fatal: list[Problem]) -> pd.DataFrame:  # fmt: skip
     trials = trials.copy()
     trials["_line"] = np.arange(len(trials)) + 2
     numeric = ("target_azimuth_deg", "target_distance_cm", "target_x", "target_y", "target_z",
@@ -410,7 +407,7 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
             reject(f"target_height must be eye or low, got {row.target_height!r}",
                    "target_height")  # fmt: skip
         file = str(row.file)
-        resolved = resolve(file)
+        resolved = (spec.root / file).resolve()
         if not resolved.is_relative_to(root):
             reject(f"file {file!r} points outside the dataset directory", "file")
         elif not resolved.is_file():
@@ -439,33 +436,13 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
     return trials.reset_index(drop=True)
 
 
-def _resolver(root: Path) -> Callable[[str], Path]:
-    """``(root / file).resolve()`` for files listed relative to ``root``.
-
-    Each folder is resolved once, and a file only when it is a link itself: resolving every
-    path whole was 0.1 s of lstat calls for 840 trials.
-    """
-    folders: dict[str, Path] = {}
-
-    def resolve(file: str) -> Path:
-        parent, name = os.path.split(file)
-        if name in ("", ".", "..") or os.path.islink(root / file):
-            return (root / file).resolve()
-        if parent not in folders:
-            folders[parent] = (root / parent).resolve()
-        return folders[parent] / name
-
-    return resolve
-
-
-def _unlisted_raw_files(root: Path, files: list[str], problems: list[Problem],
-                        resolve: Callable[[str], Path]) -> None:  # fmt: skip
-    listed = {resolve(f) for f in files}
+def _unlisted_raw_files(root: Path, files: list[str], problems: list[Problem]) -> None:
+    listed = {(root / f).resolve() for f in files}
     raw = root / "raw"
     if not raw.is_dir():
         return
     for path in sorted(raw.rglob("*.csv")):
-        if resolve(path.relative_to(root).as_posix()) not in listed:
+        if path.resolve() not in listed:
             rel = path.relative_to(root).as_posix()
             problems.append(
                 Problem(

@@ -14,13 +14,13 @@ import json
 import os
 import pickle
 import shutil
-import tempfile
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
 from mocapik import __version__
+from mocapik.atomic import replacing
 from mocapik.errors import MocapikError
 
 _PACKAGE = Path(__file__).resolve().parents[1]
@@ -104,25 +104,38 @@ class StageCache:
 
     def store(self, stage: str, key: str, value: Any) -> None:
         """Store a result atomically (streamed: no second copy of it in memory)."""
-        path = self.path(stage, key)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                pickle.dump(value, fh, protocol=5)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with replacing(self.path(stage, key)) as tmp, open(tmp, "wb") as fh:
+            pickle.dump(value, fh, protocol=5)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+
+_HELD_LOCKS: set[int] = set()  # descriptors of the run locks this process holds
+
+
+def _drop_inherited_locks() -> None:
+    """In a forked child: close the parent's lock descriptors.
+
+    An flock is shared by every process holding its descriptor: a worker that outlived a
+    killed run kept the lock.
+    """
+    for fd in list(_HELD_LOCKS):
+        with suppress(OSError):
+            os.close(fd)
+    _HELD_LOCKS.clear()
+
+
+os.register_at_fork(after_in_child=_drop_inherited_locks)
 
 
 @contextmanager
 def run_lock(out: Path) -> Iterator[None]:
-    """Hold ``out/.lock`` for the run; a second run on the same folder fails at once."""
+    """Hold ``out/.lock`` for the run; a second run on the same folder fails at once.
+
+    Forked workers do not inherit the lock, so it ends with the process that took it.
+    """
     out.mkdir(parents=True, exist_ok=True)
-    fd = os.open(out / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+    fd = os.open(out / ".lock", os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -131,8 +144,10 @@ def run_lock(out: Path) -> Iterator[None]:
                 f"{out}: another mocapik run is using this output folder (it holds "
                 f"{out / '.lock'}); wait for it or choose another --out"
             ) from None
+        _HELD_LOCKS.add(fd)
         os.ftruncate(fd, 0)
         os.write(fd, str(os.getpid()).encode())
         yield
     finally:
+        _HELD_LOCKS.discard(fd)
         os.close(fd)

@@ -17,7 +17,7 @@ from mocapik.resources import default_pipeline_config
 
 if TYPE_CHECKING:  # the stages' modules are heavy; imported when parameters are built
     from mocapik.engine.params import EngineParams
-    from mocapik.ingest.raw import CleaningParams
+    from mocapik.ingest.cleaning import CleaningParams
     from mocapik.reconstruct.params import ReconstructParams
     from mocapik.weights import WeightsParams
 
@@ -114,7 +114,7 @@ class StageParams:
 def stage_params(config: Config) -> StageParams:
     """Typed parameters from a config (raises ConfigError with the stage named)."""
     from mocapik.engine.params import EngineParams
-    from mocapik.ingest.raw import CleaningParams
+    from mocapik.ingest.cleaning import CleaningParams
     from mocapik.reconstruct.params import ReconstructParams
     from mocapik.weights import WeightsParams
 

@@ -1,48 +1,33 @@
-"""The stages as functions of their inputs' results and their parameters.
+"""The stages as records (:data:`STAGES`): each one's compute, outputs, problems and counts.
 
-Each returns a picklable result (the cache stores it); :mod:`mocapik.pipeline.outputs` turns
-results into the files CONTRACT.md names.
+Each compute is a function of a :class:`~mocapik.pipeline.record.StageContext` returning a
+picklable result (the cache stores it); each stage's ``outputs`` turn results into the files
+of the data contract (data_schema/contract.json).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
-from mocapik.anthropometry import Anthropometry
 from mocapik.engine.params import Flag
 from mocapik.evaluate import trial_errors
-from mocapik.ingest import IngestManifest, Problem, ingest_to_folder
-from mocapik.ingest.load import read_subject_trials
-from mocapik.ingest.metadata import DatasetSpec
+from mocapik.ingest import IngestManifest, Problem
 from mocapik.joints import MANUAL, VISUAL
-from mocapik.measured import MeasuredTrials, concat_measured, measured_trials
-from mocapik.parallel import Execution, map_ordered
-from mocapik.pipeline.config import StageParams
-from mocapik.reconstruct import ReconstructParams, reconstruct
+from mocapik.measured import MeasuredTrials, concat_measured
+from mocapik.pipeline import subjects
+from mocapik.pipeline.config import Config, StageParams
+from mocapik.pipeline.datafiles import joint_angle_batches, simulated_batches
+from mocapik.pipeline.record import Getter, Output, Stage, StageContext
 from mocapik.simulation import SimulatedTrials, flag_table, simulate_trials
 from mocapik.statistics import anova_table, mixed_model_sensitivity, paper_table
 from mocapik.weights import SpeedModel, fit_speed_model, trial_weights, weights_table
 
-Progress = Callable[[int, int], None]
-
-
-@dataclass(frozen=True, eq=False)
-class IngestSummary:
-    """What later stages need of ingest (the trials' bird poses are not carried on)."""
-
-    problems: list[Problem]
-    n_trials_listed: int
-    n_subjects: int
-
-
-def summarise(ing: IngestManifest) -> IngestSummary:
-    """The ingest result without its poses."""
-    return IngestSummary(list(ing.problems), ing.dataset.n_trials_listed, len(ing.anthropometry))
+if TYPE_CHECKING:
+    from mocapik.pipeline.record import TaskMap
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,7 +37,6 @@ class ReconstructResult:
     measured: MeasuredTrials
     dataset_name: str
     n_subjects: int
-    ingest: IngestSummary
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,62 +70,33 @@ class StatisticsResult:
     sensitivity: pd.DataFrame
 
 
-def run_ingest(root: Path, folder: Path, params: StageParams, progress: Progress | None,
-               execution: Execution | None = None,
-               while_waiting: Callable[[], None] | None = None) -> IngestManifest:  # fmt: skip
-    """Stage 1: each subject's trials to ``folder`` (in worker processes as ``execution`` says).
-
-    ``while_waiting``: as in :func:`mocapik.parallel.map_ordered`.
-    """
-    return ingest_to_folder(root, folder, params.ingest, progress, execution, while_waiting)
-
-
-@dataclass(frozen=True, eq=False)
-class _SubjectWork:
-    """What a reconstruct task needs of one subject (small: sent to a worker)."""
-
-    path: Path
-    subject_id: str
-    anthropometry: Anthropometry
-    birds: dict[int, str]
-    sampling_hz: float
-    params: ReconstructParams
-
-
-def _subject_work(path: Path, subject_id: str, anthropometry: Anthropometry, spec: DatasetSpec,
-                  params: StageParams) -> _SubjectWork:  # fmt: skip
-    return _SubjectWork(path, subject_id, anthropometry, dict(spec.birds), spec.sampling_hz,
-                        params.reconstruct)  # fmt: skip
-
-
-def _reconstruct_subject(work: _SubjectWork) -> MeasuredTrials:
-    """Reconstruct one subject read from the ingest folder; runs in a worker process."""
-    trials = read_subject_trials(work.path)
-    rec = reconstruct(trials, {work.subject_id: work.anthropometry}, work.birds, work.params)
-    return measured_trials(trials, rec, work.sampling_hz)
-
-
-def run_reconstruct(ing: IngestManifest, folder: Path, params: StageParams,
-                    execution: Execution | None = None, progress: Progress | None = None,
-                    while_waiting: Callable[[], None] | None = None,
-                    ) -> ReconstructResult:  # fmt: skip
-    """Stage 2: one task per subject, each reading its trials from the ingest ``folder``.
-
-    Every executor runs the same kernel on each subject, so the result does not depend on it;
-    only the subject's angles, fingertip path and residuals come back. ``while_waiting``: as
-    in :func:`mocapik.parallel.map_ordered`.
-    """
-    execution = execution if execution is not None else Execution()
+def _reconstructed(ing: IngestManifest, parts: list[MeasuredTrials]) -> ReconstructResult:
     spec = ing.dataset.spec
-    tasks = [_subject_work(Path(folder) / file, sid, ing.anthropometry[sid], spec, params)
-             for sid, file in ing.files.items()]  # fmt: skip
-    results = map_ordered(_reconstruct_subject, tasks, execution, progress, while_waiting)
-    measured = concat_measured(results, spec.sampling_hz)
-    return ReconstructResult(measured, spec.name, len(ing.anthropometry), summarise(ing))
+    return ReconstructResult(concat_measured(parts, spec.sampling_hz), spec.name,
+                             len(ing.anthropometry))  # fmt: skip
+
+
+def compute_ingest(ctx: StageContext) -> IngestManifest:
+    """Stage 1, with stage 2 in the same task per subject when it runs too."""
+    both = ctx.runs("reconstruct")
+    ing, parts = subjects.ingest_and_reconstruct(ctx.dataset, ctx.folder("ingest"), ctx.params,
+                                                 ctx.tasks, ctx.progress,
+                                                 reconstruct_too=both)  # fmt: skip
+    if both:
+        ctx.provide("reconstruct", _reconstructed(ing, parts))
+    return ing
+
+
+def compute_reconstruct(ctx: StageContext) -> ReconstructResult:
+    """Stage 2 on a cached ingest: one task per subject, its trials read from the cache."""
+    ing: IngestManifest = ctx.get("ingest")
+    parts = subjects.reconstruct_ingested(ing, ctx.folder("ingest"), ctx.params, ctx.tasks,
+                                          ctx.progress)  # fmt: skip
+    return _reconstructed(ing, parts)
 
 
 def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
-    """Stage 3."""
+    """Stage 3: the speed regression and each trial's W."""
     model = fit_speed_model(rec.measured, params.weights)
     w = trial_weights(rec.measured, model, params.weights)
     fit_table = pd.DataFrame()
@@ -158,10 +113,9 @@ def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
 
 
 def run_simulate(rec: ReconstructResult, wts: WeightsResult, params: StageParams,
-                 execution: Execution | None = None) -> SimulateResult:  # fmt: skip
+                 threads: int = 1) -> SimulateResult:  # fmt: skip
     """Stage 4; trials a model failed on are reported (stage ``simulate``) and kept flagged."""
-    sim = simulate_trials(rec.measured, wts.weights, params.simulate,
-                          threads=(execution or Execution()).workers)  # fmt: skip
+    sim = simulate_trials(rec.measured, wts.weights, params.simulate, threads=threads)
     flags = flag_table(rec.measured, sim, params.simulate)
     table = rec.measured.table
     files = dict(zip(zip(table["subject_id"], table["trial_id"], strict=True), table["file"],
@@ -207,3 +161,91 @@ def flagged_counts(simr: SimulateResult) -> dict[str, dict[str, int]]:
                            for f in Flag}  # fmt: skip
         out[str(model)]["failed"] = int(group["failed"].sum())
     return out
+
+
+def compute_report(ctx: StageContext) -> str:
+    """Stage 6: report.html as text, its figures drawn on this machine's workers."""
+    from mocapik.report.html import ReportInputs, render
+    from mocapik.report.jobs import draw
+
+    rec: ReconstructResult = ctx.get("reconstruct")
+    simr: SimulateResult = ctx.get("simulate")
+    st: StatisticsResult = ctx.get("statistics")
+    ing: IngestManifest = ctx.get("ingest")
+    local: TaskMap = ctx.local_tasks
+    inputs = ReportInputs(
+        dataset_name=rec.dataset_name, n_subjects=rec.n_subjects,
+        n_trials_listed=int(ing.dataset.n_trials_listed), measured=rec.measured,
+        quarantine=ctx.quarantine(), errors=ctx.get("evaluate"),
+        table2=st.table2, table3=st.table3, anova=st.anova, sensitivity=st.sensitivity,
+        simulated_q=dict(zip(simr.sim.models, simr.sim.q_rad, strict=True)),
+        n_samples=simr.sim.n_samples, flags=flagged_counts(simr),
+        speed_model=ctx.get("weights").model, provenance=ctx.describe(),
+    )  # fmt: skip
+    return render(inputs, lambda jobs: local(draw, jobs))
+
+
+def _ingest_counts(get: Getter) -> dict[str, Any]:
+    ing: IngestManifest = get("ingest")
+    return {"subjects": len(ing.anthropometry), "trials_listed": int(ing.dataset.n_trials_listed),
+            "trials_set_aside": len({(p.subject_id, p.trial_id) for p in ing.problems
+                                     if p.trial_id}),
+            "problems": len(ing.problems)}  # fmt: skip
+
+
+def _weights_outputs(get: Getter) -> dict[str, Output]:
+    w: WeightsResult = get("weights")
+    files: dict[str, Output] = {"tables/visual_weights.csv": w.visual_table,
+                                "tables/manual_weights.csv": w.manual_table}  # fmt: skip
+    if len(w.manual_fit):
+        files["tables/manual_weight_fit.csv"] = w.manual_fit
+    return files
+
+
+def _simulate_counts(get: Getter) -> dict[str, Any]:
+    simr: SimulateResult = get("simulate")
+    return {"flagged": flagged_counts(simr),
+            "trials_failed_simulation": len({(p.subject_id, p.trial_id) for p in simr.problems})}
+
+
+def _statistics_outputs(get: Getter) -> dict[str, Output]:
+    st: StatisticsResult = get("statistics")
+    return {"tables/anova.csv": st.anova, "tables/table2_rms.csv": st.table2,
+            "tables/table3_end_posture.csv": st.table3,
+            "tables/mixed_model_sensitivity.csv": st.sensitivity}  # fmt: skip
+
+
+def _weights_extra(config: Config) -> tuple[str, ...]:
+    return ("simulate",) if config["weights"].get("manual") == "fit" else ()  # it simulates
+
+
+STAGES: tuple[Stage, ...] = (
+    Stage("ingest", (), ("ingest",), compute_ingest,
+          problems=lambda get: list(get("ingest").problems), counts=_ingest_counts,
+          provides=("reconstruct",)),
+    Stage("reconstruct", ("ingest",), ("reconstruct",), compute_reconstruct,
+          outputs=lambda get: {
+              "data/trials.csv": get("reconstruct").measured.table,
+              "data/joint_angles.parquet": joint_angle_batches(get("reconstruct").measured)},
+          counts=lambda get: {"trials_reconstructed": len(get("reconstruct").measured.table)}),
+    Stage("weights", ("reconstruct",), ("weights",),
+          lambda ctx: run_weights(ctx.get("reconstruct"), ctx.params),
+          outputs=_weights_outputs, extra_params=_weights_extra),
+    Stage("simulate", ("reconstruct", "weights"), ("simulate",),
+          lambda ctx: run_simulate(ctx.get("reconstruct"), ctx.get("weights"), ctx.params,
+                                   ctx.tasks.workers),
+          outputs=lambda get: {
+              "tables/simulation_flags.csv": get("simulate").flags,
+              "data/simulated.parquet": simulated_batches(get("reconstruct").measured,
+                                                          get("simulate").sim)},
+          problems=lambda get: list(get("simulate").problems), counts=_simulate_counts),
+    Stage("evaluate", ("reconstruct", "simulate"), (),
+          lambda ctx: run_evaluate(ctx.get("reconstruct"), ctx.get("simulate")),
+          outputs=lambda get: {"tables/trial_errors.csv": get("evaluate")}),
+    Stage("statistics", ("evaluate",), (), lambda ctx: run_statistics(ctx.get("evaluate")),
+          outputs=_statistics_outputs,
+          counts=lambda get: {"trials_in_statistics": get("statistics").n_trials_used}),
+    Stage("report", ("ingest", "reconstruct", "weights", "simulate", "evaluate", "statistics"),
+          (), compute_report, outputs=lambda get: {"report.html": get("report").encode()}),
+)  # fmt: skip
+STAGE_NAMES = tuple(s.name for s in STAGES)

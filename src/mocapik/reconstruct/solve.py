@@ -69,7 +69,7 @@ def _chains(parents: IntArray) -> tuple[IntArray, IntArray]:
 
 def _axis_points(trial: IngestedTrial, length_m: float) -> FloatArray:
     """(T, 3 B, 3): bird origin + length times each bird axis, in ``L``."""
-    pos, rot = trial.poses.pos_m, trial.poses.rot
+    pos, rot = trial.poses.pos_m, trial.poses.rot_bird_to_L
     pts = pos[:, :, None, :] + length_m * np.swapaxes(rot, -1, -2)  # rows: the axes in L
     return pts.reshape(len(pos), -1, 3)
 

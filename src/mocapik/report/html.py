@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import html
 import json
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -13,7 +14,7 @@ import pandas as pd
 
 from mocapik.measured import MeasuredTrials
 from mocapik.report import jobs
-from mocapik.report.jobs import FigureJob, FigurePool, draw
+from mocapik.report.jobs import FigureJob, draw
 from mocapik.statistics import ALPHA
 from mocapik.weights import SpeedModel
 
@@ -28,6 +29,7 @@ tr.sig{background:#fff3cd;font-weight:600}
 .note{color:#555;font-size:.9em}img{max-width:100%;border:1px solid #eee;margin:.5em 0}
 code{background:#f4f4f4;padding:0 .2em}
 """
+DrawAll = Callable[[Sequence[FigureJob]], list[bytes]]
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,28 +64,16 @@ class _Figures:
         self.jobs.extend(jobs)
         return "\n".join(f"\x00figure{job.key}\x00" for job in jobs)
 
-    def fill(self, text: str, workers: int, pool: FigurePool | None) -> str:
-        own = pool is None and workers > 1 and FigurePool.available()
-        if own:
-            pool = FigurePool(min(workers, len(self.jobs)))
-        try:
-            if pool is not None:
-                # Every figure goes to the pool; unless the pool is this call's own (it has
-                # every core then), this process draws the ones no worker has started yet.
-                pool.submit(self.jobs)
-                drawn: dict[str, bytes] = {}
-                while not own and (job := pool.steal()) is not None:
-                    drawn[job.key] = draw(job)
-                images = [drawn[job.key] if job.key in drawn else pool.take(job)
-                          for job in self.jobs]  # fmt: skip
-            else:
-                images = [draw(job) for job in self.jobs]
-        finally:
-            if own and pool is not None:
-                pool.close()
+    def fill(self, text: str, draw_all: DrawAll) -> str:
+        images = draw_all(self.jobs)
         for job, data in zip(self.jobs, images, strict=True):
             text = text.replace(f"\x00figure{job.key}\x00", _img(data, job.alt))
         return text
+
+
+def draw_here(jobs: Sequence[FigureJob]) -> list[bytes]:
+    """Every figure drawn in this process, in order."""
+    return [draw(job) for job in jobs]
 
 
 def _img(data: bytes, alt: str) -> str:
@@ -116,11 +106,11 @@ def _p(p: float) -> str:
     return "< 0.001" if p < 0.001 else f"{p:.3f}"
 
 
-def render(inp: ReportInputs, workers: int = 1, pool: FigurePool | None = None) -> str:
+def render(inp: ReportInputs, draw_all: DrawAll = draw_here) -> str:
     """The report as one HTML string.
 
-    Figures come from ``pool`` when given (drawn there, or drawing, since their stages were
-    done: :mod:`mocapik.report.jobs`), else are drawn in ``workers`` processes.
+    ``draw_all``: draws a list of figures, in order (in worker processes, or here); the images
+    are the same bytes wherever they are drawn.
     """
     figs = _Figures()
     m = inp.measured
@@ -184,7 +174,7 @@ def render(inp: ReportInputs, workers: int = 1, pool: FigurePool | None = None) 
                  "without that subject (tables/visual_weights.csv).</p>")  # fmt: skip
     parts.append("<h2>Provenance</h2>")
     parts.append(f"<pre>{html.escape(json.dumps(inp.provenance, indent=2, sort_keys=True))}</pre>")
-    body = figs.fill("\n".join(parts), workers, pool)
+    body = figs.fill("\n".join(parts), draw_all)
     return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>mocapik: '
             f"{html.escape(inp.dataset_name)}</title><style>{CSS}</style></head><body>\n{body}\n"
             "</body></html>\n")  # fmt: skip

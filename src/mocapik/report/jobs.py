@@ -1,27 +1,19 @@
-"""The report's figures as jobs, and a pool that draws them while the pipeline goes on.
+"""The report's figures as jobs, to be drawn in this process or in worker processes.
 
 Each figure is a :class:`FigureJob`: a drawing function of :mod:`mocapik.report.figures`, named
-(so that neither this module nor a process that hands jobs out imports matplotlib), with its
-arguments. The job lists come from the stage results each figure needs, so a run with a core
-to spare (``--workers`` > 1) hands them to a :class:`FigurePool` as soon as those stages are done:
-the figures are drawn beside the stages that follow, which mostly use one core, and the report
-stage only collects them. The images are the same bytes wherever they are drawn.
+(so that a process that hands jobs out need not import matplotlib), with its arguments. The
+images are the same bytes wherever they are drawn.
 """
 
 from __future__ import annotations
 
-import multiprocessing
-import threading
-from collections.abc import Sequence
 from dataclasses import dataclass
-from multiprocessing.pool import AsyncResult
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from mocapik.measured import MeasuredTrials
-from mocapik.parallel import freeze_long_lived
 from mocapik.weights import SpeedModel, peak_speeds
 
 
@@ -34,14 +26,12 @@ class FigureJob:
         draw: a function of :mod:`mocapik.report.figures`.
         args: its arguments (pickled when drawn in a pool).
         alt: the image's alternative text.
-        cost: relative drawing time; the largest are handed out first.
     """
 
     key: str
     draw: str
     args: tuple[Any, ...]
     alt: str
-    cost: float = 1.0
 
 
 def draw(job: FigureJob) -> bytes:
@@ -66,7 +56,7 @@ def weight_jobs(measured: MeasuredTrials, model: SpeedModel) -> list[FigureJob]:
     """Needs the reconstruct and weights stages."""
     return [FigureJob("weights", "weight_regression", (peak_speeds(measured), measured.table,
                                                         model),
-                      "visual weight regression", cost=2.0)]  # fmt: skip
+                      "visual weight regression")]  # fmt: skip
 
 
 def chosen_trials(table: pd.DataFrame) -> list[int]:
@@ -124,86 +114,7 @@ def interaction_jobs(errors: pd.DataFrame) -> list[FigureJob]:
     """Needs the evaluate stage."""
     return [
         FigureJob("rms", "interaction_plots", (errors, "rms_deg", "RMS error [deg]"),
-                  "RMS error interaction plots", cost=4.0),
+                  "RMS error interaction plots"),
         FigureJob("end", "interaction_plots", (errors, "end_error_deg", "end error [deg]"),
-                  "end error interaction plots", cost=4.0),
+                  "end error interaction plots"),
     ]  # fmt: skip
-
-
-class FigurePool:
-    """Worker processes drawing figures; results kept by job key until taken.
-
-    Each worker has at most one job in hand; the others wait here, largest first, where this
-    process can take them back (:meth:`steal`) and draw them itself. So whichever process is
-    free draws the next figure, and none is left waiting on a queue it cannot reach.
-
-    The workers are forked when the pool is made: make it while this process runs no other
-    thread (a fork copies locks other threads may hold).
-    """
-
-    def __init__(self, workers: int) -> None:
-        self.workers = workers
-        freeze_long_lived()
-        self._pool = multiprocessing.get_context("fork").Pool(workers)
-        self._lock = threading.Lock()
-        self._waiting: list[FigureJob] = []  # not handed out yet, largest cost first
-        self._sent: dict[str, AsyncResult[bytes]] = {}
-        self._busy = 0  # jobs in the workers' hands
-        self._closed = False
-
-    def has(self, job: FigureJob) -> bool:
-        """Whether ``job`` was submitted (and not taken or stolen yet)."""
-        with self._lock:
-            return job.key in self._sent or any(j.key == job.key for j in self._waiting)
-
-    def submit(self, jobs: Sequence[FigureJob]) -> None:
-        """Queue ``jobs`` (those not queued already); idle workers start on the largest."""
-        with self._lock:
-            known = set(self._sent) | {j.key for j in self._waiting}
-            self._waiting.extend(j for j in jobs if j.key not in known)
-            self._waiting.sort(key=lambda j: -j.cost)  # stable: equal costs keep their order
-            self._dispatch()
-
-    def steal(self) -> FigureJob | None:
-        """The largest job no worker has started, now this caller's to draw (None if none)."""
-        with self._lock:
-            return self._waiting.pop(0) if self._waiting else None
-
-    def take(self, job: FigureJob) -> bytes:
-        """The job's image: drawn already, or once a worker has drawn it."""
-        with self._lock:
-            if job.key not in self._sent:
-                waiting = [j for j in self._waiting if j.key == job.key]
-                if not waiting:
-                    raise KeyError(f"figure {job.key!r} was not submitted to this pool")
-                self._waiting.remove(waiting[0])
-                self._send(waiting[0])
-            result = self._sent.pop(job.key)
-        return result.get()
-
-    def close(self) -> None:
-        """Stop the workers (whatever they were drawing is dropped)."""
-        with self._lock:
-            self._closed = True
-        self._pool.terminate()
-        self._pool.join()
-
-    @staticmethod
-    def available() -> bool:
-        """Whether this platform can fork (elsewhere the report draws its figures itself)."""
-        return "fork" in multiprocessing.get_all_start_methods()
-
-    def _dispatch(self) -> None:  # with the lock held
-        while self._waiting and self._busy < self.workers and not self._closed:
-            self._send(self._waiting.pop(0))
-
-    def _send(self, job: FigureJob) -> None:  # with the lock held
-        self._busy += 1
-        self._sent[job.key] = self._pool.apply_async(_draw, (job.draw, job.args),
-                                                     callback=self._done,
-                                                     error_callback=self._done)  # fmt: skip
-
-    def _done(self, _result: object) -> None:  # in the pool's result thread
-        with self._lock:
-            self._busy -= 1
-            self._dispatch()

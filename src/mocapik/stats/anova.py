@@ -65,7 +65,7 @@ def _project(y: FloatArray, effect: tuple[int, ...]) -> FloatArray:
     return z.reshape(y.shape[0], -1)
 
 
-def test_effect(y: FloatArray, effect: tuple[int, ...], name: str) -> Effect:
+def effect_test(y: FloatArray, effect: tuple[int, ...], name: str) -> Effect:
     """The effect of factors ``effect`` (axis numbers of ``y`` minus 1)."""
     n = y.shape[0]
     z = _project(np.asarray(y, dtype=np.float64), effect)
@@ -138,5 +138,5 @@ def rm_anova(y: FloatArray, factors: tuple[str, ...]) -> list[Effect]:
     out = []
     for order in range(1, len(factors) + 1):
         for combo in itertools.combinations(range(len(factors)), order):
-            out.append(test_effect(y, combo, ":".join(factors[i] for i in combo)))
+            out.append(effect_test(y, combo, ":".join(factors[i] for i in combo)))
     return out

@@ -1,7 +1,6 @@
 """Reading one raw tracker file into numbers (numpy and pandas only: no scipy).
 
-Kept apart from the cleaning (:mod:`mocapik.ingest.raw`) so that a process can read raw files
-before it has imported scipy (:mod:`mocapik.ingest.prefetch`).
+The cleaning (:mod:`mocapik.ingest.cleaning`) works on the arrays this module returns.
 """
 
 from __future__ import annotations

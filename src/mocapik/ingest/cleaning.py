@@ -1,6 +1,6 @@
 """One trial's Flock-of-Birds records: repair, and resample onto one time base.
 
-Pure functions on the arrays of :func:`mocapik.ingest.records.read_records`. Steps, per bird:
+Pure functions on the arrays of :func:`mocapik.ingest.reader.read_records`. Steps, per bird:
 rows with a blank or non-finite field are dropped (a dropout); rows are sorted by time and
 duplicated time stamps dropped; hemisphere flips (the position's sign flips) are undone; poses
 go to ``L``; gaps up to ``max_gap_s`` are filled by a cubic spline and longer ones set the
@@ -20,7 +20,7 @@ from scipy.signal import butter, sosfiltfilt
 from scipy.spatial.transform import Rotation
 
 from mocapik.ingest.metadata import DatasetSpec
-from mocapik.ingest.records import MAX_RAW_BYTES, RAW_COLUMNS, TrialError, read_records
+from mocapik.ingest.reader import MAX_RAW_BYTES, RAW_COLUMNS, TrialError, read_records
 
 __all__ = ["MAX_RAW_BYTES", "RAW_COLUMNS", "CleaningParams", "TrialError", "TrialPoses",
            "clean_records", "euler_zyx_matrix", "read_records"]  # fmt: skip
@@ -61,14 +61,14 @@ class TrialPoses:
         time_s: (T,) sample times [s].
         birds: bird numbers, order of the second axis below.
         pos_m: (T, B, 3) bird origins in ``L`` [m].
-        rot: (T, B, 3, 3) bird-to-``L`` rotations.
+        rot_bird_to_L: (T, B, 3, 3) rotations from each bird's frame to ``L``.
         notes: repairs made (dropped rows, flips undone, gaps filled).
     """
 
     time_s: FloatArray
     birds: tuple[int, ...]
     pos_m: FloatArray
-    rot: FloatArray
+    rot_bird_to_L: FloatArray
     notes: list[str] = field(default_factory=list)
 
 

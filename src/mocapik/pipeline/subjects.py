@@ -1,0 +1,136 @@
+"""Stages 1 and 2 as one task per subject: ingest it, then reconstruct it, in the same worker.
+
+Every executor (in-process, a process pool, Dask) runs :func:`run_subject` on the same
+:class:`SubjectWork` items, so the results do not depend on which ran them. A task carries what the
+stages still to compute need: ingest only (``mocapik run --until ingest``), both, or
+reconstruction only, reading the subject's cleaned trials from the cached ingest folder.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from mocapik.anthropometry import Anthropometry
+from mocapik.ingest import IngestManifest
+from mocapik.ingest.load import (
+    SubjectIngest,
+    SubjectTask,
+    ingest_one_subject,
+    manifest,
+    read_subject_trials,
+    subject_tasks,
+    trials_progress,
+)
+from mocapik.measured import MeasuredTrials, measured_trials
+from mocapik.pipeline.config import StageParams
+from mocapik.pipeline.record import TaskMap
+from mocapik.reconstruct import ReconstructParams, reconstruct
+
+Progress = Callable[[int, int], None]
+
+
+@dataclass(frozen=True, eq=False)
+class ReconstructInputs:
+    """What reconstructing one subject needs besides its trials.
+
+    Attributes:
+        birds: bird number -> segment (dataset.toml [birds]).
+        sampling_hz: the uniform sample rate [Hz].
+        params: the reconstruct stage's parameters.
+        anthropometry: the subject's segment lengths; None to take them from its ingest.
+    """
+
+    birds: dict[int, str]
+    sampling_hz: float
+    params: ReconstructParams
+    anthropometry: Anthropometry | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class SubjectWork:
+    """One subject's task.
+
+    Attributes:
+        subject_id: its id.
+        trials_path: its cleaned trials in the ingest folder (written there by ``ingest``).
+        ingest: its ingest task; None when ingest is cached (the trials are read back).
+        reconstruct: None when reconstruction is not asked for.
+    """
+
+    subject_id: str
+    trials_path: Path
+    ingest: SubjectTask | None
+    reconstruct: ReconstructInputs | None
+
+
+@dataclass(frozen=True, eq=False)
+class SubjectOutcome:
+    """What a task hands back: its ingest (if it ran) and its measured trials (if asked)."""
+
+    ingest: SubjectIngest | None
+    measured: MeasuredTrials | None
+
+
+def run_subject(work: SubjectWork) -> SubjectOutcome:
+    """Ingest and / or reconstruct one subject (runs in a worker)."""
+    part = ingest_one_subject(work.ingest) if work.ingest is not None else None
+    if work.reconstruct is None:
+        return SubjectOutcome(part, None)
+    anthropometry = part.anthropometry if part is not None else work.reconstruct.anthropometry
+    if anthropometry is None:  # every trial of the subject was set aside
+        return SubjectOutcome(part, None)
+    r = work.reconstruct
+    trials = read_subject_trials(work.trials_path)
+    rec = reconstruct(trials, {work.subject_id: anthropometry}, r.birds, r.params)
+    return SubjectOutcome(part, measured_trials(trials, rec, r.sampling_hz))
+
+
+def warm_up_reconstruction() -> None:
+    """Load the solver's compiled code here, once, so that forked workers inherit it."""
+    from mocapik.engine.kernel import prepare_numba
+    from mocapik.reconstruct import kernel
+
+    prepare_numba()
+    kernel.prepare()
+
+
+def ingest_and_reconstruct(
+    dataset: Path, folder: Path, params: StageParams, run_tasks: TaskMap,
+    progress: Progress | None = None, *, reconstruct_too: bool = True,
+) -> tuple[IngestManifest, list[MeasuredTrials]]:  # fmt: skip
+    """Ingest every subject into ``folder`` (and reconstruct each, with ``reconstruct_too``).
+
+    Returns the ingest manifest and, per subject with usable trials (by subject id), its
+    measured trials (empty without ``reconstruct_too``). ``progress``: (trials done, trials).
+    """
+    work = subject_tasks(dataset, params.ingest, folder)
+    spec = work.dataset.spec
+    inputs = (ReconstructInputs(dict(spec.birds), spec.sampling_hz, params.reconstruct)
+              if reconstruct_too else None)  # fmt: skip
+    tasks = [SubjectWork(str(task.rows["subject_id"].iloc[0]), Path(folder) / file, task,
+                         inputs)
+             for file, task in zip(work.files, work.tasks, strict=True)]  # fmt: skip
+    if reconstruct_too:
+        warm_up_reconstruction()
+    outcomes = run_tasks(run_subject, tasks, trials_progress(work, progress))
+    parts = [o.ingest for o in outcomes if o.ingest is not None]
+    ing = manifest(work.dataset, list(zip(work.files, parts, strict=True)),
+                   list(work.dataset.problems))  # fmt: skip
+    return ing, [o.measured for o in outcomes if o.measured is not None]
+
+
+def reconstruct_ingested(ing: IngestManifest, folder: Path, params: StageParams,
+                         run_tasks: TaskMap, progress: Progress | None = None,
+                         ) -> list[MeasuredTrials]:  # fmt: skip
+    """Reconstruct every subject of a cached ingest (its trials read from ``folder``)."""
+    spec = ing.dataset.spec
+    tasks = [SubjectWork(sid, Path(folder) / file, None,
+                         ReconstructInputs(dict(spec.birds), spec.sampling_hz,
+                                           params.reconstruct, ing.anthropometry[sid]))
+             for sid, file in ing.files.items()]  # fmt: skip
+    warm_up_reconstruction()
+    outcomes = run_tasks(run_subject, tasks, progress)
+    return [o.measured for o in outcomes if o.measured is not None]
+
