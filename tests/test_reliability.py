@@ -62,11 +62,27 @@ KILL_AFTER_S = (1.5, 3.0, 4.5, 6.0, 8.0)
 FIXTURE_OK = [HealthCheck.function_scoped_fixture]  # each example copies into its own folder
 
 
+def _processes_of(out: Path) -> list[int]:
+    """Processes whose command line names ``out`` (a run and the workers it forked)."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        if proc.name.isdigit():
+            try:
+                cmdline = (proc / "cmdline").read_bytes()
+            except OSError:  # ended meanwhile
+                continue
+            if str(out).encode() in cmdline.split(b"\0"):
+                found.append(int(proc.name))
+    return found
+
+
 def test_killed_runs_finish_byte_identical(dataset: Path, reference: Path, tmp_path: Path) -> None:
-    """SIGKILL `mocapik run` at several moments; the rerun's tables equal an uninterrupted run."""
+    """SIGKILL the main process of a 2-worker `mocapik run` at several moments, as the OOM killer
+    or a closed terminal does: no worker is left behind, the lock is free, and the rerun's
+    tables equal an uninterrupted run's."""
     code = ("import sys; from mocapik.cli.main import app; "
             "sys.argv = ['mocapik', 'run', sys.argv[1], '--out', sys.argv[2], '--quiet', "
-            "'--workers', '1']; app()")  # fmt: skip
+            "'--workers', '2']; app()")  # fmt: skip
     killed_at = []
     for k, delay in enumerate(KILL_AFTER_S):
         out = tmp_path / f"run{k}"
@@ -74,9 +90,13 @@ def test_killed_runs_finish_byte_identical(dataset: Path, reference: Path, tmp_p
                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
         time.sleep(delay)
         if child.poll() is None:
-            os.kill(child.pid, signal.SIGKILL)
+            os.kill(child.pid, signal.SIGKILL)  # the main process only
             killed_at.append(delay)
         child.wait()
+        deadline = time.monotonic() + 5.0
+        while _processes_of(out) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert _processes_of(out) == [], f"processes left behind after a kill at {delay} s"
         if out.exists():
             _assert_nothing_looks_finished_unless_it_is(out)
         run_pipeline(dataset, out)
@@ -96,7 +116,7 @@ def test_disk_full_mid_run_leaves_nothing_that_looks_complete(
 ) -> None:
     import errno
 
-    import mocapik.pipeline.runner as runner
+    import mocapik.pipeline.outputs as runner
 
     real = runner.write_bytes_atomic
     calls = {"n": 0}

@@ -14,7 +14,6 @@ import gc
 import hashlib
 import json
 import logging
-import platform
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -23,15 +22,13 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
-from mocapik import __version__
-from mocapik.atomic import write_bytes_atomic, write_text_atomic
 from mocapik.errors import MocapikError
 from mocapik.parallel import Execution
+from mocapik.pipeline import outputs
 from mocapik.pipeline.cache import StageCache, code_hash, dataset_hash, run_lock, stage_key
 from mocapik.pipeline.config import Config, load_config, stage_params
-from mocapik.pipeline.record import Getter, Output, Stage, StageContext, TaskMap
+from mocapik.pipeline.record import Getter, Stage, StageContext, TaskMap
 from mocapik.pipeline.stages import STAGE_NAMES, STAGES
-from mocapik.tables import csv_bytes
 
 log = logging.getLogger("mocapik")
 BY_NAME = {s.name: s for s in STAGES}
@@ -58,7 +55,7 @@ Reporter = Callable[[str, int, int], None]
 
 
 @dataclass(frozen=True)
-class _Inputs:
+class RunInputs:
     """What a run was asked to do, and of what."""
 
     dataset: Path
@@ -102,7 +99,7 @@ def run_pipeline(
     _check_out(out, name, input_hash, force)
     keys = stage_keys_for(config, input_hash, until)
     run_key = hashlib.sha256(json.dumps(keys, sort_keys=True).encode()).hexdigest()
-    inputs = _Inputs(dataset, out, name, config, input_hash, file_hashes, keys, run_key,
+    inputs = RunInputs(dataset, out, name, config, input_hash, file_hashes, keys, run_key,
                      execution or Execution())  # fmt: skip
     with run_lock(out), _logging_to(out / "run.log"):
         log.info("run %s on %s -> %s (until %s)", run_key[:12], dataset, out, until)
@@ -117,11 +114,11 @@ def run_pipeline(
             raise
 
 
-def _run_locked(inp: _Inputs, force: bool, reporter: Reporter | None, t_start: float,
+def _run_locked(inp: RunInputs, force: bool, reporter: Reporter | None, t_start: float,
                 cache: StageCache) -> RunResult:  # fmt: skip
     wanted = [BY_NAME[s] for s in inp.keys]
     result = RunResult(out=inp.out, report=None)
-    if not force and _outputs_current(inp.out, inp.run_key):
+    if not force and outputs.outputs_current(inp.out, inp.run_key):
         prov = json.loads((inp.out / "provenance.json").read_text("utf-8"))
         result.stages_cached = [s.name for s in wanted]
         result.report = inp.out / "report.html" if "report" in inp.keys else None
@@ -155,11 +152,15 @@ def _run_locked(inp: _Inputs, force: bool, reporter: Reporter | None, t_start: f
                 result.seconds[stage.name] = time.perf_counter() - t0
                 log.info("stage %s: done in %.2f s", stage.name, result.seconds[stage.name])
             _report(reporter, stage.name, 1, 1)
-        _write_outputs(inp, wanted, get, result, t_start)
+        result.seconds["total"] = time.perf_counter() - t_start
+        result.counts = outputs.write_outputs(inp, wanted, get, {
+            "seconds": result.seconds, "stages_run": result.stages_run,
+            "stages_cached": result.stages_cached})  # fmt: skip
+    result.report = inp.out / "report.html" if "report" in inp.keys else None
     return result
 
 
-def _context(inp: _Inputs, params: Any, get: Getter, todo: set[str], cache: StageCache,
+def _context(inp: RunInputs, params: Any, get: Getter, todo: set[str], cache: StageCache,
              values: dict[str, Any], stage: Stage,
              reporter: Reporter | None) -> StageContext:  # fmt: skip
     def provide(name: str, value: Any) -> None:
@@ -178,13 +179,14 @@ def _context(inp: _Inputs, params: Any, get: Getter, todo: set[str], cache: Stag
         progress=lambda done, total: _report(reporter, stage.name, done, total),
         tasks=TaskMap(inp.execution),
         local_tasks=TaskMap(Execution(inp.execution.local_workers)),
-        provide=provide, quarantine=lambda: _quarantine(_problems(stage_list(inp), get)),
-        describe=lambda: _provenance(inp, {}, _counts(stage_list(inp, before=stage.name), get),
-                                     {}),
+        provide=provide,
+        quarantine=lambda: outputs.quarantine(outputs.problems(stage_list(inp), get)),
+        describe=lambda: outputs.provenance(inp, {}, outputs.counts(
+            stage_list(inp, before=stage.name), get), {}),
     )  # fmt: skip
 
 
-def stage_list(inp: _Inputs, before: str | None = None) -> list[Stage]:
+def stage_list(inp: RunInputs, before: str | None = None) -> list[Stage]:
     """The run's stages (those before ``before`` only, if given)."""
     names = list(inp.keys)
     if before is not None:
@@ -295,90 +297,3 @@ def ingest_folder(dataset: Path, out: Path, config: Config | None = None) -> Pat
     config = config if config is not None else load_config(validate=False)
     keys = stage_keys(Path(dataset), config, "ingest")
     return StageCache(Path(out) / ".cache").files_folder("ingest", keys["ingest"])
-
-
-def _problems(stages: list[Stage], get: Getter) -> list[Any]:
-    return [p for s in stages for p in s.problems(get)]
-
-
-def _quarantine(problems: list[Any]) -> Any:
-    from mocapik.ingest import quarantine_frame
-
-    return quarantine_frame(problems)
-
-
-def _counts(stages: list[Stage], get: Getter) -> dict[str, Any]:
-    counts: dict[str, Any] = {}
-    for s in stages:
-        counts.update(s.counts(get))
-    return counts
-
-
-def _provenance(inp: _Inputs, file_hashes: dict[str, str], counts: dict[str, Any],
-                seconds: dict[str, float]) -> dict[str, Any]:  # fmt: skip
-    import numba
-    import numpy
-    import pandas as pd
-    import scipy
-    import statsmodels
-
-    return {
-        "dataset": inp.name, "input_hash": inp.input_hash, "input_files": file_hashes,
-        "parameters": inp.config, "stage_keys": inp.keys, "counts": counts, "seconds": seconds,
-        "random_seeds": "none: every stage is deterministic (the synthetic generator's seed is "
-                        "in the dataset's truth/generator.toml)",
-        "versions": {"mocapik": __version__, "python": platform.python_version(),
-                     "numpy": numpy.__version__, "scipy": scipy.__version__,
-                     "pandas": pd.__version__, "numba": numba.__version__,
-                     "statsmodels": statsmodels.__version__},
-    }  # fmt: skip
-
-
-def _outputs_current(out: Path, run_key: str) -> bool:
-    prov = out / "provenance.json"
-    if not prov.is_file():
-        return False
-    try:
-        doc = json.loads(prov.read_text("utf-8"))
-    except (OSError, ValueError):
-        return False
-    if doc.get("run_key") != run_key:
-        return False
-    for rel, digest in doc.get("outputs", {}).items():
-        path = out / rel
-        if not path.is_file() or hashlib.sha256(path.read_bytes()).hexdigest() != digest:
-            return False
-    return True
-
-
-def _write_output(path: Path, content: Output) -> str:
-    """Write one output file atomically; its sha256."""
-    from mocapik.pipeline.datafiles import write_parquet
-
-    if isinstance(content, bytes):
-        write_bytes_atomic(path, content)
-        return hashlib.sha256(content).hexdigest()
-    if hasattr(content, "to_csv"):  # a table
-        data = csv_bytes(content)
-        write_bytes_atomic(path, data)
-        return hashlib.sha256(data).hexdigest()
-    return write_parquet(path, content)
-
-
-def _write_outputs(inp: _Inputs, wanted: list[Stage], get: Getter, result: RunResult,
-                   t_start: float) -> None:  # fmt: skip
-    """Every output file, then provenance.json."""
-    files: dict[str, Output] = {"tables/quarantine.csv": _quarantine(_problems(wanted, get))}
-    for stage in wanted:
-        files.update(stage.outputs(get))
-    hashes = {rel: _write_output(inp.out / rel, content) for rel, content in files.items()}
-    result.counts = _counts(wanted, get)
-    result.seconds["total"] = time.perf_counter() - t_start
-    prov = _provenance(inp, inp.file_hashes, result.counts, result.seconds)
-    prov["run_key"] = inp.run_key
-    prov["stages_run"] = result.stages_run
-    prov["stages_cached"] = result.stages_cached
-    prov["outputs"] = dict(sorted(hashes.items()))
-    write_text_atomic(inp.out / "provenance.json",
-                      json.dumps(prov, indent=2, sort_keys=True) + "\n")  # fmt: skip
-    result.report = inp.out / "report.html" if "report" in inp.keys else None
