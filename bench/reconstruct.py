@@ -33,7 +33,7 @@ from _common import report
 from threadpoolctl import threadpool_limits
 
 from mocapik.export import trc_text
-from mocapik.ingest import ingest
+from mocapik.ingest.load import ingest
 from mocapik.joints import JOINT_NAMES, LIMITS_RAD, joint_index
 from mocapik.linkage import forward_kinematics
 from mocapik.osim import to_osim
@@ -41,7 +41,7 @@ from mocapik.parallel import Execution, default_workers
 from mocapik.pipeline.config import load_config, stage_params
 from mocapik.pipeline.record import TaskMap
 from mocapik.pipeline.subjects import ingest_and_reconstruct, reconstruct_ingested
-from mocapik.reconstruct import reconstruct
+from mocapik.reconstruct.solve import reconstruct
 from mocapik.synth.builtin import builtin_dataset
 from tests.oracles.opensim_ik import solve
 

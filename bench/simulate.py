@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 from _common import report
 
-from mocapik.engine import EngineParams, simulate
+from mocapik.engine.integrate import simulate
+from mocapik.engine.params import EngineParams
 from mocapik.engine.reference import simulate_reference
 from mocapik.engine.scenarios import reach_batch
 from mocapik.joints import JOINT_NAMES

@@ -2,7 +2,7 @@
 
 import dataclasses
 
-from mocapik.engine import EngineParams
+from mocapik.engine.params import EngineParams
 from mocapik.joints import JOINT_IDS, JOINT_NAMES, LANDMARKS
 from mocapik.resources import contract_schema, default_pipeline_config
 

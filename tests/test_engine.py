@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from mocapik.engine import EngineParams, Flag, SimulationBatch, simulate
+from mocapik.engine.integrate import simulate
 from mocapik.engine.kernel import MODEL_COORDINATED, _law
 from mocapik.engine.laws import coordinated_law, coordinated_law_eq8, task_law
-from mocapik.engine.params import EngineError
+from mocapik.engine.params import EngineError, EngineParams, Flag, SimulationBatch
 from mocapik.engine.pinv import null_space_projector, weighted_pinv
 from mocapik.engine.reference import simulate_reference
 from mocapik.engine.scenarios import reach_batch

@@ -11,8 +11,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from mocapik.ingest import IngestError, ingest, quarantine_frame
 from mocapik.ingest.landmarks import FT
+from mocapik.ingest.load import ingest
+from mocapik.ingest.problems import IngestError, quarantine_frame
 from mocapik.joints import LANDMARKS
 from mocapik.linkage import forward_kinematics
 

@@ -15,11 +15,11 @@ import opensim as osim
 import pandas as pd
 
 from mocapik.export import mot_text, trc_text
-from mocapik.ingest import ingest
+from mocapik.ingest.load import ingest
 from mocapik.joints import JOINT_NAMES, LANDMARKS, joint_index
 from mocapik.linkage import build_linkage, forward_kinematics
 from mocapik.osim import to_osim
-from mocapik.reconstruct import reconstruct
+from mocapik.reconstruct.solve import reconstruct
 from tests.oracles.opensim_ik import solve
 
 REDUNDANT = (joint_index("neck_horizontal"), joint_index("head_axial_rotation"),

@@ -210,9 +210,9 @@ def test_predict_a_new_target(small: Path, first_run: Path, tmp_path: Path) -> N
 def test_ingest_streams_per_subject_and_matches_memory(small: Path, first_run: Path) -> None:
     """Issue 8: the ingest stage keeps one file per subject, its cache entry holds no poses,
     and the streamed per-subject reconstruction equals the in-memory one."""
-    from mocapik.ingest import IngestManifest, ingest
+    from mocapik.ingest.load import IngestManifest, ingest
     from mocapik.pipeline.runner import ingest_folder, load_stage
-    from mocapik.reconstruct import reconstruct
+    from mocapik.reconstruct.solve import reconstruct
 
     folder = ingest_folder(small, first_run)
     manifest = load_stage(small, first_run, "ingest")

@@ -8,9 +8,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from mocapik.ingest import ingest
+from mocapik.ingest.load import ingest
 from mocapik.joints import JOINT_NAMES, joint_index
-from mocapik.reconstruct import ReconstructParams, joint_angle_frame, reconstruct
+from mocapik.reconstruct.params import ReconstructParams
+from mocapik.reconstruct.solve import joint_angle_frame, reconstruct
 
 NECK_TURN = joint_index("neck_horizontal")
 HEAD_TURN = joint_index("head_axial_rotation")

@@ -17,7 +17,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mocapik.ingest import IngestError, ingest
+from mocapik.ingest.load import ingest
+from mocapik.ingest.problems import IngestError
 from mocapik.pipeline.runner import RunError, run_pipeline
 from mocapik.synth import SynthOptions, generate, write_dataset
 

@@ -66,3 +66,19 @@ def write_file_atomic(path: Path, write: Callable[[Path], None]) -> str:
                 digest.update(block)
             os.fsync(fh.fileno())
     return digest.hexdigest()
+
+
+def path_inside(folder: Path, *parts: str) -> Path:
+    """``folder / parts...``, refused if it would lie outside ``folder`` (ids name files).
+
+    Raises:
+        MocapikError: a part is absolute or climbs out (``..``, a link out of ``folder``).
+    """
+    from mocapik.errors import MocapikError
+
+    base = Path(folder).resolve()
+    path = Path(folder).joinpath(*parts)
+    if not path.resolve().is_relative_to(base):
+        raise MocapikError(f"{path}: would be written outside the output folder {folder} "
+                           f"(from the name {'/'.join(parts)!r}); refused")  # fmt: skip
+    return path

@@ -13,12 +13,12 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from mocapik.ingest import IngestedTrial
 from mocapik.ingest.landmarks import FT
+from mocapik.ingest.load import IngestedTrial
 from mocapik.linkage import Linkage
 
 if TYPE_CHECKING:  # the solver (numba) is not needed to hold its results
-    from mocapik.reconstruct import Reconstruction
+    from mocapik.reconstruct.solve import Reconstruction
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]

@@ -15,8 +15,8 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from mocapik.engine import EngineParams, SimulationBatch, simulate
-from mocapik.engine.params import Model
+from mocapik.engine.integrate import simulate
+from mocapik.engine.params import EngineParams, Model, SimulationBatch
 from mocapik.errors import MocapikError
 from mocapik.jacobians import task_jacobians
 from mocapik.joints import JOINT_NAMES

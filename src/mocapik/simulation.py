@@ -16,8 +16,9 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from mocapik.engine import EngineParams, SimulationBatch, kernel, simulate
-from mocapik.engine.params import MODELS, Flag
+from mocapik.engine import kernel
+from mocapik.engine.integrate import simulate
+from mocapik.engine.params import MODELS, EngineParams, Flag, SimulationBatch
 from mocapik.measured import MeasuredTrials
 
 FloatArray = NDArray[np.float64]

@@ -16,7 +16,8 @@ import pandas as pd
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
-from mocapik.engine import EngineParams, SimulationBatch, simulate
+from mocapik.engine.integrate import simulate
+from mocapik.engine.params import EngineParams, SimulationBatch
 from mocapik.evaluate import normalise_time
 from mocapik.joints import MANUAL
 from mocapik.measured import MeasuredTrials

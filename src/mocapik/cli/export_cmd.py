@@ -23,7 +23,7 @@ def export_command(
     ``trc``: landmark paths in the lab frame (metres). Reuses the cached stages in OUT.
     """
     from mocapik.api import resolve_out, run
-    from mocapik.atomic import write_text_atomic
+    from mocapik.atomic import path_inside, write_text_atomic
     from mocapik.export import mot_text, trc_text
     from mocapik.osim import to_osim
     from mocapik.pipeline.runner import ingest_folder, load_stage
@@ -38,13 +38,13 @@ def export_command(
         folder = target / "opensim"
         m = rec.measured
         for sid, linkage in m.linkages.items():
-            write_text_atomic(folder / f"{sid}.osim", to_osim(linkage, sid))
+            write_text_atomic(path_inside(folder, f"{sid}.osim"), to_osim(linkage, sid))
         rate = float(m.sampling_hz)
         stored = ingest_folder(dataset, target)
         trials = (t for sid in ing.files for t in ing.subject_trials(stored, sid))
         for i, trial in enumerate(trials):
             name = f"{trial.subject_id}_{trial.trial_id}"
-            path = folder / trial.subject_id / f"{trial.trial_id}.{fmt}"
+            path = path_inside(folder, trial.subject_id, f"{trial.trial_id}.{fmt}")
             if fmt == "trc":
                 text = trc_text(name, trial.poses.time_s, trial.landmarks_m, rate)
             else:

@@ -16,6 +16,7 @@ app = typer.Typer(
     help="Head-hand coordination in seated reaches by differential inverse kinematics.",
     no_args_is_help=True,
     add_completion=False,
+    rich_markup_mode=None,  # help text prints as written: mocapik[dask], DATASET:ID
 )
 app.add_typer(model_cmd.app, name="model")
 app.command("synth")(synth_cmd.synth)

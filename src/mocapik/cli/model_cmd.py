@@ -12,7 +12,8 @@ from mocapik.atomic import write_text_atomic
 from mocapik.errors import MocapikError
 from mocapik.linkage import Linkage, build_linkage
 
-app = typer.Typer(help="The 14-DOF linkage: export it as URDF (Pinocchio, ROS).")
+app = typer.Typer(help="The 14-DOF linkage: export it as URDF (Pinocchio, ROS).",
+                  rich_markup_mode=None)  # fmt: skip
 
 FORMATS = ("urdf", "osim")
 

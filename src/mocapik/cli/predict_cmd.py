@@ -22,7 +22,7 @@ def predict_command(
     import numpy as np
 
     from mocapik.api import run
-    from mocapik.atomic import write_bytes_atomic, write_text_atomic
+    from mocapik.atomic import path_inside, write_bytes_atomic, write_text_atomic
     from mocapik.engine.params import MODELS
     from mocapik.export import mot_text
     from mocapik.pipeline.config import load_config, stage_params
@@ -47,14 +47,15 @@ def predict_command(
         name = f"{sid}_{model}_x{x:+.3f}_y{y:+.3f}_z{z:+.3f}".replace(".", "p")
         folder = out / "predictions"
         frame = prediction_frame(pred)
-        write_bytes_atomic(folder / f"{name}.csv", csv_bytes(frame))
-        write_text_atomic(folder / f"{name}.mot", mot_text(name, pred.time_s, pred.q_rad))
+        write_bytes_atomic(path_inside(folder, f"{name}.csv"), csv_bytes(frame))
+        write_text_atomic(path_inside(folder, f"{name}.mot"),
+                          mot_text(name, pred.time_s, pred.q_rad))  # fmt: skip
         k = len(pred.q_rad)
         inst = np.linspace(0, k - 1, 4).round().astype(int)
         title = f"{sid}: predicted reach ({model}), {pred.movement_time_s:.2f} s"
         png = stick_figures(rec.measured.linkages[sid], {model: pred.q_rad[inst]}, pred.target_m,
                             title)  # fmt: skip
-        write_bytes_atomic(folder / f"{name}.png", png)
+        write_bytes_atomic(path_inside(folder, f"{name}.png"), png)
     except MocapikError as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(code=2) from None

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -65,11 +66,11 @@ def _execute(dataset: Path | None, out: Path | None, config: Path | None, sets: 
                          until=until, reporter=reporter, workers=workers,
                          scheduler=scheduler)  # fmt: skip
     except MocapikError as exc:
-        console.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
+        console.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False, soft_wrap=True)
         raise typer.Exit(code=2) from None
     except Exception as exc:  # a bug: one line here, the traceback in run.log
         console.print(
-            f"[red]error:[/red] unexpected {type(exc).__name__}: {exc} (the traceback "
+            f"[red]error:[/red] unexpected {type(exc).__name__}: {escape(str(exc))} (the traceback "
             "is in the output folder's run.log; please report it)",
             highlight=False,
             soft_wrap=True,
@@ -83,16 +84,17 @@ def _execute(dataset: Path | None, out: Path | None, config: Path | None, sets: 
 def _summary(console: Console, result: RunResult) -> None:
     c = result.counts
     ran = ", ".join(result.stages_run) or "none (everything was cached)"
-    console.print(f"stages run: {ran}; {result.seconds.get('total', 0.0):.1f} s", highlight=False)
+    console.print(f"stages run: {ran}; {result.seconds.get('total', 0.0):.1f} s", highlight=False,
+                  markup=False)  # fmt: skip
     if c:
         failed = c.get("trials_failed_simulation", 0)
         console.print(
             f"subjects {c.get('subjects', 0)}; trials listed {c.get('trials_listed', 0)}, "
             f"reconstructed {c.get('trials_reconstructed', 0)}, set aside "
             f"{c.get('trials_set_aside', 0)}, failed in simulation {failed}; in the statistics "
-            f"{c.get('trials_in_statistics', '-')}", highlight=False)  # fmt: skip
+            f"{c.get('trials_in_statistics', '-')}", highlight=False, markup=False)  # fmt: skip
     console.print(f"results in {result.out} (tables/, data/, provenance.json, run.log)",
-                  highlight=False)  # fmt: skip
+                  highlight=False, markup=False)  # fmt: skip
 
 
 def run_command(
@@ -153,6 +155,6 @@ def sweep_command(
         execution = Execution(workers or default_workers(), scheduler)
         path = sweep(dataset, target, set_, config_file=config, execution=execution)
     except MocapikError as exc:
-        console.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
+        console.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False, soft_wrap=True)
         raise typer.Exit(code=2) from None
     typer.echo(str(path))

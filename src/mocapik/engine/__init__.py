@@ -5,10 +5,7 @@
 - :mod:`~mocapik.engine.params`: the engine's parameters and trial flags.
 - :mod:`~mocapik.engine.reference`: the simulation in plain numpy (the test reference).
 - :mod:`~mocapik.engine.kernel`: the same simulation compiled with numba (what runs).
-- :mod:`~mocapik.engine.integrate`: :func:`simulate`, the kernel's driver.
+- :mod:`~mocapik.engine.integrate`: ``simulate``, the kernel's driver.
+
+The package imports nothing itself: the compiled parts load (numba) only where they are used.
 """
-
-from mocapik.engine.integrate import simulate
-from mocapik.engine.params import MODELS, EngineParams, Flag, SimulationBatch, SimulationResult
-
-__all__ = ["MODELS", "EngineParams", "Flag", "SimulationBatch", "SimulationResult", "simulate"]

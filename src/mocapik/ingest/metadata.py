@@ -1,4 +1,4 @@
-"""Read and validate a dataset directory's metadata (CONTRACT.md): dataset.toml and the tables.
+"""Read and validate a dataset directory's metadata: dataset.toml and the tables.
 
 Every problem is collected in one pass. Problems that make the dataset unusable (no or broken
 dataset.toml, an unknown unit, a missing or malformed table) are fatal; problems of one trial or
@@ -28,7 +28,7 @@ SEGMENTS = ("torso", "head", "upper_arm", "forearm", "hand")
 SEGMENT_JOINT = {"torso": 2, "head": 13, "upper_arm": 7, "forearm": 8, "hand": 8}
 # The segment each landmark belongs to; a landmark on a joint centre may sit on either side.
 LANDMARK_SEGMENTS: dict[str, tuple[str, ...]] = {
-    "HPT": (),
+    "HPT": ("torso",),  # or none: the seat's hip point
     "T1": ("torso",),
     "SC": ("torso",),
     "GH": ("upper_arm", "torso"),
@@ -108,13 +108,41 @@ class Dataset:
         return {str(sid): np.sort(idx) for sid, idx in sorted(groups)}
 
 
+# The keys dataset.toml may have, per table ("" is the top level); [birds] has bird numbers.
+KNOWN_KEYS: dict[str, tuple[str, ...]] = {
+    "": ("name", "format_version", "units", "tracker", "transmitter", "birds", "seat"),
+    "units": ("length", "angle"),
+    "tracker": ("kind", "sampling_hz", "euler"),
+    "transmitter": ("rotation", "translation"),
+    "seat": ("hip_point",),
+}
+TRACKER_KINDS = ("flock-of-birds",)
+
+
+def _unknown_keys(doc: dict[str, Any], fatal: list[Problem]) -> None:
+    """Every key dataset.toml has that no reader takes, with the nearest valid one."""
+    import difflib
+
+    tables = [("", doc)] + [(t, doc[t]) for t in KNOWN_KEYS if t and isinstance(doc.get(t), dict)]
+    for table, values in tables:
+        for key in values:
+            if key in KNOWN_KEYS[table]:
+                continue
+            where = f"[{table}].{key}" if table else key
+            near = difflib.get_close_matches(key, KNOWN_KEYS[table], n=1)
+            hint = f"did you mean {near[0]!r}? " if near else ""
+            fatal.append(Problem("dataset.toml", f"unknown key {where}: {hint}expected one of "
+                                 f"{', '.join(KNOWN_KEYS[table])}", fatal=True))  # fmt: skip
+
+
 def _need(table: dict[str, Any], key: str, kind: type | tuple[type, ...], where: str,
           fatal: list[Problem]) -> Any:  # fmt: skip
     if key not in table:
         fatal.append(Problem("dataset.toml", f"missing key {where}{key}", fatal=True))
         return None
     value = table[key]
-    if not isinstance(value, kind):
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    if not isinstance(value, kind) or (isinstance(value, bool) and bool not in kinds):
         fatal.append(Problem("dataset.toml", f"{where}{key} has the wrong type "
                              f"({type(value).__name__}: {value!r})", fatal=True))  # fmt: skip
         return None
@@ -133,7 +161,7 @@ def read_spec(root: Path) -> DatasetSpec:
         raise IngestError([Problem(str(root), "no such dataset directory", fatal=True)])
     if not path.is_file():
         raise IngestError([Problem("dataset.toml", f"missing in {root}: every dataset needs one "
-                                   "(CONTRACT.md)", fatal=True)])  # fmt: skip
+                                   "(see data_schema/contract.json)", fatal=True)])  # fmt: skip
     try:
         doc = tomllib.loads(path.read_bytes().decode("utf-8"))
     except UnicodeDecodeError as exc:
@@ -142,6 +170,7 @@ def read_spec(root: Path) -> DatasetSpec:
     except tomllib.TOMLDecodeError as exc:
         raise IngestError([Problem("dataset.toml", f"not valid TOML: {exc}", fatal=True)]) from None
     fatal: list[Problem] = []
+    _unknown_keys(doc, fatal)
     name = _need(doc, "name", str, "", fatal)
     version = _need(doc, "format_version", int, "", fatal)
     if version is not None and version != 1:
@@ -161,6 +190,11 @@ def read_spec(root: Path) -> DatasetSpec:
     if rate is not None and not (np.isfinite(rate) and 1.0 <= rate <= 10000.0):
         fatal.append(Problem("dataset.toml", f"[tracker].sampling_hz must be within 1..10000 Hz, "
                              f"got {rate}", fatal=True))  # fmt: skip
+    kind = tracker.get("kind", "flock-of-birds")
+    if kind not in TRACKER_KINDS:
+        fatal.append(Problem("dataset.toml", f"[tracker].kind {kind!r} is not a recording kind "
+                             f"mocapik reads; expected one of {', '.join(TRACKER_KINDS)}",
+                             fatal=True))  # fmt: skip
     euler = tracker.get("euler", "zyx")
     if euler != "zyx":
         fatal.append(Problem("dataset.toml", f"[tracker].euler {euler!r} is not supported "
@@ -170,6 +204,10 @@ def read_spec(root: Path) -> DatasetSpec:
     if rot is not None and not np.allclose(rot @ rot.T, np.eye(3), atol=1e-6):
         fatal.append(Problem("dataset.toml", "[transmitter].rotation is not a rotation matrix "
                              "(R R^T != I)", fatal=True))  # fmt: skip
+    elif rot is not None and np.linalg.det(rot) < 0:
+        fatal.append(Problem("dataset.toml", "[transmitter].rotation is a reflection "
+                             "(determinant -1), not a rotation: flip the sign of one row to "
+                             "keep the frame right-handed", fatal=True))  # fmt: skip
     trans = _matrix(tx.get("translation"), (3,), "[transmitter].translation", fatal)
     birds_table = _need(doc, "birds", dict, "", fatal) or {}
     birds: dict[int, str] = {}
@@ -198,6 +236,8 @@ def read_spec(root: Path) -> DatasetSpec:
 
 def _matrix(value: Any, shape: tuple[int, ...], where: str, fatal: list[Problem]) -> Any:
     try:
+        if _has_bool(value):  # true is not 1.0
+            raise TypeError(where)
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
         arr = np.empty(0)
@@ -208,11 +248,18 @@ def _matrix(value: Any, shape: tuple[int, ...], where: str, fatal: list[Problem]
     return arr
 
 
+def _has_bool(value: Any) -> bool:
+    if isinstance(value, list):
+        return any(_has_bool(v) for v in value)
+    return isinstance(value, bool)
+
+
 def _read_table(root: Path, name: str, required: tuple[str, ...],
                 fatal: list[Problem]) -> pd.DataFrame | None:  # fmt: skip
     path = root / name
     if not path.is_file():
-        fatal.append(Problem(name, "missing: every dataset needs it (CONTRACT.md)", fatal=True))
+        fatal.append(Problem(name, "missing: every dataset needs it (see "
+                             "data_schema/contract.json)", fatal=True))  # fmt: skip
         return None
     try:
         frame = pd.read_csv(path, dtype=str, keep_default_na=False, encoding="utf-8")
@@ -284,8 +331,34 @@ def read_dataset(root: Path) -> Dataset:
     return Dataset(spec, subjects, landmarks, trials, problems, len(listed))
 
 
+def unsafe_id(value: str) -> str | None:
+    """Why ``value`` cannot be a subject or trial id (it names output files), or None.
+
+    Ids become file and folder names (``mocapik export``): a path separator, a leading dot
+    (``..``) or a control character could put a file outside the output folder.
+    """
+    if not value:
+        return "it is empty"
+    if "/" in value or "\\" in value:
+        return "it has a path separator"
+    if value.startswith("."):
+        return "it starts with a dot"
+    if any(ord(c) < 32 for c in value):
+        return "it has a control character"
+    return None
+
+
 def _check_subjects(subjects: pd.DataFrame, problems: list[Problem],
                     fatal: list[Problem]) -> set[str]:  # fmt: skip
+    bad_ids: set[str] = set()
+    for line, sid in enumerate(subjects["subject_id"].astype(str), start=2):
+        why = unsafe_id(sid)
+        if why is not None:
+            problems.append(Problem("subjects.csv", f"subject_id {sid!r} cannot name files "
+                                    f"({why}): expected letters, digits, '-', '_' or '.' not "
+                                    "first; its trials are set aside", row=line,
+                                    column="subject_id", subject_id=sid))  # fmt: skip
+            bad_ids.add(sid)
     dup = subjects["subject_id"][subjects["subject_id"].duplicated()]
     for i, sid in dup.items():
         fatal.append(Problem("subjects.csv", f"subject_id {sid!r} appears more than once",
@@ -301,12 +374,16 @@ def _check_subjects(subjects: pd.DataFrame, problems: list[Problem],
                                 row=int(i) + 2, column="stature_cm", subject_id=sid))  # fmt: skip
         bad.add(sid)
     subjects["stature_m"] = stature / 100.0
-    return bad
+    return bad | bad_ids
 
 
 def _check_landmarks(spec: DatasetSpec, subjects: pd.DataFrame, landmarks: pd.DataFrame,
                      problems: list[Problem]) -> set[str]:  # fmt: skip
     bad: set[str] = set()
+    seat_hpt = (landmarks["landmark"].astype(str).eq("HPT")
+                & landmarks["bird"].astype(str).str.strip().eq(""))  # fmt: skip
+    for axis in "xyz":  # the seat gives HPT: its numbers, if any, are not used
+        landmarks.loc[seat_hpt, axis] = "0"
     wrong = _numbers(landmarks, "landmarks.csv", ("x", "y", "z"), problems)
     bad |= set(landmarks["subject_id"][wrong])
     bird_text = landmarks["bird"].astype(str).str.strip()
@@ -396,6 +473,10 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
                                     subject_id=sid, trial_id=tid))  # noqa: B023  # fmt: skip
             keep[k] = False  # noqa: B023
 
+        why = unsafe_id(tid)
+        if why is not None:
+            reject(f"trial_id {tid!r} cannot name files ({why}): expected letters, digits, "
+                   "'-', '_' or '.' not first", "trial_id")
         if sid not in known:
             reject(f"subject {sid!r} is not in subjects.csv", "subject_id")
         elif sid in bad_subjects:

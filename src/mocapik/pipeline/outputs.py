@@ -30,7 +30,7 @@ def problems(stages: list[Stage], get: Getter) -> list[Any]:
 
 def quarantine(problems: list[Any]) -> pd.DataFrame:
     """tables/quarantine.csv of these problems."""
-    from mocapik.ingest import quarantine_frame
+    from mocapik.ingest.problems import quarantine_frame
 
     return quarantine_frame(problems)
 

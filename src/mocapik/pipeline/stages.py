@@ -13,21 +13,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from mocapik.engine.params import Flag
-from mocapik.evaluate import trial_errors
-from mocapik.ingest import IngestManifest, Problem
-from mocapik.joints import MANUAL, VISUAL
-from mocapik.measured import MeasuredTrials, concat_measured
-from mocapik.pipeline import subjects
 from mocapik.pipeline.config import Config, StageParams
-from mocapik.pipeline.datafiles import joint_angle_batches, simulated_batches
 from mocapik.pipeline.record import Getter, Output, Stage, StageContext
-from mocapik.simulation import SimulatedTrials, flag_table, simulate_trials
-from mocapik.statistics import anova_table, mixed_model_sensitivity, paper_table
-from mocapik.weights import SpeedModel, fit_speed_model, trial_weights, weights_table
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # the stages' modules load where they run: a cached rerun needs none
+    from mocapik.ingest.load import IngestManifest
+    from mocapik.ingest.problems import Problem
+    from mocapik.measured import MeasuredTrials
     from mocapik.pipeline.record import TaskMap
+    from mocapik.simulation import SimulatedTrials
+    from mocapik.weights import SpeedModel
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,6 +66,8 @@ class StatisticsResult:
 
 
 def _reconstructed(ing: IngestManifest, parts: list[MeasuredTrials]) -> ReconstructResult:
+    from mocapik.measured import concat_measured
+
     spec = ing.dataset.spec
     return ReconstructResult(concat_measured(parts, spec.sampling_hz), spec.name,
                              len(ing.anthropometry))  # fmt: skip
@@ -78,6 +75,8 @@ def _reconstructed(ing: IngestManifest, parts: list[MeasuredTrials]) -> Reconstr
 
 def compute_ingest(ctx: StageContext) -> IngestManifest:
     """Stage 1, with stage 2 in the same task per subject when it runs too."""
+    from mocapik.pipeline import subjects
+
     both = ctx.runs("reconstruct")
     ing, parts = subjects.ingest_and_reconstruct(ctx.dataset, ctx.folder("ingest"), ctx.params,
                                                  ctx.tasks, ctx.progress,
@@ -89,6 +88,8 @@ def compute_ingest(ctx: StageContext) -> IngestManifest:
 
 def compute_reconstruct(ctx: StageContext) -> ReconstructResult:
     """Stage 2 on a cached ingest: one task per subject, its trials read from the cache."""
+    from mocapik.pipeline import subjects
+
     ing: IngestManifest = ctx.get("ingest")
     parts = subjects.reconstruct_ingested(ing, ctx.folder("ingest"), ctx.params, ctx.tasks,
                                           ctx.progress)  # fmt: skip
@@ -97,6 +98,9 @@ def compute_reconstruct(ctx: StageContext) -> ReconstructResult:
 
 def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
     """Stage 3: the speed regression and each trial's W."""
+    from mocapik.joints import MANUAL, VISUAL
+    from mocapik.weights import fit_speed_model, trial_weights, weights_table
+
     model = fit_speed_model(rec.measured, params.weights)
     w = trial_weights(rec.measured, model, params.weights)
     fit_table = pd.DataFrame()
@@ -115,6 +119,9 @@ def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
 def run_simulate(rec: ReconstructResult, wts: WeightsResult, params: StageParams,
                  threads: int = 1) -> SimulateResult:  # fmt: skip
     """Stage 4; trials a model failed on are reported (stage ``simulate``) and kept flagged."""
+    from mocapik.ingest.problems import Problem
+    from mocapik.simulation import flag_table, simulate_trials
+
     sim = simulate_trials(rec.measured, wts.weights, params.simulate, threads=threads)
     flags = flag_table(rec.measured, sim, params.simulate)
     table = rec.measured.table
@@ -133,6 +140,8 @@ def run_simulate(rec: ReconstructResult, wts: WeightsResult, params: StageParams
 
 def run_evaluate(rec: ReconstructResult, simr: SimulateResult) -> pd.DataFrame:
     """Stage 5a: trial errors, with a ``failed`` column (any model failed on the trial)."""
+    from mocapik.evaluate import trial_errors
+
     errors = trial_errors(rec.measured, simr.sim)
     failed = simr.flags.groupby(["subject_id", "trial_id"])["failed"].any()
     key = pd.MultiIndex.from_frame(errors[["subject_id", "trial_id"]])
@@ -142,6 +151,8 @@ def run_evaluate(rec: ReconstructResult, simr: SimulateResult) -> pd.DataFrame:
 
 def run_statistics(errors: pd.DataFrame) -> StatisticsResult:
     """Stage 5b on the trials no model failed on."""
+    from mocapik.statistics import anova_table, mixed_model_sensitivity, paper_table
+
     used = errors[~errors["failed"]]
     anova = anova_table(used)
     return StatisticsResult(
@@ -155,6 +166,8 @@ def run_statistics(errors: pd.DataFrame) -> StatisticsResult:
 
 def flagged_counts(simr: SimulateResult) -> dict[str, dict[str, int]]:
     """Per model: trials flagged with each flag."""
+    from mocapik.engine.params import Flag
+
     out: dict[str, dict[str, int]] = {}
     for model, group in simr.flags.groupby("model", sort=False):
         out[str(model)] = {f.name or "": int(np.sum(group["flags"].to_numpy() & int(f) != 0))
@@ -219,14 +232,28 @@ def _weights_extra(config: Config) -> tuple[str, ...]:
     return ("simulate",) if config["weights"].get("manual") == "fit" else ()  # it simulates
 
 
+def _reconstruct_outputs(get: Getter) -> dict[str, Output]:
+    from mocapik.pipeline.datafiles import joint_angle_batches
+
+    measured = get("reconstruct").measured
+    return {"data/trials.csv": measured.table,
+            "data/joint_angles.parquet": joint_angle_batches(measured)}  # fmt: skip
+
+
+def _simulate_outputs(get: Getter) -> dict[str, Output]:
+    from mocapik.pipeline.datafiles import simulated_batches
+
+    simr: SimulateResult = get("simulate")
+    return {"tables/simulation_flags.csv": simr.flags,
+            "data/simulated.parquet": simulated_batches(get("reconstruct").measured, simr.sim)}
+
+
 STAGES: tuple[Stage, ...] = (
     Stage("ingest", (), ("ingest",), compute_ingest,
           problems=lambda get: list(get("ingest").problems), counts=_ingest_counts,
           provides=("reconstruct",)),
     Stage("reconstruct", ("ingest",), ("reconstruct",), compute_reconstruct,
-          outputs=lambda get: {
-              "data/trials.csv": get("reconstruct").measured.table,
-              "data/joint_angles.parquet": joint_angle_batches(get("reconstruct").measured)},
+          outputs=_reconstruct_outputs,
           counts=lambda get: {"trials_reconstructed": len(get("reconstruct").measured.table)}),
     Stage("weights", ("reconstruct",), ("weights",),
           lambda ctx: run_weights(ctx.get("reconstruct"), ctx.params),
@@ -234,10 +261,7 @@ STAGES: tuple[Stage, ...] = (
     Stage("simulate", ("reconstruct", "weights"), ("simulate",),
           lambda ctx: run_simulate(ctx.get("reconstruct"), ctx.get("weights"), ctx.params,
                                    ctx.tasks.workers),
-          outputs=lambda get: {
-              "tables/simulation_flags.csv": get("simulate").flags,
-              "data/simulated.parquet": simulated_batches(get("reconstruct").measured,
-                                                          get("simulate").sim)},
+          outputs=_simulate_outputs,
           problems=lambda get: list(get("simulate").problems), counts=_simulate_counts),
     Stage("evaluate", ("reconstruct", "simulate"), (),
           lambda ctx: run_evaluate(ctx.get("reconstruct"), ctx.get("simulate")),

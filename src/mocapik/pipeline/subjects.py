@@ -13,8 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mocapik.anthropometry import Anthropometry
-from mocapik.ingest import IngestManifest
 from mocapik.ingest.load import (
+    IngestManifest,
     SubjectIngest,
     SubjectTask,
     ingest_one_subject,
@@ -26,7 +26,8 @@ from mocapik.ingest.load import (
 from mocapik.measured import MeasuredTrials, measured_trials
 from mocapik.pipeline.config import StageParams
 from mocapik.pipeline.record import TaskMap
-from mocapik.reconstruct import ReconstructParams, reconstruct
+from mocapik.reconstruct.params import ReconstructParams
+from mocapik.reconstruct.solve import reconstruct
 
 Progress = Callable[[int, int], None]
 

@@ -1,6 +1,8 @@
-"""Stage 2, reconstruct: joint angles per sample by least-squares inverse kinematics."""
+"""Stage 2, reconstruct: joint angles per sample by least-squares inverse kinematics.
 
-from mocapik.reconstruct.params import ReconstructParams
-from mocapik.reconstruct.solve import Reconstruction, joint_angle_frame, reconstruct
+- :mod:`~mocapik.reconstruct.params`: the stage's parameters.
+- :mod:`~mocapik.reconstruct.solve`: ``reconstruct``, the two-pass fit of a subject's trials.
+- :mod:`~mocapik.reconstruct.kernel`: the compiled least-squares kernel (numba).
 
-__all__ = ["ReconstructParams", "Reconstruction", "joint_angle_frame", "reconstruct"]
+The package imports nothing itself: the solver loads only where it is used.
+"""

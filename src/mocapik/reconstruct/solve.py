@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from mocapik.anthropometry import Anthropometry
 from mocapik.engine.scenarios import seated_start_posture
-from mocapik.ingest import IngestedTrial
+from mocapik.ingest.load import IngestedTrial
 from mocapik.ingest.metadata import SEGMENT_JOINT
 from mocapik.joints import JOINT_NAMES, LANDMARKS, LIMITS_RAD
 from mocapik.linkage import LANDMARK_PARENT, Linkage, ancestors, build_linkage

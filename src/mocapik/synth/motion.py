@@ -21,8 +21,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import betainc
 
-from mocapik.engine import EngineParams, SimulationBatch, simulate
-from mocapik.engine.params import Model
+from mocapik.engine.integrate import simulate
+from mocapik.engine.params import EngineParams, Model, SimulationBatch
 from mocapik.jacobians import task_jacobians
 from mocapik.linkage import stack_geometry
 from mocapik.synth.population import Subject, trial_weights

@@ -1,0 +1,149 @@
+"""Bad input that was accepted silently, refused though valid, or printed wrongly (issue 21).
+
+Each test here failed on the main of 2026-12-16 (08a0048).
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from mocapik.cli.main import app
+from mocapik.ingest.load import ingest
+from mocapik.ingest.problems import IngestError, quarantine_frame
+
+
+@pytest.fixture()
+def copy_of(tmp_path: Path, tiny_realistic: Path) -> Path:
+    out = tmp_path / "ds"
+    shutil.copytree(tiny_realistic, out)
+    return out
+
+
+def _edit_toml(root: Path, old: str, new: str) -> None:
+    path = root / "dataset.toml"
+    text = path.read_text()
+    assert old in text, old
+    path.write_text(text.replace(old, new, 1))
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "expect"),
+    [
+        ("sampling_hz = 100.0", "sampling_hz = 100.0\nsampling_rate = 50.0",
+         "unknown key [tracker].sampling_rate: did you mean 'sampling_hz'?"),
+        ('name = "', 'nmae = "x"\nname = "', "unknown key nmae: did you mean 'name'?"),
+        ("sampling_hz = 100.0", "sampling_hz = true", "[tracker].sampling_hz has the wrong type"),
+        ("format_version = 1", "format_version = true", "format_version has the wrong type"),
+        ("rotation = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]]",
+         "rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]]",
+         "is a reflection (determinant -1), not a rotation"),
+        ('kind = "flock-of-birds"', 'kind = "vicon-markers"',
+         "[tracker].kind 'vicon-markers' is not a recording kind mocapik reads"),
+        ("hip_point = [0.0, 0.0, 0.0]", "hip_point = [false, 0.0, 0.0]",
+         "[seat].hip_point must be"),
+    ],
+    ids=["misspelled-key", "misspelled-top-key", "bool-rate", "bool-version", "reflection",
+         "unknown-kind", "bool-in-array"],
+)  # fmt: skip
+def test_dataset_toml_mistakes_are_refused(copy_of: Path, old: str, new: str,
+                                           expect: str) -> None:  # fmt: skip
+    text = (copy_of / "dataset.toml").read_text()
+    if old not in text:  # the synthetic writer's exact spelling
+        pytest.fail(f"dataset.toml has no {old!r}:\n{text}")
+    _edit_toml(copy_of, old, new)
+    with pytest.raises(IngestError) as info:
+        ingest(copy_of)
+    assert expect in str(info.value)
+
+
+def _set_hpt(root: Path, bird: str, xyz: tuple[str, str, str]) -> None:
+    lm = pd.read_csv(root / "landmarks.csv", dtype=str, keep_default_na=False)
+    hpt = lm["landmark"] == "HPT"
+    if not hpt.any():
+        extra = lm[lm["landmark"] == "T1"].copy()
+        extra["landmark"] = "HPT"
+        lm = pd.concat([lm, extra], ignore_index=True)
+        hpt = lm["landmark"] == "HPT"
+    lm.loc[hpt, "bird"] = bird
+    lm.loc[hpt, ["x", "y", "z"]] = list(xyz)
+    lm.to_csv(root / "landmarks.csv", index=False)
+
+
+def test_hpt_on_the_torso_bird_or_from_the_seat_with_empty_numbers(copy_of: Path) -> None:
+    before = ingest(copy_of)
+    assert before.trials
+    _set_hpt(copy_of, "", ("", "", ""))  # the seat gives HPT: no numbers needed
+    seat = ingest(copy_of)
+    assert len(seat.trials) == len(before.trials)
+    assert not [p for p in seat.problems if p.file == "landmarks.csv"]
+    # On the torso bird: it is the torso's pivot, fixed in the torso frame. Digitised as a lab
+    # would: the seat's hip point in the torso bird's frame at the first sample.
+    trial = before.trials[0]
+    torso = next(b for b, seg in before.dataset.spec.birds.items() if seg == "torso")
+    k = trial.poses.birds.index(torso)
+    rot, pos = trial.poses.rot_bird_to_L[0, k], trial.poses.pos_m[0, k]
+    offset_in = rot.T @ (before.dataset.spec.hip_point_m - pos) / 0.0254
+    _set_hpt(copy_of, str(torso), tuple(repr(float(v)) for v in offset_in))  # type: ignore[arg-type]
+    on_torso = ingest(copy_of)
+    assert not [p for p in on_torso.problems if p.file == "landmarks.csv"]
+    assert len(on_torso.trials) == len(before.trials)
+
+
+def test_ids_that_would_name_files_outside_out_are_refused(copy_of: Path, tmp_path: Path) -> None:
+    subjects = pd.read_csv(copy_of / "subjects.csv", dtype=str)
+    trials = pd.read_csv(copy_of / "trials.csv", dtype=str)
+    landmarks = pd.read_csv(copy_of / "landmarks.csv", dtype=str, keep_default_na=False)
+    first = subjects.loc[0, "subject_id"]
+    evil = "../../evil"
+    for frame in (subjects, trials, landmarks):
+        frame.loc[frame["subject_id"] == first, "subject_id"] = evil
+    trials.loc[trials.index[-1], "trial_id"] = ".."
+    subjects.to_csv(copy_of / "subjects.csv", index=False)
+    trials.to_csv(copy_of / "trials.csv", index=False)
+    landmarks.to_csv(copy_of / "landmarks.csv", index=False)
+    res = ingest(copy_of)
+    q = quarantine_frame(res.problems)
+    reasons = " | ".join(q.reason)
+    assert "subject_id '../../evil' cannot name files (it has a path separator)" in reasons
+    assert "trial_id '..' cannot name files (it starts with a dot)" in reasons
+    assert {t.subject_id for t in res.trials} == set(subjects["subject_id"]) - {evil}
+    out = tmp_path / "deep" / "er" / "out"
+    done = CliRunner().invoke(app, ["export", str(copy_of), "--out", str(out), "--quiet"])
+    assert done.exit_code == 0, done.output
+    written = {p.resolve() for p in tmp_path.rglob("*") if p.is_file()}
+    outside = [p for p in written if not (p.is_relative_to(out.resolve())
+                                          or p.is_relative_to(copy_of.resolve()))]  # fmt: skip
+    assert outside == []
+
+
+def test_path_inside_refuses_a_name_that_climbs_out(tmp_path: Path) -> None:
+    from mocapik.atomic import path_inside
+    from mocapik.errors import MocapikError
+
+    assert path_inside(tmp_path, "a", "b.mot") == tmp_path / "a" / "b.mot"
+    for parts in (("..", "x.mot"), ("/etc", "x"), ("a/../../x",)):
+        with pytest.raises(MocapikError, match="outside the output folder"):
+            path_inside(tmp_path, *parts)
+
+
+def test_messages_print_exactly_through_the_console(copy_of: Path, tmp_path: Path) -> None:
+    # rich reads [...] as markup: "[tracker].sampling_hz" had printed as ".sampling_hz".
+    _edit_toml(copy_of, "sampling_hz = 100.0", "sampling_hz = 0.5")
+    done = subprocess.run([sys.executable, "-m", "mocapik", "run", str(copy_of), "--out",
+                           str(tmp_path / "out"), "--quiet"], capture_output=True, text=True,
+                          check=False)  # fmt: skip
+    assert done.returncode == 2
+    assert "[tracker].sampling_hz must be within 1..10000 Hz, got 0.5" in done.stderr
+    helps = subprocess.run([sys.executable, "-m", "mocapik", "run", "--help"],
+                           capture_output=True, text=True, check=False)  # fmt: skip
+    assert "mocapik[dask]" in helps.stdout
+    predict = subprocess.run([sys.executable, "-m", "mocapik", "predict", "--help"],
+                             capture_output=True, text=True, check=False)  # fmt: skip
+    assert "DATASET:ID" in predict.stdout
