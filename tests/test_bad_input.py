@@ -147,3 +147,81 @@ def test_messages_print_exactly_through_the_console(copy_of: Path, tmp_path: Pat
     predict = subprocess.run([sys.executable, "-m", "mocapik", "predict", "--help"],
                              capture_output=True, text=True, check=False)  # fmt: skip
     assert "DATASET:ID" in predict.stdout
+
+
+def _first_raw(root: Path) -> tuple[Path, str]:
+    trials = pd.read_csv(root / "trials.csv", dtype=str)
+    return root / trials.loc[0, "file"], str(trials.loc[0, "trial_id"])
+
+
+def _reason_for(root: Path, trial_id: str) -> str:
+    q = quarantine_frame(ingest(root).problems)
+    return " | ".join(q[q.trial_id == trial_id].reason)
+
+
+@pytest.mark.parametrize(
+    ("mutate", "expect"),
+    [
+        (lambda raw: raw.assign(time_s=raw.time_s * 1000.0),
+         "the time column looks like milliseconds, not seconds"),
+        (lambda raw: raw.assign(time_s=1.25), "the time column does not advance"),
+        (lambda raw: pd.concat([raw, raw], ignore_index=True), "two recordings in one file?"),
+        (lambda raw: raw.assign(azimuth=raw.azimuth / 57.3, elevation=raw.elevation / 57.3,
+                                roll=raw.roll / 57.3),
+         "they look like radians, not 'deg'"),
+    ],
+    ids=["time-in-ms", "identical-stamps", "pasted-files", "radians-declared-deg"],
+)  # fmt: skip
+def test_the_check_that_fires_is_the_one_that_explains(copy_of: Path, mutate,  # type: ignore[no-untyped-def]
+                                                        expect: str) -> None:  # fmt: skip
+    path, trial_id = _first_raw(copy_of)
+    raw = pd.read_csv(path)
+    mutate(raw).to_csv(path, index=False)
+    assert expect in _reason_for(copy_of, trial_id)
+
+
+def test_a_declared_rate_far_off_the_time_stamps_is_named(copy_of: Path) -> None:
+    _edit_toml(copy_of, "sampling_hz = 100.0", "sampling_hz = 1000.0")
+    res = ingest(copy_of)
+    assert not res.trials
+    q = quarantine_frame(res.problems)
+    assert q.reason.str.contains("[tracker].sampling_hz = 1000 means 0.001 s", regex=False).any()
+
+
+def test_degrees_declared_as_radians_are_named(copy_of: Path) -> None:
+    _edit_toml(copy_of, 'angle = "deg"', 'angle = "rad"')
+    q = quarantine_frame(ingest(copy_of).problems)
+    assert q.reason.str.contains("they look like degrees, not 'rad'").any()
+
+
+def test_a_run_with_every_trial_set_aside_stops_and_says_why(copy_of: Path,
+                                                             tmp_path: Path) -> None:  # fmt: skip
+    from mocapik.pipeline.runner import RunError, run_pipeline
+
+    _edit_toml(copy_of, 'angle = "deg"', 'angle = "rad"')
+    out = tmp_path / "out"
+    with pytest.raises(RunError) as info:
+        run_pipeline(copy_of, out)
+    message = str(info.value)
+    assert "every listed trial was set aside at ingest" in message
+    assert "trial(s) of 56 listed were set aside; the most common reasons:" in message
+    assert "they look like degrees, not 'rad'" in message
+    q = pd.read_csv(out / "tables" / "quarantine.csv")
+    assert len(q[q.trial_id.notna()]) >= 55
+    assert not (out / "provenance.json").exists()
+
+
+def test_a_run_in_which_no_trial_survives_simulation_stops_and_says_why(
+    tiny_clean: Path, tmp_path: Path
+) -> None:
+    from mocapik.pipeline.config import load_config
+    from mocapik.pipeline.runner import RunError, run_pipeline
+
+    config = load_config(overrides=["simulate.tolerance_m=1e-9"])
+    out = tmp_path / "out"
+    with pytest.raises(RunError, match="no trial is left for the statistics") as info:
+        run_pipeline(tiny_clean, out, config)
+    assert "model failed" in str(info.value)  # the most common reason, from quarantine.csv
+    q = pd.read_csv(out / "tables" / "quarantine.csv")
+    failed = q[q.stage == "simulate"]
+    assert len(failed[["subject_id", "trial_id"]].drop_duplicates()) == 56

@@ -94,6 +94,8 @@ def clean_records(
         TrialError: a bird is missing or constant, a gap is too long, or the trial too short.
     """
     notes = list(notes or [])
+    _check_angle_unit(rows, spec)
+    _check_time_restarts(rows, spec)  # row k of the file's rows is line k + 2
     back = np.flatnonzero(np.diff(rows[:, 0]) < 0.0)
     if back.size:
         notes.append(f"{back.size} row(s) earlier in time than the row before (first: line "
@@ -123,6 +125,10 @@ def clean_records(
         if dup.any():
             notes.append(f"bird {b}: {int(dup.sum())} duplicated time stamp(s) dropped")
         mine = mine[~dup]
+        if len(mine) < 2:
+            raise TrialError(f"bird {b} ({spec.birds[b]}): every time stamp is "
+                             f"{rows[mine[0], 0]!r}: the time column does not advance")  # fmt: skip
+        _check_time_base(rows[mine, 0], b, spec)
         pos_tx = rows[mine, 2:5]
         if np.ptp(pos_tx, axis=0).max() == 0.0:
             raise TrialError(f"bird {b} ({spec.birds[b]}): position is constant over the trial "
@@ -169,6 +175,50 @@ def clean_records(
         poses = sosfiltfilt(sos, poses, axis=0)
     rot = Rotation.from_quat(poses[..., 3:].reshape(-1, 4)).as_matrix().reshape(n, len(birds), 3, 3)
     return TrialPoses(time_s, birds, np.ascontiguousarray(poses[..., :3]), rot, notes)
+
+
+def _check_angle_unit(rows: FloatArray, spec: DatasetSpec) -> None:
+    """A trial whose angles cannot be in the declared unit (they are in [rad] by now)."""
+    declared = np.abs(rows[:, 5:8] / spec.radians_per_unit)
+    declared = declared[np.isfinite(declared)]
+    if not len(declared):
+        return
+    largest = float(declared.max())
+    if spec.angle_unit == "rad" and largest > 2.0 * np.pi + 1e-6:
+        raise TrialError(f"angles up to {largest:.1f} are larger than 2 pi: they look like "
+                         "degrees, not 'rad' as dataset.toml [units].angle says")  # fmt: skip
+    if spec.angle_unit == "deg" and largest <= np.pi + 1e-6:
+        raise TrialError(f"every angle of every bird is within +-{largest:.2f}: they look like "
+                         "radians, not 'deg' as dataset.toml [units].angle says")  # fmt: skip
+
+
+def _check_time_restarts(rows: FloatArray, spec: DatasetSpec) -> None:
+    """Two recordings in one file: a bird's time jumps back by more than a few samples."""
+    for b in np.unique(rows[:, 1][np.isfinite(rows[:, 1])]):
+        mine = np.flatnonzero((rows[:, 1] == b) & np.isfinite(rows[:, 0]))
+        t = rows[mine, 0]
+        step = np.diff(t)
+        back = np.flatnonzero(step < -10.0 / spec.sampling_hz)
+        if back.size:
+            k = int(back[0])
+            raise TrialError(f"bird {int(b)}: the time goes back from {t[k]:.4g} s to "
+                             f"{t[k + 1]:.4g} s at line {int(mine[k + 1]) + 2}: two recordings "
+                             "in one file?")  # fmt: skip
+
+
+def _check_time_base(time: FloatArray, bird: int, spec: DatasetSpec) -> None:
+    """A bird's time stamps that cannot be seconds at the declared rate."""
+    step = float(np.median(np.diff(time)))
+    period = 1.0 / spec.sampling_hz
+    if period / 3.0 <= step <= 3.0 * period:
+        return
+    hint = "check [tracker].sampling_hz and the time column"
+    for unit, factor in (("milliseconds", 1e3), ("microseconds", 1e6)):
+        if period / 3.0 <= step / factor <= 3.0 * period:
+            hint = f"the time column looks like {unit}, not seconds (time_s)"
+    raise TrialError(f"bird {bird} ({spec.birds[bird]}): its time stamps are {step:.6g} apart, "
+                     f"but dataset.toml [tracker].sampling_hz = {spec.sampling_hz:g} means "
+                     f"{period:.6g} s: {hint}")  # fmt: skip
 
 
 def euler_zyx_matrix(azimuth: FloatArray, elevation: FloatArray, roll: FloatArray) -> FloatArray:

@@ -35,6 +35,26 @@ def quarantine(problems: list[Any]) -> pd.DataFrame:
     return quarantine_frame(problems)
 
 
+def write_quarantine(out: Path, found: list[Any]) -> None:
+    """tables/quarantine.csv alone (a run that stops still says what it set aside)."""
+    write_bytes_atomic(out / "tables/quarantine.csv", csv_bytes(quarantine(found)))
+
+
+def set_aside_summary(found: list[Any], listed: int | None, most: int = 3) -> str:
+    """How many trials were set aside, and the most common reasons (numbers folded)."""
+    import re
+    from collections import Counter
+
+    trials = {(p.subject_id, p.trial_id): p for p in found if p.trial_id}
+    kinds = Counter(re.sub(r"\d+(\.\d+)?", "#", p.message) for p in trials.values())
+    examples = {re.sub(r"\d+(\.\d+)?", "#", p.message): p.message for p in trials.values()}
+    of = f" of {listed} listed" if listed else ""
+    lines = [f"{len(trials)} trial(s){of} were set aside; the most common reasons:"]
+    lines += [f"  {n} x {examples[kind]}" for kind, n in kinds.most_common(most)]
+    lines.append("  (every one, with its file, in tables/quarantine.csv)")
+    return "\n".join(lines)
+
+
 def counts(stages: list[Stage], get: Getter) -> dict[str, Any]:
     """The stages' counts, merged (provenance.json's ``counts``)."""
     merged: dict[str, Any] = {}

@@ -103,6 +103,7 @@ class Stage:
         provides: later stages whose results its compute may hand over (tasks fused across
             stages, such as ingest and reconstruct of one subject in one task).
         extra_params: config tables in its key that depend on the config.
+        enough: once it is done, why the run cannot go on (too few trials left), or None.
     """
 
     name: str
@@ -114,3 +115,4 @@ class Stage:
     counts: Callable[[Getter], dict[str, Any]] = _nothing
     provides: tuple[str, ...] = ()
     extra_params: Callable[[Config], tuple[str, ...]] = field(default=lambda _: ())
+    enough: Callable[[Getter], str | None] = field(default=lambda _: None)

@@ -117,15 +117,9 @@ def run_pipeline(
 def _run_locked(inp: RunInputs, force: bool, reporter: Reporter | None, t_start: float,
                 cache: StageCache) -> RunResult:  # fmt: skip
     wanted = [BY_NAME[s] for s in inp.keys]
-    result = RunResult(out=inp.out, report=None)
     if not force and outputs.outputs_current(inp.out, inp.run_key):
-        prov = json.loads((inp.out / "provenance.json").read_text("utf-8"))
-        result.stages_cached = [s.name for s in wanted]
-        result.report = inp.out / "report.html" if "report" in inp.keys else None
-        result.counts = prov.get("counts", {})
-        result.seconds = {"total": time.perf_counter() - t_start}
-        log.info("nothing changed: every stage and output is current")
-        return result
+        return _nothing_to_do(inp, t_start)
+    result = RunResult(out=inp.out, report=None)
     todo = {s.name for s in wanted if force or not cache.has(s.name, inp.keys[s.name])}
     values: dict[str, Any] = {}
 
@@ -137,20 +131,20 @@ def _run_locked(inp: RunInputs, force: bool, reporter: Reporter | None, t_start:
     context = partial(_context, inp, stage_params(config=inp.config) if todo else None, get,
                       todo, cache, values)  # fmt: skip
     with _long_lived_objects_frozen(), _one_blas_thread():
+        done: list[Stage] = []
         for stage in wanted:
-            if stage.name not in todo:
-                result.stages_cached.append(stage.name)
-            else:
-                t0 = time.perf_counter()
-                _report(reporter, stage.name, 0, 0)
-                log.info("stage %s: running", stage.name)
-                gc.freeze()  # what the run holds so far lives for the whole run
-                if stage.name not in values:  # else an earlier stage's tasks computed it
-                    values[stage.name] = stage.compute(context(stage, reporter))
-                cache.store(stage.name, inp.keys[stage.name], values[stage.name])
-                result.stages_run.append(stage.name)
-                result.seconds[stage.name] = time.perf_counter() - t0
-                log.info("stage %s: done in %.2f s", stage.name, result.seconds[stage.name])
+            try:
+                if stage.name in todo:
+                    _compute(stage, inp, values, cache, partial(context, stage, reporter), result,
+                             reporter)  # fmt: skip
+                else:
+                    result.stages_cached.append(stage.name)
+                done.append(stage)
+                shortfall = stage.enough(get)
+                if shortfall is not None:
+                    raise RunError(shortfall)
+            except MocapikError as exc:
+                raise _stopped(inp, done, get, exc) from None
             _report(reporter, stage.name, 1, 1)
         result.seconds["total"] = time.perf_counter() - t_start
         result.counts = outputs.write_outputs(inp, wanted, get, {
@@ -158,6 +152,44 @@ def _run_locked(inp: RunInputs, force: bool, reporter: Reporter | None, t_start:
             "stages_cached": result.stages_cached})  # fmt: skip
     result.report = inp.out / "report.html" if "report" in inp.keys else None
     return result
+
+
+def _nothing_to_do(inp: RunInputs, t_start: float) -> RunResult:
+    """The result of a rerun whose outputs are all current (it returns at once)."""
+    prov = json.loads((inp.out / "provenance.json").read_text("utf-8"))
+    log.info("nothing changed: every stage and output is current")
+    return RunResult(out=inp.out, report=inp.out / "report.html" if "report" in inp.keys else None,
+                     stages_cached=list(inp.keys), counts=prov.get("counts", {}),
+                     seconds={"total": time.perf_counter() - t_start})  # fmt: skip
+
+
+def _compute(stage: Stage, inp: RunInputs, values: dict[str, Any], cache: StageCache,
+             context: Callable[[], StageContext], result: RunResult,
+             reporter: Reporter | None) -> None:  # fmt: skip
+    """Compute one stage (unless an earlier stage's tasks handed it over) and cache it."""
+    t0 = time.perf_counter()
+    _report(reporter, stage.name, 0, 0)
+    log.info("stage %s: running", stage.name)
+    gc.freeze()  # what the run holds so far lives for the whole run
+    if stage.name not in values:
+        values[stage.name] = stage.compute(context())
+    cache.store(stage.name, inp.keys[stage.name], values[stage.name])
+    result.stages_run.append(stage.name)
+    result.seconds[stage.name] = time.perf_counter() - t0
+    log.info("stage %s: done in %.2f s", stage.name, result.seconds[stage.name])
+
+
+def _stopped(inp: RunInputs, done: list[Stage], get: Getter, exc: MocapikError) -> MocapikError:
+    """The error a run stops with, tables/quarantine.csv written first.
+
+    The message says how many trials were set aside before, and why most of them were.
+    """
+    problems = outputs.problems(done, get)
+    outputs.write_quarantine(inp.out, problems)
+    if not any(p.trial_id for p in problems):
+        return exc
+    listed = outputs.counts(done, get).get("trials_listed")
+    return RunError(f"{exc}\n{outputs.set_aside_summary(problems, listed)}")
 
 
 def _context(inp: RunInputs, params: Any, get: Getter, todo: set[str], cache: StageCache,

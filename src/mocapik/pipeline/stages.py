@@ -228,6 +228,21 @@ def _statistics_outputs(get: Getter) -> dict[str, Output]:
             "tables/mixed_model_sensitivity.csv": st.sensitivity}  # fmt: skip
 
 
+def _ingest_leaves_trials(get: Getter) -> str | None:
+    ing: IngestManifest = get("ingest")
+    if ing.files:
+        return None
+    return "every listed trial was set aside at ingest: there is nothing to reconstruct"
+
+
+def _simulation_leaves_trials(get: Getter) -> str | None:
+    flags: pd.DataFrame = get("simulate").flags
+    if len(flags) and not flags.groupby(["subject_id", "trial_id"])["failed"].any().all():
+        return None
+    return ("no trial is left for the statistics: a model failed on every trial (the reasons "
+            "are in tables/simulation_flags.csv)")
+
+
 def _weights_extra(config: Config) -> tuple[str, ...]:
     return ("simulate",) if config["weights"].get("manual") == "fit" else ()  # it simulates
 
@@ -251,7 +266,7 @@ def _simulate_outputs(get: Getter) -> dict[str, Output]:
 STAGES: tuple[Stage, ...] = (
     Stage("ingest", (), ("ingest",), compute_ingest,
           problems=lambda get: list(get("ingest").problems), counts=_ingest_counts,
-          provides=("reconstruct",)),
+          provides=("reconstruct",), enough=_ingest_leaves_trials),
     Stage("reconstruct", ("ingest",), ("reconstruct",), compute_reconstruct,
           outputs=_reconstruct_outputs,
           counts=lambda get: {"trials_reconstructed": len(get("reconstruct").measured.table)}),
@@ -262,7 +277,8 @@ STAGES: tuple[Stage, ...] = (
           lambda ctx: run_simulate(ctx.get("reconstruct"), ctx.get("weights"), ctx.params,
                                    ctx.tasks.workers),
           outputs=_simulate_outputs,
-          problems=lambda get: list(get("simulate").problems), counts=_simulate_counts),
+          problems=lambda get: list(get("simulate").problems), counts=_simulate_counts,
+          enough=_simulation_leaves_trials),
     Stage("evaluate", ("reconstruct", "simulate"), (),
           lambda ctx: run_evaluate(ctx.get("reconstruct"), ctx.get("simulate")),
           outputs=lambda get: {"tables/trial_errors.csv": get("evaluate")}),
