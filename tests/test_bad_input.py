@@ -225,3 +225,38 @@ def test_a_run_in_which_no_trial_survives_simulation_stops_and_says_why(
     q = pd.read_csv(out / "tables" / "quarantine.csv")
     failed = q[q.stage == "simulate"]
     assert len(failed[["subject_id", "trial_id"]].drop_duplicates()) == 56
+
+
+def test_trials_csv_that_contradicts_itself_or_repeats_a_file(copy_of: Path) -> None:
+    trials = pd.read_csv(copy_of / "trials.csv", dtype=str)
+    straight = trials.index[trials.target_azimuth_deg.astype(float) == 0][0]
+    trials.loc[straight, "target_azimuth_deg"] = "75"  # 75 degrees off its own coordinates
+    trials.loc[1, "repetition"] = "1.5"
+    trials.loc[2, "file"] = trials.loc[3, "file"]  # one recording under two trial ids
+    trials.to_csv(copy_of / "trials.csv", index=False)
+    lm = pd.read_csv(copy_of / "landmarks.csv", dtype=str, keep_default_na=False)
+    sid = lm.loc[lm.landmark == "EYE", "subject_id"].iloc[-1]
+    lm.loc[(lm.landmark == "EYE") & (lm.subject_id == sid), "bird"] = "2.5"
+    lm.to_csv(copy_of / "landmarks.csv", index=False)
+    q = quarantine_frame(ingest(copy_of).problems)
+    reasons = q.groupby(["subject_id", "trial_id"])["reason"].agg(" | ".join)
+
+    def reason(k: int) -> str:
+        return str(reasons[(trials.loc[k, "subject_id"], trials.loc[k, "trial_id"])])
+
+    assert "target_azimuth_deg is 75 but the target's position" in reason(straight)
+    assert "repetition must be a whole number, got 1.5" in reason(1)
+    first = f"{trials.loc[2, 'subject_id']}/{trials.loc[2, 'trial_id']}"
+    assert f"is already listed as trial {first}" in reason(3)
+    assert q.reason.str.contains("bird must be a bird number or empty, got '2.5'").any()
+
+
+def test_a_symbolic_link_loop_in_raw_is_a_reason_not_a_crash(copy_of: Path) -> None:
+    path, trial_id = _first_raw(copy_of)
+    path.unlink()
+    loop = path.with_name("loop.csv")
+    loop.symlink_to(path.name)
+    path.symlink_to(loop.name)  # path -> loop -> path
+    (copy_of / "raw" / "up").symlink_to("..")  # a folder loop, unlisted
+    assert "is a symbolic link that loops" in _reason_for(copy_of, trial_id) or (
+        "does not exist" in _reason_for(copy_of, trial_id))

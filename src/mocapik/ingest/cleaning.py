@@ -105,6 +105,10 @@ def clean_records(
         notes.append(f"{int((~finite).sum())} row(s) with a blank or non-finite field dropped")
     rows = rows[finite]
     birds = tuple(sorted(spec.birds))
+    fraction = np.flatnonzero(rows[:, 1] % 1 != 0)
+    if fraction.size:
+        raise TrialError(f"bird must be a bird number, got {rows[fraction[0], 1]!r} (first in "
+                         f"line {int(fraction[0]) + 2} of the rows kept)")  # fmt: skip
     unknown = sorted(set(np.unique(rows[:, 1]).astype(int)) - set(birds))
     if unknown:
         raise TrialError(f"bird number(s) {', '.join(map(str, unknown))} in column bird are not in "

@@ -117,6 +117,8 @@ KNOWN_KEYS: dict[str, tuple[str, ...]] = {
     "seat": ("hip_point",),
 }
 TRACKER_KINDS = ("flock-of-birds",)
+# A target farther than this from its azimuth label (in trials.csv) contradicts it [deg].
+MAX_AZIMUTH_LABEL_ERROR_DEG = 20.0
 
 
 def _unknown_keys(doc: dict[str, Any], fatal: list[Problem]) -> None:
@@ -388,6 +390,7 @@ def _check_landmarks(spec: DatasetSpec, subjects: pd.DataFrame, landmarks: pd.Da
     bad |= set(landmarks["subject_id"][wrong])
     bird_text = landmarks["bird"].astype(str).str.strip()
     bird = pd.to_numeric(bird_text, errors="coerce")
+    bird[(bird % 1 != 0) | ~np.isfinite(bird)] = np.nan  # 1.5 or inf is no bird number
     for i in np.flatnonzero(bird.isna().to_numpy() & bird_text.ne("").to_numpy()):
         sid = str(landmarks["subject_id"].iloc[i])
         problems.append(Problem("landmarks.csv", f"bird must be a bird number or empty, got "
@@ -464,6 +467,7 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
                              row=int(i) + 2, column="trial_id", fatal=True))  # fmt: skip
     known = set(subjects["subject_id"])
     keep = ~wrong
+    first_listing: dict[Path, tuple[str, str, int]] = {}
     root = spec.root.resolve()
     for k, row in enumerate(trials.itertuples(index=False)):
         sid, tid, line = str(row.subject_id), str(row.trial_id), k + 2
@@ -487,12 +491,31 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
         if str(row.target_height) not in HEIGHTS:
             reject(f"target_height must be eye or low, got {row.target_height!r}",
                    "target_height")  # fmt: skip
+        if np.isfinite(row.repetition) and row.repetition % 1 != 0:
+            reject(f"repetition must be a whole number, got {row.repetition!r}", "repetition")
         file = str(row.file)
-        resolved = (spec.root / file).resolve()
-        if not resolved.is_relative_to(root):
+        resolved = _resolved(spec.root / file)
+        if resolved is None:
+            reject(f"raw file {file} is a symbolic link that loops", "file")
+        elif not resolved.is_relative_to(root):
             reject(f"file {file!r} points outside the dataset directory", "file")
         elif not resolved.is_file():
             reject(f"raw file {file} is listed but does not exist", "file")
+        elif resolved in first_listing:
+            first_sid, first_tid, first_line = first_listing[resolved]
+            reject(f"raw file {file} is already listed as trial {first_sid}/{first_tid} (line "
+                   f"{first_line}): a recording is analysed once", "file")  # fmt: skip
+        else:
+            first_listing[resolved] = (sid, tid, line)
+        hip, unit = spec.hip_point_m, spec.metres_per_unit
+        azimuth = float(np.degrees(np.arctan2(-(row.target_y * unit - hip[1]),
+                                              row.target_x * unit - hip[0])))  # fmt: skip
+        if (np.isfinite(azimuth) and np.isfinite(row.target_azimuth_deg)
+                and abs(azimuth - row.target_azimuth_deg) > MAX_AZIMUTH_LABEL_ERROR_DEG):
+            reject(f"target_azimuth_deg is {row.target_azimuth_deg:g} but the target's "
+                   f"position (target_x, target_y) lies at {azimuth:.0f} degrees azimuth from "
+                   "the hip point (0 = straight ahead, + to the right): the label or the "
+                   "coordinates are wrong", "target_azimuth_deg")  # fmt: skip
     trials = trials[keep].copy()
     m = spec.metres_per_unit
     for axis in "xyz":
@@ -517,13 +540,23 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
     return trials.reset_index(drop=True)
 
 
+def _resolved(path: Path) -> Path | None:
+    """``path`` with every link followed; None for a link that loops."""
+    try:
+        resolved = path.resolve()
+        resolved.is_file()  # a loop shows here on some Pythons
+    except (RuntimeError, OSError):
+        return None
+    return resolved
+
+
 def _unlisted_raw_files(root: Path, files: list[str], problems: list[Problem]) -> None:
-    listed = {(root / f).resolve() for f in files}
+    listed = {_resolved(root / f) for f in files}
     raw = root / "raw"
     if not raw.is_dir():
         return
     for path in sorted(raw.rglob("*.csv")):
-        if path.resolve() not in listed:
+        if _resolved(path) not in listed:
             rel = path.relative_to(root).as_posix()
             problems.append(
                 Problem(
