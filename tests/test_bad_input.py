@@ -260,3 +260,72 @@ def test_a_symbolic_link_loop_in_raw_is_a_reason_not_a_crash(copy_of: Path) -> N
     (copy_of / "raw" / "up").symlink_to("..")  # a folder loop, unlisted
     assert "is a symbolic link that loops" in _reason_for(copy_of, trial_id) or (
         "does not exist" in _reason_for(copy_of, trial_id))
+
+
+def test_output_folders_that_would_mix_datasets_are_refused(
+    tiny_clean: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from mocapik.api import default_out, resolve_out
+    from mocapik.pipeline.runner import RunError, run_pipeline
+
+    ds = tmp_path / "ds"
+    shutil.copytree(tiny_clean, ds)
+    with pytest.raises(RunError, match="lies inside the dataset"):
+        run_pipeline(ds, ds / "results", until="ingest")
+    assert not (ds / "results").exists()
+    assert default_out("..") == Path("reports") / "dataset"
+    assert default_out("../up") == Path("reports") / "_up"
+    # Same name, other folder, other content: refused without --force (was replaced).
+    twin = tmp_path / "twin"
+    shutil.copytree(tiny_clean, twin)
+    trials = pd.read_csv(twin / "trials.csv", dtype=str)
+    trials.iloc[:-1].to_csv(twin / "trials.csv", index=False)
+    out = tmp_path / "out"
+    run_pipeline(ds, out, until="ingest")
+    with pytest.raises(RunError, match="holds the results of another dataset"):
+        run_pipeline(twin, out, until="ingest")
+    # The same folder, edited, is the same dataset.
+    pd.read_csv(ds / "trials.csv", dtype=str).iloc[:-2].to_csv(ds / "trials.csv", index=False)
+    run_pipeline(ds, out, until="ingest")
+    # Default folders: the twin gets its own once the first has run there.
+    monkeypatch.chdir(tmp_path)
+    first = resolve_out(ds, None)
+    run_pipeline(ds, first, until="ingest")
+    second = resolve_out(twin, None)
+    assert second != first and second.parent == first.parent
+    assert resolve_out(ds, None) == first
+
+
+def test_the_command_line_says_exactly_what_happened(tiny_clean: Path, tmp_path: Path) -> None:
+    import re
+
+    cli = CliRunner()
+    out = tmp_path / "out"
+    rec = cli.invoke(app, ["reconstruct", str(tiny_clean), "--out", str(out), "--workers", "1"])
+    assert rec.exit_code == 0, rec.output
+    assert "failed in simulation" not in rec.output and "reconstructed 56" in rec.output
+    far = cli.invoke(app, ["predict", "--subject", f"{tiny_clean}:S01", "--target", "3.0", "0.0",
+                           "0.5", "--out", str(out)])  # fmt: skip
+    assert far.exit_code == 1, far.output
+    assert "error: the target is out of reach: the fingertip ends" in far.output
+    flags = re.search(r"flags (\S+)", far.output)
+    assert flags is not None and not flags.group(1).isdigit()
+    assert "TASK_ERROR" in flags.group(1)
+    helps = cli.invoke(app, ["predict", "--help"])
+    assert "[m]" in helps.output and "lab frame L" in helps.output
+    sweep = cli.invoke(app, ["sweep", str(tiny_clean), "--set", "simulate.alpha=0,1", "--out",
+                             str(tmp_path / "sw"), "--workers", "1", "--force"])  # fmt: skip
+    assert sweep.exit_code == 0, sweep.output
+    assert "point 1/2 simulate.alpha=0:" in sweep.output
+    assert "point 2/2 simulate.alpha=1:" in sweep.output
+
+
+def test_trc_times_carry_no_float_noise() -> None:
+    import numpy as np
+
+    from mocapik.export import trc_text
+
+    time_s = 0.002 * np.arange(10) + 0.0  # 0.018000000000000002 among them
+    assert repr(float(time_s[9])) != "0.018"
+    text = trc_text("t", time_s, np.zeros((10, 11, 3)), 500.0)
+    assert "\n10\t0.018\t" in text

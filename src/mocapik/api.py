@@ -2,24 +2,48 @@
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 from mocapik.pipeline.config import load_config
 from mocapik.pipeline.runner import Reporter, RunResult, run_pipeline
 
 
-def default_out(dataset_name: str) -> Path:
-    """Where results go without ``--out``: ``./reports/<dataset name>/``."""
-    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in dataset_name) or "dataset"
-    return Path("reports") / safe
+def default_out(dataset_name: str, dataset: Path | None = None) -> Path:
+    """Where results go without ``--out``: ``./reports/<dataset name>/``.
+
+    The name is made safe for a folder (no separators, no leading dots: a dataset named
+    ``..`` does not write into the working directory). When that folder holds the results
+    of a dataset in another folder, ``<dataset name>-<8 hex digits of this one's path>``
+    instead, so two datasets of one name never replace each other's results.
+    """
+    from mocapik.pipeline.runner import previous_run
+
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in dataset_name)
+    safe = safe.lstrip(".") or "dataset"
+    out = Path("reports") / safe
+    if dataset is None:
+        return out
+    here = str(Path(dataset).resolve())
+    old = previous_run(out)
+    if old is None or old.get("dataset_path") in (None, here):
+        return out
+    return out.with_name(f"{safe}-{hashlib.sha256(here.encode()).hexdigest()[:8]}")
 
 
-def resolve_dataset(dataset: str | Path | None) -> Path:
-    """The dataset folder, or the built-in synthetic dataset (generated once) for None."""
+def resolve_dataset(dataset: str | Path | None, reporter: Reporter | None = None) -> Path:
+    """The dataset folder, or the built-in synthetic dataset (generated once) for None.
+
+    ``reporter``: told of the built-in dataset's generation, as stage ``builtin data``.
+    """
     if dataset is None:
         from mocapik.synth.builtin import builtin_dataset
 
-        return builtin_dataset()
+        def progress(done: int, total: int) -> None:
+            if reporter is not None:
+                reporter("builtin data", done, total)
+
+        return builtin_dataset(progress=progress)
     return Path(dataset)
 
 
@@ -29,7 +53,7 @@ def resolve_out(dataset: Path, out: str | Path | None) -> Path:
         return Path(out)
     from mocapik.ingest.metadata import read_spec  # pandas: only when needed
 
-    return default_out(read_spec(dataset).name)
+    return default_out(read_spec(dataset).name, dataset)
 
 
 def run(
@@ -62,7 +86,7 @@ def run(
     """
     from mocapik.parallel import Execution, default_workers
 
-    dataset = resolve_dataset(dataset)
+    dataset = resolve_dataset(dataset, reporter)
     config = load_config(Path(config_file) if config_file is not None else None, overrides,
                          validate=False)  # fmt: skip
     target = resolve_out(dataset, out)

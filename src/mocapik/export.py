@@ -33,6 +33,9 @@ def trc_text(name: str, time_s: FloatArray, landmarks_m: FloatArray, rate_hz: fl
         "",
     ]
     data = np.column_stack([np.arange(1, n + 1), time_s, landmarks_m.reshape(n, -1)])
+    # Times on a uniform base carry float noise (0.018000000000000002); 1 ns is far below
+    # any tracker's resolution.
+    data[:, 1] = np.round(data[:, 1], 9)
     body = [f"{int(r[0])}\t" + "\t".join(repr(float(v)) for v in r[1:]) for r in data]
     return "\n".join(head + body) + "\n"
 

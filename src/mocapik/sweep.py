@@ -9,6 +9,7 @@ point's parameters).
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from pathlib import Path
 
 import pandas as pd
@@ -16,8 +17,10 @@ import pandas as pd
 from mocapik.atomic import write_bytes_atomic
 from mocapik.parallel import Execution
 from mocapik.pipeline.config import ConfigError, _parse_value, load_config
-from mocapik.pipeline.runner import Reporter, run_pipeline
+from mocapik.pipeline.runner import Reporter, RunResult, run_pipeline
 from mocapik.tables import csv_bytes
+
+PointDone = Callable[[int, int, dict[str, str], RunResult], None]
 
 
 def parse_grid(items: list[str]) -> list[tuple[str, list[str]]]:
@@ -47,17 +50,28 @@ def sweep(
     config_file: Path | None = None,
     execution: Execution | None = None,
     reporter: Reporter | None = None,
+    force: bool = False,
+    on_point: PointDone | None = None,
 ) -> Path:
-    """Run every grid point (up to the statistics); returns the path of ``sweep.csv``."""
+    """Run every grid point (up to the statistics); returns the path of ``sweep.csv``.
+
+    Every point's parameters are checked before the first runs. ``force``: recompute every
+    stage of every point; ``on_point(k, n, point, result)``: called as each point is done.
+    """
     grid = parse_grid(items)
     keys = [k for k, _ in grid]
+    points = [dict(zip(keys, values, strict=True))
+              for values in itertools.product(*(v for _, v in grid))]  # fmt: skip
+    configs = [load_config(config_file, [f"{k}={v}" for k, v in point.items()])
+               for point in points]  # fmt: skip
     rows = []
-    for values in itertools.product(*(v for _, v in grid)):
-        point = dict(zip(keys, values, strict=True))
-        config = load_config(config_file, [f"{k}={v}" for k, v in point.items()])
+    for k, (point, config) in enumerate(zip(points, configs, strict=True)):
         target = out / "points" / _label(point)
-        run_pipeline(dataset, target, config, until="statistics", reporter=reporter,
-                     execution=execution, cache_dir=out / ".cache")  # fmt: skip
+        result = run_pipeline(dataset, target, config, until="statistics", reporter=reporter,
+                              execution=execution, cache_dir=out / ".cache",
+                              force=force)  # fmt: skip
+        if on_point is not None:
+            on_point(k + 1, len(points), point, result)
         table = pd.read_csv(target / "tables" / "table2_rms.csv")
         for key, value in point.items():
             table.insert(0, key, _parse_value(value))

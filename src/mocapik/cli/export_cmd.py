@@ -12,7 +12,8 @@ FORMATS = ("mot", "trc")
 
 
 def export_command(
-    dataset: Path = typer.Argument(..., help="Dataset directory."),
+    dataset: Path | None = typer.Argument(
+        None, help="Dataset directory (default: the built-in synthetic one)."),
     fmt: str = typer.Option("mot", "--format", help="mot (joint angles) or trc (landmarks)."),
     out: Path | None = typer.Option(None, "--out", help="Output folder of the run (cache)."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress output."),
@@ -22,7 +23,7 @@ def export_command(
     ``mot``: reconstructed joint angles (degrees; coordinates named as the joint columns);
     ``trc``: landmark paths in the lab frame (metres). Reuses the cached stages in OUT.
     """
-    from mocapik.api import resolve_out, run
+    from mocapik.api import resolve_dataset, resolve_out, run
     from mocapik.atomic import path_inside, write_text_atomic
     from mocapik.export import mot_text, trc_text
     from mocapik.osim import to_osim
@@ -31,6 +32,7 @@ def export_command(
     try:
         if fmt not in FORMATS:
             raise MocapikError(f"unknown --format {fmt!r}; expected one of {', '.join(FORMATS)}")
+        dataset = resolve_dataset(dataset)
         target = resolve_out(dataset, out)
         run(dataset, target, until="reconstruct")
         ing = load_stage(dataset, target, "ingest")

@@ -10,7 +10,8 @@ from mocapik.errors import MocapikError
 
 
 def predict_command(
-    subject: str = typer.Option(..., "--subject", help="DATASET:ID, a measured subject."),
+    subject: str = typer.Option(..., "--subject", help=(
+        "DATASET:ID, a measured subject; builtin:ID (or ID alone) for the built-in dataset.")),
     target: tuple[float, float, float] = typer.Option(
         ..., "--target", help="Target X Y Z in the lab frame L [m] (x forward, y left, z up)."
     ),
@@ -23,7 +24,7 @@ def predict_command(
 
     from mocapik.api import run
     from mocapik.atomic import path_inside, write_bytes_atomic, write_text_atomic
-    from mocapik.engine.params import MODELS
+    from mocapik.engine.params import MODELS, Flag
     from mocapik.export import mot_text
     from mocapik.pipeline.config import load_config, stage_params
     from mocapik.pipeline.runner import load_stage
@@ -32,9 +33,12 @@ def predict_command(
     from mocapik.tables import csv_bytes
 
     try:
-        dataset, sep, sid = subject.rpartition(":")
-        if not sep or not dataset or not sid:
-            raise MocapikError(f"--subject must be DATASET:ID, got {subject!r}")
+        from mocapik.api import resolve_dataset
+
+        where, _, sid = subject.rpartition(":")
+        if not sid:
+            raise MocapikError(f"--subject must be DATASET:ID (or builtin:ID), got {subject!r}")
+        dataset = str(resolve_dataset(None if where in ("", "builtin") else where))
         if model not in MODELS:
             raise MocapikError(f"--model must be one of {', '.join(MODELS)}, got {model!r}")
         run(dataset, out, until="weights")
@@ -59,9 +63,15 @@ def predict_command(
     except MocapikError as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(code=2) from None
+    flags = Flag(pred.flags).name or "none"
+    miss_mm = pred.fingertip_error_end_m * 1000
     if not quiet:
         typer.echo(f"azimuth {pred.azimuth_deg:.1f} deg, low {pred.low:.2f}, far {pred.far:.2f}; "
                    f"movement time {pred.movement_time_s:.2f} s; fingertip misses the target by "
-                   f"{pred.fingertip_error_end_m * 1000:.1f} mm; flags {pred.flags}",
-                   err=True)  # fmt: skip
+                   f"{miss_mm:.1f} mm; flags {flags}", err=True)  # fmt: skip
     typer.echo(str(folder / f"{name}.csv"))
+    if miss_mm > params.tolerance_m * 1000:
+        typer.echo(f"error: the target is out of reach: the fingertip ends {miss_mm:.0f} mm from "
+                   f"it (more than simulate.tolerance_m = {params.tolerance_m * 1000:.0f} mm); "
+                   "the files show the closest reach", err=True)  # fmt: skip
+        raise typer.Exit(code=1)

@@ -87,12 +87,14 @@ def _summary(console: Console, result: RunResult) -> None:
     console.print(f"stages run: {ran}; {result.seconds.get('total', 0.0):.1f} s", highlight=False,
                   markup=False)  # fmt: skip
     if c:
-        failed = c.get("trials_failed_simulation", 0)
-        console.print(
-            f"subjects {c.get('subjects', 0)}; trials listed {c.get('trials_listed', 0)}, "
-            f"reconstructed {c.get('trials_reconstructed', 0)}, set aside "
-            f"{c.get('trials_set_aside', 0)}, failed in simulation {failed}; in the statistics "
-            f"{c.get('trials_in_statistics', '-')}", highlight=False, markup=False)  # fmt: skip
+        parts = [f"subjects {c.get('subjects', 0)}; trials listed {c.get('trials_listed', 0)}",
+                 f"set aside {c.get('trials_set_aside', 0)}"]  # fmt: skip
+        for key, label in (("trials_reconstructed", "reconstructed"),
+                           ("trials_failed_simulation", "failed in simulation"),
+                           ("trials_in_statistics", "in the statistics")):  # fmt: skip
+            if key in c:  # only what the stages run so far counted
+                parts.append(f"{label} {c[key]}")
+        console.print(", ".join(parts), highlight=False, markup=False)
     console.print(f"results in {result.out} (tables/, data/, provenance.json, run.log)",
                   highlight=False, markup=False)  # fmt: skip
 
@@ -141,7 +143,7 @@ def sweep_command(
     config: Path | None = CONFIG_OPT,
     set_: list[str] = typer.Option(..., "--set", help="stage.key=v1,v2,... (repeatable: a grid)."),
     quiet: bool = QUIET_OPT, workers: int | None = WORKERS_OPT,
-    scheduler: str | None = SCHEDULER_OPT,
+    scheduler: str | None = SCHEDULER_OPT, force: bool = FORCE_OPT,
 ) -> None:  # fmt: skip
     """Run a grid of parameter values; writes OUT/sweep.csv (one row per point and joint)."""
     from mocapik.api import resolve_dataset, resolve_out
@@ -153,8 +155,21 @@ def sweep_command(
         dataset = resolve_dataset(dataset)
         target = out if out is not None else resolve_out(dataset, None) / "sweep"
         execution = Execution(workers or default_workers(), scheduler)
-        path = sweep(dataset, target, set_, config_file=config, execution=execution)
+
+        def point_done(k: int, n: int, point: dict[str, str], result: RunResult) -> None:
+            if quiet:
+                return
+            ran = ", ".join(result.stages_run) or "none (cached)"
+            values = " ".join(f"{key}={value}" for key, value in point.items())
+            console.print(f"point {k}/{n} {values}: {result.seconds.get('total', 0.0):.1f} s; "
+                          f"stages run: {ran}", highlight=False, markup=False)  # fmt: skip
+
+        path = sweep(dataset, target, set_, config_file=config, execution=execution,
+                     force=force, on_point=point_done)  # fmt: skip
     except MocapikError as exc:
         console.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False, soft_wrap=True)
         raise typer.Exit(code=2) from None
+    if not quiet:
+        console.print(f"one row per point and joint (Table 2's columns) in {path}",
+                      highlight=False, markup=False)  # fmt: skip
     typer.echo(str(path))

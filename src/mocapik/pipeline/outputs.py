@@ -73,7 +73,8 @@ def provenance(inp: RunInputs, file_hashes: dict[str, str], counts: dict[str, An
     import statsmodels
 
     return {
-        "dataset": inp.name, "input_hash": inp.input_hash, "input_files": file_hashes,
+        "dataset": inp.name, "dataset_path": str(inp.dataset.resolve()),
+        "input_hash": inp.input_hash, "input_files": file_hashes,
         "parameters": inp.config, "stage_keys": inp.keys, "counts": counts, "seconds": seconds,
         "random_seeds": "none: every stage is deterministic (the synthetic generator's seed is "
                         "in the dataset's truth/generator.toml)",

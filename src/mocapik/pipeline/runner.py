@@ -96,7 +96,7 @@ def run_pipeline(
         raise RunError(f"unknown stage {until!r}; expected one of {', '.join(STAGE_NAMES)}")
     input_hash, file_hashes = dataset_hash(dataset)
     name = _dataset_name(dataset)
-    _check_out(out, name, input_hash, force)
+    _check_out(out, dataset, name, input_hash, force)
     keys = stage_keys_for(config, input_hash, until)
     run_key = hashlib.sha256(json.dumps(keys, sort_keys=True).encode()).hexdigest()
     inputs = RunInputs(dataset, out, name, config, input_hash, file_hashes, keys, run_key,
@@ -274,18 +274,35 @@ def _logging_to(path: Path) -> Iterator[None]:
         handler.close()
 
 
-def _check_out(out: Path, name: str, input_hash: str, force: bool) -> None:
-    prov = out / "provenance.json"
+def _check_out(out: Path, dataset: Path, name: str, input_hash: str, force: bool) -> None:
+    """Refuse an OUT that is a file, lies inside the dataset, or holds another dataset's run.
+
+    Another dataset: other content from another folder (or, for runs that did not record
+    their folder, another name). The same folder with edited files is the same dataset.
+    """
     if out.exists() and not out.is_dir():
         raise RunError(f"{out}: exists and is not a folder")
-    if prov.is_file() and not force:
-        try:
-            old = json.loads(prov.read_text("utf-8"))
-        except (OSError, ValueError):
-            return
-        if old.get("input_hash") not in (None, input_hash) and old.get("dataset") != name:
-            raise RunError(f"{out} holds the results of another dataset ({old.get('dataset')!r}); "
-                           "choose another --out, or pass --force to replace them")  # fmt: skip
+    if out.resolve().is_relative_to(dataset.resolve()):
+        raise RunError(f"{out}: the output folder lies inside the dataset {dataset}, whose "
+                       "files are the run's input; choose an --out outside it")  # fmt: skip
+    old = previous_run(out)
+    if force or old is None or old.get("input_hash") in (None, input_hash):
+        return
+    folder = old.get("dataset_path")
+    other = (folder != str(dataset.resolve())) if folder else old.get("dataset") != name
+    if other:
+        raise RunError(f"{out} holds the results of another dataset ({old.get('dataset')!r}"
+                       f"{' in ' + folder if folder else ''}); choose another --out, or pass "
+                       "--force to replace them")  # fmt: skip
+
+
+def previous_run(out: Path) -> dict[str, Any] | None:
+    """The provenance.json of the run in ``out``, if there is a readable one."""
+    try:
+        doc = json.loads((out / "provenance.json").read_text("utf-8"))
+    except (OSError, ValueError):
+        return None
+    return doc if isinstance(doc, dict) else None
 
 
 def _dataset_name(dataset: Path) -> str:

@@ -9,6 +9,7 @@ processes racing to create it both end with a complete dataset.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 from mocapik import __version__
@@ -25,14 +26,20 @@ def cache_dir() -> Path:
     return Path(base) / "mocapik"
 
 
-def builtin_dataset(options: SynthOptions = BUILTIN_OPTIONS) -> Path:
-    """Path of the built-in dataset, generating it on first use."""
+def builtin_dataset(options: SynthOptions = BUILTIN_OPTIONS,
+                    progress: Callable[[int, int], None] | None = None) -> Path:  # fmt: skip
+    """Path of the built-in dataset, generating it on first use.
+
+    ``progress(done, total)``: (0, 0) when generation starts, then the trials written.
+    """
     name = f"builtin-{__version__}-{options.truth}-seed{options.seed}-n{options.subjects}"
     path = cache_dir() / name
     if (path / "dataset.toml").is_file():
         return path
+    if progress is not None:
+        progress(0, 0)
     try:
-        write_dataset(generate(options), path)
+        write_dataset(generate(options), path, progress=progress)
     except (SynthError, OSError):
         # Losing a race to another process is fine once its complete dataset is in place.
         if not (path / "dataset.toml").is_file():
