@@ -329,3 +329,27 @@ def test_trc_times_carry_no_float_noise() -> None:
     assert repr(float(time_s[9])) != "0.018"
     text = trc_text("t", time_s, np.zeros((10, 11, 3)), 500.0)
     assert "\n10\t0.018\t" in text
+
+
+@pytest.mark.parametrize(
+    ("old", "new"),
+    [
+        ("sampling_hz = 100.0", "sampling_hz = 0.5"),
+        ("sampling_hz = 100.0", "sampling_hz = 100.0\nsampling_rate = 50.0"),
+        ('1 = "torso"', '1 = "pelvis"'),
+        ("hip_point = [0.0, 0.0, 0.0]", "hip_point = [nan, 0.0, 0.0]"),
+        ("rotation = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]]",
+         "rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]]"),
+    ],
+    ids=["rate", "unknown-key", "segment", "nan-hip-point", "reflection"],
+)  # fmt: skip
+def test_every_catalogued_message_prints_verbatim(copy_of: Path, tmp_path: Path, old: str,
+                                                  new: str) -> None:  # fmt: skip
+    _edit_toml(copy_of, old, new)
+    with pytest.raises(IngestError) as info:
+        ingest(copy_of)
+    done = CliRunner().invoke(app, ["run", str(copy_of), "--out", str(tmp_path / "o"), "--quiet"])
+    assert done.exit_code == 2
+    printed = " ".join(done.output.split())  # the console may wrap long lines
+    for line in str(info.value).splitlines():
+        assert " ".join(line.split()) in printed, line

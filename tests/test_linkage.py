@@ -1,4 +1,4 @@
-"""The zero posture and joint signs of CONTRACT.md, batching, and finite-difference Jacobians."""
+"""The zero posture and joint signs of the contract, batching, and finite-difference Jacobians."""
 
 import numpy as np
 import pytest

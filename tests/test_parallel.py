@@ -111,7 +111,7 @@ def test_dask_local_cluster_gives_identical_tables(dataset: Path, tmp_path: Path
     import dask
     from distributed import LocalCluster
 
-    # TRAPS.md: the nanny's MALLOC_TRIM_THRESHOLD_ slows numpy work in the workers; the whole
+    # The nanny's MALLOC_TRIM_THRESHOLD_ slows numpy work in the workers; the whole
     # table must be replaced (a None entry is not enough), keeping the single-thread BLAS.
     with dask.config.set({"distributed.nanny.pre-spawn-environ": NANNY_ENV}):
         with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",

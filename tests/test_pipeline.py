@@ -1,4 +1,4 @@
-"""`mocapik run`: outputs per CONTRACT.md, cache, lock, reproducibility, CLI (issues 5-7)."""
+"""`mocapik run`: outputs per the data contract, cache, lock, reproducibility, CLI (issues 5-7)."""
 
 from __future__ import annotations
 

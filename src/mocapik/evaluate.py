@@ -3,7 +3,7 @@
 RMS error: prediction minus measurement over the movement, both time-normalised to
 ``N_NORMALISED`` points (linear interpolation on normalised time). End-posture error: the
 signed difference at movement offset. ``noncoordinated`` combines the manual model's q1-q3 and
-qm4-qm9 with the visual model's qv4-qv8 (CONTRACT.md).
+qm4-qm9 with the visual model's qv4-qv8 (data_schema/contract.json).
 """
 
 from __future__ import annotations

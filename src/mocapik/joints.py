@@ -1,7 +1,7 @@
-"""The 14 joints and 11 landmarks of the visuo-manual linkage (CONTRACT.md, v1).
+"""The 14 joints and 11 landmarks of the visuo-manual linkage (the data contract, v1).
 
 Joint order is the contract's: ``q[..., i]`` is joint ``JOINT_IDS[i]``. Angles are in [rad].
-Signs follow CONTRACT.md; the geometric meaning of each sign is tested in ``test_linkage.py``.
+Signs follow the data contract; the geometric meaning of each sign is tested in ``test_linkage.py``.
 
 Default limits are human ranges of motion, split between the paper's joints. Sources:
 American Academy of Orthopaedic Surgeons (1965), *Joint Motion: Method of Measuring and

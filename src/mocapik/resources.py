@@ -43,5 +43,5 @@ def default_pipeline_config() -> dict[str, Any]:
 
 
 def contract_schema() -> dict[str, Any]:
-    """The parsed ``data_schema/contract.json`` (CONTRACT.md in machine-readable form)."""
+    """The parsed ``data_schema/contract.json`` (the data contract, machine-readable)."""
     return dict(json.loads(resource_path("data_schema", "contract.json").read_text("utf-8")))

@@ -109,7 +109,7 @@ def anova_table(errors: pd.DataFrame) -> pd.DataFrame:
 
 
 def paper_table(errors: pd.DataFrame, anova: pd.DataFrame, measure: str) -> pd.DataFrame:
-    """Table 2 (``measure="rms"``) or Table 3 (``"end_error"``) of CONTRACT.md.
+    """Table 2 (``measure="rms"``) or Table 3 (``"end_error"``) of the data contract.
 
     Means and standard errors [deg] over subjects of each subject's mean over trials.
     """

@@ -1,7 +1,7 @@
 """Export a :class:`~mocapik.linkage.Linkage` as URDF.
 
-One revolute joint per linkage joint (CONTRACT.md names, limits included) and one link per
-landmark (CONTRACT.md names) fixed to its segment, so that a URDF reader (Pinocchio, ROS)
+One revolute joint per linkage joint (the data contract's names, limits included) and one link per
+landmark (the data contract's names) fixed to its segment, so that a URDF reader (Pinocchio, ROS)
 reproduces mocapik's forward kinematics. The root link ``L`` is the lab frame. Numbers are
 written with ``repr(float)``: six significant digits moved the eye frame by 5e-6 m.
 """

@@ -1,8 +1,8 @@
 """OpenSim 4 inverse kinematics of mocapik's exported model and marker files.
 
 Uses ``InverseKinematicsSolver`` (assemble, then track frame by frame: no files, no fixed
-output names; TRAPS.md), markers weighted 1, the model and every reference kept alive for the
-solver's lifetime. Starts from the same seated posture mocapik's solver starts from.
+output names, opensim-core#2564), markers weighted 1, the model and every reference kept alive
+for the solver's lifetime. Starts from the same seated posture mocapik's solver starts from.
 """
 
 from __future__ import annotations
@@ -41,6 +41,6 @@ def solve(osim_file: Path, trc_file: Path, accuracy: float = 1e-6) -> tuple[np.n
         state.setTime(float(t))
         solver.track(state)
         out[k] = [h.getValue(state) for h in handles]
-    # Keep everything the solver points to alive until here (TRAPS.md).
+    # Keep everything the solver points to alive until here (the binding segfaults otherwise).
     del solver, coords, markers, weights, table
     return out, times

@@ -28,7 +28,7 @@ def synth(
     ),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ) -> None:
-    """Generate subjects, reaches, tracker records and the truth, per CONTRACT.md."""
+    """Generate subjects, reaches, tracker records and the truth, per the data contract."""
     from mocapik.synth import SynthOptions, generate, write_dataset
 
     try:

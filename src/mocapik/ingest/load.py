@@ -175,6 +175,19 @@ def ingest_one_subject(task: SubjectTask) -> SubjectIngest:
     With a file, the subject's trials are written there (atomically) and not handed back, so a
     worker holds one subject's records at a time.
     """
+    return store_subject(clean_subject(task), task.path)
+
+
+def store_subject(part: SubjectIngest, path: Path | None) -> SubjectIngest:
+    """``part`` with its trials written to ``path`` (atomically) and dropped; as is for None."""
+    if path is None or not part.trials:
+        return part
+    write_bytes_atomic(path, pickle.dumps(part.trials, protocol=5))
+    return SubjectIngest(part.subject_id, [], part.anthropometry, part.problems)
+
+
+def clean_subject(task: SubjectTask) -> SubjectIngest:
+    """One subject's usable trials, segment lengths and problems (nothing written)."""
     spec, rows = task.spec, task.rows
     sid = str(rows["subject_id"].iloc[0])
     kept, problems = _ingest_trials(spec, task.cleaning, task.landmark_table, rows)
@@ -187,9 +200,6 @@ def ingest_one_subject(task: SubjectTask) -> SubjectIngest:
             problems += [Problem(str(t.info["file"]), f"subject {sid}: {exc}", subject_id=sid,
                                  trial_id=t.trial_id) for t in kept]  # fmt: skip
             kept = []
-    if task.path is not None and kept:
-        write_bytes_atomic(task.path, pickle.dumps(kept, protocol=5))
-        kept = []
     return SubjectIngest(sid, kept, anthropometry, problems)
 
 

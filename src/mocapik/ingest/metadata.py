@@ -222,6 +222,9 @@ def read_spec(root: Path) -> DatasetSpec:
                                  f"expected one of {', '.join(SEGMENTS)}", fatal=True))  # fmt: skip
         else:
             birds[int(key)] = str(segment)
+    if "birds" in doc and not birds_table:
+        fatal.append(Problem("dataset.toml", "[birds] is empty: name the segment each bird is "
+                             "strapped to, e.g. 1 = \"torso\"", fatal=True))  # fmt: skip
     seat = doc.get("seat", {})
     hip = _matrix(seat.get("hip_point", [0.0, 0.0, 0.0]), (3,), "[seat].hip_point", fatal)
     if fatal:

@@ -61,7 +61,7 @@ class IngestError(MocapikError):
 
 
 def quarantine_frame(problems: list[Problem]) -> pd.DataFrame:
-    """The quarantine table (CONTRACT.md columns), one row per trial or file set aside."""
+    """The quarantine table (the data contract's columns), one row per trial or file set aside."""
     rows = [(p.subject_id, p.trial_id, p.file, p.stage, str(p)) for p in problems if not p.fatal]
     frame = pd.DataFrame(rows, columns=list(QUARANTINE_COLUMNS))
     return frame.sort_values(["subject_id", "trial_id", "file", "stage"], kind="stable")

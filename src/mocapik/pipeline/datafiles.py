@@ -43,7 +43,7 @@ def _trial_chunks(lengths: np.ndarray) -> Iterator[tuple[int, int]]:
 
 
 def joint_angle_batches(m: MeasuredTrials) -> Iterator[pa.RecordBatch]:
-    """Rows of ``joint_angles.parquet`` (CONTRACT.md): one per trial sample, angles [rad]."""
+    """Rows of ``joint_angles.parquet`` (the data contract): one per trial sample, angles [rad]."""
     lengths = np.diff(m.trial_start)
     subjects, trials = m.table["subject_id"].to_numpy(), m.table["trial_id"].to_numpy()
     for a, b in _trial_chunks(lengths):

@@ -17,9 +17,10 @@ from mocapik.ingest.load import (
     IngestManifest,
     SubjectIngest,
     SubjectTask,
-    ingest_one_subject,
+    clean_subject,
     manifest,
     read_subject_trials,
+    store_subject,
     subject_tasks,
     trials_progress,
 )
@@ -76,14 +77,18 @@ class SubjectOutcome:
 
 def run_subject(work: SubjectWork) -> SubjectOutcome:
     """Ingest and / or reconstruct one subject (runs in a worker)."""
-    part = ingest_one_subject(work.ingest) if work.ingest is not None else None
+    part, trials = None, None
+    if work.ingest is not None:
+        cleaned = clean_subject(work.ingest)
+        part, trials = store_subject(cleaned, work.ingest.path), cleaned.trials
     if work.reconstruct is None:
         return SubjectOutcome(part, None)
     anthropometry = part.anthropometry if part is not None else work.reconstruct.anthropometry
     if anthropometry is None:  # every trial of the subject was set aside
         return SubjectOutcome(part, None)
     r = work.reconstruct
-    trials = read_subject_trials(work.trials_path)
+    if trials is None:  # ingest was cached
+        trials = read_subject_trials(work.trials_path)
     rec = reconstruct(trials, {work.subject_id: anthropometry}, r.birds, r.params)
     return SubjectOutcome(part, measured_trials(trials, rec, r.sampling_hz))
 

@@ -178,7 +178,7 @@ def _reconstruct_group(
 
 
 def joint_angle_frame(trials: list[IngestedTrial], rec: Reconstruction) -> pd.DataFrame:
-    """``data/joint_angles.parquet`` (CONTRACT.md): one row per trial sample, angles in [rad]."""
+    """``data/joint_angles.parquet``: one row per trial sample, angles in [rad]."""
     lengths = np.diff(rec.trial_start)
     frame = pd.DataFrame(rec.q_rad, columns=list(JOINT_NAMES))
     frame.insert(0, "time_s", np.concatenate([t.poses.time_s for t in trials]))

@@ -1,4 +1,4 @@
-"""`mocapik synth`: a synthetic dataset directory (CONTRACT.md) with its truth.
+"""`mocapik synth`: a synthetic dataset directory (data_schema/contract.json) with its truth.
 
 :func:`generate` is pure (arrays and tables in, a :class:`SyntheticDataset` out);
 :func:`write_dataset` is the I/O shell, writing into a temporary folder renamed at the end.

@@ -1,6 +1,6 @@
 """Synthetic Flock-of-Birds records from true joint angles.
 
-Five birds, as CONTRACT.md's example: 1 torso (on the back), 2 head (on top), 3 upper arm
+Five birds, as the data contract's example: 1 torso (on the back), 2 head (on top), 3 upper arm
 (lateral), 4 forearm (near the wrist), 5 hand (dorsum). Birds are sampled one after another,
 2 ms apart, at 100 Hz. Noise at the level the Flock of Birds specifies: 1.8 mm RMS position and
 0.5 degree RMS orientation (vector norms; per axis divided by sqrt 3). Records are in the
