@@ -182,6 +182,10 @@ def test_sweep_shares_stages_and_writes_one_table(small: Path, tmp_path: Path) -
     # alpha = 0 turns Eq. 9 into the manual law: the two models agree on the manual joints.
     q1 = at0.loc["q1"]
     assert np.isclose(q1["coordinated_mean_deg"], q1["noncoordinated_mean_deg"])
+    # ... identical errors, so no test and nothing significant (rounding had been tested).
+    manual = ["q1", "q2", "q3", "qm4", "qm5", "qm6", "qm7", "qm8", "qm9"]
+    assert at0.loc[manual, "p_coordination"].isna().all()
+    assert not at0.loc[manual, "significant"].any()
 
 
 def test_predict_a_new_target(small: Path, first_run: Path, tmp_path: Path) -> None:

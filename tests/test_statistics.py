@@ -76,3 +76,40 @@ def test_holm_by_hand() -> None:
     np.testing.assert_allclose(holm(np.array([0.04, 0.01, 0.03])), [0.06, 0.03, 0.06],
                                rtol=0, atol=1e-15)  # fmt: skip
     np.testing.assert_allclose(holm(np.array([0.5, 0.6])), [1.0, 1.0])
+
+
+def test_significance_follows_the_papers_rule_and_says_the_direction() -> None:
+    errors = _errors()
+    # q3: coordinated better by 1 degree (the generator); qm6: coordinated worse by 1 degree;
+    # qm7: better by 0.01 degree, far below the noise; qv8: the two models identical.
+    worse = (errors.joint == "qm6") & (errors.model == "coordinated")
+    errors.loc[worse, "rms_deg"] += 1.0
+    tiny = (errors.joint == "qm7") & (errors.model == "noncoordinated")
+    errors.loc[tiny, "rms_deg"] += 0.01
+    same = errors.joint == "qv8"
+    non = errors[same & (errors.model == "noncoordinated")]["rms_deg"].to_numpy()
+    errors.loc[same & (errors.model == "coordinated"), "rms_deg"] = non
+    anova = anova_table(errors)
+    t2 = paper_table(errors, anova, "rms").set_index("joint")
+    assert t2.loc["q3", "significance"] == "improvement" and t2.loc["q3", "significant"]
+    assert t2.loc["qm6", "significance"] == "worsening" and not t2.loc["qm6", "significant"]
+    assert t2.loc["qm7", "significance"] == "" and not t2.loc["qm7", "significant"]
+    assert np.isnan(t2.loc["qv8", "p_coordination"]) and not t2.loc["qv8", "significant"]
+    assert "zero to numerical precision" in t2.loc["qv8", "note"]
+    # The paired difference and its confidence interval, by hand for q3.
+    sel = errors[errors.joint == "q3"].groupby(["model", "subject_id"])["rms_deg"].mean()
+    diff = (sel["coordinated"] - sel["noncoordinated"]).to_numpy()
+    from scipy import stats
+
+    half = stats.t.ppf(0.975, len(diff) - 1) * diff.std(ddof=1) / np.sqrt(len(diff))
+    assert t2.loc["q3", "difference_mean_deg"] == pytest.approx(diff.mean(), rel=1e-12)
+    assert t2.loc["q3", "difference_ci_high_deg"] == pytest.approx(diff.mean() + half, rel=1e-12)
+    assert 0 < t2.loc["q3", "partial_eta_sq_coordination"] <= 1
+    assert 0 < t2.loc["q3", "generalized_eta_sq_coordination"] < t2.loc[
+        "q3", "partial_eta_sq_coordination"]
+
+
+def test_sensitivity_table_says_why_it_is_empty() -> None:
+    errors = _errors(n_subjects=4, reps=1)
+    table = mixed_model_sensitivity(errors, anova_table(errors))
+    assert len(table) == 1 and "not needed: no joint's ANOVA dropped a subject" in table.note[0]

@@ -134,3 +134,35 @@ def test_missing_cells_and_tiny_samples_are_refused_or_flagged() -> None:
     y[0, 0, 0] = np.nan
     with pytest.raises(ValueError, match="missing"):
         rm_anova(y, ("a", "b"))
+
+
+@pytest.mark.filterwarnings("ignore:The inplace keyword")
+def test_generalized_eta_squared_equals_pingouin_and_r_ez() -> None:
+    # pingouin's ng2 is R ez / afex's ges (Bakeman 2005) for within-subject designs.
+    import pingouin as pg
+
+    frame = pd.read_csv(DATA / "maxwell_delaney_2004_table12_1.csv")
+    y = _cells(frame, "id", ["angle", "noise"], "rt")
+    ours = {e.effect: e.generalized_eta_sq for e in rm_anova(y, ("angle", "noise"))}
+    theirs = pg.rm_anova(frame, dv="rt", within=["angle", "noise"], subject="id",
+                         effsize="ng2").set_index("Source")["ng2"]  # fmt: skip
+    assert ours["angle"] == pytest.approx(theirs["angle"], rel=1e-9)
+    assert ours["noise"] == pytest.approx(theirs["noise"], rel=1e-9)
+    assert ours["angle:noise"] == pytest.approx(theirs["angle * noise"], rel=1e-9)
+
+
+def test_identical_conditions_are_no_effect_not_a_significant_one() -> None:
+    # Two identical models: their differences are rounding (1e-16 of the data); a test of
+    # them gave F = 77, p = 1e-5 before. Noise of 1e-15 relative stands for that rounding.
+    rng = np.random.default_rng(4)
+    y = rng.gamma(3.0, 1.0, (8, 1, 2, 3))
+    y = np.concatenate([y, y * (1 + 1e-15 * rng.standard_normal(y.shape))], axis=1)
+    res = {e.effect: e for e in rm_anova(y, ("coord", "height", "ecc"))}
+    for name in ("coord", "coord:height", "coord:ecc", "coord:height:ecc"):
+        assert np.isnan(res[name].f) and np.isnan(res[name].p), name
+        assert "zero to numerical precision" in res[name].note
+        assert np.isnan(res[name].generalized_eta_sq)
+    assert np.isfinite(res["height"].f) and res["height"].note == ""
+    # A real difference, however small against the data, is tested.
+    y[:, 1] += 1e-6 * rng.standard_normal(y[:, 1].shape)
+    assert np.isfinite(rm_anova(y, ("coord", "height", "ecc"))[0].f)

@@ -29,7 +29,8 @@ ALPHA = 0.05
 ANOVA_COLUMNS = (
     "measure", "joint", "name", "effect", "df_effect", "df_error", "ss_effect", "ss_error", "F",
     "p", "eps_gg", "p_gg", "eps_hf", "p_hf", "mauchly_w", "mauchly_p", "partial_eta_sq",
-    "p_reported", "correction", "p_holm", "n_subjects", "subjects_dropped", "note",
+    "generalized_eta_sq", "p_reported", "correction", "p_holm", "n_subjects",
+    "subjects_dropped", "note",
 )  # fmt: skip
 
 
@@ -86,6 +87,7 @@ def anova_table(errors: pd.DataFrame) -> pd.DataFrame:
                 corrected = eff.df_effect > 1 and np.isfinite(eff.p_gg)
                 note = "" if eff.df_effect == 1 or corrected else (
                     "no sphericity correction: needs n - 1 >= df")  # fmt: skip
+                note = eff.note or note
                 if dropped:
                     note = (
                         note + "; " if note else ""
@@ -97,6 +99,7 @@ def anova_table(errors: pd.DataFrame) -> pd.DataFrame:
                     "p_gg": eff.p_gg, "eps_hf": eff.eps_hf, "p_hf": eff.p_hf,
                     "mauchly_w": eff.mauchly_w, "mauchly_p": eff.mauchly_p,
                     "partial_eta_sq": eff.partial_eta_sq,
+                    "generalized_eta_sq": eff.generalized_eta_sq,
                     "p_reported": eff.p_gg if corrected else eff.p,
                     "correction": "GG" if corrected else "none", "note": note,
                 })  # fmt: skip
@@ -111,7 +114,15 @@ def anova_table(errors: pd.DataFrame) -> pd.DataFrame:
 def paper_table(errors: pd.DataFrame, anova: pd.DataFrame, measure: str) -> pd.DataFrame:
     """Table 2 (``measure="rms"``) or Table 3 (``"end_error"``) of the data contract.
 
-    Means and standard errors [deg] over subjects of each subject's mean over trials.
+    Means and standard errors [deg] over subjects of each subject's mean over trials; the
+    mean paired difference (coordinated - non-coordinated) over subjects with its 95 %
+    confidence interval (t, n - 1 df); the coordination effect's p values (GG-corrected where
+    that applies, and Holm-adjusted over the 14 joints) and effect sizes.
+
+    The paper's rule decides ``significance``: ``improvement`` where the coordinated model is
+    better (a smaller error: RMS, or the absolute mean signed end error) with Holm p < 0.05,
+    ``worsening`` where it is worse with Holm p < 0.05, else empty; ``significant`` is True
+    for an improvement only.
     """
     column = MEASURES[measure]
     subject_means = (errors[errors["model"].isin(COORDINATION)]
@@ -125,6 +136,8 @@ def paper_table(errors: pd.DataFrame, anova: pd.DataFrame, measure: str) -> pd.D
             row[f"{model}_se_deg"] = (
                 float(values.std(ddof=1) / np.sqrt(len(values))) if len(values) > 1 else np.nan
             )
+        row.update(_paired_difference(subject_means.loc[(joint, "coordinated")]
+                                      - subject_means.loc[(joint, "noncoordinated")]))
         mine = anova[(anova["measure"] == measure) & (anova["joint"] == joint)]
         effects = (("coordination", "p_coordination"),
                    ("coordination:height", "p_coordination_x_height"),
@@ -134,11 +147,39 @@ def paper_table(errors: pd.DataFrame, anova: pd.DataFrame, measure: str) -> pd.D
                 hit = mine[mine["effect"] == effect]
                 name = key if column_of_p == "p_reported" else f"{key}_holm"
                 row[name] = float(hit[column_of_p].iloc[0]) if len(hit) else np.nan
+        coord = mine[mine["effect"] == "coordination"]
+        for size in ("partial_eta_sq", "generalized_eta_sq"):
+            row[f"{size}_coordination"] = float(coord[size].iloc[0]) if len(coord) else np.nan
         row["n_subjects"] = int(mine["n_subjects"].iloc[0]) if len(mine) else 0
-        p_coord = float(row["p_coordination"])  # type: ignore[arg-type]
-        row["significant"] = bool(np.isfinite(p_coord) and p_coord < ALPHA)
+        row["significance"] = _significance(row, measure)
+        row["significant"] = row["significance"] == "improvement"
+        row["note"] = str(coord["note"].iloc[0]) if len(coord) and pd.notna(
+            coord["note"].iloc[0]) else ""  # fmt: skip
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _paired_difference(diff: pd.Series) -> dict[str, float]:
+    """Mean paired difference over subjects [deg] and its 95 % confidence interval."""
+    from scipy import stats
+
+    values = diff.dropna().to_numpy(np.float64)
+    n = len(values)
+    mean = float(values.mean()) if n else np.nan
+    half = (float(stats.t.ppf(0.975, n - 1) * values.std(ddof=1) / np.sqrt(n))
+            if n > 1 else np.nan)  # fmt: skip
+    return {"difference_mean_deg": mean, "difference_ci_low_deg": mean - half,
+            "difference_ci_high_deg": mean + half}  # fmt: skip
+
+
+def _significance(row: dict[str, object], measure: str) -> str:
+    p = float(row["p_coordination_holm"])  # type: ignore[arg-type]
+    if not (np.isfinite(p) and p < ALPHA):
+        return ""
+    coord = float(row["coordinated_mean_deg"])  # type: ignore[arg-type]
+    non = float(row["noncoordinated_mean_deg"])  # type: ignore[arg-type]
+    better = abs(coord) < abs(non) if measure == "end_error" else coord < non
+    return "improvement" if better else "worsening"
 
 
 def mixed_model_sensitivity(errors: pd.DataFrame, anova: pd.DataFrame) -> pd.DataFrame:
@@ -176,5 +217,10 @@ def mixed_model_sensitivity(errors: pd.DataFrame, anova: pd.DataFrame) -> pd.Dat
         rows.append({"measure": measure, "joint": joint, "effect": "coordination",
                      "estimate_deg": est, "p": p, "n_subjects": int(cells["subject_id"].nunique()),
                      "note": note})  # fmt: skip
+    if not rows:
+        rows.append({"measure": "", "joint": "", "effect": "", "estimate_deg": np.nan,
+                     "p": np.nan, "n_subjects": np.nan,
+                     "note": "not needed: no joint's ANOVA dropped a subject (every subject had "
+                             "every cell), so the ANOVA is the whole analysis"})  # fmt: skip
     return pd.DataFrame(rows, columns=["measure", "joint", "effect", "estimate_deg", "p",
                                        "n_subjects", "note"])  # fmt: skip

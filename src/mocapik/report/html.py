@@ -25,7 +25,7 @@ h1{font-size:1.6em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-to
 table{border-collapse:collapse;font-size:.85em;margin:.5em 0}
 td,th{border:1px solid #ddd;padding:.25em .5em;text-align:right}
 th{background:#f4f4f4}td:first-child,td:nth-child(2){text-align:left}
-tr.sig{background:#fff3cd;font-weight:600}
+tr.sig{background:#fff3cd;font-weight:600}tr.worse{background:#f8d7da}
 .note{color:#555;font-size:.9em}img{max-width:100%;border:1px solid #eee;margin:.5em 0}
 code{background:#f4f4f4;padding:0 .2em}
 """
@@ -83,21 +83,38 @@ def _img(data: bytes, alt: str) -> str:
 
 def _paper_table(table: pd.DataFrame) -> str:
     head = ("<tr><th>joint</th><th>name</th><th>non-coordinated [deg]</th>"
-            "<th>coordinated [deg]</th><th>p coordination</th><th>p coord x height</th>"
-            "<th>p coord x eccentricity</th><th>p coordination (Holm)</th><th>n</th>"
-            "</tr>")  # fmt: skip
+            "<th>coordinated [deg]</th><th>difference [deg] (95 % CI)</th>"
+            "<th>p coordination</th><th>p coordination (Holm)</th><th>p coord x height</th>"
+            "<th>p coord x eccentricity</th><th>partial &eta;&sup2;</th>"
+            "<th>generalized &eta;&sup2;</th><th>n</th></tr>")  # fmt: skip
     rows = []
     for r in table.itertuples(index=False):
-        sig = np.isfinite(r.p_coordination) and r.p_coordination < ALPHA
+        mark = MARKS.get(str(r.significance), ("", ""))
         rows.append(
-            f'<tr class="{"sig" if sig else ""}"><td>{r.joint}</td><td>{r.name}</td>'
+            f'<tr class="{mark[0]}"><td>{r.joint}</td><td>{r.name}</td>'
             f"<td>{r.noncoordinated_mean_deg:.2f} ± {r.noncoordinated_se_deg:.2f}</td>"
             f"<td>{r.coordinated_mean_deg:.2f} ± {r.coordinated_se_deg:.2f}</td>"
-            f"<td>{_p(r.p_coordination)}{' *' if sig else ''}</td>"
+            f"<td>{r.difference_mean_deg:+.2f} ({r.difference_ci_low_deg:+.2f}, "
+            f"{r.difference_ci_high_deg:+.2f})</td>"
+            f"<td>{_p(r.p_coordination)}</td><td>{_p(r.p_coordination_holm)}{mark[1]}</td>"
             f"<td>{_p(r.p_coordination_x_height)}</td><td>{_p(r.p_coordination_x_eccentricity)}</td>"
-            f"<td>{_p(r.p_coordination_holm)}</td><td>{r.n_subjects}</td></tr>"
+            f"<td>{_num(r.partial_eta_sq_coordination)}</td>"
+            f"<td>{_num(r.generalized_eta_sq_coordination)}</td><td>{r.n_subjects}</td></tr>"
         )
     return f"<table>{head}{''.join(rows)}</table>"
+
+
+MARKS = {"improvement": ("sig", " *"), "worsening": ("worse", " †")}
+RULE = ('<p class="note">Shaded, with *: the coordinated model is better (a smaller error) and '
+        f"the Holm-corrected p of the coordination effect is below {ALPHA} over the 14 joints "
+        "(the paper's rule). Red, with †: the coordinated model is significantly worse by the "
+        "same test. Difference: coordinated &minus; non-coordinated, the mean over subjects of "
+        "each subject's mean, with its 95 % t confidence interval. n/a: no test (the note in "
+        "tables/anova.csv says why).</p>")  # fmt: skip
+
+
+def _num(x: float) -> str:
+    return f"{x:.2f}" if np.isfinite(x) else "n/a"
 
 
 def _p(p: float) -> str:
@@ -139,20 +156,25 @@ def render(inp: ReportInputs, draw_all: DrawAll = draw_here) -> str:
                  "down; AT_LIMIT: a joint reached a limit (informative). Trials with TASK_ERROR "
                  "or NONFINITE in any model are left out of the statistics and listed above."
                  "</p>")  # fmt: skip
+    eccentricities = ", ".join(f"{a:g}" for a in sorted(inp.errors["target_azimuth_deg"].unique()))
+    parts.append(
+        "<h2>Coordinated against non-coordinated</h2>"
+        "<p><b>Non-coordinated</b> is the manual model alone for q1-q3 and qm4-qm9 and the "
+        "visual model alone for qv4-qv8; <b>coordinated</b> is the coordinated model (Eq. 9) for "
+        "all 14 joints. Each joint's errors are tested by a repeated-measures ANOVA on the "
+        "subjects' cell means, within factors coordination (2) &times; target height (eye, low) "
+        f"&times; eccentricity ({eccentricities} degrees azimuth) &times; distance; p of "
+        "effects with more than one degree of freedom are Greenhouse-Geisser corrected where "
+        "the correction exists. Every effect with F, df, &epsilon; (GG, HF), Mauchly's test "
+        "and both effect sizes is in tables/anova.csv.</p>"
+    )
     parts.append("<h2>Table 2: RMS error of the joint trajectories (mean ± s.e. over subjects)"
                  "</h2>")  # fmt: skip
     parts.append(_paper_table(inp.table2))
+    parts.append(RULE)
     parts.append("<h2>Table 3: signed end-posture error (prediction &minus; measurement)</h2>")
     parts.append(_paper_table(inp.table3))
-    parts.append(
-        '<p class="note">Repeated-measures ANOVA on subject cell means, within factors '
-        "coordination (2) &times; height (2) &times; eccentricity &times; distance (2); "
-        "p of effects with more than one degree of freedom are Greenhouse-Geisser corrected "
-        "where the correction exists; "
-        f"* marks p &lt; {ALPHA}. Non-coordinated: the manual model for q1-q3 and qm4-qm9, the "
-        "visual model for qv4-qv8. Every effect with F, df, ε (GG, HF), Mauchly's test and "
-        "partial η² is in tables/anova.csv.</p>"
-    )
+    parts.append(RULE.replace("(a smaller error)", "(a smaller absolute mean end error)"))
     dropped = inp.anova[inp.anova["subjects_dropped"].fillna("").ne("")]
     if len(dropped):
         parts.append("<h3>Missing cells</h3><p>Subjects dropped from a joint's ANOVA because "

@@ -14,10 +14,13 @@ Mauchly's W = det(S) / (tr(S) / p)^p with the chi-square approximation
 ``-(n - 1 - (2 p^2 + p + 2) / (6 p)) ln W`` on ``p (p + 1) / 2 - 1`` degrees of freedom and
 the second-order term of R's ``mauchly.test``.
 Corrections need ``n - 1 >= p`` (otherwise S is singular and they are reported as NaN).
+Effect sizes: partial eta squared ``SS_effect / (SS_effect + SS_error)`` and generalized eta
+squared (as R's afex reports it, ``ges``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from dataclasses import dataclass
 
@@ -46,6 +49,8 @@ class Effect:
     mauchly_w: float
     mauchly_p: float
     partial_eta_sq: float
+    generalized_eta_sq: float = float("nan")
+    note: str = ""
 
 
 def orthonormal_contrasts(k: int) -> FloatArray:
@@ -65,20 +70,36 @@ def _project(y: FloatArray, effect: tuple[int, ...]) -> FloatArray:
     return z.reshape(y.shape[0], -1)
 
 
+# Scores smaller than this fraction of the cell means' RMS are rounding, not differences: two
+# identical conditions give scores of 1e-16 of the data, any real difference far more.
+NUMERICAL_ZERO = 1e-9
+NO_DIFFERENCE = ("no test: the differences this effect contrasts are zero to numerical "
+                 "precision (identical conditions)")  # fmt: skip
+
+
 def effect_test(y: FloatArray, effect: tuple[int, ...], name: str) -> Effect:
-    """The effect of factors ``effect`` (axis numbers of ``y`` minus 1)."""
+    """The effect of factors ``effect`` (axis numbers of ``y`` minus 1).
+
+    An effect whose contrasts are all zero to numerical precision (relative to the cell
+    means' size) is not tested: F, p and the corrections are NaN and ``note`` says why.
+    """
     n = y.shape[0]
-    z = _project(np.asarray(y, dtype=np.float64), effect)
+    y = np.asarray(y, dtype=np.float64)
+    z = _project(y, effect)
     p = z.shape[1]
+    df_eff, df_err = float(p), float((n - 1) * p)
+    nan = float("nan")
+    scale = float(np.sqrt(np.mean(y**2)))
+    if float(np.max(np.abs(z), initial=0.0)) <= NUMERICAL_ZERO * scale:
+        return Effect(name, df_eff, df_err, 0.0, 0.0, nan, nan, nan, nan, nan, nan, nan, nan,
+                      nan, nan, NO_DIFFERENCE)  # fmt: skip
     mean = z.mean(axis=0)
     ss_eff = float(n * mean @ mean)
     dev = z - mean
     ss_err = float(np.sum(dev**2))
-    df_eff, df_err = float(p), float((n - 1) * p)
     f = (ss_eff / df_eff) / (ss_err / df_err) if ss_err > 0 else np.nan
     pval = float(stats.f.sf(f, df_eff, df_err)) if np.isfinite(f) else np.nan
     eta = ss_eff / (ss_eff + ss_err) if ss_eff + ss_err > 0 else np.nan
-    nan = float("nan")
     eps_gg = eps_hf = p_gg = p_hf = w = p_w = nan
     if p == 1:
         eps_gg = eps_hf = 1.0
@@ -139,4 +160,12 @@ def rm_anova(y: FloatArray, factors: tuple[str, ...]) -> list[Effect]:
     for order in range(1, len(factors) + 1):
         for combo in itertools.combinations(range(len(factors)), order):
             out.append(effect_test(y, combo, ":".join(factors[i] for i in combo)))
-    return out
+    # Generalized eta squared (Olejnik & Algina 2003; afex's ges): with every factor measured,
+    # SS_effect / (SS_effect + SS_subjects + the error SS of every effect).
+    subject_means = y.reshape(y.shape[0], -1).mean(axis=1)
+    cells = y[0].size
+    ss_subjects = float(cells * np.sum((subject_means - subject_means.mean()) ** 2))
+    errors = ss_subjects + sum(e.ss_error for e in out)
+    return [dataclasses.replace(e, generalized_eta_sq=(
+        e.ss_effect / (e.ss_effect + errors) if not e.note else float("nan")))
+        for e in out]  # fmt: skip
