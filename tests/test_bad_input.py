@@ -353,3 +353,32 @@ def test_every_catalogued_message_prints_verbatim(copy_of: Path, tmp_path: Path,
     printed = " ".join(done.output.split())  # the console may wrap long lines
     for line in str(info.value).splitlines():
         assert " ".join(line.split()) in printed, line
+
+
+@pytest.mark.parametrize(
+    ("item", "expect"),
+    [
+        ("simulate.alpha=-5", "[simulate].alpha must be within 0.0..100.0, got -5.0"),
+        ("simulate.alpha=1e9", "[simulate].alpha must be within 0.0..100.0"),
+        ("ingest.cutoff_hz=nan", "[ingest].cutoff_hz must be a finite number, got nan"),
+        ("ingest.filter_order=0", "[ingest].filter_order must be within 1..10, got 0"),
+        ("ingest.max_gap_s=-0.1", "[ingest].max_gap_s must be within 0.0..10.0"),
+        ("simulate.substeps=true", "[simulate].substeps must be int, got bool"),
+    ],
+)  # fmt: skip
+def test_parameters_are_checked_before_any_work(item: str, expect: str) -> None:
+    from mocapik.pipeline.config import ConfigError, load_config
+
+    with pytest.raises(ConfigError) as info:
+        load_config(overrides=[item])
+    assert expect in str(info.value) and f"--set {item!r}" in str(info.value)
+
+
+def test_a_cutoff_above_nyquist_is_refused_before_any_work(tiny_clean: Path,
+                                                           tmp_path: Path) -> None:  # fmt: skip
+    done = CliRunner().invoke(app, ["run", str(tiny_clean), "--out", str(tmp_path / "o"),
+                                    "--set", "ingest.cutoff_hz=80", "--quiet"])  # fmt: skip
+    assert done.exit_code == 2
+    assert ("ingest.cutoff_hz = 80 Hz is not below this dataset's Nyquist frequency 50 Hz"
+            in " ".join(done.output.split()))  # fmt: skip
+    assert not (tmp_path / "o" / ".cache").exists()

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 import tomllib
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -51,16 +52,54 @@ def apply_overrides(config: Config, overrides: list[str]) -> Config:
             raise ConfigError(f"--set {item!r}: [{stage}] has no key {key!r}; expected one of "
                               f"{', '.join(out[stage])}")  # fmt: skip
         out[stage][key] = _typed(out[stage][key], _parse_value(text.strip()),
-                                 f"--set {item!r}: [{stage}].{key}")  # fmt: skip
+                                 f"--set {item!r}: [{stage}].{key}", f"{stage}.{key}")  # fmt: skip
     return out
 
 
-def _typed(current: Any, value: Any, where: str) -> Any:
-    """``value`` if it has the type of the default ``current`` (an int is taken for a float)."""
+# The allowed range of every numeric parameter, [low, high] (None: unbounded); a number
+# outside it, or not finite, is refused before any work. Lists: every element.
+RANGES: dict[str, tuple[float | None, float | None]] = {
+    "ingest.max_gap_s": (0.0, 10.0), "ingest.cutoff_hz": (0.0, None),
+    "ingest.filter_order": (1, 10), "ingest.min_samples": (10, None),
+    "ingest.onset_fraction": (0.001, 0.5), "ingest.max_target_miss_m": (0.001, 10.0),
+    "reconstruct.orientation_weight": (0.0, None), "reconstruct.axis_length_m": (0.001, 1.0),
+    "reconstruct.first_iterations": (1, None), "reconstruct.max_iterations": (1, None),
+    "reconstruct.tolerance_rad": (1e-12, 0.1), "reconstruct.calibration_stride": (1, None),
+    "reconstruct.prior_weight": (0.0, None), "reconstruct.prior_joint_weights": (0.0, None),
+    "weights.exponent": (0.01, 10.0), "weights.fixed": (1e-6, None),
+    "simulate.alpha": (0.0, 100.0), "simulate.gain_manual_per_s": (0.0, None),
+    "simulate.gain_visual_per_s": (0.0, None), "simulate.substeps": (1, 1000),
+    "simulate.k": (1e-6, None), "simulate.manip_threshold_manual": (0.0, None),
+    "simulate.lambda_max_manual": (0.0, None), "simulate.manip_threshold_visual": (0.0, None),
+    "simulate.lambda_max_visual": (0.0, None), "simulate.max_error_m": (1e-6, None),
+    "simulate.max_error_image": (1e-6, None), "simulate.max_joint_speed_rad_s": (1e-3, None),
+    "simulate.tolerance_m": (1e-9, None), "simulate.tolerance_image": (1e-9, None),
+    "simulate.limit_passes": (0, 100),
+}  # fmt: skip
+
+
+def _typed(current: Any, value: Any, where: str, key: str = "") -> Any:
+    """``value`` if it has the type of the default ``current`` and lies in its range.
+
+    An int is taken for a float; the range is the key's in :data:`RANGES`.
+    """
     if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
-    if type(value) is not type(current):
+    if isinstance(current, list) and isinstance(value, list):
+        value = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+                 for v in value]  # fmt: skip
+        if any(type(v) is not float for v in value) or len(value) != len(current):
+            raise ConfigError(f"{where} must be a list of {len(current)} numbers, got {value!r}")
+    elif type(value) is not type(current):
         raise ConfigError(f"{where} must be {type(current).__name__}, got {type(value).__name__}")
+    low, high = RANGES.get(key, (None, None))
+    for v in value if isinstance(value, list) else [value]:
+        if isinstance(v, float) and not math.isfinite(v):
+            raise ConfigError(f"{where} must be a finite number, got {v}")
+        if isinstance(v, (int, float)) and ((low is not None and v < low)
+                                            or (high is not None and v > high)):  # fmt: skip
+            span = f"{low if low is not None else '-inf'}..{high if high is not None else 'inf'}"
+            raise ConfigError(f"{where} must be within {span}, got {v}")
     return value
 
 
@@ -80,7 +119,8 @@ def merge_file(config: Config, path: Path) -> Config:
     for stage, key, value in items:
         if stage not in out or key not in out[stage]:
             raise ConfigError(f"{path}: unknown parameter [{stage}].{key}")
-        out[stage][key] = _typed(out[stage][key], value, f"{path}: [{stage}].{key}")
+        out[stage][key] = _typed(out[stage][key], value, f"{path}: [{stage}].{key}",
+                                 f"{stage}.{key}")  # fmt: skip
     return out
 
 
@@ -99,6 +139,20 @@ def load_config(
     if validate:
         stage_params(config)
     return config
+
+
+def check_for_dataset(config: Config, sampling_hz: float) -> None:
+    """The checks that need the dataset: the low-pass cut-off below its Nyquist frequency.
+
+    Raises:
+        ConfigError: naming the key, the dataset's rate and what to choose instead.
+    """
+    cutoff = float(config["ingest"]["cutoff_hz"])
+    nyquist = 0.5 * sampling_hz
+    if cutoff >= nyquist:
+        raise ConfigError(f"ingest.cutoff_hz = {cutoff:g} Hz is not below this dataset's "
+                          f"Nyquist frequency {nyquist:g} Hz ([tracker].sampling_hz = "
+                          f"{sampling_hz:g}): choose a lower cut-off, or 0 for no filter")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -26,7 +26,7 @@ from mocapik.errors import MocapikError
 from mocapik.parallel import Execution
 from mocapik.pipeline import outputs
 from mocapik.pipeline.cache import StageCache, code_hash, dataset_hash, run_lock, stage_key
-from mocapik.pipeline.config import Config, load_config, stage_params
+from mocapik.pipeline.config import Config, check_for_dataset, load_config, stage_params
 from mocapik.pipeline.record import Getter, Stage, StageContext, TaskMap
 from mocapik.pipeline.stages import STAGE_NAMES, STAGES
 
@@ -95,7 +95,7 @@ def run_pipeline(
     if until not in STAGE_NAMES:
         raise RunError(f"unknown stage {until!r}; expected one of {', '.join(STAGE_NAMES)}")
     input_hash, file_hashes = dataset_hash(dataset)
-    name = _dataset_name(dataset)
+    name = _dataset_name(dataset, config)
     _check_out(out, dataset, name, input_hash, force)
     keys = stage_keys_for(config, input_hash, until)
     run_key = hashlib.sha256(json.dumps(keys, sort_keys=True).encode()).hexdigest()
@@ -305,10 +305,13 @@ def previous_run(out: Path) -> dict[str, Any] | None:
     return doc if isinstance(doc, dict) else None
 
 
-def _dataset_name(dataset: Path) -> str:
+def _dataset_name(dataset: Path, config: Config) -> str:
+    """The dataset's name, once dataset.toml and the parameters that depend on it are checked."""
     from mocapik.ingest.metadata import read_spec
 
-    return read_spec(dataset).name
+    spec = read_spec(dataset)
+    check_for_dataset(config, spec.sampling_hz)
+    return spec.name
 
 
 def stage_keys_for(config: Config, input_hash: str, until: str = "report") -> dict[str, str]:
