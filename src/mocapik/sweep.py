@@ -16,7 +16,7 @@ import pandas as pd
 
 from mocapik.atomic import write_bytes_atomic
 from mocapik.parallel import Execution
-from mocapik.pipeline.config import ConfigError, _parse_value, load_config
+from mocapik.pipeline.config import ConfigError, parse_value, load_config
 from mocapik.pipeline.runner import Reporter, RunResult, run_pipeline
 from mocapik.tables import csv_bytes
 
@@ -74,7 +74,7 @@ def sweep(
             on_point(k + 1, len(points), point, result)
         table = pd.read_csv(target / "tables" / "table2_rms.csv")
         for key, value in point.items():
-            table.insert(0, key, _parse_value(value))
+            table.insert(0, key, parse_value(value))
         rows.append(table)
     frame = pd.concat(rows, ignore_index=True)
     path = out / "sweep.csv"

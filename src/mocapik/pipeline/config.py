@@ -29,7 +29,7 @@ class ConfigError(MocapikError):
     """A parameter file or ``--set`` is malformed or names an unknown key."""
 
 
-def _parse_value(text: str) -> Any:
+def parse_value(text: str) -> Any:
     """A ``--set`` value as TOML (number, bool, string, array); bare words are strings."""
     try:
         return tomllib.loads(f"v = {text}")["v"]
@@ -51,7 +51,7 @@ def apply_overrides(config: Config, overrides: list[str]) -> Config:
         if key not in out[stage]:
             raise ConfigError(f"--set {item!r}: [{stage}] has no key {key!r}; expected one of "
                               f"{', '.join(out[stage])}")  # fmt: skip
-        out[stage][key] = _typed(out[stage][key], _parse_value(text.strip()),
+        out[stage][key] = _typed(out[stage][key], parse_value(text.strip()),
                                  f"--set {item!r}: [{stage}].{key}", f"{stage}.{key}")  # fmt: skip
     return out
 
