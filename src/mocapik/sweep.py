@@ -16,7 +16,7 @@ import pandas as pd
 
 from mocapik.atomic import write_bytes_atomic
 from mocapik.parallel import Execution
-from mocapik.pipeline.config import ConfigError, parse_value, load_config
+from mocapik.pipeline.config import ConfigError, load_config, parse_value
 from mocapik.pipeline.runner import Reporter, RunResult, run_pipeline
 from mocapik.tables import csv_bytes
 
