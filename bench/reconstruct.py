@@ -85,8 +85,8 @@ def main() -> None:
             folder.mkdir()
             with threadpool_limits(limits=1, user_api="blas"):
                 start = time.perf_counter()
-                manifest, parts = ingest_and_reconstruct(root, folder, params,
-                                                         TaskMap(execution))  # fmt: skip
+                manifest, outcomes = ingest_and_reconstruct(root, folder, params,
+                                                            TaskMap(execution))  # fmt: skip
                 mid = time.perf_counter()
                 again = reconstruct_ingested(manifest, folder, params, TaskMap(execution))
                 end = time.perf_counter()
@@ -95,8 +95,9 @@ def main() -> None:
     t_total = float(np.median([r[0] for r in runs]))
     t_reconstruct = float(np.median([r[1] for r in runs]))
     t_ingest = t_total - t_reconstruct
-    staged_q = np.concatenate([p.q_rad for p in parts])
-    assert np.array_equal(staged_q, np.concatenate([p.q_rad for p in again]))
+    staged_q = np.concatenate([o.measured.q_rad for o in outcomes if o.measured is not None])
+    assert np.array_equal(staged_q, np.concatenate([o.measured.q_rad for o in again
+                                                    if o.measured is not None]))  # fmt: skip
     n_frames = len(staged_q)
     res = ingest(root, execution=execution)  # the trials in memory, for the comparisons
     rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)

@@ -43,8 +43,9 @@ def main() -> None:
 
     params = stage_params(load_config())
     with tempfile.TemporaryDirectory() as tmp:
-        ing, parts = ingest_and_reconstruct(builtin_dataset(), Path(tmp), params,
-                                            TaskMap(Execution()))  # fmt: skip
+        ing, outcomes = ingest_and_reconstruct(builtin_dataset(), Path(tmp), params,
+                                               TaskMap(Execution()))  # fmt: skip
+        parts = [o.measured for o in outcomes if o.measured is not None]
         rec = stages.ReconstructResult(concat_measured(parts, ing.dataset.spec.sampling_hz),
                                        ing.dataset.spec.name, len(ing.anthropometry))  # fmt: skip
     wts = stages.run_weights(rec, params)

@@ -43,6 +43,8 @@ class MeasuredTrials:
         trial_start: (n + 1,) first sample of each trial.
         linkages: each subject's linkage.
         sampling_hz: the uniform sample rate [Hz].
+        residual_landmark_mm: (N, 10) each landmark's residual [mm] (every landmark but HPT,
+            in :data:`mocapik.joints.LANDMARKS` order); None where not computed.
     """
 
     table: pd.DataFrame
@@ -54,6 +56,7 @@ class MeasuredTrials:
     trial_start: IntArray
     linkages: dict[str, Linkage]
     sampling_hz: float
+    residual_landmark_mm: NDArray[np.float32] | None = None
 
     def rows(self, i: int) -> slice:
         """The samples of trial ``i``."""
@@ -117,6 +120,7 @@ def measured_trials(
         trial_start=rec.trial_start,
         linkages=rec.linkages,
         sampling_hz=float(sampling_hz),
+        residual_landmark_mm=rec.residual_landmark_mm,
     )
 
 
@@ -140,4 +144,7 @@ def concat_measured(parts: list[MeasuredTrials], sampling_hz: float) -> Measured
         trial_start=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
         linkages=linkages,
         sampling_hz=float(sampling_hz),
+        residual_landmark_mm=None if any(m.residual_landmark_mm is None for m in parts)
+        else np.concatenate([m.residual_landmark_mm for m in parts
+                             if m.residual_landmark_mm is not None]),
     )

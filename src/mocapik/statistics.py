@@ -26,6 +26,10 @@ FACTORS = ("coordination", "height", "eccentricity", "distance")
 COORDINATION = ("noncoordinated", "coordinated")
 MEASURES = {"rms": "rms_deg", "end_error": "end_error_deg"}
 ALPHA = 0.05
+# Tables 2 and 3 start with these, in this order (the data contract); more follow.
+CONTRACT_COLUMNS = ("joint", "name", "noncoordinated_mean_deg", "noncoordinated_se_deg",
+                    "coordinated_mean_deg", "coordinated_se_deg", "p_coordination",
+                    "p_coordination_x_height", "p_coordination_x_eccentricity")  # fmt: skip
 ANOVA_COLUMNS = (
     "measure", "joint", "name", "effect", "df_effect", "df_error", "ss_effect", "ss_error", "F",
     "p", "eps_gg", "p_gg", "eps_hf", "p_hf", "mauchly_w", "mauchly_p", "partial_eta_sq",
@@ -156,7 +160,8 @@ def paper_table(errors: pd.DataFrame, anova: pd.DataFrame, measure: str) -> pd.D
         row["note"] = str(coord["note"].iloc[0]) if len(coord) and pd.notna(
             coord["note"].iloc[0]) else ""  # fmt: skip
         rows.append(row)
-    return pd.DataFrame(rows)
+    frame = pd.DataFrame(rows)
+    return frame[[*CONTRACT_COLUMNS, *(c for c in frame.columns if c not in CONTRACT_COLUMNS)]]
 
 
 def _paired_difference(diff: pd.Series) -> dict[str, float]:

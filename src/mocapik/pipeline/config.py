@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from mocapik.errors import MocapikError
+from mocapik.limits import limits_deg
 from mocapik.resources import default_pipeline_config
 
 if TYPE_CHECKING:  # the stages' modules are heavy; imported when parameters are built
@@ -66,6 +67,7 @@ RANGES: dict[str, tuple[float | None, float | None]] = {
     "reconstruct.first_iterations": (1, None), "reconstruct.max_iterations": (1, None),
     "reconstruct.tolerance_rad": (1e-12, 0.1), "reconstruct.calibration_stride": (1, None),
     "reconstruct.prior_weight": (0.0, None), "reconstruct.prior_joint_weights": (0.0, None),
+    "reconstruct.max_residual_mm": (0.1, None),
     "weights.exponent": (0.01, 10.0), "weights.fixed": (1e-6, None),
     "simulate.alpha": (0.0, 100.0), "simulate.gain_manual_per_s": (0.0, None),
     "simulate.gain_visual_per_s": (0.0, None), "simulate.substeps": (1, 1000),
@@ -119,6 +121,8 @@ def merge_file(config: Config, path: Path) -> Config:
     for stage, key, value in items:
         if stage not in out or key not in out[stage]:
             raise ConfigError(f"{path}: unknown parameter [{stage}].{key}")
+        if (stage, key) == ("reconstruct", "limits") and str(value).endswith(".toml"):
+            value = str(Path(path).parent / value)  # a file beside the parameter file
         out[stage][key] = _typed(out[stage][key], value, f"{path}: [{stage}].{key}",
                                  f"{stage}.{key}")  # fmt: skip
     return out
@@ -136,6 +140,9 @@ def load_config(
     if config_file is not None:
         config = merge_file(config, config_file)
     config = apply_overrides(config, overrides or [])
+    # The limits a name or file stands for, in the config itself: a cache key over the config
+    # changes when the file does, and provenance.json records the values used.
+    config["reconstruct"]["limits_deg"] = limits_deg(str(config["reconstruct"]["limits"])).tolist()
     if validate:
         stage_params(config)
     return config
@@ -177,6 +184,8 @@ def stage_params(config: Config) -> StageParams:
         weights["fixed"] = tuple(float(v) for v in weights["fixed"])
         recon = dict(config["reconstruct"])
         recon["prior_joint_weights"] = tuple(float(v) for v in recon["prior_joint_weights"])
+        table = recon.get("limits_deg") or limits_deg(str(recon["limits"])).tolist()
+        recon["limits_deg"] = tuple((float(lo), float(hi)) for lo, hi in table)
         return StageParams(
             ingest=CleaningParams(**config["ingest"]),
             reconstruct=ReconstructParams(**recon),

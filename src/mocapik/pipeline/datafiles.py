@@ -15,7 +15,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from mocapik.atomic import write_file_atomic
-from mocapik.joints import JOINT_NAMES
+from mocapik.joints import JOINT_NAMES, LANDMARKS
 from mocapik.measured import MeasuredTrials
 from mocapik.simulation import SimulatedTrials
 
@@ -43,7 +43,10 @@ def _trial_chunks(lengths: np.ndarray) -> Iterator[tuple[int, int]]:
 
 
 def joint_angle_batches(m: MeasuredTrials) -> Iterator[pa.RecordBatch]:
-    """Rows of ``joint_angles.parquet`` (the data contract): one per trial sample, angles [rad]."""
+    """Rows of ``joint_angles.parquet`` (the data contract): one per trial sample, angles [rad].
+
+    Residuals [mm]: RMS and largest over the landmarks, and each landmark's.
+    """
     lengths = np.diff(m.trial_start)
     subjects, trials = m.table["subject_id"].to_numpy(), m.table["trial_id"].to_numpy()
     for a, b in _trial_chunks(lengths):
@@ -55,6 +58,10 @@ def joint_angle_batches(m: MeasuredTrials) -> Iterator[pa.RecordBatch]:
         columns += [pa.array(m.residual_rms_mm[rows]), pa.array(m.residual_max_mm[rows])]
         names = ["subject_id", "trial_id", "time_s", *JOINT_NAMES, "residual_rms_mm",
                  "residual_max_mm"]  # fmt: skip
+        if m.residual_landmark_mm is not None:  # each landmark's, every one but HPT
+            each = m.residual_landmark_mm[rows]
+            columns += [pa.array(np.ascontiguousarray(each[:, k])) for k in range(each.shape[1])]
+            names += [f"residual_{name}_mm" for name in LANDMARKS if name != "HPT"]
         yield pa.RecordBatch.from_arrays(columns, names=names)
 
 

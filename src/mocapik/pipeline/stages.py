@@ -21,17 +21,27 @@ if TYPE_CHECKING:  # the stages' modules load where they run: a cached rerun nee
     from mocapik.ingest.problems import Problem
     from mocapik.measured import MeasuredTrials
     from mocapik.pipeline.record import TaskMap
+    from mocapik.pipeline.subjects import SubjectOutcome
     from mocapik.simulation import SimulatedTrials
     from mocapik.weights import SpeedModel
 
 
 @dataclass(frozen=True, eq=False)
 class ReconstructResult:
-    """Measured trials for later stages (``joint_angles.parquet`` is written from them)."""
+    """Measured trials for later stages (``joint_angles.parquet`` is written from them).
+
+    Attributes:
+        measured: the trials that passed the quality gate.
+        dataset_name, n_subjects: for the report.
+        problems: the trials the quality gate set aside.
+        joint_limits: ``tables/joint_limits.csv``.
+    """
 
     measured: MeasuredTrials
     dataset_name: str
     n_subjects: int
+    problems: list[Problem] = field(default_factory=list)
+    joint_limits: pd.DataFrame = field(default_factory=pd.DataFrame)
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,12 +75,19 @@ class StatisticsResult:
     sensitivity: pd.DataFrame
 
 
-def _reconstructed(ing: IngestManifest, parts: list[MeasuredTrials]) -> ReconstructResult:
+def _reconstructed(ing: IngestManifest, outcomes: list[SubjectOutcome]) -> ReconstructResult:
     from mocapik.measured import concat_measured
+    from mocapik.reconstruct.quality import LIMIT_COLUMNS
 
     spec = ing.dataset.spec
+    parts = [o.measured for o in outcomes if o.measured is not None]
+    tables = [o.joint_limits for o in outcomes
+              if o.joint_limits is not None and len(o.joint_limits)]  # fmt: skip
+    limits = (pd.concat(tables, ignore_index=True) if tables
+              else pd.DataFrame(columns=list(LIMIT_COLUMNS)))  # fmt: skip
     return ReconstructResult(concat_measured(parts, spec.sampling_hz), spec.name,
-                             len(ing.anthropometry))  # fmt: skip
+                             len(ing.anthropometry), [p for o in outcomes for p in o.problems],
+                             limits)  # fmt: skip
 
 
 def compute_ingest(ctx: StageContext) -> IngestManifest:
@@ -250,9 +267,26 @@ def _weights_extra(config: Config) -> tuple[str, ...]:
 def _reconstruct_outputs(get: Getter) -> dict[str, Output]:
     from mocapik.pipeline.datafiles import joint_angle_batches
 
-    measured = get("reconstruct").measured
-    return {"data/trials.csv": measured.table,
-            "data/joint_angles.parquet": joint_angle_batches(measured)}  # fmt: skip
+    rec: ReconstructResult = get("reconstruct")
+    return {"data/trials.csv": rec.measured.table, "tables/joint_limits.csv": rec.joint_limits,
+            "data/joint_angles.parquet": joint_angle_batches(rec.measured)}  # fmt: skip
+
+
+def _reconstruct_counts(get: Getter) -> dict[str, Any]:
+    rec: ReconstructResult = get("reconstruct")
+    flagged = rec.joint_limits[rec.joint_limits["flagged"].astype(bool)] if len(
+        rec.joint_limits) else rec.joint_limits  # fmt: skip
+    return {"trials_reconstructed": len(rec.measured.table),
+            "trials_set_aside_by_the_fit": len(rec.problems),
+            "trials_with_a_joint_at_a_limit": int(flagged[["subject_id", "trial_id"]]
+                                                  .drop_duplicates().shape[0])}  # fmt: skip
+
+
+def _reconstruction_leaves_trials(get: Getter) -> str | None:
+    if len(get("reconstruct").measured.table):
+        return None
+    return ("no trial is left after the reconstruction: the linkage fitted none of them "
+            "within reconstruct.max_residual_mm")
 
 
 def _simulate_outputs(get: Getter) -> dict[str, Output]:
@@ -268,8 +302,8 @@ STAGES: tuple[Stage, ...] = (
           problems=lambda get: list(get("ingest").problems), counts=_ingest_counts,
           provides=("reconstruct",), enough=_ingest_leaves_trials),
     Stage("reconstruct", ("ingest",), ("reconstruct",), compute_reconstruct,
-          outputs=_reconstruct_outputs,
-          counts=lambda get: {"trials_reconstructed": len(get("reconstruct").measured.table)}),
+          outputs=_reconstruct_outputs, problems=lambda get: list(get("reconstruct").problems),
+          counts=_reconstruct_counts, enough=_reconstruction_leaves_trials),
     Stage("weights", ("reconstruct",), ("weights",),
           lambda ctx: run_weights(ctx.get("reconstruct"), ctx.params),
           outputs=_weights_outputs, extra_params=_weights_extra),

@@ -9,8 +9,11 @@ reconstruction only, reading the subject's cleaned trials from the cached ingest
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
+import pandas as pd
 
 from mocapik.anthropometry import Anthropometry
 from mocapik.ingest.load import (
@@ -24,10 +27,12 @@ from mocapik.ingest.load import (
     subject_tasks,
     trials_progress,
 )
+from mocapik.ingest.problems import Problem
 from mocapik.measured import MeasuredTrials, measured_trials
 from mocapik.pipeline.config import StageParams
 from mocapik.pipeline.record import TaskMap
 from mocapik.reconstruct.params import ReconstructParams
+from mocapik.reconstruct.quality import assess
 from mocapik.reconstruct.solve import reconstruct
 
 Progress = Callable[[int, int], None]
@@ -69,10 +74,20 @@ class SubjectWork:
 
 @dataclass(frozen=True, eq=False)
 class SubjectOutcome:
-    """What a task hands back: its ingest (if it ran) and its measured trials (if asked)."""
+    """What a task hands back: its ingest (if it ran) and its measured trials (if asked).
+
+    Attributes:
+        ingest: the subject's ingest, if it ran here.
+        measured: the trials that passed the reconstruction's quality gate (None: none did,
+            or reconstruction was not asked for).
+        problems: the trials the quality gate set aside, and why.
+        joint_limits: per reconstructed trial and joint, the shares of samples at a limit.
+    """
 
     ingest: SubjectIngest | None
     measured: MeasuredTrials | None
+    problems: list[Problem] = field(default_factory=list)
+    joint_limits: pd.DataFrame | None = None
 
 
 def run_subject(work: SubjectWork) -> SubjectOutcome:
@@ -90,7 +105,18 @@ def run_subject(work: SubjectWork) -> SubjectOutcome:
     if trials is None:  # ingest was cached
         trials = read_subject_trials(work.trials_path)
     rec = reconstruct(trials, {work.subject_id: anthropometry}, r.birds, r.params)
-    return SubjectOutcome(part, measured_trials(trials, rec, r.sampling_hz))
+    limits = np.deg2rad(np.asarray(r.params.limits_deg, dtype=np.float64))
+    keep, problems, table = assess(trials, rec, limits, r.params.max_residual_mm)
+    if not keep.any():
+        return SubjectOutcome(part, None, problems, table)
+    measured = measured_trials([t for t, k in zip(trials, keep, strict=True) if k],
+                               rec.select(keep), r.sampling_hz)  # fmt: skip
+    pinned: dict[str, list[str]] = {}
+    for tid, name in table.loc[table["flagged"], ["trial_id", "name"]].itertuples(index=False):
+        pinned.setdefault(str(tid), []).append(str(name))
+    measured.table["joints_at_limit"] = [" ".join(pinned.get(str(t), []))
+                                         for t in measured.table["trial_id"]]  # fmt: skip
+    return SubjectOutcome(part, measured, problems, table)
 
 
 def warm_up_reconstruction() -> None:
@@ -105,11 +131,11 @@ def warm_up_reconstruction() -> None:
 def ingest_and_reconstruct(
     dataset: Path, folder: Path, params: StageParams, run_tasks: TaskMap,
     progress: Progress | None = None, *, reconstruct_too: bool = True,
-) -> tuple[IngestManifest, list[MeasuredTrials]]:  # fmt: skip
+) -> tuple[IngestManifest, list[SubjectOutcome]]:  # fmt: skip
     """Ingest every subject into ``folder`` (and reconstruct each, with ``reconstruct_too``).
 
-    Returns the ingest manifest and, per subject with usable trials (by subject id), its
-    measured trials (empty without ``reconstruct_too``). ``progress``: (trials done, trials).
+    Returns the ingest manifest and every subject's outcome (by subject id).
+    ``progress``: (trials done, trials).
     """
     work = subject_tasks(dataset, params.ingest, folder)
     spec = work.dataset.spec
@@ -124,12 +150,12 @@ def ingest_and_reconstruct(
     parts = [o.ingest for o in outcomes if o.ingest is not None]
     ing = manifest(work.dataset, list(zip(work.files, parts, strict=True)),
                    list(work.dataset.problems))  # fmt: skip
-    return ing, [o.measured for o in outcomes if o.measured is not None]
+    return ing, outcomes
 
 
 def reconstruct_ingested(ing: IngestManifest, folder: Path, params: StageParams,
                          run_tasks: TaskMap, progress: Progress | None = None,
-                         ) -> list[MeasuredTrials]:  # fmt: skip
+                         ) -> list[SubjectOutcome]:  # fmt: skip
     """Reconstruct every subject of a cached ingest (its trials read from ``folder``)."""
     spec = ing.dataset.spec
     tasks = [SubjectWork(sid, Path(folder) / file, None,
@@ -137,6 +163,5 @@ def reconstruct_ingested(ing: IngestManifest, folder: Path, params: StageParams,
                                            params.reconstruct, ing.anthropometry[sid]))
              for sid, file in ing.files.items()]  # fmt: skip
     warm_up_reconstruction()
-    outcomes = run_tasks(run_subject, tasks, progress)
-    return [o.measured for o in outcomes if o.measured is not None]
+    return run_tasks(run_subject, tasks, progress)
 

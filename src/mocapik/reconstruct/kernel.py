@@ -347,10 +347,11 @@ def marker_positions(q, sample_geometry, joff, parent, offset, out):  # type: ig
 
 
 @nb.njit(cache=True)
-def marker_residuals(q, sample_geometry, joff, parent, offset, meas, rms_mm, max_mm):  # type: ignore[no-untyped-def]
+def marker_residuals(q, sample_geometry, joff, parent, offset, meas, rms_mm, max_mm, each_mm):  # type: ignore[no-untyped-def]
     """Per sample, the RMS and largest distance [mm] of model markers from ``meas`` (N, M, 3).
 
-    A marker with a non-finite measurement makes both non-finite (as numpy's would).
+    ``each_mm`` (N, M) gets every marker's distance. A marker with a non-finite measurement
+    makes the RMS and the largest non-finite (as numpy's would).
     """
     pos = np.empty((14, 3))
     rot = np.empty((14, 3, 3))
@@ -366,6 +367,7 @@ def marker_residuals(q, sample_geometry, joff, parent, offset, meas, rms_mm, max
             d1 = x[m, 1] - meas[i, m, 1]
             d2 = x[m, 2] - meas[i, m, 2]
             e = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * 1000.0
+            each_mm[i, m] = e
             total += e * e
             if worst == worst and not e <= worst:  # larger, or NaN (kept once seen)
                 worst = e
@@ -407,9 +409,10 @@ def prepare() -> None:
     joff = np.zeros((1, 14, 3))
     offset = np.zeros((1, 1, 3))
     chain = np.zeros((1, 14), dtype=np.int64)
-    limits = np.ascontiguousarray(LIMITS_RAD)
+    limits = np.array(LIMITS_RAD)  # writable, as the solver's own limits are
     solve_trials(meas, bounds, one, q.copy(), joff, one, offset, np.ones(1), chain,
                  np.ones(1, dtype=np.int64), np.ones(14), limits, 1, 1, 1e-5, q,
                  np.zeros(1, dtype=np.int64))  # fmt: skip
     segment_points(q, one, joff, one, meas, np.empty((1, 1, 3)))
-    marker_residuals(q, one, joff, one, offset, meas, np.empty(1), np.empty(1))
+    marker_residuals(q, one, joff, one, offset, meas, np.empty(1), np.empty(1),
+                     np.empty((1, 1)))  # fmt: skip

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mocapik.joints import LIMITS_RAD
+
 
 @dataclass(frozen=True)
 class ReconstructParams:
@@ -26,6 +28,11 @@ class ReconstructParams:
         prior_joint_weights: relative weight of each joint in the prior (default all 1, the
             even split). Giving the simulation's W here resolves the redundancy the way the
             weighted pseudo-inverse does (W-weighted minimum norm).
+        limits: the name of the joint limits (:mod:`mocapik.limits`): a preset or a file.
+        limits_deg: those limits, (14, 2) [lower, upper] in [deg]; the simulation uses them
+            too (they go with each subject's linkage).
+        max_residual_mm: a trial whose median landmark residual (RMS over the landmarks, per
+            sample) exceeds this [mm] is set aside: the fit cannot be right.
     """
 
     orientation_weight: float = 0.5
@@ -36,6 +43,10 @@ class ReconstructParams:
     calibration_stride: int = 16
     prior_weight: float = 1e-6
     prior_joint_weights: tuple[float, ...] = (1.0,) * 14
+    limits: str = "seated-reach"
+    limits_deg: tuple[tuple[float, float], ...] = tuple(
+        (float(lo), float(hi)) for lo, hi in np.rad2deg(LIMITS_RAD))
+    max_residual_mm: float = 25.0
 
     def __post_init__(self) -> None:
         w = np.asarray(self.prior_joint_weights, dtype=np.float64)

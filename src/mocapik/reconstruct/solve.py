@@ -26,7 +26,7 @@ from mocapik.anthropometry import Anthropometry
 from mocapik.engine.scenarios import seated_start_posture
 from mocapik.ingest.load import IngestedTrial
 from mocapik.ingest.metadata import SEGMENT_JOINT
-from mocapik.joints import JOINT_NAMES, LANDMARKS, LIMITS_RAD
+from mocapik.joints import JOINT_NAMES, LANDMARKS
 from mocapik.linkage import LANDMARK_PARENT, Linkage, ancestors, build_linkage
 from mocapik.reconstruct import kernel
 from mocapik.reconstruct.params import ReconstructParams
@@ -44,6 +44,8 @@ class Reconstruction:
     Attributes:
         q_rad: (N, 14) joint angles [rad].
         residual_rms_mm, residual_max_mm: (N,) landmark residuals [mm].
+        residual_landmark_mm: (N, 10) each landmark's residual [mm], order
+            :data:`IK_LANDMARKS` (every landmark but HPT).
         iterations: (N,) solver iterations per sample.
         trial_start: (n + 1,) first row of each trial.
         linkages: each subject's linkage, by subject id.
@@ -55,6 +57,18 @@ class Reconstruction:
     iterations: IntArray
     trial_start: IntArray
     linkages: dict[str, Linkage]
+    residual_landmark_mm: NDArray[np.float32]
+
+    def select(self, keep: NDArray[np.bool_]) -> Reconstruction:
+        """The trials where ``keep`` (n,) is True, in order."""
+        rows = np.concatenate([np.arange(a, b) for a, b, k in zip(
+            self.trial_start[:-1], self.trial_start[1:], keep, strict=True) if k]
+            or [np.empty(0, dtype=np.int64)])  # fmt: skip
+        lengths = np.diff(self.trial_start)[keep]
+        start = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+        return Reconstruction(self.q_rad[rows], self.residual_rms_mm[rows],
+                              self.residual_max_mm[rows], self.iterations[rows], start,
+                              self.linkages, self.residual_landmark_mm[rows])  # fmt: skip
 
 
 def _chains(parents: IntArray) -> tuple[IntArray, IntArray]:
@@ -91,6 +105,7 @@ def reconstruct(
     trial_start = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
     n = int(trial_start[-1])
     q, rms, worst = np.empty((n, 14)), np.empty(n), np.empty(n)
+    each = np.empty((n, len(IK_LANDMARKS)), dtype=np.float32)
     iters = np.empty(n, dtype=np.int64)
     linkages: dict[str, Linkage] = {}
     for sid in sorted({t.subject_id for t in trials}):
@@ -98,9 +113,10 @@ def reconstruct(
         part = _reconstruct_group([trials[i] for i in mine], anthropometry, birds, p)
         rows = np.concatenate([np.arange(trial_start[i], trial_start[i + 1]) for i in mine])
         q[rows], rms[rows], worst[rows] = part.q_rad, part.residual_rms_mm, part.residual_max_mm
+        each[rows] = part.residual_landmark_mm
         iters[rows] = part.iterations
         linkages.update(part.linkages)
-    return Reconstruction(q, rms, worst, iters, trial_start, linkages)
+    return Reconstruction(q, rms, worst, iters, trial_start, linkages, each)
 
 
 def _reconstruct_group(
@@ -111,7 +127,8 @@ def _reconstruct_group(
 ) -> Reconstruction:
     """:func:`reconstruct` of some trials at once (all arrays for them in memory)."""
     subjects = sorted({t.subject_id for t in trials})
-    linkages = {sid: build_linkage(anthropometry[sid]) for sid in subjects}
+    limits = np.ascontiguousarray(np.deg2rad(np.asarray(p.limits_deg, dtype=np.float64)))
+    linkages = {sid: build_linkage(anthropometry[sid], limits_rad=limits) for sid in subjects}
     geom_index = np.array([subjects.index(t.subject_id) for t in trials], dtype=np.int64)
     joff = np.stack([linkages[s].joint_offset_m for s in subjects])
     lm_parent = LANDMARK_PARENT[list(IK_LANDMARKS)].astype(np.int64)
@@ -125,7 +142,6 @@ def _reconstruct_group(
     axis_meas = np.ascontiguousarray(
         np.concatenate([_axis_points(t, p.axis_length_m) for t in trials])
     )
-    limits = np.ascontiguousarray(LIMITS_RAD)
     prior = p.prior_weight * np.asarray(p.prior_joint_weights, dtype=np.float64)
     q_start = np.repeat(seated_start_posture()[None], len(trials), axis=0)
 
@@ -165,8 +181,9 @@ def _reconstruct_group(
                         p.tolerance_rad, q, iters)  # fmt: skip
 
     rms_mm, max_mm = np.empty(len(q)), np.empty(len(q))
+    each_mm = np.empty((len(q), len(lm_parent)))
     kernel.marker_residuals(q, np.repeat(geom_index, lengths), joff, lm_parent, lm_offset,
-                            lm_meas, rms_mm, max_mm)  # fmt: skip
+                            lm_meas, rms_mm, max_mm, each_mm)  # fmt: skip
     return Reconstruction(
         q_rad=q,
         residual_rms_mm=rms_mm,
@@ -174,6 +191,7 @@ def _reconstruct_group(
         iterations=iters,
         trial_start=trial_start,
         linkages=linkages,
+        residual_landmark_mm=each_mm.astype(np.float32),
     )
 
 
