@@ -386,8 +386,9 @@ def test_a_cutoff_above_nyquist_is_refused_before_any_work(tiny_clean: Path,
 
 def test_predict_keeps_its_files_inside_out(tiny_clean: Path, tmp_path: Path) -> None:
     out = tmp_path / "a" / "out"
-    done = CliRunner().invoke(app, ["predict", "--subject", f"{tiny_clean}:../../../evil",
-                                    "--target", "0.4", "-0.3", "0.5", "--out", str(out)])  # fmt: skip
+    args = ["predict", "--subject", f"{tiny_clean}:../../../evil", "--target", "0.4", "-0.3",
+            "0.5", "--out", str(out)]  # fmt: skip
+    done = CliRunner().invoke(app, args)
     assert done.exit_code == 2
     assert "no reconstructed trials of subject '../../../evil'" in done.output
     assert not [p for p in tmp_path.rglob("*evil*")]

@@ -304,7 +304,8 @@ def test_target_out_of_reach_or_wrong_is_set_aside(copy_of: Path) -> None:
     trials = pd.read_csv(copy_of / "trials.csv", dtype=str)
     _, _, tid = _first_raw(copy_of)
     row = trials.index[trials.trial_id == tid][0]
-    trials.loc[row, "target_y"] = str(float(trials.loc[row, "target_y"]) - 40.0)  # inches
+    # 20 inches lower: the azimuth label still fits (that check is in test_bad_input).
+    trials.loc[row, "target_z"] = str(float(trials.loc[row, "target_z"]) - 20.0)
     trials.to_csv(copy_of / "trials.csv", index=False)
     assert "out of the subject's reach or its coordinates" in _set_aside(copy_of, tid)
 
@@ -350,16 +351,27 @@ def test_trial_without_a_reach(copy_of: Path) -> None:
     assert "no reach to detect" in _set_aside(copy_of, tid)
 
 
-def test_too_few_subjects_for_the_weights(tmp_path: Path) -> None:
+def test_one_subject_runs_to_the_report_without_between_subject_inference(
+    tmp_path: Path,
+) -> None:
     from mocapik.pipeline.runner import run_pipeline
     from mocapik.synth import SynthOptions, generate, write_dataset
-    from mocapik.weights import WeightsError
 
     write_dataset(generate(SynthOptions(subjects=1, repetitions=1, seed=2)), tmp_path / "one")
-    with pytest.raises(WeightsError, match="need at least 2 subjects, got 1"):
-        run_pipeline(tmp_path / "one", tmp_path / "out", until="weights")
-    # ... and the stages before it are kept: the reconstruction is in the cache and the table.
-    assert (tmp_path / "out" / ".cache").is_dir()
+    result = run_pipeline(tmp_path / "one", tmp_path / "out")
+    assert result.report is not None and result.report.is_file()
+    weights = pd.read_csv(tmp_path / "out" / "tables" / "visual_weights.csv")
+    assert weights.note.str.contains("one subject: fitted on all its trials").all()
+    t2 = pd.read_csv(tmp_path / "out" / "tables" / "table2_rms.csv")
+    assert t2.p_coordination.isna().all() and not t2.significant.any()
+    anova = pd.read_csv(tmp_path / "out" / "tables" / "anova.csv")
+    assert anova.note.str.contains("fewer than 2 complete subjects").all()
+    html = result.report.read_text()
+    assert "One subject: no between-subject inference" in html
+    import re
+
+    text = re.sub(r'src="data:[^"]*"', "", html)  # the figures' bytes aside
+    assert not re.search(r"\bnan\b", text)  # missing values read n/a
 
 
 def test_ingest_error_survives_pickling() -> None:

@@ -110,6 +110,8 @@ class SpeedModel:
         cv_rmse: (14,) leave-one-subject-out RMS prediction error (log scale).
         loso_coef: subject id -> (5, 14) coefficients fitted without that subject.
         exponent: the speed-to-weight exponent.
+        note: how the fit departs from the paper's (one subject: fitted on all its trials,
+            no leave-one-out; terms the targets do not span: minimum-norm coefficients).
     """
 
     coef: FloatArray
@@ -117,6 +119,7 @@ class SpeedModel:
     cv_rmse: FloatArray
     loso_coef: dict[str, FloatArray]
     exponent: float
+    note: str = ""
 
     def weights(self, x: FloatArray, subject_id: str | None = None) -> FloatArray:
         """W diagonal (n, 14) at design rows ``x``; with a subject, from its LOSO fit."""
@@ -130,22 +133,41 @@ class SpeedModel:
         return np.asarray(np.exp(x @ coef), dtype=np.float64)
 
 
+def _unspanned(x: FloatArray) -> list[str]:
+    """The terms of :data:`TERMS` that the rows of ``x`` do not determine (in order)."""
+    missing, rank = [], 0
+    for k in range(x.shape[1]):
+        new = int(np.linalg.matrix_rank(x[:, : k + 1]))
+        if new == rank:
+            missing.append(TERMS[k])
+        rank = new
+    return missing
+
+
 def fit_speed_model(measured: MeasuredTrials, params: WeightsParams) -> SpeedModel:
     """Fit the regression on every subject and leave-one-subject-out.
 
+    With one subject the regression is fitted on all its trials (there is no one to leave
+    out); terms the targets do not span (all targets at one distance, say) get minimum-norm
+    coefficients: the weights at the targets measured are still determined. ``note`` says
+    which applies.
+
     Raises:
-        WeightsError: fewer than two subjects, or too few trials to fit the terms.
+        WeightsError: no trials.
     """
     table = measured.table
+    if not len(table):
+        raise WeightsError("the speed regression needs at least one reconstructed trial")
     x = trial_design(table)
     y = np.log(np.maximum(peak_speeds(measured), MIN_PEAK_SPEED_RAD_S))
     subjects = sorted(table["subject_id"].unique())
+    notes = []
     if len(subjects) < 2:
-        raise WeightsError(f"leave-one-subject-out weights need at least 2 subjects, got "
-                           f"{len(subjects)}")  # fmt: skip
-    if np.linalg.matrix_rank(x) < x.shape[1]:
-        raise WeightsError("the targets do not span azimuth, height and distance: the speed "
-                           "regression cannot be fitted")  # fmt: skip
+        notes.append("one subject: fitted on all its trials, no leave-one-subject-out")
+    missing = _unspanned(x)
+    if missing:
+        notes.append(f"the targets do not determine {', '.join(missing)}: minimum-norm "
+                     "coefficients (weights hold at the targets measured only)")  # fmt: skip
     coef = _fit(x, y)
     resid = y - x @ coef
     ss_tot = np.sum((y - y.mean(axis=0)) ** 2, axis=0)
@@ -156,12 +178,10 @@ def fit_speed_model(measured: MeasuredTrials, params: WeightsParams) -> SpeedMod
     for s in subjects:
         mine = sid == s
         others = ~mine
-        if np.linalg.matrix_rank(x[others]) < x.shape[1]:
-            raise WeightsError(f"without subject {s} the targets do not span the design")
-        loso[s] = _fit(x[others], y[others])
-        cv_err[mine] = y[mine] - x[mine] @ loso[s]
+        loso[s] = _fit(x[others], y[others]) if others.any() else coef
+        cv_err[mine] = y[mine] - x[mine] @ loso[s] if others.any() else np.nan
     cv_rmse = np.sqrt(np.mean(cv_err**2, axis=0))
-    return SpeedModel(coef, r2, cv_rmse, loso, params.exponent)
+    return SpeedModel(coef, r2, cv_rmse, loso, params.exponent, "; ".join(notes))
 
 
 def trial_weights(measured: MeasuredTrials, model: SpeedModel, params: WeightsParams) -> FloatArray:
@@ -206,5 +226,6 @@ def weights_table(model: SpeedModel, joints: tuple[int, ...]) -> pd.DataFrame:
                 "weight": float(w[t, k]),
                 **{f"coef_{term}": float(model.coef[i, j]) for i, term in enumerate(TERMS)},
                 "r2_log": float(model.r2[j]), "cv_rmse_log": float(model.cv_rmse[j]),
+                "note": model.note,
             })  # fmt: skip
     return pd.DataFrame(rows)

@@ -92,10 +92,10 @@ def _paper_table(table: pd.DataFrame) -> str:
         mark = MARKS.get(str(r.significance), ("", ""))
         rows.append(
             f'<tr class="{mark[0]}"><td>{r.joint}</td><td>{r.name}</td>'
-            f"<td>{r.noncoordinated_mean_deg:.2f} ± {r.noncoordinated_se_deg:.2f}</td>"
-            f"<td>{r.coordinated_mean_deg:.2f} ± {r.coordinated_se_deg:.2f}</td>"
-            f"<td>{r.difference_mean_deg:+.2f} ({r.difference_ci_low_deg:+.2f}, "
-            f"{r.difference_ci_high_deg:+.2f})</td>"
+            f"<td>{_num(r.noncoordinated_mean_deg)} ± {_num(r.noncoordinated_se_deg)}</td>"
+            f"<td>{_num(r.coordinated_mean_deg)} ± {_num(r.coordinated_se_deg)}</td>"
+            f"<td>{_num(r.difference_mean_deg, '+.2f')} ({_num(r.difference_ci_low_deg, '+.2f')}, "
+            f"{_num(r.difference_ci_high_deg, '+.2f')})</td>"
             f"<td>{_p(r.p_coordination)}</td><td>{_p(r.p_coordination_holm)}{mark[1]}</td>"
             f"<td>{_p(r.p_coordination_x_height)}</td><td>{_p(r.p_coordination_x_eccentricity)}</td>"
             f"<td>{_num(r.partial_eta_sq_coordination)}</td>"
@@ -113,8 +113,8 @@ RULE = ('<p class="note">Shaded, with *: the coordinated model is better (a smal
         "tables/anova.csv says why).</p>")  # fmt: skip
 
 
-def _num(x: float) -> str:
-    return f"{x:.2f}" if np.isfinite(x) else "n/a"
+def _num(x: float, form: str = ".2f") -> str:
+    return format(x, form) if np.isfinite(x) else "n/a"
 
 
 def _p(p: float) -> str:
@@ -168,6 +168,11 @@ def render(inp: ReportInputs, draw_all: DrawAll = draw_here) -> str:
         "the correction exists. Every effect with F, df, &epsilon; (GG, HF), Mauchly's test "
         "and both effect sizes is in tables/anova.csv.</p>"
     )
+    if inp.n_subjects < 2:
+        parts.append('<p class="note"><b>One subject: no between-subject inference.</b> The '
+                     "tables describe that subject's errors (means over its trials); no effect "
+                     "is tested, since the repeated-measures ANOVA needs at least two "
+                     "subjects. The per-trial errors are in tables/trial_errors.csv.</p>")
     parts.append("<h2>Table 2: RMS error of the joint trajectories (mean ± s.e. over subjects)"
                  "</h2>")  # fmt: skip
     parts.append(_paper_table(inp.table2))
