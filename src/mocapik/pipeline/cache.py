@@ -46,12 +46,12 @@ DatasetHash = tuple[str, dict[str, str]]  # the dataset's sha256, and each file'
 
 
 def dataset_hash(root: Path) -> DatasetHash:
-    """sha256 of the dataset's metadata and raw files (not truth/), and per-file hashes."""
+    """sha256 of the dataset's metadata, raw files and truth (the report reads it), per file too."""
     root = Path(root)
     files = [root / f for f in DATASET_FILES if (root / f).is_file()]
-    raw = root / "raw"
-    if raw.is_dir():
-        files += sorted(p for p in raw.rglob("*") if p.is_file())
+    for folder in (root / "raw", root / "truth"):
+        if folder.is_dir():
+            files += sorted(p for p in folder.rglob("*") if p.is_file())
     per_file: dict[str, str] = {}
     total = hashlib.sha256()
     for path in files:

@@ -197,6 +197,7 @@ def compute_report(ctx: StageContext) -> str:
     """Stage 6: report.html as text, its figures drawn on this machine's workers."""
     from mocapik.report.html import ReportInputs, render
     from mocapik.report.jobs import draw
+    from mocapik.truth import data_source
 
     rec: ReconstructResult = ctx.get("reconstruct")
     simr: SimulateResult = ctx.get("simulate")
@@ -211,6 +212,7 @@ def compute_report(ctx: StageContext) -> str:
         simulated_q=dict(zip(simr.sim.models, simr.sim.q_rad, strict=True)),
         n_samples=simr.sim.n_samples, flags=flagged_counts(simr),
         speed_model=ctx.get("weights").model, provenance=ctx.describe(),
+        source=data_source(ctx.dataset, rec.measured),
     )  # fmt: skip
     return render(inputs, lambda jobs: local(draw, jobs))
 
