@@ -30,3 +30,19 @@ def test_unknown_simulate_key_is_named() -> None:
         EngineError, match="unknown \\[simulate\\] key\\(s\\) gain; expected any of"
     ):
         EngineParams.from_config({"gain": 3.0})
+
+
+def test_the_recording_kinds_are_the_schemas() -> None:
+    from mocapik.ingest.metadata import METRES_PER_UNIT, TRACKER_KINDS
+    from mocapik.ingest.reader import RAW_COLUMNS
+    from mocapik.ingest.trackers import NDI, TRAKSTAR
+
+    schema = contract_schema()["dataset"]
+    required = schema["dataset_toml"]["required"]
+    assert required["tracker.kind"] == list(TRACKER_KINDS)
+    assert required["units.length"] == list(METRES_PER_UNIT)
+    kinds = schema["raw_kinds"]
+    assert list(kinds) == list(TRACKER_KINDS)
+    assert kinds["flock-of-birds"]["header"] == list(RAW_COLUMNS)
+    assert kinds["trakstar"]["header"] == list(TRAKSTAR)
+    assert kinds["ndi"]["header"] == list(NDI)

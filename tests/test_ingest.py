@@ -87,7 +87,7 @@ def test_realistic_artifacts_are_repaired_or_set_aside(tiny_realistic: Path) -> 
             continue
         expect = {"hemisphere_flip": "hemisphere flip", "duplicated_row": "duplicated",
                   "out_of_order_row": "earlier in time", "blank_field": "blank",
-                  "dropout": "filled by a spline"}[a["kind"]]  # fmt: skip
+                  "dropout": "gap(s) filled"}[a["kind"]]  # fmt: skip
         assert expect in notes[key], (a, notes[key])
     # Flipped positions, wrapped azimuths and dropouts leave no jump in any landmark path.
     for t in res.trials:

@@ -241,7 +241,7 @@ def test_cli_synth_and_errors(tmp_path: Path) -> None:
         and "--truth must be coordinated or noncoordinated, got 'both'" in bad.output
     )
     assert not (tmp_path / "e").exists()
-    with pytest.raises(SynthError, match="--length-unit must be in, cm or m"):
+    with pytest.raises(SynthError, match="--length-unit must be one of in, cm, mm, m"):
         SynthOptions(length_unit="ft")  # type: ignore[arg-type]
 
 

@@ -19,7 +19,10 @@ def synth(
         "coordinated", "--truth", help="coordinated (Eq. 9) or noncoordinated (sequential)."
     ),
     artifacts: str = typer.Option("none", "--artifacts", help="none or realistic."),
-    length_unit: str = typer.Option("in", "--length-unit", help="in, cm or m."),
+    length_unit: str = typer.Option("in", "--length-unit", help="in, cm, mm or m."),
+    fmt: str = typer.Option(
+        "flock-of-birds", "--format",
+        help="The raw files' kind: flock-of-birds, polhemus-liberty, trakstar or ndi."),
     noise: bool = typer.Option(
         True, "--noise/--no-noise", help="Tracker noise and landmark digitising error."
     ),
@@ -35,6 +38,7 @@ def synth(
         options = SynthOptions(
             subjects=subjects, repetitions=repetitions, seed=seed,
             truth=truth, artifacts=artifacts, length_unit=length_unit, noise=noise, exact=exact,  # type: ignore[arg-type]
+            format=fmt,
         )  # fmt: skip
         dataset = generate(options)
         with Progress(

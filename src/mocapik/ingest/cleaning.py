@@ -1,12 +1,13 @@
-"""One trial's Flock-of-Birds records: repair, and resample onto one time base.
+"""One trial's tracker records: repair, and resample onto one time base.
 
 Pure functions on the arrays of :func:`mocapik.ingest.reader.read_records`. Steps, per bird:
 rows with a blank or non-finite field are dropped (a dropout); rows are sorted by time and
-duplicated time stamps dropped; hemisphere flips (the position's sign flips) are undone; poses
-go to ``L``; gaps up to ``max_gap_s`` are filled by a cubic spline and longer ones set the
-trial aside; positions and quaternions (sign-continuous, so angle wrapping at +-180 degrees
-does not matter) are resampled onto one uniform time base and low-pass filtered with a zero-lag
-Butterworth filter.
+duplicated time stamps dropped; a run of exactly repeated poses (a log polled faster than the
+tracker updates) collapsed to its first and last sample; hemisphere flips (the position's sign
+flips) are undone; poses go to ``L``; gaps up to ``max_gap_s`` are filled by a monotone spline
+(positions) and slerp (orientations), longer ones set the trial aside; positions and quaternions
+(sign-continuous, so angle wrapping at +-180 degrees does not matter) are resampled onto one
+uniform time base and low-pass filtered with a zero-lag Butterworth filter.
 """
 
 from __future__ import annotations
@@ -15,12 +16,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import PchipInterpolator
 from scipy.signal import butter, sosfiltfilt
-from scipy.spatial.transform import Rotation
+from scipy.spatial.transform import Rotation, Slerp
 
 from mocapik.ingest.metadata import DatasetSpec
-from mocapik.ingest.reader import MAX_RAW_BYTES, RAW_COLUMNS, TrialError, read_records
+from mocapik.ingest.reader import (
+    MAX_RAW_BYTES,
+    RAW_COLUMNS,
+    TrialError,
+    euler_zyx_matrix,
+    read_records,
+)
 
 __all__ = ["MAX_RAW_BYTES", "RAW_COLUMNS", "CleaningParams", "TrialError", "TrialPoses",
            "clean_records", "euler_zyx_matrix", "read_records"]  # fmt: skip
@@ -35,7 +42,7 @@ class CleaningParams:
     """How raw records are repaired (the ``[ingest]`` table of the pipeline config).
 
     Attributes:
-        max_gap_s: longest gap of one bird that is filled by a spline [s].
+        max_gap_s: longest gap of one bird that is filled (monotone spline, slerp) [s].
         cutoff_hz: Butterworth low-pass cut-off [Hz] (0 turns filtering off).
         filter_order: order of the Butterworth filter (doubled by the forward-backward pass).
         min_samples: fewest samples a trial may have (the filter needs a few periods).
@@ -94,7 +101,6 @@ def clean_records(
         TrialError: a bird is missing or constant, a gap is too long, or the trial too short.
     """
     notes = list(notes or [])
-    _check_angle_unit(rows, spec)
     _check_time_restarts(rows, spec)  # row k of the file's rows is line k + 2
     back = np.flatnonzero(np.diff(rows[:, 0]) < 0.0)
     if back.size:
@@ -114,7 +120,7 @@ def clean_records(
         raise TrialError(f"bird number(s) {', '.join(map(str, unknown))} in column bird are not in "
                          f"dataset.toml [birds] ({', '.join(map(str, birds))})")  # fmt: skip
     # Orientation of every row in L, as quaternions (one conversion for all birds).
-    r_tx = euler_zyx_matrix(rows[:, 5], rows[:, 6], rows[:, 7])
+    r_tx = Rotation.from_quat(rows[:, 5:9]).as_matrix()
     quat_all = Rotation.from_matrix(np.einsum("ij,njk->nik", spec.rot_tx_to_L, r_tx)).as_quat()
     per_bird = []
     for b in birds:
@@ -132,11 +138,21 @@ def clean_records(
         if len(mine) < 2:
             raise TrialError(f"bird {b} ({spec.birds[b]}): every time stamp is "
                              f"{rows[mine[0], 0]!r}: the time column does not advance")  # fmt: skip
-        _check_time_base(rows[mine, 0], b, spec)
-        pos_tx = rows[mine, 2:5]
-        if np.ptp(pos_tx, axis=0).max() == 0.0:
+        if np.ptp(rows[mine, 2:5], axis=0).max() == 0.0:
             raise TrialError(f"bird {b} ({spec.birds[b]}): position is constant over the trial "
                              "(a dead sensor)")  # fmt: skip
+        # A pose repeated to the last digit is the tracker's sample polled again (or a still
+        # sensor's): a run of them keeps its first and last poll, which bound the hold.
+        same = np.all(np.diff(rows[mine, 2:9], axis=0) == 0.0, axis=1)
+        middle = np.concatenate([[False], same[:-1] & same[1:], [False]])
+        if middle.any():
+            notes.append(f"bird {b}: {int(same.sum())} repeated sample(s) (the log polls faster "
+                         "than the tracker updates, or the sensor is still): the pose is held "
+                         f"between the first and the last of each run; {int(middle.sum())} "
+                         "collapsed")  # fmt: skip
+            mine = mine[~middle]
+        _check_time_base(rows[mine, 0], b, spec)
+        pos_tx = rows[mine, 2:5]
         sign, n_flips = _flip_signs(pos_tx)
         if n_flips:
             notes.append(f"bird {b}: {n_flips} hemisphere flip(s) undone")
@@ -154,17 +170,22 @@ def clean_records(
     time_s = t0 + period * np.arange(n)
     poses = np.empty((n, len(birds), 7))
     for k, (b, (t, pose)) in enumerate(zip(birds, per_bird, strict=True)):
-        gaps = np.diff(t)
+        # Between the first and the last poll of a repeated pose the pose was held: no gap.
+        gaps = np.where(np.all(np.diff(pose, axis=0) == 0.0, axis=1), 0.0, np.diff(t))
         longest = int(np.argmax(gaps))
         if gaps[longest] > params.max_gap_s + 1.5 * period:
             raise TrialError(f"bird {b} ({spec.birds[b]}) has no records for "
                              f"{gaps[longest]:.3f} s from t = {t[longest]:.3f} s, longer than the "
-                             f"{params.max_gap_s:.3f} s a spline may fill")  # fmt: skip
+                             f"{params.max_gap_s:.3f} s ingest.max_gap_s fills")  # fmt: skip
         n_filled = int(np.sum(gaps > 1.5 * period))
         if n_filled:
-            notes.append(f"bird {b}: {n_filled} gap(s) filled by a spline")
-        if n_filled:
-            poses[:, k] = CubicSpline(t, pose, axis=0)(time_s)
+            notes.append(f"bird {b}: {n_filled} gap(s) filled (positions by a monotone spline, "
+                         "orientations by slerp)")  # fmt: skip
+            # PCHIP, not a cubic spline: it does not overshoot between knots a few
+            # microseconds apart, as polled logs have them (a cubic spline swung 90 degrees).
+            poses[:, k, :3] = PchipInterpolator(t, pose[:, :3], axis=0)(time_s)
+            poses[:, k, 3:] = _continuous(Slerp(t, Rotation.from_quat(pose[:, 3:]))(time_s)
+                                          .as_quat())  # fmt: skip
         else:
             # Regular records: only the sub-sample offset of this bird's clock remains, where
             # linear interpolation errs by a dt^2 / 8 (0.1 mm at 10 m/s^2, 100 Hz).
@@ -179,21 +200,6 @@ def clean_records(
         poses = sosfiltfilt(sos, poses, axis=0)
     rot = Rotation.from_quat(poses[..., 3:].reshape(-1, 4)).as_matrix().reshape(n, len(birds), 3, 3)
     return TrialPoses(time_s, birds, np.ascontiguousarray(poses[..., :3]), rot, notes)
-
-
-def _check_angle_unit(rows: FloatArray, spec: DatasetSpec) -> None:
-    """A trial whose angles cannot be in the declared unit (they are in [rad] by now)."""
-    declared = np.abs(rows[:, 5:8] / spec.radians_per_unit)
-    declared = declared[np.isfinite(declared)]
-    if not len(declared):
-        return
-    largest = float(declared.max())
-    if spec.angle_unit == "rad" and largest > 2.0 * np.pi + 1e-6:
-        raise TrialError(f"angles up to {largest:.1f} are larger than 2 pi: they look like "
-                         "degrees, not 'rad' as dataset.toml [units].angle says")  # fmt: skip
-    if spec.angle_unit == "deg" and largest <= np.pi + 1e-6:
-        raise TrialError(f"every angle of every bird is within +-{largest:.2f}: they look like "
-                         "radians, not 'deg' as dataset.toml [units].angle says")  # fmt: skip
 
 
 def _check_time_restarts(rows: FloatArray, spec: DatasetSpec) -> None:
@@ -212,7 +218,7 @@ def _check_time_restarts(rows: FloatArray, spec: DatasetSpec) -> None:
 
 def _check_time_base(time: FloatArray, bird: int, spec: DatasetSpec) -> None:
     """A bird's time stamps that cannot be seconds at the declared rate."""
-    step = float(np.median(np.diff(time)))
+    step = float((time[-1] - time[0]) / (len(time) - 1))  # the mean: polled logs come in bursts
     period = 1.0 / spec.sampling_hz
     if period / 3.0 <= step <= 3.0 * period:
         return
@@ -223,24 +229,6 @@ def _check_time_base(time: FloatArray, bird: int, spec: DatasetSpec) -> None:
     raise TrialError(f"bird {bird} ({spec.birds[bird]}): its time stamps are {step:.6g} apart, "
                      f"but dataset.toml [tracker].sampling_hz = {spec.sampling_hz:g} means "
                      f"{period:.6g} s: {hint}")  # fmt: skip
-
-
-def euler_zyx_matrix(azimuth: FloatArray, elevation: FloatArray, roll: FloatArray) -> FloatArray:
-    """``Rz(azimuth) @ Ry(elevation) @ Rx(roll)`` for arrays of angles [rad], (N, 3, 3)."""
-    ca, sa = np.cos(azimuth), np.sin(azimuth)
-    ce, se = np.cos(elevation), np.sin(elevation)
-    cr, sr = np.cos(roll), np.sin(roll)
-    out = np.empty((len(ca), 3, 3))
-    out[:, 0, 0] = ca * ce
-    out[:, 0, 1] = ca * se * sr - sa * cr
-    out[:, 0, 2] = ca * se * cr + sa * sr
-    out[:, 1, 0] = sa * ce
-    out[:, 1, 1] = sa * se * sr + ca * cr
-    out[:, 1, 2] = sa * se * cr - ca * sr
-    out[:, 2, 0] = -se
-    out[:, 2, 1] = ce * sr
-    out[:, 2, 2] = ce * cr
-    return out
 
 
 def _continuous(quat: FloatArray) -> FloatArray:

@@ -21,7 +21,7 @@ from mocapik.joints import LANDMARKS
 
 FloatArray = NDArray[np.float64]
 
-METRES_PER_UNIT = {"in": 0.0254, "cm": 0.01, "m": 1.0}
+METRES_PER_UNIT = {"in": 0.0254, "cm": 0.01, "mm": 0.001, "m": 1.0}
 RADIANS_PER_UNIT = {"deg": float(np.pi / 180.0), "rad": 1.0}
 SEGMENTS = ("torso", "head", "upper_arm", "forearm", "hand")
 # The joint frame each tracked segment moves with (joint indices of mocapik.joints).
@@ -62,8 +62,11 @@ class DatasetSpec:
         sampling_hz: nominal tracker rate [Hz].
         rot_tx_to_L: transmitter rotation, (3, 3); ``p_L = R p_tx + t``.
         pos_tx_in_L_m: transmitter origin ``t`` in ``L`` [m], (3,).
-        birds: bird number -> segment name.
+        birds: bird number -> segment name (a tracker's sensor number, for other kinds).
         hip_point_m: HPT in ``L`` [m], (3,).
+        kind: the raw files' kind ([tracker].kind, :data:`TRACKER_KINDS`).
+        max_quality: samples whose quality / error column exceeds this are dropped (None:
+            keep every sample); for the kinds that log one.
     """
 
     root: Path
@@ -77,6 +80,8 @@ class DatasetSpec:
     pos_tx_in_L_m: FloatArray
     birds: dict[int, str]
     hip_point_m: FloatArray
+    kind: str = "flock-of-birds"
+    max_quality: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,11 +117,12 @@ class Dataset:
 KNOWN_KEYS: dict[str, tuple[str, ...]] = {
     "": ("name", "format_version", "units", "tracker", "transmitter", "birds", "seat"),
     "units": ("length", "angle"),
-    "tracker": ("kind", "sampling_hz", "euler"),
+    "tracker": ("kind", "sampling_hz", "euler", "max_quality"),
     "transmitter": ("rotation", "translation"),
     "seat": ("hip_point",),
 }
-TRACKER_KINDS = ("flock-of-birds",)
+# The recording kinds mocapik reads (docs/recordings.md has each file layout).
+TRACKER_KINDS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi")
 # A target farther than this from its azimuth label (in trials.csv) contradicts it [deg].
 MAX_AZIMUTH_LABEL_ERROR_DEG = 20.0
 
@@ -183,7 +189,8 @@ def read_spec(root: Path) -> DatasetSpec:
     angle = _need(units, "angle", str, "[units].", fatal) if units else None
     if length is not None and length not in METRES_PER_UNIT:
         fatal.append(Problem("dataset.toml", f"unknown length unit {length!r} in [units]; "
-                             "expected one of in, cm, m", fatal=True))  # fmt: skip
+                             f"expected one of {', '.join(METRES_PER_UNIT)}",
+                             fatal=True))  # fmt: skip
     if angle is not None and angle not in RADIANS_PER_UNIT:
         fatal.append(Problem("dataset.toml", f"unknown angle unit {angle!r} in [units]; "
                              "expected deg or rad", fatal=True))  # fmt: skip
@@ -197,6 +204,12 @@ def read_spec(root: Path) -> DatasetSpec:
         fatal.append(Problem("dataset.toml", f"[tracker].kind {kind!r} is not a recording kind "
                              f"mocapik reads; expected one of {', '.join(TRACKER_KINDS)}",
                              fatal=True))  # fmt: skip
+    max_quality = tracker.get("max_quality")
+    if max_quality is not None and (isinstance(max_quality, bool)
+                                    or not isinstance(max_quality, (int, float))):  # fmt: skip
+        fatal.append(Problem("dataset.toml", f"[tracker].max_quality must be a number, got "
+                             f"{max_quality!r}", fatal=True))  # fmt: skip
+        max_quality = None
     euler = tracker.get("euler", "zyx")
     if euler != "zyx":
         fatal.append(Problem("dataset.toml", f"[tracker].euler {euler!r} is not supported "
@@ -235,7 +248,8 @@ def read_spec(root: Path) -> DatasetSpec:
         root=root, name=str(name), metres_per_unit=m,
         radians_per_unit=RADIANS_PER_UNIT[str(angle)], length_unit=str(length),
         angle_unit=str(angle), sampling_hz=float(rate), rot_tx_to_L=rot,
-        pos_tx_in_L_m=trans * m, birds=birds, hip_point_m=hip * m,
+        pos_tx_in_L_m=trans * m, birds=birds, hip_point_m=hip * m, kind=str(kind),
+        max_quality=None if max_quality is None else float(max_quality),
     )  # fmt: skip
 
 

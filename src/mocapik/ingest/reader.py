@@ -1,6 +1,10 @@
-"""Reading one raw tracker file into numbers (numpy and pandas only: no scipy).
+"""Reading one raw tracker file into records: time, sensor, position [m], orientation.
 
-The cleaning (:mod:`mocapik.ingest.cleaning`) works on the arrays this module returns.
+Every recording kind (dataset.toml [tracker].kind) is read into the same rows,
+:data:`RECORD_COLUMNS`: time [s], bird (sensor) number, the sensor's position in the
+transmitter frame [m] and its orientation there as a unit quaternion (x, y, z, w: scipy's
+order). This module reads Flock-of-Birds style files; :mod:`mocapik.ingest.trackers` today's
+6-DOF tracker logs. The cleaning (:mod:`mocapik.ingest.cleaning`) works on these rows.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from mocapik.ingest.metadata import DatasetSpec
 FloatArray = NDArray[np.float64]
 
 RAW_COLUMNS = ("time_s", "bird", "x", "y", "z", "azimuth", "elevation", "roll")
+RECORD_COLUMNS = ("time_s", "bird", "x_m", "y_m", "z_m", "qx", "qy", "qz", "qw")
 MAX_RAW_BYTES = 64 * 1024 * 1024  # a 5-bird, 100 Hz trial of 10 minutes is about 20 MB
 
 
@@ -26,10 +31,10 @@ class TrialError(MocapikError):
 
 
 def read_records(path: Path, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
-    """Rows ``(time_s, bird, x, y, z [m], azimuth, elevation, roll [rad])`` of one raw file.
+    """Rows :data:`RECORD_COLUMNS` of one raw file, of the dataset's kind.
 
-    The file is opened read-only. Rows with a blank, non-numeric or non-finite field become NaN
-    in that field (dropped later, counted in the notes).
+    The file is opened read-only. A blank, non-numeric or non-finite field makes that row's
+    field NaN (a dropout, dropped later and counted in the notes).
 
     Raises:
         TrialError: unreadable, empty, too large, not UTF-8, or the wrong columns.
@@ -45,6 +50,15 @@ def read_records(path: Path, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise TrialError(f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    if spec.kind == "flock-of-birds":
+        return _flock_of_birds(text, spec)
+    from mocapik.ingest.trackers import read_tracker_log
+
+    return read_tracker_log(text, spec)
+
+
+def _flock_of_birds(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
+    """``time_s,bird,x,y,z,azimuth,elevation,roll`` rows (ZYX Euler angles) as records."""
     header = text.split("\n", 1)[0].strip().split(",")
     if tuple(h.strip() for h in header) != RAW_COLUMNS:
         missing = [c for c in RAW_COLUMNS if c not in header]
@@ -64,27 +78,77 @@ def read_records(path: Path, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
     except pd.errors.ParserError as exc:  # a subclass of ValueError: first
         raise TrialError(f"not a CSV table of {len(RAW_COLUMNS)} columns: {exc}") from None
     except ValueError:
-        rows = _rows_with_text(text, notes)
+        rows = rows_with_text(text, RAW_COLUMNS, notes)
     if len(rows) == 0:
         raise TrialError("no records after the header")
     if not text.endswith("\n"):
         last = rows[-1]
         if np.isnan(last).any():
             notes.append(f"line {len(rows) + 1} is truncated (no end of line): dropped")
+    check_angle_unit(rows[:, 5:8], spec)
     rows[:, 2:5] *= spec.metres_per_unit
-    rows[:, 5:8] *= spec.radians_per_unit
-    return rows, notes
+    angles = rows[:, 5:8] * spec.radians_per_unit
+    return records(rows[:, :5], quaternions_of(euler_zyx_matrix(*angles.T))), notes
 
 
-def _rows_with_text(text: str, notes: list[str]) -> FloatArray:
+def records(time_bird_pos: FloatArray, quat_xyzw: FloatArray) -> FloatArray:
+    """Rows :data:`RECORD_COLUMNS` from (N, 5) time, bird, position [m] and (N, 4) quaternions."""
+    return np.ascontiguousarray(np.concatenate([time_bird_pos, quat_xyzw], axis=1))
+
+
+def quaternions_of(matrices: FloatArray) -> FloatArray:
+    """(N, 4) unit quaternions (x, y, z, w) of (N, 3, 3) rotations; NaN where not finite."""
+    from scipy.spatial.transform import Rotation
+
+    out = np.full((len(matrices), 4), np.nan)
+    finite = np.all(np.isfinite(matrices.reshape(len(matrices), -1)), axis=1)
+    if finite.any():
+        out[finite] = Rotation.from_matrix(matrices[finite]).as_quat()
+    return out
+
+
+def euler_zyx_matrix(azimuth: FloatArray, elevation: FloatArray, roll: FloatArray) -> FloatArray:
+    """``Rz(azimuth) @ Ry(elevation) @ Rx(roll)`` for arrays of angles [rad], (N, 3, 3)."""
+    ca, sa = np.cos(azimuth), np.sin(azimuth)
+    ce, se = np.cos(elevation), np.sin(elevation)
+    cr, sr = np.cos(roll), np.sin(roll)
+    out = np.empty((len(ca), 3, 3))
+    out[:, 0, 0] = ca * ce
+    out[:, 0, 1] = ca * se * sr - sa * cr
+    out[:, 0, 2] = ca * se * cr + sa * sr
+    out[:, 1, 0] = sa * ce
+    out[:, 1, 1] = sa * se * sr + ca * cr
+    out[:, 1, 2] = sa * se * cr - ca * sr
+    out[:, 2, 0] = -se
+    out[:, 2, 1] = ce * sr
+    out[:, 2, 2] = ce * cr
+    return out
+
+
+def check_angle_unit(angles: FloatArray, spec: DatasetSpec) -> None:
+    """A trial whose angles (in the declared unit) cannot be in that unit."""
+    declared = np.abs(angles)
+    declared = declared[np.isfinite(declared)]
+    if not len(declared):
+        return
+    largest = float(declared.max())
+    if spec.angle_unit == "rad" and largest > 2.0 * np.pi + 1e-6:
+        raise TrialError(f"angles up to {largest:.1f} are larger than 2 pi: they look like "
+                         "degrees, not 'rad' as dataset.toml [units].angle says")  # fmt: skip
+    if spec.angle_unit == "deg" and largest <= np.pi + 1e-6:
+        raise TrialError(f"every angle of every bird is within +-{largest:.2f}: they look like "
+                         "radians, not 'deg' as dataset.toml [units].angle says")  # fmt: skip
+
+
+def rows_with_text(text: str, columns: tuple[str, ...], notes: list[str]) -> FloatArray:
     """The slow path: find the fields that are not numbers, name them, and make them NaN."""
     try:
         frame = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False,
                             on_bad_lines="error")  # fmt: skip
     except pd.errors.ParserError as exc:
-        raise TrialError(f"not a CSV table of {len(RAW_COLUMNS)} columns: {exc}") from None
-    rows = np.empty((len(frame), len(RAW_COLUMNS)))
-    for c, col in enumerate(RAW_COLUMNS):
+        raise TrialError(f"not a CSV table of {len(columns)} columns: {exc}") from None
+    rows = np.empty((len(frame), len(columns)))
+    for c, col in enumerate(columns):
         text_col = frame[col].str.strip()
         values = pd.to_numeric(text_col, errors="coerce").to_numpy(np.float64)
         wrong = np.isnan(values) & text_col.ne("").to_numpy()

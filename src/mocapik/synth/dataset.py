@@ -22,15 +22,16 @@ from numpy.typing import NDArray
 
 from mocapik import __version__
 from mocapik.errors import MocapikError
+from mocapik.ingest.metadata import METRES_PER_UNIT
 from mocapik.joints import JOINT_NAMES
 from mocapik.synth import artifacts as art
 from mocapik.synth import motion, population, sensors
 from mocapik.urdf import to_urdf
 
 FloatArray = NDArray[np.float64]
-LengthUnit = Literal["in", "cm", "m"]
-METRES_PER_UNIT = {"in": 0.0254, "cm": 0.01, "m": 1.0}
-POSITION_DECIMALS = {"in": 5, "cm": 4, "m": 6}
+LengthUnit = Literal["in", "cm", "mm", "m"]
+
+POSITION_DECIMALS = {"in": 5, "cm": 4, "mm": 3, "m": 6}
 
 
 class SynthError(MocapikError):
@@ -49,6 +50,7 @@ class SynthOptions:
     length_unit: LengthUnit = "in"
     noise: bool = True
     exact: bool = False  # every trial by the population-mean W, alpha 1; implies no noise
+    format: str = "flock-of-birds"  # the raw files' recording kind (mocapik.synth.formats)
 
     def __post_init__(self) -> None:
         if self.subjects < 1 or self.repetitions < 1:
@@ -58,7 +60,13 @@ class SynthOptions:
         if self.artifacts not in ("none", "realistic"):
             raise SynthError(f"--artifacts must be none or realistic, got {self.artifacts!r}")
         if self.length_unit not in METRES_PER_UNIT:
-            raise SynthError(f"--length-unit must be in, cm or m, got {self.length_unit!r}")
+            raise SynthError(f"--length-unit must be one of {', '.join(METRES_PER_UNIT)}, got "
+                             f"{self.length_unit!r}")  # fmt: skip
+        from mocapik.synth.formats import FORMATS
+
+        if self.format not in FORMATS:
+            raise SynthError(f"--format must be one of {', '.join(FORMATS)}, got "
+                             f"{self.format!r}")  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -174,6 +182,7 @@ def _generator_toml(ds: SyntheticDataset) -> str:
         f'truth = "{o.truth}"',
         f'artifacts = "{o.artifacts}"',
         f'length_unit = "{o.length_unit}"',
+        f'format = "{o.format}"',
         f"noise = {str(o.noise).lower()}",
         f"exact = {str(o.exact).lower()}",
         "",
@@ -246,6 +255,10 @@ def write_dataset(
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
         _write_into(ds, tmp, progress)
+        if ds.options.format != "flock-of-birds":
+            from mocapik.synth.formats import convert_raw_files
+
+            convert_raw_files(tmp, ds.options.format)
         if out.exists():
             out.rmdir()
         os.replace(tmp, out)

@@ -1,0 +1,143 @@
+"""Today's 6-DOF tracker logs as records (:data:`mocapik.ingest.reader.RECORD_COLUMNS`).
+
+One preset per common log ([tracker].kind; docs/recordings.md shows each with an example):
+
+- ``polhemus-liberty``: one row per time, the sensors side by side (a wide table), as the
+  Polhemus PDI / Liberty tools export it: ``Time,w1,x1,y1,z1,...,loc1_x,loc1_y,loc1_z,...``;
+  time in seconds (epoch seconds work as they are), quaternions scalar first, positions in
+  [units].length.
+- ``trakstar``: one row per sensor sample (a long table), as NDI / Ascension trakSTAR and
+  driveBAY logs: ``time,sensor,x,y,z,azimuth,elevation,roll,quality``; time in
+  milliseconds, angles ZYX (as the Flock of Birds) in [units].angle, positions in
+  [units].length (mm, usually).
+- ``ndi``: one row per tool sample, as NDI Aurora / Polaris logs: ``time,tool,Q0,Qx,Qy,Qz,
+  Tx,Ty,Tz,Error``; time in seconds, quaternions scalar first, positions in [units].length
+  (mm, usually), the RMS error of the fit.
+
+The sensor (tool) number is the bird number of [birds]. A quality or error column drops the
+samples above [tracker].max_quality, if that is set. Samples repeated because the log polls
+faster than the tracker updates are collapsed by the cleaning (they are neither dropouts nor
+information).
+"""
+
+from __future__ import annotations
+
+import io
+import re
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from mocapik.ingest.metadata import DatasetSpec
+from mocapik.ingest.reader import (
+    TrialError,
+    check_angle_unit,
+    euler_zyx_matrix,
+    quaternions_of,
+    records,
+    rows_with_text,
+)
+
+FloatArray = NDArray[np.float64]
+
+TRAKSTAR = ("time", "sensor", "x", "y", "z", "azimuth", "elevation", "roll", "quality")
+NDI = ("time", "tool", "Q0", "Qx", "Qy", "Qz", "Tx", "Ty", "Tz", "Error")
+UNIT_QUATERNION_TOLERANCE = 0.05  # |q| this far from 1 is no rotation (a blank, a zero)
+
+
+def read_tracker_log(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
+    """A tracker log's rows as records, for ``spec.kind`` (see the module docstring).
+
+    Raises:
+        TrialError: the header is not the preset's, or the table cannot be read.
+    """
+    notes: list[str] = []
+    header = tuple(h.strip() for h in text.split("\n", 1)[0].strip().split(","))
+    if spec.kind == "polhemus-liberty":
+        rows = _polhemus(text, header, spec, notes)
+    elif spec.kind in ("trakstar", "ndi"):
+        rows = _long(text, header, spec, notes)
+    else:
+        raise TrialError(f"no reader for [tracker].kind {spec.kind!r}")
+    if len(rows) == 0:
+        raise TrialError("no records after the header")
+    return rows, notes
+
+
+def _table(text: str, columns: tuple[str, ...], notes: list[str]) -> FloatArray:
+    try:
+        return np.asarray(pd.read_csv(io.StringIO(text), dtype=np.float64, engine="c",
+                                      on_bad_lines="error").to_numpy(np.float64))  # fmt: skip
+    except pd.errors.ParserError as exc:
+        raise TrialError(f"not a CSV table of {len(columns)} columns: {exc}") from None
+    except ValueError:
+        return rows_with_text(text, columns, notes)
+
+
+def _unit_quaternions(q_wxyz: FloatArray, notes: list[str]) -> FloatArray:
+    """(N, 4) scalar-first quaternions as unit (x, y, z, w); NaN where no rotation."""
+    norm = np.linalg.norm(q_wxyz, axis=1)
+    bad = ~(np.abs(norm - 1.0) <= UNIT_QUATERNION_TOLERANCE)
+    if bad.any():
+        notes.append(f"{int(bad.sum())} sample(s) with no unit quaternion (a blank or zero "
+                     "orientation) dropped")  # fmt: skip
+    out = q_wxyz[:, [1, 2, 3, 0]] / np.where(bad, np.nan, norm)[:, None]
+    return np.asarray(out, dtype=np.float64)
+
+
+def _quality(rows: FloatArray, quality: FloatArray, spec: DatasetSpec,
+             notes: list[str]) -> FloatArray:  # fmt: skip
+    if spec.max_quality is None:
+        return rows
+    worse = quality > spec.max_quality
+    if worse.any():
+        notes.append(f"{int(worse.sum())} sample(s) with quality above [tracker].max_quality = "
+                     f"{spec.max_quality:g} dropped")  # fmt: skip
+        rows = rows.copy()
+        rows[worse, 2:] = np.nan  # a dropout
+    return rows
+
+
+def _polhemus(text: str, header: tuple[str, ...], spec: DatasetSpec,
+              notes: list[str]) -> FloatArray:  # fmt: skip
+    sensors = sorted(int(m.group(1)) for h in header if (m := re.fullmatch(r"w(\d+)", h)))
+    expected = ["Time"] + [f"{c}{k}" for k in sensors for c in "wxyz"] + [
+        f"loc{k}_{a}" for k in sensors for a in "xyz"]  # fmt: skip
+    if not sensors or sorted(header) != sorted(expected):
+        raise TrialError("line 1: a polhemus-liberty log has the header Time,w1,x1,y1,z1,..., "
+                         "loc1_x,loc1_y,loc1_z,... (one w, x, y, z and loc_x, loc_y, loc_z per "
+                         f"sensor); got {','.join(header)}")  # fmt: skip
+    table = _table(text, header, notes)
+    col = {h: k for k, h in enumerate(header)}
+    parts = []
+    for k in sensors:
+        time_bird_pos = np.column_stack([
+            table[:, col["Time"]], np.full(len(table), float(k)),
+            table[:, [col[f"loc{k}_{a}"] for a in "xyz"]] * spec.metres_per_unit,
+        ])  # fmt: skip
+        quat = _unit_quaternions(table[:, [col[f"{c}{k}"] for c in "wxyz"]], notes)
+        parts.append(records(time_bird_pos, quat))
+    # In file order: row k of the file gives records k * n ... k * n + n - 1, one per sensor.
+    return np.stack(parts, axis=1).reshape(-1, parts[0].shape[1])
+
+
+def _long(text: str, header: tuple[str, ...], spec: DatasetSpec,
+          notes: list[str]) -> FloatArray:  # fmt: skip
+    columns = TRAKSTAR if spec.kind == "trakstar" else NDI
+    if header != columns:
+        raise TrialError(f"line 1: a {spec.kind} log has the header {','.join(columns)}; got "
+                         f"{','.join(header)}")  # fmt: skip
+    table = _table(text, columns, notes)
+    if spec.kind == "trakstar":
+        time_s = table[:, 0] / 1000.0  # milliseconds
+        check_angle_unit(table[:, 5:8], spec)
+        angles = table[:, 5:8] * spec.radians_per_unit
+        quat = quaternions_of(euler_zyx_matrix(*angles.T))
+        position = table[:, 2:5]
+    else:
+        time_s = table[:, 0]
+        quat = _unit_quaternions(table[:, 2:6], notes)
+        position = table[:, 6:9]
+    rows = records(np.column_stack([time_s, table[:, 1], position * spec.metres_per_unit]), quat)
+    return _quality(rows, table[:, -1], spec, notes)

@@ -1,0 +1,81 @@
+"""A synthetic dataset's raw files in another recording kind (``mocapik synth --format``).
+
+The generator writes Flock-of-Birds style records; this rewrites each raw file as the log of
+one of today's 6-DOF trackers (:mod:`mocapik.ingest.trackers` reads them), with the same
+samples, and sets dataset.toml's [tracker].kind. Positions stay in the dataset's length unit;
+orientations become what the kind logs (scalar-first quaternions, or trakSTAR's ZYX Euler
+angles in degrees). A wide log (``polhemus-liberty``) has one row per time with every sensor:
+row k holds each sensor's k-th sample, at the first sensor's time (the others' clocks lag by
+the generator's few milliseconds).
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.spatial.transform import Rotation
+
+from mocapik.ingest.metadata import read_spec
+from mocapik.ingest.reader import read_records
+
+FORMATS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi")
+
+
+def convert_raw_files(root: Path, kind: str) -> None:
+    """Rewrite every raw file of the dataset at ``root`` (being written) as ``kind``."""
+    if kind == "flock-of-birds":
+        return
+    spec = read_spec(root)
+    unit = spec.metres_per_unit
+    for path in sorted((root / "raw").rglob("*.csv")):
+        rows, _ = read_records(path, spec)
+        path.write_text(_log(rows, kind, unit), encoding="utf-8")
+    toml = root / "dataset.toml"
+    text = re.sub(r'kind = "flock-of-birds"', f'kind = "{kind}"', toml.read_text("utf-8"), count=1)
+    toml.write_text(text.replace('euler = "zyx"\n', ""), encoding="utf-8")
+
+
+def _log(rows: np.ndarray, kind: str, metres_per_unit: float) -> str:
+    """One raw file's records (:data:`mocapik.ingest.reader.RECORD_COLUMNS`) as a ``kind`` log."""
+    rows = rows[np.all(np.isfinite(rows), axis=1)]
+    pos = rows[:, 2:5] / metres_per_unit
+    quat_wxyz = rows[:, [8, 5, 6, 7]]
+    if kind == "trakstar":
+        with warnings.catch_warnings():  # gimbal lock: the angles still give the rotation
+            warnings.simplefilter("ignore", UserWarning)
+            euler = np.degrees(Rotation.from_quat(rows[:, 5:9]).as_euler("ZYX"))
+        frame = pd.DataFrame({"time": rows[:, 0] * 1000.0, "sensor": rows[:, 1].astype(int),
+                              "x": pos[:, 0], "y": pos[:, 1], "z": pos[:, 2],
+                              "azimuth": euler[:, 0], "elevation": euler[:, 1],
+                              "roll": euler[:, 2], "quality": 0.0})  # fmt: skip
+    elif kind == "ndi":
+        frame = pd.DataFrame({"time": rows[:, 0], "tool": rows[:, 1].astype(int),
+                              "Q0": quat_wxyz[:, 0], "Qx": quat_wxyz[:, 1],
+                              "Qy": quat_wxyz[:, 2], "Qz": quat_wxyz[:, 3], "Tx": pos[:, 0],
+                              "Ty": pos[:, 1], "Tz": pos[:, 2], "Error": 0.0})  # fmt: skip
+    elif kind == "polhemus-liberty":
+        frame = _wide(rows, pos, quat_wxyz)
+    else:
+        raise ValueError(f"unknown format {kind!r}; expected one of {', '.join(FORMATS)}")
+    text: str = frame.to_csv(index=False, lineterminator="\n", float_format="%.10g")
+    return text
+
+
+def _wide(rows: np.ndarray, pos: np.ndarray, quat_wxyz: np.ndarray) -> pd.DataFrame:
+    sensors = sorted({int(b) for b in rows[:, 1]})
+    mine = {k: np.flatnonzero(rows[:, 1] == k) for k in sensors}
+    for k in sensors:
+        mine[k] = mine[k][np.argsort(rows[mine[k], 0], kind="stable")]
+    n = min(len(idx) for idx in mine.values())
+    columns: dict[str, np.ndarray] = {"Time": rows[mine[sensors[0]][:n], 0]}
+    for k in sensors:
+        for c, name in enumerate("wxyz"):
+            columns[f"{name}{k}"] = quat_wxyz[mine[k][:n], c]
+    for k in sensors:
+        for c, axis in enumerate("xyz"):
+            columns[f"loc{k}_{axis}"] = pos[mine[k][:n], c]
+    return pd.DataFrame(columns)
