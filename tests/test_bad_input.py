@@ -395,3 +395,22 @@ def test_predict_keeps_its_files_inside_out(tiny_clean: Path, tmp_path: Path) ->
     from mocapik.sweep import _label
 
     assert "/" not in _label({"simulate.projection": "../../x"})
+
+
+def test_every_repair_is_in_repairs_csv_and_the_report(tiny_realistic: Path,
+                                                       tmp_path: Path) -> None:  # fmt: skip
+    from mocapik.pipeline.runner import run_pipeline
+
+    result = run_pipeline(tiny_realistic, tmp_path / "out")
+    repairs = pd.read_csv(tmp_path / "out" / "tables" / "repairs.csv")
+    assert list(repairs.columns) == ["subject_id", "trial_id", "sensor", "kind", "count",
+                                     "seconds"]  # fmt: skip
+    assert {"flips_undone", "gaps_filled", "duplicates_dropped"} <= set(repairs.kind)
+    gaps = repairs[repairs.kind == "gaps_filled"]
+    assert (gaps.seconds > 0).all() and (gaps.seconds < 0.1 * gaps["count"]).all()
+    assert (repairs["count"] >= 1).all()
+    kept = pd.read_csv(tmp_path / "out" / "data" / "trials.csv")
+    assert set(zip(repairs.subject_id, repairs.trial_id)) <= set(zip(kept.subject_id,
+                                                                     kept.trial_id))
+    assert result.report is not None and "<h3>Repairs (repairs.csv)</h3>" in (
+        result.report.read_text())

@@ -21,6 +21,7 @@ from scipy.signal import butter, sosfiltfilt
 from scipy.spatial.transform import Rotation, Slerp
 
 from mocapik.ingest.metadata import DatasetSpec
+from mocapik.ingest.problems import Repair
 from mocapik.ingest.reader import (
     MAX_RAW_BYTES,
     RAW_COLUMNS,
@@ -104,11 +105,14 @@ def clean_records(
     _check_time_restarts(rows, spec)  # row k of the file's rows is line k + 2
     back = np.flatnonzero(np.diff(rows[:, 0]) < 0.0)
     if back.size:
-        notes.append(f"{back.size} row(s) earlier in time than the row before (first: line "
-                     f"{int(back[0]) + 3}): sorted")  # fmt: skip
+        notes.append(Repair(f"{back.size} row(s) earlier in time than the row before (first: "
+                            f"line {int(back[0]) + 3}): sorted", sensor=0, kind="rows_sorted",
+                            number=back.size))  # fmt: skip
     finite = np.all(np.isfinite(rows), axis=1)
     if (~finite).sum():
-        notes.append(f"{int((~finite).sum())} row(s) with a blank or non-finite field dropped")
+        notes.append(Repair(f"{int((~finite).sum())} row(s) with a blank or non-finite field "
+                            "dropped", sensor=0, kind="rows_dropped",
+                            number=int((~finite).sum())))  # fmt: skip
     rows = rows[finite]
     birds = tuple(sorted(spec.birds))
     fraction = np.flatnonzero(rows[:, 1] % 1 != 0)
@@ -129,11 +133,14 @@ def clean_records(
             raise TrialError(f"bird {b} ({spec.birds[b]}) has no records in this trial")
         order = np.argsort(rows[mine, 0], kind="stable")
         if np.any(order != np.arange(len(order))):
-            notes.append(f"bird {b}: rows out of time order, sorted")
+            moved = int(np.sum(order != np.arange(len(order))))
+            notes.append(Repair(f"bird {b}: rows out of time order, sorted", sensor=b,
+                                kind="rows_sorted", number=moved))  # fmt: skip
         mine = mine[order]
         dup = np.concatenate([[False], np.diff(rows[mine, 0]) <= 0.0])
         if dup.any():
-            notes.append(f"bird {b}: {int(dup.sum())} duplicated time stamp(s) dropped")
+            notes.append(Repair(f"bird {b}: {int(dup.sum())} duplicated time stamp(s) dropped",
+                                sensor=b, kind="duplicates_dropped", number=int(dup.sum())))
         mine = mine[~dup]
         if len(mine) < 2:
             raise TrialError(f"bird {b} ({spec.birds[b]}): every time stamp is "
@@ -146,16 +153,18 @@ def clean_records(
         same = np.all(np.diff(rows[mine, 2:9], axis=0) == 0.0, axis=1)
         middle = np.concatenate([[False], same[:-1] & same[1:], [False]])
         if middle.any():
-            notes.append(f"bird {b}: {int(same.sum())} repeated sample(s) (the log polls faster "
-                         "than the tracker updates, or the sensor is still): the pose is held "
-                         f"between the first and the last of each run; {int(middle.sum())} "
-                         "collapsed")  # fmt: skip
+            notes.append(Repair(f"bird {b}: {int(same.sum())} repeated sample(s) (the log polls "
+                                "faster than the tracker updates, or the sensor is still): the "
+                                "pose is held between the first and the last of each run; "
+                                f"{int(middle.sum())} collapsed", sensor=b,
+                                kind="repeats_collapsed", number=int(middle.sum())))  # fmt: skip
             mine = mine[~middle]
         _check_time_base(rows[mine, 0], b, spec)
         pos_tx = rows[mine, 2:5]
         sign, n_flips = _flip_signs(pos_tx)
         if n_flips:
-            notes.append(f"bird {b}: {n_flips} hemisphere flip(s) undone")
+            notes.append(Repair(f"bird {b}: {n_flips} hemisphere flip(s) undone", sensor=b,
+                                kind="flips_undone", number=n_flips))  # fmt: skip
         pose = np.empty((len(mine), 7))
         pose[:, :3] = (pos_tx * sign[:, None]) @ spec.rot_tx_to_L.T + spec.pos_tx_in_L_m
         pose[:, 3:] = _continuous(quat_all[mine])
@@ -179,8 +188,10 @@ def clean_records(
                              f"{params.max_gap_s:.3f} s ingest.max_gap_s fills")  # fmt: skip
         n_filled = int(np.sum(gaps > 1.5 * period))
         if n_filled:
-            notes.append(f"bird {b}: {n_filled} gap(s) filled (positions by a monotone spline, "
-                         "orientations by slerp)")  # fmt: skip
+            filled_s = float(np.sum(gaps[gaps > 1.5 * period]))
+            notes.append(Repair(f"bird {b}: {n_filled} gap(s) filled (positions by a monotone "
+                                "spline, orientations by slerp)", sensor=b, kind="gaps_filled",
+                                number=n_filled, seconds=filled_s))  # fmt: skip
             # PCHIP, not a cubic spline: it does not overshoot between knots a few
             # microseconds apart, as polled logs have them (a cubic spline swung 90 degrees).
             poses[:, k, :3] = PchipInterpolator(t, pose[:, :3], axis=0)(time_s)

@@ -29,7 +29,7 @@ from mocapik.ingest.landmarks import (
     movement_window,
 )
 from mocapik.ingest.metadata import Dataset, DatasetSpec, read_dataset
-from mocapik.ingest.problems import Problem
+from mocapik.ingest.problems import REPAIR_COLUMNS, Problem, repair_rows
 from mocapik.parallel import Execution, map_ordered
 
 FloatArray = NDArray[np.float64]
@@ -76,12 +76,14 @@ class SubjectIngest:
         trials: its usable trials, in trials.csv order (empty when they went to a folder).
         anthropometry: its measured segment lengths (``None``: the subject was set aside).
         problems: what was set aside, and why.
+        repairs: the rows of tables/repairs.csv for its usable trials.
     """
 
     subject_id: str
     trials: list[IngestedTrial]
     anthropometry: Anthropometry | None
     problems: list[Problem]
+    repairs: list[tuple[object, ...]] = field(default_factory=list)
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,12 +95,15 @@ class IngestManifest:
         files: each subject with usable trials, sorted by id: its file in the folder.
         anthropometry: each of those subjects' segment lengths.
         problems: every problem found.
+        repairs: tables/repairs.csv: every repair made to a usable trial's records.
     """
 
     dataset: Dataset
     files: dict[str, str]
     anthropometry: dict[str, Anthropometry]
     problems: list[Problem] = field(default_factory=list)
+    repairs: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(
+        columns=list(REPAIR_COLUMNS)))  # fmt: skip
 
     def subject_trials(self, folder: Path, subject_id: str) -> list[IngestedTrial]:
         """The usable trials of one subject, read from ``folder``."""
@@ -183,7 +188,7 @@ def store_subject(part: SubjectIngest, path: Path | None) -> SubjectIngest:
     if path is None or not part.trials:
         return part
     write_bytes_atomic(path, pickle.dumps(part.trials, protocol=5))
-    return SubjectIngest(part.subject_id, [], part.anthropometry, part.problems)
+    return SubjectIngest(part.subject_id, [], part.anthropometry, part.problems, part.repairs)
 
 
 def clean_subject(task: SubjectTask) -> SubjectIngest:
@@ -200,7 +205,8 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
             problems += [Problem(str(t.info["file"]), f"subject {sid}: {exc}", subject_id=sid,
                                  trial_id=t.trial_id) for t in kept]  # fmt: skip
             kept = []
-    return SubjectIngest(sid, kept, anthropometry, problems)
+    repairs = [row for t in kept for row in repair_rows(t.subject_id, t.trial_id, t.poses.notes)]
+    return SubjectIngest(sid, kept, anthropometry, problems, repairs)
 
 
 @dataclass(frozen=True, eq=False)
@@ -286,6 +292,8 @@ def manifest(ds: Dataset, parts: list[tuple[str, SubjectIngest]],
         anthropometry={part.subject_id: part.anthropometry for _, part in used
                        if part.anthropometry is not None},
         problems=problems + [q for _, part in parts for q in part.problems],
+        repairs=pd.DataFrame([r for _, part in parts for r in part.repairs],
+                             columns=list(REPAIR_COLUMNS)),
     )  # fmt: skip
 
 

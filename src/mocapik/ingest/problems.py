@@ -13,6 +13,44 @@ import pandas as pd
 from mocapik.errors import MocapikError
 
 QUARANTINE_COLUMNS = ("subject_id", "trial_id", "file", "stage", "reason")
+REPAIR_COLUMNS = ("subject_id", "trial_id", "sensor", "kind", "count", "seconds")
+
+
+class Repair(str):
+    """A repair made to a trial's records: its note for people, and its row of repairs.csv.
+
+    Attributes:
+        sensor: the sensor (bird) number, 0 for the file as a whole.
+        kind: what was repaired (``gaps_filled``, ``repeats_collapsed``, ...).
+        number: how many rows or events (the table's ``count``).
+        seconds: how long, for gaps [s] (0 otherwise).
+    """
+
+    sensor: int
+    kind: str
+    number: int
+    seconds: float
+
+    def __new__(cls, text: str, *, sensor: int, kind: str, number: int,
+                seconds: float = 0.0) -> Repair:  # fmt: skip
+        """The note ``text``, and what was repaired (see the class docstring)."""
+        self = super().__new__(cls, text)
+        self.sensor, self.kind, self.number = int(sensor), kind, int(number)
+        self.seconds = float(seconds)
+        return self
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (_repair, (str(self), self.sensor, self.kind, self.number, self.seconds))
+
+
+def _repair(text: str, sensor: int, kind: str, number: int, seconds: float) -> Repair:
+    return Repair(text, sensor=sensor, kind=kind, number=number, seconds=seconds)
+
+
+def repair_rows(subject_id: str, trial_id: str, notes: list[str]) -> list[tuple[object, ...]]:
+    """The rows of ``tables/repairs.csv`` for one trial's notes (the repairs among them)."""
+    return [(subject_id, trial_id, n.sensor, n.kind, n.number, n.seconds)
+            for n in notes if isinstance(n, Repair)]  # fmt: skip
 
 
 @dataclass(frozen=True)

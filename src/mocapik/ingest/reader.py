@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from mocapik.errors import MocapikError
 from mocapik.ingest.metadata import DatasetSpec
+from mocapik.ingest.problems import Repair
 
 FloatArray = NDArray[np.float64]
 
@@ -84,7 +85,8 @@ def _flock_of_birds(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]
     if not text.endswith("\n"):
         last = rows[-1]
         if np.isnan(last).any():
-            notes.append(f"line {len(rows) + 1} is truncated (no end of line): dropped")
+            notes.append(Repair(f"line {len(rows) + 1} is truncated (no end of line): dropped",
+                                sensor=0, kind="truncated_line_dropped", number=1))
     check_angle_unit(rows[:, 5:8], spec)
     rows[:, 2:5] *= spec.metres_per_unit
     angles = rows[:, 5:8] * spec.radians_per_unit
@@ -154,7 +156,8 @@ def rows_with_text(text: str, columns: tuple[str, ...], notes: list[str]) -> Flo
         wrong = np.isnan(values) & text_col.ne("").to_numpy()
         if wrong.any():
             first = int(np.flatnonzero(wrong)[0])
-            notes.append(f"{int(wrong.sum())} row(s) with text in {col} (first: line "
-                         f"{first + 2}, {text_col.iloc[first]!r}) dropped")  # fmt: skip
+            notes.append(Repair(f"{int(wrong.sum())} row(s) with text in {col} (first: line "
+                                f"{first + 2}, {text_col.iloc[first]!r}) dropped", sensor=0,
+                                kind="text_rows_dropped", number=int(wrong.sum())))  # fmt: skip
         rows[:, c] = values
     return rows

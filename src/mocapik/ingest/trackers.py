@@ -30,6 +30,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.ingest.metadata import DatasetSpec
+from mocapik.ingest.problems import Repair
 from mocapik.ingest.reader import (
     TrialError,
     check_angle_unit,
@@ -80,8 +81,9 @@ def _unit_quaternions(q_wxyz: FloatArray, notes: list[str]) -> FloatArray:
     norm = np.linalg.norm(q_wxyz, axis=1)
     bad = ~(np.abs(norm - 1.0) <= UNIT_QUATERNION_TOLERANCE)
     if bad.any():
-        notes.append(f"{int(bad.sum())} sample(s) with no unit quaternion (a blank or zero "
-                     "orientation) dropped")  # fmt: skip
+        notes.append(Repair(f"{int(bad.sum())} sample(s) with no unit quaternion (a blank or "
+                            "zero orientation) dropped", sensor=0, kind="no_rotation_dropped",
+                            number=int(bad.sum())))  # fmt: skip
     out = q_wxyz[:, [1, 2, 3, 0]] / np.where(bad, np.nan, norm)[:, None]
     return np.asarray(out, dtype=np.float64)
 
@@ -92,8 +94,9 @@ def _quality(rows: FloatArray, quality: FloatArray, spec: DatasetSpec,
         return rows
     worse = quality > spec.max_quality
     if worse.any():
-        notes.append(f"{int(worse.sum())} sample(s) with quality above [tracker].max_quality = "
-                     f"{spec.max_quality:g} dropped")  # fmt: skip
+        notes.append(Repair(f"{int(worse.sum())} sample(s) with quality above "
+                            f"[tracker].max_quality = {spec.max_quality:g} dropped", sensor=0,
+                            kind="quality_dropped", number=int(worse.sum())))  # fmt: skip
         rows = rows.copy()
         rows[worse, 2:] = np.nan  # a dropout
     return rows

@@ -212,7 +212,7 @@ def compute_report(ctx: StageContext) -> str:
         simulated_q=dict(zip(simr.sim.models, simr.sim.q_rad, strict=True)),
         n_samples=simr.sim.n_samples, flags=flagged_counts(simr),
         speed_model=ctx.get("weights").model, provenance=ctx.describe(),
-        source=data_source(ctx.dataset, rec.measured),
+        source=data_source(ctx.dataset, rec.measured), repairs=ing.repairs,
     )  # fmt: skip
     return render(inputs, lambda jobs: local(draw, jobs))
 
@@ -301,6 +301,7 @@ def _simulate_outputs(get: Getter) -> dict[str, Output]:
 
 STAGES: tuple[Stage, ...] = (
     Stage("ingest", (), ("ingest",), compute_ingest,
+          outputs=lambda get: {"tables/repairs.csv": get("ingest").repairs},
           problems=lambda get: list(get("ingest").problems), counts=_ingest_counts,
           provides=("reconstruct",), enough=_ingest_leaves_trials),
     Stage("reconstruct", ("ingest",), ("reconstruct",), compute_reconstruct,

@@ -54,6 +54,7 @@ class ReportInputs:
     speed_model: SpeedModel
     provenance: dict[str, Any]
     source: DataSource | None = None
+    repairs: pd.DataFrame | None = None
 
 
 class _Figures:
@@ -193,6 +194,18 @@ def render(inp: ReportInputs, draw_all: DrawAll = draw_here) -> str:
         parts.append(q.to_html(index=False, escape=True, border=0))
     else:
         parts.append("<p>Nothing was set aside.</p>")
+    parts.append("<h3>Repairs (repairs.csv)</h3>")
+    if inp.repairs is not None and len(inp.repairs):
+        summary = (inp.repairs.assign(trial=inp.repairs["subject_id"] + "/"
+                                      + inp.repairs["trial_id"])
+                   .groupby("kind").agg(trials=("trial", "nunique"), count=("count", "sum"),
+                                        seconds=("seconds", "sum")).reset_index())  # fmt: skip
+        parts.append(summary.to_html(index=False, border=0, float_format="%.3f"))
+        parts.append('<p class="note">Every repair made to a usable trial\'s records, summed '
+                     "over the trials (count: rows or events; seconds: gaps filled); each one "
+                     "per trial and sensor in tables/repairs.csv.</p>")  # fmt: skip
+    else:
+        parts.append("<p>No record needed a repair.</p>")
     parts.append("<h3>Simulation flags (trials per model)</h3>")
     flags = pd.DataFrame(inp.flags).T
     parts.append(flags.to_html(escape=True, border=0))
