@@ -113,3 +113,19 @@ def test_sensitivity_table_says_why_it_is_empty() -> None:
     errors = _errors(n_subjects=4, reps=1)
     table = mixed_model_sensitivity(errors, anova_table(errors))
     assert len(table) == 1 and "not needed: no joint's ANOVA dropped a subject" in table.note[0]
+
+
+def test_a_factor_with_one_level_is_dropped_and_named() -> None:
+    errors = _errors(n_subjects=6, reps=1)
+    near = errors[errors.target_distance_cm == 60.0]  # one distance only
+    anova = anova_table(near)
+    assert not anova.effect.str.contains("distance").any()
+    assert anova.effect.nunique() == 7  # coordination x height x eccentricity
+    assert anova.note.str.contains(r"one level dropped from the design: distance \(60.0\)").all()
+    assert (anova.levels == "coordination 2 x height 2 x eccentricity 7").all()
+    t2 = paper_table(near, anova, "rms").set_index("joint")
+    assert t2.loc["q3", "significant"]  # the coordination effect is still tested
+    eye = near[near.target_height == "eye"]  # and one height
+    anova = anova_table(eye)
+    assert (anova.levels == "coordination 2 x eccentricity 7").all()
+    assert set(anova.effect) == {"coordination", "eccentricity", "coordination:eccentricity"}

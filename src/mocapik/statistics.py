@@ -34,7 +34,7 @@ ANOVA_COLUMNS = (
     "measure", "joint", "name", "effect", "df_effect", "df_error", "ss_effect", "ss_error", "F",
     "p", "eps_gg", "p_gg", "eps_hf", "p_hf", "mauchly_w", "mauchly_p", "partial_eta_sq",
     "generalized_eta_sq", "p_reported", "correction", "p_holm", "n_subjects",
-    "subjects_dropped", "note",
+    "subjects_dropped", "levels", "note",
 )  # fmt: skip
 
 
@@ -63,16 +63,33 @@ def _design_means(errors: pd.DataFrame, column: str) -> pd.Series:
 
 def _cells_of(means: pd.Series, errors: pd.DataFrame,
               joint: str) -> tuple[FloatArray, list[str], list[str]]:  # fmt: skip
-    heights = ("eye", "low")
+    heights = [h for h in ("eye", "low") if h in set(errors["target_height"])]
     az = sorted(errors["target_azimuth_deg"].unique())
     dist = sorted(errors["target_distance_cm"].unique())
     subjects = sorted(errors["subject_id"].unique())
     index = pd.MultiIndex.from_product([[joint], subjects, COORDINATION, heights, az, dist])
-    y = means.reindex(index).to_numpy().reshape(len(subjects), 2, 2, len(az), len(dist))
+    y = means.reindex(index).to_numpy().reshape(len(subjects), 2, len(heights), len(az),
+                                                len(dist))  # fmt: skip
     complete = np.all(np.isfinite(y.reshape(len(subjects), -1)), axis=1)
     kept = [s for s, ok in zip(subjects, complete, strict=True) if ok]
     dropped = [s for s, ok in zip(subjects, complete, strict=True) if not ok]
     return y[complete], kept, dropped
+
+
+def _factors_present(y: FloatArray, errors: pd.DataFrame) -> tuple[tuple[str, ...], FloatArray,
+                                                                   str]:  # fmt: skip
+    """The design's factors with two or more levels, the cell means over them, and a note.
+
+    The note names the factors dropped for having one level (and that level).
+    """
+    keep = [k for k in range(len(FACTORS)) if y.shape[k + 1] > 1]
+    levels = {"height": "target_height", "eccentricity": "target_azimuth_deg",
+              "distance": "target_distance_cm"}  # fmt: skip
+    gone = [f"{FACTORS[k]} ({errors[levels[FACTORS[k]]].iloc[0]})"
+            for k in range(len(FACTORS)) if k not in keep]  # fmt: skip
+    squeezed = y.reshape((y.shape[0], *(y.shape[k + 1] for k in keep)))
+    note = f"factor(s) with one level dropped from the design: {', '.join(gone)}" if gone else ""
+    return tuple(FACTORS[k] for k in keep), squeezed, note
 
 
 def anova_table(errors: pd.DataFrame) -> pd.DataFrame:
@@ -87,11 +104,14 @@ def anova_table(errors: pd.DataFrame) -> pd.DataFrame:
             if len(kept) < 2:
                 rows.append({**base, "effect": "", "note": "fewer than 2 complete subjects"})
                 continue
-            for eff in rm_anova(y, FACTORS):
+            factors, y, single = _factors_present(y, errors)
+            base["levels"] = " x ".join(f"{f} {n}" for f, n in zip(factors, y.shape[1:],
+                                                                 strict=True))  # fmt: skip
+            for eff in rm_anova(y, factors):
                 corrected = eff.df_effect > 1 and np.isfinite(eff.p_gg)
                 note = "" if eff.df_effect == 1 or corrected else (
                     "no sphericity correction: needs n - 1 >= df")  # fmt: skip
-                note = eff.note or note
+                note = "; ".join(n for n in (eff.note or note, single) if n)
                 if dropped:
                     note = (
                         note + "; " if note else ""
