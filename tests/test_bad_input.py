@@ -410,7 +410,7 @@ def test_every_repair_is_in_repairs_csv_and_the_report(tiny_realistic: Path,
     assert (gaps.seconds > 0).all() and (gaps.seconds < 0.1 * gaps["count"]).all()
     assert (repairs["count"] >= 1).all()
     kept = pd.read_csv(tmp_path / "out" / "data" / "trials.csv")
-    assert set(zip(repairs.subject_id, repairs.trial_id)) <= set(zip(kept.subject_id,
-                                                                     kept.trial_id))
+    repaired = set(zip(repairs.subject_id, repairs.trial_id, strict=True))
+    assert repaired <= set(zip(kept.subject_id, kept.trial_id, strict=True))
     assert result.report is not None and "<h3>Repairs (repairs.csv)</h3>" in (
         result.report.read_text())
