@@ -414,3 +414,21 @@ def test_every_repair_is_in_repairs_csv_and_the_report(tiny_realistic: Path,
     assert repaired <= set(zip(kept.subject_id, kept.trial_id, strict=True))
     assert result.report is not None and "<h3>Repairs (repairs.csv)</h3>" in (
         result.report.read_text())
+
+
+def test_fixed_weights_skip_the_regression(tiny_clean: Path, tmp_path: Path) -> None:
+    import numpy as np
+
+    from mocapik.pipeline.config import load_config
+    from mocapik.pipeline.runner import load_stage, run_pipeline
+
+    config = load_config(overrides=["weights.manual=fixed", "weights.visual=fixed"])
+    out = tmp_path / "out"
+    run_pipeline(tiny_clean, out, config, until="weights")
+    table = pd.read_csv(out / "tables" / "visual_weights.csv")
+    assert table.note.str.contains("no regression").all()
+    assert (table[[c for c in table.columns if c.startswith("coef_")
+                   and c != "coef_intercept"]] == 0).all().all()  # fmt: skip
+    w = load_stage(tiny_clean, out, "weights", config).weights
+    fixed = np.asarray(config["weights"]["fixed"])
+    np.testing.assert_allclose(w, np.broadcast_to(fixed, w.shape), rtol=1e-12)

@@ -184,6 +184,20 @@ def fit_speed_model(measured: MeasuredTrials, params: WeightsParams) -> SpeedMod
     return SpeedModel(coef, r2, cv_rmse, loso, params.exponent, "; ".join(notes))
 
 
+def fixed_speed_model(measured: MeasuredTrials, params: WeightsParams) -> SpeedModel:
+    """The weights ``params.fixed`` as a model, without any regression (both fixed).
+
+    Its predicted speed is the one whose weight is the fixed one (``v = W^(-1/exponent)``),
+    the same at every target.
+    """
+    coef = np.zeros((len(TERMS), 14))
+    coef[0] = -np.log(np.asarray(params.fixed, dtype=np.float64)) / params.exponent
+    nan = np.full(14, np.nan)
+    subjects = sorted(str(s) for s in measured.table["subject_id"].unique())
+    return SpeedModel(coef, nan, nan, {s: coef for s in subjects}, params.exponent,
+                      "weights.manual = weights.visual = fixed: weights.fixed, no regression")
+
+
 def trial_weights(measured: MeasuredTrials, model: SpeedModel, params: WeightsParams) -> FloatArray:
     """Each trial's W diagonal (n, 14) from its subject's leave-one-out fit (or fixed, manual)."""
     table = measured.table

@@ -116,9 +116,15 @@ def compute_reconstruct(ctx: StageContext) -> ReconstructResult:
 def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
     """Stage 3: the speed regression and each trial's W."""
     from mocapik.joints import MANUAL, VISUAL
-    from mocapik.weights import fit_speed_model, trial_weights, weights_table
+    from mocapik.weights import (
+        fit_speed_model,
+        fixed_speed_model,
+        trial_weights,
+        weights_table,
+    )
 
-    model = fit_speed_model(rec.measured, params.weights)
+    both_fixed = params.weights.manual == params.weights.visual == "fixed"
+    model = (fixed_speed_model if both_fixed else fit_speed_model)(rec.measured, params.weights)
     w = trial_weights(rec.measured, model, params.weights)
     fit_table = pd.DataFrame()
     if params.weights.manual == "fit":
