@@ -129,3 +129,16 @@ def test_a_factor_with_one_level_is_dropped_and_named() -> None:
     anova = anova_table(eye)
     assert (anova.levels == "coordination 2 x eccentricity 7").all()
     assert set(anova.effect) == {"coordination", "eccentricity", "coordination:eccentricity"}
+
+
+def test_per_subject_differences_are_what_the_tables_average() -> None:
+    from mocapik.statistics import subject_differences
+
+    errors = _errors(n_subjects=5, reps=2)
+    diffs = subject_differences(errors)
+    assert len(diffs) == 2 * 14 * 5
+    t2 = paper_table(errors, anova_table(errors), "rms").set_index("joint")
+    mine = diffs[diffs.measure == "rms"].groupby("joint")["difference_deg"].mean()
+    np.testing.assert_allclose(mine.reindex(t2.index), t2["difference_mean_deg"], rtol=1e-12)
+    q3 = diffs[(diffs.measure == "rms") & (diffs.joint == "q3")]
+    assert (q3.difference_deg < 0).all()  # the generator makes coordination better on q3

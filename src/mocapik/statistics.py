@@ -184,6 +184,30 @@ def paper_table(errors: pd.DataFrame, anova: pd.DataFrame, measure: str) -> pd.D
     return frame[[*CONTRACT_COLUMNS, *(c for c in frame.columns if c not in CONTRACT_COLUMNS)]]
 
 
+def subject_differences(errors: pd.DataFrame) -> pd.DataFrame:
+    """``tables/paired_differences.csv``: coordinated minus non-coordinated, per subject.
+
+    Per measure, joint and subject: each model's mean error over the subject's trials and
+    their difference [deg] (what Tables 2 and 3 average).
+    """
+    rows = []
+    sel = errors[errors["model"].isin(COORDINATION)]
+    for measure, column in MEASURES.items():
+        means = sel.groupby(["joint", "subject_id", "model"])[column].mean().unstack("model")
+        for (joint, sid), row in means.iterrows():
+            rows.append({"measure": measure, "joint": joint,
+                         "name": JOINT_NAMES[JOINT_IDS.index(str(joint))], "subject_id": sid,
+                         "noncoordinated_deg": float(row["noncoordinated"]),
+                         "coordinated_deg": float(row["coordinated"]),
+                         "difference_deg": float(row["coordinated"] - row["noncoordinated"])})
+    frame = pd.DataFrame(rows, columns=["measure", "joint", "name", "subject_id",
+                                        "noncoordinated_deg", "coordinated_deg",
+                                        "difference_deg"])  # fmt: skip
+    order = {j: k for k, j in enumerate(JOINT_IDS)}
+    return frame.sort_values(["measure", "joint", "subject_id"], key=lambda c: c.map(order)
+                             if c.name == "joint" else c, kind="stable").reset_index(drop=True)
+
+
 def _paired_difference(diff: pd.Series) -> dict[str, float]:
     """Mean paired difference over subjects [deg] and its 95 % confidence interval."""
     from scipy import stats

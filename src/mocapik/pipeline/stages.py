@@ -73,6 +73,7 @@ class StatisticsResult:
     table3: pd.DataFrame
     n_trials_used: int
     sensitivity: pd.DataFrame
+    differences: pd.DataFrame = field(default_factory=pd.DataFrame)
 
 
 def _reconstructed(ing: IngestManifest, outcomes: list[SubjectOutcome]) -> ReconstructResult:
@@ -174,7 +175,12 @@ def run_evaluate(rec: ReconstructResult, simr: SimulateResult) -> pd.DataFrame:
 
 def run_statistics(errors: pd.DataFrame) -> StatisticsResult:
     """Stage 5b on the trials no model failed on."""
-    from mocapik.statistics import anova_table, mixed_model_sensitivity, paper_table
+    from mocapik.statistics import (
+        anova_table,
+        mixed_model_sensitivity,
+        paper_table,
+        subject_differences,
+    )
 
     used = errors[~errors["failed"]]
     anova = anova_table(used)
@@ -184,6 +190,7 @@ def run_statistics(errors: pd.DataFrame) -> StatisticsResult:
         paper_table(used, anova, "end_error"),
         int(used[["subject_id", "trial_id"]].drop_duplicates().shape[0]),
         mixed_model_sensitivity(used, anova),
+        subject_differences(used),
     )
 
 
@@ -219,6 +226,7 @@ def compute_report(ctx: StageContext) -> str:
         n_samples=simr.sim.n_samples, flags=flagged_counts(simr),
         speed_model=ctx.get("weights").model, provenance=ctx.describe(),
         source=data_source(ctx.dataset, rec.measured), repairs=ing.repairs,
+        differences=st.differences,
     )  # fmt: skip
     return render(inputs, lambda jobs: local(draw, jobs))
 
@@ -250,7 +258,8 @@ def _statistics_outputs(get: Getter) -> dict[str, Output]:
     st: StatisticsResult = get("statistics")
     return {"tables/anova.csv": st.anova, "tables/table2_rms.csv": st.table2,
             "tables/table3_end_posture.csv": st.table3,
-            "tables/mixed_model_sensitivity.csv": st.sensitivity}  # fmt: skip
+            "tables/mixed_model_sensitivity.csv": st.sensitivity,
+            "tables/paired_differences.csv": st.differences}  # fmt: skip
 
 
 def _ingest_leaves_trials(get: Getter) -> str | None:

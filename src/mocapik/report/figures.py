@@ -89,16 +89,20 @@ def torso_series(measured_q: FloatArray, model_q: dict[str, FloatArray], title: 
         ax.set_ylabel("angle [deg]")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle(title)
-    return png(fig)
+    # Room above the panel titles for the figure's own: without it the two overlapped.
+    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.16, top=0.8, wspace=0.25)
+    fig.suptitle(title, y=0.97)
+    return png(fig, laid_out=True)
 
 
 def interaction_plots(errors: pd.DataFrame, column: str, ylabel: str) -> bytes:
-    """Mean error by eccentricity, per height and model (non-coordinated vs coordinated)."""
+    """Mean error by eccentricity, per height and model, with s.e. over subjects as bars."""
     sel = errors[errors["model"].isin(("noncoordinated", "coordinated"))]
     subject = sel.groupby(["joint", "model", "target_height", "target_azimuth_deg",
                            "subject_id"])[column].mean()  # fmt: skip
-    mean = subject.groupby(level=[0, 1, 2, 3]).mean()
+    by_cell = subject.groupby(level=[0, 1, 2, 3])
+    mean = by_cell.mean()
+    se = by_cell.std(ddof=1) / np.sqrt(by_cell.count())
     fig, axes = plt.subplots(2, 7, figsize=(16, 5.5), sharex=True)
     for j, ax in enumerate(axes.reshape(-1)):
         joint = JOINT_IDS[j]
@@ -106,10 +110,12 @@ def interaction_plots(errors: pd.DataFrame, column: str, ylabel: str) -> bytes:
             for height, ls in (("eye", "-"), ("low", ":")):
                 try:
                     s = mean.loc[(joint, model, height)]
+                    bar = se.loc[(joint, model, height)].reindex(s.index)
                 except KeyError:
                     continue
-                ax.plot(s.index, s.to_numpy(), color=MODEL_COLOURS[model], ls=ls, marker=".",
-                        label=f"{model}, {height}")  # fmt: skip
+                ax.errorbar(s.index, s.to_numpy(), yerr=bar.to_numpy(), color=MODEL_COLOURS[model],
+                            ls=ls, marker=".", capsize=2, elinewidth=0.8,
+                            label=f"{model}, {height}")  # fmt: skip
         ax.set_title(f"{joint} {JOINT_NAMES[j]}", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
@@ -123,6 +129,28 @@ def interaction_plots(errors: pd.DataFrame, column: str, ylabel: str) -> bytes:
     # figure's time). The titles and axis labels are fixed text and the tick labels short
     # numbers, which these margins leave room for.
     fig.subplots_adjust(left=0.04, right=0.99, bottom=0.17, top=0.95, wspace=0.3, hspace=0.25)
+    return png(fig, laid_out=True)
+
+
+def paired_differences(table: pd.DataFrame, ylabel: str) -> bytes:
+    """Each subject's coordinated - non-coordinated difference per joint (dots), the mean."""
+    joints = list(JOINT_IDS)
+    fig, ax = plt.subplots(figsize=(12, 3.8))
+    x = {j: k for k, j in enumerate(joints)}
+    for k, (_, mine) in enumerate(table.groupby("subject_id", sort=True)):
+        offset = (k - 0.5 * (table["subject_id"].nunique() - 1)) * 0.04
+        ax.plot([x[j] + offset for j in mine["joint"]], mine["difference_deg"], ".", ms=5,
+                color="0.45", label="one subject" if k == 0 else None)  # fmt: skip
+    mean = table.groupby("joint")["difference_deg"].mean().reindex(joints)
+    ax.plot(range(len(joints)), mean.to_numpy(), "_", ms=18, mew=2.5, color="black",
+            label="mean over subjects")  # fmt: skip
+    ax.axhline(0.0, color="0.6", lw=0.8)
+    ax.set_xticks(range(len(joints)), [f"{j}\n{n}" for j, n in zip(joints, JOINT_NAMES,
+                                                                   strict=True)], fontsize=7)
+    ax.set_ylabel(ylabel, fontsize=8)
+    ax.legend(fontsize=8, loc="upper right")
+    ax.grid(alpha=0.3, axis="y")
+    fig.subplots_adjust(left=0.07, right=0.99, bottom=0.22, top=0.95)
     return png(fig, laid_out=True)
 
 

@@ -55,6 +55,7 @@ class ReportInputs:
     provenance: dict[str, Any]
     source: DataSource | None = None
     repairs: pd.DataFrame | None = None
+    differences: pd.DataFrame | None = None
 
 
 class _Figures:
@@ -251,8 +252,20 @@ def render(inp: ReportInputs, draw_all: DrawAll = draw_here) -> str:
         parts.append(inp.sensitivity.to_html(index=False, border=0))
     parts.append("<h2>Postures: measured and simulated (cf. the paper's Figure 3)</h2>")
     parts.append(figs.add(jobs.posture_jobs(m, inp.simulated_q, inp.n_samples)))
+    if inp.differences is not None and len(inp.differences):
+        parts.append("<h2>Per subject: coordinated &minus; non-coordinated</h2>")
+        parts.append(figs.add(jobs.difference_jobs(inp.differences)))
+        parts.append('<p class="note">Each dot is one subject\'s mean error of the coordinated '
+                     "model minus that of the non-coordinated one, over its trials (below zero: "
+                     "coordination predicted that subject better); the bar is the mean over "
+                     "subjects that Tables 2 and 3 test. tables/paired_differences.csv has "
+                     "every value.</p>")  # fmt: skip
     parts.append("<h2>Errors by height and eccentricity</h2>")
     parts.append(figs.add(jobs.interaction_jobs(inp.errors)))
+    parts.append('<p class="note">Mean over subjects of each subject\'s mean error, by target '
+                 "azimuth (eccentricity), for eye-level (solid) and low (dotted) targets and "
+                 "both distances together; bars: standard error over subjects. Top: RMS error "
+                 "of the trajectories; bottom: signed end-posture error.</p>")  # fmt: skip
     parts.append("<h2>Visual weights: peak joint speed regressed on target location</h2>")
     parts.append(figs.add(jobs.weight_jobs(m, inp.speed_model)))
     parts.append('<p class="note">log(peak speed) ~ azimuth + azimuth² + low + far; W_ii = '

@@ -118,3 +118,15 @@ def interaction_jobs(errors: pd.DataFrame) -> list[FigureJob]:
         FigureJob("end", "interaction_plots", (errors, "end_error_deg", "end error [deg]"),
                   "end error interaction plots"),
     ]  # fmt: skip
+
+
+def difference_jobs(differences: pd.DataFrame) -> list[FigureJob]:
+    """Needs the statistics stage: the per-subject paired differences of both measures."""
+    return [
+        FigureJob(f"diff_{measure}", "paired_differences",
+                  (differences[differences["measure"] == measure], label),
+                  f"per-subject differences, {label}")
+        for measure, label in (("rms", "RMS error difference [deg]"),
+                               ("end_error", "end error difference [deg]"))
+        if (differences["measure"] == measure).any()
+    ]  # fmt: skip
