@@ -63,7 +63,8 @@ def _design_means(errors: pd.DataFrame, column: str) -> pd.Series:
 
 def _cells_of(means: pd.Series, errors: pd.DataFrame,
               joint: str) -> tuple[FloatArray, list[str], list[str]]:  # fmt: skip
-    heights = [h for h in ("eye", "low") if h in set(errors["target_height"])]
+    present = set(errors["target_height"].unique())
+    heights = [h for h in ("eye", "low") if h in present]
     az = sorted(errors["target_azimuth_deg"].unique())
     dist = sorted(errors["target_distance_cm"].unique())
     subjects = sorted(errors["subject_id"].unique())

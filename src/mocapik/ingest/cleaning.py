@@ -126,49 +126,7 @@ def clean_records(
     # Orientation of every row in L, as quaternions (one conversion for all birds).
     r_tx = Rotation.from_quat(rows[:, 5:9]).as_matrix()
     quat_all = Rotation.from_matrix(np.einsum("ij,njk->nik", spec.rot_tx_to_L, r_tx)).as_quat()
-    per_bird = []
-    for b in birds:
-        mine = np.flatnonzero(rows[:, 1] == b)
-        if len(mine) < 2:
-            raise TrialError(f"bird {b} ({spec.birds[b]}) has no records in this trial")
-        order = np.argsort(rows[mine, 0], kind="stable")
-        if np.any(order != np.arange(len(order))):
-            moved = int(np.sum(order != np.arange(len(order))))
-            notes.append(Repair(f"bird {b}: rows out of time order, sorted", sensor=b,
-                                kind="rows_sorted", number=moved))  # fmt: skip
-        mine = mine[order]
-        dup = np.concatenate([[False], np.diff(rows[mine, 0]) <= 0.0])
-        if dup.any():
-            notes.append(Repair(f"bird {b}: {int(dup.sum())} duplicated time stamp(s) dropped",
-                                sensor=b, kind="duplicates_dropped", number=int(dup.sum())))
-        mine = mine[~dup]
-        if len(mine) < 2:
-            raise TrialError(f"bird {b} ({spec.birds[b]}): every time stamp is "
-                             f"{rows[mine[0], 0]!r}: the time column does not advance")  # fmt: skip
-        if np.ptp(rows[mine, 2:5], axis=0).max() == 0.0:
-            raise TrialError(f"bird {b} ({spec.birds[b]}): position is constant over the trial "
-                             "(a dead sensor)")  # fmt: skip
-        # A pose repeated to the last digit is the tracker's sample polled again (or a still
-        # sensor's): a run of them keeps its first and last poll, which bound the hold.
-        same = np.all(np.diff(rows[mine, 2:9], axis=0) == 0.0, axis=1)
-        middle = np.concatenate([[False], same[:-1] & same[1:], [False]])
-        if middle.any():
-            notes.append(Repair(f"bird {b}: {int(same.sum())} repeated sample(s) (the log polls "
-                                "faster than the tracker updates, or the sensor is still): the "
-                                "pose is held between the first and the last of each run; "
-                                f"{int(middle.sum())} collapsed", sensor=b,
-                                kind="repeats_collapsed", number=int(middle.sum())))  # fmt: skip
-            mine = mine[~middle]
-        _check_time_base(rows[mine, 0], b, spec)
-        pos_tx = rows[mine, 2:5]
-        sign, n_flips = _flip_signs(pos_tx)
-        if n_flips:
-            notes.append(Repair(f"bird {b}: {n_flips} hemisphere flip(s) undone", sensor=b,
-                                kind="flips_undone", number=n_flips))  # fmt: skip
-        pose = np.empty((len(mine), 7))
-        pose[:, :3] = (pos_tx * sign[:, None]) @ spec.rot_tx_to_L.T + spec.pos_tx_in_L_m
-        pose[:, 3:] = _continuous(quat_all[mine])
-        per_bird.append((rows[mine, 0], pose))
+    per_bird = [_bird_samples(rows, b, quat_all, spec, notes) for b in birds]
     period = 1.0 / spec.sampling_hz
     t0 = max(t[0] for t, _ in per_bird)
     t1 = min(t[-1] for t, _ in per_bird)
@@ -179,29 +137,7 @@ def clean_records(
     time_s = t0 + period * np.arange(n)
     poses = np.empty((n, len(birds), 7))
     for k, (b, (t, pose)) in enumerate(zip(birds, per_bird, strict=True)):
-        # Between the first and the last poll of a repeated pose the pose was held: no gap.
-        gaps = np.where(np.all(np.diff(pose, axis=0) == 0.0, axis=1), 0.0, np.diff(t))
-        longest = int(np.argmax(gaps))
-        if gaps[longest] > params.max_gap_s + 1.5 * period:
-            raise TrialError(f"bird {b} ({spec.birds[b]}) has no records for "
-                             f"{gaps[longest]:.3f} s from t = {t[longest]:.3f} s, longer than the "
-                             f"{params.max_gap_s:.3f} s ingest.max_gap_s fills")  # fmt: skip
-        n_filled = int(np.sum(gaps > 1.5 * period))
-        if n_filled:
-            filled_s = float(np.sum(gaps[gaps > 1.5 * period]))
-            notes.append(Repair(f"bird {b}: {n_filled} gap(s) filled (positions by a monotone "
-                                "spline, orientations by slerp)", sensor=b, kind="gaps_filled",
-                                number=n_filled, seconds=filled_s))  # fmt: skip
-            # PCHIP, not a cubic spline: it does not overshoot between knots a few
-            # microseconds apart, as polled logs have them (a cubic spline swung 90 degrees).
-            poses[:, k, :3] = PchipInterpolator(t, pose[:, :3], axis=0)(time_s)
-            poses[:, k, 3:] = _continuous(Slerp(t, Rotation.from_quat(pose[:, 3:]))(time_s)
-                                          .as_quat())  # fmt: skip
-        else:
-            # Regular records: only the sub-sample offset of this bird's clock remains, where
-            # linear interpolation errs by a dt^2 / 8 (0.1 mm at 10 m/s^2, 100 Hz).
-            for c in range(7):
-                poses[:, k, c] = np.interp(time_s, t, pose[:, c])
+        poses[:, k] = _on_time_base(t, pose, time_s, b, spec, params, notes)
     if params.cutoff_hz > 0.0:
         nyquist = 0.5 * spec.sampling_hz
         if params.cutoff_hz >= nyquist:
@@ -211,6 +147,86 @@ def clean_records(
         poses = sosfiltfilt(sos, poses, axis=0)
     rot = Rotation.from_quat(poses[..., 3:].reshape(-1, 4)).as_matrix().reshape(n, len(birds), 3, 3)
     return TrialPoses(time_s, birds, np.ascontiguousarray(poses[..., :3]), rot, notes)
+
+
+def _bird_samples(rows: FloatArray, b: int, quat_all: FloatArray, spec: DatasetSpec,
+                  notes: list[str]) -> tuple[FloatArray, FloatArray]:  # fmt: skip
+    """One bird's samples, sorted, deduplicated, repeats collapsed, flips undone, in ``L``.
+
+    Returns its times (n,) [s] and poses (n, 7): position [m] and sign-continuous quaternion.
+    """
+    mine = np.flatnonzero(rows[:, 1] == b)
+    if len(mine) < 2:
+        raise TrialError(f"bird {b} ({spec.birds[b]}) has no records in this trial")
+    order = np.argsort(rows[mine, 0], kind="stable")
+    if np.any(order != np.arange(len(order))):
+        moved = int(np.sum(order != np.arange(len(order))))
+        notes.append(Repair(f"bird {b}: rows out of time order, sorted", sensor=b,
+                            kind="rows_sorted", number=moved))  # fmt: skip
+    mine = mine[order]
+    dup = np.concatenate([[False], np.diff(rows[mine, 0]) <= 0.0])
+    if dup.any():
+        notes.append(Repair(f"bird {b}: {int(dup.sum())} duplicated time stamp(s) dropped",
+                            sensor=b, kind="duplicates_dropped", number=int(dup.sum())))
+    mine = mine[~dup]
+    if len(mine) < 2:
+        raise TrialError(f"bird {b} ({spec.birds[b]}): every time stamp is "
+                         f"{rows[mine[0], 0]!r}: the time column does not advance")  # fmt: skip
+    if np.ptp(rows[mine, 2:5], axis=0).max() == 0.0:
+        raise TrialError(f"bird {b} ({spec.birds[b]}): position is constant over the trial "
+                         "(a dead sensor)")  # fmt: skip
+    # A pose repeated to the last digit is the tracker's sample polled again (or a still
+    # sensor's): a run of them keeps its first and last poll, which bound the hold.
+    same = np.all(np.diff(rows[mine, 2:9], axis=0) == 0.0, axis=1)
+    middle = np.concatenate([[False], same[:-1] & same[1:], [False]])
+    if middle.any():
+        notes.append(Repair(f"bird {b}: {int(same.sum())} repeated sample(s) (the log polls "
+                            "faster than the tracker updates, or the sensor is still): the "
+                            "pose is held between the first and the last of each run; "
+                            f"{int(middle.sum())} collapsed", sensor=b,
+                            kind="repeats_collapsed", number=int(middle.sum())))  # fmt: skip
+        mine = mine[~middle]
+    _check_time_base(rows[mine, 0], b, spec)
+    pos_tx = rows[mine, 2:5]
+    sign, n_flips = _flip_signs(pos_tx)
+    if n_flips:
+        notes.append(Repair(f"bird {b}: {n_flips} hemisphere flip(s) undone", sensor=b,
+                            kind="flips_undone", number=n_flips))  # fmt: skip
+    pose = np.empty((len(mine), 7))
+    pose[:, :3] = (pos_tx * sign[:, None]) @ spec.rot_tx_to_L.T + spec.pos_tx_in_L_m
+    pose[:, 3:] = _continuous(quat_all[mine])
+    return rows[mine, 0], pose
+
+
+def _on_time_base(t: FloatArray, pose: FloatArray, time_s: FloatArray, b: int,
+                  spec: DatasetSpec, params: CleaningParams,
+                  notes: list[str]) -> FloatArray:  # fmt: skip
+    """One bird's poses (n, 7) at its times ``t`` resampled at ``time_s``, gaps filled."""
+    period = 1.0 / spec.sampling_hz
+    # Between the first and the last poll of a repeated pose the pose was held: no gap.
+    gaps = np.where(np.all(np.diff(pose, axis=0) == 0.0, axis=1), 0.0, np.diff(t))
+    longest = int(np.argmax(gaps))
+    if gaps[longest] > params.max_gap_s + 1.5 * period:
+        raise TrialError(f"bird {b} ({spec.birds[b]}) has no records for "
+                         f"{gaps[longest]:.3f} s from t = {t[longest]:.3f} s, longer than the "
+                         f"{params.max_gap_s:.3f} s ingest.max_gap_s fills")  # fmt: skip
+    out = np.empty((len(time_s), 7))
+    n_filled = int(np.sum(gaps > 1.5 * period))
+    if n_filled:
+        filled_s = float(np.sum(gaps[gaps > 1.5 * period]))
+        notes.append(Repair(f"bird {b}: {n_filled} gap(s) filled (positions by a monotone "
+                            "spline, orientations by slerp)", sensor=b, kind="gaps_filled",
+                            number=n_filled, seconds=filled_s))  # fmt: skip
+        # PCHIP, not a cubic spline: it does not overshoot between knots a few
+        # microseconds apart, as polled logs have them (a cubic spline swung 90 degrees).
+        out[:, :3] = PchipInterpolator(t, pose[:, :3], axis=0)(time_s)
+        out[:, 3:] = _continuous(Slerp(t, Rotation.from_quat(pose[:, 3:]))(time_s).as_quat())
+        return out
+    # Regular records: only the sub-sample offset of this bird's clock remains, where
+    # linear interpolation errs by a dt^2 / 8 (0.1 mm at 10 m/s^2, 100 Hz).
+    for c in range(7):
+        out[:, c] = np.interp(time_s, t, pose[:, c])
+    return out
 
 
 def _check_time_restarts(rows: FloatArray, spec: DatasetSpec) -> None:

@@ -161,22 +161,11 @@ def read_spec(root: Path) -> DatasetSpec:
     """Parse and check ``root/dataset.toml``.
 
     Raises:
-        IngestError: the folder or the file is missing, not TOML, or has bad values.
+        IngestError: the folder or the file is missing, not TOML, or has bad values (every
+            one found, together).
     """
     root = Path(root)
-    path = root / "dataset.toml"
-    if not root.is_dir():
-        raise IngestError([Problem(str(root), "no such dataset directory", fatal=True)])
-    if not path.is_file():
-        raise IngestError([Problem("dataset.toml", f"missing in {root}: every dataset needs one "
-                                   "(see data_schema/contract.json)", fatal=True)])  # fmt: skip
-    try:
-        doc = tomllib.loads(path.read_bytes().decode("utf-8"))
-    except UnicodeDecodeError as exc:
-        raise IngestError([Problem("dataset.toml", f"not UTF-8 text ({exc.reason} at byte "
-                                   f"{exc.start})", fatal=True)]) from None  # fmt: skip
-    except tomllib.TOMLDecodeError as exc:
-        raise IngestError([Problem("dataset.toml", f"not valid TOML: {exc}", fatal=True)]) from None
+    doc = _toml_document(root)
     fatal: list[Problem] = []
     _unknown_keys(doc, fatal)
     name = _need(doc, "name", str, "", fatal)
@@ -184,6 +173,42 @@ def read_spec(root: Path) -> DatasetSpec:
     if version is not None and version != 1:
         fatal.append(Problem("dataset.toml", f"format_version {version} is not supported "
                              "(expected 1)", fatal=True))  # fmt: skip
+    length, angle = _units(doc, fatal)
+    rate, kind, max_quality = _tracker(doc, fatal)
+    rot, trans = _transmitter(doc, fatal)
+    birds = _birds(doc, fatal)
+    seat = doc.get("seat", {})
+    hip = _matrix(seat.get("hip_point", [0.0, 0.0, 0.0]), (3,), "[seat].hip_point", fatal)
+    if fatal:
+        raise IngestError(fatal)
+    m = METRES_PER_UNIT[str(length)]
+    assert rot is not None and trans is not None and hip is not None and rate is not None
+    return DatasetSpec(
+        root=root, name=str(name), metres_per_unit=m,
+        radians_per_unit=RADIANS_PER_UNIT[str(angle)], length_unit=str(length),
+        angle_unit=str(angle), sampling_hz=float(rate), rot_tx_to_L=rot,
+        pos_tx_in_L_m=trans * m, birds=birds, hip_point_m=hip * m, kind=str(kind),
+        max_quality=max_quality,
+    )  # fmt: skip
+
+
+def _toml_document(root: Path) -> dict[str, Any]:
+    path = root / "dataset.toml"
+    if not root.is_dir():
+        raise IngestError([Problem(str(root), "no such dataset directory", fatal=True)])
+    if not path.is_file():
+        raise IngestError([Problem("dataset.toml", f"missing in {root}: every dataset needs one "
+                                   "(see data_schema/contract.json)", fatal=True)])  # fmt: skip
+    try:
+        return tomllib.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise IngestError([Problem("dataset.toml", f"not UTF-8 text ({exc.reason} at byte "
+                                   f"{exc.start})", fatal=True)]) from None  # fmt: skip
+    except tomllib.TOMLDecodeError as exc:
+        raise IngestError([Problem("dataset.toml", f"not valid TOML: {exc}", fatal=True)]) from None
+
+
+def _units(doc: dict[str, Any], fatal: list[Problem]) -> tuple[Any, Any]:
     units = _need(doc, "units", dict, "", fatal) or {}
     length = _need(units, "length", str, "[units].", fatal) if units else None
     angle = _need(units, "angle", str, "[units].", fatal) if units else None
@@ -194,6 +219,11 @@ def read_spec(root: Path) -> DatasetSpec:
     if angle is not None and angle not in RADIANS_PER_UNIT:
         fatal.append(Problem("dataset.toml", f"unknown angle unit {angle!r} in [units]; "
                              "expected deg or rad", fatal=True))  # fmt: skip
+    return length, angle
+
+
+def _tracker(doc: dict[str, Any], fatal: list[Problem]) -> tuple[Any, str, float | None]:
+    """[tracker]: the rate [Hz], the recording kind and the quality threshold (or None)."""
     tracker = _need(doc, "tracker", dict, "", fatal) or {}
     rate = _need(tracker, "sampling_hz", (int, float), "[tracker].", fatal) if tracker else None
     if rate is not None and not (np.isfinite(rate) and 1.0 <= rate <= 10000.0):
@@ -214,6 +244,10 @@ def read_spec(root: Path) -> DatasetSpec:
     if euler != "zyx":
         fatal.append(Problem("dataset.toml", f"[tracker].euler {euler!r} is not supported "
                              "(expected \"zyx\")", fatal=True))  # fmt: skip
+    return rate, str(kind), None if max_quality is None else float(max_quality)
+
+
+def _transmitter(doc: dict[str, Any], fatal: list[Problem]) -> tuple[Any, Any]:
     tx = _need(doc, "transmitter", dict, "", fatal) or {}
     rot = _matrix(tx.get("rotation"), (3, 3), "[transmitter].rotation", fatal)
     if rot is not None and not np.allclose(rot @ rot.T, np.eye(3), atol=1e-6):
@@ -223,7 +257,10 @@ def read_spec(root: Path) -> DatasetSpec:
         fatal.append(Problem("dataset.toml", "[transmitter].rotation is a reflection "
                              "(determinant -1), not a rotation: flip the sign of one row to "
                              "keep the frame right-handed", fatal=True))  # fmt: skip
-    trans = _matrix(tx.get("translation"), (3,), "[transmitter].translation", fatal)
+    return rot, _matrix(tx.get("translation"), (3,), "[transmitter].translation", fatal)
+
+
+def _birds(doc: dict[str, Any], fatal: list[Problem]) -> dict[int, str]:
     birds_table = _need(doc, "birds", dict, "", fatal) or {}
     birds: dict[int, str] = {}
     for key, segment in birds_table.items():
@@ -238,19 +275,7 @@ def read_spec(root: Path) -> DatasetSpec:
     if "birds" in doc and not birds_table:
         fatal.append(Problem("dataset.toml", "[birds] is empty: name the segment each bird is "
                              "strapped to, e.g. 1 = \"torso\"", fatal=True))  # fmt: skip
-    seat = doc.get("seat", {})
-    hip = _matrix(seat.get("hip_point", [0.0, 0.0, 0.0]), (3,), "[seat].hip_point", fatal)
-    if fatal:
-        raise IngestError(fatal)
-    m = METRES_PER_UNIT[str(length)]
-    assert rot is not None and trans is not None and hip is not None and rate is not None
-    return DatasetSpec(
-        root=root, name=str(name), metres_per_unit=m,
-        radians_per_unit=RADIANS_PER_UNIT[str(angle)], length_unit=str(length),
-        angle_unit=str(angle), sampling_hz=float(rate), rot_tx_to_L=rot,
-        pos_tx_in_L_m=trans * m, birds=birds, hip_point_m=hip * m, kind=str(kind),
-        max_quality=None if max_quality is None else float(max_quality),
-    )  # fmt: skip
+    return birds
 
 
 def _matrix(value: Any, shape: tuple[int, ...], where: str, fatal: list[Problem]) -> Any:

@@ -85,24 +85,35 @@ def _typed(current: Any, value: Any, where: str, key: str = "") -> Any:
 
     An int is taken for a float; the range is the key's in :data:`RANGES`.
     """
+    value = _of_type(current, value, where)
+    low, high = RANGES.get(key, (None, None))
+    for v in value if isinstance(value, list) else [value]:
+        _in_range(v, low, high, where)
+    return value
+
+
+def _of_type(current: Any, value: Any, where: str) -> Any:
     if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
-        value = float(value)
+        return float(value)
     if isinstance(current, list) and isinstance(value, list):
         value = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
                  for v in value]  # fmt: skip
         if any(type(v) is not float for v in value) or len(value) != len(current):
             raise ConfigError(f"{where} must be a list of {len(current)} numbers, got {value!r}")
-    elif type(value) is not type(current):
+        return value
+    if type(value) is not type(current):
         raise ConfigError(f"{where} must be {type(current).__name__}, got {type(value).__name__}")
-    low, high = RANGES.get(key, (None, None))
-    for v in value if isinstance(value, list) else [value]:
-        if isinstance(v, float) and not math.isfinite(v):
-            raise ConfigError(f"{where} must be a finite number, got {v}")
-        if isinstance(v, (int, float)) and ((low is not None and v < low)
-                                            or (high is not None and v > high)):  # fmt: skip
-            span = f"{low if low is not None else '-inf'}..{high if high is not None else 'inf'}"
-            raise ConfigError(f"{where} must be within {span}, got {v}")
     return value
+
+
+def _in_range(v: Any, low: float | None, high: float | None, where: str) -> None:
+    if isinstance(v, float) and not math.isfinite(v):
+        raise ConfigError(f"{where} must be a finite number, got {v}")
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return
+    if (low is not None and v < low) or (high is not None and v > high):
+        span = f"{low if low is not None else '-inf'}..{high if high is not None else 'inf'}"
+        raise ConfigError(f"{where} must be within {span}, got {v}")
 
 
 def merge_file(config: Config, path: Path) -> Config:
