@@ -142,3 +142,36 @@ def test_per_subject_differences_are_what_the_tables_average() -> None:
     np.testing.assert_allclose(mine.reindex(t2.index), t2["difference_mean_deg"], rtol=1e-12)
     q3 = diffs[(diffs.measure == "rms") & (diffs.joint == "q3")]
     assert (q3.difference_deg < 0).all()  # the generator makes coordination better on q3
+
+
+def test_targets_anywhere_are_binned_into_the_levels_asked_for() -> None:
+    from mocapik.statistics import DesignBins, binned
+
+    errors = _errors(n_subjects=6, reps=1)
+    rng = np.random.default_rng(2)
+    # Each subject's targets a few degrees off the nominal azimuths, and not the same ones:
+    # as levels, every cell would have one subject.
+    jitter = {s: rng.uniform(-6, 6, 7) for s in errors.subject_id.unique()}
+    az = errors.target_azimuth_deg.to_numpy()
+    errors["target_azimuth_deg"] = np.clip(
+        az + np.array([jitter[s][int(a // 15)] for s, a in zip(errors.subject_id, az,
+                                                                strict=True)]), 0, 90)  # fmt: skip
+    raw = anova_table(errors)
+    assert (raw.n_subjects < 2).all()  # nobody has every cell
+    bins = DesignBins(eccentricity_bins_deg=(0.0, 30.0, 60.0, 90.0))
+    grouped = binned(errors, bins)
+    assert sorted(grouped.target_azimuth_deg.unique()) == [15.0, 45.0, 75.0]
+    anova = anova_table(grouped)
+    assert (anova.n_subjects == 6).all()
+    assert (anova.levels == "coordination 2 x height 2 x eccentricity 3 x distance 2").all()
+    with pytest.raises(ValueError, match="two or more increasing edges"):
+        DesignBins(distance_bins_cm=(95.0, 60.0))
+
+
+def test_bins_are_a_statistics_parameter() -> None:
+    from mocapik.pipeline.config import ConfigError, load_config, stage_params
+
+    config = load_config(overrides=["statistics.eccentricity_bins_deg=[0, 45, 90]"])
+    assert stage_params(config).statistics.eccentricity_bins_deg == (0.0, 45.0, 90.0)
+    with pytest.raises(ConfigError, match="must be a list of numbers"):
+        load_config(overrides=["statistics.distance_bins_cm=['near']"])

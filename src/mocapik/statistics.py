@@ -12,6 +12,7 @@ joints is an extra column (:func:`holm`: statsmodels ``multipletests(method="hol
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -47,6 +48,46 @@ def holm(p: FloatArray) -> FloatArray:
 
     adjusted: FloatArray = multipletests(np.asarray(p, dtype=np.float64), method="holm")[1]
     return adjusted
+
+
+@dataclass(frozen=True)
+class DesignBins:
+    """The ``[statistics]`` table: bin edges of the design's numeric factors (empty: none).
+
+    Attributes:
+        eccentricity_bins_deg: edges [deg] of target_azimuth_deg's levels, increasing.
+        distance_bins_cm: edges [cm] of target_distance_cm's levels, increasing.
+    """
+
+    eccentricity_bins_deg: tuple[float, ...] = ()
+    distance_bins_cm: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("eccentricity_bins_deg", "distance_bins_cm"):
+            edges = np.asarray(getattr(self, name), dtype=np.float64)
+            if len(edges) == 1 or (len(edges) and np.any(np.diff(edges) <= 0)):
+                raise ValueError(f"statistics.{name} must be two or more increasing edges (or "
+                                 f"empty), got {list(edges)}")  # fmt: skip
+
+
+def binned(errors: pd.DataFrame, bins: DesignBins) -> pd.DataFrame:
+    """``errors`` with azimuth and distance replaced by their bins' midpoints (if binned).
+
+    A trial outside every bin is left out (it is in no level of the design).
+    """
+    out = errors
+    for column, edges in (("target_azimuth_deg", bins.eccentricity_bins_deg),
+                          ("target_distance_cm", bins.distance_bins_cm)):  # fmt: skip
+        if not edges:
+            continue
+        e = np.asarray(edges, dtype=np.float64)
+        values = out[column].to_numpy(np.float64)
+        k = np.searchsorted(e, values, side="right") - 1
+        k[values == e[-1]] = len(e) - 2  # the last bin includes its upper edge
+        inside = (k >= 0) & (k < len(e) - 1)
+        out = out[inside].copy()
+        out[column] = 0.5 * (e[k[inside]] + e[k[inside] + 1])
+    return out
 
 
 def cell_means(errors: pd.DataFrame, joint: str, column: str) -> tuple[FloatArray, list[str],

@@ -21,6 +21,7 @@ if TYPE_CHECKING:  # the stages' modules are heavy; imported when parameters are
     from mocapik.engine.params import EngineParams
     from mocapik.ingest.cleaning import CleaningParams
     from mocapik.reconstruct.params import ReconstructParams
+    from mocapik.statistics import DesignBins
     from mocapik.weights import WeightsParams
 
 Config = dict[str, dict[str, Any]]
@@ -77,6 +78,7 @@ RANGES: dict[str, tuple[float | None, float | None]] = {
     "simulate.max_error_image": (1e-6, None), "simulate.max_joint_speed_rad_s": (1e-3, None),
     "simulate.tolerance_m": (1e-9, None), "simulate.tolerance_image": (1e-9, None),
     "simulate.limit_passes": (0, 100),
+    "statistics.eccentricity_bins_deg": (-180.0, 180.0), "statistics.distance_bins_cm": (0.0, None),
 }  # fmt: skip
 
 
@@ -98,8 +100,10 @@ def _of_type(current: Any, value: Any, where: str) -> Any:
     if isinstance(current, list) and isinstance(value, list):
         value = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
                  for v in value]  # fmt: skip
-        if any(type(v) is not float for v in value) or len(value) != len(current):
-            raise ConfigError(f"{where} must be a list of {len(current)} numbers, got {value!r}")
+        wrong_length = bool(current) and len(value) != len(current)  # [] takes any length
+        if any(type(v) is not float for v in value) or wrong_length:
+            size = f"{len(current)} " if current else ""
+            raise ConfigError(f"{where} must be a list of {size}numbers, got {value!r}")
         return value
     if type(value) is not type(current):
         raise ConfigError(f"{where} must be {type(current).__name__}, got {type(value).__name__}")
@@ -181,6 +185,7 @@ class StageParams:
     reconstruct: ReconstructParams
     weights: WeightsParams
     simulate: EngineParams
+    statistics: DesignBins
 
 
 def stage_params(config: Config) -> StageParams:
@@ -202,6 +207,8 @@ def stage_params(config: Config) -> StageParams:
             reconstruct=ReconstructParams(**recon),
             weights=WeightsParams(**weights),
             simulate=EngineParams.from_config(config["simulate"]),
+            statistics=DesignBins(**{k: tuple(float(v) for v in vs)
+                                     for k, vs in config["statistics"].items()}),
         )
     except (TypeError, ValueError, MocapikError) as exc:
         raise ConfigError(f"invalid parameters: {exc}") from None

@@ -23,6 +23,7 @@ if TYPE_CHECKING:  # the stages' modules load where they run: a cached rerun nee
     from mocapik.pipeline.record import TaskMap
     from mocapik.pipeline.subjects import SubjectOutcome
     from mocapik.simulation import SimulatedTrials
+    from mocapik.statistics import DesignBins
     from mocapik.weights import SpeedModel
 
 
@@ -173,16 +174,19 @@ def run_evaluate(rec: ReconstructResult, simr: SimulateResult) -> pd.DataFrame:
     return errors
 
 
-def run_statistics(errors: pd.DataFrame) -> StatisticsResult:
-    """Stage 5b on the trials no model failed on."""
+def run_statistics(errors: pd.DataFrame, bins: DesignBins | None = None) -> StatisticsResult:
+    """Stage 5b on the trials no model failed on (numeric factors binned as ``bins`` says)."""
     from mocapik.statistics import (
         anova_table,
+        binned,
         mixed_model_sensitivity,
         paper_table,
         subject_differences,
     )
 
     used = errors[~errors["failed"]]
+    if bins is not None:
+        used = binned(used, bins)
     anova = anova_table(used)
     return StatisticsResult(
         anova,
@@ -334,7 +338,8 @@ STAGES: tuple[Stage, ...] = (
     Stage("evaluate", ("reconstruct", "simulate"), (),
           lambda ctx: run_evaluate(ctx.get("reconstruct"), ctx.get("simulate")),
           outputs=lambda get: {"tables/trial_errors.csv": get("evaluate")}),
-    Stage("statistics", ("evaluate",), (), lambda ctx: run_statistics(ctx.get("evaluate")),
+    Stage("statistics", ("evaluate",), ("statistics",),
+          lambda ctx: run_statistics(ctx.get("evaluate"), ctx.params.statistics),
           outputs=_statistics_outputs,
           counts=lambda get: {"trials_in_statistics": get("statistics").n_trials_used}),
     Stage("report", ("ingest", "reconstruct", "weights", "simulate", "evaluate", "statistics"),

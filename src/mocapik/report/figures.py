@@ -13,6 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
@@ -22,8 +23,11 @@ from mocapik.linkage import Linkage, forward_kinematics
 from mocapik.weights import SpeedModel, design, peak_speeds
 
 FloatArray = NDArray[np.float64]
-MODEL_COLOURS = {"measured": "black", "manual": "tab:blue", "visual": "tab:green",
-                 "coordinated": "tab:red", "noncoordinated": "tab:blue"}  # fmt: skip
+# Okabe & Ito's colour-blind-safe palette.
+MODEL_COLOURS = {"measured": "black", "manual": "#0072B2", "visual": "#009E73",
+                 "coordinated": "#D55E00", "noncoordinated": "#0072B2"}  # fmt: skip
+EYE = LANDMARKS.index("EYE")
+GAZE_LINE_M = 0.25  # the head's line of sight is drawn this long from the eye
 CHAINS = (("HPT", "T1", "SC", "GH", "EJC", "WJC", "FT"), ("T1", "HNJ", "EYE"), ("HNJ", "TRL"))
 
 
@@ -67,6 +71,53 @@ def stick_figures(linkage: Linkage, postures: dict[str, FloatArray], target_m: F
     axes[1].legend(loc="best", fontsize=8)
     fig.suptitle(title)
     return png(fig)
+
+
+def figure3(linkage: Linkage, measured: FloatArray, models: dict[str, FloatArray],
+            target_m: FloatArray, title: str) -> bytes:  # fmt: skip
+    """The paper's Figure 3: one column per model (A manual, B visual, C coordinated).
+
+    Each shows the measured postures (black) and the model's (its colour) at the same
+    instants, faint to strong over the movement, with the line of sight from the eye; top
+    row side view (x forward, z up), bottom row from above (x forward, y left).
+    ``measured`` and each model's postures: (k, 14) [rad].
+    """
+    names = [m for m in ("manual", "visual", "coordinated") if m in models]
+    fig, axes = plt.subplots(2, len(names), figsize=(4.2 * len(names), 7.4), squeeze=False)
+    for c, model in enumerate(names):
+        for r, (a, b) in enumerate(((0, 2), (0, 1))):
+            ax = axes[r, c]
+            for which, q in (("measured", measured), (model, models[model])):
+                _draw_postures(ax, linkage, q, a, b, MODEL_COLOURS[which], which)
+            ax.plot(target_m[a], target_m[b], marker="*", color="#E69F00", ms=13, ls="none",
+                    label="target")  # fmt: skip
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.grid(alpha=0.3)
+            ax.set_xlabel("x [m]", fontsize=8)
+            ax.set_ylabel("z [m]" if b == 2 else "y [m]", fontsize=8)
+            ax.tick_params(labelsize=7)
+        axes[0, c].set_title(f"{'ABC'[c]}  {model}", fontsize=10, loc="left")
+        axes[1, c].legend(fontsize=7, loc="lower left")
+    fig.suptitle(title, fontsize=10, y=0.99)
+    fig.subplots_adjust(left=0.07, right=0.99, bottom=0.07, top=0.92, wspace=0.3, hspace=0.22)
+    return png(fig, laid_out=True)
+
+
+def _draw_postures(ax: Axes, linkage: Linkage, q: FloatArray, a: int, b: int, colour: str,
+                   label: str) -> None:  # fmt: skip
+    pos, rot = forward_kinematics(linkage, q)
+    k = len(q)
+    for i in range(k):
+        alpha = 0.25 + 0.75 * (i + 1) / k
+        for chain in CHAINS:
+            idx = [LANDMARKS.index(n) for n in chain]
+            ax.plot(pos[i, idx, a], pos[i, idx, b], color=colour, alpha=alpha, lw=1.4,
+                    label=label if (i == k - 1 and chain is CHAINS[0]) else None)  # fmt: skip
+        gaze = pos[i, EYE] + GAZE_LINE_M * rot[i, EYE][:, 2]  # the eye looks along its +z
+        ax.plot([pos[i, EYE, a], gaze[a]], [pos[i, EYE, b], gaze[b]], color=colour,
+                alpha=alpha, lw=0.9, ls=":", label="line of sight" if (i == k - 1 and
+                                                                     label == "measured")
+                else None)  # fmt: skip
 
 
 def torso_series(measured_q: FloatArray, model_q: dict[str, FloatArray], title: str) -> bytes:

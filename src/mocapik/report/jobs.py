@@ -60,19 +60,22 @@ def weight_jobs(measured: MeasuredTrials, model: SpeedModel) -> list[FigureJob]:
 
 
 def chosen_trials(table: pd.DataFrame) -> list[int]:
-    """An eccentric low far reach and a straight-ahead eye-level one (first subject)."""
+    """The paper's example first, then an eccentric, low, far reach (first subject).
+
+    The paper's Figure 3 shows a mid-sagittal, eye-level, near reach.
+    """
     first = table["subject_id"].min()
     mine = table[table["subject_id"] == first]
     picks = []
-    ecc = mine[(mine["target_height"] == "low")].sort_values(
-        ["target_azimuth_deg", "target_distance_cm"], ascending=False
-    )
-    if len(ecc):
-        picks.append(int(ecc.index[0]))
-    ahead = mine[mine["target_height"] == "eye"].sort_values(["target_azimuth_deg",
-                                                              "target_distance_cm"])  # fmt: skip
+    ahead = mine.assign(off=(mine["target_height"] != "eye").astype(int)).sort_values(
+        ["off", "target_azimuth_deg", "target_distance_cm"], kind="stable")  # fmt: skip
     if len(ahead):
         picks.append(int(ahead.index[0]))
+    ecc = mine.assign(off=(mine["target_height"] != "low").astype(int)).sort_values(
+        ["off", "target_azimuth_deg", "target_distance_cm"], ascending=[True, False, False],
+        kind="stable")  # fmt: skip
+    if len(ecc) and int(ecc.index[0]) not in picks:
+        picks.append(int(ecc.index[0]))
     return picks
 
 
@@ -100,10 +103,12 @@ def posture_jobs(measured: MeasuredTrials, simulated_q: dict[str, np.ndarray],
             postures[model] = qs[i, inst]
         title = trial_title(measured.table, i)
         target = row[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(np.float64)
-        jobs.append(FigureJob(f"stick{i}", "stick_figures",
-                              (measured.linkages[row["subject_id"]], postures, target,
+        models = {m: q for m, q in postures.items() if m != "measured"}
+        jobs.append(FigureJob(f"stick{i}", "figure3",
+                              (measured.linkages[row["subject_id"]], postures["measured"],
+                               models, target,
                                title + " (0, 33, 67, 100 % of the movement)"),
-                              "stick figures " + title))  # fmt: skip
+                              "Figure 3: each model and the measurement, " + title))  # fmt: skip
         series = {mod: qs[i, :k] for mod, qs in simulated_q.items()}
         jobs.append(FigureJob(f"torso{i}", "torso_series", (meas, series, title),
                               "torso angles " + title))  # fmt: skip
