@@ -49,31 +49,44 @@ def data_source(dataset: Path, measured: MeasuredTrials) -> DataSource:
     if isinstance(doc.get("sensors"), dict):
         top.update({f"sensors.{k}": v for k, v in doc["sensors"].items()})
     angles = Path(dataset) / "truth" / "joint_angles.parquet"
-    accuracy = pd.DataFrame()
-    if angles.is_file():
-        accuracy = reconstruction_error(measured, pd.read_parquet(angles))
+    accuracy = reconstruction_error(measured, angles) if angles.is_file() else pd.DataFrame()
     return DataSource(True, top, accuracy)
 
 
-def reconstruction_error(measured: MeasuredTrials, truth: pd.DataFrame) -> pd.DataFrame:
+def reconstruction_error(measured: MeasuredTrials, truth_path: Path) -> pd.DataFrame:
     """Per joint, the RMS [deg] over every reconstructed sample of (measured - true) angles.
 
-    ``truth``: subject_id, trial_id, time_s and the 14 joint columns [rad], sampled on its own
-    time base; it is interpolated linearly at the measured sample times.
+    ``truth_path``: a Parquet file of subject_id, trial_id, time_s and the 14 joint columns
+    [rad], each trial's rows together, on its own time base; it is interpolated linearly at
+    the measured sample times. Read a column at a time: at 100 subjects the whole table is
+    200 MB.
     """
-    groups = truth.groupby(["subject_id", "trial_id"], sort=False).indices
-    total = np.zeros(14)
-    count = 0
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    source = pq.ParquetFile(truth_path)
+    ids = source.read(columns=["subject_id", "trial_id"])
+    sid = pc.dictionary_encode(ids.column("subject_id")).combine_chunks()
+    tid = pc.dictionary_encode(ids.column("trial_id")).combine_chunks()
+    code = (sid.indices.to_numpy().astype(np.int64) * (len(tid.dictionary) + 1)
+            + tid.indices.to_numpy().astype(np.int64))  # fmt: skip
+    starts = np.flatnonzero(np.concatenate([[True], code[1:] != code[:-1]]))
+    stops = np.concatenate([starts[1:], [len(code)]])
+    names_s, names_t = sid.dictionary.to_pylist(), tid.dictionary.to_pylist()
+    rows = {(names_s[code[a] // (len(names_t) + 1)], names_t[code[a] % (len(names_t) + 1)]):
+            (int(a), int(b)) for a, b in zip(starts, stops, strict=True)}  # fmt: skip
+    time = source.read(columns=["time_s"]).column(0).to_numpy()
     table = measured.table
-    for i, (sid, tid) in enumerate(zip(table["subject_id"], table["trial_id"], strict=True)):
-        rows = groups.get((sid, tid))
-        if rows is None:
-            continue
-        mine = truth.iloc[rows]
-        sl = measured.rows(i)
-        t = measured.time_s[sl]
-        true = np.stack([np.interp(t, mine["time_s"], mine[c]) for c in JOINT_NAMES], axis=1)
-        total += np.sum((measured.q_rad[sl] - true) ** 2, axis=0)
-        count += len(t)
+    keys = zip(table["subject_id"], table["trial_id"], strict=True)
+    pairs = [(i, rows[(str(s), str(t))]) for i, (s, t) in enumerate(keys)
+             if (str(s), str(t)) in rows]  # fmt: skip
+    total = np.zeros(14)
+    count = sum(measured.rows(i).stop - measured.rows(i).start for i, _ in pairs)
+    for j, name in enumerate(JOINT_NAMES):
+        true = source.read(columns=[name]).column(0).to_numpy()
+        for i, (a, b) in pairs:
+            sl = measured.rows(i)
+            est = np.interp(measured.time_s[sl], time[a:b], true[a:b])
+            total[j] += float(np.sum((measured.q_rad[sl, j] - est) ** 2))
     rms = np.rad2deg(np.sqrt(total / count)) if count else np.full(14, np.nan)
     return pd.DataFrame({"joint": JOINT_IDS, "name": JOINT_NAMES, "rms_deg": rms})

@@ -193,6 +193,7 @@ def stage_params(config: Config) -> StageParams:
     from mocapik.engine.params import EngineParams
     from mocapik.ingest.cleaning import CleaningParams
     from mocapik.reconstruct.params import ReconstructParams
+    from mocapik.statistics import DesignBins
     from mocapik.weights import WeightsParams
 
     try:
