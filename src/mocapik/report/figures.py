@@ -52,15 +52,7 @@ def stick_figures(linkage: Linkage, postures: dict[str, FloatArray], target_m: F
     for ax, (a, b), label in ((axes[0], (0, 2), "sagittal (x forward, z up)"),
                               (axes[1], (0, 1), "top (x forward, y left)")):  # fmt: skip
         for model, q in postures.items():
-            pos, _ = forward_kinematics(linkage, q)
-            k = len(q)
-            for i in range(k):
-                alpha = 0.25 + 0.75 * (i + 1) / k
-                for chain in CHAINS:
-                    idx = [LANDMARKS.index(n) for n in chain]
-                    ax.plot(pos[i, idx, a], pos[i, idx, b], color=MODEL_COLOURS[model],
-                            alpha=alpha, lw=1.5, label=model if (i == k - 1 and chain is CHAINS[0])
-                            else None)  # fmt: skip
+            _draw_postures(ax, linkage, q, a, b, MODEL_COLOURS[model], model, gaze=False)
         ax.plot(target_m[a], target_m[b], marker="*", color="goldenrod", ms=14, ls="none",
                 label="target")  # fmt: skip
         ax.set_aspect("equal")
@@ -104,7 +96,11 @@ def figure3(linkage: Linkage, measured: FloatArray, models: dict[str, FloatArray
 
 
 def _draw_postures(ax: Axes, linkage: Linkage, q: FloatArray, a: int, b: int, colour: str,
-                   label: str) -> None:  # fmt: skip
+                   label: str, *, gaze: bool = True) -> None:  # fmt: skip
+    """Postures (k, 14) [rad] as stick figures on axes ``a`` and ``b`` of ``L``.
+
+    Faint to strong over the postures; with ``gaze``, each one's line of sight from the eye.
+    """
     pos, rot = forward_kinematics(linkage, q)
     k = len(q)
     for i in range(k):
@@ -113,8 +109,10 @@ def _draw_postures(ax: Axes, linkage: Linkage, q: FloatArray, a: int, b: int, co
             idx = [LANDMARKS.index(n) for n in chain]
             ax.plot(pos[i, idx, a], pos[i, idx, b], color=colour, alpha=alpha, lw=1.4,
                     label=label if (i == k - 1 and chain is CHAINS[0]) else None)  # fmt: skip
-        gaze = pos[i, EYE] + GAZE_LINE_M * rot[i, EYE][:, 2]  # the eye looks along its +z
-        ax.plot([pos[i, EYE, a], gaze[a]], [pos[i, EYE, b], gaze[b]], color=colour,
+        if not gaze:
+            continue
+        sight = pos[i, EYE] + GAZE_LINE_M * rot[i, EYE][:, 2]  # the eye looks along its +z
+        ax.plot([pos[i, EYE, a], sight[a]], [pos[i, EYE, b], sight[b]], color=colour,
                 alpha=alpha, lw=0.9, ls=":", label="line of sight" if (i == k - 1 and
                                                                      label == "measured")
                 else None)  # fmt: skip
