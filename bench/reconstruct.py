@@ -35,7 +35,7 @@ from threadpoolctl import threadpool_limits
 from mocapik.export import trc_text
 from mocapik.ingest.load import ingest
 from mocapik.joints import JOINT_NAMES, LIMITS_RAD, joint_index
-from mocapik.linkage import forward_kinematics
+from mocapik.linkage import forward_kinematics, head_in_torso, rotation_angle_rad
 from mocapik.osim import to_osim
 from mocapik.parallel import Execution, default_workers
 from mocapik.pipeline.config import load_config, stage_params
@@ -45,8 +45,18 @@ from mocapik.reconstruct.solve import reconstruct
 from mocapik.synth.builtin import builtin_dataset
 from tests.oracles.opensim_ik import solve
 
-TARGETS = {"ratio_over_opensim": (">=", 100.0), "seconds_ingest_and_reconstruct": ("<", 5.0)}
+TARGETS = {"ratio_over_opensim": (">=", 100.0), "seconds_ingest_and_reconstruct": ("<", 5.0),
+           "joints_determined_at_least_as_accurate": (">=", 11)}
 REDUNDANT = [joint_index(n) for n in ("neck_horizontal", "head_axial_rotation")]
+# What the data determine: 10 joints (not the neck/head split, nor head_extension and head_tilt,
+# into which the split leaks when the head is pitched) and the head's orientation in the torso.
+DETERMINED = [j for j in range(14) if j not in REDUNDANT and not JOINT_NAMES[j].startswith("head_")]
+
+
+def _head_rms_deg(q: np.ndarray, q_true: np.ndarray) -> float:
+    """RMS [deg] of the angle between reconstructed and true head orientations in the torso."""
+    angle = rotation_angle_rad(head_in_torso(q), head_in_torso(q_true))
+    return float(np.rad2deg(np.sqrt(np.mean(angle**2))))
 
 
 def _truth_at(truth: pd.DataFrame, sid: str, tid: str, times: np.ndarray) -> np.ndarray:
@@ -104,7 +114,7 @@ def main() -> None:
     assert np.array_equal(rec.q_rad, staged_q), "in-memory and streamed stages differ"
 
     picks = np.linspace(0, len(res.trials) - 1, args.opensim_trials).round().astype(int)
-    err_os, err_mk = [], []
+    err_os, err_mk, q_os_all, q_mk_all, q_ref_all = [], [], [], [], []
     t_os, n_os = 0.0, 0
     with tempfile.TemporaryDirectory() as tmp:
         for k in picks:
@@ -117,10 +127,17 @@ def main() -> None:
             t_os += time.perf_counter() - t0
             n_os += len(times)
             ref = _truth_at(truth, trial.subject_id, trial.trial_id, times)
+            q_mk = rec.q_rad[rec.trial_start[k] : rec.trial_start[k + 1]]
             err_os.append(q_os - ref)
-            err_mk.append(rec.q_rad[rec.trial_start[k] : rec.trial_start[k + 1]] - ref)
+            err_mk.append(q_mk - ref)
+            q_os_all.append(q_os)
+            q_mk_all.append(q_mk)
+            q_ref_all.append(ref)
     rms_os = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_os) ** 2, axis=0)))
     rms_mk = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_mk) ** 2, axis=0)))
+    ref_all = np.concatenate(q_ref_all)
+    head_mk = _head_rms_deg(np.concatenate(q_mk_all), ref_all)
+    head_os = _head_rms_deg(np.concatenate(q_os_all), ref_all)
 
     # scipy: landmark residuals per sample, warm-started, bounds = limits.
     trial = res.trials[picks[len(picks) // 2]]
@@ -155,6 +172,14 @@ def main() -> None:
         "rms_deg_opensim": dict(zip(JOINT_NAMES, rms_os.round(3).tolist(), strict=True)),
         "opensim_frames_compared": n_os, "opensim_trials_compared": len(picks),
         "joints_mocapik_at_least_as_accurate": int(np.sum(rms_mk <= rms_os)),
+        "rms_deg_head_orientation_mocapik": head_mk,
+        "rms_deg_head_orientation_opensim": head_os,
+        "joints_determined_at_least_as_accurate": int(np.sum(rms_mk[DETERMINED]
+                                                             <= rms_os[DETERMINED])
+                                                      + (head_mk <= head_os)),
+        "joints_determined_of": len(DETERMINED) + 1,
+        "residual_mm_median_mocapik": float(np.median(rec.residual_rms_mm)),
+        "geometry": "calibrated from each subject's static trial (mocapik and OpenSim alike)",
         "machine": platform.platform(),
     }  # fmt: skip
     report(figures, TARGETS, args.json)

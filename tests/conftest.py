@@ -8,8 +8,20 @@ from mocapik.linkage import Linkage, build_linkage
 STATURES_M = (1.52, 1.68, 1.75, 1.93)
 
 
-@pytest.fixture(params=STATURES_M, ids=lambda s: f"stature{s}")
+def departing_linkage(stature_m: float = 1.70, seed: int = 3) -> Linkage:
+    """A subject whose joint centres and head landmarks depart from the template by cm."""
+    from mocapik.anthropometry import from_stature
+    from mocapik.synth.population import departing_anthropometry
+
+    return build_linkage(departing_anthropometry(from_stature(stature_m),
+                                                 np.random.default_rng(seed)))  # fmt: skip
+
+
+@pytest.fixture(params=[*STATURES_M, "departing"], ids=lambda s: f"stature{s}"
+                if isinstance(s, float) else "departing")  # fmt: skip
 def linkage(request: pytest.FixtureRequest) -> Linkage:
+    if request.param == "departing":
+        return departing_linkage()
     return build_linkage(stature_m=request.param)
 
 

@@ -8,7 +8,7 @@ from mocapik.jacobians import manual_jacobian, visual_task
 from mocapik.joints import JOINT_IDS, JOINT_NAMES, LANDMARKS, joint_index, landmark_index
 from mocapik.linkage import Linkage, LinkageError, build_linkage, forward_kinematics, joint_frames
 
-from .conftest import random_q
+from .conftest import STATURES_M, random_q
 
 SMALL_RAD = 1e-3
 FD_STEP_RAD = 1e-6  # central differences: error O(h^2) ~ 1e-12, rounding ~ 1e-16 / h = 1e-10
@@ -23,7 +23,10 @@ def _gaze(linkage: Linkage, q: np.ndarray) -> np.ndarray:
     return forward_kinematics(linkage, q)[1][landmark_index("EYE")][:, 2]
 
 
-def test_zero_posture(linkage: Linkage) -> None:
+@pytest.mark.parametrize("stature_m", STATURES_M)
+def test_zero_posture(stature_m: float) -> None:
+    # The template's zero posture; a calibrated subject's is its own (test_calibration.py).
+    linkage = build_linkage(stature_m=stature_m)
     pos = dict(zip(LANDMARKS, forward_kinematics(linkage, np.zeros(14))[0], strict=True))
     t1, hpt, gh, ft = pos["T1"], pos["HPT"], pos["GH"], pos["FT"]
     assert np.allclose(t1[:2], hpt[:2]) and t1[2] > hpt[2] + 0.3
@@ -73,7 +76,11 @@ def test_joint_sign_moves_gaze(linkage: Linkage, joint: str, axis: int, sign: in
     assert sign * _gaze(linkage, q)[axis] > 0.5 * SMALL_RAD
 
 
-def test_upperarm_axial_rotation_swings_flexed_forearm(linkage: Linkage) -> None:
+@pytest.mark.parametrize("stature_m", STATURES_M)
+def test_upperarm_axial_rotation_swings_flexed_forearm(stature_m: float) -> None:
+    # About the humerus when the arm hangs vertically at the zero posture (the template); a
+    # calibrated arm that hangs off vertical turns about the vertical through GH instead.
+    linkage = build_linkage(stature_m=stature_m)
     q = np.zeros(14)
     q[joint_index("elbow_flexion")] = np.pi / 2
     q_rot = q.copy()

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import opensim as osim
 import pandas as pd
+import pytest
 
 from mocapik.export import mot_text, trc_text
 from mocapik.ingest.load import ingest
@@ -20,14 +21,17 @@ from mocapik.joints import JOINT_NAMES, LANDMARKS, joint_index
 from mocapik.linkage import build_linkage, forward_kinematics
 from mocapik.osim import to_osim
 from mocapik.reconstruct.solve import reconstruct
+from tests.conftest import departing_linkage
 from tests.oracles.opensim_ik import solve
 
 REDUNDANT = (joint_index("neck_horizontal"), joint_index("head_axial_rotation"),
              joint_index("head_extension"), joint_index("head_tilt"))  # fmt: skip
 
 
-def test_osim_model_reproduces_mocapik_kinematics(tmp_path: Path) -> None:
-    lk = build_linkage(stature_m=1.68)
+@pytest.mark.parametrize("geometry", ["template", "departing"])
+def test_osim_model_reproduces_mocapik_kinematics(tmp_path: Path, geometry: str) -> None:
+    # "departing": a calibrated subject's geometry (joint centres off the template by cm).
+    lk = build_linkage(stature_m=1.68) if geometry == "template" else departing_linkage(1.68)
     path = tmp_path / "model.osim"
     path.write_text(to_osim(lk))
     model = osim.Model(str(path))

@@ -103,7 +103,8 @@ def test_a_run_can_stop_after_ingest(dataset: Path, tmp_path: Path) -> None:
                               execution=Execution(workers=workers))  # fmt: skip
         assert result.stages_run == ["ingest"] and result.report is None
         prov = json.loads((tmp_path / f"w{workers}" / "provenance.json").read_text())
-        assert sorted(prov["outputs"]) == ["tables/quarantine.csv", "tables/repairs.csv"]
+        assert sorted(prov["outputs"]) == ["tables/calibration.csv", "tables/quarantine.csv",
+                                          "tables/repairs.csv"]
         assert prov["input_hash"] == dataset_hash(dataset)[0]
 
 

@@ -11,6 +11,11 @@ measured values: every field may be overridden (``from_stature(1.75, upper_arm_m
 
 All vectors are in the segment's frame at the zero posture, which is parallel to the lab frame
 ``L`` (x forward, y left, z up).
+
+A subject calibrated from a static trial (:mod:`mocapik.ingest.calibration`) carries its own
+geometry instead: ``zero_posture_m``, every landmark's position in ``L`` at the zero posture.
+The linkage then takes each segment's vectors (directions and lengths) from it, and the length
+fields hold the lengths of those vectors.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from mocapik.errors import MocapikError
+from mocapik.joints import N_LANDMARKS
 
 # Fractions of stature H. Vectors are (x forward, y left, z up).
 TORSO_FRACTION = 0.288  # HPT -> T1 along z: 0.818 H - 0.530 H
@@ -58,6 +64,9 @@ class Anthropometry:
         eye_from_hnj_m: cyclopean eye relative to HNJ, head frame, shape (3,).
         tragion_from_hnj_m: left tragion relative to HNJ, head frame, shape (3,); the right
             tragion is its mirror image in y.
+        zero_posture_m: the 11 landmarks (order :data:`mocapik.joints.LANDMARKS`) in ``L`` at
+            the zero posture [m], or None for the template's geometry built from the fields
+            above. When given, it defines the linkage (right tragion included).
     """
 
     stature_m: float
@@ -70,9 +79,15 @@ class Anthropometry:
     neck_m: float
     eye_from_hnj_m: tuple[float, float, float]
     tragion_from_hnj_m: tuple[float, float, float]
+    zero_posture_m: tuple[tuple[float, float, float], ...] | None = None
 
     def __post_init__(self) -> None:
+        if self.zero_posture_m is not None and np.shape(self.zero_posture_m) != (N_LANDMARKS, 3):
+            raise AnthropometryError(f"zero_posture_m must have shape ({N_LANDMARKS}, 3), got "
+                                     f"{np.shape(self.zero_posture_m)}")  # fmt: skip
         for field in dataclasses.fields(self):
+            if getattr(self, field.name) is None:
+                continue
             value = np.asarray(getattr(self, field.name), dtype=float)
             if not np.all(np.isfinite(value)):
                 raise AnthropometryError(f"{field.name} must be finite, got {value.tolist()}")
@@ -131,6 +146,7 @@ def from_stature(stature_m: float, **overrides: Any) -> Anthropometry:
         "neck_m": NECK_FRACTION * stature_m,
         "eye_from_hnj_m": _scaled(EYE_FROM_HNJ_FRACTION, stature_m),
         "tragion_from_hnj_m": _scaled(TRAGION_FROM_HNJ_FRACTION, stature_m),
+        "zero_posture_m": None,
     }
     unknown = sorted(set(overrides) - set(values))
     if unknown:
@@ -139,5 +155,46 @@ def from_stature(stature_m: float, **overrides: Any) -> Anthropometry:
             f"{', '.join(values)}"
         )
     for name, value in overrides.items():
-        values[name] = tuple(float(v) for v in value) if np.ndim(value) else float(value)
+        if name == "zero_posture_m":
+            values[name] = None if value is None else tuple(
+                (float(x), float(y), float(z)) for x, y, z in np.asarray(value, dtype=float))
+        else:
+            values[name] = tuple(float(v) for v in value) if np.ndim(value) else float(value)
     return Anthropometry(**values)
+
+
+def from_zero_posture(stature_m: float, landmarks_m: Any) -> Anthropometry:
+    """A subject's anthropometry from its landmarks in ``L`` at the zero posture [m], (11, 3).
+
+    The geometry is the landmarks' (``zero_posture_m``); every other field is filled from it
+    (lengths are the norms of the vectors between joint centres), so code that reads the
+    fields sees the same subject.
+    """
+    from mocapik.joints import LANDMARKS
+
+    x = np.asarray(landmarks_m, dtype=np.float64)
+    if x.shape != (N_LANDMARKS, 3):
+        raise AnthropometryError(f"zero-posture landmarks must have shape ({N_LANDMARKS}, 3), "
+                                 f"got {x.shape}")  # fmt: skip
+    at = {name: x[i] for i, name in enumerate(LANDMARKS)}
+
+    def vec(a: str, b: str) -> tuple[float, float, float]:
+        d = at[b] - at[a]
+        return (float(d[0]), float(d[1]), float(d[2]))
+
+    def length(a: str, b: str) -> float:
+        return float(np.linalg.norm(at[b] - at[a]))
+
+    return Anthropometry(
+        stature_m=float(stature_m),
+        torso_m=length("HPT", "T1"),
+        sc_from_t1_m=vec("T1", "SC"),
+        gh_from_sc_m=vec("SC", "GH"),
+        upper_arm_m=length("GH", "EJC"),
+        forearm_m=length("EJC", "WJC"),
+        hand_m=length("WJC", "FT"),
+        neck_m=length("T1", "HNJ"),
+        eye_from_hnj_m=vec("HNJ", "EYE"),
+        tragion_from_hnj_m=vec("HNJ", "TRL"),
+        zero_posture_m=tuple((float(a), float(b), float(c)) for a, b, c in x),
+    )

@@ -41,6 +41,10 @@ ROT_EYE_TO_HEAD = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]
 
 EYE = LANDMARKS.index("EYE")
 FT = LANDMARKS.index("FT")
+# The landmark at each joint's origin (joints 0-2 pivot at HPT, the neck at T1, ...).
+JOINT_ORIGIN_LANDMARK = np.array(
+    [LANDMARKS.index(n) for n in ("HPT", "HPT", "HPT", "SC", "SC", "GH", "GH", "GH", "EJC",
+                                  "T1", "T1", "HNJ", "HNJ", "HNJ")])  # fmt: skip
 
 
 class LinkageError(MocapikError):
@@ -131,6 +135,12 @@ def build_linkage(
 ) -> Linkage:
     """The linkage of a subject with the given anthropometry (default: scaled from stature)."""
     a = anthropometry if anthropometry is not None else from_stature(stature_m)
+    rots = np.repeat(np.eye(3)[None], len(LANDMARKS), axis=0)
+    rots[EYE] = ROT_EYE_TO_HEAD
+    limits = LIMITS_RAD.copy() if limits_rad is None else np.asarray(limits_rad)
+    if a.zero_posture_m is not None:
+        joint_offset, landmark_offset = offsets_from_zero_posture(np.asarray(a.zero_posture_m))
+        return Linkage(a, joint_offset, landmark_offset, rots, limits)
     t1 = np.array([0.0, 0.0, a.torso_m])
     sc = t1 + np.asarray(a.sc_from_t1_m)
     gh = np.asarray(a.gh_from_sc_m)
@@ -147,15 +157,42 @@ def build_linkage(
     landmark_offset = np.array(
         [zero, t1, sc, gh, elbow, wrist, tip, hnj, np.asarray(a.eye_from_hnj_m), tr_left, tr_right]
     )
-    rots = np.repeat(np.eye(3)[None], len(LANDMARKS), axis=0)
-    rots[EYE] = ROT_EYE_TO_HEAD
     return Linkage(
         anthropometry=a,
         joint_offset_m=joint_offset,
         landmark_offset_m=landmark_offset,
         landmark_rot_to_parent=rots,
-        limits_rad=LIMITS_RAD.copy() if limits_rad is None else np.asarray(limits_rad),
+        limits_rad=limits,
     )
+
+
+def offsets_from_zero_posture(landmarks_m: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Joint and landmark offsets of the linkage whose zero posture puts the landmarks there.
+
+    At the zero posture every joint frame is parallel to ``L``, so each offset is the difference
+    of two positions in ``L``: a joint's origin (the landmark at it,
+    :data:`JOINT_ORIGIN_LANDMARK`) minus its parent's, a landmark minus its parent joint's origin.
+
+    Args:
+        landmarks_m: (11, 3) landmark positions in ``L`` [m] at the zero posture.
+
+    Returns:
+        ``joint_offset_m`` (14, 3) and ``landmark_offset_m`` (11, 3), as :class:`Linkage` has.
+    """
+    x = np.asarray(landmarks_m, dtype=np.float64)
+    origin = x[JOINT_ORIGIN_LANDMARK]  # (14, 3)
+    parent_origin = np.where((JOINT_PARENT == BASE)[:, None], 0.0,
+                             origin[np.maximum(JOINT_PARENT, 0)])  # fmt: skip
+    landmark_base = np.where((LANDMARK_PARENT == BASE)[:, None], 0.0,
+                             origin[np.maximum(LANDMARK_PARENT, 0)])  # fmt: skip
+    return origin - parent_origin, x - landmark_base
+
+
+def zero_posture(linkage: HasGeometry) -> FloatArray:
+    """The landmarks in ``L`` at the zero posture [m], (11, 3) (or batched like the geometry)."""
+    batch = np.shape(linkage.joint_offset_m)[:-2]
+    pos, _ = forward_kinematics(linkage, np.zeros((*batch, N_JOINTS)))
+    return pos
 
 
 def elementary_rotation(axis: int, angle_rad: FloatArray) -> FloatArray:
@@ -242,6 +279,28 @@ def forward_kinematics(linkage: HasGeometry, q: FloatArray) -> tuple[FloatArray,
     """
     pos, rot = joint_frames(linkage, q)
     return landmark_frames_from_joints(linkage, pos, rot)
+
+
+NECK_HEAD = (9, 10, 11, 12, 13)  # the joints between the torso frame and the head frame
+
+
+def head_in_torso(q: FloatArray) -> FloatArray:
+    """The head frame's rotation in the torso frame (joint 2's), (..., 3, 3).
+
+    It depends on the neck and head angles only, not on the geometry: the quantity the head's
+    landmarks and bird determine when one direction of the neck-head chain is not observed.
+    """
+    q = _check_q(q)
+    rot = np.broadcast_to(np.eye(3), (*q.shape[:-1], 3, 3))
+    for j in NECK_HEAD:
+        rot = rot @ elementary_rotation(int(JOINT_AXIS[j]), JOINT_AXIS_SIGN[j] * q[..., j])
+    return rot
+
+
+def rotation_angle_rad(rot_a: FloatArray, rot_b: FloatArray) -> FloatArray:
+    """Angle [rad] of the rotation taking ``rot_a`` to ``rot_b`` (both (..., 3, 3)), (...)."""
+    trace = np.einsum("...ji,...ji->...", rot_a, rot_b)
+    return np.asarray(np.arccos(np.clip((trace - 1.0) / 2.0, -1.0, 1.0)))
 
 
 def ancestors(parent: int) -> tuple[int, ...]:

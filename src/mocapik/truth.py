@@ -17,7 +17,10 @@ import numpy as np
 import pandas as pd
 
 from mocapik.joints import JOINT_IDS, JOINT_NAMES
+from mocapik.linkage import NECK_HEAD, head_in_torso, rotation_angle_rad
 from mocapik.measured import MeasuredTrials
+
+HEAD_ORIENTATION = "head_orientation_in_torso"  # the accuracy table's row for it
 
 
 @dataclass(frozen=True)
@@ -27,8 +30,10 @@ class DataSource:
     Attributes:
         synthetic: whether the dataset carries a generator's truth.
         generator: ``truth/generator.toml``'s top-level values (empty for real data).
-        accuracy: per joint, the reconstruction's RMS error against the truth [deg]
-            (empty without true angles).
+        accuracy: per joint, the reconstruction's RMS error against the truth [deg], and a
+            last row (joint ``head``) for the head's orientation relative to the torso: the
+            angle of the rotation between the reconstructed and the true one (empty without
+            true angles).
     """
 
     synthetic: bool
@@ -88,5 +93,18 @@ def reconstruction_error(measured: MeasuredTrials, truth_path: Path) -> pd.DataF
             sl = measured.rows(i)
             est = np.interp(measured.time_s[sl], time[a:b], true[a:b])
             total[j] += float(np.sum((measured.q_rad[sl, j] - est) ** 2))
+    head_ss = 0.0
+    true_head = source.read(columns=[JOINT_NAMES[j] for j in NECK_HEAD])
+    columns = np.stack([c.to_numpy() for c in true_head.columns], axis=1)
+    for i, (a, b) in pairs:
+        sl = measured.rows(i)
+        q_true = np.zeros((sl.stop - sl.start, 14))
+        q_true[:, list(NECK_HEAD)] = np.stack(
+            [np.interp(measured.time_s[sl], time[a:b], columns[a:b, k]) for k in range(5)], axis=1)
+        angle = rotation_angle_rad(head_in_torso(measured.q_rad[sl]), head_in_torso(q_true))
+        head_ss += float(np.sum(angle**2))
     rms = np.rad2deg(np.sqrt(total / count)) if count else np.full(14, np.nan)
-    return pd.DataFrame({"joint": JOINT_IDS, "name": JOINT_NAMES, "rms_deg": rms})
+    head = float(np.rad2deg(np.sqrt(head_ss / count))) if count else np.nan
+    return pd.DataFrame({"joint": [*JOINT_IDS, "head"],
+                         "name": [*JOINT_NAMES, HEAD_ORIENTATION],
+                         "rms_deg": [*rms, head]})  # fmt: skip

@@ -26,6 +26,14 @@ def synth(
     noise: bool = typer.Option(
         True, "--noise/--no-noise", help="Tracker noise and landmark digitising error."
     ),
+    geometry: str = typer.Option(
+        "departing", "--geometry",
+        help="departing: joint centres and head landmarks off the stature template by cm, as "
+             "real subjects' are; template: every subject the template scaled."),
+    static: bool = typer.Option(
+        True, "--static/--no-static",
+        help="One static trial per subject (the zero posture held 2 s, kind = static) to "
+             "calibrate from."),
     exact: bool = typer.Option(
         False, "--exact", help="Tests: every trial by the mean W and alpha 1, no noise."
     ),
@@ -38,7 +46,7 @@ def synth(
         options = SynthOptions(
             subjects=subjects, repetitions=repetitions, seed=seed,
             truth=truth, artifacts=artifacts, length_unit=length_unit, noise=noise, exact=exact,  # type: ignore[arg-type]
-            format=fmt,
+            format=fmt, geometry=geometry, static=static,  # type: ignore[arg-type]
         )  # fmt: skip
         dataset = generate(options)
         with Progress(

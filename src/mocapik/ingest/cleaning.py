@@ -94,9 +94,13 @@ def _flip_signs(pos_tx: FloatArray) -> tuple[FloatArray, int]:
 
 
 def clean_records(
-    rows: FloatArray, spec: DatasetSpec, params: CleaningParams, notes: list[str] | None = None
+    rows: FloatArray, spec: DatasetSpec, params: CleaningParams, notes: list[str] | None = None,
+    *, still: bool = False,
 ) -> TrialPoses:
     """Repair and resample one trial's rows (from :func:`read_records`).
+
+    ``still``: a static trial, in which a sensor may repeat its pose because the subject holds
+    still: neither a dead sensor nor repeats to collapse.
 
     Raises:
         TrialError: a bird is missing or constant, a gap is too long, or the trial too short.
@@ -126,7 +130,7 @@ def clean_records(
     # Orientation of every row in L, as quaternions (one conversion for all birds).
     r_tx = Rotation.from_quat(rows[:, 5:9]).as_matrix()
     quat_all = Rotation.from_matrix(np.einsum("ij,njk->nik", spec.rot_tx_to_L, r_tx)).as_quat()
-    per_bird = [_bird_samples(rows, b, quat_all, spec, notes) for b in birds]
+    per_bird = [_bird_samples(rows, b, quat_all, spec, notes, still) for b in birds]
     period = 1.0 / spec.sampling_hz
     t0 = max(t[0] for t, _ in per_bird)
     t1 = min(t[-1] for t, _ in per_bird)
@@ -150,7 +154,8 @@ def clean_records(
 
 
 def _bird_samples(rows: FloatArray, b: int, quat_all: FloatArray, spec: DatasetSpec,
-                  notes: list[str]) -> tuple[FloatArray, FloatArray]:  # fmt: skip
+                  notes: list[str], still: bool = False,
+                  ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
     """One bird's samples, sorted, deduplicated, repeats collapsed, flips undone, in ``L``.
 
     Returns its times (n,) [s] and poses (n, 7): position [m] and sign-continuous quaternion.
@@ -172,14 +177,14 @@ def _bird_samples(rows: FloatArray, b: int, quat_all: FloatArray, spec: DatasetS
     if len(mine) < 2:
         raise TrialError(f"bird {b} ({spec.birds[b]}): every time stamp is "
                          f"{rows[mine[0], 0]!r}: the time column does not advance")  # fmt: skip
-    if np.ptp(rows[mine, 2:5], axis=0).max() == 0.0:
+    if not still and np.ptp(rows[mine, 2:5], axis=0).max() == 0.0:
         raise TrialError(f"bird {b} ({spec.birds[b]}): position is constant over the trial "
                          "(a dead sensor)")  # fmt: skip
     # A pose repeated to the last digit is the tracker's sample polled again (or a still
     # sensor's): a run of them keeps its first and last poll, which bound the hold.
     same = np.all(np.diff(rows[mine, 2:9], axis=0) == 0.0, axis=1)
     middle = np.concatenate([[False], same[:-1] & same[1:], [False]])
-    if middle.any():
+    if middle.any() and not still:
         notes.append(Repair(f"bird {b}: {int(same.sum())} repeated sample(s) (the log polls "
                             "faster than the tracker updates, or the sensor is still): the "
                             "pose is held between the first and the last of each run; "

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from mocapik.anthropometry import Anthropometry, AnthropometryError
 from mocapik.atomic import write_bytes_atomic
+from mocapik.ingest.calibration import CALIBRATION_COLUMNS, MIN_STATIC_S, calibrate
 from mocapik.ingest.cleaning import (
     CleaningParams,
     TrialError,
@@ -65,6 +66,8 @@ class IngestResult:
     trials: list[IngestedTrial]
     anthropometry: dict[str, Anthropometry]
     problems: list[Problem] = field(default_factory=list)
+    calibration: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(
+        columns=list(CALIBRATION_COLUMNS)))  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,6 +80,7 @@ class SubjectIngest:
         anthropometry: its measured segment lengths (``None``: the subject was set aside).
         problems: what was set aside, and why.
         repairs: the rows of tables/repairs.csv for its usable trials.
+        calibration: its rows of tables/calibration.csv.
     """
 
     subject_id: str
@@ -84,6 +88,7 @@ class SubjectIngest:
     anthropometry: Anthropometry | None
     problems: list[Problem]
     repairs: list[tuple[object, ...]] = field(default_factory=list)
+    calibration: list[tuple[object, ...]] = field(default_factory=list)
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,6 +101,7 @@ class IngestManifest:
         anthropometry: each of those subjects' segment lengths.
         problems: every problem found.
         repairs: tables/repairs.csv: every repair made to a usable trial's records.
+        calibration: tables/calibration.csv: each subject's geometry against the template.
     """
 
     dataset: Dataset
@@ -104,6 +110,8 @@ class IngestManifest:
     problems: list[Problem] = field(default_factory=list)
     repairs: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(
         columns=list(REPAIR_COLUMNS)))  # fmt: skip
+    calibration: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(
+        columns=list(CALIBRATION_COLUMNS)))  # fmt: skip
 
     def subject_trials(self, folder: Path, subject_id: str) -> list[IngestedTrial]:
         """The usable trials of one subject, read from ``folder``."""
@@ -126,8 +134,9 @@ class SubjectTask:
         cleaning: how raw records are repaired.
         landmark_table: the subject's landmarks as (bird index, offset [m]) arrays.
         stature_m: the subject's stature [m].
-        rows: the subject's rows of trials.csv.
+        rows: the subject's rows of trials.csv (reaches).
         path: where its cleaned trials are written (None: handed back to the caller).
+        static_rows: the subject's static trials (rows of trials.csv), for its calibration.
     """
 
     spec: DatasetSpec
@@ -136,6 +145,34 @@ class SubjectTask:
     stature_m: float
     rows: pd.DataFrame
     path: Path | None
+    static_rows: pd.DataFrame = field(default_factory=pd.DataFrame)
+
+
+def _static_paths(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any],
+                  rows: pd.DataFrame) -> tuple[list[FloatArray], list[Problem]]:  # fmt: skip
+    """Landmark paths (T, 11, 3) of a subject's usable static trials, and the problems."""
+    paths: list[FloatArray] = []
+    problems: list[Problem] = []
+    for row in rows.itertuples(index=False):
+        sid, tid, file = str(row.subject_id), str(row.trial_id), str(row.file)
+        try:
+            records, notes = read_records(spec.root / file, spec)
+            poses = clean_records(records, spec, p, notes, still=True)
+            held = float(poses.time_s[-1] - poses.time_s[0])
+            if held < MIN_STATIC_S:
+                raise TrialError(f"a static trial of {held:.2f} s is too short to calibrate "
+                                 f"from (at least {MIN_STATIC_S} s; a second or more is "
+                                 "usual)")  # fmt: skip
+            paths.append(landmark_paths(poses, *lm_table))
+        except TrialError as exc:
+            problems.append(Problem(file, f"static trial: {exc}; the subject's geometry falls "
+                                    "back to the stature template", subject_id=sid,
+                                    trial_id=tid))  # fmt: skip
+        except (OSError, ValueError, KeyError, IndexError, FloatingPointError) as exc:
+            problems.append(Problem(file, f"static trial: unexpected problem "
+                                    f"({type(exc).__name__}: {exc})", subject_id=sid,
+                                    trial_id=tid))  # fmt: skip
+    return paths, problems
 
 
 def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any],
@@ -188,7 +225,8 @@ def store_subject(part: SubjectIngest, path: Path | None) -> SubjectIngest:
     if path is None or not part.trials:
         return part
     write_bytes_atomic(path, pickle.dumps(part.trials, protocol=5))
-    return SubjectIngest(part.subject_id, [], part.anthropometry, part.problems, part.repairs)
+    return SubjectIngest(part.subject_id, [], part.anthropometry, part.problems, part.repairs,
+                         part.calibration)  # fmt: skip
 
 
 def clean_subject(task: SubjectTask) -> SubjectIngest:
@@ -197,16 +235,22 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
     sid = str(rows["subject_id"].iloc[0])
     kept, problems = _ingest_trials(spec, task.cleaning, task.landmark_table, rows)
     anthropometry: Anthropometry | None = None
+    calibration: list[tuple[object, ...]] = []
     if kept:
+        static, static_problems = _static_paths(spec, task.cleaning, task.landmark_table,
+                                                task.static_rows)  # fmt: skip
+        problems += static_problems
         try:
-            anthropometry = measured_anthropometry(task.stature_m, [t.landmarks_m for t in kept],
-                                                   spec.length_unit)  # fmt: skip
+            measured = measured_anthropometry(task.stature_m, [t.landmarks_m for t in kept],
+                                              spec.length_unit)  # fmt: skip
+            calibrated = calibrate(sid, measured, static)
+            anthropometry, calibration = calibrated.anthropometry, calibrated.rows
         except (TrialError, AnthropometryError) as exc:
             problems += [Problem(str(t.info["file"]), f"subject {sid}: {exc}", subject_id=sid,
                                  trial_id=t.trial_id) for t in kept]  # fmt: skip
             kept = []
     repairs = [row for t in kept for row in repair_rows(t.subject_id, t.trial_id, t.poses.notes)]
-    return SubjectIngest(sid, kept, anthropometry, problems, repairs)
+    return SubjectIngest(sid, kept, anthropometry, problems, repairs, calibration)
 
 
 @dataclass(frozen=True, eq=False)
@@ -244,8 +288,10 @@ def subject_tasks(root: Path, params: CleaningParams | None = None,
     stature = dict(zip(ds.subjects["subject_id"].astype(str),
                        ds.subjects["stature_m"].astype(float), strict=True))  # fmt: skip
     files = [f"subject-{k:05d}.pkl" for k in range(len(groups))]
+    static = ds.static_trials
     tasks = [SubjectTask(ds.spec, p, lm_tables[sid], stature[sid], ds.trials.iloc[idx],
-                         None if folder is None else Path(folder) / file)
+                         None if folder is None else Path(folder) / file,
+                         static[static["subject_id"] == sid] if len(static) else static)
              for file, (sid, idx) in zip(files, groups.items(), strict=True)]  # fmt: skip
     done = np.cumsum([len(idx) for idx in groups.values()]).astype(np.int64)
     return SubjectTasks(ds, files, tasks, done)
@@ -294,7 +340,14 @@ def manifest(ds: Dataset, parts: list[tuple[str, SubjectIngest]],
         problems=problems + [q for _, part in parts for q in part.problems],
         repairs=pd.DataFrame([r for _, part in parts for r in part.repairs],
                              columns=list(REPAIR_COLUMNS)),
+        calibration=calibration_table(parts),
     )  # fmt: skip
+
+
+def calibration_table(parts: list[tuple[str, SubjectIngest]]) -> pd.DataFrame:
+    """tables/calibration.csv: every used subject's rows (:data:`CALIBRATION_COLUMNS`)."""
+    return pd.DataFrame([r for _, part in parts if part.anthropometry is not None
+                         for r in part.calibration], columns=list(CALIBRATION_COLUMNS))
 
 
 def ingest(
@@ -317,8 +370,9 @@ def ingest(
     kept = [t for _, part in parts for t in part.trials]
     anthropometry = {part.subject_id: part.anthropometry for _, part in parts
                      if part.anthropometry is not None}  # fmt: skip
-    return IngestResult(ds, kept, anthropometry, problems + [q for _, part in parts
-                                                             for q in part.problems])  # fmt: skip
+    return IngestResult(ds, kept, anthropometry,
+                        problems + [q for _, part in parts for q in part.problems],
+                        calibration_table(parts))  # fmt: skip
 
 
 def ingest_to_folder(

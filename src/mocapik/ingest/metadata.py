@@ -93,7 +93,8 @@ class Dataset:
         subjects: subjects.csv (``stature_m`` added).
         landmarks: landmarks.csv with ``x_m, y_m, z_m`` (bird frame) and ``bird`` as Int64.
         trials: trials.csv with ``target_x_m, target_y_m, target_z_m`` and ``onset_s,
-            offset_s`` (NaN when not given), only the usable trials.
+            offset_s`` (NaN when not given), only the usable reach trials.
+        static_trials: the usable static trials (``kind = static``), the same columns.
         problems: every non-fatal problem found (their trials are not in ``trials``).
     """
 
@@ -102,7 +103,8 @@ class Dataset:
     landmarks: pd.DataFrame
     trials: pd.DataFrame
     problems: list[Problem] = field(default_factory=list)
-    n_trials_listed: int = 0
+    n_trials_listed: int = 0  # reach trials listed in trials.csv
+    static_trials: pd.DataFrame = field(default_factory=pd.DataFrame)
 
     def subject_rows(self) -> dict[str, NDArray[np.intp]]:
         """Each subject's rows of ``trials`` (positions, in trials.csv order), by subject id.
@@ -123,6 +125,8 @@ KNOWN_KEYS: dict[str, tuple[str, ...]] = {
 }
 # The recording kinds mocapik reads (docs/recordings.md has each file layout).
 TRACKER_KINDS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi")
+# trials.csv's kind column: a reach is analysed, a static trial only calibrates its subject.
+TRIAL_KINDS = ("reach", "static")
 # A target farther than this from its azimuth label (in trials.csv) contradicts it [deg].
 MAX_AZIMUTH_LABEL_ERROR_DEG = 20.0
 
@@ -322,9 +326,12 @@ def _read_table(root: Path, name: str, required: tuple[str, ...],
     return frame
 
 
-def _numbers(frame: pd.DataFrame, name: str, columns: tuple[str, ...],
-             bad: list[Problem], *, optional: bool = False) -> NDArray[np.bool_]:  # fmt: skip
-    """Convert ``columns`` in place to float; rows with text or non-finite values come back True."""
+def _numbers(frame: pd.DataFrame, name: str, columns: tuple[str, ...], bad: list[Problem], *,
+             optional: bool | NDArray[np.bool_] = False) -> NDArray[np.bool_]:  # fmt: skip
+    """Convert ``columns`` in place to float; rows with text or non-finite values come back True.
+
+    ``optional``: an empty field is NaN, not an error (for every row, or the rows where True).
+    """
     wrong = np.zeros(len(frame), dtype=bool)
     for col in columns:
         text = frame[col].astype(str).str.strip()
@@ -368,11 +375,14 @@ def read_dataset(root: Path) -> Dataset:
     bad_subjects = _check_subjects(subjects, problems, fatal)
     bad_subjects |= _check_landmarks(spec, subjects, landmarks, problems)
     listed = [str(f) for f in trials["file"]]
+    n_static = int(trials["kind"].str.strip().eq("static").sum()) if "kind" in trials else 0
     trials = _check_trials(spec, subjects, trials, bad_subjects, problems, fatal)
     if fatal:
         raise IngestError(fatal)
     _unlisted_raw_files(spec.root, listed, problems)
-    return Dataset(spec, subjects, landmarks, trials, problems, len(listed))
+    static = (trials["kind"] == "static").to_numpy()
+    return Dataset(spec, subjects, landmarks, trials[~static].reset_index(drop=True), problems,
+                   len(listed) - n_static, trials[static].reset_index(drop=True))  # fmt: skip
 
 
 def unsafe_id(value: str) -> str | None:
@@ -495,9 +505,14 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
                   fatal: list[Problem]) -> pd.DataFrame:  # fmt: skip
     trials = trials.copy()
     trials["_line"] = np.arange(len(trials)) + 2
+    kind = (trials["kind"].astype(str).str.strip() if "kind" in trials
+            else pd.Series("", index=trials.index))  # fmt: skip
+    trials["kind"] = kind.where(kind != "", "reach")
+    static = (trials["kind"] == "static").to_numpy()
     numeric = ("target_azimuth_deg", "target_distance_cm", "target_x", "target_y", "target_z",
                "repetition")  # fmt: skip
-    wrong = _numbers(trials, "trials.csv", numeric, problems)
+    # A static trial has no target: its target columns may be empty.
+    wrong = _numbers(trials, "trials.csv", numeric, problems, optional=static)
     for col in ("onset_s", "offset_s"):
         if col in trials:
             wrong |= _numbers(trials, "trials.csv", (col,), problems, optional=True)
@@ -530,7 +545,10 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
             problems.append(Problem(str(row.file), f"set aside: subject {sid} has bad "
                                     "metadata (see its other rows)", subject_id=sid,
                                     trial_id=tid))  # fmt: skip
-        if str(row.target_height) not in HEIGHTS:
+        if row.kind not in TRIAL_KINDS:
+            reject(f"kind must be {' or '.join(TRIAL_KINDS)} (or empty for reach), got "
+                   f"{row.kind!r}", "kind")  # fmt: skip
+        if row.kind != "static" and str(row.target_height) not in HEIGHTS:
             reject(f"target_height must be eye or low, got {row.target_height!r}",
                    "target_height")  # fmt: skip
         if np.isfinite(row.repetition) and row.repetition % 1 != 0:
@@ -577,8 +595,8 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
                 trial_id=str(r["trial_id"]),
             )
         )
-    trials = trials[far <= 3.0]
-    trials["repetition"] = trials["repetition"].astype(np.int64)
+    trials = trials[~(far > 3.0)]
+    trials["repetition"] = trials["repetition"].fillna(0).astype(np.int64)
     return trials.reset_index(drop=True)
 
 

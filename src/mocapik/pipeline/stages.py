@@ -230,14 +230,17 @@ def compute_report(ctx: StageContext) -> str:
         n_samples=simr.sim.n_samples, flags=flagged_counts(simr),
         speed_model=ctx.get("weights").model, provenance=ctx.describe(),
         source=data_source(ctx.dataset, rec.measured), repairs=ing.repairs,
-        differences=st.differences,
+        differences=st.differences, calibration=ing.calibration,
     )  # fmt: skip
     return render(inputs, lambda jobs: local(draw, jobs))
 
 
 def _ingest_counts(get: Getter) -> dict[str, Any]:
     ing: IngestManifest = get("ingest")
+    calibrated = ing.calibration.drop_duplicates("subject_id") if len(ing.calibration) else None
     return {"subjects": len(ing.anthropometry), "trials_listed": int(ing.dataset.n_trials_listed),
+            "subjects_calibrated_from_static": 0 if calibrated is None
+            else int((calibrated["source"] == "static").sum()),
             "trials_set_aside": len({(p.subject_id, p.trial_id) for p in ing.problems
                                      if p.trial_id}),
             "problems": len(ing.problems)}  # fmt: skip
@@ -320,7 +323,8 @@ def _simulate_outputs(get: Getter) -> dict[str, Output]:
 
 STAGES: tuple[Stage, ...] = (
     Stage("ingest", (), ("ingest",), compute_ingest,
-          outputs=lambda get: {"tables/repairs.csv": get("ingest").repairs},
+          outputs=lambda get: {"tables/repairs.csv": get("ingest").repairs,
+                               "tables/calibration.csv": get("ingest").calibration},
           problems=lambda get: list(get("ingest").problems), counts=_ingest_counts,
           provides=("reconstruct",), enough=_ingest_leaves_trials),
     Stage("reconstruct", ("ingest",), ("reconstruct",), compute_reconstruct,

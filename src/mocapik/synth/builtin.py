@@ -15,7 +15,7 @@ from pathlib import Path
 from mocapik import __version__
 from mocapik.synth.dataset import SynthError, SynthOptions, generate, write_dataset
 
-BUILTIN_OPTIONS = SynthOptions()
+BUILTIN_OPTIONS = SynthOptions(geometry="departing", static=True)
 
 
 def cache_dir() -> Path:
@@ -32,7 +32,8 @@ def builtin_dataset(options: SynthOptions = BUILTIN_OPTIONS,
 
     ``progress(done, total)``: (0, 0) when generation starts, then the trials written.
     """
-    name = f"builtin-{__version__}-{options.truth}-seed{options.seed}-n{options.subjects}"
+    name = (f"builtin-{__version__}-{options.truth}-seed{options.seed}-n{options.subjects}"
+            f"-{options.geometry}{'-static' if options.static else ''}")
     path = cache_dir() / name
     if (path / "dataset.toml").is_file():
         return path

@@ -51,12 +51,17 @@ class SynthOptions:
     noise: bool = True
     exact: bool = False  # every trial by the population-mean W, alpha 1; implies no noise
     format: str = "flock-of-birds"  # the raw files' recording kind (mocapik.synth.formats)
+    # The CLI's and the built-in data's defaults are "departing" with a static trial.
+    geometry: population.Geometry = "template"  # or "departing" (mocapik.synth.population)
+    static: bool = False  # one static trial per subject, holding the zero posture
 
     def __post_init__(self) -> None:
         if self.subjects < 1 or self.repetitions < 1:
             raise SynthError("--subjects and --repetitions must be at least 1")
         if self.truth not in ("coordinated", "noncoordinated"):
             raise SynthError(f"--truth must be coordinated or noncoordinated, got {self.truth!r}")
+        if self.geometry not in ("template", "departing"):
+            raise SynthError(f"--geometry must be template or departing, got {self.geometry!r}")
         if self.artifacts not in ("none", "realistic"):
             raise SynthError(f"--artifacts must be none or realistic, got {self.artifacts!r}")
         if self.length_unit not in METRES_PER_UNIT:
@@ -89,7 +94,8 @@ def generate(options: SynthOptions) -> SyntheticDataset:
     if options.exact and options.noise:
         options = dataclasses.replace(options, noise=False)
     subjects = population.draw_subjects(options.subjects, rng, coordinated=coordinated,
-                                        exact=options.exact)  # fmt: skip
+                                        exact=options.exact,
+                                        geometry=options.geometry)  # fmt: skip
     specs = motion.schedule(subjects, options.repetitions, rng)
     truth = motion.generate_motion(subjects, specs, rng, coordinated=coordinated,
                                    exact=options.exact)  # fmt: skip
@@ -140,6 +146,25 @@ def raw_csv(ds: SyntheticDataset, index: int, rng: np.random.Generator) -> str:
             if (a.subject_id, a.trial_id) == (spec.subject_id, spec.trial_id)
         ]
         rows = art.apply_artifacts(rows, mine, rng, jitter=True)
+    return _records_csv(ds, rows)
+
+
+STATIC_TRIAL_ID = "static"
+STATIC_S = 2.0  # how long a static trial holds the zero posture [s]
+
+
+def static_csv(ds: SyntheticDataset, subject: population.Subject,
+               rng: np.random.Generator) -> str:  # fmt: skip
+    """The raw file of a subject's static trial: the zero posture held for :data:`STATIC_S`."""
+    time_s = np.arange(round(STATIC_S * motion.RATE_HZ)) / motion.RATE_HZ
+    rows = sensors.records(subject.linkage, ds.mountings[subject.subject_id], time_s,
+                           np.zeros((len(time_s), len(JOINT_NAMES))), rng,
+                           noise=ds.options.noise)  # fmt: skip
+    return _records_csv(ds, rows)
+
+
+def _records_csv(ds: SyntheticDataset, rows: FloatArray) -> str:
+    """Raw rows (:func:`sensors.records`) as the text of a raw file (units of the dataset)."""
     unit = METRES_PER_UNIT[ds.options.length_unit]
     dec = POSITION_DECIMALS[ds.options.length_unit]
     cols = [
@@ -185,6 +210,9 @@ def _generator_toml(ds: SyntheticDataset) -> str:
         f'format = "{o.format}"',
         f"noise = {str(o.noise).lower()}",
         f"exact = {str(o.exact).lower()}",
+        f'geometry = "{o.geometry}"',
+        f"static = {str(o.static).lower()}",
+        f"static_s = {STATIC_S if o.static else 0.0}  # static trials hold q = 0",
         "",
         "[motion]",
         f"rate_hz = {motion.RATE_HZ}",
@@ -300,12 +328,25 @@ def _write_into(
             (sp.subject_id, sp.trial_id, f"raw/{sp.subject_id}/{sp.trial_id}.csv", sp.azimuth_deg,
              sp.height, sp.distance_cm, *np.round(tgt, dec), sp.repetition, *np.round(home, dec))
         )  # fmt: skip
-    pd.DataFrame(
-        trial_rows,
-        columns=["subject_id", "trial_id", "file", "target_azimuth_deg", "target_height",
-                 "target_distance_cm", "target_x", "target_y", "target_z", "repetition",
-                 "home_x", "home_y", "home_z"],
-    ).to_csv(root / "trials.csv", index=False, lineterminator="\n")  # fmt: skip
+    columns = ["subject_id", "trial_id", "file", "target_azimuth_deg", "target_height",
+               "target_distance_cm", "target_x", "target_y", "target_z", "repetition",
+               "home_x", "home_y", "home_z"]  # fmt: skip
+    table = pd.DataFrame(trial_rows, columns=columns)
+    if ds.options.static:
+        table["kind"] = "reach"
+        # A static trial has no target: its target columns are empty.
+        static = pd.DataFrame("", index=range(len(ds.subjects)), columns=table.columns)
+        static["subject_id"] = [s.subject_id for s in ds.subjects]
+        static["trial_id"] = STATIC_TRIAL_ID
+        static["kind"] = "static"
+        static["file"] = [f"raw/{s.subject_id}/{STATIC_TRIAL_ID}.csv" for s in ds.subjects]
+        table = pd.concat([table.astype(object), static], ignore_index=True)
+        static_seeds = np.random.SeedSequence([ds.options.seed, 2]).spawn(len(ds.subjects))
+        for s, seed in zip(ds.subjects, static_seeds, strict=True):
+            (root / "raw" / s.subject_id).mkdir(parents=True, exist_ok=True)
+            (root / "raw" / s.subject_id / f"{STATIC_TRIAL_ID}.csv").write_text(
+                static_csv(ds, s, np.random.default_rng(seed)), encoding="utf-8")
+    table.to_csv(root / "trials.csv", index=False, lineterminator="\n")
     # One random stream per trial, derived from the seed: files do not depend on write order.
     seeds = np.random.SeedSequence([ds.options.seed, 1]).spawn(len(ds.specs))
     for i, sp in enumerate(ds.specs):

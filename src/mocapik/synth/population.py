@@ -3,19 +3,29 @@
 Statures are drawn per sex from normal distributions close to adult US civilians
 (men 175.6 +- 7.1 cm, women 162.5 +- 6.5 cm; ANSUR II-like values), segment proportions vary
 by 3 % (SD) around the Drillis & Contini fractions, ages 19-35 years.
+
+With ``geometry="departing"`` each subject's joint centres and head landmarks also depart from
+where the stature template puts them, by amounts seen in real subjects (:data:`DEPARTURE_M`:
+mean and SD per axis, x forward, y left, z up, each vector relative to the joint centre it
+hangs from): GH behind and below SC (the template puts it level), a forward head posture
+(HNJ ahead of T1), a trunk that sits slumped or upright (T1 ahead of or behind HPT), an arm
+that hangs off vertical and a carrying angle at the elbow, head landmarks several cm from the
+template. A subject's zero posture is then its own (as a static trial records it), and its
+linkage and truth URDF carry that geometry.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from mocapik.anthropometry import Anthropometry, from_stature
+from mocapik.anthropometry import Anthropometry, from_stature, from_zero_posture
 from mocapik.engine.scenarios import seated_start_posture
-from mocapik.joints import N_JOINTS, joint_index
-from mocapik.linkage import Linkage, build_linkage
+from mocapik.joints import LANDMARKS, N_JOINTS, joint_index
+from mocapik.linkage import Linkage, build_linkage, zero_posture
 
 FloatArray = NDArray[np.float64]
 
@@ -43,6 +53,47 @@ LOG_WEIGHT_SUBJECT_SD = 0.25
 LOG_WEIGHT_TRIAL_SD = 0.10
 ALPHA_MEAN, ALPHA_SD = 1.0, 0.1
 START_SUBJECT_SD_DEG = 3.0
+# Departures from the template [m]: landmark -> (the landmark it is measured from, mean (3,),
+# SD (3,)). TRR mirrors TRL and then departs by its own asymmetry.
+DEPARTURE_M: dict[str, tuple[str, tuple[float, float, float], tuple[float, float, float]]] = {
+    "T1": ("HPT", (0.0, 0.0, 0.0), (0.03, 0.0, 0.0)),
+    "SC": ("T1", (0.0, 0.0, 0.0), (0.01, 0.005, 0.01)),
+    "GH": ("SC", (-0.03, 0.0, -0.02), (0.02, 0.01, 0.02)),
+    "EJC": ("GH", (0.0, 0.0, 0.0), (0.015, 0.015, 0.0)),
+    "WJC": ("EJC", (0.0, -0.02, 0.0), (0.015, 0.01, 0.0)),
+    "FT": ("WJC", (0.0, 0.0, 0.0), (0.01, 0.01, 0.0)),
+    "HNJ": ("T1", (0.025, 0.0, 0.0), (0.015, 0.0, 0.01)),
+    "EYE": ("HNJ", (0.0, 0.0, 0.0), (0.015, 0.005, 0.015)),
+    "TRL": ("HNJ", (0.0, 0.0, 0.0), (0.015, 0.005, 0.015)),
+    "TRR": ("TRL", (0.0, 0.0, 0.0), (0.005, 0.005, 0.005)),
+}
+Geometry = Literal["template", "departing"]
+
+
+def departing_anthropometry(base: Anthropometry, rng: np.random.Generator) -> Anthropometry:
+    """``base`` with its joint centres and head landmarks moved by :data:`DEPARTURE_M` draws."""
+    template = zero_posture(build_linkage(base))
+    x = template.copy()
+    for name, (origin, mean, sd) in DEPARTURE_M.items():
+        i, o = LANDMARKS.index(name), LANDMARKS.index(origin)
+        if name == "TRR":  # the mirror of the departed left tragion about HNJ's sagittal plane
+            hnj = x[LANDMARKS.index("HNJ")]
+            mirrored = x[o] - hnj
+            mirrored[1] = -mirrored[1]
+            x[i] = hnj + mirrored + rng.normal(mean, sd)
+            continue
+        # The vector from its origin departs; everything that hangs from it moves with it.
+        x[_distal(name)] += rng.normal(mean, sd)
+    return from_zero_posture(base.stature_m, x)
+
+
+def _distal(name: str) -> list[int]:
+    """The landmark and every landmark that hangs from it (they move with it)."""
+    chain = {"T1": ["T1", "SC", "GH", "EJC", "WJC", "FT", "HNJ", "EYE", "TRL", "TRR"],
+             "SC": ["SC", "GH", "EJC", "WJC", "FT"], "GH": ["GH", "EJC", "WJC", "FT"],
+             "EJC": ["EJC", "WJC", "FT"], "WJC": ["WJC", "FT"], "FT": ["FT"],
+             "HNJ": ["HNJ", "EYE", "TRL", "TRR"], "EYE": ["EYE"], "TRL": ["TRL"]}  # fmt: skip
+    return [LANDMARKS.index(n) for n in chain[name]]
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,12 +111,14 @@ class Subject:
 
 
 def draw_subjects(
-    n: int, rng: np.random.Generator, *, coordinated: bool, exact: bool = False
-) -> list[Subject]:
+    n: int, rng: np.random.Generator, *, coordinated: bool, exact: bool = False,
+    geometry: Geometry = "template",
+) -> list[Subject]:  # fmt: skip
     """``n`` subjects, alternating sexes, everything drawn from ``rng``.
 
     ``exact``: every subject's weights are the population means and alpha is 1 (the random
     draws still happen, so the rest of the dataset is the same as without it).
+    ``geometry``: the stature template's, or departing from it (see the module docstring).
     """
     subjects = []
     for i in range(n):
@@ -85,6 +138,8 @@ def draw_subjects(
             hand_m=base.hand_m * scale(),
             neck_m=base.neck_m * scale(),
         )
+        if geometry == "departing":
+            anthro = departing_anthropometry(anthro, rng)
         start = seated_start_posture() + np.deg2rad(rng.normal(0, START_SUBJECT_SD_DEG, N_JOINTS))
         # The head starts level, looking at the home target straight ahead.
         start[joint_index("neck_vertical")] = -start[joint_index("torso_extension")]

@@ -1,0 +1,115 @@
+"""A subject's linkage from that subject: calibration from a static trial, or the template.
+
+In a static trial (``kind = static`` in trials.csv) the subject holds the zero posture: upright,
+arm hanging, looking straight ahead. There every joint frame is parallel to ``L``, so the
+landmarks' positions (the median over the trial's samples, robust to a twitch) give every
+segment's vectors directly, directions and lengths: the joint offsets and the head's landmark
+offsets of the linkage (:func:`mocapik.linkage.offsets_from_zero_posture`), as OpenSim's scaling
+and marker placement fit a model to a static pose. Each bird's mounting on its segment is then
+estimated by the reconstruction against that geometry.
+
+Without a static trial, segment lengths come from the median landmark distances over the
+subject's reaches, and directions from the stature template. Directions cannot be estimated
+from the reaches themselves: a vector's direction in its segment's frame (SC to GH in the
+clavicle, say) is indistinguishable from a constant offset of the joint angles that turn it,
+so a subject whose GH sits 5 cm behind the template's gets angles off by a constant instead.
+
+Pure functions on arrays; the ingest shell (:mod:`mocapik.ingest.load`) reads the trials.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mocapik.anthropometry import Anthropometry, from_stature, from_zero_posture
+from mocapik.joints import LANDMARKS
+from mocapik.linkage import build_linkage, zero_posture
+
+FloatArray = NDArray[np.float64]
+
+MIN_STATIC_S = 0.5  # a static trial shorter than this is set aside [s]
+TEMPLATE_WARNING_M = 0.03  # a landmark farther than this from the template's is named [m]
+STILL_WARNING_M = 0.01  # a static trial whose landmarks wander more than this is named [m]
+# The landmark each landmark's vector is measured from (the joint centre it hangs from).
+REFERENCE = {"T1": "HPT", "SC": "T1", "GH": "SC", "EJC": "GH", "WJC": "EJC", "FT": "WJC",
+             "HNJ": "T1", "EYE": "HNJ", "TRL": "HNJ", "TRR": "HNJ"}  # fmt: skip
+CALIBRATION_COLUMNS = (
+    "subject_id", "landmark", "relative_to", "source", "x_mm", "y_mm", "z_mm",
+    "template_x_mm", "template_y_mm", "template_z_mm", "departure_mm", "static_residual_mm",
+    "warning",
+)  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class Calibration:
+    """One subject's calibrated geometry and its summary.
+
+    Attributes:
+        anthropometry: the geometry the linkage is built from (``zero_posture_m`` set when
+            calibrated from a static trial).
+        source: ``"static"`` or ``"template"``.
+        rows: the subject's rows of tables/calibration.csv (:data:`CALIBRATION_COLUMNS`).
+        warnings: each landmark departing more than :data:`TEMPLATE_WARNING_M` from the
+            template, and a static trial in which the subject did not hold still.
+    """
+
+    anthropometry: Anthropometry
+    source: str
+    rows: list[tuple[object, ...]] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+
+def static_posture(paths_m: list[FloatArray]) -> tuple[FloatArray, FloatArray]:
+    """The held posture of static trials: landmark medians [m], (11, 3), and spread [m], (11,).
+
+    ``paths_m``: each static trial's landmark paths (T_i, 11, 3) in ``L``. The spread is each
+    landmark's median distance from its median position (how still the subject held).
+    """
+    stacked = np.concatenate(paths_m, axis=0)
+    held = np.median(stacked, axis=0)
+    spread = np.median(np.linalg.norm(stacked - held, axis=2), axis=0)
+    return held, spread
+
+
+def calibrate(subject_id: str, measured: Anthropometry,
+              static_paths_m: list[FloatArray]) -> Calibration:  # fmt: skip
+    """A subject's geometry: from its static trials if any, else ``measured``.
+
+    ``measured`` is the template's directions with the lengths measured in the reaches.
+
+    Args:
+        subject_id: for the table and the warnings.
+        measured: the subject's anthropometry from its reaches (stature and lengths).
+        static_paths_m: the landmark paths (T_i, 11, 3) in ``L`` [m] of its static trials.
+    """
+    template = zero_posture(build_linkage(from_stature(measured.stature_m)))
+    spread = np.full(len(LANDMARKS), np.nan)
+    if static_paths_m:
+        held, spread = static_posture(static_paths_m)
+        anthropometry, source = from_zero_posture(measured.stature_m, held), "static"
+    else:
+        anthropometry, source = measured, "template"
+    subject = zero_posture(build_linkage(anthropometry))
+    rows: list[tuple[object, ...]] = []
+    warnings: list[str] = []
+    for name, ref in REFERENCE.items():
+        i, r = LANDMARKS.index(name), LANDMARKS.index(ref)
+        vec, tvec = subject[i] - subject[r], template[i] - template[r]
+        departure = float(np.linalg.norm(vec - tvec))
+        warning = ""
+        if departure > TEMPLATE_WARNING_M:
+            warning = (f"{name} is {departure * 100:.1f} cm from where the stature template puts "
+                       f"it relative to {ref}")  # fmt: skip
+            warnings.append(f"subject {subject_id}: {warning}")
+        if spread[i] > STILL_WARNING_M:
+            still = (f"{name} wandered {spread[i] * 1000:.0f} mm (median) during the static "
+                     "trial: the subject did not hold still")  # fmt: skip
+            warnings.append(f"subject {subject_id}: {still}")
+            warning = f"{warning}; {still}" if warning else still
+        rows.append((subject_id, name, ref, source, *np.round(vec * 1000, 2),
+                     *np.round(tvec * 1000, 2), round(departure * 1000, 2),
+                     round(float(spread[i]) * 1000, 2), warning))  # fmt: skip
+    return Calibration(anthropometry, source, rows, warnings)
