@@ -160,8 +160,10 @@ TRUTHS = {
 }
 
 
-# Joints whose split the data leave to the reconstruction's prior (reconstruct.prior_weight).
+# Joints whose split the data leave to the reconstruction's prior (reconstruct.prior_weight),
+# and the two the split leaks into when the head is pitched or tilted.
 PRIOR_SET = ("neck_horizontal", "head_axial_rotation")
+LEAKAGE = ("head_extension", "head_tilt")
 
 
 def _banner(source: DataSource | None) -> str:
@@ -185,18 +187,21 @@ def _banner(source: DataSource | None) -> str:
             f"{made_by}.")  # fmt: skip
     if len(source.accuracy):
         acc = source.accuracy
-        determined = acc[~acc["name"].isin(PRIOR_SET)]
+        determined = acc[~acc["name"].isin(PRIOR_SET + LEAKAGE)]
         worst = determined.sort_values("rms_deg").iloc[-1]
-        prior = acc[acc["name"].isin(PRIOR_SET)]
-        prior_rms = ", ".join(f"{v:.2f}" for v in prior["rms_deg"])
+        rms = dict(zip(acc["name"], acc["rms_deg"], strict=True))
         text += (" Reconstructed against the true angles: RMS error "
                  f"{determined['rms_deg'].median():.2f} degrees (median over the quantities the "
                  f"data determine: 10 joints and the head's orientation relative to the torso), "
                  f"largest {worst['rms_deg']:.2f} ({html.escape(str(worst['name']))}). "
-                 f"{' and '.join(prior['name'])} ({prior_rms} degrees) are not observed "
-                 "separately (both turn the head about the vertical through the neck): the "
-                 "solver's prior splits that turn between them, so their errors measure the "
-                 "prior, not the data. Every joint in the table below.")  # fmt: skip
+                 f"neck_horizontal and head_axial_rotation ({rms['neck_horizontal']:.2f} and "
+                 f"{rms['head_axial_rotation']:.2f} degrees) are not observed separately (both "
+                 "turn the head about the vertical through the neck): the solver's prior "
+                 "(reconstruct.prior_joint_weights) splits that turn between them, so their "
+                 "errors measure the prior, not the data, and so do head_extension and head_tilt "
+                 f"({rms['head_extension']:.2f} and {rms['head_tilt']:.2f}), into which the "
+                 "split leaks when the head is pitched. Every joint in the table below."
+                 )  # fmt: skip
     out = f'<p class="banner">{text}</p>'
     if len(source.accuracy):
         out += ("<details><summary>Reconstruction against the truth, per joint</summary>"
