@@ -16,7 +16,9 @@ def synth(
     repetitions: int = typer.Option(3, "--repetitions", help="Repetitions of each target."),
     seed: int = typer.Option(0, "--seed", help="Random seed: same seed, same bytes."),
     truth: str = typer.Option(
-        "coordinated", "--truth", help="coordinated (Eq. 9) or noncoordinated (sequential)."
+        "coordinated", "--truth",
+        help="coordinated (Eq. 9), noncoordinated (sequential) or joint-space (neither model: "
+             "per-joint minimum-jerk paths to an end posture of a rule of its own)."
     ),
     artifacts: str = typer.Option("none", "--artifacts", help="none or realistic."),
     length_unit: str = typer.Option("in", "--length-unit", help="in, cm, mm or m."),

@@ -157,6 +157,11 @@ TRUTHS = {
     "noncoordinated": "the non-coordinated models (the manual and the visual model apart), so "
                       "they are expected to predict them best: the comparison checks that the "
                       "pipeline does not manufacture a win for coordination",
+    "joint-space": "neither candidate model: each joint moves along its own minimum-jerk path, "
+                   "with its own timing, to an end posture chosen by a rule of its own (equal "
+                   "joint weights), so neither model is favoured by construction: whichever "
+                   "predicts better here does so because its law resembles that movement, not "
+                   "because it generated it",
 }
 
 

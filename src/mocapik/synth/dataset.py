@@ -32,6 +32,9 @@ FloatArray = NDArray[np.float64]
 LengthUnit = Literal["in", "cm", "mm", "m"]
 
 POSITION_DECIMALS = {"in": 5, "cm": 4, "mm": 3, "m": 6}
+# coordinated: Eq. 9; noncoordinated: the sequential law; joint-space: neither model
+# (mocapik.synth.motion).
+TRUTHS = ("coordinated", "noncoordinated", "joint-space")
 
 
 class SynthError(MocapikError):
@@ -45,7 +48,7 @@ class SynthOptions:
     subjects: int = 10
     repetitions: int = 3
     seed: int = 0
-    truth: Literal["coordinated", "noncoordinated"] = "coordinated"
+    truth: Literal["coordinated", "noncoordinated", "joint-space"] = "coordinated"
     artifacts: Literal["none", "realistic"] = "none"
     length_unit: LengthUnit = "in"
     noise: bool = True
@@ -58,8 +61,8 @@ class SynthOptions:
     def __post_init__(self) -> None:
         if self.subjects < 1 or self.repetitions < 1:
             raise SynthError("--subjects and --repetitions must be at least 1")
-        if self.truth not in ("coordinated", "noncoordinated"):
-            raise SynthError(f"--truth must be coordinated or noncoordinated, got {self.truth!r}")
+        if self.truth not in TRUTHS:
+            raise SynthError(f"--truth must be one of {', '.join(TRUTHS)}, got {self.truth!r}")
         if self.geometry not in ("template", "departing"):
             raise SynthError(f"--geometry must be template or departing, got {self.geometry!r}")
         if self.artifacts not in ("none", "realistic"):
@@ -98,7 +101,8 @@ def generate(options: SynthOptions) -> SyntheticDataset:
                                         geometry=options.geometry)  # fmt: skip
     specs = motion.schedule(subjects, options.repetitions, rng)
     truth = motion.generate_motion(subjects, specs, rng, coordinated=coordinated,
-                                   exact=options.exact)  # fmt: skip
+                                   exact=options.exact,
+                                   joint_space=options.truth == "joint-space")  # fmt: skip
     realistic = options.artifacts == "realistic"
     mountings = {
         s.subject_id: sensors.draw_mounting(s.linkage, rng, backward_torso=realistic)
