@@ -213,6 +213,28 @@ def test_truths_differ_where_coordination_matters() -> None:
     assert flex_gap > 0.5
 
 
+def test_the_joint_space_truth_is_neither_model() -> None:
+    ds = generate(SynthOptions(subjects=2, repetitions=1, truth="joint-space", seed=2,
+                               noise=False))  # fmt: skip
+    # The end posture puts the fingertip on the target (1.5 mm SD scatter) and the gaze on it.
+    assert ds.truth.ft_error_end_m.max() < 0.01 and ds.truth.gaze_error_end.max() < 1e-3
+    onsets = []
+    for i in range(len(ds.specs)):
+        q = ds.truth.q_rad[i, : ds.truth.n_samples[i]]
+        change = q - q[0]
+        total = change[-1]
+        moving = np.abs(total) > np.deg2rad(2.0)
+        share = change[:, moving] / total[moving]
+        # Each joint on its own minimum-jerk path: monotone from start to end...
+        assert np.all(np.diff(share, axis=0) >= -1e-12) and np.allclose(share[-1], 1.0)
+        # ...with its own timing: the joints leave their start at different times.
+        onsets.append(np.ptp(ds.truth.time_s[np.argmax(share > 0.01, axis=0)]))
+    assert np.median(onsets) > 0.05
+    engine = generate(SynthOptions(subjects=2, repetitions=1, truth="noncoordinated", seed=2,
+                                   noise=False))  # fmt: skip
+    assert not np.allclose(engine.truth.q_rad, ds.truth.q_rad, atol=np.deg2rad(1.0))
+
+
 def test_cli_synth_and_errors(tmp_path: Path) -> None:
     runner = CliRunner()
     out = tmp_path / "d"
