@@ -260,7 +260,8 @@ def test_cli_synth_and_errors(tmp_path: Path) -> None:
     bad = runner.invoke(app, ["synth", str(tmp_path / "e"), "--truth", "both"])
     assert (
         bad.exit_code == 2
-        and "--truth must be coordinated or noncoordinated, got 'both'" in bad.output
+        and "--truth must be one of coordinated, noncoordinated, joint-space, got 'both'"
+        in bad.output
     )
     assert not (tmp_path / "e").exists()
     with pytest.raises(SynthError, match="--length-unit must be one of in, cm, mm, m"):

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mocapik.errors import MocapikError
 from mocapik.joints import N_LANDMARKS
@@ -67,6 +68,12 @@ class Anthropometry:
         zero_posture_m: the 11 landmarks (order :data:`mocapik.joints.LANDMARKS`) in ``L`` at
             the zero posture [m], or None for the template's geometry built from the fields
             above. When given, it defines the linkage (right tragion included).
+        birds_zero: each bird's pose in ``L`` at the zero posture, (B, 12) per bird in bird
+            number order: origin [m] then the rotation's rows, or None. From a static trial:
+            it places each bird on its segment (at the zero posture a segment's frame is
+            parallel to ``L``), where the reconstruction would otherwise estimate it.
+        static_elbow_rad: the elbow flexion the static trial held [rad] (its other joints are
+            at zero by definition; the elbow's zero is the straight arm).
     """
 
     stature_m: float
@@ -80,6 +87,8 @@ class Anthropometry:
     eye_from_hnj_m: tuple[float, float, float]
     tragion_from_hnj_m: tuple[float, float, float]
     zero_posture_m: tuple[tuple[float, float, float], ...] | None = None
+    birds_zero: tuple[tuple[float, ...], ...] | None = None
+    static_elbow_rad: float = 0.0
 
     def __post_init__(self) -> None:
         if self.zero_posture_m is not None and np.shape(self.zero_posture_m) != (N_LANDMARKS, 3):
@@ -198,3 +207,29 @@ def from_zero_posture(stature_m: float, landmarks_m: Any) -> Anthropometry:
         tragion_from_hnj_m=vec("HNJ", "TRL"),
         zero_posture_m=tuple((float(a), float(b), float(c)) for a, b, c in x),
     )
+
+
+def straight_elbow(landmarks_m: Any) -> tuple[NDArray[np.float64], float]:
+    """Zero-posture landmarks with the elbow straight, and the elbow flexion they held [rad].
+
+    The elbow's zero is anatomical (GH, EJC and WJC in line, seen along the elbow axis, which
+    is ``L``'s y at the zero posture), not whatever a static trial holds: WJC and FT are turned
+    about EJC, about that axis, by the held flexion (forward positive), so a static trial held
+    with the elbow bent reconstructs at that flexion.
+
+    Args:
+        landmarks_m: (11, 3) landmarks in ``L`` [m], order :data:`mocapik.joints.LANDMARKS`.
+    """
+    from mocapik.joints import LANDMARKS
+
+    x = np.array(landmarks_m, dtype=np.float64)
+    gh, ejc, wjc = (x[LANDMARKS.index(n)] for n in ("GH", "EJC", "WJC"))
+    up, fore = ejc - gh, wjc - ejc
+    # Angles in the x-z plane from straight down (-z), forward (+x) positive.
+    flexion = float(np.arctan2(fore[0], -fore[2]) - np.arctan2(up[0], -up[2]))
+    c, s = np.cos(flexion), np.sin(flexion)
+    back = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # turns forward by -flexion
+    for name in ("WJC", "FT"):
+        i = LANDMARKS.index(name)
+        x[i] = ejc + back @ (x[i] - ejc)
+    return x, flexion

@@ -19,10 +19,14 @@ def _rows(values: FloatArray) -> list[str]:
     return ["\t".join(repr(float(v)) for v in row) for row in values]
 
 
-def trc_text(name: str, time_s: FloatArray, landmarks_m: FloatArray, rate_hz: float) -> str:
-    """A .trc file of landmark paths (T, 11, 3) [m] in ``L`` at ``time_s`` (T,)."""
+def trc_text(name: str, time_s: FloatArray, landmarks_m: FloatArray, rate_hz: float,
+             labels: tuple[str, ...] = LANDMARKS) -> str:  # fmt: skip
+    """A .trc file of landmark paths (T, 11, 3) [m] in ``L`` at ``time_s`` (T,).
+
+    ``labels``: the markers' names, for other points than the 11 landmarks (T, len(labels), 3).
+    """
     n = len(time_s)
-    names = list(LANDMARKS)
+    names = list(labels)
     head = [
         f"PathFileType\t4\t(X/Y/Z)\t{name}.trc",
         "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame"

@@ -3,10 +3,11 @@
 In a static trial (``kind = static`` in trials.csv) the subject holds the zero posture: upright,
 arm hanging, looking straight ahead. There every joint frame is parallel to ``L``, so the
 landmarks' positions (the median over the trial's samples, robust to a twitch) give every
-segment's vectors directly, directions and lengths: the joint offsets and the head's landmark
-offsets of the linkage (:func:`mocapik.linkage.offsets_from_zero_posture`), as OpenSim's scaling
-and marker placement fit a model to a static pose. Each bird's mounting on its segment is then
-estimated by the reconstruction against that geometry.
+segment's vectors directly, directions and lengths (but for the elbow, whose zero is the
+straight arm: a static trial held with the elbow bent reconstructs at that flexion): the joint
+offsets and the head's landmark offsets of the linkage
+(:func:`mocapik.linkage.offsets_from_zero_posture`), as OpenSim's scaling and marker placement
+fit a model to a static pose. The birds' poses held there place each bird on its segment.
 
 Without a static trial, segment lengths come from the median landmark distances over the
 subject's reaches, and directions from the stature template. Directions cannot be estimated
@@ -19,12 +20,18 @@ Pure functions on arrays; the ingest shell (:mod:`mocapik.ingest.load`) reads th
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from mocapik.anthropometry import Anthropometry, from_stature, from_zero_posture
+from mocapik.anthropometry import (
+    Anthropometry,
+    from_stature,
+    from_zero_posture,
+    straight_elbow,
+)
 from mocapik.joints import LANDMARKS
 from mocapik.linkage import build_linkage, zero_posture
 
@@ -74,8 +81,22 @@ def static_posture(paths_m: list[FloatArray]) -> tuple[FloatArray, FloatArray]:
     return held, spread
 
 
-def calibrate(subject_id: str, measured: Anthropometry,
-              static_paths_m: list[FloatArray]) -> Calibration:  # fmt: skip
+def held_bird_frames(pos_m: list[FloatArray], rot: list[FloatArray]) -> FloatArray:
+    """Each bird's held pose over static trials: (B, 12), origin [m] then rotation rows.
+
+    ``pos_m`` (T_i, B, 3) and ``rot`` (T_i, B, 3, 3) per trial, in ``L``. The origin is the
+    median; the rotation the chordal mean (the mean matrix projected onto the rotations).
+    """
+    p = np.median(np.concatenate(pos_m), axis=0)
+    u, _, vt = np.linalg.svd(np.concatenate(rot).mean(axis=0))  # (B, 3, 3) each
+    fix = np.ones((len(p), 3))
+    fix[:, 2] = np.sign(np.linalg.det(u @ vt))
+    r = np.einsum("bij,bj,bjk->bik", u, fix, vt)
+    return np.concatenate([p, r.reshape(len(p), 9)], axis=1)
+
+
+def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[FloatArray],
+              birds_zero: FloatArray | None = None) -> Calibration:  # fmt: skip
     """A subject's geometry: from its static trials if any, else ``measured``.
 
     ``measured`` is the template's directions with the lengths measured in the reaches.
@@ -84,12 +105,17 @@ def calibrate(subject_id: str, measured: Anthropometry,
         subject_id: for the table and the warnings.
         measured: the subject's anthropometry from its reaches (stature and lengths).
         static_paths_m: the landmark paths (T_i, 11, 3) in ``L`` [m] of its static trials.
+        birds_zero: its birds' held poses in them (:func:`held_bird_frames`), or None.
     """
     template = zero_posture(build_linkage(from_stature(measured.stature_m)))
     spread = np.full(len(LANDMARKS), np.nan)
     if static_paths_m:
         held, spread = static_posture(static_paths_m)
-        anthropometry, source = from_zero_posture(measured.stature_m, held), "static"
+        straight, elbow = straight_elbow(held)
+        anthropometry, source = from_zero_posture(measured.stature_m, straight), "static"
+        anthropometry = dataclasses.replace(anthropometry, static_elbow_rad=elbow, birds_zero=(
+            None if birds_zero is None else tuple(tuple(float(v) for v in row)
+                                                  for row in birds_zero)))  # fmt: skip
     else:
         anthropometry, source = measured, "template"
     subject = zero_posture(build_linkage(anthropometry))

@@ -79,6 +79,11 @@ class TrialPoses:
     rot_bird_to_L: FloatArray
     notes: list[str] = field(default_factory=list)
 
+    def select(self, keep: NDArray[np.bool_]) -> TrialPoses:
+        """The samples where ``keep`` (T,) is True."""
+        return TrialPoses(self.time_s[keep], self.birds, self.pos_m[keep],
+                          self.rot_bird_to_L[keep], self.notes)  # fmt: skip
+
 
 def _flip_signs(pos_tx: FloatArray) -> tuple[FloatArray, int]:
     """+1/-1 per sample undoing hemisphere flips, and how many flips were found."""

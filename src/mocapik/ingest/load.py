@@ -14,7 +14,12 @@ from numpy.typing import NDArray
 
 from mocapik.anthropometry import Anthropometry, AnthropometryError
 from mocapik.atomic import write_bytes_atomic
-from mocapik.ingest.calibration import CALIBRATION_COLUMNS, MIN_STATIC_S, calibrate
+from mocapik.ingest.calibration import (
+    CALIBRATION_COLUMNS,
+    MIN_STATIC_S,
+    calibrate,
+    held_bird_frames,
+)
 from mocapik.ingest.cleaning import (
     CleaningParams,
     TrialError,
@@ -148,22 +153,34 @@ class SubjectTask:
     static_rows: pd.DataFrame = field(default_factory=pd.DataFrame)
 
 
+def _held(time_s: FloatArray, onset_s: float, offset_s: float) -> NDArray[np.bool_]:
+    """The samples of a static trial in which the posture is held: onset_s..offset_s if given."""
+    lo = onset_s if np.isfinite(onset_s) else -np.inf
+    hi = offset_s if np.isfinite(offset_s) else np.inf
+    return np.asarray((time_s >= lo) & (time_s <= hi))
+
+
 def _static_paths(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any],
-                  rows: pd.DataFrame) -> tuple[list[FloatArray], list[Problem]]:  # fmt: skip
-    """Landmark paths (T, 11, 3) of a subject's usable static trials, and the problems."""
+                  rows: pd.DataFrame, markers: Any = None,
+                  ) -> tuple[list[FloatArray], list[TrialPoses], list[Problem]]:  # fmt: skip
+    """Landmark paths (T, 11, 3) and bird poses of a subject's static trials; the problems."""
     paths: list[FloatArray] = []
+    poses_held: list[TrialPoses] = []
     problems: list[Problem] = []
     for row in rows.itertuples(index=False):
         sid, tid, file = str(row.subject_id), str(row.trial_id), str(row.file)
         try:
-            records, notes = read_records(spec.root / file, spec)
+            records, notes = read_records(spec.root / file, spec, markers)
             poses = clean_records(records, spec, p, notes, still=True)
-            held = float(poses.time_s[-1] - poses.time_s[0])
+            window = _held(poses.time_s, float(row.onset_s), float(row.offset_s))
+            poses = poses.select(window)
+            held = float(poses.time_s[-1] - poses.time_s[0]) if len(poses.time_s) else 0.0
             if held < MIN_STATIC_S:
                 raise TrialError(f"a static trial of {held:.2f} s is too short to calibrate "
                                  f"from (at least {MIN_STATIC_S} s; a second or more is "
                                  "usual)")  # fmt: skip
             paths.append(landmark_paths(poses, *lm_table))
+            poses_held.append(poses)
         except TrialError as exc:
             problems.append(Problem(file, f"static trial: {exc}; the subject's geometry falls "
                                     "back to the stature template", subject_id=sid,
@@ -172,18 +189,19 @@ def _static_paths(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any
             problems.append(Problem(file, f"static trial: unexpected problem "
                                     f"({type(exc).__name__}: {exc})", subject_id=sid,
                                     trial_id=tid))  # fmt: skip
-    return paths, problems
+    return paths, poses_held, problems
 
 
 def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any],
-                   trials: pd.DataFrame) -> tuple[list[IngestedTrial], list[Problem]]:  # fmt: skip
-    """Ingest some trials (rows of trials.csv) of one subject."""
+                   trials: pd.DataFrame, markers: Any = None,
+                   ) -> tuple[list[IngestedTrial], list[Problem]]:  # fmt: skip
+    """Ingest some trials (rows of trials.csv) of one subject (``markers``: its reference)."""
     kept: list[IngestedTrial] = []
     problems: list[Problem] = []
     for i, row in enumerate(trials.itertuples(index=False)):
         sid, tid, file = str(row.subject_id), str(row.trial_id), str(row.file)
         try:
-            rows, notes = read_records(spec.root / file, spec)
+            rows, notes = read_records(spec.root / file, spec, markers)
             poses = clean_records(rows, spec, p, notes)
             index, offset = lm_table
             paths = landmark_paths(poses, index, offset)
@@ -233,17 +251,29 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
     """One subject's usable trials, segment lengths and problems (nothing written)."""
     spec, rows = task.spec, task.rows
     sid = str(rows["subject_id"].iloc[0])
-    kept, problems = _ingest_trials(spec, task.cleaning, task.landmark_table, rows)
+    markers, lm_table = None, task.landmark_table
+    if spec.markers is not None:
+        try:
+            markers = subject_marker_model(spec, task.static_rows, rows)
+        except TrialError as exc:
+            return SubjectIngest(sid, [], None, [
+                Problem(str(r.file), f"subject {sid}: {exc}", subject_id=sid,
+                        trial_id=str(r.trial_id))
+                for r in rows.itertuples(index=False)])  # fmt: skip
+        lm_table = markers.landmark_table
+    kept, problems = _ingest_trials(spec, task.cleaning, lm_table, rows, markers)
     anthropometry: Anthropometry | None = None
     calibration: list[tuple[object, ...]] = []
     if kept:
-        static, static_problems = _static_paths(spec, task.cleaning, task.landmark_table,
-                                                task.static_rows)  # fmt: skip
+        static, held, static_problems = _static_paths(spec, task.cleaning, lm_table,
+                                                      task.static_rows, markers)  # fmt: skip
         problems += static_problems
         try:
             measured = measured_anthropometry(task.stature_m, [t.landmarks_m for t in kept],
                                               spec.length_unit)  # fmt: skip
-            calibrated = calibrate(sid, measured, static)
+            birds_zero = held_bird_frames([h.pos_m for h in held],
+                                          [h.rot_bird_to_L for h in held]) if held else None
+            calibrated = calibrate(sid, measured, static, birds_zero)
             anthropometry, calibration = calibrated.anthropometry, calibrated.rows
         except (TrialError, AnthropometryError) as exc:
             problems += [Problem(str(t.info["file"]), f"subject {sid}: {exc}", subject_id=sid,
@@ -251,6 +281,33 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
             kept = []
     repairs = [row for t in kept for row in repair_rows(t.subject_id, t.trial_id, t.poses.notes)]
     return SubjectIngest(sid, kept, anthropometry, problems, repairs, calibration)
+
+
+def subject_marker_model(spec: DatasetSpec, static_rows: pd.DataFrame,
+                         rows: pd.DataFrame) -> Any:  # fmt: skip
+    """A marker subject's reference (:func:`mocapik.ingest.markers.reference_model`).
+
+    From its first static trial, else from the first reach trial's first frame that sees
+    every marker.
+
+    Raises:
+        TrialError: the reference trial cannot be read or lacks markers.
+    """
+    from mocapik.ingest.markers import MarkerError, read_marker_file, reference_model
+
+    static = len(static_rows) > 0
+    first = (static_rows if static else rows).iloc[0]
+    file = str(first["file"])
+    hip_lab = spec.rot_tx_to_L.T @ (spec.hip_point_m - spec.pos_tx_in_L_m)
+    try:
+        trial = read_marker_file(spec.root / file)
+        if static:
+            trial = trial.select(_held(trial.time_s, float(first["onset_s"]),
+                                       float(first["offset_s"])))  # fmt: skip
+        return reference_model(trial, spec.markers, spec.birds, hip_lab, spec.hip_point_m,
+                               static)  # fmt: skip
+    except MarkerError as exc:
+        raise TrialError(f"the reference posture from {file}: {exc}") from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -280,11 +337,13 @@ def subject_tasks(root: Path, params: CleaningParams | None = None,
     ds = read_dataset(Path(root))
     birds = tuple(sorted(ds.spec.birds))
     groups = ds.subject_rows()
-    lm_tables = {
+    lm_tables: dict[str, Any] = {
         str(sid): landmark_table_arrays(tab, birds, ds.spec.hip_point_m)
         for sid, tab in ds.landmarks.groupby("subject_id", sort=True)
         if str(sid) in groups  # subjects with bad landmarks have no trials left
     }
+    if ds.spec.markers is not None:  # the markers define them, per subject, in its task
+        lm_tables = {sid: None for sid in groups}
     stature = dict(zip(ds.subjects["subject_id"].astype(str),
                        ds.subjects["stature_m"].astype(float), strict=True))  # fmt: skip
     files = [f"subject-{k:05d}.pkl" for k in range(len(groups))]

@@ -67,6 +67,7 @@ class DatasetSpec:
         kind: the raw files' kind ([tracker].kind, :data:`TRACKER_KINDS`).
         max_quality: samples whose quality / error column exceeds this are dropped (None:
             keep every sample); for the kinds that log one.
+        markers: the [markers] table, for the marker kinds (:mod:`mocapik.ingest.markers`).
     """
 
     root: Path
@@ -82,6 +83,7 @@ class DatasetSpec:
     hip_point_m: FloatArray
     kind: str = "flock-of-birds"
     max_quality: float | None = None
+    markers: Any = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,14 +119,17 @@ class Dataset:
 
 # The keys dataset.toml may have, per table ("" is the top level); [birds] has bird numbers.
 KNOWN_KEYS: dict[str, tuple[str, ...]] = {
-    "": ("name", "format_version", "units", "tracker", "transmitter", "birds", "seat"),
+    "": ("name", "format_version", "units", "tracker", "transmitter", "birds", "seat",
+         "markers"),
     "units": ("length", "angle"),
     "tracker": ("kind", "sampling_hz", "euler", "max_quality"),
     "transmitter": ("rotation", "translation"),
     "seat": ("hip_point",),
 }
 # The recording kinds mocapik reads (docs/recordings.md has each file layout).
-TRACKER_KINDS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi")
+TRACKER_KINDS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi", "c3d-markers")
+# Kinds whose birds are marker clusters ([markers]): no [birds] table, no landmarks.csv.
+MARKER_KINDS = ("c3d-markers",)
 # trials.csv's kind column: a reach is analysed, a static trial only calibrates its subject.
 TRIAL_KINDS = ("reach", "static")
 # A target farther than this from its azimuth label (in trials.csv) contradicts it [deg].
@@ -180,7 +185,21 @@ def read_spec(root: Path) -> DatasetSpec:
     length, angle = _units(doc, fatal)
     rate, kind, max_quality = _tracker(doc, fatal)
     rot, trans = _transmitter(doc, fatal)
-    birds = _birds(doc, fatal)
+    markers = None
+    if kind in MARKER_KINDS:
+        from mocapik.ingest.markers import MarkerError, marker_spec
+
+        try:
+            markers = marker_spec(doc.get("markers"))
+        except MarkerError as exc:
+            fatal.append(Problem("dataset.toml", str(exc), fatal=True))
+    elif "markers" in doc:
+        fatal.append(Problem("dataset.toml", f"[markers] is for the marker kinds "
+                             f"({', '.join(MARKER_KINDS)}), not {kind!r}", fatal=True))  # fmt: skip
+    if markers is not None and "birds" not in doc:
+        birds = {k + 1: seg for k, seg in enumerate(s for s in SEGMENTS if s in markers.clusters)}
+    else:
+        birds = _birds(doc, fatal)
     seat = doc.get("seat", {})
     hip = _matrix(seat.get("hip_point", [0.0, 0.0, 0.0]), (3,), "[seat].hip_point", fatal)
     if fatal:
@@ -192,7 +211,7 @@ def read_spec(root: Path) -> DatasetSpec:
         radians_per_unit=RADIANS_PER_UNIT[str(angle)], length_unit=str(length),
         angle_unit=str(angle), sampling_hz=float(rate), rot_tx_to_L=rot,
         pos_tx_in_L_m=trans * m, birds=birds, hip_point_m=hip * m, kind=str(kind),
-        max_quality=max_quality,
+        max_quality=max_quality, markers=markers,
     )  # fmt: skip
 
 
@@ -366,14 +385,18 @@ def read_dataset(root: Path) -> Dataset:
     root = spec.root
     fatal: list[Problem] = []
     subjects = _read_table(root, "subjects.csv", SUBJECT_COLUMNS, fatal)
-    landmarks = _read_table(root, "landmarks.csv", LANDMARK_COLUMNS, fatal)
+    if spec.kind in MARKER_KINDS and not (root / "landmarks.csv").is_file():
+        landmarks: pd.DataFrame | None = pd.DataFrame(columns=list(LANDMARK_COLUMNS))
+    else:
+        landmarks = _read_table(root, "landmarks.csv", LANDMARK_COLUMNS, fatal)
     trials = _read_table(root, "trials.csv", TRIAL_COLUMNS, fatal)
     if fatal:
         raise IngestError(fatal)
     assert subjects is not None and landmarks is not None and trials is not None
     problems: list[Problem] = []
     bad_subjects = _check_subjects(subjects, problems, fatal)
-    bad_subjects |= _check_landmarks(spec, subjects, landmarks, problems)
+    if spec.markers is None:  # the marker kinds define landmarks in [markers]
+        bad_subjects |= _check_landmarks(spec, subjects, landmarks, problems)
     listed = [str(f) for f in trials["file"]]
     n_static = int(trials["kind"].str.strip().eq("static").sum()) if "kind" in trials else 0
     trials = _check_trials(spec, subjects, trials, bad_subjects, problems, fatal)
@@ -561,6 +584,8 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
             reject(f"file {file!r} points outside the dataset directory", "file")
         elif not resolved.is_file():
             reject(f"raw file {file} is listed but does not exist", "file")
+        elif row.kind == "static":
+            pass  # a static trial may be a still stretch of a reach's file (onset_s..offset_s)
         elif resolved in first_listing:
             first_sid, first_tid, first_line = first_listing[resolved]
             reject(f"raw file {file} is already listed as trial {first_sid}/{first_tid} (line "

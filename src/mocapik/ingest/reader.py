@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -31,11 +32,13 @@ class TrialError(MocapikError):
     """This trial cannot be used; the message says why (it goes to quarantine)."""
 
 
-def read_records(path: Path, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
+def read_records(path: Path, spec: DatasetSpec,
+                 markers: Any = None) -> tuple[FloatArray, list[str]]:  # fmt: skip
     """Rows :data:`RECORD_COLUMNS` of one raw file, of the dataset's kind.
 
     The file is opened read-only. A blank, non-numeric or non-finite field makes that row's
-    field NaN (a dropout, dropped later and counted in the notes).
+    field NaN (a dropout, dropped later and counted in the notes). ``markers``: for the marker
+    kinds, the subject's :class:`mocapik.ingest.markers.MarkerModel`.
 
     Raises:
         TrialError: unreadable, empty, too large, not UTF-8, or the wrong columns.
@@ -44,6 +47,13 @@ def read_records(path: Path, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
     if size > MAX_RAW_BYTES:
         raise TrialError(f"{size / 2**20:.0f} MiB is larger than the {MAX_RAW_BYTES // 2**20} MiB "
                          "a trial file may have; split the recording into trials")  # fmt: skip
+    if markers is not None:
+        from mocapik.ingest.markers import MarkerError, marker_records, read_marker_file
+
+        try:
+            return marker_records(read_marker_file(path), markers)
+        except MarkerError as exc:
+            raise TrialError(str(exc)) from None
     data = path.read_bytes()
     if not data.strip():
         raise TrialError("the file is empty")

@@ -35,6 +35,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 IK_LANDMARKS = tuple(i for i, name in enumerate(LANDMARKS) if name != "HPT")
+ELBOW = JOINT_NAMES.index("elbow_flexion")
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,6 +87,23 @@ def _axis_points(trial: IngestedTrial, length_m: float) -> FloatArray:
     pos, rot = trial.poses.pos_m, trial.poses.rot_bird_to_L
     pts = pos[:, :, None, :] + length_m * np.swapaxes(rot, -1, -2)  # rows: the axes in L
     return pts.reshape(len(pos), -1, 3)
+
+
+def _axis_offsets_held(linkage: Linkage, held: FloatArray, held_q: FloatArray,
+                       bird_joint: IntArray, length_m: float) -> FloatArray:  # fmt: skip
+    """(3 B, 3): each bird-axis point in its segment's frame, from a static trial.
+
+    ``held`` (B, 12): the birds' poses there (origin, rotation rows, in ``L``); ``held_q``
+    (14,): the posture it holds [rad].
+    """
+    from mocapik.linkage import joint_frames
+
+    pos, rot_j = joint_frames(linkage, held_q)
+    origin, rot_seg = pos[bird_joint], rot_j[bird_joint]  # (B, 3), (B, 3, 3)
+    rot = held[:, 3:].reshape(-1, 3, 3)
+    points = held[:, None, :3] + length_m * np.swapaxes(rot, -1, -2)  # rows: the axes in L
+    local = np.einsum("bji,bkj->bki", rot_seg, points - origin[:, None])  # R^T (p - o)
+    return np.asarray(local.reshape(-1, 3))
 
 
 def reconstruct(
@@ -165,6 +183,13 @@ def _reconstruct_group(
     kernel.segment_points(q1, sample_geom, joff, axis_joint,
                           np.ascontiguousarray(axis_meas[sub]), local)  # fmt: skip
     axis_offset = np.stack([local[sample_geom == s].mean(axis=0) for s in range(len(subjects))])
+    for s, sid in enumerate(subjects):  # a static trial places the birds directly
+        a = anthropometry[sid]
+        if a.birds_zero is not None and len(a.birds_zero) == len(bird_joint):
+            held_q = np.zeros(14)
+            held_q[ELBOW] = a.static_elbow_rad
+            axis_offset[s] = _axis_offsets_held(linkages[sid], np.asarray(a.birds_zero), held_q,
+                                                bird_joint, p.axis_length_m)  # fmt: skip
 
     # Pass 2: landmarks and bird axes on every sample.
     parent = np.concatenate([lm_parent, axis_joint])

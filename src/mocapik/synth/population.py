@@ -22,7 +22,12 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from mocapik.anthropometry import Anthropometry, from_stature, from_zero_posture
+from mocapik.anthropometry import (
+    Anthropometry,
+    from_stature,
+    from_zero_posture,
+    straight_elbow,
+)
 from mocapik.engine.scenarios import seated_start_posture
 from mocapik.joints import LANDMARKS, N_JOINTS, joint_index
 from mocapik.linkage import Linkage, build_linkage, zero_posture
@@ -84,7 +89,8 @@ def departing_anthropometry(base: Anthropometry, rng: np.random.Generator) -> An
             continue
         # The vector from its origin departs; everything that hangs from it moves with it.
         x[_distal(name)] += rng.normal(mean, sd)
-    return from_zero_posture(base.stature_m, x)
+    # The elbow's zero is anatomical (the arm straight), as the calibration takes it.
+    return from_zero_posture(base.stature_m, straight_elbow(x)[0])
 
 
 def _distal(name: str) -> list[int]:

@@ -1,0 +1,404 @@
+"""Optical markers (C3D or OpenSim TRC) as virtual birds: ``[tracker] kind = "c3d-markers"``.
+
+Each tracked segment carries a rigid cluster of 3 or more markers (``[markers.clusters]``).
+Its virtual bird is the cluster's pose: at the reference posture (the subject's static trial,
+held still; else the first frame of its first trial in which every marker used is seen) the
+bird's frame is parallel to the marker file's lab frame with its origin at the cluster's
+centroid, and in every frame the least-squares rigid fit of the reference shape to the markers
+seen (Soderkvist & Wedin 1993, the SVD method) gives its pose. A cluster with a marker missing
+keeps going on the others while 3 are seen; with fewer, that frame is a gap (filled up to
+``ingest.max_gap_s``). Each cluster's fit residual is noted per trial.
+
+Landmarks (``[markers.landmarks]``) are defined on the reference posture: the mean of one or
+more markers plus an offset in the lab axes there, and fixed from then on in their segment's
+bird frame. HPT: with pelvis markers, the midpoint of the two hip joint centres by the
+regression of Harrington et al. (2007, J Biomech 40:595-602), per frame; the whole trial is
+then translated so that it sits at ``[seat].hip_point`` (the linkage's base does not
+translate; a standing subject's pelvis does). Without pelvis markers, the seat gives HPT.
+
+The built-in Vicon Plug-in Gait upper-body mapping (``preset = "plug-in-gait"``, the default)
+needs no table at all; each entry of a table replaces the preset's. Its joint centres are
+estimates from surface markers, stated here so they can be replaced: T1 at C7, SC at CLAV, GH
+17 % of the acromion distance below RSHO (Rab et al. 2002, Gait Posture 15:113-119), EJC 3.5 cm
+medial of RELB (half an elbow width), WJC the midpoint of RWRA and RWRB (Plug-in Gait's wrist
+centre), FT at RFIN (the knuckle, not the fingertip), the head's landmarks from the four head
+markers (HNJ 9 cm below their centre, TRL/TRR 4 cm below each side's midpoint, EYE 3.5 cm below
+the front pair's midpoint: estimates from the stature template's proportions).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mocapik.errors import MocapikError
+from mocapik.joints import LANDMARKS
+
+FloatArray = NDArray[np.float64]
+
+MARKER_KEYS = ("preset", "clusters", "landmarks", "pelvis")
+PRESETS = ("plug-in-gait", "none")
+PELVIS_MARKERS = ("LASI", "RASI", "LPSI", "RPSI")
+# The segment each landmark is fixed to (its bird).
+LANDMARK_SEGMENT = {"T1": "torso", "SC": "torso", "GH": "upper_arm", "EJC": "upper_arm",
+                    "WJC": "forearm", "FT": "hand", "HNJ": "head", "EYE": "head",
+                    "TRL": "head", "TRR": "head"}  # fmt: skip
+RAB_GH_FRACTION = 0.17  # GH below the acromion marker, over the acromion distance
+
+
+class MarkerError(MocapikError):
+    """A marker file or the [markers] table cannot be used."""
+
+
+@dataclass(frozen=True)
+class LandmarkDef:
+    """A landmark at the reference posture, from markers.
+
+    The mean of ``markers`` plus ``offset_m`` [m] (lab axes), and, for GH by Rab's rule,
+    ``below_acromions`` times the LSHO-RSHO distance down.
+    """
+
+    markers: tuple[str, ...]
+    offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    below_acromions: float = 0.0
+
+
+@dataclass(frozen=True)
+class MarkerSpec:
+    """The [markers] table: segment -> cluster markers, landmark -> definition, pelvis markers."""
+
+    clusters: dict[str, tuple[str, ...]]
+    landmarks: dict[str, LandmarkDef]
+    pelvis: tuple[str, ...] = PELVIS_MARKERS
+
+    def used(self) -> tuple[str, ...]:
+        """Every marker a cluster or landmark uses (the reference frame must see them all)."""
+        names = {m for c in self.clusters.values() for m in c}
+        for d in self.landmarks.values():
+            names |= set(d.markers) | ({"LSHO", "RSHO"} if d.below_acromions else set())
+        return tuple(sorted(names))
+
+
+PLUG_IN_GAIT = MarkerSpec(
+    clusters={"torso": ("C7", "T10", "CLAV", "STRN"), "head": ("LFHD", "RFHD", "LBHD", "RBHD"),
+              "upper_arm": ("RSHO", "RUPA", "RELB"), "forearm": ("RFRM", "RWRA", "RWRB"),
+              "hand": ("RWRA", "RWRB", "RFIN")},
+    landmarks={
+        "T1": LandmarkDef(("C7",)), "SC": LandmarkDef(("CLAV",)),
+        "GH": LandmarkDef(("RSHO",), below_acromions=RAB_GH_FRACTION),
+        "EJC": LandmarkDef(("RELB",), (0.0, 0.035, 0.0)),
+        "WJC": LandmarkDef(("RWRA", "RWRB")), "FT": LandmarkDef(("RFIN",)),
+        "HNJ": LandmarkDef(("LFHD", "RFHD", "LBHD", "RBHD"), (0.0, 0.0, -0.09)),
+        "EYE": LandmarkDef(("LFHD", "RFHD"), (0.0, 0.0, -0.035)),
+        "TRL": LandmarkDef(("LFHD", "LBHD"), (0.0, 0.0, -0.04)),
+        "TRR": LandmarkDef(("RFHD", "RBHD"), (0.0, 0.0, -0.04)),
+    },
+)  # fmt: skip
+
+
+def marker_spec(table: Any) -> MarkerSpec:
+    """The [markers] table of dataset.toml (its preset, with its entries replacing the preset's).
+
+    Raises:
+        MarkerError: an unknown key, preset, segment or landmark, or a malformed entry.
+    """
+    table = {} if table is None else table
+    if not isinstance(table, dict):
+        raise MarkerError("[markers] must be a table")
+    unknown = sorted(set(table) - set(MARKER_KEYS))
+    if unknown:
+        raise MarkerError(f"unknown key(s) {', '.join(unknown)} in [markers]; expected "
+                          f"{', '.join(MARKER_KEYS)}")  # fmt: skip
+    preset = table.get("preset", "plug-in-gait")
+    if preset not in PRESETS:
+        raise MarkerError(f"[markers].preset {preset!r}: expected one of {', '.join(PRESETS)}")
+    base = PLUG_IN_GAIT if preset == "plug-in-gait" else MarkerSpec({}, {})
+    clusters = dict(base.clusters)
+    for segment, names in dict(table.get("clusters", {})).items():
+        if segment not in set(LANDMARK_SEGMENT.values()):
+            raise MarkerError(f"[markers.clusters].{segment}: not a segment; expected one of "
+                              f"{', '.join(sorted(set(LANDMARK_SEGMENT.values())))}")  # fmt: skip
+        if not (isinstance(names, list) and len(names) >= 3
+                and all(isinstance(n, str) for n in names)):  # fmt: skip
+            raise MarkerError(f"[markers.clusters].{segment} must list 3 or more marker names "
+                              f"(a rigid cluster), got {names!r}")  # fmt: skip
+        clusters[segment] = tuple(names)
+    landmarks = dict(base.landmarks)
+    for name, value in dict(table.get("landmarks", {})).items():
+        landmarks[name] = _landmark_def(name, value)
+    missing = [n for n in LANDMARK_SEGMENT if n not in landmarks]
+    if missing:
+        raise MarkerError(f"[markers.landmarks] does not define {', '.join(missing)}")
+    for name in landmarks:
+        if LANDMARK_SEGMENT[name] not in clusters:
+            raise MarkerError(f"landmark {name} belongs to the {LANDMARK_SEGMENT[name]}, which "
+                              "has no cluster in [markers.clusters]")  # fmt: skip
+    pelvis = table.get("pelvis", list(PELVIS_MARKERS))
+    if not (isinstance(pelvis, list) and len(pelvis) in (0, 4)):
+        raise MarkerError("[markers].pelvis must list LASI, RASI, LPSI, RPSI's names (or be "
+                          "empty: the seat gives HPT)")  # fmt: skip
+    return MarkerSpec(clusters, landmarks, tuple(str(p) for p in pelvis))
+
+
+def _landmark_def(name: str, value: Any) -> LandmarkDef:
+    if name not in LANDMARK_SEGMENT:
+        raise MarkerError(f"[markers.landmarks].{name}: not a landmark; expected one of "
+                          f"{', '.join(LANDMARK_SEGMENT)} (HPT comes from the pelvis markers or "
+                          "the seat)")  # fmt: skip
+    if isinstance(value, str):
+        return LandmarkDef((value,))
+    if isinstance(value, dict) and set(value) <= {"markers", "offset_m"}:
+        markers = value.get("markers")
+        offset = value.get("offset_m", [0.0, 0.0, 0.0])
+        if (isinstance(markers, list) and markers and all(isinstance(m, str) for m in markers)
+                and isinstance(offset, list) and len(offset) == 3
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                        for v in offset)):  # fmt: skip
+            return LandmarkDef(tuple(markers), (float(offset[0]), float(offset[1]),
+                                                float(offset[2])))  # fmt: skip
+    raise MarkerError(f"[markers.landmarks].{name} must be a marker name or "
+                      f"{{markers = [...], offset_m = [x, y, z]}} (their mean plus an offset in "
+                      f"metres, lab axes at the reference posture), got {value!r}")  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class MarkerTrial:
+    """One marker file's markers.
+
+    Times [s] (T,), labels (M,) without a ``Subject:`` prefix, positions [m] (T, M, 3) in the
+    file's lab frame, NaN where a marker is not seen.
+    """
+
+    time_s: FloatArray
+    labels: tuple[str, ...]
+    xyz_m: FloatArray
+
+    def select(self, keep: NDArray[np.bool_]) -> MarkerTrial:
+        """The frames where ``keep`` (T,) is True."""
+        return MarkerTrial(self.time_s[keep], self.labels, self.xyz_m[keep])
+
+    def get(self, names: tuple[str, ...], where: str) -> FloatArray:
+        """(T, len(names), 3) of the named markers."""
+        index = {n: i for i, n in enumerate(self.labels)}
+        absent = [n for n in names if n not in index]
+        if absent:
+            raise MarkerError(f"marker(s) {', '.join(absent)} ({where}) are not in the file; it "
+                              f"has {', '.join(self.labels)}")  # fmt: skip
+        return self.xyz_m[:, [index[n] for n in names]]
+
+
+UNIT_METRES = {"mm": 0.001, "cm": 0.01, "m": 1.0, "in": 0.0254}
+
+
+def read_marker_file(path: Path) -> MarkerTrial:
+    """A C3D (read with ezc3d) or TRC file's markers.
+
+    Raises:
+        MarkerError: not a readable C3D/TRC file, no markers, or an unknown length unit.
+    """
+    if path.suffix.lower() == ".trc":
+        return _read_trc(path)
+    import ezc3d
+
+    try:
+        c3d = ezc3d.c3d(str(path))
+    except (RuntimeError, OSError, ValueError) as exc:
+        raise MarkerError(f"not a readable C3D file ({exc})") from None
+    point = c3d["parameters"]["POINT"]
+    labels = list(point["LABELS"]["value"])
+    for extra in ("LABELS2", "LABELS3"):
+        if extra in point:
+            labels += list(point[extra]["value"])
+    xyz = np.asarray(c3d["data"]["points"][:3], dtype=np.float64)  # (3, M, T)
+    if xyz.shape[1] == 0:
+        raise MarkerError("the C3D file has no markers (POINT data); segment poses in a "
+                          "ROTATION group are the c3d-segments kind")  # fmt: skip
+    unit = str(point["UNITS"]["value"][0]).strip() if "UNITS" in point else "mm"
+    if unit not in UNIT_METRES:
+        raise MarkerError(f"POINT:UNITS {unit!r} is not a length unit mocapik knows "
+                          f"({', '.join(UNIT_METRES)})")  # fmt: skip
+    residual = c3d["data"]["meta_points"]["residuals"][0]  # (M, T); < 0: not seen
+    xyz = np.where((residual < 0)[None], np.nan, xyz) * UNIT_METRES[unit]
+    rate = float(point["RATE"]["value"][0])
+    time_s = np.arange(xyz.shape[2]) / rate
+    return MarkerTrial(time_s, tuple(_strip(labels[: xyz.shape[1]])),
+                       np.ascontiguousarray(np.transpose(xyz, (2, 1, 0))))  # fmt: skip
+
+
+def _strip(labels: list[str]) -> list[str]:
+    """``Derrick:C7`` -> ``C7`` (Vicon prefixes a subject's name)."""
+    return [str(label).split(":")[-1].strip() for label in labels]
+
+
+def _read_trc(path: Path) -> MarkerTrial:
+    """An OpenSim TRC file: 5 header lines (the 3rd gives the units, the 4th the names)."""
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+        keys, values = lines[1].split("\t"), lines[2].split("\t")
+        unit = dict(zip(keys, values, strict=False)).get("Units", "mm").strip()
+        names = [n for n in lines[3].split("\t")[2:] if n.strip()]
+        rows = [line.split("\t") for line in lines[5:] if line.strip()]
+        table = np.array([[float(v) if v.strip() else np.nan for v in r[:2 + 3 * len(names)]]
+                          for r in rows])  # fmt: skip
+    except (OSError, UnicodeDecodeError, IndexError, ValueError) as exc:
+        raise MarkerError(f"not a TRC file ({type(exc).__name__}: {exc})") from None
+    if unit not in UNIT_METRES:
+        raise MarkerError(f"TRC Units {unit!r} is not a length unit mocapik knows")
+    xyz = table[:, 2:].reshape(len(table), len(names), 3) * UNIT_METRES[unit]
+    return MarkerTrial(table[:, 1] - table[0, 1], tuple(_strip(names)), xyz)
+
+
+def rigid_fit(reference: FloatArray, current: FloatArray) -> tuple[FloatArray, FloatArray,
+                                                                  FloatArray]:  # fmt: skip
+    """Least-squares rigid motion of a marker cluster, per frame (Soderkvist & Wedin 1993).
+
+    Args:
+        reference: (K, 3) the cluster's markers at the reference posture [m].
+        current: (T, K, 3) the markers per frame [m], NaN where not seen.
+
+    Returns:
+        ``rot`` (T, 3, 3) and ``pos`` (T, 3) with ``current ~ pos + rot (reference - c_ref)``
+        (``pos`` is the seen markers' centroid mapped from the reference's), and the fit's RMS
+        residual [m] (T,); NaN in frames with fewer than 3 markers seen.
+    """
+    seen = np.all(np.isfinite(current), axis=2)  # (T, K)
+    w = seen.astype(np.float64)
+    n = w.sum(axis=1)
+    c_ref = reference.mean(axis=0)
+    ref = reference - c_ref
+    cur = np.where(seen[..., None], current, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ref_c = np.einsum("tk,ka->ta", w, ref) / n[:, None]  # the seen markers' centroid
+        cur_c = cur.sum(axis=1) / n[:, None]
+    a = (ref[None] - ref_c[:, None]) * w[..., None]
+    b = (cur - cur_c[:, None]) * w[..., None]
+    good = n >= 3
+    rot = np.full((len(current), 3, 3), np.nan)
+    pos = np.full((len(current), 3), np.nan)
+    rms = np.full(len(current), np.nan)
+    if good.any():
+        h = np.einsum("tka,tkb->tab", a[good], b[good])
+        u, _, vt = np.linalg.svd(h)
+        d = np.sign(np.linalg.det(np.einsum("tab,tbc->tac", u, vt)))
+        fix = np.ones((int(good.sum()), 3))
+        fix[:, 2] = d
+        r = np.einsum("tba,tb,tcb->tac", vt, fix, u)  # V diag(1, 1, d) U^T
+        rot[good] = r
+        pos[good] = cur_c[good] - np.einsum("tab,tb->ta", r, ref_c[good])
+        fitted = pos[good][:, None] + np.einsum("tab,kb->tka", r, ref)
+        err = np.where(seen[good][..., None], fitted - cur[good], 0.0)
+        rms[good] = np.sqrt(np.sum(err**2, axis=(1, 2)) / (3 * n[good]))
+    return rot, pos, rms
+
+
+def hip_point(pelvis: FloatArray) -> FloatArray:
+    """Midpoint of the hip joint centres [m], (T, 3), from LASI, RASI, LPSI, RPSI (T, 4, 3).
+
+    Harrington et al. (2007): with PW the ASIS distance and PD the depth from the ASIS to the
+    PSIS midpoints, each centre lies -0.24 PD - 9.9 mm anterior and -0.30 PW - 10.9 mm superior
+    of the ASIS midpoint (and +-0.33 PW + 7.3 mm lateral: their midpoint is on the midline).
+    """
+    lasi, rasi, lpsi, rpsi = (pelvis[:, k] for k in range(4))
+    mid_asis, mid_psis = (lasi + rasi) / 2, (lpsi + rpsi) / 2
+    right = rasi - lasi
+    width = np.linalg.norm(right, axis=1)
+    right = right / width[:, None]
+    forward = mid_asis - mid_psis
+    depth = np.linalg.norm(forward, axis=1)
+    forward = forward - np.sum(forward * right, axis=1)[:, None] * right
+    forward /= np.linalg.norm(forward, axis=1)[:, None]
+    up = np.cross(right, forward)
+    return np.asarray(mid_asis + (-0.24 * depth - 0.0099)[:, None] * forward
+                      + (-0.30 * width - 0.0109)[:, None] * up)  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class MarkerModel:
+    """One subject's reference: each cluster's shape and each landmark in its bird's frame.
+
+    Attributes:
+        spec: the [markers] table.
+        birds: bird number -> segment, in SEGMENTS order.
+        shapes: bird number -> (K, 3) its cluster at the reference posture [m] (lab frame).
+        landmark_table: (bird index or -1, offset [m]) per landmark, as landmarks.csv gives.
+        hip_target_m: where HPT is put, in the lab frame [m], or None (no pelvis markers).
+    """
+
+    spec: MarkerSpec
+    birds: dict[int, str]
+    shapes: dict[int, FloatArray]
+    landmark_table: tuple[NDArray[np.int64], FloatArray]
+    hip_target_m: FloatArray | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],
+                    hip_point_lab_m: FloatArray, hip_point_l_m: FloatArray,
+                    static: bool) -> MarkerModel:  # fmt: skip
+    """The subject's reference from one trial: its median (``static``) or its first full frame.
+
+    ``hip_point_lab_m``: [seat].hip_point in the file's lab frame; ``hip_point_l_m`` in ``L``.
+    """
+    used = spec.used()
+    pelvis = spec.pelvis if all(p in trial.labels for p in spec.pelvis) and spec.pelvis else ()
+    xyz = trial.get(used + pelvis, "the [markers] table")
+    full = np.flatnonzero(np.all(np.isfinite(xyz), axis=(1, 2)))
+    if not full.size:
+        raise MarkerError(f"no frame sees every marker the clusters and landmarks use "
+                          f"({', '.join(used)}): the reference posture cannot be "
+                          "taken")  # fmt: skip
+    ref = np.nanmedian(xyz, axis=0) if static else xyz[full[0]]
+    at = dict(zip(used + pelvis, ref, strict=True))
+    shift = np.zeros(3)
+    if pelvis:
+        shift = hip_point_lab_m - hip_point(ref[None, len(used):])[0]
+    shapes = {b: np.stack([at[m] for m in spec.clusters[seg]]) + shift for b, seg in birds.items()}
+    centroid = {seg: shapes[b].mean(axis=0) for b, seg in birds.items()}
+    index = np.full(len(LANDMARKS), -1, dtype=np.int64)
+    offset = np.zeros((len(LANDMARKS), 3))
+    offset[LANDMARKS.index("HPT")] = hip_point_l_m
+    order = list(birds)
+    for name, d in spec.landmarks.items():
+        x = np.mean([at[m] for m in d.markers], axis=0) + shift + np.asarray(d.offset_m)
+        if d.below_acromions:
+            x[2] -= d.below_acromions * float(np.linalg.norm(at["LSHO"] - at["RSHO"]))
+        seg = LANDMARK_SEGMENT[name]
+        b = next(k for k, s in birds.items() if s == seg)
+        index[LANDMARKS.index(name)] = order.index(b)
+        offset[LANDMARKS.index(name)] = x - centroid[seg]
+    return MarkerModel(spec, birds, shapes, (index, offset),
+                       hip_point_lab_m if pelvis else None)  # fmt: skip
+
+
+def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, list[str]]:
+    """Records (time, bird, x, y, z [m], qx, qy, qz, qw) of the virtual birds, lab frame.
+
+    With pelvis markers, every frame is first translated to put HPT at the hip point.
+    """
+    from mocapik.ingest.reader import quaternions_of
+
+    notes: list[str] = []
+    shift = np.zeros((len(trial.time_s), 3))
+    if model.hip_target_m is not None:
+        hip = hip_point(trial.get(model.spec.pelvis, "pelvis"))
+        shift = model.hip_target_m - hip  # NaN where a pelvis marker is not seen: a gap
+    rows = []
+    for b, seg in model.birds.items():
+        current = trial.get(model.spec.clusters[seg], f"the {seg} cluster") + shift[:, None]
+        rot, origin, rms = rigid_fit(model.shapes[b], current)  # origin: the centroid's image
+        block = np.empty((len(trial.time_s), 9))
+        block[:, 0] = trial.time_s
+        block[:, 1] = b
+        block[:, 2:5] = origin
+        block[:, 5:] = quaternions_of(rot)
+        rows.append(block[np.all(np.isfinite(block), axis=1)])
+        seen = rms[np.isfinite(rms)]
+        if seen.size:
+            notes.append(f"{seg} cluster: rigid-fit residual median {np.median(seen) * 1000:.1f} "
+                         f"mm, max {seen.max() * 1000:.1f} mm over {seen.size} frames")  # fmt: skip
+    out = np.concatenate(rows)
+    return out[np.lexsort((out[:, 1], out[:, 0]))], notes  # in time order, as trackers log
