@@ -163,3 +163,38 @@ def test_static_trials_are_never_analysed(departing: Path, tmp_path: Path) -> No
     table = pd.read_csv(out / "tables" / "calibration.csv")
     assert set(table["source"]) == {"static"}
     assert "Calibration (calibration.csv)" in (out / "report.html").read_text()
+
+
+def _without_head_sensor(root: Path, out: Path) -> Path:
+    shutil.copytree(root, out)
+    toml = (out / "dataset.toml").read_text()
+    (out / "dataset.toml").write_text(toml.replace('2 = "head"\n', ""))
+    lm = pd.read_csv(out / "landmarks.csv", dtype=str, keep_default_na=False)
+    lm[~lm["landmark"].isin(["HNJ", "EYE", "TRL", "TRR"])].to_csv(out / "landmarks.csv",
+                                                                  index=False)  # fmt: skip
+    for path in (out / "raw").rglob("*.csv"):
+        lines = path.read_text().splitlines()
+        kept = [line for line in lines[1:] if line.split(",")[1] != "2"]
+        path.write_text("\n".join([lines[0], *kept]) + "\n")
+    return out
+
+
+def test_without_a_head_sensor_the_arm_reconstructs_and_the_run_says_why_it_stops(
+        departing: Path, tmp_path: Path) -> None:  # fmt: skip
+    from typer.testing import CliRunner
+
+    from mocapik.cli.main import app
+
+    root = _without_head_sensor(departing, tmp_path / "nohead")
+    runner = CliRunner()
+    rec = runner.invoke(app, ["reconstruct", str(root), "--out", str(tmp_path / "a"), "--quiet"])
+    assert rec.exit_code == 0, rec.output
+    angles = pd.read_parquet(tmp_path / "a" / "data" / "joint_angles.parquet")
+    assert len(set(angles["trial_id"])) == 28 and angles["residual_EYE_mm"].isna().all()
+    assert angles["residual_rms_mm"].median() < 3.0  # over the arm's and torso's landmarks
+    table = pd.read_csv(tmp_path / "a" / "tables" / "calibration.csv")
+    head = table[table["landmark"].isin(["HNJ", "EYE", "TRL", "TRR"])]
+    assert head["warning"].str.contains("not tracked").all()
+    run = runner.invoke(app, ["run", str(root), "--out", str(tmp_path / "b"), "--quiet"])
+    assert run.exit_code == 2 and "no sensor on the head" in run.output
+    assert "mocapik reconstruct" in run.output

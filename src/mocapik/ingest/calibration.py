@@ -111,6 +111,11 @@ def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[Flo
     spread = np.full(len(LANDMARKS), np.nan)
     if static_paths_m:
         held, spread = static_posture(static_paths_m)
+        # A landmark no sensor carries (the head's, without a head sensor): the template's,
+        # placed from T1.
+        t1 = LANDMARKS.index("T1")
+        untracked = ~np.all(np.isfinite(held), axis=1)
+        held[untracked] = held[t1] + template[untracked] - template[t1]
         straight, elbow = straight_elbow(held)
         anthropometry, source = from_zero_posture(measured.stature_m, straight), "static"
         anthropometry = dataclasses.replace(anthropometry, static_elbow_rad=elbow, birds_zero=(
@@ -126,7 +131,9 @@ def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[Flo
         vec, tvec = subject[i] - subject[r], template[i] - template[r]
         departure = float(np.linalg.norm(vec - tvec))
         warning = ""
-        if departure > TEMPLATE_WARNING_M:
+        if not np.isfinite(spread[i]) and source == "static":
+            warning = "not tracked (no sensor on its segment): the template's"
+        elif departure > TEMPLATE_WARNING_M:
             warning = (f"{name} is {departure * 100:.1f} cm from where the stature template puts "
                        f"it relative to {ref}")  # fmt: skip
             warnings.append(f"subject {subject_id}: {warning}")

@@ -118,6 +118,8 @@ def measured_anthropometry(
     for name, (a, b) in LENGTH_PAIRS.items():
         d = np.linalg.norm(stacked[:, LANDMARKS.index(a)] - stacked[:, LANDMARKS.index(b)], axis=1)
         length = float(np.median(d))
+        if not np.isfinite(length):  # a landmark not tracked (no head sensor): the template's
+            continue
         current = getattr(template, name)
         if np.ndim(current):
             vec = np.asarray(current)

@@ -47,6 +47,7 @@ TRIAL_COLUMNS = (
     "target_distance_cm", "target_x", "target_y", "target_z", "repetition",
 )  # fmt: skip
 HEIGHTS = ("eye", "low")
+HEAD_LANDMARKS = ("HNJ", "EYE", "TRL", "TRR")
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,6 +108,7 @@ class Dataset:
     problems: list[Problem] = field(default_factory=list)
     n_trials_listed: int = 0  # reach trials listed in trials.csv
     static_trials: pd.DataFrame = field(default_factory=pd.DataFrame)
+    n_static_listed: int = 0  # static trials listed in trials.csv
 
     def subject_rows(self) -> dict[str, NDArray[np.intp]]:
         """Each subject's rows of ``trials`` (positions, in trials.csv order), by subject id.
@@ -405,7 +407,8 @@ def read_dataset(root: Path) -> Dataset:
     _unlisted_raw_files(spec.root, listed, problems)
     static = (trials["kind"] == "static").to_numpy()
     return Dataset(spec, subjects, landmarks, trials[~static].reset_index(drop=True), problems,
-                   len(listed) - n_static, trials[static].reset_index(drop=True))  # fmt: skip
+                   len(listed) - n_static, trials[static].reset_index(drop=True),
+                   n_static)  # fmt: skip
 
 
 def unsafe_id(value: str) -> str | None:
@@ -515,7 +518,9 @@ def _check_landmarks(spec: DatasetSpec, subjects: pd.DataFrame, landmarks: pd.Da
             problems.append(Problem("landmarks.csv", f"landmark {name} given twice",
                                     subject_id=str(sid)))  # fmt: skip
             bad.add(str(sid))
-        missing = [n for n in LANDMARKS if n != "HPT" and n not in set(mine["landmark"])]
+        # Without a head sensor the head's landmarks cannot move with it: not needed.
+        optional = {"HPT"} | (set() if "head" in spec.birds.values() else set(HEAD_LANDMARKS))
+        missing = [n for n in LANDMARKS if n not in optional and n not in set(mine["landmark"])]
         if missing:
             problems.append(Problem("landmarks.csv", f"subject {sid} has no {', '.join(missing)}; "
                                     "its trials are set aside", subject_id=str(sid)))  # fmt: skip

@@ -188,7 +188,10 @@ def _stopped(inp: RunInputs, done: list[Stage], get: Getter, exc: MocapikError) 
     outputs.write_quarantine(inp.out, problems)
     if not any(p.trial_id for p in problems):
         return exc
-    listed = outputs.counts(done, get).get("trials_listed")
+    found = outputs.counts(done, get)
+    listed = found.get("trials_listed")
+    if listed is not None:  # set aside counts static trials too
+        listed += found.get("static_trials_listed", 0)
     return RunError(f"{exc}\n{outputs.set_aside_summary(problems, listed)}")
 
 

@@ -36,6 +36,7 @@ class ReconstructResult:
         dataset_name, n_subjects: for the report.
         problems: the trials the quality gate set aside.
         joint_limits: ``tables/joint_limits.csv``.
+        head_tracked: whether a sensor is on the head (the visual models need it).
     """
 
     measured: MeasuredTrials
@@ -43,6 +44,7 @@ class ReconstructResult:
     n_subjects: int
     problems: list[Problem] = field(default_factory=list)
     joint_limits: pd.DataFrame = field(default_factory=pd.DataFrame)
+    head_tracked: bool = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,7 +91,7 @@ def _reconstructed(ing: IngestManifest, outcomes: list[SubjectOutcome]) -> Recon
               else pd.DataFrame(columns=list(LIMIT_COLUMNS)))  # fmt: skip
     return ReconstructResult(concat_measured(parts, spec.sampling_hz), spec.name,
                              len(ing.anthropometry), [p for o in outcomes for p in o.problems],
-                             limits)  # fmt: skip
+                             limits, "head" in spec.birds.values())  # fmt: skip
 
 
 def compute_ingest(ctx: StageContext) -> IngestManifest:
@@ -119,12 +121,19 @@ def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
     """Stage 3: the speed regression and each trial's W."""
     from mocapik.joints import MANUAL, VISUAL
     from mocapik.weights import (
+        WeightsError,
         fit_speed_model,
         fixed_speed_model,
         trial_weights,
         weights_table,
     )
 
+    if not rec.head_tracked:
+        raise WeightsError(
+            "no sensor on the head: the visual and the coordinated models need the head's "
+            "orientation. `mocapik reconstruct` gives the torso and arm joint angles "
+            "(data/joint_angles.parquet); a manual-only analysis (the manual model alone, with "
+            "descriptive tables) is not built yet")  # fmt: skip
     both_fixed = params.weights.manual == params.weights.visual == "fixed"
     model = (fixed_speed_model if both_fixed else fit_speed_model)(rec.measured, params.weights)
     w = trial_weights(rec.measured, model, params.weights)
@@ -239,6 +248,7 @@ def _ingest_counts(get: Getter) -> dict[str, Any]:
     ing: IngestManifest = get("ingest")
     calibrated = ing.calibration.drop_duplicates("subject_id") if len(ing.calibration) else None
     return {"subjects": len(ing.anthropometry), "trials_listed": int(ing.dataset.n_trials_listed),
+            "static_trials_listed": int(ing.dataset.n_static_listed),
             "subjects_calibrated_from_static": 0 if calibrated is None
             else int((calibrated["source"] == "static").sum()),
             "trials_set_aside": len({(p.subject_id, p.trial_id) for p in ing.problems

@@ -205,10 +205,16 @@ def _reconstruct_group(
                         chain, chain_len, prior, limits, p.first_iterations, p.max_iterations,
                         p.tolerance_rad, q, iters)  # fmt: skip
 
+    # Residuals over the landmarks measured (without a head sensor, not the head's).
+    seen = np.flatnonzero(np.any(np.isfinite(lm_meas[..., 0]), axis=0))
     rms_mm, max_mm = np.empty(len(q)), np.empty(len(q))
-    each_mm = np.empty((len(q), len(lm_parent)))
-    kernel.marker_residuals(q, np.repeat(geom_index, lengths), joff, lm_parent, lm_offset,
-                            lm_meas, rms_mm, max_mm, each_mm)  # fmt: skip
+    each_mm = np.full((len(q), len(lm_parent)), np.nan)
+    seen_mm = np.empty((len(q), len(seen)))
+    kernel.marker_residuals(q, np.repeat(geom_index, lengths), joff, lm_parent[seen],
+                            np.ascontiguousarray(lm_offset[:, seen]),
+                            np.ascontiguousarray(lm_meas[:, seen]), rms_mm, max_mm,
+                            seen_mm)  # fmt: skip
+    each_mm[:, seen] = seen_mm
     return Reconstruction(
         q_rad=q,
         residual_rms_mm=rms_mm,
