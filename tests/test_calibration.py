@@ -179,7 +179,7 @@ def _without_head_sensor(root: Path, out: Path) -> Path:
     return out
 
 
-def test_without_a_head_sensor_the_arm_reconstructs_and_the_run_says_why_it_stops(
+def test_without_a_head_sensor_the_manual_model_runs_alone_and_the_report_says_why(
         departing: Path, tmp_path: Path) -> None:  # fmt: skip
     from typer.testing import CliRunner
 
@@ -196,5 +196,14 @@ def test_without_a_head_sensor_the_arm_reconstructs_and_the_run_says_why_it_stop
     head = table[table["landmark"].isin(["HNJ", "EYE", "TRL", "TRR"])]
     assert head["warning"].str.contains("not tracked").all()
     run = runner.invoke(app, ["run", str(root), "--out", str(tmp_path / "b"), "--quiet"])
-    assert run.exit_code == 2 and "no sensor on the head" in run.output
-    assert "mocapik reconstruct" in run.output
+    assert run.exit_code == 0, run.output
+    errors = pd.read_csv(tmp_path / "b" / "tables" / "trial_errors.csv")
+    assert set(errors["model"]) == {"manual"} and not errors["joint"].str.startswith("qv").any()
+    table2 = pd.read_csv(tmp_path / "b" / "tables" / "table2_rms.csv")
+    assert list(table2["joint"])[:3] == ["q1", "q2", "q3"] and len(table2) == 14
+    assert table2["coordinated_mean_deg"].isna().all() and table2["p_coordination"].isna().all()
+    assert table2["noncoordinated_mean_deg"].iloc[:9].notna().all()
+    assert table2["note"].str.contains("no head sensor").all()
+    report = (tmp_path / "b" / "report.html").read_text()
+    assert "The manual model alone (no head sensor)" in report
+    assert "Coordinated against non-coordinated" not in report

@@ -83,13 +83,24 @@ def trial_errors(measured: MeasuredTrials, sim: SimulatedTrials) -> pd.DataFrame
     """``tables/trial_errors.csv``: one row per trial x model x joint (four models)."""
     rms, end = error_arrays(measured, sim)
     models = list(sim.models)
+    if "visual" not in models:  # the manual model alone: it predicts the torso and arm only
+        frame = _frame(measured, models, rms, end)
+        return frame[frame["joint"].isin(MANUAL_IDS)].reset_index(drop=True)
     combo_rms = rms[models.index("manual")].copy()
     combo_end = end[models.index("manual")].copy()
     combo_rms[:, list(VISUAL_ONLY)] = rms[models.index("visual")][:, list(VISUAL_ONLY)]
     combo_end[:, list(VISUAL_ONLY)] = end[models.index("visual")][:, list(VISUAL_ONLY)]
     all_rms = np.concatenate([rms, combo_rms[None]])
     all_end = np.concatenate([end, combo_end[None]])
-    names = [*models, "noncoordinated"]
+    return _frame(measured, [*models, "noncoordinated"], all_rms, all_end)
+
+
+MANUAL_IDS = [JOINT_IDS[j] for j in MANUAL]
+
+
+def _frame(measured: MeasuredTrials, names: list[str], all_rms: FloatArray,
+           all_end: FloatArray) -> pd.DataFrame:  # fmt: skip
+    """One row per trial x model (``names``, the first axis of the errors) x joint."""
     table = measured.table
     n = len(table)
     n_m = len(names)

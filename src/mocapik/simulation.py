@@ -77,8 +77,9 @@ def movement_batch(
 
 
 def simulate_trials(measured: MeasuredTrials, weights: FloatArray, params: EngineParams,
-                    threads: int = 3) -> SimulatedTrials:  # fmt: skip
-    """All three models for every trial, in up to ``threads`` threads.
+                    threads: int = 3, models: tuple[str, ...] = MODELS,
+                    ) -> SimulatedTrials:  # fmt: skip
+    """The ``models`` (all three by default) for every trial, in up to ``threads`` threads.
 
     The work is split by model and, with more than one thread, into four runs of trials per
     thread, taken in turn: the threads finish together even when another process shares a
@@ -88,17 +89,17 @@ def simulate_trials(measured: MeasuredTrials, weights: FloatArray, params: Engin
     batch = movement_batch(measured, weights, params)
     n, t_max = batch.n_trials, batch.ft_des_m.shape[1]
     threads = max(1, threads)
-    q = np.empty((len(MODELS), n, t_max, 14))
-    flags = np.zeros((len(MODELS), n), dtype=np.int64)
-    err_m, err_v = np.zeros((len(MODELS), n)), np.zeros((len(MODELS), n))
+    q = np.empty((len(models), n, t_max, 14))
+    flags = np.zeros((len(models), n), dtype=np.int64)
+    err_m, err_v = np.zeros((len(models), n)), np.zeros((len(models), n))
     runs = 1 if threads == 1 else 4 * threads
     cuts = np.linspace(0, n, min(runs, n) + 1).round().astype(int) if n else np.zeros(1, int)
-    tasks = [(m, int(a), int(b)) for m in range(len(MODELS))
+    tasks = [(m, int(a), int(b)) for m in range(len(models))
              for a, b in itertools.pairwise(cuts) if b > a]  # fmt: skip
 
     def run(task: tuple[int, int, int]) -> None:
         m, a, b = task
-        r = simulate(batch.select(slice(a, b)), MODELS[m], params)
+        r = simulate(batch.select(slice(a, b)), models[m], params)  # type: ignore[arg-type]
         q[m, a:b], flags[m, a:b], err_m[m, a:b], err_v[m, a:b] = (
             r.q_rad,
             r.flags,
@@ -109,7 +110,7 @@ def simulate_trials(measured: MeasuredTrials, weights: FloatArray, params: Engin
     # The kernel releases the GIL, so threads run in parallel.
     with ThreadPoolExecutor(max_workers=threads) as pool:
         list(pool.map(run, tasks))
-    return SimulatedTrials(models=MODELS, q_rad=q, n_samples=batch.n_samples, flags=flags,
+    return SimulatedTrials(models=models, q_rad=q, n_samples=batch.n_samples, flags=flags,
                            max_error_m=err_m, max_error_image=err_v)  # fmt: skip
 
 

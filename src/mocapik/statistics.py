@@ -315,3 +315,42 @@ def mixed_model_sensitivity(errors: pd.DataFrame, anova: pd.DataFrame) -> pd.Dat
                              "every cell), so the ANOVA is the whole analysis"})  # fmt: skip
     return pd.DataFrame(rows, columns=["measure", "joint", "effect", "estimate_deg", "p",
                                        "n_subjects", "note"])  # fmt: skip
+
+
+MANUAL_ONLY_NOTE = ("no head sensor: the manual model alone (the visual and coordinated models "
+                    "steer the head, which was not tracked); no coordination test")
+
+
+def manual_only_tables(errors: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame,
+                                                      int, pd.DataFrame, pd.DataFrame]:  # fmt: skip
+    """The statistics of a run without a head sensor: descriptive Tables 2 and 3.
+
+    The manual model's error per joint (mean and standard error over subjects of each
+    subject's mean) in the non-coordinated columns, the coordinated columns and every p value
+    NaN, the reason in ``note``; an empty ANOVA and sensitivity table; no paired differences.
+    Returns what :class:`~mocapik.pipeline.stages.StatisticsResult` holds, in its order.
+    """
+    tables = []
+    manual = errors[errors["model"] == "manual"]
+    for column in MEASURES.values():
+        means = manual.groupby(["joint", "subject_id"])[column].mean()
+        rows = []
+        for j, joint in enumerate(JOINT_IDS):
+            values = means.xs(joint).to_numpy() if joint in set(manual["joint"]) else np.empty(0)
+            rows.append({
+                "joint": joint, "name": JOINT_NAMES[j],
+                "noncoordinated_mean_deg": float(values.mean()) if len(values) else np.nan,
+                "noncoordinated_se_deg": float(values.std(ddof=1) / np.sqrt(len(values)))
+                if len(values) > 1 else np.nan,
+                "coordinated_mean_deg": np.nan, "coordinated_se_deg": np.nan,
+                "p_coordination": np.nan, "p_coordination_x_height": np.nan,
+                "p_coordination_x_eccentricity": np.nan, "n_subjects": len(values),
+                "significance": "", "significant": False,
+                "note": MANUAL_ONLY_NOTE if len(values) else
+                MANUAL_ONLY_NOTE + "; the manual model does not move this joint",
+            })  # fmt: skip
+        tables.append(pd.DataFrame(rows))
+    anova = pd.DataFrame(columns=list(ANOVA_COLUMNS))
+    sensitivity = pd.DataFrame({"note": [MANUAL_ONLY_NOTE]})
+    n_trials = int(errors[["subject_id", "trial_id"]].drop_duplicates().shape[0])
+    return anova, tables[0], tables[1], n_trials, sensitivity, pd.DataFrame()

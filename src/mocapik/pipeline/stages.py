@@ -121,19 +121,12 @@ def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
     """Stage 3: the speed regression and each trial's W."""
     from mocapik.joints import MANUAL, VISUAL
     from mocapik.weights import (
-        WeightsError,
         fit_speed_model,
         fixed_speed_model,
         trial_weights,
         weights_table,
     )
 
-    if not rec.head_tracked:
-        raise WeightsError(
-            "no sensor on the head: the visual and the coordinated models need the head's "
-            "orientation. `mocapik reconstruct` gives the torso and arm joint angles "
-            "(data/joint_angles.parquet); a manual-only analysis (the manual model alone, with "
-            "descriptive tables) is not built yet")  # fmt: skip
     both_fixed = params.weights.manual == params.weights.visual == "fixed"
     model = (fixed_speed_model if both_fixed else fit_speed_model)(rec.measured, params.weights)
     w = trial_weights(rec.measured, model, params.weights)
@@ -153,10 +146,14 @@ def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
 def run_simulate(rec: ReconstructResult, wts: WeightsResult, params: StageParams,
                  threads: int = 1) -> SimulateResult:  # fmt: skip
     """Stage 4; trials a model failed on are reported (stage ``simulate``) and kept flagged."""
+    from mocapik.engine.params import MODELS
     from mocapik.ingest.problems import Problem
     from mocapik.simulation import flag_table, simulate_trials
 
-    sim = simulate_trials(rec.measured, wts.weights, params.simulate, threads=threads)
+    # Without a head sensor only the manual model can be run: the others steer the head.
+    models = MODELS if rec.head_tracked else ("manual",)
+    sim = simulate_trials(rec.measured, wts.weights, params.simulate, threads=threads,
+                          models=models)  # fmt: skip
     flags = flag_table(rec.measured, sim, params.simulate)
     table = rec.measured.table
     files = dict(zip(zip(table["subject_id"], table["trial_id"], strict=True), table["file"],
@@ -196,6 +193,10 @@ def run_statistics(errors: pd.DataFrame, bins: DesignBins | None = None) -> Stat
     used = errors[~errors["failed"]]
     if bins is not None:
         used = binned(used, bins)
+    if "coordinated" not in set(used["model"]):  # no head sensor: the manual model alone
+        from mocapik.statistics import manual_only_tables
+
+        return StatisticsResult(*manual_only_tables(used))
     anova = anova_table(used)
     return StatisticsResult(
         anova,

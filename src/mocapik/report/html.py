@@ -271,6 +271,52 @@ def render(inp: ReportInputs, draw_all: DrawAll = draw_here) -> str:
                  "down; AT_LIMIT: a joint reached a limit (informative). Trials with TASK_ERROR "
                  "or NONFINITE in any model are left out of the statistics and listed above."
                  "</p>")  # fmt: skip
+    if "coordinated" in inp.simulated_q:
+        parts += _comparison(inp, figs)
+    else:
+        parts += _manual_only(inp, figs)
+    parts.append("<h2>Provenance</h2><details><summary>Versions, parameters, input hashes "
+                 "and counts (provenance.json)</summary>")
+    shown = {k: v for k, v in inp.provenance.items() if v not in ({}, [], "", None)}
+    parts.append(f"<pre>{html.escape(json.dumps(shown, indent=2, sort_keys=True))}</pre>"
+                 "</details>")  # fmt: skip
+    body = figs.fill("\n".join(parts), draw_all)
+    return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>mocapik: '
+            f"{html.escape(inp.dataset_name)}</title><style>{CSS}</style></head><body>\n{body}\n"
+            "</body></html>\n")  # fmt: skip
+
+
+def _manual_only(inp: ReportInputs, figs: _Figures) -> list[str]:
+    """A run without a head sensor: the manual model's errors, described, nothing tested."""
+    rows = []
+    for r2, r3 in zip(inp.table2.itertuples(), inp.table3.itertuples(), strict=True):
+        if r2.n_subjects:
+            rows.append(f"<tr><td>{r2.joint}</td><td>{html.escape(str(r2.name))}</td>"
+                        f"<td>{_num(r2.noncoordinated_mean_deg)} ± "
+                        f"{_num(r2.noncoordinated_se_deg)}</td><td>"
+                        f"{_num(r3.noncoordinated_mean_deg, '+.2f')} ± "
+                        f"{_num(r3.noncoordinated_se_deg)}</td><td>{r2.n_subjects}</td></tr>")
+    head = ("<tr><th>joint</th><th>name</th><th>RMS error (deg)</th><th>end-posture error "
+            "(deg)</th><th>subjects</th></tr>")  # fmt: skip
+    return [
+        "<h2>The manual model alone (no head sensor)</h2>"
+        '<p class="banner"><b>No sensor tracked the head</b>, so the head\'s joint angles '
+        "are not measured and the visual and the coordinated models, which steer the head, "
+        "were not run: nothing here compares coordination with its absence. Below, how well "
+        "the manual model (the fingertip path by the weighted pseudo-inverse of the torso and "
+        "arm) predicts the torso and arm joints: mean ± standard error over subjects of each "
+        "subject's mean over its trials. Tables 2 and 3 (tables/) hold the same numbers in "
+        "their non-coordinated columns, the rest empty with the reason in their note.</p>",
+        f"<table>{head}{''.join(rows)}</table>",
+        "<h2>Postures: measured and simulated</h2>",
+        figs.add(jobs.posture_jobs(inp.measured, inp.simulated_q, inp.n_samples)),
+    ]
+
+
+def _comparison(inp: ReportInputs, figs: _Figures) -> list[str]:
+    """Coordinated against non-coordinated: Tables 2 and 3, their tests and figures."""
+    m = inp.measured
+    parts: list[str] = []
     eccentricities = ", ".join(f"{a:g}" for a in sorted(inp.errors["target_azimuth_deg"].unique()))
     parts.append(
         "<h2>Coordinated against non-coordinated</h2>"
@@ -326,12 +372,4 @@ def render(inp: ReportInputs, draw_all: DrawAll = draw_here) -> str:
     parts.append('<p class="note">log(peak speed) ~ azimuth + azimuth² + low + far; W_ii = '
                  "v^-exponent of the predicted speed v; each subject's W comes from the fit "
                  "without that subject (tables/visual_weights.csv).</p>")  # fmt: skip
-    parts.append("<h2>Provenance</h2><details><summary>Versions, parameters, input hashes "
-                 "and counts (provenance.json)</summary>")
-    shown = {k: v for k, v in inp.provenance.items() if v not in ({}, [], "", None)}
-    parts.append(f"<pre>{html.escape(json.dumps(shown, indent=2, sort_keys=True))}</pre>"
-                 "</details>")  # fmt: skip
-    body = figs.fill("\n".join(parts), draw_all)
-    return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>mocapik: '
-            f"{html.escape(inp.dataset_name)}</title><style>{CSS}</style></head><body>\n{body}\n"
-            "</body></html>\n")  # fmt: skip
+    return parts
