@@ -57,6 +57,8 @@ def _one(seed: int, truth: str, subjects: int, repetitions: int) -> dict[str, fl
             "p": float(q3["p_coordination"]),
             "better_joints": int((sig == "improvement").sum()),
             "worse_joints": int((sig == "worsening").sum()),
+            "better": " ".join(sig.index[sig == "improvement"]),
+            "worse": " ".join(sig.index[sig == "worsening"]),
             "better_q3": bool(sig.loc["q3"] == "improvement")}  # fmt: skip
 
 

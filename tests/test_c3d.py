@@ -153,3 +153,84 @@ def test_a_real_plug_in_gait_serve_reconstructs(tmp_path: Path) -> None:
     assert np.corrcoef(ik, marker)[0, 1] > 0.95
     table = pd.read_csv(out / "tables" / "calibration.csv")
     assert set(table["source"]) == {"static"}
+
+
+ROTATIONS = DATA / "C3DRotationExample.c3d"  # Apache-2.0, see tests/data/README.md
+
+
+def test_segment_poses_read_from_the_rotation_group() -> None:
+    from mocapik.ingest.segments import read_segment_file
+
+    t = read_segment_file(ROTATIONS)
+    assert t.pos_m.shape == (340, 21, 3) and "r_uarm" in t.labels  # "_4X4" dropped
+    k = t.index("r_larm")
+    finite = np.isfinite(t.rot[:, k, 0, 0])
+    rot = t.rot[finite, k]
+    np.testing.assert_allclose(np.einsum("tji,tjk->tik", rot, rot), np.eye(3)[None] * np.ones(
+        (len(rot), 1, 1)), atol=1e-5)  # fmt: skip
+    # Origins at joint centres: the forearm's (EJC) 29 cm from the upper arm's (GH).
+    gap = np.linalg.norm(t.pos_m[finite, k] - t.pos_m[finite, t.index("r_uarm")], axis=1)
+    assert np.allclose(gap, gap[0], atol=1e-3) and 0.25 < gap[0] < 0.35
+
+
+def segments_dataset(root: Path) -> Path:
+    """The Theia3D file as a c3d-segments dataset, L facing the pelvis's forward (its y)."""
+    from mocapik.ingest.segments import read_segment_file
+
+    (root / "raw" / "S1").mkdir(parents=True)
+    shutil.copy(ROTATIONS, root / "raw" / "S1" / "move.c3d")
+    t = read_segment_file(ROTATIONS)
+    pelvis, hand = t.index("pelvis"), t.index("r_hand")
+    seen = np.flatnonzero(np.isfinite(t.pos_m[:, pelvis, 0]) & np.isfinite(t.pos_m[:, hand, 0]))
+    forward = t.rot[seen[0], pelvis][:, 1]
+    rot = Rotation.from_euler("z", -float(np.arctan2(forward[1], forward[0]))).as_matrix()
+    rows = ", ".join("[" + ", ".join(repr(float(v)) for v in r) + "]" for r in rot)
+    (root / "dataset.toml").write_text(
+        'name = "theia"\nformat_version = 1\n[units]\nlength = "m"\nangle = "deg"\n'
+        '[tracker]\nkind = "c3d-segments"\nsampling_hz = 85.0\n'
+        f"[transmitter]\nrotation = [{rows}]\ntranslation = [0.0, 0.0, 0.0]\n"
+        "[seat]\nhip_point = [0.0, 0.0, 0.0]\n")  # fmt: skip
+    pd.DataFrame({"subject_id": ["S1"], "sex": ["m"], "age_years": [30],
+                  "stature_cm": [175]}).to_csv(root / "subjects.csv", index=False)  # fmt: skip
+    end = rot @ (t.pos_m[seen[-1], hand] - t.pos_m[seen[-1], pelvis])
+    pd.DataFrame({
+        "subject_id": ["S1"], "trial_id": ["move"], "file": ["raw/S1/move.c3d"],
+        "target_azimuth_deg": [round(float(np.degrees(np.arctan2(-end[1], end[0]))))],
+        "target_height": ["low"], "target_distance_cm": [60], "target_x": [end[0]],
+        "target_y": [end[1]], "target_z": [end[2]], "repetition": [1],
+        "onset_s": [float(t.time_s[seen[0]])], "offset_s": [float(t.time_s[seen[-1]])]},
+    ).to_csv(root / "trials.csv", index=False)  # fmt: skip
+    return root
+
+
+def test_a_real_markerless_export_calibrates_from_its_segment_frames(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from mocapik.cli.main import app
+
+    root = segments_dataset(tmp_path / "theia")
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["reconstruct", str(root), "--out", str(out), "--quiet",
+                                      "--set", "reconstruct.limits=anatomical"])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    angles = pd.read_parquet(out / "data" / "joint_angles.parquet")
+    assert len(angles) > 300
+    # Measured: median 15.4 mm, largest 30 mm (the hand is rigid with the forearm in the
+    # linkage; the file's wrist bends). With the template's directions instead it was 35 mm,
+    # three joints pinned at their limits, and the trial set aside.
+    assert np.median(angles["residual_rms_mm"]) < 20.0
+    table = pd.read_csv(out / "tables" / "calibration.csv")
+    assert set(table["source"]) == {"segment frames"}
+    gh = table.set_index("landmark").loc["GH"]
+    assert gh["y_mm"] < -100  # the right shoulder lies to the right of SC (-y), as it should
+
+
+def test_the_segments_table_is_checked() -> None:
+    from mocapik.ingest.segments import segment_spec
+
+    with pytest.raises(MarkerError, match="unknown key"):
+        segment_spec({"axis": []})
+    with pytest.raises(MarkerError, match="must be a rotation"):
+        segment_spec({"axes": [[1, 0, 0], [0, 1, 0], [0, 0, -1]]})
+    with pytest.raises(MarkerError, match="a segment label"):
+        segment_spec({"landmarks": {"FT": {"segment": 3}}})

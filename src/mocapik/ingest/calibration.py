@@ -96,7 +96,8 @@ def held_bird_frames(pos_m: list[FloatArray], rot: list[FloatArray]) -> FloatArr
 
 
 def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[FloatArray],
-              birds_zero: FloatArray | None = None) -> Calibration:  # fmt: skip
+              birds_zero: FloatArray | None = None,
+              source_name: str = "static") -> Calibration:  # fmt: skip
     """A subject's geometry: from its static trials if any, else ``measured``.
 
     ``measured`` is the template's directions with the lengths measured in the reaches.
@@ -106,6 +107,8 @@ def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[Flo
         measured: the subject's anthropometry from its reaches (stature and lengths).
         static_paths_m: the landmark paths (T_i, 11, 3) in ``L`` [m] of its static trials.
         birds_zero: its birds' held poses in them (:func:`held_bird_frames`), or None.
+        source_name: what the zero posture comes from, for the table (``static``, or
+            ``segment frames`` for segment poses, :mod:`mocapik.ingest.segments`).
     """
     template = zero_posture(build_linkage(from_stature(measured.stature_m)))
     spread = np.full(len(LANDMARKS), np.nan)
@@ -117,7 +120,8 @@ def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[Flo
         untracked = ~np.all(np.isfinite(held), axis=1)
         held[untracked] = held[t1] + template[untracked] - template[t1]
         straight, elbow = straight_elbow(held)
-        anthropometry, source = from_zero_posture(measured.stature_m, straight), "static"
+        anthropometry = from_zero_posture(measured.stature_m, straight)
+        source = source_name
         anthropometry = dataclasses.replace(anthropometry, static_elbow_rad=elbow, birds_zero=(
             None if birds_zero is None else tuple(tuple(float(v) for v in row)
                                                   for row in birds_zero)))  # fmt: skip
@@ -131,7 +135,7 @@ def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[Flo
         vec, tvec = subject[i] - subject[r], template[i] - template[r]
         departure = float(np.linalg.norm(vec - tvec))
         warning = ""
-        if not np.isfinite(spread[i]) and source == "static":
+        if not np.isfinite(spread[i]) and source != "template":
             warning = "not tracked (no sensor on its segment): the template's"
         elif departure > TEMPLATE_WARNING_M:
             warning = (f"{name} is {departure * 100:.1f} cm from where the stature template puts "

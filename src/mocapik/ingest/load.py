@@ -273,7 +273,13 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
                                               spec.length_unit)  # fmt: skip
             birds_zero = held_bird_frames([h.pos_m for h in held],
                                           [h.rot_bird_to_L for h in held]) if held else None
-            calibrated = calibrate(sid, measured, static, birds_zero)
+            source = "static"
+            zero = getattr(markers, "zero_posture_m", None)
+            if not static and zero is not None:
+                # Segment poses: every frame holds the zero posture's vectors (segments.py).
+                static, birds_zero = [zero[None]], getattr(markers, "birds_zero", None)
+                source = "segment frames"
+            calibrated = calibrate(sid, measured, static, birds_zero, source)
             anthropometry, calibration = calibrated.anthropometry, calibrated.rows
         except (TrialError, AnthropometryError) as exc:
             problems += [Problem(str(t.info["file"]), f"subject {sid}: {exc}", subject_id=sid,
@@ -294,18 +300,21 @@ def subject_marker_model(spec: DatasetSpec, static_rows: pd.DataFrame,
         TrialError: the reference trial cannot be read or lacks markers.
     """
     from mocapik.ingest.markers import MarkerError, read_marker_file, reference_model
+    from mocapik.ingest.segments import read_segment_file, segment_reference
 
     static = len(static_rows) > 0
     first = (static_rows if static else rows).iloc[0]
     file = str(first["file"])
     hip_lab = spec.rot_tx_to_L.T @ (spec.hip_point_m - spec.pos_tx_in_L_m)
+    segments = spec.kind == "c3d-segments"
     try:
-        trial = read_marker_file(spec.root / file)
+        trial = (read_segment_file if segments else read_marker_file)(spec.root / file)
         if static:
             trial = trial.select(_held(trial.time_s, float(first["onset_s"]),
                                        float(first["offset_s"])))  # fmt: skip
-        return reference_model(trial, spec.markers, spec.birds, hip_lab, spec.hip_point_m,
-                               static)  # fmt: skip
+        build = segment_reference if segments else reference_model
+        return build(trial, spec.markers, spec.birds, hip_lab, spec.hip_point_m,  # type: ignore[arg-type]
+                     static)  # fmt: skip
     except MarkerError as exc:
         raise TrialError(f"the reference posture from {file}: {exc}") from None
 

@@ -75,6 +75,11 @@ class MarkerSpec:
     landmarks: dict[str, LandmarkDef]
     pelvis: tuple[str, ...] = PELVIS_MARKERS
 
+    @property
+    def tracked(self) -> tuple[str, ...]:
+        """Our segments that have a bird (a cluster)."""
+        return tuple(self.clusters)
+
     def used(self) -> tuple[str, ...]:
         """Every marker a cluster or landmark uses (the reference frame must see them all)."""
         names = {m for c in self.clusters.values() for m in c}
@@ -334,6 +339,10 @@ class MarkerModel:
     landmark_table: tuple[NDArray[np.int64], FloatArray]
     hip_target_m: FloatArray | None = None
     notes: list[str] = field(default_factory=list)
+
+    def records(self, path: Path) -> tuple[FloatArray, list[str]]:
+        """Records (time, bird, x, y, z [m], qx, qy, qz, qw) of one marker file, lab frame."""
+        return marker_records(read_marker_file(path), self)
 
 
 def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],

@@ -122,16 +122,18 @@ class Dataset:
 # The keys dataset.toml may have, per table ("" is the top level); [birds] has bird numbers.
 KNOWN_KEYS: dict[str, tuple[str, ...]] = {
     "": ("name", "format_version", "units", "tracker", "transmitter", "birds", "seat",
-         "markers"),
+         "markers", "segments"),
     "units": ("length", "angle"),
     "tracker": ("kind", "sampling_hz", "euler", "max_quality"),
     "transmitter": ("rotation", "translation"),
     "seat": ("hip_point",),
 }
 # The recording kinds mocapik reads (docs/recordings.md has each file layout).
-TRACKER_KINDS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi", "c3d-markers")
-# Kinds whose birds are marker clusters ([markers]): no [birds] table, no landmarks.csv.
-MARKER_KINDS = ("c3d-markers",)
+TRACKER_KINDS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi", "c3d-markers",
+                 "c3d-segments")  # fmt: skip
+# Kinds whose birds are marker clusters ([markers]) or segment poses ([segments]): no [birds]
+# table, no landmarks.csv needed. Their table's name per kind:
+MARKER_KINDS = {"c3d-markers": "markers", "c3d-segments": "segments"}
 # trials.csv's kind column: a reach is analysed, a static trial only calibrates its subject.
 TRIAL_KINDS = ("reach", "static")
 # A target farther than this from its azimuth label (in trials.csv) contradicts it [deg].
@@ -187,19 +189,9 @@ def read_spec(root: Path) -> DatasetSpec:
     length, angle = _units(doc, fatal)
     rate, kind, max_quality = _tracker(doc, fatal)
     rot, trans = _transmitter(doc, fatal)
-    markers = None
-    if kind in MARKER_KINDS:
-        from mocapik.ingest.markers import MarkerError, marker_spec
-
-        try:
-            markers = marker_spec(doc.get("markers"))
-        except MarkerError as exc:
-            fatal.append(Problem("dataset.toml", str(exc), fatal=True))
-    elif "markers" in doc:
-        fatal.append(Problem("dataset.toml", f"[markers] is for the marker kinds "
-                             f"({', '.join(MARKER_KINDS)}), not {kind!r}", fatal=True))  # fmt: skip
+    markers = _marker_table(doc, kind, fatal)
     if markers is not None and "birds" not in doc:
-        birds = {k + 1: seg for k, seg in enumerate(s for s in SEGMENTS if s in markers.clusters)}
+        birds = {k + 1: seg for k, seg in enumerate(s for s in SEGMENTS if s in markers.tracked)}
     else:
         birds = _birds(doc, fatal)
     seat = doc.get("seat", {})
@@ -215,6 +207,25 @@ def read_spec(root: Path) -> DatasetSpec:
         pos_tx_in_L_m=trans * m, birds=birds, hip_point_m=hip * m, kind=str(kind),
         max_quality=max_quality, markers=markers,
     )  # fmt: skip
+
+
+def _marker_table(doc: dict[str, Any], kind: str, fatal: list[Problem]) -> Any:
+    """The [markers] or [segments] table of the kinds that have one (None for the others)."""
+    from mocapik.ingest.markers import MarkerError, marker_spec
+    from mocapik.ingest.segments import segment_spec
+
+    for table, owner in (("markers", "c3d-markers"), ("segments", "c3d-segments")):
+        if table in doc and kind != owner:
+            fatal.append(Problem("dataset.toml", f"[{table}] is for kind {owner!r}, not "
+                                 f"{kind!r}", fatal=True))  # fmt: skip
+    if kind not in MARKER_KINDS:
+        return None
+    try:
+        read = marker_spec if kind == "c3d-markers" else segment_spec
+        return read(doc.get(MARKER_KINDS[kind]))
+    except MarkerError as exc:
+        fatal.append(Problem("dataset.toml", str(exc), fatal=True))
+        return None
 
 
 def _toml_document(root: Path) -> dict[str, Any]:

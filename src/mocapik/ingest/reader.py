@@ -47,11 +47,12 @@ def read_records(path: Path, spec: DatasetSpec,
     if size > MAX_RAW_BYTES:
         raise TrialError(f"{size / 2**20:.0f} MiB is larger than the {MAX_RAW_BYTES // 2**20} MiB "
                          "a trial file may have; split the recording into trials")  # fmt: skip
-    if markers is not None:
-        from mocapik.ingest.markers import MarkerError, marker_records, read_marker_file
+    if markers is not None:  # a marker or segment model: it reads its own files
+        from mocapik.ingest.markers import MarkerError
 
         try:
-            return marker_records(read_marker_file(path), markers)
+            rows: tuple[FloatArray, list[str]] = markers.records(path)
+            return rows
         except MarkerError as exc:
             raise TrialError(str(exc)) from None
     data = path.read_bytes()
