@@ -49,11 +49,49 @@ def report(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_report_has_no_outside_references(report: Path) -> None:
     text = report.read_text()
-    refs = re.findall(r"""(?:src|href|url)\s*[=(]\s*["']?([^"') >]+)""", text)
+    assert not re.search(r"<script[^>]*\bsrc\s*=", text)  # every script is inline
+    page = re.sub(r"<script>.*?</script>", "", text, flags=re.S)  # the page, not plotly.js
+    refs = re.findall(r"""(?:src|href|url)\s*[=(]\s*["']?([^"') >]+)""", page)
     assert refs, "expected embedded figures"
     outside = [r for r in refs if not (r.startswith("data:") or r.startswith("#"))]
     assert outside == []
-    assert "<script" not in text
+
+
+PICK = """<script>
+window.addEventListener('load', () => setTimeout(() => {
+  const side = () => JSON.stringify(document.getElementById('fig3-side').data
+    .filter(t => t.name === 'measured')[0].x);
+  const picker = document.getElementById('trial-picker');
+  document.body.setAttribute('data-first', picker.value + '|' + side());
+  picker.value = String(picker.options.length - 1);
+  picker.dispatchEvent(new Event('change'));
+  const torso = document.getElementById('fig4').data.length;
+  document.body.setAttribute('data-after', picker.value + '|' + side() + '|' + torso);
+}, 500));
+</script>"""
+
+
+def test_picking_a_trial_changes_what_is_drawn(report: Path, tmp_path: Path) -> None:
+    import json
+
+    text = report.read_text()
+    trials = json.loads(re.search(r"const MOCAPIK_TRIALS = (\[.*?\]);const MOCAPIK_COLOURS",
+                                  text, flags=re.S).group(1))  # type: ignore[union-attr]
+    probe = tmp_path / "pick.html"
+    probe.write_text(text.replace("</body>", PICK + "</body>"))
+    dom = _browser("--dump-dom", probe.as_uri(), user_dir=tmp_path / "profile3")
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    first = re.search(r'data-first="(\d+)\|([^"]*)"', dom.stdout)
+    after = re.search(r'data-after="(\d+)\|([^"|]*)\|(\d+)"', dom.stdout)
+    assert first and after, dom.stdout[-1500:]
+    k0, k1 = int(first.group(1)), int(after.group(1))
+    assert k1 == len(trials) - 1 != k0
+    unquote = lambda s: json.loads(s.replace("&quot;", '"'))  # noqa: E731
+    # What is drawn is each picked trial's measured end posture, from the side (x).
+    assert unquote(first.group(2)) == trials[k0]["series"]["measured"]["end"][0]
+    assert unquote(after.group(2)) == trials[k1]["series"]["measured"]["end"][0]
+    assert unquote(first.group(2)) != unquote(after.group(2))
+    assert int(after.group(3)) == 3 * len(trials[k1]["series"])  # Figure 4: 3 angles a series
 
 
 def test_every_figure_loads_in_chromium(report: Path, tmp_path: Path) -> None:

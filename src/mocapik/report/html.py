@@ -30,6 +30,10 @@ th{background:#f4f4f4}td:first-child,td:nth-child(2){text-align:left}
 tr.sig{background:#fff3cd;font-weight:600}tr.worse{background:#f8d7da}
 .note{color:#555;font-size:.9em}img{max-width:100%;border:1px solid #eee;margin:.5em 0}
 code{background:#f4f4f4;padding:0 .2em}
+.explorer{display:grid;grid-template-columns:1fr 1fr;gap:.5em}
+.explorer label,.explorer select{grid-column:1/-1}.explorer select{max-width:32em}
+.explorer .wide{grid-column:1/-1}.warn{color:#8a4b00;font-weight:600}
+@media (max-width:1000px){.explorer{grid-template-columns:1fr}}
 """
 DrawAll = Callable[[Sequence[FigureJob]], list[bytes]]
 
@@ -310,7 +314,21 @@ def _manual_only(inp: ReportInputs, figs: _Figures) -> list[str]:
         f"<table>{head}{''.join(rows)}</table>",
         "<h2>Postures: measured and simulated</h2>",
         figs.add(jobs.posture_jobs(inp.measured, inp.simulated_q, inp.n_samples)),
+        _explorer(inp),
     ]
+
+
+def _explorer(inp: ReportInputs) -> str:
+    """Figures 3 and 4 of any trial, picked in the page (plotly, inlined)."""
+    from mocapik.report.explorer import explorer_data, explorer_html, first_trial
+
+    data = explorer_data(inp.measured, inp.simulated_q, inp.n_samples)
+    return ("<h2>Any trial: Figures 3 and 4</h2>"
+            '<p class="note">Pick a trial: its measured and simulated postures at the start '
+            "(dotted) and the end (solid) of the movement, with each one's line of sight from "
+            "the eye, from the side and from above, and its torso angles over the movement. "
+            "Drag to zoom, double-click to reset, click a legend entry to hide it.</p>"
+            + explorer_html(data, first_trial(inp.measured.table)))  # fmt: skip
 
 
 def _comparison(inp: ReportInputs, figs: _Figures) -> list[str]:
@@ -353,6 +371,7 @@ def _comparison(inp: ReportInputs, figs: _Figures) -> list[str]:
         parts.append(inp.sensitivity.to_html(index=False, border=0))
     parts.append("<h2>Postures: measured and simulated (cf. the paper's Figure 3)</h2>")
     parts.append(figs.add(jobs.posture_jobs(m, inp.simulated_q, inp.n_samples)))
+    parts.append(_explorer(inp))
     if inp.differences is not None and len(inp.differences):
         parts.append("<h2>Per subject: coordinated &minus; non-coordinated</h2>")
         parts.append(figs.add(jobs.difference_jobs(inp.differences)))

@@ -1,0 +1,165 @@
+"""The report's trial explorer: Figures 3 and 4 for any trial, picked in the page, zoomable.
+
+Plotly draws them (its script, shipped inside the plotly package, is inlined: the page stays
+one file that opens offline; plotly gives zoom, pan and hover without code of ours, at the cost
+of 4.8 MB per report). Every trial's data are embedded as JSON, small on purpose: each
+series' postures at the start and the end of the movement (landmarks in mm) and the torso
+angles at 26 instants of the movement (0.1 degree), so 840 trials take about 2 MB.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from mocapik.joints import LANDMARKS
+from mocapik.linkage import forward_kinematics
+from mocapik.measured import MeasuredTrials
+
+FloatArray = NDArray[np.float64]
+
+SERIES_COLOURS = {"measured": "#000000", "manual": "#0072B2", "visual": "#009E73",
+                  "coordinated": "#D55E00"}  # fmt: skip
+CHAIN = [LANDMARKS.index(n) for n in ("HPT", "T1", "SC", "GH", "EJC", "WJC", "FT")]
+HEAD = [LANDMARKS.index(n) for n in ("T1", "HNJ", "EYE")]
+EYE = LANDMARKS.index("EYE")
+TORSO_POINTS = 26  # instants of the movement for Figure 4
+TORSO = ("torso_extension", "torso_lateral_bend", "torso_axial_rotation")
+
+
+def trial_label(table: pd.DataFrame, i: int) -> str:
+    """``S01 T001: 45 deg, low, 60 cm`` for the picker."""
+    r = table.iloc[i]
+    return (f"{r['subject_id']} {r['trial_id']}: {float(r['target_azimuth_deg']):g} deg, "
+            f"{r['target_height']}, {float(r['target_distance_cm']):g} cm")  # fmt: skip
+
+
+def explorer_data(measured: MeasuredTrials, simulated_q: dict[str, FloatArray],
+                  n_samples: NDArray[np.int64]) -> list[dict[str, object]]:  # fmt: skip
+    """Per trial (table order): its label, target [mm] and each series' drawing data.
+
+    Each series (``measured`` and each model): ``start`` and ``end`` postures (the stick's
+    points x, y, z [mm]: the arm chain, then T1-HNJ-EYE), ``gaze`` (the line of sight from the
+    eye to the target's distance, [mm]) and ``torso`` (26 x 3 angles [0.1 deg]).
+    """
+    table = measured.table
+    out: list[dict[str, object]] = []
+    for i in range(len(table)):
+        row = table.iloc[i]
+        linkage = measured.linkages[str(row["subject_id"])]
+        target = row[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(np.float64)
+        k = int(n_samples[i])
+        series = {"measured": measured.q_rad[measured.movement(i)]}
+        series.update({m: q[i, :k] for m, q in simulated_q.items()})
+        drawn: dict[str, object] = {}
+        for name, q in series.items():
+            ends = np.stack([q[0], q[-1]])
+            pos, rot = forward_kinematics(linkage, ends)
+            gaze_len = float(np.linalg.norm(target - pos[1, EYE]))
+            sight = np.stack([pos[1, EYE], pos[1, EYE] + gaze_len * rot[1, EYE][:, 2]])
+            at = np.linspace(0, len(q) - 1, TORSO_POINTS).round().astype(int)
+            torso = np.rad2deg(q[at][:, [0, 1, 2]])
+            drawn[name] = {
+                "start": _stick(pos[0]), "end": _stick(pos[1]),
+                "gaze": np.round(sight * 1000).astype(int).T.tolist(),
+                "torso": np.round(torso * 10).astype(int).T.tolist(),
+            }  # fmt: skip
+        out.append({"label": trial_label(table, i),
+                    "target": np.round(target * 1000).astype(int).tolist(),
+                    "series": drawn})  # fmt: skip
+    return out
+
+
+def _stick(pos: FloatArray) -> list[list[int | None]]:
+    """x, y, z [mm] of the arm chain and the head line, a gap (None) between them."""
+    points = [*pos[CHAIN], None, *pos[HEAD]]
+    return [[None if p is None else round(float(p[c]) * 1000) for p in points]
+            for c in range(3)]  # fmt: skip
+
+
+def first_trial(table: pd.DataFrame) -> int:
+    """The paper's example trial (mid-sagittal, eye level, the nearest) if there is one."""
+    near = table["target_distance_cm"].astype(float)
+    hit = np.flatnonzero((table["target_azimuth_deg"].astype(float) == 0.0)
+                         & (table["target_height"] == "eye")
+                         & (near == near.min()))  # fmt: skip
+    return int(hit[0]) if hit.size else 0
+
+
+def explorer_html(data: list[dict[str, object]], first: int) -> str:
+    """The section's HTML: a picker, three plots, plotly inlined, the data and the drawing."""
+    from plotly.offline import get_plotlyjs
+
+    options = "".join(f'<option value="{k}"{" selected" if k == first else ""}>'
+                      f"{_escape(str(d['label']))}</option>"
+                      for k, d in enumerate(data))  # fmt: skip
+    return (
+        '<div class="explorer"><label for="trial-picker">Trial: </label>'
+        f'<select id="trial-picker">{options}</select>'
+        '<div id="fig3-side" class="plot"></div><div id="fig3-top" class="plot"></div>'
+        '<div id="fig4" class="plot wide"></div></div>'
+        f"<script>{get_plotlyjs()}</script>"
+        f"<script>const MOCAPIK_TRIALS = {json.dumps(data, separators=(',', ':'))};"
+        f"const MOCAPIK_COLOURS = {json.dumps(SERIES_COLOURS)};"
+        f"const MOCAPIK_TORSO = {json.dumps(list(TORSO))};\n{DRAW_JS}</script>"
+    )
+
+
+def _escape(text: str) -> str:
+    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+
+
+DRAW_JS = """
+function mocapikPlane(trial, a, b, title) {
+  const traces = [];
+  for (const [name, s] of Object.entries(trial.series)) {
+    const colour = MOCAPIK_COLOURS[name] || '#777777';
+    traces.push({x: s.start[a], y: s.start[b], mode: 'lines+markers', name: name + ' start',
+                 line: {color: colour, width: 1.5, dash: 'dot'}, marker: {size: 4},
+                 opacity: 0.45, legendgroup: name, showlegend: false});
+    traces.push({x: s.end[a], y: s.end[b], mode: 'lines+markers', name: name,
+                 line: {color: colour, width: 2.5}, marker: {size: 5}, legendgroup: name});
+    traces.push({x: s.gaze[a], y: s.gaze[b], mode: 'lines', name: name + ' line of sight',
+                 line: {color: colour, width: 1, dash: 'dash'}, legendgroup: name,
+                 showlegend: false});
+  }
+  traces.push({x: [trial.target[a]], y: [trial.target[b]], mode: 'markers', name: 'target',
+               marker: {symbol: 'star', size: 14, color: '#E69F00'}});
+  const axis = ['x [mm]', 'y [mm]', 'z [mm]'];
+  return [traces, {title: {text: title, font: {size: 13}}, margin: {l: 55, r: 10, t: 40, b: 45},
+                   xaxis: {title: {text: axis[a]}}, yaxis: {title: {text: axis[b]},
+                   scaleanchor: 'x'}, legend: {font: {size: 10}}, height: 420}];
+}
+function mocapikTorso(trial) {
+  const traces = [];
+  const dash = ['solid', 'dash', 'dot'];
+  for (const [name, s] of Object.entries(trial.series)) {
+    s.torso.forEach((values, j) => {
+      const x = values.map((_, k) => 100 * k / (values.length - 1));
+      traces.push({x: x, y: values.map(v => v / 10), mode: 'lines',
+                   name: name + ': ' + MOCAPIK_TORSO[j], legendgroup: name,
+                   line: {color: MOCAPIK_COLOURS[name] || '#777777', dash: dash[j]}});
+    });
+  }
+  return [traces, {title: {text: 'Figure 4: torso angles over the movement', font: {size: 13}},
+                   margin: {l: 55, r: 10, t: 40, b: 45}, height: 380,
+                   xaxis: {title: {text: 'movement [%]'}},
+                   yaxis: {title: {text: 'angle [deg]'}}, legend: {font: {size: 10}}}];
+}
+function mocapikDraw(k) {
+  const trial = MOCAPIK_TRIALS[k];
+  const side = mocapikPlane(trial, 0, 2, 'Figure 3, side view: ' + trial.label);
+  const top = mocapikPlane(trial, 0, 1, 'from above');
+  const torso = mocapikTorso(trial);
+  Plotly.react('fig3-side', side[0], side[1], {responsive: true});
+  Plotly.react('fig3-top', top[0], top[1], {responsive: true});
+  Plotly.react('fig4', torso[0], torso[1], {responsive: true});
+  document.getElementById('trial-picker').setAttribute('data-drawn', String(k));
+}
+document.getElementById('trial-picker')
+  .addEventListener('change', e => mocapikDraw(+e.target.value));
+mocapikDraw(+document.getElementById('trial-picker').value);
+"""
