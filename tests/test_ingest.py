@@ -371,6 +371,7 @@ def test_one_subject_runs_to_the_report_without_between_subject_inference(
     import re
 
     text = re.sub(r'src="data:[^"]*"', "", html)  # the figures' bytes aside
+    text = re.sub(r"<script>.*?</script>", "", text, flags=re.S)  # and plotly.js
     assert not re.search(r"\bnan\b", text)  # missing values read n/a
 
 

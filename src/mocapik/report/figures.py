@@ -147,24 +147,30 @@ def torso_series(measured_q: FloatArray, model_q: dict[str, FloatArray], title: 
 def interaction_plots(errors: pd.DataFrame, column: str, ylabel: str) -> bytes:
     """Mean error by eccentricity, per height and model, with s.e. over subjects as bars."""
     sel = errors[errors["model"].isin(("noncoordinated", "coordinated"))]
-    subject = sel.groupby(["joint", "model", "target_height", "target_azimuth_deg",
-                           "subject_id"])[column].mean()  # fmt: skip
-    by_cell = subject.groupby(level=[0, 1, 2, 3])
+    subject = sel.groupby(["joint", "model", "target_height", "target_distance_cm",
+                           "target_azimuth_deg", "subject_id"])[column].mean()  # fmt: skip
+    by_cell = subject.groupby(level=[0, 1, 2, 3, 4])
     mean = by_cell.mean()
     se = by_cell.std(ddof=1) / np.sqrt(by_cell.count())
+    distances = sorted(sel["target_distance_cm"].unique())
+    markers = dict(zip(distances, ("o", "s", "^", "D", "v"), strict=False))
     fig, axes = plt.subplots(2, 7, figsize=(16, 5.5), sharex=True)
     for j, ax in enumerate(axes.reshape(-1)):
         joint = JOINT_IDS[j]
         for model in ("noncoordinated", "coordinated"):
             for height, ls in (("eye", "-"), ("low", ":")):
-                try:
-                    s = mean.loc[(joint, model, height)]
-                    bar = se.loc[(joint, model, height)].reindex(s.index)
-                except KeyError:
-                    continue
-                ax.errorbar(s.index, s.to_numpy(), yerr=bar.to_numpy(), color=MODEL_COLOURS[model],
-                            ls=ls, marker=".", capsize=2, elinewidth=0.8,
-                            label=f"{model}, {height}")  # fmt: skip
+                for distance in distances:
+                    try:
+                        s = mean.loc[(joint, model, height, distance)]
+                        bar = se.loc[(joint, model, height, distance)].reindex(s.index)
+                    except KeyError:
+                        continue
+                    ax.errorbar(s.index, s.to_numpy(), yerr=bar.to_numpy(),
+                                color=MODEL_COLOURS[model], ls=ls,
+                                marker=markers.get(distance, "."), ms=3.5,
+                                mfc="white" if distance != distances[0] else None, capsize=2,
+                                elinewidth=0.8,
+                                label=f"{model}, {height}, {distance:g} cm")  # fmt: skip
         ax.set_title(f"{joint} {JOINT_NAMES[j]}", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
@@ -173,7 +179,7 @@ def interaction_plots(errors: pd.DataFrame, column: str, ylabel: str) -> bytes:
     for ax in axes[1]:
         ax.set_xlabel("azimuth [deg]", fontsize=8)
     handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8)
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8)  # 8 lines at most
     # A fixed layout, not tight_layout: that measures every label by drawing (half this
     # figure's time). The titles and axis labels are fixed text and the tick labels short
     # numbers, which these margins leave room for.
@@ -203,11 +209,18 @@ def paired_differences(table: pd.DataFrame, ylabel: str) -> bytes:
     return png(fig, laid_out=True)
 
 
-def weight_regression(measured_speeds: FloatArray, table: pd.DataFrame, model: SpeedModel) -> bytes:
-    """Peak speed vs azimuth per visual joint: trials (dots) and the fitted regression (lines)."""
-    fig, axes = plt.subplots(2, 4, figsize=(14, 5.5), sharex=True)
+def weight_regression(measured_speeds: FloatArray, table: pd.DataFrame, model: SpeedModel,
+                      joints: tuple[int, ...] = VISUAL) -> bytes:  # fmt: skip
+    """Peak speed vs azimuth per joint (the visual ones by default).
+
+    Trials are dots, the fitted regression lines.
+    """
+    rows = -(-len(joints) // 4)
+    fig, axes = plt.subplots(rows, 4, figsize=(14, 2.75 * rows), sharex=True, squeeze=False)
+    for ax in axes.reshape(-1)[len(joints):]:
+        ax.set_visible(False)
     az_line = np.linspace(0, 90, 31)
-    for ax, j in zip(axes.reshape(-1), VISUAL, strict=True):
+    for ax, j in zip(axes.reshape(-1), joints, strict=False):
         for height, colour in (("eye", "tab:purple"), ("low", "tab:orange")):
             for far, ls in ((0.0, "-"), (1.0, "--")):
                 mine = (table["target_height"] == height).to_numpy() & (
@@ -228,10 +241,11 @@ def weight_regression(measured_speeds: FloatArray, table: pd.DataFrame, model: S
         ax.set_title(f"{JOINT_IDS[j]} {JOINT_NAMES[j]} (R² {model.r2[j]:.2f})", fontsize=9)
         ax.grid(alpha=0.3)
         ax.tick_params(labelsize=7)
-    for ax in axes[1]:
+    for ax in axes.reshape(-1)[len(joints) - 4:len(joints)]:
         ax.set_xlabel("azimuth [deg]")
-    axes[0, 0].set_ylabel("peak speed [deg/s]")
-    axes[1, 0].set_ylabel("peak speed [deg/s]")
+        ax.xaxis.set_tick_params(labelbottom=True)
+    for r in range(rows):
+        axes[r, 0].set_ylabel("peak speed [deg/s]")
     axes[0, 0].legend(fontsize=7)
     fig.subplots_adjust(left=0.06, right=0.99, bottom=0.1, top=0.95, wspace=0.25, hspace=0.25)
     return png(fig, laid_out=True)  # a fixed layout, as interaction_plots

@@ -383,12 +383,17 @@ def _comparison(inp: ReportInputs, figs: _Figures) -> list[str]:
     parts.append("<h2>Errors by height and eccentricity</h2>")
     parts.append(figs.add(jobs.interaction_jobs(inp.errors)))
     parts.append('<p class="note">Mean over subjects of each subject\'s mean error, by target '
-                 "azimuth (eccentricity), for eye-level (solid) and low (dotted) targets and "
-                 "both distances together; bars: standard error over subjects. Top: RMS error "
-                 "of the trajectories; bottom: signed end-posture error.</p>")  # fmt: skip
-    parts.append("<h2>Visual weights: peak joint speed regressed on target location</h2>")
-    parts.append(figs.add(jobs.weight_jobs(m, inp.speed_model)))
+                 "azimuth (eccentricity), for eye-level (solid) and low (dotted) targets, near "
+                 "(filled markers) and far (open markers); bars: standard error over subjects. "
+                 "First figure: RMS error of the trajectories; second: signed end-posture "
+                 "error.</p>")  # fmt: skip
+    parts.append("<h2>Weights: peak joint speed regressed on target location</h2>")
+    visual, manual = jobs.weight_jobs(m, inp.speed_model)
+    parts.append("<h3>Visual joints</h3>" + figs.add([visual]))
+    parts.append("<h3>Manual joints</h3>" + figs.add([manual]))
     parts.append('<p class="note">log(peak speed) ~ azimuth + azimuth² + low + far; W_ii = '
                  "v^-exponent of the predicted speed v; each subject's W comes from the fit "
-                 "without that subject (tables/visual_weights.csv).</p>")  # fmt: skip
+                 "without that subject (tables/visual_weights.csv, tables/manual_weights.csv; "
+                 "with weights.manual = fit the manual W is fitted to the paths instead, "
+                 "tables/manual_weight_fit.csv).</p>")  # fmt: skip
     return parts

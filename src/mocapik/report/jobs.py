@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from mocapik.joints import MANUAL
 from mocapik.measured import MeasuredTrials
 from mocapik.weights import SpeedModel, peak_speeds
 
@@ -54,9 +55,12 @@ def residual_jobs(measured: MeasuredTrials) -> list[FigureJob]:
 
 def weight_jobs(measured: MeasuredTrials, model: SpeedModel) -> list[FigureJob]:
     """Needs the reconstruct and weights stages."""
-    return [FigureJob("weights", "weight_regression", (peak_speeds(measured), measured.table,
-                                                        model),
-                      "visual weight regression")]  # fmt: skip
+    speeds = peak_speeds(measured)
+    return [FigureJob("weights", "weight_regression", (speeds, measured.table, model),
+                      "visual weight regression"),
+            FigureJob("manual_weights", "weight_regression",
+                      (speeds, measured.table, model, tuple(MANUAL)),
+                      "manual weight regression")]  # fmt: skip
 
 
 def chosen_trials(table: pd.DataFrame) -> list[int]:
