@@ -16,7 +16,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.joints import LANDMARKS
-from mocapik.linkage import forward_kinematics
+from mocapik.linkage import Geometry, forward_kinematics, stack_geometry
 from mocapik.measured import MeasuredTrials
 
 FloatArray = NDArray[np.float64]
@@ -32,9 +32,11 @@ TORSO = ("torso_extension", "torso_lateral_bend", "torso_axial_rotation")
 
 def trial_label(table: pd.DataFrame, i: int) -> str:
     """``S01 T001: 45 deg, low, 60 cm`` for the picker."""
-    r = table.iloc[i]
-    return (f"{r['subject_id']} {r['trial_id']}: {float(r['target_azimuth_deg']):g} deg, "
-            f"{r['target_height']}, {float(r['target_distance_cm']):g} cm")  # fmt: skip
+    col = table.columns.get_loc
+    r = table.iloc[i].to_numpy()
+    return (f"{r[col('subject_id')]} {r[col('trial_id')]}: "
+            f"{float(r[col('target_azimuth_deg')]):g} deg, {r[col('target_height')]}, "
+            f"{float(r[col('target_distance_cm')]):g} cm")  # fmt: skip
 
 
 def explorer_data(measured: MeasuredTrials, simulated_q: dict[str, FloatArray],
@@ -43,41 +45,50 @@ def explorer_data(measured: MeasuredTrials, simulated_q: dict[str, FloatArray],
 
     Each series (``measured`` and each model): ``start`` and ``end`` postures (the stick's
     points x, y, z [mm]: the arm chain, then T1-HNJ-EYE), ``gaze`` (the line of sight from the
-    eye to the target's distance, [mm]) and ``torso`` (26 x 3 angles [0.1 deg]).
+    eye to the target's distance, [mm]) and ``torso`` (3 x 26 angles [0.1 deg]). One forward
+    kinematics call for every trial and series.
     """
     table = measured.table
-    out: list[dict[str, object]] = []
-    for i in range(len(table)):
-        row = table.iloc[i]
-        linkage = measured.linkages[str(row["subject_id"])]
-        target = row[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(np.float64)
+    n = len(table)
+    names = ["measured", *simulated_q]
+    ends = np.empty((n, len(names), 2, 14))
+    torso = np.empty((n, len(names), TORSO_POINTS, 3))
+    for i in range(n):
         k = int(n_samples[i])
-        series = {"measured": measured.q_rad[measured.movement(i)]}
-        series.update({m: q[i, :k] for m, q in simulated_q.items()})
-        drawn: dict[str, object] = {}
-        for name, q in series.items():
-            ends = np.stack([q[0], q[-1]])
-            pos, rot = forward_kinematics(linkage, ends)
-            gaze_len = float(np.linalg.norm(target - pos[1, EYE]))
-            sight = np.stack([pos[1, EYE], pos[1, EYE] + gaze_len * rot[1, EYE][:, 2]])
-            at = np.linspace(0, len(q) - 1, TORSO_POINTS).round().astype(int)
-            torso = np.rad2deg(q[at][:, [0, 1, 2]])
-            drawn[name] = {
-                "start": _stick(pos[0]), "end": _stick(pos[1]),
-                "gaze": np.round(sight * 1000).astype(int).T.tolist(),
-                "torso": np.round(torso * 10).astype(int).T.tolist(),
-            }  # fmt: skip
-        out.append({"label": trial_label(table, i),
-                    "target": np.round(target * 1000).astype(int).tolist(),
+        at = np.linspace(0, k - 1, TORSO_POINTS).round().astype(int)
+        for s, q in enumerate([measured.q_rad[measured.movement(i)],
+                               *(qs[i, :k] for qs in simulated_q.values())]):  # fmt: skip
+            ends[i, s] = q[[0, -1]]
+            torso[i, s] = q[at][:, :3]
+    geometry = stack_geometry([measured.linkages[str(sid)] for sid in table["subject_id"]])
+    batched = Geometry(*(g[:, None, None] for g in geometry))
+    pos, rot = forward_kinematics(batched, ends)  # (n, S, 2, 11, 3), (n, S, 2, 11, 3, 3)
+    target = table[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(np.float64)
+    eye = pos[:, :, 1, EYE]  # (n, S, 3)
+    reach = np.linalg.norm(target[:, None] - eye, axis=-1, keepdims=True)
+    sight = np.stack([eye, eye + reach * rot[:, :, 1, EYE, :, 2]], axis=2)  # (n, S, 2, 3)
+    sticks = np.round(pos[:, :, :, CHAIN + HEAD] * 1000).astype(int)  # (n, S, 2, 10, 3)
+    sight_mm = np.round(sight * 1000).astype(int)
+    torso_tenths = np.round(np.rad2deg(torso) * 10).astype(int)
+    target_mm = np.round(target * 1000).astype(int)
+    out: list[dict[str, object]] = []
+    for i in range(n):
+        drawn = {name: {"start": _stick(sticks[i, s, 0]), "end": _stick(sticks[i, s, 1]),
+                        "gaze": sight_mm[i, s].T.tolist(),
+                        "torso": torso_tenths[i, s].T.tolist()}
+                 for s, name in enumerate(names)}  # fmt: skip
+        out.append({"label": trial_label(table, i), "target": target_mm[i].tolist(),
                     "series": drawn})  # fmt: skip
     return out
 
 
-def _stick(pos: FloatArray) -> list[list[int | None]]:
-    """x, y, z [mm] of the arm chain and the head line, a gap (None) between them."""
-    points = [*pos[CHAIN], None, *pos[HEAD]]
-    return [[None if p is None else round(float(p[c]) * 1000) for p in points]
-            for c in range(3)]  # fmt: skip
+def _stick(points_mm: NDArray[np.int64]) -> list[list[int | None]]:
+    """x, y, z [mm] of the arm chain and the head line, a gap (None) between them.
+
+    ``points_mm``: (10, 3), in the order of CHAIN + HEAD.
+    """
+    arm, head = points_mm[: len(CHAIN)].T.tolist(), points_mm[len(CHAIN):].T.tolist()
+    return [[*a, None, *h] for a, h in zip(arm, head, strict=True)]
 
 
 def first_trial(table: pd.DataFrame) -> int:
