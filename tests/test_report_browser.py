@@ -115,3 +115,43 @@ def test_screenshot_shows_the_report(report: Path, tmp_path: Path) -> None:
     pixels = np.asarray(mpimg.imread(shot))
     assert pixels.shape[0] >= 2000 and pixels.shape[1] >= 1200
     assert pixels[..., :3].std() > 0.05  # not a blank page
+
+
+OVERLAP = """<script>
+window.addEventListener('load', () => setTimeout(() => {
+  const boxes = Array.from(document.querySelectorAll(
+      'h1, h2, h3, p, table, img, select, .plot, details, ul'))
+    .filter(e => !e.closest('.plot') || e.classList.contains('plot'))
+    .filter(e => { const d = e.parentElement && e.parentElement.closest('details');
+                   return !d || d.open; })  // what a closed details holds is not shown
+    .map(e => [e, e.getBoundingClientRect()]).filter(([, r]) => r.width > 0 && r.height > 0);
+  const bad = [];
+  for (let i = 0; i < boxes.length; i++) for (let j = i + 1; j < boxes.length; j++) {
+    const [a, ra] = boxes[i], [b, rb] = boxes[j];
+    if (a.contains(b) || b.contains(a)) continue;
+    const w = Math.min(ra.right, rb.right) - Math.max(ra.left, rb.left);
+    const h = Math.min(ra.bottom, rb.bottom) - Math.max(ra.top, rb.top);
+    if (w > 1 && h > 1) bad.push(a.tagName + '/' + b.tagName);
+  }
+  const wide = Array.from(document.querySelectorAll('img, table, .plot, .scroll'))
+    .filter(e => !(e.parentElement && e.parentElement.closest('.scroll')))  // scrolls in its box
+    .filter(e => e.getBoundingClientRect().right > document.documentElement.clientWidth + 1);
+  document.body.setAttribute('data-overlaps', bad.length + ':' + bad.slice(0, 5).join(','));
+  document.body.setAttribute('data-too-wide', String(wide.length));
+}, 800));
+</script>"""
+
+
+@pytest.mark.parametrize("width", [900, 1280])
+def test_nothing_overlaps_at_any_width_from_900_px(report: Path, tmp_path: Path,
+                                                   width: int) -> None:  # fmt: skip
+    probe = tmp_path / "overlap.html"
+    probe.write_text(report.read_text().replace("</body>", OVERLAP + "</body>"))
+    dom = _browser("--dump-dom", f"--window-size={width},2000", probe.as_uri(),
+                   user_dir=tmp_path / f"profile-{width}")  # fmt: skip
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    found = re.search(r'data-overlaps="(\d+):([^"]*)"', dom.stdout)
+    wide = re.search(r'data-too-wide="(\d+)"', dom.stdout)
+    assert found and wide, dom.stdout[-1500:]
+    assert int(found.group(1)) == 0, found.group(2)  # headings, text, figures, tables apart
+    assert int(wide.group(1)) == 0  # and none wider than the window

@@ -30,6 +30,7 @@ th{background:#f4f4f4}td:first-child,td:nth-child(2){text-align:left}
 tr.sig{background:#fff3cd;font-weight:600}tr.worse{background:#f8d7da}
 .note{color:#555;font-size:.9em}img{max-width:100%;border:1px solid #eee;margin:.5em 0}
 code{background:#f4f4f4;padding:0 .2em}
+.scroll{overflow-x:auto;max-width:100%}table.paper th{white-space:normal;max-width:9em}
 .explorer{display:grid;grid-template-columns:1fr 1fr;gap:.5em}
 .explorer label,.explorer select{grid-column:1/-1}.explorer select{max-width:32em}
 .explorer .wide{grid-column:1/-1}.warn{color:#8a4b00;font-weight:600}
@@ -142,7 +143,8 @@ def _paper_table(table: pd.DataFrame) -> str:
             f"<td>{_num(r.partial_eta_sq_coordination)}</td>"
             f"<td>{_num(r.generalized_eta_sq_coordination)}</td><td>{r.n_subjects}</td></tr>"
         )
-    return f"<table>{head}{''.join(rows)}</table>"
+    # A narrow window scrolls the table in its own box rather than the page.
+    return f'<div class="scroll"><table class="paper">{head}{"".join(rows)}</table></div>'
 
 
 MARKS = {"improvement": ("sig", " *"), "worsening": ("worse", " †")}
