@@ -234,3 +234,37 @@ def test_the_segments_table_is_checked() -> None:
         segment_spec({"axes": [[1, 0, 0], [0, 1, 0], [0, 0, -1]]})
     with pytest.raises(MarkerError, match="a segment label"):
         segment_spec({"landmarks": {"FT": {"segment": 3}}})
+
+
+def test_synthetic_marker_clusters_reconstruct_to_the_truth(tmp_path: Path) -> None:
+    from mocapik.ingest.load import ingest
+    from mocapik.joints import JOINT_NAMES
+    from mocapik.linkage import head_in_torso, rotation_angle_rad
+    from mocapik.reconstruct.solve import reconstruct
+    from mocapik.synth import SynthOptions, generate, write_dataset
+
+    root = tmp_path / "c3d"
+    options = SynthOptions(subjects=2, repetitions=1, geometry="departing", static=True, seed=4,
+                           format="c3d-markers")
+    write_dataset(generate(options), root)
+    assert not (root / "landmarks.csv").exists() and len(list((root / "raw").rglob("*.c3d")))
+    ing = ingest(root)
+    assert len(ing.trials) == 56 and not ing.problems
+    assert set(ing.calibration["source"]) == {"static"}
+    rec = reconstruct(ing.trials, ing.anthropometry, ing.dataset.spec.birds)
+    truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
+    squares, head, n = np.zeros(14), 0.0, 0
+    for k, t in enumerate(ing.trials):
+        tr = truth[(truth.subject_id == t.subject_id) & (truth.trial_id == t.trial_id)]
+        q_true = np.stack([np.interp(t.poses.time_s, tr.time_s, tr[c]) for c in JOINT_NAMES], 1)
+        q = rec.q_rad[rec.trial_start[k]:rec.trial_start[k + 1]]
+        squares += np.sum((q - q_true) ** 2, axis=0)
+        head += float(np.sum(rotation_angle_rad(head_in_torso(q), head_in_torso(q_true)) ** 2))
+        n += len(q)
+    rms = dict(zip(JOINT_NAMES, np.degrees(np.sqrt(squares / n)), strict=True))
+    # Measured: every determined joint within 1.03 degree RMS, head orientation 0.44.
+    determined = [j for j in JOINT_NAMES if j not in ("neck_horizontal", "head_axial_rotation")
+                  and not j.startswith("head_")]  # fmt: skip
+    assert max(rms[j] for j in determined) < 1.5, rms
+    assert np.degrees(np.sqrt(head / n)) < 1.5
+    assert np.median(rec.residual_rms_mm) < 2.0

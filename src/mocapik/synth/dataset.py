@@ -75,6 +75,10 @@ class SynthOptions:
         if self.format not in FORMATS:
             raise SynthError(f"--format must be one of {', '.join(FORMATS)}, got "
                              f"{self.format!r}")  # fmt: skip
+        if self.format.startswith("c3d") and self.artifacts != "none":
+            raise SynthError("--artifacts realistic writes a tracker's artifacts (hemisphere "
+                             "flips, wrapping, clock jitter); with --format c3d-markers use "
+                             "--artifacts none")  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)

@@ -22,12 +22,17 @@ from scipy.spatial.transform import Rotation
 from mocapik.ingest.metadata import read_spec
 from mocapik.ingest.reader import read_records
 
-FORMATS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi")
+FORMATS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi", "c3d-markers")
 
 
 def convert_raw_files(root: Path, kind: str) -> None:
     """Rewrite every raw file of the dataset at ``root`` (being written) as ``kind``."""
     if kind == "flock-of-birds":
+        return
+    if kind == "c3d-markers":
+        from mocapik.synth.c3d_format import convert_to_c3d_markers
+
+        convert_to_c3d_markers(root)
         return
     spec = read_spec(root)
     unit = spec.metres_per_unit
