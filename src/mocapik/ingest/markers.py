@@ -262,7 +262,8 @@ def rigid_fit(reference: FloatArray, current: FloatArray) -> tuple[FloatArray, F
     """Least-squares rigid motion of a marker cluster, per frame (Soderkvist & Wedin 1993).
 
     Args:
-        reference: (K, 3) the cluster's markers at the reference posture [m].
+        reference: (K, 3) the cluster's markers at the reference posture [m], or (T, K, 3)
+            one per frame (NaN rows: no such marker, to stack clusters of different sizes).
         current: (T, K, 3) the markers per frame [m], NaN where not seen.
 
     Returns:
@@ -270,31 +271,32 @@ def rigid_fit(reference: FloatArray, current: FloatArray) -> tuple[FloatArray, F
         (``pos`` is the seen markers' centroid mapped from the reference's), and the fit's RMS
         residual [m] (T,); NaN in frames with fewer than 3 markers seen.
     """
-    seen = np.all(np.isfinite(current), axis=2)  # (T, K)
-    w = seen.astype(np.float64)
-    n = w.sum(axis=1)
-    c_ref = reference.mean(axis=0)
-    ref = reference - c_ref
-    cur = np.where(seen[..., None], current, 0.0)
+    ref_all = np.broadcast_to(reference, current.shape)
+    exists = np.all(np.isfinite(ref_all), axis=2)  # (T, K)
+    seen = exists & np.all(np.isfinite(current), axis=2)
+    w = seen.astype(np.float64)[..., None]  # (T, K, 1)
+    n = w[:, :, 0].sum(axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        ref_c = np.einsum("tk,ka->ta", w, ref) / n[:, None]  # the seen markers' centroid
+        c_ref = np.nanmean(np.where(exists[..., None], ref_all, np.nan), axis=1)  # (T, 3)
+        ref = np.where(exists[..., None], ref_all - c_ref[:, None], 0.0)
+        cur = np.where(seen[..., None], current, 0.0)
+        ref_c = (w * ref).sum(axis=1) / n[:, None]  # the seen markers' centroid
         cur_c = cur.sum(axis=1) / n[:, None]
-    a = (ref[None] - ref_c[:, None]) * w[..., None]
-    b = (cur - cur_c[:, None]) * w[..., None]
+    a = (ref - ref_c[:, None]) * w
+    b = (cur - cur_c[:, None]) * w
     good = n >= 3
     rot = np.full((len(current), 3, 3), np.nan)
     pos = np.full((len(current), 3), np.nan)
     rms = np.full(len(current), np.nan)
     if good.any():
-        h = np.einsum("tka,tkb->tab", a[good], b[good])
+        h = np.matmul(np.swapaxes(a[good], 1, 2), b[good])  # sum_k a_k b_k^T
         u, _, vt = np.linalg.svd(h)
-        d = np.sign(np.linalg.det(np.einsum("tab,tbc->tac", u, vt)))
-        fix = np.ones((int(good.sum()), 3))
-        fix[:, 2] = d
-        r = np.einsum("tba,tb,tcb->tac", vt, fix, u)  # V diag(1, 1, d) U^T
+        v, ut = np.swapaxes(vt, 1, 2), np.swapaxes(u, 1, 2)
+        v[:, :, 2] *= np.sign(np.linalg.det(np.matmul(v, ut)))[:, None]  # a rotation, not a flip
+        r = np.matmul(v, ut)  # V diag(1, 1, d) U^T
         rot[good] = r
-        pos[good] = cur_c[good] - np.einsum("tab,tb->ta", r, ref_c[good])
-        fitted = pos[good][:, None] + np.einsum("tab,kb->tka", r, ref)
+        pos[good] = cur_c[good] - np.matmul(r, ref_c[good][..., None])[..., 0]
+        fitted = pos[good][:, None] + np.matmul(ref[good], np.swapaxes(r, 1, 2))
         err = np.where(seen[good][..., None], fitted - cur[good], 0.0)
         rms[good] = np.sqrt(np.sum(err**2, axis=(1, 2)) / (3 * n[good]))
     return rot, pos, rms
@@ -395,17 +397,30 @@ def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, 
     if model.hip_target_m is not None:
         hip = hip_point(trial.get(model.spec.pelvis, "pelvis"))
         shift = model.hip_target_m - hip  # NaN where a pelvis marker is not seen: a gap
+    # Every cluster in one fit: the clusters stacked frame by frame, padded with NaN markers.
+    birds = list(model.birds.items())
+    size = max(len(model.spec.clusters[seg]) for _, seg in birds)
+    t_n = len(trial.time_s)
+    reference = np.full((len(birds), size, 3), np.nan)
+    current = np.full((t_n, len(birds), size, 3), np.nan)
+    for c, (b, seg) in enumerate(birds):
+        names = model.spec.clusters[seg]
+        reference[c, : len(names)] = model.shapes[b]
+        current[:, c, : len(names)] = trial.get(names, f"the {seg} cluster") + shift[:, None]
+    flat_ref = np.broadcast_to(reference, current.shape).reshape(-1, size, 3)
+    rot, origin, rms = rigid_fit(flat_ref, current.reshape(-1, size, 3))  # origin: centroid's
+    rot = rot.reshape(t_n, len(birds), 3, 3)
+    origin, rms = origin.reshape(t_n, len(birds), 3), rms.reshape(t_n, len(birds))
+    quat = quaternions_of(rot.reshape(-1, 3, 3)).reshape(t_n, len(birds), 4)
     rows = []
-    for b, seg in model.birds.items():
-        current = trial.get(model.spec.clusters[seg], f"the {seg} cluster") + shift[:, None]
-        rot, origin, rms = rigid_fit(model.shapes[b], current)  # origin: the centroid's image
-        block = np.empty((len(trial.time_s), 9))
+    for c, (b, seg) in enumerate(birds):
+        block = np.empty((t_n, 9))
         block[:, 0] = trial.time_s
         block[:, 1] = b
-        block[:, 2:5] = origin
-        block[:, 5:] = quaternions_of(rot)
+        block[:, 2:5] = origin[:, c]
+        block[:, 5:] = quat[:, c]
         rows.append(block[np.all(np.isfinite(block), axis=1)])
-        seen = rms[np.isfinite(rms)]
+        seen = rms[:, c][np.isfinite(rms[:, c])]
         if seen.size:
             notes.append(f"{seg} cluster: rigid-fit residual median {np.median(seen) * 1000:.1f} "
                          f"mm, max {seen.max() * 1000:.1f} mm over {seen.size} frames")  # fmt: skip
