@@ -28,7 +28,7 @@ the front pair's midpoint: estimates from the stature template's proportions).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -111,16 +111,7 @@ def marker_spec(table: Any) -> MarkerSpec:
     Raises:
         MarkerError: an unknown key, preset, segment or landmark, or a malformed entry.
     """
-    table = {} if table is None else table
-    if not isinstance(table, dict):
-        raise MarkerError("[markers] must be a table")
-    unknown = sorted(set(table) - set(MARKER_KEYS))
-    if unknown:
-        raise MarkerError(f"unknown key(s) {', '.join(unknown)} in [markers]; expected "
-                          f"{', '.join(MARKER_KEYS)}")  # fmt: skip
-    preset = table.get("preset", "plug-in-gait")
-    if preset not in PRESETS:
-        raise MarkerError(f"[markers].preset {preset!r}: expected one of {', '.join(PRESETS)}")
+    table, preset = table_and_preset(table, "markers", MARKER_KEYS, PRESETS)
     base = PLUG_IN_GAIT if preset == "plug-in-gait" else MarkerSpec({}, {})
     clusters = dict(base.clusters)
     for segment, names in dict(table.get("clusters", {})).items():
@@ -135,18 +126,50 @@ def marker_spec(table: Any) -> MarkerSpec:
     landmarks = dict(base.landmarks)
     for name, value in dict(table.get("landmarks", {})).items():
         landmarks[name] = _landmark_def(name, value)
-    missing = [n for n in LANDMARK_SEGMENT if n not in landmarks]
-    if missing:
-        raise MarkerError(f"[markers.landmarks] does not define {', '.join(missing)}")
-    for name in landmarks:
-        if LANDMARK_SEGMENT[name] not in clusters:
-            raise MarkerError(f"landmark {name} belongs to the {LANDMARK_SEGMENT[name]}, which "
-                              "has no cluster in [markers.clusters]")  # fmt: skip
+    check_landmarks_covered(landmarks, set(clusters), "markers", "cluster in [markers.clusters]")
     pelvis = table.get("pelvis", list(PELVIS_MARKERS))
     if not (isinstance(pelvis, list) and len(pelvis) in (0, 4)):
         raise MarkerError("[markers].pelvis must list LASI, RASI, LPSI, RPSI's names (or be "
                           "empty: the seat gives HPT)")  # fmt: skip
     return MarkerSpec(clusters, landmarks, tuple(str(p) for p in pelvis))
+
+
+def table_and_preset(table: Any, name: str, keys: tuple[str, ...],
+                     presets: tuple[str, ...]) -> tuple[dict[str, Any], str]:  # fmt: skip
+    """A dataset.toml table of the marker kinds, its keys checked, and its preset.
+
+    The preset is the first of ``presets`` unless the table names one.
+
+    Raises:
+        MarkerError: not a table, an unknown key, or an unknown preset.
+    """
+    table = {} if table is None else table
+    if not isinstance(table, dict):
+        raise MarkerError(f"[{name}] must be a table")
+    unknown = sorted(set(table) - set(keys))
+    if unknown:
+        raise MarkerError(f"unknown key(s) {', '.join(unknown)} in [{name}]; expected "
+                          f"{', '.join(keys)}")  # fmt: skip
+    preset = table.get("preset", presets[0])
+    if preset not in presets:
+        raise MarkerError(f"[{name}].preset {preset!r}: expected one of {', '.join(presets)}")
+    return table, str(preset)
+
+
+def check_landmarks_covered(landmarks: dict[str, Any], tracked: set[str], name: str,
+                            what: str) -> None:  # fmt: skip
+    """Every landmark defined, each on a segment that is tracked.
+
+    Raises:
+        MarkerError: naming the landmarks missing, or the segment without a bird.
+    """
+    missing = [n for n in LANDMARK_SEGMENT if n not in landmarks]
+    if missing:
+        raise MarkerError(f"[{name}.landmarks] does not define {', '.join(missing)}")
+    for landmark in landmarks:
+        if LANDMARK_SEGMENT[landmark] not in tracked:
+            raise MarkerError(f"landmark {landmark} belongs to the {LANDMARK_SEGMENT[landmark]}, "
+                              f"which has no {what}")  # fmt: skip
 
 
 def _landmark_def(name: str, value: Any) -> LandmarkDef:
@@ -340,7 +363,6 @@ class MarkerModel:
     shapes: dict[int, FloatArray]
     landmark_table: tuple[NDArray[np.int64], FloatArray]
     hip_target_m: FloatArray | None = None
-    notes: list[str] = field(default_factory=list)
 
     def records(self, path: Path) -> tuple[FloatArray, list[str]]:
         """Records (time, bird, x, y, z [m], qx, qy, qz, qw) of one marker file, lab frame."""

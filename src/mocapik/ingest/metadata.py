@@ -592,22 +592,10 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
                    "target_height")  # fmt: skip
         if np.isfinite(row.repetition) and row.repetition % 1 != 0:
             reject(f"repetition must be a whole number, got {row.repetition!r}", "repetition")
-        file = str(row.file)
-        resolved = _resolved(spec.root / file)
-        if resolved is None:
-            reject(f"raw file {file} is a symbolic link that loops", "file")
-        elif not resolved.is_relative_to(root):
-            reject(f"file {file!r} points outside the dataset directory", "file")
-        elif not resolved.is_file():
-            reject(f"raw file {file} is listed but does not exist", "file")
-        elif row.kind == "static":
-            pass  # a static trial may be a still stretch of a reach's file (onset_s..offset_s)
-        elif resolved in first_listing:
-            first_sid, first_tid, first_line = first_listing[resolved]
-            reject(f"raw file {file} is already listed as trial {first_sid}/{first_tid} (line "
-                   f"{first_line}): a recording is analysed once", "file")  # fmt: skip
-        else:
-            first_listing[resolved] = (sid, tid, line)
+        why = _file_problem(spec.root, str(row.file), root, first_listing, (sid, tid, line),
+                            row.kind == "static")  # fmt: skip
+        if why is not None:
+            reject(why, "file")
         hip, unit = spec.hip_point_m, spec.metres_per_unit
         azimuth = float(np.degrees(np.arctan2(-(row.target_y * unit - hip[1]),
                                               row.target_x * unit - hip[0])))  # fmt: skip
@@ -639,6 +627,30 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
     trials = trials[~(far > 3.0)]
     trials["repetition"] = trials["repetition"].fillna(0).astype(np.int64)
     return trials.reset_index(drop=True)
+
+
+def _file_problem(dataset: Path, file: str, root: Path,
+                  first_listing: dict[Path, tuple[str, str, int]], listing: tuple[str, str, int],
+                  static: bool) -> str | None:  # fmt: skip
+    """Why trials.csv's ``file`` cannot be read as this trial's, or None.
+
+    A reach's file is noted in ``first_listing``, so that a second reach of it is refused.
+    """
+    resolved = _resolved(dataset / file)
+    if resolved is None:
+        return f"raw file {file} is a symbolic link that loops"
+    if not resolved.is_relative_to(root):
+        return f"file {file!r} points outside the dataset directory"
+    if not resolved.is_file():
+        return f"raw file {file} is listed but does not exist"
+    if static:  # a static trial may be a still stretch of a reach's file (onset_s..offset_s)
+        return None
+    if resolved in first_listing:
+        first_sid, first_tid, first_line = first_listing[resolved]
+        return (f"raw file {file} is already listed as trial {first_sid}/{first_tid} (line "
+                f"{first_line}): a recording is analysed once")  # fmt: skip
+    first_listing[resolved] = listing
+    return None
 
 
 def _resolved(path: Path) -> Path | None:

@@ -30,7 +30,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mocapik.ingest.markers import LANDMARK_SEGMENT, UNIT_METRES, MarkerError
+from mocapik.ingest.markers import (
+    LANDMARK_SEGMENT,
+    UNIT_METRES,
+    MarkerError,
+    check_landmarks_covered,
+    table_and_preset,
+)
 from mocapik.joints import LANDMARKS
 
 FloatArray = NDArray[np.float64]
@@ -83,17 +89,7 @@ def segment_spec(table: Any) -> SegmentSpec:
     Raises:
         MarkerError: an unknown key, preset, segment or landmark, or a malformed entry.
     """
-    table = {} if table is None else table
-    if not isinstance(table, dict):
-        raise MarkerError("[segments] must be a table")
-    unknown = sorted(set(table) - set(SEGMENT_KEYS))
-    if unknown:
-        raise MarkerError(f"unknown key(s) {', '.join(unknown)} in [segments]; expected "
-                          f"{', '.join(SEGMENT_KEYS)}")  # fmt: skip
-    preset = table.get("preset", "theia3d")
-    if preset not in SEGMENT_PRESETS:
-        raise MarkerError(f"[segments].preset {preset!r}: expected one of "
-                          f"{', '.join(SEGMENT_PRESETS)}")  # fmt: skip
+    table, preset = table_and_preset(table, "segments", SEGMENT_KEYS, SEGMENT_PRESETS)
     base = THEIA3D if preset == "theia3d" else SegmentSpec({}, {})
     segments = dict(base.segments)
     for ours, label in dict(table.get("segments", {})).items():
@@ -105,13 +101,8 @@ def segment_spec(table: Any) -> SegmentSpec:
     landmarks = dict(base.landmarks)
     for name, value in dict(table.get("landmarks", {})).items():
         landmarks[name] = _landmark(name, value)
-    missing = [n for n in LANDMARK_SEGMENT if n not in landmarks]
-    if missing:
-        raise MarkerError(f"[segments.landmarks] does not define {', '.join(missing)}")
-    for name in landmarks:
-        if LANDMARK_SEGMENT[name] not in segments:
-            raise MarkerError(f"landmark {name} belongs to the {LANDMARK_SEGMENT[name]}, which "
-                              "has no segment in [segments.segments]")  # fmt: skip
+    check_landmarks_covered(landmarks, set(segments), "segments",
+                            "segment in [segments.segments]")
     extra = {key: table.get(key, getattr(base, key)) for key in ("pelvis", "clavicle", "neck")}
     for key, value in extra.items():
         if not isinstance(value, str):
