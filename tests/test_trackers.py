@@ -63,12 +63,25 @@ def test_its_repeated_samples_are_recognised_and_its_bench_turn_is_seen() -> Non
 
 def test_a_log_of_the_wrong_preset_names_the_header_it_expects(tmp_path: Path) -> None:
     path = tmp_path / "t.csv"
-    path.write_text("time,sensor,x,y,z\n0,1,0,0,0\n")
+    path.write_text("time,sensor,x,y,z,Q0,Qx,Qy,Qz\n0,1,0,0,0,1,0,0,0\n")
     with pytest.raises(TrialError, match="a trakstar log has the header time,sensor,x,y,z,"
                                          "azimuth,elevation,roll,quality"):  # fmt: skip
         read_records(path, _spec("trakstar"))
     with pytest.raises(TrialError, match="a polhemus-liberty log has the header Time,w1"):
         read_records(path, _spec("polhemus-liberty"))
+
+
+@pytest.mark.parametrize(("kind", "header"), [
+    ("trakstar", "time,sensor,x,y,z,quality"), ("ndi", "time,tool,Tx,Ty,Tz,Error"),
+    ("flock-of-birds", "time_s,bird,x,y,z"), ("polhemus-liberty", "Time,loc1_x,loc1_y,loc1_z"),
+])  # fmt: skip
+def test_position_only_sensors_are_refused_saying_what_the_linkage_needs(
+        tmp_path: Path, kind: str, header: str) -> None:  # fmt: skip
+    path = tmp_path / "t.csv"
+    path.write_text(header + "\n" + ",".join("0" for _ in header.split(",")) + "\n")
+    with pytest.raises(TrialError, match="positions but no orientations") as err:
+        read_records(path, _spec(kind))
+    assert "6 DOF" in str(err.value) and "c3d-markers" in str(err.value)
 
 
 @pytest.fixture(scope="module")
@@ -80,7 +93,7 @@ def same_truth(tmp_path_factory: pytest.TempPathFactory) -> dict[str, object]:
     from mocapik.synth.formats import FORMATS
 
     out = {}
-    for kind in FORMATS:
+    for kind in (k for k in FORMATS if not k.startswith("c3d")):  # c3d: tests/test_c3d.py
         root = tmp_path_factory.mktemp("formats") / kind
         write_dataset(generate(SynthOptions(subjects=2, repetitions=1, seed=11, length_unit="mm",
                                             format=kind)), root)  # fmt: skip

@@ -10,6 +10,7 @@ order). This module reads Flock-of-Birds style files; :mod:`mocapik.ingest.track
 from __future__ import annotations
 
 import io
+import re
 from pathlib import Path
 from typing import Any
 
@@ -69,9 +70,35 @@ def read_records(path: Path, spec: DatasetSpec,
     return read_tracker_log(text, spec)
 
 
+# Orientation columns of every layout mocapik reads (Euler angles, quaternions).
+ORIENTATION_COLUMNS = {"azimuth", "elevation", "roll", "Q0", "Qx", "Qy", "Qz", "qw", "qx", "qy",
+                       "qz"}  # fmt: skip
+
+
+def refuse_position_only(header: list[str] | tuple[str, ...], orientation: tuple[str, ...],
+                         kind: str) -> None:  # fmt: skip
+    """A log with positions but none of the orientation columns its kind needs.
+
+    Raises:
+        TrialError: saying what orientation data the linkage needs.
+    """
+    names = {h.strip() for h in header}
+    any_orientation = set(orientation) | ORIENTATION_COLUMNS
+    if (names & any_orientation or any(re.fullmatch(r"w\d+", h) for h in names)
+            or not ({"x", "y", "z", "Tx", "Ty", "Tz"} & names
+                    or any(h.startswith("loc") for h in names))):  # fmt: skip
+        return  # orientations of some layout (the header check names the right one)
+    raise TrialError(f"line 1: the log has positions but no orientations (a {kind} log gives "
+                     f"each sensor's {', '.join(orientation)}): the linkage needs every sensor's "
+                     "orientation as well as its position (6 DOF), to place its segment; a "
+                     "position-only (3-DOF) sensor cannot be a bird. Record orientations, or "
+                     "use optical markers in clusters (kind c3d-markers)")  # fmt: skip
+
+
 def _flock_of_birds(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
     """``time_s,bird,x,y,z,azimuth,elevation,roll`` rows (ZYX Euler angles) as records."""
     header = text.split("\n", 1)[0].strip().split(",")
+    refuse_position_only(header, ("azimuth", "elevation", "roll"), spec.kind)
     if tuple(h.strip() for h in header) != RAW_COLUMNS:
         missing = [c for c in RAW_COLUMNS if c not in header]
         extra = [c for c in header if c not in RAW_COLUMNS]

@@ -37,6 +37,7 @@ from mocapik.ingest.reader import (
     euler_zyx_matrix,
     quaternions_of,
     records,
+    refuse_position_only,
     rows_with_text,
 )
 
@@ -105,6 +106,8 @@ def _quality(rows: FloatArray, quality: FloatArray, spec: DatasetSpec,
 def _polhemus(text: str, header: tuple[str, ...], spec: DatasetSpec,
               notes: list[str]) -> FloatArray:  # fmt: skip
     sensors = sorted(int(m.group(1)) for h in header if (m := re.fullmatch(r"w(\d+)", h)))
+    if not sensors:
+        refuse_position_only(header, ("w1", "x1", "y1", "z1"), spec.kind)
     expected = ["Time"] + [f"{c}{k}" for k in sensors for c in "wxyz"] + [
         f"loc{k}_{a}" for k in sensors for a in "xyz"]  # fmt: skip
     if not sensors or sorted(header) != sorted(expected):
@@ -128,6 +131,8 @@ def _polhemus(text: str, header: tuple[str, ...], spec: DatasetSpec,
 def _long(text: str, header: tuple[str, ...], spec: DatasetSpec,
           notes: list[str]) -> FloatArray:  # fmt: skip
     columns = TRAKSTAR if spec.kind == "trakstar" else NDI
+    refuse_position_only(header, ("azimuth", "elevation", "roll") if spec.kind == "trakstar"
+                         else ("Q0", "Qx", "Qy", "Qz"), spec.kind)  # fmt: skip
     if header != columns:
         raise TrialError(f"line 1: a {spec.kind} log has the header {','.join(columns)}; got "
                          f"{','.join(header)}")  # fmt: skip
