@@ -432,3 +432,36 @@ def test_fixed_weights_skip_the_regression(tiny_clean: Path, tmp_path: Path) -> 
     w = load_stage(tiny_clean, out, "weights", config).weights
     fixed = np.asarray(config["weights"]["fixed"])
     np.testing.assert_allclose(w, np.broadcast_to(fixed, w.shape), rtol=1e-12)
+
+
+def test_a_long_gap_outside_the_given_movement_window_does_not_sink_the_trial(
+        tmp_path: Path) -> None:  # fmt: skip
+    from mocapik.ingest.load import ingest
+    from mocapik.synth import SynthOptions, generate, write_dataset
+
+    root = tmp_path / "gap"  # tracker noise: a still sensor's samples are not repeats
+    write_dataset(generate(SynthOptions(subjects=1, repetitions=1, seed=3)), root)
+    truth = pd.read_csv(root / "truth" / "trials.csv").set_index(["subject_id", "trial_id"])
+    onset, offset = truth.loc[("S01", "T001"), ["onset_s", "offset_s"]]
+    path = root / "raw" / "S01" / "T001.csv"
+    raw = pd.read_csv(path)
+    # Bird 2 drops out for 0.1 s in the rest before the movement (more than ingest.max_gap_s
+    # fills), ending more than the 0.25 s margin before the onset.
+    out = (raw["bird"] == 2) & (raw["time_s"] > 0.015) & (raw["time_s"] < onset - 0.27)
+    assert out.sum() >= 8
+    raw[~out].to_csv(path, index=False)
+    ing = ingest(root)
+    mine = [p for p in ing.problems if p.trial_id == "T001"]
+    assert len(mine) == 1 and "longer than the 0.050 s ingest.max_gap_s fills" in mine[0].message
+    # With the movement window given in trials.csv the gap lies outside it: the trial stays.
+    trials = pd.read_csv(root / "trials.csv")
+    trials["onset_s"], trials["offset_s"] = float("nan"), float("nan")  # detected, but T001's
+    first = trials.index[(trials["subject_id"] == "S01") & (trials["trial_id"] == "T001")][0]
+    trials.loc[first, ["onset_s", "offset_s"]] = [onset, offset]
+    trials.to_csv(root / "trials.csv", index=False)
+    ing = ingest(root)
+    assert not [p for p in ing.problems if p.trial_id == "T001"]
+    trial = next(t for t in ing.trials if t.trial_id == "T001")
+    kinds = [getattr(n, "kind", "") for n in trial.poses.notes]
+    assert "outside_window_dropped" in kinds
+    assert trial.poses.time_s[0] >= onset - 0.25 - 0.011

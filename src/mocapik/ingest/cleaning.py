@@ -30,8 +30,16 @@ from mocapik.ingest.reader import (
     read_records,
 )
 
-__all__ = ["MAX_RAW_BYTES", "RAW_COLUMNS", "CleaningParams", "TrialError", "TrialPoses",
-           "clean_records", "euler_zyx_matrix", "read_records"]  # fmt: skip
+__all__ = ["MAX_RAW_BYTES", "RAW_COLUMNS", "CleaningParams", "GapError", "TrialError",
+           "TrialPoses", "clean_records", "euler_zyx_matrix", "read_records"]  # fmt: skip
+
+
+class GapError(TrialError):
+    """A sensor's gap is longer than ``ingest.max_gap_s`` fills; ``start_s, end_s`` bound it."""
+
+    def __init__(self, message: str, start_s: float, end_s: float) -> None:
+        super().__init__(message)
+        self.start_s, self.end_s = start_s, end_s
 
 FloatArray = NDArray[np.float64]
 
@@ -217,9 +225,10 @@ def _on_time_base(t: FloatArray, pose: FloatArray, time_s: FloatArray, b: int,
     gaps = np.where(np.all(np.diff(pose, axis=0) == 0.0, axis=1), 0.0, np.diff(t))
     longest = int(np.argmax(gaps))
     if gaps[longest] > params.max_gap_s + 1.5 * period:
-        raise TrialError(f"bird {b} ({spec.birds[b]}) has no records for "
-                         f"{gaps[longest]:.3f} s from t = {t[longest]:.3f} s, longer than the "
-                         f"{params.max_gap_s:.3f} s ingest.max_gap_s fills")  # fmt: skip
+        raise GapError(f"bird {b} ({spec.birds[b]}) has no records for "
+                       f"{gaps[longest]:.3f} s from t = {t[longest]:.3f} s, longer than the "
+                       f"{params.max_gap_s:.3f} s ingest.max_gap_s fills",
+                       float(t[longest]), float(t[longest + 1]))  # fmt: skip
     out = np.empty((len(time_s), 7))
     n_filled = int(np.sum(gaps > 1.5 * period))
     if n_filled:

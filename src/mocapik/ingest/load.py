@@ -22,6 +22,7 @@ from mocapik.ingest.calibration import (
 )
 from mocapik.ingest.cleaning import (
     CleaningParams,
+    GapError,
     TrialError,
     TrialPoses,
     clean_records,
@@ -35,7 +36,7 @@ from mocapik.ingest.landmarks import (
     movement_window,
 )
 from mocapik.ingest.metadata import Dataset, DatasetSpec, read_dataset
-from mocapik.ingest.problems import REPAIR_COLUMNS, Problem, repair_rows
+from mocapik.ingest.problems import REPAIR_COLUMNS, Problem, Repair, repair_rows
 from mocapik.parallel import Execution, map_ordered
 
 FloatArray = NDArray[np.float64]
@@ -192,6 +193,36 @@ def _static_paths(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any
     return paths, poses_held, problems
 
 
+WINDOW_MARGIN_S = 0.25  # kept around a given movement window when a gap outside it is cut off
+
+
+def _clean_within_window(rows: FloatArray, spec: DatasetSpec, p: CleaningParams,
+                         notes: list[str], onset_s: float,
+                         offset_s: float) -> TrialPoses:  # fmt: skip
+    """:func:`clean_records`, judging a gap too long to fill against the movement window.
+
+    A gap outside the window given in trials.csv does not sink the trial: the records beyond
+    the window (and a margin) are dropped instead, and noted.
+
+    Raises:
+        TrialError: as :func:`clean_records` (and a gap inside the window, or with no window).
+    """
+    try:
+        return clean_records(rows, spec, p, notes)
+    except GapError as exc:
+        lo, hi = onset_s - WINDOW_MARGIN_S, offset_s + WINDOW_MARGIN_S
+        if not (np.isfinite(onset_s) and np.isfinite(offset_s)) or (
+                exc.end_s > lo and exc.start_s < hi):  # fmt: skip
+            raise
+    keep = (rows[:, 0] >= lo) & (rows[:, 0] <= hi)
+    dropped = int((~keep).sum())
+    notes = [*notes, Repair(f"{dropped} row(s) outside the movement window "
+                            f"({onset_s:g}-{offset_s:g} s, +-{WINDOW_MARGIN_S} s) dropped: a "
+                            "gap there was too long to fill", sensor=0,
+                            kind="outside_window_dropped", number=dropped)]  # fmt: skip
+    return _clean_within_window(rows[keep], spec, p, notes, onset_s, offset_s)
+
+
 def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any],
                    trials: pd.DataFrame, markers: Any = None,
                    ) -> tuple[list[IngestedTrial], list[Problem]]:  # fmt: skip
@@ -202,7 +233,8 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
         sid, tid, file = str(row.subject_id), str(row.trial_id), str(row.file)
         try:
             rows, notes = read_records(spec.root / file, spec, markers)
-            poses = clean_records(rows, spec, p, notes)
+            poses = _clean_within_window(rows, spec, p, notes, float(row.onset_s),
+                                         float(row.offset_s))  # fmt: skip
             index, offset = lm_table
             paths = landmark_paths(poses, index, offset)
             onset, offset_s = float(row.onset_s), float(row.offset_s)
