@@ -1,4 +1,5 @@
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -51,3 +52,38 @@ def tiny_realistic(tmp_path_factory: pytest.TempPathFactory) -> Path:
     write_dataset(generate(SynthOptions(subjects=2, repetitions=1, artifacts="realistic",
                                         seed=5)), out)  # fmt: skip
     return out
+
+
+# The joints the data determine (not the neck/head split, nor the two joints it leaks into).
+DETERMINED = ("torso_extension", "torso_lateral_bend", "torso_axial_rotation",
+              "clavicle_horizontal", "clavicle_vertical", "shoulder_flexion",
+              "shoulder_abduction", "upperarm_axial_rotation", "elbow_flexion",
+              "neck_vertical")  # fmt: skip
+
+
+def truth_errors(root: Path) -> tuple[dict[str, float], float, Any, Any]:
+    """A synthetic dataset ingested and reconstructed, against its truth.
+
+    Returns per joint the RMS error [deg], the head orientation's in the torso [deg], the
+    ingest result and the reconstruction.
+    """
+    import pandas as pd
+
+    from mocapik.ingest.load import ingest
+    from mocapik.joints import JOINT_NAMES
+    from mocapik.linkage import head_in_torso, rotation_angle_rad
+    from mocapik.reconstruct.solve import reconstruct
+
+    ing = ingest(root)
+    rec = reconstruct(ing.trials, ing.anthropometry, ing.dataset.spec.birds)
+    truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
+    squares, head, n = np.zeros(14), 0.0, 0
+    for k, t in enumerate(ing.trials):
+        tr = truth[(truth.subject_id == t.subject_id) & (truth.trial_id == t.trial_id)]
+        q_true = np.stack([np.interp(t.poses.time_s, tr.time_s, tr[c]) for c in JOINT_NAMES], 1)
+        q = rec.q_rad[rec.trial_start[k]:rec.trial_start[k + 1]]
+        squares += np.sum((q - q_true) ** 2, axis=0)
+        head += float(np.sum(rotation_angle_rad(head_in_torso(q), head_in_torso(q_true)) ** 2))
+        n += len(q)
+    rms = dict(zip(JOINT_NAMES, np.degrees(np.sqrt(squares / n)), strict=True))
+    return rms, float(np.degrees(np.sqrt(head / n))), ing, rec

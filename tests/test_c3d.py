@@ -98,6 +98,26 @@ def _marker_elbow_deg(path: Path, rot: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return t.time_s, 180.0 - np.degrees(np.arccos(np.clip(cos, -1, 1)))
 
 
+def _one_subject_dataset(root: Path, name: str, kind: str, rate_hz: float, heading_rad: float,
+                         stature_cm: float) -> np.ndarray:  # fmt: skip
+    """dataset.toml and subjects.csv of a one-subject recording.
+
+    L is the lab turned by ``-heading_rad`` about z (so that the subject faces +x); returns
+    that rotation (lab -> L).
+    """
+    rot = Rotation.from_euler("z", -heading_rad).as_matrix()
+    rows = ", ".join("[" + ", ".join(repr(float(v)) for v in r) + "]" for r in rot)
+    (root / "dataset.toml").write_text(
+        f'name = "{name}"\nformat_version = 1\n[units]\nlength = "m"\nangle = "deg"\n'
+        f'[tracker]\nkind = "{kind}"\nsampling_hz = {rate_hz!r}\n'
+        f"[transmitter]\nrotation = [{rows}]\ntranslation = [0.0, 0.0, 0.0]\n"
+        "[seat]\nhip_point = [0.0, 0.0, 0.0]\n")  # fmt: skip
+    subjects = pd.DataFrame({"subject_id": ["S1"], "sex": ["m"], "age_years": [30],
+                             "stature_cm": [stature_cm]})  # fmt: skip
+    subjects.to_csv(root / "subjects.csv", index=False)
+    return np.asarray(rot)
+
+
 def tennis_dataset(root: Path) -> tuple[Path, np.ndarray]:
     """The serve as a c3d-markers dataset, L turned so the subject faces +x at the start; its
     first 0.8 s (standing still, arms hanging) as the static trial."""
@@ -106,16 +126,8 @@ def tennis_dataset(root: Path) -> tuple[Path, np.ndarray]:
     t = read_marker_file(SERVE)
     pelvis = t.get(("LASI", "RASI", "LPSI", "RPSI"), "")
     forward = (pelvis[0, 0] + pelvis[0, 1] - pelvis[0, 2] - pelvis[0, 3]) / 2
-    heading = float(np.arctan2(forward[1], forward[0]))
-    rot = Rotation.from_euler("z", -heading).as_matrix()
-    rows = ", ".join("[" + ", ".join(repr(float(v)) for v in r) + "]" for r in rot)
-    (root / "dataset.toml").write_text(
-        'name = "tennis"\nformat_version = 1\n[units]\nlength = "m"\nangle = "deg"\n'
-        '[tracker]\nkind = "c3d-markers"\nsampling_hz = 50.0\n'
-        f"[transmitter]\nrotation = [{rows}]\ntranslation = [0.0, 0.0, 0.0]\n"
-        "[seat]\nhip_point = [0.0, 0.0, 0.0]\n")  # fmt: skip
-    pd.DataFrame({"subject_id": ["S1"], "sex": ["m"], "age_years": [30],
-                  "stature_cm": [180]}).to_csv(root / "subjects.csv", index=False)  # fmt: skip
+    rot = _one_subject_dataset(root, "tennis", "c3d-markers", 50.0,
+                               float(np.arctan2(forward[1], forward[0])), 180)  # fmt: skip
     end = rot @ (t.get(("RFIN",), "")[-1, 0] - hip_point(pelvis)[-1])
     azimuth = round(float(np.degrees(np.arctan2(-end[1], end[0]))))
     trials = pd.DataFrame({
@@ -183,15 +195,8 @@ def segments_dataset(root: Path) -> Path:
     pelvis, hand = t.index("pelvis"), t.index("r_hand")
     seen = np.flatnonzero(np.isfinite(t.pos_m[:, pelvis, 0]) & np.isfinite(t.pos_m[:, hand, 0]))
     forward = t.rot[seen[0], pelvis][:, 1]
-    rot = Rotation.from_euler("z", -float(np.arctan2(forward[1], forward[0]))).as_matrix()
-    rows = ", ".join("[" + ", ".join(repr(float(v)) for v in r) + "]" for r in rot)
-    (root / "dataset.toml").write_text(
-        'name = "theia"\nformat_version = 1\n[units]\nlength = "m"\nangle = "deg"\n'
-        '[tracker]\nkind = "c3d-segments"\nsampling_hz = 85.0\n'
-        f"[transmitter]\nrotation = [{rows}]\ntranslation = [0.0, 0.0, 0.0]\n"
-        "[seat]\nhip_point = [0.0, 0.0, 0.0]\n")  # fmt: skip
-    pd.DataFrame({"subject_id": ["S1"], "sex": ["m"], "age_years": [30],
-                  "stature_cm": [175]}).to_csv(root / "subjects.csv", index=False)  # fmt: skip
+    rot = _one_subject_dataset(root, "theia", "c3d-segments", 85.0,
+                               float(np.arctan2(forward[1], forward[0])), 175)  # fmt: skip
     end = rot @ (t.pos_m[seen[-1], hand] - t.pos_m[seen[-1], pelvis])
     pd.DataFrame({
         "subject_id": ["S1"], "trial_id": ["move"], "file": ["raw/S1/move.c3d"],
@@ -237,34 +242,19 @@ def test_the_segments_table_is_checked() -> None:
 
 
 def test_synthetic_marker_clusters_reconstruct_to_the_truth(tmp_path: Path) -> None:
-    from mocapik.ingest.load import ingest
-    from mocapik.joints import JOINT_NAMES
-    from mocapik.linkage import head_in_torso, rotation_angle_rad
-    from mocapik.reconstruct.solve import reconstruct
     from mocapik.synth import SynthOptions, generate, write_dataset
+
+    from .conftest import DETERMINED, truth_errors
 
     root = tmp_path / "c3d"
     options = SynthOptions(subjects=2, repetitions=1, geometry="departing", static=True, seed=4,
                            format="c3d-markers")
     write_dataset(generate(options), root)
     assert not (root / "landmarks.csv").exists() and len(list((root / "raw").rglob("*.c3d")))
-    ing = ingest(root)
+    rms, head, ing, rec = truth_errors(root)
     assert len(ing.trials) == 56 and not ing.problems
     assert set(ing.calibration["source"]) == {"static"}
-    rec = reconstruct(ing.trials, ing.anthropometry, ing.dataset.spec.birds)
-    truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
-    squares, head, n = np.zeros(14), 0.0, 0
-    for k, t in enumerate(ing.trials):
-        tr = truth[(truth.subject_id == t.subject_id) & (truth.trial_id == t.trial_id)]
-        q_true = np.stack([np.interp(t.poses.time_s, tr.time_s, tr[c]) for c in JOINT_NAMES], 1)
-        q = rec.q_rad[rec.trial_start[k]:rec.trial_start[k + 1]]
-        squares += np.sum((q - q_true) ** 2, axis=0)
-        head += float(np.sum(rotation_angle_rad(head_in_torso(q), head_in_torso(q_true)) ** 2))
-        n += len(q)
-    rms = dict(zip(JOINT_NAMES, np.degrees(np.sqrt(squares / n)), strict=True))
     # Measured: every determined joint within 1.03 degree RMS, head orientation 0.44.
-    determined = [j for j in JOINT_NAMES if j not in ("neck_horizontal", "head_axial_rotation")
-                  and not j.startswith("head_")]  # fmt: skip
-    assert max(rms[j] for j in determined) < 1.5, rms
-    assert np.degrees(np.sqrt(head / n)) < 1.5
+    assert max(rms[j] for j in DETERMINED) < 1.5, rms
+    assert head < 1.5
     assert np.median(rec.residual_rms_mm) < 2.0

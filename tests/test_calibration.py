@@ -12,7 +12,7 @@ import pytest
 from mocapik.anthropometry import from_stature
 from mocapik.ingest.calibration import TEMPLATE_WARNING_M
 from mocapik.ingest.load import ingest
-from mocapik.joints import JOINT_NAMES, LANDMARKS, joint_index
+from mocapik.joints import LANDMARKS, joint_index
 from mocapik.linkage import (
     build_linkage,
     forward_kinematics,
@@ -20,14 +20,9 @@ from mocapik.linkage import (
     rotation_angle_rad,
     zero_posture,
 )
-from mocapik.reconstruct.solve import reconstruct
 from mocapik.synth import SynthOptions, generate, write_dataset
 
-from .conftest import departing_linkage
-
-# The quantities the data determine (the issue's 10 joints; head orientation separately).
-DETERMINED = [j for j in JOINT_NAMES if j not in ("neck_horizontal", "head_axial_rotation")
-              and not j.startswith("head_")]  # fmt: skip
+from .conftest import DETERMINED, departing_linkage, truth_errors
 
 
 @pytest.fixture(scope="module")
@@ -50,19 +45,8 @@ def _without_static(root: Path, out: Path) -> Path:
 
 def _errors(root: Path) -> tuple[dict[str, float], float, pd.DataFrame]:
     """Per joint RMS error [deg] against the truth, head orientation's [deg], calibration."""
-    ing = ingest(root)
-    rec = reconstruct(ing.trials, ing.anthropometry, ing.dataset.spec.birds)
-    truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
-    squares, head, n = np.zeros(14), 0.0, 0
-    for k, t in enumerate(ing.trials):
-        tr = truth[(truth.subject_id == t.subject_id) & (truth.trial_id == t.trial_id)]
-        q_true = np.stack([np.interp(t.poses.time_s, tr.time_s, tr[c]) for c in JOINT_NAMES], 1)
-        q = rec.q_rad[rec.trial_start[k]:rec.trial_start[k + 1]]
-        squares += np.sum((q - q_true) ** 2, axis=0)
-        head += float(np.sum(rotation_angle_rad(head_in_torso(q), head_in_torso(q_true)) ** 2))
-        n += len(q)
-    rms = dict(zip(JOINT_NAMES, np.degrees(np.sqrt(squares / n)), strict=True))
-    return rms, float(np.degrees(np.sqrt(head / n))), ing.calibration
+    rms, head, ing, _ = truth_errors(root)
+    return rms, head, ing.calibration
 
 
 def test_zero_posture_geometry_round_trips() -> None:

@@ -303,6 +303,17 @@ def rotation_angle_rad(rot_a: FloatArray, rot_b: FloatArray) -> FloatArray:
     return np.asarray(np.arccos(np.clip((trace - 1.0) / 2.0, -1.0, 1.0)))
 
 
+def mean_rotation(rot: FloatArray) -> FloatArray:
+    """The chordal mean over axis 0 of rotations (N, ..., 3, 3), shape (..., 3, 3).
+
+    The mean matrix (NaN samples left out) projected onto the rotations.
+    """
+    u, _, vt = np.linalg.svd(np.nanmean(rot, axis=0))
+    fix = np.ones((*u.shape[:-2], 3))
+    fix[..., 2] = np.sign(np.linalg.det(u @ vt))  # a rotation, not a reflection
+    return np.asarray(np.einsum("...ij,...j,...jk->...ik", u, fix, vt))
+
+
 def ancestors(parent: int) -> tuple[int, ...]:
     """Joints that move a frame fixed to joint ``parent``, root first."""
     chain: list[int] = []

@@ -33,7 +33,7 @@ from mocapik.anthropometry import (
     straight_elbow,
 )
 from mocapik.joints import LANDMARKS
-from mocapik.linkage import build_linkage, zero_posture
+from mocapik.linkage import build_linkage, mean_rotation, zero_posture
 
 FloatArray = NDArray[np.float64]
 
@@ -88,10 +88,7 @@ def held_bird_frames(pos_m: list[FloatArray], rot: list[FloatArray]) -> FloatArr
     median; the rotation the chordal mean (the mean matrix projected onto the rotations).
     """
     p = np.median(np.concatenate(pos_m), axis=0)
-    u, _, vt = np.linalg.svd(np.concatenate(rot).mean(axis=0))  # (B, 3, 3) each
-    fix = np.ones((len(p), 3))
-    fix[:, 2] = np.sign(np.linalg.det(u @ vt))
-    r = np.einsum("bij,bj,bjk->bik", u, fix, vt)
+    r = mean_rotation(np.concatenate(rot))
     return np.concatenate([p, r.reshape(len(p), 9)], axis=1)
 
 

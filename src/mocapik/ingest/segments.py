@@ -38,6 +38,7 @@ from mocapik.ingest.markers import (
     table_and_preset,
 )
 from mocapik.joints import LANDMARKS
+from mocapik.linkage import mean_rotation
 
 FloatArray = NDArray[np.float64]
 
@@ -229,11 +230,7 @@ def segment_reference(trial: SegmentTrial, spec: SegmentSpec, birds: dict[int, s
         raise MarkerError("no frame sees every segment the birds and landmarks use "
                           f"({', '.join(spec.used())})")  # fmt: skip
     if static:
-        pos = np.nanmedian(trial.pos_m, axis=0)
-        u, _, vt = np.linalg.svd(np.nanmean(trial.rot, axis=0))
-        fix = np.ones((len(pos), 3))
-        fix[:, 2] = np.sign(np.linalg.det(u @ vt))
-        rot = np.einsum("sij,sj,sjk->sik", u, fix, vt)
+        pos, rot = np.nanmedian(trial.pos_m, axis=0), mean_rotation(trial.rot)
     else:
         first = int(np.flatnonzero(seen)[0])
         pos, rot = trial.pos_m[first], trial.rot[first]
