@@ -102,7 +102,7 @@ def same_truth(tmp_path_factory: pytest.TempPathFactory) -> dict[str, object]:
     return out
 
 
-@pytest.mark.parametrize("kind", ["trakstar", "ndi", "polhemus-liberty"])
+@pytest.mark.parametrize("kind", ["trakstar", "ndi", "polhemus-liberty", "tracker-table"])
 def test_every_kind_of_log_reconstructs_as_the_flock_of_birds_records_do(
     same_truth: dict[str, tuple], kind: str
 ) -> None:
@@ -122,7 +122,7 @@ def test_every_kind_of_log_reconstructs_as_the_flock_of_birds_records_do(
         diff = np.degrees(at[5:-5] - q0[5:-5])
         worst = max(worst, float(np.abs(diff).max()))
         squares, count = squares + float(np.sum(diff**2)), count + diff.size
-    if kind != "polhemus-liberty":
+    if kind not in ("polhemus-liberty", "tracker-table"):
         assert worst < 1e-6, worst  # the same samples: the same angles
-    else:  # 2 ms of clock at a few hundred degrees per second
+    else:  # wide: 2 ms of clock at a few hundred degrees per second
         assert np.sqrt(squares / count) < 0.25 and worst < 1.5, (worst, squares / count)

@@ -24,8 +24,9 @@ def synth(
     length_unit: str = typer.Option("in", "--length-unit", help="in, cm, mm or m."),
     fmt: str = typer.Option(
         "flock-of-birds", "--format",
-        help="The raw files' kind: flock-of-birds, polhemus-liberty, trakstar, ndi or "
-             "c3d-markers (marker clusters in C3D)."),
+        help="The raw files' kind: flock-of-birds, polhemus-liberty, trakstar, ndi, "
+             "tracker-table (a layout no preset reads, described by a [table]) or c3d-markers "
+             "(marker clusters in C3D)."),
     noise: bool = typer.Option(
         True, "--noise/--no-noise", help="Tracker noise and landmark digitising error."
     ),

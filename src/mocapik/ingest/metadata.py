@@ -69,6 +69,7 @@ class DatasetSpec:
         max_quality: samples whose quality / error column exceeds this are dropped (None:
             keep every sample); for the kinds that log one.
         markers: the [markers] table, for the marker kinds (:mod:`mocapik.ingest.markers`).
+        table: the [table], for kind ``tracker-table`` (:mod:`mocapik.ingest.tables`).
     """
 
     root: Path
@@ -85,6 +86,7 @@ class DatasetSpec:
     kind: str = "flock-of-birds"
     max_quality: float | None = None
     markers: Any = None
+    table: Any = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,15 +124,15 @@ class Dataset:
 # The keys dataset.toml may have, per table ("" is the top level); [birds] has bird numbers.
 KNOWN_KEYS: dict[str, tuple[str, ...]] = {
     "": ("name", "format_version", "units", "tracker", "transmitter", "birds", "seat",
-         "markers", "segments"),
+         "markers", "segments", "table"),
     "units": ("length", "angle"),
     "tracker": ("kind", "sampling_hz", "euler", "max_quality"),
     "transmitter": ("rotation", "translation"),
     "seat": ("hip_point",),
 }
 # The recording kinds mocapik reads (docs/recordings.md has each file layout).
-TRACKER_KINDS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi", "c3d-markers",
-                 "c3d-segments")  # fmt: skip
+TRACKER_KINDS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi", "tracker-table",
+                 "c3d-markers", "c3d-segments")  # fmt: skip
 # Kinds whose birds are marker clusters ([markers]) or segment poses ([segments]): no [birds]
 # table, no landmarks.csv needed. Their table's name per kind:
 MARKER_KINDS = {"c3d-markers": "markers", "c3d-segments": "segments"}
@@ -190,6 +192,7 @@ def read_spec(root: Path) -> DatasetSpec:
     rate, kind, max_quality = _tracker(doc, fatal)
     rot, trans = _transmitter(doc, fatal)
     markers = _marker_table(doc, kind, fatal)
+    table = _tracker_table(doc, kind, fatal)
     if markers is not None and "birds" not in doc:
         birds = {k + 1: seg for k, seg in enumerate(s for s in SEGMENTS if s in markers.tracked)}
     else:
@@ -205,7 +208,7 @@ def read_spec(root: Path) -> DatasetSpec:
         radians_per_unit=RADIANS_PER_UNIT[str(angle)], length_unit=str(length),
         angle_unit=str(angle), sampling_hz=float(rate), rot_tx_to_L=rot,
         pos_tx_in_L_m=trans * m, birds=birds, hip_point_m=hip * m, kind=str(kind),
-        max_quality=max_quality, markers=markers,
+        max_quality=max_quality, markers=markers, table=table,
     )  # fmt: skip
 
 
@@ -224,6 +227,22 @@ def _marker_table(doc: dict[str, Any], kind: str, fatal: list[Problem]) -> Any:
         read = marker_spec if kind == "c3d-markers" else segment_spec
         return read(doc.get(MARKER_KINDS[kind]))
     except MarkerError as exc:
+        fatal.append(Problem("dataset.toml", str(exc), fatal=True))
+        return None
+
+
+def _tracker_table(doc: dict[str, Any], kind: str, fatal: list[Problem]) -> Any:
+    """The [table] of kind ``tracker-table`` (None for the other kinds)."""
+    from mocapik.ingest.tables import TableError, table_spec
+
+    if "table" in doc and kind != "tracker-table":
+        fatal.append(Problem("dataset.toml", f"[table] is for kind 'tracker-table', not {kind!r}",
+                             fatal=True))  # fmt: skip
+    if kind != "tracker-table":
+        return None
+    try:
+        return table_spec(doc.get("table"))
+    except TableError as exc:
         fatal.append(Problem("dataset.toml", str(exc), fatal=True))
         return None
 

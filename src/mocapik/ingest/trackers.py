@@ -30,7 +30,6 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.ingest.metadata import DatasetSpec
-from mocapik.ingest.problems import Repair
 from mocapik.ingest.reader import (
     TrialError,
     check_angle_unit,
@@ -40,12 +39,12 @@ from mocapik.ingest.reader import (
     refuse_position_only,
     rows_with_text,
 )
+from mocapik.ingest.tables import read_table, unit_quaternions, with_quality_threshold
 
 FloatArray = NDArray[np.float64]
 
 TRAKSTAR = ("time", "sensor", "x", "y", "z", "azimuth", "elevation", "roll", "quality")
 NDI = ("time", "tool", "Q0", "Qx", "Qy", "Qz", "Tx", "Ty", "Tz", "Error")
-UNIT_QUATERNION_TOLERANCE = 0.05  # |q| this far from 1 is no rotation (a blank, a zero)
 
 
 def read_tracker_log(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
@@ -60,6 +59,8 @@ def read_tracker_log(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str
         rows = _polhemus(text, header, spec, notes)
     elif spec.kind in ("trakstar", "ndi"):
         rows = _long(text, header, spec, notes)
+    elif spec.kind == "tracker-table":
+        rows, notes = read_table(text, spec)
     else:
         raise TrialError(f"no reader for [tracker].kind {spec.kind!r}")
     if len(rows) == 0:
@@ -75,32 +76,6 @@ def _table(text: str, columns: tuple[str, ...], notes: list[str]) -> FloatArray:
         raise TrialError(f"not a CSV table of {len(columns)} columns: {exc}") from None
     except ValueError:
         return rows_with_text(text, columns, notes)
-
-
-def _unit_quaternions(q_wxyz: FloatArray, notes: list[str]) -> FloatArray:
-    """(N, 4) scalar-first quaternions as unit (x, y, z, w); NaN where no rotation."""
-    norm = np.linalg.norm(q_wxyz, axis=1)
-    bad = ~(np.abs(norm - 1.0) <= UNIT_QUATERNION_TOLERANCE)
-    if bad.any():
-        notes.append(Repair(f"{int(bad.sum())} sample(s) with no unit quaternion (a blank or "
-                            "zero orientation) dropped", sensor=0, kind="no_rotation_dropped",
-                            number=int(bad.sum())))  # fmt: skip
-    out = q_wxyz[:, [1, 2, 3, 0]] / np.where(bad, np.nan, norm)[:, None]
-    return np.asarray(out, dtype=np.float64)
-
-
-def _quality(rows: FloatArray, quality: FloatArray, spec: DatasetSpec,
-             notes: list[str]) -> FloatArray:  # fmt: skip
-    if spec.max_quality is None:
-        return rows
-    worse = quality > spec.max_quality
-    if worse.any():
-        notes.append(Repair(f"{int(worse.sum())} sample(s) with quality above "
-                            f"[tracker].max_quality = {spec.max_quality:g} dropped", sensor=0,
-                            kind="quality_dropped", number=int(worse.sum())))  # fmt: skip
-        rows = rows.copy()
-        rows[worse, 2:] = np.nan  # a dropout
-    return rows
 
 
 def _polhemus(text: str, header: tuple[str, ...], spec: DatasetSpec,
@@ -122,7 +97,7 @@ def _polhemus(text: str, header: tuple[str, ...], spec: DatasetSpec,
             table[:, col["Time"]], np.full(len(table), float(k)),
             table[:, [col[f"loc{k}_{a}"] for a in "xyz"]] * spec.metres_per_unit,
         ])  # fmt: skip
-        quat = _unit_quaternions(table[:, [col[f"{c}{k}"] for c in "wxyz"]], notes)
+        quat = unit_quaternions(table[:, [col[f"{c}{k}"] for c in "wxyz"]], notes)
         parts.append(records(time_bird_pos, quat))
     # In file order: row k of the file gives records k * n ... k * n + n - 1, one per sensor.
     return np.stack(parts, axis=1).reshape(-1, parts[0].shape[1])
@@ -145,7 +120,7 @@ def _long(text: str, header: tuple[str, ...], spec: DatasetSpec,
         position = table[:, 2:5]
     else:
         time_s = table[:, 0]
-        quat = _unit_quaternions(table[:, 2:6], notes)
+        quat = unit_quaternions(table[:, 2:6], notes)
         position = table[:, 6:9]
     rows = records(np.column_stack([time_s, table[:, 1], position * spec.metres_per_unit]), quat)
-    return _quality(rows, table[:, -1], spec, notes)
+    return with_quality_threshold(rows, table[:, -1], spec.max_quality, notes)

@@ -22,7 +22,21 @@ from scipy.spatial.transform import Rotation
 from mocapik.ingest.metadata import read_spec
 from mocapik.ingest.reader import read_records
 
-FORMATS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi", "c3d-markers")
+FORMATS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi", "tracker-table",
+           "c3d-markers")  # fmt: skip
+# The layout `--format tracker-table` writes: the one no preset reads (wide, tab-separated,
+# microseconds, rotation matrices), described to the reader by this [table].
+TRACKER_TABLE_TOML = """
+[table]
+layout = "wide"
+delimiter = "\\t"
+time = "timestamp_us"
+time_unit = "us"
+position = ["s{n}_x", "s{n}_y", "s{n}_z"]
+orientation = "matrix"
+orientation_columns = ["s{n}_r11", "s{n}_r12", "s{n}_r13", "s{n}_r21", "s{n}_r22", "s{n}_r23",
+                       "s{n}_r31", "s{n}_r32", "s{n}_r33"]
+"""
 
 
 def convert_raw_files(root: Path, kind: str) -> None:
@@ -41,7 +55,9 @@ def convert_raw_files(root: Path, kind: str) -> None:
         path.write_text(_log(rows, kind, unit), encoding="utf-8")
     toml = root / "dataset.toml"
     text = re.sub(r'kind = "flock-of-birds"', f'kind = "{kind}"', toml.read_text("utf-8"), count=1)
-    toml.write_text(text.replace('euler = "zyx"\n', ""), encoding="utf-8")
+    text = text.replace('euler = "zyx"\n', "")
+    toml.write_text(text + TRACKER_TABLE_TOML if kind == "tracker-table" else text,
+                    encoding="utf-8")  # fmt: skip
 
 
 def _log(rows: np.ndarray, kind: str, metres_per_unit: float) -> str:
@@ -64,18 +80,25 @@ def _log(rows: np.ndarray, kind: str, metres_per_unit: float) -> str:
                               "Ty": pos[:, 1], "Tz": pos[:, 2], "Error": 0.0})  # fmt: skip
     elif kind == "polhemus-liberty":
         frame = _wide(rows, pos, quat_wxyz)
+    elif kind == "tracker-table":
+        return _matrix_table(rows, pos)
     else:
         raise ValueError(f"unknown format {kind!r}; expected one of {', '.join(FORMATS)}")
     text: str = frame.to_csv(index=False, lineterminator="\n", float_format="%.10g")
     return text
 
 
-def _wide(rows: np.ndarray, pos: np.ndarray, quat_wxyz: np.ndarray) -> pd.DataFrame:
+def _by_sensor(rows: np.ndarray) -> tuple[list[int], dict[int, np.ndarray], int]:
+    """The sensors, each one's rows in time order, and how many rows a wide table gets."""
     sensors = sorted({int(b) for b in rows[:, 1]})
     mine = {k: np.flatnonzero(rows[:, 1] == k) for k in sensors}
     for k in sensors:
         mine[k] = mine[k][np.argsort(rows[mine[k], 0], kind="stable")]
-    n = min(len(idx) for idx in mine.values())
+    return sensors, mine, min(len(idx) for idx in mine.values())
+
+
+def _wide(rows: np.ndarray, pos: np.ndarray, quat_wxyz: np.ndarray) -> pd.DataFrame:
+    sensors, mine, n = _by_sensor(rows)
     columns: dict[str, np.ndarray] = {"Time": rows[mine[sensors[0]][:n], 0]}
     for k in sensors:
         for c, name in enumerate("wxyz"):
@@ -84,3 +107,18 @@ def _wide(rows: np.ndarray, pos: np.ndarray, quat_wxyz: np.ndarray) -> pd.DataFr
         for c, axis in enumerate("xyz"):
             columns[f"loc{k}_{axis}"] = pos[mine[k][:n], c]
     return pd.DataFrame(columns)
+
+
+def _matrix_table(rows: np.ndarray, pos: np.ndarray) -> str:
+    """The wide, tab-separated table of rotation matrices that TRACKER_TABLE_TOML describes."""
+    matrices = Rotation.from_quat(rows[:, 5:9]).as_matrix().reshape(-1, 9)
+    sensors, mine, n = _by_sensor(rows)
+    columns = {"timestamp_us": np.round(rows[mine[sensors[0]][:n], 0] * 1e6)}
+    for k in sensors:
+        for c, axis in enumerate("xyz"):
+            columns[f"s{k}_{axis}"] = pos[mine[k][:n], c]
+        for c in range(9):
+            columns[f"s{k}_r{c // 3 + 1}{c % 3 + 1}"] = matrices[mine[k][:n], c]
+    text: str = pd.DataFrame(columns).to_csv(index=False, sep="\t", lineterminator="\n",
+                                             float_format="%.10g")  # fmt: skip
+    return text

@@ -1,0 +1,288 @@
+"""Any 6-DOF tracker table, described by dataset.toml's ``[table]`` (kind ``tracker-table``).
+
+For logs no preset knows (:mod:`mocapik.ingest.trackers` has the common ones), the ``[table]``
+says where everything is:
+
+- ``layout``: ``"long"`` (a row per sensor sample, a ``sensor`` column holds its number) or
+  ``"wide"`` (a row per time, each sensor's columns named with ``{n}`` for its number, e.g.
+  ``"x{n}"``; the sensors are [birds]'s numbers, or ``sensors``);
+- ``time`` and ``time_unit`` (``s``, ``ms``, ``us``; epoch seconds are ``s``);
+- ``position``: three column names (x, y, z in the transmitter frame, in [units].length);
+- ``orientation``: ``"euler"``, ``"quaternion"`` or ``"matrix"`` and ``orientation_columns``:
+  3, 4 or 9 names. Euler angles ([units].angle) turn about ``euler_order``'s axes in the order
+  of their columns, ``euler_convention`` ``"intrinsic"`` (each about the turned axes: ZYX is
+  ``Rz @ Ry @ Rx``) or ``"extrinsic"`` (about the fixed axes); a quaternion is
+  ``quaternion_order`` ``"wxyz"`` or ``"xyzw"``; a matrix is the sensor-to-transmitter
+  rotation, ``matrix_order`` ``"row"`` (r11, r12, r13, r21, ...) or ``"column"``;
+- optional: ``quality`` (a column; samples above [tracker].max_quality are dropped),
+  ``delimiter`` (default ``","``; ``"whitespace"`` for runs of spaces or tabs), ``skip_rows``
+  (lines before the header).
+"""
+
+from __future__ import annotations
+
+import io
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from mocapik.errors import MocapikError
+from mocapik.ingest.metadata import DatasetSpec
+from mocapik.ingest.problems import Repair
+from mocapik.ingest.reader import TrialError, check_angle_unit, quaternions_of, records
+
+FloatArray = NDArray[np.float64]
+
+TABLE_KEYS = ("layout", "time", "time_unit", "sensor", "sensors", "position", "orientation",
+              "orientation_columns", "euler_order", "euler_convention", "quaternion_order",
+              "matrix_order", "quality", "delimiter", "skip_rows")  # fmt: skip
+SECONDS_PER_TIME_UNIT = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
+N_ORIENTATION_COLUMNS = {"euler": 3, "quaternion": 4, "matrix": 9}
+UNIT_QUATERNION_TOLERANCE = 0.05  # |q| this far from 1 is no rotation (a blank, a zero)
+ROTATION_TOLERANCE = 0.05  # largest |R R^T - I| of a matrix still taken as a rotation
+
+
+class TableError(MocapikError):
+    """The [table] of dataset.toml cannot describe a tracker table."""
+
+
+@dataclass(frozen=True)
+class TableSpec:
+    """dataset.toml's [table]: where a tracker table keeps time, sensor, position, orientation.
+
+    Column names of a wide table hold ``{n}``, the sensor number. ``sensors`` (wide only) is
+    empty when [birds] gives them.
+    """
+
+    layout: str
+    time: str
+    time_unit: str
+    position: tuple[str, str, str]
+    orientation: str
+    orientation_columns: tuple[str, ...]
+    sensor: str = "sensor"
+    sensors: tuple[int, ...] = ()
+    euler_order: str = "ZYX"
+    euler_convention: str = "intrinsic"
+    quaternion_order: str = "wxyz"
+    matrix_order: str = "row"
+    quality: str | None = None
+    delimiter: str = ","
+    skip_rows: int = 0
+
+
+def _choice(table: dict[str, Any], key: str, choices: tuple[str, ...], default: str | None) -> str:
+    value = table.get(key, default)
+    if value is None:
+        raise TableError(f"[table].{key} is needed: one of {', '.join(choices)}")
+    if value not in choices:
+        raise TableError(f"[table].{key} {value!r}: expected one of {', '.join(choices)}")
+    return str(value)
+
+
+def _names(table: dict[str, Any], key: str, count: int, default: Any = None) -> tuple[str, ...]:
+    value = table.get(key, default)
+    if not (isinstance(value, list) and len(value) == count
+            and all(isinstance(v, str) and v for v in value)):  # fmt: skip
+        raise TableError(f"[table].{key} must list {count} column names, got {value!r}")
+    return tuple(value)
+
+
+def _name(table: dict[str, Any], key: str, default: str | None) -> str:
+    value = table.get(key, default)
+    if not (isinstance(value, str) and value):
+        raise TableError(f"[table].{key} must be a column name, got {value!r}")
+    return value
+
+
+def table_spec(table: Any) -> TableSpec:
+    """dataset.toml's [table] (see the module docstring), every key checked.
+
+    Raises:
+        TableError: no table, an unknown key, or a value of the wrong kind.
+    """
+    if not isinstance(table, dict):
+        raise TableError("kind tracker-table needs a [table] saying where the time, sensor, "
+                         "position and orientation columns are (docs/recordings.md)")  # fmt: skip
+    unknown = sorted(set(table) - set(TABLE_KEYS))
+    if unknown:
+        raise TableError(f"unknown key(s) {', '.join(unknown)} in [table]; expected "
+                         f"{', '.join(TABLE_KEYS)}")  # fmt: skip
+    layout = _choice(table, "layout", ("long", "wide"), None)
+    orientation = _choice(table, "orientation", tuple(N_ORIENTATION_COLUMNS), None)
+    order = table.get("euler_order", "ZYX")
+    if not (isinstance(order, str) and len(order) == 3 and set(order.upper()) <= set("XYZ")
+            and order[0].upper() != order[1].upper() != order[2].upper()):  # fmt: skip
+        raise TableError(f"[table].euler_order {order!r}: three axes of X, Y, Z, no axis twice "
+                         "in a row (e.g. ZYX, XYZ, ZXZ)")  # fmt: skip
+    sensors = table.get("sensors", [])
+    if not (isinstance(sensors, list) and all(isinstance(s, int) and not isinstance(s, bool)
+                                              and s > 0 for s in sensors)):  # fmt: skip
+        raise TableError(f"[table].sensors must list sensor numbers (1, 2, ...), got {sensors!r}")
+    skip = table.get("skip_rows", 0)
+    if not (isinstance(skip, int) and not isinstance(skip, bool) and skip >= 0):
+        raise TableError(f"[table].skip_rows must be a count of lines (0 or more), got {skip!r}")
+    delimiter = table.get("delimiter", ",")
+    if not (isinstance(delimiter, str) and (len(delimiter) == 1 or delimiter == "whitespace")):
+        raise TableError(f"[table].delimiter must be one character or \"whitespace\", got "
+                         f"{delimiter!r}")  # fmt: skip
+    quality = table.get("quality")
+    columns = _names(table, "orientation_columns", N_ORIENTATION_COLUMNS[orientation])
+    convention = _choice(table, "euler_convention", ("intrinsic", "extrinsic"), "intrinsic")
+    spec = TableSpec(
+        layout=layout, time=_name(table, "time", None),
+        time_unit=_choice(table, "time_unit", tuple(SECONDS_PER_TIME_UNIT), "s"),
+        position=_names(table, "position", 3),  # type: ignore[arg-type]
+        orientation=orientation, orientation_columns=columns,
+        sensor=_name(table, "sensor", "sensor"), sensors=tuple(sensors),
+        euler_order=order.upper(), euler_convention=convention,
+        quaternion_order=_choice(table, "quaternion_order", ("wxyz", "xyzw"), "wxyz"),
+        matrix_order=_choice(table, "matrix_order", ("row", "column"), "row"),
+        quality=None if quality is None else _name(table, "quality", None),
+        delimiter=delimiter, skip_rows=skip,
+    )
+    if layout == "wide":
+        for name in (*spec.position, *spec.orientation_columns):
+            if "{n}" not in name:
+                raise TableError(f"[table]: in a wide table every sensor column name holds "
+                                 f"{{n}}, the sensor number; {name!r} does not")  # fmt: skip
+    return spec
+
+
+def read_table(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
+    """A tracker table's rows as records (:data:`mocapik.ingest.reader.RECORD_COLUMNS`).
+
+    ``spec.table`` says where the columns are; a wide table's sensors are [table].sensors, else
+    [birds]'s numbers. Rows keep the file's order (a wide row gives one record per sensor, in
+    sensor order). A sample whose quality exceeds [tracker].max_quality is a dropout.
+
+    Raises:
+        TrialError: a named column is missing, or the table cannot be read.
+    """
+    table: TableSpec = spec.table
+    notes: list[str] = []
+    frame = _frame(text, table)
+    sensors = table.sensors or tuple(sorted(spec.birds))
+    groups = [(None, _sensor_columns(table, None))] if table.layout == "long" else [
+        (k, _sensor_columns(table, k)) for k in sensors]  # fmt: skip
+    wanted = [table.time] + ([table.sensor] if table.layout == "long" else []) + [
+        c for _, cols in groups for c in cols]  # fmt: skip
+    missing = [c for c in dict.fromkeys(wanted) if c not in frame.columns]
+    if missing:
+        raise TrialError(f"line {table.skip_rows + 1}: no column {', '.join(map(repr, missing))}"
+                         f" as [table] names; the header has {', '.join(map(str, frame.columns))}")
+    values = {c: _numbers(frame[c], c, table.skip_rows, notes) for c in dict.fromkeys(wanted)}
+    time_s = values[table.time] * SECONDS_PER_TIME_UNIT[table.time_unit]
+    n_turn = len(table.orientation_columns)
+    parts = []
+    for k, cols in groups:
+        sensor = values[table.sensor] if k is None else np.full(len(frame), float(k))
+        position = np.column_stack([values[c] for c in cols[:3]]) * spec.metres_per_unit
+        turn = np.column_stack([values[c] for c in cols[3:3 + n_turn]])
+        rows = records(np.column_stack([time_s, sensor, position]),
+                       _orientation(turn, table, spec, notes))  # fmt: skip
+        if table.quality is not None:
+            rows = with_quality_threshold(rows, values[cols[-1]], spec.max_quality, notes)
+        parts.append(rows)
+    if table.layout == "long":
+        return parts[0], notes
+    return np.stack(parts, axis=1).reshape(-1, parts[0].shape[1]), notes
+
+
+def with_quality_threshold(rows: FloatArray, quality: FloatArray, threshold: float | None,
+                           notes: list[str]) -> FloatArray:  # fmt: skip
+    """Rows whose quality exceeds ``threshold`` made dropouts (all but time and sensor NaN)."""
+    if threshold is None:
+        return rows
+    worse = quality > threshold
+    if worse.any():
+        notes.append(Repair(f"{int(worse.sum())} sample(s) with quality above "
+                            f"[tracker].max_quality = {threshold:g} dropped", sensor=0,
+                            kind="quality_dropped", number=int(worse.sum())))  # fmt: skip
+        rows = rows.copy()
+        rows[worse, 2:] = np.nan
+    return rows
+
+
+def _sensor_columns(table: TableSpec, sensor: int | None) -> list[str]:
+    names = [*table.position, *table.orientation_columns]
+    if table.quality is not None:
+        names.append(table.quality)
+    if sensor is None:
+        return names
+    return [n.replace("{n}", str(sensor)) for n in names]
+
+
+def _frame(text: str, table: TableSpec) -> pd.DataFrame:
+    sep = r"\s+" if table.delimiter == "whitespace" else table.delimiter
+    try:
+        frame = pd.read_csv(io.StringIO(text), sep=sep, skiprows=table.skip_rows, dtype=str,
+                            keep_default_na=False, on_bad_lines="error",
+                            engine="python" if sep == r"\s+" else "c")  # fmt: skip
+    except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise TrialError(f"not a table separated by {table.delimiter!r}: {exc}") from None
+    frame.columns = [str(c).strip() for c in frame.columns]
+    if len(frame) == 0:
+        raise TrialError("no records after the header")
+    return frame
+
+
+def _numbers(column: pd.Series, name: str, skip_rows: int, notes: list[str]) -> FloatArray:
+    text = column.str.strip()
+    values = pd.to_numeric(text, errors="coerce").to_numpy(np.float64)
+    wrong = np.isnan(values) & text.ne("").to_numpy()
+    if wrong.any():
+        first = int(np.flatnonzero(wrong)[0])
+        notes.append(Repair(f"{int(wrong.sum())} row(s) with text in {name} (first: line "
+                            f"{first + skip_rows + 2}, {text.iloc[first]!r}) dropped", sensor=0,
+                            kind="text_rows_dropped", number=int(wrong.sum())))  # fmt: skip
+    return np.asarray(values, dtype=np.float64)
+
+
+def _orientation(turn: FloatArray, table: TableSpec, spec: DatasetSpec,
+                 notes: list[str]) -> FloatArray:  # fmt: skip
+    """(N, 3 | 4 | 9) orientation columns as unit quaternions (x, y, z, w); NaN: no rotation."""
+    from scipy.spatial.transform import Rotation
+
+    if table.orientation == "quaternion":
+        q_wxyz = turn if table.quaternion_order == "wxyz" else turn[:, [3, 0, 1, 2]]
+        return unit_quaternions(q_wxyz, notes)
+    if table.orientation == "euler":
+        check_angle_unit(turn, spec)
+        order = table.euler_order if table.euler_convention == "intrinsic" else (
+            table.euler_order.lower())  # fmt: skip
+        out = np.full((len(turn), 4), np.nan)
+        finite = np.all(np.isfinite(turn), axis=1)
+        if finite.any():
+            with warnings.catch_warnings():  # gimbal lock: the angles still give the rotation
+                warnings.simplefilter("ignore", UserWarning)
+                radians = turn[finite] * spec.radians_per_unit
+                out[finite] = Rotation.from_euler(order, radians).as_quat()
+        return out
+    matrices = turn.reshape(-1, 3, 3)
+    if table.matrix_order == "column":
+        matrices = np.swapaxes(matrices, 1, 2)
+    gram = np.einsum("nij,nkj->nik", matrices, matrices) - np.eye(3)
+    bad = ~(np.abs(gram).reshape(len(turn), -1).max(axis=1) <= ROTATION_TOLERANCE)
+    bad |= ~(np.linalg.det(np.where(np.isfinite(matrices), matrices, 0.0)) > 0.0)
+    _note_no_rotation(bad, "rotation matrix (a blank, or not orthonormal)", notes)
+    return quaternions_of(np.where(bad[:, None, None], np.nan, matrices))
+
+
+def unit_quaternions(q_wxyz: FloatArray, notes: list[str]) -> FloatArray:
+    """(N, 4) scalar-first quaternions as unit (x, y, z, w); NaN where no rotation (noted)."""
+    norm = np.linalg.norm(q_wxyz, axis=1)
+    bad = ~(np.abs(norm - 1.0) <= UNIT_QUATERNION_TOLERANCE)
+    _note_no_rotation(bad, "unit quaternion (a blank or zero orientation)", notes)
+    return np.asarray(q_wxyz[:, [1, 2, 3, 0]] / np.where(bad, np.nan, norm)[:, None],
+                      dtype=np.float64)  # fmt: skip
+
+
+def _note_no_rotation(bad: NDArray[np.bool_], what: str, notes: list[str]) -> None:
+    if bad.any():
+        notes.append(Repair(f"{int(bad.sum())} sample(s) with no {what} dropped", sensor=0,
+                            kind="no_rotation_dropped", number=int(bad.sum())))  # fmt: skip

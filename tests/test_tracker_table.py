@@ -1,0 +1,187 @@
+"""Kind ``tracker-table``: any 6-DOF tracker table described by dataset.toml's [table]."""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from mocapik.ingest.metadata import DatasetSpec, IngestError, read_spec
+from mocapik.ingest.problems import Repair
+from mocapik.ingest.reader import TrialError, read_records
+from mocapik.ingest.tables import TableError, table_spec
+
+N = 40
+rng = np.random.default_rng(7)
+TURNS = Rotation.random(2 * N, random_state=rng)
+POS_MM = rng.uniform(-500.0, 500.0, (2 * N, 3))
+TIME_MS = np.repeat(np.arange(N) * 1000.0 / 120.0, 2)
+EPOCH_MS = 1.7e12
+SENSOR = np.tile([1, 2], N)
+
+
+def _spec(table: dict[str, object], **kw: object) -> DatasetSpec:
+    base = DatasetSpec(root=Path("."), name="t", metres_per_unit=0.001,
+                       radians_per_unit=np.pi / 180, length_unit="mm", angle_unit="deg",
+                       sampling_hz=120.0, rot_tx_to_L=np.eye(3), pos_tx_in_L_m=np.zeros(3),
+                       birds={1: "torso", 2: "head"}, hip_point_m=np.zeros(3),
+                       kind="tracker-table", table=table_spec(table))  # fmt: skip
+    return replace(base, **kw)  # type: ignore[arg-type]
+
+
+def _same_rotations(quat_xyzw: np.ndarray, expected: Rotation) -> None:
+    angle = (Rotation.from_quat(quat_xyzw).inv() * expected).magnitude()
+    assert np.degrees(angle).max() < 1e-6
+
+
+def _write(path: Path, header: list[str], columns: list[np.ndarray], sep: str = ",",
+           preamble: str = "") -> Path:  # fmt: skip
+    body = "\n".join(sep.join(f"{v:.17g}" for v in row) for row in np.column_stack(columns))
+    path.write_text(preamble + sep.join(header) + "\n" + body + "\n")
+    return path
+
+
+@pytest.mark.parametrize(("order", "convention", "scipy_seq"), [
+    ("ZYX", "intrinsic", "ZYX"), ("XYZ", "extrinsic", "xyz"), ("ZXZ", "intrinsic", "ZXZ"),
+    ("yxz", "extrinsic", "yxz"),
+])  # fmt: skip
+def test_euler_angles_in_any_named_order_and_convention_give_the_logged_rotation(
+        tmp_path: Path, order: str, convention: str, scipy_seq: str) -> None:  # fmt: skip
+    with warnings.catch_warnings():  # gimbal lock: the angles still give the rotation
+        warnings.simplefilter("ignore", UserWarning)
+        angles = TURNS.as_euler(scipy_seq, degrees=True)
+    path = _write(tmp_path / "t.txt", ["t", "id", "px", "py", "pz",
+                  "a1", "a2", "a3"], [TIME_MS + EPOCH_MS, SENSOR, POS_MM, angles], sep=";",
+                  preamble="Tracker export\nunits: mm, deg\n")  # fmt: skip
+    spec = _spec({"layout": "long", "delimiter": ";", "skip_rows": 2, "time": "t",
+                  "time_unit": "ms", "sensor": "id", "position": ["px", "py", "pz"],
+                  "orientation": "euler", "orientation_columns": ["a1", "a2", "a3"],
+                  "euler_order": order, "euler_convention": convention})  # fmt: skip
+    rows, notes = read_records(path, spec)
+    assert notes == [] and rows.shape == (2 * N, 9)
+    np.testing.assert_allclose(rows[:, 0], (TIME_MS + EPOCH_MS) / 1000.0, rtol=1e-15)
+    np.testing.assert_array_equal(rows[:, 1], SENSOR)
+    np.testing.assert_allclose(rows[:, 2:5], POS_MM / 1000.0, rtol=1e-11)
+    _same_rotations(rows[:, 5:], TURNS)
+
+
+def test_the_trakstar_layout_described_by_a_table_reads_as_the_trakstar_preset(
+        tmp_path: Path) -> None:  # fmt: skip
+    header = ["time", "sensor", "x", "y", "z", "azimuth", "elevation", "roll", "quality"]
+    quality = rng.uniform(0.0, 2.0, 2 * N)
+    path = _write(tmp_path / "t.csv", header, [TIME_MS, SENSOR, POS_MM,
+                  TURNS.as_euler("ZYX", degrees=True), quality])  # fmt: skip
+    table = {"layout": "long", "time": "time", "time_unit": "ms", "position": ["x", "y", "z"],
+             "orientation": "euler", "orientation_columns": ["azimuth", "elevation", "roll"],
+             "euler_order": "ZYX", "quality": "quality"}  # fmt: skip
+    preset, preset_notes = read_records(path, _spec(table, kind="trakstar", max_quality=1.5))
+    generic, notes = read_records(path, _spec(table, max_quality=1.5))
+    np.testing.assert_allclose(generic[:, :5], preset[:, :5], rtol=1e-15)
+    kept = ~np.isnan(preset[:, 5])
+    _same_rotations(generic[kept, 5:], Rotation.from_quat(preset[kept, 5:]))
+    dropped = int((quality > 1.5).sum())
+    assert dropped > 0 and np.isnan(generic[quality > 1.5, 2:]).all()
+    assert [n.kind for n in notes] == ["quality_dropped"] and notes[0].number == dropped
+    assert [str(n) for n in notes] == [str(n) for n in preset_notes]
+
+
+@pytest.mark.parametrize(("orientation", "extra"), [
+    ("matrix", {"matrix_order": "row"}), ("matrix", {"matrix_order": "column"}),
+    ("quaternion", {"quaternion_order": "wxyz"}), ("quaternion", {"quaternion_order": "xyzw"}),
+])  # fmt: skip
+def test_a_wide_table_of_matrices_or_quaternions_gives_each_sensor_its_pose(
+        tmp_path: Path, orientation: str, extra: dict[str, str]) -> None:  # fmt: skip
+    names = {"matrix": [f"r{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3)],
+             "quaternion": list(extra.get("quaternion_order", ""))}[orientation]
+    header, columns = ["timestamp_us"], [TIME_MS[::2] * 1000.0]
+    for k in (1, 2):
+        turn = TURNS[k - 1 :: 2]
+        if orientation == "matrix":
+            m = turn.as_matrix()
+            values = (m if extra["matrix_order"] == "row" else np.swapaxes(m, 1, 2)).reshape(-1, 9)
+        else:
+            xyzw = turn.as_quat()
+            values = xyzw if extra["quaternion_order"] == "xyzw" else xyzw[:, [3, 0, 1, 2]]
+        header += [f"S{k} {a}" for a in "XYZ"] + [f"S{k} {n}" for n in names]
+        columns += [POS_MM[k - 1 :: 2], values]
+    path = _write(tmp_path / "t.tsv", header, columns, sep="\t")
+    spec = _spec({"layout": "wide", "delimiter": "\t", "time": "timestamp_us", "time_unit": "us",
+                  "position": [f"S{{n}} {a}" for a in "XYZ"], "orientation": orientation,
+                  "orientation_columns": [f"S{{n}} {n}" for n in names], **extra})  # fmt: skip
+    rows, notes = read_records(path, spec)
+    assert notes == [] and rows.shape == (2 * N, 9)
+    np.testing.assert_array_equal(rows[:, 1], SENSOR)  # row i: sensor 1's, then sensor 2's
+    np.testing.assert_allclose(rows[:, 0], TIME_MS / 1000.0, rtol=1e-15)
+    np.testing.assert_allclose(rows[:, 2:5], POS_MM / 1000.0, rtol=1e-11)
+    _same_rotations(rows[:, 5:], TURNS)
+
+
+def test_a_sample_that_is_no_rotation_is_a_dropout_and_noted(tmp_path: Path) -> None:
+    m = TURNS.as_matrix().reshape(-1, 9)
+    m[3] *= 2.0  # scaled: not a rotation
+    m[5] = 0.0  # a blank pose some trackers log when the sensor is lost
+    m[7, :3] = m[7, 3:6]  # two equal rows
+    path = _write(tmp_path / "t.csv", ["t", "s", "x", "y", "z"] + [f"m{i}" for i in range(9)],
+                  [TIME_MS / 1000.0, SENSOR, POS_MM, m])  # fmt: skip
+    spec = _spec({"layout": "long", "time": "t", "sensor": "s", "position": ["x", "y", "z"],
+                  "orientation": "matrix", "orientation_columns": [f"m{i}" for i in range(9)]})
+    rows, notes = read_records(path, spec)
+    bad = np.isnan(rows[:, 5:]).any(axis=1)
+    assert list(np.flatnonzero(bad)) == [3, 5, 7]
+    assert [(n.kind, n.number) for n in notes if isinstance(n, Repair)] == [
+        ("no_rotation_dropped", 3)]  # fmt: skip
+
+
+def test_a_column_the_table_names_but_the_file_lacks_is_named_with_the_header(
+        tmp_path: Path) -> None:  # fmt: skip
+    path = _write(tmp_path / "t.csv", ["t", "s", "x", "y", "z", "q0", "q1", "q2"],
+                  [TIME_MS, SENSOR, POS_MM, TURNS.as_quat()[:, :3]])  # fmt: skip
+    spec = _spec({"layout": "long", "time": "t", "sensor": "s", "position": ["x", "y", "z"],
+                  "orientation": "quaternion", "orientation_columns": ["q0", "q1", "q2", "q3"]})
+    with pytest.raises(TrialError, match=r"no column 'q3' as \[table\] names; the header has "
+                                         r"t, s, x, y, z, q0, q1, q2"):  # fmt: skip
+        read_records(path, spec)
+
+
+@pytest.mark.parametrize(("table", "message"), [
+    (None, "kind tracker-table needs a \\[table\\]"),
+    ({"layout": "long", "time": "t", "position": ["x", "y", "z"], "orientation": "euler",
+      "orientation_columns": ["a", "b", "c"], "eular_order": "ZYX"}, "unknown key"),
+    ({"layout": "tall"}, "\\[table\\].layout 'tall': expected one of long, wide"),
+    ({"layout": "long", "time": "t", "position": ["x", "y"], "orientation": "euler"},
+     "\\[table\\].position must list 3 column names"),
+    ({"layout": "long", "time": "t", "position": ["x", "y", "z"], "orientation": "matrix",
+      "orientation_columns": ["a", "b", "c"]}, "orientation_columns must list 9"),
+    ({"layout": "long", "time": "t", "position": ["x", "y", "z"], "orientation": "euler",
+      "orientation_columns": ["a", "b", "c"], "euler_order": "ZZX"}, "no axis twice"),
+    ({"layout": "long", "time": "t", "time_unit": "min", "position": ["x", "y", "z"],
+      "orientation": "euler", "orientation_columns": ["a", "b", "c"]}, "time_unit 'min'"),
+    ({"layout": "wide", "time": "t", "position": ["x{n}", "y{n}", "z"], "orientation": "euler",
+      "orientation_columns": ["a{n}", "b{n}", "c{n}"]}, "'z' does not"),
+])  # fmt: skip
+def test_a_table_that_cannot_describe_a_log_is_refused_saying_why(
+        table: object, message: str) -> None:  # fmt: skip
+    with pytest.raises(TableError, match=message):
+        table_spec(table)
+
+
+def test_dataset_toml_checks_its_table_with_the_kind(tmp_path: Path) -> None:
+    head = ('name = "t"\nformat_version = 1\n[units]\nlength = "mm"\nangle = "deg"\n'
+            '[tracker]\nsampling_hz = 120\nkind = "{kind}"\n[transmitter]\n'
+            "rotation = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]\ntranslation = [0, 0, 0]\n"
+            '[birds]\n1 = "torso"\n')  # fmt: skip
+    table = ('[table]\nlayout = "long"\ntime = "t"\nposition = ["x", "y", "z"]\n'
+             'orientation = "quaternion"\norientation_columns = ["w", "x", "y", "z"]\n')
+    (tmp_path / "dataset.toml").write_text(head.replace("{kind}", "tracker-table") + table)
+    spec = read_spec(tmp_path)
+    assert spec.table.orientation == "quaternion" and spec.table.quaternion_order == "wxyz"
+    (tmp_path / "dataset.toml").write_text(head.replace("{kind}", "trakstar") + table)
+    with pytest.raises(IngestError, match="\\[table\\] is for kind 'tracker-table'"):
+        read_spec(tmp_path)
+    (tmp_path / "dataset.toml").write_text(head.replace("{kind}", "tracker-table"))
+    with pytest.raises(IngestError, match="needs a \\[table\\]"):
+        read_spec(tmp_path)
