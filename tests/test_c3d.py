@@ -258,3 +258,33 @@ def test_synthetic_marker_clusters_reconstruct_to_the_truth(tmp_path: Path) -> N
     assert max(rms[j] for j in DETERMINED) < 1.5, rms
     assert head < 1.5
     assert np.median(rec.residual_rms_mm) < 2.0
+
+
+def test_synthetic_segment_poses_are_anatomical_and_reconstruct_to_the_truth(
+        tmp_path: Path) -> None:  # fmt: skip
+    from mocapik.ingest.segments import read_segment_file
+    from mocapik.synth import SynthOptions, generate, write_dataset
+    from mocapik.synth.sensors import TRANSMITTER_ROT_TO_L
+
+    from .conftest import DETERMINED, truth_errors
+
+    root = tmp_path / "segments"
+    options = SynthOptions(subjects=2, repetitions=1, geometry="departing", static=True, seed=4,
+                           format="c3d-segments")
+    write_dataset(generate(options), root)
+    assert 'kind = "c3d-segments"' in (root / "dataset.toml").read_text()
+    assert not (root / "landmarks.csv").exists()
+    # The static trial holds the zero posture: every segment frame is parallel to L there
+    # (the transmitter's rotation aside), to within the tracker's 0.5-degree noise.
+    held = read_segment_file(root / "raw" / "S01" / "static.c3d")
+    assert {"torso", "head", "upper_arm", "forearm", "hand", "GH", "FT"} <= set(held.labels)
+    rot_l = np.einsum("ij,tsjk->tsik", TRANSMITTER_ROT_TO_L, held.rot)
+    off = np.degrees(np.arccos(np.clip((np.trace(rot_l, axis1=2, axis2=3) - 1) / 2, -1, 1)))
+    assert np.median(off) < 1.0 and off.max() < 3.0, (np.median(off), off.max())
+    rms, head, ing, rec = truth_errors(root)
+    assert len(ing.trials) == 56 and not ing.problems
+    assert set(ing.calibration["source"]) == {"static"}
+    # Measured: every determined joint within 1.06 degree RMS, head orientation 0.44.
+    assert max(rms[j] for j in DETERMINED) < 1.5, rms
+    assert head < 1.5
+    assert np.median(rec.residual_rms_mm) < 2.0

@@ -25,8 +25,8 @@ def synth(
     fmt: str = typer.Option(
         "flock-of-birds", "--format",
         help="The raw files' kind: flock-of-birds, polhemus-liberty, trakstar, ndi, "
-             "tracker-table (a layout no preset reads, described by a [table]) or c3d-markers "
-             "(marker clusters in C3D)."),
+             "tracker-table (a layout no preset reads, described by a [table]), c3d-markers "
+             "(marker clusters in C3D) or c3d-segments (segment poses in C3D)."),
     noise: bool = typer.Option(
         True, "--noise/--no-noise", help="Tracker noise and landmark digitising error."
     ),

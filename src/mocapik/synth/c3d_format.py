@@ -1,4 +1,4 @@
-"""A synthetic dataset's raw files as optical markers in C3D (``--format c3d-markers``).
+"""A synthetic dataset's raw files in C3D: ``--format c3d-markers`` or ``c3d-segments``.
 
 Each bird becomes a rigid cluster of four markers (:data:`CLUSTER_M`, in the bird's frame,
 named ``TORSO1`` ... ``HAND4``), plus one marker at each landmark, fixed where landmarks.csv
@@ -11,18 +11,29 @@ bird's time (the others lag it by the generator's few milliseconds, as in a wide
 The files are written with ezc3d in metres, in the transmitter frame (dataset.toml keeps its
 [transmitter]); dataset.toml gets ``kind = "c3d-markers"`` and a ``[markers]`` table, and
 landmarks.csv and ``[birds]`` go (the table replaces them).
+
+With ``c3d-segments`` each bird's segment is written as a markerless system exports it: a 4x4
+pose in the ROTATION group whose rotation is the segment's anatomical frame (parallel to ``L``
+at the zero posture; the bird's sampled rotation with its true mounting taken off) and whose
+origin is the bird. Each landmark is a pose of its own (the synthetic convenience again): its
+segment's rotation, its origin where landmarks.csv digitised it. dataset.toml gets ``kind =
+"c3d-segments"`` and a ``[segments]`` table naming them.
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from mocapik.ingest.metadata import read_spec
 from mocapik.ingest.reader import read_records
+from mocapik.linkage import Linkage, joint_frames
+from mocapik.synth.sensors import SEGMENT_JOINT, Mounting
 
 # Four non-coplanar points per cluster, in the bird's frame [m].
 CLUSTER_M = np.array([[0.04, 0.0, 0.0], [0.0, 0.04, 0.0], [-0.03, -0.03, 0.0],
@@ -36,24 +47,59 @@ def cluster_names(segment: str) -> list[str]:
 
 def convert_to_c3d_markers(root: Path) -> None:
     """Rewrite the dataset being written at ``root`` as the c3d-markers kind (see above)."""
+    spec = read_spec(root)
+
+    def write(c3d: Any, rows: np.ndarray, landmarks: pd.DataFrame, subject_id: str) -> None:
+        labels, xyz, time_s = _markers(rows, spec.birds, landmarks, spec.metres_per_unit)
+        c3d["parameters"]["POINT"]["LABELS"]["value"] = tuple(labels)
+        points = np.ones((4, len(labels), len(time_s)))
+        points[:3] = np.transpose(xyz, (2, 1, 0))
+        c3d["data"]["points"] = points
+
+    _rewrite(root, "c3d-markers", write, _markers_table(spec.birds, _landmarks(root)))
+
+
+def convert_to_c3d_segments(root: Path, mountings: dict[str, Mounting],
+                            linkages: dict[str, Linkage]) -> None:  # fmt: skip
+    """Rewrite the dataset being written at ``root`` as the c3d-segments kind (see above).
+
+    ``mountings`` and ``linkages``: each subject's true bird mountings and linkage (the
+    anatomical frames are the joint frames the birds are fixed to, turned to ``L`` at zero).
+    """
+    spec = read_spec(root)
+
+    def write(c3d: Any, rows: np.ndarray, landmarks: pd.DataFrame, subject_id: str) -> None:
+        labels, poses, time_s = _segment_poses(rows, spec.birds, landmarks, spec.metres_per_unit,
+                                               mountings[subject_id], linkages[subject_id])
+        c3d["data"]["points"] = np.ones((4, 0, len(time_s)))
+        c3d["data"]["rotations"] = np.transpose(poses, (2, 3, 1, 0))  # (4, 4, S, T)
+        c3d.add_parameter("ROTATION", "LABELS", labels)
+        c3d.add_parameter("ROTATION", "RATE", [float(spec.sampling_hz)])
+        c3d.add_parameter("ROTATION", "USED", [len(labels)])
+
+    _rewrite(root, "c3d-segments", write, _segments_table(spec.birds, _landmarks(root)))
+
+
+def _landmarks(root: Path) -> pd.DataFrame:
+    return pd.read_csv(root / "landmarks.csv", dtype={"bird": "Int64"})
+
+
+def _rewrite(root: Path, kind: str, write: Callable[[Any, np.ndarray, pd.DataFrame, str], None],
+             table: str) -> None:  # fmt: skip
+    """Every raw file as a C3D file ``write`` fills; dataset.toml gets ``kind`` and ``table``."""
     import ezc3d
 
     spec = read_spec(root)
-    unit = spec.metres_per_unit
-    landmarks = pd.read_csv(root / "landmarks.csv", dtype={"bird": "Int64"})
+    landmarks = _landmarks(root)
     trials = pd.read_csv(root / "trials.csv", dtype=str, keep_default_na=False)
     for k, row in trials.iterrows():
         path = root / str(row["file"])
         rows, _ = read_records(path, spec)
-        mine = landmarks[landmarks["subject_id"] == row["subject_id"]]
-        labels, xyz, time_s = _markers(rows, spec.birds, mine, unit)
         c3d = ezc3d.c3d()
         c3d["parameters"]["POINT"]["RATE"]["value"] = [float(spec.sampling_hz)]
-        c3d["parameters"]["POINT"]["LABELS"]["value"] = tuple(labels)
         c3d["parameters"]["POINT"]["UNITS"]["value"] = ["m"]
-        points = np.ones((4, len(labels), len(time_s)))
-        points[:3] = np.transpose(xyz, (2, 1, 0))
-        c3d["data"]["points"] = points
+        subject_id = str(row["subject_id"])
+        write(c3d, rows, landmarks[landmarks["subject_id"] == subject_id], subject_id)
         out = path.with_suffix(".c3d")
         c3d.write(str(out))
         path.unlink()
@@ -61,10 +107,46 @@ def convert_to_c3d_markers(root: Path) -> None:
     trials.to_csv(root / "trials.csv", index=False, lineterminator="\n")
     (root / "landmarks.csv").unlink()
     toml = (root / "dataset.toml").read_text("utf-8")
-    toml = re.sub(r'kind = "flock-of-birds"', 'kind = "c3d-markers"', toml, count=1)
+    toml = re.sub(r'kind = "flock-of-birds"', f'kind = "{kind}"', toml, count=1)
     toml = toml.replace('euler = "zyx"\n', "")
     toml = re.sub(r"\[birds\]\n(?:\d+ = \"\w+\"\n)+\n?", "", toml)
-    (root / "dataset.toml").write_text(toml + _markers_table(spec.birds, landmarks), "utf-8")
+    (root / "dataset.toml").write_text(toml + table, "utf-8")
+
+
+def _by_bird(rows: np.ndarray, birds: dict[int, str]) -> tuple[dict[int, np.ndarray], int]:
+    """Each bird's rows in time order, and the frames all birds have (a C3D frame: the k-th)."""
+    per_bird = {b: rows[rows[:, 1] == b] for b in sorted(birds)}
+    for b in per_bird:
+        per_bird[b] = per_bird[b][np.argsort(per_bird[b][:, 0], kind="stable")]
+    return per_bird, min(len(r) for r in per_bird.values())
+
+
+def _segment_poses(rows: np.ndarray, birds: dict[int, str], landmarks: pd.DataFrame,
+                   metres_per_unit: float, mounting: Mounting,
+                   linkage: Linkage) -> tuple[list[str], np.ndarray, np.ndarray]:  # fmt: skip
+    """Pose labels, 4x4 poses (T, S, 4, 4) [m] (tx frame) and times (T,)."""
+    from scipy.spatial.transform import Rotation
+
+    _, rot_j0 = joint_frames(linkage, np.zeros(14))
+    per_bird, n = _by_bird(rows, birds)
+    labels: list[str] = []
+    poses: list[np.ndarray] = []
+    for b, r in per_bird.items():
+        rot_bird = Rotation.from_quat(r[:n, 5:9]).as_matrix()
+        # R_joint = R_bird R_mount^T; anatomical: R_joint R_joint(zero)^T (identity at zero).
+        to_anatomical = mounting.rot_bird_to_segment[b].T @ rot_j0[SEGMENT_JOINT[birds[b]]].T
+        rot = rot_bird @ to_anatomical
+        on_bird = landmarks[landmarks["bird"] == b]
+        local = [np.zeros(3)] + [np.array([lm.x, lm.y, lm.z], dtype=np.float64) * metres_per_unit
+                                 for lm in on_bird.itertuples(index=False)]  # fmt: skip
+        labels += [birds[b]] + [str(name) for name in on_bird["landmark"]]
+        for p in local:
+            pose = np.zeros((n, 4, 4))
+            pose[:, :3, :3] = rot
+            pose[:, :3, 3] = r[:n, 2:5] + rot_bird @ p
+            pose[:, 3, 3] = 1.0
+            poses.append(pose)
+    return labels, np.stack(poses, axis=1), per_bird[min(per_bird)][:n, 0]
 
 
 def _markers(rows: np.ndarray, birds: dict[int, str], landmarks: pd.DataFrame,
@@ -72,10 +154,7 @@ def _markers(rows: np.ndarray, birds: dict[int, str], landmarks: pd.DataFrame,
     """Marker labels, positions (T, M, 3) [m] (tx frame, NaN for a dropout) and times (T,)."""
     from scipy.spatial.transform import Rotation
 
-    per_bird = {b: rows[rows[:, 1] == b] for b in sorted(birds)}
-    for b in per_bird:
-        per_bird[b] = per_bird[b][np.argsort(per_bird[b][:, 0], kind="stable")]
-    n = min(len(r) for r in per_bird.values())
+    per_bird, n = _by_bird(rows, birds)
     labels: list[str] = []
     columns: list[np.ndarray] = []
     for b, r in per_bird.items():
@@ -98,6 +177,16 @@ def _markers_table(birds: dict[int, str], landmarks: pd.DataFrame) -> str:
     lines = ["", "[markers]", 'preset = "none"', "pelvis = []", "", "[markers.clusters]"]
     lines += [f"{seg} = {cluster_names(seg)!r}".replace("'", '"') for seg in birds.values()]
     lines += ["", "[markers.landmarks]"]
+    names = sorted(set(landmarks["landmark"].dropna().astype(str)) - {"HPT"})
+    lines += [f'{name} = "{name}"' for name in names]
+    return "\n".join(lines) + "\n"
+
+
+def _segments_table(birds: dict[int, str], landmarks: pd.DataFrame) -> str:
+    """dataset.toml's [segments]: the birds' segments, each landmark its own pose's origin."""
+    lines = ["", "[segments]", 'preset = "none"', 'pelvis = ""', "", "[segments.segments]"]
+    lines += [f'{seg} = "{seg}"' for seg in birds.values()]
+    lines += ["", "[segments.landmarks]"]
     names = sorted(set(landmarks["landmark"].dropna().astype(str)) - {"HPT"})
     lines += [f'{name} = "{name}"' for name in names]
     return "\n".join(lines) + "\n"

@@ -77,7 +77,7 @@ class SynthOptions:
                              f"{self.format!r}")  # fmt: skip
         if self.format.startswith("c3d") and self.artifacts != "none":
             raise SynthError("--artifacts realistic writes a tracker's artifacts (hemisphere "
-                             "flips, wrapping, clock jitter); with --format c3d-markers use "
+                             f"flips, wrapping, clock jitter); with --format {self.format} use "
                              "--artifacts none")  # fmt: skip
 
 
@@ -294,7 +294,8 @@ def write_dataset(
         if ds.options.format != "flock-of-birds":
             from mocapik.synth.formats import convert_raw_files
 
-            convert_raw_files(tmp, ds.options.format)
+            convert_raw_files(tmp, ds.options.format, ds.mountings,
+                              {s.subject_id: s.linkage for s in ds.subjects})  # fmt: skip
         if out.exists():
             out.rmdir()
         os.replace(tmp, out)

@@ -21,9 +21,11 @@ from scipy.spatial.transform import Rotation
 
 from mocapik.ingest.metadata import read_spec
 from mocapik.ingest.reader import read_records
+from mocapik.linkage import Linkage
+from mocapik.synth.sensors import Mounting
 
 FORMATS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi", "tracker-table",
-           "c3d-markers")  # fmt: skip
+           "c3d-markers", "c3d-segments")  # fmt: skip
 # The layout `--format tracker-table` writes: the one no preset reads (wide, tab-separated,
 # microseconds, rotation matrices), described to the reader by this [table].
 TRACKER_TABLE_TOML = """
@@ -39,14 +41,26 @@ orientation_columns = ["s{n}_r11", "s{n}_r12", "s{n}_r13", "s{n}_r21", "s{n}_r22
 """
 
 
-def convert_raw_files(root: Path, kind: str) -> None:
-    """Rewrite every raw file of the dataset at ``root`` (being written) as ``kind``."""
+def convert_raw_files(root: Path, kind: str, mountings: dict[str, Mounting] | None = None,
+                      linkages: dict[str, Linkage] | None = None) -> None:  # fmt: skip
+    """Rewrite every raw file of the dataset at ``root`` (being written) as ``kind``.
+
+    ``mountings``, ``linkages``: each subject's truth, which ``c3d-segments`` needs (its
+    segment frames are anatomical, not the birds').
+    """
     if kind == "flock-of-birds":
         return
     if kind == "c3d-markers":
         from mocapik.synth.c3d_format import convert_to_c3d_markers
 
         convert_to_c3d_markers(root)
+        return
+    if kind == "c3d-segments":
+        from mocapik.synth.c3d_format import convert_to_c3d_segments
+
+        if mountings is None or linkages is None:
+            raise ValueError("c3d-segments needs the subjects' mountings and linkages")
+        convert_to_c3d_segments(root, mountings, linkages)
         return
     spec = read_spec(root)
     unit = spec.metres_per_unit
