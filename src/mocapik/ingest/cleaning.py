@@ -92,6 +92,13 @@ class TrialPoses:
         return TrialPoses(self.time_s[keep], self.birds, self.pos_m[keep],
                           self.rot_bird_to_L[keep], self.notes)  # fmt: skip
 
+    def first_sensors(self, n: int) -> TrialPoses:
+        """The first ``n`` sensors: the birds, without the landmark tracks that follow them."""
+        if n == len(self.birds):
+            return self
+        return TrialPoses(self.time_s, self.birds[:n], self.pos_m[:, :n],
+                          self.rot_bird_to_L[:, :n], self.notes)  # fmt: skip
+
 
 def _flip_signs(pos_tx: FloatArray) -> tuple[FloatArray, int]:
     """+1/-1 per sample undoing hemisphere flips, and how many flips were found."""
@@ -119,6 +126,7 @@ def clean_records(
         TrialError: a bird is missing or constant, a gap is too long, or the trial too short.
     """
     notes = list(notes or [])
+    rows = _tracks_unturned(rows, spec)
     _check_time_restarts(rows, spec)  # row k of the file's rows is line k + 2
     back = np.flatnonzero(np.diff(rows[:, 0]) < 0.0)
     if back.size:
@@ -131,7 +139,7 @@ def clean_records(
                             "dropped", sensor=0, kind="rows_dropped",
                             number=int((~finite).sum())))  # fmt: skip
     rows = rows[finite]
-    birds = tuple(sorted(spec.birds))
+    birds = spec.sensors
     fraction = np.flatnonzero(rows[:, 1] % 1 != 0)
     if fraction.size:
         raise TrialError(f"bird must be a bird number, got {rows[fraction[0], 1]!r} (first in "
@@ -139,7 +147,8 @@ def clean_records(
     unknown = sorted(set(np.unique(rows[:, 1]).astype(int)) - set(birds))
     if unknown:
         raise TrialError(f"bird number(s) {', '.join(map(str, unknown))} in column bird are not in "
-                         f"dataset.toml [birds] ({', '.join(map(str, birds))})")  # fmt: skip
+                         f"dataset.toml [birds]{' or [landmark_tracks]' if spec.tracks else ''} "
+                         f"({', '.join(map(str, birds))})")  # fmt: skip
     # Orientation of every row in L, as quaternions (one conversion for all birds).
     r_tx = Rotation.from_quat(rows[:, 5:9]).as_matrix()
     quat_all = Rotation.from_matrix(np.einsum("ij,njk->nik", spec.rot_tx_to_L, r_tx)).as_quat()
@@ -175,7 +184,7 @@ def _bird_samples(rows: FloatArray, b: int, quat_all: FloatArray, spec: DatasetS
     """
     mine = np.flatnonzero(rows[:, 1] == b)
     if len(mine) < 2:
-        raise TrialError(f"bird {b} ({spec.birds[b]}) has no records in this trial")
+        raise TrialError(f"bird {b} ({spec.sensor_name(b)}) has no records in this trial")
     order = np.argsort(rows[mine, 0], kind="stable")
     if np.any(order != np.arange(len(order))):
         moved = int(np.sum(order != np.arange(len(order))))
@@ -188,10 +197,10 @@ def _bird_samples(rows: FloatArray, b: int, quat_all: FloatArray, spec: DatasetS
                             sensor=b, kind="duplicates_dropped", number=int(dup.sum())))
     mine = mine[~dup]
     if len(mine) < 2:
-        raise TrialError(f"bird {b} ({spec.birds[b]}): every time stamp is "
+        raise TrialError(f"bird {b} ({spec.sensor_name(b)}): every time stamp is "
                          f"{rows[mine[0], 0]!r}: the time column does not advance")  # fmt: skip
     if not still and np.ptp(rows[mine, 2:5], axis=0).max() == 0.0:
-        raise TrialError(f"bird {b} ({spec.birds[b]}): position is constant over the trial "
+        raise TrialError(f"bird {b} ({spec.sensor_name(b)}): position is constant over the trial "
                          "(a dead sensor)")  # fmt: skip
     # A pose repeated to the last digit is the tracker's sample polled again (or a still
     # sensor's): a run of them keeps its first and last poll, which bound the hold.
@@ -225,7 +234,7 @@ def _on_time_base(t: FloatArray, pose: FloatArray, time_s: FloatArray, b: int,
     gaps = np.where(np.all(np.diff(pose, axis=0) == 0.0, axis=1), 0.0, np.diff(t))
     longest = int(np.argmax(gaps))
     if gaps[longest] > params.max_gap_s + 1.5 * period:
-        raise GapError(f"bird {b} ({spec.birds[b]}) has no records for "
+        raise GapError(f"bird {b} ({spec.sensor_name(b)}) has no records for "
                        f"{gaps[longest]:.3f} s from t = {t[longest]:.3f} s, longer than the "
                        f"{params.max_gap_s:.3f} s ingest.max_gap_s fills",
                        float(t[longest]), float(t[longest + 1]))  # fmt: skip
@@ -262,6 +271,22 @@ def _check_time_restarts(rows: FloatArray, spec: DatasetSpec) -> None:
                              "in one file?")  # fmt: skip
 
 
+def _tracks_unturned(rows: FloatArray, spec: DatasetSpec) -> FloatArray:
+    """Rows with each landmark track's orientation the identity (a track has none).
+
+    Its samples then go through the same repairs as a bird's, and its pose's origin is the
+    landmark's path (:func:`mocapik.ingest.landmarks.landmark_table_arrays`).
+    """
+    if not spec.tracks:
+        return rows
+    track = np.isin(rows[:, 1], list(spec.tracks)) & np.all(np.isfinite(rows[:, 2:5]), axis=1)
+    if not track.any():
+        return rows
+    rows = rows.copy()
+    rows[track, 5:9] = (0.0, 0.0, 0.0, 1.0)
+    return rows
+
+
 def _check_time_base(time: FloatArray, bird: int, spec: DatasetSpec) -> None:
     """A bird's time stamps that cannot be seconds at the declared rate."""
     step = float((time[-1] - time[0]) / (len(time) - 1))  # the mean: polled logs come in bursts
@@ -272,8 +297,8 @@ def _check_time_base(time: FloatArray, bird: int, spec: DatasetSpec) -> None:
     for unit, factor in (("milliseconds", 1e3), ("microseconds", 1e6)):
         if period / 3.0 <= step / factor <= 3.0 * period:
             hint = f"the time column looks like {unit}, not seconds (time_s)"
-    raise TrialError(f"bird {bird} ({spec.birds[bird]}): its time stamps are {step:.6g} apart, "
-                     f"but dataset.toml [tracker].sampling_hz = {spec.sampling_hz:g} means "
+    raise TrialError(f"bird {bird} ({spec.sensor_name(bird)}): its time stamps are {step:.6g} "
+                     f"apart, but dataset.toml [tracker].sampling_hz = {spec.sampling_hz:g} means "
                      f"{period:.6g} s: {hint}")  # fmt: skip
 
 

@@ -34,11 +34,15 @@ FOREARM_RANGE_M = (0.15, 0.45)
 
 
 def landmark_table_arrays(
-    table: pd.DataFrame, birds: tuple[int, ...], hip_point_m: FloatArray
+    table: pd.DataFrame, birds: tuple[int, ...], hip_point_m: FloatArray,
+    tracks: dict[int, str] | None = None,
 ) -> tuple[NDArray[np.int64], FloatArray]:
-    """Per landmark (order :data:`LANDMARKS`): index into ``birds`` (-1 = seat) and offset [m].
+    """Per landmark (order :data:`LANDMARKS`): index into the sensors (-1 = seat), offset [m].
 
-    ``table`` is one subject's rows of landmarks.csv (with ``x_m, y_m, z_m``).
+    ``table`` is one subject's rows of landmarks.csv (with ``x_m, y_m, z_m``). The sensors are
+    ``birds`` and then ``tracks`` (sensor -> landmark, position-only: offset 0 from the
+    track's origin), as :attr:`mocapik.ingest.metadata.DatasetSpec.sensors`; a track takes
+    precedence over a row of landmarks.csv.
     """
     index = np.full(len(LANDMARKS), -1, dtype=np.int64)
     offset = np.zeros((len(LANDMARKS), 3))
@@ -57,6 +61,9 @@ def landmark_table_arrays(
             continue
         index[i] = birds.index(int(bird[k]))
         offset[i] = xyz[k]
+    for k, sensor in enumerate(sorted(tracks or {})):
+        i = LANDMARKS.index((tracks or {})[sensor])
+        index[i], offset[i] = len(birds) + k, 0.0
     return index, offset
 
 

@@ -181,7 +181,7 @@ def _static_paths(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any
                                  f"from (at least {MIN_STATIC_S} s; a second or more is "
                                  "usual)")  # fmt: skip
             paths.append(landmark_paths(poses, *lm_table))
-            poses_held.append(poses)
+            poses_held.append(poses.first_sensors(len(spec.birds)))
         except TrialError as exc:
             problems.append(Problem(file, f"static trial: {exc}; the subject's geometry falls "
                                     "back to the stature template", subject_id=sid,
@@ -237,6 +237,7 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
                                          float(row.offset_s))  # fmt: skip
             index, offset = lm_table
             paths = landmark_paths(poses, index, offset)
+            poses = poses.first_sensors(len(spec.birds))  # the tracks are in the paths now
             onset, offset_s = float(row.onset_s), float(row.offset_s)
             if not (np.isfinite(onset) and np.isfinite(offset_s)):
                 onset, offset_s = movement_window(poses.time_s, paths[:, FT], p.onset_fraction)
@@ -379,7 +380,7 @@ def subject_tasks(root: Path, params: CleaningParams | None = None,
     birds = tuple(sorted(ds.spec.birds))
     groups = ds.subject_rows()
     lm_tables: dict[str, Any] = {
-        str(sid): landmark_table_arrays(tab, birds, ds.spec.hip_point_m)
+        str(sid): landmark_table_arrays(tab, birds, ds.spec.hip_point_m, ds.spec.tracks)
         for sid, tab in ds.landmarks.groupby("subject_id", sort=True)
         if str(sid) in groups  # subjects with bad landmarks have no trials left
     }

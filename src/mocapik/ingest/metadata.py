@@ -70,6 +70,8 @@ class DatasetSpec:
             keep every sample); for the kinds that log one.
         markers: the [markers] table, for the marker kinds (:mod:`mocapik.ingest.markers`).
         table: the [table], for kind ``tracker-table`` (:mod:`mocapik.ingest.tables`).
+        tracks: [landmark_tracks]: sensor number -> the landmark whose path a position-only
+            sensor records (in the lab frame, no orientation).
     """
 
     root: Path
@@ -87,6 +89,21 @@ class DatasetSpec:
     max_quality: float | None = None
     markers: Any = None
     table: Any = None
+    tracks: dict[int, str] = field(default_factory=dict)
+
+    @property
+    def sensors(self) -> tuple[int, ...]:
+        """Every sensor a raw file logs: the birds, then the landmark tracks, each in order."""
+        return tuple(sorted(self.birds)) + tuple(sorted(self.tracks))
+
+    def sensor_name(self, sensor: int) -> str:
+        """What a sensor is on: its bird's segment, or the landmark it tracks."""
+        return self.birds.get(sensor) or f"{self.tracks[sensor]} track"
+
+    @property
+    def head_observed(self) -> bool:
+        """A bird on the head, or EYE, TRL and TRR tracked: the head's posture is measured."""
+        return "head" in self.birds.values() or {"EYE", "TRL", "TRR"} <= set(self.tracks.values())
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,7 +141,7 @@ class Dataset:
 # The keys dataset.toml may have, per table ("" is the top level); [birds] has bird numbers.
 KNOWN_KEYS: dict[str, tuple[str, ...]] = {
     "": ("name", "format_version", "units", "tracker", "transmitter", "birds", "seat",
-         "markers", "segments", "table"),
+         "markers", "segments", "table", "landmark_tracks"),
     "units": ("length", "angle"),
     "tracker": ("kind", "sampling_hz", "euler", "max_quality"),
     "transmitter": ("rotation", "translation"),
@@ -197,6 +214,7 @@ def read_spec(root: Path) -> DatasetSpec:
         birds = {k + 1: seg for k, seg in enumerate(s for s in SEGMENTS if s in markers.tracked)}
     else:
         birds = _birds(doc, fatal)
+    tracks = _landmark_tracks(doc, birds, kind, fatal)
     seat = doc.get("seat", {})
     hip = _matrix(seat.get("hip_point", [0.0, 0.0, 0.0]), (3,), "[seat].hip_point", fatal)
     if fatal:
@@ -208,7 +226,7 @@ def read_spec(root: Path) -> DatasetSpec:
         radians_per_unit=RADIANS_PER_UNIT[str(angle)], length_unit=str(length),
         angle_unit=str(angle), sampling_hz=float(rate), rot_tx_to_L=rot,
         pos_tx_in_L_m=trans * m, birds=birds, hip_point_m=hip * m, kind=str(kind),
-        max_quality=max_quality, markers=markers, table=table,
+        max_quality=max_quality, markers=markers, table=table, tracks=tracks,
     )  # fmt: skip
 
 
@@ -245,6 +263,44 @@ def _tracker_table(doc: dict[str, Any], kind: str, fatal: list[Problem]) -> Any:
     except TableError as exc:
         fatal.append(Problem("dataset.toml", str(exc), fatal=True))
         return None
+
+
+def _landmark_tracks(doc: dict[str, Any], birds: dict[int, str], kind: str,
+                     fatal: list[Problem]) -> dict[int, str]:  # fmt: skip
+    """[landmark_tracks]: position-only sensors, each the path of one landmark."""
+    table = doc.get("landmark_tracks")
+    if table is None:
+        return {}
+    if kind in MARKER_KINDS:
+        fatal.append(Problem("dataset.toml", f"[landmark_tracks] is for tracker logs; with kind "
+                             f"{kind!r} a landmark is defined in [{MARKER_KINDS[kind]}]",
+                             fatal=True))  # fmt: skip
+        return {}
+    if not isinstance(table, dict) or not table:
+        fatal.append(Problem("dataset.toml", "[landmark_tracks] must be a table of sensor "
+                             "number = landmark, e.g. 6 = \"FT\"", fatal=True))  # fmt: skip
+        return {}
+    tracks: dict[int, str] = {}
+    for key, name in table.items():
+        where = f"[landmark_tracks].{key}"
+        if not str(key).isdigit():
+            fatal.append(Problem("dataset.toml", f"{where}: {key!r} is not a sensor number",
+                                 fatal=True))  # fmt: skip
+        elif name not in LANDMARKS or name == "HPT":
+            fatal.append(Problem("dataset.toml", f"{where} = {name!r} is not a landmark a sensor "
+                                 f"can track; expected one of "
+                                 f"{', '.join(n for n in LANDMARKS if n != 'HPT')}",
+                                 fatal=True))  # fmt: skip
+        elif int(key) in birds:
+            fatal.append(Problem("dataset.toml", f"{where}: sensor {key} is a bird in [birds] "
+                                 "too; a sensor is a bird (6 DOF, on a segment) or a landmark "
+                                 "track (its position only), not both", fatal=True))  # fmt: skip
+        elif name in tracks.values():
+            fatal.append(Problem("dataset.toml", f"{where}: {name} is tracked by two sensors",
+                                 fatal=True))  # fmt: skip
+        else:
+            tracks[int(key)] = str(name)
+    return tracks
 
 
 def _toml_document(root: Path) -> dict[str, Any]:
@@ -549,7 +605,8 @@ def _check_landmarks(spec: DatasetSpec, subjects: pd.DataFrame, landmarks: pd.Da
                                     subject_id=str(sid)))  # fmt: skip
             bad.add(str(sid))
         # Without a head sensor the head's landmarks cannot move with it: not needed.
-        optional = {"HPT"} | (set() if "head" in spec.birds.values() else set(HEAD_LANDMARKS))
+        optional = {"HPT"} | set(spec.tracks.values()) | (
+            set() if "head" in spec.birds.values() else set(HEAD_LANDMARKS))  # fmt: skip
         missing = [n for n in LANDMARKS if n not in optional and n not in set(mine["landmark"])]
         if missing:
             problems.append(Problem("landmarks.csv", f"subject {sid} has no {', '.join(missing)}; "

@@ -92,7 +92,9 @@ def refuse_position_only(header: list[str] | tuple[str, ...], orientation: tuple
                      f"each sensor's {', '.join(orientation)}): the linkage needs every sensor's "
                      "orientation as well as its position (6 DOF), to place its segment; a "
                      "position-only (3-DOF) sensor cannot be a bird. Record orientations, or "
-                     "use optical markers in clusters (kind c3d-markers)")  # fmt: skip
+                     "use optical markers in clusters (kind c3d-markers); a position-only "
+                     "sensor on a landmark (the fingertip, say) beside the birds can be declared "
+                     "in dataset.toml [landmark_tracks], e.g. 6 = \"FT\"")  # fmt: skip
 
 
 def _flock_of_birds(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:

@@ -131,12 +131,14 @@ def table_spec(table: Any) -> TableSpec:
         raise TableError(f"[table].delimiter must be one character or \"whitespace\", got "
                          f"{delimiter!r}")  # fmt: skip
     quality = table.get("quality")
+    time = _name(table, "time", None)
+    position = _names(table, "position", 3)
     columns = _names(table, "orientation_columns", N_ORIENTATION_COLUMNS[orientation])
     convention = _choice(table, "euler_convention", ("intrinsic", "extrinsic"), "intrinsic")
     spec = TableSpec(
-        layout=layout, time=_name(table, "time", None),
+        layout=layout, time=time,
         time_unit=_choice(table, "time_unit", tuple(SECONDS_PER_TIME_UNIT), "s"),
-        position=_names(table, "position", 3),  # type: ignore[arg-type]
+        position=position,  # type: ignore[arg-type]
         orientation=orientation, orientation_columns=columns,
         sensor=_name(table, "sensor", "sensor"), sensors=tuple(sensors),
         euler_order=order.upper(), euler_convention=convention,
@@ -157,8 +159,9 @@ def read_table(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
     """A tracker table's rows as records (:data:`mocapik.ingest.reader.RECORD_COLUMNS`).
 
     ``spec.table`` says where the columns are; a wide table's sensors are [table].sensors, else
-    [birds]'s numbers. Rows keep the file's order (a wide row gives one record per sensor, in
-    sensor order). A sample whose quality exceeds [tracker].max_quality is a dropout.
+    [birds]'s numbers, and the landmark tracks ([landmark_tracks]: position columns only).
+    Rows keep the file's order (a wide row gives one record per sensor, in sensor order). A
+    sample whose quality exceeds [tracker].max_quality is a dropout.
 
     Raises:
         TrialError: a named column is missing, or the table cannot be read.
@@ -166,9 +169,10 @@ def read_table(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
     table: TableSpec = spec.table
     notes: list[str] = []
     frame = _frame(text, table)
-    sensors = table.sensors or tuple(sorted(spec.birds))
+    listed = table.sensors or tuple(sorted(spec.birds))
+    wide = (*listed, *(k for k in sorted(spec.tracks) if k not in listed))
     groups = [(None, _sensor_columns(table, None))] if table.layout == "long" else [
-        (k, _sensor_columns(table, k)) for k in sensors]  # fmt: skip
+        (k, _sensor_columns(table, k, k in spec.tracks)) for k in wide]  # fmt: skip
     wanted = [table.time] + ([table.sensor] if table.layout == "long" else []) + [
         c for _, cols in groups for c in cols]  # fmt: skip
     missing = [c for c in dict.fromkeys(wanted) if c not in frame.columns]
@@ -182,9 +186,12 @@ def read_table(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
     for k, cols in groups:
         sensor = values[table.sensor] if k is None else np.full(len(frame), float(k))
         position = np.column_stack([values[c] for c in cols[:3]]) * spec.metres_per_unit
-        turn = np.column_stack([values[c] for c in cols[3:3 + n_turn]])
-        rows = records(np.column_stack([time_s, sensor, position]),
-                       _orientation(turn, table, spec, notes))  # fmt: skip
+        if k in spec.tracks:  # a landmark track: its position only
+            quat = np.full((len(frame), 4), np.nan)
+        else:
+            turn = np.column_stack([values[c] for c in cols[3:3 + n_turn]])
+            quat = _orientation(turn, table, spec, notes)
+        rows = records(np.column_stack([time_s, sensor, position]), quat)
         if table.quality is not None:
             rows = with_quality_threshold(rows, values[cols[-1]], spec.max_quality, notes)
         parts.append(rows)
@@ -208,8 +215,8 @@ def with_quality_threshold(rows: FloatArray, quality: FloatArray, threshold: flo
     return rows
 
 
-def _sensor_columns(table: TableSpec, sensor: int | None) -> list[str]:
-    names = [*table.position, *table.orientation_columns]
+def _sensor_columns(table: TableSpec, sensor: int | None, track: bool = False) -> list[str]:
+    names = [*table.position, *([] if track else table.orientation_columns)]
     if table.quality is not None:
         names.append(table.quality)
     if sensor is None:
@@ -269,7 +276,8 @@ def _orientation(turn: FloatArray, table: TableSpec, spec: DatasetSpec,
     gram = np.einsum("nij,nkj->nik", matrices, matrices) - np.eye(3)
     bad = ~(np.abs(gram).reshape(len(turn), -1).max(axis=1) <= ROTATION_TOLERANCE)
     bad |= ~(np.linalg.det(np.where(np.isfinite(matrices), matrices, 0.0)) > 0.0)
-    _note_no_rotation(bad, "rotation matrix (a blank, or not orthonormal)", notes)
+    blank = ~np.all(np.isfinite(turn), axis=1)
+    _note_no_rotation(bad & ~blank, "rotation matrix (not orthonormal)", notes)
     return quaternions_of(np.where(bad[:, None, None], np.nan, matrices))
 
 
@@ -277,7 +285,10 @@ def unit_quaternions(q_wxyz: FloatArray, notes: list[str]) -> FloatArray:
     """(N, 4) scalar-first quaternions as unit (x, y, z, w); NaN where no rotation (noted)."""
     norm = np.linalg.norm(q_wxyz, axis=1)
     bad = ~(np.abs(norm - 1.0) <= UNIT_QUATERNION_TOLERANCE)
-    _note_no_rotation(bad, "unit quaternion (a blank or zero orientation)", notes)
+    # Blank fields are counted with the other blanks by the cleaning (a landmark track has no
+    # orientation at all); a zero or scaled quaternion is noted here.
+    _note_no_rotation(bad & np.isfinite(norm), "unit quaternion (a zero or scaled orientation)",
+                      notes)  # fmt: skip
     return np.asarray(q_wxyz[:, [1, 2, 3, 0]] / np.where(bad, np.nan, norm)[:, None],
                       dtype=np.float64)  # fmt: skip
 

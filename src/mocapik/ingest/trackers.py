@@ -83,8 +83,9 @@ def _polhemus(text: str, header: tuple[str, ...], spec: DatasetSpec,
     sensors = sorted(int(m.group(1)) for h in header if (m := re.fullmatch(r"w(\d+)", h)))
     if not sensors:
         refuse_position_only(header, ("w1", "x1", "y1", "z1"), spec.kind)
+    tracks = sorted(k for k in spec.tracks if k not in sensors)  # position only: loc columns
     expected = ["Time"] + [f"{c}{k}" for k in sensors for c in "wxyz"] + [
-        f"loc{k}_{a}" for k in sensors for a in "xyz"]  # fmt: skip
+        f"loc{k}_{a}" for k in (*sensors, *tracks) for a in "xyz"]  # fmt: skip
     if not sensors or sorted(header) != sorted(expected):
         raise TrialError("line 1: a polhemus-liberty log has the header Time,w1,x1,y1,z1,..., "
                          "loc1_x,loc1_y,loc1_z,... (one w, x, y, z and loc_x, loc_y, loc_z per "
@@ -92,12 +93,13 @@ def _polhemus(text: str, header: tuple[str, ...], spec: DatasetSpec,
     table = _table(text, header, notes)
     col = {h: k for k, h in enumerate(header)}
     parts = []
-    for k in sensors:
+    for k in (*sensors, *tracks):
         time_bird_pos = np.column_stack([
             table[:, col["Time"]], np.full(len(table), float(k)),
             table[:, [col[f"loc{k}_{a}"] for a in "xyz"]] * spec.metres_per_unit,
         ])  # fmt: skip
-        quat = unit_quaternions(table[:, [col[f"{c}{k}"] for c in "wxyz"]], notes)
+        quat = np.full((len(table), 4), np.nan) if k in tracks else unit_quaternions(
+            table[:, [col[f"{c}{k}"] for c in "wxyz"]], notes)  # fmt: skip
         parts.append(records(time_bird_pos, quat))
     # In file order: row k of the file gives records k * n ... k * n + n - 1, one per sensor.
     return np.stack(parts, axis=1).reshape(-1, parts[0].shape[1])

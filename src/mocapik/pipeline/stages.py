@@ -91,7 +91,7 @@ def _reconstructed(ing: IngestManifest, outcomes: list[SubjectOutcome]) -> Recon
               else pd.DataFrame(columns=list(LIMIT_COLUMNS)))  # fmt: skip
     return ReconstructResult(concat_measured(parts, spec.sampling_hz), spec.name,
                              len(ing.anthropometry), [p for o in outcomes for p in o.problems],
-                             limits, "head" in spec.birds.values())  # fmt: skip
+                             limits, spec.head_observed)  # fmt: skip
 
 
 def compute_ingest(ctx: StageContext) -> IngestManifest:

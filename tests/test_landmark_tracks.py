@@ -1,0 +1,110 @@
+"""Position-only sensors declared as landmark tracks ([landmark_tracks] in dataset.toml)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.spatial.transform import Rotation
+
+from mocapik.ingest.metadata import IngestError, read_spec
+
+from .conftest import DETERMINED, truth_errors
+
+TRACK = 6
+
+
+def _fingertip_as_track(root: Path) -> None:
+    """The hand's bird (5) replaced by a position-only sensor 6 at the fingertip.
+
+    Sensor 6 logs where bird 5 and landmarks.csv put FT (transmitter frame, the file's unit),
+    with its orientation fields blank; bird 5, FT's row of landmarks.csv and the hand's entry
+    of [birds] go.
+    """
+    landmarks = pd.read_csv(root / "landmarks.csv")
+    ft = landmarks[landmarks["landmark"] == "FT"].set_index("subject_id")
+    for path in sorted((root / "raw").rglob("*.csv")):
+        rows = pd.read_csv(path)
+        hand = rows[rows["bird"] == 5]
+        rot = Rotation.from_euler("ZYX", hand[["azimuth", "elevation", "roll"]].to_numpy(),
+                                  degrees=True)  # fmt: skip
+        offset = np.array(ft.loc[path.parent.name, ["x", "y", "z"]], dtype=np.float64)
+        tip = hand[["x", "y", "z"]].to_numpy() + rot.apply(offset)
+        track = hand.assign(bird=TRACK, x=tip[:, 0], y=tip[:, 1], z=tip[:, 2], azimuth=np.nan,
+                            elevation=np.nan, roll=np.nan)  # fmt: skip
+        out = pd.concat([rows[rows["bird"] != 5], track]).sort_values("time_s", kind="stable")
+        out.to_csv(path, index=False, lineterminator="\n", float_format="%.6f")
+    landmarks[landmarks["landmark"] != "FT"].to_csv(root / "landmarks.csv", index=False,
+                                                    lineterminator="\n")  # fmt: skip
+    toml = (root / "dataset.toml").read_text()
+    toml = re.sub(r'\n5 = "hand"', "", toml)
+    (root / "dataset.toml").write_text(toml + f'\n[landmark_tracks]\n{TRACK} = "FT"\n')
+
+
+@pytest.fixture(scope="module")
+def tracked(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    from mocapik.synth import SynthOptions, generate, write_dataset
+
+    roots = []
+    for name in ("birds", "track"):
+        root = tmp_path_factory.mktemp("tracks") / name
+        write_dataset(generate(SynthOptions(subjects=2, repetitions=1, seed=4, length_unit="mm",
+                                            geometry="departing", static=True)), root)
+        roots.append(root)
+    _fingertip_as_track(roots[1])
+    return roots[0], roots[1]
+
+
+def test_a_fingertip_track_in_place_of_the_hand_bird_reconstructs_as_well(
+        tracked: tuple[Path, Path]) -> None:  # fmt: skip
+    birds_root, track_root = tracked
+    spec = read_spec(track_root)
+    assert spec.tracks == {TRACK: "FT"} and 5 not in spec.birds
+    rms0, head0, _, _ = truth_errors(birds_root)
+    rms, head, ing, rec = truth_errors(track_root)
+    assert len(ing.trials) == 56 and not ing.problems
+    assert all(t.poses.birds == (1, 2, 3, 4) for t in ing.trials)  # the track is no bird
+    # The fingertip path is the track's: FT's residual stays at the tracker's noise.
+    assert max(rms[j] for j in DETERMINED) < 1.5, rms
+    assert head < 1.5 and abs(head - head0) < 0.2
+    for joint in DETERMINED:  # the hand bird's orientation added next to nothing
+        assert abs(rms[joint] - rms0[joint]) < 0.3, (joint, rms[joint], rms0[joint])
+    assert np.median(rec.residual_rms_mm) < 2.0
+
+
+@pytest.mark.parametrize(("table", "message"), [
+    ('[landmark_tracks]\n4 = "FT"\n', "sensor 4 is a bird in \\[birds\\] too"),
+    ('[landmark_tracks]\n6 = "HPT"\n', "'HPT' is not a landmark a sensor can track"),
+    ('[landmark_tracks]\n6 = "FT"\n7 = "FT"\n', "FT is tracked by two sensors"),
+    ('[landmark_tracks]\nsix = "FT"\n', "'six' is not a sensor number"),
+])  # fmt: skip
+def test_a_track_that_cannot_be_is_refused_by_dataset_toml(
+        tracked: tuple[Path, Path], tmp_path: Path, table: str, message: str) -> None:  # fmt: skip
+    toml = (tracked[1] / "dataset.toml").read_text()
+    toml = toml[: toml.index("[landmark_tracks]")] + table
+    (tmp_path / "dataset.toml").write_text(toml)
+    with pytest.raises(IngestError, match=message):
+        read_spec(tmp_path)
+
+
+def test_a_track_in_a_polhemus_log_has_its_position_columns_only(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from mocapik.ingest.reader import read_records
+
+    from .test_trackers import POLHEMUS, _spec
+
+    log = pd.read_csv(POLHEMUS)
+    log[["loc3_x", "loc3_y", "loc3_z"]] = log[["loc2_x", "loc2_y", "loc2_z"]].to_numpy() + 5.0
+    path = tmp_path / "t.csv"
+    log.to_csv(path, index=False, lineterminator="\n")
+    spec = replace(_spec("polhemus-liberty"), tracks={3: "FT"})
+    rows, _ = read_records(path, spec)
+    mine = rows[rows[:, 1] == 3]
+    assert len(mine) == len(log) and np.isnan(mine[:, 5:]).all()
+    np.testing.assert_allclose(mine[:, 2:5], (log[["loc3_x", "loc3_y", "loc3_z"]] * 0.01))
+    with pytest.raises(Exception, match="a polhemus-liberty log has the header"):
+        read_records(path, _spec("polhemus-liberty"))  # undeclared, loc3 is not a sensor
