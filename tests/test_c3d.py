@@ -167,6 +167,76 @@ def test_a_real_plug_in_gait_serve_reconstructs(tmp_path: Path) -> None:
     assert set(table["source"]) == {"static"}
 
 
+def _body_lean_deg(path: Path, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The C7-to-hip line's forward lean from the vertical, in the pelvis's own sagittal plane
+    (its heading per frame) [deg], as a change from the first 0.8 s (the static stretch)."""
+    t = read_marker_file(path)
+    pelvis = t.get(("LASI", "RASI", "LPSI", "RPSI"), "") @ rot.T
+    up = t.get(("C7",), "")[:, 0] @ rot.T - hip_point(pelvis)
+    forward = (pelvis[:, 0] + pelvis[:, 1] - pelvis[:, 2] - pelvis[:, 3]) / 2
+    forward[:, 2] = 0.0
+    forward /= np.linalg.norm(forward, axis=1)[:, None]
+    lean = np.degrees(np.arctan2(np.sum(up * forward, axis=1), up[:, 2]))
+    return t.time_s, lean - lean[t.time_s < 0.8].mean()
+
+
+def test_following_the_pelvis_heading_takes_a_standing_turn_off_the_trunk(
+        tmp_path: Path) -> None:  # fmt: skip
+    from typer.testing import CliRunner
+
+    from mocapik.cli.main import app
+
+    root, rot = tennis_dataset(tmp_path / "tennis")
+    with (root / "dataset.toml").open("a") as toml:
+        toml.write('[markers]\nfollow_pelvis = "heading"\n')
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["reconstruct", str(root), "--out", str(out), "--quiet",
+                                      "--set", "reconstruct.limits=anatomical"])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    angles = pd.read_parquet(out / "data" / "joint_angles.parquet")
+    times, lean = _body_lean_deg(SERVE, rot)
+    marker = np.interp(angles["time_s"], times, lean)
+    trunk = -np.degrees(angles["torso_extension"].to_numpy())
+    trunk -= trunk[angles["time_s"].to_numpy() < 0.8].mean()
+    # Measured: 1.1 degrees RMS (r = 0.9996) over a lean of -27..67 degrees; without following
+    # the heading 4.8 (the serve turns the body, and a lean in L splits into lateral bend).
+    assert np.sqrt(np.mean((trunk - marker) ** 2)) < 3.0
+    # Measured: median 14.7 mm, largest 40 mm (18.5 and 130 without following it).
+    assert np.median(angles["residual_rms_mm"]) < 16.0
+    assert angles["residual_rms_mm"].max() < 60.0
+
+
+def test_the_heading_is_found_and_turned_back_about_any_vertical() -> None:
+    from mocapik.ingest.heading import heading_rad, turns_back
+
+    up = np.array([0.0, -1.0, 1.0]) / np.sqrt(2.0)  # a lab whose vertical is not its z
+    turned = np.radians(np.linspace(-170.0, 400.0, 60))  # past +-180: unwrapped
+    start = np.cross(up, [1.0, 0.0, 0.0])
+    forward = Rotation.from_rotvec(turned[:, None] * up).apply(start)
+    forward[7] = np.nan  # a frame without the pelvis
+    heading = heading_rad(forward, up)
+    seen = np.isfinite(heading)
+    assert not seen[7] and seen.sum() == 59
+    np.testing.assert_allclose(np.diff(heading[seen]), np.diff(turned[seen]), atol=1e-12)
+    back = turns_back(heading, float(heading[0]), up)
+    faced = np.einsum("tij,tj->ti", back[seen], forward[seen])
+    np.testing.assert_allclose(faced, np.broadcast_to(forward[0], faced.shape), atol=1e-12)
+    assert np.isnan(back[7]).all()
+
+
+def test_following_the_heading_needs_the_pelvis() -> None:
+    from mocapik.ingest.markers import marker_spec
+    from mocapik.ingest.segments import segment_spec
+
+    with pytest.raises(MarkerError, match="needs the pelvis markers"):
+        marker_spec({"follow_pelvis": "heading", "pelvis": []})
+    with pytest.raises(MarkerError, match="follow_pelvis 'yaw': expected one of none, heading"):
+        marker_spec({"follow_pelvis": "yaw"})
+    with pytest.raises(MarkerError, match="needs a pelvis segment"):
+        segment_spec({"follow_pelvis": "heading", "pelvis": ""})
+    assert segment_spec({"follow_pelvis": "heading"}).follow_pelvis == "heading"
+
+
 ROTATIONS = DATA / "C3DRotationExample.c3d"  # Apache-2.0, see tests/data/README.md
 
 

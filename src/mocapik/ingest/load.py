@@ -346,8 +346,9 @@ def subject_marker_model(spec: DatasetSpec, static_rows: pd.DataFrame,
             trial = trial.select(_held(trial.time_s, float(first["onset_s"]),
                                        float(first["offset_s"])))  # fmt: skip
         build = segment_reference if segments else reference_model
+        up_lab = spec.rot_tx_to_L.T @ np.array([0.0, 0.0, 1.0])  # L's z in the lab frame
         return build(trial, spec.markers, spec.birds, hip_lab, spec.hip_point_m,  # type: ignore[arg-type]
-                     static)  # fmt: skip
+                     static, up_lab)  # fmt: skip
     except MarkerError as exc:
         raise TrialError(f"the reference posture from {file}: {exc}") from None
 

@@ -14,7 +14,9 @@ more markers plus an offset in the lab axes there, and fixed from then on in the
 bird frame. HPT: with pelvis markers, the midpoint of the two hip joint centres by the
 regression of Harrington et al. (2007, J Biomech 40:595-602), per frame; the whole trial is
 then translated so that it sits at ``[seat].hip_point`` (the linkage's base does not
-translate; a standing subject's pelvis does). Without pelvis markers, the seat gives HPT.
+translate; a standing subject's pelvis does). ``follow_pelvis = "heading"`` also turns each
+frame about the vertical by the pelvis's change of heading (:mod:`mocapik.ingest.heading`: for
+a standing subject who turns). Without pelvis markers, the seat gives HPT.
 
 The built-in Vicon Plug-in Gait upper-body mapping (``preset = "plug-in-gait"``, the default)
 needs no table at all; each entry of a table replaces the preset's. Its joint centres are
@@ -28,7 +30,7 @@ the front pair's midpoint: estimates from the stature template's proportions).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -36,11 +38,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mocapik.errors import MocapikError
+from mocapik.ingest.heading import FOLLOW_PELVIS, heading_rad, turned_note, turns_back
 from mocapik.joints import LANDMARKS
 
 FloatArray = NDArray[np.float64]
 
-MARKER_KEYS = ("preset", "clusters", "landmarks", "pelvis")
+MARKER_KEYS = ("preset", "clusters", "landmarks", "pelvis", "follow_pelvis")
 PRESETS = ("plug-in-gait", "none")
 PELVIS_MARKERS = ("LASI", "RASI", "LPSI", "RPSI")
 # The segment each landmark is fixed to (its bird).
@@ -74,6 +77,7 @@ class MarkerSpec:
     clusters: dict[str, tuple[str, ...]]
     landmarks: dict[str, LandmarkDef]
     pelvis: tuple[str, ...] = PELVIS_MARKERS
+    follow_pelvis: str = "none"  # or "heading" (mocapik.ingest.heading)
 
     @property
     def tracked(self) -> tuple[str, ...]:
@@ -131,7 +135,24 @@ def marker_spec(table: Any) -> MarkerSpec:
     if not (isinstance(pelvis, list) and len(pelvis) in (0, 4)):
         raise MarkerError("[markers].pelvis must list LASI, RASI, LPSI, RPSI's names (or be "
                           "empty: the seat gives HPT)")  # fmt: skip
-    return MarkerSpec(clusters, landmarks, tuple(str(p) for p in pelvis))
+    follow = follow_pelvis_option(table, "markers")
+    if follow != "none" and not pelvis:
+        raise MarkerError("[markers].follow_pelvis = \"heading\" needs the pelvis markers "
+                          "([markers].pelvis)")  # fmt: skip
+    return MarkerSpec(clusters, landmarks, tuple(str(p) for p in pelvis), follow)
+
+
+def follow_pelvis_option(table: dict[str, Any], name: str) -> str:
+    """[markers] or [segments]'s ``follow_pelvis`` ("none", the default, or "heading").
+
+    Raises:
+        MarkerError: another value.
+    """
+    follow = table.get("follow_pelvis", "none")
+    if follow not in FOLLOW_PELVIS:
+        raise MarkerError(f"[{name}].follow_pelvis {follow!r}: expected one of "
+                          f"{', '.join(FOLLOW_PELVIS)}")  # fmt: skip
+    return str(follow)
 
 
 def table_and_preset(table: Any, name: str, keys: tuple[str, ...],
@@ -325,6 +346,14 @@ def rigid_fit(reference: FloatArray, current: FloatArray) -> tuple[FloatArray, F
     return rot, pos, rms
 
 
+def pelvis_forward(pelvis: FloatArray) -> FloatArray:
+    """The pelvis's forward direction (T, 3): the PSIS midpoint to the ASIS midpoint.
+
+    ``pelvis``: LASI, RASI, LPSI, RPSI (T, 4, 3).
+    """
+    return np.asarray((pelvis[:, 0] + pelvis[:, 1] - pelvis[:, 2] - pelvis[:, 3]) / 2.0)
+
+
 def hip_point(pelvis: FloatArray) -> FloatArray:
     """Midpoint of the hip joint centres [m], (T, 3), from LASI, RASI, LPSI, RPSI (T, 4, 3).
 
@@ -356,6 +385,9 @@ class MarkerModel:
         shapes: bird number -> (K, 3) its cluster at the reference posture [m] (lab frame).
         landmark_table: (bird index or -1, offset [m]) per landmark, as landmarks.csv gives.
         hip_target_m: where HPT is put, in the lab frame [m], or None (no pelvis markers).
+        heading_rad: the pelvis's heading at the reference posture, when it is followed
+            (:mod:`mocapik.ingest.heading`), else None.
+        up_lab: the vertical (``L``'s z) in the lab frame, (3,).
     """
 
     spec: MarkerSpec
@@ -363,6 +395,8 @@ class MarkerModel:
     shapes: dict[int, FloatArray]
     landmark_table: tuple[NDArray[np.int64], FloatArray]
     hip_target_m: FloatArray | None = None
+    heading_rad: float | None = None
+    up_lab: FloatArray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
 
     def records(self, path: Path) -> tuple[FloatArray, list[str]]:
         """Records (time, bird, x, y, z [m], qx, qy, qz, qw) of one marker file, lab frame."""
@@ -371,11 +405,13 @@ class MarkerModel:
 
 def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],
                     hip_point_lab_m: FloatArray, hip_point_l_m: FloatArray,
-                    static: bool) -> MarkerModel:  # fmt: skip
+                    static: bool, up_lab: FloatArray | None = None) -> MarkerModel:  # fmt: skip
     """The subject's reference from one trial: its median (``static``) or its first full frame.
 
-    ``hip_point_lab_m``: [seat].hip_point in the file's lab frame; ``hip_point_l_m`` in ``L``.
+    ``hip_point_lab_m``: [seat].hip_point in the file's lab frame; ``hip_point_l_m`` in ``L``;
+    ``up_lab``: the vertical in the lab frame (default its z).
     """
+    up = np.array([0.0, 0.0, 1.0]) if up_lab is None else np.asarray(up_lab, dtype=np.float64)
     used = spec.used()
     pelvis = spec.pelvis if all(p in trial.labels for p in spec.pelvis) and spec.pelvis else ()
     xyz = trial.get(used + pelvis, "the [markers] table")
@@ -403,8 +439,11 @@ def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],
         b = next(k for k, s in birds.items() if s == seg)
         index[LANDMARKS.index(name)] = order.index(b)
         offset[LANDMARKS.index(name)] = x - centroid[seg]
+    heading = None
+    if pelvis and spec.follow_pelvis == "heading":
+        heading = float(heading_rad(pelvis_forward(ref[None, len(used):]), up)[0])
     return MarkerModel(spec, birds, shapes, (index, offset),
-                       hip_point_lab_m if pelvis else None)  # fmt: skip
+                       hip_point_lab_m if pelvis else None, heading, up)  # fmt: skip
 
 
 def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, list[str]]:
@@ -416,9 +455,14 @@ def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, 
 
     notes: list[str] = []
     shift = np.zeros((len(trial.time_s), 3))
+    turn = None
     if model.hip_target_m is not None:
-        hip = hip_point(trial.get(model.spec.pelvis, "pelvis"))
-        shift = model.hip_target_m - hip  # NaN where a pelvis marker is not seen: a gap
+        pelvis = trial.get(model.spec.pelvis, "pelvis")
+        shift = model.hip_target_m - hip_point(pelvis)  # NaN where a marker is not seen: a gap
+        if model.heading_rad is not None:
+            heading = heading_rad(pelvis_forward(pelvis), model.up_lab)
+            turn = turns_back(heading, model.heading_rad, model.up_lab)
+            notes.append(turned_note(heading, model.heading_rad))
     # Every cluster in one fit: the clusters stacked frame by frame, padded with NaN markers.
     birds = list(model.birds.items())
     size = max(len(model.spec.clusters[seg]) for _, seg in birds)
@@ -428,7 +472,11 @@ def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, 
     for c, (b, seg) in enumerate(birds):
         names = model.spec.clusters[seg]
         reference[c, : len(names)] = model.shapes[b]
-        current[:, c, : len(names)] = trial.get(names, f"the {seg} cluster") + shift[:, None]
+        at = trial.get(names, f"the {seg} cluster") + shift[:, None]
+        if turn is not None:  # about the vertical through HPT
+            target = np.asarray(model.hip_target_m)
+            at = np.einsum("tij,tkj->tki", turn, at - target) + target
+        current[:, c, : len(names)] = at
     flat_ref = np.broadcast_to(reference, current.shape).reshape(-1, size, 3)
     rot, origin, rms = rigid_fit(flat_ref, current.reshape(-1, size, 3))  # origin: centroid's
     rot = rot.reshape(t_n, len(birds), 3, 3)

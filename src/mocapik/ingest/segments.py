@@ -8,7 +8,8 @@ Markerless and IMU systems (Theia3D, Xsens, ...) export each body segment's pose
 which every segment used is seen) and fixed from then on in the bird of the segment the
 landmark belongs to. HPT is the ``pelvis`` segment's origin, per frame, with the trial
 translated to put it at ``[seat].hip_point`` (as for markers, :mod:`mocapik.ingest.markers`);
-without one, the seat gives HPT.
+without one, the seat gives HPT. ``follow_pelvis = "heading"`` also turns each frame about the
+vertical by the pelvis's change of heading (:mod:`mocapik.ingest.heading`).
 
 Each segment's frame must be anatomical: ``axes`` (rows: forward, left, up in the file's
 segment axes) says how its axes are named. The built-in Theia3D mapping (``preset =
@@ -23,18 +24,20 @@ proportions).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from mocapik.ingest.heading import heading_rad, turned_note, turns_back
 from mocapik.ingest.markers import (
     LANDMARK_SEGMENT,
     UNIT_METRES,
     MarkerError,
     check_landmarks_covered,
+    follow_pelvis_option,
     table_and_preset,
 )
 from mocapik.joints import LANDMARKS
@@ -42,7 +45,8 @@ from mocapik.linkage import mean_rotation
 
 FloatArray = NDArray[np.float64]
 
-SEGMENT_KEYS = ("preset", "segments", "landmarks", "pelvis", "clavicle", "neck", "axes")
+SEGMENT_KEYS = ("preset", "segments", "landmarks", "pelvis", "clavicle", "neck", "axes",
+                "follow_pelvis")  # fmt: skip
 SEGMENT_PRESETS = ("theia3d", "none")
 
 
@@ -58,6 +62,7 @@ class SegmentSpec:
     # Rows: our forward, left and up in the file's segment axes (the segments' convention).
     axes: tuple[tuple[float, float, float], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0),
                                                     (0.0, 0.0, 1.0))  # fmt: skip
+    follow_pelvis: str = "none"  # or "heading" (mocapik.ingest.heading)
 
     @property
     def tracked(self) -> tuple[str, ...]:
@@ -113,8 +118,13 @@ def segment_spec(table: Any) -> SegmentSpec:
             or np.linalg.det(axes) < 0:  # fmt: skip
         raise MarkerError("[segments].axes must be a rotation: rows our forward, left and up in "
                           "the file's segment axes")  # fmt: skip
+    follow = follow_pelvis_option(table, "segments")
+    if follow != "none" and not extra["pelvis"]:
+        raise MarkerError("[segments].follow_pelvis = \"heading\" needs a pelvis segment "
+                          "([segments].pelvis)")  # fmt: skip
     return SegmentSpec(segments, landmarks, **extra,
-                       axes=tuple((float(r[0]), float(r[1]), float(r[2])) for r in axes))
+                       axes=tuple((float(r[0]), float(r[1]), float(r[2])) for r in axes),
+                       follow_pelvis=follow)  # fmt: skip
 
 
 def _landmark(name: str, value: Any) -> tuple[str, tuple[float, float, float]]:
@@ -201,6 +211,9 @@ class SegmentModel:
         zero_posture_m: the landmarks in ``L`` at the zero posture [m], (11, 3), from the
             segment frames (:func:`zero_posture_from_frames`), for the calibration.
         birds_zero: the birds' poses there, (B, 12): origin [m], rotation rows (identity).
+        heading_rad: the pelvis's heading at the reference posture, when it is followed
+            (:mod:`mocapik.ingest.heading`), else None.
+        up_lab: the vertical (``L``'s z) in the lab frame, (3,).
     """
 
     spec: SegmentSpec
@@ -209,6 +222,8 @@ class SegmentModel:
     hip_target_m: FloatArray | None = None
     zero_posture_m: FloatArray | None = None
     birds_zero: FloatArray | None = None
+    heading_rad: float | None = None
+    up_lab: FloatArray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
 
     def records(self, path: Path) -> tuple[FloatArray, list[str]]:
         """Records (time, bird, x, y, z [m], qx, qy, qz, qw) of one file, lab frame."""
@@ -217,11 +232,13 @@ class SegmentModel:
 
 def segment_reference(trial: SegmentTrial, spec: SegmentSpec, birds: dict[int, str],
                       hip_point_lab_m: FloatArray, hip_point_l_m: FloatArray,
-                      static: bool) -> SegmentModel:  # fmt: skip
+                      static: bool, up_lab: FloatArray | None = None) -> SegmentModel:  # fmt: skip
     """The subject's reference from one trial: its median (``static``) or its first full frame.
 
-    ``hip_point_lab_m``: [seat].hip_point in the file's lab frame; ``hip_point_l_m`` in ``L``.
+    ``hip_point_lab_m``: [seat].hip_point in the file's lab frame; ``hip_point_l_m`` in ``L``;
+    ``up_lab``: the vertical in the lab frame (default its z).
     """
+    up = np.array([0.0, 0.0, 1.0]) if up_lab is None else np.asarray(up_lab, dtype=np.float64)
     pelvis = spec.pelvis if spec.pelvis in trial.labels else ""
     labels = [label for label in spec.used() if label != spec.pelvis] + ([pelvis] if pelvis else [])
     used = [trial.index(label) for label in labels]
@@ -257,8 +274,12 @@ def segment_reference(trial: SegmentTrial, spec: SegmentSpec, birds: dict[int, s
         i = int(np.flatnonzero(index == k)[0])
         birds_zero[k, :3] = zero[i] - axes @ offset[i]
         birds_zero[k, 3:] = axes.reshape(-1)
+    heading = None
+    if pelvis and spec.follow_pelvis == "heading":
+        forward = rot[trial.index(pelvis)] @ axes[0]  # our forward, in the lab frame
+        heading = float(heading_rad(forward[None], up)[0])
     return SegmentModel(spec, birds, (index, offset), hip_point_lab_m if pelvis else None,
-                        zero, birds_zero)  # fmt: skip
+                        zero, birds_zero, heading, up)  # fmt: skip
 
 
 # The vector to each landmark from the one it hangs from, and our segment whose frame holds it.
@@ -309,16 +330,29 @@ def segment_records(trial: SegmentTrial, model: SegmentModel) -> tuple[FloatArra
     from mocapik.ingest.reader import quaternions_of
 
     shift = np.zeros((len(trial.time_s), 3))
+    notes: list[str] = []
+    turn = None
     if model.hip_target_m is not None:
-        shift = model.hip_target_m - trial.pos_m[:, trial.index(model.spec.pelvis)]
+        k = trial.index(model.spec.pelvis)
+        shift = model.hip_target_m - trial.pos_m[:, k]
+        if model.heading_rad is not None:
+            forward = trial.rot[:, k] @ np.asarray(model.spec.axes)[0]
+            heading = heading_rad(forward, model.up_lab)
+            turn = turns_back(heading, model.heading_rad, model.up_lab)
+            notes.append(turned_note(heading, model.heading_rad))
     rows = []
     for b, ours in model.birds.items():
         k = trial.index(model.spec.segments[ours])
+        pos, rot = trial.pos_m[:, k] + shift, trial.rot[:, k]
+        if turn is not None:  # about the vertical through HPT
+            target = np.asarray(model.hip_target_m)
+            pos = np.einsum("tij,tj->ti", turn, pos - target) + target
+            rot = turn @ rot
         block = np.empty((len(trial.time_s), 9))
         block[:, 0] = trial.time_s
         block[:, 1] = b
-        block[:, 2:5] = trial.pos_m[:, k] + shift
-        block[:, 5:] = quaternions_of(trial.rot[:, k])
+        block[:, 2:5] = pos
+        block[:, 5:] = quaternions_of(rot)
         rows.append(block[np.all(np.isfinite(block), axis=1)])
     out = np.concatenate(rows)
-    return out[np.lexsort((out[:, 1], out[:, 0]))], []
+    return out[np.lexsort((out[:, 1], out[:, 0]))], notes
