@@ -434,7 +434,7 @@ def test_fixed_weights_skip_the_regression(tiny_clean: Path, tmp_path: Path) -> 
     np.testing.assert_allclose(w, np.broadcast_to(fixed, w.shape), rtol=1e-12)
 
 
-def test_a_long_gap_outside_the_given_movement_window_does_not_sink_the_trial(
+def test_a_long_gap_outside_the_movement_window_does_not_sink_the_trial(
         tmp_path: Path) -> None:  # fmt: skip
     from mocapik.ingest.load import ingest
     from mocapik.synth import SynthOptions, generate, write_dataset
@@ -450,10 +450,15 @@ def test_a_long_gap_outside_the_given_movement_window_does_not_sink_the_trial(
     out = (raw["bird"] == 2) & (raw["time_s"] > 0.015) & (raw["time_s"] < onset - 0.27)
     assert out.sum() >= 8
     raw[~out].to_csv(path, index=False)
+    # No window in trials.csv: it is detected on the fingertip path of a provisional cleaning
+    # that fills the gap, and the gap lies outside it.
     ing = ingest(root)
-    mine = [p for p in ing.problems if p.trial_id == "T001"]
-    assert len(mine) == 1 and "longer than the 0.050 s ingest.max_gap_s fills" in mine[0].message
-    # With the movement window given in trials.csv the gap lies outside it: the trial stays.
+    assert not [p for p in ing.problems if p.trial_id == "T001"]
+    trial = next(t for t in ing.trials if t.trial_id == "T001")
+    assert "outside_window_dropped" in [getattr(n, "kind", "") for n in trial.poses.notes]
+    assert trial.poses.time_s[0] > onset - 0.27 - 0.25  # the rest before the gap's end: gone
+    assert abs(trial.onset_s - onset) < 0.1 and abs(trial.offset_s - offset) < 0.15
+    # With the movement window given in trials.csv, the same.
     trials = pd.read_csv(root / "trials.csv")
     trials["onset_s"], trials["offset_s"] = float("nan"), float("nan")  # detected, but T001's
     first = trials.index[(trials["subject_id"] == "S01") & (trials["trial_id"] == "T001")][0]
@@ -465,3 +470,22 @@ def test_a_long_gap_outside_the_given_movement_window_does_not_sink_the_trial(
     kinds = [getattr(n, "kind", "") for n in trial.poses.notes]
     assert "outside_window_dropped" in kinds
     assert trial.poses.time_s[0] >= onset - 0.25 - 0.011
+
+
+def test_a_long_gap_inside_the_detected_movement_window_sets_the_trial_aside(
+        tmp_path: Path) -> None:  # fmt: skip
+    from mocapik.ingest.load import ingest
+    from mocapik.synth import SynthOptions, generate, write_dataset
+
+    root = tmp_path / "gap"
+    write_dataset(generate(SynthOptions(subjects=1, repetitions=1, seed=3)), root)
+    truth = pd.read_csv(root / "truth" / "trials.csv").set_index(["subject_id", "trial_id"])
+    onset, offset = truth.loc[("S01", "T001"), ["onset_s", "offset_s"]]
+    path = root / "raw" / "S01" / "T001.csv"
+    raw = pd.read_csv(path)
+    middle = (onset + offset) / 2
+    out = (raw["bird"] == 3) & (raw["time_s"] > middle - 0.05) & (raw["time_s"] < middle + 0.05)
+    raw[~out].to_csv(path, index=False)
+    ing = ingest(root)
+    mine = [p for p in ing.problems if p.trial_id == "T001"]
+    assert len(mine) == 1 and "longer than the 0.050 s ingest.max_gap_s fills" in mine[0].message

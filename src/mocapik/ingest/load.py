@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pickle
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -197,30 +197,38 @@ WINDOW_MARGIN_S = 0.25  # kept around a given movement window when a gap outside
 
 
 def _clean_within_window(rows: FloatArray, spec: DatasetSpec, p: CleaningParams,
-                         notes: list[str], onset_s: float,
-                         offset_s: float) -> TrialPoses:  # fmt: skip
+                         notes: list[str], onset_s: float, offset_s: float,
+                         fingertip: Callable[[TrialPoses], FloatArray]) -> TrialPoses:  # fmt: skip
     """:func:`clean_records`, judging a gap too long to fill against the movement window.
 
-    A gap outside the window given in trials.csv does not sink the trial: the records beyond
-    the window (and a margin) are dropped instead, and noted.
+    A gap outside the movement window does not sink the trial: the records beyond the window
+    (and a margin) are dropped instead, and noted. The window is the one trials.csv gives;
+    without one, the one detected on the fingertip path (``fingertip``: a trial's poses to
+    its (T, 3) path [m]) of a provisional cleaning that fills every gap.
 
     Raises:
-        TrialError: as :func:`clean_records` (and a gap inside the window, or with no window).
+        TrialError: as :func:`clean_records` (and a gap inside the window).
     """
     try:
         return clean_records(rows, spec, p, notes)
     except GapError as exc:
+        if not (np.isfinite(onset_s) and np.isfinite(offset_s)):
+            provisional = clean_records(rows, spec, replace(p, max_gap_s=np.inf), notes)
+            try:
+                onset_s, offset_s = movement_window(provisional.time_s, fingertip(provisional),
+                                                    p.onset_fraction)  # fmt: skip
+            except TrialError:
+                raise exc from None
         lo, hi = onset_s - WINDOW_MARGIN_S, offset_s + WINDOW_MARGIN_S
-        if not (np.isfinite(onset_s) and np.isfinite(offset_s)) or (
-                exc.end_s > lo and exc.start_s < hi):  # fmt: skip
-            raise
+        if exc.end_s > lo and exc.start_s < hi:
+            raise exc from None
     keep = (rows[:, 0] >= lo) & (rows[:, 0] <= hi)
     dropped = int((~keep).sum())
     notes = [*notes, Repair(f"{dropped} row(s) outside the movement window "
                             f"({onset_s:g}-{offset_s:g} s, +-{WINDOW_MARGIN_S} s) dropped: a "
                             "gap there was too long to fill", sensor=0,
                             kind="outside_window_dropped", number=dropped)]  # fmt: skip
-    return _clean_within_window(rows[keep], spec, p, notes, onset_s, offset_s)
+    return _clean_within_window(rows[keep], spec, p, notes, onset_s, offset_s, fingertip)
 
 
 def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any],
@@ -233,9 +241,10 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
         sid, tid, file = str(row.subject_id), str(row.trial_id), str(row.file)
         try:
             rows, notes = read_records(spec.root / file, spec, markers)
-            poses = _clean_within_window(rows, spec, p, notes, float(row.onset_s),
-                                         float(row.offset_s))  # fmt: skip
             index, offset = lm_table
+            poses = _clean_within_window(
+                rows, spec, p, notes, float(row.onset_s), float(row.offset_s),
+                lambda poses, i=index, o=offset: landmark_paths(poses, i, o)[:, FT])  # fmt: skip
             paths = landmark_paths(poses, index, offset)
             poses = poses.first_sensors(len(spec.birds))  # the tracks are in the paths now
             onset, offset_s = float(row.onset_s), float(row.offset_s)
