@@ -3,7 +3,9 @@
     python bench/realdata.py --json OUT.json
 
 (a) The real Plug-in Gait tennis serve (tests/data/kinematics_tennis_serve.c3d, its first
-    0.8 s as the static trial, ``reconstruct.limits = "anatomical"``): mocapik's import and
+    0.8 s as the static trial, ``reconstruct.limits = "anatomical"``, ``[markers]
+    follow_pelvis`` as ``--follow-pelvis`` says, "heading" by default: the server turns):
+    mocapik's import and
     reconstruction, and OpenSim 4.6's InverseKinematicsSolver on the same landmarks (a .trc of
     the landmark paths mocapik's clusters give, and the .osim of the same calibrated linkage
     with the same limits), timed over ``--repeats`` interleaved runs (medians). Both residuals
@@ -62,10 +64,13 @@ def main() -> None:
     parser.add_argument("--json", type=Path, help="write the figures to this file")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--workers", type=int, default=default_workers())
+    parser.add_argument("--follow-pelvis", choices=("heading", "none"), default="heading")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="mocapik-realdata-") as tmp_name:
         tmp = Path(tmp_name)
         root, _ = tennis_dataset(tmp / "tennis")
+        with (root / "dataset.toml").open("a") as toml:
+            toml.write(f'[markers]\nfollow_pelvis = "{args.follow_pelvis}"\n')
         config = load_config(overrides=["reconstruct.limits=anatomical"])
         params: ReconstructParams = stage_params(config).reconstruct
         ing = ingest(root)
@@ -111,6 +116,7 @@ def main() -> None:
     t_mk_s, t_os_s = float(np.median(t_mk[1:])), float(np.median(t_os[1:]))
     figures = {
         "tennis_frames": frames,
+        "tennis_follow_pelvis": args.follow_pelvis,
         "frames_per_s_mocapik": frames / t_mk_s,
         "frames_per_s_opensim": len(q_os) / t_os_s,
         "ratio_over_opensim": (frames / t_mk_s) / (len(q_os) / t_os_s),

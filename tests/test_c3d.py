@@ -53,7 +53,7 @@ def test_hip_point_follows_harrington() -> None:
     ({"clusters": {"torso": ["C7", "T10"]}}, "must list 3 or more marker names"),
     ({"clusters": {"pelvis": ["A", "B", "C"]}}, "[markers.clusters].pelvis: not a segment"),
     ({"landmarks": {"ELBOW": "RELB"}}, "[markers.landmarks].ELBOW: not a landmark"),
-    ({"landmarks": {"EJC": {"markers": "RELB"}}}, "must be a marker name or"),
+    ({"landmarks": {"EJC": {"markers": "RELB"}}}, "must be a marker name, "),
     ({"preset": "none"}, "does not define T1"),
 ])  # fmt: skip
 def test_the_markers_table_is_checked(table: dict[str, object], expect: str) -> None:

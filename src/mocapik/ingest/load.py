@@ -5,6 +5,7 @@ from __future__ import annotations
 import pickle
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -143,6 +144,7 @@ class SubjectTask:
         rows: the subject's rows of trials.csv (reaches).
         path: where its cleaned trials are written (None: handed back to the caller).
         static_rows: the subject's static trials (rows of trials.csv), for its calibration.
+        pointer_rows: the subject's pointer trials, for the landmarks they probe.
     """
 
     spec: DatasetSpec
@@ -152,6 +154,7 @@ class SubjectTask:
     rows: pd.DataFrame
     path: Path | None
     static_rows: pd.DataFrame = field(default_factory=pd.DataFrame)
+    pointer_rows: pd.DataFrame = field(default_factory=pd.DataFrame)
 
 
 def _held(time_s: FloatArray, onset_s: float, offset_s: float) -> NDArray[np.bool_]:
@@ -231,6 +234,12 @@ def _clean_within_window(rows: FloatArray, spec: DatasetSpec, p: CleaningParams,
     return _clean_within_window(rows[keep], spec, p, notes, onset_s, offset_s, fingertip)
 
 
+def _fingertip_path(poses: TrialPoses, index: NDArray[np.int64],
+                    offset: FloatArray) -> FloatArray:  # fmt: skip
+    """FT's path (T, 3) [m] of a trial's poses."""
+    return np.asarray(landmark_paths(poses, index, offset)[:, FT])
+
+
 def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any],
                    trials: pd.DataFrame, markers: Any = None,
                    ) -> tuple[list[IngestedTrial], list[Problem]]:  # fmt: skip
@@ -244,7 +253,7 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
             index, offset = lm_table
             poses = _clean_within_window(
                 rows, spec, p, notes, float(row.onset_s), float(row.offset_s),
-                lambda poses, i=index, o=offset: landmark_paths(poses, i, o)[:, FT])  # fmt: skip
+                partial(_fingertip_path, index=index, offset=offset))  # fmt: skip
             paths = landmark_paths(poses, index, offset)
             poses = poses.first_sensors(len(spec.birds))  # the tracks are in the paths now
             onset, offset_s = float(row.onset_s), float(row.offset_s)
@@ -296,7 +305,7 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
     markers, lm_table = None, task.landmark_table
     if spec.markers is not None:
         try:
-            markers = subject_marker_model(spec, task.static_rows, rows)
+            markers = subject_marker_model(spec, task.static_rows, rows, task.pointer_rows)
         except TrialError as exc:
             return SubjectIngest(sid, [], None, [
                 Problem(str(r.file), f"subject {sid}: {exc}", subject_id=sid,
@@ -331,15 +340,17 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
     return SubjectIngest(sid, kept, anthropometry, problems, repairs, calibration)
 
 
-def subject_marker_model(spec: DatasetSpec, static_rows: pd.DataFrame,
-                         rows: pd.DataFrame) -> Any:  # fmt: skip
+def subject_marker_model(spec: DatasetSpec, static_rows: pd.DataFrame, rows: pd.DataFrame,
+                         pointer_rows: pd.DataFrame | None = None) -> Any:  # fmt: skip
     """A marker subject's reference (:func:`mocapik.ingest.markers.reference_model`).
 
     From its first static trial, else from the first reach trial's first frame that sees
-    every marker.
+    every marker; the landmarks [markers.landmarks] marks ``{pointer = true}`` from the
+    subject's pointer trials (:func:`_probed`).
 
     Raises:
-        TrialError: the reference trial cannot be read or lacks markers.
+        TrialError: the reference or a pointer trial cannot be read or lacks markers, or a
+            probed landmark has no pointer trial.
     """
     from mocapik.ingest.markers import MarkerError, read_marker_file, reference_model
     from mocapik.ingest.segments import read_segment_file, segment_reference
@@ -356,10 +367,57 @@ def subject_marker_model(spec: DatasetSpec, static_rows: pd.DataFrame,
                                        float(first["offset_s"])))  # fmt: skip
         build = segment_reference if segments else reference_model
         up_lab = spec.rot_tx_to_L.T @ np.array([0.0, 0.0, 1.0])  # L's z in the lab frame
-        return build(trial, spec.markers, spec.birds, hip_lab, spec.hip_point_m,  # type: ignore[arg-type]
-                     static, up_lab)  # fmt: skip
+        model = build(trial, spec.markers, spec.birds, hip_lab, spec.hip_point_m,  # type: ignore[arg-type]
+                      static, up_lab)  # fmt: skip
     except MarkerError as exc:
         raise TrialError(f"the reference posture from {file}: {exc}") from None
+    if segments or not spec.markers.probed:
+        return model
+    return _probed(spec, model, pointer_rows if pointer_rows is not None else pd.DataFrame())
+
+
+def _probed(spec: DatasetSpec, model: Any, pointer_rows: pd.DataFrame) -> Any:
+    """``model`` with each probed landmark placed where its pointer trial's tip touched.
+
+    Raises:
+        TrialError: a probed landmark without a usable pointer trial, or the tip not seen.
+    """
+    from mocapik.ingest.markers import LANDMARK_SEGMENT, MarkerError, read_marker_file
+    from mocapik.ingest.pointer import MAX_PROBE_SPREAD_M, probed_offset
+    from mocapik.joints import LANDMARKS
+
+    index, offset = (a.copy() for a in model.landmark_table)
+    pointer = spec.markers.pointer
+    for name in spec.markers.probed:
+        rows = pointer_rows[pointer_rows["landmark"] == name] if len(pointer_rows) else (
+            pointer_rows)  # fmt: skip
+        if not len(rows):
+            raise TrialError(f"{name} is probed with a pointer ([markers.landmarks]), but the "
+                             f"subject has no pointer trial for it (trials.csv: kind = pointer, "
+                             f"landmark = {name})")  # fmt: skip
+        row = rows.iloc[0]
+        file = str(row["file"])
+        seg = LANDMARK_SEGMENT[name]
+        bird = next(b for b, s in model.birds.items() if s == seg)
+        try:
+            trial = read_marker_file(spec.root / file)
+            trial = trial.select(_held(trial.time_s, float(row["onset_s"]),
+                                       float(row["offset_s"])))  # fmt: skip
+            wand = trial.get(pointer.markers, "the pointer")
+            cluster = trial.get(spec.markers.clusters[seg], f"the {seg} cluster")
+        except MarkerError as exc:
+            raise TrialError(f"pointer trial {file} ({name}): {exc}") from None
+        local, spread, frames = probed_offset(wand, cluster, model.shapes[bird], pointer)
+        if not np.all(np.isfinite(local)):
+            raise TrialError(f"pointer trial {file} ({name}): the pointer and the {seg} "
+                             f"cluster are seen together in {frames} frame(s); a probe needs "
+                             "5 or more")  # fmt: skip
+        if spread > MAX_PROBE_SPREAD_M:
+            raise TrialError(f"pointer trial {file} ({name}): the tip wandered "
+                             f"{spread * 1000:.1f} mm (median) about where it touched; more than "
+                             f"{MAX_PROBE_SPREAD_M * 1000:.0f} mm is no steady touch")  # fmt: skip
+        offset[LANDMARKS.index(name)] = local
+    return replace(model, landmark_table=(index, offset))
 
 
 @dataclass(frozen=True, eq=False)
@@ -399,10 +457,14 @@ def subject_tasks(root: Path, params: CleaningParams | None = None,
     stature = dict(zip(ds.subjects["subject_id"].astype(str),
                        ds.subjects["stature_m"].astype(float), strict=True))  # fmt: skip
     files = [f"subject-{k:05d}.pkl" for k in range(len(groups))]
-    static = ds.static_trials
+    static, pointer = ds.static_trials, ds.pointer_trials
+
+    def mine(table: pd.DataFrame, sid: str) -> pd.DataFrame:
+        return table[table["subject_id"] == sid] if len(table) else table
+
     tasks = [SubjectTask(ds.spec, p, lm_tables[sid], stature[sid], ds.trials.iloc[idx],
-                         None if folder is None else Path(folder) / file,
-                         static[static["subject_id"] == sid] if len(static) else static)
+                         None if folder is None else Path(folder) / file, mine(static, sid),
+                         mine(pointer, sid))
              for file, (sid, idx) in zip(files, groups.items(), strict=True)]  # fmt: skip
     done = np.cumsum([len(idx) for idx in groups.values()]).astype(np.int64)
     return SubjectTasks(ds, files, tasks, done)

@@ -39,11 +39,12 @@ from numpy.typing import NDArray
 
 from mocapik.errors import MocapikError
 from mocapik.ingest.heading import FOLLOW_PELVIS, heading_rad, turned_note, turns_back
+from mocapik.ingest.pointer import PointerSpec, pointer_spec
 from mocapik.joints import LANDMARKS
 
 FloatArray = NDArray[np.float64]
 
-MARKER_KEYS = ("preset", "clusters", "landmarks", "pelvis", "follow_pelvis")
+MARKER_KEYS = ("preset", "clusters", "landmarks", "pelvis", "follow_pelvis", "pointer")
 PRESETS = ("plug-in-gait", "none")
 PELVIS_MARKERS = ("LASI", "RASI", "LPSI", "RPSI")
 # The segment each landmark is fixed to (its bird).
@@ -62,12 +63,14 @@ class LandmarkDef:
     """A landmark at the reference posture, from markers.
 
     The mean of ``markers`` plus ``offset_m`` [m] (lab axes), and, for GH by Rab's rule,
-    ``below_acromions`` times the LSHO-RSHO distance down.
+    ``below_acromions`` times the LSHO-RSHO distance down; or, with ``pointer``, where a
+    pointer trial's wand touched it (:mod:`mocapik.ingest.pointer`).
     """
 
     markers: tuple[str, ...]
     offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     below_acromions: float = 0.0
+    pointer: bool = False
 
 
 @dataclass(frozen=True)
@@ -78,6 +81,12 @@ class MarkerSpec:
     landmarks: dict[str, LandmarkDef]
     pelvis: tuple[str, ...] = PELVIS_MARKERS
     follow_pelvis: str = "none"  # or "heading" (mocapik.ingest.heading)
+    pointer: PointerSpec | None = None  # the wand of the pointer trials
+
+    @property
+    def probed(self) -> tuple[str, ...]:
+        """The landmarks a pointer trial gives."""
+        return tuple(name for name, d in self.landmarks.items() if d.pointer)
 
     @property
     def tracked(self) -> tuple[str, ...]:
@@ -139,7 +148,13 @@ def marker_spec(table: Any) -> MarkerSpec:
     if follow != "none" and not pelvis:
         raise MarkerError("[markers].follow_pelvis = \"heading\" needs the pelvis markers "
                           "([markers].pelvis)")  # fmt: skip
-    return MarkerSpec(clusters, landmarks, tuple(str(p) for p in pelvis), follow)
+    pointer = None if "pointer" not in table else pointer_spec(table["pointer"], MarkerError)
+    probed = [name for name, d in landmarks.items() if d.pointer]
+    if probed and pointer is None:
+        raise MarkerError(f"[markers.landmarks] {', '.join(probed)}: probed with a pointer, but "
+                          "there is no [markers.pointer] (its markers, shape_m and "
+                          "tip_m)")  # fmt: skip
+    return MarkerSpec(clusters, landmarks, tuple(str(p) for p in pelvis), follow, pointer)
 
 
 def follow_pelvis_option(table: dict[str, Any], name: str) -> str:
@@ -200,6 +215,8 @@ def _landmark_def(name: str, value: Any) -> LandmarkDef:
                           "the seat)")  # fmt: skip
     if isinstance(value, str):
         return LandmarkDef((value,))
+    if value == {"pointer": True}:
+        return LandmarkDef((), pointer=True)
     if isinstance(value, dict) and set(value) <= {"markers", "offset_m"}:
         markers = value.get("markers")
         offset = value.get("offset_m", [0.0, 0.0, 0.0])
@@ -209,9 +226,10 @@ def _landmark_def(name: str, value: Any) -> LandmarkDef:
                         for v in offset)):  # fmt: skip
             return LandmarkDef(tuple(markers), (float(offset[0]), float(offset[1]),
                                                 float(offset[2])))  # fmt: skip
-    raise MarkerError(f"[markers.landmarks].{name} must be a marker name or "
+    raise MarkerError(f"[markers.landmarks].{name} must be a marker name, "
                       f"{{markers = [...], offset_m = [x, y, z]}} (their mean plus an offset in "
-                      f"metres, lab axes at the reference posture), got {value!r}")  # fmt: skip
+                      f"metres, lab axes at the reference posture) or {{pointer = true}} (probed "
+                      f"in a pointer trial), got {value!r}")  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -432,12 +450,15 @@ def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],
     offset[LANDMARKS.index("HPT")] = hip_point_l_m
     order = list(birds)
     for name, d in spec.landmarks.items():
-        x = np.mean([at[m] for m in d.markers], axis=0) + shift + np.asarray(d.offset_m)
-        if d.below_acromions:
-            x[2] -= d.below_acromions * float(np.linalg.norm(at["LSHO"] - at["RSHO"]))
         seg = LANDMARK_SEGMENT[name]
         b = next(k for k, s in birds.items() if s == seg)
         index[LANDMARKS.index(name)] = order.index(b)
+        if d.pointer:  # a pointer trial gives it (with_probed)
+            offset[LANDMARKS.index(name)] = np.nan
+            continue
+        x = np.mean([at[m] for m in d.markers], axis=0) + shift + np.asarray(d.offset_m)
+        if d.below_acromions:
+            x[2] -= d.below_acromions * float(np.linalg.norm(at["LSHO"] - at["RSHO"]))
         offset[LANDMARKS.index(name)] = x - centroid[seg]
     heading = None
     if pelvis and spec.follow_pelvis == "heading":

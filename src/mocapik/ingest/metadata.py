@@ -117,6 +117,7 @@ class Dataset:
         trials: trials.csv with ``target_x_m, target_y_m, target_z_m`` and ``onset_s,
             offset_s`` (NaN when not given), only the usable reach trials.
         static_trials: the usable static trials (``kind = static``), the same columns.
+        pointer_trials: the usable pointer trials (``kind = pointer``), with ``landmark``.
         problems: every non-fatal problem found (their trials are not in ``trials``).
     """
 
@@ -128,6 +129,8 @@ class Dataset:
     n_trials_listed: int = 0  # reach trials listed in trials.csv
     static_trials: pd.DataFrame = field(default_factory=pd.DataFrame)
     n_static_listed: int = 0  # static trials listed in trials.csv
+    pointer_trials: pd.DataFrame = field(default_factory=pd.DataFrame)
+    n_pointer_listed: int = 0  # pointer trials listed in trials.csv
 
     def subject_rows(self) -> dict[str, NDArray[np.intp]]:
         """Each subject's rows of ``trials`` (positions, in trials.csv order), by subject id.
@@ -153,8 +156,9 @@ TRACKER_KINDS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi", "track
 # Kinds whose birds are marker clusters ([markers]) or segment poses ([segments]): no [birds]
 # table, no landmarks.csv needed. Their table's name per kind:
 MARKER_KINDS = {"c3d-markers": "markers", "c3d-segments": "segments"}
-# trials.csv's kind column: a reach is analysed, a static trial only calibrates its subject.
-TRIAL_KINDS = ("reach", "static")
+# trials.csv's kind column: a reach is analysed, a static trial only calibrates its subject, a
+# pointer trial gives the landmark its `landmark` column names (kind c3d-markers).
+TRIAL_KINDS = ("reach", "static", "pointer")
 # A target farther than this from its azimuth label (in trials.csv) contradicts it [deg].
 MAX_AZIMUTH_LABEL_ERROR_DEG = 20.0
 
@@ -486,15 +490,18 @@ def read_dataset(root: Path) -> Dataset:
     if spec.markers is None:  # the marker kinds define landmarks in [markers]
         bad_subjects |= _check_landmarks(spec, subjects, landmarks, problems)
     listed = [str(f) for f in trials["file"]]
-    n_static = int(trials["kind"].str.strip().eq("static").sum()) if "kind" in trials else 0
+    kinds = trials["kind"].str.strip() if "kind" in trials else pd.Series(dtype=str)
+    n_static, n_pointer = int(kinds.eq("static").sum()), int(kinds.eq("pointer").sum())
     trials = _check_trials(spec, subjects, trials, bad_subjects, problems, fatal)
     if fatal:
         raise IngestError(fatal)
     _unlisted_raw_files(spec.root, listed, problems)
     static = (trials["kind"] == "static").to_numpy()
-    return Dataset(spec, subjects, landmarks, trials[~static].reset_index(drop=True), problems,
-                   len(listed) - n_static, trials[static].reset_index(drop=True),
-                   n_static)  # fmt: skip
+    pointer = (trials["kind"] == "pointer").to_numpy()
+    return Dataset(spec, subjects, landmarks,
+                   trials[~static & ~pointer].reset_index(drop=True), problems,
+                   len(listed) - n_static - n_pointer, trials[static].reset_index(drop=True),
+                   n_static, trials[pointer].reset_index(drop=True), n_pointer)  # fmt: skip
 
 
 def unsafe_id(value: str) -> str | None:
@@ -623,11 +630,13 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
     kind = (trials["kind"].astype(str).str.strip() if "kind" in trials
             else pd.Series("", index=trials.index))  # fmt: skip
     trials["kind"] = kind.where(kind != "", "reach")
-    static = (trials["kind"] == "static").to_numpy()
+    no_target = trials["kind"].isin(["static", "pointer"]).to_numpy()
     numeric = ("target_azimuth_deg", "target_distance_cm", "target_x", "target_y", "target_z",
                "repetition")  # fmt: skip
-    # A static trial has no target: its target columns may be empty.
-    wrong = _numbers(trials, "trials.csv", numeric, problems, optional=static)
+    # A static or pointer trial has no target: its target columns may be empty.
+    wrong = _numbers(trials, "trials.csv", numeric, problems, optional=no_target)
+    if "landmark" in trials:  # the landmark a pointer trial probes
+        trials["landmark"] = trials["landmark"].fillna("").astype(str).str.strip()
     for col in ("onset_s", "offset_s"):
         if col in trials:
             wrong |= _numbers(trials, "trials.csv", (col,), problems, optional=True)
@@ -663,13 +672,17 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
         if row.kind not in TRIAL_KINDS:
             reject(f"kind must be {' or '.join(TRIAL_KINDS)} (or empty for reach), got "
                    f"{row.kind!r}", "kind")  # fmt: skip
-        if row.kind != "static" and str(row.target_height) not in HEIGHTS:
+        if row.kind == "pointer":
+            why = _pointer_problem(spec, str(getattr(row, "landmark", "")))
+            if why is not None:
+                reject(why, "landmark" if "landmark" in why else "kind")
+        elif row.kind == "reach" and str(row.target_height) not in HEIGHTS:
             reject(f"target_height must be eye or low, got {row.target_height!r}",
                    "target_height")  # fmt: skip
         if np.isfinite(row.repetition) and row.repetition % 1 != 0:
             reject(f"repetition must be a whole number, got {row.repetition!r}", "repetition")
         why = _file_problem(spec.root, str(row.file), root, first_listing, (sid, tid, line),
-                            row.kind == "static")  # fmt: skip
+                            row.kind != "reach")  # fmt: skip
         if why is not None:
             reject(why, "file")
         hip, unit = spec.hip_point_m, spec.metres_per_unit
@@ -703,6 +716,19 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
     trials = trials[~(far > 3.0)]
     trials["repetition"] = trials["repetition"].fillna(0).astype(np.int64)
     return trials.reset_index(drop=True)
+
+
+def _pointer_problem(spec: DatasetSpec, landmark: str) -> str | None:
+    """Why a pointer trial's row cannot be used, or None."""
+    probed = getattr(spec.markers, "probed", ())
+    if spec.kind != "c3d-markers":
+        return (f"a pointer trial is for kind c3d-markers (a wand's markers); with kind "
+                f"{spec.kind!r} landmarks are digitised in landmarks.csv")  # fmt: skip
+    if landmark not in probed:
+        marked = f"the probed ones are {', '.join(probed)}" if probed else "none is"
+        return (f"landmark {landmark!r} of a pointer trial must be one [markers.landmarks] "
+                f"marks {{pointer = true}}; {marked}")  # fmt: skip
+    return None
 
 
 def _file_problem(dataset: Path, file: str, root: Path,

@@ -190,8 +190,8 @@ def _stopped(inp: RunInputs, done: list[Stage], get: Getter, exc: MocapikError) 
         return exc
     found = outputs.counts(done, get)
     listed = found.get("trials_listed")
-    if listed is not None:  # set aside counts static trials too
-        listed += found.get("static_trials_listed", 0)
+    if listed is not None:  # set aside counts static and pointer trials too
+        listed += found.get("static_trials_listed", 0) + found.get("pointer_trials_listed", 0)
     return RunError(f"{exc}\n{outputs.set_aside_summary(problems, listed)}")
 
 

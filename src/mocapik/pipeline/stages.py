@@ -250,6 +250,7 @@ def _ingest_counts(get: Getter) -> dict[str, Any]:
     calibrated = ing.calibration.drop_duplicates("subject_id") if len(ing.calibration) else None
     return {"subjects": len(ing.anthropometry), "trials_listed": int(ing.dataset.n_trials_listed),
             "static_trials_listed": int(ing.dataset.n_static_listed),
+            "pointer_trials_listed": int(ing.dataset.n_pointer_listed),
             "subjects_calibrated_from_static": 0 if calibrated is None
             else int((calibrated["source"] == "static").sum()),
             "trials_set_aside": len({(p.subject_id, p.trial_id) for p in ing.problems
