@@ -73,7 +73,11 @@ def main() -> None:
                              "few trials and one subject decides a joint)")
     parser.add_argument("--scipy-samples", type=int, default=400)
     parser.add_argument("--repeats", type=int, default=3,
-                        help="timed runs of ingest + reconstruct; the fastest counts")
+                        help="timed runs of ingest + reconstruct (after a warm-up); their "
+                             "medians count")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        help="a pipeline parameter, stage.key=value (repeatable), e.g. "
+                             "reconstruct.orientation_weight=0.1")
     parser.add_argument("--workers", type=int, default=default_workers(),
                         help="worker processes (as mocapik run; default every core)")
     args = parser.parse_args()
@@ -81,7 +85,7 @@ def main() -> None:
     truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
 
     execution = Execution(workers=args.workers)
-    params = stage_params(load_config(validate=False))
+    params = stage_params(load_config(overrides=args.overrides, validate=False))
     runs: list[tuple[float, float]] = []  # (ingest, reconstruct) [s]
     with tempfile.TemporaryDirectory() as tmp:
         # As `mocapik run` does it: one task per subject, which cleans the subject's trials,
@@ -110,7 +114,7 @@ def main() -> None:
                                                     if o.measured is not None]))  # fmt: skip
     n_frames = len(staged_q)
     res = ingest(root, execution=execution)  # the trials in memory, for the comparisons
-    rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)
+    rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds, params.reconstruct)
     assert np.array_equal(rec.q_rad, staged_q), "in-memory and streamed stages differ"
 
     picks = np.linspace(0, len(res.trials) - 1, args.opensim_trials).round().astype(int)
@@ -180,6 +184,7 @@ def main() -> None:
         "joints_determined_of": len(DETERMINED) + 1,
         "residual_mm_median_mocapik": float(np.median(rec.residual_rms_mm)),
         "geometry": "calibrated from each subject's static trial (mocapik and OpenSim alike)",
+        "overrides": args.overrides,
         "machine": platform.platform(),
     }  # fmt: skip
     report(figures, TARGETS, args.json)
