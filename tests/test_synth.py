@@ -1,6 +1,7 @@
 """`mocapik synth`: contract files, truth, determinism, artifacts (issue 3)."""
 
 import csv
+import dataclasses
 import hashlib
 import io
 import tomllib
@@ -285,6 +286,24 @@ def test_builtin_dataset_is_generated_once(tmp_path: Path, monkeypatch: pytest.M
     stamp = (first / "trials.csv").stat().st_mtime_ns
     assert builtin_dataset(options) == first
     assert (first / "trials.csv").stat().st_mtime_ns == stamp  # not regenerated
+
+
+def test_new_code_is_never_served_a_dataset_older_code_wrote(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:  # fmt: skip
+    import mocapik.synth.builtin as builtin
+
+    monkeypatch.setenv("MOCAPIK_CACHE", str(tmp_path / "cache"))
+    options = SynthOptions(**SMALL)
+    old = builtin.builtin_dataset(options)
+    assert builtin.source_fingerprint() in old.name
+    # The same version string, another generator (a change between releases): a new folder,
+    # and the old one, which no code of this version can use, is gone.
+    monkeypatch.setattr(builtin, "source_fingerprint", lambda: "0123456789ab")
+    new = builtin.builtin_dataset(options)
+    assert new != old and "0123456789ab" in new.name and (new / "dataset.toml").is_file()
+    assert not old.exists()
+    other = builtin.builtin_dataset(dataclasses.replace(options, static=not options.static))
+    assert new.exists() and other.exists()  # other options are another dataset
 
 
 def test_builtin_dataset_race(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

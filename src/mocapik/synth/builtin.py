@@ -1,15 +1,21 @@
 """The built-in synthetic dataset: `mocapik synth`'s defaults, generated once into a cache.
 
 The cache folder is ``$MOCAPIK_CACHE`` if set, else ``$XDG_CACHE_HOME/mocapik`` or
-``~/.cache/mocapik``; the dataset's folder name carries the package version and the seed, so
-a new version regenerates it. Generation writes under a temporary name and renames, so two
-processes racing to create it both end with a complete dataset.
+``~/.cache/mocapik``; the dataset's folder name carries the package version, a fingerprint
+of the package's source (:func:`source_fingerprint`: a generator changed between releases must
+not be served from a cache written by the old one) and the options, so new code regenerates it
+and the folders older code wrote for the same options are removed. Generation writes under a
+temporary name and renames, so two processes racing to create it both end with a complete
+dataset.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
+import shutil
 from collections.abc import Callable
+from functools import cache
 from pathlib import Path
 
 from mocapik import __version__
@@ -26,15 +32,26 @@ def cache_dir() -> Path:
     return Path(base) / "mocapik"
 
 
+@cache
+def source_fingerprint() -> str:
+    """12 hex digits of SHA-256 over every source file of the package (names and bytes)."""
+    package = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.relative_to(package).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:12]
+
+
 def builtin_dataset(options: SynthOptions = BUILTIN_OPTIONS,
                     progress: Callable[[int, int], None] | None = None) -> Path:  # fmt: skip
     """Path of the built-in dataset, generating it on first use.
 
     ``progress(done, total)``: (0, 0) when generation starts, then the trials written.
     """
-    name = (f"builtin-{__version__}-{options.truth}-seed{options.seed}-n{options.subjects}"
-            f"-{options.geometry}{'-static' if options.static else ''}")
-    path = cache_dir() / name
+    what = (f"{options.truth}-seed{options.seed}-n{options.subjects}-{options.geometry}"
+            f"{'-static' if options.static else ''}")
+    path = cache_dir() / f"builtin-{__version__}-{source_fingerprint()}-{what}"
     if (path / "dataset.toml").is_file():
         return path
     if progress is not None:
@@ -45,4 +62,7 @@ def builtin_dataset(options: SynthOptions = BUILTIN_OPTIONS,
         # Losing a race to another process is fine once its complete dataset is in place.
         if not (path / "dataset.toml").is_file():
             raise
+    for stale in cache_dir().glob(f"builtin-*-{what}"):  # what older code wrote: unusable
+        if stale != path and stale.is_dir():
+            shutil.rmtree(stale, ignore_errors=True)
     return path
