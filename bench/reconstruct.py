@@ -137,6 +137,12 @@ def main() -> None:
             q_os_all.append(q_os)
             q_mk_all.append(q_mk)
             q_ref_all.append(ref)
+    # Per trial and joint, mocapik's RMS error minus OpenSim's [deg]: its mean over the trials
+    # and that mean's standard error say whether a gap is more than the trials' scatter.
+    per_trial = np.rad2deg(np.array([np.sqrt(np.mean(a**2, axis=0)) - np.sqrt(np.mean(b**2, axis=0))
+                                     for a, b in zip(err_mk, err_os, strict=True)]))  # fmt: skip
+    gap_mean = per_trial.mean(axis=0)
+    gap_se = per_trial.std(axis=0, ddof=1) / np.sqrt(len(per_trial))
     rms_os = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_os) ** 2, axis=0)))
     rms_mk = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_mk) ** 2, axis=0)))
     ref_all = np.concatenate(q_ref_all)
@@ -182,6 +188,9 @@ def main() -> None:
                                                              <= rms_os[DETERMINED])
                                                       + (head_mk <= head_os)),
         "joints_determined_of": len(DETERMINED) + 1,
+        "per_trial_rms_gap_deg_mocapik_minus_opensim": {
+            JOINT_NAMES[j]: [round(float(gap_mean[j]), 4), round(float(gap_se[j]), 4)]
+            for j in DETERMINED},  # [mean, standard error] over the trials compared
         "residual_mm_median_mocapik": float(np.median(rec.residual_rms_mm)),
         "geometry": "calibrated from each subject's static trial (mocapik and OpenSim alike)",
         "overrides": args.overrides,
