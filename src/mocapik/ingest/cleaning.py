@@ -13,6 +13,7 @@ uniform time base and low-pass filtered with a zero-lag Butterworth filter.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -169,10 +170,21 @@ def clean_records(
         if params.cutoff_hz >= nyquist:
             raise TrialError(f"cut-off {params.cutoff_hz} Hz is not below the Nyquist frequency "
                              f"{nyquist} Hz")  # fmt: skip
-        sos = butter(params.filter_order, params.cutoff_hz / nyquist, output="sos")
-        poses = sosfiltfilt(sos, poses, axis=0)
+        poses = sosfiltfilt(_low_pass(params.filter_order, params.cutoff_hz / nyquist), poses,
+                            axis=0)  # fmt: skip
     rot = Rotation.from_quat(poses[..., 3:].reshape(-1, 4)).as_matrix().reshape(n, len(birds), 3, 3)
     return TrialPoses(time_s, birds, np.ascontiguousarray(poses[..., :3]), rot, notes)
+
+
+@lru_cache(maxsize=16)
+def _low_pass(order: int, cutoff: float) -> FloatArray:
+    """The Butterworth low-pass's second-order sections (``cutoff`` over Nyquist).
+
+    Designed once per setting, not per trial: the design costs as much as the filtering.
+    """
+    sos: FloatArray = butter(order, cutoff, output="sos")
+    sos.setflags(write=False)
+    return sos
 
 
 def _bird_samples(rows: FloatArray, b: int, quat_all: FloatArray, spec: DatasetSpec,
