@@ -182,8 +182,7 @@ def _low_pass(order: int, cutoff: float) -> FloatArray:
 
     Designed once per setting, not per trial: the design costs as much as the filtering.
     """
-    sos: FloatArray = butter(order, cutoff, output="sos")
-    sos.setflags(write=False)
+    sos: FloatArray = butter(order, cutoff, output="sos")  # shared: never written to
     return sos
 
 
