@@ -153,15 +153,15 @@ def test_a_real_plug_in_gait_serve_reconstructs(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     angles = pd.read_parquet(out / "data" / "joint_angles.parquet")
     assert len(angles) == 1092 and set(angles["trial_id"]) == {"serve"}
-    # Measured: median 18.5 mm, max 130 mm (a standing serve turns the whole body, which the
+    # Measured: median 19.3 mm, max 133 mm (a standing serve turns the whole body, which the
     # seated linkage's fixed base cannot); the static second fits at 0.4 mm.
     assert np.median(angles["residual_rms_mm"]) < 25.0
     assert angles["residual_rms_mm"].iloc[:40].mean() < 2.0
     times, elbow = _marker_elbow_deg(SERVE, rot)
     marker = np.interp(angles["time_s"], times, elbow)
     ik = np.degrees(angles["elbow_flexion"].to_numpy())
-    # Measured: r = 0.98; RMS 14.6 degrees where the marker angle exceeds 20 (the issue's
-    # target is 5: not met, see the issue's note).
+    # Measured: r = 0.98; RMS 24 degrees where the angle at RELB exceeds 20 (the issue's
+    # target is 5: not met; RELB sits 6 cm lateral of the GH-wrist line, docs/recordings.md).
     assert np.corrcoef(ik, marker)[0, 1] > 0.95
     table = pd.read_csv(out / "tables" / "calibration.csv")
     assert set(table["source"]) == {"static"}
@@ -199,10 +199,10 @@ def test_following_the_pelvis_heading_takes_a_standing_turn_off_the_trunk(
     trunk = -np.degrees(angles["torso_extension"].to_numpy())
     trunk -= trunk[angles["time_s"].to_numpy() < 0.8].mean()
     # Measured: 1.1 degrees RMS (r = 0.9996) over a lean of -27..67 degrees; without following
-    # the heading 4.8 (the serve turns the body, and a lean in L splits into lateral bend).
+    # the heading 8.4 (the serve turns the body, and a lean in L splits into lateral bend).
     assert np.sqrt(np.mean((trunk - marker) ** 2)) < 3.0
-    # Measured: median 14.7 mm, largest 40 mm (18.5 and 130 without following it).
-    assert np.median(angles["residual_rms_mm"]) < 16.0
+    # Measured: median 17.7 mm, largest 43 mm (19.3 and 133 without following it).
+    assert np.median(angles["residual_rms_mm"]) < 19.0
     assert angles["residual_rms_mm"].max() < 60.0
 
 
@@ -358,3 +358,26 @@ def test_synthetic_segment_poses_are_anatomical_and_reconstruct_to_the_truth(
     assert max(rms[j] for j in DETERMINED) < 1.5, rms
     assert head < 1.5
     assert np.median(rec.residual_rms_mm) < 2.0
+
+
+def test_a_landmark_offset_is_in_the_axes_of_l_whichever_way_the_lab_points(
+        tmp_path: Path) -> None:  # fmt: skip
+    """The tennis lab faces the subject along its y: the preset's EJC, 3.5 cm medial of RELB,
+    must come out along L's y (the subject's left), not along the lab's y."""
+    from mocapik.ingest.load import subject_marker_model, subject_tasks
+    from mocapik.joints import LANDMARKS
+
+    root, rot = tennis_dataset(tmp_path / "tennis")
+    assert abs(rot[1, 1]) < 0.2  # the lab's y is far from L's y here
+    task = subject_tasks(root).tasks[0]
+    model = subject_marker_model(task.spec, task.static_rows, task.rows)
+    index, offset = model.landmark_table
+    bird = next(b for b, seg in model.birds.items() if seg == "upper_arm")
+    centroid = model.shapes[bird].mean(axis=0)  # the bird's origin at the reference posture
+    t = read_marker_file(SERVE)
+    relb = np.nanmedian(t.get(("RELB",), "")[t.time_s <= 0.8, 0], axis=0)
+    ejc = centroid + offset[LANDMARKS.index("EJC")]  # both in the reference's shifted lab frame
+    assert index[LANDMARKS.index("EJC")] == list(model.birds).index(bird)
+    shift = model.hip_target_m - hip_point(np.nanmedian(
+        t.get(("LASI", "RASI", "LPSI", "RPSI"), "")[t.time_s <= 0.8], axis=0)[None])[0]
+    np.testing.assert_allclose(rot @ (ejc - relb - shift), [0.0, 0.035, 0.0], atol=1e-9)

@@ -366,9 +366,8 @@ def subject_marker_model(spec: DatasetSpec, static_rows: pd.DataFrame, rows: pd.
             trial = trial.select(_held(trial.time_s, float(first["onset_s"]),
                                        float(first["offset_s"])))  # fmt: skip
         build = segment_reference if segments else reference_model
-        up_lab = spec.rot_tx_to_L.T @ np.array([0.0, 0.0, 1.0])  # L's z in the lab frame
         model = build(trial, spec.markers, spec.birds, hip_lab, spec.hip_point_m,  # type: ignore[arg-type]
-                      static, up_lab)  # fmt: skip
+                      static, spec.rot_tx_to_L)  # fmt: skip
     except MarkerError as exc:
         raise TrialError(f"the reference posture from {file}: {exc}") from None
     if segments or not spec.markers.probed:

@@ -10,11 +10,12 @@ keeps going on the others while 3 are seen; with fewer, that frame is a gap (fil
 ``ingest.max_gap_s``). Each cluster's fit residual is noted per trial.
 
 Landmarks (``[markers.landmarks]``) are defined on the reference posture: the mean of one or
-more markers plus an offset in the lab axes there, and fixed from then on in their segment's
-bird frame. HPT: with pelvis markers, the midpoint of the two hip joint centres by the
-regression of Harrington et al. (2007, J Biomech 40:595-602), per frame; the whole trial is
-then translated so that it sits at ``[seat].hip_point`` (the linkage's base does not
-translate; a standing subject's pelvis does). ``follow_pelvis = "heading"`` also turns each
+more markers plus an offset in ``L``'s axes there (forward, left, up: at the zero posture each
+segment's own axes), and fixed from then on in their segment's bird frame. HPT: with pelvis
+markers, the midpoint of the two hip joint centres by the regression of Harrington et al.
+(2007, J Biomech 40:595-602), per frame; the whole trial is then translated so that it sits at
+``[seat].hip_point`` (the linkage's base does not translate; a standing subject's pelvis
+does). ``follow_pelvis = "heading"`` also turns each
 frame about the vertical by the pelvis's change of heading (:mod:`mocapik.ingest.heading`: for
 a standing subject who turns). Without pelvis markers, the seat gives HPT.
 
@@ -62,7 +63,8 @@ class MarkerError(MocapikError):
 class LandmarkDef:
     """A landmark at the reference posture, from markers.
 
-    The mean of ``markers`` plus ``offset_m`` [m] (lab axes), and, for GH by Rab's rule,
+    The mean of ``markers`` plus ``offset_m`` [m] (``L``'s axes at the reference posture:
+    forward, left, up; at the zero posture each segment's own), and, for GH by Rab's rule,
     ``below_acromions`` times the LSHO-RSHO distance down; or, with ``pointer``, where a
     pointer trial's wand touched it (:mod:`mocapik.ingest.pointer`).
     """
@@ -228,7 +230,7 @@ def _landmark_def(name: str, value: Any) -> LandmarkDef:
                                                 float(offset[2])))  # fmt: skip
     raise MarkerError(f"[markers.landmarks].{name} must be a marker name, "
                       f"{{markers = [...], offset_m = [x, y, z]}} (their mean plus an offset in "
-                      f"metres, lab axes at the reference posture) or {{pointer = true}} (probed "
+                      f"metres, L's axes at the reference posture) or {{pointer = true}} (probed "
                       f"in a pointer trial), got {value!r}")  # fmt: skip
 
 
@@ -423,13 +425,15 @@ class MarkerModel:
 
 def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],
                     hip_point_lab_m: FloatArray, hip_point_l_m: FloatArray,
-                    static: bool, up_lab: FloatArray | None = None) -> MarkerModel:  # fmt: skip
+                    static: bool, lab_to_l: FloatArray | None = None) -> MarkerModel:  # fmt: skip
     """The subject's reference from one trial: its median (``static``) or its first full frame.
 
     ``hip_point_lab_m``: [seat].hip_point in the file's lab frame; ``hip_point_l_m`` in ``L``;
-    ``up_lab``: the vertical in the lab frame (default its z).
+    ``lab_to_l``: the rotation from the lab frame to ``L`` ([transmitter].rotation; default
+    the identity).
     """
-    up = np.array([0.0, 0.0, 1.0]) if up_lab is None else np.asarray(up_lab, dtype=np.float64)
+    to_l = np.eye(3) if lab_to_l is None else np.asarray(lab_to_l, dtype=np.float64)
+    up = to_l.T @ np.array([0.0, 0.0, 1.0])  # L's z, in the lab frame
     used = spec.used()
     pelvis = spec.pelvis if all(p in trial.labels for p in spec.pelvis) and spec.pelvis else ()
     xyz = trial.get(used + pelvis, "the [markers] table")
@@ -456,9 +460,11 @@ def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],
         if d.pointer:  # a pointer trial gives it (with_probed)
             offset[LANDMARKS.index(name)] = np.nan
             continue
-        x = np.mean([at[m] for m in d.markers], axis=0) + shift + np.asarray(d.offset_m)
+        # The offset is in L's axes (forward, left, up) at the reference posture: at the zero
+        # posture those are every segment's own axes, whichever way the lab's axes point.
+        x = np.mean([at[m] for m in d.markers], axis=0) + shift + to_l.T @ np.array(d.offset_m)
         if d.below_acromions:
-            x[2] -= d.below_acromions * float(np.linalg.norm(at["LSHO"] - at["RSHO"]))
+            x -= d.below_acromions * float(np.linalg.norm(at["LSHO"] - at["RSHO"])) * up
         offset[LANDMARKS.index(name)] = x - centroid[seg]
     heading = None
     if pelvis and spec.follow_pelvis == "heading":

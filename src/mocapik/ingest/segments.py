@@ -232,13 +232,16 @@ class SegmentModel:
 
 def segment_reference(trial: SegmentTrial, spec: SegmentSpec, birds: dict[int, str],
                       hip_point_lab_m: FloatArray, hip_point_l_m: FloatArray,
-                      static: bool, up_lab: FloatArray | None = None) -> SegmentModel:  # fmt: skip
+                      static: bool,
+                      lab_to_l: FloatArray | None = None) -> SegmentModel:  # fmt: skip
     """The subject's reference from one trial: its median (``static``) or its first full frame.
 
     ``hip_point_lab_m``: [seat].hip_point in the file's lab frame; ``hip_point_l_m`` in ``L``;
-    ``up_lab``: the vertical in the lab frame (default its z).
+    ``lab_to_l``: the rotation from the lab frame to ``L`` ([transmitter].rotation; default
+    the identity).
     """
-    up = np.array([0.0, 0.0, 1.0]) if up_lab is None else np.asarray(up_lab, dtype=np.float64)
+    to_l = np.eye(3) if lab_to_l is None else np.asarray(lab_to_l, dtype=np.float64)
+    up = to_l.T @ np.array([0.0, 0.0, 1.0])  # L's z, in the lab frame
     pelvis = spec.pelvis if spec.pelvis in trial.labels else ""
     labels = [label for label in spec.used() if label != spec.pelvis] + ([pelvis] if pelvis else [])
     used = [trial.index(label) for label in labels]
