@@ -314,20 +314,13 @@ def test_the_segments_table_is_checked() -> None:
 def test_synthetic_marker_clusters_reconstruct_to_the_truth(tmp_path: Path) -> None:
     from mocapik.synth import SynthOptions, generate, write_dataset
 
-    from .conftest import DETERMINED, truth_errors
-
     root = tmp_path / "c3d"
     options = SynthOptions(subjects=2, repetitions=1, geometry="departing", static=True, seed=4,
                            format="c3d-markers")
     write_dataset(generate(options), root)
     assert not (root / "landmarks.csv").exists() and len(list((root / "raw").rglob("*.c3d")))
-    rms, head, ing, rec = truth_errors(root)
-    assert len(ing.trials) == 56 and not ing.problems
-    assert set(ing.calibration["source"]) == {"static"}
     # Measured: every determined joint within 1.03 degree RMS, head orientation 0.44.
-    assert max(rms[j] for j in DETERMINED) < 1.5, rms
-    assert head < 1.5
-    assert np.median(rec.residual_rms_mm) < 2.0
+    _reconstructs_to_the_truth(root)
 
 
 def test_synthetic_segment_poses_are_anatomical_and_reconstruct_to_the_truth(
@@ -335,8 +328,6 @@ def test_synthetic_segment_poses_are_anatomical_and_reconstruct_to_the_truth(
     from mocapik.ingest.segments import read_segment_file
     from mocapik.synth import SynthOptions, generate, write_dataset
     from mocapik.synth.sensors import TRANSMITTER_ROT_TO_L
-
-    from .conftest import DETERMINED, truth_errors
 
     root = tmp_path / "segments"
     options = SynthOptions(subjects=2, repetitions=1, geometry="departing", static=True, seed=4,
@@ -351,10 +342,17 @@ def test_synthetic_segment_poses_are_anatomical_and_reconstruct_to_the_truth(
     rot_l = np.einsum("ij,tsjk->tsik", TRANSMITTER_ROT_TO_L, held.rot)
     off = np.degrees(np.arccos(np.clip((np.trace(rot_l, axis1=2, axis2=3) - 1) / 2, -1, 1)))
     assert np.median(off) < 1.0 and off.max() < 3.0, (np.median(off), off.max())
+    # Measured: every determined joint within 1.06 degree RMS, head orientation 0.44.
+    _reconstructs_to_the_truth(root)
+
+
+def _reconstructs_to_the_truth(root: Path) -> None:
+    """The two synthetic subjects (56 reaches, static trials) within the reconstruction targets."""
+    from .conftest import DETERMINED, truth_errors
+
     rms, head, ing, rec = truth_errors(root)
     assert len(ing.trials) == 56 and not ing.problems
     assert set(ing.calibration["source"]) == {"static"}
-    # Measured: every determined joint within 1.06 degree RMS, head orientation 0.44.
     assert max(rms[j] for j in DETERMINED) < 1.5, rms
     assert head < 1.5
     assert np.median(rec.residual_rms_mm) < 2.0

@@ -191,13 +191,21 @@ def rows_with_text(text: str, columns: tuple[str, ...], notes: list[str]) -> Flo
         raise TrialError(f"not a CSV table of {len(columns)} columns: {exc}") from None
     rows = np.empty((len(frame), len(columns)))
     for c, col in enumerate(columns):
-        text_col = frame[col].str.strip()
-        values = pd.to_numeric(text_col, errors="coerce").to_numpy(np.float64)
-        wrong = np.isnan(values) & text_col.ne("").to_numpy()
-        if wrong.any():
-            first = int(np.flatnonzero(wrong)[0])
-            notes.append(Repair(f"{int(wrong.sum())} row(s) with text in {col} (first: line "
-                                f"{first + 2}, {text_col.iloc[first]!r}) dropped", sensor=0,
-                                kind="text_rows_dropped", number=int(wrong.sum())))  # fmt: skip
-        rows[:, c] = values
+        rows[:, c] = column_numbers(frame[col], col, 0, notes)
     return rows
+
+
+def column_numbers(column: pd.Series, name: str, skip_rows: int, notes: list[str]) -> FloatArray:
+    """A text column as numbers: blank is NaN; text is NaN too, counted and named in ``notes``.
+
+    ``skip_rows``: lines before the header (for the line numbers the note gives).
+    """
+    text = column.str.strip()
+    values = pd.to_numeric(text, errors="coerce").to_numpy(np.float64)
+    wrong = np.isnan(values) & text.ne("").to_numpy()
+    if wrong.any():
+        first = int(np.flatnonzero(wrong)[0])
+        notes.append(Repair(f"{int(wrong.sum())} row(s) with text in {name} (first: line "
+                            f"{first + skip_rows + 2}, {text.iloc[first]!r}) dropped", sensor=0,
+                            kind="text_rows_dropped", number=int(wrong.sum())))  # fmt: skip
+    return np.asarray(values, dtype=np.float64)

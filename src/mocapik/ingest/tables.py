@@ -33,7 +33,13 @@ from numpy.typing import NDArray
 from mocapik.errors import MocapikError
 from mocapik.ingest.metadata import DatasetSpec
 from mocapik.ingest.problems import Repair
-from mocapik.ingest.reader import TrialError, check_angle_unit, quaternions_of, records
+from mocapik.ingest.reader import (
+    TrialError,
+    check_angle_unit,
+    column_numbers,
+    quaternions_of,
+    records,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -179,7 +185,7 @@ def read_table(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
     if missing:
         raise TrialError(f"line {table.skip_rows + 1}: no column {', '.join(map(repr, missing))}"
                          f" as [table] names; the header has {', '.join(map(str, frame.columns))}")
-    values = {c: _numbers(frame[c], c, table.skip_rows, notes) for c in dict.fromkeys(wanted)}
+    values = {c: column_numbers(frame[c], c, table.skip_rows, notes) for c in dict.fromkeys(wanted)}
     time_s = values[table.time] * SECONDS_PER_TIME_UNIT[table.time_unit]
     n_turn = len(table.orientation_columns)
     parts = []
@@ -236,18 +242,6 @@ def _frame(text: str, table: TableSpec) -> pd.DataFrame:
     if len(frame) == 0:
         raise TrialError("no records after the header")
     return frame
-
-
-def _numbers(column: pd.Series, name: str, skip_rows: int, notes: list[str]) -> FloatArray:
-    text = column.str.strip()
-    values = pd.to_numeric(text, errors="coerce").to_numpy(np.float64)
-    wrong = np.isnan(values) & text.ne("").to_numpy()
-    if wrong.any():
-        first = int(np.flatnonzero(wrong)[0])
-        notes.append(Repair(f"{int(wrong.sum())} row(s) with text in {name} (first: line "
-                            f"{first + skip_rows + 2}, {text.iloc[first]!r}) dropped", sensor=0,
-                            kind="text_rows_dropped", number=int(wrong.sum())))  # fmt: skip
-    return np.asarray(values, dtype=np.float64)
 
 
 def _orientation(turn: FloatArray, table: TableSpec, spec: DatasetSpec,
