@@ -185,3 +185,18 @@ def test_dataset_toml_checks_its_table_with_the_kind(tmp_path: Path) -> None:
     (tmp_path / "dataset.toml").write_text(head.replace("{kind}", "tracker-table"))
     with pytest.raises(IngestError, match="needs a \\[table\\]"):
         read_spec(tmp_path)
+
+
+def test_the_real_polhemus_log_described_by_a_table_reads_as_its_preset() -> None:
+    from .test_trackers import POLHEMUS
+    from .test_trackers import _spec as preset_spec
+
+    table = table_spec({"layout": "wide", "time": "Time", "position": ["loc{n}_x", "loc{n}_y",
+                        "loc{n}_z"], "orientation": "quaternion",
+                        "orientation_columns": ["w{n}", "x{n}", "y{n}", "z{n}"]})  # fmt: skip
+    preset = preset_spec("polhemus-liberty")
+    generic, notes = read_records(POLHEMUS, replace(preset, kind="tracker-table", table=table))
+    expected, _ = read_records(POLHEMUS, preset)
+    assert notes == [] and generic.shape == expected.shape == (2718 * 2, 9)
+    np.testing.assert_array_equal(generic[:, :2], expected[:, :2])
+    np.testing.assert_allclose(generic[:, 2:], expected[:, 2:], rtol=1e-15, atol=1e-15)
