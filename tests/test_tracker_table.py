@@ -200,3 +200,42 @@ def test_the_real_polhemus_log_described_by_a_table_reads_as_its_preset() -> Non
     assert notes == [] and generic.shape == expected.shape == (2718 * 2, 9)
     np.testing.assert_array_equal(generic[:, :2], expected[:, :2])
     np.testing.assert_allclose(generic[:, 2:], expected[:, 2:], rtol=1e-15, atol=1e-15)
+
+
+def test_sensors_named_in_the_file_are_mapped_by_sensor_labels(tmp_path: Path) -> None:
+    labels = {"1": "Torso", "2": "Head"}
+    quat = TURNS.as_quat()  # x, y, z, w
+    # Wide, as NDI Track names its tools: "Torso Q0", ..., "Head Tz".
+    header, columns = ["Time"], [TIME_MS[::2] / 1000.0]
+    for k, name in ((1, "Torso"), (2, "Head")):
+        header += [f"{name} {c}" for c in ("Q0", "Qx", "Qy", "Qz", "Tx", "Ty", "Tz")]
+        columns += [quat[k - 1 :: 2][:, [3, 0, 1, 2]], POS_MM[k - 1 :: 2]]
+    path = _write(tmp_path / "wide.csv", header, columns)
+    spec = _spec({"layout": "wide", "time": "Time", "sensor_labels": labels,
+                  "position": ["{n} Tx", "{n} Ty", "{n} Tz"], "orientation": "quaternion",
+                  "orientation_columns": ["{n} Q0", "{n} Qx", "{n} Qy", "{n} Qz"]})  # fmt: skip
+    rows, notes = read_records(path, spec)
+    assert notes == []
+    np.testing.assert_array_equal(rows[:, 1], SENSOR)
+    np.testing.assert_allclose(rows[:, 2:5], POS_MM / 1000.0, rtol=1e-11)
+    _same_rotations(rows[:, 5:], TURNS)
+    # Long, with the sensor column holding the names (and one row of a sensor nobody named).
+    body = ["time,tool,x,y,z,qw,qx,qy,qz"] + [
+        ",".join([f"{t:.17g}", ("Torso", "Head")[s - 1]] + [f"{v:.17g}" for v in (*p, *q[[3, 0,
+                  1, 2]])]) for t, s, p, q in zip(TIME_MS / 1000.0, SENSOR, POS_MM, quat,
+                                                 strict=True)]  # fmt: skip
+    body.insert(5, "0.02,Wand,1,2,3,1,0,0,0")
+    (tmp_path / "long.csv").write_text("\n".join(body) + "\n")
+    spec = _spec({"layout": "long", "time": "time", "sensor": "tool", "sensor_labels": labels,
+                  "position": ["x", "y", "z"], "orientation": "quaternion",
+                  "orientation_columns": ["qw", "qx", "qy", "qz"]})  # fmt: skip
+    rows, notes = read_records(tmp_path / "long.csv", spec)
+    assert [(n.kind, n.number) for n in notes] == [("text_rows_dropped", 1)]
+    assert "line 6, 'Wand'" in str(notes[0])
+    kept = ~np.isnan(rows[:, 1])
+    np.testing.assert_array_equal(rows[kept, 1], SENSOR)
+    _same_rotations(rows[kept, 5:], TURNS)
+    with pytest.raises(TableError, match="two sensors the same name"):
+        table_spec({"layout": "long", "time": "t", "position": ["x", "y", "z"],
+                    "orientation": "euler", "orientation_columns": ["a", "b", "c"],
+                    "sensor_labels": {"1": "A", "2": "A"}})  # fmt: skip

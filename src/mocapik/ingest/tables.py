@@ -14,7 +14,9 @@ says where everything is:
   ``Rz @ Ry @ Rx``) or ``"extrinsic"`` (about the fixed axes); a quaternion is
   ``quaternion_order`` ``"wxyz"`` or ``"xyzw"``; a matrix is the sensor-to-transmitter
   rotation, ``matrix_order`` ``"row"`` (r11, r12, r13, r21, ...) or ``"column"``;
-- optional: ``quality`` (a column; samples above [tracker].max_quality are dropped),
+- optional: ``sensor_labels`` (sensor number -> the name the file gives it, for ``{n}`` in a
+  wide table's column names and for a long table's sensor column: ``{1 = "Hand"}``),
+  ``quality`` (a column; samples above [tracker].max_quality are dropped),
   ``delimiter`` (default ``","``; ``"whitespace"`` for runs of spaces or tabs), ``skip_rows``
   (lines before the header).
 """
@@ -43,7 +45,8 @@ from mocapik.ingest.reader import (
 
 FloatArray = NDArray[np.float64]
 
-TABLE_KEYS = ("layout", "time", "time_unit", "sensor", "sensors", "position", "orientation",
+TABLE_KEYS = ("layout", "time", "time_unit", "sensor", "sensors", "sensor_labels", "position",
+              "orientation",
               "orientation_columns", "euler_order", "euler_convention", "quaternion_order",
               "matrix_order", "quality", "delimiter", "skip_rows")  # fmt: skip
 SECONDS_PER_TIME_UNIT = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
@@ -72,6 +75,7 @@ class TableSpec:
     orientation_columns: tuple[str, ...]
     sensor: str = "sensor"
     sensors: tuple[int, ...] = ()
+    sensor_labels: tuple[tuple[int, str], ...] = ()  # sensor number -> its name in the file
     euler_order: str = "ZYX"
     euler_convention: str = "intrinsic"
     quaternion_order: str = "wxyz"
@@ -125,6 +129,13 @@ def table_spec(table: Any) -> TableSpec:
             and order[0].upper() != order[1].upper() != order[2].upper()):  # fmt: skip
         raise TableError(f"[table].euler_order {order!r}: three axes of X, Y, Z, no axis twice "
                          "in a row (e.g. ZYX, XYZ, ZXZ)")  # fmt: skip
+    labels = table.get("sensor_labels", {})
+    if not (isinstance(labels, dict) and all(str(k).isdigit() and isinstance(v, str) and v
+                                             for k, v in labels.items())):  # fmt: skip
+        raise TableError(f"[table].sensor_labels must map sensor numbers to the names the file "
+                         f"uses, e.g. {{1 = \"Hand\", 2 = \"Head\"}}; got {labels!r}")  # fmt: skip
+    if len(set(labels.values())) != len(labels):
+        raise TableError("[table].sensor_labels gives two sensors the same name")
     sensors = table.get("sensors", [])
     if not (isinstance(sensors, list) and all(isinstance(s, int) and not isinstance(s, bool)
                                               and s > 0 for s in sensors)):  # fmt: skip
@@ -147,6 +158,7 @@ def table_spec(table: Any) -> TableSpec:
         position=position,  # type: ignore[arg-type]
         orientation=orientation, orientation_columns=columns,
         sensor=_name(table, "sensor", "sensor"), sensors=tuple(sensors),
+        sensor_labels=tuple(sorted((int(k), str(v)) for k, v in labels.items())),
         euler_order=order.upper(), euler_convention=convention,
         quaternion_order=_choice(table, "quaternion_order", ("wxyz", "xyzw"), "wxyz"),
         matrix_order=_choice(table, "matrix_order", ("row", "column"), "row"),
@@ -185,7 +197,10 @@ def read_table(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
     if missing:
         raise TrialError(f"line {table.skip_rows + 1}: no column {', '.join(map(repr, missing))}"
                          f" as [table] names; the header has {', '.join(map(str, frame.columns))}")
-    values = {c: column_numbers(frame[c], c, table.skip_rows, notes) for c in dict.fromkeys(wanted)}
+    values = {c: column_numbers(frame[c], c, table.skip_rows, notes) for c in dict.fromkeys(wanted)
+              if not (c == table.sensor and table.layout == "long" and table.sensor_labels)}
+    if table.layout == "long" and table.sensor_labels:
+        values[table.sensor] = _sensor_numbers(frame[table.sensor], table, notes)
     time_s = values[table.time] * SECONDS_PER_TIME_UNIT[table.time_unit]
     n_turn = len(table.orientation_columns)
     parts = []
@@ -227,7 +242,25 @@ def _sensor_columns(table: TableSpec, sensor: int | None, track: bool = False) -
         names.append(table.quality)
     if sensor is None:
         return names
-    return [n.replace("{n}", str(sensor)) for n in names]
+    label = dict(table.sensor_labels).get(sensor, str(sensor))
+    return [n.replace("{n}", label) for n in names]
+
+
+def _sensor_numbers(column: pd.Series, table: TableSpec, notes: list[str]) -> FloatArray:
+    """A long table's sensor column of names ([table].sensor_labels) or numbers, as numbers."""
+    number = {label: float(k) for k, label in table.sensor_labels}
+    text = column.str.strip()
+    named = text.map(number)
+    values = named.fillna(pd.to_numeric(text, errors="coerce")).to_numpy(np.float64)
+    unknown = np.isnan(values) & text.ne("").to_numpy()
+    if unknown.any():
+        first = int(np.flatnonzero(unknown)[0])
+        notes.append(Repair(f"{int(unknown.sum())} row(s) with a sensor that is neither a number "
+                            f"nor one of [table].sensor_labels (first: line "
+                            f"{first + table.skip_rows + 2}, {text.iloc[first]!r}) dropped",
+                            sensor=0, kind="text_rows_dropped",
+                            number=int(unknown.sum())))  # fmt: skip
+    return np.asarray(values, dtype=np.float64)
 
 
 def _frame(text: str, table: TableSpec) -> pd.DataFrame:
