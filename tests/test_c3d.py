@@ -204,6 +204,11 @@ def test_following_the_pelvis_heading_takes_a_standing_turn_off_the_trunk(
     # Measured: median 17.7 mm, largest 43 mm (19.3 and 133 without following it).
     assert np.median(angles["residual_rms_mm"]) < 19.0
     assert angles["residual_rms_mm"].max() < 60.0
+    notes = pd.read_csv(out / "tables" / "trial_notes.csv")
+    assert list(notes.columns) == ["subject_id", "trial_id", "note"]
+    said = " ".join(notes.loc[notes["trial_id"] == "serve", "note"])
+    assert "pelvis heading followed: turns of up to" in said
+    assert "upper_arm cluster: rigid-fit residual median" in said
 
 
 def test_the_heading_is_found_and_turned_back_about_any_vertical() -> None:

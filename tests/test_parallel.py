@@ -104,7 +104,7 @@ def test_a_run_can_stop_after_ingest(dataset: Path, tmp_path: Path) -> None:
         assert result.stages_run == ["ingest"] and result.report is None
         prov = json.loads((tmp_path / f"w{workers}" / "provenance.json").read_text())
         assert sorted(prov["outputs"]) == ["tables/calibration.csv", "tables/quarantine.csv",
-                                          "tables/repairs.csv"]
+                                          "tables/repairs.csv", "tables/trial_notes.csv"]
         assert prov["input_hash"] == dataset_hash(dataset)[0]
 
 

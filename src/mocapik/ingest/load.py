@@ -37,7 +37,14 @@ from mocapik.ingest.landmarks import (
     movement_window,
 )
 from mocapik.ingest.metadata import Dataset, DatasetSpec, read_dataset
-from mocapik.ingest.problems import REPAIR_COLUMNS, Problem, Repair, repair_rows
+from mocapik.ingest.problems import (
+    NOTE_COLUMNS,
+    REPAIR_COLUMNS,
+    Problem,
+    Repair,
+    note_rows,
+    repair_rows,
+)
 from mocapik.parallel import Execution, map_ordered
 
 FloatArray = NDArray[np.float64]
@@ -88,6 +95,7 @@ class SubjectIngest:
         problems: what was set aside, and why.
         repairs: the rows of tables/repairs.csv for its usable trials.
         calibration: its rows of tables/calibration.csv.
+        notes: the rows of tables/trial_notes.csv for its usable trials.
     """
 
     subject_id: str
@@ -96,6 +104,7 @@ class SubjectIngest:
     problems: list[Problem]
     repairs: list[tuple[object, ...]] = field(default_factory=list)
     calibration: list[tuple[object, ...]] = field(default_factory=list)
+    notes: list[tuple[object, ...]] = field(default_factory=list)
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,6 +118,7 @@ class IngestManifest:
         problems: every problem found.
         repairs: tables/repairs.csv: every repair made to a usable trial's records.
         calibration: tables/calibration.csv: each subject's geometry against the template.
+        notes: tables/trial_notes.csv: what the readers saw in each usable trial (no repairs).
     """
 
     dataset: Dataset
@@ -119,6 +129,8 @@ class IngestManifest:
         columns=list(REPAIR_COLUMNS)))  # fmt: skip
     calibration: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(
         columns=list(CALIBRATION_COLUMNS)))  # fmt: skip
+    notes: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(
+        columns=list(NOTE_COLUMNS)))  # fmt: skip
 
     def subject_trials(self, folder: Path, subject_id: str) -> list[IngestedTrial]:
         """The usable trials of one subject, read from ``folder``."""
@@ -295,7 +307,7 @@ def store_subject(part: SubjectIngest, path: Path | None) -> SubjectIngest:
         return part
     write_bytes_atomic(path, pickle.dumps(part.trials, protocol=5))
     return SubjectIngest(part.subject_id, [], part.anthropometry, part.problems, part.repairs,
-                         part.calibration)  # fmt: skip
+                         part.calibration, part.notes)  # fmt: skip
 
 
 def clean_subject(task: SubjectTask) -> SubjectIngest:
@@ -337,7 +349,8 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
                                  trial_id=t.trial_id) for t in kept]  # fmt: skip
             kept = []
     repairs = [row for t in kept for row in repair_rows(t.subject_id, t.trial_id, t.poses.notes)]
-    return SubjectIngest(sid, kept, anthropometry, problems, repairs, calibration)
+    notes = [row for t in kept for row in note_rows(t.subject_id, t.trial_id, t.poses.notes)]
+    return SubjectIngest(sid, kept, anthropometry, problems, repairs, calibration, notes)
 
 
 def subject_marker_model(spec: DatasetSpec, static_rows: pd.DataFrame, rows: pd.DataFrame,
@@ -513,6 +526,8 @@ def manifest(ds: Dataset, parts: list[tuple[str, SubjectIngest]],
         repairs=pd.DataFrame([r for _, part in parts for r in part.repairs],
                              columns=list(REPAIR_COLUMNS)),
         calibration=calibration_table(parts),
+        notes=pd.DataFrame([r for _, part in parts if part.anthropometry is not None
+                            for r in part.notes], columns=list(NOTE_COLUMNS)),
     )  # fmt: skip
 
 

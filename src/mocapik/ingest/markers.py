@@ -7,7 +7,7 @@ bird's frame is parallel to the marker file's lab frame with its origin at the c
 centroid, and in every frame the least-squares rigid fit of the reference shape to the markers
 seen (Soderkvist & Wedin 1993, the SVD method) gives its pose. A cluster with a marker missing
 keeps going on the others while 3 are seen; with fewer, that frame is a gap (filled up to
-``ingest.max_gap_s``). Each cluster's fit residual is noted per trial.
+``ingest.max_gap_s``). Each cluster's fit residual goes to tables/trial_notes.csv, per trial.
 
 Landmarks (``[markers.landmarks]``) are defined on the reference posture: the mean of one or
 more markers plus an offset in ``L``'s axes there (forward, left, up: at the zero posture each

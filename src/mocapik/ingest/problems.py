@@ -14,6 +14,9 @@ from mocapik.errors import MocapikError
 
 QUARANTINE_COLUMNS = ("subject_id", "trial_id", "file", "stage", "reason")
 REPAIR_COLUMNS = ("subject_id", "trial_id", "sensor", "kind", "count", "seconds")
+# tables/trial_notes.csv: what a reader saw in a trial that is no repair (a cluster's rigid-fit
+# residual, the turns a followed pelvis took off).
+NOTE_COLUMNS = ("subject_id", "trial_id", "note")
 
 
 class Repair(str):
@@ -51,6 +54,11 @@ def repair_rows(subject_id: str, trial_id: str, notes: list[str]) -> list[tuple[
     """The rows of ``tables/repairs.csv`` for one trial's notes (the repairs among them)."""
     return [(subject_id, trial_id, n.sensor, n.kind, n.number, n.seconds)
             for n in notes if isinstance(n, Repair)]  # fmt: skip
+
+
+def note_rows(subject_id: str, trial_id: str, notes: list[str]) -> list[tuple[object, ...]]:
+    """The rows of ``tables/trial_notes.csv`` for one trial's notes (those not repairs)."""
+    return [(subject_id, trial_id, str(n)) for n in notes if not isinstance(n, Repair)]
 
 
 @dataclass(frozen=True)

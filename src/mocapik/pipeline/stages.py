@@ -336,7 +336,8 @@ def _simulate_outputs(get: Getter) -> dict[str, Output]:
 STAGES: tuple[Stage, ...] = (
     Stage("ingest", (), ("ingest",), compute_ingest,
           outputs=lambda get: {"tables/repairs.csv": get("ingest").repairs,
-                               "tables/calibration.csv": get("ingest").calibration},
+                               "tables/calibration.csv": get("ingest").calibration,
+                               "tables/trial_notes.csv": get("ingest").notes},
           problems=lambda get: list(get("ingest").problems), counts=_ingest_counts,
           provides=("reconstruct",), enough=_ingest_leaves_trials),
     Stage("reconstruct", ("ingest",), ("reconstruct",), compute_reconstruct,

@@ -11,7 +11,6 @@ dataset.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import shutil
 from collections.abc import Callable
@@ -34,13 +33,10 @@ def cache_dir() -> Path:
 
 @cache
 def source_fingerprint() -> str:
-    """12 hex digits of SHA-256 over every source file of the package (names and bytes)."""
-    package = Path(__file__).resolve().parents[1]
-    digest = hashlib.sha256()
-    for path in sorted(package.rglob("*.py")):
-        digest.update(path.relative_to(package).as_posix().encode())
-        digest.update(path.read_bytes())
-    return digest.hexdigest()[:12]
+    """12 hex digits of the package's code hash (its version and every source file)."""
+    from mocapik.pipeline.cache import code_hash
+
+    return code_hash()[:12]
 
 
 def builtin_dataset(options: SynthOptions = BUILTIN_OPTIONS,
