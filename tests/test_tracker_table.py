@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import warnings
 from dataclasses import replace
 from pathlib import Path
@@ -239,3 +240,23 @@ def test_sensors_named_in_the_file_are_mapped_by_sensor_labels(tmp_path: Path) -
         table_spec({"layout": "long", "time": "t", "position": ["x", "y", "z"],
                     "orientation": "euler", "orientation_columns": ["a", "b", "c"],
                     "sensor_labels": {"1": "A", "2": "A"}})  # fmt: skip
+
+
+@pytest.mark.parametrize(("written_ms", "declared", "says"), [
+    (True, "s", 'looks like ms, not s: set [table].time_unit = "ms"'),
+    (False, "ms", 'looks like s, not ms: set [table].time_unit = "s"'),
+    (True, "us", 'looks like ms, not us: set [table].time_unit = "ms"'),
+])  # fmt: skip
+def test_a_time_unit_that_does_not_fit_the_rate_is_named(
+        tmp_path: Path, written_ms: bool, declared: str, says: str) -> None:  # fmt: skip
+    from mocapik.ingest.cleaning import CleaningParams, clean_records
+
+    time = TIME_MS if written_ms else TIME_MS / 1000.0
+    path = _write(tmp_path / "t.csv", ["t", "s", "x", "y", "z", "w", "i", "j", "k"],
+                  [time, SENSOR, POS_MM, TURNS.as_quat()[:, [3, 0, 1, 2]]])  # fmt: skip
+    spec = _spec({"layout": "long", "time": "t", "time_unit": declared, "sensor": "s",
+                  "position": ["x", "y", "z"], "orientation": "quaternion",
+                  "orientation_columns": ["w", "i", "j", "k"]})  # fmt: skip
+    rows, notes = read_records(path, spec)
+    with pytest.raises(TrialError, match=re.escape(says)):
+        clean_records(rows, spec, CleaningParams(min_samples=5), notes)

@@ -305,9 +305,18 @@ def _check_time_base(time: FloatArray, bird: int, spec: DatasetSpec) -> None:
     if period / 3.0 <= step <= 3.0 * period:
         return
     hint = "check [tracker].sampling_hz and the time column"
-    for unit, factor in (("milliseconds", 1e3), ("microseconds", 1e6)):
-        if period / 3.0 <= step / factor <= 3.0 * period:
-            hint = f"the time column looks like {unit}, not seconds (time_s)"
+    if spec.table is not None:  # a tracker-table: its time unit is declared in [table]
+        from mocapik.ingest.tables import SECONDS_PER_TIME_UNIT
+
+        raw = step / SECONDS_PER_TIME_UNIT[spec.table.time_unit]
+        for unit, seconds in SECONDS_PER_TIME_UNIT.items():
+            if unit != spec.table.time_unit and period / 3.0 <= raw * seconds <= 3.0 * period:
+                hint = (f"the time column looks like {unit}, not {spec.table.time_unit}: set "
+                        f"[table].time_unit = \"{unit}\"")  # fmt: skip
+    else:
+        for unit, factor in (("milliseconds", 1e3), ("microseconds", 1e6)):
+            if period / 3.0 <= step / factor <= 3.0 * period:
+                hint = f"the time column looks like {unit}, not seconds (time_s)"
     raise TrialError(f"bird {bird} ({spec.sensor_name(bird)}): its time stamps are {step:.6g} "
                      f"apart, but dataset.toml [tracker].sampling_hz = {spec.sampling_hz:g} means "
                      f"{period:.6g} s: {hint}")  # fmt: skip
