@@ -669,31 +669,15 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
             problems.append(Problem(str(row.file), f"set aside: subject {sid} has bad "
                                     "metadata (see its other rows)", subject_id=sid,
                                     trial_id=tid))  # fmt: skip
-        if row.kind not in TRIAL_KINDS:
-            reject(f"kind must be {' or '.join(TRIAL_KINDS)} (or empty for reach), got "
-                   f"{row.kind!r}", "kind")  # fmt: skip
-        if row.kind == "pointer":
-            why = _pointer_problem(spec, str(getattr(row, "landmark", "")))
-            if why is not None:
-                reject(why, "landmark" if "landmark" in why else "kind")
-        elif row.kind == "reach" and str(row.target_height) not in HEIGHTS:
-            reject(f"target_height must be eye or low, got {row.target_height!r}",
-                   "target_height")  # fmt: skip
-        if np.isfinite(row.repetition) and row.repetition % 1 != 0:
-            reject(f"repetition must be a whole number, got {row.repetition!r}", "repetition")
+        for message, column in _row_problems(spec, row):
+            reject(message, column)
         why = _file_problem(spec.root, str(row.file), root, first_listing, (sid, tid, line),
                             row.kind != "reach")  # fmt: skip
         if why is not None:
             reject(why, "file")
-        hip, unit = spec.hip_point_m, spec.metres_per_unit
-        azimuth = float(np.degrees(np.arctan2(-(row.target_y * unit - hip[1]),
-                                              row.target_x * unit - hip[0])))  # fmt: skip
-        if (np.isfinite(azimuth) and np.isfinite(row.target_azimuth_deg)
-                and abs(azimuth - row.target_azimuth_deg) > MAX_AZIMUTH_LABEL_ERROR_DEG):
-            reject(f"target_azimuth_deg is {row.target_azimuth_deg:g} but the target's "
-                   f"position (target_x, target_y) lies at {azimuth:.0f} degrees azimuth from "
-                   "the hip point (0 = straight ahead, + to the right): the label or the "
-                   "coordinates are wrong", "target_azimuth_deg")  # fmt: skip
+        why = _azimuth_problem(spec, row)
+        if why is not None:
+            reject(why, "target_azimuth_deg")
     trials = trials[keep].copy()
     m = spec.metres_per_unit
     for axis in "xyz":
@@ -716,6 +700,37 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
     trials = trials[~(far > 3.0)]
     trials["repetition"] = trials["repetition"].fillna(0).astype(np.int64)
     return trials.reset_index(drop=True)
+
+
+def _row_problems(spec: DatasetSpec, row: Any) -> list[tuple[str, str]]:
+    """(message, column) for what is wrong with a row's kind, target height and repetition."""
+    out: list[tuple[str, str]] = []
+    if row.kind not in TRIAL_KINDS:
+        out.append((f"kind must be {' or '.join(TRIAL_KINDS)} (or empty for reach), got "
+                    f"{row.kind!r}", "kind"))  # fmt: skip
+    if row.kind == "pointer":
+        why = _pointer_problem(spec, str(getattr(row, "landmark", "")))
+        if why is not None:
+            out.append((why, "landmark" if "landmark" in why else "kind"))
+    elif row.kind == "reach" and str(row.target_height) not in HEIGHTS:
+        out.append((f"target_height must be eye or low, got {row.target_height!r}",
+                    "target_height"))  # fmt: skip
+    if np.isfinite(row.repetition) and row.repetition % 1 != 0:
+        out.append((f"repetition must be a whole number, got {row.repetition!r}", "repetition"))
+    return out
+
+
+def _azimuth_problem(spec: DatasetSpec, row: Any) -> str | None:
+    """A target whose position contradicts its azimuth label, or None."""
+    hip, unit = spec.hip_point_m, spec.metres_per_unit
+    azimuth = float(np.degrees(np.arctan2(-(row.target_y * unit - hip[1]),
+                                          row.target_x * unit - hip[0])))  # fmt: skip
+    if (np.isfinite(azimuth) and np.isfinite(row.target_azimuth_deg)
+            and abs(azimuth - row.target_azimuth_deg) > MAX_AZIMUTH_LABEL_ERROR_DEG):
+        return (f"target_azimuth_deg is {row.target_azimuth_deg:g} but the target's position "
+                f"(target_x, target_y) lies at {azimuth:.0f} degrees azimuth from the hip point "
+                "(0 = straight ahead, + to the right): the label or the coordinates are wrong")
+    return None
 
 
 def _pointer_problem(spec: DatasetSpec, landmark: str) -> str | None:

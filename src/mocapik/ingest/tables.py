@@ -124,29 +124,8 @@ def table_spec(table: Any) -> TableSpec:
                          f"{', '.join(TABLE_KEYS)}")  # fmt: skip
     layout = _choice(table, "layout", ("long", "wide"), None)
     orientation = _choice(table, "orientation", tuple(N_ORIENTATION_COLUMNS), None)
-    order = table.get("euler_order", "ZYX")
-    if not (isinstance(order, str) and len(order) == 3 and set(order.upper()) <= set("XYZ")
-            and order[0].upper() != order[1].upper() != order[2].upper()):  # fmt: skip
-        raise TableError(f"[table].euler_order {order!r}: three axes of X, Y, Z, no axis twice "
-                         "in a row (e.g. ZYX, XYZ, ZXZ)")  # fmt: skip
-    labels = table.get("sensor_labels", {})
-    if not (isinstance(labels, dict) and all(str(k).isdigit() and isinstance(v, str) and v
-                                             for k, v in labels.items())):  # fmt: skip
-        raise TableError(f"[table].sensor_labels must map sensor numbers to the names the file "
-                         f"uses, e.g. {{1 = \"Hand\", 2 = \"Head\"}}; got {labels!r}")  # fmt: skip
-    if len(set(labels.values())) != len(labels):
-        raise TableError("[table].sensor_labels gives two sensors the same name")
-    sensors = table.get("sensors", [])
-    if not (isinstance(sensors, list) and all(isinstance(s, int) and not isinstance(s, bool)
-                                              and s > 0 for s in sensors)):  # fmt: skip
-        raise TableError(f"[table].sensors must list sensor numbers (1, 2, ...), got {sensors!r}")
-    skip = table.get("skip_rows", 0)
-    if not (isinstance(skip, int) and not isinstance(skip, bool) and skip >= 0):
-        raise TableError(f"[table].skip_rows must be a count of lines (0 or more), got {skip!r}")
-    delimiter = table.get("delimiter", ",")
-    if not (isinstance(delimiter, str) and (len(delimiter) == 1 or delimiter == "whitespace")):
-        raise TableError(f"[table].delimiter must be one character or \"whitespace\", got "
-                         f"{delimiter!r}")  # fmt: skip
+    order, labels, sensors = _euler_order(table), _sensor_labels(table), _sensors(table)
+    skip, delimiter = _skip_rows(table), _delimiter(table)
     quality = table.get("quality")
     time = _name(table, "time", None)
     position = _names(table, "position", 3)
@@ -157,9 +136,8 @@ def table_spec(table: Any) -> TableSpec:
         time_unit=_choice(table, "time_unit", tuple(SECONDS_PER_TIME_UNIT), "s"),
         position=position,  # type: ignore[arg-type]
         orientation=orientation, orientation_columns=columns,
-        sensor=_name(table, "sensor", "sensor"), sensors=tuple(sensors),
-        sensor_labels=tuple(sorted((int(k), str(v)) for k, v in labels.items())),
-        euler_order=order.upper(), euler_convention=convention,
+        sensor=_name(table, "sensor", "sensor"), sensors=sensors, sensor_labels=labels,
+        euler_order=order, euler_convention=convention,
         quaternion_order=_choice(table, "quaternion_order", ("wxyz", "xyzw"), "wxyz"),
         matrix_order=_choice(table, "matrix_order", ("row", "column"), "row"),
         quality=None if quality is None else _name(table, "quality", None),
@@ -171,6 +149,49 @@ def table_spec(table: Any) -> TableSpec:
                 raise TableError(f"[table]: in a wide table every sensor column name holds "
                                  f"{{n}}, the sensor number; {name!r} does not")  # fmt: skip
     return spec
+
+
+def _euler_order(table: dict[str, Any]) -> str:
+    order = table.get("euler_order", "ZYX")
+    if not (isinstance(order, str) and len(order) == 3 and set(order.upper()) <= set("XYZ")
+            and order[0].upper() != order[1].upper() != order[2].upper()):  # fmt: skip
+        raise TableError(f"[table].euler_order {order!r}: three axes of X, Y, Z, no axis twice "
+                         "in a row (e.g. ZYX, XYZ, ZXZ)")  # fmt: skip
+    return order.upper()
+
+
+def _sensor_labels(table: dict[str, Any]) -> tuple[tuple[int, str], ...]:
+    labels = table.get("sensor_labels", {})
+    if not (isinstance(labels, dict) and all(str(k).isdigit() and isinstance(v, str) and v
+                                             for k, v in labels.items())):  # fmt: skip
+        raise TableError(f"[table].sensor_labels must map sensor numbers to the names the file "
+                         f"uses, e.g. {{1 = \"Hand\", 2 = \"Head\"}}; got {labels!r}")  # fmt: skip
+    if len(set(labels.values())) != len(labels):
+        raise TableError("[table].sensor_labels gives two sensors the same name")
+    return tuple(sorted((int(k), str(v)) for k, v in labels.items()))
+
+
+def _sensors(table: dict[str, Any]) -> tuple[int, ...]:
+    sensors = table.get("sensors", [])
+    if not (isinstance(sensors, list) and all(isinstance(s, int) and not isinstance(s, bool)
+                                              and s > 0 for s in sensors)):  # fmt: skip
+        raise TableError(f"[table].sensors must list sensor numbers (1, 2, ...), got {sensors!r}")
+    return tuple(sensors)
+
+
+def _skip_rows(table: dict[str, Any]) -> int:
+    skip = table.get("skip_rows", 0)
+    if not (isinstance(skip, int) and not isinstance(skip, bool) and skip >= 0):
+        raise TableError(f"[table].skip_rows must be a count of lines (0 or more), got {skip!r}")
+    return skip
+
+
+def _delimiter(table: dict[str, Any]) -> str:
+    delimiter = table.get("delimiter", ",")
+    if not (isinstance(delimiter, str) and (len(delimiter) == 1 or delimiter == "whitespace")):
+        raise TableError(f"[table].delimiter must be one character or \"whitespace\", got "
+                         f"{delimiter!r}")  # fmt: skip
+    return delimiter
 
 
 def read_table(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
@@ -187,38 +208,57 @@ def read_table(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
     table: TableSpec = spec.table
     notes: list[str] = []
     frame = _frame(text, table)
+    groups = _column_groups(table, spec)
+    values = _values(frame, table, groups, notes)
+    time_s = values[table.time] * SECONDS_PER_TIME_UNIT[table.time_unit]
+    parts = [_sensor_records(values, time_s, k, cols, spec, notes) for k, cols in groups]
+    if table.layout == "long":
+        return parts[0], notes
+    return np.stack(parts, axis=1).reshape(-1, parts[0].shape[1]), notes
+
+
+def _column_groups(table: TableSpec, spec: DatasetSpec) -> list[tuple[int | None, list[str]]]:
+    """Per sensor (None: a long table's one group), its position, orientation, quality columns."""
+    if table.layout == "long":
+        return [(None, _sensor_columns(table, None))]
     listed = table.sensors or tuple(sorted(spec.birds))
     wide = (*listed, *(k for k in sorted(spec.tracks) if k not in listed))
-    groups = [(None, _sensor_columns(table, None))] if table.layout == "long" else [
-        (k, _sensor_columns(table, k, k in spec.tracks)) for k in wide]  # fmt: skip
+    return [(k, _sensor_columns(table, k, k in spec.tracks)) for k in wide]
+
+
+def _values(frame: pd.DataFrame, table: TableSpec, groups: list[tuple[int | None, list[str]]],
+            notes: list[str]) -> dict[str, FloatArray]:  # fmt: skip
+    """Every column the table names, as numbers (a sensor column of names mapped to numbers)."""
     wanted = [table.time] + ([table.sensor] if table.layout == "long" else []) + [
         c for _, cols in groups for c in cols]  # fmt: skip
     missing = [c for c in dict.fromkeys(wanted) if c not in frame.columns]
     if missing:
         raise TrialError(f"line {table.skip_rows + 1}: no column {', '.join(map(repr, missing))}"
                          f" as [table] names; the header has {', '.join(map(str, frame.columns))}")
+    named = table.layout == "long" and bool(table.sensor_labels)
     values = {c: column_numbers(frame[c], c, table.skip_rows, notes) for c in dict.fromkeys(wanted)
-              if not (c == table.sensor and table.layout == "long" and table.sensor_labels)}
-    if table.layout == "long" and table.sensor_labels:
+              if not (named and c == table.sensor)}
+    if named:
         values[table.sensor] = _sensor_numbers(frame[table.sensor], table, notes)
-    time_s = values[table.time] * SECONDS_PER_TIME_UNIT[table.time_unit]
-    n_turn = len(table.orientation_columns)
-    parts = []
-    for k, cols in groups:
-        sensor = values[table.sensor] if k is None else np.full(len(frame), float(k))
-        position = np.column_stack([values[c] for c in cols[:3]]) * spec.metres_per_unit
-        if k in spec.tracks:  # a landmark track: its position only
-            quat = np.full((len(frame), 4), np.nan)
-        else:
-            turn = np.column_stack([values[c] for c in cols[3:3 + n_turn]])
-            quat = _orientation(turn, table, spec, notes)
-        rows = records(np.column_stack([time_s, sensor, position]), quat)
-        if table.quality is not None:
-            rows = with_quality_threshold(rows, values[cols[-1]], spec.max_quality, notes)
-        parts.append(rows)
-    if table.layout == "long":
-        return parts[0], notes
-    return np.stack(parts, axis=1).reshape(-1, parts[0].shape[1]), notes
+    return values
+
+
+def _sensor_records(values: dict[str, FloatArray], time_s: FloatArray, sensor: int | None,
+                    cols: list[str], spec: DatasetSpec,
+                    notes: list[str]) -> FloatArray:  # fmt: skip
+    """The records of one sensor's columns (a long table's: every sensor's)."""
+    table: TableSpec = spec.table
+    number = values[table.sensor] if sensor is None else np.full(len(time_s), float(sensor))
+    position = np.column_stack([values[c] for c in cols[:3]]) * spec.metres_per_unit
+    if sensor in spec.tracks:  # a landmark track: its position only
+        quat = np.full((len(time_s), 4), np.nan)
+    else:
+        turn = np.column_stack([values[c] for c in cols[3:3 + len(table.orientation_columns)]])
+        quat = _orientation(turn, table, spec, notes)
+    rows = records(np.column_stack([time_s, number, position]), quat)
+    if table.quality is not None:
+        rows = with_quality_threshold(rows, values[cols[-1]], spec.max_quality, notes)
+    return rows
 
 
 def with_quality_threshold(rows: FloatArray, quality: FloatArray, threshold: float | None,

@@ -33,6 +33,7 @@ import pandas as pd
 from mocapik.ingest.metadata import read_spec
 from mocapik.ingest.reader import read_records
 from mocapik.linkage import Linkage, joint_frames
+from mocapik.synth.formats import rows_by_sensor
 from mocapik.synth.sensors import SEGMENT_JOINT, Mounting
 
 # Four non-coplanar points per cluster, in the bird's frame [m].
@@ -115,10 +116,8 @@ def _rewrite(root: Path, kind: str, write: Callable[[Any, np.ndarray, pd.DataFra
 
 def _by_bird(rows: np.ndarray, birds: dict[int, str]) -> tuple[dict[int, np.ndarray], int]:
     """Each bird's rows in time order, and the frames all birds have (a C3D frame: the k-th)."""
-    per_bird = {b: rows[rows[:, 1] == b] for b in sorted(birds)}
-    for b in per_bird:
-        per_bird[b] = per_bird[b][np.argsort(per_bird[b][:, 0], kind="stable")]
-    return per_bird, min(len(r) for r in per_bird.values())
+    _, mine, n = rows_by_sensor(rows)
+    return {b: rows[mine[b]] for b in sorted(birds)}, n
 
 
 def _segment_poses(rows: np.ndarray, birds: dict[int, str], landmarks: pd.DataFrame,

@@ -102,7 +102,7 @@ def _log(rows: np.ndarray, kind: str, metres_per_unit: float) -> str:
     return text
 
 
-def _by_sensor(rows: np.ndarray) -> tuple[list[int], dict[int, np.ndarray], int]:
+def rows_by_sensor(rows: np.ndarray) -> tuple[list[int], dict[int, np.ndarray], int]:
     """The sensors, each one's rows in time order, and how many rows a wide table gets."""
     sensors = sorted({int(b) for b in rows[:, 1]})
     mine = {k: np.flatnonzero(rows[:, 1] == k) for k in sensors}
@@ -112,7 +112,7 @@ def _by_sensor(rows: np.ndarray) -> tuple[list[int], dict[int, np.ndarray], int]
 
 
 def _wide(rows: np.ndarray, pos: np.ndarray, quat_wxyz: np.ndarray) -> pd.DataFrame:
-    sensors, mine, n = _by_sensor(rows)
+    sensors, mine, n = rows_by_sensor(rows)
     columns: dict[str, np.ndarray] = {"Time": rows[mine[sensors[0]][:n], 0]}
     for k in sensors:
         for c, name in enumerate("wxyz"):
@@ -126,7 +126,7 @@ def _wide(rows: np.ndarray, pos: np.ndarray, quat_wxyz: np.ndarray) -> pd.DataFr
 def _matrix_table(rows: np.ndarray, pos: np.ndarray) -> str:
     """The wide, tab-separated table of rotation matrices that TRACKER_TABLE_TOML describes."""
     matrices = Rotation.from_quat(rows[:, 5:9]).as_matrix().reshape(-1, 9)
-    sensors, mine, n = _by_sensor(rows)
+    sensors, mine, n = rows_by_sensor(rows)
     columns = {"timestamp_us": np.round(rows[mine[sensors[0]][:n], 0] * 1e6)}
     for k in sensors:
         for c, axis in enumerate("xyz"):
