@@ -10,7 +10,9 @@
     the landmark paths mocapik's clusters give, and the .osim of the same calibrated linkage
     with the same limits), timed over ``--repeats`` interleaved runs (medians). Both residuals
     are the RMS over the 10 landmarks per frame (median over frames), computed the same way
-    from each one's angles.
+    from each one's angles. mocapik also fits the clusters' orientations, which OpenSim is not
+    given; the ``_landmarks_only`` figures are mocapik given what OpenSim is given
+    (``reconstruct.orientation_weight = 0``): the same least-squares problem.
 (b) A paper-size synthetic ``c3d-markers`` dataset (10 subjects x 28 targets x 3, a static
     trial each, generated once, not timed): import plus reconstruction as ``mocapik run`` does
     it (one task per subject, ``--workers`` processes), median of ``--repeats`` runs.
@@ -26,6 +28,7 @@ import shutil
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -49,7 +52,10 @@ from mocapik.synth import SynthOptions, generate, write_dataset
 from tests.oracles.opensim_ik import solve
 from tests.test_c3d import tennis_dataset
 
-TARGETS = {"ratio_over_opensim": (">=", 100.0), "seconds_paper_size_c3d": ("<", 5.0)}
+# The residual target (mocapik <= OpenSim) as a difference, so that it can be checked alone.
+TARGETS = {"ratio_over_opensim": (">=", 100.0), "seconds_paper_size_c3d": ("<", 5.0),
+           "residual_mm_median_mocapik_minus_opensim": ("<=", 0.0),
+           "residual_mm_median_mocapik_landmarks_only_minus_opensim": ("<=", 0.0)}
 
 
 def _residual_mm(linkage: object, q: np.ndarray, landmarks_m: np.ndarray) -> np.ndarray:
@@ -73,10 +79,11 @@ def main() -> None:
             toml.write(f'[markers]\nfollow_pelvis = "{args.follow_pelvis}"\n')
         config = load_config(overrides=["reconstruct.limits=anatomical"])
         params: ReconstructParams = stage_params(config).reconstruct
+        landmarks_only = replace(params, orientation_weight=0.0)
         ing = ingest(root)
         trial = ing.trials[0]
-        t_mk, t_os, t_import = [], [], []
-        rec = None
+        t_mk, t_os, t_import, t_lm = [], [], [], []
+        rec = rec_lm = None
         q_os = np.empty(0)
         for _ in range(1 + args.repeats):  # the first round warms the caches
             start = time.perf_counter()
@@ -84,6 +91,9 @@ def main() -> None:
             mid = time.perf_counter()
             rec = reconstruct(ing.trials, ing.anthropometry, ing.dataset.spec.birds, params)
             end = time.perf_counter()
+            rec_lm = reconstruct(ing.trials, ing.anthropometry, ing.dataset.spec.birds,
+                                 landmarks_only)  # fmt: skip
+            t_lm.append(time.perf_counter() - end)
             (tmp / "m.osim").write_text(to_osim(rec.linkages["S1"]))
             (tmp / "m.trc").write_text(trc_text("m", trial.poses.time_s, trial.landmarks_m,
                                                 50.0))  # fmt: skip
@@ -92,11 +102,12 @@ def main() -> None:
             t_os.append(time.perf_counter() - t0)
             t_mk.append(end - mid)
             t_import.append(mid - start)
-        assert rec is not None
+        assert rec is not None and rec_lm is not None
         frames = len(rec.q_rad)
         linkage = rec.linkages["S1"]
         resid_mk = _residual_mm(linkage, rec.q_rad, trial.landmarks_m)
         resid_os = _residual_mm(linkage, q_os, trial.landmarks_m)
+        resid_lm = _residual_mm(linkage, rec_lm.q_rad, trial.landmarks_m)
 
         options = SynthOptions(geometry="departing", static=True, format="c3d-markers")
         paper = tmp / "paper"
@@ -114,6 +125,7 @@ def main() -> None:
             shutil.rmtree(folder)
         n_paper = sum(len(o.measured.q_rad) for o in outcomes if o.measured is not None)
     t_mk_s, t_os_s = float(np.median(t_mk[1:])), float(np.median(t_os[1:]))
+    t_lm_s = float(np.median(t_lm[1:]))
     figures = {
         "tennis_frames": frames,
         "tennis_follow_pelvis": args.follow_pelvis,
@@ -125,6 +137,14 @@ def main() -> None:
         "residual_mm_median_opensim": float(np.median(resid_os)),
         "residual_mm_max_mocapik": float(np.max(resid_mk)),
         "residual_mm_max_opensim": float(np.max(resid_os)),
+        "residual_mm_median_mocapik_landmarks_only": float(np.median(resid_lm)),
+        "residual_mm_max_mocapik_landmarks_only": float(np.max(resid_lm)),
+        "residual_mm_median_mocapik_minus_opensim": float(np.median(resid_mk)
+                                                          - np.median(resid_os)),
+        "residual_mm_median_mocapik_landmarks_only_minus_opensim": float(
+            np.median(resid_lm) - np.median(resid_os)),
+        "frames_per_s_mocapik_landmarks_only": frames / t_lm_s,
+        "ratio_over_opensim_landmarks_only": (frames / t_lm_s) / (len(q_os) / t_os_s),
         "seconds_paper_size_c3d": float(np.median(seconds[1:])),
         "seconds_paper_size_c3d_runs": [round(s, 3) for s in seconds[1:]],
         "paper_size_c3d_trials": len(manifest.dataset.trials),

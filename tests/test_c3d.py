@@ -17,8 +17,8 @@ from mocapik.ingest.markers import (
     hip_point,
     marker_spec,
     read_marker_file,
-    rigid_fit,
 )
+from mocapik.ingest.rigid import cluster_poses, rigid_fit
 
 DATA = Path(__file__).parent / "data"
 SERVE = DATA / "kinematics_tennis_serve.c3d"  # Apache-2.0, see tests/data/README.md
@@ -37,6 +37,34 @@ def test_rigid_fit_recovers_a_known_motion_with_a_marker_missing() -> None:
     np.testing.assert_allclose(r[ok], rot[ok], atol=1e-9)
     np.testing.assert_allclose(p[ok], pos[ok], atol=1e-9)
     assert np.all(rms[ok] < 1e-9) and np.isnan(r[7]).all() and np.isnan(rms[7])
+
+
+def test_the_compiled_cluster_fit_equals_the_svd_reference() -> None:
+    rng = np.random.default_rng(3)
+    t_n, c_n, k_n = 300, 4, 4
+    ref = rng.normal(0, 0.05, (c_n, k_n, 3))
+    ref[1, 3] = np.nan  # a cluster of 3 markers, padded
+    ref[2, :, 2] = 0.0  # a planar cluster (its cross-covariance has rank 2)
+    ref[2, 3] = np.nan
+    rot = Rotation.random(t_n * c_n, random_state=2).as_matrix().reshape(t_n, c_n, 3, 3)
+    centred = ref - np.nanmean(ref, axis=1, keepdims=True)
+    cur = (rng.normal(0, 1, (t_n, c_n, 1, 3)) + np.einsum("tcab,ckb->tcka", rot, centred)
+           + rng.normal(0, 2e-3, (t_n, c_n, k_n, 3)))  # fmt: skip
+    cur[5, 0, 2] = np.nan  # one of four missing: fitted on three
+    cur[7, 0, :2] = np.nan  # two missing: too few
+    cur[9, 1, 0, 1] = np.nan  # one of three missing: too few
+    quat, pos, rms = cluster_poses(ref, cur)
+    r_ref, p_ref, rms_ref = rigid_fit(np.broadcast_to(ref, cur.shape).reshape(-1, k_n, 3),
+                                      cur.reshape(-1, k_n, 3))  # fmt: skip
+    quat, pos, rms = quat.reshape(-1, 4), pos.reshape(-1, 3), rms.reshape(-1)
+    fitted = np.isfinite(rms_ref)
+    assert np.array_equal(fitted, np.all(np.isfinite(quat), axis=1)) and (~fitted).sum() == 2
+    np.testing.assert_allclose(np.linalg.norm(quat[fitted], axis=1), 1.0, atol=1e-14)
+    np.testing.assert_allclose(Rotation.from_quat(quat[fitted]).as_matrix(), r_ref[fitted],
+                               atol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(pos[fitted], p_ref[fitted], atol=1e-12)
+    np.testing.assert_allclose(rms[fitted], rms_ref[fitted], atol=1e-15)
+    assert np.median(rms[fitted]) > 1e-3  # the noise is in the residual
 
 
 def test_hip_point_follows_harrington() -> None:

@@ -150,9 +150,8 @@ def clean_records(
         raise TrialError(f"bird number(s) {', '.join(map(str, unknown))} in column bird are not in "
                          f"dataset.toml [birds]{' or [landmark_tracks]' if spec.tracks else ''} "
                          f"({', '.join(map(str, birds))})")  # fmt: skip
-    # Orientation of every row in L, as quaternions (one conversion for all birds).
-    r_tx = Rotation.from_quat(rows[:, 5:9]).as_matrix()
-    quat_all = Rotation.from_matrix(np.einsum("ij,njk->nik", spec.rot_tx_to_L, r_tx)).as_quat()
+    # Orientation of every row in L, as quaternions (one composition for all birds).
+    quat_all = _turned(Rotation.from_matrix(spec.rot_tx_to_L).as_quat(), rows[:, 5:9])
     per_bird = [_bird_samples(rows, b, quat_all, spec, notes, still) for b in birds]
     period = 1.0 / spec.sampling_hz
     t0 = max(t[0] for t, _ in per_bird)
@@ -320,6 +319,23 @@ def _check_time_base(time: FloatArray, bird: int, spec: DatasetSpec) -> None:
     raise TrialError(f"bird {bird} ({spec.sensor_name(bird)}): its time stamps are {step:.6g} "
                      f"apart, but dataset.toml [tracker].sampling_hz = {spec.sampling_hz:g} means "
                      f"{period:.6g} s: {hint}")  # fmt: skip
+
+
+def _turned(turn: FloatArray, quat: FloatArray) -> FloatArray:
+    """The rotations ``turn * quat`` (N, 4), quaternions (x, y, z, w); ``quat`` normalised.
+
+    Raises:
+        TrialError: a row's quaternion is zero (no rotation).
+    """
+    norm = np.linalg.norm(quat, axis=1)
+    if np.any(norm == 0.0):
+        raise TrialError(f"row {int(np.argmin(norm)) + 1} of the rows kept has no orientation "
+                         "(a zero quaternion)")  # fmt: skip
+    x, y, z, w = (quat / norm[:, None]).T
+    x0, y0, z0, w0 = turn
+    return np.stack([w0 * x + x0 * w + y0 * z - z0 * y, w0 * y - x0 * z + y0 * w + z0 * x,
+                     w0 * z + x0 * y - y0 * x + z0 * w, w0 * w - x0 * x - y0 * y - z0 * z],
+                    axis=1)  # fmt: skip
 
 
 def _continuous(quat: FloatArray) -> FloatArray:

@@ -5,7 +5,7 @@ Its virtual bird is the cluster's pose: at the reference posture (the subject's 
 held still; else the first frame of its first trial in which every marker used is seen) the
 bird's frame is parallel to the marker file's lab frame with its origin at the cluster's
 centroid, and in every frame the least-squares rigid fit of the reference shape to the markers
-seen (Soderkvist & Wedin 1993, the SVD method) gives its pose. A cluster with a marker missing
+seen (:mod:`mocapik.ingest.rigid`) gives its pose. A cluster with a marker missing
 keeps going on the others while 3 are seen; with fewer, that frame is a gap (filled up to
 ``ingest.max_gap_s``). Each cluster's fit residual goes to tables/trial_notes.csv, per trial.
 
@@ -41,6 +41,7 @@ from numpy.typing import NDArray
 from mocapik.errors import MocapikError
 from mocapik.ingest.heading import FOLLOW_PELVIS, heading_rad, turned_note, turns_back
 from mocapik.ingest.pointer import PointerSpec, pointer_spec
+from mocapik.ingest.rigid import cluster_poses
 from mocapik.joints import LANDMARKS
 
 FloatArray = NDArray[np.float64]
@@ -321,51 +322,6 @@ def _read_trc(path: Path) -> MarkerTrial:
     return MarkerTrial(table[:, 1] - table[0, 1], tuple(_strip(names)), xyz)
 
 
-def rigid_fit(reference: FloatArray, current: FloatArray) -> tuple[FloatArray, FloatArray,
-                                                                  FloatArray]:  # fmt: skip
-    """Least-squares rigid motion of a marker cluster, per frame (Soderkvist & Wedin 1993).
-
-    Args:
-        reference: (K, 3) the cluster's markers at the reference posture [m], or (T, K, 3)
-            one per frame (NaN rows: no such marker, to stack clusters of different sizes).
-        current: (T, K, 3) the markers per frame [m], NaN where not seen.
-
-    Returns:
-        ``rot`` (T, 3, 3) and ``pos`` (T, 3) with ``current ~ pos + rot (reference - c_ref)``
-        (``pos`` is the seen markers' centroid mapped from the reference's), and the fit's RMS
-        residual [m] (T,); NaN in frames with fewer than 3 markers seen.
-    """
-    ref_all = np.broadcast_to(reference, current.shape)
-    exists = np.all(np.isfinite(ref_all), axis=2)  # (T, K)
-    seen = exists & np.all(np.isfinite(current), axis=2)
-    w = seen.astype(np.float64)[..., None]  # (T, K, 1)
-    n = w[:, :, 0].sum(axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        c_ref = np.nanmean(np.where(exists[..., None], ref_all, np.nan), axis=1)  # (T, 3)
-        ref = np.where(exists[..., None], ref_all - c_ref[:, None], 0.0)
-        cur = np.where(seen[..., None], current, 0.0)
-        ref_c = (w * ref).sum(axis=1) / n[:, None]  # the seen markers' centroid
-        cur_c = cur.sum(axis=1) / n[:, None]
-    a = (ref - ref_c[:, None]) * w
-    b = (cur - cur_c[:, None]) * w
-    good = n >= 3
-    rot = np.full((len(current), 3, 3), np.nan)
-    pos = np.full((len(current), 3), np.nan)
-    rms = np.full(len(current), np.nan)
-    if good.any():
-        h = np.matmul(np.swapaxes(a[good], 1, 2), b[good])  # sum_k a_k b_k^T
-        u, _, vt = np.linalg.svd(h)
-        v, ut = np.swapaxes(vt, 1, 2), np.swapaxes(u, 1, 2)
-        v[:, :, 2] *= np.sign(np.linalg.det(np.matmul(v, ut)))[:, None]  # a rotation, not a flip
-        r = np.matmul(v, ut)  # V diag(1, 1, d) U^T
-        rot[good] = r
-        pos[good] = cur_c[good] - np.matmul(r, ref_c[good][..., None])[..., 0]
-        fitted = pos[good][:, None] + np.matmul(ref[good], np.swapaxes(r, 1, 2))
-        err = np.where(seen[good][..., None], fitted - cur[good], 0.0)
-        rms[good] = np.sqrt(np.sum(err**2, axis=(1, 2)) / (3 * n[good]))
-    return rot, pos, rms
-
-
 def pelvis_forward(pelvis: FloatArray) -> FloatArray:
     """The pelvis's forward direction (T, 3): the PSIS midpoint to the ASIS midpoint.
 
@@ -478,8 +434,6 @@ def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, 
 
     With pelvis markers, every frame is first translated to put HPT at the hip point.
     """
-    from mocapik.ingest.reader import quaternions_of
-
     notes: list[str] = []
     shift = np.zeros((len(trial.time_s), 3))
     turn = None
@@ -504,11 +458,7 @@ def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, 
             target = np.asarray(model.hip_target_m)
             at = np.einsum("tij,tkj->tki", turn, at - target) + target
         current[:, c, : len(names)] = at
-    flat_ref = np.broadcast_to(reference, current.shape).reshape(-1, size, 3)
-    rot, origin, rms = rigid_fit(flat_ref, current.reshape(-1, size, 3))  # origin: centroid's
-    rot = rot.reshape(t_n, len(birds), 3, 3)
-    origin, rms = origin.reshape(t_n, len(birds), 3), rms.reshape(t_n, len(birds))
-    quat = quaternions_of(rot.reshape(-1, 3, 3)).reshape(t_n, len(birds), 4)
+    quat, origin, rms = cluster_poses(reference, current)  # origin: the centroid's
     rows = []
     for c, (b, seg) in enumerate(birds):
         block = np.empty((t_n, 9))

@@ -94,7 +94,7 @@ def probed_offset(wand_xyz: FloatArray, cluster_xyz: FloatArray, cluster_shape: 
         The offset (3,) [m] (the median over frames), the tip's spread (the median distance
         from that place) [m], and the number of frames used.
     """
-    from mocapik.ingest.markers import rigid_fit
+    from mocapik.ingest.rigid import rigid_fit
 
     rot_w, pos_w, _ = rigid_fit(pointer.shape_m, wand_xyz)
     tip = pos_w + np.einsum("tij,j->ti", rot_w, pointer.tip_m - pointer.shape_m.mean(axis=0))
