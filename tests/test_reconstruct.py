@@ -109,3 +109,51 @@ def test_prepare_loads_what_the_solver_calls_and_residuals_are_numpys(tiny_reali
     np.testing.assert_allclose(rec.residual_rms_mm, np.sqrt(np.mean(err_mm**2, axis=1)),
                                rtol=1e-12)  # fmt: skip
     np.testing.assert_array_equal(rec.residual_max_mm, err_mm.max(axis=1))
+
+
+def test_the_normal_equations_by_moments_equal_the_jacobians_columns() -> None:
+    """h and g of the compiled solver against J^T W J and J^T W r built column by column in
+    numpy (the columns a_j x (x_m - o_j) of each marker's chain), and g against a finite-
+    difference gradient of the cost."""
+    from mocapik.linkage import JOINT_AXIS, JOINT_AXIS_SIGN, LANDMARK_PARENT, ancestors
+    from mocapik.reconstruct import kernel
+    from mocapik.reconstruct.solve import IK_LANDMARKS
+
+    rng = np.random.default_rng(5)
+    # The landmarks, then three axis points on each of four birds' joints.
+    parent = np.concatenate([LANDMARK_PARENT[list(IK_LANDMARKS)], np.repeat([2, 7, 8, 13], 3)])
+    n_m = len(parent)
+    offset, joff = rng.normal(0, 0.1, (n_m, 3)), rng.normal(0, 0.15, (14, 3))
+    weight = np.concatenate([np.ones(10), np.full(12, 0.5)])
+    weight[3] = 0.0  # a marker weighted out
+    prior = np.full(14, 1e-6)
+    buffers = (np.empty((14, 3)), np.empty((14, 3, 3)), np.empty((n_m, 3)), np.empty((14, 16)))
+
+    def normal_equations(q: np.ndarray, meas: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        h, g = np.empty((14, 14)), np.empty(14)
+        cost = kernel._normal_equations(q, joff, meas, parent, offset, weight, prior, *buffers,
+                                        h, g)  # fmt: skip
+        return cost, h, g
+
+    for _ in range(20):
+        q = rng.normal(0, 0.5, 14)
+        meas = rng.normal(0, 0.5, (n_m, 3))
+        meas[5] = np.nan  # not seen: skipped
+        cost, h, g = normal_equations(q, meas)
+        pos, rot, x = buffers[0], buffers[1], buffers[2]
+        jac = np.zeros((n_m, 3, 14))
+        for m in range(n_m):
+            for j in ancestors(int(parent[m])):
+                axis = JOINT_AXIS_SIGN[j] * rot[j][:, JOINT_AXIS[j]]
+                jac[m, :, j] = np.cross(axis, x[m] - pos[j])
+        use = np.isfinite(meas[:, 0]) & (weight > 0)
+        w, r = weight[use], (x - meas)[use]
+        h_ref = np.einsum("m,mci,mcj->ij", w, jac[use], jac[use]) + np.diag(prior)
+        g_ref = np.einsum("m,mci,mc->i", w, jac[use], r) + prior * q
+        np.testing.assert_allclose(h, h_ref, rtol=0, atol=1e-13 * np.abs(h_ref).max())
+        np.testing.assert_allclose(g, g_ref, rtol=0, atol=1e-13 * np.abs(g_ref).max())
+        assert cost == pytest.approx(np.sum(w * np.sum(r**2, axis=1)) + np.sum(prior * q**2))
+        step = 1e-6
+        fd = [(normal_equations(q + step * e, meas)[0] - normal_equations(q - step * e, meas)[0])
+              / (4 * step) for e in np.eye(14)]  # fmt: skip
+        np.testing.assert_allclose(g, fd, rtol=0, atol=1e-7 * np.abs(g).max())

@@ -4,11 +4,12 @@ For each trial and each sample (in order, each warm-started from the
 previous sample's solution) it minimises ``sum_m w_m |x_m(q) - y_m|^2`` over the 14 angles,
 where ``x_m(q)`` is marker m (a point fixed to a joint frame) by forward kinematics and ``y_m``
 its measured position in ``L``; markers with a non-finite measurement are skipped. The normal
-equations use only each marker's chain columns (a point's Jacobian column for joint c is
-``a_c x (x - o_c)``); a tiny prior ``sum_j p_j q_j^2`` makes the minimum unique where the
-markers leave a direction free (see :mod:`mocapik.reconstruct.solve`); the step is damped
-(Levenberg-Marquardt, the damping adapted to the cost),
-and angles are clamped to the joint limits after each step (a projected method).
+equations come from each joint subtree's marker moments (a point's Jacobian column for joint c
+is ``a_c x (x - o_c)``, so ``J^T W J`` needs only weighted sums of ``x`` and ``x x^T``; tested
+against the column-by-column products). A tiny prior ``sum_j p_j q_j^2`` makes the minimum
+unique where the markers leave a direction free (see :mod:`mocapik.reconstruct.solve`); the
+step is damped (Levenberg-Marquardt, the damping adapted to the cost), and angles are clamped
+to the joint limits after each step (a projected method).
 """
 
 from __future__ import annotations
@@ -19,10 +20,11 @@ import numba as nb
 import numpy as np
 
 from mocapik.engine.kernel import joint_frames_nb
-from mocapik.linkage import JOINT_AXIS, JOINT_AXIS_SIGN
+from mocapik.linkage import JOINT_AXIS, JOINT_AXIS_SIGN, JOINT_PARENT
 
 _AXIS = np.ascontiguousarray(JOINT_AXIS, dtype=np.int64)
 _SIGN = np.ascontiguousarray(JOINT_AXIS_SIGN, dtype=np.float64)
+_PARENT = np.ascontiguousarray(JOINT_PARENT, dtype=np.int64)
 
 
 @nb.njit(cache=True)
@@ -93,55 +95,98 @@ def _normal_equations(  # type: ignore[no-untyped-def]
     parent,
     offset,
     weight,
-    chain,
-    chain_len,
     prior,
     pos,
     rot,
     x,
+    acc,
     h,
     g,
 ):
-    """Cost, and ``h = J^T W J + P``, ``g = J^T W r + P q`` at ``q`` (buffers filled in place)."""
+    """Cost, and ``h = J^T W J + P``, ``g = J^T W r + P q`` at ``q`` (buffers filled in place).
+
+    By moments: the markers two joints both move are the deeper one's subtree, and marker m's
+    Jacobian column for joint j is ``a_j x (x_m - o_j)``, so each entry of ``h`` and ``g`` is a
+    function of that subtree's weighted sums of ``1, x, x x^T, r, x x r`` (``acc``, (14, 16):
+    W, M1 (3), M2 (6: xx yy zz xy xz yz), R1 (3), XR (3)) and of the two joints' axes and
+    origins; one pass over the markers, one up the tree, one over the 75 joint pairs.
+    """
     joint_frames_nb(q, joff, pos, rot)
     _marker_positions(pos, rot, parent, offset, x)
-    h[:, :] = 0.0
+    acc[:, :] = 0.0
     cost = 0.0
-    for i in range(14):
-        h[i, i] = prior[i]
-        g[i] = prior[i] * q[i]
-        cost += prior[i] * q[i] * q[i]
-    jc = x[parent.shape[0] :]  # scratch rows after the markers (see solve_trials)
     for m in range(parent.shape[0]):
         w = weight[m]
-        if w <= 0.0 or not (
+        j = parent[m]
+        if w <= 0.0 or j < 0 or not (
             np.isfinite(meas[m, 0]) and np.isfinite(meas[m, 1]) and np.isfinite(meas[m, 2])
         ):
             continue
-        r0 = x[m, 0] - meas[m, 0]
-        r1 = x[m, 1] - meas[m, 1]
-        r2 = x[m, 2] - meas[m, 2]
+        x0, x1, x2 = x[m, 0], x[m, 1], x[m, 2]
+        r0, r1, r2 = x0 - meas[m, 0], x1 - meas[m, 1], x2 - meas[m, 2]
         cost += w * (r0 * r0 + r1 * r1 + r2 * r2)
-        n = chain_len[m]
-        for k in range(n):
-            j = chain[m, k]
-            ax = _AXIS[j]
-            a0 = _SIGN[j] * rot[j, 0, ax]
-            a1 = _SIGN[j] * rot[j, 1, ax]
-            a2 = _SIGN[j] * rot[j, 2, ax]
-            l0 = x[m, 0] - pos[j, 0]
-            l1 = x[m, 1] - pos[j, 1]
-            l2 = x[m, 2] - pos[j, 2]
-            jc[k, 0] = a1 * l2 - a2 * l1
-            jc[k, 1] = a2 * l0 - a0 * l2
-            jc[k, 2] = a0 * l1 - a1 * l0
-        for k in range(n):
-            j = chain[m, k]
-            g[j] += w * (jc[k, 0] * r0 + jc[k, 1] * r1 + jc[k, 2] * r2)
-            for kk in range(k + 1):
-                jj = chain[m, kk]
-                v = w * (jc[k, 0] * jc[kk, 0] + jc[k, 1] * jc[kk, 1] + jc[k, 2] * jc[kk, 2])
-                h[max(j, jj), min(j, jj)] += v  # the lower triangle; mirrored below
+        acc[j, 0] += w
+        acc[j, 1] += w * x0
+        acc[j, 2] += w * x1
+        acc[j, 3] += w * x2
+        acc[j, 4] += w * x0 * x0
+        acc[j, 5] += w * x1 * x1
+        acc[j, 6] += w * x2 * x2
+        acc[j, 7] += w * x0 * x1
+        acc[j, 8] += w * x0 * x2
+        acc[j, 9] += w * x1 * x2
+        acc[j, 10] += w * r0
+        acc[j, 11] += w * r1
+        acc[j, 12] += w * r2
+        acc[j, 13] += w * (x1 * r2 - x2 * r1)
+        acc[j, 14] += w * (x2 * r0 - x0 * r2)
+        acc[j, 15] += w * (x0 * r1 - x1 * r0)
+    for j in range(13, 0, -1):  # children before parents: every joint's parent is lower
+        p = _PARENT[j]
+        if p >= 0:
+            for c in range(16):
+                acc[p, c] += acc[j, c]
+    h[:, :] = 0.0
+    for j in range(14):
+        h[j, j] = prior[j]
+        g[j] = prior[j] * q[j]
+        cost += prior[j] * q[j] * q[j]
+    for d in range(14):  # the deeper joint of each pair, whose subtree both move
+        w_ = acc[d, 0]
+        if w_ == 0.0:
+            continue
+        m0, m1, m2 = acc[d, 1], acc[d, 2], acc[d, 3]
+        s2 = acc[d, 4] + acc[d, 5] + acc[d, 6]
+        bx = _SIGN[d] * rot[d, 0, _AXIS[d]]
+        by = _SIGN[d] * rot[d, 1, _AXIS[d]]
+        bz = _SIGN[d] * rot[d, 2, _AXIS[d]]
+        od0, od1, od2 = pos[d, 0], pos[d, 1], pos[d, 2]
+        # g_d = b . (XR - o_d x R1)
+        c0 = acc[d, 13] - (od1 * acc[d, 12] - od2 * acc[d, 11])
+        c1 = acc[d, 14] - (od2 * acc[d, 10] - od0 * acc[d, 12])
+        c2 = acc[d, 15] - (od0 * acc[d, 11] - od1 * acc[d, 10])
+        g[d] += bx * c0 + by * c1 + bz * c2
+        # M2 b, and b . M1, shared by every ancestor of d
+        mb0 = acc[d, 4] * bx + acc[d, 7] * by + acc[d, 8] * bz
+        mb1 = acc[d, 7] * bx + acc[d, 5] * by + acc[d, 9] * bz
+        mb2 = acc[d, 8] * bx + acc[d, 9] * by + acc[d, 6] * bz
+        b_m1 = bx * m0 + by * m1 + bz * m2
+        j = d
+        while j >= 0:
+            ax = _SIGN[j] * rot[j, 0, _AXIS[j]]
+            ay = _SIGN[j] * rot[j, 1, _AXIS[j]]
+            az = _SIGN[j] * rot[j, 2, _AXIS[j]]
+            oj0, oj1, oj2 = pos[j, 0], pos[j, 1], pos[j, 2]
+            a_b = ax * bx + ay * by + az * bz
+            oj_od = oj0 * od0 + oj1 * od1 + oj2 * od2
+            u_v = s2 - ((oj0 + od0) * m0 + (oj1 + od1) * m1 + (oj2 + od2) * m2) + w_ * oj_od
+            a_od = ax * od0 + ay * od1 + az * od2
+            b_oj = bx * oj0 + by * oj1 + bz * oj2
+            a_m1 = ax * m0 + ay * m1 + az * m2
+            a_m2_b = ax * mb0 + ay * mb1 + az * mb2
+            av_bu = a_m2_b - b_oj * a_m1 - a_od * b_m1 + w_ * a_od * b_oj
+            h[d, j] += a_b * u_v - av_bu
+            j = _PARENT[j]
     for i in range(14):
         for k in range(i):
             h[k, i] = h[i, k]
@@ -156,8 +201,6 @@ def _solve_sample(  # type: ignore[no-untyped-def]
     parent,
     offset,
     weight,
-    chain,
-    chain_len,
     prior,
     limits,
     max_iter,
@@ -165,6 +208,7 @@ def _solve_sample(  # type: ignore[no-untyped-def]
     pos,
     rot,
     x,
+    acc,
     h,
     g,
     a,
@@ -181,7 +225,7 @@ def _solve_sample(  # type: ignore[no-untyped-def]
     # dominate the damping there, or the steps along it shrink and convergence turns linear.
     lam = 1e-10
     cost = _normal_equations(
-        q, joff, meas, parent, offset, weight, chain, chain_len, prior, pos, rot, x, h, g
+        q, joff, meas, parent, offset, weight, prior, pos, rot, x, acc, h, g
     )
     used = 0
     for it in range(max_iter):
@@ -219,7 +263,7 @@ def _solve_sample(  # type: ignore[no-untyped-def]
                 q[i] = trial_q[i]
             break
         new_cost = _normal_equations(
-            trial_q, joff, meas, parent, offset, weight, chain, chain_len, prior, pos, rot, x, h, g
+            trial_q, joff, meas, parent, offset, weight, prior, pos, rot, x, acc, h, g
         )
         if new_cost <= cost:
             for i in range(14):
@@ -232,7 +276,7 @@ def _solve_sample(  # type: ignore[no-untyped-def]
             lam *= 10.0
             # h and g now belong to the rejected point: recompute them at q.
             cost = _normal_equations(
-                q, joff, meas, parent, offset, weight, chain, chain_len, prior, pos, rot, x, h, g
+                q, joff, meas, parent, offset, weight, prior, pos, rot, x, acc, h, g
             )
             if lam > 1e6:
                 break
@@ -249,8 +293,6 @@ def solve_trials(  # type: ignore[no-untyped-def]
     parent,
     offset,
     weight,
-    chain,
-    chain_len,
     prior,
     limits,
     first_iter,
@@ -273,8 +315,6 @@ def solve_trials(  # type: ignore[no-untyped-def]
         parent: (M,) parent joint of each marker (-1: fixed in ``L``).
         offset: (S, M, 3) markers in their parent joints' frames [m].
         weight: (M,) weight of each marker.
-        chain: (M, 14) the joints that move each marker (first ``chain_len`` entries).
-        chain_len: (M,) how many joints move each marker.
         prior: (14,) weight [m^2/rad^2] of a pull of each angle toward 0 (resolves redundancy).
         limits: (14, 2) joint limits [rad].
         first_iter: iteration cap for a trial's first sample.
@@ -288,7 +328,8 @@ def solve_trials(  # type: ignore[no-untyped-def]
         q = q_start[t].copy()
         pos = np.empty((14, 3))
         rot = np.empty((14, 3, 3))
-        x = np.empty((parent.shape[0] + 14, 3))  # markers, then Jacobian scratch rows
+        x = np.empty((parent.shape[0], 3))
+        acc = np.empty((14, 16))
         h = np.empty((14, 14))
         g = np.empty(14)
         a = np.empty((14, 14))
@@ -315,8 +356,6 @@ def solve_trials(  # type: ignore[no-untyped-def]
                 parent,
                 offset[s],
                 weight,
-                chain,
-                chain_len,
                 prior,
                 limits,
                 cap,
@@ -324,6 +363,7 @@ def solve_trials(  # type: ignore[no-untyped-def]
                 pos,
                 rot,
                 x,
+                acc,
                 h,
                 g,
                 a,
@@ -408,11 +448,9 @@ def prepare() -> None:
     q = np.zeros((1, 14))
     joff = np.zeros((1, 14, 3))
     offset = np.zeros((1, 1, 3))
-    chain = np.zeros((1, 14), dtype=np.int64)
     limits = np.array(LIMITS_RAD)  # writable, as the solver's own limits are
-    solve_trials(meas, bounds, one, q.copy(), joff, one, offset, np.ones(1), chain,
-                 np.ones(1, dtype=np.int64), np.ones(14), limits, 1, 1, 1e-5, q,
-                 np.zeros(1, dtype=np.int64))  # fmt: skip
+    solve_trials(meas, bounds, one, q.copy(), joff, one, offset, np.ones(1), np.ones(14),
+                 limits, 1, 1, 1e-5, q, np.zeros(1, dtype=np.int64))  # fmt: skip
     segment_points(q, one, joff, one, meas, np.empty((1, 1, 3)))
     marker_residuals(q, one, joff, one, offset, meas, np.empty(1), np.empty(1),
                      np.empty((1, 1)))  # fmt: skip

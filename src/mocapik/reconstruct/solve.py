@@ -27,7 +27,7 @@ from mocapik.engine.scenarios import seated_start_posture
 from mocapik.ingest.load import IngestedTrial
 from mocapik.ingest.metadata import SEGMENT_JOINT
 from mocapik.joints import JOINT_NAMES, LANDMARKS
-from mocapik.linkage import LANDMARK_PARENT, Linkage, ancestors, build_linkage
+from mocapik.linkage import LANDMARK_PARENT, Linkage, build_linkage
 from mocapik.reconstruct import kernel
 from mocapik.reconstruct.params import ReconstructParams
 
@@ -70,16 +70,6 @@ class Reconstruction:
         return Reconstruction(self.q_rad[rows], self.residual_rms_mm[rows],
                               self.residual_max_mm[rows], self.iterations[rows], start,
                               self.linkages, self.residual_landmark_mm[rows])  # fmt: skip
-
-
-def _chains(parents: IntArray) -> tuple[IntArray, IntArray]:
-    chain = np.zeros((len(parents), 14), dtype=np.int64)
-    length = np.zeros(len(parents), dtype=np.int64)
-    for m, p in enumerate(parents):
-        joints = ancestors(int(p))
-        chain[m, : len(joints)] = joints
-        length[m] = len(joints)
-    return chain, length
 
 
 def _axis_points(trial: IngestedTrial, length_m: float) -> FloatArray:
@@ -163,18 +153,18 @@ def _reconstruct_group(
     prior = p.prior_weight * np.asarray(p.prior_joint_weights, dtype=np.float64)
     q_start = np.repeat(seated_start_posture()[None], len(trials), axis=0)
 
-    # Pass 1: landmarks on every stride-th sample.
-    sub = np.concatenate(
-        [np.arange(a, b, p.calibration_stride) for a, b in itertools.pairwise(trial_start)]
-    )
-    sub_len = np.array([len(range(0, n, p.calibration_stride)) for n in lengths])
+    # Pass 1: landmarks on every stride-th sample. Where a static trial places every bird,
+    # only each trial's first sample (pass 2's start) is needed.
+    placed = [a.birds_zero is not None and len(a.birds_zero) == len(bird_joint)
+              for a in (anthropometry[sid] for sid in subjects)]  # fmt: skip
+    stride = int(lengths.max()) if all(placed) else p.calibration_stride
+    sub = np.concatenate([np.arange(a, b, stride) for a, b in itertools.pairwise(trial_start)])
+    sub_len = np.array([len(range(0, n, stride)) for n in lengths])
     sub_start = np.concatenate([[0], np.cumsum(sub_len)]).astype(np.int64)
-    chain, chain_len = _chains(lm_parent)
     q1 = np.empty((len(sub), 14))
     it1 = np.empty(len(sub), dtype=np.int64)
     kernel.solve_trials(np.ascontiguousarray(lm_meas[sub]), sub_start, geom_index, q_start, joff,
-                        lm_parent, lm_offset, np.ones(len(lm_parent)), chain, chain_len, prior,
-                        limits,
+                        lm_parent, lm_offset, np.ones(len(lm_parent)), prior, limits,
                         p.first_iterations, p.max_iterations, p.tolerance_rad, q1, it1)  # fmt: skip
 
     # Each bird-axis point in its segment's frame: the subject's mean over pass-1 samples.
@@ -185,7 +175,8 @@ def _reconstruct_group(
     axis_offset = np.stack([local[sample_geom == s].mean(axis=0) for s in range(len(subjects))])
     for s, sid in enumerate(subjects):  # a static trial places the birds directly
         a = anthropometry[sid]
-        if a.birds_zero is not None and len(a.birds_zero) == len(bird_joint):
+        if placed[s]:
+            assert a.birds_zero is not None
             held_q = np.zeros(14)
             held_q[ELBOW] = a.static_elbow_rad
             axis_offset[s] = _axis_offsets_held(linkages[sid], np.asarray(a.birds_zero), held_q,
@@ -196,13 +187,12 @@ def _reconstruct_group(
     offset = np.ascontiguousarray(np.concatenate([lm_offset, axis_offset], axis=1))
     weight = np.concatenate([np.ones(len(lm_parent)),
                              np.full(len(axis_joint), p.orientation_weight)])  # fmt: skip
-    chain, chain_len = _chains(parent)
     meas = np.ascontiguousarray(np.concatenate([lm_meas, axis_meas], axis=1))
     q = np.empty((len(meas), 14))
     iters = np.empty(len(meas), dtype=np.int64)
     q_first = np.ascontiguousarray(q1[sub_start[:-1]])
     kernel.solve_trials(meas, trial_start, geom_index, q_first, joff, parent, offset, weight,
-                        chain, chain_len, prior, limits, p.first_iterations, p.max_iterations,
+                        prior, limits, p.first_iterations, p.max_iterations,
                         p.tolerance_rad, q, iters)  # fmt: skip
 
     # Residuals over the landmarks measured (without a head sensor, not the head's).
