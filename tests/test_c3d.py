@@ -96,6 +96,39 @@ def test_entries_replace_the_presets() -> None:
     assert spec.landmarks["T1"] == PLUG_IN_GAIT.landmarks["T1"]
 
 
+def test_the_markers_table_may_name_a_shared_file(tmp_path: Path) -> None:
+    from mocapik.ingest.metadata import read_spec
+    from mocapik.ingest.problems import IngestError
+    from mocapik.pipeline.cache import dataset_hash
+
+    root, _ = tennis_dataset(tmp_path / "tennis")
+    lab = tmp_path / "lab_markers.toml"  # outside the dataset: one lab's, for every dataset
+    lab.write_text('[markers]\nfollow_pelvis = "heading"\n[markers.landmarks]\n'
+                   'FT = { markers = ["RFIN"], offset_m = [0.05, 0.0, 0.0] }\n'
+                   'EJC = { markers = ["RELB"], offset_m = [0.0, 0.04, 0.0] }\n')  # fmt: skip
+    toml = (root / "dataset.toml").read_text()
+    (root / "dataset.toml").write_text(
+        toml + '[markers]\nfile = "../lab_markers.toml"\n[markers.landmarks]\n'
+        'EJC = { markers = ["RELB"], offset_m = [0.0, 0.045, 0.0] }\n')  # fmt: skip
+    spec = read_spec(root).markers
+    assert spec.follow_pelvis == "heading"  # from the file
+    assert spec.landmarks["FT"].offset_m == (0.05, 0.0, 0.0)  # from the file
+    assert spec.landmarks["EJC"].offset_m == (0.0, 0.045, 0.0)  # dataset.toml's replaces it
+    assert spec.landmarks["T1"] == PLUG_IN_GAIT.landmarks["T1"]  # the preset's
+    # The run cache sees the shared file: a change to it is a new dataset.
+    before = dataset_hash(root)
+    lab.write_text(lab.read_text().replace("0.05", "0.06"))
+    after = dataset_hash(root)
+    assert after[0] != before[0] and "../lab_markers.toml" in after[1]
+    named = r"\[markers\]\.file = '\.\./lab_markers\.toml'"
+    lab.write_text("[markers\n")
+    with pytest.raises(IngestError, match=named + ".*not valid TOML"):
+        read_spec(root)
+    lab.unlink()
+    with pytest.raises(IngestError, match=named + ": cannot read"):
+        read_spec(root)
+
+
 def test_a_c3d_file_reads_with_its_labels_and_rate() -> None:
     c3d = read_marker_file(SERVE)
     assert c3d.xyz_m.shape == (1092, 39, 3) and "C7" in c3d.labels  # "Derrick:" stripped

@@ -212,10 +212,12 @@ def read_spec(root: Path) -> DatasetSpec:
     length, angle = _units(doc, fatal)
     rate, kind, max_quality = _tracker(doc, fatal)
     rot, trans = _transmitter(doc, fatal)
-    markers = _marker_table(doc, kind, fatal)
-    table = _tracker_table(doc, kind, fatal)
+    markers = _marker_table(doc, kind, root, fatal)
+    table = _tracker_table(doc, kind, root, fatal)
     if markers is not None and "birds" not in doc:
         birds = {k + 1: seg for k, seg in enumerate(s for s in SEGMENTS if s in markers.tracked)}
+    elif kind in MARKER_KINDS and "birds" not in doc:
+        birds = {}  # its [markers] or [segments] is broken, and said so: no second complaint
     else:
         birds = _birds(doc, fatal)
     tracks = _landmark_tracks(doc, birds, kind, fatal)
@@ -234,7 +236,32 @@ def read_spec(root: Path) -> DatasetSpec:
     )  # fmt: skip
 
 
-def _marker_table(doc: dict[str, Any], kind: str, fatal: list[Problem]) -> Any:
+class IncludeError(ValueError):
+    """The file a table names (``file = ...``) cannot be read."""
+
+
+INCLUDING_TABLES = ("markers", "segments", "table")  # the tables that may name a file
+
+
+def included_files(root: Path) -> list[Path]:
+    """The files dataset.toml's tables name (``file = ...``), for the run cache's hash.
+
+    Tolerant: a dataset.toml that cannot be read names none (read_spec reports it).
+    """
+    try:
+        doc = tomllib.loads((Path(root) / "dataset.toml").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return []
+    files = []
+    for name in INCLUDING_TABLES:
+        table = doc.get(name)
+        if isinstance(table, dict) and isinstance(table.get("file"), str):
+            file = Path(table["file"])
+            files.append(file if file.is_absolute() else Path(root) / file)
+    return [f for f in files if f.is_file()]
+
+
+def _marker_table(doc: dict[str, Any], kind: str, root: Path, fatal: list[Problem]) -> Any:
     """The [markers] or [segments] table of the kinds that have one (None for the others)."""
     from mocapik.ingest.markers import MarkerError, marker_spec
     from mocapik.ingest.segments import segment_spec
@@ -245,15 +272,56 @@ def _marker_table(doc: dict[str, Any], kind: str, fatal: list[Problem]) -> Any:
                                  f"{kind!r}", fatal=True))  # fmt: skip
     if kind not in MARKER_KINDS:
         return None
+    name = MARKER_KINDS[kind]
     try:
         read = marker_spec if kind == "c3d-markers" else segment_spec
-        return read(doc.get(MARKER_KINDS[kind]))
-    except MarkerError as exc:
+        return read(_included(doc.get(name), name, root))
+    except (MarkerError, IncludeError) as exc:
         fatal.append(Problem("dataset.toml", str(exc), fatal=True))
         return None
 
 
-def _tracker_table(doc: dict[str, Any], kind: str, fatal: list[Problem]) -> Any:
+def _included(table: Any, name: str, root: Path) -> Any:
+    """A dataset.toml table with the file it names (``file = "lab.toml"``) under it.
+
+    The file (relative to the dataset folder, or absolute: one lab's definitions shared by its
+    datasets) holds the table's keys, at its top level or in a ``[name]`` table of its own; the
+    keys dataset.toml gives beside ``file`` replace the file's, and within a sub-table
+    (``clusters``, ``landmarks``, ...) entry by entry.
+
+    Raises:
+        IncludeError: ``file`` is not a string, or the file is missing or not TOML.
+    """
+    if not (isinstance(table, dict) and "file" in table):
+        return table
+    file = table["file"]
+    if not isinstance(file, str) or not file.strip():
+        raise IncludeError(f"[{name}].file must be the path of a TOML file, got {file!r}")
+    path = Path(file) if Path(file).is_absolute() else root / file
+    try:
+        base = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise IncludeError(f"[{name}].file = {file!r}: cannot read {path} "
+                           f"({exc.strerror or exc})") from None  # fmt: skip
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise IncludeError(f"[{name}].file = {file!r}: {path} is not valid TOML: {exc}") from None
+    if isinstance(base.get(name), dict) and len(base) == 1:
+        base = base[name]
+    if "file" in base:
+        raise IncludeError(f"[{name}].file = {file!r}: {path} names a file of its own; one "
+                           "level only")  # fmt: skip
+    merged = dict(base)
+    for key, value in table.items():
+        if key == "file":
+            continue
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = {**merged[key], **value}
+        else:
+            merged[key] = value
+    return merged
+
+
+def _tracker_table(doc: dict[str, Any], kind: str, root: Path, fatal: list[Problem]) -> Any:
     """The [table] of kind ``tracker-table`` (None for the other kinds)."""
     from mocapik.ingest.tables import TableError, table_spec
 
@@ -263,8 +331,8 @@ def _tracker_table(doc: dict[str, Any], kind: str, fatal: list[Problem]) -> Any:
     if kind != "tracker-table":
         return None
     try:
-        return table_spec(doc.get("table"))
-    except TableError as exc:
+        return table_spec(_included(doc.get("table"), "table", root))
+    except (TableError, IncludeError) as exc:
         fatal.append(Problem("dataset.toml", str(exc), fatal=True))
         return None
 

@@ -47,15 +47,18 @@ DatasetHash = tuple[str, dict[str, str]]  # the dataset's sha256, and each file'
 
 def dataset_hash(root: Path) -> DatasetHash:
     """sha256 of the dataset's metadata, raw files and truth (the report reads it), per file too."""
+    from mocapik.ingest.metadata import included_files
+
     root = Path(root)
     files = [root / f for f in DATASET_FILES if (root / f).is_file()]
+    files += included_files(root)  # a [markers] file shared by a lab's datasets, say
     for folder in (root / "raw", root / "truth"):
         if folder.is_dir():
             files += sorted(p for p in folder.rglob("*") if p.is_file())
     per_file: dict[str, str] = {}
     total = hashlib.sha256()
     for path in files:
-        rel = path.relative_to(root).as_posix()
+        rel = path.relative_to(root).as_posix() if path.is_relative_to(root) else path.as_posix()
         digest = hashlib.sha256()
         with path.open("rb") as fh:  # read-only; streamed so a huge file costs no memory
             for block in iter(lambda: fh.read(1 << 20), b""):
