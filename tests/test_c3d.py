@@ -228,6 +228,33 @@ def test_a_real_plug_in_gait_serve_reconstructs(tmp_path: Path) -> None:
     assert set(table["source"]) == {"static"}
 
 
+def test_a_sample_stops_where_what_is_left_is_below_the_tolerance(tmp_path: Path) -> None:
+    """The solver's convergence test (a step below tolerance_rad, or steps contracting so that
+    what is left is) on the serve, where large residuals make Gauss-Newton converge linearly:
+    every determined joint within 0.02 degree of a solve to 1e-9 rad. Measured 0.004 (a rule
+    1000 times too loose: 4.3 degrees). Without following the heading the fit is poor enough
+    (19 mm, 133 at worst) that samples end in other minima: 11-13 degrees either way."""
+    from dataclasses import replace
+
+    from mocapik.ingest.load import ingest
+    from mocapik.joints import joint_index
+    from mocapik.pipeline.config import load_config, stage_params
+    from mocapik.reconstruct.solve import reconstruct
+
+    root, _ = tennis_dataset(tmp_path / "tennis")
+    with (root / "dataset.toml").open("a") as toml:  # as docs/recordings.md fits the serve
+        toml.write('[markers]\nfollow_pelvis = "heading"\n')
+    params = stage_params(load_config(overrides=["reconstruct.limits=anatomical"])).reconstruct
+    ing = ingest(root)
+    solves = [reconstruct(ing.trials, ing.anthropometry, ing.dataset.spec.birds,
+                          replace(params, tolerance_rad=tol)) for tol in (1e-5, 1e-9)]  # fmt: skip
+    split = (joint_index("neck_horizontal"), joint_index("head_axial_rotation"))
+    determined = [j for j in range(14) if j not in split]
+    gap = np.rad2deg(np.abs(solves[0].q_rad - solves[1].q_rad))[:, determined]
+    assert gap.max() < 0.02
+    assert solves[0].iterations.mean() < 0.5 * solves[1].iterations.mean()
+
+
 def _body_lean_deg(path: Path, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The C7-to-hip line's forward lean from the vertical, in the pelvis's own sagittal plane
     (its heading per frame) [deg], as a change from the first 0.8 s (the static stretch)."""

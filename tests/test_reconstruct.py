@@ -157,3 +157,4 @@ def test_the_normal_equations_by_moments_equal_the_jacobians_columns() -> None:
         fd = [(normal_equations(q + step * e, meas)[0] - normal_equations(q - step * e, meas)[0])
               / (4 * step) for e in np.eye(14)]  # fmt: skip
         np.testing.assert_allclose(g, fd, rtol=0, atol=1e-7 * np.abs(g).max())
+

@@ -228,6 +228,7 @@ def _solve_sample(  # type: ignore[no-untyped-def]
         q, joff, meas, parent, offset, weight, prior, pos, rot, x, acc, h, g
     )
     used = 0
+    last = 0.0
     for it in range(max_iter):
         used = it + 1
         for i in range(14):
@@ -256,9 +257,13 @@ def _solve_sample(  # type: ignore[no-untyped-def]
             v = q[i] + step[i]
             trial_q[i] = min(max(v, limits[i, 0]), limits[i, 1])
             moved = max(moved, abs(trial_q[i] - q[i]))
-        if moved < tol and lam < 1e-6:
-            # Converged: a Gauss-Newton step this small cannot raise the cost measurably, so
-            # take it without evaluating the model there (saves one of about four evaluations).
+        # Converged when this step is below tol, or when the steps contract so fast that what
+        # is left after this one (moved rho / (1 - rho), rho the last two steps' ratio) is:
+        # with large residuals Gauss-Newton converges linearly, a step shrinking ~3x each time.
+        # Either way a step this small cannot raise the cost measurably, so it is taken
+        # without evaluating the model there.
+        rho = moved / last if last > 0.0 else 1.0
+        if lam < 1e-6 and (moved < tol or (rho < 0.5 and moved * rho < tol * (1.0 - rho))):
             for i in range(14):
                 q[i] = trial_q[i]
             break
@@ -270,9 +275,11 @@ def _solve_sample(  # type: ignore[no-untyped-def]
                 q[i] = trial_q[i]
             cost = new_cost
             lam = max(lam * 0.3, 1e-12)
+            last = moved
             if moved < tol:
                 break
         else:
+            last = 0.0
             lam *= 10.0
             # h and g now belong to the rejected point: recompute them at q.
             cost = _normal_equations(
