@@ -188,6 +188,23 @@ def test_dataset_toml_checks_its_table_with_the_kind(tmp_path: Path) -> None:
         read_spec(tmp_path)
 
 
+def test_the_table_may_live_in_a_file_of_its_own(tmp_path: Path) -> None:
+    head = ('name = "t"\nformat_version = 1\n[units]\nlength = "mm"\nangle = "deg"\n'
+            '[tracker]\nsampling_hz = 120\nkind = "tracker-table"\n[transmitter]\n'
+            "rotation = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]\ntranslation = [0, 0, 0]\n"
+            '[birds]\n1 = "torso"\n')  # fmt: skip
+    (tmp_path / "layout.toml").write_text(  # the keys at the top level
+        'layout = "long"\ntime = "t"\ntime_unit = "ms"\nposition = ["x", "y", "z"]\n'
+        'orientation = "quaternion"\norientation_columns = ["w", "x", "y", "z"]\n')  # fmt: skip
+    (tmp_path / "dataset.toml").write_text(head + '[table]\nfile = "layout.toml"\n'
+                                           'time_unit = "us"\n')  # fmt: skip
+    spec = read_spec(tmp_path)
+    assert spec.table.orientation == "quaternion" and spec.table.time_unit == "us"
+    (tmp_path / "dataset.toml").write_text(head + "[table]\nfile = 3\n")
+    with pytest.raises(IngestError, match=r"\[table\]\.file must be the path of a TOML file"):
+        read_spec(tmp_path)
+
+
 def test_the_real_polhemus_log_described_by_a_table_reads_as_its_preset() -> None:
     from .test_trackers import POLHEMUS
     from .test_trackers import _spec as preset_spec
