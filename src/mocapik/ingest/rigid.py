@@ -146,6 +146,60 @@ def _seen(ref, cur, t, c, k):  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True)
+def _horn_quaternion(s, n, v, out):  # type: ignore[no-untyped-def]
+    """The best rotation of the centred reference onto the centred markers, into ``out``.
+
+    ``out`` (4,) gets its unit quaternion (x, y, z, w), from ``s`` = sum_k a_k b_k^T (3, 3);
+    ``n`` (Horn's symmetric 4x4 matrix) and ``v`` (its eigenvectors) are scratch.
+    """
+    n[0, 0] = s[0, 0] + s[1, 1] + s[2, 2]
+    n[1, 1] = s[0, 0] - s[1, 1] - s[2, 2]
+    n[2, 2] = -s[0, 0] + s[1, 1] - s[2, 2]
+    n[3, 3] = -s[0, 0] - s[1, 1] + s[2, 2]
+    n[0, 1] = n[1, 0] = s[1, 2] - s[2, 1]
+    n[0, 2] = n[2, 0] = s[2, 0] - s[0, 2]
+    n[0, 3] = n[3, 0] = s[0, 1] - s[1, 0]
+    n[1, 2] = n[2, 1] = s[0, 1] + s[1, 0]
+    n[1, 3] = n[3, 1] = s[2, 0] + s[0, 2]
+    n[2, 3] = n[3, 2] = s[1, 2] + s[2, 1]
+    best = _top_eigenvector(n, v)
+    w, x, y, z = v[0, best], v[1, best], v[2, best], v[3, best]
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    out[0], out[1], out[2], out[3] = x / norm, y / norm, z / norm, w / norm
+
+
+@nb.njit(cache=True)
+def _quaternion_matrix(q, r):  # type: ignore[no-untyped-def]
+    """The rotation matrix into ``r`` (3, 3) of the unit quaternion ``q`` (x, y, z, w)."""
+    x, y, z, w = q[0], q[1], q[2], q[3]
+    r[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    r[0, 1] = 2.0 * (x * y - z * w)
+    r[0, 2] = 2.0 * (x * z + y * w)
+    r[1, 0] = 2.0 * (x * y + z * w)
+    r[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    r[1, 2] = 2.0 * (y * z - x * w)
+    r[2, 0] = 2.0 * (x * z - y * w)
+    r[2, 1] = 2.0 * (y * z + x * w)
+    r[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+
+
+@nb.njit(cache=True)
+def _reference_centroids(ref):  # type: ignore[no-untyped-def]
+    """Each cluster's centroid (C, 3) over the markers it has (its NaN padding left out)."""
+    c_ref = np.zeros((ref.shape[0], 3))
+    for c in range(ref.shape[0]):
+        count = 0
+        for k in range(ref.shape[1]):
+            if np.isfinite(ref[c, k, 0]):
+                count += 1
+                for d in range(3):
+                    c_ref[c, d] += ref[c, k, d]
+        for d in range(3):
+            c_ref[c, d] /= max(count, 1)
+    return c_ref
+
+
+@nb.njit(cache=True)
 def _fit_clusters(ref, cur, quat, pos, rms):  # type: ignore[no-untyped-def]
     """The loop of :func:`cluster_poses` (outputs written in place)."""
     t_n, c_n, k_n = cur.shape[0], cur.shape[1], cur.shape[2]
@@ -153,19 +207,9 @@ def _fit_clusters(ref, cur, quat, pos, rms):  # type: ignore[no-untyped-def]
     n = np.empty((4, 4))
     v = np.empty((4, 4))
     r = np.empty((3, 3))
-    c_ref = np.empty((c_n, 3))
-    ref_c = np.empty(3)
+    c_ref = _reference_centroids(ref)
+    ref_c = np.empty(3)  # the seen markers' centroids
     cur_c = np.empty(3)
-    for c in range(c_n):
-        count = 0
-        c_ref[c] = 0.0
-        for k in range(k_n):
-            if np.isfinite(ref[c, k, 0]):
-                count += 1
-                for d in range(3):
-                    c_ref[c, d] += ref[c, k, d]
-        for d in range(3):
-            c_ref[c, d] /= max(count, 1)
     for t in range(t_n):
         for c in range(c_n):
             seen = 0
@@ -182,9 +226,8 @@ def _fit_clusters(ref, cur, quat, pos, rms):  # type: ignore[no-untyped-def]
                 pos[t, c] = np.nan
                 rms[t, c] = np.nan
                 continue
-            for d in range(3):
-                ref_c[d] /= seen
-                cur_c[d] /= seen
+            ref_c /= seen
+            cur_c /= seen
             s[:, :] = 0.0  # sum_k a_k b_k^T over the seen markers
             for k in range(k_n):
                 if _seen(ref, cur, t, c, k):
@@ -192,30 +235,8 @@ def _fit_clusters(ref, cur, quat, pos, rms):  # type: ignore[no-untyped-def]
                         a_i = ref[c, k, i] - c_ref[c, i] - ref_c[i]
                         for j in range(3):
                             s[i, j] += a_i * (cur[t, c, k, j] - cur_c[j])
-            n[0, 0] = s[0, 0] + s[1, 1] + s[2, 2]
-            n[1, 1] = s[0, 0] - s[1, 1] - s[2, 2]
-            n[2, 2] = -s[0, 0] + s[1, 1] - s[2, 2]
-            n[3, 3] = -s[0, 0] - s[1, 1] + s[2, 2]
-            n[0, 1] = n[1, 0] = s[1, 2] - s[2, 1]
-            n[0, 2] = n[2, 0] = s[2, 0] - s[0, 2]
-            n[0, 3] = n[3, 0] = s[0, 1] - s[1, 0]
-            n[1, 2] = n[2, 1] = s[0, 1] + s[1, 0]
-            n[1, 3] = n[3, 1] = s[2, 0] + s[0, 2]
-            n[2, 3] = n[3, 2] = s[1, 2] + s[2, 1]
-            best = _top_eigenvector(n, v)
-            w, x, y, z = v[0, best], v[1, best], v[2, best], v[3, best]
-            norm = math.sqrt(w * w + x * x + y * y + z * z)
-            w, x, y, z = w / norm, x / norm, y / norm, z / norm
-            quat[t, c, 0], quat[t, c, 1], quat[t, c, 2], quat[t, c, 3] = x, y, z, w
-            r[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-            r[0, 1] = 2.0 * (x * y - z * w)
-            r[0, 2] = 2.0 * (x * z + y * w)
-            r[1, 0] = 2.0 * (x * y + z * w)
-            r[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-            r[1, 2] = 2.0 * (y * z - x * w)
-            r[2, 0] = 2.0 * (x * z - y * w)
-            r[2, 1] = 2.0 * (y * z + x * w)
-            r[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+            _horn_quaternion(s, n, v, quat[t, c])
+            _quaternion_matrix(quat[t, c], r)
             for i in range(3):
                 pos[t, c, i] = cur_c[i] - (r[i, 0] * ref_c[0] + r[i, 1] * ref_c[1]
                                            + r[i, 2] * ref_c[2])  # fmt: skip
