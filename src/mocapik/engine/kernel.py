@@ -216,26 +216,55 @@ def _law(model, jm, jv, winv, pm_cmd, pv_cmd, alpha, thr_m, lam_m, thr_v, lam_v,
     """Joint velocities of the model into ``qdot``; returns True when damping was applied."""
     for j in range(14):
         qdot[j] = 0.0
-    damped = False
     if model == MODEL_VISUAL:
-        c00 = c01 = c11 = 0.0
-        for cidx in range(8):
-            wi = winv[_VISUAL_COLS[cidx]]
-            c00 += wi * jv[0, cidx] * jv[0, cidx]
-            c01 += wi * jv[0, cidx] * jv[1, cidx]
-            c11 += wi * jv[1, cidx] * jv[1, cidx]
-        manip = math.sqrt(max(c00 * c11 - c01 * c01, 0.0))
-        lam2 = _damp(manip, thr_v, lam_v)
-        damped = thr_v > 0.0 and manip < thr_v
-        c00 += lam2
-        c11 += lam2
-        det = c00 * c11 - c01 * c01
-        y0 = (c11 * pv_cmd[0] - c01 * pv_cmd[1]) / det
-        y1 = (-c01 * pv_cmd[0] + c00 * pv_cmd[1]) / det
-        for cidx in range(8):
-            j = _VISUAL_COLS[cidx]
-            qdot[j] = winv[j] * (jv[0, cidx] * y0 + jv[1, cidx] * y1)
+        return _image_task(jv, winv, 0, pv_cmd[0], pv_cmd[1], thr_v, lam_v, qdot)
+    ainv = np.empty((3, 3))
+    damped = _hand_task(jm, winv, pm_cmd, thr_m, lam_m, qdot, ainv)
+    if model == MODEL_MANUAL:
         return damped
+    if model == MODEL_SEQUENTIAL:
+        # The neck and head alone track the image, given the torso motion of the manual law.
+        r0 = pv_cmd[0]
+        r1 = pv_cmd[1]
+        for cidx in range(3):
+            r0 -= jv[0, cidx] * qdot[cidx]
+            r1 -= jv[1, cidx] * qdot[cidx]
+        return _image_task(jv, winv, 3, r0, r1, thr_v, lam_v, qdot) or damped
+    return _null_space_image(jm, jv, winv, ainv, pv_cmd, alpha, thr_v, lam_v, qdot) or damped
+
+
+@nb.njit(cache=True)
+def _image_task(jv, winv, first, r0, r1, thr_v, lam_v, qdot):  # type: ignore[no-untyped-def]
+    """The image task's velocity ``r0, r1`` by the weighted, damped pseudo-inverse.
+
+    Over the eye chain's columns ``first``..7, into ``qdot``; returns True when damped.
+    """
+    c00 = c01 = c11 = 0.0
+    for cidx in range(first, 8):
+        wi = winv[_VISUAL_COLS[cidx]]
+        c00 += wi * jv[0, cidx] * jv[0, cidx]
+        c01 += wi * jv[0, cidx] * jv[1, cidx]
+        c11 += wi * jv[1, cidx] * jv[1, cidx]
+    manip = math.sqrt(max(c00 * c11 - c01 * c01, 0.0))
+    lam2 = _damp(manip, thr_v, lam_v)
+    damped = thr_v > 0.0 and manip < thr_v
+    c00 += lam2
+    c11 += lam2
+    det = c00 * c11 - c01 * c01
+    y0 = (c11 * r0 - c01 * r1) / det
+    y1 = (-c01 * r0 + c00 * r1) / det
+    for cidx in range(first, 8):
+        j = _VISUAL_COLS[cidx]
+        qdot[j] = winv[j] * (jv[0, cidx] * y0 + jv[1, cidx] * y1)
+    return damped
+
+
+@nb.njit(cache=True)
+def _hand_task(jm, winv, pm_cmd, thr_m, lam_m, qdot, ainv):  # type: ignore[no-untyped-def]
+    """The fingertip task by the weighted, damped pseudo-inverse into ``qdot`` (its 9 joints).
+
+    ``ainv`` gets (J W^-1 J^T + lambda^2 I)^-1. Returns True when damped.
+    """
     a = np.zeros((3, 3))
     for cidx in range(9):
         wi = winv[cidx]
@@ -247,41 +276,22 @@ def _law(model, jm, jv, winv, pm_cmd, pv_cmd, alpha, thr_m, lam_m, thr_v, lam_v,
     damped = thr_m > 0.0 and manip_m < thr_m
     for r in range(3):
         a[r, r] += lam2
-    ainv = np.empty((3, 3))
     _inv3(a, ainv)
     x0 = ainv[0, 0] * pm_cmd[0] + ainv[0, 1] * pm_cmd[1] + ainv[0, 2] * pm_cmd[2]
     x1 = ainv[1, 0] * pm_cmd[0] + ainv[1, 1] * pm_cmd[1] + ainv[1, 2] * pm_cmd[2]
     x2 = ainv[2, 0] * pm_cmd[0] + ainv[2, 1] * pm_cmd[1] + ainv[2, 2] * pm_cmd[2]
     for cidx in range(9):
         qdot[cidx] = winv[cidx] * (jm[0, cidx] * x0 + jm[1, cidx] * x1 + jm[2, cidx] * x2)
-    if model == MODEL_MANUAL:
-        return damped
-    if model == MODEL_SEQUENTIAL:
-        # The neck and head alone track the image, given the torso motion of the manual law.
-        r0 = pv_cmd[0]
-        r1 = pv_cmd[1]
-        for cidx in range(3):
-            r0 -= jv[0, cidx] * qdot[cidx]
-            r1 -= jv[1, cidx] * qdot[cidx]
-        c00 = c01 = c11 = 0.0
-        for cidx in range(3, 8):
-            wi = winv[_VISUAL_COLS[cidx]]
-            c00 += wi * jv[0, cidx] * jv[0, cidx]
-            c01 += wi * jv[0, cidx] * jv[1, cidx]
-            c11 += wi * jv[1, cidx] * jv[1, cidx]
-        manip = math.sqrt(max(c00 * c11 - c01 * c01, 0.0))
-        lam2 = _damp(manip, thr_v, lam_v)
-        if thr_v > 0.0 and manip < thr_v:
-            damped = True
-        c00 += lam2
-        c11 += lam2
-        det = c00 * c11 - c01 * c01
-        y0 = (c11 * r0 - c01 * r1) / det
-        y1 = (-c01 * r0 + c00 * r1) / det
-        for cidx in range(3, 8):
-            j = _VISUAL_COLS[cidx]
-            qdot[j] = winv[j] * (jv[0, cidx] * y0 + jv[1, cidx] * y1)
-        return damped
+    return damped
+
+
+@nb.njit(cache=True)
+def _null_space_image(jm, jv, winv, ainv, pv_cmd, alpha, thr_v, lam_v, qdot):  # type: ignore[no-untyped-def]
+    """The image task in the fingertip task's null space, added to ``qdot``.
+
+    Eq. 9's secondary term, scaled by ``alpha``; returns True when damped.
+    """
+    damped = False
     # Secondary task: only the shared torso columns (visual cols 0-2 = joints 0-2) couple B.
     b = np.zeros((3, 2))
     for cidx in range(3):
@@ -355,6 +365,81 @@ def _max_nan(current, value):  # type: ignore[no-untyped-def]
     return current
 
 
+@nb.njit(cache=True)
+def _errors_between(desired, tr, i, frac, actual, out):  # type: ignore[no-untyped-def]
+    """``out``: the ``desired`` path (trial ``tr``) from ``i`` toward ``i + 1``, less ``actual``."""
+    for r in range(out.shape[0]):
+        d_r = desired[tr, i, r] + frac * (desired[tr, i + 1, r] - desired[tr, i, r])
+        out[r] = d_r - actual[r]
+
+
+@nb.njit(cache=True)
+def _outward(q, qdot, winv, lim, release):  # type: ignore[no-untyped-def]
+    """Whether ``qdot`` pushes a joint still in the law (``winv`` > 0) past its limit.
+
+    ``lim`` (14, 2); with ``release``, each such joint is taken out of the law (winv 0).
+    """
+    found = False
+    for j in range(14):
+        if winv[j] > 0.0 and ((q[j] <= lim[j, 0] and qdot[j] < 0.0)
+                              or (q[j] >= lim[j, 1] and qdot[j] > 0.0)):  # fmt: skip
+            found = True
+            if release:
+                winv[j] = 0.0
+    return found
+
+
+@nb.njit(cache=True)
+def _limited_law(  # type: ignore[no-untyped-def]
+    model, jm, jv, winv, pm_cmd, pv_cmd, alpha, thr_m, lam_m, thr_v, lam_v, qdot, q, lim,
+    limit_passes,
+):  # fmt: skip
+    """:func:`_law`, re-solved without the joints it pushes past their limits.
+
+    Up to ``limit_passes`` times; returns True when damping was applied (in the last pass).
+    """
+    damped = False
+    for attempt in range(limit_passes + 1):
+        damped = _law(model, jm, jv, winv, pm_cmd, pv_cmd, alpha, thr_m, lam_m, thr_v, lam_v,
+                      qdot)  # fmt: skip
+        if attempt == limit_passes or not _outward(q, qdot, winv, lim, False):
+            break
+        _outward(q, qdot, winv, lim, True)
+    return damped
+
+
+@nb.njit(cache=True)
+def _capped_speed(qdot, max_speed):  # type: ignore[no-untyped-def]
+    """``qdot`` scaled down to ``max_speed`` in place; returns the flag that says what happened.
+
+    _SPEED if it was scaled, _NONFINITE if it is not finite (left as it is), else 0.
+    """
+    speed = 0.0
+    for j in range(14):
+        if not math.isfinite(qdot[j]):
+            return _NONFINITE
+        speed = max(speed, abs(qdot[j]))
+    if speed <= max_speed:
+        return 0
+    scale = max_speed / speed
+    for j in range(14):
+        qdot[j] *= scale
+    return _SPEED
+
+
+@nb.njit(cache=True)
+def _integrated(q, qdot, h, lim):  # type: ignore[no-untyped-def]
+    """One Euler step ``q += h qdot`` in place, clipped to ``lim`` (14, 2); True if clipped."""
+    clipped_any = False
+    for j in range(14):
+        new = q[j] + h * qdot[j]
+        clipped = min(max(new, lim[j, 0]), lim[j, 1])
+        if clipped != new:
+            clipped_any = True
+        q[j] = clipped
+    return clipped_any
+
+
 @nb.njit(cache=True, nogil=True)  # nogil: the three models run in threads at once
 def simulate_trials(  # type: ignore[no-untyped-def]
     model, q0, ft_des, img_des, target, dt, n_samples, w_inv0, joff, loff, limits,
@@ -406,12 +491,8 @@ def simulate_trials(  # type: ignore[no-untyped-def]
                 for s in range(substeps):
                     frac = s / substeps
                     _tasks(q, joff[tr], ft_off, eye_off, tgt, k, proj, pos, rot, jm, jv, ft, pv)
-                    for r in range(3):
-                        d_r = ft_des[tr, i, r] + frac * (ft_des[tr, i + 1, r] - ft_des[tr, i, r])
-                        e_m[r] = d_r - ft[r]
-                    for r in range(2):
-                        d_r = img_des[tr, i, r] + frac * (img_des[tr, i + 1, r] - img_des[tr, i, r])
-                        e_v[r] = d_r - pv[r]
+                    _errors_between(ft_des, tr, i, frac, ft, e_m)
+                    _errors_between(img_des, tr, i, frac, pv, e_v)
                     if proj == PROJ_ANGULAR:
                         e_v[0] -= period * np.round(e_v[0] / period)
                     norm_m, clamped_m = _clamp(e_m, max_err_m)
@@ -427,49 +508,15 @@ def simulate_trials(  # type: ignore[no-untyped-def]
                     pv_cmd[1] = vv1 + gain_v * e_v[1]
                     for j in range(14):
                         winv[j] = w_inv0[tr, j]
-                    for attempt in range(limit_passes + 1):
-                        damped = _law(
-                            model, jm, jv, winv, pm_cmd, pv_cmd, alpha,
-                            thr_m, lam_m, thr_v, lam_v, qdot,
-                        )  # fmt: skip
-                        outward = False
-                        for j in range(14):
-                            if winv[j] > 0.0 and (
-                                (q[j] <= limits[tr, j, 0] and qdot[j] < 0.0)
-                                or (q[j] >= limits[tr, j, 1] and qdot[j] > 0.0)
-                            ):
-                                outward = True
-                        if attempt == limit_passes or not outward:
-                            break
-                        for j in range(14):
-                            if winv[j] > 0.0 and (
-                                (q[j] <= limits[tr, j, 0] and qdot[j] < 0.0)
-                                or (q[j] >= limits[tr, j, 1] and qdot[j] > 0.0)
-                            ):
-                                winv[j] = 0.0
-                    if damped:
+                    if _limited_law(model, jm, jv, winv, pm_cmd, pv_cmd, alpha, thr_m, lam_m,
+                                    thr_v, lam_v, qdot, q, limits[tr], limit_passes):  # fmt: skip
                         fl |= _DAMPED
-                    speed = 0.0
-                    finite = True
-                    for j in range(14):
-                        if not math.isfinite(qdot[j]):
-                            finite = False
-                        speed = max(speed, abs(qdot[j]))
-                    if finite and speed > max_speed:
-                        fl |= _SPEED
-                        scale = max_speed / speed
-                        for j in range(14):
-                            qdot[j] *= scale
-                    if not finite:
-                        fl |= _NONFINITE
+                    fl |= _capped_speed(qdot, max_speed)
+                    if fl & _NONFINITE:
                         stopped = True
                         break
-                    for j in range(14):
-                        new = q[j] + h * qdot[j]
-                        clipped = min(max(new, limits[tr, j, 0]), limits[tr, j, 1])
-                        if clipped != new:
-                            fl |= _LIMIT
-                        q[j] = clipped
+                    if _integrated(q, qdot, h, limits[tr]):
+                        fl |= _LIMIT
             for j in range(14):
                 q_out[tr, i + 1, j] = q[j]
         _tasks(q, joff[tr], ft_off, eye_off, tgt, k, proj, pos, rot, jm, jv, ft, pv)

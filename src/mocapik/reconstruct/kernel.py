@@ -194,6 +194,40 @@ def _normal_equations(  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True)
+def _projected_step(q, h, g, lam, limits, a, rhs, work, step, trial_q):  # type: ignore[no-untyped-def]
+    """The damped step from ``q`` into ``trial_q`` (within the limits); returns its largest move.
+
+    ``a``, ``rhs``, ``work`` and ``step`` are scratch.
+    """
+    for i in range(14):
+        for k in range(14):
+            a[i, k] = h[i, k]
+        a[i, i] += lam * (1.0 + h[i, i])
+        rhs[i] = -g[i]
+    _solve_into(a, rhs, work, step)
+    # Active set: a joint at a limit that the step pushes outward is held there and the
+    # step re-solved for the others (clamping alone makes the iteration zig-zag).
+    held = False
+    for i in range(14):
+        if (q[i] <= limits[i, 0] and step[i] < 0.0) or (q[i] >= limits[i, 1] and step[i] > 0.0):
+            held = True
+            for k in range(14):
+                a[i, k] = 0.0
+                a[k, i] = 0.0
+            a[i, i] = 1.0
+            rhs[i] = 0.0
+        else:
+            rhs[i] = -g[i]
+    if held:
+        _solve_into(a, rhs, work, step)
+    moved = 0.0
+    for i in range(14):
+        trial_q[i] = min(max(q[i] + step[i], limits[i, 0]), limits[i, 1])
+        moved = max(moved, abs(trial_q[i] - q[i]))
+    return moved
+
+
+@nb.njit(cache=True)
 def _solve_sample(  # type: ignore[no-untyped-def]
     q,
     joff,
@@ -231,32 +265,7 @@ def _solve_sample(  # type: ignore[no-untyped-def]
     last = 0.0
     for it in range(max_iter):
         used = it + 1
-        for i in range(14):
-            for k in range(14):
-                a[i, k] = h[i, k]
-            a[i, i] += lam * (1.0 + h[i, i])
-            rhs[i] = -g[i]
-        _solve_into(a, rhs, work, step)
-        # Active set: a joint at a limit that the step pushes outward is held there and the
-        # step re-solved for the others (clamping alone makes the iteration zig-zag).
-        held = False
-        for i in range(14):
-            if (q[i] <= limits[i, 0] and step[i] < 0.0) or (q[i] >= limits[i, 1] and step[i] > 0.0):
-                held = True
-                for k in range(14):
-                    a[i, k] = 0.0
-                    a[k, i] = 0.0
-                a[i, i] = 1.0
-                rhs[i] = 0.0
-            else:
-                rhs[i] = -g[i]
-        if held:
-            _solve_into(a, rhs, work, step)
-        moved = 0.0
-        for i in range(14):
-            v = q[i] + step[i]
-            trial_q[i] = min(max(v, limits[i, 0]), limits[i, 1])
-            moved = max(moved, abs(trial_q[i] - q[i]))
+        moved = _projected_step(q, h, g, lam, limits, a, rhs, work, step, trial_q)
         # Converged when this step is below tol, or when the steps contract so fast that what
         # is left after this one (moved rho / (1 - rho), rho the last two steps' ratio) is:
         # with large residuals Gauss-Newton converges linearly, a step shrinking ~3x each time.
