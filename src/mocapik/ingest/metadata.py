@@ -256,9 +256,13 @@ def included_files(root: Path) -> list[Path]:
     for name in INCLUDING_TABLES:
         table = doc.get(name)
         if isinstance(table, dict) and isinstance(table.get("file"), str):
-            file = Path(table["file"])
-            files.append(file if file.is_absolute() else Path(root) / file)
+            files.append(_named_path(Path(root), table["file"]))
     return [f for f in files if f.is_file()]
+
+
+def _named_path(root: Path, file: str) -> Path:
+    """The file a table names: relative to the dataset folder ``root``, or absolute."""
+    return Path(file) if Path(file).is_absolute() else root / file
 
 
 def _marker_table(doc: dict[str, Any], kind: str, root: Path, fatal: list[Problem]) -> Any:
@@ -297,7 +301,7 @@ def _included(table: Any, name: str, root: Path) -> Any:
     file = table["file"]
     if not isinstance(file, str) or not file.strip():
         raise IncludeError(f"[{name}].file must be the path of a TOML file, got {file!r}")
-    path = Path(file) if Path(file).is_absolute() else root / file
+    path = _named_path(root, file)
     try:
         base = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
