@@ -194,6 +194,16 @@ def _normal_equations(  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True)
+def _hold(a, rhs, i):  # type: ignore[no-untyped-def]
+    """Keep joint ``i`` where it is in the damped system ``a step = rhs``."""
+    for k in range(14):
+        a[i, k] = 0.0
+        a[k, i] = 0.0
+    a[i, i] = 1.0
+    rhs[i] = 0.0
+
+
+@nb.njit(cache=True)
 def _projected_step(q, h, g, lam, limits, a, rhs, work, step, trial_q):  # type: ignore[no-untyped-def]
     """The damped step from ``q`` into ``trial_q`` (within the limits); returns its largest move.
 
@@ -204,21 +214,22 @@ def _projected_step(q, h, g, lam, limits, a, rhs, work, step, trial_q):  # type:
             a[i, k] = h[i, k]
         a[i, i] += lam * (1.0 + h[i, i])
         rhs[i] = -g[i]
-    _solve_into(a, rhs, work, step)
-    # Active set: a joint at a limit that the step pushes outward is held there and the
-    # step re-solved for the others (clamping alone makes the iteration zig-zag).
-    held = False
+    # Active set (projected Newton): a joint at a limit whose gradient points outward is held
+    # there, and the step solved for the others; then any other joint at a limit that this
+    # step pushes outward is held too, and the step solved again. Choosing by the step's sign
+    # alone lets joints leave and rejoin a limit from one iteration to the next (hundreds of
+    # iterations on a serve whose head and clavicle sit at their limits).
     for i in range(14):
-        if (q[i] <= limits[i, 0] and step[i] < 0.0) or (q[i] >= limits[i, 1] and step[i] > 0.0):
-            held = True
-            for k in range(14):
-                a[i, k] = 0.0
-                a[k, i] = 0.0
-            a[i, i] = 1.0
-            rhs[i] = 0.0
-        else:
-            rhs[i] = -g[i]
-    if held:
+        if (q[i] <= limits[i, 0] and g[i] > 0.0) or (q[i] >= limits[i, 1] and g[i] < 0.0):
+            _hold(a, rhs, i)
+    _solve_into(a, rhs, work, step)
+    more = False
+    for i in range(14):
+        if rhs[i] != 0.0 and ((q[i] <= limits[i, 0] and step[i] < 0.0)
+                              or (q[i] >= limits[i, 1] and step[i] > 0.0)):
+            _hold(a, rhs, i)
+            more = True
+    if more:
         _solve_into(a, rhs, work, step)
     moved = 0.0
     for i in range(14):
