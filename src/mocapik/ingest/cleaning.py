@@ -151,7 +151,8 @@ def clean_records(
                          f"dataset.toml [birds]{' or [landmark_tracks]' if spec.tracks else ''} "
                          f"({', '.join(map(str, birds))})")  # fmt: skip
     # Orientation of every row in L, as quaternions (one composition for all birds).
-    quat_all = _turned(Rotation.from_matrix(spec.rot_tx_to_L).as_quat(), rows[:, 5:9])
+    turn = tuple(float(v) for v in np.ravel(spec.rot_tx_to_L))
+    quat_all = _turned(_quaternion(turn), rows[:, 5:9])
     per_bird = [_bird_samples(rows, b, quat_all, spec, notes, still) for b in birds]
     period = 1.0 / spec.sampling_hz
     t0 = max(t[0] for t, _ in per_bird)
@@ -173,6 +174,17 @@ def clean_records(
                             axis=0)  # fmt: skip
     rot = Rotation.from_quat(poses[..., 3:].reshape(-1, 4)).as_matrix().reshape(n, len(birds), 3, 3)
     return TrialPoses(time_s, birds, np.ascontiguousarray(poses[..., :3]), rot, notes)
+
+
+@lru_cache(maxsize=16)
+def _quaternion(matrix: tuple[float, ...]) -> FloatArray:
+    """The quaternion (x, y, z, w) of a 3x3 rotation given by its 9 entries, row-major.
+
+    Once per dataset rather than per trial: scipy's conversion costs as much as a trial's
+    composition.
+    """
+    quat: FloatArray = Rotation.from_matrix(np.reshape(matrix, (3, 3))).as_quat()
+    return quat  # shared: never written to
 
 
 @lru_cache(maxsize=16)

@@ -79,21 +79,19 @@ def _axis_points(trial: IngestedTrial, length_m: float) -> FloatArray:
     return pts.reshape(len(pos), -1, 3)
 
 
-def _axis_offsets_held(linkage: Linkage, held: FloatArray, held_q: FloatArray,
+def _axis_offsets_held(joint_offset_m: FloatArray, held: FloatArray, held_q: FloatArray,
                        bird_joint: IntArray, length_m: float) -> FloatArray:  # fmt: skip
     """(3 B, 3): each bird-axis point in its segment's frame, from a static trial.
 
-    ``held`` (B, 12): the birds' poses there (origin, rotation rows, in ``L``); ``held_q``
-    (14,): the posture it holds [rad].
+    ``joint_offset_m`` (14, 3): the subject's linkage; ``held`` (B, 12): the birds' poses
+    there (origin, rotation rows, in ``L``); ``held_q`` (14,): the posture it holds [rad].
     """
-    from mocapik.linkage import joint_frames
-
-    pos, rot_j = joint_frames(linkage, held_q)
-    origin, rot_seg = pos[bird_joint], rot_j[bird_joint]  # (B, 3), (B, 3, 3)
     rot = held[:, 3:].reshape(-1, 3, 3)
     points = held[:, None, :3] + length_m * np.swapaxes(rot, -1, -2)  # rows: the axes in L
-    local = np.einsum("bji,bkj->bki", rot_seg, points - origin[:, None])  # R^T (p - o)
-    return np.asarray(local.reshape(-1, 3))
+    local = np.empty((1, 3 * len(held), 3))
+    kernel.segment_points(held_q[None], np.zeros(1, dtype=np.int64), joint_offset_m[None],
+                          np.repeat(bird_joint, 3), points.reshape(1, -1, 3), local)  # fmt: skip
+    return np.asarray(local[0])
 
 
 def reconstruct(
@@ -179,7 +177,7 @@ def _reconstruct_group(
             assert a.birds_zero is not None
             held_q = np.zeros(14)
             held_q[ELBOW] = a.static_elbow_rad
-            axis_offset[s] = _axis_offsets_held(linkages[sid], np.asarray(a.birds_zero), held_q,
+            axis_offset[s] = _axis_offsets_held(joff[s], np.asarray(a.birds_zero), held_q,
                                                 bird_joint, p.axis_length_m)  # fmt: skip
 
     # Pass 2: landmarks and bird axes on every sample.
