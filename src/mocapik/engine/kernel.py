@@ -233,7 +233,9 @@ def _law(model, jm, jv, winv, pm_cmd, pv_cmd, alpha, thr_m, lam_m, thr_v, lam_v,
     return _null_space_image(jm, jv, winv, ainv, pv_cmd, alpha, thr_v, lam_v, qdot) or damped
 
 
-@nb.njit(cache=True)
+# The law's and the step's parts are inlined (inline="always"): called per sub-step, their
+# calls and the reference counting of every array passed cost about a quarter of a step.
+@nb.njit(cache=True, inline="always")
 def _image_task(jv, winv, first, r0, r1, thr_v, lam_v, qdot):  # type: ignore[no-untyped-def]
     """The image task's velocity ``r0, r1`` by the weighted, damped pseudo-inverse.
 
@@ -259,7 +261,7 @@ def _image_task(jv, winv, first, r0, r1, thr_v, lam_v, qdot):  # type: ignore[no
     return damped
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _hand_task(jm, winv, pm_cmd, thr_m, lam_m, qdot, ainv):  # type: ignore[no-untyped-def]
     """The fingertip task by the weighted, damped pseudo-inverse into ``qdot`` (its 9 joints).
 
@@ -285,7 +287,7 @@ def _hand_task(jm, winv, pm_cmd, thr_m, lam_m, qdot, ainv):  # type: ignore[no-u
     return damped
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _null_space_image(jm, jv, winv, ainv, pv_cmd, alpha, thr_v, lam_v, qdot):  # type: ignore[no-untyped-def]
     """The image task in the fingertip task's null space, added to ``qdot``.
 
@@ -365,7 +367,7 @@ def _max_nan(current, value):  # type: ignore[no-untyped-def]
     return current
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _errors_between(desired, tr, i, frac, actual, out):  # type: ignore[no-untyped-def]
     """``out``: the ``desired`` path (trial ``tr``) from ``i`` toward ``i + 1``, less ``actual``."""
     for r in range(out.shape[0]):
@@ -373,7 +375,7 @@ def _errors_between(desired, tr, i, frac, actual, out):  # type: ignore[no-untyp
         out[r] = d_r - actual[r]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _outward(q, qdot, winv, lim, release):  # type: ignore[no-untyped-def]
     """Whether ``qdot`` pushes a joint still in the law (``winv`` > 0) past its limit.
 
@@ -389,7 +391,7 @@ def _outward(q, qdot, winv, lim, release):  # type: ignore[no-untyped-def]
     return found
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _limited_law(  # type: ignore[no-untyped-def]
     model, jm, jv, winv, pm_cmd, pv_cmd, alpha, thr_m, lam_m, thr_v, lam_v, qdot, q, lim,
     limit_passes,
@@ -408,7 +410,7 @@ def _limited_law(  # type: ignore[no-untyped-def]
     return damped
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _capped_speed(qdot, max_speed):  # type: ignore[no-untyped-def]
     """``qdot`` scaled down to ``max_speed`` in place; returns the flag that says what happened.
 
@@ -427,7 +429,7 @@ def _capped_speed(qdot, max_speed):  # type: ignore[no-untyped-def]
     return _SPEED
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _integrated(q, qdot, h, lim):  # type: ignore[no-untyped-def]
     """One Euler step ``q += h qdot`` in place, clipped to ``lim`` (14, 2); True if clipped."""
     clipped_any = False
