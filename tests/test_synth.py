@@ -146,6 +146,23 @@ def test_same_seed_same_bytes(tmp_path: Path) -> None:
     assert _digest(tmp_path / "a") == _digest(tmp_path / "b") != _digest(tmp_path / "c")
 
 
+def test_no_digitising_keeps_the_tracker_noise_and_drops_the_landmark_error(
+        tmp_path: Path) -> None:  # fmt: skip
+    """--no-digitising: the landmarks of a noise-free dataset, the raw records of a noisy one
+    (the same random draws otherwise), so the two error sources can be measured apart."""
+    for name, extra in (("both", {}), ("tracker", {"digitising": False}),
+                        ("none", {"noise": False})):  # fmt: skip
+        write_dataset(generate(SynthOptions(subjects=1, repetitions=1, seed=3, **extra)),
+                      tmp_path / name)  # fmt: skip
+    names = ("both", "tracker", "none")
+    landmarks = {n: (tmp_path / n / "landmarks.csv").read_text() for n in names}
+    raw = {n: (tmp_path / n / "raw" / "S01" / "T001.csv").read_text() for n in names}
+    assert landmarks["tracker"] == landmarks["none"] != landmarks["both"]
+    assert raw["tracker"] == raw["both"] != raw["none"]
+    generator = (tmp_path / "tracker" / "truth" / "generator.toml").read_text()
+    assert "digitising_sd_m = 0.0" in generator
+
+
 def _rows(path: Path) -> list[list[str]]:
     return list(csv.reader(io.StringIO(path.read_text())))[1:]
 

@@ -30,6 +30,10 @@ def synth(
     noise: bool = typer.Option(
         True, "--noise/--no-noise", help="Tracker noise and landmark digitising error."
     ),
+    digitising: bool = typer.Option(
+        True, "--digitising/--no-digitising",
+        help="With --noise, the landmarks' 2 mm digitising error; --no-digitising keeps the "
+             "tracker noise alone (the same samples otherwise)."),
     geometry: str = typer.Option(
         "departing", "--geometry",
         help="departing: joint centres and head landmarks off the stature template by cm, as "
@@ -50,7 +54,7 @@ def synth(
         options = SynthOptions(
             subjects=subjects, repetitions=repetitions, seed=seed,
             truth=truth, artifacts=artifacts, length_unit=length_unit, noise=noise, exact=exact,  # type: ignore[arg-type]
-            format=fmt, geometry=geometry, static=static,  # type: ignore[arg-type]
+            format=fmt, geometry=geometry, static=static, digitising=digitising,  # type: ignore[arg-type]
         )  # fmt: skip
         dataset = generate(options)
         with Progress(

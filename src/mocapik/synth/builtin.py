@@ -46,7 +46,7 @@ def builtin_dataset(options: SynthOptions = BUILTIN_OPTIONS,
     ``progress(done, total)``: (0, 0) when generation starts, then the trials written.
     """
     what = (f"{options.truth}-seed{options.seed}-n{options.subjects}-{options.geometry}"
-            f"{'-static' if options.static else ''}")
+            f"{'-static' if options.static else ''}{'' if options.digitising else '-nodig'}")
     path = cache_dir() / f"builtin-{__version__}-{source_fingerprint()}-{what}"
     if (path / "dataset.toml").is_file():
         return path

@@ -52,6 +52,7 @@ class SynthOptions:
     artifacts: Literal["none", "realistic"] = "none"
     length_unit: LengthUnit = "in"
     noise: bool = True
+    digitising: bool = True  # with noise, the landmarks' digitising error (off: tracker noise)
     exact: bool = False  # every trial by the population-mean W, alpha 1; implies no noise
     format: str = "flock-of-birds"  # the raw files' recording kind (mocapik.synth.formats)
     # The CLI's and the built-in data's defaults are "departing" with a static trial.
@@ -115,7 +116,7 @@ def generate(options: SynthOptions) -> SyntheticDataset:
     landmarks = {
         s.subject_id: sensors.landmark_table(
             s.linkage, mountings[s.subject_id], rng,
-            sensors.DIGITISING_SD_M if options.noise else 0.0,
+            sensors.DIGITISING_SD_M if options.noise and options.digitising else 0.0,
         )
         for s in subjects
     }
@@ -217,6 +218,7 @@ def _generator_toml(ds: SyntheticDataset) -> str:
         f'length_unit = "{o.length_unit}"',
         f'format = "{o.format}"',
         f"noise = {str(o.noise).lower()}",
+        f"digitising = {str(o.noise and o.digitising).lower()}",
         f"exact = {str(o.exact).lower()}",
         f'geometry = "{o.geometry}"',
         f"static = {str(o.static).lower()}",
@@ -245,7 +247,7 @@ def _generator_toml(ds: SyntheticDataset) -> str:
         "[sensors]",
         f"position_noise_rms_m = {sensors.POSITION_NOISE_RMS_M if o.noise else 0.0}",
         f"orientation_noise_rms_deg = {sensors.ORIENTATION_NOISE_RMS_DEG if o.noise else 0.0}",
-        f"digitising_sd_m = {sensors.DIGITISING_SD_M if o.noise else 0.0}",
+        f"digitising_sd_m = {sensors.DIGITISING_SD_M if o.noise and o.digitising else 0.0}",
         f"bird_delay_s = {sensors.BIRD_DELAY_S}",
     ]
     for s in ds.subjects:
