@@ -376,18 +376,17 @@ def _errors_between(desired, tr, i, frac, actual, out):  # type: ignore[no-untyp
 
 
 @nb.njit(cache=True, inline="always")
-def _outward(q, qdot, winv, lim, release):  # type: ignore[no-untyped-def]
+def _released(q, qdot, winv, lim):  # type: ignore[no-untyped-def]
     """Whether ``qdot`` pushes a joint still in the law (``winv`` > 0) past its limit.
 
-    ``lim`` (14, 2); with ``release``, each such joint is taken out of the law (winv 0).
+    Each such joint is taken out of the law (``winv`` 0); ``lim`` (14, 2).
     """
     found = False
     for j in range(14):
         if winv[j] > 0.0 and ((q[j] <= lim[j, 0] and qdot[j] < 0.0)
                               or (q[j] >= lim[j, 1] and qdot[j] > 0.0)):  # fmt: skip
             found = True
-            if release:
-                winv[j] = 0.0
+            winv[j] = 0.0
     return found
 
 
@@ -404,9 +403,8 @@ def _limited_law(  # type: ignore[no-untyped-def]
     for attempt in range(limit_passes + 1):
         damped = _law(model, jm, jv, winv, pm_cmd, pv_cmd, alpha, thr_m, lam_m, thr_v, lam_v,
                       qdot)  # fmt: skip
-        if attempt == limit_passes or not _outward(q, qdot, winv, lim, False):
+        if attempt == limit_passes or not _released(q, qdot, winv, lim):
             break
-        _outward(q, qdot, winv, lim, True)
     return damped
 
 

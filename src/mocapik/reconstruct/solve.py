@@ -72,11 +72,13 @@ class Reconstruction:
                               self.linkages, self.residual_landmark_mm[rows])  # fmt: skip
 
 
-def _axis_points(trial: IngestedTrial, length_m: float) -> FloatArray:
-    """(T, 3 B, 3): bird origin + length times each bird axis, in ``L``."""
-    pos, rot = trial.poses.pos_m, trial.poses.rot_bird_to_L
-    pts = pos[:, :, None, :] + length_m * np.swapaxes(rot, -1, -2)  # rows: the axes in L
-    return pts.reshape(len(pos), -1, 3)
+def _axis_points(pos_m: FloatArray, rot_bird_to_L: FloatArray, length_m: float) -> FloatArray:
+    """(T, 3 B, 3): bird origin + length times each bird axis, in ``L``.
+
+    ``pos_m`` (T, B, 3) and ``rot_bird_to_L`` (T, B, 3, 3): the birds' poses.
+    """
+    pts = pos_m[:, :, None, :] + length_m * np.swapaxes(rot_bird_to_L, -1, -2)  # rows: axes
+    return pts.reshape(len(pos_m), -1, 3)
 
 
 def _axis_offsets_held(joint_offset_m: FloatArray, held: FloatArray, held_q: FloatArray,
@@ -86,11 +88,10 @@ def _axis_offsets_held(joint_offset_m: FloatArray, held: FloatArray, held_q: Flo
     ``joint_offset_m`` (14, 3): the subject's linkage; ``held`` (B, 12): the birds' poses
     there (origin, rotation rows, in ``L``); ``held_q`` (14,): the posture it holds [rad].
     """
-    rot = held[:, 3:].reshape(-1, 3, 3)
-    points = held[:, None, :3] + length_m * np.swapaxes(rot, -1, -2)  # rows: the axes in L
+    points = _axis_points(held[None, :, :3], held[None, :, 3:].reshape(1, -1, 3, 3), length_m)
     local = np.empty((1, 3 * len(held), 3))
     kernel.segment_points(held_q[None], np.zeros(1, dtype=np.int64), joint_offset_m[None],
-                          np.repeat(bird_joint, 3), points.reshape(1, -1, 3), local)  # fmt: skip
+                          np.repeat(bird_joint, 3), points, local)  # fmt: skip
     return np.asarray(local[0])
 
 
@@ -146,7 +147,8 @@ def _reconstruct_group(
     lm_meas = np.ascontiguousarray(np.concatenate([t.landmarks_m[:, list(IK_LANDMARKS)]
                                                    for t in trials]))  # fmt: skip
     axis_meas = np.ascontiguousarray(
-        np.concatenate([_axis_points(t, p.axis_length_m) for t in trials])
+        np.concatenate([_axis_points(t.poses.pos_m, t.poses.rot_bird_to_L, p.axis_length_m)
+                        for t in trials])
     )
     prior = p.prior_weight * np.asarray(p.prior_joint_weights, dtype=np.float64)
     q_start = np.repeat(seated_start_posture()[None], len(trials), axis=0)

@@ -59,6 +59,11 @@ class SynthOptions:
     geometry: population.Geometry = "template"  # or "departing" (mocapik.synth.population)
     static: bool = False  # one static trial per subject, holding the zero posture
 
+    @property
+    def digitising_sd_m(self) -> float:
+        """The landmarks' digitising error [m] per axis: with noise, unless turned off."""
+        return sensors.DIGITISING_SD_M if self.noise and self.digitising else 0.0
+
     def __post_init__(self) -> None:
         if self.subjects < 1 or self.repetitions < 1:
             raise SynthError("--subjects and --repetitions must be at least 1")
@@ -116,7 +121,7 @@ def generate(options: SynthOptions) -> SyntheticDataset:
     landmarks = {
         s.subject_id: sensors.landmark_table(
             s.linkage, mountings[s.subject_id], rng,
-            sensors.DIGITISING_SD_M if options.noise and options.digitising else 0.0,
+            options.digitising_sd_m,
         )
         for s in subjects
     }
@@ -218,7 +223,7 @@ def _generator_toml(ds: SyntheticDataset) -> str:
         f'length_unit = "{o.length_unit}"',
         f'format = "{o.format}"',
         f"noise = {str(o.noise).lower()}",
-        f"digitising = {str(o.noise and o.digitising).lower()}",
+        f"digitising = {str(o.digitising_sd_m > 0.0).lower()}",
         f"exact = {str(o.exact).lower()}",
         f'geometry = "{o.geometry}"',
         f"static = {str(o.static).lower()}",
@@ -247,7 +252,7 @@ def _generator_toml(ds: SyntheticDataset) -> str:
         "[sensors]",
         f"position_noise_rms_m = {sensors.POSITION_NOISE_RMS_M if o.noise else 0.0}",
         f"orientation_noise_rms_deg = {sensors.ORIENTATION_NOISE_RMS_DEG if o.noise else 0.0}",
-        f"digitising_sd_m = {sensors.DIGITISING_SD_M if o.noise and o.digitising else 0.0}",
+        f"digitising_sd_m = {o.digitising_sd_m}",
         f"bird_delay_s = {sensors.BIRD_DELAY_S}",
     ]
     for s in ds.subjects:
