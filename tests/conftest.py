@@ -61,8 +61,9 @@ DETERMINED = ("torso_extension", "torso_lateral_bend", "torso_axial_rotation",
               "neck_vertical")  # fmt: skip
 
 
-def truth_errors(root: Path) -> tuple[dict[str, float], float, Any, Any]:
-    """A synthetic dataset ingested and reconstructed, against its truth.
+def truth_errors(root: Path, params: Any = None) -> tuple[dict[str, float], float, Any, Any]:
+    """A synthetic dataset ingested and reconstructed (``params``: ReconstructParams, or the
+    defaults), against its truth.
 
     Returns per joint the RMS error [deg], the head orientation's in the torso [deg], the
     ingest result and the reconstruction.
@@ -75,7 +76,7 @@ def truth_errors(root: Path) -> tuple[dict[str, float], float, Any, Any]:
     from mocapik.reconstruct.solve import reconstruct
 
     ing = ingest(root)
-    rec = reconstruct(ing.trials, ing.anthropometry, ing.dataset.spec.birds)
+    rec = reconstruct(ing.trials, ing.anthropometry, ing.dataset.spec.birds, params)
     truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
     squares, head, n = np.zeros(14), 0.0, 0
     for k, t in enumerate(ing.trials):

@@ -416,6 +416,68 @@ def test_synthetic_marker_clusters_reconstruct_to_the_truth(tmp_path: Path) -> N
     _reconstructs_to_the_truth(root)
 
 
+def test_skin_motion_slides_each_marker_with_its_joint(tmp_path: Path) -> None:
+    """--skin-motion: every marker moves off its rigid place by G phi (SkinMotion), phi the
+    segment's turn relative to its parent's: for the forearm, the elbow's flexion."""
+    from mocapik.synth import SynthError, SynthOptions, generate, write_dataset
+
+    base = {"subjects": 1, "repetitions": 1, "seed": 2, "format": "c3d-markers",
+            "static": True, "geometry": "departing"}  # fmt: skip
+    write_dataset(generate(SynthOptions(**base)), tmp_path / "rigid")  # type: ignore[arg-type]
+    write_dataset(generate(SynthOptions(**base, skin_motion_m_per_rad=0.01)),  # type: ignore[arg-type]
+                  tmp_path / "skin")  # fmt: skip
+    assert "skin_motion_m_per_rad = 0.01" in (tmp_path / "skin/truth/generator.toml").read_text()
+    held = [read_marker_file(tmp_path / d / "raw/S01/static.c3d").xyz_m for d in ("rigid", "skin")]
+    # The static trial holds the zero posture: only the tracker's 0.5-degree noise turns phi.
+    assert np.nanmax(np.linalg.norm(held[1] - held[0], axis=-1)) < 0.5e-3
+    truth = pd.read_parquet(tmp_path / "skin/truth/joint_angles.parquet")
+    ratios = []
+    for trial in ("T001", "T002", "T003"):
+        rigid, skin = (read_marker_file(tmp_path / d / f"raw/S01/{trial}.c3d")
+                       for d in ("rigid", "skin"))  # fmt: skip
+        assert skin.labels == rigid.labels
+        tr = truth[truth.trial_id == trial]
+        elbow = np.abs(np.interp(skin.time_s, tr.time_s, tr.elbow_flexion))
+        moving = elbow > 0.5
+        for name in ("FOREARM1", "FOREARM2", "FOREARM3", "FOREARM4", "WJC", "HAND1", "FT"):
+            k = skin.labels.index(name)
+            slid = np.linalg.norm(skin.xyz_m[:, k] - rigid.xyz_m[:, k], axis=-1)
+            ratio = slid[moving] / elbow[moving]  # |G u|: the same in every sample
+            assert np.std(ratio) < 0.1 * np.mean(ratio) + 2e-4, (name, ratio)
+            ratios.append(np.mean(ratio))
+    # |G u| over the markers: RMS m_per_rad in expectation (10 mm/rad), 7 markers' draws.
+    assert 0.005 < np.sqrt(np.mean(np.square(ratios))) < 0.015, ratios
+    with pytest.raises(SynthError, match="needs --format c3d-markers"):
+        SynthOptions(format="ndi", skin_motion_m_per_rad=0.01)
+    with pytest.raises(SynthError, match="--skin-motion must be"):
+        SynthOptions(format="c3d-markers", skin_motion_m_per_rad=-0.01)
+
+
+def test_cluster_orientations_average_the_skin_motion_landmark_markers_carry(
+        tmp_path: Path) -> None:  # fmt: skip
+    """With 10 mm/rad of skin motion on every marker, fitting the clusters' orientations
+    (4 markers each) beats fitting the single landmark markers alone."""
+    from mocapik.reconstruct.params import ReconstructParams
+    from mocapik.synth import SynthOptions, generate, write_dataset
+
+    from .conftest import DETERMINED, truth_errors
+
+    root = tmp_path / "skin"
+    write_dataset(generate(SynthOptions(subjects=2, repetitions=1, geometry="departing",
+                                        static=True, seed=4, format="c3d-markers",
+                                        skin_motion_m_per_rad=0.01)), root)  # fmt: skip
+    rms, head, ing, rec = truth_errors(root)
+    assert not ing.problems
+    # Measured: determined joints 0.8-6.6 degrees RMS (mean 3.3; upperarm_axial_rotation the
+    # worst), head 3.2, landmark residual median 7.4 mm (1.05 without skin motion).
+    assert max(rms[j] for j in DETERMINED) < 9.0 and head < 4.5, (rms, head)
+    assert 4.0 < np.median(rec.residual_rms_mm) < 12.0
+    # Measured: landmarks alone 17.5 degrees on upperarm_axial_rotation, head 5.7.
+    alone, head_alone, _, _ = truth_errors(root, ReconstructParams(orientation_weight=0.0))
+    assert alone["upperarm_axial_rotation"] > 1.5 * rms["upperarm_axial_rotation"]
+    assert head_alone > head
+
+
 def test_synthetic_segment_poses_are_anatomical_and_reconstruct_to_the_truth(
         tmp_path: Path) -> None:  # fmt: skip
     from mocapik.ingest.segments import read_segment_file

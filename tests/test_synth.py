@@ -282,6 +282,8 @@ def test_cli_synth_and_errors(tmp_path: Path) -> None:
         in bad.output
     )
     assert not (tmp_path / "e").exists()
+    skin = runner.invoke(app, ["synth", str(tmp_path / "f"), "--skin-motion", "10"])
+    assert skin.exit_code == 2 and "needs --format c3d-markers, not flock-of-birds" in skin.output
     with pytest.raises(SynthError, match="--length-unit must be one of in, cm, mm, m"):
         SynthOptions(length_unit="ft")  # type: ignore[arg-type]
 

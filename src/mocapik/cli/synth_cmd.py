@@ -42,6 +42,11 @@ def synth(
         True, "--static/--no-static",
         help="One static trial per subject (the zero posture held 2 s, kind = static) to "
              "calibrate from."),
+    skin_motion_mm: float = typer.Option(
+        0.0, "--skin-motion", metavar="MM_PER_RAD",
+        help="c3d-markers: a soft-tissue artefact; every marker slides on its segment by this "
+             "RMS in mm per radian the segment turns from the zero posture relative to its "
+             "parent, along a direction of its own (0: rigid clusters)."),
     exact: bool = typer.Option(
         False, "--exact", help="Tests: every trial by the mean W and alpha 1, no noise."
     ),
@@ -55,6 +60,7 @@ def synth(
             subjects=subjects, repetitions=repetitions, seed=seed,
             truth=truth, artifacts=artifacts, length_unit=length_unit, noise=noise, exact=exact,  # type: ignore[arg-type]
             format=fmt, geometry=geometry, static=static, digitising=digitising,  # type: ignore[arg-type]
+            skin_motion_m_per_rad=skin_motion_mm / 1000.0,
         )  # fmt: skip
         dataset = generate(options)
         with Progress(

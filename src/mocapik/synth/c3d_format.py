@@ -10,7 +10,8 @@ truth as the Flock-of-Birds files. A C3D frame holds each bird's k-th sample at 
 bird's time (the others lag it by the generator's few milliseconds, as in a wide tracker log).
 The files are written with ezc3d in metres, in the transmitter frame (dataset.toml keeps its
 [transmitter]); dataset.toml gets ``kind = "c3d-markers"`` and a ``[markers]`` table, and
-landmarks.csv and ``[birds]`` go (the table replaces them).
+landmarks.csv and ``[birds]`` go (the table replaces them). With a :class:`SkinMotion` the
+markers also slide on their segments (a soft-tissue artefact): the clusters are no longer rigid.
 
 With ``c3d-segments`` each bird's segment is written as a markerless system exports it: a 4x4
 pose in the ROTATION group whose rotation is the segment's anatomical frame (parallel to ``L``
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -41,17 +43,59 @@ CLUSTER_M = np.array([[0.04, 0.0, 0.0], [0.0, 0.04, 0.0], [-0.03, -0.03, 0.0],
                       [0.0, 0.0, 0.05]])  # fmt: skip
 
 
+# The segment whose rotation relative to it moves a segment's skin (None: the seat's L). The
+# linkage's parent, except the hand: rigid on the forearm, it slides with the elbow as the
+# forearm does.
+SKIN_PARENT: dict[str, str | None] = {"torso": None, "head": "torso", "upper_arm": "torso",
+                                      "forearm": "upper_arm", "hand": "upper_arm"}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class SkinMotion:
+    """A soft-tissue artefact: every marker (cluster and landmark) slides on its segment.
+
+    A marker's displacement, in its bird's frame, is ``G @ phi``: ``phi`` (3,) [rad] the
+    rotation vector of its segment relative to :data:`SKIN_PARENT`'s, from the zero posture
+    (so a static trial has none); ``G`` (3, 3) the marker's own, drawn per subject with
+    independent N(0, m_per_rad^2 / 3) entries, so that the displacement's RMS is ``m_per_rad``
+    times the angle turned. Skin moves with the posture, not at random: a cluster's rigid fit
+    cannot average it away.
+
+    Attributes:
+        m_per_rad: the displacement per radian turned [m/rad].
+        seed: the dataset's seed (with the subject id, it draws ``G``).
+    """
+
+    m_per_rad: float
+    seed: int
+
+    def rng(self, subject_id: str) -> np.random.Generator:
+        """The draws of one subject's ``G``, one (3, 3) per marker in the order written."""
+        return np.random.default_rng([self.seed, *subject_id.encode()])
+
+
 def cluster_names(segment: str) -> list[str]:
     """``upper_arm`` -> ``UPPER_ARM1`` ... ``UPPER_ARM4``."""
     return [f"{segment.upper()}{k + 1}" for k in range(len(CLUSTER_M))]
 
 
-def convert_to_c3d_markers(root: Path) -> None:
-    """Rewrite the dataset being written at ``root`` as the c3d-markers kind (see above)."""
+def convert_to_c3d_markers(root: Path, skin: SkinMotion | None = None,
+                           mountings: dict[str, Mounting] | None = None,
+                           linkages: dict[str, Linkage] | None = None) -> None:  # fmt: skip
+    """Rewrite the dataset being written at ``root`` as the c3d-markers kind (see above).
+
+    ``skin``: the markers' soft-tissue artefact; it needs each subject's true ``mountings`` and
+    ``linkages`` (the segments' rotations).
+    """
     spec = read_spec(root)
 
     def write(c3d: Any, rows: np.ndarray, landmarks: pd.DataFrame, subject_id: str) -> None:
-        labels, xyz, time_s = _markers(rows, spec.birds, landmarks, spec.metres_per_unit)
+        slide = None
+        if skin is not None and skin.m_per_rad > 0.0:
+            assert mountings is not None and linkages is not None
+            slide = _Slide(skin.m_per_rad, skin.rng(subject_id), _skin_angles(
+                rows, spec.birds, mountings[subject_id], linkages[subject_id], spec.rot_tx_to_L))
+        labels, xyz, time_s = _markers(rows, spec.birds, landmarks, spec.metres_per_unit, slide)
         c3d["parameters"]["POINT"]["LABELS"]["value"] = tuple(labels)
         points = np.ones((4, len(labels), len(time_s)))
         points[:3] = np.transpose(xyz, (2, 1, 0))
@@ -126,15 +170,13 @@ def _segment_poses(rows: np.ndarray, birds: dict[int, str], landmarks: pd.DataFr
     """Pose labels, 4x4 poses (T, S, 4, 4) [m] (tx frame) and times (T,)."""
     from scipy.spatial.transform import Rotation
 
-    _, rot_j0 = joint_frames(linkage, np.zeros(14))
     per_bird, n = _by_bird(rows, birds)
+    anatomical = _anatomical_rotations(per_bird, n, birds, mounting, linkage)
     labels: list[str] = []
     poses: list[np.ndarray] = []
     for b, r in per_bird.items():
         rot_bird = Rotation.from_quat(r[:n, 5:9]).as_matrix()
-        # R_joint = R_bird R_mount^T; anatomical: R_joint R_joint(zero)^T (identity at zero).
-        to_anatomical = mounting.rot_bird_to_segment[b].T @ rot_j0[SEGMENT_JOINT[birds[b]]].T
-        rot = rot_bird @ to_anatomical
+        rot = anatomical[birds[b]]
         on_bird = landmarks[landmarks["bird"] == b]
         local = [np.zeros(3)] + [np.array([lm.x, lm.y, lm.z], dtype=np.float64) * metres_per_unit
                                  for lm in on_bird.itertuples(index=False)]  # fmt: skip
@@ -148,26 +190,89 @@ def _segment_poses(rows: np.ndarray, birds: dict[int, str], landmarks: pd.DataFr
     return labels, np.stack(poses, axis=1), per_bird[min(per_bird)][:n, 0]
 
 
-def _markers(rows: np.ndarray, birds: dict[int, str], landmarks: pd.DataFrame,
-             metres_per_unit: float) -> tuple[list[str], np.ndarray, np.ndarray]:  # fmt: skip
-    """Marker labels, positions (T, M, 3) [m] (tx frame, NaN for a dropout) and times (T,)."""
+def _bird_rotations(quat: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) from scalar-last quaternions (n, 4); NaN where a sample is missing."""
     from scipy.spatial.transform import Rotation
 
+    finite = np.all(np.isfinite(quat), axis=1)
+    rot = np.full((len(quat), 3, 3), np.nan)
+    rot[finite] = Rotation.from_quat(quat[finite]).as_matrix()
+    return rot
+
+
+def _anatomical_rotations(per_bird: dict[int, np.ndarray], n: int, birds: dict[int, str],
+                          mounting: Mounting,
+                          linkage: Linkage) -> dict[str, np.ndarray]:  # fmt: skip
+    """Each bird's segment's anatomical rotation, (n, 3, 3) in the tx frame.
+
+    ``R_joint = R_bird R_mount^T``; anatomical: ``R_joint R_joint(zero)^T``, so that at the zero
+    posture every segment's is the same: L's axes.
+    """
+    _, rot_j0 = joint_frames(linkage, np.zeros(14))
+    out = {}
+    for b, r in per_bird.items():
+        to_anatomical = mounting.rot_bird_to_segment[b].T @ rot_j0[SEGMENT_JOINT[birds[b]]].T
+        out[birds[b]] = _bird_rotations(r[:n, 5:9]) @ to_anatomical
+    return out
+
+
+def _skin_angles(rows: np.ndarray, birds: dict[int, str], mounting: Mounting,
+                 linkage: Linkage, rot_tx_to_L: np.ndarray) -> dict[int, np.ndarray]:  # fmt: skip
+    """Per bird, ``phi`` (T, 3) [rad] of :class:`SkinMotion` (NaN where a pose is missing)."""
+    from scipy.spatial.transform import Rotation
+
+    per_bird, n = _by_bird(rows, birds)
+    anatomical = _anatomical_rotations(per_bird, n, birds, mounting, linkage)
+    seat = np.broadcast_to(np.asarray(rot_tx_to_L).T, (n, 3, 3))  # L's axes in the tx frame
+    out = {}
+    for b in per_bird:
+        parent = SKIN_PARENT[birds[b]]
+        base = anatomical.get(parent, seat) if parent is not None else seat
+        relative = np.swapaxes(base, -1, -2) @ anatomical[birds[b]]
+        finite = np.all(np.isfinite(relative), axis=(1, 2))
+        phi = np.full((n, 3), np.nan)
+        phi[finite] = Rotation.from_matrix(relative[finite]).as_rotvec()
+        out[b] = phi
+    return out
+
+
+@dataclass(frozen=True)
+class _Slide:
+    """One subject's :class:`SkinMotion` in one trial: its draws and each bird's angles."""
+
+    m_per_rad: float
+    rng: np.random.Generator
+    phi: dict[int, np.ndarray]
+
+    def local(self, bird: int, points: list[np.ndarray]) -> np.ndarray:
+        """(T, P, 3): ``points`` on ``bird`` (in its frame) moved by the skin, per sample."""
+        gain = self.rng.normal(0.0, self.m_per_rad / np.sqrt(3.0), (len(points), 3, 3))
+        slid = np.einsum("pab,tb->tpa", gain, self.phi[bird])
+        return np.asarray(np.asarray(points)[None] + slid)
+
+
+def _markers(rows: np.ndarray, birds: dict[int, str], landmarks: pd.DataFrame,
+             metres_per_unit: float,
+             slide: _Slide | None = None) -> tuple[list[str], np.ndarray, np.ndarray]:  # fmt: skip
+    """Marker labels, positions (T, M, 3) [m] (tx frame, NaN for a dropout) and times (T,)."""
     per_bird, n = _by_bird(rows, birds)
     labels: list[str] = []
     columns: list[np.ndarray] = []
     for b, r in per_bird.items():
         pos = r[:n, 2:5]
-        finite = np.all(np.isfinite(r[:n, 5:9]), axis=1)
-        rot = np.full((n, 3, 3), np.nan)
-        rot[finite] = Rotation.from_quat(r[:n, 5:9][finite]).as_matrix()
+        rot = _bird_rotations(r[:n, 5:9])
         local = [*CLUSTER_M]
         labels += cluster_names(birds[b])
         on_bird = landmarks[landmarks["bird"] == b]
         for lm in on_bird.itertuples(index=False):
             labels.append(str(lm.landmark))
             local.append(np.array([lm.x, lm.y, lm.z], dtype=np.float64) * metres_per_unit)
-        columns += [pos + np.einsum("tab,b->ta", rot, p) for p in local]
+        if slide is None:
+            columns += [pos + np.einsum("tab,b->ta", rot, p) for p in local]
+        else:
+            moved = slide.local(b, local)
+            columns += [pos + np.einsum("tab,tb->ta", rot, moved[:, k])
+                        for k in range(len(local))]  # fmt: skip
     return labels, np.stack(columns, axis=1), per_bird[min(per_bird)][:n, 0]
 
 

@@ -58,6 +58,9 @@ class SynthOptions:
     # The CLI's and the built-in data's defaults are "departing" with a static trial.
     geometry: population.Geometry = "template"  # or "departing" (mocapik.synth.population)
     static: bool = False  # one static trial per subject, holding the zero posture
+    # c3d-markers: each marker slides on its segment by this RMS [m] per radian the segment
+    # turns from the zero posture relative to its parent (mocapik.synth.c3d_format.SkinMotion)
+    skin_motion_m_per_rad: float = 0.0
 
     @property
     def digitising_sd_m(self) -> float:
@@ -81,6 +84,12 @@ class SynthOptions:
         if self.format not in FORMATS:
             raise SynthError(f"--format must be one of {', '.join(FORMATS)}, got "
                              f"{self.format!r}")  # fmt: skip
+        if not (np.isfinite(self.skin_motion_m_per_rad) and self.skin_motion_m_per_rad >= 0):
+            raise SynthError("--skin-motion must be a finite number of mm per rad >= 0, got "
+                             f"{self.skin_motion_m_per_rad * 1000.0}")  # fmt: skip
+        if self.skin_motion_m_per_rad > 0 and self.format != "c3d-markers":
+            raise SynthError("--skin-motion moves markers on the skin: it needs --format "
+                             f"c3d-markers, not {self.format}")  # fmt: skip
         if self.format.startswith("c3d") and self.artifacts != "none":
             raise SynthError("--artifacts realistic writes a tracker's artifacts (hemisphere "
                              f"flips, wrapping, clock jitter); with --format {self.format} use "
@@ -254,6 +263,7 @@ def _generator_toml(ds: SyntheticDataset) -> str:
         f"orientation_noise_rms_deg = {sensors.ORIENTATION_NOISE_RMS_DEG if o.noise else 0.0}",
         f"digitising_sd_m = {o.digitising_sd_m}",
         f"bird_delay_s = {sensors.BIRD_DELAY_S}",
+        f"skin_motion_m_per_rad = {o.skin_motion_m_per_rad!r}  # c3d-markers' soft tissue",
     ]
     for s in ds.subjects:
         lines += [
@@ -299,10 +309,13 @@ def write_dataset(
     try:
         _write_into(ds, tmp, progress)
         if ds.options.format != "flock-of-birds":
+            from mocapik.synth.c3d_format import SkinMotion
             from mocapik.synth.formats import convert_raw_files
 
+            skin = SkinMotion(ds.options.skin_motion_m_per_rad, ds.options.seed)
             convert_raw_files(tmp, ds.options.format, ds.mountings,
-                              {s.subject_id: s.linkage for s in ds.subjects})  # fmt: skip
+                              {s.subject_id: s.linkage for s in ds.subjects},
+                              skin=skin if skin.m_per_rad > 0 else None)  # fmt: skip
         if out.exists():
             out.rmdir()
         os.replace(tmp, out)

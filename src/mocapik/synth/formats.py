@@ -14,6 +14,7 @@ from __future__ import annotations
 import re
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -23,6 +24,9 @@ from mocapik.ingest.metadata import read_spec
 from mocapik.ingest.reader import read_records
 from mocapik.linkage import Linkage
 from mocapik.synth.sensors import Mounting
+
+if TYPE_CHECKING:
+    from mocapik.synth.c3d_format import SkinMotion
 
 FORMATS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi", "tracker-table",
            "c3d-markers", "c3d-segments")  # fmt: skip
@@ -42,18 +46,22 @@ orientation_columns = ["s{n}_r11", "s{n}_r12", "s{n}_r13", "s{n}_r21", "s{n}_r22
 
 
 def convert_raw_files(root: Path, kind: str, mountings: dict[str, Mounting] | None = None,
-                      linkages: dict[str, Linkage] | None = None) -> None:  # fmt: skip
+                      linkages: dict[str, Linkage] | None = None, *,
+                      skin: SkinMotion | None = None) -> None:  # fmt: skip
     """Rewrite every raw file of the dataset at ``root`` (being written) as ``kind``.
 
     ``mountings``, ``linkages``: each subject's truth, which ``c3d-segments`` needs (its
-    segment frames are anatomical, not the birds').
+    segment frames are anatomical, not the birds'), and ``c3d-markers`` with ``skin``, its
+    markers' soft-tissue artefact.
     """
     if kind == "flock-of-birds":
         return
     if kind == "c3d-markers":
         from mocapik.synth.c3d_format import convert_to_c3d_markers
 
-        convert_to_c3d_markers(root)
+        if skin is not None and (mountings is None or linkages is None):
+            raise ValueError("skin motion needs the subjects' mountings and linkages")
+        convert_to_c3d_markers(root, skin, mountings or {}, linkages or {})
         return
     if kind == "c3d-segments":
         from mocapik.synth.c3d_format import convert_to_c3d_segments
