@@ -126,3 +126,41 @@ def test_every_kind_of_log_reconstructs_as_the_flock_of_birds_records_do(
         assert worst < 1e-6, worst  # the same samples: the same angles
     else:  # wide: 2 ms of clock at a few hundred degrees per second
         assert np.sqrt(squares / count) < 0.25 and worst < 1.5, (worst, squares / count)
+
+
+@pytest.mark.parametrize(("fmt", "artifacts"), [("c3d-markers", "none"),
+                                                ("polhemus-liberty", "realistic")])  # fmt: skip
+def test_frames_are_cleaned_all_sensors_at_once_as_one_by_one(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, fmt: str,
+        artifacts: str) -> None:  # fmt: skip
+    """Rows in frames (a C3D file's, a wide log's) are cleaned for every sensor at once, to
+    the same bits and notes as sensor by sensor; a frame needing a repair goes one by one."""
+    import mocapik.ingest.cleaning as cleaning
+    from mocapik.ingest.load import ingest
+    from mocapik.synth import SynthOptions, generate, write_dataset
+
+    write_dataset(generate(SynthOptions(subjects=1, repetitions=1, seed=5, format=fmt,
+                                        artifacts=artifacts)), tmp_path / "d")  # type: ignore[arg-type]
+    taken: list[bool] = []
+    at_once = cleaning._clean_frames
+
+    def counted(*args: object) -> object:
+        out = at_once(*args)  # type: ignore[arg-type]
+        taken.append(out is not None)
+        return out
+
+    monkeypatch.setattr(cleaning, "_clean_frames", counted)
+    fast = ingest(tmp_path / "d")
+    monkeypatch.setattr(cleaning, "_common_clock", lambda rows, sensors: None)
+    slow = ingest(tmp_path / "d")
+    if artifacts == "none":
+        assert len(taken) == 28 and all(taken)  # every reach in frames, nothing to repair
+    else:  # the dropouts, repeats and flips: rows out of frames, or frames to repair
+        assert 0 < taken.count(True) and (len(taken) < 28 or not all(taken)), taken
+    assert [t.trial_id for t in fast.trials] == [t.trial_id for t in slow.trials]
+    assert len(fast.trials) >= 27
+    for a, b in zip(fast.trials, slow.trials, strict=True):
+        assert np.array_equal(a.poses.time_s, b.poses.time_s)
+        assert np.array_equal(a.poses.pos_m, b.poses.pos_m)
+        assert np.array_equal(a.poses.rot_bird_to_L, b.poses.rot_bird_to_L)
+        assert a.poses.notes == b.poses.notes

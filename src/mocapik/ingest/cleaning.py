@@ -8,6 +8,9 @@ flips) are undone; poses go to ``L``; gaps up to ``max_gap_s`` are filled by a m
 (positions) and slerp (orientations), longer ones set the trial aside; positions and quaternions
 (sign-continuous, so angle wrapping at +-180 degrees does not matter) are resampled onto one
 uniform time base and low-pass filtered with a zero-lag Butterworth filter.
+
+Rows that come in frames (every sensor at the same times, as a C3D file's virtual birds or a
+wide log's) and need none of the repairs are cleaned for all sensors at once, to the same bits.
 """
 
 from __future__ import annotations
@@ -128,6 +131,10 @@ def clean_records(
     """
     notes = list(notes or [])
     rows = _tracks_unturned(rows, spec)
+    frames = _common_clock(rows, spec.sensors)
+    done = None if frames is None else _clean_frames(rows, frames, spec, params, notes, still)
+    if done is not None:
+        return done
     _check_time_restarts(rows, spec)  # row k of the file's rows is line k + 2
     back = np.flatnonzero(np.diff(rows[:, 0]) < 0.0)
     if back.size:
@@ -165,6 +172,13 @@ def clean_records(
     poses = np.empty((n, len(birds), 7))
     for k, (b, (t, pose)) in enumerate(zip(birds, per_bird, strict=True)):
         poses[:, k] = _on_time_base(t, pose, time_s, b, spec, params, notes)
+    return _filtered(time_s, poses, birds, spec, params, notes)
+
+
+def _filtered(time_s: FloatArray, poses: FloatArray, birds: tuple[int, ...], spec: DatasetSpec,
+              params: CleaningParams, notes: list[str]) -> TrialPoses:  # fmt: skip
+    """Poses (n, B, 7) on the time base, low-pass filtered, as :class:`TrialPoses`."""
+    n = len(time_s)
     if params.cutoff_hz > 0.0:
         nyquist = 0.5 * spec.sampling_hz
         if params.cutoff_hz >= nyquist:
@@ -174,6 +188,65 @@ def clean_records(
                             axis=0)  # fmt: skip
     rot = Rotation.from_quat(poses[..., 3:].reshape(-1, 4)).as_matrix().reshape(n, len(birds), 3, 3)
     return TrialPoses(time_s, birds, np.ascontiguousarray(poses[..., :3]), rot, notes)
+
+
+def _common_clock(rows: FloatArray, sensors: tuple[int, ...]) -> NDArray[np.int64] | None:
+    """(T, B) row numbers, in sensor order, when the rows are frames; else None.
+
+    Frames: every sensor has one finite row at each of the same strictly increasing times, a
+    frame's rows together (a C3D file's, a wide log's). Otherwise the per-sensor repairs are
+    needed.
+    """
+    b = len(sensors)
+    if b == 0 or len(rows) % b or len(rows) < 2 * b or not np.all(np.isfinite(rows)):
+        return None
+    grid = np.arange(len(rows)).reshape(-1, b)
+    first = rows[:b, 1]
+    if sorted(first) != sorted(float(s) for s in sensors) or np.any(rows[grid, 1] != first):
+        return None
+    t = rows[grid, 0]
+    if np.any(t != t[:, :1]) or np.any(np.diff(t[:, 0]) <= 0.0):
+        return None
+    return grid[:, [int(np.flatnonzero(first == s)[0]) for s in sensors]]
+
+
+def _clean_frames(rows: FloatArray, frames: NDArray[np.int64], spec: DatasetSpec,
+                  params: CleaningParams, notes: list[str],
+                  still: bool) -> TrialPoses | None:  # fmt: skip
+    """:func:`clean_records` of rows in frames (:func:`_common_clock`), all sensors at once.
+
+    None where a sensor needs a repair (a repeated pose, a flip, a gap to fill) or is dead:
+    the per-sensor way then repairs it and says so, or says what is wrong.
+    """
+    birds = spec.sensors
+    t = rows[frames[:, 0], 0]
+    pos_tx = rows[frames, 2:5]  # (T, B, 3)
+    period = 1.0 / spec.sampling_hz
+    repeated = np.all(np.diff(rows[frames, 2:9], axis=0) == 0.0, axis=2)
+    direct = np.linalg.norm(np.diff(pos_tx, axis=0), axis=2)
+    mirrored = np.linalg.norm(pos_tx[1:] + pos_tx[:-1], axis=2)
+    dead = not still and np.any(np.ptp(pos_tx, axis=0).max(axis=1) == 0.0)
+    if (dead or repeated.any() or np.any((direct > FLIP_MIN_JUMP_M) & (mirrored < 0.5 * direct))
+            or np.diff(t).max() > 1.5 * period):
+        return None
+    _check_time_base(t, birds[0], spec)
+    turn = tuple(float(v) for v in np.ravel(spec.rot_tx_to_L))
+    quat = _turned(_quaternion(turn), rows[frames.ravel(), 5:9]).reshape(len(t), len(birds), 4)
+    dots = np.sum(quat[1:] * quat[:-1], axis=2)
+    quat *= np.concatenate([np.ones((1, len(birds))),
+                            np.cumprod(np.where(dots < 0.0, -1.0, 1.0), axis=0)])[..., None]
+    pose = np.concatenate([pos_tx @ spec.rot_tx_to_L.T + spec.pos_tx_in_L_m, quat], axis=2)
+    n = int(np.floor((t[-1] - t[0]) / period + 1e-9)) + 1
+    if n < params.min_samples:
+        raise TrialError(f"{max(n, 0)} samples common to all birds; the filter needs at least "
+                         f"{params.min_samples}")  # fmt: skip
+    time_s = t[0] + period * np.arange(n)
+    # np.interp's arithmetic, on every column at once: the per-sensor path's result
+    j = np.clip(np.searchsorted(t, time_s, side="right") - 1, 0, len(t) - 2)
+    slope = (pose[j + 1] - pose[j]) / (t[j + 1] - t[j])[:, None, None]
+    resampled = np.where((time_s >= t[j + 1])[:, None, None], pose[j + 1],
+                         slope * (time_s - t[j])[:, None, None] + pose[j])  # fmt: skip
+    return _filtered(time_s, resampled, birds, spec, params, notes)
 
 
 @lru_cache(maxsize=16)

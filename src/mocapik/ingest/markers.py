@@ -272,28 +272,31 @@ def read_marker_file(path: Path) -> MarkerTrial:
     """
     if path.suffix.lower() == ".trc":
         return _read_trc(path)
-    import ezc3d
+    # ezc3d's own classes, not its Python dictionaries: building those (every parameter, the
+    # camera masks, analogs) costs a third again of the parse, and only POINT is used here.
+    from ezc3d import ezc3d as c3d_lib
 
     try:
-        c3d = ezc3d.c3d(str(path))
+        c3d = c3d_lib.c3d(str(path), c3d_lib.Options())
     except (RuntimeError, OSError, ValueError) as exc:
         raise MarkerError(f"not a readable C3D file ({exc})") from None
-    point = c3d["parameters"]["POINT"]
-    labels = list(point["LABELS"]["value"])
-    for extra in ("LABELS2", "LABELS3"):
-        if extra in point:
-            labels += list(point[extra]["value"])
-    xyz = np.asarray(c3d["data"]["points"][:3], dtype=np.float64)  # (3, M, T)
+    point = c3d.parameters().group("POINT")
+
+    def strings(name: str) -> list[str]:
+        return list(point.parameter(name).valuesAsString()) if point.isParameter(name) else []
+
+    labels = strings("LABELS") + strings("LABELS2") + strings("LABELS3")
+    xyz = np.asarray(c3d.get_points()[:3], dtype=np.float64)  # (3, M, T)
     if xyz.shape[1] == 0:
         raise MarkerError("the C3D file has no markers (POINT data); segment poses in a "
                           "ROTATION group are the c3d-segments kind")  # fmt: skip
-    unit = str(point["UNITS"]["value"][0]).strip() if "UNITS" in point else "mm"
+    unit = (strings("UNITS") or ["mm"])[0].strip()
     if unit not in UNIT_METRES:
         raise MarkerError(f"POINT:UNITS {unit!r} is not a length unit mocapik knows "
                           f"({', '.join(UNIT_METRES)})")  # fmt: skip
-    residual = c3d["data"]["meta_points"]["residuals"][0]  # (M, T); < 0: not seen
+    residual = c3d.get_point_residuals()[0]  # (M, T); < 0: not seen
     xyz = np.where((residual < 0)[None], np.nan, xyz) * UNIT_METRES[unit]
-    rate = float(point["RATE"]["value"][0])
+    rate = float(point.parameter("RATE").valuesAsDouble()[0])
     time_s = np.arange(xyz.shape[2]) / rate
     return MarkerTrial(time_s, tuple(_strip(labels[: xyz.shape[1]])),
                        np.ascontiguousarray(np.transpose(xyz, (2, 1, 0))))  # fmt: skip
