@@ -104,13 +104,18 @@ class TrialPoses:
                           self.rot_bird_to_L[:, :n], self.notes)  # fmt: skip
 
 
+def _flipped(pos_tx: FloatArray) -> NDArray[np.bool_]:
+    """(T - 1, ...): the position's sign flips between samples (``pos_tx`` (T, ..., 3))."""
+    direct = np.linalg.norm(np.diff(pos_tx, axis=0), axis=-1)
+    mirrored = np.linalg.norm(pos_tx[1:] + pos_tx[:-1], axis=-1)
+    return np.asarray((direct > FLIP_MIN_JUMP_M) & (mirrored < 0.5 * direct))
+
+
 def _flip_signs(pos_tx: FloatArray) -> tuple[FloatArray, int]:
     """+1/-1 per sample undoing hemisphere flips, and how many flips were found."""
     if len(pos_tx) < 2:
         return np.ones(len(pos_tx)), 0
-    direct = np.linalg.norm(np.diff(pos_tx, axis=0), axis=1)
-    mirrored = np.linalg.norm(pos_tx[1:] + pos_tx[:-1], axis=1)
-    flip = (direct > FLIP_MIN_JUMP_M) & (mirrored < 0.5 * direct)
+    flip = _flipped(pos_tx)
     sign = np.concatenate([[1.0], np.cumprod(np.where(flip, -1.0, 1.0))])
     if np.sum(sign < 0) > len(sign) / 2:
         sign = -sign
@@ -223,11 +228,8 @@ def _clean_frames(rows: FloatArray, frames: NDArray[np.int64], spec: DatasetSpec
     pos_tx = rows[frames, 2:5]  # (T, B, 3)
     period = 1.0 / spec.sampling_hz
     repeated = np.all(np.diff(rows[frames, 2:9], axis=0) == 0.0, axis=2)
-    direct = np.linalg.norm(np.diff(pos_tx, axis=0), axis=2)
-    mirrored = np.linalg.norm(pos_tx[1:] + pos_tx[:-1], axis=2)
     dead = not still and np.any(np.ptp(pos_tx, axis=0).max(axis=1) == 0.0)
-    if (dead or repeated.any() or np.any((direct > FLIP_MIN_JUMP_M) & (mirrored < 0.5 * direct))
-            or np.diff(t).max() > 1.5 * period):
+    if dead or repeated.any() or _flipped(pos_tx).any() or np.diff(t).max() > 1.5 * period:
         return None
     _check_time_base(t, birds[0], spec)
     turn = tuple(float(v) for v in np.ravel(spec.rot_tx_to_L))
