@@ -134,7 +134,7 @@ def test_frames_are_cleaned_all_sensors_at_once_as_one_by_one(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, fmt: str,
         artifacts: str) -> None:  # fmt: skip
     """Rows in frames (a C3D file's, a wide log's) are cleaned for every sensor at once, to
-    the same bits and notes as sensor by sensor; a frame needing a repair goes one by one."""
+    the same poses and notes as sensor by sensor; a frame needing a repair goes one by one."""
     import mocapik.ingest.cleaning as cleaning
     from mocapik.ingest.load import ingest
     from mocapik.synth import SynthOptions, generate, write_dataset
@@ -159,8 +159,11 @@ def test_frames_are_cleaned_all_sensors_at_once_as_one_by_one(
         assert 0 < taken.count(True) and (len(taken) < 28 or not all(taken)), taken
     assert [t.trial_id for t in fast.trials] == [t.trial_id for t in slow.trials]
     assert len(fast.trials) >= 27
+    # The same arithmetic as np.interp's: the same bits here; 1e-12 allows a platform where
+    # numpy's C code fuses a multiply-add.
     for a, b in zip(fast.trials, slow.trials, strict=True):
         assert np.array_equal(a.poses.time_s, b.poses.time_s)
-        assert np.array_equal(a.poses.pos_m, b.poses.pos_m)
-        assert np.array_equal(a.poses.rot_bird_to_L, b.poses.rot_bird_to_L)
+        np.testing.assert_allclose(a.poses.pos_m, b.poses.pos_m, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.poses.rot_bird_to_L, b.poses.rot_bird_to_L, rtol=0,
+                                   atol=1e-12)  # fmt: skip
         assert a.poses.notes == b.poses.notes

@@ -10,7 +10,8 @@ flips) are undone; poses go to ``L``; gaps up to ``max_gap_s`` are filled by a m
 uniform time base and low-pass filtered with a zero-lag Butterworth filter.
 
 Rows that come in frames (every sensor at the same times, as a C3D file's virtual birds or a
-wide log's) and need none of the repairs are cleaned for all sensors at once, to the same bits.
+wide log's) and need none of the repairs are cleaned for all sensors at once, with the same
+arithmetic.
 """
 
 from __future__ import annotations
