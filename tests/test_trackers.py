@@ -159,8 +159,7 @@ def test_frames_are_cleaned_all_sensors_at_once_as_one_by_one(
         assert 0 < taken.count(True) and (len(taken) < 28 or not all(taken)), taken
     assert [t.trial_id for t in fast.trials] == [t.trial_id for t in slow.trials]
     assert len(fast.trials) >= 27
-    # The same arithmetic as np.interp's: the same bits here; 1e-12 allows a platform where
-    # numpy's C code fuses a multiply-add.
+    # The same functions on the same numbers, only batched: the same bits here.
     for a, b in zip(fast.trials, slow.trials, strict=True):
         assert np.array_equal(a.poses.time_s, b.poses.time_s)
         np.testing.assert_allclose(a.poses.pos_m, b.poses.pos_m, rtol=0, atol=1e-12)

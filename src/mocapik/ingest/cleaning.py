@@ -163,22 +163,42 @@ def clean_records(
         raise TrialError(f"bird number(s) {', '.join(map(str, unknown))} in column bird are not in "
                          f"dataset.toml [birds]{' or [landmark_tracks]' if spec.tracks else ''} "
                          f"({', '.join(map(str, birds))})")  # fmt: skip
-    # Orientation of every row in L, as quaternions (one composition for all birds).
-    turn = tuple(float(v) for v in np.ravel(spec.rot_tx_to_L))
-    quat_all = _turned(_quaternion(turn), rows[:, 5:9])
+    quat_all = _in_L(rows[:, 5:9], spec)  # one composition for all birds
     per_bird = [_bird_samples(rows, b, quat_all, spec, notes, still) for b in birds]
+    time_s = _time_base(max(t[0] for t, _ in per_bird), min(t[-1] for t, _ in per_bird), spec,
+                        params)  # fmt: skip
+    poses = np.empty((len(time_s), len(birds), 7))
+    for k, (b, (t, pose)) in enumerate(zip(birds, per_bird, strict=True)):
+        poses[:, k] = _on_time_base(t, pose, time_s, b, spec, params, notes)
+    return _filtered(time_s, poses, birds, spec, params, notes)
+
+
+def _in_L(quat: FloatArray, spec: DatasetSpec) -> FloatArray:
+    """Tracker quaternions (N, 4), (x, y, z, w), turned from the transmitter frame to ``L``."""
+    return _turned(_quaternion(tuple(float(v) for v in np.ravel(spec.rot_tx_to_L))), quat)
+
+
+def _time_base(t0: float, t1: float, spec: DatasetSpec, params: CleaningParams) -> FloatArray:
+    """The uniform sample times [s] from ``t0`` within ``t1``, at the dataset's rate.
+
+    Raises:
+        TrialError: fewer than ``params.min_samples`` of them.
+    """
     period = 1.0 / spec.sampling_hz
-    t0 = max(t[0] for t, _ in per_bird)
-    t1 = min(t[-1] for t, _ in per_bird)
     n = int(np.floor((t1 - t0) / period + 1e-9)) + 1
     if n < params.min_samples:
         raise TrialError(f"{max(n, 0)} samples common to all birds; the filter needs at least "
                          f"{params.min_samples}")  # fmt: skip
-    time_s = t0 + period * np.arange(n)
-    poses = np.empty((n, len(birds), 7))
-    for k, (b, (t, pose)) in enumerate(zip(birds, per_bird, strict=True)):
-        poses[:, k] = _on_time_base(t, pose, time_s, b, spec, params, notes)
-    return _filtered(time_s, poses, birds, spec, params, notes)
+    return np.asarray(t0 + period * np.arange(n))
+
+
+def _resampled(t: FloatArray, values: FloatArray, time_s: FloatArray) -> FloatArray:
+    """``values`` (T, ...) at times ``t`` linearly interpolated at ``time_s``, column by column."""
+    flat = values.reshape(len(t), -1)
+    out = np.empty((len(time_s), flat.shape[1]))
+    for c in range(flat.shape[1]):
+        out[:, c] = np.interp(time_s, t, flat[:, c])
+    return out.reshape((len(time_s), *values.shape[1:]))
 
 
 def _filtered(time_s: FloatArray, poses: FloatArray, birds: tuple[int, ...], spec: DatasetSpec,
@@ -233,23 +253,10 @@ def _clean_frames(rows: FloatArray, frames: NDArray[np.int64], spec: DatasetSpec
     if dead or repeated.any() or _flipped(pos_tx).any() or np.diff(t).max() > 1.5 * period:
         return None
     _check_time_base(t, birds[0], spec)
-    turn = tuple(float(v) for v in np.ravel(spec.rot_tx_to_L))
-    quat = _turned(_quaternion(turn), rows[frames.ravel(), 5:9]).reshape(len(t), len(birds), 4)
-    dots = np.sum(quat[1:] * quat[:-1], axis=2)
-    quat *= np.concatenate([np.ones((1, len(birds))),
-                            np.cumprod(np.where(dots < 0.0, -1.0, 1.0), axis=0)])[..., None]
+    quat = _continuous(_in_L(rows[frames.ravel(), 5:9], spec).reshape(len(t), len(birds), 4))
     pose = np.concatenate([pos_tx @ spec.rot_tx_to_L.T + spec.pos_tx_in_L_m, quat], axis=2)
-    n = int(np.floor((t[-1] - t[0]) / period + 1e-9)) + 1
-    if n < params.min_samples:
-        raise TrialError(f"{max(n, 0)} samples common to all birds; the filter needs at least "
-                         f"{params.min_samples}")  # fmt: skip
-    time_s = t[0] + period * np.arange(n)
-    # np.interp's arithmetic, on every column at once: the per-sensor path's result
-    j = np.clip(np.searchsorted(t, time_s, side="right") - 1, 0, len(t) - 2)
-    slope = (pose[j + 1] - pose[j]) / (t[j + 1] - t[j])[:, None, None]
-    resampled = np.where((time_s >= t[j + 1])[:, None, None], pose[j + 1],
-                         slope * (time_s - t[j])[:, None, None] + pose[j])  # fmt: skip
-    return _filtered(time_s, resampled, birds, spec, params, notes)
+    time_s = _time_base(t[0], t[-1], spec, params)
+    return _filtered(time_s, _resampled(t, pose, time_s), birds, spec, params, notes)
 
 
 @lru_cache(maxsize=16)
@@ -350,9 +357,7 @@ def _on_time_base(t: FloatArray, pose: FloatArray, time_s: FloatArray, b: int,
         return out
     # Regular records: only the sub-sample offset of this bird's clock remains, where
     # linear interpolation errs by a dt^2 / 8 (0.1 mm at 10 m/s^2, 100 Hz).
-    for c in range(7):
-        out[:, c] = np.interp(time_s, t, pose[:, c])
-    return out
+    return _resampled(t, pose, time_s)
 
 
 def _check_time_restarts(rows: FloatArray, spec: DatasetSpec) -> None:
@@ -427,7 +432,8 @@ def _turned(turn: FloatArray, quat: FloatArray) -> FloatArray:
 
 
 def _continuous(quat: FloatArray) -> FloatArray:
-    """Quaternions (N, 4) with signs chosen so neighbours are on the same hemisphere."""
-    dots = np.sum(quat[1:] * quat[:-1], axis=1)
-    sign = np.concatenate([[1.0], np.cumprod(np.where(dots < 0.0, -1.0, 1.0))])
-    return np.asarray(quat * sign[:, None], dtype=np.float64)
+    """Quaternions (N, ..., 4) with signs chosen so neighbours along N are on one hemisphere."""
+    dots = np.sum(quat[1:] * quat[:-1], axis=-1)
+    sign = np.concatenate([np.ones((1, *dots.shape[1:])),
+                           np.cumprod(np.where(dots < 0.0, -1.0, 1.0), axis=0)])  # fmt: skip
+    return np.asarray(quat * sign[..., None], dtype=np.float64)
