@@ -90,12 +90,15 @@ def convert_to_c3d_markers(root: Path, skin: SkinMotion | None = None,
     spec = read_spec(root)
 
     def write(c3d: Any, rows: np.ndarray, landmarks: pd.DataFrame, subject_id: str) -> None:
+        per_bird, n, rot = _by_bird(rows, spec.birds)
         slide = None
-        if skin is not None and skin.m_per_rad > 0.0:
+        if skin is not None:
             assert mountings is not None and linkages is not None
             slide = _Slide(skin.m_per_rad, skin.rng(subject_id), _skin_angles(
-                rows, spec.birds, mountings[subject_id], linkages[subject_id], spec.rot_tx_to_L))
-        labels, xyz, time_s = _markers(rows, spec.birds, landmarks, spec.metres_per_unit, slide)
+                rot, spec.birds, mountings[subject_id], linkages[subject_id], spec.rot_tx_to_L))
+        labels, xyz = _markers(per_bird, n, rot, spec.birds, landmarks, spec.metres_per_unit,
+                               slide)  # fmt: skip
+        time_s = per_bird[min(per_bird)][:n, 0]
         c3d["parameters"]["POINT"]["LABELS"]["value"] = tuple(labels)
         points = np.ones((4, len(labels), len(time_s)))
         points[:3] = np.transpose(xyz, (2, 1, 0))
@@ -158,24 +161,28 @@ def _rewrite(root: Path, kind: str, write: Callable[[Any, np.ndarray, pd.DataFra
     (root / "dataset.toml").write_text(toml + table, "utf-8")
 
 
-def _by_bird(rows: np.ndarray, birds: dict[int, str]) -> tuple[dict[int, np.ndarray], int]:
-    """Each bird's rows in time order, and the frames all birds have (a C3D frame: the k-th)."""
+def _by_bird(rows: np.ndarray, birds: dict[int, str],
+             ) -> tuple[dict[int, np.ndarray], int, dict[int, np.ndarray]]:  # fmt: skip
+    """Each bird's rows, the frames all birds have, and each bird's rotations in them.
+
+    The rows in time order; the frames: the first n of each bird's (a C3D frame: the k-th);
+    the rotations (n, 3, 3) in the tx frame, NaN in a dropout.
+    """
     _, mine, n = rows_by_sensor(rows)
-    return {b: rows[mine[b]] for b in sorted(birds)}, n
+    per_bird = {b: rows[mine[b]] for b in sorted(birds)}
+    return per_bird, n, {b: _bird_rotations(r[:n, 5:9]) for b, r in per_bird.items()}
 
 
 def _segment_poses(rows: np.ndarray, birds: dict[int, str], landmarks: pd.DataFrame,
                    metres_per_unit: float, mounting: Mounting,
                    linkage: Linkage) -> tuple[list[str], np.ndarray, np.ndarray]:  # fmt: skip
     """Pose labels, 4x4 poses (T, S, 4, 4) [m] (tx frame) and times (T,)."""
-    from scipy.spatial.transform import Rotation
-
-    per_bird, n = _by_bird(rows, birds)
-    anatomical = _anatomical_rotations(per_bird, n, birds, mounting, linkage)
+    per_bird, n, rot_birds = _by_bird(rows, birds)
+    anatomical = _anatomical_rotations(rot_birds, birds, mounting, linkage)
     labels: list[str] = []
     poses: list[np.ndarray] = []
     for b, r in per_bird.items():
-        rot_bird = Rotation.from_quat(r[:n, 5:9]).as_matrix()
+        rot_bird = rot_birds[b]
         rot = anatomical[birds[b]]
         on_bird = landmarks[landmarks["bird"] == b]
         local = [np.zeros(3)] + [np.array([lm.x, lm.y, lm.z], dtype=np.float64) * metres_per_unit
@@ -200,32 +207,36 @@ def _bird_rotations(quat: np.ndarray) -> np.ndarray:
     return rot
 
 
-def _anatomical_rotations(per_bird: dict[int, np.ndarray], n: int, birds: dict[int, str],
+def _anatomical_rotations(rot_birds: dict[int, np.ndarray], birds: dict[int, str],
                           mounting: Mounting,
                           linkage: Linkage) -> dict[str, np.ndarray]:  # fmt: skip
     """Each bird's segment's anatomical rotation, (n, 3, 3) in the tx frame.
 
-    ``R_joint = R_bird R_mount^T``; anatomical: ``R_joint R_joint(zero)^T``, so that at the zero
-    posture every segment's is the same: L's axes.
+    From the birds' rotations ``rot_birds`` (:func:`_by_bird`). ``R_joint = R_bird R_mount^T``;
+    anatomical: ``R_joint R_joint(zero)^T``, so that at the zero posture every segment's is the
+    same: L's axes.
     """
     _, rot_j0 = joint_frames(linkage, np.zeros(14))
     out = {}
-    for b, r in per_bird.items():
+    for b, rot in rot_birds.items():
         to_anatomical = mounting.rot_bird_to_segment[b].T @ rot_j0[SEGMENT_JOINT[birds[b]]].T
-        out[birds[b]] = _bird_rotations(r[:n, 5:9]) @ to_anatomical
+        out[birds[b]] = rot @ to_anatomical
     return out
 
 
-def _skin_angles(rows: np.ndarray, birds: dict[int, str], mounting: Mounting,
+def _skin_angles(rot_birds: dict[int, np.ndarray], birds: dict[int, str], mounting: Mounting,
                  linkage: Linkage, rot_tx_to_L: np.ndarray) -> dict[int, np.ndarray]:  # fmt: skip
-    """Per bird, ``phi`` (T, 3) [rad] of :class:`SkinMotion` (NaN where a pose is missing)."""
+    """Per bird, ``phi`` (T, 3) [rad] of :class:`SkinMotion` (NaN where a pose is missing).
+
+    From the birds' rotations ``rot_birds`` (:func:`_by_bird`).
+    """
     from scipy.spatial.transform import Rotation
 
-    per_bird, n = _by_bird(rows, birds)
-    anatomical = _anatomical_rotations(per_bird, n, birds, mounting, linkage)
+    anatomical = _anatomical_rotations(rot_birds, birds, mounting, linkage)
+    n = len(next(iter(rot_birds.values())))
     seat = np.broadcast_to(np.asarray(rot_tx_to_L).T, (n, 3, 3))  # L's axes in the tx frame
     out = {}
-    for b in per_bird:
+    for b in rot_birds:
         parent = SKIN_PARENT[birds[b]]
         base = anatomical.get(parent, seat) if parent is not None else seat
         relative = np.swapaxes(base, -1, -2) @ anatomical[birds[b]]
@@ -251,16 +262,18 @@ class _Slide:
         return np.asarray(np.asarray(points)[None] + slid)
 
 
-def _markers(rows: np.ndarray, birds: dict[int, str], landmarks: pd.DataFrame,
-             metres_per_unit: float,
-             slide: _Slide | None = None) -> tuple[list[str], np.ndarray, np.ndarray]:  # fmt: skip
-    """Marker labels, positions (T, M, 3) [m] (tx frame, NaN for a dropout) and times (T,)."""
-    per_bird, n = _by_bird(rows, birds)
+def _markers(per_bird: dict[int, np.ndarray], n: int, rot_birds: dict[int, np.ndarray],
+             birds: dict[int, str], landmarks: pd.DataFrame, metres_per_unit: float,
+             slide: _Slide | None = None) -> tuple[list[str], np.ndarray]:  # fmt: skip
+    """Marker labels and positions (T, M, 3) [m] (tx frame, NaN for a dropout).
+
+    From the birds' rows and rotations (:func:`_by_bird`).
+    """
     labels: list[str] = []
     columns: list[np.ndarray] = []
     for b, r in per_bird.items():
         pos = r[:n, 2:5]
-        rot = _bird_rotations(r[:n, 5:9])
+        rot = rot_birds[b]
         local = [*CLUSTER_M]
         labels += cluster_names(birds[b])
         on_bird = landmarks[landmarks["bird"] == b]
@@ -273,7 +286,7 @@ def _markers(rows: np.ndarray, birds: dict[int, str], landmarks: pd.DataFrame,
             moved = slide.local(b, local)
             columns += [pos + np.einsum("tab,tb->ta", rot, moved[:, k])
                         for k in range(len(local))]  # fmt: skip
-    return labels, np.stack(columns, axis=1), per_bird[min(per_bird)][:n, 0]
+    return labels, np.stack(columns, axis=1)
 
 
 def _markers_table(birds: dict[int, str], landmarks: pd.DataFrame) -> str:

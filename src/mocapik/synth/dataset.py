@@ -312,10 +312,11 @@ def write_dataset(
             from mocapik.synth.c3d_format import SkinMotion
             from mocapik.synth.formats import convert_raw_files
 
-            skin = SkinMotion(ds.options.skin_motion_m_per_rad, ds.options.seed)
+            slide = ds.options.skin_motion_m_per_rad
+            skin = SkinMotion(slide, ds.options.seed) if slide > 0 else None
             convert_raw_files(tmp, ds.options.format, ds.mountings,
                               {s.subject_id: s.linkage for s in ds.subjects},
-                              skin=skin if skin.m_per_rad > 0 else None)  # fmt: skip
+                              skin=skin)  # fmt: skip
         if out.exists():
             out.rmdir()
         os.replace(tmp, out)
