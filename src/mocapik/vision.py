@@ -54,7 +54,8 @@ def image_coordinates(
             inv = np.where(pz > 0.0, 1.0 / np.where(pz > 0.0, pz, 1.0), np.nan)
         return k * np.stack([px * inv, py * inv], axis=-1)
     rho = np.hypot(px, pz)
-    return k * np.stack([np.arctan2(px, pz), np.arctan2(py, rho)], axis=-1)
+    angles: FloatArray = np.stack([np.arctan2(px, pz), np.arctan2(py, rho)], axis=-1)
+    return k * angles
 
 
 def image_derivative(

@@ -156,7 +156,7 @@ def clean_records(
     birds = spec.sensors
     fraction = np.flatnonzero(rows[:, 1] % 1 != 0)
     if fraction.size:
-        raise TrialError(f"bird must be a bird number, got {rows[fraction[0], 1]!r} (first in "
+        raise TrialError(f"bird must be a bird number, got {float(rows[fraction[0], 1]):g} (first in "
                          f"line {int(fraction[0]) + 2} of the rows kept)")  # fmt: skip
     unknown = sorted(set(np.unique(rows[:, 1]).astype(int)) - set(birds))
     if unknown:
@@ -303,7 +303,7 @@ def _bird_samples(rows: FloatArray, b: int, quat_all: FloatArray, spec: DatasetS
     mine = mine[~dup]
     if len(mine) < 2:
         raise TrialError(f"bird {b} ({spec.sensor_name(b)}): every time stamp is "
-                         f"{rows[mine[0], 0]!r}: the time column does not advance")  # fmt: skip
+                         f"{float(rows[mine[0], 0]):g}: the time column does not advance")  # fmt: skip
     if not still and np.ptp(rows[mine, 2:5], axis=0).max() == 0.0:
         raise TrialError(f"bird {b} ({spec.sensor_name(b)}): position is constant over the trial "
                          "(a dead sensor)")  # fmt: skip

@@ -47,6 +47,7 @@ TRIAL_COLUMNS = (
     "target_distance_cm", "target_x", "target_y", "target_z", "repetition",
 )  # fmt: skip
 HEIGHTS = ("eye", "low")
+ID_COLUMNS = frozenset({"subject_id", "trial_id", "landmark"})
 HEAD_LANDMARKS = ("HNJ", "EYE", "TRL", "TRR")
 
 
@@ -506,6 +507,8 @@ def _read_table(root: Path, name: str, required: tuple[str, ...],
         fatal.append(Problem(name, f"missing column(s) {', '.join(missing)}; expected at least "
                              f"{', '.join(required)}", row=1, fatal=True))  # fmt: skip
         return None
+    for col in ID_COLUMNS & set(frame.columns):  # "S01 " is S01: ids are compared as written
+        frame[col] = frame[col].str.strip()
     return frame
 
 
@@ -788,7 +791,8 @@ def _row_problems(spec: DatasetSpec, row: Any) -> list[tuple[str, str]]:
         out.append((f"target_height must be eye or low, got {row.target_height!r}",
                     "target_height"))  # fmt: skip
     if np.isfinite(row.repetition) and row.repetition % 1 != 0:
-        out.append((f"repetition must be a whole number, got {row.repetition!r}", "repetition"))
+        out.append((f"repetition must be a whole number, got {float(row.repetition):g}",
+                    "repetition"))  # fmt: skip
     return out
 
 
@@ -831,6 +835,9 @@ def _file_problem(dataset: Path, file: str, root: Path,
     if not resolved.is_relative_to(root):
         return f"file {file!r} points outside the dataset directory"
     if not resolved.is_file():
+        if resolved.exists():
+            what = "a folder" if resolved.is_dir() else "not a regular file (a FIFO, socket or device)"
+            return f"raw file {file} is listed but is {what}: a trial's file must be a regular file"
         return f"raw file {file} is listed but does not exist"
     if static:  # a static trial may be a still stretch of a reach's file (onset_s..offset_s)
         return None

@@ -9,6 +9,7 @@ order). This module reads Flock-of-Birds style files; :mod:`mocapik.ingest.track
 
 from __future__ import annotations
 
+import csv
 import io
 import re
 from pathlib import Path
@@ -60,7 +61,7 @@ def read_records(path: Path, spec: DatasetSpec,
     if not data.strip():
         raise TrialError("the file is empty")
     try:
-        text = data.decode("utf-8")
+        text = data.decode("utf-8-sig")  # Excel starts its CSV files with a byte-order mark
     except UnicodeDecodeError as exc:
         raise TrialError(f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     if spec.kind == "flock-of-birds":
@@ -99,7 +100,7 @@ def refuse_position_only(header: list[str] | tuple[str, ...], orientation: tuple
 
 def _flock_of_birds(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
     """``time_s,bird,x,y,z,azimuth,elevation,roll`` rows (ZYX Euler angles) as records."""
-    header = text.split("\n", 1)[0].strip().split(",")
+    header = list(csv_header(text))
     refuse_position_only(header, ("azimuth", "elevation", "roll"), spec.kind)
     if tuple(h.strip() for h in header) != RAW_COLUMNS:
         missing = [c for c in RAW_COLUMNS if c not in header]
@@ -131,6 +132,12 @@ def _flock_of_birds(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]
     rows[:, 2:5] *= spec.metres_per_unit
     angles = rows[:, 5:8] * spec.radians_per_unit
     return records(rows[:, :5], quaternions_of(euler_zyx_matrix(*angles.T))), notes
+
+
+def csv_header(text: str) -> tuple[str, ...]:
+    """The column names of a CSV text's first line, unquoted (RFC 4180) and stripped."""
+    first = text.split("\n", 1)[0].strip()
+    return tuple(h.strip() for h in next(csv.reader([first]), []))
 
 
 def records(time_bird_pos: FloatArray, quat_xyzw: FloatArray) -> FloatArray:

@@ -33,6 +33,7 @@ from mocapik.ingest.metadata import DatasetSpec
 from mocapik.ingest.reader import (
     TrialError,
     check_angle_unit,
+    csv_header,
     euler_zyx_matrix,
     quaternions_of,
     records,
@@ -54,7 +55,7 @@ def read_tracker_log(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str
         TrialError: the header is not the preset's, or the table cannot be read.
     """
     notes: list[str] = []
-    header = tuple(h.strip() for h in text.split("\n", 1)[0].strip().split(","))
+    header = csv_header(text)
     if spec.kind == "polhemus-liberty":
         rows = _polhemus(text, header, spec, notes)
     elif spec.kind in ("trakstar", "ndi"):
