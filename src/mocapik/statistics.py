@@ -134,6 +134,33 @@ def _factors_present(y: FloatArray, errors: pd.DataFrame) -> tuple[tuple[str, ..
     return tuple(FACTORS[k] for k in keep), squeezed, note
 
 
+DESIGN_COLUMNS = ("target_height", "target_azimuth_deg", "target_distance_cm")
+
+
+def design_gaps(errors: pd.DataFrame) -> str:
+    """The factor levels not every subject has (they drop subjects from the ANOVA), or "".
+
+    A level only some subjects hold (an azimuth label off the grid, 47 beside 45) leaves
+    every subject without it incomplete: this says which level, held by whom.
+    """
+    sel = errors[errors["model"].isin(COORDINATION)]
+    n = sel["subject_id"].nunique()
+    gaps = []
+    for column in DESIGN_COLUMNS:
+        holders = sel.groupby(column)["subject_id"].unique()
+        for level, who in holders.items():
+            if len(who) < n:
+                names = ", ".join(sorted(map(str, who))[:4]) + (", ..." if len(who) > 4 else "")
+                label = f"{level:g}" if isinstance(level, (int, float)) else str(level)
+                gaps.append(f"{column} = {label} is held by {len(who)} of {n} subjects "
+                            f"({names})")
+    if not gaps:
+        return ""
+    return ("; ".join(gaps) + ": a subject without every level drops out of the ANOVA; correct "
+            "the label in trials.csv, or bin the targets (statistics.eccentricity_bins_deg, "
+            "statistics.distance_bins_cm)")
+
+
 def anova_table(errors: pd.DataFrame) -> pd.DataFrame:
     """``tables/anova.csv``: every effect, per measure and joint."""
     rows = []

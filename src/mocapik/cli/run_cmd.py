@@ -87,14 +87,23 @@ def _summary(console: Console, result: RunResult) -> None:
     console.print(f"stages run: {ran}; {result.seconds.get('total', 0.0):.1f} s", highlight=False,
                   markup=False)  # fmt: skip
     if c:
+        at_ingest, by_fit = c.get("trials_set_aside", 0), c.get("trials_set_aside_by_the_fit")
+        aside = f"set aside {at_ingest}" if by_fit is None else (
+            f"set aside {at_ingest + by_fit} ({at_ingest} at ingest, {by_fit} by the fit)")
         parts = [f"subjects {c.get('subjects', 0)}; trials listed {c.get('trials_listed', 0)}",
-                 f"set aside {c.get('trials_set_aside', 0)}"]  # fmt: skip
+                 aside]  # fmt: skip
         for key, label in (("trials_reconstructed", "reconstructed"),
                            ("trials_failed_simulation", "failed in simulation"),
                            ("trials_in_statistics", "in the statistics")):  # fmt: skip
             if key in c:  # only what the stages run so far counted
                 parts.append(f"{label} {c[key]}")
         console.print(", ".join(parts), highlight=False, markup=False)
+        if c.get("design_warning"):
+            console.print(f"warning: {c['design_warning']}", highlight=False, markup=False)
+        if c.get("files_unlisted"):
+            console.print(f"{c['files_unlisted']} raw file(s) not listed in trials.csv were "
+                          "ignored (tables/quarantine.csv names them)", highlight=False,
+                          markup=False)  # fmt: skip
     console.print(f"results in {result.out} (tables/, data/, provenance.json, run.log)",
                   highlight=False, markup=False)  # fmt: skip
 

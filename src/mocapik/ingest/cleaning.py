@@ -156,8 +156,8 @@ def clean_records(
     birds = spec.sensors
     fraction = np.flatnonzero(rows[:, 1] % 1 != 0)
     if fraction.size:
-        raise TrialError(f"bird must be a bird number, got {float(rows[fraction[0], 1]):g} (first in "
-                         f"line {int(fraction[0]) + 2} of the rows kept)")  # fmt: skip
+        raise TrialError(f"bird must be a bird number, got {float(rows[fraction[0], 1]):g} "
+                         f"(first in line {int(fraction[0]) + 2} of the rows kept)")  # fmt: skip
     unknown = sorted(set(np.unique(rows[:, 1]).astype(int)) - set(birds))
     if unknown:
         raise TrialError(f"bird number(s) {', '.join(map(str, unknown))} in column bird are not in "
@@ -288,8 +288,12 @@ def _bird_samples(rows: FloatArray, b: int, quat_all: FloatArray, spec: DatasetS
     Returns its times (n,) [s] and poses (n, 7): position [m] and sign-continuous quaternion.
     """
     mine = np.flatnonzero(rows[:, 1] == b)
-    if len(mine) < 2:
+    if not len(mine):
         raise TrialError(f"bird {b} ({spec.sensor_name(b)}) has no records in this trial")
+    if len(mine) == 1:
+        raise TrialError(f"bird {b} ({spec.sensor_name(b)}) has a single record in this trial "
+                         f"(at t = {float(rows[mine[0], 0]):g} s): the file is cut short, or "
+                         "the bird was out of range for the rest of it")  # fmt: skip
     order = np.argsort(rows[mine, 0], kind="stable")
     if np.any(order != np.arange(len(order))):
         moved = int(np.sum(order != np.arange(len(order))))
@@ -303,7 +307,8 @@ def _bird_samples(rows: FloatArray, b: int, quat_all: FloatArray, spec: DatasetS
     mine = mine[~dup]
     if len(mine) < 2:
         raise TrialError(f"bird {b} ({spec.sensor_name(b)}): every time stamp is "
-                         f"{float(rows[mine[0], 0]):g}: the time column does not advance")  # fmt: skip
+                         f"{float(rows[mine[0], 0]):g}: the time column does not "
+                         "advance")  # fmt: skip
     if not still and np.ptp(rows[mine, 2:5], axis=0).max() == 0.0:
         raise TrialError(f"bird {b} ({spec.sensor_name(b)}): position is constant over the trial "
                          "(a dead sensor)")  # fmt: skip

@@ -107,7 +107,8 @@ UNIT_METRES = {"in": 0.0254, "cm": 0.01, "m": 1.0}
 
 
 def measured_anthropometry(
-    stature_m: float, paths_m: list[FloatArray], length_unit: str = "m"
+    stature_m: float, paths_m: list[FloatArray], length_unit: str = "m", *,
+    hip_from_seat: bool = False,
 ) -> Anthropometry:
     """A subject's anthropometry with lengths from the median landmark distances [m].
 
@@ -115,9 +116,11 @@ def measured_anthropometry(
         stature_m: standing height [m] (the template for what is not measured).
         paths_m: landmark paths (T_i, 11, 3) of the subject's trials.
         length_unit: the unit dataset.toml declares (to suggest the right one when wrong).
+        hip_from_seat: HPT is the seat's hip point (for :func:`impossible_geometry`).
 
     Raises:
-        TrialError: the forearm length is implausible (most often a wrong length unit).
+        TrialError: the forearm length is implausible (most often a wrong length unit), or
+            the landmarks cannot be a body (:func:`impossible_geometry`).
     """
     template = from_stature(stature_m)
     stacked = np.concatenate(paths_m, axis=0)
@@ -143,4 +146,65 @@ def measured_anthropometry(
                 "dataset.toml and the raw positions")  # fmt: skip
         raise TrialError(f"the elbow-to-wrist distance is {forearm:.3f} m, outside the human "
                          f"{FOREARM_RANGE_M[0]}-{FOREARM_RANGE_M[1]} m: {hint}")  # fmt: skip
+    why = impossible_geometry(stacked, hip_from_seat=hip_from_seat)
+    if why is not None:
+        raise TrialError(why)
     return from_stature(stature_m, **overrides)
+
+
+TORSO_RANGE_M = (0.2, 1.0)  # HPT to T1: seated adults 0.45-0.65 m, children from about 0.3
+TRAGION_RANGE_M = (0.06, 0.25)  # the head's breadth at the tragions: adults 0.13-0.16 m
+MIN_EYE_FROM_EARS_M = 0.03  # the eyes lie 7-10 cm in front of the line through the tragions
+MIN_SEGMENT_M = 0.02
+LIMB_SEGMENTS = ("upper_arm_m", "forearm_m", "hand_m")
+
+
+def impossible_geometry(paths_m: FloatArray, *, hip_from_seat: bool = False) -> str | None:
+    """Why landmark paths (T, 11, 3) [m] in ``L`` cannot be a seated body, or None.
+
+    Medians over the samples, of what no posture changes: the torso's length (HPT to T1), the
+    head's breadth at the tragions, the eye in front of the tragions' line, the left tragion
+    on the left (the head frame right-handed, its up axis upward), and each arm segment 2 cm or
+    longer. A landmark not tracked (NaN) is not judged. ``hip_from_seat``: HPT is dataset.toml's
+    [seat].hip_point (the message names it, not landmarks.csv).
+    """
+    def at(name: str) -> FloatArray:
+        return np.asarray(paths_m[:, LANDMARKS.index(name)])
+
+    def median_norm(v: FloatArray) -> float:
+        return float(np.median(np.linalg.norm(v, axis=-1)))
+
+    torso = median_norm(at("T1") - at("HPT"))
+    if np.isfinite(torso) and not TORSO_RANGE_M[0] <= torso <= TORSO_RANGE_M[1]:
+        where = ("dataset.toml [seat].hip_point is not where this subject sits (or "
+                 "[transmitter] is off)" if hip_from_seat else
+                 "check HPT and T1 in landmarks.csv")  # fmt: skip
+        return (f"HPT lies {torso:.2f} m from T1, outside a torso's {TORSO_RANGE_M[0]}-"
+                f"{TORSO_RANGE_M[1]} m: {where}")
+    for name in LIMB_SEGMENTS:  # not the offsets a kind may collapse (SC on T1: no clavicle)
+        a, b = LENGTH_PAIRS[name]
+        length = median_norm(at(b) - at(a))
+        if np.isfinite(length) and length < MIN_SEGMENT_M:
+            return (f"{a} and {b} lie {length * 100:.1f} cm apart ({name[:-2]}): no body "
+                    f"segment is shorter than {MIN_SEGMENT_M * 100:.0f} cm; one of them is "
+                    "digitised at the other's place")
+    left, right, eye = at("TRL"), at("TRR"), at("EYE")
+    if not np.all(np.isfinite(left) & np.isfinite(right) & np.isfinite(eye)):
+        return None
+    breadth = median_norm(left - right)
+    if not TRAGION_RANGE_M[0] <= breadth <= TRAGION_RANGE_M[1]:
+        return (f"TRL and TRR lie {breadth * 100:.1f} cm apart, outside a head's "
+                f"{TRAGION_RANGE_M[0] * 100:.0f}-{TRAGION_RANGE_M[1] * 100:.0f} cm at the "
+                "tragions: one of them is digitised at the other's place, or on another head")
+    across = (left - right) / np.linalg.norm(left - right, axis=-1, keepdims=True)
+    ahead = eye - 0.5 * (left + right)
+    ahead -= np.sum(ahead * across, axis=-1, keepdims=True) * across
+    if median_norm(ahead) < MIN_EYE_FROM_EARS_M:
+        return (f"EYE lies {median_norm(ahead) * 100:.1f} cm from the line through TRL and "
+                f"TRR: the eyes are {MIN_EYE_FROM_EARS_M * 100:.0f} cm or more in front of the "
+                "tragions; check EYE, TRL and TRR")
+    up = np.cross(ahead, across)[..., 2]
+    if float(np.median(up)) < 0.0:
+        return ("TRL lies to the right of the head and TRR to its left (seen from EYE, the "
+                "head's up axis points down): left and right are swapped in TRL, TRR")
+    return None

@@ -45,6 +45,8 @@ from mocapik.ingest.problems import (
     note_rows,
     repair_rows,
 )
+from mocapik.ingest.window import check_window
+from mocapik.joints import LANDMARKS
 from mocapik.parallel import Execution, map_ordered
 
 FloatArray = NDArray[np.float64]
@@ -187,6 +189,7 @@ def _static_paths(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any
         sid, tid, file = str(row.subject_id), str(row.trial_id), str(row.file)
         try:
             records, notes = read_records(spec.root / file, spec, markers)
+            check_window(float(row.onset_s), float(row.offset_s), records[:, 0])
             poses = clean_records(records, spec, p, notes, still=True)
             window = _held(poses.time_s, float(row.onset_s), float(row.offset_s))
             poses = poses.select(window)
@@ -262,6 +265,7 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
         sid, tid, file = str(row.subject_id), str(row.trial_id), str(row.file)
         try:
             rows, notes = read_records(spec.root / file, spec, markers)
+            check_window(float(row.onset_s), float(row.offset_s), rows[:, 0])
             index, offset = lm_table
             poses = _clean_within_window(
                 rows, spec, p, notes, float(row.onset_s), float(row.offset_s),
@@ -332,8 +336,9 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
                                                       task.static_rows, markers)  # fmt: skip
         problems += static_problems
         try:
-            measured = measured_anthropometry(task.stature_m, [t.landmarks_m for t in kept],
-                                              spec.length_unit)  # fmt: skip
+            measured = measured_anthropometry(
+                task.stature_m, [t.landmarks_m for t in kept], spec.length_unit,
+                hip_from_seat=bool(lm_table[0][LANDMARKS.index("HPT")] < 0))  # fmt: skip
             birds_zero = held_bird_frames([h.pos_m for h in held],
                                           [h.rot_bird_to_L for h in held]) if held else None
             source = "static"
@@ -577,3 +582,33 @@ def ingest_to_folder(
     Path(folder).mkdir(parents=True, exist_ok=True)
     ds, parts, problems = ingest_subjects(root, params, progress, execution, Path(folder))
     return manifest(ds, parts, problems)
+
+
+def first_time_step(spec: DatasetSpec) -> tuple[str, float] | None:
+    """The first readable listed raw file and its median time step [s], or None.
+
+    For messages that must say what the time stamps are before blaming what follows from the
+    declared rate (a cut-off above the Nyquist frequency of a rate declared 10 times too low).
+    """
+    from mocapik.ingest.markers import MarkerError, read_marker_file
+    from mocapik.ingest.segments import read_segment_file
+
+    try:
+        files = pd.read_csv(spec.root / "trials.csv", dtype=str, keep_default_na=False)["file"]
+    except (OSError, ValueError, KeyError):
+        return None
+    for file in files[:5]:
+        try:
+            if spec.markers is None:
+                rows, _ = read_records(spec.root / file, spec)
+                time_s = rows[rows[:, 1] == rows[0, 1], 0]
+            else:
+                read = read_segment_file if spec.kind == "c3d-segments" else read_marker_file
+                time_s = read(spec.root / file).time_s
+        except (TrialError, MarkerError, OSError, ValueError, IndexError):
+            continue
+        steps = np.diff(np.sort(time_s[np.isfinite(time_s)]))
+        if len(steps[steps > 0]):
+            return str(file), float(np.median(steps[steps > 0]))
+    return None
+

@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from mocapik.ingest.problems import IngestError, Problem
+from mocapik.ingest.problems import UNLISTED, IngestError, Problem
 from mocapik.joints import LANDMARKS
 
 FloatArray = NDArray[np.float64]
@@ -48,6 +48,7 @@ TRIAL_COLUMNS = (
 )  # fmt: skip
 HEIGHTS = ("eye", "low")
 ID_COLUMNS = frozenset({"subject_id", "trial_id", "landmark"})
+RAW_SUFFIXES = frozenset({".csv", ".c3d", ".trc"})  # the raw files an unlisted one may be
 HEAD_LANDMARKS = ("HNJ", "EYE", "TRL", "TRR")
 
 
@@ -132,6 +133,7 @@ class Dataset:
     n_static_listed: int = 0  # static trials listed in trials.csv
     pointer_trials: pd.DataFrame = field(default_factory=pd.DataFrame)
     n_pointer_listed: int = 0  # pointer trials listed in trials.csv
+    reach_keys: frozenset[tuple[str, str]] = frozenset()  # (subject, trial) of every reach listed
 
     def subject_rows(self) -> dict[str, NDArray[np.intp]]:
         """Each subject's rows of ``trials`` (positions, in trials.csv order), by subject id.
@@ -567,6 +569,9 @@ def read_dataset(root: Path) -> Dataset:
     listed = [str(f) for f in trials["file"]]
     kinds = trials["kind"].str.strip() if "kind" in trials else pd.Series(dtype=str)
     n_static, n_pointer = int(kinds.eq("static").sum()), int(kinds.eq("pointer").sum())
+    reach = ~kinds.isin(["static", "pointer"]) if len(kinds) else pd.Series(True, trials.index)
+    reach_keys = frozenset(zip(trials["subject_id"][reach].astype(str),
+                               trials["trial_id"][reach].astype(str), strict=True))  # fmt: skip
     trials = _check_trials(spec, subjects, trials, bad_subjects, problems, fatal)
     if fatal:
         raise IngestError(fatal)
@@ -576,7 +581,8 @@ def read_dataset(root: Path) -> Dataset:
     return Dataset(spec, subjects, landmarks,
                    trials[~static & ~pointer].reset_index(drop=True), problems,
                    len(listed) - n_static - n_pointer, trials[static].reset_index(drop=True),
-                   n_static, trials[pointer].reset_index(drop=True), n_pointer)  # fmt: skip
+                   n_static, trials[pointer].reset_index(drop=True), n_pointer,
+                   reach_keys)  # fmt: skip
 
 
 def unsafe_id(value: str) -> str | None:
@@ -725,6 +731,7 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
     keep = ~wrong
     first_listing: dict[Path, tuple[str, str, int]] = {}
     root = spec.root.resolve()
+    contradicted = judged = 0
     for k, row in enumerate(trials.itertuples(index=False)):
         sid, tid, line = str(row.subject_id), str(row.trial_id), k + 2
 
@@ -746,13 +753,22 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
                                     trial_id=tid))  # fmt: skip
         for message, column in _row_problems(spec, row):
             reject(message, column)
-        why = _file_problem(spec.root, str(row.file), root, first_listing, (sid, tid, line),
-                            row.kind != "reach")  # fmt: skip
-        if why is not None:
-            reject(why, "file")
         why = _azimuth_problem(spec, row)
         if why is not None:
             reject(why, "target_azimuth_deg")
+            contradicted += 1
+        judged += row.kind == "reach" and np.isfinite(row.target_azimuth_deg)
+        why = _file_problem(spec.root, str(row.file), root, first_listing, (sid, tid, line),
+                            row.kind != "reach", bool(keep[k]))  # fmt: skip
+        if why is not None:
+            reject(why, "file")
+    if judged >= 3 and contradicted > judged / 2:
+        hip = ", ".join(f"{v / spec.metres_per_unit:g}" for v in spec.hip_point_m)
+        fatal.append(Problem("dataset.toml", f"[seat].hip_point = [{hip}] ({spec.length_unit}): "
+                             f"seen from it, the targets of {contradicted} of {judged} reach "
+                             "trials lie at other azimuths than trials.csv labels them: the hip "
+                             "point is not where the subjects sit, or the targets' coordinates "
+                             "are not in the lab frame L", fatal=True))  # fmt: skip
     trials = trials[keep].copy()
     m = spec.metres_per_unit
     for axis in "xyz":
@@ -824,10 +840,11 @@ def _pointer_problem(spec: DatasetSpec, landmark: str) -> str | None:
 
 def _file_problem(dataset: Path, file: str, root: Path,
                   first_listing: dict[Path, tuple[str, str, int]], listing: tuple[str, str, int],
-                  static: bool) -> str | None:  # fmt: skip
+                  static: bool, usable: bool) -> str | None:  # fmt: skip
     """Why trials.csv's ``file`` cannot be read as this trial's, or None.
 
-    A reach's file is noted in ``first_listing``, so that a second reach of it is refused.
+    A reach's file is noted in ``first_listing`` when its row is otherwise ``usable``, so that
+    a second reach of it is refused (a listing set aside for its row analyses nothing).
     """
     resolved = _resolved(dataset / file)
     if resolved is None:
@@ -836,8 +853,8 @@ def _file_problem(dataset: Path, file: str, root: Path,
         return f"file {file!r} points outside the dataset directory"
     if not resolved.is_file():
         if resolved.exists():
-            what = "a folder" if resolved.is_dir() else "not a regular file (a FIFO, socket or device)"
-            return f"raw file {file} is listed but is {what}: a trial's file must be a regular file"
+            what = "a folder" if resolved.is_dir() else "no regular file (a FIFO, socket, device)"
+            return f"raw file {file} is listed but is {what}: a trial's file is a regular file"
         return f"raw file {file} is listed but does not exist"
     if static:  # a static trial may be a still stretch of a reach's file (onset_s..offset_s)
         return None
@@ -845,7 +862,8 @@ def _file_problem(dataset: Path, file: str, root: Path,
         first_sid, first_tid, first_line = first_listing[resolved]
         return (f"raw file {file} is already listed as trial {first_sid}/{first_tid} (line "
                 f"{first_line}): a recording is analysed once")  # fmt: skip
-    first_listing[resolved] = listing
+    if usable:
+        first_listing[resolved] = listing
     return None
 
 
@@ -864,13 +882,15 @@ def _unlisted_raw_files(root: Path, files: list[str], problems: list[Problem]) -
     raw = root / "raw"
     if not raw.is_dir():
         return
-    for path in sorted(raw.rglob("*.csv")):
+    for path in sorted(raw.rglob("*")):
+        if path.suffix.lower() not in RAW_SUFFIXES:
+            continue
         if _resolved(path) not in listed:
             rel = path.relative_to(root).as_posix()
             problems.append(
                 Problem(
                     rel,
-                    "raw file not listed in trials.csv: ignored",
+                    UNLISTED,
                     subject_id=path.parent.name,
                     trial_id=path.stem,
                 )

@@ -17,6 +17,7 @@ REPAIR_COLUMNS = ("subject_id", "trial_id", "sensor", "kind", "count", "seconds"
 # tables/trial_notes.csv: what a reader saw in a trial that is no repair (a cluster's rigid-fit
 # residual, the turns a followed pelvis took off).
 NOTE_COLUMNS = ("subject_id", "trial_id", "note")
+UNLISTED = "raw file not listed in trials.csv: ignored"  # a file's problem, not a trial's
 
 
 class Repair(str):

@@ -10,6 +10,7 @@ import copy
 import dataclasses
 import math
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -163,14 +164,25 @@ def load_config(
     return config
 
 
-def check_for_dataset(config: Config, sampling_hz: float) -> None:
+def check_for_dataset(config: Config, sampling_hz: float,
+                      time_step: Callable[[], tuple[str, float] | None] | None = None,
+                      ) -> None:  # fmt: skip
     """The checks that need the dataset: the low-pass cut-off below its Nyquist frequency.
+
+    ``time_step``: (a raw file, its time step [s]), looked at before the cut-off is blamed: a
+    rate declared far off the file's stamps is named first, as the cause.
 
     Raises:
         ConfigError: naming the key, the dataset's rate and what to choose instead.
     """
     cutoff = float(config["ingest"]["cutoff_hz"])
     nyquist = 0.5 * sampling_hz
+    seen = time_step() if cutoff >= nyquist and time_step is not None else None
+    if seen is not None and not (1.0 / 3.0 <= seen[1] * sampling_hz <= 3.0):
+        raise ConfigError(f"dataset.toml [tracker].sampling_hz = {sampling_hz:g} means samples "
+                          f"{1.0 / sampling_hz:g} s apart, but the time stamps of {seen[0]} are "
+                          f"{seen[1]:.6g} s apart ({1.0 / seen[1]:.4g} Hz): check "
+                          "[tracker].sampling_hz")
     if cutoff >= nyquist:
         raise ConfigError(f"ingest.cutoff_hz = {cutoff:g} Hz is not below this dataset's "
                           f"Nyquist frequency {nyquist:g} Hz ([tracker].sampling_hz = "

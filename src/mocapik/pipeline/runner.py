@@ -310,10 +310,11 @@ def previous_run(out: Path) -> dict[str, Any] | None:
 
 def _dataset_name(dataset: Path, config: Config) -> str:
     """The dataset's name, once dataset.toml and the parameters that depend on it are checked."""
+    from mocapik.ingest.load import first_time_step
     from mocapik.ingest.metadata import read_spec
 
     spec = read_spec(dataset)
-    check_for_dataset(config, spec.sampling_hz)
+    check_for_dataset(config, spec.sampling_hz, lambda: first_time_step(spec))
     return spec.name
 
 

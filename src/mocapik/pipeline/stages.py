@@ -77,6 +77,7 @@ class StatisticsResult:
     n_trials_used: int
     sensitivity: pd.DataFrame
     differences: pd.DataFrame = field(default_factory=pd.DataFrame)
+    design_note: str = ""  # the factor levels that dropped subjects from the ANOVA
 
 
 def _reconstructed(ing: IngestManifest, outcomes: list[SubjectOutcome]) -> ReconstructResult:
@@ -185,6 +186,7 @@ def run_statistics(errors: pd.DataFrame, bins: DesignBins | None = None) -> Stat
     from mocapik.statistics import (
         anova_table,
         binned,
+        design_gaps,
         mixed_model_sensitivity,
         paper_table,
         subject_differences,
@@ -198,6 +200,7 @@ def run_statistics(errors: pd.DataFrame, bins: DesignBins | None = None) -> Stat
 
         return StatisticsResult(*manual_only_tables(used))
     anova = anova_table(used)
+    dropped = anova["subjects_dropped"].fillna("").ne("").any()
     return StatisticsResult(
         anova,
         paper_table(used, anova, "rms"),
@@ -205,6 +208,7 @@ def run_statistics(errors: pd.DataFrame, bins: DesignBins | None = None) -> Stat
         int(used[["subject_id", "trial_id"]].drop_duplicates().shape[0]),
         mixed_model_sensitivity(used, anova),
         subject_differences(used),
+        design_gaps(used) if dropped else "",
     )
 
 
@@ -240,12 +244,14 @@ def compute_report(ctx: StageContext) -> str:
         n_samples=simr.sim.n_samples, flags=flagged_counts(simr),
         speed_model=ctx.get("weights").model, provenance=ctx.describe(),
         source=data_source(ctx.dataset, rec.measured), repairs=ing.repairs,
-        differences=st.differences, calibration=ing.calibration,
+        differences=st.differences, calibration=ing.calibration, design_note=st.design_note,
     )  # fmt: skip
     return render(inputs, lambda jobs: local(draw, jobs))
 
 
 def _ingest_counts(get: Getter) -> dict[str, Any]:
+    from mocapik.ingest.problems import UNLISTED
+
     ing: IngestManifest = get("ingest")
     calibrated = ing.calibration.drop_duplicates("subject_id") if len(ing.calibration) else None
     return {"subjects": len(ing.anthropometry), "trials_listed": int(ing.dataset.n_trials_listed),
@@ -253,8 +259,9 @@ def _ingest_counts(get: Getter) -> dict[str, Any]:
             "pointer_trials_listed": int(ing.dataset.n_pointer_listed),
             "subjects_calibrated_from_static": 0 if calibrated is None
             else int((calibrated["source"] == "static").sum()),
-            "trials_set_aside": len({(p.subject_id, p.trial_id) for p in ing.problems
-                                     if p.trial_id}),
+            "trials_set_aside": len({(p.subject_id, p.trial_id) for p in ing.problems}
+                                    & ing.dataset.reach_keys),
+            "files_unlisted": sum(p.message == UNLISTED for p in ing.problems),
             "problems": len(ing.problems)}  # fmt: skip
 
 
@@ -279,6 +286,16 @@ def _statistics_outputs(get: Getter) -> dict[str, Output]:
             "tables/table3_end_posture.csv": st.table3,
             "tables/mixed_model_sensitivity.csv": st.sensitivity,
             "tables/paired_differences.csv": st.differences}  # fmt: skip
+
+
+def _statistics_counts(get: Getter) -> dict[str, Any]:
+    st: StatisticsResult = get("statistics")
+    no_test = st.anova["effect"].fillna("").eq("").all() if len(st.anova) else False
+    counts: dict[str, Any] = {"trials_in_statistics": st.n_trials_used}
+    if st.design_note:
+        counts["design_warning"] = ("no effect could be tested: " if no_test else
+                                    "subjects dropped from the ANOVA: ") + st.design_note
+    return counts
 
 
 def _ingest_leaves_trials(get: Getter) -> str | None:
@@ -358,7 +375,7 @@ STAGES: tuple[Stage, ...] = (
     Stage("statistics", ("evaluate",), ("statistics",),
           lambda ctx: run_statistics(ctx.get("evaluate"), ctx.params.statistics),
           outputs=_statistics_outputs,
-          counts=lambda get: {"trials_in_statistics": get("statistics").n_trials_used}),
+          counts=_statistics_counts),
     Stage("report", ("ingest", "reconstruct", "weights", "simulate", "evaluate", "statistics"),
           (), compute_report, outputs=lambda get: {"report.html": get("report").encode()}),
 )  # fmt: skip

@@ -62,6 +62,7 @@ class ReportInputs:
     repairs: pd.DataFrame | None = None
     differences: pd.DataFrame | None = None
     calibration: pd.DataFrame | None = None
+    design_note: str = ""  # factor levels not every subject has (they dropped subjects)
 
 
 def _calibration_section(cal: pd.DataFrame | None) -> str:
@@ -364,7 +365,11 @@ def _comparison(inp: ReportInputs, figs: _Figures) -> list[str]:
     dropped = inp.anova[inp.anova["subjects_dropped"].fillna("").ne("")]
     if len(dropped):
         parts.append("<h3>Missing cells</h3><p>Subjects dropped from a joint's ANOVA because "
-                     "every repetition of a target was set aside:</p>")  # fmt: skip
+                     "every repetition of a target was set aside, or a factor level is not "
+                     "theirs:</p>")  # fmt: skip
+        if inp.design_note:
+            parts.append(f'<p class="warn"><b>The design:</b> {html.escape(inp.design_note)}'
+                         "</p>")
         parts.append(dropped[["measure", "joint", "n_subjects", "subjects_dropped"]]
                      .drop_duplicates().to_html(index=False, border=0))  # fmt: skip
         parts.append("<p><b>Sensitivity analysis, not the primary result</b> (linear mixed "

@@ -1,0 +1,285 @@
+"""Bad or unusual input that was used silently, misread or refused (issue 34).
+
+Each test here failed on the main of 2026-12-23 (8a3d6c1).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from mocapik.cli.main import app
+from mocapik.ingest.load import ingest
+from mocapik.ingest.problems import IngestError, quarantine_frame
+
+
+@pytest.fixture()
+def copy_of(tmp_path: Path, tiny_realistic: Path) -> Path:
+    out = tmp_path / "ds"
+    shutil.copytree(tiny_realistic, out)
+    return out
+
+
+@pytest.fixture()
+def clean_copy(tmp_path: Path, tiny_clean: Path) -> Path:
+    out = tmp_path / "clean"
+    shutil.copytree(tiny_clean, out)
+    return out
+
+
+def _edit_toml(root: Path, old: str, new: str) -> None:
+    path = root / "dataset.toml"
+    text = path.read_text()
+    assert old in text, old
+    path.write_text(text.replace(old, new, 1))
+
+
+def _trials(root: Path) -> pd.DataFrame:
+    return pd.read_csv(root / "trials.csv", dtype=str, keep_default_na=False)
+
+
+def _reasons(root: Path) -> pd.Series:
+    q = quarantine_frame(ingest(root).problems)
+    return q.groupby(["subject_id", "trial_id"])["reason"].agg(" | ".join)
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def test_a_seat_the_targets_contradict_stops_naming_it(copy_of: Path) -> None:
+    # 5 m in front of where the subjects sit (the dataset is in inches).
+    _edit_toml(copy_of, "hip_point = [0.0, 0.0, 0.0]", "hip_point = [196.85, 0.0, 0.0]")
+    with pytest.raises(IngestError) as info:
+        ingest(copy_of)
+    said = str(info.value)
+    assert "[seat].hip_point = [196.85, 0, 0] (in): seen from it, the targets of 56 of 56 reach " \
+           "trials lie at other azimuths than trials.csv labels them" in said, said
+
+
+def test_a_seat_no_reach_can_hang_from_is_named(copy_of: Path) -> None:
+    # 1 m below the seat: the targets' azimuths still agree, but no torso reaches down there.
+    _edit_toml(copy_of, "hip_point = [0.0, 0.0, 0.0]", "hip_point = [0.0, 0.0, -39.37]")
+    res = ingest(copy_of)
+    assert not res.trials
+    q = quarantine_frame(res.problems)
+    seat = q.reason.str.contains("dataset.toml [seat].hip_point is not where this subject sits",
+                                 regex=False)  # fmt: skip
+    assert set(q[seat].subject_id) == {"S01", "S02"}
+    assert q[seat].reason.str.contains("HPT lies 1.", regex=False).all(), q[seat].reason.iloc[0]
+
+
+def test_a_window_in_milliseconds_or_beyond_the_recording_is_refused(copy_of: Path) -> None:
+    trials = _trials(copy_of)
+    trials["onset_s"], trials["offset_s"] = "", ""
+    trials.loc[0, ["onset_s", "offset_s"]] = ["500", "1200"]  # ms on a ~1.6 s trial
+    trials.loc[1, ["onset_s", "offset_s"]] = ["-5", "99"]
+    trials.loc[2, ["onset_s", "offset_s"]] = ["0.9", "0.3"]
+    trials.to_csv(copy_of / "trials.csv", index=False)
+    reasons = _reasons(copy_of)
+
+    def reason(k: int) -> str:
+        return str(reasons.get((trials.loc[k, "subject_id"], trials.loc[k, "trial_id"]), ""))
+
+    assert "onset_s = 500 s to offset_s = 1200 s lies outside the recording" in reason(0)
+    assert "the window looks like milliseconds" in reason(0)
+    assert "onset_s = -5 s to offset_s = 99 s reaches beyond the recording" in reason(1)
+    assert "offset_s = 0.3 s is not after onset_s = 0.9 s" in reason(2)
+    assert reason(3) == ""  # the others are untouched
+
+
+def test_a_level_only_some_subjects_hold_is_said_on_the_console_and_in_the_report(
+    clean_copy: Path, tmp_path: Path
+) -> None:
+    trials = _trials(clean_copy)
+    moved = (trials.subject_id == "S01") & (trials.target_azimuth_deg.astype(float) == 45.0)
+    assert moved.any()
+    trials.loc[moved, "target_azimuth_deg"] = "47"  # off the grid, within the label's tolerance
+    trials.to_csv(clean_copy / "trials.csv", index=False)
+    out = tmp_path / "out"
+    done = CliRunner().invoke(app, ["run", str(clean_copy), "--out", str(out)])
+    assert done.exit_code == 0, done.output
+    said = _one_line(done.output)
+    assert "warning: no effect could be tested: " in said, said
+    assert "target_azimuth_deg = 47 is held by 1 of 2 subjects (S01)" in said
+    assert "target_azimuth_deg = 45 is held by 1 of 2 subjects (S02)" in said
+    report = _one_line((out / "report.html").read_text())
+    assert "The design:</b> " in report
+    assert "target_azimuth_deg = 47 is held by 1 of 2 subjects (S01)" in report
+
+
+def test_a_head_with_both_ears_at_one_point_is_refused_naming_them(copy_of: Path) -> None:
+    lm = pd.read_csv(copy_of / "landmarks.csv", dtype=str, keep_default_na=False)
+    s01 = lm.subject_id == "S01"
+    trl = lm[s01 & (lm.landmark == "TRL")][["x", "y", "z"]].to_numpy()[0]
+    lm.loc[s01 & (lm.landmark == "TRR"), ["x", "y", "z"]] = trl
+    lm.to_csv(copy_of / "landmarks.csv", index=False)
+    res = ingest(copy_of)
+    assert {t.subject_id for t in res.trials} == {"S02"}
+    q = quarantine_frame(res.problems)
+    mine = q[(q.subject_id == "S01") & q.trial_id.ne("")]
+    assert len(mine) == 28
+    named = mine.reason.str.contains("subject S01: TRL and TRR lie 0.0 cm apart", regex=False)
+    assert named.sum() >= 20, mine.reason.iloc[0]  # the others have reasons of their own
+
+
+@pytest.mark.parametrize(
+    ("landmark", "expect"),
+    [("EYE", "EYE lies"), ("swap", "left and right are swapped in TRL, TRR"),
+     ("GH", "GH and EJC lie 0.0 cm apart")],
+    ids=["eye-between-the-ears", "ears-swapped", "no-hand"],
+)  # fmt: skip
+def test_geometry_that_cannot_be_a_head_or_a_limb_is_refused(copy_of: Path, landmark: str,
+                                                             expect: str) -> None:  # fmt: skip
+    lm = pd.read_csv(copy_of / "landmarks.csv", dtype=str, keep_default_na=False)
+    s01 = lm.subject_id == "S01"
+
+    def xyz(name: str) -> list[float]:
+        return [float(v) for v in lm[s01 & (lm.landmark == name)][["x", "y", "z"]].iloc[0]]
+
+    if landmark == "EYE":  # midway between the tragions
+        mid = [(a + b) / 2 for a, b in zip(xyz("TRL"), xyz("TRR"), strict=True)]
+        lm.loc[s01 & (lm.landmark == "EYE"), ["x", "y", "z"]] = [repr(v) for v in mid]
+    elif landmark == "swap":
+        left, right = xyz("TRL"), xyz("TRR")
+        lm.loc[s01 & (lm.landmark == "TRL"), ["x", "y", "z"]] = [repr(v) for v in right]
+        lm.loc[s01 & (lm.landmark == "TRR"), ["x", "y", "z"]] = [repr(v) for v in left]
+    else:  # GH digitised at EJC, on the same bird
+        ejc = lm[s01 & (lm.landmark == "EJC")][["bird", "x", "y", "z"]].to_numpy()[0]
+        lm.loc[s01 & (lm.landmark == "GH"), ["bird", "x", "y", "z"]] = ejc
+    lm.to_csv(copy_of / "landmarks.csv", index=False)
+    res = ingest(copy_of)
+    assert {t.subject_id for t in res.trials} == {"S02"}
+    q = quarantine_frame(res.problems)
+    mine = q[(q.subject_id == "S01") & q.trial_id.ne("")]
+    assert len(mine) == 28
+    named = mine.reason.str.contains(expect, regex=False) & mine.reason.str.contains(
+        "subject S01: ", regex=False)  # fmt: skip
+    assert named.sum() >= 20, mine.reason.iloc[0]  # the others have reasons of their own
+
+
+def test_an_id_with_a_trailing_space_is_the_same_id(copy_of: Path) -> None:
+    subjects = (copy_of / "subjects.csv").read_text()
+    (copy_of / "subjects.csv").write_text(subjects + "S01 ,m,40,170.0\n")
+    with pytest.raises(IngestError) as info:
+        ingest(copy_of)
+    assert "subject_id 'S01' appears more than once" in str(info.value)
+
+
+def _first_raw(root: Path) -> tuple[Path, str]:
+    trials = _trials(root)
+    return root / trials.loc[0, "file"], str(trials.loc[0, "trial_id"])
+
+
+def _reason_for(root: Path, trial_id: str) -> str:
+    q = quarantine_frame(ingest(root).problems)
+    return " | ".join(q[q.trial_id == trial_id].reason)
+
+
+def test_a_file_with_one_record_says_so(copy_of: Path) -> None:
+    path, trial_id = _first_raw(copy_of)
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(lines[:2]) + "\n")  # the header and one row of bird 1
+    reason = _reason_for(copy_of, trial_id)
+    assert "bird 1 (torso) has a single record in this trial (at t = 0 s)" in reason, reason
+    assert "has no records" not in reason
+
+
+def test_a_rate_declared_ten_times_too_low_is_named_before_the_cutoff(clean_copy: Path,
+                                                                      tmp_path: Path) -> None:  # fmt: skip
+    _edit_toml(clean_copy, "sampling_hz = 100.0", "sampling_hz = 10.0")
+    done = CliRunner().invoke(app, ["run", str(clean_copy), "--out", str(tmp_path / "o"),
+                                    "--quiet"])  # fmt: skip
+    assert done.exit_code == 2
+    said = _one_line(done.output)
+    assert "dataset.toml [tracker].sampling_hz = 10 means samples 0.1 s apart, but the time " \
+           "stamps of raw/S01/T001.csv are 0.01 s apart (100 Hz)" in said, said
+    assert "cutoff" not in said
+
+
+def test_a_listed_folder_or_fifo_is_said_to_be_no_regular_file(copy_of: Path) -> None:
+    trials = _trials(copy_of)
+    folder, fifo = copy_of / trials.loc[0, "file"], copy_of / trials.loc[1, "file"]
+    folder.unlink()
+    folder.mkdir()
+    fifo.unlink()
+    os.mkfifo(fifo)
+    reasons = _reasons(copy_of)
+    first = str(reasons[(trials.loc[0, "subject_id"], trials.loc[0, "trial_id"])])
+    second = str(reasons[(trials.loc[1, "subject_id"], trials.loc[1, "trial_id"])])
+    assert f"raw file {trials.loc[0, 'file']} is listed but is a folder" in first
+    assert f"raw file {trials.loc[1, 'file']} is listed but is no regular file" in second
+    assert "does not exist" not in first + second
+
+
+def test_messages_carry_no_numpy_reprs(copy_of: Path) -> None:
+    path, trial_id = _first_raw(copy_of)
+    raw = pd.read_csv(path)
+    raw.assign(time_s=1.25).to_csv(path, index=False)
+    trials = _trials(copy_of)
+    trials.loc[1, "repetition"] = "1.5"
+    trials.to_csv(copy_of / "trials.csv", index=False)
+    q = quarantine_frame(ingest(copy_of).problems)
+    reasons = " | ".join(q.reason)
+    assert "every time stamp is 1.25: the time column does not advance" in reasons
+    assert "repetition must be a whole number, got 1.5" in reasons
+    assert "np.float64" not in reasons
+
+
+@pytest.mark.parametrize("how", ["byte-order-mark", "every-field-quoted"])
+def test_valid_csv_dialects_of_raw_files_are_read(copy_of: Path, how: str) -> None:
+    before = ingest(copy_of)
+    path, trial_id = _first_raw(copy_of)
+    if how == "byte-order-mark":
+        path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    else:
+        raw = pd.read_csv(path, dtype=str, keep_default_na=False)
+        raw.to_csv(path, index=False, quoting=csv.QUOTE_ALL)
+    after = ingest(copy_of)
+    assert _reason_for(copy_of, trial_id) == ""
+    old = next(t for t in before.trials if t.trial_id == trial_id and t.subject_id == "S01")
+    new = next(t for t in after.trials if t.trial_id == trial_id and t.subject_id == "S01")
+    assert (old.landmarks_m == new.landmarks_m).all()
+
+
+def test_a_file_listed_again_after_its_first_listing_was_set_aside_is_used(copy_of: Path) -> None:
+    trials = _trials(copy_of)
+    trials.loc[2, "file"] = trials.loc[3, "file"]
+    trials.loc[2, "target_height"] = "middle"  # the first listing is set aside for its row
+    trials.to_csv(copy_of / "trials.csv", index=False)
+    reasons = _reasons(copy_of)
+    assert "target_height must be eye or low" in str(
+        reasons[(trials.loc[2, "subject_id"], trials.loc[2, "trial_id"])])
+    assert (trials.loc[3, "subject_id"], trials.loc[3, "trial_id"]) not in reasons.index
+
+
+def test_the_summary_counts_what_happened_to_listed_trials(copy_of: Path,
+                                                           tmp_path: Path) -> None:  # fmt: skip
+    raw = copy_of / "raw" / "S01"
+    shutil.copy(raw / "T001.csv", raw / "T999.csv")  # unlisted files: no trial
+    (raw / "extra.c3d").write_bytes(b"")
+    trials = _trials(copy_of)
+    trials.loc[0, "target_height"] = "middle"  # one listed trial set aside at ingest
+    trials.to_csv(copy_of / "trials.csv", index=False)
+    done = CliRunner().invoke(app, ["reconstruct", str(copy_of), "--out", str(tmp_path / "o"),
+                                    "--set", "reconstruct.max_residual_mm=1.5"])  # fmt: skip
+    assert done.exit_code == 0, done.output
+    said = _one_line(done.output)
+    q = pd.read_csv(tmp_path / "o" / "tables" / "quarantine.csv", dtype=str,
+                    keep_default_na=False)  # fmt: skip
+    reach = set(zip(trials.subject_id, trials.trial_id, strict=True))
+    listed = q[[(a, b) in reach for a, b in zip(q.subject_id, q.trial_id, strict=True)]]
+    at_ingest = len(listed[listed.stage == "ingest"][["subject_id", "trial_id"]].drop_duplicates())
+    by_fit = int(listed.stage.eq("reconstruct").sum())
+    assert at_ingest >= 1 and by_fit >= 1  # the gate at 1.5 mm sets some aside
+    total = at_ingest + by_fit
+    assert (f"trials listed 56, set aside {total} ({at_ingest} at ingest, {by_fit} by the fit), "
+            f"reconstructed {56 - total}") in said, said
+    assert "2 raw file(s) not listed in trials.csv were ignored" in said
+    assert {"raw/S01/T999.csv", "raw/S01/extra.c3d"} <= set(q.file)
