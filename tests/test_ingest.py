@@ -304,10 +304,23 @@ def test_target_out_of_reach_or_wrong_is_set_aside(copy_of: Path) -> None:
     trials = pd.read_csv(copy_of / "trials.csv", dtype=str)
     _, _, tid = _first_raw(copy_of)
     row = trials.index[trials.trial_id == tid][0]
-    # 20 inches lower: the azimuth label still fits (that check is in test_bad_input).
-    trials.loc[row, "target_z"] = str(float(trials.loc[row, "target_z"]) - 20.0)
+    # Nearer along its own azimuth (that label check is in test_bad_input), where the arm can
+    # get: the message says what was measured, and does not blame the reach.
+    z = float(trials.loc[row, "target_z"])
+    for axis in ("target_x", "target_y"):
+        trials.loc[row, axis] = str(0.6 * float(trials.loc[row, axis]))
     trials.to_csv(copy_of / "trials.csv", index=False)
-    assert "out of the subject's reach or its coordinates" in _set_aside(copy_of, tid)
+    said = _set_aside(copy_of, tid)
+    assert "the fingertip ends at (" in said and "from the listed target at (" in said, said
+    assert "the target is within reach (" in said and "its coordinates in trials.csv are wrong" \
+        in said, said
+    assert "out of the subject's reach" not in said
+    # And 60 inches (1.5 m) higher: beyond any arm.
+    trials.loc[row, "target_z"] = str(z + 60.0)
+    trials.to_csv(copy_of / "trials.csv", index=False)
+    said = _set_aside(copy_of, tid)
+    assert "the target is out of the subject's reach, " in said and "where the arm reaches " \
+        in said, said
 
 
 def test_missing_table_column_is_fatal(copy_of: Path) -> None:

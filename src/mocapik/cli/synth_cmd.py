@@ -47,6 +47,14 @@ def synth(
         help="c3d-markers: a soft-tissue artefact; every marker slides on its segment by this "
              "RMS in mm per radian the segment turns from the zero posture relative to its "
              "parent, along a direction of its own (0: rigid clusters)."),
+    occlusion: float = typer.Option(
+        0.0, "--occlusion", metavar="SHARE",
+        help="c3d-markers: the share of marker samples missing at random (0.05: 5 %), as "
+             "optical systems lose markers to occlusion."),
+    square: bool = typer.Option(
+        False, "--square-sensors",
+        help="Mount every sensor square to the transmitter at the zero posture: a static trial "
+             "held there reads every angle near 0, as sensors mounted square do."),
     exact: bool = typer.Option(
         False, "--exact", help="Tests: every trial by the mean W and alpha 1, no noise."
     ),
@@ -60,7 +68,8 @@ def synth(
             subjects=subjects, repetitions=repetitions, seed=seed,
             truth=truth, artifacts=artifacts, length_unit=length_unit, noise=noise, exact=exact,  # type: ignore[arg-type]
             format=fmt, geometry=geometry, static=static, digitising=digitising,  # type: ignore[arg-type]
-            skin_motion_m_per_rad=skin_motion_mm / 1000.0,
+            skin_motion_m_per_rad=skin_motion_mm / 1000.0, occlusion=occlusion,
+            square_sensors=square,
         )  # fmt: skip
         dataset = generate(options)
         with Progress(

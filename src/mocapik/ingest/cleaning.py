@@ -344,9 +344,11 @@ def _on_time_base(t: FloatArray, pose: FloatArray, time_s: FloatArray, b: int,
     gaps = np.where(np.all(np.diff(pose, axis=0) == 0.0, axis=1), 0.0, np.diff(t))
     longest = int(np.argmax(gaps))
     if gaps[longest] > params.max_gap_s + 1.5 * period:
+        seen = (f" (the {spec.birds[b]} cluster: fewer than 3 of its markers seen)"
+                if spec.kind == "c3d-markers" and b in spec.birds else "")  # fmt: skip
         raise GapError(f"bird {b} ({spec.sensor_name(b)}) has no records for "
-                       f"{gaps[longest]:.3f} s from t = {t[longest]:.3f} s, longer than the "
-                       f"{params.max_gap_s:.3f} s ingest.max_gap_s fills",
+                       f"{gaps[longest]:.3f} s from t = {t[longest]:.3f} s{seen}, longer than "
+                       f"the {params.max_gap_s:.3f} s ingest.max_gap_s fills",
                        float(t[longest]), float(t[longest + 1]))  # fmt: skip
     out = np.empty((len(time_s), 7))
     n_filled = int(np.sum(gaps > 1.5 * period))
@@ -358,7 +360,10 @@ def _on_time_base(t: FloatArray, pose: FloatArray, time_s: FloatArray, b: int,
         # PCHIP, not a cubic spline: it does not overshoot between knots a few
         # microseconds apart, as polled logs have them (a cubic spline swung 90 degrees).
         out[:, :3] = PchipInterpolator(t, pose[:, :3], axis=0)(time_s)
-        out[:, 3:] = _continuous(Slerp(t, Rotation.from_quat(pose[:, 3:]))(time_s).as_quat())
+        # The time base's last sample may pass t[-1] by a rounding error (t0 + k period):
+        # np.interp and PCHIP take it, Slerp refuses it.
+        at = np.clip(time_s, t[0], t[-1])
+        out[:, 3:] = _continuous(Slerp(t, Rotation.from_quat(pose[:, 3:]))(at).as_quat())
         return out
     # Regular records: only the sub-sample offset of this bird's clock remains, where
     # linear interpolation errs by a dt^2 / 8 (0.1 mm at 10 m/s^2, 100 Hz).

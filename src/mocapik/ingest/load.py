@@ -178,6 +178,24 @@ def _held(time_s: FloatArray, onset_s: float, offset_s: float) -> NDArray[np.boo
     return np.asarray((time_s >= lo) & (time_s <= hi))
 
 
+WINDOW_MARGIN_S = 0.25  # kept around a given movement window when a gap outside it is cut off
+
+
+def _within(records: FloatArray, onset_s: float, offset_s: float) -> FloatArray:
+    """The records (rows :data:`RECORD_COLUMNS`) of a static trial's held stretch and a margin.
+
+    A gap, a flip or a restart outside the stretch trials.csv gives is no reason to set the
+    static trial aside: it is not used.
+    """
+    lo = onset_s - WINDOW_MARGIN_S if np.isfinite(onset_s) else -np.inf
+    hi = offset_s + WINDOW_MARGIN_S if np.isfinite(offset_s) else np.inf
+    if not (np.isfinite(lo) or np.isfinite(hi)):
+        return records
+    time_s = records[:, 0]
+    keep = ~np.isfinite(time_s) | ((time_s >= lo) & (time_s <= hi))
+    return records[keep]
+
+
 def _static_paths(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any],
                   rows: pd.DataFrame, markers: Any = None,
                   ) -> tuple[list[FloatArray], list[TrialPoses], list[Problem]]:  # fmt: skip
@@ -188,8 +206,9 @@ def _static_paths(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any
     for row in rows.itertuples(index=False):
         sid, tid, file = str(row.subject_id), str(row.trial_id), str(row.file)
         try:
-            records, notes = read_records(spec.root / file, spec, markers)
+            records, notes = read_records(spec.root / file, spec, markers, still=True)
             check_window(float(row.onset_s), float(row.offset_s), records[:, 0])
+            records = _within(records, float(row.onset_s), float(row.offset_s))
             poses = clean_records(records, spec, p, notes, still=True)
             window = _held(poses.time_s, float(row.onset_s), float(row.offset_s))
             poses = poses.select(window)
@@ -210,8 +229,6 @@ def _static_paths(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any
                                     trial_id=tid))  # fmt: skip
     return paths, poses_held, problems
 
-
-WINDOW_MARGIN_S = 0.25  # kept around a given movement window when a gap outside it is cut off
 
 
 def _clean_within_window(rows: FloatArray, spec: DatasetSpec, p: CleaningParams,
@@ -249,6 +266,31 @@ def _clean_within_window(rows: FloatArray, spec: DatasetSpec, p: CleaningParams,
     return _clean_within_window(rows[keep], spec, p, notes, onset_s, offset_s, fingertip)
 
 
+def missed_target(paths: FloatArray, end: int, target_m: FloatArray, limit_m: float) -> str:
+    """Why a trial whose fingertip ends far from its target is set aside: what was measured.
+
+    ``paths``: (T, 11, 3) landmark paths [m]; ``end``: the offset's sample; ``target_m``: (3,).
+    Out of reach only when the target lies beyond the arm's length from GH.
+    """
+    def at(name: str) -> FloatArray:
+        return np.asarray(paths[:, LANDMARKS.index(name)])
+
+    tip = at("FT")[end]
+    arm = float(sum(np.median(np.linalg.norm(at(b) - at(a), axis=1))
+                    for a, b in (("GH", "EJC"), ("EJC", "WJC"), ("WJC", "FT"))))  # fmt: skip
+    from_gh = float(np.linalg.norm(target_m - at("GH")[end]))
+    where = ", ".join(f"{v:.2f}" for v in tip)
+    listed = ", ".join(f"{v:.2f}" for v in target_m)
+    said = (f"the fingertip ends at ({where}) m in L, {np.linalg.norm(tip - target_m):.2f} m "
+            f"from the listed target at ({listed}) m (more than {limit_m} m)")
+    if np.isfinite(arm) and from_gh > arm:
+        return (f"{said}: the target is out of the subject's reach, {from_gh:.2f} m from GH "
+                f"where the arm reaches {arm:.2f} m")
+    return (f"{said}; the target is within reach ({from_gh:.2f} m from GH, the arm "
+            f"{arm:.2f} m): its coordinates in trials.csv are wrong, or the subject reached "
+            "elsewhere")
+
+
 def _fingertip_path(poses: TrialPoses, index: NDArray[np.int64],
                     offset: FloatArray) -> FloatArray:  # fmt: skip
     """FT's path (T, 3) [m] of a trial's poses."""
@@ -282,10 +324,7 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
             target = np.array([row.target_x_m, row.target_y_m, row.target_z_m])
             miss = float(np.linalg.norm(paths[end, FT] - target))
             if miss > p.max_target_miss_m:
-                raise TrialError(f"the fingertip ends {miss:.2f} m from the listed target (more "
-                                 f"than {p.max_target_miss_m} m): the target is out of the "
-                                 "subject's reach or its coordinates in trials.csv are "
-                                 "wrong")  # fmt: skip
+                raise TrialError(missed_target(paths, end, target, p.max_target_miss_m))
             kept.append(IngestedTrial(sid, tid, poses, paths, onset, offset_s,
                                       trials.iloc[i].to_dict()))  # fmt: skip
         except TrialError as exc:

@@ -54,6 +54,7 @@ LANDMARK_SEGMENT = {"T1": "torso", "SC": "torso", "GH": "upper_arm", "EJC": "upp
                     "WJC": "forearm", "FT": "hand", "HNJ": "head", "EYE": "head",
                     "TRL": "head", "TRR": "head"}  # fmt: skip
 RAB_GH_FRACTION = 0.17  # GH below the acromion marker, over the acromion distance
+MIN_STATIC_FRAMES = 10  # a static trial's marker seen in fewer frames gives no steady place
 
 
 class MarkerError(MocapikError):
@@ -396,12 +397,21 @@ def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],
     used = spec.used()
     pelvis = spec.pelvis if all(p in trial.labels for p in spec.pelvis) and spec.pelvis else ()
     xyz = trial.get(used + pelvis, "the [markers] table")
-    full = np.flatnonzero(np.all(np.isfinite(xyz), axis=(1, 2)))
-    if not full.size:
-        raise MarkerError(f"no frame sees every marker the clusters and landmarks use "
-                          f"({', '.join(used)}): the reference posture cannot be "
-                          "taken")  # fmt: skip
-    ref = np.nanmedian(xyz, axis=0) if static else xyz[full[0]]
+    if static:  # held still: each marker's median over the frames that see it
+        seen = np.isfinite(xyz).all(axis=2).sum(axis=0)
+        rare = [m for m, n in zip(used + pelvis, seen, strict=True) if n < MIN_STATIC_FRAMES]
+        if rare:
+            raise MarkerError(f"marker(s) {', '.join(rare)} are seen in fewer than "
+                              f"{MIN_STATIC_FRAMES} frames of the static trial: the reference "
+                              "posture cannot be taken")  # fmt: skip
+        ref = np.nanmedian(xyz, axis=0)
+    else:
+        full = np.flatnonzero(np.all(np.isfinite(xyz), axis=(1, 2)))
+        if not full.size:
+            raise MarkerError(f"no frame sees every marker the clusters and landmarks use "
+                              f"({', '.join(used)}): the reference posture cannot be "
+                              "taken")  # fmt: skip
+        ref = xyz[full[0]]
     at = dict(zip(used + pelvis, ref, strict=True))
     shift = np.zeros(3)
     if pelvis:

@@ -34,13 +34,14 @@ class TrialError(MocapikError):
     """This trial cannot be used; the message says why (it goes to quarantine)."""
 
 
-def read_records(path: Path, spec: DatasetSpec,
-                 markers: Any = None) -> tuple[FloatArray, list[str]]:  # fmt: skip
+def read_records(path: Path, spec: DatasetSpec, markers: Any = None, *,
+                 still: bool = False) -> tuple[FloatArray, list[str]]:  # fmt: skip
     """Rows :data:`RECORD_COLUMNS` of one raw file, of the dataset's kind.
 
     The file is opened read-only. A blank, non-numeric or non-finite field makes that row's
     field NaN (a dropout, dropped later and counted in the notes). ``markers``: for the marker
-    kinds, the subject's :class:`mocapik.ingest.markers.MarkerModel`.
+    kinds, the subject's :class:`mocapik.ingest.markers.MarkerModel`. ``still``: a static
+    trial, whose angles say nothing about their unit (:func:`check_angle_unit`).
 
     Raises:
         TrialError: unreadable, empty, too large, not UTF-8, or the wrong columns.
@@ -65,10 +66,10 @@ def read_records(path: Path, spec: DatasetSpec,
     except UnicodeDecodeError as exc:
         raise TrialError(f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     if spec.kind == "flock-of-birds":
-        return _flock_of_birds(text, spec)
+        return _flock_of_birds(text, spec, still)
     from mocapik.ingest.trackers import read_tracker_log
 
-    return read_tracker_log(text, spec)
+    return read_tracker_log(text, spec, still)
 
 
 # Orientation columns of every layout mocapik reads (Euler angles, quaternions).
@@ -98,7 +99,8 @@ def refuse_position_only(header: list[str] | tuple[str, ...], orientation: tuple
                      "in dataset.toml [landmark_tracks], e.g. 6 = \"FT\"")  # fmt: skip
 
 
-def _flock_of_birds(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
+def _flock_of_birds(text: str, spec: DatasetSpec,
+                    still: bool = False) -> tuple[FloatArray, list[str]]:  # fmt: skip
     """``time_s,bird,x,y,z,azimuth,elevation,roll`` rows (ZYX Euler angles) as records."""
     header = list(csv_header(text))
     refuse_position_only(header, ("azimuth", "elevation", "roll"), spec.kind)
@@ -128,7 +130,7 @@ def _flock_of_birds(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]
         if np.isnan(last).any():
             notes.append(Repair(f"line {len(rows) + 1} is truncated (no end of line): dropped",
                                 sensor=0, kind="truncated_line_dropped", number=1))
-    check_angle_unit(rows[:, 5:8], spec)
+    check_angle_unit(rows[:, 5:8], spec, still=still)
     rows[:, 2:5] *= spec.metres_per_unit
     angles = rows[:, 5:8] * spec.radians_per_unit
     return records(rows[:, :5], quaternions_of(euler_zyx_matrix(*angles.T))), notes
@@ -174,8 +176,13 @@ def euler_zyx_matrix(azimuth: FloatArray, elevation: FloatArray, roll: FloatArra
     return out
 
 
-def check_angle_unit(angles: FloatArray, spec: DatasetSpec) -> None:
-    """A trial whose angles (in the declared unit) cannot be in that unit."""
+def check_angle_unit(angles: FloatArray, spec: DatasetSpec, *, still: bool = False) -> None:
+    """A trial whose angles (in the declared unit) cannot be in that unit.
+
+    ``still``: a static trial. Sensors square to the transmitter (or virtual birds whose frames
+    are the lab's at rest) hold every angle near 0 while the subject keeps still, so small
+    angles there are no sign of radians; angles over 2 pi still rule radians out.
+    """
     declared = np.abs(angles)
     declared = declared[np.isfinite(declared)]
     if not len(declared):
@@ -184,7 +191,7 @@ def check_angle_unit(angles: FloatArray, spec: DatasetSpec) -> None:
     if spec.angle_unit == "rad" and largest > 2.0 * np.pi + 1e-6:
         raise TrialError(f"angles up to {largest:.1f} are larger than 2 pi: they look like "
                          "degrees, not 'rad' as dataset.toml [units].angle says")  # fmt: skip
-    if spec.angle_unit == "deg" and largest <= np.pi + 1e-6:
+    if spec.angle_unit == "deg" and largest <= np.pi + 1e-6 and not still:
         raise TrialError(f"every angle of every bird is within +-{largest:.2f}: they look like "
                          "radians, not 'deg' as dataset.toml [units].angle says")  # fmt: skip
 

@@ -194,7 +194,8 @@ def _delimiter(table: dict[str, Any]) -> str:
     return delimiter
 
 
-def read_table(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
+def read_table(text: str, spec: DatasetSpec,
+               still: bool = False) -> tuple[FloatArray, list[str]]:  # fmt: skip
     """A tracker table's rows as records (:data:`mocapik.ingest.reader.RECORD_COLUMNS`).
 
     ``spec.table`` says where the columns are; a wide table's sensors are [table].sensors, else
@@ -211,7 +212,8 @@ def read_table(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
     groups = _column_groups(table, spec)
     values = _values(frame, table, groups, notes)
     time_s = values[table.time] * SECONDS_PER_TIME_UNIT[table.time_unit]
-    parts = [_sensor_records(values, time_s, k, cols, spec, notes) for k, cols in groups]
+    parts = [_sensor_records(values, time_s, k, cols, spec, notes, still)
+             for k, cols in groups]  # fmt: skip
     if table.layout == "long":
         return parts[0], notes
     return np.stack(parts, axis=1).reshape(-1, parts[0].shape[1]), notes
@@ -244,9 +246,9 @@ def _values(frame: pd.DataFrame, table: TableSpec, groups: list[tuple[int | None
 
 
 def _sensor_records(values: dict[str, FloatArray], time_s: FloatArray, sensor: int | None,
-                    cols: list[str], spec: DatasetSpec,
-                    notes: list[str]) -> FloatArray:  # fmt: skip
-    """The records of one sensor's columns (a long table's: every sensor's)."""
+                    cols: list[str], spec: DatasetSpec, notes: list[str],
+                    still: bool = False) -> FloatArray:  # fmt: skip
+    """The records of one sensor's columns (a long table's: every sensor's); ``still``: static."""
     table: TableSpec = spec.table
     number = values[table.sensor] if sensor is None else np.full(len(time_s), float(sensor))
     position = np.column_stack([values[c] for c in cols[:3]]) * spec.metres_per_unit
@@ -254,7 +256,7 @@ def _sensor_records(values: dict[str, FloatArray], time_s: FloatArray, sensor: i
         quat = np.full((len(time_s), 4), np.nan)
     else:
         turn = np.column_stack([values[c] for c in cols[3:3 + len(table.orientation_columns)]])
-        quat = _orientation(turn, table, spec, notes)
+        quat = _orientation(turn, table, spec, notes, still)
     rows = records(np.column_stack([time_s, number, position]), quat)
     if table.quality is not None:
         rows = with_quality_threshold(rows, values[cols[-1]], spec.max_quality, notes)
@@ -318,7 +320,7 @@ def _frame(text: str, table: TableSpec) -> pd.DataFrame:
 
 
 def _orientation(turn: FloatArray, table: TableSpec, spec: DatasetSpec,
-                 notes: list[str]) -> FloatArray:  # fmt: skip
+                 notes: list[str], still: bool = False) -> FloatArray:  # fmt: skip
     """(N, 3 | 4 | 9) orientation columns as unit quaternions (x, y, z, w); NaN: no rotation."""
     from scipy.spatial.transform import Rotation
 
@@ -326,7 +328,7 @@ def _orientation(turn: FloatArray, table: TableSpec, spec: DatasetSpec,
         q_wxyz = turn if table.quaternion_order == "wxyz" else turn[:, [3, 0, 1, 2]]
         return unit_quaternions(q_wxyz, notes)
     if table.orientation == "euler":
-        check_angle_unit(turn, spec)
+        check_angle_unit(turn, spec, still=still)
         order = table.euler_order if table.euler_convention == "intrinsic" else (
             table.euler_order.lower())  # fmt: skip
         out = np.full((len(turn), 4), np.nan)

@@ -48,8 +48,11 @@ TRAKSTAR = ("time", "sensor", "x", "y", "z", "azimuth", "elevation", "roll", "qu
 NDI = ("time", "tool", "Q0", "Qx", "Qy", "Qz", "Tx", "Ty", "Tz", "Error")
 
 
-def read_tracker_log(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str]]:
+def read_tracker_log(text: str, spec: DatasetSpec,
+                     still: bool = False) -> tuple[FloatArray, list[str]]:  # fmt: skip
     """A tracker log's rows as records, for ``spec.kind`` (see the module docstring).
+
+    ``still``: a static trial (no angle-unit check from small angles).
 
     Raises:
         TrialError: the header is not the preset's, or the table cannot be read.
@@ -59,9 +62,9 @@ def read_tracker_log(text: str, spec: DatasetSpec) -> tuple[FloatArray, list[str
     if spec.kind == "polhemus-liberty":
         rows = _polhemus(text, header, spec, notes)
     elif spec.kind in ("trakstar", "ndi"):
-        rows = _long(text, header, spec, notes)
+        rows = _long(text, header, spec, notes, still)
     elif spec.kind == "tracker-table":
-        rows, notes = read_table(text, spec)
+        rows, notes = read_table(text, spec, still)
     else:
         raise TrialError(f"no reader for [tracker].kind {spec.kind!r}")
     if len(rows) == 0:
@@ -107,7 +110,7 @@ def _polhemus(text: str, header: tuple[str, ...], spec: DatasetSpec,
 
 
 def _long(text: str, header: tuple[str, ...], spec: DatasetSpec,
-          notes: list[str]) -> FloatArray:  # fmt: skip
+          notes: list[str], still: bool = False) -> FloatArray:  # fmt: skip
     columns = TRAKSTAR if spec.kind == "trakstar" else NDI
     refuse_position_only(header, ("azimuth", "elevation", "roll") if spec.kind == "trakstar"
                          else ("Q0", "Qx", "Qy", "Qz"), spec.kind)  # fmt: skip
@@ -117,7 +120,7 @@ def _long(text: str, header: tuple[str, ...], spec: DatasetSpec,
     table = _table(text, columns, notes)
     if spec.kind == "trakstar":
         time_s = table[:, 0] / 1000.0  # milliseconds
-        check_angle_unit(table[:, 5:8], spec)
+        check_angle_unit(table[:, 5:8], spec, still=still)
         angles = table[:, 5:8] * spec.radians_per_unit
         quat = quaternions_of(euler_zyx_matrix(*angles.T))
         position = table[:, 2:5]

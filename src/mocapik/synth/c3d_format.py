@@ -74,6 +74,26 @@ class SkinMotion:
         return np.random.default_rng([self.seed, *subject_id.encode()])
 
 
+@dataclass(frozen=True)
+class Occlusion:
+    """Optical occlusions: each marker sample is missing (NaN) with probability ``fraction``.
+
+    Independent draws, so a cluster of 4 sometimes shows fewer than 3 markers in a frame (a
+    gap of its virtual bird) and a long run of misses is rare, as in a lab with many cameras.
+
+    Attributes:
+        fraction: the share of marker samples missing, in [0, 1).
+        seed: the dataset's seed (the draws follow trials.csv's order).
+    """
+
+    fraction: float
+    seed: int
+
+    def rng(self) -> np.random.Generator:
+        """One generator for the whole dataset, drawn in trials.csv's order."""
+        return np.random.default_rng([self.seed, 0x0CC1])
+
+
 def cluster_names(segment: str) -> list[str]:
     """``upper_arm`` -> ``UPPER_ARM1`` ... ``UPPER_ARM4``."""
     return [f"{segment.upper()}{k + 1}" for k in range(len(CLUSTER_M))]
@@ -81,13 +101,15 @@ def cluster_names(segment: str) -> list[str]:
 
 def convert_to_c3d_markers(root: Path, skin: SkinMotion | None = None,
                            mountings: dict[str, Mounting] | None = None,
-                           linkages: dict[str, Linkage] | None = None) -> None:  # fmt: skip
+                           linkages: dict[str, Linkage] | None = None,
+                           occlusion: Occlusion | None = None) -> None:  # fmt: skip
     """Rewrite the dataset being written at ``root`` as the c3d-markers kind (see above).
 
     ``skin``: the markers' soft-tissue artefact; it needs each subject's true ``mountings`` and
-    ``linkages`` (the segments' rotations).
+    ``linkages`` (the segments' rotations). ``occlusion``: marker samples missing at random.
     """
     spec = read_spec(root)
+    hidden = occlusion.rng() if occlusion is not None else None
 
     def write(c3d: Any, rows: np.ndarray, landmarks: pd.DataFrame, subject_id: str) -> None:
         per_bird, n, rot = _by_bird(rows, spec.birds)
@@ -98,6 +120,8 @@ def convert_to_c3d_markers(root: Path, skin: SkinMotion | None = None,
                 rot, spec.birds, mountings[subject_id], linkages[subject_id], spec.rot_tx_to_L))
         labels, xyz = _markers(per_bird, n, rot, spec.birds, landmarks, spec.metres_per_unit,
                                slide)  # fmt: skip
+        if hidden is not None and occlusion is not None:
+            xyz[hidden.random(xyz.shape[:2]) < occlusion.fraction] = np.nan
         time_s = per_bird[min(per_bird)][:n, 0]
         c3d["parameters"]["POINT"]["LABELS"]["value"] = tuple(labels)
         points = np.ones((4, len(labels), len(time_s)))

@@ -61,6 +61,8 @@ class SynthOptions:
     # c3d-markers: each marker slides on its segment by this RMS [m] per radian the segment
     # turns from the zero posture relative to its parent (mocapik.synth.c3d_format.SkinMotion)
     skin_motion_m_per_rad: float = 0.0
+    occlusion: float = 0.0  # c3d-markers: the share of marker samples missing at random
+    square_sensors: bool = False  # every bird's frame the transmitter's at the zero posture
 
     @property
     def digitising_sd_m(self) -> float:
@@ -90,6 +92,11 @@ class SynthOptions:
         if self.skin_motion_m_per_rad > 0 and self.format != "c3d-markers":
             raise SynthError("--skin-motion moves markers on the skin: it needs --format "
                              f"c3d-markers, not {self.format}")  # fmt: skip
+        if not (np.isfinite(self.occlusion) and 0.0 <= self.occlusion < 1.0):
+            raise SynthError(f"--occlusion must be a share in [0, 1), got {self.occlusion}")
+        if self.occlusion > 0 and self.format != "c3d-markers":
+            raise SynthError("--occlusion hides optical markers: it needs --format c3d-markers, "
+                             f"not {self.format}")  # fmt: skip
         if self.format.startswith("c3d") and self.artifacts != "none":
             raise SynthError("--artifacts realistic writes a tracker's artifacts (hemisphere "
                              f"flips, wrapping, clock jitter); with --format {self.format} use "
@@ -124,7 +131,8 @@ def generate(options: SynthOptions) -> SyntheticDataset:
                                    joint_space=options.truth == "joint-space")  # fmt: skip
     realistic = options.artifacts == "realistic"
     mountings = {
-        s.subject_id: sensors.draw_mounting(s.linkage, rng, backward_torso=realistic)
+        s.subject_id: sensors.draw_mounting(s.linkage, rng, backward_torso=realistic,
+                                            square=options.square_sensors)  # fmt: skip
         for s in subjects
     }
     landmarks = {
@@ -264,6 +272,8 @@ def _generator_toml(ds: SyntheticDataset) -> str:
         f"digitising_sd_m = {o.digitising_sd_m}",
         f"bird_delay_s = {sensors.BIRD_DELAY_S}",
         f"skin_motion_m_per_rad = {o.skin_motion_m_per_rad!r}  # c3d-markers' soft tissue",
+        f"occlusion = {o.occlusion!r}  # c3d-markers' samples missing at random",
+        f"square_sensors = {str(o.square_sensors).lower()}  # birds square at the zero posture",
     ]
     for s in ds.subjects:
         lines += [
@@ -309,14 +319,15 @@ def write_dataset(
     try:
         _write_into(ds, tmp, progress)
         if ds.options.format != "flock-of-birds":
-            from mocapik.synth.c3d_format import SkinMotion
+            from mocapik.synth.c3d_format import Occlusion, SkinMotion
             from mocapik.synth.formats import convert_raw_files
 
-            slide = ds.options.skin_motion_m_per_rad
-            skin = SkinMotion(slide, ds.options.seed) if slide > 0 else None
-            convert_raw_files(tmp, ds.options.format, ds.mountings,
+            o = ds.options
+            skin = SkinMotion(o.skin_motion_m_per_rad, o.seed) if o.skin_motion_m_per_rad else None
+            hidden = Occlusion(o.occlusion, o.seed) if o.occlusion else None
+            convert_raw_files(tmp, o.format, ds.mountings,
                               {s.subject_id: s.linkage for s in ds.subjects},
-                              skin=skin)  # fmt: skip
+                              skin=skin, occlusion=hidden)  # fmt: skip
         if out.exists():
             out.rmdir()
         os.replace(tmp, out)

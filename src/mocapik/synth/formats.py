@@ -26,7 +26,7 @@ from mocapik.linkage import Linkage
 from mocapik.synth.sensors import Mounting
 
 if TYPE_CHECKING:
-    from mocapik.synth.c3d_format import SkinMotion
+    from mocapik.synth.c3d_format import Occlusion, SkinMotion
 
 FORMATS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi", "tracker-table",
            "c3d-markers", "c3d-segments")  # fmt: skip
@@ -47,12 +47,13 @@ orientation_columns = ["s{n}_r11", "s{n}_r12", "s{n}_r13", "s{n}_r21", "s{n}_r22
 
 def convert_raw_files(root: Path, kind: str, mountings: dict[str, Mounting] | None = None,
                       linkages: dict[str, Linkage] | None = None, *,
-                      skin: SkinMotion | None = None) -> None:  # fmt: skip
+                      skin: SkinMotion | None = None,
+                      occlusion: Occlusion | None = None) -> None:  # fmt: skip
     """Rewrite every raw file of the dataset at ``root`` (being written) as ``kind``.
 
     ``mountings``, ``linkages``: each subject's truth, which ``c3d-segments`` needs (its
     segment frames are anatomical, not the birds'), and ``c3d-markers`` with ``skin``, its
-    markers' soft-tissue artefact.
+    markers' soft-tissue artefact; ``occlusion``: c3d-markers' samples missing at random.
     """
     if kind == "flock-of-birds":
         return
@@ -61,7 +62,7 @@ def convert_raw_files(root: Path, kind: str, mountings: dict[str, Mounting] | No
 
         if skin is not None and (mountings is None or linkages is None):
             raise ValueError("skin motion needs the subjects' mountings and linkages")
-        convert_to_c3d_markers(root, skin, mountings or {}, linkages or {})
+        convert_to_c3d_markers(root, skin, mountings or {}, linkages or {}, occlusion)
         return
     if kind == "c3d-segments":
         from mocapik.synth.c3d_format import convert_to_c3d_segments

@@ -44,11 +44,14 @@ class Mounting:
     rot_bird_to_segment: dict[int, FloatArray]
 
 
-def draw_mounting(linkage: Linkage, rng: np.random.Generator, *, backward_torso: bool) -> Mounting:
+def draw_mounting(linkage: Linkage, rng: np.random.Generator, *, backward_torso: bool,
+                  square: bool = False) -> Mounting:  # fmt: skip
     """Bird placements for one subject (a few cm and degrees of variation).
 
     ``backward_torso`` mounts the torso bird facing backward, so its azimuth sits near
-    +-180 degrees and wraps: what a real back-mounted sensor does.
+    +-180 degrees and wraps: what a real back-mounted sensor does. ``square`` turns every
+    bird so that its frame is the transmitter's at the zero posture: a static trial held there
+    reads every angle near 0 (the same draws are made either way).
     """
     a = linkage.anthropometry
     nominal = {
@@ -65,6 +68,10 @@ def draw_mounting(linkage: Linkage, rng: np.random.Generator, *, backward_torso:
         if bird == 1 and backward_torso:
             tilt = tilt * Rotation.from_euler("z", 180.0, degrees=True)
         rots[bird] = tilt.as_matrix()
+    if square:
+        _, rot_zero = joint_frames(linkage, np.zeros(14))
+        rots = {b: rot_zero[SEGMENT_JOINT[seg]].T @ TRANSMITTER_ROT_TO_L
+                for b, seg in BIRDS.items()}  # fmt: skip
     return Mounting(pos, rots)
 
 

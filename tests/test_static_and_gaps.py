@@ -1,0 +1,106 @@
+"""Static trials and gaps as labs record them (issue 31, items 1-3 and 8).
+
+Each test here failed on the main of 2026-12-23 (8a3d6c1).
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mocapik.ingest.load import ingest
+from mocapik.ingest.problems import quarantine_frame
+from mocapik.synth import SynthOptions, generate, write_dataset
+
+
+@pytest.fixture(scope="module")
+def with_static(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """2 departing subjects with a static trial each, tracker noise, Flock-of-Birds files."""
+    out = tmp_path_factory.mktemp("static") / "fob"
+    write_dataset(generate(SynthOptions(subjects=2, repetitions=1, geometry="departing",
+                                        static=True, seed=6)), out)  # fmt: skip
+    return out
+
+
+@pytest.fixture(scope="module")
+def occluded(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Optical clusters of 4 markers with 5 % of the marker samples missing at random."""
+    out = tmp_path_factory.mktemp("occluded") / "c3d"
+    write_dataset(generate(SynthOptions(subjects=2, repetitions=1, geometry="departing",
+                                        static=True, format="c3d-markers", occlusion=0.05,
+                                        length_unit="m", seed=3)), out)  # fmt: skip
+    return out
+
+
+def _copy(root: Path, tmp_path: Path) -> Path:
+    out = tmp_path / root.name
+    shutil.copytree(root, out)
+    return out
+
+
+def test_random_occlusions_lose_no_trial(occluded: Path) -> None:
+    import ezc3d
+
+    first = sorted((occluded / "raw" / "S01").glob("T*.c3d"))[0]
+    points = ezc3d.c3d(str(first))["data"]["points"]
+    assert 0.03 < np.isnan(points[0]).mean() < 0.07  # the option does what it says
+    res = ingest(occluded)
+    q = quarantine_frame(res.problems)
+    assert not q.reason.str.contains("unexpected problem").any(), q.reason.tolist()
+    assert len(res.trials) == 56, q.reason.tolist()
+
+
+def test_a_gap_no_filling_can_bridge_names_its_cluster_and_times(occluded: Path,
+                                                                 tmp_path: Path) -> None:  # fmt: skip
+    import ezc3d
+
+    root = _copy(occluded, tmp_path)
+    path = root / "raw" / "S01" / "T003.c3d"
+    c3d = ezc3d.c3d(str(path))
+    labels = list(c3d["parameters"]["POINT"]["LABELS"]["value"])
+    hand = [labels.index(f"HAND{k}") for k in (1, 2)]  # 2 of 4 left: fewer than 3 seen
+    points = c3d["data"]["points"]
+    points[:3, hand, 40:60] = np.nan  # 0.2 s at 100 Hz, from 0.4 s
+    c3d["data"]["points"] = points
+    c3d.write(str(path))
+    q = quarantine_frame(ingest(root).problems)
+    said = " | ".join(q[(q.subject_id == "S01") & (q.trial_id == "T003")].reason)
+    assert "bird 5 (hand) has no records for 0.2" in said, said
+    assert "(the hand cluster: fewer than 3 of its markers seen)" in said
+    assert "from t = 0.3" in said
+
+
+def test_a_static_trial_with_its_sensors_square_is_used(tmp_path: Path) -> None:
+    root = tmp_path / "square"
+    write_dataset(generate(SynthOptions(subjects=1, repetitions=1, geometry="departing",
+                                        static=True, square_sensors=True, seed=6)), root)
+    raw = pd.read_csv(root / "raw" / "S01" / "static.csv")
+    assert raw[["azimuth", "elevation", "roll"]].abs().to_numpy().max() < 3.0  # looks like rad
+    res = ingest(root)
+    q = quarantine_frame(res.problems)
+    assert not q.reason.tolist()
+    assert set(res.calibration.source) == {"static"}
+
+
+def test_a_static_trial_is_judged_on_its_held_stretch_only(with_static: Path,
+                                                           tmp_path: Path) -> None:  # fmt: skip
+    root = _copy(with_static, tmp_path)
+    path = root / "raw" / "S01" / "static.csv"
+    raw = pd.read_csv(path)
+    end = float(raw.time_s.max())
+    # Bird 5 lost for its last 0.3 s: far past the stretch trials.csv says is held.
+    raw[~((raw.bird == 5) & (raw.time_s > end - 0.3))].to_csv(path, index=False)
+    trials = pd.read_csv(root / "trials.csv", dtype=str, keep_default_na=False)
+    static = (trials.subject_id == "S01") & (trials.kind == "static")
+    trials["onset_s"], trials["offset_s"] = "", ""
+    trials.loc[static, ["onset_s", "offset_s"]] = ["0.2", f"{end - 0.8:.2f}"]
+    trials.to_csv(root / "trials.csv", index=False)
+    res = ingest(root)
+    q = quarantine_frame(res.problems)
+    assert not q[q.file == "raw/S01/static.csv"].reason.tolist()
+    cal = res.calibration
+    assert set(cal[cal.subject_id == "S01"].source) == {"static"}
