@@ -54,8 +54,9 @@ def test_random_occlusions_lose_no_trial(occluded: Path) -> None:
     assert len(res.trials) == 56, q.reason.tolist()
 
 
-def test_a_gap_no_filling_can_bridge_names_its_cluster_and_times(occluded: Path,
-                                                                 tmp_path: Path) -> None:  # fmt: skip
+def test_a_gap_no_filling_can_bridge_names_its_cluster_and_times(
+    occluded: Path, tmp_path: Path
+) -> None:
     import ezc3d
 
     root = _copy(occluded, tmp_path)

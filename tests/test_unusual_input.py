@@ -191,8 +191,9 @@ def test_a_file_with_one_record_says_so(copy_of: Path) -> None:
     assert "has no records" not in reason
 
 
-def test_a_rate_declared_ten_times_too_low_is_named_before_the_cutoff(clean_copy: Path,
-                                                                      tmp_path: Path) -> None:  # fmt: skip
+def test_a_rate_declared_ten_times_too_low_is_named_before_the_cutoff(
+    clean_copy: Path, tmp_path: Path
+) -> None:
     _edit_toml(clean_copy, "sampling_hz = 100.0", "sampling_hz = 10.0")
     done = CliRunner().invoke(app, ["run", str(clean_copy), "--out", str(tmp_path / "o"),
                                     "--quiet"])  # fmt: skip

@@ -132,7 +132,7 @@ def generate(options: SynthOptions) -> SyntheticDataset:
     realistic = options.artifacts == "realistic"
     mountings = {
         s.subject_id: sensors.draw_mounting(s.linkage, rng, backward_torso=realistic,
-                                            square=options.square_sensors)  # fmt: skip
+                                            square=options.square_sensors)
         for s in subjects
     }
     landmarks = {
