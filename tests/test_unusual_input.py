@@ -220,7 +220,7 @@ def test_a_listed_folder_or_fifo_is_said_to_be_no_regular_file(copy_of: Path) ->
 
 
 def test_messages_carry_no_numpy_reprs(copy_of: Path) -> None:
-    path, trial_id = _first_raw(copy_of)
+    path, _ = _first_raw(copy_of)
     raw = pd.read_csv(path)
     raw.assign(time_s=1.25).to_csv(path, index=False)
     trials = _trials(copy_of)
