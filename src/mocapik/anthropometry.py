@@ -74,6 +74,9 @@ class Anthropometry:
             parallel to ``L``), where the reconstruction would otherwise estimate it.
         static_elbow_rad: the elbow flexion the static trial held [rad] (its other joints are
             at zero by definition; the elbow's zero is the straight arm).
+        static_q_rad: the whole posture a static trial held [rad], (14,), where it was not the
+            zero posture (:mod:`mocapik.ingest.held_posture`); None: the zero posture, but for
+            ``static_elbow_rad``.
     """
 
     stature_m: float
@@ -89,6 +92,7 @@ class Anthropometry:
     zero_posture_m: tuple[tuple[float, float, float], ...] | None = None
     birds_zero: tuple[tuple[float, ...], ...] | None = None
     static_elbow_rad: float = 0.0
+    static_q_rad: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.zero_posture_m is not None and np.shape(self.zero_posture_m) != (N_LANDMARKS, 3):

@@ -51,6 +51,11 @@ def synth(
         0.0, "--occlusion", metavar="SHARE",
         help="c3d-markers: the share of marker samples missing at random (0.05: 5 %), as "
              "optical systems lose markers to occlusion."),
+    static_posture: str = typer.Option(
+        "zero", "--static-posture",
+        help="What the static trial holds: zero (upright, arm hanging, looking ahead) or seated "
+             "(leaning forward, upper arm forward, elbow at 75 degrees, head down; trials.csv "
+             "says posture = held)."),
     square: bool = typer.Option(
         False, "--square-sensors",
         help="Mount every sensor square to the transmitter at the zero posture: a static trial "
@@ -69,7 +74,7 @@ def synth(
             truth=truth, artifacts=artifacts, length_unit=length_unit, noise=noise, exact=exact,  # type: ignore[arg-type]
             format=fmt, geometry=geometry, static=static, digitising=digitising,  # type: ignore[arg-type]
             skin_motion_m_per_rad=skin_motion_mm / 1000.0, occlusion=occlusion,
-            square_sensors=square,
+            square_sensors=square, static_posture=static_posture,  # type: ignore[arg-type]
         )  # fmt: skip
         dataset = generate(options)
         with Progress(

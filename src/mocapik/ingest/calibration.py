@@ -1,6 +1,7 @@
 """A subject's linkage from that subject: calibration from a static trial, or the template.
 
-In a static trial (``kind = static`` in trials.csv) the subject holds the zero posture: upright,
+In a static trial (``kind = static`` in trials.csv) the subject holds the zero posture (or,
+``posture = held``, another still posture: :mod:`mocapik.ingest.held_posture`): upright,
 arm hanging, looking straight ahead. There every joint frame is parallel to ``L``, so the
 landmarks' positions (the median over the trial's samples, robust to a twitch) give every
 segment's vectors directly, directions and lengths (but for the elbow, whose zero is the
@@ -32,11 +33,13 @@ from mocapik.anthropometry import (
     from_zero_posture,
     straight_elbow,
 )
-from mocapik.joints import LANDMARKS
+from mocapik.ingest.held_posture import solve_held_posture, turned_to_zero
+from mocapik.joints import JOINT_NAMES, LANDMARKS
 from mocapik.linkage import build_linkage, mean_rotation, zero_posture
 
 FloatArray = NDArray[np.float64]
 
+ELBOW = JOINT_NAMES.index("elbow_flexion")
 MIN_STATIC_S = 0.5  # a static trial shorter than this is set aside [s]
 TEMPLATE_WARNING_M = 0.03  # a landmark farther than this from the template's is named [m]
 STILL_WARNING_M = 0.01  # a static trial whose landmarks wander more than this is named [m]
@@ -46,7 +49,7 @@ REFERENCE = {"T1": "HPT", "SC": "T1", "GH": "SC", "EJC": "GH", "WJC": "EJC", "FT
 CALIBRATION_COLUMNS = (
     "subject_id", "landmark", "relative_to", "source", "x_mm", "y_mm", "z_mm",
     "template_x_mm", "template_y_mm", "template_z_mm", "departure_mm", "static_residual_mm",
-    "warning",
+    "warning", "static_posture",
 )  # fmt: skip
 
 
@@ -93,11 +96,15 @@ def held_bird_frames(pos_m: list[FloatArray], rot: list[FloatArray]) -> FloatArr
 
 
 def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[FloatArray],
-              birds_zero: FloatArray | None = None,
-              source_name: str = "static") -> Calibration:  # fmt: skip
+              birds_zero: FloatArray | None = None, source_name: str = "static", *,
+              posture: str = "zero", known_rad: dict[int, float] | None = None,
+              ) -> Calibration:  # fmt: skip
     """A subject's geometry: from its static trials if any, else ``measured``.
 
     ``measured`` is the template's directions with the lengths measured in the reaches.
+    A static trial ``posture = "held"`` (not the zero posture) is solved first, with the
+    angles ``known_rad`` declares fixed, and its geometry turned back to the zero posture
+    (:mod:`mocapik.ingest.held_posture`).
 
     Args:
         subject_id: for the table and the warnings.
@@ -106,6 +113,8 @@ def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[Flo
         birds_zero: its birds' held poses in them (:func:`held_bird_frames`), or None.
         source_name: what the zero posture comes from, for the table (``static``, or
             ``segment frames`` for segment poses, :mod:`mocapik.ingest.segments`).
+        posture: what the static trials held: ``"zero"`` or ``"held"`` (any other).
+        known_rad: the held angles declared, joint index -> [rad] (``"held"`` only).
     """
     template = zero_posture(build_linkage(from_stature(measured.stature_m)))
     spread = np.full(len(LANDMARKS), np.nan)
@@ -116,14 +125,22 @@ def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[Flo
         t1 = LANDMARKS.index("T1")
         untracked = ~np.all(np.isfinite(held), axis=1)
         held[untracked] = held[t1] + template[untracked] - template[t1]
-        straight, elbow = straight_elbow(held)
+        held_q: tuple[float, ...] | None = None
+        if posture == "held":
+            q = solve_held_posture(build_linkage(measured), held, known_rad)
+            straight, elbow = turned_to_zero(build_linkage(measured), held, q), float(q[ELBOW])
+            held_q = tuple(float(v) for v in q)
+        else:
+            straight, elbow = straight_elbow(held)
         anthropometry = from_zero_posture(measured.stature_m, straight)
         source = source_name
         anthropometry = dataclasses.replace(anthropometry, static_elbow_rad=elbow, birds_zero=(
             None if birds_zero is None else tuple(tuple(float(v) for v in row)
-                                                  for row in birds_zero)))  # fmt: skip
+                                                  for row in birds_zero)),
+            static_q_rad=held_q)  # fmt: skip
     else:
         anthropometry, source = measured, "template"
+    held_as = _posture_note(posture, known_rad) if static_paths_m else ""
     subject = zero_posture(build_linkage(anthropometry))
     rows: list[tuple[object, ...]] = []
     warnings: list[str] = []
@@ -145,5 +162,19 @@ def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[Flo
             warning = f"{warning}; {still}" if warning else still
         rows.append((subject_id, name, ref, source, *np.round(vec * 1000, 2),
                      *np.round(tvec * 1000, 2), round(departure * 1000, 2),
-                     round(float(spread[i]) * 1000, 2), warning))  # fmt: skip
+                     round(float(spread[i]) * 1000, 2), warning, held_as))  # fmt: skip
     return Calibration(anthropometry, source, rows, warnings)
+
+
+def _posture_note(posture: str, known_rad: dict[int, float] | None) -> str:
+    """calibration.csv's static_posture: what the static trial held, and where its zero is."""
+    if posture != "held":
+        return "zero"
+    known = sorted(known_rad or {})
+    if len(known) == len(JOINT_NAMES):
+        return "held: every angle declared (the zero is the lab's)"
+    solved = "solved segment by segment against the template's directions"
+    if not known:
+        return f"held: {solved} (the zero is the template's)"
+    names = ", ".join(JOINT_NAMES[j] for j in known)
+    return f"held: {names} declared, the others {solved} (their zero is the template's)"

@@ -29,6 +29,7 @@ from mocapik.ingest.cleaning import (
     clean_records,
     read_records,
 )
+from mocapik.ingest.held_posture import static_declaration
 from mocapik.ingest.landmarks import (
     FT,
     landmark_paths,
@@ -386,7 +387,10 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
                 # Segment poses: every frame holds the zero posture's vectors (segments.py).
                 static, birds_zero = [zero[None]], getattr(markers, "birds_zero", None)
                 source = "segment frames"
-            calibrated = calibrate(sid, measured, static, birds_zero, source)
+            posture, known = (static_declaration(task.static_rows) if source == "static"
+                              and len(task.static_rows) else ("zero", {}))  # fmt: skip
+            calibrated = calibrate(sid, measured, static, birds_zero, source, posture=posture,
+                                   known_rad=known)  # fmt: skip
             anthropometry, calibration = calibrated.anthropometry, calibrated.rows
         except (TrialError, AnthropometryError) as exc:
             problems += [Problem(str(t.info["file"]), f"subject {sid}: {exc}", subject_id=sid,

@@ -17,7 +17,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.ingest.problems import UNLISTED, IngestError, Problem
-from mocapik.joints import LANDMARKS
+from mocapik.joints import JOINT_NAMES, LANDMARKS
 
 FloatArray = NDArray[np.float64]
 
@@ -47,6 +47,7 @@ TRIAL_COLUMNS = (
     "target_distance_cm", "target_x", "target_y", "target_z", "repetition",
 )  # fmt: skip
 HEIGHTS = ("eye", "low")
+POSTURES = ("zero", "held")  # what a static trial holds (mocapik.ingest.held_posture)
 ID_COLUMNS = frozenset({"subject_id", "trial_id", "landmark"})
 RAW_SUFFIXES = frozenset({".csv", ".c3d", ".trc"})  # the raw files an unlisted one may be
 HEAD_LANDMARKS = ("HNJ", "EYE", "TRL", "TRR")
@@ -723,6 +724,11 @@ def _check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFram
             wrong |= _numbers(trials, "trials.csv", (col,), problems, optional=True)
         else:
             trials[col] = np.nan
+    # A static trial's held angles, where the lab knows them (mocapik.ingest.held_posture).
+    declared = tuple(f"{name}_deg" for name in JOINT_NAMES if f"{name}_deg" in trials)
+    wrong |= _numbers(trials, "trials.csv", declared, problems, optional=True)
+    if "posture" in trials:
+        trials["posture"] = trials["posture"].fillna("").astype(str).str.strip()
     key = trials["subject_id"] + "/" + trials["trial_id"]
     for i in np.flatnonzero(key.duplicated().to_numpy()):
         fatal.append(Problem("trials.csv", f"trial {key.iloc[i]} appears more than once",
@@ -806,6 +812,12 @@ def _row_problems(spec: DatasetSpec, row: Any) -> list[tuple[str, str]]:
     elif row.kind == "reach" and str(row.target_height) not in HEIGHTS:
         out.append((f"target_height must be eye or low, got {row.target_height!r}",
                     "target_height"))  # fmt: skip
+    posture = str(getattr(row, "posture", ""))
+    if row.kind == "static" and posture not in ("", *POSTURES):
+        out.append((f"posture must be {' or '.join(POSTURES)} (or empty for zero), got "
+                    f"{posture!r}", "posture"))  # fmt: skip
+    elif row.kind != "static" and posture:
+        out.append(("posture is for a static trial (kind = static): what it held", "posture"))
     if np.isfinite(row.repetition) and row.repetition % 1 != 0:
         out.append((f"repetition must be a whole number, got {float(row.repetition):g}",
                     "repetition"))  # fmt: skip

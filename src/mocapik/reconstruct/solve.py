@@ -179,6 +179,8 @@ def _reconstruct_group(
             assert a.birds_zero is not None
             held_q = np.zeros(14)
             held_q[ELBOW] = a.static_elbow_rad
+            if a.static_q_rad is not None:  # a static trial held in another posture
+                held_q = np.asarray(a.static_q_rad, dtype=np.float64)
             axis_offset[s] = _axis_offsets_held(joff[s], np.asarray(a.birds_zero), held_q,
                                                 bird_joint, p.axis_length_m)  # fmt: skip
 

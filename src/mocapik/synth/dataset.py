@@ -41,6 +41,16 @@ class SynthError(MocapikError):
     """The synthetic dataset cannot be written as asked."""
 
 
+# What a synthetic static trial holds: the zero posture, or seated as a wheelchair user or a
+# lab's chair keeps a subject (torso leaning forward, upper arm forward, elbow at 75 degrees,
+# head down).
+STATIC_POSTURES_DEG: dict[str, dict[str, float]] = {
+    "zero": {},
+    "seated": {"torso_extension": -12.0, "shoulder_flexion": 30.0, "shoulder_abduction": 8.0,
+               "elbow_flexion": 75.0, "neck_vertical": -8.0, "head_extension": -15.0},
+}
+
+
 @dataclass(frozen=True)
 class SynthOptions:
     """What to generate."""
@@ -63,6 +73,7 @@ class SynthOptions:
     skin_motion_m_per_rad: float = 0.0
     occlusion: float = 0.0  # c3d-markers: the share of marker samples missing at random
     square_sensors: bool = False  # every bird's frame the transmitter's at the zero posture
+    static_posture: Literal["zero", "seated"] = "zero"  # what the static trial holds
 
     @property
     def digitising_sd_m(self) -> float:
@@ -92,6 +103,9 @@ class SynthOptions:
         if self.skin_motion_m_per_rad > 0 and self.format != "c3d-markers":
             raise SynthError("--skin-motion moves markers on the skin: it needs --format "
                              f"c3d-markers, not {self.format}")  # fmt: skip
+        if self.static_posture not in STATIC_POSTURES_DEG:
+            raise SynthError(f"--static-posture must be one of {', '.join(STATIC_POSTURES_DEG)}, "
+                             f"got {self.static_posture!r}")  # fmt: skip
         if not (np.isfinite(self.occlusion) and 0.0 <= self.occlusion < 1.0):
             raise SynthError(f"--occlusion must be a share in [0, 1), got {self.occlusion}")
         if self.occlusion > 0 and self.format != "c3d-markers":
@@ -181,15 +195,24 @@ def raw_csv(ds: SyntheticDataset, index: int, rng: np.random.Generator) -> str:
 
 
 STATIC_TRIAL_ID = "static"
-STATIC_S = 2.0  # how long a static trial holds the zero posture [s]
+STATIC_S = 2.0  # how long a static trial holds its posture [s]
+
+
+def static_q_rad(posture: str) -> FloatArray:
+    """The posture (14,) [rad] a synthetic static trial holds (:data:`STATIC_POSTURES_DEG`)."""
+    q = np.zeros(len(JOINT_NAMES))
+    for name, deg in STATIC_POSTURES_DEG[posture].items():
+        q[JOINT_NAMES.index(name)] = np.radians(deg)
+    return q
 
 
 def static_csv(ds: SyntheticDataset, subject: population.Subject,
                rng: np.random.Generator) -> str:  # fmt: skip
-    """The raw file of a subject's static trial: the zero posture held for :data:`STATIC_S`."""
+    """The raw file of a subject's static trial: its posture held for :data:`STATIC_S`."""
     time_s = np.arange(round(STATIC_S * motion.RATE_HZ)) / motion.RATE_HZ
+    held = static_q_rad(ds.options.static_posture)
     rows = sensors.records(subject.linkage, ds.mountings[subject.subject_id], time_s,
-                           np.zeros((len(time_s), len(JOINT_NAMES))), rng,
+                           np.repeat(held[None], len(time_s), axis=0), rng,
                            noise=ds.options.noise)  # fmt: skip
     return _records_csv(ds, rows)
 
@@ -244,7 +267,9 @@ def _generator_toml(ds: SyntheticDataset) -> str:
         f"exact = {str(o.exact).lower()}",
         f'geometry = "{o.geometry}"',
         f"static = {str(o.static).lower()}",
-        f"static_s = {STATIC_S if o.static else 0.0}  # static trials hold q = 0",
+        f"static_s = {STATIC_S if o.static else 0.0}",
+        f'static_posture = "{o.static_posture}"',
+        f"static_q_deg = {np.round(np.degrees(static_q_rad(o.static_posture)), 6).tolist()}",
         "",
         "[motion]",
         f"rate_hz = {motion.RATE_HZ}",
@@ -381,6 +406,9 @@ def _write_into(
         static["trial_id"] = STATIC_TRIAL_ID
         static["kind"] = "static"
         static["file"] = [f"raw/{s.subject_id}/{STATIC_TRIAL_ID}.csv" for s in ds.subjects]
+        if ds.options.static_posture != "zero":  # the dataset says what the static holds
+            table["posture"] = ""
+            static["posture"] = "held"
         table = pd.concat([table.astype(object), static], ignore_index=True)
         static_seeds = np.random.SeedSequence([ds.options.seed, 2]).spawn(len(ds.subjects))
         for s, seed in zip(ds.subjects, static_seeds, strict=True):

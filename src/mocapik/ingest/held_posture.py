@@ -1,0 +1,118 @@
+"""A static trial held in any still posture: the posture solved, the geometry turned back to zero.
+
+Labs hold the static trial in the zero posture where they can (upright, arm hanging, looking
+ahead); where the task or the subject does not allow it (seated in a wheelchair, elbow bent)
+trials.csv says ``posture = held`` on the static row, and may give any of the held angles it
+knows as ``<joint name>_deg`` columns (``elbow_flexion_deg = 75``).
+
+As OpenSim's MarkerPlacer does, the held posture is solved first, by least squares of the
+subject's landmarks against a linkage of the template's directions and the subject's measured
+lengths, with every declared angle fixed at its value: the joints a seated posture varies
+(:data:`SEGMENT_GROUPS`), the others held at zero unless declared. The angles' zero is then the
+template's (a vector's direction in its segment and a constant offset of the angles that turn
+it cannot be told apart from one posture, :mod:`mocapik.ingest.calibration`), except where
+angles are declared: all 14 declared make it the lab's own. Each landmark's vector from the
+joint centre it hangs from is then turned back from its segment's frame at the held posture to
+the zero posture (where every joint frame is parallel to ``L``): the subject's own geometry,
+whatever posture was held. The birds stay where they were held; the reconstruction places
+them from the held posture (``Anthropometry.static_q_rad``).
+
+Pure functions on arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+from scipy.optimize import least_squares
+
+from mocapik.joints import JOINT_NAMES, LANDMARKS
+from mocapik.linkage import LANDMARK_PARENT, Linkage, forward_kinematics, joint_frames
+
+FloatArray = NDArray[np.float64]
+
+# The landmark each landmark's vector is measured from: the joint centre it hangs from, fixed
+# in the same joint frame as it (LANDMARK_PARENT).
+HANGS_FROM = {"T1": "HPT", "SC": "T1", "GH": "SC", "EJC": "GH", "WJC": "EJC", "FT": "WJC",
+              "HNJ": "T1", "EYE": "HNJ", "TRL": "HNJ", "TRR": "HNJ"}  # fmt: skip
+PRIOR_WEIGHT = 1e-3  # pulls the angles no landmark decides (the neck-head split) toward zero
+
+
+# The joints a still seated posture varies, per segment, solved in turn from the segment's own
+# landmarks with its parents' held fixed (so that a segment departing from the template turns
+# its own angles, not its parents'). The others (torso lateral bend and axial rotation, the
+# clavicle, neck_horizontal, head tilt and axial rotation) are held at zero, as a zero-posture
+# static holds every joint: the subject sits square and looks ahead. Solving them too turned
+# each subject's departures from the template into angles (the clavicle by 15 degrees, where GH
+# sits behind SC) that no constant offset undoes in the reaches: landmark residuals doubled.
+SEGMENT_GROUPS: tuple[tuple[tuple[int, ...], tuple[str, ...]], ...] = (
+    ((0,), ("T1", "SC")),  # torso_extension
+    ((5, 6, 7, 8), ("EJC", "WJC", "FT")),  # shoulder and elbow (axial rotation with it bent)
+    ((9,), ("HNJ",)),  # neck_vertical
+    ((11,), ("EYE", "TRL", "TRR")),  # head_extension
+)
+
+
+def solve_held_posture(linkage: Linkage, held_m: FloatArray,
+                       known_rad: dict[int, float] | None = None) -> FloatArray:  # fmt: skip
+    """The posture (14,) [rad] at which ``linkage`` places the held landmarks, segment by segment.
+
+    Args:
+        linkage: the template's directions with the subject's lengths.
+        held_m: (11, 3) landmarks held in ``L`` [m]; a row of NaN is not measured.
+        known_rad: joint index -> its declared angle [rad], held fixed.
+    """
+    known = dict(known_rad or {})
+    q = np.zeros(len(JOINT_NAMES))
+    for j, v in known.items():
+        q[j] = v
+    for joints, names in SEGMENT_GROUPS:
+        free = [j for j in joints if j not in known]
+        seen = [i for i in map(LANDMARKS.index, names) if np.all(np.isfinite(held_m[i]))]
+        if not free or not seen:
+            continue
+
+        def residual(x: FloatArray, free: list[int] = free, seen: list[int] = seen) -> FloatArray:
+            trial = q.copy()
+            trial[free] = x
+            pos, _ = forward_kinematics(linkage, trial)
+            return np.concatenate([(pos[seen] - held_m[seen]).ravel(), PRIOR_WEIGHT * x])
+
+        lo, hi = linkage.limits_rad[free, 0], linkage.limits_rad[free, 1]
+        fit = least_squares(residual, np.clip(q[free], lo, hi), bounds=(lo, hi),
+                            xtol=1e-12, ftol=1e-12)  # fmt: skip
+        q[free] = fit.x
+    return q
+
+
+def turned_to_zero(linkage: Linkage, held_m: FloatArray, q_held_rad: FloatArray) -> FloatArray:
+    """The landmarks (11, 3) [m] at zero of the geometry holding ``held_m`` at ``q_held_rad``.
+
+    Each vector from the joint centre a landmark hangs from (:data:`HANGS_FROM`) is turned
+    from its joint frame at the held posture to that frame at zero (parallel to ``L``). The
+    frames' rotations depend on the angles alone, so any ``linkage`` gives them. HPT stays.
+    """
+    _, rot = joint_frames(linkage, np.asarray(q_held_rad, dtype=np.float64))
+    zero = np.array(held_m, dtype=np.float64)
+    for name, ref in HANGS_FROM.items():  # in chain order: each reference is placed first
+        i, r = LANDMARKS.index(name), LANDMARKS.index(ref)
+        frame = int(LANDMARK_PARENT[i])
+        zero[i] = zero[r] + rot[frame].T @ (held_m[i] - held_m[r])
+    return zero
+
+
+def static_declaration(static_rows: pd.DataFrame) -> tuple[str, dict[int, float]]:
+    """What a subject's static trial declares: posture and the angles it gives.
+
+    The posture is ``"zero"`` or ``"held"``; the angles joint index -> [rad]; from the first
+    static row of trials.csv.
+    """
+    row = static_rows.iloc[0]
+    posture = str(row.get("posture", "") or "").strip() or "zero"
+    known: dict[int, float] = {}
+    for j, name in enumerate(JOINT_NAMES):
+        value = row.get(f"{name}_deg")
+        if value is not None and np.isfinite(float(value)):
+            known[j] = float(np.radians(float(value)))
+    return posture, known

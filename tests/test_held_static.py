@@ -1,0 +1,153 @@
+"""A static trial held seated, not in the zero posture (issue 31, item 4).
+
+The same subjects and reaches with their static trial held upright (the zero posture) or
+seated (leaning forward, upper arm forward, elbow at 75 degrees, head down), against the known
+truth. Each test here failed on the main of 2026-12-23 (8a3d6c1): it took any static trial
+for the zero posture.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mocapik.ingest.load import ingest
+from mocapik.ingest.problems import quarantine_frame
+from mocapik.joints import JOINT_NAMES
+from mocapik.reconstruct.solve import reconstruct
+from mocapik.synth import SynthOptions, generate, write_dataset
+from mocapik.synth.dataset import static_q_rad
+
+# The joints whose accuracy the tests hold (the neck-head split is decided by a prior).
+ARM_AND_TRUNK = ("torso_extension", "torso_lateral_bend", "torso_axial_rotation",
+                 "clavicle_horizontal", "clavicle_vertical", "elbow_flexion",
+                 "neck_vertical")  # fmt: skip
+SHOULDER = ("shoulder_flexion", "shoulder_abduction", "upperarm_axial_rotation")
+
+
+def _write(tmp: pytest.TempPathFactory, posture: str) -> Path:
+    out = tmp.mktemp("held") / posture
+    write_dataset(generate(SynthOptions(subjects=2, repetitions=1, geometry="departing",
+                                        static=True, static_posture=posture,  # type: ignore[arg-type]
+                                        seed=4)), out)  # fmt: skip
+    return out
+
+
+@pytest.fixture(scope="module")
+def upright(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return _write(tmp_path_factory, "zero")
+
+
+@pytest.fixture(scope="module")
+def seated(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return _write(tmp_path_factory, "seated")
+
+
+def _scores(root: Path) -> dict[str, Any]:
+    """Per joint RMS error [deg] against the truth, raw and with each subject's mean error
+    removed (the zero as a convention); the median landmark residual [mm]; the calibration."""
+    ing = ingest(root)
+    rec = reconstruct(ing.trials, ing.anthropometry, ing.dataset.spec.birds)
+    truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
+    errors = []
+    for k, t in enumerate(ing.trials):
+        tr = truth[(truth.subject_id == t.subject_id) & (truth.trial_id == t.trial_id)]
+        q_true = np.stack([np.interp(t.poses.time_s, tr.time_s, tr[c]) for c in JOINT_NAMES], 1)
+        q = rec.q_rad[rec.trial_start[k]:rec.trial_start[k + 1]]
+        frame = pd.DataFrame(np.degrees(q - q_true), columns=list(JOINT_NAMES))
+        frame["subject_id"] = t.subject_id
+        errors.append(frame)
+    e = pd.concat(errors, ignore_index=True)
+    centred = e[list(JOINT_NAMES)] - e.groupby("subject_id")[list(JOINT_NAMES)].transform("mean")
+    return {
+        "raw": {n: float(np.sqrt(np.mean(e[n] ** 2))) for n in JOINT_NAMES},
+        "centred": {n: float(np.sqrt(np.mean(centred[n] ** 2))) for n in JOINT_NAMES},
+        "residual_mm": float(np.median(rec.residual_rms_mm)),
+        "calibration": ing.calibration,
+        "problems": quarantine_frame(ing.problems),
+    }
+
+
+def _declare(root: Path, out: Path, joints: tuple[str, ...] = JOINT_NAMES) -> Path:
+    shutil.copytree(root, out)
+    trials = pd.read_csv(out / "trials.csv", dtype=str, keep_default_na=False)
+    held = np.degrees(static_q_rad("seated"))
+    for name in joints:
+        trials[f"{name}_deg"] = ""
+        value = repr(float(held[JOINT_NAMES.index(name)]))
+        trials.loc[trials.kind == "static", f"{name}_deg"] = value
+    trials.to_csv(out / "trials.csv", index=False)
+    return out
+
+
+def test_the_synthetic_static_holds_the_posture_asked_and_says_so(seated: Path) -> None:
+    trials = pd.read_csv(seated / "trials.csv", dtype=str, keep_default_na=False)
+    assert set(trials[trials.kind == "static"].posture) == {"held"}
+    assert set(trials[trials.kind == "reach"].posture) == {""}
+    generator = (seated / "truth" / "generator.toml").read_text()
+    assert 'static_posture = "seated"' in generator
+
+
+def test_declared_angles_calibrate_as_well_as_a_zero_posture_static(
+    upright: Path, seated: Path, tmp_path: Path
+) -> None:
+    zero = _scores(upright)
+    held = _scores(_declare(seated, tmp_path / "declared"))
+    assert set(held["calibration"].static_posture) == {
+        "held: every angle declared (the zero is the lab's)"}
+    assert held["residual_mm"] <= zero["residual_mm"] + 0.5
+    for name in ARM_AND_TRUNK + SHOULDER:
+        assert held["raw"][name] <= zero["raw"][name] + 0.5, (name, held["raw"], zero["raw"])
+
+
+def test_a_seated_static_gives_the_geometry_with_the_templates_zero(
+    upright: Path, seated: Path
+) -> None:
+    zero = _scores(upright)
+    held = _scores(seated)
+    assert not len(held["problems"])
+    notes = set(held["calibration"].static_posture)
+    assert notes == {"held: solved segment by segment against the template's directions (the "
+                     "zero is the template's)"}, notes
+    # The geometry is right: the landmarks fit as well as with the zero-posture static.
+    assert held["residual_mm"] <= zero["residual_mm"] + 0.5, (held["residual_mm"],
+                                                              zero["residual_mm"])
+    # The zero is a convention: each subject's constant offset removed, the trunk, clavicle,
+    # elbow and neck within 1.5 degrees RMS.
+    for name in ARM_AND_TRUNK:
+        assert held["centred"][name] <= 1.5, (name, held["centred"])
+    # Measured, not yet the 4 degrees aimed at: the shoulder's three angles, whose offsets do
+    # not commute with the reach's turns (2.5, 1.8 and 5.7 degrees here; 0.3-0.5 upright).
+    for name in SHOULDER:
+        assert held["centred"][name] <= 6.5, (name, held["centred"])
+
+
+def test_a_declared_elbow_is_held_at_its_value(seated: Path, tmp_path: Path) -> None:
+    from mocapik.ingest.calibration import ELBOW
+
+    root = _declare(seated, tmp_path / "elbow", ("elbow_flexion",))
+    res = ingest(root)
+    notes = set(res.calibration.static_posture)
+    assert notes == {"held: elbow_flexion declared, the others solved segment by segment "
+                     "against the template's directions (their zero is the template's)"}
+    for a in res.anthropometry.values():
+        assert a.static_q_rad is not None
+        assert a.static_q_rad[ELBOW] == pytest.approx(np.radians(75.0), abs=1e-12)
+
+
+def test_a_posture_that_is_not_one_is_refused_by_row(seated: Path, tmp_path: Path) -> None:
+    root = tmp_path / "bad"
+    shutil.copytree(seated, root)
+    trials = pd.read_csv(root / "trials.csv", dtype=str, keep_default_na=False)
+    trials.loc[(trials.kind == "static") & (trials.subject_id == "S01"), "posture"] = "sitting"
+    trials.loc[0, "posture"] = "held"  # a reach holds nothing
+    trials.to_csv(root / "trials.csv", index=False)
+    q = quarantine_frame(ingest(root).problems)
+    reasons = " | ".join(q.reason)
+    assert "posture must be zero or held (or empty for zero), got 'sitting'" in reasons
+    assert "posture is for a static trial (kind = static): what it held" in reasons
