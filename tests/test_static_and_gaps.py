@@ -14,6 +14,7 @@ import pytest
 
 from mocapik.ingest.load import ingest
 from mocapik.ingest.problems import quarantine_frame
+from mocapik.joints import LANDMARKS
 from mocapik.synth import SynthOptions, generate, write_dataset
 
 
@@ -105,3 +106,39 @@ def test_a_static_trial_is_judged_on_its_held_stretch_only(with_static: Path,
     assert not q[q.file == "raw/S01/static.csv"].reason.tolist()
     cal = res.calibration
     assert set(cal[cal.subject_id == "S01"].source) == {"static"}
+
+
+def test_an_arm_only_optical_recording_runs_the_manual_model_alone(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from mocapik.cli.main import app
+    from mocapik.ingest.markers import PLUG_IN_GAIT, marker_spec
+
+    # The Plug-in Gait preset without its head markers.
+    spec = marker_spec({"clusters": {"head": []}})
+    assert "head" not in spec.clusters and not {"HNJ", "EYE", "TRL", "TRR"} & set(spec.landmarks)
+    assert set(spec.clusters) == set(PLUG_IN_GAIT.clusters) - {"head"}
+    # A [markers] table of torso, upper_arm, forearm and hand clusters, no head marker at all.
+    root = tmp_path / "arm"
+    write_dataset(generate(SynthOptions(subjects=2, repetitions=1, geometry="departing",
+                                        static=True, format="c3d-markers", length_unit="m",
+                                        seed=5)), root)  # fmt: skip
+    toml = (root / "dataset.toml").read_text()
+    for line in ('head = ["HEAD1", "HEAD2", "HEAD3", "HEAD4"]\n', 'EYE = "EYE"\n',
+                 'HNJ = "HNJ"\n', 'TRL = "TRL"\n', 'TRR = "TRR"\n'):  # fmt: skip
+        assert line in toml
+        toml = toml.replace(line, "")
+    (root / "dataset.toml").write_text(toml)
+    res = ingest(root)
+    assert len(res.trials) == 56, quarantine_frame(res.problems).reason.tolist()
+    assert not res.dataset.spec.head_observed
+    head = [LANDMARKS.index(n) for n in ("HNJ", "EYE", "TRL", "TRR")]
+    assert np.isnan(res.trials[0].landmarks_m[:, head]).all()
+    out = tmp_path / "out"
+    done = CliRunner().invoke(app, ["run", str(root), "--out", str(out), "--quiet"])
+    assert done.exit_code == 0, done.output
+    table2 = pd.read_csv(out / "tables" / "table2_rms.csv")
+    assert table2.note.str.contains("no head sensor: the manual model alone").all()
+    manual = table2.joint.str.match(r"q\d$|qm")  # the trunk and the arm: the manual model's
+    assert table2[manual].noncoordinated_mean_deg.notna().all() and manual.sum() == 9
+    assert table2[~manual].noncoordinated_mean_deg.isna().all()  # the head is not tracked

@@ -53,6 +53,7 @@ PELVIS_MARKERS = ("LASI", "RASI", "LPSI", "RPSI")
 LANDMARK_SEGMENT = {"T1": "torso", "SC": "torso", "GH": "upper_arm", "EJC": "upper_arm",
                     "WJC": "forearm", "FT": "hand", "HNJ": "head", "EYE": "head",
                     "TRL": "head", "TRR": "head"}  # fmt: skip
+HEAD_LANDMARKS = ("HNJ", "EYE", "TRL", "TRR")  # optional without a head cluster
 RAB_GH_FRACTION = 0.17  # GH below the acromion marker, over the acromion distance
 MIN_STATIC_FRAMES = 10  # a static trial's marker seen in fewer frames gives no steady place
 
@@ -135,6 +136,9 @@ def marker_spec(table: Any) -> MarkerSpec:
         if segment not in set(LANDMARK_SEGMENT.values()):
             raise MarkerError(f"[markers.clusters].{segment}: not a segment; expected one of "
                               f"{', '.join(sorted(set(LANDMARK_SEGMENT.values())))}")  # fmt: skip
+        if segment == "head" and names == []:  # no head markers: the manual model alone
+            clusters.pop("head", None)
+            continue
         if not (isinstance(names, list) and len(names) >= 3
                 and all(isinstance(n, str) for n in names)):  # fmt: skip
             raise MarkerError(f"[markers.clusters].{segment} must list 3 or more marker names "
@@ -143,7 +147,10 @@ def marker_spec(table: Any) -> MarkerSpec:
     landmarks = dict(base.landmarks)
     for name, value in dict(table.get("landmarks", {})).items():
         landmarks[name] = _landmark_def(name, value)
-    check_landmarks_covered(landmarks, set(clusters), "markers", "cluster in [markers.clusters]")
+    if "head" not in clusters:  # an arm-only recording: no head to place landmarks on
+        landmarks = {n: d for n, d in landmarks.items() if n not in HEAD_LANDMARKS}
+    check_landmarks_covered(landmarks, set(clusters), "markers", "cluster in [markers.clusters]",
+                            head_optional=True)  # fmt: skip
     pelvis = table.get("pelvis", list(PELVIS_MARKERS))
     if not (isinstance(pelvis, list) and len(pelvis) in (0, 4)):
         raise MarkerError("[markers].pelvis must list LASI, RASI, LPSI, RPSI's names (or be "
@@ -197,13 +204,17 @@ def table_and_preset(table: Any, name: str, keys: tuple[str, ...],
 
 
 def check_landmarks_covered(landmarks: dict[str, Any], tracked: set[str], name: str,
-                            what: str) -> None:  # fmt: skip
+                            what: str, *, head_optional: bool = False) -> None:  # fmt: skip
     """Every landmark defined, each on a segment that is tracked.
+
+    ``head_optional``: without a tracked head, its landmarks may be left out (the manual
+    model alone).
 
     Raises:
         MarkerError: naming the landmarks missing, or the segment without a bird.
     """
-    missing = [n for n in LANDMARK_SEGMENT if n not in landmarks]
+    missing = [n for n in LANDMARK_SEGMENT if n not in landmarks
+               and not (head_optional and n in HEAD_LANDMARKS and "head" not in tracked)]
     if missing:
         raise MarkerError(f"[{name}.landmarks] does not define {', '.join(missing)}")
     for landmark in landmarks:
@@ -419,7 +430,7 @@ def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],
     shapes = {b: np.stack([at[m] for m in spec.clusters[seg]]) + shift for b, seg in birds.items()}
     centroid = {seg: shapes[b].mean(axis=0) for b, seg in birds.items()}
     index = np.full(len(LANDMARKS), -1, dtype=np.int64)
-    offset = np.zeros((len(LANDMARKS), 3))
+    offset = np.full((len(LANDMARKS), 3), np.nan)  # a landmark no cluster carries: not seen
     offset[LANDMARKS.index("HPT")] = hip_point_l_m
     order = list(birds)
     for name, d in spec.landmarks.items():
