@@ -60,6 +60,8 @@ def test_model_export_subject(tmp_path: Path) -> None:
     out = tmp_path / "s02.urdf"
     result = runner.invoke(app, ["model", "export", "--subject", f"{dataset}:S02", str(out)])
     assert result.exit_code == 0, result.output
+    assert "has no dataset.toml: the stature template scaled to 181.5 cm, not a calibrated " \
+        "linkage" in " ".join(result.output.split())
     model = pin.buildModelFromUrdf(str(out))
     data = model.createData()
     pin.framesForwardKinematics(model, data, pin.neutral(model))
@@ -79,3 +81,33 @@ def test_model_export_errors(tmp_path: Path) -> None:
     assert result.exit_code == 2
     assert "subjects.csv: not found" in result.output
     assert not (tmp_path / "x").exists()
+
+
+def test_model_export_subject_of_a_dataset_is_its_calibrated_linkage(tmp_path: Path) -> None:
+    from mocapik.ingest.load import ingest
+    from mocapik.linkage import zero_posture
+    from mocapik.synth import SynthOptions, generate, write_dataset
+
+    root = tmp_path / "ds"
+    write_dataset(generate(SynthOptions(subjects=1, repetitions=1, geometry="departing",
+                                        static=True, seed=8)), root)  # fmt: skip
+    out = tmp_path / "s01.urdf"
+    result = runner.invoke(app, ["model", "export", "--subject", f"{root}:S01", str(out)])
+    assert result.exit_code == 0, result.output
+    assert f"note: subject S01 of {root}: calibrated from its static trial" in result.output
+    model = pin.buildModelFromUrdf(str(out))
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    ing = ingest(root)
+    calibrated = zero_posture(build_linkage(ing.anthropometry["S01"]))
+    template = zero_posture(build_linkage(stature_m=ing.anthropometry["S01"].stature_m))
+    from mocapik.joints import LANDMARKS
+
+    for k, name in enumerate(LANDMARKS):
+        at = data.oMf[model.getFrameId(name)].translation
+        np.testing.assert_allclose(at, calibrated[k], atol=1e-9)
+    gh = LANDMARKS.index("GH")
+    assert np.linalg.norm(calibrated[gh] - template[gh]) > 0.01  # not the template
+    missing = runner.invoke(app, ["model", "export", "--subject", f"{root}:S07", str(out)])
+    assert missing.exit_code == 2
+    assert "no usable reach trials of subject 'S07'" in missing.output

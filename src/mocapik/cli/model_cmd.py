@@ -22,15 +22,18 @@ class SubjectError(MocapikError):
     """A ``DATASET:ID`` subject reference that cannot be resolved."""
 
 
-def subject_linkage(spec: str) -> Linkage:
-    """The linkage of subject ``ID`` of ``DATASET`` (``spec`` = ``DATASET:ID``), from stature.
+def subject_linkage(spec: str) -> tuple[Linkage, str]:
+    """The linkage of subject ``ID`` of ``DATASET`` (``spec`` = ``DATASET:ID``), and what it is.
 
-    Measured segment lengths from landmark distances replace these once the dataset has been
-    ingested (the reconstruction stage); here the subject's stature from subjects.csv is used.
+    Of a dataset (dataset.toml beside subjects.csv): the subject calibrated as a run calibrates
+    it (its static trial, else its reaches' lengths on the template's directions). Of a folder
+    with subjects.csv alone: the stature template, and the note says so.
     """
     dataset, sep, subject = spec.rpartition(":")
     if not sep or not dataset or not subject:
         raise SubjectError(f"--subject must be DATASET:ID (e.g. data/study:S01), got {spec!r}")
+    if (Path(dataset) / "dataset.toml").is_file():
+        return _calibrated(Path(dataset), subject)
     table = Path(dataset) / "subjects.csv"
     if not table.is_file():
         raise SubjectError(f"{table}: not found (is {dataset!r} a mocapik dataset directory?)")
@@ -44,8 +47,36 @@ def subject_linkage(spec: str) -> Linkage:
                         f"{table}, row {row_no}, column stature_cm: expected a number in cm, "
                         f"got {row.get('stature_cm')!r}"
                     ) from None
-                return build_linkage(from_stature(stature_cm / 100.0))
+                return build_linkage(from_stature(stature_cm / 100.0)), (
+                    f"{dataset} has no dataset.toml: the stature template scaled to "
+                    f"{stature_cm:g} cm, not a calibrated linkage")  # fmt: skip
     raise SubjectError(f"{table}: no subject_id {subject!r}")
+
+
+def _calibrated(dataset: Path, subject: str) -> tuple[Linkage, str]:
+    """The subject's linkage as a run of ``dataset`` calibrates it, and how it was calibrated.
+
+    Raises:
+        SubjectError: no such subject, or it was set aside at ingest (with the reasons).
+    """
+    from mocapik.ingest.load import clean_subject, subject_tasks
+
+    work = subject_tasks(dataset)
+    task = next((t for t in work.tasks if str(t.rows["subject_id"].iloc[0]) == subject), None)
+    mine = [p.message for p in work.dataset.problems if p.subject_id == subject]
+    if task is None:
+        why = f": {mine[0]}" if mine else ""
+        raise SubjectError(f"{dataset}: no usable reach trials of subject {subject!r}{why}")
+    part = clean_subject(task)
+    if part.anthropometry is None:
+        reasons = sorted({p.message for p in part.problems})
+        raise SubjectError(f"{dataset}: subject {subject!r} was set aside at ingest: "
+                           f"{reasons[0] if reasons else 'no usable trial'}")  # fmt: skip
+    sources = {str(row[3]) for row in part.calibration}
+    how = ("calibrated from its static trial" if sources == {"static"} else
+           "its reaches' segment lengths on the stature template's directions (no static "
+           "trial)" if sources == {"template"} else f"calibrated from its {', '.join(sources)}")
+    return build_linkage(part.anthropometry), f"subject {subject} of {dataset}: {how}"
 
 
 @app.command("export")
@@ -62,7 +93,8 @@ def export(
         if fmt not in FORMATS:
             raise MocapikError(f"unknown --format {fmt!r}; expected one of {', '.join(FORMATS)}")
         if subject is not None:
-            linkage = subject_linkage(subject)
+            linkage, note = subject_linkage(subject)
+            typer.echo(f"note: {note}", err=True)
         elif not 100.0 <= stature_cm <= 250.0:
             raise MocapikError(f"--stature-cm must be within [100, 250] cm, got {stature_cm}")
         else:
