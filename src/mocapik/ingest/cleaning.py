@@ -25,15 +25,10 @@ from scipy.interpolate import PchipInterpolator
 from scipy.signal import butter, sosfiltfilt
 from scipy.spatial.transform import Rotation, Slerp
 
-from mocapik.ingest.metadata import DatasetSpec
 from mocapik.ingest.problems import Repair
-from mocapik.ingest.reader import (
-    MAX_RAW_BYTES,
-    RAW_COLUMNS,
-    TrialError,
-    euler_zyx_matrix,
-    read_records,
-)
+from mocapik.ingest.reader import MAX_RAW_BYTES, read_records
+from mocapik.ingest.records import RAW_COLUMNS, TrialError, euler_zyx_matrix
+from mocapik.ingest.spec import DatasetSpec
 
 __all__ = ["MAX_RAW_BYTES", "RAW_COLUMNS", "CleaningParams", "GapError", "TrialError",
            "TrialPoses", "clean_records", "euler_zyx_matrix", "read_records"]  # fmt: skip

@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 
 from mocapik.anthropometry import Anthropometry, from_stature
 from mocapik.ingest.cleaning import TrialError, TrialPoses
+from mocapik.ingest.spec import METRES_PER_UNIT
 from mocapik.joints import LANDMARKS
 
 FloatArray = NDArray[np.float64]
@@ -103,9 +104,6 @@ def movement_window(
     return float(time_s[onset]), float(time_s[offset])
 
 
-UNIT_METRES = {"in": 0.0254, "cm": 0.01, "m": 1.0}
-
-
 def measured_anthropometry(
     stature_m: float, paths_m: list[FloatArray], length_unit: str = "m", *,
     hip_from_seat: bool = False,
@@ -138,8 +136,8 @@ def measured_anthropometry(
             overrides[name] = length
     forearm = float(overrides["forearm_m"])  # type: ignore[arg-type]
     if not FOREARM_RANGE_M[0] <= forearm <= FOREARM_RANGE_M[1]:
-        declared = UNIT_METRES.get(length_unit, 1.0)
-        fits = [u for u, m in UNIT_METRES.items() if u != length_unit
+        declared = METRES_PER_UNIT.get(length_unit, 1.0)
+        fits = [u for u, m in METRES_PER_UNIT.items() if u != length_unit
                 and FOREARM_RANGE_M[0] <= forearm / declared * m <= FOREARM_RANGE_M[1]]  # fmt: skip
         hint = (f"the positions look like {' or '.join(fits)}, not {length_unit!r} as "
                 "dataset.toml [units].length says" if fits else "check [units].length in "

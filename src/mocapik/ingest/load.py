@@ -37,7 +37,7 @@ from mocapik.ingest.landmarks import (
     measured_anthropometry,
     movement_window,
 )
-from mocapik.ingest.metadata import Dataset, DatasetSpec, read_dataset
+from mocapik.ingest.metadata import Dataset, read_dataset
 from mocapik.ingest.problems import (
     NOTE_COLUMNS,
     REPAIR_COLUMNS,
@@ -46,6 +46,7 @@ from mocapik.ingest.problems import (
     note_rows,
     repair_rows,
 )
+from mocapik.ingest.spec import DatasetSpec
 from mocapik.ingest.window import check_window
 from mocapik.joints import LANDMARKS
 from mocapik.parallel import Execution, map_ordered

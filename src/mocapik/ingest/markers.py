@@ -42,6 +42,7 @@ from mocapik.errors import MocapikError
 from mocapik.ingest.heading import FOLLOW_PELVIS, heading_rad, turned_note, turns_back
 from mocapik.ingest.pointer import PointerSpec, pointer_spec
 from mocapik.ingest.rigid import cluster_poses
+from mocapik.ingest.spec import METRES_PER_UNIT
 from mocapik.joints import LANDMARKS
 
 FloatArray = NDArray[np.float64]
@@ -273,7 +274,6 @@ class MarkerTrial:
         return self.xyz_m[:, [index[n] for n in names]]
 
 
-UNIT_METRES = {"mm": 0.001, "cm": 0.01, "m": 1.0, "in": 0.0254}
 
 
 def read_marker_file(path: Path) -> MarkerTrial:
@@ -303,11 +303,11 @@ def read_marker_file(path: Path) -> MarkerTrial:
         raise MarkerError("the C3D file has no markers (POINT data); segment poses in a "
                           "ROTATION group are the c3d-segments kind")  # fmt: skip
     unit = (strings("UNITS") or ["mm"])[0].strip()
-    if unit not in UNIT_METRES:
+    if unit not in METRES_PER_UNIT:
         raise MarkerError(f"POINT:UNITS {unit!r} is not a length unit mocapik knows "
-                          f"({', '.join(UNIT_METRES)})")  # fmt: skip
+                          f"({', '.join(METRES_PER_UNIT)})")  # fmt: skip
     residual = c3d.get_point_residuals()[0]  # (M, T); < 0: not seen
-    xyz = np.where((residual < 0)[None], np.nan, xyz) * UNIT_METRES[unit]
+    xyz = np.where((residual < 0)[None], np.nan, xyz) * METRES_PER_UNIT[unit]
     rate = float(point.parameter("RATE").valuesAsDouble()[0])
     time_s = np.arange(xyz.shape[2]) / rate
     return MarkerTrial(time_s, tuple(_strip(labels[: xyz.shape[1]])),
@@ -331,9 +331,9 @@ def _read_trc(path: Path) -> MarkerTrial:
                           for r in rows])  # fmt: skip
     except (OSError, UnicodeDecodeError, IndexError, ValueError) as exc:
         raise MarkerError(f"not a TRC file ({type(exc).__name__}: {exc})") from None
-    if unit not in UNIT_METRES:
+    if unit not in METRES_PER_UNIT:
         raise MarkerError(f"TRC Units {unit!r} is not a length unit mocapik knows")
-    xyz = table[:, 2:].reshape(len(table), len(names), 3) * UNIT_METRES[unit]
+    xyz = table[:, 2:].reshape(len(table), len(names), 3) * METRES_PER_UNIT[unit]
     return MarkerTrial(table[:, 1] - table[0, 1], tuple(_strip(names)), xyz)
 
 

@@ -16,30 +16,13 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from mocapik.body import LANDMARK_SEGMENTS, SEGMENTS
 from mocapik.ingest.problems import UNLISTED, IngestError, Problem
+from mocapik.ingest.spec import METRES_PER_UNIT, RADIANS_PER_UNIT, DatasetSpec
 from mocapik.joints import JOINT_NAMES, LANDMARKS
 
 FloatArray = NDArray[np.float64]
 
-METRES_PER_UNIT = {"in": 0.0254, "cm": 0.01, "mm": 0.001, "m": 1.0}
-RADIANS_PER_UNIT = {"deg": float(np.pi / 180.0), "rad": 1.0}
-SEGMENTS = ("torso", "head", "upper_arm", "forearm", "hand")
-# The joint frame each tracked segment moves with (joint indices of mocapik.joints).
-SEGMENT_JOINT = {"torso": 2, "head": 13, "upper_arm": 7, "forearm": 8, "hand": 8}
-# The segment each landmark belongs to; a landmark on a joint centre may sit on either side.
-LANDMARK_SEGMENTS: dict[str, tuple[str, ...]] = {
-    "HPT": ("torso",),  # or none: the seat's hip point
-    "T1": ("torso",),
-    "SC": ("torso",),
-    "GH": ("upper_arm", "torso"),
-    "EJC": ("upper_arm", "forearm"),
-    "WJC": ("forearm", "hand"),
-    "FT": ("hand", "forearm"),
-    "HNJ": ("head",),
-    "EYE": ("head",),
-    "TRL": ("head",),
-    "TRR": ("head",),
-}
 SUBJECT_COLUMNS = ("subject_id", "sex", "age_years", "stature_cm")
 LANDMARK_COLUMNS = ("subject_id", "landmark", "bird", "x", "y", "z")
 TRIAL_COLUMNS = (
@@ -51,62 +34,6 @@ POSTURES = ("zero", "held")  # what a static trial holds (mocapik.ingest.held_po
 ID_COLUMNS = frozenset({"subject_id", "trial_id", "landmark"})
 RAW_SUFFIXES = frozenset({".csv", ".c3d", ".trc"})  # the raw files an unlisted one may be
 HEAD_LANDMARKS = ("HNJ", "EYE", "TRL", "TRR")
-
-
-@dataclass(frozen=True, eq=False)
-class DatasetSpec:
-    """What dataset.toml says, in SI units.
-
-    Attributes:
-        root: the dataset directory.
-        name: the dataset's name.
-        metres_per_unit: factor from the raw length unit to [m].
-        radians_per_unit: factor from the raw angle unit to [rad].
-        length_unit, angle_unit: the units' names as written.
-        sampling_hz: nominal tracker rate [Hz].
-        rot_tx_to_L: transmitter rotation, (3, 3); ``p_L = R p_tx + t``.
-        pos_tx_in_L_m: transmitter origin ``t`` in ``L`` [m], (3,).
-        birds: bird number -> segment name (a tracker's sensor number, for other kinds).
-        hip_point_m: HPT in ``L`` [m], (3,).
-        kind: the raw files' kind ([tracker].kind, :data:`TRACKER_KINDS`).
-        max_quality: samples whose quality / error column exceeds this are dropped (None:
-            keep every sample); for the kinds that log one.
-        markers: the [markers] table, for the marker kinds (:mod:`mocapik.ingest.markers`).
-        table: the [table], for kind ``tracker-table`` (:mod:`mocapik.ingest.tables`).
-        tracks: [landmark_tracks]: sensor number -> the landmark whose path a position-only
-            sensor records (in the lab frame, no orientation).
-    """
-
-    root: Path
-    name: str
-    metres_per_unit: float
-    radians_per_unit: float
-    length_unit: str
-    angle_unit: str
-    sampling_hz: float
-    rot_tx_to_L: FloatArray
-    pos_tx_in_L_m: FloatArray
-    birds: dict[int, str]
-    hip_point_m: FloatArray
-    kind: str = "flock-of-birds"
-    max_quality: float | None = None
-    markers: Any = None
-    table: Any = None
-    tracks: dict[int, str] = field(default_factory=dict)
-
-    @property
-    def sensors(self) -> tuple[int, ...]:
-        """Every sensor a raw file logs: the birds, then the landmark tracks, each in order."""
-        return tuple(sorted(self.birds)) + tuple(sorted(self.tracks))
-
-    def sensor_name(self, sensor: int) -> str:
-        """What a sensor is on: its bird's segment, or the landmark it tracks."""
-        return self.birds.get(sensor) or f"{self.tracks[sensor]} track"
-
-    @property
-    def head_observed(self) -> bool:
-        """A bird on the head, or EYE, TRL and TRR tracked: the head's posture is measured."""
-        return "head" in self.birds.values() or {"EYE", "TRL", "TRR"} <= set(self.tracks.values())
 
 
 @dataclass(frozen=True, eq=False)

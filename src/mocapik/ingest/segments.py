@@ -34,12 +34,12 @@ from numpy.typing import NDArray
 from mocapik.ingest.heading import heading_rad, turned_note, turns_back
 from mocapik.ingest.markers import (
     LANDMARK_SEGMENT,
-    UNIT_METRES,
     MarkerError,
     check_landmarks_covered,
     follow_pelvis_option,
     table_and_preset,
 )
+from mocapik.ingest.spec import METRES_PER_UNIT
 from mocapik.joints import LANDMARKS
 from mocapik.linkage import mean_rotation
 
@@ -190,10 +190,10 @@ def read_segment_file(path: Path) -> SegmentTrial:
     unit = "mm"
     if "POINT" in c3d["parameters"] and "UNITS" in c3d["parameters"]["POINT"]:
         unit = str(c3d["parameters"]["POINT"]["UNITS"]["value"][0]).strip() or "mm"
-    if unit not in UNIT_METRES:
+    if unit not in METRES_PER_UNIT:
         raise MarkerError(f"POINT:UNITS {unit!r} is not a length unit mocapik knows")
     rot = np.transpose(data[:3, :3], (3, 2, 0, 1))
-    pos = np.transpose(data[:3, 3], (2, 1, 0)) * UNIT_METRES[unit]
+    pos = np.transpose(data[:3, 3], (2, 1, 0)) * METRES_PER_UNIT[unit]
     rate = float(group["RATE"]["value"][0])
     return SegmentTrial(np.arange(data.shape[3]) / rate, tuple(labels[: data.shape[2]]),
                         np.ascontiguousarray(pos), np.ascontiguousarray(rot))  # fmt: skip
@@ -330,7 +330,7 @@ def zero_posture_from_frames(trial: SegmentTrial, spec: SegmentSpec, pos: FloatA
 
 def segment_records(trial: SegmentTrial, model: SegmentModel) -> tuple[FloatArray, list[str]]:
     """Records of the birds (the tracked segments' poses), translated to put HPT in place."""
-    from mocapik.ingest.reader import quaternions_of
+    from mocapik.ingest.records import quaternions_of
 
     shift = np.zeros((len(trial.time_s), 3))
     notes: list[str] = []

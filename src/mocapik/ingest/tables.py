@@ -33,15 +33,15 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.errors import MocapikError
-from mocapik.ingest.metadata import DatasetSpec
 from mocapik.ingest.problems import Repair
-from mocapik.ingest.reader import (
+from mocapik.ingest.records import (
     TrialError,
     check_angle_unit,
     column_numbers,
     quaternions_of,
     records,
 )
+from mocapik.ingest.spec import DatasetSpec
 
 FloatArray = NDArray[np.float64]
 

@@ -29,8 +29,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from mocapik.ingest.metadata import DatasetSpec
-from mocapik.ingest.reader import (
+from mocapik.ingest.records import (
     TrialError,
     check_angle_unit,
     csv_header,
@@ -40,6 +39,7 @@ from mocapik.ingest.reader import (
     refuse_position_only,
     rows_with_text,
 )
+from mocapik.ingest.spec import DatasetSpec
 from mocapik.ingest.tables import read_table, unit_quaternions, with_quality_threshold
 
 FloatArray = NDArray[np.float64]

@@ -32,11 +32,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from mocapik.body import SEGMENT_JOINT
 from mocapik.ingest.metadata import read_spec
 from mocapik.ingest.reader import read_records
 from mocapik.linkage import Linkage, joint_frames
-from mocapik.synth.formats import rows_by_sensor
-from mocapik.synth.sensors import SEGMENT_JOINT, Mounting
+from mocapik.synth.rows import rows_by_sensor
+from mocapik.synth.sensors import Mounting
 
 # Four non-coplanar points per cluster, in the bird's frame [m].
 CLUSTER_M = np.array([[0.04, 0.0, 0.0], [0.0, 0.04, 0.0], [-0.03, -0.03, 0.0],

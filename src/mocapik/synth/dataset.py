@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from mocapik import __version__
 from mocapik.errors import MocapikError
-from mocapik.ingest.metadata import METRES_PER_UNIT
+from mocapik.ingest.spec import METRES_PER_UNIT
 from mocapik.joints import JOINT_NAMES
 from mocapik.synth import artifacts as art
 from mocapik.synth import motion, population, sensors

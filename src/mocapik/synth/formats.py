@@ -23,6 +23,7 @@ from scipy.spatial.transform import Rotation
 from mocapik.ingest.metadata import read_spec
 from mocapik.ingest.reader import read_records
 from mocapik.linkage import Linkage
+from mocapik.synth.rows import rows_by_sensor
 from mocapik.synth.sensors import Mounting
 
 if TYPE_CHECKING:
@@ -109,15 +110,6 @@ def _log(rows: np.ndarray, kind: str, metres_per_unit: float) -> str:
         raise ValueError(f"unknown format {kind!r}; expected one of {', '.join(FORMATS)}")
     text: str = frame.to_csv(index=False, lineterminator="\n", float_format="%.10g")
     return text
-
-
-def rows_by_sensor(rows: np.ndarray) -> tuple[list[int], dict[int, np.ndarray], int]:
-    """The sensors, each one's rows in time order, and how many rows a wide table gets."""
-    sensors = sorted({int(b) for b in rows[:, 1]})
-    mine = {k: np.flatnonzero(rows[:, 1] == k) for k in sensors}
-    for k in sensors:
-        mine[k] = mine[k][np.argsort(rows[mine[k], 0], kind="stable")]
-    return sensors, mine, min(len(idx) for idx in mine.values())
 
 
 def _wide(rows: np.ndarray, pos: np.ndarray, quat_wxyz: np.ndarray) -> pd.DataFrame:

@@ -16,14 +16,13 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from mocapik.body import SEGMENT_JOINT
 from mocapik.joints import LANDMARKS
 from mocapik.linkage import LANDMARK_PARENT, Linkage, joint_frames, landmark_frames_from_joints
 
 FloatArray = NDArray[np.float64]
 
 BIRDS = {1: "torso", 2: "head", 3: "upper_arm", 4: "forearm", 5: "hand"}
-# Joint frame each segment's bird is fixed to.
-SEGMENT_JOINT = {"torso": 2, "head": 13, "upper_arm": 7, "forearm": 8, "hand": 8}
 LANDMARK_BIRD = {
     "HPT": None, "T1": 1, "SC": 1, "GH": 3, "EJC": 3, "WJC": 4, "FT": 5,
     "HNJ": 2, "EYE": 2, "TRL": 2, "TRR": 2,
