@@ -14,7 +14,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.ingest.landmarks import FT
-from mocapik.ingest.load import IngestedTrial
+from mocapik.ingest.trial import IngestedTrial
 from mocapik.linkage import Linkage
 
 if TYPE_CHECKING:  # the solver (numba) is not needed to hold its results

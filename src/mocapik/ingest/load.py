@@ -47,33 +47,12 @@ from mocapik.ingest.problems import (
     repair_rows,
 )
 from mocapik.ingest.spec import DatasetSpec
+from mocapik.ingest.trial import IngestedTrial
 from mocapik.ingest.window import check_window
 from mocapik.joints import LANDMARKS
 from mocapik.parallel import Execution, map_ordered
 
 FloatArray = NDArray[np.float64]
-
-
-@dataclass(frozen=True, eq=False)
-class IngestedTrial:
-    """One usable trial after ingest (SI units, ``L`` frame).
-
-    Attributes:
-        subject_id, trial_id: its ids.
-        poses: bird poses on the uniform time base.
-        landmarks_m: (T, 11, 3) landmark paths.
-        onset_s, offset_s: the movement window [s] (given or detected).
-        info: the trial's row of trials.csv, column -> value (a dict, not a pandas row:
-            a subject's 84 rows as Series took 30 ms of a reconstruct task to unpickle).
-    """
-
-    subject_id: str
-    trial_id: str
-    poses: TrialPoses
-    landmarks_m: FloatArray
-    onset_s: float
-    offset_s: float
-    info: dict[str, Any]
 
 
 @dataclass(frozen=True, eq=False)

@@ -13,8 +13,8 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from mocapik.ingest.load import IngestedTrial
 from mocapik.ingest.problems import Problem
+from mocapik.ingest.trial import IngestedTrial
 from mocapik.joints import JOINT_IDS, JOINT_NAMES, LANDMARKS
 from mocapik.reconstruct.solve import IK_LANDMARKS, Reconstruction
 

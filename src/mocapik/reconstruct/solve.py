@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from mocapik.anthropometry import Anthropometry
 from mocapik.body import SEGMENT_JOINT
 from mocapik.engine.scenarios import seated_start_posture
-from mocapik.ingest.load import IngestedTrial
+from mocapik.ingest.trial import IngestedTrial
 from mocapik.joints import JOINT_NAMES, LANDMARKS
 from mocapik.linkage import LANDMARK_PARENT, Linkage, build_linkage
 from mocapik.reconstruct import kernel
