@@ -9,7 +9,7 @@ import sys
 import typer
 
 from mocapik import __version__
-from mocapik.cli import export_cmd, model_cmd, predict_cmd, run_cmd, synth_cmd
+from mocapik.cli import check_cmd, export_cmd, model_cmd, predict_cmd, run_cmd, synth_cmd
 
 app = typer.Typer(
     name="mocapik",
@@ -21,6 +21,7 @@ app = typer.Typer(
 app.add_typer(model_cmd.app, name="model")
 app.command("synth")(synth_cmd.synth)
 app.command("run")(run_cmd.run_command)
+app.command("check")(check_cmd.check_command)
 app.command("reconstruct")(run_cmd.reconstruct_command)
 app.command("simulate")(run_cmd.simulate_command)
 app.command("export")(export_cmd.export_command)

@@ -1,0 +1,126 @@
+"""``mocapik check``: everything a run's ingest would find in a dataset, without running it.
+
+The parameters, dataset.toml and the three tables are checked as a run checks them, then every
+listed trial is read and cleaned by the run's own ingest (its workers, nothing written), so each
+problem is the one the run would name, with its file, line and column. The fit's quality gate
+and the simulations are not run: they need the reconstruction. ``quick`` stops before the raw
+files.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mocapik.errors import MocapikError
+from mocapik.ingest.problems import UNLISTED, IngestError, Problem
+from mocapik.parallel import Execution, map_ordered
+
+
+@dataclass(frozen=True)
+class SubjectCheck:
+    """One subject's ingest, as :func:`check_subject` hands it back (small: from a worker).
+
+    Attributes:
+        subject_id: its id.
+        kept: its reach trials a run would use.
+        problems: what the run would set aside, and why.
+        calibration: what its linkage comes from (``static``, ``template``, ``segment frames``;
+            ``""``: the subject is set aside), and the static posture held.
+    """
+
+    subject_id: str
+    kept: int
+    problems: list[Problem]
+    calibration: tuple[str, str] = ("", "")
+
+
+def check_subject(task: object) -> SubjectCheck:
+    """A subject's ingest task run as a run runs it; only what the check reports is kept."""
+    from mocapik.ingest.load import SubjectTask, clean_subject
+
+    assert isinstance(task, SubjectTask)
+    part = clean_subject(task)
+    how = ("", "")
+    if part.anthropometry is not None and part.calibration:
+        row = part.calibration[0]
+        how = (str(row[3]), str(row[-1]))
+    return SubjectCheck(part.subject_id, len(part.trials), part.problems, how)
+
+
+@dataclass(frozen=True, eq=False)
+class CheckReport:
+    """What :func:`check_dataset` found.
+
+    Attributes:
+        problems: every problem a run would stop for or set a trial aside for, in the order
+            found (parameters, dataset.toml, tables, raw files).
+        notes: what a run reports but does not hold against the dataset (unlisted raw files).
+        summary: for a dataset without problems, the lines of its one-screen summary.
+        read_raw: whether the raw files were read (not with ``quick``, nor past a fatal one).
+    """
+
+    problems: list[Problem] = field(default_factory=list)
+    notes: list[Problem] = field(default_factory=list)
+    summary: list[str] = field(default_factory=list)
+    read_raw: bool = False
+
+
+def check_dataset(root: Path, config_file: Path | None = None, overrides: list[str] | None = None,
+                  *, quick: bool = False, execution: Execution | None = None,
+                  progress: Callable[[int, int], None] | None = None) -> CheckReport:  # fmt: skip
+    """Every problem a run of ``root`` with these parameters would meet at ingest, at once.
+
+    ``progress``: (subjects done, subjects), while the raw files are read.
+    """
+    from mocapik.ingest.load import first_time_step, subject_tasks
+    from mocapik.pipeline.config import check_for_dataset, load_config, stage_params
+
+    problems: list[Problem] = []
+    try:
+        config = load_config(config_file, overrides)
+        params = stage_params(config)
+    except MocapikError as exc:
+        return CheckReport([Problem("parameters", str(exc), fatal=True)])
+    try:
+        work = subject_tasks(Path(root), params.ingest)
+    except IngestError as exc:
+        return CheckReport(list(exc.problems))
+    ds = work.dataset
+    try:
+        check_for_dataset(config, ds.spec.sampling_hz, lambda: first_time_step(ds.spec))
+    except MocapikError as exc:
+        return CheckReport([Problem("parameters", str(exc), fatal=True)])
+    notes = [p for p in ds.problems if p.message == UNLISTED]
+    problems = [p for p in ds.problems if p.message != UNLISTED]
+    if quick:
+        return CheckReport(problems, notes, [] if problems else _summary(ds, None), False)
+    parts = map_ordered(check_subject, work.tasks, execution or Execution(), progress)
+    problems += [p for part in parts for p in part.problems]
+    return CheckReport(problems, notes, [] if problems else _summary(ds, parts), True)
+
+
+def _summary(ds: object, parts: list[SubjectCheck] | None) -> list[str]:
+    """The one-screen summary: the recording, the design, what calibrates each subject."""
+    from mocapik.ingest.metadata import Dataset
+
+    assert isinstance(ds, Dataset)
+    spec = ds.spec
+    lines = [f"dataset {spec.name!r}: {spec.kind}, {spec.sampling_hz:g} Hz, lengths in "
+             f"{spec.length_unit}, angles in {spec.angle_unit}",
+             f"subjects {len(ds.subjects)}; trials: {ds.n_trials_listed} reach, "
+             f"{ds.n_static_listed} static, {ds.n_pointer_listed} pointer",
+             "models: " + ("manual, visual and coordinated" if spec.head_observed else
+                           "the manual model alone (no sensor on the head)")]  # fmt: skip
+    if parts is None:
+        static = set(ds.static_trials["subject_id"]) if len(ds.static_trials) else set()
+        lines += [f"  {sid}: {'its static trial' if sid in static else 'no static trial'} "
+                  "(raw files not read: --quick)" for sid in sorted(ds.subject_rows())]
+        return lines
+    for part in parts:
+        source, posture = part.calibration
+        how = {"static": f"its static trial ({posture})", "template": "the template's "
+               "directions with its reaches' lengths (no static trial)"}.get(source, source)
+        lines.append(f"  {part.subject_id}: {part.kept} reach trials, calibrated from {how}")
+    return lines

@@ -1,0 +1,95 @@
+"""``mocapik check``: every problem a run would meet at ingest, at once, not running (issue 35)."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from mocapik.check import check_dataset
+from mocapik.cli.main import app
+
+
+@pytest.fixture()
+def copy_of(tmp_path: Path, tiny_realistic: Path) -> Path:
+    out = tmp_path / "ds"
+    shutil.copytree(tiny_realistic, out)
+    return out
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def test_a_dataset_without_problems_gets_its_summary(tiny_clean: Path) -> None:
+    done = CliRunner().invoke(app, ["check", str(tiny_clean), "--workers", "1"])
+    assert done.exit_code == 0, done.output
+    said = _one_line(done.output)
+    assert "flock-of-birds, 100 Hz, lengths in m, angles in deg" in said
+    assert "subjects 2; trials: 56 reach, 0 static, 0 pointer" in said
+    assert "models: manual, visual and coordinated" in said
+    assert "S01: 28 reach trials, calibrated from the template's directions with its reaches' " \
+           "lengths (no static trial)" in said
+    assert "no problem found (the raw files read and cleaned as a run would" in said
+
+
+def test_every_problem_at_once_the_same_the_run_names(copy_of: Path, tmp_path: Path) -> None:
+    trials = pd.read_csv(copy_of / "trials.csv", dtype=str, keep_default_na=False)
+    trials.loc[1, "target_height"] = "middle"  # a row of trials.csv
+    trials.to_csv(copy_of / "trials.csv", index=False)
+    raw = copy_of / trials.loc[2, "file"]
+    frame = pd.read_csv(raw)
+    frame.assign(time_s=frame.time_s * 1000.0).to_csv(raw, index=False)  # a raw file in ms
+    (copy_of / trials.loc[3, "file"]).write_text("")  # an empty raw file
+    report = check_dataset(copy_of)
+    assert report.read_raw and not report.summary
+    found = {(p.file, str(p)) for p in report.problems}
+    said = " | ".join(str(p) for p in report.problems)
+    assert "target_height must be eye or low, got 'middle'" in said
+    assert "the time column looks like milliseconds" in said
+    assert "the file is empty" in said
+    # What the run would set aside at ingest is what check names, to the letter.
+    done = CliRunner().invoke(app, ["reconstruct", str(copy_of), "--out", str(tmp_path / "o"),
+                                    "--quiet"])  # fmt: skip
+    assert done.exit_code == 0, done.output
+    q = pd.read_csv(tmp_path / "o" / "tables" / "quarantine.csv", dtype=str,
+                    keep_default_na=False)  # fmt: skip
+    ingest_rows = q[(q.stage == "ingest") & ~q.reason.str.contains("not listed in trials.csv")]
+    assert set(zip(ingest_rows.file, ingest_rows.reason, strict=True)) == found
+    # And on the command line: each with its place and the next step, exit 2.
+    cli = CliRunner().invoke(app, ["check", str(copy_of), "--workers", "2"])
+    assert cli.exit_code == 2
+    out = _one_line(cli.output)
+    assert "trials.csv, line 3, column 'target_height': target_height must be eye or low" in out
+    assert "[set aside; next: edit that row of trials.csv]" in out
+    assert f"{len(found)} problem(s), 0 of them stopping the run" in out
+
+
+def test_problems_that_stop_a_run_are_all_named(copy_of: Path) -> None:
+    toml = (copy_of / "dataset.toml").read_text()
+    toml = toml.replace('length = "in"', 'length = "furlong"').replace(
+        "sampling_hz = 100.0", "sampling_rate = 100.0")  # fmt: skip
+    (copy_of / "dataset.toml").write_text(toml)
+    done = CliRunner().invoke(app, ["check", str(copy_of)])
+    assert done.exit_code == 2
+    out = _one_line(done.output)
+    assert "dataset.toml: unknown length unit 'furlong' in [units]" in out
+    assert "unknown key [tracker].sampling_rate: did you mean 'sampling_hz'?" in out
+    assert "[stops the run; next: edit dataset.toml]" in out
+    assert "(the raw files are read once these are fixed)" in out
+    bad = CliRunner().invoke(app, ["check", str(copy_of), "--set", "simulate.alfa=1"])
+    assert bad.exit_code == 2 and "[simulate] has no key 'alfa'" in _one_line(bad.output)
+
+
+def test_quick_reads_no_raw_file(copy_of: Path) -> None:
+    trials = pd.read_csv(copy_of / "trials.csv", dtype=str, keep_default_na=False)
+    (copy_of / trials.loc[0, "file"]).write_text("")
+    quick = check_dataset(copy_of, quick=True)
+    assert not quick.problems and not quick.read_raw
+    assert any("raw files not read: --quick" in line for line in quick.summary)
+    full = check_dataset(copy_of)
+    assert full.read_raw
+    assert any(f"{trials.loc[0, 'file']}: the file is empty" == str(p) for p in full.problems)
