@@ -46,3 +46,17 @@ def test_the_recording_kinds_are_the_schemas() -> None:
     assert kinds["flock-of-birds"]["header"] == list(RAW_COLUMNS)
     assert kinds["trakstar"]["header"] == list(TRAKSTAR)
     assert kinds["ndi"]["header"] == list(NDI)
+
+
+def test_one_list_of_recording_kinds() -> None:
+    from mocapik.ingest.kinds import KINDS
+    from mocapik.ingest.metadata import INCLUDING_TABLES, MARKER_KINDS, TRACKER_KINDS
+    from mocapik.synth.formats import FORMATS
+
+    assert list(TRACKER_KINDS) == list(KINDS) == list(FORMATS)
+    assert set(contract_schema()["dataset"]["raw_kinds"]) == set(KINDS)
+    assert MARKER_KINDS == {"c3d-markers": "markers", "c3d-segments": "segments"}
+    assert set(INCLUDING_TABLES) == {k.table for k in KINDS.values() if k.table}
+    for kind in KINDS.values():  # a text kind reads text; a per-subject kind its subject's files
+        assert (kind.read_text is None) == kind.per_subject, kind.name
+        assert (kind.table is None) == (kind.parse_table is None), kind.name

@@ -8,6 +8,10 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
 from mocapik.errors import MocapikError
+from mocapik.ingest.kinds import KINDS
+
+FORMAT_HELP = "The raw files' kind: " + "; ".join(
+    f"{kind.name} ({kind.holds})" for kind in KINDS.values()) + "."
 
 
 def synth(
@@ -24,9 +28,7 @@ def synth(
     length_unit: str = typer.Option("in", "--length-unit", help="in, cm, mm or m."),
     fmt: str = typer.Option(
         "flock-of-birds", "--format",
-        help="The raw files' kind: flock-of-birds, polhemus-liberty, trakstar, ndi, "
-             "tracker-table (a layout no preset reads, described by a [table]), c3d-markers "
-             "(marker clusters in C3D) or c3d-segments (segment poses in C3D)."),
+        help=FORMAT_HELP),
     noise: bool = typer.Option(
         True, "--noise/--no-noise", help="Tracker noise and landmark digitising error."
     ),

@@ -30,6 +30,7 @@ from mocapik.ingest.cleaning import (
     read_records,
 )
 from mocapik.ingest.held_posture import static_declaration
+from mocapik.ingest.kinds import recording_kind
 from mocapik.ingest.landmarks import (
     FT,
     landmark_paths,
@@ -393,25 +394,24 @@ def subject_marker_model(spec: DatasetSpec, static_rows: pd.DataFrame, rows: pd.
         TrialError: the reference or a pointer trial cannot be read or lacks markers, or a
             probed landmark has no pointer trial.
     """
-    from mocapik.ingest.markers import MarkerError, read_marker_file, reference_model
-    from mocapik.ingest.segments import read_segment_file, segment_reference
+    from mocapik.ingest.markers import MarkerError
 
+    kind = recording_kind(spec.kind)
+    assert kind.read_file is not None and kind.reference is not None
     static = len(static_rows) > 0
     first = (static_rows if static else rows).iloc[0]
     file = str(first["file"])
     hip_lab = spec.rot_tx_to_L.T @ (spec.hip_point_m - spec.pos_tx_in_L_m)
-    segments = spec.kind == "c3d-segments"
     try:
-        trial = (read_segment_file if segments else read_marker_file)(spec.root / file)
+        trial = kind.read_file(spec.root / file)
         if static:
             trial = trial.select(_held(trial.time_s, float(first["onset_s"]),
                                        float(first["offset_s"])))  # fmt: skip
-        build = segment_reference if segments else reference_model
-        model = build(trial, spec.markers, spec.birds, hip_lab, spec.hip_point_m,  # type: ignore[arg-type]
-                      static, spec.rot_tx_to_L)  # fmt: skip
+        model = kind.reference(trial, spec.markers, spec.birds, hip_lab, spec.hip_point_m,
+                               static, spec.rot_tx_to_L)  # fmt: skip
     except MarkerError as exc:
         raise TrialError(f"the reference posture from {file}: {exc}") from None
-    if segments or not spec.markers.probed:
+    if not getattr(spec.markers, "probed", ()):  # segment poses probe nothing
         return model
     return _probed(spec, model, pointer_rows if pointer_rows is not None else pd.DataFrame())
 

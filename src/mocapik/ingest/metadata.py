@@ -17,6 +17,8 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.body import LANDMARK_SEGMENTS, SEGMENTS
+from mocapik.errors import MocapikError
+from mocapik.ingest.kinds import KINDS
 from mocapik.ingest.problems import UNLISTED, IngestError, Problem
 from mocapik.ingest.spec import METRES_PER_UNIT, RADIANS_PER_UNIT, DatasetSpec
 from mocapik.joints import JOINT_NAMES, LANDMARKS
@@ -81,12 +83,11 @@ KNOWN_KEYS: dict[str, tuple[str, ...]] = {
     "transmitter": ("rotation", "translation"),
     "seat": ("hip_point",),
 }
-# The recording kinds mocapik reads (docs/recordings.md has each file layout).
-TRACKER_KINDS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi", "tracker-table",
-                 "c3d-markers", "c3d-segments")  # fmt: skip
+# The recording kinds mocapik reads (mocapik.ingest.kinds; docs/recordings.md has each layout).
+TRACKER_KINDS = tuple(KINDS)
 # Kinds whose birds are marker clusters ([markers]) or segment poses ([segments]): no [birds]
 # table, no landmarks.csv needed. Their table's name per kind:
-MARKER_KINDS = {"c3d-markers": "markers", "c3d-segments": "segments"}
+MARKER_KINDS = {k.name: str(k.table) for k in KINDS.values() if k.per_subject}
 # trials.csv's kind column: a reach is analysed, a static trial only calibrates its subject, a
 # pointer trial gives the landmark its `landmark` column names (kind c3d-markers).
 TRIAL_KINDS = ("reach", "static", "pointer")
@@ -143,8 +144,10 @@ def read_spec(root: Path) -> DatasetSpec:
     length, angle = _units(doc, fatal)
     rate, kind, max_quality = _tracker(doc, fatal)
     rot, trans = _transmitter(doc, fatal)
-    markers = _marker_table(doc, kind, root, fatal)
-    table = _tracker_table(doc, kind, root, fatal)
+    own = _kind_table(doc, kind, root, fatal)
+    per_subject = kind in KINDS and KINDS[kind].per_subject
+    markers = own if per_subject else None
+    table = None if per_subject else own
     if markers is not None and "birds" not in doc:
         birds = {k + 1: seg for k, seg in enumerate(s for s in SEGMENTS if s in markers.tracked)}
     elif kind in MARKER_KINDS and "birds" not in doc:
@@ -196,22 +199,18 @@ def _named_path(root: Path, file: str) -> Path:
     return Path(file) if Path(file).is_absolute() else root / file
 
 
-def _marker_table(doc: dict[str, Any], kind: str, root: Path, fatal: list[Problem]) -> Any:
-    """The [markers] or [segments] table of the kinds that have one (None for the others)."""
-    from mocapik.ingest.markers import MarkerError, marker_spec
-    from mocapik.ingest.segments import segment_spec
-
-    for table, owner in (("markers", "c3d-markers"), ("segments", "c3d-segments")):
-        if table in doc and kind != owner:
-            fatal.append(Problem("dataset.toml", f"[{table}] is for kind {owner!r}, not "
-                                 f"{kind!r}", fatal=True))  # fmt: skip
-    if kind not in MARKER_KINDS:
+def _kind_table(doc: dict[str, Any], kind: str, root: Path, fatal: list[Problem]) -> Any:
+    """The dataset.toml table of the kind's own, parsed by the kind (None: it has none)."""
+    for other in KINDS.values():
+        if other.table is not None and other.table in doc and other.name != kind:
+            fatal.append(Problem("dataset.toml", f"[{other.table}] is for kind {other.name!r}, "
+                                 f"not {kind!r}", fatal=True))  # fmt: skip
+    own = KINDS.get(kind)
+    if own is None or own.table is None or own.parse_table is None:
         return None
-    name = MARKER_KINDS[kind]
     try:
-        read = marker_spec if kind == "c3d-markers" else segment_spec
-        return read(_included(doc.get(name), name, root))
-    except (MarkerError, IncludeError) as exc:
+        return own.parse_table(_included(doc.get(own.table), own.table, root))
+    except (MocapikError, IncludeError) as exc:  # the kind's own error, or its file's
         fatal.append(Problem("dataset.toml", str(exc), fatal=True))
         return None
 
@@ -254,22 +253,6 @@ def _included(table: Any, name: str, root: Path) -> Any:
         else:
             merged[key] = value
     return merged
-
-
-def _tracker_table(doc: dict[str, Any], kind: str, root: Path, fatal: list[Problem]) -> Any:
-    """The [table] of kind ``tracker-table`` (None for the other kinds)."""
-    from mocapik.ingest.tables import TableError, table_spec
-
-    if "table" in doc and kind != "tracker-table":
-        fatal.append(Problem("dataset.toml", f"[table] is for kind 'tracker-table', not {kind!r}",
-                             fatal=True))  # fmt: skip
-    if kind != "tracker-table":
-        return None
-    try:
-        return table_spec(_included(doc.get("table"), "table", root))
-    except (TableError, IncludeError) as exc:
-        fatal.append(Problem("dataset.toml", str(exc), fatal=True))
-        return None
 
 
 def _landmark_tracks(doc: dict[str, Any], birds: dict[int, str], kind: str,

@@ -9,26 +9,18 @@ order). This module reads Flock-of-Birds style files; :mod:`mocapik.ingest.track
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 from numpy.typing import NDArray
 
-from mocapik.ingest.problems import Repair
+from mocapik.ingest.kinds import recording_kind
 from mocapik.ingest.records import (
     RAW_COLUMNS,
     RECORD_COLUMNS,
     TrialError,
-    check_angle_unit,
-    csv_header,
-    euler_zyx_matrix,
     quaternions_of,
-    records,
-    refuse_position_only,
-    rows_with_text,
 )
 from mocapik.ingest.spec import DatasetSpec
 
@@ -59,8 +51,8 @@ def read_records(path: Path, spec: DatasetSpec, markers: Any = None, *,
         from mocapik.ingest.markers import MarkerError
 
         try:
-            rows: tuple[FloatArray, list[str]] = markers.records(path)
-            return rows
+            read: tuple[FloatArray, list[str]] = markers.records(path)
+            return read
         except MarkerError as exc:
             raise TrialError(str(exc)) from None
     data = path.read_bytes()
@@ -70,47 +62,10 @@ def read_records(path: Path, spec: DatasetSpec, markers: Any = None, *,
         text = data.decode("utf-8-sig")  # Excel starts its CSV files with a byte-order mark
     except UnicodeDecodeError as exc:
         raise TrialError(f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    if spec.kind == "flock-of-birds":
-        return _flock_of_birds(text, spec, still)
-    from mocapik.ingest.trackers import read_tracker_log
-
-    return read_tracker_log(text, spec, still)
-
-
-def _flock_of_birds(text: str, spec: DatasetSpec,
-                    still: bool = False) -> tuple[FloatArray, list[str]]:  # fmt: skip
-    """``time_s,bird,x,y,z,azimuth,elevation,roll`` rows (ZYX Euler angles) as records."""
-    header = list(csv_header(text))
-    refuse_position_only(header, ("azimuth", "elevation", "roll"), spec.kind)
-    if tuple(h.strip() for h in header) != RAW_COLUMNS:
-        missing = [c for c in RAW_COLUMNS if c not in header]
-        extra = [c for c in header if c not in RAW_COLUMNS]
-        detail = []
-        if missing:
-            detail.append(f"missing {', '.join(missing)}")
-        if extra:
-            detail.append(f"unexpected {', '.join(repr(c) for c in extra)}")
-        raise TrialError(f"line 1: the header must be {','.join(RAW_COLUMNS)} "
-                         f"({'; '.join(detail) or 'in that order'})")  # fmt: skip
-    notes: list[str] = []
-    try:
-        # Fast path: every field a number or blank (blank -> NaN, a dropout).
-        rows = pd.read_csv(io.StringIO(text), dtype=np.float64, engine="c",
-                           on_bad_lines="error").to_numpy(np.float64)  # fmt: skip
-    except pd.errors.ParserError as exc:  # a subclass of ValueError: first
-        raise TrialError(f"not a CSV table of {len(RAW_COLUMNS)} columns: {exc}") from None
-    except ValueError:
-        rows = rows_with_text(text, RAW_COLUMNS, notes)
+    reader = recording_kind(spec.kind).read_text
+    if reader is None:  # a per-subject kind's file, read without the subject's reference
+        raise TrialError(f"a {spec.kind} file is read through its subject's reference")
+    rows, notes = reader(text, spec, still)
     if len(rows) == 0:
         raise TrialError("no records after the header")
-    if not text.endswith("\n"):
-        last = rows[-1]
-        if np.isnan(last).any():
-            notes.append(Repair(f"line {len(rows) + 1} is truncated (no end of line): dropped",
-                                sensor=0, kind="truncated_line_dropped", number=1))
-    check_angle_unit(rows[:, 5:8], spec, still=still)
-    rows[:, 2:5] *= spec.metres_per_unit
-    angles = rows[:, 5:8] * spec.radians_per_unit
-    return records(rows[:, :5], quaternions_of(euler_zyx_matrix(*angles.T))), notes
-
-
+    return rows, notes

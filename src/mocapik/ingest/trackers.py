@@ -40,7 +40,7 @@ from mocapik.ingest.records import (
     rows_with_text,
 )
 from mocapik.ingest.spec import DatasetSpec
-from mocapik.ingest.tables import read_table, unit_quaternions, with_quality_threshold
+from mocapik.ingest.tables import unit_quaternions, with_quality_threshold
 
 FloatArray = NDArray[np.float64]
 
@@ -48,9 +48,20 @@ TRAKSTAR = ("time", "sensor", "x", "y", "z", "azimuth", "elevation", "roll", "qu
 NDI = ("time", "tool", "Q0", "Qx", "Qy", "Qz", "Tx", "Ty", "Tz", "Error")
 
 
-def read_tracker_log(text: str, spec: DatasetSpec,
-                     still: bool = False) -> tuple[FloatArray, list[str]]:  # fmt: skip
-    """A tracker log's rows as records, for ``spec.kind`` (see the module docstring).
+def read_polhemus(text: str, spec: DatasetSpec,
+                  still: bool = False) -> tuple[FloatArray, list[str]]:  # fmt: skip
+    """Kind ``polhemus-liberty``: a wide log's rows as records (see the module docstring).
+
+    Raises:
+        TrialError: the header is not the preset's, or the table cannot be read.
+    """
+    notes: list[str] = []
+    return _polhemus(text, csv_header(text), spec, notes), notes
+
+
+def read_long_log(text: str, spec: DatasetSpec,
+                  still: bool = False) -> tuple[FloatArray, list[str]]:  # fmt: skip
+    """Kinds ``trakstar`` and ``ndi``: a long log's rows as records (the module docstring).
 
     ``still``: a static trial (no angle-unit check from small angles).
 
@@ -58,18 +69,7 @@ def read_tracker_log(text: str, spec: DatasetSpec,
         TrialError: the header is not the preset's, or the table cannot be read.
     """
     notes: list[str] = []
-    header = csv_header(text)
-    if spec.kind == "polhemus-liberty":
-        rows = _polhemus(text, header, spec, notes)
-    elif spec.kind in ("trakstar", "ndi"):
-        rows = _long(text, header, spec, notes, still)
-    elif spec.kind == "tracker-table":
-        rows, notes = read_table(text, spec, still)
-    else:
-        raise TrialError(f"no reader for [tracker].kind {spec.kind!r}")
-    if len(rows) == 0:
-        raise TrialError("no records after the header")
-    return rows, notes
+    return _long(text, csv_header(text), spec, notes, still), notes
 
 
 def _table(text: str, columns: tuple[str, ...], notes: list[str]) -> FloatArray:

@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 from scipy.spatial.transform import Rotation
 
+from mocapik.ingest.kinds import KINDS
 from mocapik.ingest.metadata import read_spec
 from mocapik.ingest.reader import read_records
 from mocapik.linkage import Linkage
@@ -29,8 +30,7 @@ from mocapik.synth.sensors import Mounting
 if TYPE_CHECKING:
     from mocapik.synth.c3d_format import Occlusion, SkinMotion
 
-FORMATS = ("flock-of-birds", "polhemus-liberty", "trakstar", "ndi", "tracker-table",
-           "c3d-markers", "c3d-segments")  # fmt: skip
+FORMATS = tuple(KINDS)  # a writer for every kind the ingest reads (tests/test_trackers.py)
 # The layout `--format tracker-table` writes: the one no preset reads (wide, tab-separated,
 # microseconds, rotation matrices), described to the reader by this [table].
 TRACKER_TABLE_TOML = """
