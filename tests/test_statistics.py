@@ -8,7 +8,7 @@ import pytest
 from statsmodels.stats.multitest import multipletests
 
 from mocapik.joints import JOINT_IDS
-from mocapik.statistics import anova_table, mixed_model_sensitivity, paper_table
+from mocapik.stats.tables import anova_table, mixed_model_sensitivity, paper_table
 
 
 def _errors(n_subjects: int = 9, reps: int = 2, seed: int = 0) -> pd.DataFrame:
@@ -71,7 +71,7 @@ def test_holm_by_hand() -> None:
     # Holm (1979): sort p ascending, multiply the i-th smallest (0-based) by m - i, take the
     # running maximum, cap at 1. Worked by hand: 0.01 * 3 = 0.03, 0.03 * 2 = 0.06, then
     # 0.04 * 1 = 0.04 raised to the running maximum 0.06.
-    from mocapik.statistics import holm
+    from mocapik.stats.tables import holm
 
     np.testing.assert_allclose(holm(np.array([0.04, 0.01, 0.03])), [0.06, 0.03, 0.06],
                                rtol=0, atol=1e-15)  # fmt: skip
@@ -132,7 +132,7 @@ def test_a_factor_with_one_level_is_dropped_and_named() -> None:
 
 
 def test_per_subject_differences_are_what_the_tables_average() -> None:
-    from mocapik.statistics import subject_differences
+    from mocapik.stats.tables import subject_differences
 
     errors = _errors(n_subjects=5, reps=2)
     diffs = subject_differences(errors)
@@ -145,7 +145,7 @@ def test_per_subject_differences_are_what_the_tables_average() -> None:
 
 
 def test_targets_anywhere_are_binned_into_the_levels_asked_for() -> None:
-    from mocapik.statistics import DesignBins, binned
+    from mocapik.stats.tables import DesignBins, binned
 
     errors = _errors(n_subjects=6, reps=1)
     rng = np.random.default_rng(2)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from mocapik.tables import FLOAT_FORMAT, csv_bytes
+from mocapik.csv_bytes import FLOAT_FORMAT, csv_bytes
 
 
 def _pandas(frame: pd.DataFrame) -> bytes:

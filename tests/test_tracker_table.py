@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 from mocapik.ingest.metadata import DatasetSpec, IngestError, read_spec
 from mocapik.ingest.problems import Repair
 from mocapik.ingest.reader import TrialError, read_records
-from mocapik.ingest.tables import TableError, table_spec
+from mocapik.ingest.tracker_table import TableError, table_spec
 
 N = 40
 rng = np.random.default_rng(7)

@@ -15,10 +15,10 @@ from pathlib import Path
 import pandas as pd
 
 from mocapik.atomic import write_bytes_atomic
+from mocapik.csv_bytes import csv_bytes
 from mocapik.parallel import Execution
 from mocapik.pipeline.config import ConfigError, load_config, parse_value
 from mocapik.pipeline.runner import Reporter, RunResult, run_pipeline
-from mocapik.tables import csv_bytes
 
 PointDone = Callable[[int, int, dict[str, str], RunResult], None]
 

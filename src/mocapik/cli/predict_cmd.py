@@ -24,13 +24,13 @@ def predict_command(
 
     from mocapik.api import run
     from mocapik.atomic import path_inside, write_bytes_atomic, write_text_atomic
+    from mocapik.csv_bytes import csv_bytes
     from mocapik.engine.params import MODELS, Flag
     from mocapik.export import mot_text
     from mocapik.pipeline.config import load_config, stage_params
     from mocapik.pipeline.runner import load_stage
     from mocapik.predict import predict_reach, prediction_frame
     from mocapik.report.figures import stick_figures
-    from mocapik.tables import csv_bytes
 
     try:
         from mocapik.api import resolve_dataset

@@ -403,7 +403,7 @@ def _check_time_base(time: FloatArray, bird: int, spec: DatasetSpec) -> None:
         return
     hint = "check [tracker].sampling_hz and the time column"
     if spec.table is not None:  # a tracker-table: its time unit is declared in [table]
-        from mocapik.ingest.tables import SECONDS_PER_TIME_UNIT
+        from mocapik.ingest.tracker_table import SECONDS_PER_TIME_UNIT
 
         raw = step / SECONDS_PER_TIME_UNIT[spec.table.time_unit]
         for unit, seconds in SECONDS_PER_TIME_UNIT.items():

@@ -79,13 +79,13 @@ def _long_log(text: str, spec: DatasetSpec, still: bool) -> tuple[FloatArray, li
 
 
 def _tracker_table(text: str, spec: DatasetSpec, still: bool) -> tuple[FloatArray, list[str]]:
-    from mocapik.ingest.tables import read_table
+    from mocapik.ingest.tracker_table import read_table
 
     return read_table(text, spec, still)
 
 
 def _table_spec(table: Any) -> Any:
-    from mocapik.ingest.tables import table_spec
+    from mocapik.ingest.tracker_table import table_spec
 
     return table_spec(table)
 

@@ -40,7 +40,7 @@ class DatasetSpec:
         max_quality: samples whose quality / error column exceeds this are dropped (None:
             keep every sample); for the kinds that log one.
         markers: the [markers] table, for the marker kinds (:mod:`mocapik.ingest.markers`).
-        table: the [table], for kind ``tracker-table`` (:mod:`mocapik.ingest.tables`).
+        table: the [table], for kind ``tracker-table`` (:mod:`mocapik.ingest.tracker_table`).
         tracks: [landmark_tracks]: sensor number -> the landmark whose path a position-only
             sensor records (in the lab frame, no orientation).
     """

@@ -40,7 +40,7 @@ from mocapik.ingest.records import (
     rows_with_text,
 )
 from mocapik.ingest.spec import DatasetSpec
-from mocapik.ingest.tables import unit_quaternions, with_quality_threshold
+from mocapik.ingest.tracker_table import unit_quaternions, with_quality_threshold
 
 FloatArray = NDArray[np.float64]
 

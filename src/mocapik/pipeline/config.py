@@ -22,7 +22,7 @@ if TYPE_CHECKING:  # the stages' modules are heavy; imported when parameters are
     from mocapik.engine.params import EngineParams
     from mocapik.ingest.cleaning import CleaningParams
     from mocapik.reconstruct.params import ReconstructParams
-    from mocapik.statistics import DesignBins
+    from mocapik.stats.tables import DesignBins
     from mocapik.weights import WeightsParams
 
 Config = dict[str, dict[str, Any]]
@@ -205,7 +205,7 @@ def stage_params(config: Config) -> StageParams:
     from mocapik.engine.params import EngineParams
     from mocapik.ingest.cleaning import CleaningParams
     from mocapik.reconstruct.params import ReconstructParams
-    from mocapik.statistics import DesignBins
+    from mocapik.stats.tables import DesignBins
     from mocapik.weights import WeightsParams
 
     try:

@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING, Any
 
 from mocapik import __version__
 from mocapik.atomic import write_bytes_atomic, write_text_atomic
+from mocapik.csv_bytes import csv_bytes
 from mocapik.pipeline.record import Getter, Output, Stage
-from mocapik.tables import csv_bytes
 
 if TYPE_CHECKING:
     import pandas as pd

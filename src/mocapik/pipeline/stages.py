@@ -23,7 +23,7 @@ if TYPE_CHECKING:  # the stages' modules load where they run: a cached rerun nee
     from mocapik.pipeline.record import TaskMap
     from mocapik.pipeline.subjects import SubjectOutcome
     from mocapik.simulation import SimulatedTrials
-    from mocapik.statistics import DesignBins
+    from mocapik.stats.tables import DesignBins
     from mocapik.weights import SpeedModel
 
 
@@ -183,7 +183,7 @@ def run_evaluate(rec: ReconstructResult, simr: SimulateResult) -> pd.DataFrame:
 
 def run_statistics(errors: pd.DataFrame, bins: DesignBins | None = None) -> StatisticsResult:
     """Stage 5b on the trials no model failed on (numeric factors binned as ``bins`` says)."""
-    from mocapik.statistics import (
+    from mocapik.stats.tables import (
         anova_table,
         binned,
         design_gaps,
@@ -196,7 +196,7 @@ def run_statistics(errors: pd.DataFrame, bins: DesignBins | None = None) -> Stat
     if bins is not None:
         used = binned(used, bins)
     if "coordinated" not in set(used["model"]):  # no head sensor: the manual model alone
-        from mocapik.statistics import manual_only_tables
+        from mocapik.stats.tables import manual_only_tables
 
         return StatisticsResult(*manual_only_tables(used))
     anova = anova_table(used)

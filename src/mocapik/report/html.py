@@ -15,7 +15,7 @@ import pandas as pd
 from mocapik.measured import MeasuredTrials
 from mocapik.report import jobs
 from mocapik.report.jobs import FigureJob, draw
-from mocapik.statistics import ALPHA
+from mocapik.stats.tables import ALPHA
 from mocapik.truth import DataSource
 from mocapik.weights import SpeedModel
 
