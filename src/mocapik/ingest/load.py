@@ -422,13 +422,14 @@ def _probed(spec: DatasetSpec, model: Any, pointer_rows: pd.DataFrame) -> Any:
     Raises:
         TrialError: a probed landmark without a usable pointer trial, or the tip not seen.
     """
-    from mocapik.ingest.markers import LANDMARK_SEGMENT, MarkerError, read_marker_file
+    from mocapik.ingest.markers import LANDMARK_SEGMENT, MarkerError, MarkerSpec, read_marker_file
     from mocapik.ingest.pointer import MAX_PROBE_SPREAD_M, probed_offset
     from mocapik.joints import LANDMARKS
 
+    markers, pointer = spec.markers, getattr(spec.markers, "pointer", None)
+    assert isinstance(markers, MarkerSpec) and pointer is not None  # as marker_spec checked
     index, offset = (a.copy() for a in model.landmark_table)
-    pointer = spec.markers.pointer
-    for name in spec.markers.probed:
+    for name in markers.probed:
         rows = pointer_rows[pointer_rows["landmark"] == name] if len(pointer_rows) else (
             pointer_rows)  # fmt: skip
         if not len(rows):
@@ -444,7 +445,7 @@ def _probed(spec: DatasetSpec, model: Any, pointer_rows: pd.DataFrame) -> Any:
             trial = trial.select(_held(trial.time_s, float(row["onset_s"]),
                                        float(row["offset_s"])))  # fmt: skip
             wand = trial.get(pointer.markers, "the pointer")
-            cluster = trial.get(spec.markers.clusters[seg], f"the {seg} cluster")
+            cluster = trial.get(markers.clusters[seg], f"the {seg} cluster")
         except MarkerError as exc:
             raise TrialError(f"pointer trial {file} ({name}): {exc}") from None
         local, spread, frames = probed_offset(wand, cluster, model.shapes[bird], pointer)

@@ -8,10 +8,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:  # the kinds' own tables (their modules import this one)
+    from mocapik.ingest.markers import MarkerSpec
+    from mocapik.ingest.segments import SegmentSpec
+    from mocapik.ingest.tracker_table import TableSpec
 
 FloatArray = NDArray[np.float64]
 
@@ -58,8 +63,8 @@ class DatasetSpec:
     hip_point_m: FloatArray
     kind: str = "flock-of-birds"
     max_quality: float | None = None
-    markers: Any = None
-    table: Any = None
+    markers: MarkerSpec | SegmentSpec | None = None
+    table: TableSpec | None = None
     tracks: dict[int, str] = field(default_factory=dict)
 
     @property

@@ -206,7 +206,8 @@ def read_table(text: str, spec: DatasetSpec,
     Raises:
         TrialError: a named column is missing, or the table cannot be read.
     """
-    table: TableSpec = spec.table
+    table = spec.table
+    assert table is not None  # kind tracker-table: dataset.toml's check made it
     notes: list[str] = []
     frame = _frame(text, table)
     groups = _column_groups(table, spec)
@@ -249,7 +250,8 @@ def _sensor_records(values: dict[str, FloatArray], time_s: FloatArray, sensor: i
                     cols: list[str], spec: DatasetSpec, notes: list[str],
                     still: bool = False) -> FloatArray:  # fmt: skip
     """The records of one sensor's columns (a long table's: every sensor's); ``still``: static."""
-    table: TableSpec = spec.table
+    table = spec.table
+    assert table is not None
     number = values[table.sensor] if sensor is None else np.full(len(time_s), float(sensor))
     position = np.column_stack([values[c] for c in cols[:3]]) * spec.metres_per_unit
     if sensor in spec.tracks:  # a landmark track: its position only
