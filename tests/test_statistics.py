@@ -76,6 +76,13 @@ def test_holm_by_hand() -> None:
     np.testing.assert_allclose(holm(np.array([0.04, 0.01, 0.03])), [0.06, 0.03, 0.06],
                                rtol=0, atol=1e-15)  # fmt: skip
     np.testing.assert_allclose(holm(np.array([0.5, 0.6])), [1.0, 1.0])
+    rng = np.random.default_rng(3)  # and statsmodels' Holm, ties and all, as the oracle
+    for n in (1, 2, 5, 14, 28):
+        for _ in range(50):
+            p = rng.random(n) ** 3
+            p[rng.integers(n)] = p[0]
+            np.testing.assert_allclose(holm(p), multipletests(p, method="holm")[1], rtol=0,
+                                       atol=1e-15)  # fmt: skip
 
 
 def test_significance_follows_the_papers_rule_and_says_the_direction() -> None:

@@ -6,7 +6,7 @@ averaged). A subject missing any cell of a joint's design (every repetition of a
 aside) is dropped from that joint's ANOVA, as R's afex does, and the table says so. p values of
 effects with more than one degree of freedom are reported Greenhouse-Geisser corrected
 (``p_reported``) where the correction exists (n - 1 >= df); Holm's adjustment across the 14
-joints is an extra column (:func:`holm`: statsmodels ``multipletests(method="holm")``).
+joints is an extra column (:func:`holm`, equal to statsmodels' ``method="holm"``).
 """
 
 from __future__ import annotations
@@ -40,13 +40,18 @@ ANOVA_COLUMNS = (
 
 
 def holm(p: FloatArray) -> FloatArray:
-    """Holm's step-down adjusted p values (statsmodels' ``multipletests``, ``method="holm"``).
+    """Holm's (1979) step-down adjusted p values, as statsmodels' ``method="holm"`` (tested).
 
-    The method is named: statsmodels' default would be Holm-Sidak.
+    statsmodels' ``multipletests`` defaults to Holm-Sidak, not Holm. The i-th smallest p
+    (0-based) of m times m - i, the running maximum, capped at 1. Written here: statsmodels
+    0.15 runs a full garbage collection on every call (50 ms in a run, 0.5 s in a worker whose
+    heap is large), 28 calls a run.
     """
-    from statsmodels.stats.multitest import multipletests
-
-    adjusted: FloatArray = multipletests(np.asarray(p, dtype=np.float64), method="holm")[1]
+    values = np.asarray(p, dtype=np.float64)
+    order = np.argsort(values, kind="stable")
+    scaled = values[order] * (len(values) - np.arange(len(values)))
+    adjusted = np.empty_like(values)
+    adjusted[order] = np.minimum(np.maximum.accumulate(scaled), 1.0)
     return adjusted
 
 
