@@ -11,6 +11,9 @@
     tracker noise without the landmark digitising error (``mocapik synth --no-digitising``,
     generated once): the issue's accuracy targets hold for tracker noise, the digitising
     error's constant per-subject offsets are reported apart (``*_with_digitising_error``);
+(b2) biorbd's extended-Kalman-filter marker IK (``KalmanReconsMarkers``) on the same frames,
+    its model written from each subject's linkage (tests/oracles/biorbd_ik.py, FK checked
+    against mocapik's to 1e-12), one thread, against mocapik's reconstruction on one process;
 (c) ``scipy.optimize.least_squares`` per sample (the same residuals as mocapik's landmark
     pass, warm-started) on ``--scipy-samples`` samples. Frames
     per second of each; accuracy (RMS error per joint against the truth, max over joints, on the
@@ -48,10 +51,13 @@ from mocapik.pipeline.record import TaskMap
 from mocapik.pipeline.subjects import ingest_and_reconstruct, reconstruct_ingested
 from mocapik.reconstruct.solve import Reconstruction, reconstruct
 from mocapik.synth.builtin import BUILTIN_OPTIONS, builtin_dataset
+from tests.oracles import biorbd_ik
 from tests.oracles.opensim_ik import solve
 
 TARGETS = {"ratio_over_opensim": (">=", 100.0), "seconds_ingest_and_reconstruct": ("<", 5.0),
-           "joints_determined_at_least_as_accurate": (">=", 11)}
+           "joints_determined_at_least_as_accurate": (">=", 11),
+           "ratio_over_biorbd": (">=", 50.0),
+           "joints_determined_at_least_as_accurate_as_biorbd": (">=", 11)}
 REDUNDANT = [joint_index(n) for n in ("neck_horizontal", "head_axial_rotation")]
 # What the data determine: 10 joints (not the neck/head split, nor head_extension and head_tilt,
 # into which the split leaks when the head is pitched) and the head's orientation in the torso.
@@ -70,13 +76,15 @@ def _truth_at(truth: pd.DataFrame, sid: str, tid: str, times: np.ndarray) -> np.
 
 
 def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame,
-                     n_trials: int) -> tuple[dict[str, object], float, int]:  # fmt: skip
-    """Accuracy against the truth of mocapik's and OpenSim's IK on ``n_trials`` trials spread
-    over ``res`` (an ingest) and ``rec`` (its reconstruction): the figures, OpenSim's seconds
-    and its frames."""
+                     n_trials: int) -> tuple[dict[str, object], float, int, float]:  # fmt: skip
+    """Accuracy against the truth of mocapik's, OpenSim's and biorbd's IK on ``n_trials``
+    trials spread over ``res`` (an ingest) and ``rec`` (its reconstruction): the figures,
+    OpenSim's seconds and its frames, biorbd's seconds (the same frames, one thread)."""
     picks = np.linspace(0, len(res.trials) - 1, n_trials).round().astype(int)
     err_os, err_mk, q_os_all, q_mk_all, q_ref_all = [], [], [], [], []
-    t_os, n_os = 0.0, 0
+    err_bd, q_bd_all = [], []
+    t_os, n_os, t_bd = 0.0, 0, 0.0
+    models: dict[str, object] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for k in picks:
             trial = res.trials[k]
@@ -87,10 +95,21 @@ def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame
             q_os, times = solve(Path(tmp) / "m.osim", Path(tmp) / "m.trc")
             t_os += time.perf_counter() - t0
             n_os += len(times)
+            if trial.subject_id not in models:  # one model per subject, built untimed
+                folder = Path(tmp) / trial.subject_id
+                folder.mkdir()
+                models[trial.subject_id] = biorbd_ik.load(rec.linkages[trial.subject_id], folder)
+            with threadpool_limits(limits=1):
+                t0 = time.perf_counter()
+                q_bd = biorbd_ik.solve(models[trial.subject_id], trial.landmarks_m,
+                                       res.dataset.spec.sampling_hz)  # fmt: skip
+                t_bd += time.perf_counter() - t0
             ref = _truth_at(truth, trial.subject_id, trial.trial_id, times)
             q_mk = rec.q_rad[rec.trial_start[k] : rec.trial_start[k + 1]]
             err_os.append(q_os - ref)
             err_mk.append(q_mk - ref)
+            err_bd.append(q_bd - ref)
+            q_bd_all.append(q_bd)
             q_os_all.append(q_os)
             q_mk_all.append(q_mk)
             q_ref_all.append(ref)
@@ -105,6 +124,8 @@ def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame
     ref_all = np.concatenate(q_ref_all)
     head_mk = _head_rms_deg(np.concatenate(q_mk_all), ref_all)
     head_os = _head_rms_deg(np.concatenate(q_os_all), ref_all)
+    rms_bd = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_bd) ** 2, axis=0)))
+    head_bd = _head_rms_deg(np.concatenate(q_bd_all), ref_all)
     keep = [j for j in range(14) if j not in REDUNDANT]
     figures: dict[str, object] = {
         "rms_deg_max_mocapik": float(rms_mk.max()), "rms_deg_max_opensim": float(rms_os.max()),
@@ -123,8 +144,12 @@ def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame
         "per_trial_rms_gap_deg_mocapik_minus_opensim": {
             JOINT_NAMES[j]: [round(float(gap_mean[j]), 4), round(float(gap_se[j]), 4)]
             for j in DETERMINED},  # [mean, standard error] over the trials compared
+        "rms_deg_biorbd": dict(zip(JOINT_NAMES, rms_bd.round(3).tolist(), strict=True)),
+        "rms_deg_head_orientation_biorbd": head_bd,
+        "joints_determined_at_least_as_accurate_as_biorbd": int(
+            np.sum(rms_mk[DETERMINED] <= rms_bd[DETERMINED]) + (head_mk <= head_bd)),
     }  # fmt: skip
-    return figures, t_os, n_os
+    return figures, t_os, n_os, t_bd
 
 
 def main() -> None:
@@ -177,10 +202,17 @@ def main() -> None:
                                                     if o.measured is not None]))  # fmt: skip
     n_frames = len(staged_q)
     res = ingest(root, execution=execution)  # the trials in memory, for the comparisons
-    rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds, params.reconstruct)
+    one_process = []  # the reconstruction on one process and one thread, as biorbd runs
+    for _ in range(args.repeats):
+        with threadpool_limits(limits=1):
+            t0 = time.perf_counter()
+            rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds,
+                              params.reconstruct)  # fmt: skip
+            one_process.append(time.perf_counter() - t0)
+    t_one = float(np.median(one_process))
     assert np.array_equal(rec.q_rad, staged_q), "in-memory and streamed stages differ"
 
-    compared, t_os, n_os = _against_opensim(res, rec, truth, args.opensim_trials)
+    compared, t_os, n_os, t_bd = _against_opensim(res, rec, truth, args.opensim_trials)
     # The issue's accuracy targets hold for tracker noise without the digitising error (a
     # constant per subject, reported apart): the same subjects, motion and tracker noise.
     plain_root = builtin_dataset(replace(BUILTIN_OPTIONS, digitising=False))
@@ -188,7 +220,7 @@ def main() -> None:
     plain_rec = reconstruct(plain.trials, plain.anthropometry, plain.dataset.spec.birds,
                             params.reconstruct)  # fmt: skip
     plain_truth = pd.read_parquet(plain_root / "truth" / "joint_angles.parquet")
-    accuracy, _, _ = _against_opensim(plain, plain_rec, plain_truth, args.opensim_trials)
+    accuracy, _, _, _ = _against_opensim(plain, plain_rec, plain_truth, args.opensim_trials)
     picks = np.linspace(0, len(res.trials) - 1, args.opensim_trials).round().astype(int)
 
     # scipy: landmark residuals per sample, warm-started, bounds = limits.
@@ -216,6 +248,11 @@ def main() -> None:
         "frames_per_s_opensim": n_os / t_os,
         "frames_per_s_scipy": n_sc / t_sc,
         "ratio_over_opensim": (n_frames / t_reconstruct) / (n_os / t_os),
+        "frames_per_s_mocapik_one_process": n_frames / t_one,
+        "frames_per_s_biorbd": n_os / t_bd,
+        "ratio_over_biorbd": (n_frames / t_one) / (n_os / t_bd),
+        "biorbd": "KalmanReconsMarkers on the landmarks (HPT left out, as OpenSim weighs it 0), "
+                  "one thread, from the seated start posture (tests/oracles/biorbd_ik.py)",
         **accuracy,
         **{f"{k}_with_digitising_error": v for k, v in compared.items()},
         "accuracy_dataset": "the built-in subjects, motion and tracker noise without the 2 mm "

@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mocapik.errors import MocapikError
+from mocapik.ingest.c3d_file import C3DError, read_c3d
 from mocapik.ingest.heading import FOLLOW_PELVIS, heading_rad, turned_note, turns_back
 from mocapik.ingest.pointer import PointerSpec, pointer_spec
 from mocapik.ingest.rigid import cluster_poses
@@ -284,33 +285,16 @@ def read_marker_file(path: Path) -> MarkerTrial:
     """
     if path.suffix.lower() == ".trc":
         return _read_trc(path)
-    # ezc3d's own classes, not its Python dictionaries: building those (every parameter, the
-    # camera masks, analogs) costs a third again of the parse, and only POINT is used here.
-    from ezc3d import ezc3d as c3d_lib
-
     try:
-        c3d = c3d_lib.c3d(str(path), c3d_lib.Options())
-    except (RuntimeError, OSError, ValueError) as exc:
-        raise MarkerError(f"not a readable C3D file ({exc})") from None
-    point = c3d.parameters().group("POINT")
-
-    def strings(name: str) -> list[str]:
-        return list(point.parameter(name).valuesAsString()) if point.isParameter(name) else []
-
-    labels = strings("LABELS") + strings("LABELS2") + strings("LABELS3")
-    xyz = np.asarray(c3d.get_points()[:3], dtype=np.float64)  # (3, M, T)
+        content = read_c3d(path)
+    except C3DError as exc:
+        raise MarkerError(str(exc)) from None
+    xyz = content.points_m
     if xyz.shape[1] == 0:
         raise MarkerError("the C3D file has no markers (POINT data); segment poses in a "
                           "ROTATION group are the c3d-segments kind")  # fmt: skip
-    unit = (strings("UNITS") or ["mm"])[0].strip()
-    if unit not in METRES_PER_UNIT:
-        raise MarkerError(f"POINT:UNITS {unit!r} is not a length unit mocapik knows "
-                          f"({', '.join(METRES_PER_UNIT)})")  # fmt: skip
-    residual = c3d.get_point_residuals()[0]  # (M, T); < 0: not seen
-    xyz = np.where((residual < 0)[None], np.nan, xyz) * METRES_PER_UNIT[unit]
-    rate = float(point.parameter("RATE").valuesAsDouble()[0])
-    time_s = np.arange(xyz.shape[2]) / rate
-    return MarkerTrial(time_s, tuple(_strip(labels[: xyz.shape[1]])),
+    time_s = np.arange(xyz.shape[2]) / content.point_rate_hz
+    return MarkerTrial(time_s, tuple(_strip(list(content.point_labels))),
                        np.ascontiguousarray(np.transpose(xyz, (2, 1, 0))))  # fmt: skip
 
 

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mocapik.ingest.c3d_file import C3DError, read_c3d
 from mocapik.ingest.heading import heading_rad, turned_note, turns_back
 from mocapik.ingest.markers import (
     LANDMARK_SEGMENT,
@@ -39,7 +40,6 @@ from mocapik.ingest.markers import (
     follow_pelvis_option,
     table_and_preset,
 )
-from mocapik.ingest.spec import METRES_PER_UNIT
 from mocapik.joints import LANDMARKS
 from mocapik.linkage import mean_rotation
 
@@ -175,28 +175,20 @@ def read_segment_file(path: Path) -> SegmentTrial:
     Raises:
         MarkerError: not a readable C3D file, or no ROTATION group.
     """
-    import ezc3d
-
     try:
-        c3d = ezc3d.c3d(str(path))
-    except (RuntimeError, OSError, ValueError) as exc:
-        raise MarkerError(f"not a readable C3D file ({exc})") from None
-    if "ROTATION" not in c3d["parameters"] or "rotations" not in c3d["data"]:
+        content = read_c3d(path, rotations=True)
+    except C3DError as exc:
+        raise MarkerError(str(exc)) from None
+    data = content.rotations
+    if data is None:
         raise MarkerError("the C3D file has no ROTATION group (segment poses); markers are the "
                           "c3d-markers kind")  # fmt: skip
-    group = c3d["parameters"]["ROTATION"]
-    labels = [str(v).removesuffix("_4X4").strip() for v in group["LABELS"]["value"]]
-    data = np.asarray(c3d["data"]["rotations"], dtype=np.float64)  # (4, 4, S, T)
-    unit = "mm"
-    if "POINT" in c3d["parameters"] and "UNITS" in c3d["parameters"]["POINT"]:
-        unit = str(c3d["parameters"]["POINT"]["UNITS"]["value"][0]).strip() or "mm"
-    if unit not in METRES_PER_UNIT:
-        raise MarkerError(f"POINT:UNITS {unit!r} is not a length unit mocapik knows")
+    labels = [str(v).removesuffix("_4X4").strip() for v in content.rotation_labels]
     rot = np.transpose(data[:3, :3], (3, 2, 0, 1))
-    pos = np.transpose(data[:3, 3], (2, 1, 0)) * METRES_PER_UNIT[unit]
-    rate = float(group["RATE"]["value"][0])
-    return SegmentTrial(np.arange(data.shape[3]) / rate, tuple(labels[: data.shape[2]]),
-                        np.ascontiguousarray(pos), np.ascontiguousarray(rot))  # fmt: skip
+    pos = np.transpose(data[:3, 3], (2, 1, 0))
+    return SegmentTrial(np.arange(data.shape[3]) / content.rotation_rate_hz,
+                        tuple(labels[: data.shape[2]]), np.ascontiguousarray(pos),
+                        np.ascontiguousarray(rot))  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)

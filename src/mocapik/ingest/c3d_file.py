@@ -1,0 +1,87 @@
+"""One C3D reader for both optical kinds: POINT (markers) and ROTATION (segment poses).
+
+Read through ezc3d's own classes, not its Python dictionaries: building those (every parameter,
+the camera masks, analogs) costs a third again of the parse, and only POINT and ROTATION are
+used. Lengths in [m] (POINT:UNITS, mm when absent); a marker sample whose residual is negative
+was not seen (NaN).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mocapik.errors import MocapikError
+from mocapik.ingest.spec import METRES_PER_UNIT
+
+FloatArray = NDArray[np.float64]
+
+
+class C3DError(MocapikError):
+    """The file is no C3D file ezc3d can read, or lacks what was asked for."""
+
+
+@dataclass(frozen=True, eq=False)
+class C3DContent:
+    """What a C3D file holds of POINT and ROTATION.
+
+    Attributes:
+        point_labels: the markers' labels, as written (LABELS, LABELS2, ...).
+        points_m: (3, M, T) marker positions [m], NaN where not seen.
+        point_rate_hz: POINT:RATE [Hz].
+        rotation_labels: the segments' labels (ROTATION:LABELS), or () without the group.
+        rotations: (4, 4, S, T) segment poses, translations in [m], or None without the group.
+        rotation_rate_hz: ROTATION:RATE [Hz] (NaN without the group).
+    """
+
+    point_labels: tuple[str, ...]
+    points_m: FloatArray
+    point_rate_hz: float
+    rotation_labels: tuple[str, ...] = ()
+    rotations: FloatArray | None = None
+    rotation_rate_hz: float = float("nan")
+
+
+def read_c3d(path: Path, *, rotations: bool = False) -> C3DContent:
+    """A C3D file's markers (and, with ``rotations``, its ROTATION group).
+
+    Raises:
+        C3DError: not readable, or an unknown POINT:UNITS.
+    """
+    from ezc3d import ezc3d as c3d_lib
+
+    try:
+        c3d = c3d_lib.c3d(str(path), c3d_lib.Options())
+    except (RuntimeError, OSError, ValueError) as exc:
+        raise C3DError(f"not a readable C3D file ({exc})") from None
+    params = c3d.parameters()
+    point = params.group("POINT")
+
+    def strings(group: Any, name: str) -> list[str]:
+        return list(group.parameter(name).valuesAsString()) if group.isParameter(name) else []
+
+    unit = (strings(point, "UNITS") or ["mm"])[0].strip() or "mm"
+    if unit not in METRES_PER_UNIT:
+        raise C3DError(f"POINT:UNITS {unit!r} is not a length unit mocapik knows "
+                       f"({', '.join(METRES_PER_UNIT)})")  # fmt: skip
+    metres = METRES_PER_UNIT[unit]
+    labels = strings(point, "LABELS") + strings(point, "LABELS2") + strings(point, "LABELS3")
+    xyz = np.asarray(c3d.get_points()[:3], dtype=np.float64)  # (3, M, T)
+    if xyz.shape[1]:
+        residual = c3d.get_point_residuals()[0]  # (M, T); < 0: not seen
+        xyz = np.where((residual < 0)[None], np.nan, xyz) * metres
+    rate = float(point.parameter("RATE").valuesAsDouble()[0]) if point.isParameter("RATE") else (
+        float("nan"))  # fmt: skip
+    content = C3DContent(tuple(labels[: xyz.shape[1]]), xyz, rate)
+    if not rotations or not params.isGroup("ROTATION"):
+        return content
+    group = params.group("ROTATION")
+    poses = np.array(c3d.get_rotations(), dtype=np.float64)  # (4, 4, S, T)
+    poses[:3, 3] *= metres
+    return C3DContent(content.point_labels, content.points_m, content.point_rate_hz,
+                      tuple(strings(group, "LABELS")[: poses.shape[2]]), poses,
+                      float(group.parameter("RATE").valuesAsDouble()[0]))  # fmt: skip
