@@ -133,19 +133,7 @@ def marker_spec(table: Any) -> MarkerSpec:
     """
     table, preset = table_and_preset(table, "markers", MARKER_KEYS, PRESETS)
     base = PLUG_IN_GAIT if preset == "plug-in-gait" else MarkerSpec({}, {})
-    clusters = dict(base.clusters)
-    for segment, names in dict(table.get("clusters", {})).items():
-        if segment not in set(LANDMARK_SEGMENT.values()):
-            raise MarkerError(f"[markers.clusters].{segment}: not a segment; expected one of "
-                              f"{', '.join(sorted(set(LANDMARK_SEGMENT.values())))}")  # fmt: skip
-        if segment == "head" and names == []:  # no head markers: the manual model alone
-            clusters.pop("head", None)
-            continue
-        if not (isinstance(names, list) and len(names) >= 3
-                and all(isinstance(n, str) for n in names)):  # fmt: skip
-            raise MarkerError(f"[markers.clusters].{segment} must list 3 or more marker names "
-                              f"(a rigid cluster), got {names!r}")  # fmt: skip
-        clusters[segment] = tuple(names)
+    clusters = _clusters(dict(base.clusters), dict(table.get("clusters", {})))
     landmarks = dict(base.landmarks)
     for name, value in dict(table.get("landmarks", {})).items():
         landmarks[name] = _landmark_def(name, value)
@@ -168,6 +156,31 @@ def marker_spec(table: Any) -> MarkerSpec:
                           "there is no [markers.pointer] (its markers, shape_m and "
                           "tip_m)")  # fmt: skip
     return MarkerSpec(clusters, landmarks, tuple(str(p) for p in pelvis), follow, pointer)
+
+
+def _clusters(preset: dict[str, tuple[str, ...]],
+              entries: dict[str, Any]) -> dict[str, tuple[str, ...]]:  # fmt: skip
+    """[markers.clusters]: the preset's clusters with the table's entries replacing them.
+
+    ``head = []`` drops the head's cluster (no head markers: the manual model alone).
+
+    Raises:
+        MarkerError: an unknown segment, or fewer than 3 marker names.
+    """
+    clusters = dict(preset)
+    for segment, names in entries.items():
+        if segment not in set(LANDMARK_SEGMENT.values()):
+            raise MarkerError(f"[markers.clusters].{segment}: not a segment; expected one of "
+                              f"{', '.join(sorted(set(LANDMARK_SEGMENT.values())))}")  # fmt: skip
+        if segment == "head" and names == []:
+            clusters.pop("head", None)
+            continue
+        if not (isinstance(names, list) and len(names) >= 3
+                and all(isinstance(n, str) for n in names)):  # fmt: skip
+            raise MarkerError(f"[markers.clusters].{segment} must list 3 or more marker names "
+                              f"(a rigid cluster), got {names!r}")  # fmt: skip
+        clusters[segment] = tuple(names)
+    return clusters
 
 
 def follow_pelvis_option(table: dict[str, Any], name: str) -> str:
@@ -392,21 +405,7 @@ def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],
     used = spec.used()
     pelvis = spec.pelvis if all(p in trial.labels for p in spec.pelvis) and spec.pelvis else ()
     xyz = trial.get(used + pelvis, "the [markers] table")
-    if static:  # held still: each marker's median over the frames that see it
-        seen = np.isfinite(xyz).all(axis=2).sum(axis=0)
-        rare = [m for m, n in zip(used + pelvis, seen, strict=True) if n < MIN_STATIC_FRAMES]
-        if rare:
-            raise MarkerError(f"marker(s) {', '.join(rare)} are seen in fewer than "
-                              f"{MIN_STATIC_FRAMES} frames of the static trial: the reference "
-                              "posture cannot be taken")  # fmt: skip
-        ref = np.nanmedian(xyz, axis=0)
-    else:
-        full = np.flatnonzero(np.all(np.isfinite(xyz), axis=(1, 2)))
-        if not full.size:
-            raise MarkerError(f"no frame sees every marker the clusters and landmarks use "
-                              f"({', '.join(used)}): the reference posture cannot be "
-                              "taken")  # fmt: skip
-        ref = xyz[full[0]]
+    ref = _reference_frame(xyz, used, pelvis, static)
     at = dict(zip(used + pelvis, ref, strict=True))
     shift = np.zeros(3)
     if pelvis:
@@ -435,6 +434,32 @@ def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],
         heading = float(heading_rad(pelvis_forward(ref[None, len(used):]), up)[0])
     return MarkerModel(spec, birds, shapes, (index, offset),
                        hip_point_lab_m if pelvis else None, heading, up)  # fmt: skip
+
+
+def _reference_frame(xyz: FloatArray, used: tuple[str, ...], pelvis: tuple[str, ...],
+                     static: bool) -> FloatArray:  # fmt: skip
+    """The markers (M, 3), ``used`` then ``pelvis``, of the reference posture of a trial.
+
+    ``xyz``: the trial's (T, M, 3). A static trial, held still: each marker's median over the
+    frames that see it. Otherwise the first frame that sees every marker.
+
+    Raises:
+        MarkerError: a marker seen in too few static frames, or no frame sees them all.
+    """
+    if static:
+        seen = np.isfinite(xyz).all(axis=2).sum(axis=0)
+        rare = [m for m, n in zip(used + pelvis, seen, strict=True) if n < MIN_STATIC_FRAMES]
+        if rare:
+            raise MarkerError(f"marker(s) {', '.join(rare)} are seen in fewer than "
+                              f"{MIN_STATIC_FRAMES} frames of the static trial: the reference "
+                              "posture cannot be taken")  # fmt: skip
+        return np.asarray(np.nanmedian(xyz, axis=0))
+    full = np.flatnonzero(np.all(np.isfinite(xyz), axis=(1, 2)))
+    if not full.size:
+        raise MarkerError(f"no frame sees every marker the clusters and landmarks use "
+                          f"({', '.join(used)}): the reference posture cannot be "
+                          "taken")  # fmt: skip
+    return np.asarray(xyz[full[0]])
 
 
 def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, list[str]]:

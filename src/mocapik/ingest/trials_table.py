@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from numpy.typing import NDArray
 
 from mocapik.ingest.problems import UNLISTED, Problem
 from mocapik.ingest.spec import DatasetSpec
@@ -37,10 +38,9 @@ TRIAL_KINDS = ("reach", "static", "pointer")
 MAX_AZIMUTH_LABEL_ERROR_DEG = 20.0
 
 
-def check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFrame,
-                 bad_subjects: set[str], problems: list[Problem],
-                 fatal: list[Problem]) -> pd.DataFrame:  # fmt: skip
-    """trials.csv's usable rows (numbers parsed, targets in [m]); the others in ``problems``."""
+def _fields(trials: pd.DataFrame,
+            problems: list[Problem]) -> tuple[pd.DataFrame, NDArray[np.bool_]]:  # fmt: skip
+    """trials.csv's fields parsed (kinds, numbers, text), and the rows a field makes unusable."""
     trials = trials.copy()
     trials["_line"] = np.arange(len(trials)) + 2
     kind = (trials["kind"].astype(str).str.strip() if "kind" in trials
@@ -51,8 +51,9 @@ def check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFrame
                "repetition")  # fmt: skip
     # A static or pointer trial has no target: its target columns may be empty.
     wrong = numbers_in(trials, "trials.csv", numeric, problems, optional=no_target)
-    if "landmark" in trials:  # the landmark a pointer trial probes
-        trials["landmark"] = trials["landmark"].fillna("").astype(str).str.strip()
+    for col in ("landmark", "posture"):  # the landmark a pointer trial probes; a static's pose
+        if col in trials:
+            trials[col] = trials[col].fillna("").astype(str).str.strip()
     for col in ("onset_s", "offset_s"):
         if col in trials:
             wrong |= numbers_in(trials, "trials.csv", (col,), problems, optional=True)
@@ -61,8 +62,14 @@ def check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFrame
     # A static trial's held angles, where the lab knows them (mocapik.ingest.held_posture).
     declared = tuple(f"{name}_deg" for name in JOINT_NAMES if f"{name}_deg" in trials)
     wrong |= numbers_in(trials, "trials.csv", declared, problems, optional=True)
-    if "posture" in trials:
-        trials["posture"] = trials["posture"].fillna("").astype(str).str.strip()
+    return trials, wrong
+
+
+def check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFrame,
+                 bad_subjects: set[str], problems: list[Problem],
+                 fatal: list[Problem]) -> pd.DataFrame:  # fmt: skip
+    """trials.csv's usable rows (numbers parsed, targets in [m]); the others in ``problems``."""
+    trials, wrong = _fields(trials, problems)
     key = trials["subject_id"] + "/" + trials["trial_id"]
     for i in np.flatnonzero(key.duplicated().to_numpy()):
         fatal.append(Problem("trials.csv", f"trial {key.iloc[i]} appears more than once",

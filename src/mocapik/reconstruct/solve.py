@@ -126,6 +126,18 @@ def reconstruct(
     return Reconstruction(q, rms, worst, iters, trial_start, linkages, each)
 
 
+def _held_posture(a: Anthropometry) -> FloatArray:
+    """The posture (14,) [rad] a subject's static trial held.
+
+    Zero but for the elbow's bend, or the whole posture of a static trial not held at zero.
+    """
+    if a.static_q_rad is not None:
+        return np.asarray(a.static_q_rad, dtype=np.float64)
+    held = np.zeros(14)
+    held[ELBOW] = a.static_elbow_rad
+    return held
+
+
 def _reconstruct_group(
     trials: list[IngestedTrial],
     anthropometry: dict[str, Anthropometry],
@@ -177,10 +189,7 @@ def _reconstruct_group(
         a = anthropometry[sid]
         if placed[s]:
             assert a.birds_zero is not None
-            held_q = np.zeros(14)
-            held_q[ELBOW] = a.static_elbow_rad
-            if a.static_q_rad is not None:  # a static trial held in another posture
-                held_q = np.asarray(a.static_q_rad, dtype=np.float64)
+            held_q = _held_posture(a)
             axis_offset[s] = _axis_offsets_held(joff[s], np.asarray(a.birds_zero), held_q,
                                                 bird_joint, p.axis_length_m)  # fmt: skip
 

@@ -362,6 +362,27 @@ def write_dataset(
     return out
 
 
+def _with_static_trials(ds: SyntheticDataset, root: Path, table: pd.DataFrame) -> pd.DataFrame:
+    """trials.csv's reach rows and one static row per subject; the static trials' files."""
+    table = table.assign(kind="reach")
+    # A static trial has no target: its target columns are empty.
+    static = pd.DataFrame("", index=range(len(ds.subjects)), columns=table.columns)
+    static["subject_id"] = [s.subject_id for s in ds.subjects]
+    static["trial_id"] = STATIC_TRIAL_ID
+    static["kind"] = "static"
+    static["file"] = [f"raw/{s.subject_id}/{STATIC_TRIAL_ID}.csv" for s in ds.subjects]
+    if ds.options.static_posture != "zero":  # the dataset says what the static holds
+        table["posture"] = ""
+        static["posture"] = "held"
+    table = pd.concat([table.astype(object), static], ignore_index=True)
+    static_seeds = np.random.SeedSequence([ds.options.seed, 2]).spawn(len(ds.subjects))
+    for s, seed in zip(ds.subjects, static_seeds, strict=True):
+        (root / "raw" / s.subject_id).mkdir(parents=True, exist_ok=True)
+        (root / "raw" / s.subject_id / f"{STATIC_TRIAL_ID}.csv").write_text(
+            static_csv(ds, s, np.random.default_rng(seed)), encoding="utf-8")
+    return table
+
+
 def _write_into(
     ds: SyntheticDataset, root: Path, progress: Callable[[int, int], None] | None
 ) -> None:
@@ -399,22 +420,7 @@ def _write_into(
                "home_x", "home_y", "home_z"]  # fmt: skip
     table = pd.DataFrame(trial_rows, columns=columns)
     if ds.options.static:
-        table["kind"] = "reach"
-        # A static trial has no target: its target columns are empty.
-        static = pd.DataFrame("", index=range(len(ds.subjects)), columns=table.columns)
-        static["subject_id"] = [s.subject_id for s in ds.subjects]
-        static["trial_id"] = STATIC_TRIAL_ID
-        static["kind"] = "static"
-        static["file"] = [f"raw/{s.subject_id}/{STATIC_TRIAL_ID}.csv" for s in ds.subjects]
-        if ds.options.static_posture != "zero":  # the dataset says what the static holds
-            table["posture"] = ""
-            static["posture"] = "held"
-        table = pd.concat([table.astype(object), static], ignore_index=True)
-        static_seeds = np.random.SeedSequence([ds.options.seed, 2]).spawn(len(ds.subjects))
-        for s, seed in zip(ds.subjects, static_seeds, strict=True):
-            (root / "raw" / s.subject_id).mkdir(parents=True, exist_ok=True)
-            (root / "raw" / s.subject_id / f"{STATIC_TRIAL_ID}.csv").write_text(
-                static_csv(ds, s, np.random.default_rng(seed)), encoding="utf-8")
+        table = _with_static_trials(ds, root, table)
     table.to_csv(root / "trials.csv", index=False, lineterminator="\n")
     # One random stream per trial, derived from the seed: files do not depend on write order.
     seeds = np.random.SeedSequence([ds.options.seed, 1]).spawn(len(ds.specs))
