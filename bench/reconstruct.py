@@ -82,7 +82,8 @@ def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame
     OpenSim's seconds and its frames, biorbd's seconds (the same frames, one thread)."""
     picks = np.linspace(0, len(res.trials) - 1, n_trials).round().astype(int)
     err_os, err_mk, q_os_all, q_mk_all, q_ref_all = [], [], [], [], []
-    err_bd, q_bd_all = [], []
+    err_bd, q_bd_all, err_mk_bd, q_mk_bd, q_ref_bd = [], [], [], [], []
+    diverged = 0
     t_os, n_os, t_bd = 0.0, 0, 0.0
     models: dict[str, object] = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -108,8 +109,14 @@ def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame
             q_mk = rec.q_rad[rec.trial_start[k] : rec.trial_start[k + 1]]
             err_os.append(q_os - ref)
             err_mk.append(q_mk - ref)
-            err_bd.append(q_bd - ref)
-            q_bd_all.append(q_bd)
+            if np.all(np.isfinite(q_bd)) and np.abs(q_bd).max() < 4.0 * np.pi:
+                err_bd.append(q_bd - ref)
+                q_bd_all.append(q_bd)
+                err_mk_bd.append(q_mk - ref)  # mocapik on the same trials, for the comparison
+                q_mk_bd.append(q_mk)
+                q_ref_bd.append(ref)
+            else:  # the filter ran away (the neck-head chain's unobserved turn, unbounded)
+                diverged += 1
             q_os_all.append(q_os)
             q_mk_all.append(q_mk)
             q_ref_all.append(ref)
@@ -125,7 +132,10 @@ def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame
     head_mk = _head_rms_deg(np.concatenate(q_mk_all), ref_all)
     head_os = _head_rms_deg(np.concatenate(q_os_all), ref_all)
     rms_bd = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_bd) ** 2, axis=0)))
-    head_bd = _head_rms_deg(np.concatenate(q_bd_all), ref_all)
+    ref_bd = np.concatenate(q_ref_bd)
+    head_bd = _head_rms_deg(np.concatenate(q_bd_all), ref_bd)
+    rms_mk_bd = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_mk_bd) ** 2, axis=0)))
+    head_mk_bd = _head_rms_deg(np.concatenate(q_mk_bd), ref_bd)
     keep = [j for j in range(14) if j not in REDUNDANT]
     figures: dict[str, object] = {
         "rms_deg_max_mocapik": float(rms_mk.max()), "rms_deg_max_opensim": float(rms_os.max()),
@@ -146,8 +156,11 @@ def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame
             for j in DETERMINED},  # [mean, standard error] over the trials compared
         "rms_deg_biorbd": dict(zip(JOINT_NAMES, rms_bd.round(3).tolist(), strict=True)),
         "rms_deg_head_orientation_biorbd": head_bd,
+        "rms_deg_mocapik_on_biorbds_trials": dict(zip(JOINT_NAMES, rms_mk_bd.round(3).tolist(),
+                                                      strict=True)),
         "joints_determined_at_least_as_accurate_as_biorbd": int(
-            np.sum(rms_mk[DETERMINED] <= rms_bd[DETERMINED]) + (head_mk <= head_bd)),
+            np.sum(rms_mk_bd[DETERMINED] <= rms_bd[DETERMINED]) + (head_mk_bd <= head_bd)),
+        "biorbd_trials_diverged": diverged,
     }  # fmt: skip
     return figures, t_os, n_os, t_bd
 
