@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -25,16 +26,18 @@ _LAUNCH = ("import resource, subprocess, sys, time; t = time.perf_counter(); "
            "sys.exit(r.returncode)")  # fmt: skip
 
 
-def run_mocapik(dataset: Path, out: Path, workers: int | None = None) -> tuple[float, float]:
+def run_mocapik(dataset: Path, out: Path, workers: int | None = None,
+                env: dict[str, str] | None = None) -> tuple[float, float]:  # fmt: skip
     """Wall seconds and peak resident memory [MB] of one `mocapik run` in a new process.
 
     Both are measured by the launcher around the run alone (not the launcher's own start-up);
     the memory is the largest resident set of the run's processes (its workers included).
+    ``env``: variables set for the run (``NUMBA_CACHE_DIR``, say).
     """
     extra = ["--workers", str(workers)] if workers is not None else []
     child = subprocess.run([sys.executable, "-c", _LAUNCH, sys.executable, "-c", _RUN,
                             str(dataset), str(out), *extra], capture_output=True, text=True,
-                           check=False)  # fmt: skip
+                           check=False, env={**os.environ, **(env or {})})  # fmt: skip
     if child.returncode != 0:
         raise SystemExit(f"mocapik run failed:\n{child.stderr}")
     seconds, rss_kib = child.stdout.strip().splitlines()[-1].split()

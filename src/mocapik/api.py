@@ -51,7 +51,7 @@ def resolve_out(dataset: Path, out: str | Path | None) -> Path:
     """``out``, or ``./reports/<dataset name>/`` for None."""
     if out is not None:
         return Path(out)
-    from mocapik.ingest.metadata import read_spec  # pandas: only when needed
+    from mocapik.ingest.dataset_toml import read_spec  # pandas: only when needed
 
     return default_out(read_spec(dataset).name, dataset)
 

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 from rich.console import Console
 
 from mocapik.cli.run_cmd import CONFIG_OPT, DATASET_ARG, SET_OPT, WORKERS_OPT
 from mocapik.errors import MocapikError
-from mocapik.ingest.problems import Problem
+
+if TYPE_CHECKING:  # pandas, with the problems: loaded when the check runs
+    from mocapik.ingest.problems import Problem
 
 NEXT_STEP = {
     "parameters": "change the parameter (--config, --set) or dataset.toml's [tracker]",

@@ -7,10 +7,12 @@ any other sets one trial (or one subject's trials) aside into quarantine, and th
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from mocapik.errors import MocapikError
+
+if TYPE_CHECKING:  # pandas loads when a table is read, not with dataset.toml
+    import pandas as pd
 
 QUARANTINE_COLUMNS = ("subject_id", "trial_id", "file", "stage", "reason")
 REPAIR_COLUMNS = ("subject_id", "trial_id", "sensor", "kind", "count", "seconds")
@@ -109,6 +111,8 @@ class IngestError(MocapikError):
 
 def quarantine_frame(problems: list[Problem]) -> pd.DataFrame:
     """The quarantine table (the data contract's columns), one row per trial or file set aside."""
+    import pandas as pd
+
     rows = [(p.subject_id, p.trial_id, p.file, p.stage, str(p)) for p in problems if not p.fatal]
     frame = pd.DataFrame(rows, columns=list(QUARANTINE_COLUMNS))
     return frame.sort_values(["subject_id", "trial_id", "file", "stage"], kind="stable")

@@ -6,10 +6,9 @@ table; these serve the kinds whose sensors are strapped to segments.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from mocapik.body import LANDMARK_SEGMENTS, SEGMENTS
 from mocapik.ingest.kinds import KINDS
@@ -17,6 +16,9 @@ from mocapik.ingest.problems import Problem
 from mocapik.ingest.spec import DatasetSpec
 from mocapik.ingest.table_fields import need_key, numbers_in
 from mocapik.joints import LANDMARKS
+
+if TYPE_CHECKING:  # pandas loads when a table is read, not with dataset.toml
+    import pandas as pd
 
 
 def birds_table(doc: dict[str, Any], fatal: list[Problem]) -> dict[int, str]:
@@ -79,6 +81,8 @@ def landmark_tracks(doc: dict[str, Any], birds: dict[int, str], kind: str,
 def check_landmarks(spec: DatasetSpec, subjects: pd.DataFrame, landmarks: pd.DataFrame,
                     problems: list[Problem]) -> set[str]:  # fmt: skip
     """landmarks.csv checked against [birds]: the subjects whose landmarks cannot be used."""
+    import pandas as pd
+
     bad: set[str] = set()
     seat_hpt = (landmarks["landmark"].astype(str).eq("HPT")
                 & landmarks["bird"].astype(str).str.strip().eq(""))  # fmt: skip

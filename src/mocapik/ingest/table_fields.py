@@ -6,13 +6,15 @@ Shared by the parsers of dataset.toml, trials.csv and the 6-DOF kinds' tables.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.ingest.problems import Problem
+
+if TYPE_CHECKING:  # pandas loads when a table is read, not with dataset.toml
+    import pandas as pd
 
 FloatArray = NDArray[np.float64]
 
@@ -23,6 +25,8 @@ ID_COLUMNS = frozenset({"subject_id", "trial_id", "landmark"})
 def read_table_csv(root: Path, name: str, required: tuple[str, ...],
                    fatal: list[Problem]) -> pd.DataFrame | None:  # fmt: skip
     """``root/name`` as text fields, ids stripped; None (the problem in ``fatal``) if unusable."""
+    import pandas as pd
+
     path = root / name
     if not path.is_file():
         fatal.append(Problem(name, "missing: every dataset needs it (see "
@@ -53,6 +57,8 @@ def numbers_in(frame: pd.DataFrame, name: str, columns: tuple[str, ...], bad: li
 
     ``optional``: an empty field is NaN, not an error (for every row, or the rows where True).
     """
+    import pandas as pd
+
     wrong = np.zeros(len(frame), dtype=bool)
     for col in columns:
         text = frame[col].astype(str).str.strip()

@@ -47,7 +47,7 @@ DatasetHash = tuple[str, dict[str, str]]  # the dataset's sha256, and each file'
 
 def dataset_hash(root: Path) -> DatasetHash:
     """sha256 of the dataset's metadata, raw files and truth (the report reads it), per file too."""
-    from mocapik.ingest.metadata import included_files
+    from mocapik.ingest.dataset_toml import included_files
 
     root = Path(root)
     files = [root / f for f in DATASET_FILES if (root / f).is_file()]

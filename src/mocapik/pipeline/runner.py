@@ -310,11 +310,16 @@ def previous_run(out: Path) -> dict[str, Any] | None:
 
 def _dataset_name(dataset: Path, config: Config) -> str:
     """The dataset's name, once dataset.toml and the parameters that depend on it are checked."""
-    from mocapik.ingest.load import first_time_step
-    from mocapik.ingest.metadata import read_spec
+    from mocapik.ingest.dataset_toml import read_spec
 
     spec = read_spec(dataset)
-    check_for_dataset(config, spec.sampling_hz, lambda: first_time_step(spec))
+
+    def time_step() -> tuple[str, float] | None:  # read only when the cut-off fails
+        from mocapik.ingest.load import first_time_step
+
+        return first_time_step(spec)
+
+    check_for_dataset(config, spec.sampling_hz, time_step)
     return spec.name
 
 

@@ -11,12 +11,13 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from mocapik.pipeline.config import Config, StageParams
 from mocapik.pipeline.record import Getter, Output, Stage, StageContext
 
 if TYPE_CHECKING:  # the stages' modules load where they run: a cached rerun needs none
+    import pandas as pd
+
     from mocapik.ingest.load import IngestManifest
     from mocapik.ingest.problems import Problem
     from mocapik.measured import MeasuredTrials
@@ -25,6 +26,13 @@ if TYPE_CHECKING:  # the stages' modules load where they run: a cached rerun nee
     from mocapik.simulation import SimulatedTrials
     from mocapik.stats.tables import DesignBins
     from mocapik.weights import SpeedModel
+
+
+def _no_table() -> pd.DataFrame:
+    """An empty table (pandas loads with the stage that makes one, not with the runner)."""
+    import pandas as pd
+
+    return pd.DataFrame()
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,7 +51,7 @@ class ReconstructResult:
     dataset_name: str
     n_subjects: int
     problems: list[Problem] = field(default_factory=list)
-    joint_limits: pd.DataFrame = field(default_factory=pd.DataFrame)
+    joint_limits: pd.DataFrame = field(default_factory=_no_table)
     head_tracked: bool = True
 
 
@@ -55,7 +63,7 @@ class WeightsResult:
     weights: np.ndarray
     visual_table: pd.DataFrame
     manual_table: pd.DataFrame
-    manual_fit: pd.DataFrame = field(default_factory=pd.DataFrame)
+    manual_fit: pd.DataFrame = field(default_factory=_no_table)
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,11 +84,13 @@ class StatisticsResult:
     table3: pd.DataFrame
     n_trials_used: int
     sensitivity: pd.DataFrame
-    differences: pd.DataFrame = field(default_factory=pd.DataFrame)
+    differences: pd.DataFrame = field(default_factory=_no_table)
     design_note: str = ""  # the factor levels that dropped subjects from the ANOVA
 
 
 def _reconstructed(ing: IngestManifest, outcomes: list[SubjectOutcome]) -> ReconstructResult:
+    import pandas as pd
+
     from mocapik.measured import concat_measured
     from mocapik.reconstruct.quality import LIMIT_COLUMNS
 
@@ -120,6 +130,8 @@ def compute_reconstruct(ctx: StageContext) -> ReconstructResult:
 
 def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
     """Stage 3: the speed regression and each trial's W."""
+    import pandas as pd
+
     from mocapik.joints import MANUAL, VISUAL
     from mocapik.weights import (
         fit_speed_model,
@@ -172,6 +184,8 @@ def run_simulate(rec: ReconstructResult, wts: WeightsResult, params: StageParams
 
 def run_evaluate(rec: ReconstructResult, simr: SimulateResult) -> pd.DataFrame:
     """Stage 5a: trial errors, with a ``failed`` column (any model failed on the trial)."""
+    import pandas as pd
+
     from mocapik.evaluate import trial_errors
 
     errors = trial_errors(rec.measured, simr.sim)

@@ -18,7 +18,7 @@ from functools import cache
 from pathlib import Path
 
 from mocapik import __version__
-from mocapik.synth.dataset import SynthError, SynthOptions, generate, write_dataset
+from mocapik.synth.options import SynthError, SynthOptions
 
 BUILTIN_OPTIONS = SynthOptions(geometry="departing", static=True)
 
@@ -53,6 +53,8 @@ def builtin_dataset(options: SynthOptions = BUILTIN_OPTIONS,
     if progress is not None:
         progress(0, 0)
     try:
+        from mocapik.synth.dataset import generate, write_dataset  # only to generate
+
         write_dataset(generate(options), path, progress=progress)
     except (SynthError, OSError):
         # Losing a race to another process is fine once its complete dataset is in place.

@@ -17,7 +17,6 @@ linkage and truth URDF carry that geometry.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,6 +30,7 @@ from mocapik.anthropometry import (
 from mocapik.engine.scenarios import seated_start_posture
 from mocapik.joints import LANDMARKS, N_JOINTS, joint_index
 from mocapik.linkage import Linkage, build_linkage, zero_posture
+from mocapik.synth.options import Geometry
 
 FloatArray = NDArray[np.float64]
 
@@ -72,7 +72,6 @@ DEPARTURE_M: dict[str, tuple[str, tuple[float, float, float], tuple[float, float
     "TRL": ("HNJ", (0.0, 0.0, 0.0), (0.015, 0.005, 0.015)),
     "TRR": ("TRL", (0.0, 0.0, 0.0), (0.005, 0.005, 0.005)),
 }
-Geometry = Literal["template", "departing"]
 
 
 def departing_anthropometry(base: Anthropometry, rng: np.random.Generator) -> Anthropometry:

@@ -19,6 +19,7 @@ from scipy.spatial.transform import Rotation
 from mocapik.body import SEGMENT_JOINT
 from mocapik.joints import LANDMARKS
 from mocapik.linkage import LANDMARK_PARENT, Linkage, joint_frames, landmark_frames_from_joints
+from mocapik.synth.options import DIGITISING_SD_M
 
 FloatArray = NDArray[np.float64]
 
@@ -30,7 +31,6 @@ LANDMARK_BIRD = {
 BIRD_DELAY_S = 0.002
 POSITION_NOISE_RMS_M = 0.0018
 ORIENTATION_NOISE_RMS_DEG = 0.5
-DIGITISING_SD_M = 0.002
 TRANSMITTER_ROT_TO_L = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
 TRANSMITTER_POS_IN_L_M = np.array([-0.40, -0.60, 0.30])
 
