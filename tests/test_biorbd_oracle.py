@@ -9,6 +9,7 @@ from mocapik.engine.scenarios import seated_start_posture
 from mocapik.joints import LANDMARKS
 from mocapik.linkage import Linkage, forward_kinematics
 
+from .conftest import departing_linkage
 from .oracles.biorbd_ik import MARKERS, load, markers, solve
 
 FK_TOL_M = 1e-12  # the same sums in another order
@@ -23,9 +24,15 @@ def test_biomod_forward_kinematics_equals_mocapiks(linkage: Linkage, tmp_path: P
                                    rtol=0, atol=FK_TOL_M)  # fmt: skip
 
 
-def test_biorbds_kalman_ik_recovers_a_known_path(tmp_path: Path) -> None:
-    from .conftest import departing_linkage
+def test_loading_a_model_leaves_the_locale_as_it_was(tmp_path: Path) -> None:
+    import locale
 
+    before = (locale.setlocale(locale.LC_ALL), locale.getpreferredencoding(False))
+    load(departing_linkage(), tmp_path)
+    assert (locale.setlocale(locale.LC_ALL), locale.getpreferredencoding(False)) == before
+
+
+def test_biorbds_kalman_ik_recovers_a_known_path(tmp_path: Path) -> None:
     linkage = departing_linkage()
     t = np.linspace(0.0, 1.0, 100)[:, None]
     q = seated_start_posture()[None] + 0.1 * np.sin(2.0 * t * np.arange(1, 15)[None])

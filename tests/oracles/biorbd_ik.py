@@ -9,6 +9,7 @@ marker on its parent joint's segment. Numbers are written at full precision (``r
 
 from __future__ import annotations
 
+import locale
 from pathlib import Path
 
 import numpy as np
@@ -52,12 +53,21 @@ def to_biomod(linkage: Linkage) -> str:
 
 
 def load(linkage: Linkage, folder: Path) -> object:
-    """A biorbd Model of the linkage (written to ``folder``/model.bioMod)."""
+    """A biorbd Model of the linkage (written to ``folder``/model.bioMod).
+
+    biorbd's reader sets the process's locale to "C" and leaves it so, which turns Python's
+    default text encoding to ASCII for everything after it (a test worker's later tests read
+    UTF-8 files): the locale is put back.
+    """
     import biorbd
 
     path = Path(folder) / "model.bioMod"
     path.write_text(to_biomod(linkage))
-    return biorbd.Model(str(path))
+    saved = locale.setlocale(locale.LC_ALL)
+    try:
+        return biorbd.Model(str(path))
+    finally:
+        locale.setlocale(locale.LC_ALL, saved)
 
 
 def markers(model: object, q_rad: np.ndarray) -> np.ndarray:

@@ -16,11 +16,30 @@ import shutil
 from collections.abc import Callable
 from functools import cache
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from mocapik import __version__
 from mocapik.synth.options import SynthError, SynthOptions
 
+if TYPE_CHECKING:
+    from mocapik.synth.dataset import SyntheticDataset
+
 BUILTIN_OPTIONS = SynthOptions(geometry="departing", static=True)
+
+
+def generate(options: SynthOptions) -> SyntheticDataset:
+    """:func:`mocapik.synth.dataset.generate`, loaded only when the dataset is generated."""
+    from mocapik.synth.dataset import generate as generate_dataset
+
+    return generate_dataset(options)
+
+
+def write_dataset(ds: SyntheticDataset, out: Path, *,
+                  progress: Callable[[int, int], None] | None = None) -> Path:  # fmt: skip
+    """:func:`mocapik.synth.dataset.write_dataset`, loaded only when the dataset is written."""
+    from mocapik.synth.dataset import write_dataset as write
+
+    return write(ds, out, progress=progress)
 
 
 def cache_dir() -> Path:
@@ -53,8 +72,6 @@ def builtin_dataset(options: SynthOptions = BUILTIN_OPTIONS,
     if progress is not None:
         progress(0, 0)
     try:
-        from mocapik.synth.dataset import generate, write_dataset  # only to generate
-
         write_dataset(generate(options), path, progress=progress)
     except (SynthError, OSError):
         # Losing a race to another process is fine once its complete dataset is in place.
