@@ -76,9 +76,11 @@ def test_holm_by_hand() -> None:
     np.testing.assert_allclose(holm(np.array([0.04, 0.01, 0.03])), [0.06, 0.03, 0.06],
                                rtol=0, atol=1e-15)  # fmt: skip
     np.testing.assert_allclose(holm(np.array([0.5, 0.6])), [1.0, 1.0])
-    rng = np.random.default_rng(3)  # and statsmodels' Holm, ties and all, as the oracle
+    # And statsmodels' Holm, ties and all, as the oracle (few calls: each runs a full garbage
+    # collection, 0.2 s in a busy test worker).
+    rng = np.random.default_rng(3)
     for n in (1, 2, 5, 14, 28):
-        for _ in range(50):
+        for _ in range(3):
             p = rng.random(n) ** 3
             p[rng.integers(n)] = p[0]
             np.testing.assert_allclose(holm(p), multipletests(p, method="holm")[1], rtol=0,
