@@ -1,3 +1,4 @@
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +42,22 @@ def tiny_clean(tmp_path_factory: pytest.TempPathFactory) -> Path:
     write_dataset(generate(SynthOptions(subjects=2, repetitions=1, noise=False,
                                         length_unit="m", seed=11)), out)  # fmt: skip
     return out
+
+
+@pytest.fixture()
+def copy_of(tmp_path: Path, tiny_realistic: Path) -> Path:
+    """A copy of :func:`tiny_realistic` a test may change."""
+    out = tmp_path / "ds"
+    shutil.copytree(tiny_realistic, out)
+    return out
+
+
+def edit_toml(root: Path, old: str, new: str) -> None:
+    """Replace ``old`` (which must be there) by ``new`` in ``root``'s dataset.toml."""
+    path = root / "dataset.toml"
+    text = path.read_text()
+    assert old in text, old
+    path.write_text(text.replace(old, new, 1))
 
 
 @pytest.fixture(scope="session")

@@ -18,19 +18,7 @@ from mocapik.cli.main import app
 from mocapik.ingest.load import ingest
 from mocapik.ingest.problems import IngestError, quarantine_frame
 
-
-@pytest.fixture()
-def copy_of(tmp_path: Path, tiny_realistic: Path) -> Path:
-    out = tmp_path / "ds"
-    shutil.copytree(tiny_realistic, out)
-    return out
-
-
-def _edit_toml(root: Path, old: str, new: str) -> None:
-    path = root / "dataset.toml"
-    text = path.read_text()
-    assert old in text, old
-    path.write_text(text.replace(old, new, 1))
+from .conftest import edit_toml
 
 
 @pytest.mark.parametrize(
@@ -57,7 +45,7 @@ def test_dataset_toml_mistakes_are_refused(copy_of: Path, old: str, new: str,
     text = (copy_of / "dataset.toml").read_text()
     if old not in text:  # the synthetic writer's exact spelling
         pytest.fail(f"dataset.toml has no {old!r}:\n{text}")
-    _edit_toml(copy_of, old, new)
+    edit_toml(copy_of, old, new)
     with pytest.raises(IngestError) as info:
         ingest(copy_of)
     assert expect in str(info.value)
@@ -135,7 +123,7 @@ def test_path_inside_refuses_a_name_that_climbs_out(tmp_path: Path) -> None:
 
 def test_messages_print_exactly_through_the_console(copy_of: Path, tmp_path: Path) -> None:
     # rich reads [...] as markup: "[tracker].sampling_hz" had printed as ".sampling_hz".
-    _edit_toml(copy_of, "sampling_hz = 100.0", "sampling_hz = 0.5")
+    edit_toml(copy_of, "sampling_hz = 100.0", "sampling_hz = 0.5")
     done = subprocess.run([sys.executable, "-m", "mocapik", "run", str(copy_of), "--out",
                            str(tmp_path / "out"), "--quiet"], capture_output=True, text=True,
                           check=False)  # fmt: skip
@@ -181,7 +169,7 @@ def test_the_check_that_fires_is_the_one_that_explains(copy_of: Path, mutate,  #
 
 
 def test_a_declared_rate_far_off_the_time_stamps_is_named(copy_of: Path) -> None:
-    _edit_toml(copy_of, "sampling_hz = 100.0", "sampling_hz = 1000.0")
+    edit_toml(copy_of, "sampling_hz = 100.0", "sampling_hz = 1000.0")
     res = ingest(copy_of)
     assert not res.trials
     q = quarantine_frame(res.problems)
@@ -189,7 +177,7 @@ def test_a_declared_rate_far_off_the_time_stamps_is_named(copy_of: Path) -> None
 
 
 def test_degrees_declared_as_radians_are_named(copy_of: Path) -> None:
-    _edit_toml(copy_of, 'angle = "deg"', 'angle = "rad"')
+    edit_toml(copy_of, 'angle = "deg"', 'angle = "rad"')
     q = quarantine_frame(ingest(copy_of).problems)
     assert q.reason.str.contains("they look like degrees, not 'rad'").any()
 
@@ -198,7 +186,7 @@ def test_a_run_with_every_trial_set_aside_stops_and_says_why(copy_of: Path,
                                                              tmp_path: Path) -> None:  # fmt: skip
     from mocapik.pipeline.runner import RunError, run_pipeline
 
-    _edit_toml(copy_of, 'angle = "deg"', 'angle = "rad"')
+    edit_toml(copy_of, 'angle = "deg"', 'angle = "rad"')
     out = tmp_path / "out"
     with pytest.raises(RunError) as info:
         run_pipeline(copy_of, out)
@@ -345,7 +333,7 @@ def test_trc_times_carry_no_float_noise() -> None:
 )  # fmt: skip
 def test_every_catalogued_message_prints_verbatim(copy_of: Path, tmp_path: Path, old: str,
                                                   new: str) -> None:  # fmt: skip
-    _edit_toml(copy_of, old, new)
+    edit_toml(copy_of, old, new)
     with pytest.raises(IngestError) as info:
         ingest(copy_of)
     done = CliRunner().invoke(app, ["run", str(copy_of), "--out", str(tmp_path / "o"), "--quiet"])

@@ -2,22 +2,13 @@
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import pandas as pd
-import pytest
 from typer.testing import CliRunner
 
 from mocapik.check import check_dataset
 from mocapik.cli.main import app
-
-
-@pytest.fixture()
-def copy_of(tmp_path: Path, tiny_realistic: Path) -> Path:
-    out = tmp_path / "ds"
-    shutil.copytree(tiny_realistic, out)
-    return out
 
 
 def _one_line(text: str) -> str:

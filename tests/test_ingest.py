@@ -23,13 +23,6 @@ def _hashes(root: Path) -> dict[str, str]:
             for p in sorted(root.rglob("*")) if p.is_file()}  # fmt: skip
 
 
-@pytest.fixture()
-def copy_of(tmp_path: Path, tiny_realistic: Path) -> Path:
-    out = tmp_path / "ds"
-    shutil.copytree(tiny_realistic, out)
-    return out
-
-
 def _reasons(result: object) -> pd.DataFrame:
     return quarantine_frame(result.problems)  # type: ignore[attr-defined]
 

@@ -18,12 +18,7 @@ from mocapik.cli.main import app
 from mocapik.ingest.load import ingest
 from mocapik.ingest.problems import IngestError, quarantine_frame
 
-
-@pytest.fixture()
-def copy_of(tmp_path: Path, tiny_realistic: Path) -> Path:
-    out = tmp_path / "ds"
-    shutil.copytree(tiny_realistic, out)
-    return out
+from .conftest import edit_toml
 
 
 @pytest.fixture()
@@ -31,13 +26,6 @@ def clean_copy(tmp_path: Path, tiny_clean: Path) -> Path:
     out = tmp_path / "clean"
     shutil.copytree(tiny_clean, out)
     return out
-
-
-def _edit_toml(root: Path, old: str, new: str) -> None:
-    path = root / "dataset.toml"
-    text = path.read_text()
-    assert old in text, old
-    path.write_text(text.replace(old, new, 1))
 
 
 def _trials(root: Path) -> pd.DataFrame:
@@ -55,7 +43,7 @@ def _one_line(text: str) -> str:
 
 def test_a_seat_the_targets_contradict_stops_naming_it(copy_of: Path) -> None:
     # 5 m in front of where the subjects sit (the dataset is in inches).
-    _edit_toml(copy_of, "hip_point = [0.0, 0.0, 0.0]", "hip_point = [196.85, 0.0, 0.0]")
+    edit_toml(copy_of, "hip_point = [0.0, 0.0, 0.0]", "hip_point = [196.85, 0.0, 0.0]")
     with pytest.raises(IngestError) as info:
         ingest(copy_of)
     said = str(info.value)
@@ -65,7 +53,7 @@ def test_a_seat_the_targets_contradict_stops_naming_it(copy_of: Path) -> None:
 
 def test_a_seat_no_reach_can_hang_from_is_named(copy_of: Path) -> None:
     # 1 m below the seat: the targets' azimuths still agree, but no torso reaches down there.
-    _edit_toml(copy_of, "hip_point = [0.0, 0.0, 0.0]", "hip_point = [0.0, 0.0, -39.37]")
+    edit_toml(copy_of, "hip_point = [0.0, 0.0, 0.0]", "hip_point = [0.0, 0.0, -39.37]")
     res = ingest(copy_of)
     assert not res.trials
     q = quarantine_frame(res.problems)
@@ -194,7 +182,7 @@ def test_a_file_with_one_record_says_so(copy_of: Path) -> None:
 def test_a_rate_declared_ten_times_too_low_is_named_before_the_cutoff(
     clean_copy: Path, tmp_path: Path
 ) -> None:
-    _edit_toml(clean_copy, "sampling_hz = 100.0", "sampling_hz = 10.0")
+    edit_toml(clean_copy, "sampling_hz = 100.0", "sampling_hz = 10.0")
     done = CliRunner().invoke(app, ["run", str(clean_copy), "--out", str(tmp_path / "o"),
                                     "--quiet"])  # fmt: skip
     assert done.exit_code == 2
