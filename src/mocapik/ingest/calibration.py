@@ -127,8 +127,9 @@ def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[Flo
         held[untracked] = held[t1] + template[untracked] - template[t1]
         held_q: tuple[float, ...] | None = None
         if posture == "held":
-            q = solve_held_posture(build_linkage(measured), held, known_rad)
-            straight, elbow = turned_to_zero(build_linkage(measured), held, q), float(q[ELBOW])
+            lengths_only = build_linkage(measured)  # the template's directions
+            q = solve_held_posture(lengths_only, held, known_rad)
+            straight, elbow = turned_to_zero(lengths_only, held, q), float(q[ELBOW])
             held_q = tuple(float(v) for v in q)
         else:
             straight, elbow = straight_elbow(held)
