@@ -25,6 +25,7 @@ from scipy.interpolate import PchipInterpolator
 from scipy.signal import butter, sosfiltfilt
 from scipy.spatial.transform import Rotation, Slerp
 
+from mocapik.ingest.kinds import KINDS
 from mocapik.ingest.problems import Repair
 from mocapik.ingest.reader import MAX_RAW_BYTES, read_records
 from mocapik.ingest.records import RAW_COLUMNS, TrialError, euler_zyx_matrix
@@ -339,8 +340,8 @@ def _on_time_base(t: FloatArray, pose: FloatArray, time_s: FloatArray, b: int,
     gaps = np.where(np.all(np.diff(pose, axis=0) == 0.0, axis=1), 0.0, np.diff(t))
     longest = int(np.argmax(gaps))
     if gaps[longest] > params.max_gap_s + 1.5 * period:
-        seen = (f" (the {spec.birds[b]} cluster: fewer than 3 of its markers seen)"
-                if spec.kind == "c3d-markers" and b in spec.birds else "")  # fmt: skip
+        hint = KINDS[spec.kind].gap_hint if spec.kind in KINDS else ""
+        seen = f" ({hint.format(segment=spec.birds[b])})" if hint and b in spec.birds else ""
         raise GapError(f"bird {b} ({spec.sensor_name(b)}) has no records for "
                        f"{gaps[longest]:.3f} s from t = {t[longest]:.3f} s{seen}, longer than "
                        f"the {params.max_gap_s:.3f} s ingest.max_gap_s fills",

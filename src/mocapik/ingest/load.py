@@ -169,13 +169,11 @@ def _within(records: FloatArray, onset_s: float, offset_s: float) -> FloatArray:
     A gap, a flip or a restart outside the stretch trials.csv gives is no reason to set the
     static trial aside: it is not used.
     """
-    lo = onset_s - WINDOW_MARGIN_S if np.isfinite(onset_s) else -np.inf
-    hi = offset_s + WINDOW_MARGIN_S if np.isfinite(offset_s) else np.inf
-    if not (np.isfinite(lo) or np.isfinite(hi)):
+    if not (np.isfinite(onset_s) or np.isfinite(offset_s)):
         return records
-    time_s = records[:, 0]
-    keep = ~np.isfinite(time_s) | ((time_s >= lo) & (time_s <= hi))
-    return records[keep]
+    time_s = records[:, 0]  # NaN: a dropout, which the cleaning counts
+    return records[~np.isfinite(time_s) | _held(time_s, onset_s - WINDOW_MARGIN_S,
+                                                 offset_s + WINDOW_MARGIN_S)]
 
 
 def _static_paths(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any],
@@ -614,21 +612,20 @@ def first_time_step(spec: DatasetSpec) -> tuple[str, float] | None:
     For messages that must say what the time stamps are before blaming what follows from the
     declared rate (a cut-off above the Nyquist frequency of a rate declared 10 times too low).
     """
-    from mocapik.ingest.markers import MarkerError, read_marker_file
-    from mocapik.ingest.segments import read_segment_file
+    from mocapik.ingest.markers import MarkerError
 
+    kind = recording_kind(spec.kind)
     try:
         files = pd.read_csv(spec.root / "trials.csv", dtype=str, keep_default_na=False)["file"]
     except (OSError, ValueError, KeyError):
         return None
     for file in files[:5]:
         try:
-            if spec.markers is None:
+            if kind.read_file is None:
                 rows, _ = read_records(spec.root / file, spec)
                 time_s = rows[rows[:, 1] == rows[0, 1], 0]
             else:
-                read = read_segment_file if spec.kind == "c3d-segments" else read_marker_file
-                time_s = read(spec.root / file).time_s
+                time_s = kind.read_file(spec.root / file).time_s
         except (TrialError, MarkerError, OSError, ValueError, IndexError):
             continue
         steps = np.diff(np.sort(time_s[np.isfinite(time_s)]))
