@@ -108,13 +108,20 @@ def test_a_head_with_both_ears_at_one_point_is_refused_naming_them(copy_of: Path
     trl = lm[s01 & (lm.landmark == "TRL")][["x", "y", "z"]].to_numpy()[0]
     lm.loc[s01 & (lm.landmark == "TRR"), ["x", "y", "z"]] = trl
     lm.to_csv(copy_of / "landmarks.csv", index=False)
-    res = ingest(copy_of)
+    _assert_s01_set_aside_naming(copy_of, "subject S01: TRL and TRR lie 0.0 cm apart")
+
+
+def _assert_s01_set_aside_naming(root: Path, expect: str) -> None:
+    """S01 alone is set aside, every trial of it; most of them (not those with a reason of
+    their own, a gap say) for ``expect``, said of the subject."""
+    res = ingest(root)
     assert {t.subject_id for t in res.trials} == {"S02"}
     q = quarantine_frame(res.problems)
     mine = q[(q.subject_id == "S01") & q.trial_id.ne("")]
     assert len(mine) == 28
-    named = mine.reason.str.contains("subject S01: TRL and TRR lie 0.0 cm apart", regex=False)
-    assert named.sum() >= 20, mine.reason.iloc[0]  # the others have reasons of their own
+    named = mine.reason.str.contains(expect, regex=False) & mine.reason.str.contains(
+        "subject S01: ", regex=False)  # fmt: skip
+    assert named.sum() >= 20, mine.reason.iloc[0]
 
 
 @pytest.mark.parametrize(
@@ -142,14 +149,7 @@ def test_geometry_that_cannot_be_a_head_or_a_limb_is_refused(copy_of: Path, land
         ejc = lm[s01 & (lm.landmark == "EJC")][["bird", "x", "y", "z"]].to_numpy()[0]
         lm.loc[s01 & (lm.landmark == "GH"), ["bird", "x", "y", "z"]] = ejc
     lm.to_csv(copy_of / "landmarks.csv", index=False)
-    res = ingest(copy_of)
-    assert {t.subject_id for t in res.trials} == {"S02"}
-    q = quarantine_frame(res.problems)
-    mine = q[(q.subject_id == "S01") & q.trial_id.ne("")]
-    assert len(mine) == 28
-    named = mine.reason.str.contains(expect, regex=False) & mine.reason.str.contains(
-        "subject S01: ", regex=False)  # fmt: skip
-    assert named.sum() >= 20, mine.reason.iloc[0]  # the others have reasons of their own
+    _assert_s01_set_aside_naming(copy_of, expect)
 
 
 def test_an_id_with_a_trailing_space_is_the_same_id(copy_of: Path) -> None:
