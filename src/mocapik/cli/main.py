@@ -9,7 +9,15 @@ import sys
 import typer
 
 from mocapik import __version__
-from mocapik.cli import check_cmd, export_cmd, model_cmd, predict_cmd, run_cmd, synth_cmd
+from mocapik.cli import (
+    check_cmd,
+    export_cmd,
+    model_cmd,
+    power_cmd,
+    predict_cmd,
+    run_cmd,
+    synth_cmd,
+)
 
 app = typer.Typer(
     name="mocapik",
@@ -27,6 +35,7 @@ app.command("simulate")(run_cmd.simulate_command)
 app.command("export")(export_cmd.export_command)
 app.command("sweep")(run_cmd.sweep_command)
 app.command("predict")(predict_cmd.predict_command)
+app.command("power")(power_cmd.power_command)
 
 
 def _version(value: bool) -> None:

@@ -23,6 +23,7 @@ if TYPE_CHECKING:  # the stages' modules are heavy; imported when parameters are
     from mocapik.ingest.cleaning import CleaningParams
     from mocapik.reconstruct.params import ReconstructParams
     from mocapik.stats.tables import DesignBins
+    from mocapik.verdict import VerdictParams
     from mocapik.weights import WeightsParams
 
 Config = dict[str, dict[str, Any]]
@@ -80,6 +81,7 @@ RANGES: dict[str, tuple[float | None, float | None]] = {
     "simulate.tolerance_m": (1e-9, None), "simulate.tolerance_image": (1e-9, None),
     "simulate.limit_passes": (0, 100),
     "statistics.eccentricity_bins_deg": (-180.0, 180.0), "statistics.distance_bins_cm": (0.0, None),
+    "verdict.alpha": (1e-6, 0.5), "verdict.margin": (0.0, 0.9),
 }  # fmt: skip
 
 
@@ -198,6 +200,7 @@ class StageParams:
     weights: WeightsParams
     simulate: EngineParams
     statistics: DesignBins
+    verdict: VerdictParams
 
 
 def stage_params(config: Config) -> StageParams:
@@ -206,6 +209,7 @@ def stage_params(config: Config) -> StageParams:
     from mocapik.ingest.cleaning import CleaningParams
     from mocapik.reconstruct.params import ReconstructParams
     from mocapik.stats.tables import DesignBins
+    from mocapik.verdict import VerdictParams
     from mocapik.weights import WeightsParams
 
     try:
@@ -222,6 +226,7 @@ def stage_params(config: Config) -> StageParams:
             simulate=EngineParams.from_config(config["simulate"]),
             statistics=DesignBins(**{k: tuple(float(v) for v in vs)
                                      for k, vs in config["statistics"].items()}),
+            verdict=VerdictParams(**config["verdict"]),
         )
     except (TypeError, ValueError, MocapikError) as exc:
         raise ConfigError(f"invalid parameters: {exc}") from None

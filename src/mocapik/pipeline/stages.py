@@ -25,6 +25,7 @@ if TYPE_CHECKING:  # the stages' modules load where they run: a cached rerun nee
     from mocapik.pipeline.subjects import SubjectOutcome
     from mocapik.simulation import SimulatedTrials
     from mocapik.stats.tables import DesignBins
+    from mocapik.verdict import VerdictParams
     from mocapik.weights import SpeedModel
 
 
@@ -86,6 +87,14 @@ class StatisticsResult:
     sensitivity: pd.DataFrame
     differences: pd.DataFrame = field(default_factory=_no_table)
     design_note: str = ""  # the factor levels that dropped subjects from the ANOVA
+
+
+@dataclass(frozen=True, eq=False)
+class VerdictResult:
+    """``tables/verdict.csv`` (one row) and the per-trial scores it was decided on."""
+
+    verdict: pd.DataFrame
+    scores: pd.DataFrame
 
 
 def _reconstructed(ing: IngestManifest, outcomes: list[SubjectOutcome]) -> ReconstructResult:
@@ -226,6 +235,25 @@ def run_statistics(errors: pd.DataFrame, bins: DesignBins | None = None) -> Stat
     )
 
 
+def run_verdict(rec: ReconstructResult, simr: SimulateResult,
+                params: VerdictParams) -> VerdictResult:  # fmt: skip
+    """Stage 5c, on the trials no model failed on (as the statistics)."""
+    import pandas as pd
+
+    from mocapik.verdict import decide, path_scores, unavailable
+
+    if "coordinated" not in simr.sim.models:
+        return VerdictResult(unavailable("no head sensor: only the manual model was run, so "
+                                         "coordination cannot be tested", params),
+                             pd.DataFrame())  # fmt: skip
+    table = rec.measured.table
+    failed = simr.flags.groupby(["subject_id", "trial_id"])["failed"].any()
+    key = pd.MultiIndex.from_frame(table[["subject_id", "trial_id"]])
+    keep = ~failed.reindex(key).to_numpy(dtype=bool)
+    scores = path_scores(rec.measured, simr.sim, keep)
+    return VerdictResult(decide(scores, params), scores)
+
+
 def flagged_counts(simr: SimulateResult) -> dict[str, dict[str, int]]:
     """Per model: trials flagged with each flag."""
     from mocapik.engine.params import Flag
@@ -259,6 +287,7 @@ def compute_report(ctx: StageContext) -> str:
         speed_model=ctx.get("weights").model, provenance=ctx.describe(),
         source=data_source(ctx.dataset, rec.measured), repairs=ing.repairs,
         differences=st.differences, calibration=ing.calibration, design_note=st.design_note,
+        verdict=ctx.get("verdict").verdict,
     )  # fmt: skip
     return render(inputs, lambda jobs: local(draw, jobs))
 
@@ -390,7 +419,14 @@ STAGES: tuple[Stage, ...] = (
           lambda ctx: run_statistics(ctx.get("evaluate"), ctx.params.statistics),
           outputs=_statistics_outputs,
           counts=_statistics_counts),
-    Stage("report", ("ingest", "reconstruct", "weights", "simulate", "evaluate", "statistics"),
+    Stage("verdict", ("reconstruct", "simulate"), ("verdict",),
+          lambda ctx: run_verdict(ctx.get("reconstruct"), ctx.get("simulate"),
+                                  ctx.params.verdict),
+          outputs=lambda get: {"tables/verdict.csv": get("verdict").verdict,
+                               "tables/verdict_trials.csv": get("verdict").scores},
+          counts=lambda get: {"verdict": str(get("verdict").verdict["verdict"].iloc[0])}),
+    Stage("report", ("ingest", "reconstruct", "weights", "simulate", "evaluate", "statistics",
+                     "verdict"),
           (), compute_report, outputs=lambda get: {"report.html": get("report").encode()}),
 )  # fmt: skip
 STAGE_NAMES = tuple(s.name for s in STAGES)

@@ -15,6 +15,7 @@ import pandas as pd
 from mocapik.measured import MeasuredTrials
 from mocapik.report import jobs
 from mocapik.report.jobs import FigureJob, draw
+from mocapik.report.verdict_section import verdict_section
 from mocapik.stats.tables import ALPHA
 from mocapik.truth import DataSource
 from mocapik.weights import SpeedModel
@@ -63,6 +64,7 @@ class ReportInputs:
     differences: pd.DataFrame | None = None
     calibration: pd.DataFrame | None = None
     design_note: str = ""  # factor levels not every subject has (they dropped subjects)
+    verdict: pd.DataFrame | None = None  # tables/verdict.csv
 
 
 def _calibration_section(cal: pd.DataFrame | None) -> str:
@@ -91,7 +93,8 @@ def _calibration_section(cal: pd.DataFrame | None) -> str:
     if warned:
         items = "".join(f"<li>{html.escape(f'{r.subject_id}: {r.warning}')}</li>"
                         for r in cal.itertuples() if isinstance(r.warning, str) and r.warning)
-        notes = f'<p class="warn">{len(warned)} warning(s):</p><ul>{items}</ul>'
+        notes = _folded(f"<ul>{items}</ul>", len(warned), "calibration warning(s)")
+        notes = f'<p class="warn">{len(warned)} warning(s):</p>{notes}'
     table = str(summary.to_html(index=False, border=0, float_format="%.1f"))
     return head + text + table + notes
 
@@ -239,8 +242,28 @@ def render(inp: ReportInputs, draw_all: DrawAll = draw_here) -> str:
     are the same bytes wherever they are drawn.
     """
     figs = _Figures()
+    parts = [f"<h1>mocapik report: {html.escape(inp.dataset_name)}</h1>", _banner(inp.source),
+             verdict_section(inp.verdict)]
+    if "coordinated" in inp.simulated_q:
+        parts += _comparison(inp, figs)
+    else:
+        parts += _manual_only(inp, figs)
+    parts += _data_sections(inp, figs)
+    parts.append("<h2>Provenance</h2><details><summary>Versions, parameters, input hashes "
+                 "and counts (provenance.json)</summary>")
+    shown = {k: v for k, v in inp.provenance.items() if v not in ({}, [], "", None)}
+    parts.append(f"<pre>{html.escape(json.dumps(shown, indent=2, sort_keys=True))}</pre>"
+                 "</details>")  # fmt: skip
+    body = figs.fill("\n".join(parts), draw_all)
+    return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>mocapik: '
+            f"{html.escape(inp.dataset_name)}</title><style>{CSS}</style></head><body>\n{body}\n"
+            "</body></html>\n")  # fmt: skip
+
+
+def _data_sections(inp: ReportInputs, figs: _Figures) -> list[str]:
+    """The data behind the results: what was set aside, repaired, calibrated and flagged."""
     m = inp.measured
-    parts = [f"<h1>mocapik report: {html.escape(inp.dataset_name)}</h1>", _banner(inp.source)]
+    parts: list[str] = []
     resid = m.residual_rms_mm
     q = inp.quarantine
     parts.append("<h2>Data</h2>")
@@ -253,7 +276,8 @@ def render(inp: ReportInputs, draw_all: DrawAll = draw_here) -> str:
     parts.append(figs.add(jobs.residual_jobs(m)))
     parts.append("<h3>Set aside (quarantine.csv)</h3>")
     if len(q):
-        parts.append(q.to_html(index=False, escape=True, border=0))
+        parts.append(_folded(q.to_html(index=False, escape=True, border=0), len(q),
+                             "trial or file entries set aside"))
     else:
         parts.append("<p>Nothing was set aside.</p>")
     parts.append("<h3>Repairs (repairs.csv)</h3>")
@@ -278,19 +302,17 @@ def render(inp: ReportInputs, draw_all: DrawAll = draw_here) -> str:
                  "down; AT_LIMIT: a joint reached a limit (informative). Trials with TASK_ERROR "
                  "or NONFINITE in any model are left out of the statistics and listed above."
                  "</p>")  # fmt: skip
-    if "coordinated" in inp.simulated_q:
-        parts += _comparison(inp, figs)
-    else:
-        parts += _manual_only(inp, figs)
-    parts.append("<h2>Provenance</h2><details><summary>Versions, parameters, input hashes "
-                 "and counts (provenance.json)</summary>")
-    shown = {k: v for k, v in inp.provenance.items() if v not in ({}, [], "", None)}
-    parts.append(f"<pre>{html.escape(json.dumps(shown, indent=2, sort_keys=True))}</pre>"
-                 "</details>")  # fmt: skip
-    body = figs.fill("\n".join(parts), draw_all)
-    return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>mocapik: '
-            f"{html.escape(inp.dataset_name)}</title><style>{CSS}</style></head><body>\n{body}\n"
-            "</body></html>\n")  # fmt: skip
+    return parts
+
+
+def _folded(table: str, n_rows: int, what: str) -> str:
+    """``table`` as it is when short, in a closed <details> when longer than a screen."""
+    if n_rows <= FOLD_ROWS:
+        return table
+    return f"<details><summary>{n_rows} {html.escape(what)}</summary>{table}</details>"
+
+
+FOLD_ROWS = 12
 
 
 def _manual_only(inp: ReportInputs, figs: _Figures) -> list[str]:

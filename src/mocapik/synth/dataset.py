@@ -101,7 +101,7 @@ def raw_csv(ds: SyntheticDataset, index: int, rng: np.random.Generator) -> str:
         ds.truth.time_s[:n],
         ds.truth.q_rad[index, :n],
         rng,
-        noise=ds.options.noise,
+        noise=ds.options.noise_level,
     )
     if ds.options.artifacts == "realistic":
         mine = [
@@ -132,7 +132,7 @@ def static_csv(ds: SyntheticDataset, subject: population.Subject,
     held = static_q_rad(ds.options.static_posture)
     rows = sensors.records(subject.linkage, ds.mountings[subject.subject_id], time_s,
                            np.repeat(held[None], len(time_s), axis=0), rng,
-                           noise=ds.options.noise)  # fmt: skip
+                           noise=ds.options.noise_level)  # fmt: skip
     return _records_csv(ds, rows)
 
 
@@ -211,8 +211,8 @@ def _generator_toml(ds: SyntheticDataset) -> str:
         f"alpha_sd = {population.ALPHA_SD if o.truth == 'coordinated' else 0.0}",
         "",
         "[sensors]",
-        f"position_noise_rms_m = {sensors.POSITION_NOISE_RMS_M if o.noise else 0.0}",
-        f"orientation_noise_rms_deg = {sensors.ORIENTATION_NOISE_RMS_DEG if o.noise else 0.0}",
+        f"position_noise_rms_m = {sensors.POSITION_NOISE_RMS_M * o.noise_level}",
+        f"orientation_noise_rms_deg = {sensors.ORIENTATION_NOISE_RMS_DEG * o.noise_level}",
         f"digitising_sd_m = {o.digitising_sd_m}",
         f"bird_delay_s = {sensors.BIRD_DELAY_S}",
         f"skin_motion_m_per_rad = {o.skin_motion_m_per_rad!r}  # c3d-markers' soft tissue",

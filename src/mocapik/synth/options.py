@@ -57,6 +57,12 @@ class SynthOptions:
     occlusion: float = 0.0  # c3d-markers: the share of marker samples missing at random
     square_sensors: bool = False  # every bird's frame the transmitter's at the zero posture
     static_posture: Literal["zero", "seated"] = "zero"  # what the static trial holds
+    noise_scale: float = 1.0  # the tracker noise, as a multiple of mocapik.synth.sensors'
+
+    @property
+    def noise_level(self) -> float:
+        """The tracker noise's scale: ``noise_scale`` with noise, 0 without."""
+        return float(self.noise_scale) if self.noise else 0.0
 
     @property
     def digitising_sd_m(self) -> float:
@@ -87,6 +93,9 @@ class SynthOptions:
         if self.static_posture not in STATIC_POSTURES_DEG:
             raise SynthError(f"--static-posture must be one of {', '.join(STATIC_POSTURES_DEG)}, "
                              f"got {self.static_posture!r}")  # fmt: skip
+        if not (np.isfinite(self.noise_scale) and self.noise_scale >= 0.0):
+            raise SynthError(f"the noise scale must be a finite number >= 0, got "
+                             f"{self.noise_scale}")  # fmt: skip
         if not (np.isfinite(self.occlusion) and 0.0 <= self.occlusion < 1.0):
             raise SynthError(f"--occlusion must be a share in [0, 1), got {self.occlusion}")
         if self.occlusion > 0 and self.format != "c3d-markers":

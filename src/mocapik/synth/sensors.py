@@ -135,9 +135,12 @@ def records(
     q_rad: FloatArray,
     rng: np.random.Generator,
     *,
-    noise: bool = True,
+    noise: float = 1.0,
 ) -> FloatArray:
     """Raw rows ``(time_s, bird, x, y, z [m], azimuth, elevation, roll [rad])``, (T*5, 8).
+
+    ``noise``: the tracker noise's scale (1: :data:`POSITION_NOISE_RMS_M` and
+    :data:`ORIENTATION_NOISE_RMS_DEG`; 0: none).
 
     Bird b is sampled ``(b - 1) * BIRD_DELAY_S`` after the frame's nominal time; the true
     angles are interpolated to that instant. Positions and angles in the transmitter frame.
@@ -150,9 +153,10 @@ def records(
     pos = pos[np.arange(len(times)), order]
     rot = rot[np.arange(len(times)), order]
     if noise:
-        pos = pos + rng.normal(0.0, POSITION_NOISE_RMS_M / np.sqrt(3), pos.shape)
+        pos = pos + rng.normal(0.0, POSITION_NOISE_RMS_M * noise / np.sqrt(3), pos.shape)
         delta = Rotation.from_rotvec(
-            np.deg2rad(rng.normal(0.0, ORIENTATION_NOISE_RMS_DEG / np.sqrt(3), pos.shape))
+            np.deg2rad(rng.normal(0.0, ORIENTATION_NOISE_RMS_DEG * noise / np.sqrt(3),
+                                  pos.shape))
         )
         rot = np.einsum("nij,njk->nik", rot, delta.as_matrix())
     pos_tx = (pos - TRANSMITTER_POS_IN_L_M) @ TRANSMITTER_ROT_TO_L  # R^T (p - t), row-wise
