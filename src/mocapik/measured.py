@@ -148,3 +148,29 @@ def concat_measured(parts: list[MeasuredTrials], sampling_hz: float) -> Measured
         else np.concatenate([m.residual_landmark_mm for m in parts
                              if m.residual_landmark_mm is not None]),
     )
+
+
+def select_trials(m: MeasuredTrials, keep: NDArray[np.bool_]) -> MeasuredTrials:
+    """The trials ``keep`` marks, (n,) booleans, in their order (``m`` itself if all)."""
+    if keep.all():
+        return m
+    index = np.flatnonzero(keep)
+    rows = np.concatenate([np.arange(m.trial_start[i], m.trial_start[i + 1]) for i in index]
+                          ) if len(index) else np.zeros(0, dtype=np.int64)  # fmt: skip
+    lengths = np.diff(m.trial_start)[index]
+    return MeasuredTrials(
+        table=m.table.iloc[index].reset_index(drop=True), time_s=m.time_s[rows],
+        q_rad=m.q_rad[rows], fingertip_m=m.fingertip_m[rows],
+        residual_rms_mm=m.residual_rms_mm[rows], residual_max_mm=m.residual_max_mm[rows],
+        trial_start=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
+        linkages={s: m.linkages[s] for s in m.table["subject_id"].iloc[index].unique()},
+        sampling_hz=m.sampling_hz,
+        residual_landmark_mm=None if m.residual_landmark_mm is None
+        else m.residual_landmark_mm[rows],
+    )  # fmt: skip
+
+
+def with_targets(m: MeasuredTrials) -> MeasuredTrials:
+    """The trials that have a target (the models need one; the others are reconstructed only)."""
+    targets = m.table[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(np.float64)
+    return select_trials(m, np.isfinite(targets).all(axis=1))

@@ -12,6 +12,7 @@ from mocapik import __version__
 from mocapik.cli import (
     check_cmd,
     export_cmd,
+    init_cmd,
     model_cmd,
     power_cmd,
     predict_cmd,
@@ -29,6 +30,7 @@ app = typer.Typer(
 app.add_typer(model_cmd.app, name="model")
 app.command("synth")(synth_cmd.synth)
 app.command("run")(run_cmd.run_command)
+app.command("init")(init_cmd.init_command)
 app.command("check")(check_cmd.check_command)
 app.command("reconstruct")(run_cmd.reconstruct_command)
 app.command("simulate")(run_cmd.simulate_command)

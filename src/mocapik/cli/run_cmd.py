@@ -93,11 +93,16 @@ def _summary(console: Console, result: RunResult) -> None:
         parts = [f"subjects {c.get('subjects', 0)}; trials listed {c.get('trials_listed', 0)}",
                  aside]  # fmt: skip
         for key, label in (("trials_reconstructed", "reconstructed"),
+                           ("trials_without_target", "without a target (angles only)"),
                            ("trials_failed_simulation", "failed in simulation"),
                            ("trials_in_statistics", "in the statistics")):  # fmt: skip
-            if key in c:  # only what the stages run so far counted
+            if key in c and (c[key] or key != "trials_without_target"):  # what was counted
                 parts.append(f"{label} {c[key]}")
         console.print(", ".join(parts), highlight=False, markup=False)
+        if c.get("verdict"):
+            console.print(f"verdict: {c['verdict']}: {c.get('verdict_reason', '')} "
+                          "(tables/verdict.csv; the rule: docs/verdict.md)", highlight=False,
+                          markup=False)  # fmt: skip
         if c.get("design_warning"):
             console.print(f"warning: {c['design_warning']}", highlight=False, markup=False)
         if c.get("files_unlisted"):

@@ -302,7 +302,7 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
                                  "than 10 samples")  # fmt: skip
             end = int(np.clip(np.searchsorted(poses.time_s, offset_s), 0, len(paths) - 1))
             target = np.array([row.target_x_m, row.target_y_m, row.target_z_m])
-            miss = float(np.linalg.norm(paths[end, FT] - target))
+            miss = float(np.linalg.norm(paths[end, FT] - target))  # NaN: no target
             if miss > p.max_target_miss_m:
                 raise TrialError(missed_target(paths, end, target, p.max_target_miss_m))
             kept.append(IngestedTrial(sid, tid, poses, paths, onset, offset_s,

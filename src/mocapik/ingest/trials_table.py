@@ -21,6 +21,8 @@ TRIAL_COLUMNS = (
 
 
 HEIGHTS = ("eye", "low")
+TARGET_FIELDS = ("target_azimuth_deg", "target_height", "target_distance_cm", "target_x",
+                 "target_y", "target_z")  # fmt: skip
 
 
 POSTURES = ("zero", "held")  # what a static trial holds (mocapik.ingest.held_posture)
@@ -46,11 +48,17 @@ def _fields(trials: pd.DataFrame,
     kind = (trials["kind"].astype(str).str.strip() if "kind" in trials
             else pd.Series("", index=trials.index))  # fmt: skip
     trials["kind"] = kind.where(kind != "", "reach")
-    no_target = trials["kind"].isin(["static", "pointer"]).to_numpy()
     numeric = ("target_azimuth_deg", "target_distance_cm", "target_x", "target_y", "target_z",
                "repetition")  # fmt: skip
-    # A static or pointer trial has no target: its target columns may be empty.
+    # A static or pointer trial has no target: its target columns may be empty. So may a
+    # reach's, every one of them: a recording only reconstructed (no model needs its target).
+    untargeted = np.logical_and.reduce([trials[c].fillna("").astype(str).str.strip().eq("")
+                                        .to_numpy() for c in TARGET_FIELDS])  # fmt: skip
+    trials["has_target"] = ~untargeted | trials["kind"].isin(["static", "pointer"])
+    no_target = trials["kind"].isin(["static", "pointer"]).to_numpy() | untargeted
     wrong = numbers_in(trials, "trials.csv", numeric, problems, optional=no_target)
+    trials.loc[untargeted & (trials["kind"] == "reach").to_numpy(), "repetition"] = (
+        trials.loc[untargeted & (trials["kind"] == "reach").to_numpy(), "repetition"].fillna(1.0))
     for col in ("landmark", "posture"):  # the landmark a pointer trial probes; a static's pose
         if col in trials:
             trials[col] = trials[col].fillna("").astype(str).str.strip()
@@ -150,7 +158,7 @@ def _row_problems(spec: DatasetSpec, row: Any) -> list[tuple[str, str]]:
         why = _pointer_problem(spec, str(getattr(row, "landmark", "")))
         if why is not None:
             out.append((why, "landmark" if "landmark" in why else "kind"))
-    elif row.kind == "reach" and str(row.target_height) not in HEIGHTS:
+    elif row.kind == "reach" and row.has_target and str(row.target_height) not in HEIGHTS:
         out.append((f"target_height must be eye or low, got {row.target_height!r}",
                     "target_height"))  # fmt: skip
     posture = str(getattr(row, "posture", ""))

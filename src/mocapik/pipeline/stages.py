@@ -8,10 +8,12 @@ of the data contract (data_schema/contract.json).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from mocapik.errors import MocapikError
 from mocapik.pipeline.config import Config, StageParams
 from mocapik.pipeline.record import Getter, Output, Stage, StageContext
 
@@ -54,6 +56,13 @@ class ReconstructResult:
     problems: list[Problem] = field(default_factory=list)
     joint_limits: pd.DataFrame = field(default_factory=_no_table)
     head_tracked: bool = True
+
+    @cached_property
+    def reaches(self) -> MeasuredTrials:
+        """The trials with a target, the ones the later stages model (the others: angles only)."""
+        from mocapik.measured import with_targets
+
+        return with_targets(self.measured)
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,9 +146,21 @@ def compute_reconstruct(ctx: StageContext) -> ReconstructResult:
     return _reconstructed(ing, parts)
 
 
+class NoTargetError(MocapikError):
+    """No reconstructed trial has a target: the joint angles are all a run can give."""
+
+
 def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
     """Stage 3: the speed regression and each trial's W."""
     import pandas as pd
+
+    if not len(rec.reaches.table):
+        raise NoTargetError(
+            f"none of the {len(rec.measured.table)} reconstructed trials has a target, so no "
+            "model can be run: `mocapik reconstruct` writes their joint angles "
+            "(data/joint_angles.parquet) and stops there. To model a reach, give its row in "
+            "trials.csv the target (target_x, target_y, target_z in the lab frame, "
+            "target_azimuth_deg, target_height, target_distance_cm)")  # fmt: skip
 
     from mocapik.joints import MANUAL, VISUAL
     from mocapik.weights import (
@@ -150,16 +171,16 @@ def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
     )
 
     both_fixed = params.weights.manual == params.weights.visual == "fixed"
-    model = (fixed_speed_model if both_fixed else fit_speed_model)(rec.measured, params.weights)
-    w = trial_weights(rec.measured, model, params.weights)
+    model = (fixed_speed_model if both_fixed else fit_speed_model)(rec.reaches, params.weights)
+    w = trial_weights(rec.reaches, model, params.weights)
     fit_table = pd.DataFrame()
     if params.weights.manual == "fit":
         from mocapik.simulation import movement_batch
         from mocapik.weight_fit import fit_manual_weights, group_weights
 
-        batch = movement_batch(rec.measured, w, params.simulate)
-        fits, fit_table = fit_manual_weights(rec.measured, batch, params.simulate)
-        for s, idx in rec.measured.table.groupby("subject_id", sort=True).indices.items():
+        batch = movement_batch(rec.reaches, w, params.simulate)
+        fits, fit_table = fit_manual_weights(rec.reaches, batch, params.simulate)
+        for s, idx in rec.reaches.table.groupby("subject_id", sort=True).indices.items():
             w[idx] = group_weights(w[idx], fits[str(s)])
     return WeightsResult(model, w, weights_table(model, tuple(VISUAL)),
                          weights_table(model, tuple(MANUAL)), fit_table)  # fmt: skip
@@ -174,10 +195,10 @@ def run_simulate(rec: ReconstructResult, wts: WeightsResult, params: StageParams
 
     # Without a head sensor only the manual model can be run: the others steer the head.
     models = MODELS if rec.head_tracked else ("manual",)
-    sim = simulate_trials(rec.measured, wts.weights, params.simulate, threads=threads,
+    sim = simulate_trials(rec.reaches, wts.weights, params.simulate, threads=threads,
                           models=models)  # fmt: skip
-    flags = flag_table(rec.measured, sim, params.simulate)
-    table = rec.measured.table
+    flags = flag_table(rec.reaches, sim, params.simulate)
+    table = rec.reaches.table
     files = dict(zip(zip(table["subject_id"], table["trial_id"], strict=True), table["file"],
                      strict=True))  # fmt: skip
     problems = []
@@ -197,7 +218,7 @@ def run_evaluate(rec: ReconstructResult, simr: SimulateResult) -> pd.DataFrame:
 
     from mocapik.evaluate import trial_errors
 
-    errors = trial_errors(rec.measured, simr.sim)
+    errors = trial_errors(rec.reaches, simr.sim)
     failed = simr.flags.groupby(["subject_id", "trial_id"])["failed"].any()
     key = pd.MultiIndex.from_frame(errors[["subject_id", "trial_id"]])
     errors["failed"] = failed.reindex(key).to_numpy()
@@ -246,11 +267,11 @@ def run_verdict(rec: ReconstructResult, simr: SimulateResult,
         return VerdictResult(unavailable("no head sensor: only the manual model was run, so "
                                          "coordination cannot be tested", params),
                              pd.DataFrame())  # fmt: skip
-    table = rec.measured.table
+    table = rec.reaches.table
     failed = simr.flags.groupby(["subject_id", "trial_id"])["failed"].any()
     key = pd.MultiIndex.from_frame(table[["subject_id", "trial_id"]])
     keep = ~failed.reindex(key).to_numpy(dtype=bool)
-    scores = path_scores(rec.measured, simr.sim, keep)
+    scores = path_scores(rec.reaches, simr.sim, keep)
     return VerdictResult(decide(scores, params), scores)
 
 
@@ -279,7 +300,7 @@ def compute_report(ctx: StageContext) -> str:
     local: TaskMap = ctx.local_tasks
     inputs = ReportInputs(
         dataset_name=rec.dataset_name, n_subjects=rec.n_subjects,
-        n_trials_listed=int(ing.dataset.n_trials_listed), measured=rec.measured,
+        n_trials_listed=int(ing.dataset.n_trials_listed), measured=rec.reaches,
         quarantine=ctx.quarantine(), errors=ctx.get("evaluate"),
         table2=st.table2, table3=st.table3, anova=st.anova, sensitivity=st.sensitivity,
         simulated_q=dict(zip(simr.sim.models, simr.sim.q_rad, strict=True)),
@@ -373,6 +394,7 @@ def _reconstruct_counts(get: Getter) -> dict[str, Any]:
     flagged = rec.joint_limits[rec.joint_limits["flagged"].astype(bool)] if len(
         rec.joint_limits) else rec.joint_limits  # fmt: skip
     return {"trials_reconstructed": len(rec.measured.table),
+            "trials_without_target": len(rec.measured.table) - len(rec.reaches.table),
             "trials_set_aside_by_the_fit": len(rec.problems),
             "trials_with_a_joint_at_a_limit": int(flagged[["subject_id", "trial_id"]]
                                                   .drop_duplicates().shape[0])}  # fmt: skip
@@ -390,7 +412,7 @@ def _simulate_outputs(get: Getter) -> dict[str, Output]:
 
     simr: SimulateResult = get("simulate")
     return {"tables/simulation_flags.csv": simr.flags,
-            "data/simulated.parquet": simulated_batches(get("reconstruct").measured, simr.sim)}
+            "data/simulated.parquet": simulated_batches(get("reconstruct").reaches, simr.sim)}
 
 
 STAGES: tuple[Stage, ...] = (
@@ -424,7 +446,8 @@ STAGES: tuple[Stage, ...] = (
                                   ctx.params.verdict),
           outputs=lambda get: {"tables/verdict.csv": get("verdict").verdict,
                                "tables/verdict_trials.csv": get("verdict").scores},
-          counts=lambda get: {"verdict": str(get("verdict").verdict["verdict"].iloc[0])}),
+          counts=lambda get: {"verdict": str(get("verdict").verdict["verdict"].iloc[0]),
+                              "verdict_reason": str(get("verdict").verdict["reason"].iloc[0])}),
     Stage("report", ("ingest", "reconstruct", "weights", "simulate", "evaluate", "statistics",
                      "verdict"),
           (), compute_report, outputs=lambda get: {"report.html": get("report").encode()}),

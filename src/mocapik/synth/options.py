@@ -70,6 +70,7 @@ class SynthOptions:
         return DIGITISING_SD_M if self.noise and self.digitising else 0.0
 
     def __post_init__(self) -> None:
+        self._check_numbers()
         if self.subjects < 1 or self.repetitions < 1:
             raise SynthError("--subjects and --repetitions must be at least 1")
         if self.truth not in TRUTHS:
@@ -84,20 +85,12 @@ class SynthOptions:
         if self.format not in KINDS:  # a writer for each (mocapik.synth.formats, tested)
             raise SynthError(f"--format must be one of {', '.join(KINDS)}, got "
                              f"{self.format!r}")  # fmt: skip
-        if not (np.isfinite(self.skin_motion_m_per_rad) and self.skin_motion_m_per_rad >= 0):
-            raise SynthError("--skin-motion must be a finite number of mm per rad >= 0, got "
-                             f"{self.skin_motion_m_per_rad * 1000.0}")  # fmt: skip
         if self.skin_motion_m_per_rad > 0 and self.format != "c3d-markers":
             raise SynthError("--skin-motion moves markers on the skin: it needs --format "
                              f"c3d-markers, not {self.format}")  # fmt: skip
         if self.static_posture not in STATIC_POSTURES_DEG:
             raise SynthError(f"--static-posture must be one of {', '.join(STATIC_POSTURES_DEG)}, "
                              f"got {self.static_posture!r}")  # fmt: skip
-        if not (np.isfinite(self.noise_scale) and self.noise_scale >= 0.0):
-            raise SynthError(f"the noise scale must be a finite number >= 0, got "
-                             f"{self.noise_scale}")  # fmt: skip
-        if not (np.isfinite(self.occlusion) and 0.0 <= self.occlusion < 1.0):
-            raise SynthError(f"--occlusion must be a share in [0, 1), got {self.occlusion}")
         if self.occlusion > 0 and self.format != "c3d-markers":
             raise SynthError("--occlusion hides optical markers: it needs --format c3d-markers, "
                              f"not {self.format}")  # fmt: skip
@@ -105,3 +98,14 @@ class SynthOptions:
             raise SynthError("--artifacts realistic writes a tracker's artifacts (hemisphere "
                              f"flips, wrapping, clock jitter); with --format {self.format} use "
                              "--artifacts none")  # fmt: skip
+
+    def _check_numbers(self) -> None:
+        """The real-valued options: finite and in range."""
+        if not (np.isfinite(self.skin_motion_m_per_rad) and self.skin_motion_m_per_rad >= 0):
+            raise SynthError("--skin-motion must be a finite number of mm per rad >= 0, got "
+                             f"{self.skin_motion_m_per_rad * 1000.0}")  # fmt: skip
+        if not (np.isfinite(self.noise_scale) and self.noise_scale >= 0.0):
+            raise SynthError(f"the noise scale must be a finite number >= 0, got "
+                             f"{self.noise_scale}")  # fmt: skip
+        if not (np.isfinite(self.occlusion) and 0.0 <= self.occlusion < 1.0):
+            raise SynthError(f"--occlusion must be a share in [0, 1), got {self.occlusion}")

@@ -1,0 +1,236 @@
+"""What one raw file is, read from the file alone: kind, rate, labels, duration, gaps, stillness.
+
+Pure readers with a thin shell: :func:`survey_file` opens the file; the rest works on arrays.
+Positions are [m] in the file's own lab frame (C3D and TRC carry their unit; a tracker log's
+unit is a guess from its numbers, said so).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mocapik.errors import MocapikError
+
+FloatArray = NDArray[np.float64]
+
+RECORDING_SUFFIXES = (".c3d", ".trc", ".csv", ".tsv", ".txt", ".log")
+STILL_BLOCK_S = 0.5  # stillness is judged block by block
+STILL_RANGE_M = 0.015  # in a still block no marker or sensor moves farther than this
+MIN_STILL_S = 1.0  # a still stretch shorter than this is no static trial
+# Header -> kind: the layouts of docs/recordings.md, by their first fields.
+HEADERS = {
+    "flock-of-birds": ("time_s", "bird", "x", "y", "z", "azimuth", "elevation", "roll"),
+    "trakstar": ("time", "sensor", "x", "y", "z", "azimuth", "elevation", "roll"),
+    "ndi": ("time", "tool", "q0", "qx", "qy", "qz", "tx", "ty", "tz"),
+}
+TIME_SCALE = {"flock-of-birds": 1.0, "trakstar": 1e-3, "ndi": 1.0, "polhemus-liberty": 1.0}
+
+
+class SurveyError(MocapikError):
+    """A file cannot be surveyed (the message says which and why)."""
+
+
+@dataclass(frozen=True, eq=False)
+class FileFacts:
+    """One raw file, as far as the file itself tells.
+
+    Attributes:
+        path: relative to the folder surveyed.
+        kind: its [tracker].kind, or "" when mocapik reads no such file.
+        evidence: why that kind (or why none).
+        rate_hz: its sample rate [Hz]; duration_s, frames: its length.
+        labels: marker labels, sensor numbers as text, or segment labels.
+        missing: the share of marker (or sensor) samples not seen.
+        still: (start_s, end_s) stretches of at least :data:`MIN_STILL_S` where nothing moved
+            more than :data:`STILL_RANGE_M` within each :data:`STILL_BLOCK_S` block.
+        xyz_m: (T, M, 3) positions [m] (markers or sensors), NaN where not seen.
+        unit: the length unit of the file's numbers, and how it is known.
+        position_only: sensors with no orientation (tracker logs).
+    """
+
+    path: Path
+    kind: str
+    evidence: str
+    rate_hz: float = float("nan")
+    duration_s: float = 0.0
+    frames: int = 0
+    labels: tuple[str, ...] = ()
+    missing: float = 0.0
+    still: tuple[tuple[float, float], ...] = ()
+    xyz_m: FloatArray = field(default_factory=lambda: np.zeros((0, 0, 3)))
+    unit: tuple[str, str] = ("m", "")
+    position_only: tuple[str, ...] = ()
+
+    @property
+    def still_share(self) -> float:
+        """The share of the file's duration that is still."""
+        total = sum(b - a for a, b in self.still)
+        return total / self.duration_s if self.duration_s > 0 else 0.0
+
+
+def survey_file(path: Path, root: Path) -> FileFacts:
+    """The facts of one file under ``root`` (a file mocapik cannot read gets kind "")."""
+    rel = path.relative_to(root)
+    suffix = path.suffix.lower()
+    try:
+        if suffix in (".c3d", ".trc"):
+            return _optical(path, rel)
+        return _log(path, rel)
+    except (OSError, UnicodeDecodeError, ValueError, MocapikError) as exc:
+        return FileFacts(rel, "", f"not read: {exc}")
+
+
+def _optical(path: Path, rel: Path) -> FileFacts:
+    from mocapik.ingest.c3d_file import read_c3d
+    from mocapik.ingest.markers import read_marker_file
+
+    if path.suffix.lower() == ".c3d":
+        content = read_c3d(path, rotations=True)
+        if content.rotations is not None and content.rotation_labels:
+            n = content.rotations.shape[-1]
+            return FileFacts(rel, "c3d-segments", "a C3D ROTATION group (segment poses): "
+                             f"{len(content.rotation_labels)} segments",
+                             content.rotation_rate_hz, n / content.rotation_rate_hz, n,
+                             content.rotation_labels, unit=("m", "POINT:UNITS"))  # fmt: skip
+        unit_note = "its own POINT:UNITS"
+        rate, rate_note = content.point_rate_hz, "POINT:RATE"
+    trial = read_marker_file(path)
+    if path.suffix.lower() == ".trc":
+        dt = np.diff(trial.time_s)
+        rate = float(1.0 / np.median(dt)) if len(dt) else float("nan")
+        unit_note, rate_note = "its Units field", "its Time column"
+    xyz = trial.xyz_m
+    return FileFacts(rel, "c3d-markers", f"marker positions ({len(trial.labels)} markers, rate "
+                     f"from {rate_note})", float(rate), len(trial.time_s) / float(rate),
+                     len(trial.time_s), trial.labels, _missing(xyz),
+                     still_stretches(xyz, float(rate)), xyz, ("m", unit_note))  # fmt: skip
+
+
+def _log(path: Path, rel: Path) -> FileFacts:
+    import pandas as pd
+
+    text = path.read_text(encoding="utf-8-sig")
+    first = text.split("\n", 1)[0]
+    sep = "\t" if first.count("\t") > first.count(",") else ","
+    header = tuple(h.strip().lower() for h in first.split(sep))
+    kind = next((k for k, cols in HEADERS.items() if header[:len(cols)] == cols), "")
+    if not kind and header and header[0] == "time" and "w1" in header:
+        kind = "polhemus-liberty"
+    if not kind:
+        return FileFacts(rel, "", f"header {first[:60]!r} is no layout mocapik knows: describe "
+                         "its columns in a [table] (kind tracker-table, docs/recordings.md)")
+    frame = pd.read_csv(path, sep=sep, encoding="utf-8-sig")
+    frame.columns = [str(c).strip().lower() for c in frame.columns]
+    time = pd.to_numeric(frame[header[0]], errors="coerce").to_numpy(np.float64)
+    time = time * TIME_SCALE[kind]
+    if kind == "polhemus-liberty":
+        sensors = sorted({int(m.group(1)) for c in frame.columns
+                          if (m := re.fullmatch(r"loc(\d+)_x", c))})  # fmt: skip
+        xyz = np.stack([frame[[f"loc{s}_{a}" for a in "xyz"]].to_numpy(np.float64)
+                        for s in sensors], axis=1)  # fmt: skip
+        t = time
+        oriented = {s for s in sensors if f"w{s}" in frame.columns}
+    else:
+        sensor_col = header[1]
+        ids = pd.to_numeric(frame[sensor_col], errors="coerce").to_numpy()
+        sensors = sorted(int(s) for s in np.unique(ids[np.isfinite(ids)]))
+        pos_cols = ["x", "y", "z"] if kind != "ndi" else ["tx", "ty", "tz"]
+        # One row per sensor sample, the sensors a little apart in time: frame k of every
+        # sensor is its k-th sample.
+        counts = [int(np.sum(ids == s)) for s in sensors]
+        n = max(counts) if counts else 0
+        xyz = np.full((n, len(sensors), 3), np.nan)
+        dts = []
+        for k, s in enumerate(sensors):
+            rows = ids == s
+            xyz[:counts[k], k] = frame.loc[rows, pos_cols].to_numpy(np.float64)
+            dts.append(np.median(np.diff(time[rows])) if counts[k] > 1 else np.nan)
+        t = time[ids == sensors[0]] if sensors else time
+        angle_cols = ["azimuth"] if kind != "ndi" else ["q0"]
+        oriented = {s for s in sensors
+                    if np.isfinite(pd.to_numeric(frame.loc[ids == s, angle_cols[0]],
+                                                 errors="coerce")).any()}  # fmt: skip
+        per_sensor_dt = float(np.nanmedian(dts)) if dts else np.nan
+    if kind == "polhemus-liberty":
+        per_sensor_dt = float(np.median(np.diff(t))) if len(t) > 1 else np.nan
+    rate = float(1.0 / per_sensor_dt) if per_sensor_dt > 0 else float("nan")
+    return FileFacts(rel, kind, f"its header: {', '.join(header[:4])}, ...", rate,
+                     float(t[-1] - t[0]) if len(t) else 0.0, len(t),
+                     tuple(str(s) for s in sensors), _missing(xyz), (), xyz, ("", ""),
+                     tuple(str(s) for s in sensors if s not in oriented))  # fmt: skip
+
+
+def in_unit(f: FileFacts, unit: tuple[str, str]) -> FileFacts:
+    """A tracker log's facts with its positions in [m] by ``unit`` and its stillness judged."""
+    from mocapik.ingest.spec import METRES_PER_UNIT
+
+    xyz = f.xyz_m * METRES_PER_UNIT[unit[0]]
+    return dataclasses.replace(f, xyz_m=xyz, unit=unit, still=still_stretches(xyz, f.rate_hz))
+
+
+def guess_unit(spans: list[float]) -> tuple[str, str]:
+    """Tracker logs' length unit from the span of their positions (raw numbers, per file).
+
+    A tracker's working volume is 0.2-3 m across and a reach spans 0.3-1 m: the unit that puts
+    the largest span in 0.1-5 m is taken (inches and cm overlap: cm, said so).
+    """
+    from mocapik.ingest.spec import METRES_PER_UNIT
+
+    spread = max((s for s in spans if np.isfinite(s)), default=float("nan"))
+    for unit in ("m", "cm", "mm"):
+        if 0.1 <= spread * METRES_PER_UNIT[unit] <= 5.0:
+            return unit, (f"a guess: the positions span up to {spread:.3g} {unit}, a reach in "
+                          f"{unit}" + (" (or inches: CHECK)" if unit == "cm" else ""))
+    return "m", f"unknown: the positions span up to {spread:.3g}: CHECK"
+
+
+def raw_span(f: FileFacts) -> float:
+    """The largest range of one position coordinate of one sensor over the file (raw units)."""
+    xyz = f.xyz_m
+    if not np.isfinite(xyz).any():
+        return float("nan")
+    return float(np.nanmax(np.nanmax(xyz, axis=0) - np.nanmin(xyz, axis=0)))
+
+
+def _missing(xyz: FloatArray) -> float:
+    return float(np.mean(~np.isfinite(xyz[..., 0]))) if xyz.size else 0.0
+
+
+def still_stretches(xyz: FloatArray, rate_hz: float) -> tuple[tuple[float, float], ...]:
+    """(start_s, end_s) of every still stretch of at least :data:`MIN_STILL_S`.
+
+    ``xyz``: (T, M, 3) [m]. A block of :data:`STILL_BLOCK_S` is still when no point seen in it
+    spans more than :data:`STILL_RANGE_M`, and at least half the points are seen.
+    """
+    if not (np.isfinite(rate_hz) and rate_hz > 0) or xyz.shape[0] == 0:
+        return ()
+    block = max(2, round(STILL_BLOCK_S * rate_hz))
+    n_blocks = xyz.shape[0] // block
+    out: list[tuple[float, float]] = []
+    run_start = None
+    for b in range(n_blocks + 1):
+        still = False
+        if b < n_blocks:
+            part = xyz[b * block:(b + 1) * block]
+            seen = np.isfinite(part[..., 0]).any(axis=0)
+            if seen.mean() >= 0.5:
+                with warnings.catch_warnings():  # a point unseen in the block: all-NaN
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    span = np.linalg.norm(np.nanmax(part[:, seen], axis=0)
+                                          - np.nanmin(part[:, seen], axis=0), axis=-1)
+                still = bool(np.all(span <= STILL_RANGE_M))
+        if still and run_start is None:
+            run_start = b
+        elif not still and run_start is not None:
+            start_s, end_s = run_start * block / rate_hz, b * block / rate_hz
+            if end_s - start_s >= MIN_STILL_S - 1e-9:
+                out.append((round(start_s, 3), round(end_s, 3)))
+            run_start = None
+    return tuple(out)

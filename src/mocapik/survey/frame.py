@@ -1,0 +1,132 @@
+"""The lab-to-L rotation ([transmitter].rotation) from the markers: up, then forward.
+
+L has x forward, y left, z up. Rows of the rotation are L's axes in the lab frame, so that
+``p_L = R @ p_lab``. Pure functions on marker positions [m] in the lab frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+AXES = ("x", "y", "z")
+PELVIS = ("LASI", "RASI", "LPSI", "RPSI")
+HIGH = ("C7", "LFHD", "RFHD", "LBHD", "RBHD", "T1", "CLAV")
+HEAD_WORDS = ("HEAD", "FHD", "BHD", "HAT")
+TURNING_DEG = 20.0  # a pelvis whose heading ranges wider turns: follow it
+
+
+@dataclass(frozen=True)
+class LabFrame:
+    """The rotation (3, 3) and how each of its axes was found."""
+
+    rotation: FloatArray
+    up_how: str
+    forward_how: str
+    pelvis_turns_deg: float = 0.0  # how far the pelvis turned, if more than TURNING_DEG
+
+
+def _signed_axis(v: FloatArray) -> tuple[FloatArray, str]:
+    """The lab axis (+-x, y or z) nearest the direction ``v``."""
+    k = int(np.argmax(np.abs(v)))
+    axis = np.zeros(3)
+    axis[k] = np.sign(v[k]) or 1.0
+    return axis, f"{'+' if axis[k] > 0 else '-'}{AXES[k]}"
+
+
+def up_axis(labels: tuple[str, ...], rest: FloatArray,
+            default_up: str) -> tuple[FloatArray, str]:  # fmt: skip
+    """Up in the lab frame, and how: from markers at rest ``rest`` (T, M, 3).
+
+    From the pelvis markers to the highest body markers (C7, the head's, CLAV); else from all
+    markers' centroid to those whose labels name the head; both snapped to the nearest lab axis.
+    Without either, ``default_up`` (the format's convention), marked CHECK.
+    """
+    index = {n: i for i, n in enumerate(labels)}
+    pelvis = [index[m] for m in PELVIS if m in index]
+    high = [index[m] for m in HIGH if m in index]
+    head = [i for n, i in index.items() if any(w in n.upper() for w in HEAD_WORDS)]
+    if len(pelvis) == 4 and high:
+        body = np.nanmedian(np.nanmean(rest[:, high], axis=1)
+                            - np.nanmean(rest[:, pelvis], axis=1), axis=0)  # fmt: skip
+        up, name = _signed_axis(body)
+        return up, f"{name}: the lab axis nearest the pelvis-to-{labels[high[0]]} direction"
+    if head and len(head) < len(labels):
+        body = np.nanmedian(np.nanmean(rest[:, head], axis=1) - np.nanmean(rest, axis=1), axis=0)
+        up, name = _signed_axis(body)
+        return up, (f"{name}: the lab axis nearest the direction from all markers' centroid to "
+                    f"the head's ({', '.join(labels[i] for i in head[:4])})")  # fmt: skip
+    k = AXES.index(default_up)
+    return np.eye(3)[k], (f"+{default_up}: assumed, the format's convention (no pelvis, C7 or "
+                          "head markers show it): CHECK")  # fmt: skip
+
+
+def forward_axis(labels: tuple[str, ...], rest: FloatArray, up: FloatArray,
+                 torso: tuple[str, ...], hand: str | None) -> tuple[FloatArray, str]:  # fmt: skip
+    """Forward (horizontal, unit) in the lab frame, and how.
+
+    The pelvis's heading (its PSIS midpoint to its ASIS midpoint) at rest; else where the head
+    faces (:func:`head_forward`); else the horizontal direction from the ``torso`` markers'
+    centroid to the ``hand`` at rest (the hand rests in front of the trunk); else the first lab
+    axis across ``up``, marked CHECK.
+    """
+    index = {n: i for i, n in enumerate(labels)}
+    forward, how = None, ""
+    if all(m in index for m in PELVIS):
+        p = rest[:, [index[m] for m in PELVIS]]
+        forward = np.nanmedian((p[:, 0] + p[:, 1] - p[:, 2] - p[:, 3]) / 2.0, axis=0)
+        how = "the pelvis's heading (PSIS to ASIS midpoints) at rest"
+    elif head_forward(index, rest) is not None:
+        forward, how = head_forward(index, rest)  # type: ignore[misc]
+    elif hand in index and torso and all(m in index for m in torso):
+        trunk = np.nanmean(rest[:, [index[m] for m in torso]], axis=1)
+        forward = np.nanmedian(rest[:, index[str(hand)]] - trunk, axis=0)
+        how = f"from the torso's markers to {hand} at rest (the hand rests in front of the trunk)"
+    first = np.eye(3)[next(k for k in range(3) if abs(up[k]) < 0.5)]  # a horizontal lab axis
+    if forward is not None:
+        forward = forward - (forward @ up) * up
+    if forward is None or not np.isfinite(forward).all() or np.linalg.norm(forward) < 1e-6:
+        forward, how = first, "assumed (nothing shows the heading): CHECK"
+    forward = forward / np.linalg.norm(forward)
+    heading = float(np.degrees(np.arctan2(forward @ np.cross(up, first), forward @ first)))
+    return forward, f"{how}: {heading:.1f} degrees from +{AXES[int(np.argmax(first))]}"
+
+
+HEAD_PAIRS = ((("LFHD", "RFHD"), ("LBHD", "RBHD"), "the head's front markers (LFHD, RFHD) "
+               "ahead of its back ones"),
+              (("EYE",), ("TRL", "TRR"), "the eye ahead of the ear canals (TRL, TRR)"),
+              (("EYE",), ("HNJ",), "the eye ahead of the head-neck joint (HNJ)"))  # fmt: skip
+
+
+def head_forward(index: dict[str, int], rest: FloatArray) -> tuple[FloatArray, str] | None:
+    """Where the head faces at rest, from the first pair of :data:`HEAD_PAIRS` it has."""
+    for front, back, how in HEAD_PAIRS:
+        if all(m in index for m in front + back):
+            ahead = (np.nanmean(rest[:, [index[m] for m in front]], axis=1)
+                     - np.nanmean(rest[:, [index[m] for m in back]], axis=1))  # fmt: skip
+            return np.nanmedian(ahead, axis=0), f"where the head faces at rest: {how}"
+    return None
+
+
+def lab_frame(up: tuple[FloatArray, str], forward: tuple[FloatArray, str],
+              turns_deg: float = 0.0) -> LabFrame:  # fmt: skip
+    """The rotation whose rows are forward, left and up."""
+    left = np.cross(up[0], forward[0])
+    return LabFrame(np.stack([forward[0], left, up[0]]), up[1], forward[1],
+                    turns_deg if turns_deg > TURNING_DEG else 0.0)  # fmt: skip
+
+
+def heading_range_deg(labels: tuple[str, ...], xyz: FloatArray, up: FloatArray) -> float:
+    """How far [deg] the pelvis's heading ranges over ``xyz`` (T, M, 3); NaN without a pelvis."""
+    index = {n: i for i, n in enumerate(labels)}
+    if not all(m in index for m in PELVIS):
+        return float("nan")
+    p = xyz[:, [index[m] for m in PELVIS]]
+    f = (p[:, 0] + p[:, 1] - p[:, 2] - p[:, 3]) / 2.0
+    first = np.eye(3)[next(k for k in range(3) if abs(up[k]) < 0.5)]
+    angle = np.arctan2(f @ np.cross(up, first), f @ first)
+    angle = np.unwrap(angle[np.isfinite(angle)])
+    return float(np.degrees(angle.max() - angle.min())) if len(angle) else float("nan")

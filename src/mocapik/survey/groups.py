@@ -1,0 +1,146 @@
+"""Markers that move together: rigid groups (candidate clusters), and a guess of each segment.
+
+Pure functions on (T, M, 3) marker paths [m]. Two markers are rigid with each other when their
+distance stays within :data:`RIGID_SD_M` (its standard deviation over the frames where the
+subject moves and both are seen); a group is a set of markers every pair of which is rigid
+(complete linkage), of at least 3 markers. A marker seen only while everything holds still
+cannot be judged: it is listed apart.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+RIGID_SD_M = 0.004  # skin markers of one cluster drift 1-2 mm; across a joint, centimetres
+MIN_MOVING_FRAMES = 20  # fewer shared moving frames: the pair cannot be judged
+MIN_GROUP = 3
+# Words in labels that name a segment (upper case; a label containing one).
+SEGMENT_WORDS = {
+    "head": ("HEAD", "HD", "HAT", "FHD", "BHD"),
+    "torso": ("TORSO", "TRUNK", "THORAX", "CHEST", "STRN", "CLAV", "C7", "T10", "BACK", "STERN"),
+    "upper_arm": ("UPA", "UARM", "UPPER", "HUM", "BICEP"),
+    "forearm": ("FRM", "FARM", "FORE", "RAD", "ULN"),
+    "hand": ("HAND", "FIN", "MCP", "MC2", "MC5", "PALM"),
+}
+ORDER = ("torso", "upper_arm", "forearm", "hand")  # least to most moving along the arm
+
+
+@dataclass(frozen=True)
+class Group:
+    """A rigid group: its markers, the largest pair spread [m], its segment guess and why."""
+
+    markers: tuple[str, ...]
+    spread_m: float
+    segment: str = ""
+    how: str = ""
+
+
+def pair_spread(xyz: FloatArray, moving: NDArray[np.bool_]) -> FloatArray:
+    """(M, M) standard deviation [m] of each pair's distance over the ``moving`` frames.
+
+    NaN where the pair shares fewer than :data:`MIN_MOVING_FRAMES` moving frames.
+    """
+    part = xyz[moving]
+    m = part.shape[1]
+    out = np.full((m, m), np.nan)
+    for i in range(m):
+        d = np.linalg.norm(part[:, i:i + 1] - part[:, i:], axis=-1)  # (T, M - i)
+        ok = np.isfinite(d)
+        count = ok.sum(axis=0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = np.where(ok, d, 0.0).sum(axis=0) / count
+            var = np.where(ok, (d - mean) ** 2, 0.0).sum(axis=0) / np.maximum(count - 1, 1)
+        sd = np.where(count >= MIN_MOVING_FRAMES, np.sqrt(var), np.nan)
+        out[i, i:] = sd
+        out[i:, i] = sd
+    return out
+
+
+def rigid_groups(labels: tuple[str, ...], spread: FloatArray,
+                 tolerance_m: float = RIGID_SD_M) -> tuple[list[Group], list[str]]:  # fmt: skip
+    """Groups of markers rigid with each other, and the markers no group holds.
+
+    Complete linkage on the pair spreads, cut at ``tolerance_m``; an unjudged pair counts as
+    not rigid.
+    """
+    from scipy.cluster.hierarchy import fcluster, linkage
+    from scipy.spatial.distance import squareform
+
+    m = len(labels)
+    if m < MIN_GROUP:
+        return [], list(labels)
+    dist = np.where(np.isfinite(spread), spread, 1.0)
+    np.fill_diagonal(dist, 0.0)
+    tree = linkage(squareform(dist, checks=False), method="complete")
+    ids = fcluster(tree, t=tolerance_m, criterion="distance")
+    groups, loose = [], []
+    for g in sorted(set(ids), key=lambda g: int(np.flatnonzero(ids == g)[0])):
+        members = np.flatnonzero(ids == g)
+        if len(members) < MIN_GROUP:
+            loose += [labels[i] for i in members]
+            continue
+        sub = spread[np.ix_(members, members)]
+        groups.append(Group(tuple(labels[i] for i in members), float(np.nanmax(sub))))
+    return groups, loose
+
+
+def split_by_prefix(groups: list[Group]) -> list[Group]:
+    """Groups whose labels fall into 2 or more prefixes of 3 or more markers each, split.
+
+    Labs name a cluster's markers by a common prefix (FOREARM1, FOREARM2, ...); two clusters
+    that move rigidly together (a hand with the wrist held) stay apart by their names.
+    """
+    out: list[Group] = []
+    for g in groups:
+        by: dict[str, list[str]] = {}
+        for label in g.markers:
+            by.setdefault(re.sub(r"[\d_\-\s]+$", "", label).upper(), []).append(label)
+        parts = [tuple(v) for v in by.values() if len(v) >= MIN_GROUP]
+        if len(parts) >= 2 and sum(map(len, parts)) == len(g.markers):
+            out += [Group(p, g.spread_m) for p in parts]
+        else:
+            out.append(g)
+    return out
+
+
+def name_segments(groups: list[Group], xyz: FloatArray, labels: tuple[str, ...],
+                  up: FloatArray) -> list[Group]:  # fmt: skip
+    """Each group's segment: from its labels where they say, else from the geometry (a guess).
+
+    Geometry: the highest group is the head when it sits above the others by 10 cm or more;
+    the rest, by how far their centroid travels, torso (least) to hand (most).
+    """
+    index = {n: i for i, n in enumerate(labels)}
+    named: dict[int, tuple[str, str]] = {}
+    for k, g in enumerate(groups):
+        votes = {seg: sum(any(w in label.upper() for w in words) for label in g.markers)
+                 for seg, words in SEGMENT_WORDS.items()}  # fmt: skip
+        best = max(votes, key=lambda s: votes[s])
+        if votes[best] * 2 > len(g.markers) and best not in {s for s, _ in named.values()}:
+            named[k] = (best, f"from its labels ({votes[best]} of {len(g.markers)})")
+    centroid = [np.nanmean(xyz[:, [index[m] for m in g.markers]], axis=1) for g in groups]
+    height = np.array([np.nanmedian(c @ up) for c in centroid])
+    travel = np.array([np.nansum(np.linalg.norm(np.diff(c, axis=0), axis=-1)) for c in centroid])
+    rest = [k for k in range(len(groups)) if k not in named]
+    taken = {s for s, _ in named.values()}
+    if "head" not in taken and len(rest) >= 2:
+        top = max(rest, key=lambda k: height[k])
+        others = [height[k] for k in range(len(groups)) if k != top]
+        if height[top] - max(others) >= 0.10:
+            named[top] = ("head", "a guess from the geometry: the highest group, "
+                          f"{100 * (height[top] - max(others)):.0f} cm above the others")
+            rest.remove(top)
+            taken.add("head")
+    free = [s for s in ORDER if s not in taken]
+    for seg, k in zip(free, sorted(rest, key=lambda k: travel[k]), strict=False):
+        named[k] = (seg, f"a guess from the motion: its centroid travels {travel[k]:.2f} m, "
+                    f"rank {sorted(rest, key=lambda j: travel[j]).index(k) + 1} of {len(rest)} "
+                    "from the least (torso) to the most (hand)")
+    return [Group(g.markers, g.spread_m, *named.get(k, ("", "no segment left to give it")))
+            for k, g in enumerate(groups)]  # fmt: skip

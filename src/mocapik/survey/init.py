@@ -1,0 +1,325 @@
+"""``mocapik init RAW_DIR --out DATASET``: a dataset directory from a folder of recordings.
+
+Every raw file under RAW_DIR is surveyed (:mod:`mocapik.survey.files`); the dataset's tables
+get everything the files tell, each inferred value with its evidence as a TOML comment, and
+``EDIT`` on each value only the user knows. The raw files are linked (or copied) into
+``DATASET/raw/<subject>/``: RAW_DIR is never changed, and an existing DATASET is never
+replaced without ``force``. ``DATASET/init_notes.md`` lists every file's facts and what is left
+to edit.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import warnings
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from mocapik.atomic import write_bytes_atomic
+from mocapik.errors import MocapikError
+from mocapik.joints import LANDMARKS
+from mocapik.survey.files import (
+    RECORDING_SUFFIXES,
+    FileFacts,
+    guess_unit,
+    in_unit,
+    raw_span,
+    survey_file,
+)
+from mocapik.survey.frame import (
+    LabFrame,
+    forward_axis,
+    heading_range_deg,
+    lab_frame,
+    up_axis,
+)
+from mocapik.survey.groups import Group, name_segments, pair_spread, rigid_groups, split_by_prefix
+from mocapik.survey.toml_out import dataset_toml, landmarks_template, notes_text
+
+Progress = Callable[[int, int], None]
+WAND_WORDS = ("WAND", "POINTER", "PTR", "PROBE")
+STATIC_SHARE = 0.8  # a file still for this share of its length is a static trial
+PLACEHOLDER_STATURE_CM = 170.0
+TRIAL_HEADER = ("subject_id", "trial_id", "file", "target_azimuth_deg", "target_height",
+                "target_distance_cm", "target_x", "target_y", "target_z", "repetition",
+                "onset_s", "offset_s", "kind")  # fmt: skip
+
+
+class InitError(MocapikError):
+    """The folder cannot be made into a dataset as asked."""
+
+
+@dataclass
+class Survey:
+    """What init found: per file, per subject, and what is left to the user."""
+
+    files: list[FileFacts]
+    kind: str
+    subjects: dict[str, list[FileFacts]]
+    edits: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def init_dataset(raw: Path, out: Path, *, force: bool = False,
+                 progress: Progress | None = None) -> Survey:  # fmt: skip
+    """Survey ``raw`` and write the dataset directory ``out`` (module docstring)."""
+    raw, out = Path(raw).resolve(), Path(out).resolve()
+    if not raw.is_dir():
+        raise InitError(f"{raw} is not a folder of recordings")
+    if out == raw or out.is_relative_to(raw):
+        raise InitError(f"--out {out} is inside RAW_DIR {raw}: init never writes into the raw "
+                        "folder; choose a folder outside it")  # fmt: skip
+    if out.exists() and any(out.iterdir()) and not force:
+        raise InitError(f"{out} exists and is not empty: init never replaces a dataset; use "
+                        "--force to write it again, or another --out")  # fmt: skip
+    paths = sorted(p for p in raw.rglob("*") if p.is_file() and not p.name.startswith(".")
+                   and p.suffix.lower() in RECORDING_SUFFIXES and p.name != "targets.csv")
+    if not paths:
+        raise InitError(f"no recording under {raw}: expected C3D, TRC or tracker logs "
+                        f"({', '.join(RECORDING_SUFFIXES)})")  # fmt: skip
+    facts = []
+    for k, p in enumerate(paths):
+        facts.append(survey_file(p, raw))
+        if progress is not None:
+            progress(k + 1, len(paths))
+    survey = _decide(facts)
+    if out.exists() and force:
+        shutil.rmtree(out)
+    _write(survey, raw, out)
+    return survey
+
+
+def _decide(facts: list[FileFacts]) -> Survey:
+    counts = Counter(f.kind for f in facts if f.kind)
+    if not counts:
+        reasons = "; ".join(f"{f.path}: {f.evidence}" for f in facts[:5])
+        raise InitError(f"no file is a recording mocapik reads ({reasons})")
+    kind = counts.most_common(1)[0][0]
+    survey = Survey(facts, kind, {})
+    for f in facts:
+        if f.kind != kind:
+            survey.notes.append(f"{f.path} left out: " + (f"a {f.kind} file, and the folder is "
+                                f"{kind}" if f.kind else f.evidence))  # fmt: skip
+    used = [f for f in facts if f.kind == kind]
+    if kind not in ("c3d-markers", "c3d-segments"):  # a log's numbers carry no unit
+        unit = guess_unit([raw_span(f) for f in used])
+        used = [in_unit(f, unit) for f in used]
+    for f, sid in zip(used, subject_ids([f.path for f in used]), strict=True):
+        survey.subjects.setdefault(sid, []).append(f)
+    return survey
+
+
+def subject_ids(paths: list[Path]) -> list[str]:
+    """Each file's subject: its first folder, else its name's first word, else ``S1``.
+
+    The first word counts when the names differ in it and every one holds a digit (S01_...).
+    """
+    if all(len(p.parts) > 1 for p in paths):
+        return [_safe(p.parts[0]) for p in paths]
+    words = [re.split(r"[_\-\s.]+", p.stem)[0] for p in paths]
+    if len(set(words)) > 1 and all(any(c.isdigit() for c in w) for w in words):
+        return [_safe(w) for w in words]
+    return ["S1"] * len(paths)
+
+
+def _safe(text: str) -> str:
+    out = re.sub(r"[^A-Za-z0-9_.-]", "_", text).lstrip(".") or "S"
+    return out
+
+
+def _write(survey: Survey, raw: Path, out: Path) -> None:
+    (out / "raw").mkdir(parents=True, exist_ok=True)
+    rows, subjects, frames = [], [], {}
+    sources: dict[str, str] = {}  # the dataset's file -> its path under RAW_DIR
+    for sid, files in survey.subjects.items():
+        (out / "raw" / sid).mkdir(parents=True, exist_ok=True)
+        names: set[str] = set()
+        for f in files:
+            tid = _unique(_safe(f.path.stem), names)
+            target = out / "raw" / sid / f"{tid}{f.path.suffix.lower()}"
+            _link(raw / f.path, target)
+            rows.append(_trial_row(sid, tid, target.relative_to(out).as_posix(), f))
+            sources[target.relative_to(out).as_posix()] = f.path.as_posix()
+        if not any(r["kind"] == "static" for r in rows if r["subject_id"] == sid):
+            rows += _static_from_a_stretch(sid, files, rows)
+        subjects.append(_subject_row(sid, files, survey))
+        if survey.kind == "c3d-markers":
+            with warnings.catch_warnings():  # markers never seen give all-NaN means: no group
+                warnings.simplefilter("ignore", RuntimeWarning)
+                frames[sid] = _subject_frame(files)
+    trials = pd.DataFrame(rows, columns=list(TRIAL_HEADER))
+    _targets(raw, trials, sources, survey)
+    write_bytes_atomic(out / "trials.csv", trials.to_csv(index=False).encode())
+    write_bytes_atomic(out / "subjects.csv", pd.DataFrame(subjects).to_csv(index=False).encode())
+    toml = dataset_toml(survey, raw, frames)
+    write_bytes_atomic(out / "dataset.toml", toml.encode())
+    if survey.kind not in ("c3d-markers", "c3d-segments"):
+        landmarks_template(out, survey)
+    write_bytes_atomic(out / "init_notes.md", notes_text(survey, raw).encode())
+
+
+def _unique(name: str, taken: set[str]) -> str:
+    out, k = name, 2
+    while out in taken:
+        out, k = f"{name}_{k}", k + 1
+    taken.add(out)
+    return out
+
+
+def _link(source: Path, target: Path) -> None:
+    """``target`` a hard link to ``source`` where the disk allows, else a copy."""
+    if target.exists():
+        target.unlink()
+    try:
+        os.link(source, target)
+    except OSError:
+        shutil.copy2(source, target)
+
+
+def _is_wand(f: FileFacts) -> bool:
+    wand = [label for label in f.labels if any(w in label.upper() for w in WAND_WORDS)]
+    return len(wand) >= 3
+
+
+def _trial_row(sid: str, tid: str, file: str, f: FileFacts) -> dict[str, object]:
+    row: dict[str, object] = {c: "" for c in TRIAL_HEADER}
+    row.update(subject_id=sid, trial_id=tid, file=file, kind="reach")
+    if _is_wand(f):
+        row["kind"] = "pointer"
+    elif f.still_share >= STATIC_SHARE:
+        row["kind"] = "static"
+        start, end = max(f.still, key=lambda s: s[1] - s[0])
+        row["onset_s"], row["offset_s"] = start, end
+    return row
+
+
+def _static_from_a_stretch(sid: str, files: list[FileFacts],
+                           rows: list[dict[str, object]]) -> list[dict[str, object]]:  # fmt: skip
+    """A static row on the longest still stretch of the subject's files, if one is 1 s long."""
+    best = None
+    for f in files:
+        for start, end in f.still:
+            if best is None or end - start > best[2] - best[1]:
+                best = (f, start, end)
+    if best is None:
+        return []
+    f, start, end = best
+    file = next(r["file"] for r in rows if r["subject_id"] == sid
+                and Path(str(r["file"])).stem.startswith(_safe(f.path.stem)))  # fmt: skip
+    row: dict[str, object] = {c: "" for c in TRIAL_HEADER}
+    row.update(subject_id=sid, trial_id="static", file=file, onset_s=start, offset_s=end,
+               kind="static")  # fmt: skip
+    return [row]
+
+
+def _subject_row(sid: str, files: list[FileFacts], survey: Survey) -> dict[str, object]:
+    stature, how = PLACEHOLDER_STATURE_CM, ""
+    estimate = _standing_stature_cm(files)
+    if estimate is not None:
+        stature, how = estimate, "from the head markers' height while standing (a guess)"
+    else:
+        survey.edits.append(f"subjects.csv, {sid}: stature_cm is a placeholder "
+                            f"({PLACEHOLDER_STATURE_CM:g}); sex and age_years are empty")
+    if how:
+        survey.notes.append(f"{sid}: stature_cm {stature:g} {how}")
+    return {"subject_id": sid, "sex": "", "age_years": "", "stature_cm": stature}
+
+
+def _standing_stature_cm(files: list[FileFacts]) -> float | None:
+    """The top head markers' height above the lab floor (z = 0) + 2 cm, if it looks standing."""
+    for f in files:
+        index = {n: i for i, n in enumerate(f.labels)}
+        head = [index[m] for m in ("LFHD", "RFHD", "LBHD", "RBHD") if m in index]
+        if len(head) == 4 and f.xyz_m.size:
+            top = float(np.nanmedian(np.nanmax(f.xyz_m[:, head, 2], axis=1)))
+            if 1.3 <= top + 0.02 <= 2.1:
+                return round(100.0 * (top + 0.02), 1)
+    return None
+
+
+def _subject_frame(files: list[FileFacts]) -> tuple[LabFrame, list[Group], list[str]]:
+    """One subject's lab frame, rigid groups and loose markers, over its files."""
+    labels = files[0].labels
+    common = [m for m in labels if all(m in f.labels for f in files)]
+    columns = [[f.labels.index(m) for m in common] for f in files]
+    xyz = np.concatenate([f.xyz_m[:, c] for f, c in zip(files, columns, strict=True)])
+    moving = np.concatenate([_moving(f) for f in files])
+    rest = _reference(files, columns)
+    default_up = "y" if all(f.path.suffix.lower() == ".trc" for f in files) else "z"
+    up = up_axis(tuple(common), rest, default_up)
+    # A marker named as a landmark is that landmark, not a cluster's (it may ride on one).
+    named = [m for m in common if m in LANDMARKS]
+    clustered = [m for m in common if m not in named]
+    keep = [common.index(m) for m in clustered]
+    groups, loose = rigid_groups(tuple(clustered), pair_spread(xyz[:, keep], moving))
+    groups = name_segments(split_by_prefix(groups), xyz[:, keep], tuple(clustered), up[0])
+    torso = next((g.markers for g in groups if g.segment == "torso"), ())
+    hand: str | None = next((m for m in ("RFIN", "FT", "RHAND", "FIN") if m in common), None)
+    if hand is None:
+        hand = next((g.markers[0] for g in groups if g.segment == "hand"), None)
+    forward = forward_axis(tuple(common), rest, up[0], torso, hand)
+    frame = lab_frame(up, forward, heading_range_deg(tuple(common), xyz, up[0]))
+    return frame, groups, named + loose + [m for m in labels if m not in common]
+
+
+def _reference(files: list[FileFacts], columns: list[list[int]]) -> np.ndarray:
+    """The frames the subject's heading is taken from.
+
+    Its longest still stretch, else the first second of its first file (a trial starts at rest).
+    """
+    best = max(((f, c, s) for f, c in zip(files, columns, strict=True) for s in f.still),
+               key=lambda x: x[2][1] - x[2][0], default=None)  # fmt: skip
+    if best is not None:
+        f, c, (start, end) = best
+        return f.xyz_m[int(start * f.rate_hz):int(end * f.rate_hz)][:, c]
+    f, c = files[0], columns[0]
+    return f.xyz_m[:max(2, int(f.rate_hz))][:, c]
+
+
+def _moving(f: FileFacts) -> np.ndarray:
+    keep = np.ones(f.frames, dtype=bool)
+    for start, end in f.still:
+        keep[int(start * f.rate_hz):int(end * f.rate_hz)] = False
+    return keep
+
+
+def _targets(raw: Path, trials: pd.DataFrame, sources: dict[str, str], survey: Survey) -> None:
+    """Targets from RAW_DIR/targets.csv, where it has them.
+
+    Its rows name a file (its path under RAW_DIR, or a name no other file has) or a trial_id.
+    """
+    path = raw / "targets.csv"
+    reaches = trials["kind"] == "reach"
+    if path.is_file():
+        table = pd.read_csv(path, dtype=str, keep_default_na=False)
+        key = "file" if "file" in table else "trial_id"
+        by = {Path(str(v)).as_posix(): r for v, r in zip(table[key], table.to_dict("records"),
+                                                          strict=True)}  # fmt: skip
+        stems = Counter(Path(v).stem for v in sources.values())
+        found = 0
+        for i in np.flatnonzero(reaches.to_numpy()):
+            source = sources[str(trials.at[i, "file"])]
+            unique = Path(source).stem if stems[Path(source).stem] == 1 else None
+            r = (by.get(source) or (by.get(unique) if unique else None)
+                 or by.get(str(trials.at[i, "trial_id"])))  # fmt: skip
+            if r is None:
+                continue
+            found += 1
+            for col in TRIAL_HEADER[3:10]:
+                if col in r:
+                    trials.at[i, col] = r[col]
+        survey.notes.append(f"targets of {found} of {int(reaches.sum())} reaches from "
+                            "targets.csv")  # fmt: skip
+    missing = int((reaches & trials["target_x"].astype(str).eq("")).sum())
+    if missing:
+        survey.edits.append(f"trials.csv: {missing} reach(es) have no target: they are "
+                            "reconstructed only; give target_x, target_y, target_z (in the lab "
+                            "frame L), target_azimuth_deg, target_height, target_distance_cm and "
+                            "repetition to model them")  # fmt: skip

@@ -1,0 +1,186 @@
+"""The text ``mocapik init`` writes: dataset.toml with its evidence, landmarks.csv, the notes."""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from mocapik.body import SEGMENTS
+from mocapik.joints import LANDMARKS
+from mocapik.survey.frame import LabFrame
+from mocapik.survey.groups import RIGID_SD_M, Group
+
+if TYPE_CHECKING:
+    from mocapik.survey.init import Survey
+
+QUATERNION_KINDS = ("polhemus-liberty", "ndi")
+PLUG_IN_GAIT_LABELS = ("C7", "T10", "CLAV", "STRN", "LFHD", "RFHD", "LBHD", "RBHD", "RSHO",
+                       "RUPA", "RELB", "RFRM", "RWRA", "RWRB", "RFIN")  # fmt: skip
+PELVIS = ("LASI", "RASI", "LPSI", "RPSI")
+Frames = dict[str, tuple[LabFrame, list[Group], list[str]]]
+
+
+def _q(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _list(names: tuple[str, ...] | list[str]) -> str:
+    return "[" + ", ".join(_q(n) for n in names) + "]"
+
+
+def _in_files(values: list[str], what: str) -> str:
+    """``what`` 'in all N files', or 'in K of N files' with the others named."""
+    counts = Counter(values)
+    top, n = counts.most_common(1)[0]
+    if n == len(values):
+        return f"{what} in the one file" if n == 1 else f"{what} in all {n} files"
+    others = ", ".join(f"{v} in {c}" for v, c in counts.items() if v != top)
+    return f"{what} in {n} of {len(values)} files (CHECK: {others})"
+
+
+def dataset_toml(survey: Survey, raw: Path, frames: Frames) -> str:
+    """dataset.toml: every value the files gave with its evidence, EDIT where none could."""
+    used = [f for files in survey.subjects.values() for f in files]
+    rates = [repr(round(float(f.rate_hz), 6)) for f in used]
+    rate = Counter(rates).most_common(1)[0][0]
+    lines = [f"# Written by mocapik init from {raw.name}/ ({len(used)} files). Each value says "
+             "where it came from;", "# EDIT marks what only you know (init_notes.md lists "
+             "them). Then: mocapik check, mocapik run.",
+             f"name = {_q(raw.name)}", "format_version = 1", "", "[units]"]  # fmt: skip
+    optical = survey.kind in ("c3d-markers", "c3d-segments")
+    if optical:
+        lines.append('length = "m"                 # targets and [seat] in metres; each file '
+                     "scales its markers by " + used[0].unit[1])
+    else:
+        lines.append(f"length = {_q(used[0].unit[0])}  # {used[0].unit[1]}; EDIT if not")
+    lines.append('angle = "deg"                # ' + (
+                 "unused: the orientations come from the markers" if optical else
+                 "unused: the orientations are quaternions" if survey.kind in QUATERNION_KINDS else
+                 "EDIT: the log's Euler angles' unit (init does not judge it)"))  # fmt: skip
+    lines += ["", "[tracker]", f"kind = {_q(survey.kind)}  # "
+              + _in_files([f.kind for f in used], used[0].evidence), f"sampling_hz = {rate}  # "
+              + _in_files(rates, "the files' own rate")]  # fmt: skip
+    lines += ["", *_transmitter(survey, frames), "", "[seat]"]
+    pelvis = optical and all(all(m in f.labels for m in PELVIS) for f in used)
+    lines.append("hip_point = [0.0, 0.0, 0.0]  # " + (
+        "HPT from the pelvis markers (Harrington) is placed here" if pelvis else
+        "EDIT: the subject's hip point in L, in [units].length"))  # fmt: skip
+    if survey.kind == "c3d-markers":
+        lines += ["", *_markers(survey, frames)]
+    elif survey.kind != "c3d-segments":
+        lines += ["", *_birds(survey)]
+    return "\n".join(lines) + "\n"
+
+
+def _transmitter(survey: Survey, frames: Frames) -> list[str]:
+    lines = ["[transmitter]"]
+    if not frames:
+        return [*lines, "rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # "
+                "EDIT: the transmitter's axes in L (x forward, y left, z up): p_L = R p_tx + t",
+                "translation = [0.0, 0.0, 0.0]  # EDIT: the transmitter's origin in L"]
+    sid, (frame, _, _) = next(iter(frames.items()))
+    rot = frame.rotation
+    rows = ", ".join("[" + ", ".join(f"{v:.6f}" for v in r) + "]" for r in rot)
+    spread = max((float(np.degrees(np.arccos(np.clip((np.trace(f.rotation @ rot.T) - 1) / 2,
+                                                     -1, 1)))) for f, _, _ in frames.values()),
+                 default=0.0)  # fmt: skip
+    agree = (f"; the other subjects' differ by up to {spread:.1f} degrees" if len(frames) > 1
+             else "")
+    return [*lines, f"# lab -> L (p_L = R p_lab), from subject {sid}{agree}",
+            f"# up: {frame.up_how}", f"# forward: {frame.forward_how}",
+            f"rotation = [{rows}]", "translation = [0.0, 0.0, 0.0]"]
+
+
+def _markers(survey: Survey, frames: Frames) -> list[str]:
+    used = [f for files in survey.subjects.values() for f in files]
+    pig = [m for m in PLUG_IN_GAIT_LABELS if all(m in f.labels for f in used)]
+    turns = max(f.pelvis_turns_deg for f, _, _ in frames.values())
+    follow = ([f'follow_pelvis = "heading"  # the pelvis turns by up to {turns:.0f} degrees: '
+               "its turns are taken off every frame"] if turns else [])  # fmt: skip
+    if len(pig) == len(PLUG_IN_GAIT_LABELS):
+        return ["[markers]", f'preset = "plug-in-gait"  # its {len(pig)} upper-body labels in '
+                f"every file; its clusters and landmarks (docs/recordings.md)", *follow]
+    _, groups, loose = next(iter(frames.values()))
+    pelvis = all(all(m in f.labels for m in PELVIS) for f in used)
+    lines = ["[markers]", 'preset = "none"  # not Plug-in Gait: clusters from the markers that '
+             "move together", f"pelvis = {_list(list(PELVIS)) if pelvis else '[]'}  # "
+             + ("the four pelvis markers" if pelvis else "no pelvis markers: the seat gives HPT"),
+             *follow,
+             "", "[markers.clusters]  # rigid groups: every pair's distance within "
+             f"{1000 * RIGID_SD_M:.0f} mm (sd over the moving frames)"]  # fmt: skip
+    named = [g for g in groups if g.segment in SEGMENTS]
+    for g in named:
+        lines.append(f"{g.segment} = {_list(list(g.markers))}  # spread {1000 * g.spread_m:.1f} "
+                     f"mm; segment {g.how}")
+    for g in groups:
+        if g.segment not in SEGMENTS:
+            lines.append(f"# another rigid group, no segment left for it: {_list(list(g.markers))}")
+    if "head" not in {g.segment for g in named}:
+        lines.append("# no head group: an arm-only recording (the manual model alone)")
+    as_landmark = [m for m in loose if m in LANDMARKS and m != "HPT"]
+    lines += ["", "[markers.landmarks]  # a landmark -> a marker, or {markers = [...], "
+              "offset_m = [x, y, z]}"]  # fmt: skip
+    lines += [f"{m} = {_q(m)}  # a marker named as the landmark" for m in as_landmark]
+    heads = {g.segment for g in groups} >= {"head"}
+    wanted = [n for n in LANDMARKS if n != "HPT" and n not in as_landmark
+              and (heads or n not in ("HNJ", "EYE", "TRL", "TRR"))]
+    others = [m for m in loose if m not in as_landmark]
+    if wanted:
+        lines.append(f"# EDIT: {', '.join(wanted)}; markers no group holds (landmark "
+                     f"candidates): {', '.join(others) or 'none'}")
+        survey.edits.append(f"dataset.toml [markers.landmarks]: place {', '.join(wanted)} at a "
+                            "marker or the mean of markers plus an offset; candidates: "
+                            + (", ".join(others) or "none (every marker is in a cluster)"))
+    return lines
+
+
+def _birds(survey: Survey) -> list[str]:
+    used = [f for files in survey.subjects.values() for f in files]
+    sensors = sorted({s for f in used for s in f.labels}, key=int)
+    position_only = sorted({s for f in used for s in f.position_only}, key=int)
+    lines = ["[birds]  # EDIT: sensor number -> the segment it is strapped to (torso, head, "
+             "upper_arm, forearm, hand)"]
+    for k, s in enumerate(sensors):
+        guess = SEGMENTS[k] if k < len(SEGMENTS) else "hand"
+        lines.append(f"{s} = {_q(guess)}  # EDIT: a placeholder, in the Flock of Birds order")
+    if position_only:
+        lines.append(f"# sensor(s) {', '.join(position_only)} record positions only (no "
+                     "orientation): list them in [landmark_tracks] instead (docs/recordings.md)")
+        survey.edits.append(f"dataset.toml: sensor(s) {', '.join(position_only)} are "
+                            "position-only: move them to [landmark_tracks]")
+    survey.edits.append("dataset.toml [birds]: which sensor is on which segment; "
+                        "landmarks.csv: each landmark in its sensor's frame (a digitised "
+                        "calibration)")  # fmt: skip
+    return lines
+
+
+def landmarks_template(out: Path, survey: Survey) -> None:
+    """landmarks.csv with every subject's landmarks and empty positions (EDIT)."""
+    from mocapik.atomic import write_bytes_atomic
+
+    rows = ["subject_id,landmark,bird,x,y,z"]
+    for sid in survey.subjects:
+        rows += [f"{sid},{name},,,," for name in LANDMARKS if name != "HPT"]
+    write_bytes_atomic(out / "landmarks.csv", ("\n".join(rows) + "\n").encode())
+
+
+def notes_text(survey: Survey, raw: Path) -> str:
+    """init_notes.md: what to edit, then every file's facts."""
+    lines = [f"# What mocapik init found in {raw.name}/", "", "## To edit", ""]
+    lines += [f"- {e}" for e in survey.edits] or ["- nothing: run `mocapik check`, then "
+                                                  "`mocapik run`"]
+    if survey.notes:
+        lines += ["", "## Notes", ""] + [f"- {n}" for n in survey.notes]
+    lines += ["", "## Files", "", "| file | subject | kind | rate (Hz) | duration (s) | "
+              "labels | missing | still stretches (s) |", "|---|---|---|---|---|---|---|---|"]
+    for sid, files in survey.subjects.items():
+        for f in files:
+            still = ", ".join(f"{a:g}-{b:g}" for a, b in f.still) or "none"
+            labels = " ".join(f.labels[:12]) + (" ..." if len(f.labels) > 12 else "")
+            lines.append(f"| {f.path.as_posix()} | {sid} | {f.kind} | {f.rate_hz:.6g} | "
+                         f"{f.duration_s:.2f} | {labels} ({len(f.labels)}) | "
+                         f"{100 * f.missing:.1f} % | {still} |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,178 @@
+"""``mocapik init``: a dataset from a folder of recordings, each value with its evidence."""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from mocapik.cli.main import app
+from mocapik.survey.init import InitError, init_dataset, subject_ids
+from mocapik.synth import SynthOptions, generate, write_dataset
+
+HERE = Path(__file__).parent
+SERVE = HERE / "data" / "kinematics_tennis_serve.c3d"
+
+
+def _tree_digest(root: Path) -> str:
+    h = hashlib.sha256()
+    for p in sorted(root.rglob("*")):
+        h.update(p.relative_to(root).as_posix().encode())
+        if p.is_file():
+            h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+@pytest.fixture(scope="module")
+def optical(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A lab's optical folder: clusters of their own (4 markers each), 2 mm of skin motion per
+    radian, 5 % of marker samples missing, a static file per subject, and a targets.csv."""
+    root = tmp_path_factory.mktemp("optical")
+    write_dataset(generate(SynthOptions(subjects=2, repetitions=1, seed=4, format="c3d-markers",
+                                        skin_motion_m_per_rad=0.002, occlusion=0.05,
+                                        geometry="departing", static=True)), root / "synth")
+    shutil.copytree(root / "synth" / "raw", root / "raw")
+    trials = pd.read_csv(root / "synth" / "trials.csv")
+    reaches = trials[trials["kind"] == "reach"].copy()
+    reaches["file"] = reaches["file"].str.removeprefix("raw/")
+    for axis in "xyz":  # the synthetic targets are in inches; the folder's in metres
+        reaches[f"target_{axis}"] = reaches[f"target_{axis}"] * 0.0254
+    reaches[["file", "target_azimuth_deg", "target_height", "target_distance_cm", "target_x",
+             "target_y", "target_z", "repetition"]].to_csv(root / "raw" / "targets.csv",
+                                                            index=False)  # fmt: skip
+    return root
+
+
+def test_an_optical_folder_gives_its_clusters_static_trials_and_frame(optical: Path,
+                                                                     tmp_path: Path) -> None:
+    before = _tree_digest(optical / "raw")
+    survey = init_dataset(optical / "raw", tmp_path / "ds")
+    assert _tree_digest(optical / "raw") == before  # RAW_DIR never changes
+    doc = tomllib.loads((tmp_path / "ds" / "dataset.toml").read_text())
+    truth = tomllib.loads((optical / "synth" / "dataset.toml").read_text())
+    assert doc["tracker"] == {"kind": "c3d-markers", "sampling_hz": 100.0}
+    assert doc["units"]["length"] == "m"
+    # The rigid groups are exactly the clusters, each named for its segment.
+    assert doc["markers"]["clusters"] == truth["markers"]["clusters"]
+    assert doc["markers"]["landmarks"] == truth["markers"]["landmarks"]  # markers named so
+    # L from the data: up from the head's markers, forward where the head faces.
+    rotation = np.array(doc["transmitter"]["rotation"])
+    true_rotation = np.array(truth["transmitter"]["rotation"])
+    angle = np.degrees(np.arccos(np.clip((np.trace(rotation @ true_rotation.T) - 1) / 2, -1, 1)))
+    assert angle < 3.0, angle
+    trials = pd.read_csv(tmp_path / "ds" / "trials.csv", keep_default_na=False)
+    statics = trials[trials["kind"] == "static"]
+    assert sorted(statics["subject_id"]) == ["S01", "S02"]
+    assert all(Path(f).stem == "static" for f in statics["file"])
+    listed = pd.read_csv(optical / "synth" / "trials.csv")
+    assert len(trials) == len(listed)
+    reaches = trials[trials["kind"] == "reach"].set_index(["subject_id", "trial_id"])
+    expected = listed[listed["kind"] == "reach"].set_index(["subject_id", "trial_id"])
+    assert np.allclose(reaches.loc[expected.index, "target_x"].astype(float),
+                       expected["target_x"] * 0.0254)  # from targets.csv  # fmt: skip
+    text = (tmp_path / "ds" / "dataset.toml").read_text()
+    assert "rate from POINT:RATE) in all 58 files" in text  # the evidence, as a comment
+    assert "EDIT" in text and any("hip point" in e or "stature" in e for e in survey.edits)
+    notes = (tmp_path / "ds" / "init_notes.md").read_text()
+    assert "## To edit" in notes and notes.count(".c3d |") == 58  # a row per file
+
+
+def test_init_never_replaces_a_dataset_nor_writes_into_the_raw_folder(optical: Path,
+                                                                      tmp_path: Path) -> None:
+    out = tmp_path / "ds"
+    init_dataset(optical / "raw", out)
+    stamp = (out / "dataset.toml").stat().st_mtime_ns
+    with pytest.raises(InitError, match="--force"):
+        init_dataset(optical / "raw", out)
+    assert (out / "dataset.toml").stat().st_mtime_ns == stamp
+    with pytest.raises(InitError, match="inside RAW_DIR"):
+        init_dataset(optical / "raw", optical / "raw" / "ds")
+    init_dataset(optical / "raw", out, force=True)
+    assert (out / "dataset.toml").is_file()
+
+
+def test_the_initialised_folder_passes_check_once_its_edits_are_made(optical: Path,
+                                                                     tmp_path: Path) -> None:
+    runner = CliRunner()
+    made = runner.invoke(app, ["init", str(optical / "raw"), "--out", str(tmp_path / "ds")])
+    assert made.exit_code == 0, made.output
+    assert "EDIT:" in made.output and "58 files, 2 subjects, kind c3d-markers" in made.output
+    # What init marked EDIT and could not know: where L's origin (the hip point) is in the lab.
+    checked = runner.invoke(app, ["check", str(tmp_path / "ds")])
+    assert checked.exit_code == 2 and "from the listed target" in checked.output
+    truth = tomllib.loads((optical / "synth" / "dataset.toml").read_text())
+    moved = [round(v * 0.0254, 6) for v in truth["transmitter"]["translation"]]
+    path = tmp_path / "ds" / "dataset.toml"
+    path.write_text(path.read_text().replace("translation = [0.0, 0.0, 0.0]",
+                                             f"translation = {moved}", 1))  # fmt: skip
+    checked = runner.invoke(app, ["check", str(tmp_path / "ds")])
+    assert checked.exit_code == 0, checked.output
+    assert "2 static" in checked.output
+
+
+def test_a_plug_in_gait_file_is_recognised_with_its_heading(tmp_path: Path) -> None:
+    (tmp_path / "raw" / "S1").mkdir(parents=True)
+    shutil.copy(SERVE, tmp_path / "raw" / "S1" / "serve.c3d")
+    init_dataset(tmp_path / "raw", tmp_path / "ds")
+    doc = tomllib.loads((tmp_path / "ds" / "dataset.toml").read_text())
+    assert doc["markers"]["preset"] == "plug-in-gait"
+    assert doc["markers"]["follow_pelvis"] == "heading"  # a standing serve turns
+    assert doc["tracker"]["sampling_hz"] == 50.0
+    rotation = np.array(doc["transmitter"]["rotation"])
+    assert np.allclose(rotation[2], [0.0, 0.0, 1.0])
+    # The pelvis's heading in its first second, against the first frame's (-97.8 degrees).
+    heading = np.degrees(np.arctan2(rotation[0, 1], rotation[0, 0]))
+    assert abs(heading - -97.8) < 2.0, heading
+    stature = pd.read_csv(tmp_path / "ds" / "subjects.csv")["stature_cm"].iloc[0]
+    assert 140.0 < stature < 200.0  # from the head's height while standing
+
+
+@pytest.mark.parametrize("kind", ["flock-of-birds", "polhemus-liberty", "trakstar", "ndi"])
+def test_tracker_logs_give_their_kind_rate_and_static(kind: str, tmp_path: Path) -> None:
+    write_dataset(generate(SynthOptions(subjects=1, repetitions=1, seed=2, format=kind,
+                                        static=True)), tmp_path / "synth")  # fmt: skip
+    init_dataset(tmp_path / "synth" / "raw", tmp_path / "ds")
+    doc = tomllib.loads((tmp_path / "ds" / "dataset.toml").read_text())
+    assert doc["tracker"] == {"kind": kind, "sampling_hz": 100.0}
+    assert sorted(doc["birds"]) == ["1", "2", "3", "4", "5"]
+    trials = pd.read_csv(tmp_path / "ds" / "trials.csv", keep_default_na=False)
+    assert list(trials.loc[trials["kind"] == "static", "trial_id"]) == ["static"]
+    landmarks = pd.read_csv(tmp_path / "ds" / "landmarks.csv")
+    assert set(landmarks["landmark"]) == {"T1", "SC", "GH", "EJC", "WJC", "FT", "HNJ", "EYE",
+                                          "TRL", "TRR"}  # to fill in  # fmt: skip
+
+
+def test_a_position_only_sensor_is_said_so(tmp_path: Path) -> None:
+    raw = tmp_path / "raw" / "S1"
+    raw.mkdir(parents=True)
+    t = np.arange(300) / 100.0
+    frame = pd.DataFrame({"Time": t, "w1": 1.0, "x1": 0.0, "y1": 0.0, "z1": 0.0,
+                          "loc1_x": 30 + 10 * np.sin(t), "loc1_y": 5.0, "loc1_z": 2.0,
+                          "loc2_x": 40 + 20 * np.sin(t), "loc2_y": 8.0, "loc2_z": 3.0})
+    frame.to_csv(raw / "T1.csv", index=False)
+    survey = init_dataset(tmp_path / "raw", tmp_path / "ds")
+    text = (tmp_path / "ds" / "dataset.toml").read_text()
+    assert 'kind = "polhemus-liberty"' in text
+    assert "sensor(s) 2 record positions only" in text
+    assert any("position-only" in e for e in survey.edits)
+
+
+def test_subjects_come_from_folders_or_names() -> None:
+    assert subject_ids([Path("P1/a.c3d"), Path("P2/b.c3d")]) == ["P1", "P2"]
+    assert subject_ids([Path("S01_T1.c3d"), Path("S02_T1.c3d")]) == ["S01", "S02"]
+    assert subject_ids([Path("reach.c3d"), Path("static.c3d")]) == ["S1", "S1"]
+
+
+def test_an_unreadable_folder_is_refused_with_its_reason(tmp_path: Path) -> None:
+    (tmp_path / "raw").mkdir()
+    (tmp_path / "raw" / "notes.txt").write_text("hello\n")
+    with pytest.raises(InitError, match="no file is a recording mocapik reads"):
+        init_dataset(tmp_path / "raw", tmp_path / "ds")
+    with pytest.raises(InitError, match="is not a folder"):
+        init_dataset(tmp_path / "ds_missing_raw", tmp_path / "ds")
