@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import platform
 import sys
 import tempfile
 import time
@@ -65,7 +66,8 @@ def main() -> None:
         for study in studies(design, out):
             by_truth[study.truth].append(json.loads(Path(study.path).read_text()))
     verdicts = tables["power_verdicts.csv"].set_index("truth")
-    figures: dict[str, Any] = {"seeds": args.seeds, "subjects": args.subjects,
+    figures: dict[str, Any] = {"machine": platform.platform(), "seeds": args.seeds,
+                               "subjects": args.subjects,
                                "repetitions": args.repetitions, "workers": args.workers}
     figures["confusion"] = {t: {v: float(verdicts.loc[t, f"p_{v}"]) for v in VERDICTS}
                             for t in TRUTHS}  # fmt: skip

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.errors import MocapikError
@@ -113,16 +114,55 @@ def _optical(path: Path, rel: Path) -> FileFacts:
                      still_stretches(xyz, float(rate)), xyz, ("m", unit_note))  # fmt: skip
 
 
-def _log(path: Path, rel: Path) -> FileFacts:
-    import pandas as pd
-
-    text = path.read_text(encoding="utf-8-sig")
-    first = text.split("\n", 1)[0]
+def header_kind(first: str) -> tuple[str, tuple[str, ...], str]:
+    """A log's kind from its first line ("" if none), its header (lower case), its separator."""
     sep = "\t" if first.count("\t") > first.count(",") else ","
     header = tuple(h.strip().lower() for h in first.split(sep))
     kind = next((k for k, cols in HEADERS.items() if header[:len(cols)] == cols), "")
     if not kind and header and header[0] == "time" and "w1" in header:
         kind = "polhemus-liberty"
+    return kind, header, sep
+
+
+# (positions (T, S, 3) in the log's unit, sensors, oriented sensors, frame times [s], rate)
+Sensors = tuple[FloatArray, list[int], set[int], FloatArray, float]
+
+
+def _wide(frame: pd.DataFrame, time: FloatArray) -> Sensors:
+    """A row per time, the sensors side by side (Polhemus)."""
+    sensors = sorted({int(m.group(1)) for c in frame.columns
+                      if (m := re.fullmatch(r"loc(\d+)_x", c))})  # fmt: skip
+    xyz = np.stack([frame[[f"loc{s}_{a}" for a in "xyz"]].to_numpy(np.float64)
+                    for s in sensors], axis=1)  # fmt: skip
+    dt = float(np.median(np.diff(time))) if len(time) > 1 else np.nan
+    return xyz, sensors, {s for s in sensors if f"w{s}" in frame.columns}, time, dt
+
+
+def _long(frame: pd.DataFrame, time: FloatArray, sensor_col: str, kind: str) -> Sensors:
+    """A row per sensor sample.
+
+    The sensors are sampled a little apart in time: frame k of every sensor is its k-th sample.
+    """
+    ids = pd.to_numeric(frame[sensor_col], errors="coerce").to_numpy()
+    sensors = sorted(int(s) for s in np.unique(ids[np.isfinite(ids)]))
+    pos_cols = ["x", "y", "z"] if kind != "ndi" else ["tx", "ty", "tz"]
+    counts = [int(np.sum(ids == s)) for s in sensors]
+    xyz = np.full((max(counts, default=0), len(sensors), 3), np.nan)
+    dts = []
+    for k, s in enumerate(sensors):
+        rows = ids == s
+        xyz[:counts[k], k] = frame.loc[rows, pos_cols].to_numpy(np.float64)
+        dts.append(np.median(np.diff(time[rows])) if counts[k] > 1 else np.nan)
+    angle = "azimuth" if kind != "ndi" else "q0"
+    oriented = {s for s in sensors
+                if np.isfinite(pd.to_numeric(frame.loc[ids == s, angle], errors="coerce")).any()}
+    t = time[ids == sensors[0]] if sensors else time
+    return xyz, sensors, oriented, t, float(np.nanmedian(dts)) if dts else np.nan
+
+
+def _log(path: Path, rel: Path) -> FileFacts:
+    first = path.read_text(encoding="utf-8-sig").split("\n", 1)[0]
+    kind, header, sep = header_kind(first)
     if not kind:
         return FileFacts(rel, "", f"header {first[:60]!r} is no layout mocapik knows: describe "
                          "its columns in a [table] (kind tracker-table, docs/recordings.md)")
@@ -130,37 +170,9 @@ def _log(path: Path, rel: Path) -> FileFacts:
     frame.columns = [str(c).strip().lower() for c in frame.columns]
     time = pd.to_numeric(frame[header[0]], errors="coerce").to_numpy(np.float64)
     time = time * TIME_SCALE[kind]
-    if kind == "polhemus-liberty":
-        sensors = sorted({int(m.group(1)) for c in frame.columns
-                          if (m := re.fullmatch(r"loc(\d+)_x", c))})  # fmt: skip
-        xyz = np.stack([frame[[f"loc{s}_{a}" for a in "xyz"]].to_numpy(np.float64)
-                        for s in sensors], axis=1)  # fmt: skip
-        t = time
-        oriented = {s for s in sensors if f"w{s}" in frame.columns}
-    else:
-        sensor_col = header[1]
-        ids = pd.to_numeric(frame[sensor_col], errors="coerce").to_numpy()
-        sensors = sorted(int(s) for s in np.unique(ids[np.isfinite(ids)]))
-        pos_cols = ["x", "y", "z"] if kind != "ndi" else ["tx", "ty", "tz"]
-        # One row per sensor sample, the sensors a little apart in time: frame k of every
-        # sensor is its k-th sample.
-        counts = [int(np.sum(ids == s)) for s in sensors]
-        n = max(counts) if counts else 0
-        xyz = np.full((n, len(sensors), 3), np.nan)
-        dts = []
-        for k, s in enumerate(sensors):
-            rows = ids == s
-            xyz[:counts[k], k] = frame.loc[rows, pos_cols].to_numpy(np.float64)
-            dts.append(np.median(np.diff(time[rows])) if counts[k] > 1 else np.nan)
-        t = time[ids == sensors[0]] if sensors else time
-        angle_cols = ["azimuth"] if kind != "ndi" else ["q0"]
-        oriented = {s for s in sensors
-                    if np.isfinite(pd.to_numeric(frame.loc[ids == s, angle_cols[0]],
-                                                 errors="coerce")).any()}  # fmt: skip
-        per_sensor_dt = float(np.nanmedian(dts)) if dts else np.nan
-    if kind == "polhemus-liberty":
-        per_sensor_dt = float(np.median(np.diff(t))) if len(t) > 1 else np.nan
-    rate = float(1.0 / per_sensor_dt) if per_sensor_dt > 0 else float("nan")
+    xyz, sensors, oriented, t, dt = (_wide(frame, time) if kind == "polhemus-liberty"
+                                     else _long(frame, time, header[1], kind))  # fmt: skip
+    rate = float(1.0 / dt) if dt > 0 else float("nan")
     return FileFacts(rel, kind, f"its header: {', '.join(header[:4])}, ...", rate,
                      float(t[-1] - t[0]) if len(t) else 0.0, len(t),
                      tuple(str(s) for s in sensors), _missing(xyz), (), xyz, ("", ""),

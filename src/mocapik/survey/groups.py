@@ -117,6 +117,30 @@ def name_segments(groups: list[Group], xyz: FloatArray, labels: tuple[str, ...],
     the rest, by how far their centroid travels, torso (least) to hand (most).
     """
     index = {n: i for i, n in enumerate(labels)}
+    named = _by_labels(groups)
+    centroid = [np.nanmean(xyz[:, [index[m] for m in g.markers]], axis=1) for g in groups]
+    height = np.array([np.nanmedian(c @ up) for c in centroid])
+    travel = np.array([np.nansum(np.linalg.norm(np.diff(c, axis=0), axis=-1)) for c in centroid])
+    rest = [k for k in range(len(groups)) if k not in named]
+    if "head" not in {s for s, _ in named.values()} and len(rest) >= 2:
+        top = max(rest, key=lambda k: height[k])
+        above = height[top] - max(height[k] for k in range(len(groups)) if k != top)
+        if above >= 0.10:
+            named[top] = ("head", "a guess from the geometry: the highest group, "
+                          f"{100 * above:.0f} cm above the others")
+            rest.remove(top)
+    free = [s for s in ORDER if s not in {s for s, _ in named.values()}]
+    ranked = sorted(rest, key=lambda k: travel[k])
+    for seg, k in zip(free, ranked, strict=False):
+        named[k] = (seg, f"a guess from the motion: its centroid travels {travel[k]:.2f} m, "
+                    f"rank {ranked.index(k) + 1} of {len(rest)} from the least (torso) to the "
+                    "most (hand)")
+    return [Group(g.markers, g.spread_m, *named.get(k, ("", "no segment left to give it")))
+            for k, g in enumerate(groups)]  # fmt: skip
+
+
+def _by_labels(groups: list[Group]) -> dict[int, tuple[str, str]]:
+    """Group index -> (segment, why) where most of a group's labels name one segment."""
     named: dict[int, tuple[str, str]] = {}
     for k, g in enumerate(groups):
         votes = {seg: sum(any(w in label.upper() for w in words) for label in g.markers)
@@ -124,23 +148,4 @@ def name_segments(groups: list[Group], xyz: FloatArray, labels: tuple[str, ...],
         best = max(votes, key=lambda s: votes[s])
         if votes[best] * 2 > len(g.markers) and best not in {s for s, _ in named.values()}:
             named[k] = (best, f"from its labels ({votes[best]} of {len(g.markers)})")
-    centroid = [np.nanmean(xyz[:, [index[m] for m in g.markers]], axis=1) for g in groups]
-    height = np.array([np.nanmedian(c @ up) for c in centroid])
-    travel = np.array([np.nansum(np.linalg.norm(np.diff(c, axis=0), axis=-1)) for c in centroid])
-    rest = [k for k in range(len(groups)) if k not in named]
-    taken = {s for s, _ in named.values()}
-    if "head" not in taken and len(rest) >= 2:
-        top = max(rest, key=lambda k: height[k])
-        others = [height[k] for k in range(len(groups)) if k != top]
-        if height[top] - max(others) >= 0.10:
-            named[top] = ("head", "a guess from the geometry: the highest group, "
-                          f"{100 * (height[top] - max(others)):.0f} cm above the others")
-            rest.remove(top)
-            taken.add("head")
-    free = [s for s in ORDER if s not in taken]
-    for seg, k in zip(free, sorted(rest, key=lambda k: travel[k]), strict=False):
-        named[k] = (seg, f"a guess from the motion: its centroid travels {travel[k]:.2f} m, "
-                    f"rank {sorted(rest, key=lambda j: travel[j]).index(k) + 1} of {len(rest)} "
-                    "from the least (torso) to the most (hand)")
-    return [Group(g.markers, g.spread_m, *named.get(k, ("", "no segment left to give it")))
-            for k, g in enumerate(groups)]  # fmt: skip
+    return named

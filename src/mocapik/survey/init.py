@@ -254,19 +254,28 @@ def _subject_frame(files: list[FileFacts]) -> tuple[LabFrame, list[Group], list[
     rest = _reference(files, columns)
     default_up = "y" if all(f.path.suffix.lower() == ".trc" for f in files) else "z"
     up = up_axis(tuple(common), rest, default_up)
-    # A marker named as a landmark is that landmark, not a cluster's (it may ride on one).
-    named = [m for m in common if m in LANDMARKS]
-    clustered = [m for m in common if m not in named]
-    keep = [common.index(m) for m in clustered]
-    groups, loose = rigid_groups(tuple(clustered), pair_spread(xyz[:, keep], moving))
-    groups = name_segments(split_by_prefix(groups), xyz[:, keep], tuple(clustered), up[0])
+    groups, loose = _groups(common, xyz, moving, up[0])
     torso = next((g.markers for g in groups if g.segment == "torso"), ())
     hand: str | None = next((m for m in ("RFIN", "FT", "RHAND", "FIN") if m in common), None)
     if hand is None:
         hand = next((g.markers[0] for g in groups if g.segment == "hand"), None)
     forward = forward_axis(tuple(common), rest, up[0], torso, hand)
     frame = lab_frame(up, forward, heading_range_deg(tuple(common), xyz, up[0]))
-    return frame, groups, named + loose + [m for m in labels if m not in common]
+    return frame, groups, loose + [m for m in labels if m not in common]
+
+
+def _groups(common: list[str], xyz: np.ndarray, moving: np.ndarray,
+            up: np.ndarray) -> tuple[list[Group], list[str]]:  # fmt: skip
+    """The subject's rigid groups, each with its segment, and the markers none holds.
+
+    A marker named as a landmark is that landmark, not a cluster's (it may ride on one).
+    """
+    named = [m for m in common if m in LANDMARKS]
+    clustered = [m for m in common if m not in named]
+    keep = [common.index(m) for m in clustered]
+    groups, loose = rigid_groups(tuple(clustered), pair_spread(xyz[:, keep], moving))
+    groups = name_segments(split_by_prefix(groups), xyz[:, keep], tuple(clustered), up)
+    return groups, named + loose
 
 
 def _reference(files: list[FileFacts], columns: list[list[int]]) -> np.ndarray:

@@ -111,20 +111,30 @@ def _markers(survey: Survey, frames: Frames) -> list[str]:
              *follow,
              "", "[markers.clusters]  # rigid groups: every pair's distance within "
              f"{1000 * RIGID_SD_M:.0f} mm (sd over the moving frames)"]  # fmt: skip
-    named = [g for g in groups if g.segment in SEGMENTS]
-    for g in named:
-        lines.append(f"{g.segment} = {_list(list(g.markers))}  # spread {1000 * g.spread_m:.1f} "
-                     f"mm; segment {g.how}")
+    return lines + _cluster_lines(groups) + _landmark_lines(survey, groups, loose)
+
+
+def _cluster_lines(groups: list[Group]) -> list[str]:
+    """[markers.clusters]' entries: each rigid group given a segment, and the others noted."""
+    lines = []
     for g in groups:
-        if g.segment not in SEGMENTS:
+        if g.segment in SEGMENTS:
+            lines.append(f"{g.segment} = {_list(list(g.markers))}  # spread "
+                         f"{1000 * g.spread_m:.1f} mm; segment {g.how}")
+        else:
             lines.append(f"# another rigid group, no segment left for it: {_list(list(g.markers))}")
-    if "head" not in {g.segment for g in named}:
+    if "head" not in {g.segment for g in groups}:
         lines.append("# no head group: an arm-only recording (the manual model alone)")
+    return lines
+
+
+def _landmark_lines(survey: Survey, groups: list[Group], loose: list[str]) -> list[str]:
+    """[markers.landmarks]: markers named as landmarks; EDIT and the candidates for the rest."""
     as_landmark = [m for m in loose if m in LANDMARKS and m != "HPT"]
-    lines += ["", "[markers.landmarks]  # a landmark -> a marker, or {markers = [...], "
-              "offset_m = [x, y, z]}"]  # fmt: skip
+    lines = ["", "[markers.landmarks]  # a landmark -> a marker, or {markers = [...], "
+             "offset_m = [x, y, z]}"]  # fmt: skip
     lines += [f"{m} = {_q(m)}  # a marker named as the landmark" for m in as_landmark]
-    heads = {g.segment for g in groups} >= {"head"}
+    heads = "head" in {g.segment for g in groups}
     wanted = [n for n in LANDMARKS if n != "HPT" and n not in as_landmark
               and (heads or n not in ("HNJ", "EYE", "TRL", "TRR"))]
     others = [m for m in loose if m not in as_landmark]
