@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from typer.testing import CliRunner
@@ -83,3 +84,18 @@ def test_a_noise_free_pilot_gives_less_noise_than_the_default(tiny_clean: Path,
     assert (pilot.subjects, pilot.repetitions) == (2, 1)
     assert 0.0 < pilot.residual_mm < pilot.reference_residual_mm
     assert pilot.noise_scale == round(pilot.residual_mm / pilot.reference_residual_mm, 2)
+    # Its peak-speed regression's error against a synthetic study's: the weights' spread.
+    assert pilot.spread > 0.0 and pilot.reference_spread > 0.0
+    assert pilot.variability_scale == round(pilot.spread / pilot.reference_spread, 2)
+
+
+def test_the_variability_scale_spreads_the_synthetic_weights() -> None:
+    from mocapik.synth import SynthOptions, generate
+
+    def spread(scale: float) -> float:
+        ds = generate(SynthOptions(subjects=6, repetitions=1, seed=1, variability_scale=scale))
+        return float(np.std([s.log_weight_offset for s in ds.subjects]))
+
+    base = spread(1.0)
+    assert spread(0.0) == 0.0
+    assert spread(2.0) == pytest.approx(2.0 * base, rel=1e-12)  # the same draws, scaled

@@ -53,6 +53,7 @@ class Design:
         subjects: the numbers of subjects to try (each a separate set of studies).
         repetitions: repetitions of each of the 28 targets.
         noise_scale: the tracker noise, a multiple of ``mocapik synth``'s default.
+        variability_scale: the weights' and alpha's spread, a multiple of its default.
         seeds: studies per truth and number of subjects.
         truths: the truths generated.
     """
@@ -62,6 +63,7 @@ class Design:
     noise_scale: float = 1.0
     seeds: int = 20
     truths: tuple[str, ...] = TRUTHS
+    variability_scale: float = 1.0
 
     def __post_init__(self) -> None:
         if not self.subjects or min(self.subjects) < 2:
@@ -73,8 +75,9 @@ class Design:
         if unknown or not self.truths:
             raise PowerError(f"--truth: expected some of {', '.join(TRUTHS)}, got "
                              f"{', '.join(unknown) or 'none'}")  # fmt: skip
-        if not (np.isfinite(self.noise_scale) and self.noise_scale >= 0.0):
-            raise PowerError(f"the noise scale must be a number >= 0, got {self.noise_scale}")
+        for name, value in (("noise", self.noise_scale), ("variability", self.variability_scale)):
+            if not (np.isfinite(value) and value >= 0.0):
+                raise PowerError(f"the {name} scale must be a number >= 0, got {value}")
 
 
 @dataclass(frozen=True)
@@ -87,6 +90,7 @@ class Study:
     noise_scale: float
     seed: int
     path: str  # where its outcome is kept
+    variability_scale: float = 1.0
 
 
 def studies(design: Design, out: Path) -> list[Study]:
@@ -96,10 +100,16 @@ def studies(design: Design, out: Path) -> list[Study]:
     for n in design.subjects:
         for seed in range(design.seeds):
             for truth in design.truths:
-                folder = (f"{truth}-s{n}-r{design.repetitions}-n{design.noise_scale:g}-{key}")
+                folder = (f"{truth}-s{n}-r{design.repetitions}-n{design.noise_scale:g}"
+                          f"{_variability(design.variability_scale)}-{key}")
                 rows.append(Study(truth, n, design.repetitions, design.noise_scale, seed,
-                                  str(out / "seeds" / folder / f"seed{seed}.json")))
+                                  str(out / "seeds" / folder / f"seed{seed}.json"),
+                                  design.variability_scale))
     return rows
+
+
+def _variability(scale: float) -> str:
+    return "" if scale == 1.0 else f"-v{scale:g}"
 
 
 def _key(design: Design) -> str:
@@ -127,7 +137,8 @@ def run_study(study: Study) -> dict[str, Any]:
     options = SynthOptions(seed=study.seed, truth=study.truth,  # type: ignore[arg-type]
                            subjects=study.subjects, repetitions=study.repetitions,
                            geometry=BUILTIN_OPTIONS.geometry, static=BUILTIN_OPTIONS.static,
-                           noise_scale=study.noise_scale)  # fmt: skip
+                           noise_scale=study.noise_scale,
+                           variability_scale=study.variability_scale)  # fmt: skip
     with tempfile.TemporaryDirectory(prefix="mocapik-power-") as tmp:
         root = Path(tmp)
         write_dataset(generate(options), root / "ds")
@@ -244,11 +255,17 @@ class Pilot:
 
     Attributes:
         subjects, repetitions: the pilot's own (subjects reconstructed; the largest repetition).
-        residual_mm: the pilot's median reconstruction residual per sample [mm].
-        reference_residual_mm: that of a ``mocapik synth`` study at the default noise [mm].
+        residual_mm, reference_residual_mm: the median reconstruction residual per sample [mm]
+            of the pilot and of a ``mocapik synth`` study at the default noise.
         noise_scale: their ratio, the tracker noise the studies are given (at most
-            :data:`MAX_NOISE_SCALE`); the residual also holds what the linkage cannot fit, so
-            this is an upper bound on the pilot's tracker noise.
+            :data:`MAX_SCALE`); the residual also holds what the linkage cannot fit, so this is
+            an upper bound on the pilot's tracker noise.
+        spread, reference_spread: the median over joints of the cross-validated RMS error of
+            the peak-speed regression (log units, tables/visual_weights.csv), the pilot's and
+            the synthetic study's; NaN when the pilot has no targets (no regression).
+        variability_scale: their ratio (1 without), the subjects' and trials' spread of the
+            weights the studies are given (at most :data:`MAX_SCALE`): an approximation, since
+            the regression's error also holds the speeds' other sources of spread.
     """
 
     subjects: int
@@ -256,32 +273,48 @@ class Pilot:
     residual_mm: float
     reference_residual_mm: float
     noise_scale: float
+    spread: float = float("nan")
+    reference_spread: float = float("nan")
+    variability_scale: float = 1.0
 
 
-MAX_NOISE_SCALE = 10.0
+MAX_SCALE = 10.0
 
 
 def like(pilot: Path, out: Path) -> Pilot:
-    """The pilot's design and noise, its reconstruction cached under ``OUT/pilot``."""
-    from mocapik.pipeline.runner import run_pipeline
+    """The pilot's design, noise and spread; its run cached under ``OUT/pilot``."""
     from mocapik.synth import SynthOptions, generate, write_dataset
     from mocapik.synth.builtin import BUILTIN_OPTIONS
 
-    run_pipeline(Path(pilot), Path(out) / "pilot", until="reconstruct")
+    spread = _run_for_figures(Path(pilot), Path(out) / "pilot")
     trials = pd.read_csv(Path(out) / "pilot" / "data" / "trials.csv")
-    residual = _median_residual(Path(out) / "pilot")
     reference = Path(out) / "reference"
-    if not (reference / "data" / "joint_angles.parquet").is_file():
-        options = SynthOptions(seed=0, subjects=2, repetitions=1,
+    if not (reference / "tables" / "visual_weights.csv").is_file():
+        options = SynthOptions(seed=0, subjects=4, repetitions=1,
                                geometry=BUILTIN_OPTIONS.geometry,
                                static=BUILTIN_OPTIONS.static)  # fmt: skip
         write_dataset(generate(options), reference / "ds")
-        run_pipeline(reference / "ds", reference, until="reconstruct", force=True)
-    ref = _median_residual(reference)
+    ref_spread = _run_for_figures(reference / "ds", reference)
+    residual, ref = _median_residual(Path(out) / "pilot"), _median_residual(reference)
+    variability = round(min(MAX_SCALE, spread / ref_spread), 2) if np.isfinite(spread) else 1.0
     return Pilot(subjects=int(trials["subject_id"].nunique()),
-                 repetitions=int(trials["repetition"].max()), residual_mm=residual,
+                 repetitions=int(np.nanmax(trials["repetition"])), residual_mm=residual,
                  reference_residual_mm=ref,
-                 noise_scale=round(min(MAX_NOISE_SCALE, residual / ref), 2))  # fmt: skip
+                 noise_scale=round(min(MAX_SCALE, residual / ref), 2), spread=spread,
+                 reference_spread=ref_spread, variability_scale=variability)  # fmt: skip
+
+
+def _run_for_figures(dataset: Path, out: Path) -> float:
+    """Run ``dataset`` to its weights (or, without targets, its joint angles); the spread."""
+    from mocapik.pipeline.runner import run_pipeline
+
+    try:
+        run_pipeline(dataset, out, until="weights")
+    except MocapikError:  # no target, no regression: the joint angles are what it gives
+        run_pipeline(dataset, out, until="reconstruct")
+        return float("nan")
+    table = pd.read_csv(out / "tables" / "visual_weights.csv")
+    return float(table.groupby("joint")["cv_rmse_log"].first().median())
 
 
 def _median_residual(run_out: Path) -> float:

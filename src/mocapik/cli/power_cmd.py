@@ -52,20 +52,25 @@ def power_command(
     start = time.perf_counter()
     try:
         counts = tuple(int(v) for v in subjects.split(",") if v.strip())
-        reps, scale = repetitions, noise_scale
+        reps, scale, variability = repetitions, noise_scale, 1.0
         if like is not None:
             pilot = from_pilot(like, out)
             if not quiet:
                 console.print(f"pilot {like}: {pilot.subjects} subjects, {pilot.repetitions} "
                               f"repetitions, median residual {pilot.residual_mm:.2f} mm against "
                               f"{pilot.reference_residual_mm:.2f} mm at the default noise: "
-                              f"noise scale {pilot.noise_scale:g}", markup=False)  # fmt: skip
+                              f"noise scale {pilot.noise_scale:g}; peak-speed regression error "
+                              f"{pilot.spread:.3f} against {pilot.reference_spread:.3f}: "
+                              f"variability scale {pilot.variability_scale:g}",
+                              markup=False)  # fmt: skip
             counts = counts if subjects != "10" else (pilot.subjects,)
             reps = repetitions if repetitions != 3 else pilot.repetitions
             scale = scale if scale is not None else pilot.noise_scale
+            variability = pilot.variability_scale
         design = Design(subjects=counts, repetitions=reps,
                         noise_scale=1.0 if scale is None else scale, seeds=seeds,
-                        truths=tuple(t.strip() for t in truth.split(",") if t.strip()))
+                        truths=tuple(t.strip() for t in truth.split(",") if t.strip()),
+                        variability_scale=variability)  # fmt: skip
         execution = Execution(workers or default_workers(), scheduler)
         bar = Progress(TextColumn("studies"), BarColumn(), MofNCompleteColumn(),
                        TimeElapsedColumn(), TimeRemainingColumn(), console=console,

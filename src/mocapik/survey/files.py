@@ -70,6 +70,11 @@ class FileFacts:
     position_only: tuple[str, ...] = ()
 
     @property
+    def frame_rate_hz(self) -> float:
+        """Frames of ``xyz_m`` per second (a polled log has more rows than samples)."""
+        return self.frames / self.duration_s if self.duration_s > 0 else self.rate_hz
+
+    @property
     def still_share(self) -> float:
         """The share of the file's duration that is still."""
         total = sum(b - a for a, b in self.still)
@@ -124,7 +129,7 @@ def header_kind(first: str) -> tuple[str, tuple[str, ...], str]:
     return kind, header, sep
 
 
-# (positions (T, S, 3) in the log's unit, sensors, oriented sensors, frame times [s], rate)
+# (positions (T, S, 3) in the log's unit, sensors, oriented sensors, frame times [s], rate [Hz])
 Sensors = tuple[FloatArray, list[int], set[int], FloatArray, float]
 
 
@@ -134,8 +139,12 @@ def _wide(frame: pd.DataFrame, time: FloatArray) -> Sensors:
                       if (m := re.fullmatch(r"loc(\d+)_x", c))})  # fmt: skip
     xyz = np.stack([frame[[f"loc{s}_{a}" for a in "xyz"]].to_numpy(np.float64)
                     for s in sensors], axis=1)  # fmt: skip
-    dt = float(np.median(np.diff(time))) if len(time) > 1 else np.nan
-    return xyz, sensors, {s for s in sensors if f"w{s}" in frame.columns}, time, dt
+    oriented = {s for s in sensors if f"w{s}" in frame.columns}
+    rates = [sample_rate_hz(time, frame[[c for c in (f"w{s}", f"x{s}", f"y{s}", f"z{s}",
+                                                      f"loc{s}_x", f"loc{s}_y", f"loc{s}_z")
+                                         if c in frame.columns]].to_numpy(np.float64))
+             for s in sensors]  # fmt: skip
+    return xyz, sensors, oriented, time, float(np.nanmedian(rates)) if rates else np.nan
 
 
 def _long(frame: pd.DataFrame, time: FloatArray, sensor_col: str, kind: str) -> Sensors:
@@ -148,16 +157,18 @@ def _long(frame: pd.DataFrame, time: FloatArray, sensor_col: str, kind: str) -> 
     pos_cols = ["x", "y", "z"] if kind != "ndi" else ["tx", "ty", "tz"]
     counts = [int(np.sum(ids == s)) for s in sensors]
     xyz = np.full((max(counts, default=0), len(sensors), 3), np.nan)
-    dts = []
+    rates = []
     for k, s in enumerate(sensors):
         rows = ids == s
         xyz[:counts[k], k] = frame.loc[rows, pos_cols].to_numpy(np.float64)
-        dts.append(np.median(np.diff(time[rows])) if counts[k] > 1 else np.nan)
+        numbers = frame.loc[rows].drop(columns=[frame.columns[0]]).apply(
+            pd.to_numeric, errors="coerce").to_numpy(np.float64)  # fmt: skip
+        rates.append(sample_rate_hz(time[rows], numbers))
     angle = "azimuth" if kind != "ndi" else "q0"
     oriented = {s for s in sensors
                 if np.isfinite(pd.to_numeric(frame.loc[ids == s, angle], errors="coerce")).any()}
     t = time[ids == sensors[0]] if sensors else time
-    return xyz, sensors, oriented, t, float(np.nanmedian(dts)) if dts else np.nan
+    return xyz, sensors, oriented, t, float(np.nanmedian(rates)) if rates else np.nan
 
 
 def _log(path: Path, rel: Path) -> FileFacts:
@@ -170,9 +181,8 @@ def _log(path: Path, rel: Path) -> FileFacts:
     frame.columns = [str(c).strip().lower() for c in frame.columns]
     time = pd.to_numeric(frame[header[0]], errors="coerce").to_numpy(np.float64)
     time = time * TIME_SCALE[kind]
-    xyz, sensors, oriented, t, dt = (_wide(frame, time) if kind == "polhemus-liberty"
-                                     else _long(frame, time, header[1], kind))  # fmt: skip
-    rate = float(1.0 / dt) if dt > 0 else float("nan")
+    xyz, sensors, oriented, t, rate = (_wide(frame, time) if kind == "polhemus-liberty"
+                                       else _long(frame, time, header[1], kind))  # fmt: skip
     return FileFacts(rel, kind, f"its header: {', '.join(header[:4])}, ...", rate,
                      float(t[-1] - t[0]) if len(t) else 0.0, len(t),
                      tuple(str(s) for s in sensors), _missing(xyz), (), xyz, ("", ""),
@@ -184,31 +194,45 @@ def in_unit(f: FileFacts, unit: tuple[str, str]) -> FileFacts:
     from mocapik.ingest.spec import METRES_PER_UNIT
 
     xyz = f.xyz_m * METRES_PER_UNIT[unit[0]]
-    return dataclasses.replace(f, xyz_m=xyz, unit=unit, still=still_stretches(xyz, f.rate_hz))
+    return dataclasses.replace(f, xyz_m=xyz, unit=unit,
+                               still=still_stretches(xyz, f.frame_rate_hz))  # fmt: skip
 
 
-def guess_unit(spans: list[float]) -> tuple[str, str]:
-    """Tracker logs' length unit from the span of their positions (raw numbers, per file).
+def guess_unit(distances: list[float]) -> tuple[str, str]:
+    """Tracker logs' length unit from how far their sensors are from the transmitter.
 
-    A tracker's working volume is 0.2-3 m across and a reach spans 0.3-1 m: the unit that puts
-    the largest span in 0.1-5 m is taken (inches and cm overlap: cm, said so).
+    ``distances``: per file, the median distance of its positions from the origin, in the
+    log's numbers. Sensors work 0.05-3 m from a transmitter: the unit that puts the median of
+    the files' in that range is taken (inches and cm overlap: cm, said so).
     """
     from mocapik.ingest.spec import METRES_PER_UNIT
 
-    spread = max((s for s in spans if np.isfinite(s)), default=float("nan"))
+    finite = [d for d in distances if np.isfinite(d)]
+    typical = float(np.median(finite)) if finite else float("nan")
     for unit in ("m", "cm", "mm"):
-        if 0.1 <= spread * METRES_PER_UNIT[unit] <= 5.0:
-            return unit, (f"a guess: the positions span up to {spread:.3g} {unit}, a reach in "
-                          f"{unit}" + (" (or inches: CHECK)" if unit == "cm" else ""))
-    return "m", f"unknown: the positions span up to {spread:.3g}: CHECK"
+        if 0.05 <= typical * METRES_PER_UNIT[unit] <= 3.0:
+            return unit, (f"a guess: the sensors are {typical:.3g} {unit} from the transmitter "
+                          "(median)" + (" (or inches: CHECK)" if unit == "cm" else ""))
+    return "m", f"unknown: the sensors are {typical:.3g} from the transmitter: CHECK"
 
 
-def raw_span(f: FileFacts) -> float:
-    """The largest range of one position coordinate of one sensor over the file (raw units)."""
-    xyz = f.xyz_m
-    if not np.isfinite(xyz).any():
+def transmitter_distance(f: FileFacts) -> float:
+    """The median distance of a log's positions from its origin (the transmitter), raw units."""
+    d = np.linalg.norm(f.xyz_m, axis=-1)
+    return float(np.nanmedian(d)) if np.isfinite(d).any() else float("nan")
+
+
+def sample_rate_hz(time_s: FloatArray, poses: FloatArray) -> float:
+    """Samples per second of one sensor, as the cleaning counts them.
+
+    ``poses`` (T, k): a run of exactly repeated poses (a log polled faster than the tracker
+    updates) counts its first and last row only, so the rate is that of the tracker's samples.
+    """
+    if len(time_s) < 2 or not time_s[-1] > time_s[0]:
         return float("nan")
-    return float(np.nanmax(np.nanmax(xyz, axis=0) - np.nanmin(xyz, axis=0)))
+    same = np.all(np.diff(poses, axis=0) == 0, axis=1)
+    inner = np.concatenate([[False], same[:-1] & same[1:], [False]])  # inside a run
+    return float((len(time_s) - inner.sum() - 1) / (time_s[-1] - time_s[0]))
 
 
 def _missing(xyz: FloatArray) -> float:

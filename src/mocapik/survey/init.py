@@ -30,8 +30,8 @@ from mocapik.survey.files import (
     FileFacts,
     guess_unit,
     in_unit,
-    raw_span,
     survey_file,
+    transmitter_distance,
 )
 from mocapik.survey.frame import (
     LabFrame,
@@ -109,7 +109,7 @@ def _decide(facts: list[FileFacts]) -> Survey:
                                 f"{kind}" if f.kind else f.evidence))  # fmt: skip
     used = [f for f in facts if f.kind == kind]
     if kind not in ("c3d-markers", "c3d-segments"):  # a log's numbers carry no unit
-        unit = guess_unit([raw_span(f) for f in used])
+        unit = guess_unit([transmitter_distance(f) for f in used])
         used = [in_unit(f, unit) for f in used]
     for f, sid in zip(used, subject_ids([f.path for f in used]), strict=True):
         survey.subjects.setdefault(sid, []).append(f)
@@ -287,15 +287,15 @@ def _reference(files: list[FileFacts], columns: list[list[int]]) -> np.ndarray:
                key=lambda x: x[2][1] - x[2][0], default=None)  # fmt: skip
     if best is not None:
         f, c, (start, end) = best
-        return f.xyz_m[int(start * f.rate_hz):int(end * f.rate_hz)][:, c]
+        return f.xyz_m[int(start * f.frame_rate_hz):int(end * f.frame_rate_hz)][:, c]
     f, c = files[0], columns[0]
-    return f.xyz_m[:max(2, int(f.rate_hz))][:, c]
+    return f.xyz_m[:max(2, int(f.frame_rate_hz))][:, c]
 
 
 def _moving(f: FileFacts) -> np.ndarray:
     keep = np.ones(f.frames, dtype=bool)
     for start, end in f.still:
-        keep[int(start * f.rate_hz):int(end * f.rate_hz)] = False
+        keep[int(start * f.frame_rate_hz):int(end * f.frame_rate_hz)] = False
     return keep
 
 

@@ -41,10 +41,21 @@ def _in_files(values: list[str], what: str) -> str:
     return f"{what} in {n} of {len(values)} files (CHECK: {others})"
 
 
+def _rate(hz: float) -> str:
+    """A nominal rate: the whole number of Hz within 1 % of the measured one, else to 0.001 Hz.
+
+    Logs measure their rate on bursty stamps; trackers run at whole rates (120, 240 Hz).
+    """
+    if not np.isfinite(hz):
+        return "nan"
+    near = round(hz)
+    return repr(float(near)) if near and abs(hz - near) <= 0.01 * near else repr(round(hz, 3))
+
+
 def dataset_toml(survey: Survey, raw: Path, frames: Frames) -> str:
     """dataset.toml: every value the files gave with its evidence, EDIT where none could."""
     used = [f for files in survey.subjects.values() for f in files]
-    rates = [repr(round(float(f.rate_hz), 6)) for f in used]
+    rates = [_rate(f.rate_hz) for f in used]
     rate = Counter(rates).most_common(1)[0][0]
     lines = [f"# Written by mocapik init from {raw.name}/ ({len(used)} files). Each value says "
              "where it came from;", "# EDIT marks what only you know (init_notes.md lists "
@@ -62,7 +73,9 @@ def dataset_toml(survey: Survey, raw: Path, frames: Frames) -> str:
                  "EDIT: the log's Euler angles' unit (init does not judge it)"))  # fmt: skip
     lines += ["", "[tracker]", f"kind = {_q(survey.kind)}  # "
               + _in_files([f.kind for f in used], used[0].evidence), f"sampling_hz = {rate}  # "
-              + _in_files(rates, "the files' own rate")]  # fmt: skip
+              + _in_files(rates, "the files' own rate (measured "
+                          + ", ".join(sorted({f"{f.rate_hz:.6g}" for f in used})[:3])
+                          + " Hz)")]  # fmt: skip
     lines += ["", *_transmitter(survey, frames), "", "[seat]"]
     pelvis = optical and all(all(m in f.labels for m in PELVIS) for f in used)
     lines.append("hip_point = [0.0, 0.0, 0.0]  # " + (

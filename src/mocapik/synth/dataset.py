@@ -57,7 +57,8 @@ def generate(options: SynthOptions) -> SyntheticDataset:
         options = dataclasses.replace(options, noise=False)
     subjects = population.draw_subjects(options.subjects, rng, coordinated=coordinated,
                                         exact=options.exact,
-                                        geometry=options.geometry)  # fmt: skip
+                                        geometry=options.geometry,
+                                        variability=options.variability_scale)  # fmt: skip
     specs = motion.schedule(subjects, options.repetitions, rng)
     truth = motion.generate_motion(subjects, specs, rng, coordinated=coordinated,
                                    exact=options.exact,
@@ -171,6 +172,7 @@ def _dataset_toml(ds: SyntheticDataset) -> str:
 
 def _generator_toml(ds: SyntheticDataset) -> str:
     o = ds.options
+    alpha_sd = population.ALPHA_SD * o.variability_scale if o.truth == "coordinated" else 0.0
     lines = [
         "# Every parameter that generated this dataset (mocapik synth). Lengths m, angles rad.",
         f'mocapik_version = "{__version__}"',
@@ -205,10 +207,10 @@ def _generator_toml(ds: SyntheticDataset) -> str:
         f"log_mean = {[round(float(v), 6) for v in population.LOG_WEIGHT_MEAN]}",
         f"log_low_target = {population.LOG_WEIGHT_LOW.tolist()}",
         f"log_per_eccentricity = {population.LOG_WEIGHT_ECC.tolist()}",
-        f"log_subject_sd = {population.LOG_WEIGHT_SUBJECT_SD}",
-        f"log_trial_sd = {population.LOG_WEIGHT_TRIAL_SD}",
+        f"log_subject_sd = {population.LOG_WEIGHT_SUBJECT_SD * o.variability_scale}",
+        f"log_trial_sd = {population.LOG_WEIGHT_TRIAL_SD * o.variability_scale}",
         f"alpha_mean = {population.ALPHA_MEAN if o.truth == 'coordinated' else 0.0}",
-        f"alpha_sd = {population.ALPHA_SD if o.truth == 'coordinated' else 0.0}",
+        f"alpha_sd = {alpha_sd}",
         "",
         "[sensors]",
         f"position_noise_rms_m = {sensors.POSITION_NOISE_RMS_M * o.noise_level}",

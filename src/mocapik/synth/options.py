@@ -58,6 +58,7 @@ class SynthOptions:
     square_sensors: bool = False  # every bird's frame the transmitter's at the zero posture
     static_posture: Literal["zero", "seated"] = "zero"  # what the static trial holds
     noise_scale: float = 1.0  # the tracker noise, as a multiple of mocapik.synth.sensors'
+    variability_scale: float = 1.0  # the weights' and alpha's spread (mocapik.synth.population)
 
     @property
     def noise_level(self) -> float:
@@ -107,5 +108,8 @@ class SynthOptions:
         if not (np.isfinite(self.noise_scale) and self.noise_scale >= 0.0):
             raise SynthError(f"the noise scale must be a finite number >= 0, got "
                              f"{self.noise_scale}")  # fmt: skip
+        if not (np.isfinite(self.variability_scale) and self.variability_scale >= 0.0):
+            raise SynthError(f"the variability scale must be a finite number >= 0, got "
+                             f"{self.variability_scale}")  # fmt: skip
         if not (np.isfinite(self.occlusion) and 0.0 <= self.occlusion < 1.0):
             raise SynthError(f"--occlusion must be a share in [0, 1), got {self.occlusion}")

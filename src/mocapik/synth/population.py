@@ -113,17 +113,21 @@ class Subject:
     start_q_rad: FloatArray  # (14,)
     log_weight_offset: FloatArray  # (14,), added to the population means
     alpha: float
+    variability: float = 1.0  # the weights' and alpha's spread, a multiple of the defaults
 
 
 def draw_subjects(
     n: int, rng: np.random.Generator, *, coordinated: bool, exact: bool = False,
-    geometry: Geometry = "template",
+    geometry: Geometry = "template", variability: float = 1.0,
 ) -> list[Subject]:  # fmt: skip
     """``n`` subjects, alternating sexes, everything drawn from ``rng``.
 
     ``exact``: every subject's weights are the population means and alpha is 1 (the random
     draws still happen, so the rest of the dataset is the same as without it).
     ``geometry``: the stature template's, or departing from it (see the module docstring).
+    ``variability``: the spread of the weights (between subjects and between trials) and of
+    alpha, a multiple of :data:`LOG_WEIGHT_SUBJECT_SD`, :data:`LOG_WEIGHT_TRIAL_SD` and
+    :data:`ALPHA_SD`.
     """
     subjects = []
     for i in range(n):
@@ -161,9 +165,11 @@ def draw_subjects(
                 anthropometry=anthro,
                 linkage=build_linkage(anthro),
                 start_q_rad=start,
-                log_weight_offset=rng.normal(0.0, LOG_WEIGHT_SUBJECT_SD, N_JOINTS) * (not exact),
-                alpha=(1.0 if exact else float(rng.normal(ALPHA_MEAN, ALPHA_SD)))
+                log_weight_offset=rng.normal(0.0, LOG_WEIGHT_SUBJECT_SD * variability, N_JOINTS)
+                * (not exact),
+                alpha=(1.0 if exact else float(rng.normal(ALPHA_MEAN, ALPHA_SD * variability)))
                 if coordinated else 0.0,
+                variability=variability,
             )
         )
     return subjects
@@ -178,7 +184,7 @@ def trial_weights(
     exact: bool = False,
 ) -> FloatArray:
     """Joint weights (diagonal of W) of one trial, (14,); ``exact``: the population means."""
-    trial_noise = rng.normal(0, LOG_WEIGHT_TRIAL_SD, N_JOINTS)
+    trial_noise = rng.normal(0, LOG_WEIGHT_TRIAL_SD * subject.variability, N_JOINTS)
     if exact:
         return np.asarray(np.exp(LOG_WEIGHT_MEAN), dtype=np.float64)
     log_w = LOG_WEIGHT_MEAN + subject.log_weight_offset + LOG_WEIGHT_LOW * float(low)
