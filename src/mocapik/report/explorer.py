@@ -10,6 +10,7 @@ angles at 26 instants of the movement (0.1 degree), so 840 trials take about 2 M
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable, Iterator
 
 import numpy as np
 import pandas as pd
@@ -40,13 +41,14 @@ def trial_label(table: pd.DataFrame, i: int) -> str:
 
 
 def explorer_data(measured: MeasuredTrials, simulated_q: dict[str, FloatArray],
-                  n_samples: NDArray[np.int64]) -> list[dict[str, object]]:  # fmt: skip
-    """Per trial (table order): its label, target [mm] and each series' drawing data.
+                  n_samples: NDArray[np.int64]) -> Iterator[dict[str, object]]:  # fmt: skip
+    """Per trial (table order), one at a time: its label, target [mm] and each series' data.
 
     Each series (``measured`` and each model): ``start`` and ``end`` postures (the stick's
     points x, y, z [mm]: the arm chain, then T1-HNJ-EYE), ``gaze`` (the line of sight from the
     eye to the target's distance, [mm]) and ``torso`` (3 x 26 angles [0.1 deg]). One forward
-    kinematics call for every trial and series.
+    kinematics call for every trial and series; each trial's lists are made as it is asked
+    for (at 100 subjects, all of them at once held some 200 MB of Python objects).
     """
     table = measured.table
     n = len(table)
@@ -71,15 +73,13 @@ def explorer_data(measured: MeasuredTrials, simulated_q: dict[str, FloatArray],
     sight_mm = np.round(sight * 1000).astype(int)
     torso_tenths = np.round(np.rad2deg(torso) * 10).astype(int)
     target_mm = np.round(target * 1000).astype(int)
-    out: list[dict[str, object]] = []
     for i in range(n):
         drawn = {name: {"start": _stick(sticks[i, s, 0]), "end": _stick(sticks[i, s, 1]),
                         "gaze": sight_mm[i, s].T.tolist(),
                         "torso": torso_tenths[i, s].T.tolist()}
                  for s, name in enumerate(names)}  # fmt: skip
-        out.append({"label": trial_label(table, i), "target": target_mm[i].tolist(),
-                    "series": drawn})  # fmt: skip
-    return out
+        yield {"label": trial_label(table, i), "target": target_mm[i].tolist(),
+               "series": drawn}  # fmt: skip
 
 
 def _stick(points_mm: NDArray[np.int64]) -> list[list[int | None]]:
@@ -100,20 +100,27 @@ def first_trial(table: pd.DataFrame) -> int:
     return int(hit[0]) if hit.size else 0
 
 
-def explorer_html(data: list[dict[str, object]], first: int) -> str:
-    """The section's HTML: a picker, three plots, plotly inlined, the data and the drawing."""
+def explorer_html(data: Iterable[dict[str, object]], first: int) -> str:
+    """The section's HTML: a picker, three plots, plotly inlined, the data and the drawing.
+
+    ``data``: the trials, each written to JSON as it comes (the same text as the list's).
+    """
     from plotly.offline import get_plotlyjs
 
+    labels, texts = [], []
+    for d in data:
+        labels.append(str(d["label"]))
+        texts.append(json.dumps(d, separators=(",", ":")))
     options = "".join(f'<option value="{k}"{" selected" if k == first else ""}>'
-                      f"{_escape(str(d['label']))}</option>"
-                      for k, d in enumerate(data))  # fmt: skip
+                      f"{_escape(label)}</option>"
+                      for k, label in enumerate(labels))  # fmt: skip
     return (
         '<div class="explorer"><label for="trial-picker">Trial: </label>'
         f'<select id="trial-picker">{options}</select>'
         '<div id="fig3-side" class="plot"></div><div id="fig3-top" class="plot"></div>'
         '<div id="fig4" class="plot wide"></div></div>'
         f"<script>{get_plotlyjs()}</script>"
-        f"<script>const MOCAPIK_TRIALS = {json.dumps(data, separators=(',', ':'))};"
+        f"<script>const MOCAPIK_TRIALS = [{','.join(texts)}];"
         f"const MOCAPIK_COLOURS = {json.dumps(SERIES_COLOURS)};"
         f"const MOCAPIK_TORSO = {json.dumps(list(TORSO))};\n{DRAW_JS}</script>"
     )
