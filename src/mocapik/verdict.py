@@ -85,7 +85,7 @@ def path_scores(measured: MeasuredTrials, sim: SimulatedTrials,
     for k in np.unique(lengths):
         group = np.flatnonzero(lengths == k)
         meas = measured.q_rad[onset[group, None] + np.arange(k)][..., cols]  # (g, k, 9)
-        pred = sim.q_rad[np.ix_(chosen, group, np.arange(k), cols)]  # (2, g, k, 9)
+        pred = sim.q_rad[np.ix_(np.array(chosen), group, np.arange(k), np.array(cols))]
         joint_space = minimum_jerk(meas[None, :, 0], pred[:, :, -1], int(k))
         target = normalise_time(meas)[None]
         error = normalise_time(pred) - target
