@@ -26,8 +26,6 @@ difference, both) fails; ``undecided`` otherwise, with the number of subjects th
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
@@ -38,6 +36,7 @@ from mocapik.joints import JOINT_IDS, MANUAL, SHARED
 from mocapik.measured import MeasuredTrials
 from mocapik.simulation import SimulatedTrials
 from mocapik.trajectories import minimum_jerk
+from mocapik.verdict_params import VerdictParams
 
 FloatArray = NDArray[np.float64]
 
@@ -49,20 +48,6 @@ SCORE_COLUMNS = ("subject_id", "trial_id", "coordinated_deg", "noncoordinated_de
                  "coordinated_joint_space_deg", "noncoordinated_joint_space_deg",
                  "coordinated_shared_deg", "noncoordinated_shared_deg")  # fmt: skip
 POWER = 0.8  # the power the "what would decide it" figure is for
-
-
-@dataclass(frozen=True)
-class VerdictParams:
-    """The rule's parameters (``[verdict]`` in the pipeline parameters).
-
-    Attributes:
-        alpha: the tests' level (the model comparison two-sided, each path bound one-sided).
-        margin: how much better than the joint-space baseline a model's paths must be, as a
-            fraction of the baseline's score, to explain them.
-    """
-
-    alpha: float = 0.05
-    margin: float = 0.10
 
 
 def path_scores(measured: MeasuredTrials, sim: SimulatedTrials,
@@ -212,8 +197,3 @@ def _rule(better: str, p: float, paths: dict[str, tuple[float, float, float, str
     return "undecided", (f"the two models' errors on the torso's paths do not differ "
                          f"significantly (p = {p:.2g}; ratios {ratio['coordinated']}; "
                          f"{ratio['noncoordinated']}): {more}")  # fmt: skip
-
-
-def params_dict(params: VerdictParams) -> dict[str, float]:
-    """The parameters as provenance lists them."""
-    return {k: float(v) for k, v in asdict(params).items()}

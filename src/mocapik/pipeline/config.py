@@ -23,7 +23,7 @@ if TYPE_CHECKING:  # the stages' modules are heavy; imported when parameters are
     from mocapik.ingest.cleaning import CleaningParams
     from mocapik.reconstruct.params import ReconstructParams
     from mocapik.stats.tables import DesignBins
-    from mocapik.verdict import VerdictParams
+    from mocapik.verdict_params import VerdictParams
     from mocapik.weights import WeightsParams
 
 Config = dict[str, dict[str, Any]]
@@ -209,7 +209,7 @@ def stage_params(config: Config) -> StageParams:
     from mocapik.ingest.cleaning import CleaningParams
     from mocapik.reconstruct.params import ReconstructParams
     from mocapik.stats.tables import DesignBins
-    from mocapik.verdict import VerdictParams
+    from mocapik.verdict_params import VerdictParams
     from mocapik.weights import WeightsParams
 
     try:

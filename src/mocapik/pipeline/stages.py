@@ -27,7 +27,7 @@ if TYPE_CHECKING:  # the stages' modules load where they run: a cached rerun nee
     from mocapik.pipeline.subjects import SubjectOutcome
     from mocapik.simulation import SimulatedTrials
     from mocapik.stats.tables import DesignBins
-    from mocapik.verdict import VerdictParams
+    from mocapik.verdict_params import VerdictParams
     from mocapik.weights import SpeedModel
 
 
