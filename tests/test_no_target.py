@@ -43,7 +43,13 @@ def test_reaches_without_a_target_are_reconstructed_and_not_modelled(copy_of: Pa
 
 
 def test_a_folder_of_recordings_only_reconstructs(copy_of: Path, tmp_path: Path) -> None:
+    from mocapik.check import check_dataset
+
     _blank(copy_of, None)
+    report = check_dataset(copy_of, quick=True)
+    assert not report.problems
+    assert any("without a target: joint angles only, not modelled" in line
+               for line in report.summary)  # fmt: skip
     done = run_pipeline(copy_of, tmp_path / "angles", until="reconstruct")
     assert done.counts["trials_without_target"] == done.counts["trials_reconstructed"] > 0
     assert (tmp_path / "angles" / "data" / "joint_angles.parquet").is_file()

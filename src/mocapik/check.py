@@ -101,6 +101,15 @@ def check_dataset(root: Path, config_file: Path | None = None, overrides: list[s
     return CheckReport(problems, notes, [] if problems else _summary(ds, parts), True)
 
 
+def _untargeted(ds: object) -> str:
+    """`` (K without a target: joint angles only)`` when some usable reaches have none."""
+    trials = getattr(ds, "trials", None)
+    if trials is None or "has_target" not in trials or not len(trials):
+        return ""
+    k = int((~trials["has_target"].astype(bool)).sum())
+    return f" ({k} without a target: joint angles only, not modelled)" if k else ""
+
+
 def _summary(ds: object, parts: list[SubjectCheck] | None) -> list[str]:
     """The one-screen summary: the recording, the design, what calibrates each subject."""
     from mocapik.ingest.metadata import Dataset
@@ -109,7 +118,7 @@ def _summary(ds: object, parts: list[SubjectCheck] | None) -> list[str]:
     spec = ds.spec
     lines = [f"dataset {spec.name!r}: {spec.kind}, {spec.sampling_hz:g} Hz, lengths in "
              f"{spec.length_unit}, angles in {spec.angle_unit}",
-             f"subjects {len(ds.subjects)}; trials: {ds.n_trials_listed} reach, "
+             f"subjects {len(ds.subjects)}; trials: {ds.n_trials_listed} reach{_untargeted(ds)}, "
              f"{ds.n_static_listed} static, {ds.n_pointer_listed} pointer",
              "models: " + ("manual, visual and coordinated" if spec.head_observed else
                            "the manual model alone (no sensor on the head)")]  # fmt: skip
