@@ -14,6 +14,8 @@
 (b2) biorbd's extended-Kalman-filter marker IK (``KalmanReconsMarkers``) on the same frames,
     its model written from each subject's linkage (tests/oracles/biorbd_ik.py, FK checked
     against mocapik's to 1e-12), one thread, against mocapik's reconstruction on one process;
+(d) the optical variant (bench/optical.py, also run alone): synthetic C3D markers with skin motion
+    and occlusions, mocapik and OpenSim's IK given the same markers, joint by joint (``optical_*``);
 (c) ``scipy.optimize.least_squares`` per sample (the same residuals as mocapik's landmark
     pass, warm-started) on ``--scipy-samples`` samples. Frames
     per second of each; accuracy (RMS error per joint against the truth, max over joints, on the
@@ -38,6 +40,7 @@ from scipy.optimize import least_squares
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _common import report
+from optical import optical_against_opensim
 from threadpoolctl import threadpool_limits
 
 from mocapik.export import trc_text
@@ -276,6 +279,7 @@ def main() -> None:
         "overrides": args.overrides,
         "machine": platform.platform(),
     }  # fmt: skip
+    figures.update(optical_against_opensim(4, 24))  # (d): bench/optical.py
     report(figures, TARGETS, args.json)
 
 

@@ -53,6 +53,30 @@ def test_osim_model_reproduces_mocapik_kinematics(tmp_path: Path, geometry: str)
         assert (c.getRangeMin(), c.getRangeMax()) == tuple(lk.limits_rad[j])
 
 
+def test_a_skin_marker_rides_on_its_joint_frame_in_opensim(tmp_path: Path) -> None:
+    """to_osim's extra markers (the optical benchmark's) sit where mocapik's frames put them."""
+    from mocapik.linkage import joint_frames
+
+    lk = departing_linkage(1.72)
+    extra = [("ARM1", joint_index("upperarm_axial_rotation"), np.array([0.03, -0.02, -0.1])),
+             ("HAND1", joint_index("elbow_flexion"), np.array([0.25, 0.01, 0.02]))]
+    path = tmp_path / "model.osim"
+    path.write_text(to_osim(lk, extra_markers=extra))
+    model = osim.Model(str(path))
+    state = model.initSystem()
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        q = lk.limits_rad[:, 0] + rng.random(14) * np.ptp(lk.limits_rad, axis=1)
+        for j, name in enumerate(JOINT_NAMES):
+            model.getCoordinateSet().get(name).setValue(state, float(q[j]), False)
+        model.realizePosition(state)
+        pos, rot = joint_frames(lk, q)
+        for name, j, location in extra:
+            loc = model.getMarkerSet().get(name).getLocationInGround(state)
+            np.testing.assert_allclose([loc.get(0), loc.get(1), loc.get(2)],
+                                       pos[j] + rot[j] @ location, atol=1e-12)  # fmt: skip
+
+
 def test_trc_and_mot_files_load_in_opensim(tmp_path: Path) -> None:
     t = np.arange(7) / 100.0
     lm = np.random.default_rng(0).normal(size=(7, 11, 3))

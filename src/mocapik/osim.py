@@ -10,6 +10,7 @@ written at full precision (``repr``). Masses are nominal (inverse kinematics ign
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -49,8 +50,13 @@ def _offset_frame(name: str, parent_path: str, translation: object, orientation:
             f"{_vec(orientation)}</orientation></PhysicalOffsetFrame>")  # fmt: skip
 
 
-def to_osim(linkage: Linkage, model_name: str = "mocapik_linkage") -> str:
-    """The linkage as an OpenSim 4 model document."""
+def to_osim(linkage: Linkage, model_name: str = "mocapik_linkage",
+            extra_markers: Sequence[tuple[str, int, object]] = ()) -> str:  # fmt: skip
+    """The linkage as an OpenSim 4 model document.
+
+    ``extra_markers``: more markers, each (name, the joint whose frame carries it, its location
+    in that frame [m]): a lab's skin markers, for OpenSim's IK on the same markers.
+    """
     bodies = []
     joints = []
     for j, name in enumerate(JOINT_NAMES):
@@ -77,6 +83,10 @@ def to_osim(linkage: Linkage, model_name: str = "mocapik_linkage") -> str:
         path = "/ground" if parent == BASE else f"/bodyset/{_body(parent)}"
         markers.append(f"<Marker name={quoteattr(lm)}><socket_parent_frame>{path}"
                        f"</socket_parent_frame><location>{_vec(linkage.landmark_offset_m[i])}"
+                       "</location><fixed>true</fixed></Marker>")  # fmt: skip
+    for label, joint, location in extra_markers:
+        markers.append(f"<Marker name={quoteattr(label)}><socket_parent_frame>/bodyset/"
+                       f"{_body(int(joint))}</socket_parent_frame><location>{_vec(location)}"
                        "</location><fixed>true</fixed></Marker>")  # fmt: skip
     nl = "\n      "
     return (

@@ -15,16 +15,25 @@ from mocapik.engine.scenarios import seated_start_posture
 from mocapik.joints import JOINT_NAMES, LANDMARKS
 
 
-def solve(osim_file: Path, trc_file: Path, accuracy: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
-    """Joint angles (T, 14) [rad] and times (T,) [s] for every frame of ``trc_file``."""
+def solve(osim_file: Path, trc_file: Path, accuracy: float = 1e-6,
+          markers: tuple[str, ...] | None = None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Joint angles (T, 14) [rad] and times (T,) [s] for every frame of ``trc_file``.
+
+    ``markers``: the markers tracked, each weighted 1 (default: the landmarks but HPT); a
+    marker missing in a frame (an empty field) is left out of that frame.
+    """
     import opensim as osim
 
     model = osim.Model(str(osim_file))
     state = model.initSystem()
     table = osim.TimeSeriesTableVec3(str(trc_file))
     weights = osim.SetMarkerWeights()
-    for name in LANDMARKS:
-        weights.cloneAndAppend(osim.MarkerWeight(name, 0.0 if name == "HPT" else 1.0))
+    if markers is None:
+        for name in LANDMARKS:
+            weights.cloneAndAppend(osim.MarkerWeight(name, 0.0 if name == "HPT" else 1.0))
+    else:
+        for name in markers:
+            weights.cloneAndAppend(osim.MarkerWeight(name, 1.0))
     markers = osim.MarkersReference(table, weights)
     coords = osim.SimTKArrayCoordinateReference()
     solver = osim.InverseKinematicsSolver(model, markers, coords, float("inf"))
