@@ -83,16 +83,18 @@ def _head_rms_deg(q: np.ndarray, q_true: np.ndarray) -> float:
     return float(np.rad2deg(np.sqrt(np.mean(angle**2))))
 
 
-def optical_against_opensim(subjects: int, n_trials: int, seed: int = 7) -> dict[str, object]:
-    """The figures of the module docstring."""
+def optical_against_opensim(subjects: int, n_trials: int, seed: int = 7,
+                            overrides: list[str] | None = None) -> dict[str, object]:  # fmt: skip
+    """The figures of the module docstring (``overrides``: pipeline parameters, as --set)."""
     with tempfile.TemporaryDirectory(prefix="mocapik-optical-") as tmp:
         root, out = Path(tmp) / "ds", Path(tmp) / "out"
         write_dataset(generate(SynthOptions(
             subjects=subjects, repetitions=1, seed=seed, format="c3d-markers",
             skin_motion_m_per_rad=0.002, occlusion=0.05, geometry="departing",
             static=True)), root)  # fmt: skip
-        run_pipeline(root, out, until="reconstruct")
-        keys = stage_keys(root, load_config(validate=False), "reconstruct")
+        config = load_config(overrides=overrides or [], validate=False)
+        run_pipeline(root, out, config, until="reconstruct")
+        keys = stage_keys(root, config, "reconstruct")
         measured = StageCache(out / ".cache").load("reconstruct", keys["reconstruct"]).measured
         spec = read_spec(root)
         assert spec.markers is not None and not isinstance(spec.markers, type(None))
@@ -159,9 +161,11 @@ def main() -> None:
     parser.add_argument("--json", type=Path, help="write the figures to this file")
     parser.add_argument("--subjects", type=int, default=4)
     parser.add_argument("--trials", type=int, default=24)
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        help="a pipeline parameter, stage.key=value (repeatable)")
     args = parser.parse_args()
-    figures: dict[str, object] = {"machine": platform.platform()}
-    figures.update(optical_against_opensim(args.subjects, args.trials))
+    figures: dict[str, object] = {"machine": platform.platform(), "overrides": args.overrides}
+    figures.update(optical_against_opensim(args.subjects, args.trials, overrides=args.overrides))
     targets = {"optical_joints_determined_at_least_as_accurate": (">=", 11)}
     report(figures, targets, args.json)
 
