@@ -14,13 +14,14 @@ import json
 import os
 import pickle
 import shutil
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
 from mocapik import __version__
-from mocapik.atomic import replacing
+from mocapik.atomic import replacing, write_bytes_atomic
 from mocapik.errors import MocapikError
 
 _PACKAGE = Path(__file__).resolve().parents[1]
@@ -45,8 +46,15 @@ def code_hash() -> str:
 DatasetHash = tuple[str, dict[str, str]]  # the dataset's sha256, and each file's
 
 
-def dataset_hash(root: Path) -> DatasetHash:
-    """sha256 of the dataset's metadata, raw files and truth (the report reads it), per file too."""
+def dataset_hash(root: Path, memo: Path | None = None) -> DatasetHash:
+    """sha256 of the dataset's metadata, raw files and truth (the report reads it), per file too.
+
+    ``memo``: a file of each file's digest with its size, modification and change times and
+    inode; a file whose four are unchanged is not read again (a rerun of a large study reads
+    none). The change time moves with every write to a file, even one that puts its
+    modification time back. A file changed in the last :data:`SETTLE_S` is hashed again next
+    time (its times may not yet tell a later write apart).
+    """
     from mocapik.ingest.dataset_toml import included_files
 
     root = Path(root)
@@ -55,17 +63,48 @@ def dataset_hash(root: Path) -> DatasetHash:
     for folder in (root / "raw", root / "truth"):
         if folder.is_dir():
             files += sorted(p for p in folder.rglob("*") if p.is_file())
+    known = _read_memo(memo)
+    kept: dict[str, list[object]] = {}
     per_file: dict[str, str] = {}
     total = hashlib.sha256()
+    now = time.time()
     for path in files:
         rel = path.relative_to(root).as_posix() if path.is_relative_to(root) else path.as_posix()
-        digest = hashlib.sha256()
-        with path.open("rb") as fh:  # read-only; streamed so a huge file costs no memory
-            for block in iter(lambda: fh.read(1 << 20), b""):
-                digest.update(block)
-        per_file[rel] = digest.hexdigest()
+        st = path.stat()
+        sig: list[object] = [st.st_size, st.st_mtime_ns, st.st_ctime_ns, st.st_ino]
+        old = known.get(rel)
+        per_file[rel] = str(old[4]) if old is not None and old[:4] == sig else _file_sha(path)
+        if now - max(st.st_mtime, st.st_ctime) > SETTLE_S:
+            kept[rel] = [*sig, per_file[rel]]
         total.update(rel.encode() + b"\0" + per_file[rel].encode())
+    if memo is not None and kept != known:
+        try:
+            write_bytes_atomic(memo, json.dumps(kept, sort_keys=True).encode())
+        except OSError:  # a memo is a saving, never a reason to fail
+            pass
     return total.hexdigest(), per_file
+
+
+SETTLE_S = 2.0
+
+
+def _file_sha(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as fh:  # read-only; streamed so a huge file costs no memory
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _read_memo(memo: Path | None) -> dict[str, list[object]]:
+    if memo is None or not memo.is_file():
+        return {}
+    try:
+        doc = json.loads(memo.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return {str(k): v for k, v in doc.items()
+            if isinstance(v, list) and len(v) == 5} if isinstance(doc, dict) else {}
 
 
 def stage_key(stage: str, code: str, params: Any, inputs: list[str]) -> str:

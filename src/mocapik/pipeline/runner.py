@@ -94,7 +94,9 @@ def run_pipeline(
     dataset, out = Path(dataset), Path(out)
     if until not in STAGE_NAMES:
         raise RunError(f"unknown stage {until!r}; expected one of {', '.join(STAGE_NAMES)}")
-    input_hash, file_hashes = dataset_hash(dataset)
+    # A folder a run made keeps what each raw file hashed to: a rerun reads none of them.
+    memo = out / ".cache" / "file_hashes.json" if (out / ".cache").is_dir() else None
+    input_hash, file_hashes = dataset_hash(dataset, memo)
     name = _dataset_name(dataset, config)
     _check_out(out, dataset, name, input_hash, force)
     keys = stage_keys_for(config, input_hash, until)
