@@ -84,11 +84,15 @@ def solve(model: object, landmarks_m: np.ndarray, rate_hz: float) -> np.ndarray:
     import biorbd
 
     kalman = biorbd.KalmanReconsMarkers(model, biorbd.KalmanParam(frequency=int(rate_hz)))
-    q = biorbd.GeneralizedCoordinates(model)
-    qdot = biorbd.GeneralizedVelocity(model)
-    qddot = biorbd.GeneralizedAcceleration(model)
+    # Built from a model, these vectors are Eigen's uninitialised memory: now and then NaN,
+    # which the filter then carries through every frame (one fresh-clone run in six). Zeros.
+    zeros = np.zeros(len(JOINT_NAMES))
+    q = biorbd.GeneralizedCoordinates(zeros)
+    qdot = biorbd.GeneralizedVelocity(zeros)
+    qddot = biorbd.GeneralizedAcceleration(zeros)
     start = biorbd.GeneralizedCoordinates(JOINT_AXIS_SIGN * seated_start_posture())
-    kalman.setInitState(start, qdot, qddot)
+    kalman.setInitState(start, biorbd.GeneralizedVelocity(zeros),
+                        biorbd.GeneralizedAcceleration(zeros))  # fmt: skip
     keep = [LANDMARKS.index(name) for name in MARKERS]
     out = np.empty((len(landmarks_m), len(JOINT_NAMES)))
     for k, frame in enumerate(np.asarray(landmarks_m)[:, keep]):
