@@ -40,6 +40,14 @@ def test_a_study_with_an_outcome_is_not_run_again(tmp_path: Path) -> None:
     assert run_study(study) == kept  # a paper-size study would take a minute
 
 
+def test_a_damaged_outcome_is_run_again(tmp_path: Path) -> None:
+    path = tmp_path / "seed0.json"
+    path.write_text("{cut off")  # a run killed while writing it (outcomes are atomic; a disk)
+    outcome = run_study(Study("joint-space", 2, 1, 1.0, 0, str(path)))
+    assert outcome["verdict"] in {"coordinated", "noncoordinated", "neither", "undecided"}
+    assert json.loads(path.read_text()) == outcome
+
+
 def test_the_confusion_table_counts_verdicts_per_truth() -> None:
     seeds = pd.DataFrame({"truth": ["coordinated"] * 4 + ["joint-space"] * 2,
                           "subjects": [10] * 6,

@@ -125,11 +125,9 @@ def _key(design: Design) -> str:
 def run_study(study: Study) -> dict[str, Any]:
     """One study's outcome, from its file if it was run before (then nothing is computed)."""
     path = Path(study.path)
-    if path.is_file():
-        try:
-            return dict(json.loads(path.read_text(encoding="utf-8")))
-        except (OSError, ValueError):
-            pass  # a damaged file is run again
+    kept = _kept_outcome(path)
+    if kept is not None:
+        return kept
     from mocapik.pipeline.runner import run_pipeline
     from mocapik.synth import SynthOptions, generate, write_dataset
     from mocapik.synth.builtin import BUILTIN_OPTIONS
@@ -155,6 +153,14 @@ def run_study(study: Study) -> dict[str, Any]:
     del outcome["path"]
     write_bytes_atomic(path, (json.dumps(outcome, indent=1, sort_keys=True) + "\n").encode())
     return outcome
+
+
+def _kept_outcome(path: Path) -> dict[str, Any] | None:
+    """A study's outcome from an earlier run; None when there is none, or it is damaged."""
+    try:
+        return dict(json.loads(path.read_text(encoding="utf-8")))
+    except (OSError, ValueError, TypeError):  # missing or damaged: the study runs again
+        return None
 
 
 def _marks(table: pd.DataFrame) -> dict[str, dict[str, Any]]:
