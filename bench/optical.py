@@ -50,6 +50,8 @@ SEGMENT_JOINT = {"torso": joint_index("torso_axial_rotation"),
                  "upper_arm": joint_index("upperarm_axial_rotation"),
                  "forearm": joint_index("elbow_flexion"), "hand": joint_index("elbow_flexion")}
 REDUNDANT = [joint_index(n) for n in ("neck_horizontal", "head_axial_rotation")]
+# What the data determine: 10 joints (not the neck/head split, nor head_extension and head_tilt,
+# into which the split leaks when the head is pitched) and the head's orientation in the torso.
 DETERMINED = [j for j in range(14) if j not in REDUNDANT and not JOINT_NAMES[j].startswith("head_")]
 
 
@@ -73,12 +75,14 @@ def _trc(path: Path, time_s: np.ndarray, xyz: np.ndarray, names: list[str]) -> N
     path.write_text("\n".join(lines) + "\n")
 
 
-def _truth_at(truth: pd.DataFrame, sid: str, tid: str, times: np.ndarray) -> np.ndarray:
+def truth_at(truth: pd.DataFrame, sid: str, tid: str, times: np.ndarray) -> np.ndarray:
+    """The true angles (T, 14) [rad] of a trial at ``times``, interpolated linearly."""
     tr = truth[(truth.subject_id == sid) & (truth.trial_id == tid)]
     return np.stack([np.interp(times, tr.time_s, tr[c]) for c in JOINT_NAMES], axis=1)
 
 
-def _head_rms_deg(q: np.ndarray, q_true: np.ndarray) -> float:
+def head_rms_deg(q: np.ndarray, q_true: np.ndarray) -> float:
+    """RMS [deg] of the angle between reconstructed and true head orientations in the torso."""
     angle = rotation_angle_rad(head_in_torso(q), head_in_torso(q_true))
     return float(np.rad2deg(np.sqrt(np.mean(angle**2))))
 
@@ -126,10 +130,10 @@ def optical_against_opensim(subjects: int, n_trials: int, seed: int = 7,
             (Path(tmp) / "m.osim").write_text(models[sid])
             _trc(Path(tmp) / "m.trc", trial.time_s, xyz, names)
             q_os, times = solve(Path(tmp) / "m.osim", Path(tmp) / "m.trc", markers=tuple(names))
-            ref_os = _truth_at(truth, sid, tid, times)
+            ref_os = truth_at(truth, sid, tid, times)
             rows = slice(int(measured.trial_start[k]), int(measured.trial_start[k + 1]))
             q_mk = measured.q_rad[rows]
-            ref_mk = _truth_at(truth, sid, tid, measured.time_s[rows])
+            ref_mk = truth_at(truth, sid, tid, measured.time_s[rows])
             err_os.append(q_os - ref_os)
             err_mk.append(q_mk - ref_mk)
             q_os_all.append(q_os)
@@ -139,8 +143,8 @@ def optical_against_opensim(subjects: int, n_trials: int, seed: int = 7,
             frames_compared += len(times)
     rms_mk = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_mk) ** 2, axis=0)))
     rms_os = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_os) ** 2, axis=0)))
-    head_mk = _head_rms_deg(np.concatenate(q_mk_all), np.concatenate(ref_mk_all))
-    head_os = _head_rms_deg(np.concatenate(q_os_all), np.concatenate(ref_os_all))
+    head_mk = head_rms_deg(np.concatenate(q_mk_all), np.concatenate(ref_mk_all))
+    head_os = head_rms_deg(np.concatenate(q_os_all), np.concatenate(ref_os_all))
     return {
         "optical_subjects": subjects, "optical_trials_compared": len(picks),
         "optical_frames_compared": frames_compared,

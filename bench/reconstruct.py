@@ -40,13 +40,13 @@ from scipy.optimize import least_squares
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _common import report
-from optical import optical_against_opensim
+from optical import DETERMINED, REDUNDANT, head_rms_deg, optical_against_opensim, truth_at
 from threadpoolctl import threadpool_limits
 
 from mocapik.export import trc_text
 from mocapik.ingest.load import IngestResult, ingest
-from mocapik.joints import JOINT_NAMES, LIMITS_RAD, joint_index
-from mocapik.linkage import forward_kinematics, head_in_torso, rotation_angle_rad
+from mocapik.joints import JOINT_NAMES, LIMITS_RAD
+from mocapik.linkage import forward_kinematics
 from mocapik.osim import to_osim
 from mocapik.parallel import Execution, default_workers
 from mocapik.pipeline.config import load_config, stage_params
@@ -61,23 +61,6 @@ TARGETS = {"ratio_over_opensim": (">=", 100.0), "seconds_ingest_and_reconstruct"
            "joints_determined_at_least_as_accurate": (">=", 11),
            "ratio_over_biorbd": (">=", 50.0),
            "joints_determined_at_least_as_accurate_as_biorbd": (">=", 11)}
-REDUNDANT = [joint_index(n) for n in ("neck_horizontal", "head_axial_rotation")]
-# What the data determine: 10 joints (not the neck/head split, nor head_extension and head_tilt,
-# into which the split leaks when the head is pitched) and the head's orientation in the torso.
-DETERMINED = [j for j in range(14) if j not in REDUNDANT and not JOINT_NAMES[j].startswith("head_")]
-
-
-def _head_rms_deg(q: np.ndarray, q_true: np.ndarray) -> float:
-    """RMS [deg] of the angle between reconstructed and true head orientations in the torso."""
-    angle = rotation_angle_rad(head_in_torso(q), head_in_torso(q_true))
-    return float(np.rad2deg(np.sqrt(np.mean(angle**2))))
-
-
-def _truth_at(truth: pd.DataFrame, sid: str, tid: str, times: np.ndarray) -> np.ndarray:
-    tr = truth[(truth.subject_id == sid) & (truth.trial_id == tid)]
-    return np.stack([np.interp(times, tr.time_s, tr[c]) for c in JOINT_NAMES], axis=1)
-
-
 def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame,
                      n_trials: int) -> tuple[dict[str, object], float, int, float]:  # fmt: skip
     """Accuracy against the truth of mocapik's, OpenSim's and biorbd's IK on ``n_trials``
@@ -108,7 +91,7 @@ def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame
                 q_bd = biorbd_ik.solve(models[trial.subject_id], trial.landmarks_m,
                                        res.dataset.spec.sampling_hz)  # fmt: skip
                 t_bd += time.perf_counter() - t0
-            ref = _truth_at(truth, trial.subject_id, trial.trial_id, times)
+            ref = truth_at(truth, trial.subject_id, trial.trial_id, times)
             q_mk = rec.q_rad[rec.trial_start[k] : rec.trial_start[k + 1]]
             err_os.append(q_os - ref)
             err_mk.append(q_mk - ref)
@@ -132,13 +115,13 @@ def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame
     rms_os = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_os) ** 2, axis=0)))
     rms_mk = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_mk) ** 2, axis=0)))
     ref_all = np.concatenate(q_ref_all)
-    head_mk = _head_rms_deg(np.concatenate(q_mk_all), ref_all)
-    head_os = _head_rms_deg(np.concatenate(q_os_all), ref_all)
+    head_mk = head_rms_deg(np.concatenate(q_mk_all), ref_all)
+    head_os = head_rms_deg(np.concatenate(q_os_all), ref_all)
     rms_bd = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_bd) ** 2, axis=0)))
     ref_bd = np.concatenate(q_ref_bd)
-    head_bd = _head_rms_deg(np.concatenate(q_bd_all), ref_bd)
+    head_bd = head_rms_deg(np.concatenate(q_bd_all), ref_bd)
     rms_mk_bd = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_mk_bd) ** 2, axis=0)))
-    head_mk_bd = _head_rms_deg(np.concatenate(q_mk_bd), ref_bd)
+    head_mk_bd = head_rms_deg(np.concatenate(q_mk_bd), ref_bd)
     keep = [j for j in range(14) if j not in REDUNDANT]
     figures: dict[str, object] = {
         "rms_deg_max_mocapik": float(rms_mk.max()), "rms_deg_max_opensim": float(rms_os.max()),
