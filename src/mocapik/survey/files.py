@@ -18,6 +18,8 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.errors import MocapikError
+from mocapik.ingest.records import RAW_COLUMNS
+from mocapik.ingest.trackers import NDI, TRAKSTAR
 
 FloatArray = NDArray[np.float64]
 
@@ -25,11 +27,11 @@ RECORDING_SUFFIXES = (".c3d", ".trc", ".csv", ".tsv", ".txt", ".log")
 STILL_BLOCK_S = 0.5  # stillness is judged block by block
 STILL_RANGE_M = 0.015  # in a still block no marker or sensor moves farther than this
 MIN_STILL_S = 1.0  # a still stretch shorter than this is no static trial
-# Header -> kind: the layouts of docs/recordings.md, by their first fields.
+# Header -> kind: the readers' own layouts (docs/recordings.md), by their first fields.
 HEADERS = {
-    "flock-of-birds": ("time_s", "bird", "x", "y", "z", "azimuth", "elevation", "roll"),
-    "trakstar": ("time", "sensor", "x", "y", "z", "azimuth", "elevation", "roll"),
-    "ndi": ("time", "tool", "q0", "qx", "qy", "qz", "tx", "ty", "tz"),
+    "flock-of-birds": RAW_COLUMNS,
+    "trakstar": TRAKSTAR[:8],
+    "ndi": tuple(c.lower() for c in NDI[:9]),
 }
 TIME_SCALE = {"flock-of-birds": 1.0, "trakstar": 1e-3, "ndi": 1.0, "polhemus-liberty": 1.0}
 

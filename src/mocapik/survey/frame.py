@@ -11,9 +11,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from mocapik.ingest.heading import heading_rad
+from mocapik.ingest.markers import PELVIS_MARKERS as PELVIS
+from mocapik.ingest.markers import pelvis_forward
+
 FloatArray = NDArray[np.float64]
 AXES = ("x", "y", "z")
-PELVIS = ("LASI", "RASI", "LPSI", "RPSI")
 HIGH = ("C7", "LFHD", "RFHD", "LBHD", "RBHD", "T1", "CLAV")
 HEAD_WORDS = ("HEAD", "FHD", "BHD", "HAT")
 TURNING_DEG = 20.0  # a pelvis whose heading ranges wider turns: follow it
@@ -76,8 +79,7 @@ def forward_axis(labels: tuple[str, ...], rest: FloatArray, up: FloatArray,
     index = {n: i for i, n in enumerate(labels)}
     forward, how = None, ""
     if all(m in index for m in PELVIS):
-        p = rest[:, [index[m] for m in PELVIS]]
-        forward = np.nanmedian((p[:, 0] + p[:, 1] - p[:, 2] - p[:, 3]) / 2.0, axis=0)
+        forward = np.nanmedian(pelvis_forward(rest[:, [index[m] for m in PELVIS]]), axis=0)
         how = "the pelvis's heading (PSIS to ASIS midpoints) at rest"
     elif head_forward(index, rest) is not None:
         forward, how = head_forward(index, rest)  # type: ignore[misc]
@@ -124,9 +126,6 @@ def heading_range_deg(labels: tuple[str, ...], xyz: FloatArray, up: FloatArray) 
     index = {n: i for i, n in enumerate(labels)}
     if not all(m in index for m in PELVIS):
         return float("nan")
-    p = xyz[:, [index[m] for m in PELVIS]]
-    f = (p[:, 0] + p[:, 1] - p[:, 2] - p[:, 3]) / 2.0
-    first = np.eye(3)[next(k for k in range(3) if abs(up[k]) < 0.5)]
-    angle = np.arctan2(f @ np.cross(up, first), f @ first)
-    angle = np.unwrap(angle[np.isfinite(angle)])
+    angle = heading_rad(pelvis_forward(xyz[:, [index[m] for m in PELVIS]]), up)
+    angle = angle[np.isfinite(angle)]
     return float(np.degrees(angle.max() - angle.min())) if len(angle) else float("nan")

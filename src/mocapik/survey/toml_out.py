@@ -9,6 +9,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from mocapik.body import SEGMENTS
+from mocapik.ingest.markers import PELVIS_MARKERS as PELVIS
+from mocapik.ingest.markers import PLUG_IN_GAIT
 from mocapik.joints import LANDMARKS
 from mocapik.survey.frame import LabFrame
 from mocapik.survey.groups import RIGID_SD_M, Group
@@ -17,9 +19,8 @@ if TYPE_CHECKING:
     from mocapik.survey.init import Survey
 
 QUATERNION_KINDS = ("polhemus-liberty", "ndi")
-PLUG_IN_GAIT_LABELS = ("C7", "T10", "CLAV", "STRN", "LFHD", "RFHD", "LBHD", "RBHD", "RSHO",
-                       "RUPA", "RELB", "RFRM", "RWRA", "RWRB", "RFIN")  # fmt: skip
-PELVIS = ("LASI", "RASI", "LPSI", "RPSI")
+# Plug-in Gait's cluster markers: a folder with every one of them takes the preset.
+PLUG_IN_GAIT_LABELS = tuple(sorted({m for c in PLUG_IN_GAIT.clusters.values() for m in c}))
 Frames = dict[str, tuple[LabFrame, list[Group], list[str]]]
 
 
