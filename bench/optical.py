@@ -81,9 +81,12 @@ def truth_at(truth: pd.DataFrame, sid: str, tid: str, times: np.ndarray) -> np.n
     return np.stack([np.interp(times, tr.time_s, tr[c]) for c in JOINT_NAMES], axis=1)
 
 
-def head_rms_deg(q: np.ndarray, q_true: np.ndarray) -> float:
-    """RMS [deg] of the angle between reconstructed and true head orientations in the torso."""
-    angle = rotation_angle_rad(head_in_torso(q), head_in_torso(q_true))
+def head_rms_deg(q: np.ndarray, q_true: np.ndarray, axes: np.ndarray) -> float:
+    """RMS [deg] of the angle between reconstructed and true head orientations in the torso.
+
+    ``axes`` (N, 14, 3): each row's calibrated joint axes, both orientations taken through them.
+    """
+    angle = rotation_angle_rad(head_in_torso(q, axes), head_in_torso(q_true, axes))
     return float(np.rad2deg(np.sqrt(np.mean(angle**2))))
 
 
@@ -122,6 +125,7 @@ def optical_against_opensim(subjects: int, n_trials: int, seed: int = 7,
         table = measured.table
         picks = np.linspace(0, len(table) - 1, n_trials).round().astype(int)
         err_mk, err_os, q_mk_all, q_os_all, ref_mk_all, ref_os_all = [], [], [], [], [], []
+        ax_mk, ax_os = [], []
         frames_compared = 0
         for k in picks:
             sid, tid, file = (str(table.at[k, c]) for c in ("subject_id", "trial_id", "file"))
@@ -140,11 +144,16 @@ def optical_against_opensim(subjects: int, n_trials: int, seed: int = 7,
             q_mk_all.append(q_mk)
             ref_os_all.append(ref_os)
             ref_mk_all.append(ref_mk)
+            axes = measured.linkages[sid].joint_axis
+            ax_mk.append(np.broadcast_to(axes, (len(q_mk), 14, 3)))
+            ax_os.append(np.broadcast_to(axes, (len(q_os), 14, 3)))
             frames_compared += len(times)
     rms_mk = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_mk) ** 2, axis=0)))
     rms_os = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_os) ** 2, axis=0)))
-    head_mk = head_rms_deg(np.concatenate(q_mk_all), np.concatenate(ref_mk_all))
-    head_os = head_rms_deg(np.concatenate(q_os_all), np.concatenate(ref_os_all))
+    head_mk = head_rms_deg(np.concatenate(q_mk_all), np.concatenate(ref_mk_all),
+                           np.concatenate(ax_mk))  # fmt: skip
+    head_os = head_rms_deg(np.concatenate(q_os_all), np.concatenate(ref_os_all),
+                           np.concatenate(ax_os))  # fmt: skip
     return {
         "optical_subjects": subjects, "optical_trials_compared": len(picks),
         "optical_frames_compared": frames_compared,

@@ -69,6 +69,8 @@ def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame
     picks = np.linspace(0, len(res.trials) - 1, n_trials).round().astype(int)
     err_os, err_mk, q_os_all, q_mk_all, q_ref_all = [], [], [], [], []
     err_bd, q_bd_all, err_mk_bd, q_mk_bd, q_ref_bd = [], [], [], [], []
+    ax_all: list[np.ndarray] = []
+    ax_bd: list[np.ndarray] = []
     diverged = 0
     t_os, n_os, t_bd = 0.0, 0, 0.0
     models: dict[str, object] = {}
@@ -101,11 +103,15 @@ def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame
                 err_mk_bd.append(q_mk - ref)  # mocapik on the same trials, for the comparison
                 q_mk_bd.append(q_mk)
                 q_ref_bd.append(ref)
+                ax_bd.append(np.broadcast_to(rec.linkages[trial.subject_id].joint_axis,
+                                             (len(ref), 14, 3)))  # fmt: skip
             else:  # the filter ran away (the neck-head chain's unobserved turn, unbounded)
                 diverged += 1
             q_os_all.append(q_os)
             q_mk_all.append(q_mk)
             q_ref_all.append(ref)
+            ax_all.append(np.broadcast_to(rec.linkages[trial.subject_id].joint_axis,
+                                          (len(ref), 14, 3)))  # fmt: skip
     # Per trial and joint, mocapik's RMS error minus OpenSim's [deg]: its mean over the trials
     # and that mean's standard error say whether a gap is more than the trials' scatter.
     per_trial = np.rad2deg(np.array([np.sqrt(np.mean(a**2, axis=0)) - np.sqrt(np.mean(b**2, axis=0))
@@ -115,13 +121,14 @@ def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame
     rms_os = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_os) ** 2, axis=0)))
     rms_mk = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_mk) ** 2, axis=0)))
     ref_all = np.concatenate(q_ref_all)
-    head_mk = head_rms_deg(np.concatenate(q_mk_all), ref_all)
-    head_os = head_rms_deg(np.concatenate(q_os_all), ref_all)
+    axes_all, axes_bd = np.concatenate(ax_all), np.concatenate(ax_bd)
+    head_mk = head_rms_deg(np.concatenate(q_mk_all), ref_all, axes_all)
+    head_os = head_rms_deg(np.concatenate(q_os_all), ref_all, axes_all)
     rms_bd = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_bd) ** 2, axis=0)))
     ref_bd = np.concatenate(q_ref_bd)
-    head_bd = head_rms_deg(np.concatenate(q_bd_all), ref_bd)
+    head_bd = head_rms_deg(np.concatenate(q_bd_all), ref_bd, axes_bd)
     rms_mk_bd = np.rad2deg(np.sqrt(np.mean(np.concatenate(err_mk_bd) ** 2, axis=0)))
-    head_mk_bd = head_rms_deg(np.concatenate(q_mk_bd), ref_bd)
+    head_mk_bd = head_rms_deg(np.concatenate(q_mk_bd), ref_bd, axes_bd)
     keep = [j for j in range(14) if j not in REDUNDANT]
     figures: dict[str, object] = {
         "rms_deg_max_mocapik": float(rms_mk.max()), "rms_deg_max_opensim": float(rms_os.max()),

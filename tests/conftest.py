@@ -101,7 +101,9 @@ def truth_errors(root: Path, params: Any = None) -> tuple[dict[str, float], floa
         q_true = np.stack([np.interp(t.poses.time_s, tr.time_s, tr[c]) for c in JOINT_NAMES], 1)
         q = rec.q_rad[rec.trial_start[k]:rec.trial_start[k + 1]]
         squares += np.sum((q - q_true) ** 2, axis=0)
-        head += float(np.sum(rotation_angle_rad(head_in_torso(q), head_in_torso(q_true)) ** 2))
+        axes = rec.linkages[t.subject_id].joint_axis
+        head += float(np.sum(rotation_angle_rad(head_in_torso(q, axes),
+                                                head_in_torso(q_true, axes)) ** 2))  # fmt: skip
         n += len(q)
     rms = dict(zip(JOINT_NAMES, np.degrees(np.sqrt(squares / n)), strict=True))
     return rms, float(np.degrees(np.sqrt(head / n))), ing, rec

@@ -68,11 +68,12 @@ def test_head_orientation_in_torso_ignores_the_torso_and_sees_the_head() -> None
     _, rot = forward_kinematics(lk, q)
     # The torso frame is joint 2's; the head's is EYE's parent frame.
     eye_in_torso = np.einsum("nji,njk->nik", _torso_rot(lk, q), rot[:, LANDMARKS.index("EYE")])
-    expected = head_in_torso(q) @ lk.landmark_rot_to_parent[LANDMARKS.index("EYE")]
+    expected = head_in_torso(q, lk.joint_axis) @ lk.landmark_rot_to_parent[LANDMARKS.index("EYE")]
     np.testing.assert_allclose(eye_in_torso, expected, atol=1e-12)
     turned = q.copy()
     turned[:, joint_index("head_tilt")] += 0.1
-    np.testing.assert_allclose(rotation_angle_rad(head_in_torso(q), head_in_torso(turned)), 0.1,
+    np.testing.assert_allclose(rotation_angle_rad(head_in_torso(q, lk.joint_axis),
+                                                  head_in_torso(turned, lk.joint_axis)), 0.1,
                                atol=1e-9)  # fmt: skip
 
 

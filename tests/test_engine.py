@@ -199,9 +199,8 @@ def test_joint_limits_hold_and_others_take_over() -> None:
     limits[:, 2, :] = [-0.02, 0.02]  # torso axial rotation nearly locked
     q0 = batch.q0_rad.copy()
     q0[:, 2] = 0.0  # start inside the new limits, and the path from where the hand now is
-    geom = Geometry(
-        batch.joint_offset_m, batch.landmark_offset_m, build_linkage().landmark_rot_to_parent
-    )
+    geom = Geometry(batch.joint_offset_m, batch.landmark_offset_m,
+                    build_linkage().landmark_rot_to_parent, batch.joint_axis)  # fmt: skip
     ft0, _, _, _ = task_jacobians(geom, q0, batch.target_m)
     ft_des = minimum_jerk(ft0, batch.target_m, batch.ft_des_m.shape[1])
     limited = SimulationBatch(

@@ -1,5 +1,7 @@
 """The zero posture and joint signs of the contract, batching, and finite-difference Jacobians."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -172,11 +174,16 @@ def test_joint_lookup() -> None:
 def test_compiled_joint_frames_equal_numpy(linkage) -> None:  # type: ignore[no-untyped-def]
     from mocapik.engine.kernel import joint_frames_nb
 
-    q = random_q(linkage, 20, seed=3)
-    pos_ref, rot_ref = joint_frames(linkage, q)
-    pos, rot = np.empty((14, 3)), np.empty((14, 3, 3))
-    joff = np.ascontiguousarray(linkage.joint_offset_m)
-    for k in range(len(q)):
-        joint_frames_nb(q[k], joff, pos, rot)
-        np.testing.assert_allclose(pos, pos_ref[k], atol=1e-14)
-        np.testing.assert_allclose(rot, rot_ref[k], atol=1e-14)
+    rng = np.random.default_rng(4)
+    tilted = rng.normal(0, 1, (14, 3))  # axes in any direction, as a subject's may be
+    tilted /= np.linalg.norm(tilted, axis=1, keepdims=True)
+    for lk in (linkage, dataclasses.replace(linkage, joint_axis=tilted)):
+        q = random_q(lk, 20, seed=3)
+        pos_ref, rot_ref = joint_frames(lk, q)
+        pos, rot = np.empty((14, 3)), np.empty((14, 3, 3))
+        joff = np.ascontiguousarray(lk.joint_offset_m)
+        jax = np.ascontiguousarray(lk.joint_axis)
+        for k in range(len(q)):
+            joint_frames_nb(q[k], joff, jax, pos, rot)
+            np.testing.assert_allclose(pos, pos_ref[k], atol=1e-14)
+            np.testing.assert_allclose(rot, rot_ref[k], atol=1e-14)

@@ -100,10 +100,11 @@ def test_prepare_loads_what_the_solver_calls_and_residuals_are_numpys(tiny_reali
                      np.diff(rec.trial_start))  # fmt: skip
     lm = list(IK_LANDMARKS)
     joff = np.stack([rec.linkages[s].joint_offset_m for s in subjects])
+    jax = np.stack([rec.linkages[s].joint_axis for s in subjects])
     offset = np.stack([rec.linkages[s].landmark_offset_m[lm] for s in subjects])
     model = np.empty((len(rec.q_rad), len(lm), 3))
-    kernel.marker_positions(rec.q_rad, geom, joff, LANDMARK_PARENT[lm].astype(np.int64), offset,
-                            model)  # fmt: skip
+    kernel.marker_positions(rec.q_rad, geom, joff, jax, LANDMARK_PARENT[lm].astype(np.int64),
+                            offset, model)  # fmt: skip
     meas = np.concatenate([t.landmarks_m[:, lm] for t in res.trials])
     err_mm = np.linalg.norm(model - meas, axis=-1) * 1000.0
     np.testing.assert_allclose(rec.residual_rms_mm, np.sqrt(np.mean(err_mm**2, axis=1)),
@@ -115,7 +116,7 @@ def test_the_normal_equations_by_moments_equal_the_jacobians_columns() -> None:
     """h and g of the compiled solver against J^T W J and J^T W r built column by column in
     numpy (the columns a_j x (x_m - o_j) of each marker's chain), and g against a finite-
     difference gradient of the cost."""
-    from mocapik.linkage import JOINT_AXIS, JOINT_AXIS_SIGN, LANDMARK_PARENT, ancestors
+    from mocapik.linkage import LANDMARK_PARENT, ancestors
     from mocapik.reconstruct import kernel
     from mocapik.reconstruct.solve import IK_LANDMARKS
 
@@ -124,14 +125,17 @@ def test_the_normal_equations_by_moments_equal_the_jacobians_columns() -> None:
     parent = np.concatenate([LANDMARK_PARENT[list(IK_LANDMARKS)], np.repeat([2, 7, 8, 13], 3)])
     n_m = len(parent)
     offset, joff = rng.normal(0, 0.1, (n_m, 3)), rng.normal(0, 0.15, (14, 3))
+    jax = rng.normal(0, 1, (14, 3))  # axes in any direction, as a subject's may be
+    jax /= np.linalg.norm(jax, axis=1, keepdims=True)
     weight = np.concatenate([np.ones(10), np.full(12, 0.5)])
     weight[3] = 0.0  # a marker weighted out
     prior = np.full(14, 1e-6)
-    buffers = (np.empty((14, 3)), np.empty((14, 3, 3)), np.empty((n_m, 3)), np.empty((14, 16)))
+    buffers = (np.empty((14, 3)), np.empty((14, 3, 3)), np.empty((n_m, 3)), np.empty((14, 16)),
+               np.empty((14, 3)))  # fmt: skip
 
     def normal_equations(q: np.ndarray, meas: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         h, g = np.empty((14, 14)), np.empty(14)
-        cost = kernel._normal_equations(q, joff, meas, parent, offset, weight, prior, *buffers,
+        cost = kernel._normal_equations(q, joff, jax, meas, parent, offset, weight, prior, *buffers,
                                         h, g)  # fmt: skip
         return cost, h, g
 
@@ -144,7 +148,7 @@ def test_the_normal_equations_by_moments_equal_the_jacobians_columns() -> None:
         jac = np.zeros((n_m, 3, 14))
         for m in range(n_m):
             for j in ancestors(int(parent[m])):
-                axis = JOINT_AXIS_SIGN[j] * rot[j][:, JOINT_AXIS[j]]
+                axis = rot[j] @ jax[j]
                 jac[m, :, j] = np.cross(axis, x[m] - pos[j])
         use = np.isfinite(meas[:, 0]) & (weight > 0)
         w, r = weight[use], (x - meas)[use]
@@ -182,23 +186,25 @@ def test_joints_at_their_limits_end_where_bounded_least_squares_does() -> None:
     agree, at_limit = 0, 0
     for _ in range(30):
         offset, joff = rng.normal(0, 0.1, (1, len(parent), 3)), rng.normal(0, 0.15, (1, 14, 3))
+        jax = rng.normal(0, 1, (1, 14, 3))
+        jax /= np.linalg.norm(jax, axis=2, keepdims=True)
         q_true = rng.normal(0, 0.6, 14)
         x = np.empty((1, len(parent), 3))
-        kernel.marker_positions(q_true[None], one, joff, parent, offset, x)
+        kernel.marker_positions(q_true[None], one, joff, jax, parent, offset, x)
         meas = x + rng.normal(0, 0.01, x.shape)
 
         def residual(q: np.ndarray, meas: np.ndarray = meas, joff: np.ndarray = joff,
-                     offset: np.ndarray = offset) -> np.ndarray:  # fmt: skip
+                     offset: np.ndarray = offset, jax: np.ndarray = jax) -> np.ndarray:  # fmt: skip
             model = np.empty((1, len(parent), 3))
-            kernel.marker_positions(q[None], one, joff, parent, offset, model)
+            kernel.marker_positions(q[None], one, joff, jax, parent, offset, model)
             return np.concatenate([(model - meas).ravel(), np.sqrt(prior) * q])
 
         start = np.clip(q_true + rng.normal(0, 0.05, 14), -0.9, 0.9)
         ref = least_squares(residual, start, bounds=(limits[:, 0], limits[:, 1]), xtol=1e-15,
                             ftol=1e-15, gtol=1e-15).x  # fmt: skip
         q, iters = np.empty((1, 14)), np.empty(1, dtype=np.int64)
-        kernel.solve_trials(meas, np.array([0, 1]), one, start[None].copy(), joff, parent, offset,
-                            weight, prior, limits, 200, 30, 1e-10, q, iters)  # fmt: skip
+        kernel.solve_trials(meas, np.array([0, 1]), one, start[None].copy(), joff, jax, parent,
+                            offset, weight, prior, limits, 200, 30, 1e-10, q, iters)  # fmt: skip
         at_limit += int(np.sum(np.abs(np.abs(ref) - 0.9) < 1e-9))
         if np.abs(q[0] - ref).max() < 1e-6:
             agree += 1

@@ -19,8 +19,6 @@ from mocapik.joints import N_JOINTS
 from mocapik.linkage import (
     EYE,
     FT,
-    JOINT_AXIS,
-    JOINT_AXIS_SIGN,
     LANDMARK_PARENT,
     HasGeometry,
     ancestors,
@@ -31,19 +29,15 @@ from mocapik.vision import Projection, image_coordinates, image_derivative
 
 FloatArray = NDArray[np.float64]
 
-# Signed unit axis of each joint in its own (and its parent's) frame, shape (14, 3).
-LOCAL_AXES = np.zeros((N_JOINTS, 3))
-LOCAL_AXES[np.arange(N_JOINTS), JOINT_AXIS] = JOINT_AXIS_SIGN
-LOCAL_AXES.setflags(write=False)
 
-
-def joint_axes_in_L(rot_joint_to_L: FloatArray) -> FloatArray:
+def joint_axes_in_L(rot_joint_to_L: FloatArray, joint_axis: FloatArray) -> FloatArray:
     """Unit rotation axis of every joint in ``L``, shape (..., 14, 3).
 
-    The axis is fixed in the parent's frame and, being the axis of the joint's own rotation,
-    is the same column in the joint's frame.
+    ``joint_axis`` (..., 14, 3): the linkage's axes, each fixed in the parent's frame and,
+    being the axis of the joint's own rotation, the same coordinates in the joint's frame.
     """
-    return np.asarray(np.einsum("...jab,jb->...ja", rot_joint_to_L, LOCAL_AXES), dtype=np.float64)
+    return np.asarray(np.einsum("...jab,...jb->...ja", rot_joint_to_L, joint_axis),
+                      dtype=np.float64)  # fmt: skip
 
 
 def point_jacobian(
@@ -51,9 +45,13 @@ def point_jacobian(
     rot_joint_to_L: FloatArray,
     pos_point_in_L_m: FloatArray,
     parent: int,
+    joint_axis: FloatArray,
 ) -> FloatArray:
-    """Jacobian [m/rad] of a point fixed to joint ``parent``'s frame, shape (..., 3, 14)."""
-    axes = joint_axes_in_L(rot_joint_to_L)
+    """Jacobian [m/rad] of a point fixed to joint ``parent``'s frame, shape (..., 3, 14).
+
+    ``joint_axis`` (..., 14, 3): the linkage's joint axes (``Linkage.joint_axis``).
+    """
+    axes = joint_axes_in_L(rot_joint_to_L, joint_axis)
     jac = np.zeros((*pos_point_in_L_m.shape[:-1], 3, N_JOINTS))
     chain = list(ancestors(parent))
     lever = pos_point_in_L_m[..., None, :] - pos_joint_in_L_m[..., chain, :]
@@ -65,7 +63,8 @@ def manual_jacobian(linkage: HasGeometry, q: FloatArray) -> FloatArray:
     """``J_m``: fingertip (FT) velocity in ``L`` per joint speed, shape (..., 3, 14) [m/rad]."""
     pos_j, rot_j = joint_frames(linkage, q)
     pos_l, _ = landmark_frames_from_joints(linkage, pos_j, rot_j)
-    return point_jacobian(pos_j, rot_j, pos_l[..., FT, :], int(LANDMARK_PARENT[FT]))
+    return point_jacobian(pos_j, rot_j, pos_l[..., FT, :], int(LANDMARK_PARENT[FT]),
+                          linkage.joint_axis)  # fmt: skip
 
 
 def visual_task(
@@ -106,11 +105,12 @@ def task_jacobians(
     pos_j, rot_j = joint_frames(linkage, q)
     pos_l, rot_l = landmark_frames_from_joints(linkage, pos_j, rot_j)
     ft = pos_l[..., FT, :]
-    jac_m = point_jacobian(pos_j, rot_j, ft, int(LANDMARK_PARENT[FT]))
+    jac_m = point_jacobian(pos_j, rot_j, ft, int(LANDMARK_PARENT[FT]), linkage.joint_axis)
     target = np.broadcast_to(np.asarray(pos_target_in_L_m, dtype=np.float64), ft.shape)
     rot_eye = rot_l[..., EYE, :, :]
     p_eye = np.einsum("...ji,...j->...i", rot_eye, target - pos_l[..., EYE, :])
-    jac_target = point_jacobian(pos_j, rot_j, target, int(LANDMARK_PARENT[EYE]))
+    jac_target = point_jacobian(pos_j, rot_j, target, int(LANDMARK_PARENT[EYE]),
+                                linkage.joint_axis)  # fmt: skip
     jac_eye = -np.einsum("...ji,...jk->...ik", rot_eye, jac_target)
     d_image = image_derivative(p_eye, k=k, projection=projection)
     return ft, jac_m, image_coordinates(p_eye, k=k, projection=projection), d_image @ jac_eye

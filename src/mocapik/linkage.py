@@ -5,8 +5,11 @@ Conventions (used by every module):
 - Each joint has a frame; at the zero posture every joint frame is parallel to ``L``.
   ``rot_joint_to_L[..., j]`` maps vectors in joint j's frame (after its rotation) to ``L``;
   ``pos_joint_in_L_m[..., j]`` is the joint's origin (a point on its axis) in ``L``.
-- A joint rotates about a fixed unit axis of its parent's frame (a signed coordinate axis),
-  by the right-hand rule, ``R_j = R_parent @ Rot(axis_j, q_j)``.
+- A joint rotates about a fixed unit axis of its parent's frame, by the right-hand rule,
+  ``R_j = R_parent @ Rot(axis_j, q_j)`` (``Linkage.joint_axis``). The template's axes are signed
+  coordinate axes (:data:`TEMPLATE_AXES`); a subject's axial rotations turn about its own
+  segments' long axes (:func:`segment_axes`), so a subject whose arm hangs off vertical turns
+  the upper arm about GH-EJC, not about the template's vertical.
 - The eye frame looks along its +z axis, x to the subject's right, y down (the camera
   convention of visual servoing, Hashimoto 1999): at the zero posture z_eye = +x_L,
   x_eye = -y_L, y_eye = -z_L.
@@ -37,6 +40,19 @@ JOINT_AXIS = np.array([1, 0, 2, 2, 0, 1, 0, 2, 1, 1, 2, 1, 0, 2])
 JOINT_AXIS_SIGN = np.array([-1.0, -1, 1, 1, -1, -1, -1, 1, -1, -1, 1, -1, -1, 1])
 # Joint frame each landmark is fixed to (HPT is fixed in L).
 LANDMARK_PARENT = np.array([BASE, 2, 2, 4, 7, 8, 8, 10, 13, 13, 13])
+# Signed unit axis of each joint in its parent's frame (= L at the zero posture), (14, 3).
+TEMPLATE_AXES = np.zeros((N_JOINTS, 3))
+TEMPLATE_AXES[np.arange(N_JOINTS), JOINT_AXIS] = JOINT_AXIS_SIGN
+TEMPLATE_AXES.setflags(write=False)
+# The axial rotations whose segment two landmarks span (from, to): the axis is the unit vector
+# from -> to at the zero posture (the template's own segments lie along its coordinate axes, so
+# there the two agree). head_axial_rotation keeps the template's vertical: no two landmarks
+# span the head's long axis (HNJ to the vertex); neck_horizontal is named, as the contract
+# names it, by the plane the gaze turns in, not by the neck's axis.
+LONG_AXIS_JOINTS: dict[int, tuple[str, str]] = {
+    2: ("HPT", "T1"),  # torso_axial_rotation: the trunk, hip point to T1
+    7: ("EJC", "GH"),  # upperarm_axial_rotation: the humerus (ISB: about GH-elbow centre)
+}
 ROT_EYE_TO_HEAD = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 EYE = LANDMARKS.index("EYE")
@@ -66,6 +82,10 @@ class HasGeometry(Protocol):
     def landmark_rot_to_parent(self) -> FloatArray:
         """Landmark frame rotations in their parents' frames, (..., 11, 3, 3)."""
 
+    @property
+    def joint_axis(self) -> FloatArray:
+        """Unit rotation axes in the parents' frames, (..., 14, 3)."""
+
 
 class Geometry(NamedTuple):
     """Geometry arrays of one or many linkages (batched: one subject per trial)."""
@@ -73,6 +93,7 @@ class Geometry(NamedTuple):
     joint_offset_m: FloatArray
     landmark_offset_m: FloatArray
     landmark_rot_to_parent: FloatArray
+    joint_axis: FloatArray
 
 
 def stack_geometry(linkages: list[Linkage]) -> Geometry:
@@ -81,6 +102,7 @@ def stack_geometry(linkages: list[Linkage]) -> Geometry:
         np.stack([lk.joint_offset_m for lk in linkages]),
         np.stack([lk.landmark_offset_m for lk in linkages]),
         np.stack([lk.landmark_rot_to_parent for lk in linkages]),
+        np.stack([lk.joint_axis for lk in linkages]),
     )
 
 
@@ -94,6 +116,8 @@ class Linkage:
         landmark_offset_m: landmark in its parent joint's frame, shape (11, 3).
         landmark_rot_to_parent: rotation of each landmark frame in its parent's, (11, 3, 3).
         limits_rad: lower and upper joint limits, shape (14, 2).
+        joint_axis: each joint's unit rotation axis in its parent's frame, (14, 3)
+            (:func:`segment_axes`; the template's by default).
     """
 
     anthropometry: Anthropometry
@@ -101,6 +125,7 @@ class Linkage:
     landmark_offset_m: FloatArray
     landmark_rot_to_parent: FloatArray
     limits_rad: FloatArray = field(default_factory=lambda: LIMITS_RAD.copy())
+    joint_axis: FloatArray = field(default_factory=lambda: TEMPLATE_AXES.copy())
 
     def __post_init__(self) -> None:
         for name, shape in (
@@ -108,12 +133,15 @@ class Linkage:
             ("landmark_offset_m", (len(LANDMARKS), 3)),
             ("landmark_rot_to_parent", (len(LANDMARKS), 3, 3)),
             ("limits_rad", (N_JOINTS, 2)),
+            ("joint_axis", (N_JOINTS, 3)),
         ):
             value = np.array(getattr(self, name), dtype=np.float64)
             if value.shape != shape:
                 raise LinkageError(f"{name} must have shape {shape}, got {value.shape}")
             value.setflags(write=False)
             object.__setattr__(self, name, value)
+        if not np.allclose(np.linalg.norm(self.joint_axis, axis=1), 1.0, atol=1e-9):
+            raise LinkageError("joint_axis must hold unit vectors, one per joint")
         bad = np.flatnonzero(self.limits_rad[:, 0] >= self.limits_rad[:, 1])
         if bad.size:
             raise LinkageError(
@@ -139,8 +167,9 @@ def build_linkage(
     rots[EYE] = ROT_EYE_TO_HEAD
     limits = LIMITS_RAD.copy() if limits_rad is None else np.asarray(limits_rad)
     if a.zero_posture_m is not None:
-        joint_offset, landmark_offset = offsets_from_zero_posture(np.asarray(a.zero_posture_m))
-        return Linkage(a, joint_offset, landmark_offset, rots, limits)
+        zero = np.asarray(a.zero_posture_m)
+        joint_offset, landmark_offset = offsets_from_zero_posture(zero)
+        return Linkage(a, joint_offset, landmark_offset, rots, limits, segment_axes(zero))
     t1 = np.array([0.0, 0.0, a.torso_m])
     sc = t1 + np.asarray(a.sc_from_t1_m)
     gh = np.asarray(a.gh_from_sc_m)
@@ -188,6 +217,29 @@ def offsets_from_zero_posture(landmarks_m: FloatArray) -> tuple[FloatArray, Floa
     return origin - parent_origin, x - landmark_base
 
 
+def segment_axes(landmarks_m: FloatArray) -> FloatArray:
+    """Each joint's unit axis (14, 3) for the subject whose zero posture puts the landmarks there.
+
+    The axial rotations (:data:`LONG_AXIS_JOINTS`) turn about their segment's long axis, as
+    ISB defines axial rotation (the humerus about GH to the elbow's centre); the flexions and
+    bends keep the template's axes (L's y and x at the zero posture), which a segment a few
+    degrees off vertical leaves within those degrees of perpendicular to it. The template's
+    own segments lie along its axes, so for it this gives :data:`TEMPLATE_AXES` exactly.
+
+    Args:
+        landmarks_m: (11, 3) landmarks in ``L`` [m] at the zero posture.
+    """
+    x = np.asarray(landmarks_m, dtype=np.float64)
+    axes = TEMPLATE_AXES.copy()
+    for j, (start, end) in LONG_AXIS_JOINTS.items():
+        vec = x[LANDMARKS.index(end)] - x[LANDMARKS.index(start)]
+        norm = float(np.linalg.norm(vec))
+        if not norm > 0.0 or not np.isfinite(norm):
+            raise LinkageError(f"{JOINT_NAMES[j]}: {start} and {end} coincide; no long axis")
+        axes[j] = vec / norm
+    return axes
+
+
 def zero_posture(linkage: HasGeometry) -> FloatArray:
     """The landmarks in ``L`` at the zero posture [m], (11, 3) (or batched like the geometry)."""
     batch = np.shape(linkage.joint_offset_m)[:-2]
@@ -195,17 +247,20 @@ def zero_posture(linkage: HasGeometry) -> FloatArray:
     return pos
 
 
-def elementary_rotation(axis: int, angle_rad: FloatArray) -> FloatArray:
-    """Rotation matrices about coordinate axis 0, 1 or 2 by ``angle_rad``, shape (..., 3, 3)."""
-    c, s = np.cos(angle_rad), np.sin(angle_rad)
-    out = np.zeros((*np.shape(angle_rad), 3, 3))
-    i, k = (axis + 1) % 3, (axis + 2) % 3
-    out[..., axis, axis] = 1.0
-    out[..., i, i] = c
-    out[..., k, k] = c
-    out[..., i, k] = -s
-    out[..., k, i] = s
-    return out
+def axis_rotation(axis: FloatArray, angle_rad: FloatArray) -> FloatArray:
+    """Rotation matrices about unit axes (..., 3) by ``angle_rad`` (...), shape (..., 3, 3).
+
+    Rodrigues' formula, ``R = c I + s [u]x + (1 - c) u u^T``; the axis and angle broadcast.
+    """
+    u = np.asarray(axis, dtype=np.float64)
+    angle = np.asarray(angle_rad, dtype=np.float64)
+    c, s = np.cos(angle)[..., None, None], np.sin(angle)[..., None, None]
+    cross = np.zeros((*u.shape[:-1], 3, 3))
+    cross[..., 0, 1], cross[..., 0, 2] = -u[..., 2], u[..., 1]
+    cross[..., 1, 0], cross[..., 1, 2] = u[..., 2], -u[..., 0]
+    cross[..., 2, 0], cross[..., 2, 1] = -u[..., 1], u[..., 0]
+    outer = u[..., :, None] * u[..., None, :]
+    return np.asarray(c * np.eye(3) + s * cross + (1.0 - c) * outer)
 
 
 def _check_q(q: FloatArray) -> FloatArray:
@@ -234,7 +289,7 @@ def joint_frames(linkage: HasGeometry, q: FloatArray) -> tuple[FloatArray, Float
     pos = np.empty((*batch, N_JOINTS, 3))
     rot = np.empty((*batch, N_JOINTS, 3, 3))
     for j in range(N_JOINTS):
-        local = elementary_rotation(int(JOINT_AXIS[j]), JOINT_AXIS_SIGN[j] * q[..., j])
+        local = axis_rotation(linkage.joint_axis[..., j, :], q[..., j])
         parent = JOINT_PARENT[j]
         if parent == BASE:
             pos[..., j, :] = linkage.joint_offset_m[..., j, :]
@@ -284,16 +339,18 @@ def forward_kinematics(linkage: HasGeometry, q: FloatArray) -> tuple[FloatArray,
 NECK_HEAD = (9, 10, 11, 12, 13)  # the joints between the torso frame and the head frame
 
 
-def head_in_torso(q: FloatArray) -> FloatArray:
+def head_in_torso(q: FloatArray, joint_axis: FloatArray) -> FloatArray:
     """The head frame's rotation in the torso frame (joint 2's), (..., 3, 3).
 
-    It depends on the neck and head angles only, not on the geometry: the quantity the head's
-    landmarks and bird determine when one direction of the neck-head chain is not observed.
+    It depends on the neck and head angles and the joints' axes (``joint_axis`` (..., 14, 3),
+    a linkage's), not on the offsets: the quantity the head's landmarks and bird determine when
+    one direction of the neck-head chain is not observed.
     """
     q = _check_q(q)
+    axes = np.asarray(joint_axis, dtype=np.float64)
     rot = np.broadcast_to(np.eye(3), (*q.shape[:-1], 3, 3))
     for j in NECK_HEAD:
-        rot = rot @ elementary_rotation(int(JOINT_AXIS[j]), JOINT_AXIS_SIGN[j] * q[..., j])
+        rot = rot @ axis_rotation(axes[..., j, :], q[..., j])
     return rot
 
 

@@ -3,9 +3,10 @@
 One body per joint frame (``<joint>_link``, its frame equal to mocapik's joint frame), one
 ``PinJoint`` per joint whose coordinate has the joint's column name (so .mot files from
 :mod:`mocapik.export` load directly), and one marker per landmark. A PinJoint turns about the
-Z axis of its offset frames; both offset frames are oriented to carry Z onto the joint's signed
-axis, so the child body turns by q about that axis, as in :mod:`mocapik.linkage`. Numbers are
-written at full precision (``repr``). Masses are nominal (inverse kinematics ignores them).
+Z axis of its offset frames; both offset frames are oriented to carry Z onto the joint's
+axis (``Linkage.joint_axis``), so the child body turns by q about that axis, as in
+:mod:`mocapik.linkage`. Numbers are written at full precision (``repr``). Masses are nominal
+(inverse kinematics ignores them).
 """
 
 from __future__ import annotations
@@ -14,12 +15,11 @@ from collections.abc import Sequence
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from mocapik.joints import JOINT_NAMES, LANDMARKS
 from mocapik.linkage import (
     BASE,
-    JOINT_AXIS,
-    JOINT_AXIS_SIGN,
     JOINT_PARENT,
     LANDMARK_PARENT,
     Linkage,
@@ -34,6 +34,23 @@ _Z_ONTO = {
     (2, 1.0): (0.0, 0.0, 0.0),
     (2, -1.0): (np.pi, 0.0, 0.0),
 }
+
+
+def z_onto(axis: object) -> tuple[float, float, float]:
+    """Body-fixed x-y-z angles [rad] of a rotation taking +Z onto the unit ``axis`` (3,).
+
+    A signed coordinate axis gets its exact angles (:data:`_Z_ONTO`); any other the shortest
+    rotation (about Z x axis).
+    """
+    u = np.asarray(axis, dtype=np.float64)
+    k = int(np.argmax(np.abs(u)))
+    if abs(abs(u[k]) - 1.0) < 1e-15:
+        return _Z_ONTO[(k, float(np.sign(u[k])))]
+    turn = np.cross([0.0, 0.0, 1.0], u)
+    angle = float(np.arctan2(np.linalg.norm(turn), u[2]))
+    rot = Rotation.from_rotvec(turn / np.linalg.norm(turn) * angle)
+    x, y, z = rot.as_euler("XYZ")
+    return float(x), float(y), float(z)
 
 
 def _vec(v: object) -> str:
@@ -64,7 +81,7 @@ def to_osim(linkage: Linkage, model_name: str = "mocapik_linkage",
                       "</mass_center><inertia>0.01 0.01 0.01 0 0 0</inertia></Body>")  # fmt: skip
         parent = int(JOINT_PARENT[j])
         parent_path = "/ground" if parent == BASE else f"/bodyset/{_body(parent)}"
-        orient = _Z_ONTO[(int(JOINT_AXIS[j]), float(JOINT_AXIS_SIGN[j]))]
+        orient = z_onto(linkage.joint_axis[j])
         lo, hi = linkage.limits_rad[j]
         joints.append(
             f"<PinJoint name={quoteattr(name + '_joint')}>"

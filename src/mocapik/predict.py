@@ -98,6 +98,7 @@ def predict_reach(
         dt_s=np.array([dt]), n_samples=np.array([n]), weights=weights,
         joint_offset_m=linkage.joint_offset_m[None],
         landmark_offset_m=linkage.landmark_offset_m[None], limits_rad=linkage.limits_rad[None],
+        joint_axis=linkage.joint_axis[None],
     )  # fmt: skip
     result = simulate(batch, model, p)
     q = result.q_rad[0, :n]

@@ -56,6 +56,7 @@ def movement_batch(
     t_max = int(lengths.max())
     subj = table["subject_id"].to_numpy()
     joff = np.stack([measured.linkages[s].joint_offset_m for s in subj])
+    jax = np.stack([measured.linkages[s].joint_axis for s in subj])
     loff = np.stack([measured.linkages[s].landmark_offset_m for s in subj])
     limits = np.stack([measured.linkages[s].limits_rad for s in subj])
     targets = table[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(np.float64)
@@ -64,7 +65,7 @@ def movement_batch(
     rows = (measured.trial_start[:-1, None] + onset[:, None] + k).reshape(-1)
     trial = np.repeat(np.arange(n), t_max)
     image = np.empty((len(rows), 2))
-    kernel.image_paths(np.ascontiguousarray(measured.q_rad[rows]), trial, joff, loff, targets,
+    kernel.image_paths(np.ascontiguousarray(measured.q_rad[rows]), trial, joff, jax, loff, targets,
                        float(params.k), kernel.PROJ_ANGULAR if params.projection == "angular"
                        else kernel.PROJ_PINHOLE, image)  # fmt: skip
     return SimulationBatch(
@@ -72,7 +73,7 @@ def movement_batch(
         ft_des_m=measured.fingertip_m[rows].reshape(n, t_max, 3),
         image_des=image.reshape(n, t_max, 2), target_m=targets,
         dt_s=np.full(n, 1.0 / measured.sampling_hz), n_samples=lengths, weights=weights,
-        joint_offset_m=joff, landmark_offset_m=loff, limits_rad=limits,
+        joint_offset_m=joff, landmark_offset_m=loff, limits_rad=limits, joint_axis=jax,
     )  # fmt: skip
 
 

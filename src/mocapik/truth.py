@@ -101,7 +101,10 @@ def reconstruction_error(measured: MeasuredTrials, truth_path: Path) -> pd.DataF
         q_true = np.zeros((sl.stop - sl.start, 14))
         q_true[:, list(NECK_HEAD)] = np.stack(
             [np.interp(measured.time_s[sl], time[a:b], columns[a:b, k]) for k in range(5)], axis=1)
-        angle = rotation_angle_rad(head_in_torso(measured.q_rad[sl]), head_in_torso(q_true))
+        # Both through the calibrated linkage's axes: the truth's own are not in the dataset.
+        axes = measured.linkages[str(table["subject_id"].iloc[i])].joint_axis
+        angle = rotation_angle_rad(head_in_torso(measured.q_rad[sl], axes),
+                                   head_in_torso(q_true, axes))  # fmt: skip
         head_ss += float(np.sum(angle**2))
     rms = np.rad2deg(np.sqrt(total / count)) if count else np.full(14, np.nan)
     head = float(np.rad2deg(np.sqrt(head_ss / count))) if count else np.nan

@@ -17,8 +17,6 @@ from scipy.spatial.transform import Rotation
 from mocapik.joints import JOINT_NAMES, LANDMARKS
 from mocapik.linkage import (
     BASE,
-    JOINT_AXIS,
-    JOINT_AXIS_SIGN,
     JOINT_PARENT,
     LANDMARK_PARENT,
     Linkage,
@@ -49,8 +47,7 @@ def to_urdf(linkage: Linkage, *, robot_name: str = "mocapik_linkage") -> str:
         f'  <link name="{ROOT_LINK}"/>',
     ]
     for j, name in enumerate(JOINT_NAMES):
-        axis = np.zeros(3)
-        axis[JOINT_AXIS[j]] = JOINT_AXIS_SIGN[j]
+        axis = linkage.joint_axis[j]
         lower, upper = linkage.limits_rad[j]
         lines += [
             f'  <link name="{segment_link_name(j)}"/>',

@@ -41,8 +41,8 @@ def simulate(
     kernel.simulate_trials(
         MODEL_CODE[model], batch.q0_rad, batch.ft_des_m, batch.image_des, batch.target_m,
         batch.dt_s, batch.n_samples, np.ascontiguousarray(w_inv), batch.joint_offset_m,
-        batch.landmark_offset_m, batch.limits_rad, float(p.alpha), float(p.gain_manual_per_s),
-        float(p.gain_visual_per_s), int(p.substeps),
+        batch.joint_axis, batch.landmark_offset_m, batch.limits_rad, float(p.alpha),
+        float(p.gain_manual_per_s), float(p.gain_visual_per_s), int(p.substeps),
         kernel.PROJ_ANGULAR if p.projection == "angular" else kernel.PROJ_PINHOLE, float(p.k),
         float(p.manip_threshold_manual), float(p.lambda_max_manual),
         float(p.manip_threshold_visual), float(p.lambda_max_visual), float(p.max_error_m),

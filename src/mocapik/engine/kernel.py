@@ -20,13 +20,11 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from mocapik.linkage import EYE, FT, JOINT_AXIS, JOINT_AXIS_SIGN, JOINT_PARENT, ROT_EYE_TO_HEAD
+from mocapik.linkage import EYE, FT, JOINT_PARENT, ROT_EYE_TO_HEAD
 
 FloatArray = NDArray[np.float64]
 
 _PARENT = np.ascontiguousarray(JOINT_PARENT, dtype=np.int64)
-_AXIS = np.ascontiguousarray(JOINT_AXIS, dtype=np.int64)
-_SIGN = np.ascontiguousarray(JOINT_AXIS_SIGN, dtype=np.float64)
 _ROT_EYE = np.ascontiguousarray(ROT_EYE_TO_HEAD)
 _MANUAL_COLS = np.arange(9, dtype=np.int64)  # q1-q3, qm4-qm9: the fingertip's chain
 _VISUAL_COLS = np.array([0, 1, 2, 9, 10, 11, 12, 13], dtype=np.int64)  # the eye's chain
@@ -55,12 +53,15 @@ def prepare_numba() -> None:
 
 
 @nb.njit(cache=True, inline="always")
-def _axis_cross(rot, pos, j, p0, p1, p2):  # type: ignore[no-untyped-def]
-    """``a_j x (p - o_j)``: the velocity of point p per unit speed of joint j."""
-    ax = _AXIS[j]
-    a0 = _SIGN[j] * rot[j, 0, ax]
-    a1 = _SIGN[j] * rot[j, 1, ax]
-    a2 = _SIGN[j] * rot[j, 2, ax]
+def _axis_cross(rot, pos, jax, j, p0, p1, p2):  # type: ignore[no-untyped-def]
+    """``a_j x (p - o_j)``: the velocity of point p per unit speed of joint j.
+
+    ``a_j = R_j u_j``: the axis ``u_j`` (``jax`` (14, 3)) is fixed in the parent's frame and, as
+    the axis of the joint's own rotation, has the same coordinates in the joint's frame.
+    """
+    a0 = rot[j, 0, 0] * jax[j, 0] + rot[j, 0, 1] * jax[j, 1] + rot[j, 0, 2] * jax[j, 2]
+    a1 = rot[j, 1, 0] * jax[j, 0] + rot[j, 1, 1] * jax[j, 1] + rot[j, 1, 2] * jax[j, 2]
+    a2 = rot[j, 2, 0] * jax[j, 0] + rot[j, 2, 1] * jax[j, 1] + rot[j, 2, 2] * jax[j, 2]
     l0 = p0 - pos[j, 0]
     l1 = p1 - pos[j, 1]
     l2 = p2 - pos[j, 2]
@@ -68,48 +69,53 @@ def _axis_cross(rot, pos, j, p0, p1, p2):  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True, inline="always")
-def joint_frames_nb(q, joff, pos, rot):  # type: ignore[no-untyped-def]
+def joint_frames_nb(q, joff, jax, pos, rot):  # type: ignore[no-untyped-def]
     """Joint frames of one posture into ``pos`` (14, 3) and ``rot`` (14, 3, 3), compiled.
 
-    Multiplies only the two columns an elementary rotation changes. Shared by the engine and
-    the reconstruction kernels; equal to :func:`mocapik.linkage.joint_frames` (tested).
+    ``joff`` (14, 3) [m] and ``jax`` (14, 3), unit axes: a linkage's ``joint_offset_m`` and
+    ``joint_axis``. Each joint's rotation by Rodrigues' formula. Shared by the engine and the
+    reconstruction kernels; equal to :func:`mocapik.linkage.joint_frames` (tested).
     """
     for j in range(14):
         p = _PARENT[j]
-        ax = _AXIS[j]
-        i1 = (ax + 1) % 3
-        i2 = (ax + 2) % 3
-        c = math.cos(_SIGN[j] * q[j])
-        s = math.sin(_SIGN[j] * q[j])
+        u0 = jax[j, 0]
+        u1 = jax[j, 1]
+        u2 = jax[j, 2]
+        c = math.cos(q[j])
+        s = math.sin(q[j])
+        t = 1.0 - c
+        # The local rotation's entries (scalars: no allocation in the hot loop).
+        l00 = c + t * u0 * u0
+        l01 = t * u0 * u1 - s * u2
+        l02 = t * u0 * u2 + s * u1
+        l10 = t * u1 * u0 + s * u2
+        l11 = c + t * u1 * u1
+        l12 = t * u1 * u2 - s * u0
+        l20 = t * u2 * u0 - s * u1
+        l21 = t * u2 * u1 + s * u0
+        l22 = c + t * u2 * u2
         if p < 0:
-            for r in range(3):
-                pos[j, r] = joff[j, r]
-                rot[j, r, 0] = 0.0
-                rot[j, r, 1] = 0.0
-                rot[j, r, 2] = 0.0
-            rot[j, ax, ax] = 1.0
-            rot[j, i1, i1] = c
-            rot[j, i2, i2] = c
-            rot[j, i1, i2] = -s
-            rot[j, i2, i1] = s
+            pos[j, 0] = joff[j, 0]
+            pos[j, 1] = joff[j, 1]
+            pos[j, 2] = joff[j, 2]
+            rot[j, 0, 0], rot[j, 0, 1], rot[j, 0, 2] = l00, l01, l02
+            rot[j, 1, 0], rot[j, 1, 1], rot[j, 1, 2] = l10, l11, l12
+            rot[j, 2, 0], rot[j, 2, 1], rot[j, 2, 2] = l20, l21, l22
         else:
             for r in range(3):
-                pos[j, r] = pos[p, r] + (
-                    rot[p, r, 0] * joff[j, 0]
-                    + rot[p, r, 1] * joff[j, 1]
-                    + rot[p, r, 2] * joff[j, 2]
-                )
-                a1 = rot[p, r, i1]
-                a2 = rot[p, r, i2]
-                rot[j, r, ax] = rot[p, r, ax]
-                rot[j, r, i1] = c * a1 + s * a2
-                rot[j, r, i2] = -s * a1 + c * a2
+                a0 = rot[p, r, 0]
+                a1 = rot[p, r, 1]
+                a2 = rot[p, r, 2]
+                pos[j, r] = pos[p, r] + (a0 * joff[j, 0] + a1 * joff[j, 1] + a2 * joff[j, 2])
+                rot[j, r, 0] = a0 * l00 + a1 * l10 + a2 * l20
+                rot[j, r, 1] = a0 * l01 + a1 * l11 + a2 * l21
+                rot[j, r, 2] = a0 * l02 + a1 * l12 + a2 * l22
 
 
 @nb.njit(cache=True, fastmath=False)
-def _tasks(q, joff, ft_off, eye_off, target, k, proj, pos, rot, jm, jv, ft, pv):  # type: ignore[no-untyped-def]
+def _tasks(q, joff, jax, ft_off, eye_off, target, k, proj, pos, rot, jm, jv, ft, pv):  # type: ignore[no-untyped-def]
     """FK, fingertip, image coordinates and both reduced Jacobians, written into the buffers."""
-    joint_frames_nb(q, joff, pos, rot)
+    joint_frames_nb(q, joff, jax, pos, rot)
     for r in range(3):
         ft[r] = pos[_FT_PARENT, r] + (
             rot[_FT_PARENT, r, 0] * ft_off[0]
@@ -132,7 +138,7 @@ def _tasks(q, joff, ft_off, eye_off, target, k, proj, pos, rot, jm, jv, ft, pv):
             )
     # Fingertip Jacobian: a_j x (ft - o_j).
     for cidx in range(9):
-        v0, v1, v2 = _axis_cross(rot, pos, _MANUAL_COLS[cidx], ft[0], ft[1], ft[2])
+        v0, v1, v2 = _axis_cross(rot, pos, jax, _MANUAL_COLS[cidx], ft[0], ft[1], ft[2])
         jm[0, cidx] = v0
         jm[1, cidx] = v1
         jm[2, cidx] = v2
@@ -165,7 +171,7 @@ def _tasks(q, joff, ft_off, eye_off, target, k, proj, pos, rot, jm, jv, ft, pv):
         d[1, 2] = k * (-py * inv * inv)
     # Image Jacobian: D R_eye^T (-(a_j x (t - o_j))).
     for cidx in range(8):
-        c0, c1, c2 = _axis_cross(rot, pos, _VISUAL_COLS[cidx], target[0], target[1], target[2])
+        c0, c1, c2 = _axis_cross(rot, pos, jax, _VISUAL_COLS[cidx], target[0], target[1], target[2])
         v0 = -c0
         v1 = -c1
         v2 = -c2
@@ -442,7 +448,7 @@ def _integrated(q, qdot, h, lim):  # type: ignore[no-untyped-def]
 
 @nb.njit(cache=True, nogil=True)  # nogil: the three models run in threads at once
 def simulate_trials(  # type: ignore[no-untyped-def]
-    model, q0, ft_des, img_des, target, dt, n_samples, w_inv0, joff, loff, limits,
+    model, q0, ft_des, img_des, target, dt, n_samples, w_inv0, joff, jax, loff, limits,
     alpha, gain_m, gain_v, substeps, proj, k, thr_m, lam_m, thr_v, lam_v,
     max_err_m, max_err_v, max_speed, limit_passes, track_m, track_v, q_out, flags,
     err_m_max, err_v_max,
@@ -490,7 +496,8 @@ def simulate_trials(  # type: ignore[no-untyped-def]
                 vv1 = (img_des[tr, i + 1, 1] - img_des[tr, i, 1]) / dt[tr]
                 for s in range(substeps):
                     frac = s / substeps
-                    _tasks(q, joff[tr], ft_off, eye_off, tgt, k, proj, pos, rot, jm, jv, ft, pv)
+                    _tasks(q, joff[tr], jax[tr], ft_off, eye_off, tgt, k, proj, pos, rot, jm, jv,
+                           ft, pv)  # fmt: skip
                     _errors_between(ft_des, tr, i, frac, ft, e_m)
                     _errors_between(img_des, tr, i, frac, pv, e_v)
                     if proj == PROJ_ANGULAR:
@@ -519,7 +526,7 @@ def simulate_trials(  # type: ignore[no-untyped-def]
                         fl |= _LIMIT
             for j in range(14):
                 q_out[tr, i + 1, j] = q[j]
-        _tasks(q, joff[tr], ft_off, eye_off, tgt, k, proj, pos, rot, jm, jv, ft, pv)
+        _tasks(q, joff[tr], jax[tr], ft_off, eye_off, tgt, k, proj, pos, rot, jm, jv, ft, pv)
         norm = 0.0
         for r in range(3):
             dlt = ft_des[tr, last, r] - ft[r]
@@ -536,11 +543,11 @@ def simulate_trials(  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True)
-def image_paths(q, trial, joff, loff, target, k, proj, out):  # type: ignore[no-untyped-def]
+def image_paths(q, trial, joff, jax, loff, target, k, proj, out):  # type: ignore[no-untyped-def]
     """Image coordinates of each trial's target along given postures.
 
-    ``q`` (N, 14) [rad], ``trial`` (N,) index into the per-trial ``joff`` (n, 14, 3), ``loff``
-    (n, 11, 3) and ``target`` (n, 3) [m]; writes ``out`` (N, 2).
+    ``q`` (N, 14) [rad], ``trial`` (N,) index into the per-trial ``joff`` and ``jax``
+    (n, 14, 3), ``loff`` (n, 11, 3) and ``target`` (n, 3) [m]; writes ``out`` (N, 2).
     """
     pos = np.empty((14, 3))
     rot = np.empty((14, 3, 3))
@@ -550,7 +557,7 @@ def image_paths(q, trial, joff, loff, target, k, proj, out):  # type: ignore[no-
     pv = np.empty(2)
     for i in range(q.shape[0]):
         tr = trial[i]
-        _tasks(q[i], joff[tr], loff[tr, FT], loff[tr, EYE], target[tr], k, proj, pos, rot, jm,
-               jv, ft, pv)  # fmt: skip
+        _tasks(q[i], joff[tr], jax[tr], loff[tr, FT], loff[tr, EYE], target[tr], k, proj, pos,
+               rot, jm, jv, ft, pv)  # fmt: skip
         out[i, 0] = pv[0]
         out[i, 1] = pv[1]

@@ -97,5 +97,6 @@ def reach_batch(
         joint_offset_m=geom.joint_offset_m,
         landmark_offset_m=geom.landmark_offset_m,
         limits_rad=np.stack([lk.limits_rad for lk in linkages]),
+        joint_axis=geom.joint_axis,
     )
     return batch, linkages

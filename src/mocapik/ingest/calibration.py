@@ -43,6 +43,10 @@ ELBOW = JOINT_NAMES.index("elbow_flexion")
 MIN_STATIC_S = 0.5  # a static trial shorter than this is set aside [s]
 TEMPLATE_WARNING_M = 0.03  # a landmark farther than this from the template's is named [m]
 STILL_WARNING_M = 0.01  # a static trial whose landmarks wander more than this is named [m]
+# A held posture is solved with the template's axes, then again with the axes of the geometry
+# that gives (:func:`mocapik.linkage.segment_axes`): each pass turns an axis by the last's
+# change of the segment's direction, a few degrees at first.
+AXIS_PASSES = 3
 # The landmark each landmark's vector is measured from (the joint centre it hangs from).
 REFERENCE = {"T1": "HPT", "SC": "T1", "GH": "SC", "EJC": "GH", "WJC": "EJC", "FT": "WJC",
              "HNJ": "T1", "EYE": "HNJ", "TRL": "HNJ", "TRR": "HNJ"}  # fmt: skip
@@ -129,7 +133,12 @@ def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[Flo
         if posture == "held":
             lengths_only = build_linkage(measured)  # the template's directions
             q = solve_held_posture(lengths_only, held, known_rad)
-            straight, elbow = turned_to_zero(lengths_only, held, q), float(q[ELBOW])
+            straight = turned_to_zero(lengths_only, held, q)
+            for _ in range(AXIS_PASSES):  # the subject's axes follow its segments: refine
+                own = build_linkage(from_zero_posture(measured.stature_m, straight))
+                q = solve_held_posture(own, held, known_rad, start_rad=q)
+                straight = turned_to_zero(own, held, q)
+            elbow = float(q[ELBOW])
             held_q = tuple(float(v) for v in q)
         else:
             straight, elbow = straight_elbow(held)

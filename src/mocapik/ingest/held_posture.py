@@ -55,16 +55,19 @@ SEGMENT_GROUPS: tuple[tuple[tuple[int, ...], tuple[str, ...]], ...] = (
 
 
 def solve_held_posture(linkage: Linkage, held_m: FloatArray,
-                       known_rad: dict[int, float] | None = None) -> FloatArray:  # fmt: skip
+                       known_rad: dict[int, float] | None = None,
+                       start_rad: FloatArray | None = None) -> FloatArray:  # fmt: skip
     """The posture (14,) [rad] at which ``linkage`` places the held landmarks, segment by segment.
 
     Args:
-        linkage: the template's directions with the subject's lengths.
+        linkage: the template's directions with the subject's lengths (or, refining, the
+            subject's own geometry).
         held_m: (11, 3) landmarks held in ``L`` [m]; a row of NaN is not measured.
         known_rad: joint index -> its declared angle [rad], held fixed.
+        start_rad: (14,) where the search starts (zero by default).
     """
     known = dict(known_rad or {})
-    q = np.zeros(len(JOINT_NAMES))
+    q = np.zeros(len(JOINT_NAMES)) if start_rad is None else np.array(start_rad, dtype=float)
     for j, v in known.items():
         q[j] = v
     for joints, names in SEGMENT_GROUPS:
@@ -91,7 +94,7 @@ def turned_to_zero(linkage: Linkage, held_m: FloatArray, q_held_rad: FloatArray)
 
     Each vector from the joint centre a landmark hangs from (:data:`HANGS_FROM`) is turned
     from its joint frame at the held posture to that frame at zero (parallel to ``L``). The
-    frames' rotations depend on the angles alone, so any ``linkage`` gives them. HPT stays.
+    frames' rotations depend on the angles and on ``linkage``'s joint axes. HPT stays.
     """
     _, rot = joint_frames(linkage, np.asarray(q_held_rad, dtype=np.float64))
     zero = np.array(held_m, dtype=np.float64)

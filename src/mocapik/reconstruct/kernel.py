@@ -20,10 +20,8 @@ import numba as nb
 import numpy as np
 
 from mocapik.engine.kernel import joint_frames_nb
-from mocapik.linkage import JOINT_AXIS, JOINT_AXIS_SIGN, JOINT_PARENT
+from mocapik.linkage import JOINT_PARENT, TEMPLATE_AXES
 
-_AXIS = np.ascontiguousarray(JOINT_AXIS, dtype=np.int64)
-_SIGN = np.ascontiguousarray(JOINT_AXIS_SIGN, dtype=np.float64)
 _PARENT = np.ascontiguousarray(JOINT_PARENT, dtype=np.int64)
 
 
@@ -91,6 +89,7 @@ def _solve_into(a, b, work, out):  # type: ignore[no-untyped-def]
 def _normal_equations(  # type: ignore[no-untyped-def]
     q,
     joff,
+    jax,
     meas,
     parent,
     offset,
@@ -100,6 +99,7 @@ def _normal_equations(  # type: ignore[no-untyped-def]
     rot,
     x,
     acc,
+    wax,
     h,
     g,
 ):
@@ -109,9 +109,14 @@ def _normal_equations(  # type: ignore[no-untyped-def]
     Jacobian column for joint j is ``a_j x (x_m - o_j)``, so each entry of ``h`` and ``g`` is a
     function of that subtree's weighted sums of ``1, x, x x^T, r, x x r`` (``acc``, (14, 16):
     W, M1 (3), M2 (6: xx yy zz xy xz yz), R1 (3), XR (3)) and of the two joints' axes and
-    origins; one pass over the markers, one up the tree, one over the 75 joint pairs.
+    origins; one pass over the markers, one up the tree, one over the 75 joint pairs. ``wax``
+    (14, 3) receives the joints' axes in ``L``.
     """
-    joint_frames_nb(q, joff, pos, rot)
+    joint_frames_nb(q, joff, jax, pos, rot)
+    for j in range(14):  # a_j = R_j u_j: the axis is the same column in the joint's frame
+        for r in range(3):
+            wax[j, r] = (rot[j, r, 0] * jax[j, 0] + rot[j, r, 1] * jax[j, 1]
+                         + rot[j, r, 2] * jax[j, 2])  # fmt: skip
     _marker_positions(pos, rot, parent, offset, x)
     acc[:, :] = 0.0
     cost = 0.0
@@ -157,9 +162,7 @@ def _normal_equations(  # type: ignore[no-untyped-def]
             continue
         m0, m1, m2 = acc[d, 1], acc[d, 2], acc[d, 3]
         s2 = acc[d, 4] + acc[d, 5] + acc[d, 6]
-        bx = _SIGN[d] * rot[d, 0, _AXIS[d]]
-        by = _SIGN[d] * rot[d, 1, _AXIS[d]]
-        bz = _SIGN[d] * rot[d, 2, _AXIS[d]]
+        bx, by, bz = wax[d, 0], wax[d, 1], wax[d, 2]
         od0, od1, od2 = pos[d, 0], pos[d, 1], pos[d, 2]
         # g_d = b . (XR - o_d x R1)
         c0 = acc[d, 13] - (od1 * acc[d, 12] - od2 * acc[d, 11])
@@ -173,9 +176,7 @@ def _normal_equations(  # type: ignore[no-untyped-def]
         b_m1 = bx * m0 + by * m1 + bz * m2
         j = d
         while j >= 0:
-            ax = _SIGN[j] * rot[j, 0, _AXIS[j]]
-            ay = _SIGN[j] * rot[j, 1, _AXIS[j]]
-            az = _SIGN[j] * rot[j, 2, _AXIS[j]]
+            ax, ay, az = wax[j, 0], wax[j, 1], wax[j, 2]
             oj0, oj1, oj2 = pos[j, 0], pos[j, 1], pos[j, 2]
             a_b = ax * bx + ay * by + az * bz
             oj_od = oj0 * od0 + oj1 * od1 + oj2 * od2
@@ -242,6 +243,7 @@ def _projected_step(q, h, g, lam, limits, a, rhs, work, step, trial_q):  # type:
 def _solve_sample(  # type: ignore[no-untyped-def]
     q,
     joff,
+    jax,
     meas,
     parent,
     offset,
@@ -254,6 +256,7 @@ def _solve_sample(  # type: ignore[no-untyped-def]
     rot,
     x,
     acc,
+    wax,
     h,
     g,
     a,
@@ -270,7 +273,7 @@ def _solve_sample(  # type: ignore[no-untyped-def]
     # dominate the damping there, or the steps along it shrink and convergence turns linear.
     lam = 1e-10
     cost = _normal_equations(
-        q, joff, meas, parent, offset, weight, prior, pos, rot, x, acc, h, g
+        q, joff, jax, meas, parent, offset, weight, prior, pos, rot, x, acc, wax, h, g
     )
     used = 0
     last = 0.0
@@ -288,7 +291,7 @@ def _solve_sample(  # type: ignore[no-untyped-def]
                 q[i] = trial_q[i]
             break
         new_cost = _normal_equations(
-            trial_q, joff, meas, parent, offset, weight, prior, pos, rot, x, acc, h, g
+            trial_q, joff, jax, meas, parent, offset, weight, prior, pos, rot, x, acc, wax, h, g
         )
         if new_cost <= cost:
             for i in range(14):
@@ -303,7 +306,7 @@ def _solve_sample(  # type: ignore[no-untyped-def]
             lam *= 10.0
             # h and g now belong to the rejected point: recompute them at q.
             cost = _normal_equations(
-                q, joff, meas, parent, offset, weight, prior, pos, rot, x, acc, h, g
+                q, joff, jax, meas, parent, offset, weight, prior, pos, rot, x, acc, wax, h, g
             )
             if lam > 1e6:
                 break
@@ -317,6 +320,7 @@ def solve_trials(  # type: ignore[no-untyped-def]
     trial_geometry,
     q_start,
     joff,
+    jax,
     parent,
     offset,
     weight,
@@ -339,6 +343,7 @@ def solve_trials(  # type: ignore[no-untyped-def]
         trial_geometry: (n,) index of each trial's subject into ``joff``, ``offset``.
         q_start: (n, 14) initial guess for each trial's first sample [rad].
         joff: (S, 14, 3) joint offsets of each subject [m].
+        jax: (S, 14, 3) joint axes of each subject (unit, in the parents' frames).
         parent: (M,) parent joint of each marker (-1: fixed in ``L``).
         offset: (S, M, 3) markers in their parent joints' frames [m].
         weight: (M,) weight of each marker.
@@ -357,6 +362,7 @@ def solve_trials(  # type: ignore[no-untyped-def]
         rot = np.empty((14, 3, 3))
         x = np.empty((parent.shape[0], 3))
         acc = np.empty((14, 16))
+        wax = np.empty((14, 3))
         h = np.empty((14, 14))
         g = np.empty(14)
         a = np.empty((14, 14))
@@ -379,6 +385,7 @@ def solve_trials(  # type: ignore[no-untyped-def]
             iters_out[i] = _solve_sample(
                 q,
                 joff[s],
+                jax[s],
                 meas[i],
                 parent,
                 offset[s],
@@ -391,6 +398,7 @@ def solve_trials(  # type: ignore[no-untyped-def]
                 rot,
                 x,
                 acc,
+                wax,
                 h,
                 g,
                 a,
@@ -403,18 +411,18 @@ def solve_trials(  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True)
-def marker_positions(q, sample_geometry, joff, parent, offset, out):  # type: ignore[no-untyped-def]
+def marker_positions(q, sample_geometry, joff, jax, parent, offset, out):  # type: ignore[no-untyped-def]
     """Model marker positions (N, M, 3) at angles ``q`` (N, 14)."""
     pos = np.empty((14, 3))
     rot = np.empty((14, 3, 3))
     for i in range(q.shape[0]):
         s = sample_geometry[i]
-        joint_frames_nb(q[i], joff[s], pos, rot)
+        joint_frames_nb(q[i], joff[s], jax[s], pos, rot)
         _marker_positions(pos, rot, parent, offset[s], out[i])
 
 
 @nb.njit(cache=True)
-def marker_residuals(q, sample_geometry, joff, parent, offset, meas, rms_mm, max_mm, each_mm):  # type: ignore[no-untyped-def]
+def marker_residuals(q, sample_geometry, joff, jax, parent, offset, meas, rms_mm, max_mm, each_mm):  # type: ignore[no-untyped-def]
     """Per sample, the RMS and largest distance [mm] of model markers from ``meas`` (N, M, 3).
 
     ``each_mm`` (N, M) gets every marker's distance. A marker with a non-finite measurement
@@ -425,7 +433,7 @@ def marker_residuals(q, sample_geometry, joff, parent, offset, meas, rms_mm, max
     x = np.empty((parent.shape[0], 3))
     for i in range(q.shape[0]):
         s = sample_geometry[i]
-        joint_frames_nb(q[i], joff[s], pos, rot)
+        joint_frames_nb(q[i], joff[s], jax[s], pos, rot)
         _marker_positions(pos, rot, parent, offset[s], x)
         total = 0.0
         worst = -np.inf
@@ -443,13 +451,13 @@ def marker_residuals(q, sample_geometry, joff, parent, offset, meas, rms_mm, max
 
 
 @nb.njit(cache=True)
-def segment_points(q, sample_geometry, joff, joint, points, out):  # type: ignore[no-untyped-def]
+def segment_points(q, sample_geometry, joff, jax, joint, points, out):  # type: ignore[no-untyped-def]
     """Points measured in ``L`` (N, P, 3) expressed in their joint's frame (``joint``: (P,))."""
     pos = np.empty((14, 3))
     rot = np.empty((14, 3, 3))
     for i in range(q.shape[0]):
         s = sample_geometry[i]
-        joint_frames_nb(q[i], joff[s], pos, rot)
+        joint_frames_nb(q[i], joff[s], jax[s], pos, rot)
         for k in range(joint.shape[0]):
             j = joint[k]
             for c in range(3):
@@ -474,10 +482,11 @@ def prepare() -> None:
     bounds = np.array([0, 1], dtype=np.int64)
     q = np.zeros((1, 14))
     joff = np.zeros((1, 14, 3))
+    jax = np.array(TEMPLATE_AXES[None])  # writable, as the solver's own axes are
     offset = np.zeros((1, 1, 3))
     limits = np.array(LIMITS_RAD)  # writable, as the solver's own limits are
-    solve_trials(meas, bounds, one, q.copy(), joff, one, offset, np.ones(1), np.ones(14),
+    solve_trials(meas, bounds, one, q.copy(), joff, jax, one, offset, np.ones(1), np.ones(14),
                  limits, 1, 1, 1e-5, q, np.zeros(1, dtype=np.int64))  # fmt: skip
-    segment_points(q, one, joff, one, meas, np.empty((1, 1, 3)))
-    marker_residuals(q, one, joff, one, offset, meas, np.empty(1), np.empty(1),
+    segment_points(q, one, joff, jax, one, meas, np.empty((1, 1, 3)))
+    marker_residuals(q, one, joff, jax, one, offset, meas, np.empty(1), np.empty(1),
                      np.empty((1, 1)))  # fmt: skip

@@ -81,16 +81,17 @@ def _axis_points(pos_m: FloatArray, rot_bird_to_L: FloatArray, length_m: float) 
     return pts.reshape(len(pos_m), -1, 3)
 
 
-def _axis_offsets_held(joint_offset_m: FloatArray, held: FloatArray, held_q: FloatArray,
+def _axis_offsets_held(linkage: Linkage, held: FloatArray, held_q: FloatArray,
                        bird_joint: IntArray, length_m: float) -> FloatArray:  # fmt: skip
     """(3 B, 3): each bird-axis point in its segment's frame, from a static trial.
 
-    ``joint_offset_m`` (14, 3): the subject's linkage; ``held`` (B, 12): the birds' poses
+    ``linkage``: the subject's; ``held`` (B, 12): the birds' poses
     there (origin, rotation rows, in ``L``); ``held_q`` (14,): the posture it holds [rad].
     """
     points = _axis_points(held[None, :, :3], held[None, :, 3:].reshape(1, -1, 3, 3), length_m)
     local = np.empty((1, 3 * len(held), 3))
-    kernel.segment_points(held_q[None], np.zeros(1, dtype=np.int64), joint_offset_m[None],
+    joff, jax = np.array(linkage.joint_offset_m[None]), np.array(linkage.joint_axis[None])
+    kernel.segment_points(held_q[None], np.zeros(1, dtype=np.int64), joff, jax,
                           np.repeat(bird_joint, 3), points, local)  # fmt: skip
     return np.asarray(local[0])
 
@@ -138,6 +139,13 @@ def _held_posture(a: Anthropometry) -> FloatArray:
     return held
 
 
+def _stacked_geometry(linkages: list[Linkage]) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The subjects' joint offsets and axes (S, 14, 3) and IK landmark offsets (S, M, 3)."""
+    return (np.stack([lk.joint_offset_m for lk in linkages]),
+            np.stack([lk.joint_axis for lk in linkages]),
+            np.stack([lk.landmark_offset_m[list(IK_LANDMARKS)] for lk in linkages]))  # fmt: skip
+
+
 def _reconstruct_group(
     trials: list[IngestedTrial],
     anthropometry: dict[str, Anthropometry],
@@ -149,9 +157,8 @@ def _reconstruct_group(
     limits = np.ascontiguousarray(np.deg2rad(np.asarray(p.limits_deg, dtype=np.float64)))
     linkages = {sid: build_linkage(anthropometry[sid], limits_rad=limits) for sid in subjects}
     geom_index = np.array([subjects.index(t.subject_id) for t in trials], dtype=np.int64)
-    joff = np.stack([linkages[s].joint_offset_m for s in subjects])
+    joff, jax, lm_offset = _stacked_geometry([linkages[s] for s in subjects])
     lm_parent = LANDMARK_PARENT[list(IK_LANDMARKS)].astype(np.int64)
-    lm_offset = np.stack([linkages[s].landmark_offset_m[list(IK_LANDMARKS)] for s in subjects])
     bird_joint = np.array([SEGMENT_JOINT[birds[b]] for b in sorted(birds)], dtype=np.int64)
     axis_joint = np.repeat(bird_joint, 3)
     lengths = np.array([len(t.poses.time_s) for t in trials], dtype=np.int64)
@@ -176,13 +183,13 @@ def _reconstruct_group(
     q1 = np.empty((len(sub), 14))
     it1 = np.empty(len(sub), dtype=np.int64)
     kernel.solve_trials(np.ascontiguousarray(lm_meas[sub]), sub_start, geom_index, q_start, joff,
-                        lm_parent, lm_offset, np.ones(len(lm_parent)), prior, limits,
+                        jax, lm_parent, lm_offset, np.ones(len(lm_parent)), prior, limits,
                         p.first_iterations, p.max_iterations, p.tolerance_rad, q1, it1)  # fmt: skip
 
     # Each bird-axis point in its segment's frame: the subject's mean over pass-1 samples.
     sample_geom = np.repeat(geom_index, sub_len)
     local = np.empty((len(sub), len(axis_joint), 3))
-    kernel.segment_points(q1, sample_geom, joff, axis_joint,
+    kernel.segment_points(q1, sample_geom, joff, jax, axis_joint,
                           np.ascontiguousarray(axis_meas[sub]), local)  # fmt: skip
     axis_offset = np.stack([local[sample_geom == s].mean(axis=0) for s in range(len(subjects))])
     for s, sid in enumerate(subjects):  # a static trial places the birds directly
@@ -190,7 +197,7 @@ def _reconstruct_group(
         if placed[s]:
             assert a.birds_zero is not None
             held_q = _held_posture(a)
-            axis_offset[s] = _axis_offsets_held(joff[s], np.asarray(a.birds_zero), held_q,
+            axis_offset[s] = _axis_offsets_held(linkages[sid], np.asarray(a.birds_zero), held_q,
                                                 bird_joint, p.axis_length_m)  # fmt: skip
 
     # Pass 2: landmarks and bird axes on every sample.
@@ -202,7 +209,7 @@ def _reconstruct_group(
     q = np.empty((len(meas), 14))
     iters = np.empty(len(meas), dtype=np.int64)
     q_first = np.ascontiguousarray(q1[sub_start[:-1]])
-    kernel.solve_trials(meas, trial_start, geom_index, q_first, joff, parent, offset, weight,
+    kernel.solve_trials(meas, trial_start, geom_index, q_first, joff, jax, parent, offset, weight,
                         prior, limits, p.first_iterations, p.max_iterations,
                         p.tolerance_rad, q, iters)  # fmt: skip
 
@@ -211,7 +218,7 @@ def _reconstruct_group(
     rms_mm, max_mm = np.empty(len(q)), np.empty(len(q))
     each_mm = np.full((len(q), len(lm_parent)), np.nan)
     seen_mm = np.empty((len(q), len(seen)))
-    kernel.marker_residuals(q, np.repeat(geom_index, lengths), joff, lm_parent[seen],
+    kernel.marker_residuals(q, np.repeat(geom_index, lengths), joff, jax, lm_parent[seen],
                             np.ascontiguousarray(lm_offset[:, seen]),
                             np.ascontiguousarray(lm_meas[:, seen]), rms_mm, max_mm,
                             seen_mm)  # fmt: skip

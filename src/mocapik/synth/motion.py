@@ -209,6 +209,7 @@ def generate_motion(
             joint_offset_m=geom.joint_offset_m[rows],
             landmark_offset_m=geom.landmark_offset_m[rows],
             limits_rad=np.repeat(subject.linkage.limits_rad[None], rows.size, axis=0),
+            joint_axis=geom.joint_axis[rows],
         )
         model: Model = "coordinated" if coordinated and not joint_space else "sequential"
         p = EngineParams(**{**params.__dict__, "alpha": subject.alpha if coordinated else 1.0})
