@@ -84,3 +84,22 @@ def test_quick_reads_no_raw_file(copy_of: Path) -> None:
     full = check_dataset(copy_of)
     assert full.read_raw
     assert any(f"{trials.loc[0, 'file']}: the file is empty" == str(p) for p in full.problems)
+
+
+def test_quick_loads_neither_the_cleaning_nor_the_statistics(tiny_clean: Path) -> None:
+    """``check --quick`` reads tables only: scipy's filters, optimisers and statistics and the
+    compiled kernels (over a second to load) stay unloaded, in a fresh interpreter."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom pathlib import Path\nfrom mocapik.check import check_dataset\n"
+            f"report = check_dataset(Path({str(tiny_clean)!r}), quick=True)\n"
+            "assert not report.problems, report.problems\n"
+            "print(' '.join(sorted(m for m in sys.modules if m.split('.')[0] in "
+            "('scipy', 'numba', 'statsmodels'))))\n")  # fmt: skip
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True)  # fmt: skip
+    loaded = set(done.stdout.split())
+    heavy = {"scipy.signal", "scipy.optimize", "scipy.stats", "scipy.interpolate", "numba",
+             "statsmodels"}  # fmt: skip
+    assert not loaded & heavy, sorted(loaded & heavy)

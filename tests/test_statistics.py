@@ -154,7 +154,8 @@ def test_per_subject_differences_are_what_the_tables_average() -> None:
 
 
 def test_targets_anywhere_are_binned_into_the_levels_asked_for() -> None:
-    from mocapik.stats.tables import DesignBins, binned
+    from mocapik.design_bins import DesignBins
+    from mocapik.stats.tables import binned
 
     errors = _errors(n_subjects=6, reps=1)
     rng = np.random.default_rng(2)

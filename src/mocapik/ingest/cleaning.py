@@ -21,9 +21,6 @@ from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import PchipInterpolator
-from scipy.signal import butter, sosfiltfilt
-from scipy.spatial.transform import Rotation, Slerp
 
 from mocapik.ingest.kinds import KINDS
 from mocapik.ingest.problems import Repair
@@ -200,6 +197,11 @@ def _resampled(t: FloatArray, values: FloatArray, time_s: FloatArray) -> FloatAr
 def _filtered(time_s: FloatArray, poses: FloatArray, birds: tuple[int, ...], spec: DatasetSpec,
               params: CleaningParams, notes: list[str]) -> TrialPoses:  # fmt: skip
     """Poses (n, B, 7) on the time base, low-pass filtered, as :class:`TrialPoses`."""
+    # scipy's submodules here load in about a second: imported where used, so that what reads
+    # no raw file (mocapik check --quick, init's tables) starts without them.
+    from scipy.signal import sosfiltfilt
+    from scipy.spatial.transform import Rotation
+
     n = len(time_s)
     if params.cutoff_hz > 0.0:
         nyquist = 0.5 * spec.sampling_hz
@@ -262,6 +264,8 @@ def _quaternion(matrix: tuple[float, ...]) -> FloatArray:
     Once per dataset rather than per trial: scipy's conversion costs as much as a trial's
     composition.
     """
+    from scipy.spatial.transform import Rotation
+
     quat: FloatArray = Rotation.from_matrix(np.reshape(matrix, (3, 3))).as_quat()
     return quat  # shared: never written to
 
@@ -272,6 +276,8 @@ def _low_pass(order: int, cutoff: float) -> FloatArray:
 
     Designed once per setting, not per trial: the design costs as much as the filtering.
     """
+    from scipy.signal import butter
+
     sos: FloatArray = butter(order, cutoff, output="sos")  # shared: never written to
     return sos
 
@@ -353,6 +359,9 @@ def _on_time_base(t: FloatArray, pose: FloatArray, time_s: FloatArray, b: int,
         notes.append(Repair(f"bird {b}: {n_filled} gap(s) filled (positions by a monotone "
                             "spline, orientations by slerp)", sensor=b, kind="gaps_filled",
                             number=n_filled, seconds=filled_s))  # fmt: skip
+        from scipy.interpolate import PchipInterpolator
+        from scipy.spatial.transform import Rotation, Slerp
+
         # PCHIP, not a cubic spline: it does not overshoot between knots a few
         # microseconds apart, as polled logs have them (a cubic spline swung 90 degrees).
         out[:, :3] = PchipInterpolator(t, pose[:, :3], axis=0)(time_s)

@@ -25,7 +25,6 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
-from scipy.optimize import least_squares
 
 from mocapik.joints import JOINT_NAMES, LANDMARKS
 from mocapik.linkage import LANDMARK_PARENT, Linkage, forward_kinematics, joint_frames
@@ -66,6 +65,8 @@ def solve_held_posture(linkage: Linkage, held_m: FloatArray,
         known_rad: joint index -> its declared angle [rad], held fixed.
         start_rad: (14,) where the search starts (zero by default).
     """
+    from scipy.optimize import least_squares  # loads in 0.3 s; only a held static needs it
+
     known = dict(known_rad or {})
     q = np.zeros(len(JOINT_NAMES)) if start_rad is None else np.array(start_rad, dtype=float)
     for j, v in known.items():

@@ -19,10 +19,10 @@ from mocapik.limits import limits_deg
 from mocapik.resources import default_pipeline_config
 
 if TYPE_CHECKING:  # the stages' modules are heavy; imported when parameters are built
+    from mocapik.design_bins import DesignBins
     from mocapik.engine.params import EngineParams
     from mocapik.ingest.cleaning import CleaningParams
     from mocapik.reconstruct.params import ReconstructParams
-    from mocapik.stats.tables import DesignBins
     from mocapik.verdict_params import VerdictParams
     from mocapik.weights import WeightsParams
 
@@ -205,10 +205,10 @@ class StageParams:
 
 def stage_params(config: Config) -> StageParams:
     """Typed parameters from a config (raises ConfigError with the stage named)."""
+    from mocapik.design_bins import DesignBins
     from mocapik.engine.params import EngineParams
     from mocapik.ingest.cleaning import CleaningParams
     from mocapik.reconstruct.params import ReconstructParams
-    from mocapik.stats.tables import DesignBins
     from mocapik.verdict_params import VerdictParams
     from mocapik.weights import WeightsParams
 

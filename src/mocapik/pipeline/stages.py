@@ -20,13 +20,13 @@ from mocapik.pipeline.record import Getter, Output, Stage, StageContext
 if TYPE_CHECKING:  # the stages' modules load where they run: a cached rerun needs none
     import pandas as pd
 
+    from mocapik.design_bins import DesignBins
     from mocapik.ingest.load import IngestManifest
     from mocapik.ingest.problems import Problem
     from mocapik.measured import MeasuredTrials
     from mocapik.pipeline.record import TaskMap
     from mocapik.pipeline.subjects import SubjectOutcome
     from mocapik.simulation import SimulatedTrials
-    from mocapik.stats.tables import DesignBins
     from mocapik.verdict_params import VerdictParams
     from mocapik.weights import SpeedModel
 

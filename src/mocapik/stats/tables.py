@@ -12,12 +12,12 @@ joints is an extra column (:func:`holm`, equal to statsmodels' ``method="holm"``
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from mocapik.design_bins import DesignBins
 from mocapik.joints import JOINT_IDS, JOINT_NAMES
 from mocapik.stats import rm_anova
 
@@ -53,26 +53,6 @@ def holm(p: FloatArray) -> FloatArray:
     adjusted = np.empty_like(values)
     adjusted[order] = np.minimum(np.maximum.accumulate(scaled), 1.0)
     return adjusted
-
-
-@dataclass(frozen=True)
-class DesignBins:
-    """The ``[statistics]`` table: bin edges of the design's numeric factors (empty: none).
-
-    Attributes:
-        eccentricity_bins_deg: edges [deg] of target_azimuth_deg's levels, increasing.
-        distance_bins_cm: edges [cm] of target_distance_cm's levels, increasing.
-    """
-
-    eccentricity_bins_deg: tuple[float, ...] = ()
-    distance_bins_cm: tuple[float, ...] = ()
-
-    def __post_init__(self) -> None:
-        for name in ("eccentricity_bins_deg", "distance_bins_cm"):
-            edges = np.asarray(getattr(self, name), dtype=np.float64)
-            if len(edges) == 1 or (len(edges) and np.any(np.diff(edges) <= 0)):
-                raise ValueError(f"statistics.{name} must be two or more increasing edges (or "
-                                 f"empty), got {list(edges)}")  # fmt: skip
 
 
 def binned(errors: pd.DataFrame, bins: DesignBins) -> pd.DataFrame:
