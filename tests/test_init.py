@@ -97,23 +97,45 @@ def test_init_never_replaces_a_dataset_nor_writes_into_the_raw_folder(optical: P
     assert (out / "dataset.toml").is_file()
 
 
-def test_the_initialised_folder_passes_check_once_its_edits_are_made(optical: Path,
-                                                                     tmp_path: Path) -> None:
+def test_the_initialised_folder_passes_check_with_no_edit(optical: Path, tmp_path: Path) -> None:
+    """L's origin, the hip point, is the point the torso cluster turns about in the reaches:
+    found within 5 mm of the truth's, so the listed targets fit without an edit (on the main of
+    2026-12-24, 080ce35, it was left to the user and check failed on every target)."""
     runner = CliRunner()
     made = runner.invoke(app, ["init", str(optical / "raw"), "--out", str(tmp_path / "ds")])
     assert made.exit_code == 0, made.output
-    assert "EDIT:" in made.output and "58 files, 2 subjects, kind c3d-markers" in made.output
-    # What init marked EDIT and could not know: where L's origin (the hip point) is in the lab.
-    checked = runner.invoke(app, ["check", str(tmp_path / "ds")])
-    assert checked.exit_code == 2 and "from the listed target" in checked.output
+    assert "58 files, 2 subjects, kind c3d-markers" in made.output
+    doc = tomllib.loads((tmp_path / "ds" / "dataset.toml").read_text())
     truth = tomllib.loads((optical / "synth" / "dataset.toml").read_text())
-    moved = [round(v * 0.0254, 6) for v in truth["transmitter"]["translation"]]
-    path = tmp_path / "ds" / "dataset.toml"
-    path.write_text(path.read_text().replace("translation = [0.0, 0.0, 0.0]",
-                                             f"translation = {moved}", 1))  # fmt: skip
+    rot = np.array(doc["transmitter"]["rotation"])
+    shift = np.array(doc["transmitter"]["translation"])
+    true_rot = np.array(truth["transmitter"]["rotation"])
+    true_shift = 0.0254 * np.array(truth["transmitter"]["translation"])  # inches
+    hip_lab, true_hip_lab = -rot.T @ shift, -true_rot.T @ true_shift  # L's origin in the lab
+    assert np.linalg.norm(hip_lab - true_hip_lab) < 0.005, (hip_lab, true_hip_lab)
+    assert doc["seat"]["hip_point"] == [0.0, 0.0, 0.0]
+    text = (tmp_path / "ds" / "dataset.toml").read_text()
+    assert "the point the torso cluster turns about in the reaches" in text
     checked = runner.invoke(app, ["check", str(tmp_path / "ds")])
     assert checked.exit_code == 0, checked.output
     assert "2 static" in checked.output
+
+
+def test_init_then_run_with_no_edit_reconstructs_every_trial(optical: Path,
+                                                              tmp_path: Path) -> None:
+    """A folder without targets: init, then run with no edit, gives every trial's angles
+    (on 080ce35 the hip point was left at the lab's origin: 27 of the 56 trials failed the
+    fit)."""
+    raw = tmp_path / "raw"
+    shutil.copytree(optical / "raw", raw, ignore=shutil.ignore_patterns("targets.csv"))
+    runner = CliRunner()
+    assert runner.invoke(app, ["init", str(raw), "--out", str(tmp_path / "ds")]).exit_code == 0
+    done = runner.invoke(app, ["run", str(tmp_path / "ds"), "--out", str(tmp_path / "out")])
+    assert done.exit_code == 0, done.output
+    angles = pd.read_parquet(tmp_path / "out" / "data" / "joint_angles.parquet")
+    assert angles.groupby(["subject_id", "trial_id"]).ngroups == 56
+    quarantine = pd.read_csv(tmp_path / "out" / "tables" / "quarantine.csv")
+    assert not len(quarantine), quarantine.reason.tolist()
 
 
 def test_a_plug_in_gait_file_is_recognised_with_its_heading(tmp_path: Path) -> None:

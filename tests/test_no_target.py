@@ -7,7 +7,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from mocapik.pipeline.runner import RunError, run_pipeline
+from mocapik.pipeline.runner import run_pipeline
+from mocapik.pipeline.stages import NoTargetError
 
 TARGET_COLUMNS = ["target_azimuth_deg", "target_height", "target_distance_cm", "target_x",
                   "target_y", "target_z", "repetition"]  # fmt: skip
@@ -53,6 +54,29 @@ def test_a_folder_of_recordings_only_reconstructs(copy_of: Path, tmp_path: Path)
     done = run_pipeline(copy_of, tmp_path / "angles", until="reconstruct")
     assert done.counts["trials_without_target"] == done.counts["trials_reconstructed"] > 0
     assert (tmp_path / "angles" / "data" / "joint_angles.parquet").is_file()
-    with pytest.raises(RunError, match=r"none of the \d+ reconstructed trials has a target, so "
-                       r"no model can be run: `mocapik reconstruct` writes their joint angles"):
+    with pytest.raises(NoTargetError, match=r"none of the \d+ reconstructed trials has a target, "
+                       r"so no model can be run: `mocapik reconstruct` writes their joint "
+                       r"angles"):
         run_pipeline(copy_of, tmp_path / "run")
+
+
+def test_a_whole_run_of_recordings_without_targets_ends_at_their_angles(
+    copy_of: Path, tmp_path: Path
+) -> None:
+    """``mocapik run`` on data without targets gives what they hold: exit 0, the joint angles,
+    and what stopped it; ``mocapik simulate``, which asks for the models by name, refuses."""
+    from typer.testing import CliRunner
+
+    from mocapik.cli.main import app
+
+    _blank(copy_of, None)
+    runner = CliRunner()
+    done = runner.invoke(app, ["run", str(copy_of), "--out", str(tmp_path / "run")])
+    assert done.exit_code == 0, done.output
+    assert done.output.strip().splitlines()[-1].endswith("joint_angles.parquet")
+    assert "stopped after reconstruct: none of the" in " ".join(done.output.split())
+    assert (tmp_path / "run" / "data" / "joint_angles.parquet").is_file()
+    assert not (tmp_path / "run" / "report.html").exists()
+    refused = runner.invoke(app, ["simulate", str(copy_of), "--out", str(tmp_path / "sim")])
+    assert refused.exit_code == 2
+    assert "has a target, so no model can be run" in " ".join(refused.output.split())

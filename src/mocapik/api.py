@@ -7,6 +7,7 @@ from pathlib import Path
 
 from mocapik.pipeline.config import load_config
 from mocapik.pipeline.runner import Reporter, RunResult, run_pipeline
+from mocapik.pipeline.stages import NoTargetError
 
 
 def default_out(dataset_name: str, dataset: Path | None = None) -> Path:
@@ -91,5 +92,15 @@ def run(
                          validate=False)  # fmt: skip
     target = resolve_out(dataset, out)
     execution = Execution(workers if workers is not None else default_workers(), scheduler)
-    return run_pipeline(dataset, target, config, force=force, until=until, reporter=reporter,
-                        execution=execution)  # fmt: skip
+    try:
+        return run_pipeline(dataset, target, config, force=force, until=until,
+                            reporter=reporter, execution=execution)  # fmt: skip
+    except NoTargetError as exc:
+        if until != "report":  # a simulation asked for by name needs targets
+            raise
+        # A whole run of recordings without targets gives what they hold, as `mocapik
+        # reconstruct` does: the stages up to the angles (cached now) and what stopped it.
+        done = run_pipeline(dataset, target, config, until="reconstruct", reporter=reporter,
+                            execution=execution)  # fmt: skip
+        done.counts["stopped"] = str(exc).split("\n")[0]
+        return done

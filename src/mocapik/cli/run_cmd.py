@@ -103,6 +103,9 @@ def _summary(console: Console, result: RunResult) -> None:
             console.print(f"verdict: {c['verdict']}: {c.get('verdict_reason', '')} "
                           "(tables/verdict.csv; the rule: docs/verdict.md)", highlight=False,
                           markup=False)  # fmt: skip
+        if c.get("stopped"):
+            console.print(f"stopped after reconstruct: {c['stopped']}", highlight=False,
+                          markup=False)  # fmt: skip
         if c.get("design_warning"):
             console.print(f"warning: {c['design_warning']}", highlight=False, markup=False)
         if c.get("files_unlisted"):
@@ -119,10 +122,14 @@ def run_command(
     force: bool = FORCE_OPT, quiet: bool = QUIET_OPT, workers: int | None = WORKERS_OPT,
     scheduler: str | None = SCHEDULER_OPT,
 ) -> None:  # fmt: skip
-    """Run every stage, from raw tracker files to report.html; prints the report's path last."""
+    """Run every stage, from raw tracker files to report.html; prints the report's path last.
+
+    Recordings without targets end at their joint angles (prints that file's path).
+    """
     result = _execute(dataset, out, config, set_, force, quiet, "report", workers,
                       scheduler)
-    typer.echo(str(result.report))
+    typer.echo(str(result.report if result.report is not None
+                   else result.out / "data" / "joint_angles.parquet"))
 
 
 def reconstruct_command(

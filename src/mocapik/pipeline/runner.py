@@ -28,7 +28,7 @@ from mocapik.pipeline import outputs
 from mocapik.pipeline.cache import StageCache, code_hash, dataset_hash, run_lock, stage_key
 from mocapik.pipeline.config import Config, check_for_dataset, load_config, stage_params
 from mocapik.pipeline.record import Getter, Stage, StageContext, TaskMap
-from mocapik.pipeline.stages import STAGE_NAMES, STAGES
+from mocapik.pipeline.stages import STAGE_NAMES, STAGES, NoTargetError
 
 log = logging.getLogger("mocapik")
 BY_NAME = {s.name: s for s in STAGES}
@@ -194,7 +194,9 @@ def _stopped(inp: RunInputs, done: list[Stage], get: Getter, exc: MocapikError) 
     listed = found.get("trials_listed")
     if listed is not None:  # set aside counts static and pointer trials too
         listed += found.get("static_trials_listed", 0) + found.get("pointer_trials_listed", 0)
-    return RunError(f"{exc}\n{outputs.set_aside_summary(problems, listed)}")
+    message = f"{exc}\n{outputs.set_aside_summary(problems, listed)}"
+    # Data without targets keep their kind: the run's caller may end it at the angles.
+    return NoTargetError(message) if isinstance(exc, NoTargetError) else RunError(message)
 
 
 def _context(inp: RunInputs, params: Any, get: Getter, todo: set[str], cache: StageCache,

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from mocapik.ingest.heading import heading_rad
 from mocapik.ingest.markers import PELVIS_MARKERS as PELVIS
 from mocapik.ingest.markers import pelvis_forward
+from mocapik.survey.pivot import Pivot
 
 FloatArray = NDArray[np.float64]
 AXES = ("x", "y", "z")
@@ -30,6 +31,7 @@ class LabFrame:
     up_how: str
     forward_how: str
     pelvis_turns_deg: float = 0.0  # how far the pelvis turned, if more than TURNING_DEG
+    hip_pivot: Pivot | None = None  # the torso cluster's pivot, in the lab frame
 
 
 def _signed_axis(v: FloatArray) -> tuple[FloatArray, str]:
@@ -81,8 +83,8 @@ def forward_axis(labels: tuple[str, ...], rest: FloatArray, up: FloatArray,
     if all(m in index for m in PELVIS):
         forward = np.nanmedian(pelvis_forward(rest[:, [index[m] for m in PELVIS]]), axis=0)
         how = "the pelvis's heading (PSIS to ASIS midpoints) at rest"
-    elif head_forward(index, rest) is not None:
-        forward, how = head_forward(index, rest)  # type: ignore[misc]
+    elif (faces := head_forward(index, rest, up)) is not None:
+        forward, how = faces
     elif hand in index and torso and all(m in index for m in torso):
         trunk = np.nanmean(rest[:, [index[m] for m in torso]], axis=1)
         forward = np.nanmedian(rest[:, index[str(hand)]] - trunk, axis=0)
@@ -97,19 +99,32 @@ def forward_axis(labels: tuple[str, ...], rest: FloatArray, up: FloatArray,
     return forward, f"{how}: {heading:.1f} degrees from +{AXES[int(np.argmax(first))]}"
 
 
-HEAD_PAIRS = ((("LFHD", "RFHD"), ("LBHD", "RBHD"), "the head's front markers (LFHD, RFHD) "
-               "ahead of its back ones"),
-              (("EYE",), ("TRL", "TRR"), "the eye ahead of the ear canals (TRL, TRR)"),
-              (("EYE",), ("HNJ",), "the eye ahead of the head-neck joint (HNJ)"))  # fmt: skip
+# (front, back) or, "across", (left, right): the head faces ahead of the back, or square to
+# the left-right line (the ear canals' line is 15 cm long and nearly symmetric; the eye sits
+# only 8 cm ahead of them and a cm or two to one side in real heads).
+HEAD_PAIRS = ((("LFHD", "RFHD"), ("LBHD", "RBHD"), "ahead", "the head's front markers (LFHD, "
+               "RFHD) ahead of its back ones"),
+              (("TRL",), ("TRR",), "across", "square to the line from the right ear canal to the "
+               "left (TRR to TRL)"),
+              (("EYE",), ("HNJ",), "ahead",
+               "the eye ahead of the head-neck joint (HNJ)"))  # fmt: skip
 
 
-def head_forward(index: dict[str, int], rest: FloatArray) -> tuple[FloatArray, str] | None:
-    """Where the head faces at rest, from the first pair of :data:`HEAD_PAIRS` it has."""
-    for front, back, how in HEAD_PAIRS:
-        if all(m in index for m in front + back):
-            ahead = (np.nanmean(rest[:, [index[m] for m in front]], axis=1)
-                     - np.nanmean(rest[:, [index[m] for m in back]], axis=1))  # fmt: skip
-            return np.nanmedian(ahead, axis=0), f"where the head faces at rest: {how}"
+def head_forward(index: dict[str, int], rest: FloatArray,
+                 up: FloatArray | None = None) -> tuple[FloatArray, str] | None:  # fmt: skip
+    """Where the head faces at rest, from the first pair of :data:`HEAD_PAIRS` it has.
+
+    An "across" pair needs ``up``: forward is left x up.
+    """
+    for first, second, how, words in HEAD_PAIRS:
+        if not all(m in index for m in first + second) or (how == "across" and up is None):
+            continue
+        line = (np.nanmean(rest[:, [index[m] for m in first]], axis=1)
+                - np.nanmean(rest[:, [index[m] for m in second]], axis=1))  # fmt: skip
+        if how == "across":
+            assert up is not None
+            line = np.cross(line, up)
+        return np.nanmedian(line, axis=0), f"where the head faces at rest: {words}"
     return None
 
 

@@ -10,6 +10,7 @@ to edit.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 import shutil
@@ -41,6 +42,7 @@ from mocapik.survey.frame import (
     up_axis,
 )
 from mocapik.survey.groups import Group, name_segments, pair_spread, rigid_groups, split_by_prefix
+from mocapik.survey.pivot import Pivot, torso_pivot
 from mocapik.survey.toml_out import dataset_toml, landmarks_template, notes_text
 
 Progress = Callable[[int, int], None]
@@ -261,7 +263,17 @@ def _subject_frame(files: list[FileFacts]) -> tuple[LabFrame, list[Group], list[
         hand = next((g.markers[0] for g in groups if g.segment == "hand"), None)
     forward = forward_axis(tuple(common), rest, up[0], torso, hand)
     frame = lab_frame(up, forward, heading_range_deg(tuple(common), xyz, up[0]))
+    frame = dataclasses.replace(frame, hip_pivot=_hip_pivot(files, columns, common, torso))
     return frame, groups, loose + [m for m in labels if m not in common]
+
+
+def _hip_pivot(files: list[FileFacts], columns: list[list[int]], common: list[str],
+               torso: tuple[str, ...]) -> Pivot | None:  # fmt: skip
+    """Where the torso cluster turns about over the subject's files (HPT without a pelvis)."""
+    if not torso:
+        return None
+    at = [common.index(m) for m in torso]
+    return torso_pivot([f.xyz_m[:, c][:, at] for f, c in zip(files, columns, strict=True)])
 
 
 def _groups(common: list[str], xyz: np.ndarray, moving: np.ndarray,

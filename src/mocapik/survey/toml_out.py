@@ -79,14 +79,45 @@ def dataset_toml(survey: Survey, raw: Path, frames: Frames) -> str:
                           + " Hz)")]  # fmt: skip
     lines += ["", *_transmitter(survey, frames), "", "[seat]"]
     pelvis = optical and all(all(m in f.labels for m in PELVIS) for f in used)
-    lines.append("hip_point = [0.0, 0.0, 0.0]  # " + (
-        "HPT from the pelvis markers (Harrington) is placed here" if pelvis else
-        "EDIT: the subject's hip point in L, in [units].length"))  # fmt: skip
+    if pelvis:
+        lines.append("hip_point = [0.0, 0.0, 0.0]  # HPT from the pelvis markers (Harrington) "
+                     "is placed here")  # fmt: skip
+    else:
+        lines.append(_hip_point(frames)[1])
     if survey.kind == "c3d-markers":
         lines += ["", *_markers(survey, frames)]
     elif survey.kind != "c3d-segments":
         lines += ["", *_birds(survey)]
     return "\n".join(lines) + "\n"
+
+
+SEAT_SPREAD_M = 0.03  # subjects' pivots farther apart than this did not share a seat
+
+
+def _hip_point(frames: Frames) -> tuple[str, str]:
+    """[transmitter].translation and [seat].hip_point: L's origin at HPT.
+
+    HPT is the point the torso cluster turns about, where every subject's motion fixes it;
+    else both are left for the user.
+    """
+    zero = "translation = [0.0, 0.0, 0.0]"
+    edit = "hip_point = [0.0, 0.0, 0.0]  # EDIT: the subject's hip point in L, in [units].length"
+    if not frames or any(f.hip_pivot is None for f, _, _ in frames.values()):
+        return zero, edit + " (the trunk's motion does not fix the point it turns about)"
+    rot = next(iter(frames.values()))[0].rotation  # the [transmitter] rotation: p_L = R p_lab
+    fits = [f.hip_pivot for f, _, _ in frames.values() if f.hip_pivot is not None]
+    points = np.array([rot @ p.point_m for p in fits])
+    hip = np.median(points, axis=0)
+    spread = float(np.max(np.linalg.norm(points - hip, axis=1)))
+    how = (f"the point the torso cluster turns about in the reaches (fit within "
+           f"{1000.0 * max(p.rms_m for p in fits):.1f} mm RMS, {sum(p.frames for p in fits)} "
+           f"frames of {len(fits)} subject(s), within {1000 * spread:.0f} mm of each other)")
+    if spread > SEAT_SPREAD_M:
+        value = "[" + ", ".join(f"{v:.4f}" for v in hip) + "]"
+        return zero, f"hip_point = {value}  # EDIT: {how}: one seat for all?"
+    shift = "[" + ", ".join(f"{-v:.4f}" for v in hip) + "]"
+    return (f"translation = {shift}  # puts HPT at L's origin: {how}",
+            "hip_point = [0.0, 0.0, 0.0]  # HPT, L's origin ([transmitter].translation)")
 
 
 def _transmitter(survey: Survey, frames: Frames) -> list[str]:
@@ -105,7 +136,7 @@ def _transmitter(survey: Survey, frames: Frames) -> list[str]:
              else "")
     return [*lines, f"# lab -> L (p_L = R p_lab), from subject {sid}{agree}",
             f"# up: {frame.up_how}", f"# forward: {frame.forward_how}",
-            f"rotation = [{rows}]", "translation = [0.0, 0.0, 0.0]"]
+            f"rotation = [{rows}]", _hip_point(frames)[0]]
 
 
 def _markers(survey: Survey, frames: Frames) -> list[str]:
