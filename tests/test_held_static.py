@@ -112,8 +112,9 @@ def test_a_seated_static_gives_the_geometry_with_the_templates_zero(
     held = _scores(seated)
     assert not len(held["problems"])
     notes = set(held["calibration"].static_posture)
-    assert notes == {"held: solved segment by segment against the template's directions (the "
-                     "zero is the template's)"}, notes
+    assert notes == {"held: solved segment by segment against the template's directions, the "
+                     "upper arm's axial rotation by the elbow's axis in the reaches (the zero is "
+                     "the template's)"}, notes
     # The geometry is right: the landmarks fit as well as with the zero-posture static.
     assert held["residual_mm"] <= zero["residual_mm"] + 0.5, (held["residual_mm"],
                                                               zero["residual_mm"])
@@ -121,10 +122,12 @@ def test_a_seated_static_gives_the_geometry_with_the_templates_zero(
     # elbow and neck within 1.5 degrees RMS.
     for name in ARM_AND_TRUNK:
         assert held["centred"][name] <= 1.5, (name, held["centred"])
-    # Measured, not yet the 4 degrees aimed at: the shoulder's three angles, whose offsets do
-    # not commute with the reach's turns (2.5, 1.8 and 5.7 degrees here; 0.3-0.5 upright).
-    for name in SHOULDER:
-        assert held["centred"][name] <= 6.5, (name, held["centred"])
+    # The shoulder: flexion and abduction within the 2.5 degrees aimed at (2.2 and 0.6 here,
+    # 3.3 and 1.1 before the elbow's axis from the reaches turned the upper arm). Measured,
+    # not yet the 4 aimed at: its axial rotation, 4.4 (6.4 before; 0.5 upright).
+    assert held["centred"]["shoulder_flexion"] <= 2.5, held["centred"]
+    assert held["centred"]["shoulder_abduction"] <= 2.5, held["centred"]
+    assert held["centred"]["upperarm_axial_rotation"] <= 5.0, held["centred"]
 
 
 def test_a_declared_elbow_is_held_at_its_value(seated: Path, tmp_path: Path) -> None:
@@ -134,7 +137,8 @@ def test_a_declared_elbow_is_held_at_its_value(seated: Path, tmp_path: Path) -> 
     res = ingest(root)
     notes = set(res.calibration.static_posture)
     assert notes == {"held: elbow_flexion declared, the others solved segment by segment "
-                     "against the template's directions (their zero is the template's)"}
+                     "against the template's directions, the upper arm's axial rotation by the "
+                     "elbow's axis in the reaches (their zero is the template's)"}
     for a in res.anthropometry.values():
         assert a.static_q_rad is not None
         assert a.static_q_rad[ELBOW] == pytest.approx(np.radians(75.0), abs=1e-12)
@@ -151,3 +155,26 @@ def test_a_posture_that_is_not_one_is_refused_by_row(seated: Path, tmp_path: Pat
     reasons = " | ".join(q.reason)
     assert "posture must be zero or held (or empty for zero), got 'sitting'" in reasons
     assert "posture is for a static trial (kind = static): what it held" in reasons
+
+
+def test_the_elbows_axis_is_found_from_a_hinges_turns() -> None:
+    """The functional axis: a hinge's sensors give its axis to within noise; sensors that turn
+    about every axis, or a hinge that barely turns, give none."""
+    from scipy.spatial.transform import Rotation
+
+    from mocapik.ingest.held_posture import hinge_axis
+
+    rng = np.random.default_rng(3)
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    upper = Rotation.random(400, random_state=4).as_matrix()  # the upper arm anywhere
+    mount = Rotation.random(random_state=5).as_matrix()
+    flexion = rng.uniform(0.2, 2.2, 400)
+    noise = Rotation.from_rotvec(rng.normal(0, np.radians(0.3), (400, 3))).as_matrix()
+    fore = upper @ Rotation.from_rotvec(flexion[:, None] * axis).as_matrix() @ mount @ noise
+    found = hinge_axis(upper, fore)
+    assert found is not None
+    assert np.degrees(np.arccos(min(1.0, abs(float(found @ axis))))) < 1.0
+    assert hinge_axis(upper, Rotation.random(400, random_state=6).as_matrix()) is None
+    still = upper @ Rotation.from_rotvec(0.05 * flexion[:, None] * axis).as_matrix() @ mount
+    assert hinge_axis(upper, still) is None

@@ -102,7 +102,7 @@ def held_bird_frames(pos_m: list[FloatArray], rot: list[FloatArray]) -> FloatArr
 def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[FloatArray],
               birds_zero: FloatArray | None = None, source_name: str = "static", *,
               posture: str = "zero", known_rad: dict[int, float] | None = None,
-              ) -> Calibration:  # fmt: skip
+              elbow_axis_L: FloatArray | None = None) -> Calibration:  # fmt: skip
     """A subject's geometry: from its static trials if any, else ``measured``.
 
     ``measured`` is the template's directions with the lengths measured in the reaches.
@@ -119,6 +119,8 @@ def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[Flo
             ``segment frames`` for segment poses, :mod:`mocapik.ingest.segments`).
         posture: what the static trials held: ``"zero"`` or ``"held"`` (any other).
         known_rad: the held angles declared, joint index -> [rad] (``"held"`` only).
+        elbow_axis_L: the elbow's axis in ``L`` at the held posture, from the reaches
+            (:func:`mocapik.ingest.held_posture.hinge_axis`), or None (``"held"`` only).
     """
     template = zero_posture(build_linkage(from_stature(measured.stature_m)))
     spread = np.full(len(LANDMARKS), np.nan)
@@ -132,11 +134,12 @@ def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[Flo
         held_q: tuple[float, ...] | None = None
         if posture == "held":
             lengths_only = build_linkage(measured)  # the template's directions
-            q = solve_held_posture(lengths_only, held, known_rad)
+            q = solve_held_posture(lengths_only, held, known_rad, elbow_axis_L=elbow_axis_L)
             straight = turned_to_zero(lengths_only, held, q)
             for _ in range(AXIS_PASSES):  # the subject's axes follow its segments: refine
                 own = build_linkage(from_zero_posture(measured.stature_m, straight))
-                q = solve_held_posture(own, held, known_rad, start_rad=q)
+                q = solve_held_posture(own, held, known_rad, start_rad=q,
+                                       elbow_axis_L=elbow_axis_L)  # fmt: skip
                 straight = turned_to_zero(own, held, q)
             elbow = float(q[ELBOW])
             held_q = tuple(float(v) for v in q)
@@ -150,7 +153,7 @@ def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[Flo
             static_q_rad=held_q)  # fmt: skip
     else:
         anthropometry, source = measured, "template"
-    held_as = _posture_note(posture, known_rad) if static_paths_m else ""
+    held_as = _posture_note(posture, known_rad, elbow_axis_L is not None) if static_paths_m else ""
     subject = zero_posture(build_linkage(anthropometry))
     rows: list[tuple[object, ...]] = []
     warnings: list[str] = []
@@ -176,14 +179,15 @@ def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[Flo
     return Calibration(anthropometry, source, rows, warnings)
 
 
-def _posture_note(posture: str, known_rad: dict[int, float] | None) -> str:
+def _posture_note(posture: str, known_rad: dict[int, float] | None, axis: bool = False) -> str:
     """calibration.csv's static_posture: what the static trial held, and where its zero is."""
     if posture != "held":
         return "zero"
     known = sorted(known_rad or {})
     if len(known) == len(JOINT_NAMES):
         return "held: every angle declared (the zero is the lab's)"
-    solved = "solved segment by segment against the template's directions"
+    solved = "solved segment by segment against the template's directions" + (
+        ", the upper arm's axial rotation by the elbow's axis in the reaches" if axis else "")
     if not known:
         return f"held: {solved} (the zero is the template's)"
     names = ", ".join(JOINT_NAMES[j] for j in known)

@@ -27,7 +27,13 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.joints import JOINT_NAMES, LANDMARKS
-from mocapik.linkage import LANDMARK_PARENT, Linkage, forward_kinematics, joint_frames
+from mocapik.linkage import (
+    LANDMARK_PARENT,
+    Linkage,
+    forward_kinematics,
+    joint_frames,
+    mean_rotation,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -36,6 +42,12 @@ FloatArray = NDArray[np.float64]
 HANGS_FROM = {"T1": "HPT", "SC": "T1", "GH": "SC", "EJC": "GH", "WJC": "EJC", "FT": "WJC",
               "HNJ": "T1", "EYE": "HNJ", "TRL": "HNJ", "TRR": "HNJ"}  # fmt: skip
 PRIOR_WEIGHT = 1e-3  # pulls the angles no landmark decides (the neck-head split) toward zero
+ELBOW, EJC = JOINT_NAMES.index("elbow_flexion"), LANDMARKS.index("EJC")
+# The elbow's axis from the reaches (:func:`hinge_axis`) weighs as a landmark this far along it
+# [m]: one degree of the axis is 5 mm.
+AXIS_LEVER_M = 1.0
+HINGE_MIN_RANGE_DEG = 20.0  # the reaches must flex the elbow this far to show its axis
+HINGE_MAX_WOBBLE = 0.25  # the turns off the axis, as a share of those about it (SD ratio)
 
 
 # The joints a still seated posture varies, per segment, solved in turn from the segment's own
@@ -53,9 +65,36 @@ SEGMENT_GROUPS: tuple[tuple[tuple[int, ...], tuple[str, ...]], ...] = (
 )
 
 
+def hinge_axis(rot_upper: FloatArray, rot_fore: FloatArray) -> FloatArray | None:
+    """The elbow's axis (3,) in the upper-arm sensor's frame, from the reaches; or None.
+
+    ``rot_upper``, ``rot_fore`` (N, 3, 3): the upper-arm and forearm (or hand) sensors'
+    rotations to ``L`` over the reaches' samples. A hinge turns the forearm's sensor, seen from
+    the upper arm's, about one axis fixed in both: ``R_u^T R_f = Rot(a, theta) A``, so each
+    sample's rotation from their mean turns about ``a`` alone (the functional axis of the
+    mean helical axis methods, Woltring 1990). None unless the reaches flex the elbow through
+    :data:`HINGE_MIN_RANGE_DEG` and the turns keep to one axis (:data:`HINGE_MAX_WOBBLE`).
+    The axis's sign is arbitrary.
+    """
+    from scipy.spatial.transform import Rotation
+
+    relative = np.einsum("nji,njk->nik", rot_upper, rot_fore)
+    relative = relative[np.all(np.isfinite(relative), axis=(1, 2))]
+    if len(relative) < 10:
+        return None
+    mean = mean_rotation(relative)
+    turns = Rotation.from_matrix(np.einsum("nij,kj->nik", relative, mean)).as_rotvec()
+    _, sd, vt = np.linalg.svd(turns - turns.mean(axis=0), full_matrices=False)
+    sd = sd / np.sqrt(len(turns) - 1)
+    if np.degrees(4.0 * sd[0]) < HINGE_MIN_RANGE_DEG or sd[1] > HINGE_MAX_WOBBLE * sd[0]:
+        return None
+    return np.asarray(vt[0], dtype=np.float64)
+
+
 def solve_held_posture(linkage: Linkage, held_m: FloatArray,
                        known_rad: dict[int, float] | None = None,
-                       start_rad: FloatArray | None = None) -> FloatArray:  # fmt: skip
+                       start_rad: FloatArray | None = None,
+                       elbow_axis_L: FloatArray | None = None) -> FloatArray:  # fmt: skip
     """The posture (14,) [rad] at which ``linkage`` places the held landmarks, segment by segment.
 
     Args:
@@ -64,6 +103,10 @@ def solve_held_posture(linkage: Linkage, held_m: FloatArray,
         held_m: (11, 3) landmarks held in ``L`` [m]; a row of NaN is not measured.
         known_rad: joint index -> its declared angle [rad], held fixed.
         start_rad: (14,) where the search starts (zero by default).
+        elbow_axis_L: (3,) the elbow's axis in ``L`` at the held posture, either sign (from the
+            reaches, :func:`hinge_axis`), or None. A bent elbow's forearm alone cannot tell the
+            upper arm's axial rotation from a carrying angle (the template has none); its axis
+            can.
     """
     from scipy.optimize import least_squares  # loads in 0.3 s; only a held static needs it
 
@@ -77,17 +120,34 @@ def solve_held_posture(linkage: Linkage, held_m: FloatArray,
         if not free or not seen:
             continue
 
-        def residual(x: FloatArray, free: list[int] = free, seen: list[int] = seen) -> FloatArray:
+        axis = _signed_axis(linkage, q, elbow_axis_L) if ELBOW in free else None
+
+        def residual(x: FloatArray, free: list[int] = free, seen: list[int] = seen,
+                     axis: FloatArray | None = axis) -> FloatArray:  # fmt: skip
             trial = q.copy()
             trial[free] = x
-            pos, _ = forward_kinematics(linkage, trial)
-            return np.concatenate([(pos[seen] - held_m[seen]).ravel(), PRIOR_WEIGHT * x])
+            pos, rot = forward_kinematics(linkage, trial)
+            parts = [(pos[seen] - held_m[seen]).ravel(), PRIOR_WEIGHT * x]
+            if axis is not None:  # the elbow's axis: joint 8's, turned by the upper arm (7)
+                parts.append(AXIS_LEVER_M * (rot[EJC] @ linkage.joint_axis[ELBOW] - axis))
+            return np.concatenate(parts)
 
         lo, hi = linkage.limits_rad[free, 0], linkage.limits_rad[free, 1]
         fit = least_squares(residual, np.clip(q[free], lo, hi), bounds=(lo, hi),
                             xtol=1e-12, ftol=1e-12)  # fmt: skip
         q[free] = fit.x
     return q
+
+
+def _signed_axis(linkage: Linkage, q: FloatArray,
+                 axis_L: FloatArray | None) -> FloatArray | None:  # fmt: skip
+    """``axis_L`` (unit) with the sign of the linkage's elbow axis at ``q``, or None."""
+    if axis_L is None:
+        return None
+    _, rot = forward_kinematics(linkage, q)
+    model = rot[EJC] @ linkage.joint_axis[ELBOW]
+    unit = np.asarray(axis_L, dtype=np.float64) / np.linalg.norm(axis_L)
+    return unit if float(model @ unit) >= 0.0 else -unit
 
 
 def turned_to_zero(linkage: Linkage, held_m: FloatArray, q_held_rad: FloatArray) -> FloatArray:

@@ -29,7 +29,7 @@ from mocapik.ingest.cleaning import (
     clean_records,
     read_records,
 )
-from mocapik.ingest.held_posture import static_declaration
+from mocapik.ingest.held_posture import hinge_axis, static_declaration
 from mocapik.ingest.kinds import recording_kind
 from mocapik.ingest.landmarks import (
     FT,
@@ -369,7 +369,8 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
             posture, known = (static_declaration(task.static_rows) if source == "static"
                               and len(task.static_rows) else ("zero", {}))  # fmt: skip
             calibrated = calibrate(sid, measured, static, birds_zero, source, posture=posture,
-                                   known_rad=known)  # fmt: skip
+                                   known_rad=known,
+                                   elbow_axis_L=_elbow_axis(spec, kept, birds_zero, posture))
             anthropometry, calibration = calibrated.anthropometry, calibrated.rows
         except (TrialError, AnthropometryError) as exc:
             problems += [Problem(str(t.info["file"]), f"subject {sid}: {exc}", subject_id=sid,
@@ -378,6 +379,28 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
     repairs = [row for t in kept for row in repair_rows(t.subject_id, t.trial_id, t.poses.notes)]
     notes = [row for t in kept for row in note_rows(t.subject_id, t.trial_id, t.poses.notes)]
     return SubjectIngest(sid, kept, anthropometry, problems, repairs, calibration, notes)
+
+
+def _elbow_axis(spec: DatasetSpec, kept: list[IngestedTrial], birds_zero: FloatArray | None,
+                posture: str) -> FloatArray | None:  # fmt: skip
+    """The elbow's axis in ``L`` at a held static trial, from the reaches' sensors.
+
+    Those on the upper arm and on the forearm (or the hand); None for a zero-posture static,
+    without both sensors placed by the static, or if the reaches do not show it.
+    """
+    if posture != "held" or birds_zero is None:
+        return None
+    order = kept[0].poses.birds
+    by_segment = {spec.birds.get(b): k for k, b in enumerate(order)}
+    upper = by_segment.get("upper_arm")
+    fore = by_segment.get("forearm", by_segment.get("hand"))
+    if upper is None or fore is None:
+        return None
+    rot = np.concatenate([t.poses.rot_bird_to_L for t in kept if t.poses.birds == order])
+    axis = hinge_axis(rot[:, upper], rot[:, fore])
+    if axis is None:
+        return None
+    return np.asarray(birds_zero[upper, 3:].reshape(3, 3) @ axis, dtype=np.float64)
 
 
 def subject_marker_model(spec: DatasetSpec, static_rows: pd.DataFrame, rows: pd.DataFrame,
