@@ -1,14 +1,15 @@
 """Benchmark: growth with dataset size and the speed-up of a second worker.
 
-    python bench/scale.py --json OUT.json [--sizes 10,30,100] [--repeats 3]
+    python bench/scale.py --json OUT.json [--sizes 10,30,100,300] [--repeats 3]
 
-Generates synthetic datasets of 10, 30 and 100 subjects (28 targets x 3 repetitions each; not
+Generates synthetic datasets of 10, 30, 100 and 300 subjects (28 targets x 3 repetitions each; not
 timed), warms the numba cache, then times `mocapik run` on each size in a fresh process with 1
 and with 2 workers, in turns, ``--repeats`` times each. Every figure is a median of those
 interleaved runs: ``seconds_<n>_1_worker``, ``seconds_<n>_2_workers``,
 ``speedup_2_workers_<n>`` (the medians' ratio; ``speedup_2_workers`` is the one at the first
 size, start-up included), ``peak_rss_mb_<n>`` (the largest of the 2-worker runs, workers
-included) and ``ms_per_trial_<n>`` (2 workers, the default on this machine).
+included), ``ms_per_trial_<n>`` (2 workers, the default on this machine) and
+``peak_rss_ratio_<n>_over_10`` (how the memory a run holds grows with the study).
 """
 
 from __future__ import annotations
@@ -25,13 +26,13 @@ from _common import report, run_mocapik
 from mocapik.synth import SynthOptions, generate, write_dataset
 
 TARGETS = {"speedup_2_workers_100": (">=", 1.6), "time_per_trial_ratio_100_over_10": ("<=", 1.1),
-           "peak_rss_mb_100": ("<", 2048.0)}  # fmt: skip
+           "peak_rss_mb_100": ("<", 1200.0), "peak_rss_ratio_100_over_10": ("<=", 1.5)}  # fmt: skip
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, help="write the figures to this file")
-    parser.add_argument("--sizes", default="10,30,100")
+    parser.add_argument("--sizes", default="10,30,100,300")
     parser.add_argument("--repeats", type=int, default=3,
                         help="runs with 1 and with 2 workers at each size, in turns")
     args = parser.parse_args()
@@ -67,6 +68,11 @@ def main() -> None:
             figures["time_per_trial_ratio_100_over_10"] = (
                 figures["ms_per_trial_100"] / figures["ms_per_trial_10"]  # type: ignore[operator]
             )
+        for n in sizes:
+            if 10 in sizes and n != 10:
+                figures[f"peak_rss_ratio_{n}_over_10"] = (
+                    figures[f"peak_rss_mb_{n}"] / figures["peak_rss_mb_10"]  # type: ignore[operator]
+                )
     finally:
         shutil.rmtree(work, ignore_errors=True)
     report(figures, TARGETS, args.json)

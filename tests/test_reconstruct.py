@@ -212,3 +212,28 @@ def test_joints_at_their_limits_end_where_bounded_least_squares_does() -> None:
             assert np.sum(residual(q[0]) ** 2) <= np.sum(residual(ref) ** 2) * (1 + 1e-9)
     assert agree >= 28
     assert at_limit >= 40  # the limits are in play
+
+
+def test_a_first_run_compiles_the_simulation_beside_the_solver(tmp_path: Path) -> None:
+    """With numba's cache empty, the warm-up leaves the engine's kernels and the solver's
+    helpers in the cache (compiled by its helper process: this process compiles the solver's
+    loop alone, and then loads the rest), so the simulation starts from the cache."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("from mocapik.pipeline.subjects import warm_up_reconstruction\n"
+            "warm_up_reconstruction()\n"
+            "from mocapik.engine import kernel\n"
+            "assert not kernel.simulate_trials.signatures  # not compiled in this process\n")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    subprocess.run([sys.executable, "-c", code], env=env, check=True, timeout=600)
+    cached = {p.name.split("-")[0] for p in (tmp_path / "numba").rglob("*.nbi")}
+    for name in ("kernel.simulate_trials", "kernel.image_paths", "kernel.solve_trials",
+                 "kernel.segment_points", "kernel.marker_residuals"):  # fmt: skip
+        assert name in cached, sorted(cached)
+    again = ("from mocapik.engine.integrate import compile_kernels\ncompile_kernels()\n"
+             "from mocapik.engine import kernel\n"
+             "assert sum(kernel.simulate_trials.stats.cache_hits.values()) == 1\n"
+             "assert not kernel.simulate_trials.stats.cache_misses\n")
+    subprocess.run([sys.executable, "-c", again], env=env, check=True, timeout=600)

@@ -59,7 +59,8 @@ def movement_batch(
     jax = np.stack([measured.linkages[s].joint_axis for s in subj])
     loff = np.stack([measured.linkages[s].landmark_offset_m for s in subj])
     limits = np.stack([measured.linkages[s].limits_rad for s in subj])
-    targets = table[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(np.float64)
+    targets = np.ascontiguousarray(table[["target_x_m", "target_y_m", "target_z_m"]]
+                                   .to_numpy(np.float64))  # C order, as compile_kernels's
     # Sample k of trial i, padded by repeating the last sample (the engine ignores the rest).
     k = np.minimum(np.arange(t_max)[None, :], lengths[:, None] - 1)
     rows = (measured.trial_start[:-1, None] + onset[:, None] + k).reshape(-1)

@@ -52,3 +52,17 @@ def simulate(
     missed = (tracks_m & (err_m > p.tolerance_m)) | (tracks_v & (err_v > p.tolerance_image))
     flags |= np.where(missed, int(Flag.TASK_ERROR), 0)
     return SimulationResult(q_out, flags, err_m, err_v)
+
+
+def compile_kernels() -> None:
+    """Compile (or load from numba's cache) the engine's kernels.
+
+    With the argument types the pipeline passes them: a tiny simulation and one image path.
+    """
+    from mocapik.engine.scenarios import reach_batch
+
+    batch, _ = reach_batch(2, seed=0)
+    simulate(batch, "coordinated")
+    kernel.image_paths(np.zeros((2, 14)), np.arange(2, dtype=np.int64), batch.joint_offset_m,
+                       batch.joint_axis, batch.landmark_offset_m, batch.target_m, 1.0,
+                       kernel.PROJ_ANGULAR, np.empty((2, 2)))  # fmt: skip

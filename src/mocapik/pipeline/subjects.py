@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from multiprocessing.process import BaseProcess
 from pathlib import Path
 
 import numpy as np
@@ -119,13 +120,59 @@ def run_subject(work: SubjectWork) -> SubjectOutcome:
     return SubjectOutcome(part, measured, problems, table)
 
 
+HELPER_TIMEOUT_S = 300.0  # a compiling helper that takes longer is stopped (this one compiles)
+
+
 def warm_up_reconstruction() -> None:
-    """Load the solver's compiled code here, once, so that forked workers inherit it."""
+    """Load the solver's compiled code here, once, so that forked workers inherit it.
+
+    On a first run after install (numba's cache empty) compiling is most of the run: the
+    simulation's kernels and the solver's small ones then compile in a second process
+    meanwhile, into numba's cache, where this process and the simulation load them; whatever
+    it has not finished, this process compiles.
+    """
     from mocapik.engine.kernel import prepare_numba
     from mocapik.reconstruct import kernel
 
     prepare_numba()
-    kernel.prepare()
+    helper = _compiling_helper() if _uncached(kernel.solve_trials) else None
+    try:
+        kernel.prepare(helpers=False)
+    finally:
+        if helper is not None:
+            helper.join(HELPER_TIMEOUT_S)
+            if helper.is_alive():
+                helper.terminate()
+    kernel.prepare(solver=False)
+
+
+def _uncached(dispatcher: object) -> bool:
+    """Whether numba's cache has no entry for this compiled function (False if unknown)."""
+    index = getattr(getattr(getattr(dispatcher, "_cache", None), "_cache_file", None),
+                    "_index_path", None)  # fmt: skip
+    return isinstance(index, str) and not Path(index).exists()
+
+
+def _compiling_helper() -> BaseProcess | None:
+    """A forked process compiling the engine's kernels and the solver's helpers.
+
+    None where processes cannot fork.
+    """
+    import multiprocessing
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return None
+    helper = multiprocessing.get_context("fork").Process(target=_compile_helpers, daemon=True)
+    helper.start()
+    return helper
+
+
+def _compile_helpers() -> None:
+    from mocapik.engine.integrate import compile_kernels
+    from mocapik.reconstruct import kernel
+
+    compile_kernels()
+    kernel.prepare(solver=False)
 
 
 def ingest_and_reconstruct(

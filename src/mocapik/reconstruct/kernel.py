@@ -468,12 +468,13 @@ def segment_points(q, sample_geometry, joff, jax, joint, points, out):  # type: 
                 )
 
 
-def prepare() -> None:
+def prepare(solver: bool = True, helpers: bool = True) -> None:
     """Load the compiled kernels now, as :func:`mocapik.reconstruct.reconstruct` calls them.
 
     A tiny problem (one sample, one marker on the first joint) with the argument types the
     solver passes, so the machine code loaded here is the one later calls use (no second
-    load or compilation). Worker processes forked afterwards inherit it.
+    load or compilation). Worker processes forked afterwards inherit it. ``solver``: the
+    solver's loop (most of the compile time); ``helpers``: the residuals and segment points.
     """
     from mocapik.joints import LIMITS_RAD
 
@@ -485,8 +486,10 @@ def prepare() -> None:
     jax = np.array(TEMPLATE_AXES[None])  # writable, as the solver's own axes are
     offset = np.zeros((1, 1, 3))
     limits = np.array(LIMITS_RAD)  # writable, as the solver's own limits are
-    solve_trials(meas, bounds, one, q.copy(), joff, jax, one, offset, np.ones(1), np.ones(14),
-                 limits, 1, 1, 1e-5, q, np.zeros(1, dtype=np.int64))  # fmt: skip
-    segment_points(q, one, joff, jax, one, meas, np.empty((1, 1, 3)))
-    marker_residuals(q, one, joff, jax, one, offset, meas, np.empty(1), np.empty(1),
-                     np.empty((1, 1)))  # fmt: skip
+    if solver:
+        solve_trials(meas, bounds, one, q.copy(), joff, jax, one, offset, np.ones(1),
+                     np.ones(14), limits, 1, 1, 1e-5, q, np.zeros(1, dtype=np.int64))  # fmt: skip
+    if helpers:
+        segment_points(q, one, joff, jax, one, meas, np.empty((1, 1, 3)))
+        marker_residuals(q, one, joff, jax, one, offset, meas, np.empty(1), np.empty(1),
+                         np.empty((1, 1)))  # fmt: skip
