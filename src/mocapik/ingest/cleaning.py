@@ -197,8 +197,8 @@ def _resampled(t: FloatArray, values: FloatArray, time_s: FloatArray) -> FloatAr
 def _filtered(time_s: FloatArray, poses: FloatArray, birds: tuple[int, ...], spec: DatasetSpec,
               params: CleaningParams, notes: list[str]) -> TrialPoses:  # fmt: skip
     """Poses (n, B, 7) on the time base, low-pass filtered, as :class:`TrialPoses`."""
-    # scipy's submodules here load in about a second: imported where used, so that what reads
-    # no raw file (mocapik check --quick, init's tables) starts without them.
+    # scipy's submodules here are slow to load: imported where used, so that what reads no raw
+    # file (mocapik check --quick) starts without them.
     from scipy.signal import sosfiltfilt
     from scipy.spatial.transform import Rotation
 

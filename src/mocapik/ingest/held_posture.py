@@ -44,7 +44,7 @@ HANGS_FROM = {"T1": "HPT", "SC": "T1", "GH": "SC", "EJC": "GH", "WJC": "EJC", "F
 PRIOR_WEIGHT = 1e-3  # pulls the angles no landmark decides (the neck-head split) toward zero
 ELBOW, EJC = JOINT_NAMES.index("elbow_flexion"), LANDMARKS.index("EJC")
 # The elbow's axis from the reaches (:func:`hinge_axis`) weighs as a landmark this far along it
-# [m]: one degree of the axis is 5 mm.
+# [m]: one degree off it costs as much as 17 mm of a landmark.
 AXIS_LEVER_M = 1.0
 HINGE_MIN_RANGE_DEG = 20.0  # the reaches must flex the elbow this far to show its axis
 HINGE_MAX_WOBBLE = 0.25  # the turns off the axis, as a share of those about it (SD ratio)
@@ -108,7 +108,7 @@ def solve_held_posture(linkage: Linkage, held_m: FloatArray,
             upper arm's axial rotation from a carrying angle (the template has none); its axis
             can.
     """
-    from scipy.optimize import least_squares  # loads in 0.3 s; only a held static needs it
+    from scipy.optimize import least_squares  # slow to load; only a held static needs it
 
     known = dict(known_rad or {})
     q = np.zeros(len(JOINT_NAMES)) if start_rad is None else np.array(start_rad, dtype=float)
