@@ -77,8 +77,8 @@ def dataset_toml(survey: Survey, raw: Path, frames: Frames) -> str:
               + _in_files(rates, "the files' own rate (measured "
                           + ", ".join(sorted({f"{f.rate_hz:.6g}" for f in used})[:3])
                           + " Hz)")]  # fmt: skip
-    lines += ["", *_transmitter(survey, frames), "", "[seat]"]
     pelvis = optical and all(all(m in f.labels for m in PELVIS) for f in used)
+    lines += ["", *_transmitter(survey, frames, pivot=not pelvis), "", "[seat]"]
     if pelvis:
         lines.append("hip_point = [0.0, 0.0, 0.0]  # HPT from the pelvis markers (Harrington) "
                      "is placed here")  # fmt: skip
@@ -102,7 +102,9 @@ def _hip_point(frames: Frames) -> tuple[str, str]:
     """
     zero = "translation = [0.0, 0.0, 0.0]"
     edit = "hip_point = [0.0, 0.0, 0.0]  # EDIT: the subject's hip point in L, in [units].length"
-    if not frames or any(f.hip_pivot is None for f, _, _ in frames.values()):
+    if not frames:  # a tracker's log: HPT digitised on the torso sensor, or the seat's
+        return zero, edit
+    if any(f.hip_pivot is None for f, _, _ in frames.values()):
         return zero, edit + " (the trunk's motion does not fix the point it turns about)"
     rot = next(iter(frames.values()))[0].rotation  # the [transmitter] rotation: p_L = R p_lab
     fits = [f.hip_pivot for f, _, _ in frames.values() if f.hip_pivot is not None]
@@ -120,7 +122,8 @@ def _hip_point(frames: Frames) -> tuple[str, str]:
             "hip_point = [0.0, 0.0, 0.0]  # HPT, L's origin ([transmitter].translation)")
 
 
-def _transmitter(survey: Survey, frames: Frames) -> list[str]:
+def _transmitter(survey: Survey, frames: Frames, pivot: bool = True) -> list[str]:
+    """[transmitter]: the lab-to-L rotation, and the translation to HPT where ``pivot``."""
     lines = ["[transmitter]"]
     if not frames:
         return [*lines, "rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # "
@@ -136,7 +139,8 @@ def _transmitter(survey: Survey, frames: Frames) -> list[str]:
              else "")
     return [*lines, f"# lab -> L (p_L = R p_lab), from subject {sid}{agree}",
             f"# up: {frame.up_how}", f"# forward: {frame.forward_how}",
-            f"rotation = [{rows}]", _hip_point(frames)[0]]
+            f"rotation = [{rows}]",
+            _hip_point(frames)[0] if pivot else "translation = [0.0, 0.0, 0.0]"]
 
 
 def _markers(survey: Survey, frames: Frames) -> list[str]:
