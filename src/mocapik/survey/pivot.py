@@ -6,7 +6,10 @@ frame t (``R_t``, ``m_t`` the cluster's rigid fit to its reference, ``c`` the re
 centroid). Both ``p_c`` and ``p`` are unknown: 3 T equations, 6 unknowns, linear least
 squares (the functional joint centre of Gamage & Lasenby 2002, with the lab as the other
 segment). It is determined only if the trunk turns about two axes or more; a trunk that barely
-turns leaves it free along the axis it turns about, and nothing is estimated.
+turns leaves it free along the axis it turns about, and nothing is estimated. Marker noise
+enters the rotations, and so pulls the point toward the cluster (errors in the variables): for
+an 8 cm cluster 45 cm above the hip, under 1 mm at an optical system's 0.3 mm per marker, 7 mm
+at 1 mm (tests/test_pivot.py).
 
 Pure functions on marker positions [m] in the lab frame.
 """
