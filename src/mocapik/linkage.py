@@ -371,6 +371,20 @@ def mean_rotation(rot: FloatArray) -> FloatArray:
     return np.asarray(np.einsum("...ij,...j,...jk->...ik", u, fix, vt))
 
 
+def turn_spread(rot: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """How rotations (N, 3, 3) spread about their chordal mean.
+
+    Returns the standard deviations [rad] (3,) of their turns from the mean (rotation
+    vectors) along the principal directions, largest first, and those directions (3, 3), rows.
+    """
+    from scipy.spatial.transform import Rotation  # only the calibration's checks need it
+
+    mean = mean_rotation(rot)
+    turns = Rotation.from_matrix(np.einsum("nij,kj->nik", rot, mean)).as_rotvec()
+    _, sd, vt = np.linalg.svd(turns - turns.mean(axis=0), full_matrices=False)
+    return sd / np.sqrt(max(len(turns) - 1, 1)), vt
+
+
 def ancestors(parent: int) -> tuple[int, ...]:
     """Joints that move a frame fixed to joint ``parent``, root first."""
     chain: list[int] = []

@@ -18,7 +18,6 @@ from numpy.typing import NDArray
 
 from mocapik.errors import MocapikError
 from mocapik.joints import N_JOINTS
-from mocapik.linkage import TEMPLATE_AXES
 from mocapik.vision import PROJECTIONS, Projection
 
 FloatArray = NDArray[np.float64]
@@ -131,8 +130,7 @@ class SimulationBatch:
         weights: diagonal of W for each trial, (n, 14), positive.
         joint_offset_m, landmark_offset_m: each trial's subject geometry, (n, 14, 3), (n, 11, 3).
         limits_rad: joint limits, (n, 14, 2).
-        joint_axis: each trial's subject's joint axes (unit, parents' frames), (n, 14, 3);
-            None: the template's (:data:`mocapik.linkage.TEMPLATE_AXES`).
+        joint_axis: each trial's subject's joint axes (unit, parents' frames), (n, 14, 3).
     """
 
     q0_rad: FloatArray
@@ -145,12 +143,10 @@ class SimulationBatch:
     joint_offset_m: FloatArray
     landmark_offset_m: FloatArray
     limits_rad: FloatArray
-    joint_axis: FloatArray | None = None
+    joint_axis: FloatArray
 
     def __post_init__(self) -> None:
         n = np.shape(self.q0_rad)[0] if np.ndim(self.q0_rad) == 2 else -1
-        if self.joint_axis is None:
-            object.__setattr__(self, "joint_axis", np.repeat(TEMPLATE_AXES[None], max(n, 0), 0))
         t = np.shape(self.ft_des_m)[1] if np.ndim(self.ft_des_m) == 3 else -1
         expected = {
             "q0_rad": (n, N_JOINTS),

@@ -109,7 +109,6 @@ def simulate_reference(
     """Simulate every trial of ``batch`` with ``model``; plain numpy, vectorised over trials."""
     params = params if params is not None else EngineParams()
     n, t_max = batch.n_trials, batch.ft_des_m.shape[1]
-    assert batch.joint_axis is not None  # set by SimulationBatch
     geom = Geometry(batch.joint_offset_m, batch.landmark_offset_m, _DEFAULT_ROTS, batch.joint_axis)
     lo, hi = batch.limits_rad[..., 0], batch.limits_rad[..., 1]
     w_inv0 = normalised_inverse_weights(batch.weights, active_joints(model))

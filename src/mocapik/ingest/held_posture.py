@@ -32,7 +32,7 @@ from mocapik.linkage import (
     Linkage,
     forward_kinematics,
     joint_frames,
-    mean_rotation,
+    turn_spread,
 )
 
 FloatArray = NDArray[np.float64]
@@ -76,16 +76,11 @@ def hinge_axis(rot_upper: FloatArray, rot_fore: FloatArray) -> FloatArray | None
     :data:`HINGE_MIN_RANGE_DEG` and the turns keep to one axis (:data:`HINGE_MAX_WOBBLE`).
     The axis's sign is arbitrary.
     """
-    from scipy.spatial.transform import Rotation
-
     relative = np.einsum("nji,njk->nik", rot_upper, rot_fore)
     relative = relative[np.all(np.isfinite(relative), axis=(1, 2))]
     if len(relative) < 10:
         return None
-    mean = mean_rotation(relative)
-    turns = Rotation.from_matrix(np.einsum("nij,kj->nik", relative, mean)).as_rotvec()
-    _, sd, vt = np.linalg.svd(turns - turns.mean(axis=0), full_matrices=False)
-    sd = sd / np.sqrt(len(turns) - 1)
+    sd, vt = turn_spread(relative)
     if np.degrees(4.0 * sd[0]) < HINGE_MIN_RANGE_DEG or sd[1] > HINGE_MAX_WOBBLE * sd[0]:
         return None
     return np.asarray(vt[0], dtype=np.float64)

@@ -113,7 +113,7 @@ def _normal_equations(  # type: ignore[no-untyped-def]
     (14, 3) receives the joints' axes in ``L``.
     """
     joint_frames_nb(q, joff, jax, pos, rot)
-    for j in range(14):  # a_j = R_j u_j: the axis is the same column in the joint's frame
+    for j in range(14):  # a_j = R_j u_j: the axis has the same coordinates in its own frame
         for r in range(3):
             wax[j, r] = (rot[j, r, 0] * jax[j, 0] + rot[j, r, 1] * jax[j, 1]
                          + rot[j, r, 2] * jax[j, 2])  # fmt: skip

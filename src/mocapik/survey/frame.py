@@ -111,18 +111,17 @@ HEAD_PAIRS = ((("LFHD", "RFHD"), ("LBHD", "RBHD"), "ahead", "the head's front ma
 
 
 def head_forward(index: dict[str, int], rest: FloatArray,
-                 up: FloatArray | None = None) -> tuple[FloatArray, str] | None:  # fmt: skip
+                 up: FloatArray) -> tuple[FloatArray, str] | None:  # fmt: skip
     """Where the head faces at rest, from the first pair of :data:`HEAD_PAIRS` it has.
 
-    An "across" pair needs ``up``: forward is left x up.
+    For an "across" pair forward is left x ``up`` (the lab's up, unit).
     """
     for first, second, how, words in HEAD_PAIRS:
-        if not all(m in index for m in first + second) or (how == "across" and up is None):
+        if not all(m in index for m in first + second):
             continue
         line = (np.nanmean(rest[:, [index[m] for m in first]], axis=1)
                 - np.nanmean(rest[:, [index[m] for m in second]], axis=1))  # fmt: skip
         if how == "across":
-            assert up is not None
             line = np.cross(line, up)
         return np.nanmedian(line, axis=0), f"where the head faces at rest: {words}"
     return None

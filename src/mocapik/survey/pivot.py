@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mocapik.ingest.rigid import rigid_fit
+from mocapik.linkage import turn_spread
 
 FloatArray = NDArray[np.float64]
 
@@ -38,7 +39,9 @@ class Pivot:
         point_m: (3,) the pivot in the lab frame [m].
         rms_m: RMS distance [m] of the pivot, carried by each frame's fit, from ``point_m``.
         frames: frames used.
-        turn_deg: the trunk's turn about its second-best determined axis [deg].
+        turn_deg: the trunk's turn about its second-best determined axis [deg]: twice the SD
+            of its turns along their second principal direction (a motion about one axis alone
+            leaves the pivot free along that axis).
     """
 
     point_m: FloatArray
@@ -62,13 +65,13 @@ def torso_pivot(paths: list[FloatArray]) -> Pivot | None:
     ok = np.all(np.isfinite(pos), axis=1)
     rot, pos = rot[ok], pos[ok]
     centre = reference.mean(axis=0)
+    turn = float(np.degrees(2.0 * turn_spread(rot)[0][1]))
+    if turn < MIN_TURN_DEG:
+        return None
     # The fit carries a reference point x to pos + R_t (x - c): the pivot's reference point
     # p_c lands on the lab's p in every frame, R_t p_c - p = R_t c - pos.
     a = np.concatenate([rot, -np.broadcast_to(np.eye(3), rot.shape)], axis=2).reshape(-1, 6)
     b = (np.einsum("tij,j->ti", rot, centre) - pos).reshape(-1)
-    turn = _turn_deg(rot)
-    if turn < MIN_TURN_DEG:
-        return None
     x, *_ = np.linalg.lstsq(a, b, rcond=None)
     p_c, point = x[:3], x[3:]
     carried = pos + np.einsum("tij,j->ti", rot, p_c - centre)
@@ -77,16 +80,3 @@ def torso_pivot(paths: list[FloatArray]) -> Pivot | None:
         return None
     return Pivot(point, rms, len(rot), turn)
 
-
-def _turn_deg(rot: FloatArray) -> float:
-    """How far the rotations (T, 3, 3) turn about their second-best axis [deg].
-
-    The rotation vectors' spread along their second principal direction (twice its SD): a
-    motion about one axis alone leaves a pivot free along that axis.
-    """
-    from scipy.spatial.transform import Rotation
-
-    vec = Rotation.from_matrix(rot).as_rotvec()
-    vec = vec - vec.mean(axis=0)
-    sd = np.linalg.svd(vec, compute_uv=False) / np.sqrt(max(len(vec) - 1, 1))
-    return float(np.degrees(2.0 * sd[1])) if len(sd) > 1 else 0.0

@@ -78,12 +78,10 @@ def dataset_toml(survey: Survey, raw: Path, frames: Frames) -> str:
                           + ", ".join(sorted({f"{f.rate_hz:.6g}" for f in used})[:3])
                           + " Hz)")]  # fmt: skip
     pelvis = optical and all(all(m in f.labels for m in PELVIS) for f in used)
-    lines += ["", *_transmitter(survey, frames, pivot=not pelvis), "", "[seat]"]
-    if pelvis:
-        lines.append("hip_point = [0.0, 0.0, 0.0]  # HPT from the pelvis markers (Harrington) "
-                     "is placed here")  # fmt: skip
-    else:
-        lines.append(_hip_point(frames)[1])
+    translation, hip = (("translation = [0.0, 0.0, 0.0]", "hip_point = [0.0, 0.0, 0.0]  # HPT "
+                         "from the pelvis markers (Harrington) is placed here") if pelvis
+                        else _hip_point(frames))  # fmt: skip
+    lines += ["", *_transmitter(survey, frames, translation), "", "[seat]", hip]
     if survey.kind == "c3d-markers":
         lines += ["", *_markers(survey, frames)]
     elif survey.kind != "c3d-segments":
@@ -107,7 +105,7 @@ def _hip_point(frames: Frames) -> tuple[str, str]:
     if any(f.hip_pivot is None for f, _, _ in frames.values()):
         return zero, edit + " (the trunk's motion does not fix the point it turns about)"
     rot = next(iter(frames.values()))[0].rotation  # the [transmitter] rotation: p_L = R p_lab
-    fits = [f.hip_pivot for f, _, _ in frames.values() if f.hip_pivot is not None]
+    fits = [f.hip_pivot for f, _, _ in frames.values() if f.hip_pivot is not None]  # all
     points = np.array([rot @ p.point_m for p in fits])
     hip = np.median(points, axis=0)
     spread = float(np.max(np.linalg.norm(points - hip, axis=1)))
@@ -122,8 +120,8 @@ def _hip_point(frames: Frames) -> tuple[str, str]:
             "hip_point = [0.0, 0.0, 0.0]  # HPT, L's origin ([transmitter].translation)")
 
 
-def _transmitter(survey: Survey, frames: Frames, pivot: bool = True) -> list[str]:
-    """[transmitter]: the lab-to-L rotation, and the translation to HPT where ``pivot``."""
+def _transmitter(survey: Survey, frames: Frames, translation: str) -> list[str]:
+    """[transmitter]: the lab-to-L rotation, then the ``translation`` line (:func:`_hip_point`)."""
     lines = ["[transmitter]"]
     if not frames:
         return [*lines, "rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # "
@@ -139,8 +137,7 @@ def _transmitter(survey: Survey, frames: Frames, pivot: bool = True) -> list[str
              else "")
     return [*lines, f"# lab -> L (p_L = R p_lab), from subject {sid}{agree}",
             f"# up: {frame.up_how}", f"# forward: {frame.forward_how}",
-            f"rotation = [{rows}]",
-            _hip_point(frames)[0] if pivot else "translation = [0.0, 0.0, 0.0]"]
+            f"rotation = [{rows}]", translation]
 
 
 def _markers(survey: Survey, frames: Frames) -> list[str]:
