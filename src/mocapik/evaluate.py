@@ -15,7 +15,8 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.joints import JOINT_IDS, MANUAL, VISUAL
-from mocapik.measured import MeasuredTrials
+from mocapik.measured import MeasuredTrials, trial_range
+from mocapik.sim_store import Simulation, parts
 from mocapik.simulation import SimulatedTrials
 
 FloatArray = NDArray[np.float64]
@@ -79,9 +80,14 @@ def error_arrays(measured: MeasuredTrials, sim: SimulatedTrials) -> tuple[FloatA
     return rms, end
 
 
-def trial_errors(measured: MeasuredTrials, sim: SimulatedTrials) -> pd.DataFrame:
-    """``tables/trial_errors.csv``: one row per trial x model x joint (four models)."""
-    rms, end = error_arrays(measured, sim)
+def trial_errors(measured: MeasuredTrials, sim: Simulation) -> pd.DataFrame:
+    """``tables/trial_errors.csv``: one row per trial x model x joint (four models).
+
+    ``sim`` in memory or stored, read a run of trials at a time.
+    """
+    runs = [error_arrays(trial_range(measured, a, b), part) for a, b, part in parts(sim)]
+    rms = np.concatenate([r for r, _ in runs], axis=1)
+    end = np.concatenate([e for _, e in runs], axis=1)
     models = list(sim.models)
     if "visual" not in models:  # the manual model alone: it predicts the torso and arm only
         frame = _frame(measured, models, rms, end)

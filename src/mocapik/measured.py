@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -170,7 +171,96 @@ def select_trials(m: MeasuredTrials, keep: NDArray[np.bool_]) -> MeasuredTrials:
     )  # fmt: skip
 
 
+def trial_range(m: MeasuredTrials, start: int, stop: int) -> MeasuredTrials:
+    """Trials ``[start, stop)`` (their samples are views, not copies; the linkages shared)."""
+    rows = slice(int(m.trial_start[start]), int(m.trial_start[stop]))
+    table = m.table.iloc[start:stop].reset_index(drop=True)
+    return MeasuredTrials(
+        table=table, time_s=m.time_s[rows], q_rad=m.q_rad[rows], fingertip_m=m.fingertip_m[rows],
+        residual_rms_mm=m.residual_rms_mm[rows], residual_max_mm=m.residual_max_mm[rows],
+        trial_start=m.trial_start[start : stop + 1] - m.trial_start[start],
+        linkages=m.linkages,
+        sampling_hz=m.sampling_hz,
+        residual_landmark_mm=None if m.residual_landmark_mm is None
+        else m.residual_landmark_mm[rows],
+    )  # fmt: skip
+
+
 def with_targets(m: MeasuredTrials) -> MeasuredTrials:
     """The trials that have a target (the models need one; the others are reconstructed only)."""
     targets = m.table[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(np.float64)
     return select_trials(m, np.isfinite(targets).all(axis=1))
+
+
+SAMPLE_ARRAYS = ("time_s", "q_rad", "fingertip_m", "residual_rms_mm", "residual_max_mm",
+                 "residual_landmark_mm")  # per sample, first axis N  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class MeasuredFile:
+    """One subject's :class:`MeasuredTrials`, its per-sample arrays in a ``.npz`` file.
+
+    Attributes:
+        path: the file (:data:`SAMPLE_ARRAYS` by name; no ``residual_landmark_mm`` if None).
+        table, trial_start, linkages: as MeasuredTrials's.
+    """
+
+    path: Path
+    table: pd.DataFrame
+    trial_start: IntArray
+    linkages: dict[str, Linkage]
+
+
+def save_measured(m: MeasuredTrials, path: Path) -> MeasuredFile:
+    """Write ``m``'s per-sample arrays to ``path`` (a ``.npz``); what else it holds, returned."""
+    arrays = {name: getattr(m, name) for name in SAMPLE_ARRAYS if getattr(m, name) is not None}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("wb") as fh:
+        np.savez(fh, **arrays)
+    return MeasuredFile(path, m.table, m.trial_start, m.linkages)
+
+
+def join_measured_files(parts: list[MeasuredFile], sampling_hz: float) -> MeasuredTrials:
+    """The subjects' trials as one :class:`MeasuredTrials` (as :func:`concat_measured`).
+
+    Each file is read into the whole in turn, and deleted: what is held at once is the
+    whole and one subject's arrays, not every subject's twice over.
+    """
+    if not parts:
+        return concat_measured([], sampling_hz)
+    lengths = np.concatenate([np.diff(p.trial_start) for p in parts])
+    total = int(lengths.sum())
+    whole: dict[str, np.ndarray | None] = {}
+    at = 0
+    for p in parts:
+        with np.load(p.path) as arrays:
+            n = int(p.trial_start[-1])
+            for name in SAMPLE_ARRAYS:
+                if name not in arrays.files:  # one subject without it: none has it
+                    whole[name] = None
+                    continue
+                a = arrays[name]
+                if name not in whole:
+                    whole[name] = np.empty((total, *a.shape[1:]), dtype=a.dtype)
+                target = whole[name]
+                if target is not None:
+                    target[at : at + n] = a
+        at += n
+        p.path.unlink()
+    linkages: dict[str, Linkage] = {}
+    for p in parts:
+        linkages.update(p.linkages)
+
+    def array(name: str) -> np.ndarray:
+        value = whole.get(name)
+        assert value is not None, name  # every subject's file has it
+        return value
+
+    return MeasuredTrials(
+        table=pd.concat([p.table for p in parts], ignore_index=True),
+        time_s=array("time_s"), q_rad=array("q_rad"), fingertip_m=array("fingertip_m"),
+        residual_rms_mm=array("residual_rms_mm"), residual_max_mm=array("residual_max_mm"),
+        trial_start=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
+        linkages=linkages, sampling_hz=float(sampling_hz),
+        residual_landmark_mm=whole.get("residual_landmark_mm"),
+    )  # fmt: skip

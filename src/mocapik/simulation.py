@@ -11,6 +11,7 @@ from __future__ import annotations
 import itertools
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import pandas as pd
@@ -43,6 +44,24 @@ class SimulatedTrials:
     flags: IntArray
     max_error_m: FloatArray
     max_error_image: FloatArray
+
+    def path(self, model: str, i: int) -> FloatArray:
+        """(n_samples[i], 14) trial ``i``'s angles under ``model`` [rad]."""
+        return self.q_rad[self.models.index(model), i, : int(self.n_samples[i])]
+
+    def chunks(self) -> list[tuple[int, int]]:
+        """The trials in one run, ``[(0, n)]`` (as a stored simulation's files)."""
+        return [(0, len(self.n_samples))]
+
+    def angles(self, model: int, start: int, stop: int) -> FloatArray:
+        """(stop - start, T, 14) trials ``[start, stop)`` under ``models[model]`` [rad]."""
+        return self.q_rad[model, start:stop]
+
+    def part(self, start: int, stop: int) -> SimulatedTrials:
+        """Trials ``[start, stop)`` (views, not copies)."""
+        return SimulatedTrials(self.models, self.q_rad[:, start:stop], self.n_samples[start:stop],
+                               self.flags[:, start:stop], self.max_error_m[:, start:stop],
+                               self.max_error_image[:, start:stop])  # fmt: skip
 
 
 def movement_batch(
@@ -116,9 +135,27 @@ def simulate_trials(measured: MeasuredTrials, weights: FloatArray, params: Engin
                            max_error_m=err_m, max_error_image=err_v)  # fmt: skip
 
 
-def flag_table(
-    measured: MeasuredTrials, sim: SimulatedTrials, params: EngineParams
-) -> pd.DataFrame:
+class Outcomes(Protocol):
+    """What a simulation says of each trial beside its angles (SimulatedTrials's names)."""
+
+    @property
+    def models(self) -> tuple[str, ...]:
+        """Model names, axis 0 of the others."""
+
+    @property
+    def flags(self) -> IntArray:
+        """(models, n) :class:`mocapik.engine.Flag` bit masks."""
+
+    @property
+    def max_error_m(self) -> FloatArray:
+        """(models, n) largest fingertip error [m]."""
+
+    @property
+    def max_error_image(self) -> FloatArray:
+        """(models, n) largest gaze error (image units)."""
+
+
+def flag_table(measured: MeasuredTrials, sim: Outcomes, params: EngineParams) -> pd.DataFrame:
     """One row per trial x model: flags by name, largest task errors, and whether it failed.
 
     A model fails on a trial when the integration broke down (NONFINITE) or its primary task

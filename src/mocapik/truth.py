@@ -8,13 +8,16 @@ measured and the reader told that the models were tested against one of themselv
 
 from __future__ import annotations
 
+import itertools
 import tomllib
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
+from numpy.typing import NDArray
 
 from mocapik.joints import JOINT_IDS, JOINT_NAMES
 from mocapik.linkage import NECK_HEAD, head_in_torso, rotation_angle_rad
@@ -63,51 +66,72 @@ def reconstruction_error(measured: MeasuredTrials, truth_path: Path) -> pd.DataF
 
     ``truth_path``: a Parquet file of subject_id, trial_id, time_s and the 14 joint columns
     [rad], each trial's rows together, on its own time base; it is interpolated linearly at
-    the measured sample times. Read a column at a time: at 100 subjects the whole table is
-    200 MB.
+    the measured sample times. Read a batch of rows at a time (at 100 subjects the whole
+    table is 200 MB); the sums run in the measured trials' order, whatever the file's.
     """
-    import pyarrow.compute as pc
-    import pyarrow.parquet as pq
-
-    source = pq.ParquetFile(truth_path)
-    ids = source.read(columns=["subject_id", "trial_id"])
-    sid = pc.dictionary_encode(ids.column("subject_id")).combine_chunks()
-    tid = pc.dictionary_encode(ids.column("trial_id")).combine_chunks()
-    code = (sid.indices.to_numpy().astype(np.int64) * (len(tid.dictionary) + 1)
-            + tid.indices.to_numpy().astype(np.int64))  # fmt: skip
-    starts = np.flatnonzero(np.concatenate([[True], code[1:] != code[:-1]]))
-    stops = np.concatenate([starts[1:], [len(code)]])
-    names_s, names_t = sid.dictionary.to_pylist(), tid.dictionary.to_pylist()
-    rows = {(names_s[code[a] // (len(names_t) + 1)], names_t[code[a] % (len(names_t) + 1)]):
-            (int(a), int(b)) for a, b in zip(starts, stops, strict=True)}  # fmt: skip
-    time = source.read(columns=["time_s"]).column(0).to_numpy()
     table = measured.table
-    keys = zip(table["subject_id"], table["trial_id"], strict=True)
-    pairs = [(i, rows[(str(s), str(t))]) for i, (s, t) in enumerate(keys)
-             if (str(s), str(t)) in rows]  # fmt: skip
-    total = np.zeros(14)
-    count = sum(measured.rows(i).stop - measured.rows(i).start for i, _ in pairs)
-    for j, name in enumerate(JOINT_NAMES):
-        true = source.read(columns=[name]).column(0).to_numpy()
-        for i, (a, b) in pairs:
-            sl = measured.rows(i)
-            est = np.interp(measured.time_s[sl], time[a:b], true[a:b])
-            total[j] += float(np.sum((measured.q_rad[sl, j] - est) ** 2))
-    head_ss = 0.0
-    true_head = source.read(columns=[JOINT_NAMES[j] for j in NECK_HEAD])
-    columns = np.stack([c.to_numpy() for c in true_head.columns], axis=1)
-    for i, (a, b) in pairs:
+    index = {(str(s), str(t)): i for i, (s, t) in enumerate(zip(table["subject_id"],
+                                                                table["trial_id"], strict=True))}
+    squares = np.zeros((len(table), 14))
+    head_squares = np.zeros(len(table))
+    found = np.zeros(len(table), dtype=bool)
+    for key, time, true in true_trials(truth_path):
+        i = index.get(key)
+        if i is None:
+            continue
         sl = measured.rows(i)
+        t_meas = measured.time_s[sl]
+        for j in range(14):
+            est = np.interp(t_meas, time, true[:, j])
+            squares[i, j] = float(np.sum((measured.q_rad[sl, j] - est) ** 2))
         q_true = np.zeros((sl.stop - sl.start, 14))
-        q_true[:, list(NECK_HEAD)] = np.stack(
-            [np.interp(measured.time_s[sl], time[a:b], columns[a:b, k]) for k in range(5)], axis=1)
+        q_true[:, list(NECK_HEAD)] = np.stack([np.interp(t_meas, time, true[:, j])
+                                               for j in NECK_HEAD], axis=1)  # fmt: skip
         # Both through the calibrated linkage's axes: the truth's own are not in the dataset.
-        axes = measured.linkages[str(table["subject_id"].iloc[i])].joint_axis
+        axes = measured.linkages[key[0]].joint_axis
         angle = rotation_angle_rad(head_in_torso(measured.q_rad[sl], axes),
                                    head_in_torso(q_true, axes))  # fmt: skip
-        head_ss += float(np.sum(angle**2))
+        head_squares[i] = float(np.sum(angle**2))
+        found[i] = True
+    total, head_ss, count = np.zeros(14), 0.0, 0
+    for k in np.flatnonzero(found):  # one trial after another, as the sums always ran
+        total += squares[k]
+        head_ss += float(head_squares[k])
+        count += int(measured.trial_start[k + 1] - measured.trial_start[k])
     rms = np.rad2deg(np.sqrt(total / count)) if count else np.full(14, np.nan)
     head = float(np.rad2deg(np.sqrt(head_ss / count))) if count else np.nan
     return pd.DataFrame({"joint": [*JOINT_IDS, "head"],
                          "name": [*JOINT_NAMES, HEAD_ORIENTATION],
                          "rms_deg": [*rms, head]})  # fmt: skip
+
+
+TrueTrial = tuple[tuple[str, str], NDArray[np.float64], NDArray[np.float64]]
+
+
+def true_trials(path: Path, batch_rows: int = 1 << 16) -> Iterator[TrueTrial]:
+    """Each trial of a truth file in its order: ``(subject, trial)``, (k,) times [s], (k, 14) [rad].
+
+    Read ``batch_rows`` rows at a time; a trial split across batches is joined first. The
+    file is read in 1 MB pieces, not a row group at once, and Arrow's pool is emptied after.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    columns = ["subject_id", "trial_id", "time_s", *JOINT_NAMES]
+    held: list[np.ndarray] | None = None  # the last, perhaps unfinished, trial's columns
+    source = pq.ParquetFile(path, pre_buffer=False, buffer_size=1 << 20)
+    for batch in source.iter_batches(batch_size=batch_rows, columns=columns, use_threads=False):
+        cols = [batch.column(0).to_numpy(zero_copy_only=False).astype(str),
+                batch.column(1).to_numpy(zero_copy_only=False).astype(str),
+                batch.column(2).to_numpy(),
+                np.stack([batch.column(k).to_numpy() for k in range(3, 17)], axis=1)]
+        if held is not None:
+            cols = [np.concatenate([h, c]) for h, c in zip(held, cols, strict=True)]
+        new = np.flatnonzero((cols[0][1:] != cols[0][:-1]) | (cols[1][1:] != cols[1][:-1])) + 1
+        bounds = [0, *new.tolist(), len(cols[0])]
+        for a, b in itertools.pairwise(bounds[:-1]):
+            yield (str(cols[0][a]), str(cols[1][a])), cols[2][a:b], cols[3][a:b]
+        held = [c[bounds[-2]:] for c in cols]
+    if held is not None and len(held[0]):
+        yield (str(held[0][0]), str(held[1][0])), held[2], held[3]
+    pa.default_memory_pool().release_unused()  # what the reads left is the OS's again

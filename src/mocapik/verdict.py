@@ -33,7 +33,8 @@ from scipy import stats
 
 from mocapik.evaluate import normalise_time
 from mocapik.joints import JOINT_IDS, MANUAL, SHARED
-from mocapik.measured import MeasuredTrials
+from mocapik.measured import MeasuredTrials, trial_range
+from mocapik.sim_store import Simulation, parts
 from mocapik.simulation import SimulatedTrials
 from mocapik.trajectories import minimum_jerk
 from mocapik.verdict_params import VerdictParams
@@ -50,14 +51,28 @@ SCORE_COLUMNS = ("subject_id", "trial_id", "coordinated_deg", "noncoordinated_de
 POWER = 0.8  # the power the "what would decide it" figure is for
 
 
-def path_scores(measured: MeasuredTrials, sim: SimulatedTrials,
+def path_scores(measured: MeasuredTrials, sim: Simulation,
                 keep: NDArray[np.bool_]) -> pd.DataFrame:  # fmt: skip
     """Per trial (those ``keep`` marks): each model's scores, and its baseline's [deg].
 
     ``<model>_deg`` over the manual joints, ``<model>_joint_space_deg`` its baseline's,
     ``<model>_shared_deg`` over the shared joints. The noncoordinated model's manual joints are
-    the manual model's (data_schema/contract.json).
+    the manual model's (data_schema/contract.json). ``sim`` in memory or stored, read a run of
+    trials at a time.
     """
+    runs = [_scores(trial_range(measured, a, b), part) for a, b, part in parts(sim)]
+    score, base, shared = (np.concatenate([r[k] for r in runs], axis=1) for k in range(3))
+    table = measured.table
+    return pd.DataFrame({
+        "subject_id": table["subject_id"].to_numpy(), "trial_id": table["trial_id"].to_numpy(),
+        "coordinated_deg": score[0], "noncoordinated_deg": score[1],
+        "coordinated_joint_space_deg": base[0], "noncoordinated_joint_space_deg": base[1],
+        "coordinated_shared_deg": shared[0], "noncoordinated_shared_deg": shared[1],
+    })[keep].reset_index(drop=True)  # fmt: skip
+
+
+def _scores(measured: MeasuredTrials, sim: SimulatedTrials) -> tuple[FloatArray, ...]:
+    """Each (2, n): the coordinated and manual models' scores, baselines and shared scores."""
     models = list(sim.models)
     table = measured.table
     onset_index = table["onset_index"].to_numpy(np.int64)
@@ -77,12 +92,7 @@ def path_scores(measured: MeasuredTrials, sim: SimulatedTrials,
         score[:, group] = _mean_rms(error)
         shared[:, group] = _mean_rms(error[..., in_shared])
         base[:, group] = _mean_rms(normalise_time(joint_space) - target)
-    return pd.DataFrame({
-        "subject_id": table["subject_id"].to_numpy(), "trial_id": table["trial_id"].to_numpy(),
-        "coordinated_deg": score[0], "noncoordinated_deg": score[1],
-        "coordinated_joint_space_deg": base[0], "noncoordinated_joint_space_deg": base[1],
-        "coordinated_shared_deg": shared[0], "noncoordinated_shared_deg": shared[1],
-    })[keep].reset_index(drop=True)  # fmt: skip
+    return score, base, shared
 
 
 def _mean_rms(diff: FloatArray) -> FloatArray:

@@ -140,9 +140,16 @@ class StageCache:
         return self.path(stage, key).is_file()
 
     def load(self, stage: str, key: str) -> Any:
-        """A stored result."""
+        """A stored result.
+
+        A result that keeps files of its own (it has ``with_folder``) is pointed at its files
+        folder as it is now: the output folder, cache and all, may have moved since it was
+        stored.
+        """
         with self.path(stage, key).open("rb") as fh:
-            return pickle.load(fh)
+            value = pickle.load(fh)
+        relocate = getattr(value, "with_folder", None)
+        return relocate(self.files_folder(stage, key)) if callable(relocate) else value
 
     def store(self, stage: str, key: str, value: Any) -> None:
         """Store a result atomically (streamed: no second copy of it in memory)."""

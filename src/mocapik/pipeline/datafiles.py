@@ -17,7 +17,7 @@ import pyarrow.parquet as pq
 from mocapik.atomic import write_file_atomic
 from mocapik.joints import JOINT_NAMES, LANDMARKS
 from mocapik.measured import MeasuredTrials
-from mocapik.simulation import SimulatedTrials
+from mocapik.sim_store import Simulation
 
 ROWS_PER_GROUP = 250_000
 
@@ -65,8 +65,11 @@ def joint_angle_batches(m: MeasuredTrials) -> Iterator[pa.RecordBatch]:
         yield pa.RecordBatch.from_arrays(columns, names=names)
 
 
-def simulated_batches(m: MeasuredTrials, sim: SimulatedTrials) -> Iterator[pa.RecordBatch]:
-    """Rows of ``simulated.parquet``: model by model, each trial's movement samples [rad]."""
+def simulated_batches(m: MeasuredTrials, sim: Simulation) -> Iterator[pa.RecordBatch]:
+    """Rows of ``simulated.parquet``: model by model, each trial's movement samples [rad].
+
+    ``sim`` in memory or stored: each batch's trials are read as it is made.
+    """
     subjects, trials = m.table["subject_id"].to_numpy(), m.table["trial_id"].to_numpy()
     onset = m.table["onset_index"].to_numpy(np.int64)
     models = np.array(sim.models)
@@ -76,7 +79,7 @@ def simulated_batches(m: MeasuredTrials, sim: SimulatedTrials) -> Iterator[pa.Re
             trial = np.repeat(np.arange(a, b), n)
             step = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
             time = m.time_s[m.trial_start[trial] + onset[trial] + step]
-            q = sim.q_rad[k, trial, step]
+            q = sim.angles(k, a, b)[trial - a, step]
             columns = [_ids(subjects[a:b], trial - a), _ids(trials[a:b], trial - a),
                        _ids(models, np.full(len(trial), k)), pa.array(time)]  # fmt: skip
             columns += [pa.array(np.ascontiguousarray(q[:, j])) for j in range(14)]

@@ -7,8 +7,9 @@ of the data contract (data_schema/contract.json).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -26,7 +27,7 @@ if TYPE_CHECKING:  # the stages' modules load where they run: a cached rerun nee
     from mocapik.measured import MeasuredTrials
     from mocapik.pipeline.record import TaskMap
     from mocapik.pipeline.subjects import SubjectOutcome
-    from mocapik.simulation import SimulatedTrials
+    from mocapik.sim_store import StoredSimulation
     from mocapik.verdict_params import VerdictParams
     from mocapik.weights import SpeedModel
 
@@ -78,11 +79,18 @@ class WeightsResult:
 
 @dataclass(frozen=True, eq=False)
 class SimulateResult:
-    """Simulated trials and their flags (``simulated.parquet`` is written from them)."""
+    """Simulated trials and their flags (``simulated.parquet`` is written from them).
 
-    sim: SimulatedTrials
+    The angles are in the stage's cache folder, a run of trials per file.
+    """
+
+    sim: StoredSimulation
     flags: pd.DataFrame
     problems: list[Problem] = field(default_factory=list)
+
+    def with_folder(self, folder: Path) -> SimulateResult:
+        """The result with its files found in ``folder`` (where the cache keeps them now)."""
+        return replace(self, sim=self.sim.with_folder(folder))
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,18 +115,22 @@ class VerdictResult:
 
 
 def _reconstructed(ing: IngestManifest, outcomes: list[SubjectOutcome]) -> ReconstructResult:
+    """The subjects' outcomes as one result (their written trials read in, one at a time)."""
     import pandas as pd
 
-    from mocapik.measured import concat_measured
+    from mocapik.measured import concat_measured, join_measured_files
     from mocapik.reconstruct.quality import LIMIT_COLUMNS
 
     spec = ing.dataset.spec
-    parts = [o.measured for o in outcomes if o.measured is not None]
+    stored = [o.stored for o in outcomes if o.stored is not None]
+    measured = (join_measured_files(stored, spec.sampling_hz) if stored else
+                concat_measured([o.measured for o in outcomes if o.measured is not None],
+                                spec.sampling_hz))  # fmt: skip
     tables = [o.joint_limits for o in outcomes
               if o.joint_limits is not None and len(o.joint_limits)]  # fmt: skip
     limits = (pd.concat(tables, ignore_index=True) if tables
               else pd.DataFrame(columns=list(LIMIT_COLUMNS)))  # fmt: skip
-    return ReconstructResult(concat_measured(parts, spec.sampling_hz), spec.name,
+    return ReconstructResult(measured, spec.name,
                              len(ing.anthropometry), [p for o in outcomes for p in o.problems],
                              limits, spec.head_observed)  # fmt: skip
 
@@ -128,9 +140,9 @@ def compute_ingest(ctx: StageContext) -> IngestManifest:
     from mocapik.pipeline import subjects
 
     both = ctx.runs("reconstruct")
-    ing, parts = subjects.ingest_and_reconstruct(ctx.dataset, ctx.folder("ingest"), ctx.params,
-                                                 ctx.tasks, ctx.progress,
-                                                 reconstruct_too=both)  # fmt: skip
+    ing, parts = subjects.ingest_and_reconstruct(
+        ctx.dataset, ctx.folder("ingest"), ctx.params, ctx.tasks, ctx.progress,
+        reconstruct_too=both, measured_folder=ctx.folder("reconstruct") if both else None)
     if both:
         ctx.provide("reconstruct", _reconstructed(ing, parts))
     return ing
@@ -142,7 +154,7 @@ def compute_reconstruct(ctx: StageContext) -> ReconstructResult:
 
     ing: IngestManifest = ctx.get("ingest")
     parts = subjects.reconstruct_ingested(ing, ctx.folder("ingest"), ctx.params, ctx.tasks,
-                                          ctx.progress)  # fmt: skip
+                                          ctx.progress, ctx.folder("reconstruct"))  # fmt: skip
     return _reconstructed(ing, parts)
 
 
@@ -187,16 +199,26 @@ def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
 
 
 def run_simulate(rec: ReconstructResult, wts: WeightsResult, params: StageParams,
-                 threads: int = 1) -> SimulateResult:  # fmt: skip
-    """Stage 4; trials a model failed on are reported (stage ``simulate``) and kept flagged."""
+                 folder: Path, threads: int = 1) -> SimulateResult:  # fmt: skip
+    """Stage 4; trials a model failed on are reported (stage ``simulate``) and kept flagged.
+
+    The angles are written to ``folder`` a run of trials at a time, so the run never holds
+    every trial's at once.
+    """
     from mocapik.engine.params import MODELS
     from mocapik.ingest.problems import Problem
-    from mocapik.simulation import flag_table, simulate_trials
+    from mocapik.measured import trial_range
+    from mocapik.sim_store import store_simulation
+    from mocapik.simulation import SimulatedTrials, flag_table, simulate_trials
 
     # Without a head sensor only the manual model can be run: the others steer the head.
     models = MODELS if rec.head_tracked else ("manual",)
-    sim = simulate_trials(rec.reaches, wts.weights, params.simulate, threads=threads,
-                          models=models)  # fmt: skip
+
+    def simulate_part(a: int, b: int) -> SimulatedTrials:
+        return simulate_trials(trial_range(rec.reaches, a, b), wts.weights[a:b],
+                               params.simulate, threads=threads, models=models)  # fmt: skip
+
+    sim = store_simulation(len(rec.reaches.table), models, simulate_part, folder)
     flags = flag_table(rec.reaches, sim, params.simulate)
     table = rec.reaches.table
     files = dict(zip(zip(table["subject_id"], table["trial_id"], strict=True), table["file"],
@@ -303,8 +325,7 @@ def compute_report(ctx: StageContext) -> str:
         n_trials_listed=int(ing.dataset.n_trials_listed), measured=rec.reaches,
         quarantine=ctx.quarantine(), errors=ctx.get("evaluate"),
         table2=st.table2, table3=st.table3, anova=st.anova, sensitivity=st.sensitivity,
-        simulated_q=dict(zip(simr.sim.models, simr.sim.q_rad, strict=True)),
-        n_samples=simr.sim.n_samples, flags=flagged_counts(simr),
+        simulated=simr.sim, flags=flagged_counts(simr),
         speed_model=ctx.get("weights").model, provenance=ctx.describe(),
         source=data_source(ctx.dataset, rec.measured), repairs=ing.repairs,
         differences=st.differences, calibration=ing.calibration, design_note=st.design_note,
@@ -430,7 +451,7 @@ STAGES: tuple[Stage, ...] = (
           outputs=_weights_outputs, extra_params=_weights_extra),
     Stage("simulate", ("reconstruct", "weights"), ("simulate",),
           lambda ctx: run_simulate(ctx.get("reconstruct"), ctx.get("weights"), ctx.params,
-                                   ctx.tasks.workers),
+                                   ctx.folder("simulate"), ctx.tasks.workers),
           outputs=_simulate_outputs,
           problems=lambda get: list(get("simulate").problems), counts=_simulate_counts,
           enough=_simulation_leaves_trials),

@@ -8,6 +8,7 @@ reconstruction only, reading the subject's cleaned trials from the cached ingest
 
 from __future__ import annotations
 
+import shutil
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from multiprocessing.process import BaseProcess
@@ -29,7 +30,7 @@ from mocapik.ingest.load import (
     trials_progress,
 )
 from mocapik.ingest.problems import Problem
-from mocapik.measured import MeasuredTrials, measured_trials
+from mocapik.measured import MeasuredFile, MeasuredTrials, measured_trials, save_measured
 from mocapik.pipeline.config import StageParams
 from mocapik.pipeline.record import TaskMap
 from mocapik.reconstruct.params import ReconstructParams
@@ -65,12 +66,14 @@ class SubjectWork:
         trials_path: its cleaned trials in the ingest folder (written there by ``ingest``).
         ingest: its ingest task; None when ingest is cached (the trials are read back).
         reconstruct: None when reconstruction is not asked for.
+        measured_path: where to write its measured trials' arrays (None: hand them back).
     """
 
     subject_id: str
     trials_path: Path
     ingest: SubjectTask | None
     reconstruct: ReconstructInputs | None
+    measured_path: Path | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,12 +86,15 @@ class SubjectOutcome:
             or reconstruction was not asked for).
         problems: the trials the quality gate set aside, and why.
         joint_limits: per reconstructed trial and joint, the shares of samples at a limit.
+        stored: the measured trials written to the task's ``measured_path`` (``measured`` is
+            None then): the parent reads them into the whole study's one at a time.
     """
 
     ingest: SubjectIngest | None
     measured: MeasuredTrials | None
     problems: list[Problem] = field(default_factory=list)
     joint_limits: pd.DataFrame | None = None
+    stored: MeasuredFile | None = None
 
 
 def run_subject(work: SubjectWork) -> SubjectOutcome:
@@ -117,6 +123,9 @@ def run_subject(work: SubjectWork) -> SubjectOutcome:
         pinned.setdefault(str(tid), []).append(str(name))
     measured.table["joints_at_limit"] = [" ".join(pinned.get(str(t), []))
                                          for t in measured.table["trial_id"]]  # fmt: skip
+    if work.measured_path is not None:
+        return SubjectOutcome(part, None, problems, table, save_measured(measured,
+                                                                         work.measured_path))
     return SubjectOutcome(part, measured, problems, table)
 
 
@@ -178,19 +187,22 @@ def _compile_helpers() -> None:
 def ingest_and_reconstruct(
     dataset: Path, folder: Path, params: StageParams, run_tasks: TaskMap,
     progress: Progress | None = None, *, reconstruct_too: bool = True,
+    measured_folder: Path | None = None,
 ) -> tuple[IngestManifest, list[SubjectOutcome]]:  # fmt: skip
     """Ingest every subject into ``folder`` (and reconstruct each, with ``reconstruct_too``).
 
     Returns the ingest manifest and every subject's outcome (by subject id).
-    ``progress``: (trials done, trials).
+    ``progress``: (trials done, trials). ``measured_folder``: where each task writes its
+    measured trials (emptied first), rather than handing them back.
     """
     work = subject_tasks(dataset, params.ingest, folder)
     spec = work.dataset.spec
     inputs = (ReconstructInputs(dict(spec.birds), spec.sampling_hz, params.reconstruct)
               if reconstruct_too else None)  # fmt: skip
+    paths = _measured_paths(measured_folder, len(work.tasks))
     tasks = [SubjectWork(str(task.rows["subject_id"].iloc[0]), Path(folder) / file, task,
-                         inputs)
-             for file, task in zip(work.files, work.tasks, strict=True)]  # fmt: skip
+                         inputs, path)
+             for file, task, path in zip(work.files, work.tasks, paths, strict=True)]  # fmt: skip
     if reconstruct_too:
         warm_up_reconstruction()
     outcomes = run_tasks(run_subject, tasks, trials_progress(work, progress))
@@ -202,13 +214,26 @@ def ingest_and_reconstruct(
 
 def reconstruct_ingested(ing: IngestManifest, folder: Path, params: StageParams,
                          run_tasks: TaskMap, progress: Progress | None = None,
+                         measured_folder: Path | None = None,
                          ) -> list[SubjectOutcome]:  # fmt: skip
-    """Reconstruct every subject of a cached ingest (its trials read from ``folder``)."""
+    """Reconstruct every subject of a cached ingest (its trials read from ``folder``).
+
+    ``measured_folder``: as :func:`ingest_and_reconstruct`'s.
+    """
     spec = ing.dataset.spec
+    paths = _measured_paths(measured_folder, len(ing.files))
     tasks = [SubjectWork(sid, Path(folder) / file, None,
                          ReconstructInputs(dict(spec.birds), spec.sampling_hz,
-                                           params.reconstruct, ing.anthropometry[sid]))
-             for sid, file in ing.files.items()]  # fmt: skip
+                                           params.reconstruct, ing.anthropometry[sid]), path)
+             for (sid, file), path in zip(ing.files.items(), paths, strict=True)]  # fmt: skip
     warm_up_reconstruction()
     return run_tasks(run_subject, tasks, progress)
 
+
+
+def _measured_paths(folder: Path | None, n: int) -> list[Path | None]:
+    """Each task's file in ``folder``, emptied first (what a killed run left); None for none."""
+    if folder is None:
+        return [None] * n
+    shutil.rmtree(folder, ignore_errors=True)
+    return [Path(folder) / f"subject{i:05d}.npz" for i in range(n)]

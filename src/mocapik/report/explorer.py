@@ -19,6 +19,8 @@ from numpy.typing import NDArray
 from mocapik.joints import LANDMARKS
 from mocapik.linkage import Geometry, forward_kinematics, stack_geometry
 from mocapik.measured import MeasuredTrials
+from mocapik.sim_store import Simulation, parts
+from mocapik.simulation import SimulatedTrials
 
 FloatArray = NDArray[np.float64]
 
@@ -40,32 +42,39 @@ def trial_label(table: pd.DataFrame, i: int) -> str:
             f"{float(r[col('target_distance_cm')]):g} cm")  # fmt: skip
 
 
-def explorer_data(measured: MeasuredTrials, simulated_q: dict[str, FloatArray],
-                  n_samples: NDArray[np.int64]) -> Iterator[dict[str, object]]:  # fmt: skip
+def explorer_data(measured: MeasuredTrials,
+                  simulated: Simulation) -> Iterator[dict[str, object]]:  # fmt: skip
     """Per trial (table order), one at a time: its label, target [mm] and each series' data.
 
     Each series (``measured`` and each model): ``start`` and ``end`` postures (the stick's
     points x, y, z [mm]: the arm chain, then T1-HNJ-EYE), ``gaze`` (the line of sight from the
     eye to the target's distance, [mm]) and ``torso`` (3 x 26 angles [0.1 deg]). One forward
-    kinematics call for every trial and series; each trial's lists are made as it is asked
-    for (at 100 subjects, all of them at once held some 200 MB of Python objects).
+    kinematics call per run of stored trials; each trial's lists are made as it is asked for
+    (at 100 subjects, all of them at once held some 200 MB of Python objects).
     """
+    for a, b, part in parts(simulated):  # a run of trials at a time: the angles stay on disk
+        yield from _run_data(measured, a, b, part)
+
+
+def _run_data(measured: MeasuredTrials, a: int, b: int,
+              part: SimulatedTrials) -> Iterator[dict[str, object]]:  # fmt: skip
+    """:func:`explorer_data` for trials ``[a, b)``, ``part`` their simulation."""
     table = measured.table
-    n = len(table)
-    names = ["measured", *simulated_q]
-    ends = np.empty((n, len(names), 2, 14))
-    torso = np.empty((n, len(names), TORSO_POINTS, 3))
-    for i in range(n):
-        k = int(n_samples[i])
+    names = ["measured", *part.models]
+    ends = np.empty((b - a, len(names), 2, 14))
+    torso = np.empty((b - a, len(names), TORSO_POINTS, 3))
+    for i in range(a, b):
+        k = int(part.n_samples[i - a])
         at = np.linspace(0, k - 1, TORSO_POINTS).round().astype(int)
         for s, q in enumerate([measured.q_rad[measured.movement(i)],
-                               *(qs[i, :k] for qs in simulated_q.values())]):  # fmt: skip
-            ends[i, s] = q[[0, -1]]
-            torso[i, s] = q[at][:, :3]
-    geometry = stack_geometry([measured.linkages[str(sid)] for sid in table["subject_id"]])
+                               *(qs[i - a, :k] for qs in part.q_rad)]):  # fmt: skip
+            ends[i - a, s] = q[[0, -1]]
+            torso[i - a, s] = q[at][:, :3]
+    geometry = stack_geometry([measured.linkages[str(sid)]
+                               for sid in table["subject_id"].iloc[a:b]])  # fmt: skip
     batched = Geometry(*(g[:, None, None] for g in geometry))
     pos, rot = forward_kinematics(batched, ends)  # (n, S, 2, 11, 3), (n, S, 2, 11, 3, 3)
-    target = table[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(np.float64)
+    target = table[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(np.float64)[a:b]
     eye = pos[:, :, 1, EYE]  # (n, S, 3)
     reach = np.linalg.norm(target[:, None] - eye, axis=-1, keepdims=True)
     sight = np.stack([eye, eye + reach * rot[:, :, 1, EYE, :, 2]], axis=2)  # (n, S, 2, 3)
@@ -73,12 +82,12 @@ def explorer_data(measured: MeasuredTrials, simulated_q: dict[str, FloatArray],
     sight_mm = np.round(sight * 1000).astype(int)
     torso_tenths = np.round(np.rad2deg(torso) * 10).astype(int)
     target_mm = np.round(target * 1000).astype(int)
-    for i in range(n):
+    for i in range(b - a):
         drawn = {name: {"start": _stick(sticks[i, s, 0]), "end": _stick(sticks[i, s, 1]),
                         "gaze": sight_mm[i, s].T.tolist(),
                         "torso": torso_tenths[i, s].T.tolist()}
                  for s, name in enumerate(names)}  # fmt: skip
-        yield {"label": trial_label(table, i), "target": target_mm[i].tolist(),
+        yield {"label": trial_label(table, a + i), "target": target_mm[i].tolist(),
                "series": drawn}  # fmt: skip
 
 

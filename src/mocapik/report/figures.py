@@ -144,15 +144,15 @@ def torso_series(measured_q: FloatArray, model_q: dict[str, FloatArray], title: 
     return png(fig, laid_out=True)
 
 
-def interaction_plots(errors: pd.DataFrame, column: str, ylabel: str) -> bytes:
-    """Mean error by eccentricity, per height and model, with s.e. over subjects as bars."""
-    sel = errors[errors["model"].isin(("noncoordinated", "coordinated"))]
-    subject = sel.groupby(["joint", "model", "target_height", "target_distance_cm",
-                           "target_azimuth_deg", "subject_id"])[column].mean()  # fmt: skip
+def interaction_plots(subject: pd.Series, ylabel: str) -> bytes:
+    """Mean error by eccentricity, per height and model, with s.e. over subjects as bars.
+
+    ``subject``: :func:`mocapik.report.jobs.subject_cell_means` of the error drawn.
+    """
     by_cell = subject.groupby(level=[0, 1, 2, 3, 4])
     mean = by_cell.mean()
     se = by_cell.std(ddof=1) / np.sqrt(by_cell.count())
-    distances = sorted(sel["target_distance_cm"].unique())
+    distances = sorted(subject.index.get_level_values("target_distance_cm").unique())
     markers = dict(zip(distances, ("o", "s", "^", "D", "v"), strict=False))
     fig, axes = plt.subplots(2, 7, figsize=(16, 5.5), sharex=True)
     for j, ax in enumerate(axes.reshape(-1)):

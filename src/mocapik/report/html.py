@@ -16,6 +16,7 @@ from mocapik.measured import MeasuredTrials
 from mocapik.report import jobs
 from mocapik.report.jobs import FigureJob, draw
 from mocapik.report.verdict_section import verdict_section
+from mocapik.sim_store import Simulation
 from mocapik.stats.tables import ALPHA
 from mocapik.truth import DataSource
 from mocapik.weights import SpeedModel
@@ -54,8 +55,7 @@ class ReportInputs:
     table3: pd.DataFrame
     anova: pd.DataFrame
     sensitivity: pd.DataFrame
-    simulated_q: dict[str, np.ndarray]  # model -> (n, T, 14)
-    n_samples: np.ndarray
+    simulated: Simulation
     flags: dict[str, dict[str, int]]
     speed_model: SpeedModel
     provenance: dict[str, Any]
@@ -244,7 +244,7 @@ def render(inp: ReportInputs, draw_all: DrawAll = draw_here) -> str:
     figs = _Figures()
     parts = [f"<h1>mocapik report: {html.escape(inp.dataset_name)}</h1>", _banner(inp.source),
              verdict_section(inp.verdict)]
-    if "coordinated" in inp.simulated_q:
+    if "coordinated" in inp.simulated.models:
         parts += _comparison(inp, figs)
     else:
         parts += _manual_only(inp, figs)
@@ -338,7 +338,7 @@ def _manual_only(inp: ReportInputs, figs: _Figures) -> list[str]:
         "their non-coordinated columns, the rest empty with the reason in their note.</p>",
         f"<table>{head}{''.join(rows)}</table>",
         "<h2>Postures: measured and simulated</h2>",
-        figs.add(jobs.posture_jobs(inp.measured, inp.simulated_q, inp.n_samples)),
+        figs.add(jobs.posture_jobs(inp.measured, inp.simulated)),
         _explorer(inp),
     ]
 
@@ -347,7 +347,7 @@ def _explorer(inp: ReportInputs) -> str:
     """Figures 3 and 4 of any trial, picked in the page (plotly, inlined)."""
     from mocapik.report.explorer import explorer_data, explorer_html, first_trial
 
-    data = explorer_data(inp.measured, inp.simulated_q, inp.n_samples)
+    data = explorer_data(inp.measured, inp.simulated)
     return ("<h2>Any trial: Figures 3 and 4</h2>"
             '<p class="note">Pick a trial: its measured and simulated postures at the start '
             "(dotted) and the end (solid) of the movement, with each one's line of sight from "
@@ -399,7 +399,7 @@ def _comparison(inp: ReportInputs, figs: _Figures) -> list[str]:
                      "such a model is anti-conservative for this design):</p>")  # fmt: skip
         parts.append(inp.sensitivity.to_html(index=False, border=0))
     parts.append("<h2>Postures: measured and simulated (cf. the paper's Figure 3)</h2>")
-    parts.append(figs.add(jobs.posture_jobs(m, inp.simulated_q, inp.n_samples)))
+    parts.append(figs.add(jobs.posture_jobs(m, inp.simulated)))
     parts.append(_explorer(inp))
     if inp.differences is not None and len(inp.differences):
         parts.append("<h2>Per subject: coordinated &minus; non-coordinated</h2>")

@@ -15,6 +15,7 @@ import pandas as pd
 
 from mocapik.joints import MANUAL
 from mocapik.measured import MeasuredTrials
+from mocapik.sim_store import Simulation
 from mocapik.weights import SpeedModel, peak_speeds
 
 
@@ -90,8 +91,7 @@ def trial_title(table: pd.DataFrame, i: int) -> str:
             f"{row['target_height']}, {row['target_distance_cm']:.0f} cm")  # fmt: skip
 
 
-def posture_jobs(measured: MeasuredTrials, simulated_q: dict[str, np.ndarray],
-                 n_samples: np.ndarray) -> list[FigureJob]:  # fmt: skip
+def posture_jobs(measured: MeasuredTrials, simulated: Simulation) -> list[FigureJob]:
     """Needs the reconstruct and simulate stages.
 
     Stick figures, then torso angles, of each of :func:`chosen_trials`.
@@ -99,12 +99,11 @@ def posture_jobs(measured: MeasuredTrials, simulated_q: dict[str, np.ndarray],
     jobs = []
     for i in chosen_trials(measured.table):
         row = measured.table.iloc[i]
-        k = int(n_samples[i])
+        k = int(simulated.n_samples[i])
         inst = np.linspace(0, k - 1, 4).round().astype(int)
         meas = measured.q_rad[measured.movement(i)]
-        postures = {"measured": meas[inst]}
-        for model, qs in simulated_q.items():
-            postures[model] = qs[i, inst]
+        series = {model: simulated.path(model, i) for model in simulated.models}
+        postures = {"measured": meas[inst], **{m: q[inst] for m, q in series.items()}}
         title = trial_title(measured.table, i)
         target = row[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(np.float64)
         models = {m: q for m, q in postures.items() if m != "measured"}
@@ -113,18 +112,30 @@ def posture_jobs(measured: MeasuredTrials, simulated_q: dict[str, np.ndarray],
                                models, target,
                                title + " (0, 33, 67, 100 % of the movement)"),
                               "Figure 3: each model and the measurement, " + title))  # fmt: skip
-        series = {mod: qs[i, :k] for mod, qs in simulated_q.items()}
         jobs.append(FigureJob(f"torso{i}", "torso_series", (meas, series, title),
                               "torso angles " + title))  # fmt: skip
     return jobs
 
 
+def subject_cell_means(errors: pd.DataFrame, column: str) -> pd.Series:
+    """Each subject's mean ``column`` per joint, model (the two compared) and target cell.
+
+    What :func:`mocapik.report.figures.interaction_plots` draws from: a few thousand values,
+    where ``errors`` has a row per trial, model and joint (a figure worker is not sent that).
+    """
+    sel = errors[errors["model"].isin(("noncoordinated", "coordinated"))]
+    return sel.groupby(["joint", "model", "target_height", "target_distance_cm",
+                        "target_azimuth_deg", "subject_id"])[column].mean()  # fmt: skip
+
+
 def interaction_jobs(errors: pd.DataFrame) -> list[FigureJob]:
     """Needs the evaluate stage."""
     return [
-        FigureJob("rms", "interaction_plots", (errors, "rms_deg", "RMS error [deg]"),
+        FigureJob("rms", "interaction_plots",
+                  (subject_cell_means(errors, "rms_deg"), "RMS error [deg]"),
                   "RMS error interaction plots"),
-        FigureJob("end", "interaction_plots", (errors, "end_error_deg", "end error [deg]"),
+        FigureJob("end", "interaction_plots",
+                  (subject_cell_means(errors, "end_error_deg"), "end error [deg]"),
                   "end error interaction plots"),
     ]  # fmt: skip
 

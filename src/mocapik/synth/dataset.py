@@ -360,8 +360,9 @@ def _write_into(
         frame.insert(0, "trial_id", sp.trial_id)
         frame.insert(0, "subject_id", sp.subject_id)
         frames.append(frame)
+    # Row groups of 100,000 rows: a reader can take the truth a part at a time.
     pd.concat(frames, ignore_index=True).to_parquet(
-        root / "truth" / "joint_angles.parquet", index=False
+        root / "truth" / "joint_angles.parquet", index=False, row_group_size=100_000
     )
     pd.DataFrame(
         {
