@@ -102,7 +102,8 @@ def optical_against_opensim(subjects: int, n_trials: int, seed: int = 7,
         config = load_config(overrides=overrides or [], validate=False)
         run_pipeline(root, out, config, until="reconstruct")
         keys = stage_keys(root, config, "reconstruct")
-        measured = StageCache(out / ".cache").load("reconstruct", keys["reconstruct"]).measured
+        stored = StageCache(out / ".cache").load("reconstruct", keys["reconstruct"])
+        measured = stored.measured.in_memory()
         spec = read_spec(root)
         assert spec.markers is not None and not isinstance(spec.markers, type(None))
         clusters = spec.markers.clusters  # type: ignore[union-attr]

@@ -257,7 +257,7 @@ def test_ingest_streams_per_subject_and_matches_memory(small: Path, first_run: P
     assert [(t.subject_id, t.trial_id) for t in stored] == [(t.subject_id, t.trial_id)
                                                             for t in res.trials]  # fmt: skip
     rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)
-    staged = load_stage(small, first_run, "reconstruct").measured
+    staged = load_stage(small, first_run, "reconstruct").measured.in_memory()
     np.testing.assert_array_equal(staged.q_rad, rec.q_rad)
     frame = pd.read_parquet(first_run / "data" / "joint_angles.parquet")
     np.testing.assert_array_equal(frame[list(JOINT_NAMES)].to_numpy(), rec.q_rad)

@@ -1,6 +1,7 @@
 """Simulated angles kept in files a run of trials at a time: the same numbers as in memory."""
 
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -113,3 +114,41 @@ def test_a_moved_output_folder_still_finds_its_stored_angles(tmp_path: Path,
     run_pipeline(tiny_clean, fresh)
     for name in ("data/simulated.parquet", "tables/trial_errors.csv"):
         assert (moved / name).read_bytes() == (fresh / name).read_bytes(), name
+
+
+def test_stored_measurement_is_the_one_in_memory(tmp_path: Path) -> None:
+    """Two subjects written a file each read back as one: every accessor agrees with the
+    trials concatenated in memory, across the files' bound and after a selection."""
+    from mocapik.measured import concat_measured, save_measured
+    from mocapik.measured_store import stored_measured
+
+    first, _ = _trials(5)
+    second, _ = _trials(6)
+    second = replace(second, table=second.table.assign(subject_id="S02"),
+                     linkages={"S02": build_linkage(stature_m=1.8)},
+                     residual_rms_mm=np.random.default_rng(1).random(len(second.time_s)))
+    whole = concat_measured([first, second], 100.0)
+    stored = stored_measured([save_measured(first, tmp_path / "a.npz"),
+                              save_measured(second, tmp_path / "b.npz")], 100.0)  # fmt: skip
+    assert stored.chunks() == [(0, 11), (11, 22)]
+    np.testing.assert_array_equal(stored.residual_rms_mm, whole.residual_rms_mm)
+    np.testing.assert_array_equal(stored.peak_speed_rad_s, whole.peak_speed_rad_s)
+    for a, b in [(0, 22), (9, 14), (11, 12), (3, 3)]:
+        got, want = stored.part(a, b), whole.part(a, b)
+        for name in ("time_s", "q_rad", "fingertip_m", "residual_rms_mm", "trial_start"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(want, name), name)
+        np.testing.assert_array_equal(stored.times(a, b), whole.times(a, b))
+        pd.testing.assert_frame_equal(got.table, want.table)
+    for i in (0, 10, 11, 21):
+        for x, y in zip(stored.angles(i), whole.angles(i), strict=True):
+            np.testing.assert_array_equal(x, y)
+    keep = np.arange(22) % 3 != 1
+    picked, in_memory = stored.select(keep), whole.select(keep)
+    np.testing.assert_array_equal(picked.in_memory().q_rad, in_memory.q_rad)
+    np.testing.assert_array_equal(picked.residual_rms_mm, in_memory.residual_rms_mm)
+    np.testing.assert_array_equal(picked.part(5, 9).time_s, in_memory.part(5, 9).time_s)
+    moved = tmp_path / "moved"
+    moved.mkdir()
+    for name in ("a.npz", "b.npz"):
+        (tmp_path / name).rename(moved / name)
+    np.testing.assert_array_equal(stored.with_folder(moved).in_memory().q_rad, whole.q_rad)

@@ -15,7 +15,8 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.joints import JOINT_IDS, MANUAL, VISUAL
-from mocapik.measured import MeasuredTrials, trial_range
+from mocapik.measured import MeasuredTrials
+from mocapik.measured_store import Measured
 from mocapik.sim_store import Simulation, parts
 from mocapik.simulation import SimulatedTrials
 
@@ -80,12 +81,12 @@ def error_arrays(measured: MeasuredTrials, sim: SimulatedTrials) -> tuple[FloatA
     return rms, end
 
 
-def trial_errors(measured: MeasuredTrials, sim: Simulation) -> pd.DataFrame:
+def trial_errors(measured: Measured, sim: Simulation) -> pd.DataFrame:
     """``tables/trial_errors.csv``: one row per trial x model x joint (four models).
 
     ``sim`` in memory or stored, read a run of trials at a time.
     """
-    runs = [error_arrays(trial_range(measured, a, b), part) for a, b, part in parts(sim)]
+    runs = [error_arrays(measured.part(a, b), part) for a, b, part in parts(sim)]
     rms = np.concatenate([r for r, _ in runs], axis=1)
     end = np.concatenate([e for _, e in runs], axis=1)
     models = list(sim.models)
@@ -104,7 +105,7 @@ def trial_errors(measured: MeasuredTrials, sim: Simulation) -> pd.DataFrame:
 MANUAL_IDS = [JOINT_IDS[j] for j in MANUAL]
 
 
-def _frame(measured: MeasuredTrials, names: list[str], all_rms: FloatArray,
+def _frame(measured: Measured, names: list[str], all_rms: FloatArray,
            all_end: FloatArray) -> pd.DataFrame:  # fmt: skip
     """One row per trial x model (``names``, the first axis of the errors) x joint."""
     table = measured.table

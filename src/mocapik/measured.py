@@ -79,6 +79,26 @@ class MeasuredTrials:
         stop = self.trial_start[:-1] + self.table["offset_index"].to_numpy(np.int64) + 1
         return start, stop
 
+    def part(self, start: int, stop: int) -> MeasuredTrials:
+        """Trials ``[start, stop)`` (:func:`trial_range`)."""
+        return trial_range(self, start, stop)
+
+    def times(self, start: int, stop: int) -> FloatArray:
+        """(samples,) the sample times [s] of trials ``[start, stop)``, one after another."""
+        return self.time_s[int(self.trial_start[start]) : int(self.trial_start[stop])]
+
+    def angles(self, i: int) -> tuple[FloatArray, FloatArray]:
+        """Trial ``i``'s (k,) sample times [s] and (k, 14) angles [rad]."""
+        return self.time_s[self.rows(i)], self.q_rad[self.rows(i)]
+
+    def select(self, keep: NDArray[np.bool_]) -> MeasuredTrials:
+        """The trials ``keep`` marks (:func:`select_trials`)."""
+        return select_trials(self, keep)
+
+    def in_memory(self) -> MeasuredTrials:
+        """Itself (a stored one reads its files)."""
+        return self
+
     @cached_property
     def peak_speed_rad_s(self) -> FloatArray:
         """(n, 14) peak |dq/dt| [rad/s] of every trial and joint over its movement (read-only).
@@ -186,10 +206,11 @@ def trial_range(m: MeasuredTrials, start: int, stop: int) -> MeasuredTrials:
     )  # fmt: skip
 
 
-def with_targets(m: MeasuredTrials) -> MeasuredTrials:
-    """The trials that have a target (the models need one; the others are reconstructed only)."""
-    targets = m.table[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(np.float64)
-    return select_trials(m, np.isfinite(targets).all(axis=1))
+def has_target(table: pd.DataFrame) -> NDArray[np.bool_]:
+    """(n,) the trials that have a target (the models need one; the others: angles only)."""
+    targets = table[["target_x_m", "target_y_m", "target_z_m"]].to_numpy(np.float64)
+    found: NDArray[np.bool_] = np.isfinite(targets).all(axis=1)
+    return found
 
 
 SAMPLE_ARRAYS = ("time_s", "q_rad", "fingertip_m", "residual_rms_mm", "residual_max_mm",
@@ -218,49 +239,3 @@ def save_measured(m: MeasuredTrials, path: Path) -> MeasuredFile:
     with path.open("wb") as fh:
         np.savez(fh, **arrays)
     return MeasuredFile(path, m.table, m.trial_start, m.linkages)
-
-
-def join_measured_files(parts: list[MeasuredFile], sampling_hz: float) -> MeasuredTrials:
-    """The subjects' trials as one :class:`MeasuredTrials` (as :func:`concat_measured`).
-
-    Each file is read into the whole in turn, and deleted: what is held at once is the
-    whole and one subject's arrays, not every subject's twice over.
-    """
-    if not parts:
-        return concat_measured([], sampling_hz)
-    lengths = np.concatenate([np.diff(p.trial_start) for p in parts])
-    total = int(lengths.sum())
-    whole: dict[str, np.ndarray | None] = {}
-    at = 0
-    for p in parts:
-        with np.load(p.path) as arrays:
-            n = int(p.trial_start[-1])
-            for name in SAMPLE_ARRAYS:
-                if name not in arrays.files:  # one subject without it: none has it
-                    whole[name] = None
-                    continue
-                a = arrays[name]
-                if name not in whole:
-                    whole[name] = np.empty((total, *a.shape[1:]), dtype=a.dtype)
-                target = whole[name]
-                if target is not None:
-                    target[at : at + n] = a
-        at += n
-        p.path.unlink()
-    linkages: dict[str, Linkage] = {}
-    for p in parts:
-        linkages.update(p.linkages)
-
-    def array(name: str) -> np.ndarray:
-        value = whole.get(name)
-        assert value is not None, name  # every subject's file has it
-        return value
-
-    return MeasuredTrials(
-        table=pd.concat([p.table for p in parts], ignore_index=True),
-        time_s=array("time_s"), q_rad=array("q_rad"), fingertip_m=array("fingertip_m"),
-        residual_rms_mm=array("residual_rms_mm"), residual_max_mm=array("residual_max_mm"),
-        trial_start=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
-        linkages=linkages, sampling_hz=float(sampling_hz),
-        residual_landmark_mm=whole.get("residual_landmark_mm"),
-    )  # fmt: skip

@@ -63,15 +63,15 @@ class StoredSimulation:
 
         Only those trials and that model are read (the files are mapped, not loaded).
         """
-        pieces = []
-        for c, (a, b) in enumerate(self.chunks()):
-            if b > start and a < stop:
-                q = np.load(_file(self.folder, c), mmap_mode="r")
-                pieces.append(np.array(q[model, max(start, a) - a : min(stop, b) - a]))
-        t_max = max((p.shape[1] for p in pieces), default=1)
-        if not pieces:
-            return np.empty((0, t_max, 14))
-        return np.concatenate([_padded(p, t_max) for p in pieces])
+        runs = [(c, max(start, a), min(stop, b)) for c, (a, b) in enumerate(self.chunks())
+                if b > start and a < stop]  # fmt: skip
+        maps = [np.load(_file(self.folder, c), mmap_mode="r") for c, _, _ in runs]
+        t_max = max((int(q.shape[2]) for q in maps), default=1)
+        out = np.empty((max(stop - start, 0), t_max, 14))
+        for (c, a, b), q in zip(runs, maps, strict=True):
+            first = int(self.bounds[c])
+            out[a - start : b - start] = _padded(q[model, a - first : b - first], t_max)
+        return out
 
     def path(self, model: str, i: int) -> FloatArray:
         """(n_samples[i], 14) trial ``i``'s angles under ``model`` [rad]."""

@@ -21,6 +21,7 @@ from mocapik.engine import kernel
 from mocapik.engine.integrate import simulate
 from mocapik.engine.params import MODELS, EngineParams, Flag, SimulationBatch
 from mocapik.measured import MeasuredTrials
+from mocapik.measured_store import Measured
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -155,7 +156,7 @@ class Outcomes(Protocol):
         """(models, n) largest gaze error (image units)."""
 
 
-def flag_table(measured: MeasuredTrials, sim: Outcomes, params: EngineParams) -> pd.DataFrame:
+def flag_table(measured: Measured, sim: Outcomes, params: EngineParams) -> pd.DataFrame:
     """One row per trial x model: flags by name, largest task errors, and whether it failed.
 
     A model fails on a trial when the integration broke down (NONFINITE) or its primary task

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from mocapik.joints import JOINT_IDS, JOINT_NAMES
 from mocapik.linkage import NECK_HEAD, head_in_torso, rotation_angle_rad
-from mocapik.measured import MeasuredTrials
+from mocapik.measured_store import Measured
 
 HEAD_ORIENTATION = "head_orientation_in_torso"  # the accuracy table's row for it
 
@@ -44,7 +44,7 @@ class DataSource:
     accuracy: pd.DataFrame
 
 
-def data_source(dataset: Path, measured: MeasuredTrials) -> DataSource:
+def data_source(dataset: Path, measured: Measured) -> DataSource:
     """The dataset's truth, if any, and the reconstruction's accuracy against it."""
     toml = Path(dataset) / "truth" / "generator.toml"
     if not toml.is_file():
@@ -61,7 +61,7 @@ def data_source(dataset: Path, measured: MeasuredTrials) -> DataSource:
     return DataSource(True, top, accuracy)
 
 
-def reconstruction_error(measured: MeasuredTrials, truth_path: Path) -> pd.DataFrame:
+def reconstruction_error(measured: Measured, truth_path: Path) -> pd.DataFrame:
     """Per joint, the RMS [deg] over every reconstructed sample of (measured - true) angles.
 
     ``truth_path``: a Parquet file of subject_id, trial_id, time_s and the 14 joint columns
@@ -79,17 +79,16 @@ def reconstruction_error(measured: MeasuredTrials, truth_path: Path) -> pd.DataF
         i = index.get(key)
         if i is None:
             continue
-        sl = measured.rows(i)
-        t_meas = measured.time_s[sl]
+        t_meas, q_meas = measured.angles(i)
         for j in range(14):
             est = np.interp(t_meas, time, true[:, j])
-            squares[i, j] = float(np.sum((measured.q_rad[sl, j] - est) ** 2))
-        q_true = np.zeros((sl.stop - sl.start, 14))
+            squares[i, j] = float(np.sum((q_meas[:, j] - est) ** 2))
+        q_true = np.zeros((len(t_meas), 14))
         q_true[:, list(NECK_HEAD)] = np.stack([np.interp(t_meas, time, true[:, j])
                                                for j in NECK_HEAD], axis=1)  # fmt: skip
         # Both through the calibrated linkage's axes: the truth's own are not in the dataset.
         axes = measured.linkages[key[0]].joint_axis
-        angle = rotation_angle_rad(head_in_torso(measured.q_rad[sl], axes),
+        angle = rotation_angle_rad(head_in_torso(q_meas, axes),
                                    head_in_torso(q_true, axes))  # fmt: skip
         head_squares[i] = float(np.sum(angle**2))
         found[i] = True

@@ -33,7 +33,8 @@ from scipy import stats
 
 from mocapik.evaluate import normalise_time
 from mocapik.joints import JOINT_IDS, MANUAL, SHARED
-from mocapik.measured import MeasuredTrials, trial_range
+from mocapik.measured import MeasuredTrials
+from mocapik.measured_store import Measured
 from mocapik.sim_store import Simulation, parts
 from mocapik.simulation import SimulatedTrials
 from mocapik.trajectories import minimum_jerk
@@ -51,7 +52,7 @@ SCORE_COLUMNS = ("subject_id", "trial_id", "coordinated_deg", "noncoordinated_de
 POWER = 0.8  # the power the "what would decide it" figure is for
 
 
-def path_scores(measured: MeasuredTrials, sim: Simulation,
+def path_scores(measured: Measured, sim: Simulation,
                 keep: NDArray[np.bool_]) -> pd.DataFrame:  # fmt: skip
     """Per trial (those ``keep`` marks): each model's scores, and its baseline's [deg].
 
@@ -60,7 +61,7 @@ def path_scores(measured: MeasuredTrials, sim: Simulation,
     the manual model's (data_schema/contract.json). ``sim`` in memory or stored, read a run of
     trials at a time.
     """
-    runs = [_scores(trial_range(measured, a, b), part) for a, b, part in parts(sim)]
+    runs = [_scores(measured.part(a, b), part) for a, b, part in parts(sim)]
     score, base, shared = (np.concatenate([r[k] for r in runs], axis=1) for k in range(3))
     table = measured.table
     return pd.DataFrame({

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from mocapik.errors import MocapikError
 from mocapik.joints import JOINT_IDS, JOINT_NAMES, MANUAL, VISUAL
-from mocapik.measured import MeasuredTrials
+from mocapik.measured_store import Measured
 
 FloatArray = NDArray[np.float64]
 
@@ -87,7 +87,7 @@ def trial_design(table: pd.DataFrame) -> FloatArray:
     )
 
 
-def peak_speeds(measured: MeasuredTrials) -> FloatArray:
+def peak_speeds(measured: Measured) -> FloatArray:
     """Peak |dq/dt| [rad/s] of every trial and joint over its movement, (n, 14), read-only.
 
     :attr:`MeasuredTrials.peak_speed_rad_s`: computed once per trials object.
@@ -144,7 +144,7 @@ def _unspanned(x: FloatArray) -> list[str]:
     return missing
 
 
-def fit_speed_model(measured: MeasuredTrials, params: WeightsParams) -> SpeedModel:
+def fit_speed_model(measured: Measured, params: WeightsParams) -> SpeedModel:
     """Fit the regression on every subject and leave-one-subject-out.
 
     With one subject the regression is fitted on all its trials (there is no one to leave
@@ -184,7 +184,7 @@ def fit_speed_model(measured: MeasuredTrials, params: WeightsParams) -> SpeedMod
     return SpeedModel(coef, r2, cv_rmse, loso, params.exponent, "; ".join(notes))
 
 
-def fixed_speed_model(measured: MeasuredTrials, params: WeightsParams) -> SpeedModel:
+def fixed_speed_model(measured: Measured, params: WeightsParams) -> SpeedModel:
     """The weights ``params.fixed`` as a model, without any regression (both fixed).
 
     Its predicted speed is the one whose weight is the fixed one (``v = W^(-1/exponent)``),
@@ -198,7 +198,7 @@ def fixed_speed_model(measured: MeasuredTrials, params: WeightsParams) -> SpeedM
                       "weights.manual = weights.visual = fixed: weights.fixed, no regression")
 
 
-def trial_weights(measured: MeasuredTrials, model: SpeedModel, params: WeightsParams) -> FloatArray:
+def trial_weights(measured: Measured, model: SpeedModel, params: WeightsParams) -> FloatArray:
     """Each trial's W diagonal (n, 14) from its subject's leave-one-out fit (or fixed, manual)."""
     table = measured.table
     x = trial_design(table)

@@ -44,13 +44,18 @@ def export_command(
         rate = float(m.sampling_hz)
         stored = ingest_folder(dataset, target)
         trials = (t for sid in ing.files for t in ing.subject_trials(stored, sid))
-        for i, trial in enumerate(trials):
+        # The fit may have set trials aside: a trial's angles are found by its ids.
+        index = {(str(s), str(t)): i for i, (s, t) in enumerate(
+            zip(m.table["subject_id"], m.table["trial_id"], strict=True))}  # fmt: skip
+        for trial in trials:
             name = f"{trial.subject_id}_{trial.trial_id}"
             path = path_inside(folder, trial.subject_id, f"{trial.trial_id}.{fmt}")
             if fmt == "trc":
                 text = trc_text(name, trial.poses.time_s, trial.landmarks_m, rate)
-            else:
-                text = mot_text(name, m.time_s[m.rows(i)], m.q_rad[m.rows(i)])
+            elif (i := index.get((trial.subject_id, trial.trial_id))) is not None:
+                text = mot_text(name, *m.angles(i))
+            else:  # set aside by the fit: no angles to export
+                continue
             write_text_atomic(path, text)
     except MocapikError as exc:
         typer.echo(f"error: {exc}", err=True)

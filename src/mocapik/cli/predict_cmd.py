@@ -45,7 +45,7 @@ def predict_command(
         rec = load_stage(Path(dataset), out, "reconstruct")
         wts = load_stage(Path(dataset), out, "weights")
         params = stage_params(load_config()).simulate
-        pred = predict_reach(rec.measured, wts.model, sid, np.asarray(target), model,  # type: ignore[arg-type]
+        pred = predict_reach(rec.measured.in_memory(), wts.model, sid, np.asarray(target), model,  # type: ignore[arg-type]
                              params)  # fmt: skip
         x, y, z = target
         name = f"{sid}_{model}_x{x:+.3f}_y{y:+.3f}_z{z:+.3f}".replace(".", "p")

@@ -16,7 +16,7 @@ import pyarrow.parquet as pq
 
 from mocapik.atomic import write_file_atomic
 from mocapik.joints import JOINT_NAMES, LANDMARKS
-from mocapik.measured import MeasuredTrials
+from mocapik.measured_store import Measured
 from mocapik.sim_store import Simulation
 
 ROWS_PER_GROUP = 250_000
@@ -42,30 +42,32 @@ def _trial_chunks(lengths: np.ndarray) -> Iterator[tuple[int, int]]:
         yield start, len(lengths)
 
 
-def joint_angle_batches(m: MeasuredTrials) -> Iterator[pa.RecordBatch]:
+def joint_angle_batches(measured: Measured) -> Iterator[pa.RecordBatch]:
     """Rows of ``joint_angles.parquet`` (the data contract): one per trial sample, angles [rad].
 
-    Residuals [mm]: RMS and largest over the landmarks, and each landmark's.
+    Residuals [mm]: RMS and largest over the landmarks, and each landmark's. A stored
+    measurement is read a batch's trials at a time.
     """
-    lengths = np.diff(m.trial_start)
-    subjects, trials = m.table["subject_id"].to_numpy(), m.table["trial_id"].to_numpy()
+    lengths = np.diff(measured.trial_start)
+    table = measured.table
+    subjects, trials = table["subject_id"].to_numpy(), table["trial_id"].to_numpy()
     for a, b in _trial_chunks(lengths):
-        rows = slice(int(m.trial_start[a]), int(m.trial_start[b]))
+        m = measured.part(a, b)
         trial = np.repeat(np.arange(a, b), lengths[a:b])
         columns = [_ids(subjects[a:b], trial - a), _ids(trials[a:b], trial - a),
-                   pa.array(m.time_s[rows])]  # fmt: skip
-        columns += [pa.array(np.ascontiguousarray(m.q_rad[rows, j])) for j in range(14)]
-        columns += [pa.array(m.residual_rms_mm[rows]), pa.array(m.residual_max_mm[rows])]
+                   pa.array(m.time_s)]  # fmt: skip
+        columns += [pa.array(np.ascontiguousarray(m.q_rad[:, j])) for j in range(14)]
+        columns += [pa.array(m.residual_rms_mm), pa.array(m.residual_max_mm)]
         names = ["subject_id", "trial_id", "time_s", *JOINT_NAMES, "residual_rms_mm",
                  "residual_max_mm"]  # fmt: skip
         if m.residual_landmark_mm is not None:  # each landmark's, every one but HPT
-            each = m.residual_landmark_mm[rows]
+            each = m.residual_landmark_mm
             columns += [pa.array(np.ascontiguousarray(each[:, k])) for k in range(each.shape[1])]
             names += [f"residual_{name}_mm" for name in LANDMARKS if name != "HPT"]
         yield pa.RecordBatch.from_arrays(columns, names=names)
 
 
-def simulated_batches(m: MeasuredTrials, sim: Simulation) -> Iterator[pa.RecordBatch]:
+def simulated_batches(m: Measured, sim: Simulation) -> Iterator[pa.RecordBatch]:
     """Rows of ``simulated.parquet``: model by model, each trial's movement samples [rad].
 
     ``sim`` in memory or stored: each batch's trials are read as it is made.
@@ -78,7 +80,7 @@ def simulated_batches(m: MeasuredTrials, sim: Simulation) -> Iterator[pa.RecordB
             n = sim.n_samples[a:b]
             trial = np.repeat(np.arange(a, b), n)
             step = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
-            time = m.time_s[m.trial_start[trial] + onset[trial] + step]
+            time = m.times(a, b)[m.trial_start[trial] - m.trial_start[a] + onset[trial] + step]
             q = sim.angles(k, a, b)[trial - a, step]
             columns = [_ids(subjects[a:b], trial - a), _ids(trials[a:b], trial - a),
                        _ids(models, np.full(len(trial), k)), pa.array(time)]  # fmt: skip

@@ -24,7 +24,7 @@ if TYPE_CHECKING:  # the stages' modules load where they run: a cached rerun nee
     from mocapik.design_bins import DesignBins
     from mocapik.ingest.load import IngestManifest
     from mocapik.ingest.problems import Problem
-    from mocapik.measured import MeasuredTrials
+    from mocapik.measured_store import Measured
     from mocapik.pipeline.record import TaskMap
     from mocapik.pipeline.subjects import SubjectOutcome
     from mocapik.sim_store import StoredSimulation
@@ -51,7 +51,7 @@ class ReconstructResult:
         head_tracked: whether a sensor is on the head (the visual models need it).
     """
 
-    measured: MeasuredTrials
+    measured: Measured
     dataset_name: str
     n_subjects: int
     problems: list[Problem] = field(default_factory=list)
@@ -59,11 +59,19 @@ class ReconstructResult:
     head_tracked: bool = True
 
     @cached_property
-    def reaches(self) -> MeasuredTrials:
+    def reaches(self) -> Measured:
         """The trials with a target, the ones the later stages model (the others: angles only)."""
-        from mocapik.measured import with_targets
+        from mocapik.measured import has_target
 
-        return with_targets(self.measured)
+        return self.measured.select(has_target(self.measured.table))
+
+    def with_folder(self, folder: Path) -> ReconstructResult:
+        """The result with its trials' files found in ``folder`` (where the cache keeps them)."""
+        from mocapik.measured_store import StoredMeasured
+
+        if not isinstance(self.measured, StoredMeasured):
+            return self
+        return replace(self, measured=self.measured.with_folder(folder))
 
 
 @dataclass(frozen=True, eq=False)
@@ -118,12 +126,13 @@ def _reconstructed(ing: IngestManifest, outcomes: list[SubjectOutcome]) -> Recon
     """The subjects' outcomes as one result (their written trials read in, one at a time)."""
     import pandas as pd
 
-    from mocapik.measured import concat_measured, join_measured_files
+    from mocapik.measured import concat_measured
+    from mocapik.measured_store import stored_measured
     from mocapik.reconstruct.quality import LIMIT_COLUMNS
 
     spec = ing.dataset.spec
     stored = [o.stored for o in outcomes if o.stored is not None]
-    measured = (join_measured_files(stored, spec.sampling_hz) if stored else
+    measured = (stored_measured(stored, spec.sampling_hz) if stored else
                 concat_measured([o.measured for o in outcomes if o.measured is not None],
                                 spec.sampling_hz))  # fmt: skip
     tables = [o.joint_limits for o in outcomes
@@ -190,8 +199,9 @@ def run_weights(rec: ReconstructResult, params: StageParams) -> WeightsResult:
         from mocapik.simulation import movement_batch
         from mocapik.weight_fit import fit_manual_weights, group_weights
 
-        batch = movement_batch(rec.reaches, w, params.simulate)
-        fits, fit_table = fit_manual_weights(rec.reaches, batch, params.simulate)
+        whole = rec.reaches.in_memory()  # the fit simulates every trial at once
+        batch = movement_batch(whole, w, params.simulate)
+        fits, fit_table = fit_manual_weights(whole, batch, params.simulate)
         for s, idx in rec.reaches.table.groupby("subject_id", sort=True).indices.items():
             w[idx] = group_weights(w[idx], fits[str(s)])
     return WeightsResult(model, w, weights_table(model, tuple(VISUAL)),
@@ -207,7 +217,6 @@ def run_simulate(rec: ReconstructResult, wts: WeightsResult, params: StageParams
     """
     from mocapik.engine.params import MODELS
     from mocapik.ingest.problems import Problem
-    from mocapik.measured import trial_range
     from mocapik.sim_store import store_simulation
     from mocapik.simulation import SimulatedTrials, flag_table, simulate_trials
 
@@ -215,7 +224,7 @@ def run_simulate(rec: ReconstructResult, wts: WeightsResult, params: StageParams
     models = MODELS if rec.head_tracked else ("manual",)
 
     def simulate_part(a: int, b: int) -> SimulatedTrials:
-        return simulate_trials(trial_range(rec.reaches, a, b), wts.weights[a:b],
+        return simulate_trials(rec.reaches.part(a, b), wts.weights[a:b],
                                params.simulate, threads=threads, models=models)  # fmt: skip
 
     sim = store_simulation(len(rec.reaches.table), models, simulate_part, folder)

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from mocapik.joints import LANDMARKS
 from mocapik.linkage import Geometry, forward_kinematics, stack_geometry
-from mocapik.measured import MeasuredTrials
+from mocapik.measured_store import Measured
 from mocapik.sim_store import Simulation, parts
 from mocapik.simulation import SimulatedTrials
 
@@ -42,7 +42,7 @@ def trial_label(table: pd.DataFrame, i: int) -> str:
             f"{float(r[col('target_distance_cm')]):g} cm")  # fmt: skip
 
 
-def explorer_data(measured: MeasuredTrials,
+def explorer_data(measured: Measured,
                   simulated: Simulation) -> Iterator[dict[str, object]]:  # fmt: skip
     """Per trial (table order), one at a time: its label, target [mm] and each series' data.
 
@@ -56,17 +56,18 @@ def explorer_data(measured: MeasuredTrials,
         yield from _run_data(measured, a, b, part)
 
 
-def _run_data(measured: MeasuredTrials, a: int, b: int,
+def _run_data(measured: Measured, a: int, b: int,
               part: SimulatedTrials) -> Iterator[dict[str, object]]:  # fmt: skip
     """:func:`explorer_data` for trials ``[a, b)``, ``part`` their simulation."""
     table = measured.table
+    here = measured.part(a, b)
     names = ["measured", *part.models]
     ends = np.empty((b - a, len(names), 2, 14))
     torso = np.empty((b - a, len(names), TORSO_POINTS, 3))
     for i in range(a, b):
         k = int(part.n_samples[i - a])
         at = np.linspace(0, k - 1, TORSO_POINTS).round().astype(int)
-        for s, q in enumerate([measured.q_rad[measured.movement(i)],
+        for s, q in enumerate([here.q_rad[here.movement(i - a)],
                                *(qs[i - a, :k] for qs in part.q_rad)]):  # fmt: skip
             ends[i - a, s] = q[[0, -1]]
             torso[i - a, s] = q[at][:, :3]

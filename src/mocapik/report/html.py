@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import html
 import json
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -12,7 +13,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from mocapik.measured import MeasuredTrials
+from mocapik.measured_store import Measured
 from mocapik.report import jobs
 from mocapik.report.jobs import FigureJob, draw
 from mocapik.report.verdict_section import verdict_section
@@ -48,7 +49,7 @@ class ReportInputs:
     dataset_name: str
     n_subjects: int
     n_trials_listed: int
-    measured: MeasuredTrials
+    measured: Measured
     quarantine: pd.DataFrame
     errors: pd.DataFrame
     table2: pd.DataFrame
@@ -111,10 +112,12 @@ class _Figures:
         return "\n".join(f"\x00figure{job.key}\x00" for job in jobs)
 
     def fill(self, text: str, draw_all: DrawAll) -> str:
+        """``text`` with each placeholder replaced by its figure (one pass: the page is large)."""
         images = draw_all(self.jobs)
-        for job, data in zip(self.jobs, images, strict=True):
-            text = text.replace(f"\x00figure{job.key}\x00", _img(data, job.alt))
-        return text
+        drawn = {f"figure{job.key}": _img(data, job.alt)
+                 for job, data in zip(self.jobs, images, strict=True)}  # fmt: skip
+        return re.sub("\x00(figure[^\x00]*)\x00", lambda m: drawn.get(m.group(1), m.group(0)),
+                      text)
 
 
 def draw_here(jobs: Sequence[FigureJob]) -> list[bytes]:

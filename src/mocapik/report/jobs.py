@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from mocapik.joints import MANUAL
-from mocapik.measured import MeasuredTrials
+from mocapik.measured_store import Measured
 from mocapik.sim_store import Simulation
 from mocapik.weights import SpeedModel, peak_speeds
 
@@ -48,13 +48,13 @@ def _draw(name: str, args: tuple[Any, ...]) -> bytes:  # what a pool worker is s
     return data
 
 
-def residual_jobs(measured: MeasuredTrials) -> list[FigureJob]:
+def residual_jobs(measured: Measured) -> list[FigureJob]:
     """Needs the reconstruct stage."""
     return [FigureJob("residuals", "residual_histogram", (measured.residual_rms_mm,),
                       "reconstruction residuals")]  # fmt: skip
 
 
-def weight_jobs(measured: MeasuredTrials, model: SpeedModel) -> list[FigureJob]:
+def weight_jobs(measured: Measured, model: SpeedModel) -> list[FigureJob]:
     """Needs the reconstruct and weights stages."""
     speeds = peak_speeds(measured)
     return [FigureJob("weights", "weight_regression", (speeds, measured.table, model),
@@ -91,7 +91,7 @@ def trial_title(table: pd.DataFrame, i: int) -> str:
             f"{row['target_height']}, {row['target_distance_cm']:.0f} cm")  # fmt: skip
 
 
-def posture_jobs(measured: MeasuredTrials, simulated: Simulation) -> list[FigureJob]:
+def posture_jobs(measured: Measured, simulated: Simulation) -> list[FigureJob]:
     """Needs the reconstruct and simulate stages.
 
     Stick figures, then torso angles, of each of :func:`chosen_trials`.
@@ -101,7 +101,8 @@ def posture_jobs(measured: MeasuredTrials, simulated: Simulation) -> list[Figure
         row = measured.table.iloc[i]
         k = int(simulated.n_samples[i])
         inst = np.linspace(0, k - 1, 4).round().astype(int)
-        meas = measured.q_rad[measured.movement(i)]
+        one = measured.part(i, i + 1)
+        meas = one.q_rad[one.movement(0)]
         series = {model: simulated.path(model, i) for model in simulated.models}
         postures = {"measured": meas[inst], **{m: q[inst] for m, q in series.items()}}
         title = trial_title(measured.table, i)
