@@ -80,6 +80,8 @@ def test_stored_angles_are_the_simulated_ones(tmp_path: Path, size: int) -> None
                                               np.broadcast_to(sim.q_rad[m, i, k - 1],
                                                               part.q_rad[m, i - a, k:].shape))
                 np.testing.assert_array_equal(stored.path(model, i), sim.path(model, i))
+            np.testing.assert_array_equal(stored.movement_rows(m, a, b),
+                                          sim.movement_rows(m, a, b))  # fmt: skip
 
 
 def test_errors_and_scores_from_files_are_those_from_memory(tmp_path: Path) -> None:

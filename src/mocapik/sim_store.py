@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from mocapik.simulation import SimulatedTrials
+from mocapik.simulation import SimulatedTrials, movement_rows
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -71,6 +71,24 @@ class StoredSimulation:
         for (c, a, b), q in zip(runs, maps, strict=True):
             first = int(self.bounds[c])
             out[a - start : b - start] = _padded(q[model, a - first : b - first], t_max)
+        return out
+
+    def movement_rows(self, model: int, start: int, stop: int) -> FloatArray:
+        """(samples, 14) trials ``[start, stop)``'s movements under ``models[model]``, end to end.
+
+        Taken from each file's mapped angles as they are: no padded copy of the trials.
+        """
+        n = self.n_samples
+        out = np.empty((int(n[start:stop].sum()), 14))
+        at = 0
+        for c, (a, b) in enumerate(self.chunks()):
+            lo, hi = max(start, a), min(stop, b)
+            if hi <= lo:
+                continue
+            q = np.load(_file(self.folder, c), mmap_mode="r")[model, lo - a : hi - a]
+            rows = movement_rows(q, n[lo:hi])
+            out[at : at + len(rows)] = rows
+            at += len(rows)
         return out
 
     def path(self, model: str, i: int) -> FloatArray:

@@ -58,11 +58,23 @@ class SimulatedTrials:
         """(stop - start, T, 14) trials ``[start, stop)`` under ``models[model]`` [rad]."""
         return self.q_rad[model, start:stop]
 
+    def movement_rows(self, model: int, start: int, stop: int) -> FloatArray:
+        """(samples, 14) trials ``[start, stop)``'s movements under ``models[model]``."""
+        return movement_rows(self.q_rad[model, start:stop], self.n_samples[start:stop])
+
     def part(self, start: int, stop: int) -> SimulatedTrials:
         """Trials ``[start, stop)`` (views, not copies)."""
         return SimulatedTrials(self.models, self.q_rad[:, start:stop], self.n_samples[start:stop],
                                self.flags[:, start:stop], self.max_error_m[:, start:stop],
                                self.max_error_image[:, start:stop])  # fmt: skip
+
+
+def movement_rows(q: FloatArray, n_samples: IntArray) -> FloatArray:
+    """(sum(n_samples), 14): of each trial's (T, 14) angles in ``q``, its first ``n_samples``."""
+    trial = np.repeat(np.arange(len(n_samples)), n_samples)
+    step = np.arange(int(n_samples.sum())) - np.repeat(np.cumsum(n_samples) - n_samples, n_samples)
+    out: FloatArray = q[trial, step]
+    return out
 
 
 def movement_batch(

@@ -81,7 +81,7 @@ def simulated_batches(m: Measured, sim: Simulation) -> Iterator[pa.RecordBatch]:
             trial = np.repeat(np.arange(a, b), n)
             step = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
             time = m.times(a, b)[m.trial_start[trial] - m.trial_start[a] + onset[trial] + step]
-            q = sim.angles(k, a, b)[trial - a, step]
+            q = sim.movement_rows(k, a, b)
             columns = [_ids(subjects[a:b], trial - a), _ids(trials[a:b], trial - a),
                        _ids(models, np.full(len(trial), k)), pa.array(time)]  # fmt: skip
             columns += [pa.array(np.ascontiguousarray(q[:, j])) for j in range(14)]

@@ -318,8 +318,8 @@ def flagged_counts(simr: SimulateResult) -> dict[str, dict[str, int]]:
     return out
 
 
-def compute_report(ctx: StageContext) -> str:
-    """Stage 6: report.html as text, its figures drawn on this machine's workers."""
+def compute_report(ctx: StageContext) -> bytes:
+    """Stage 6: report.html (UTF-8), its figures drawn on this machine's workers."""
     from mocapik.report.html import ReportInputs, render
     from mocapik.report.jobs import draw
     from mocapik.truth import data_source
@@ -340,7 +340,7 @@ def compute_report(ctx: StageContext) -> str:
         differences=st.differences, calibration=ing.calibration, design_note=st.design_note,
         verdict=ctx.get("verdict").verdict,
     )  # fmt: skip
-    return render(inputs, lambda jobs: local(draw, jobs))
+    return render(inputs, lambda jobs: local(draw, jobs)).encode()
 
 
 def _ingest_counts(get: Getter) -> dict[str, Any]:
@@ -480,6 +480,6 @@ STAGES: tuple[Stage, ...] = (
                               "verdict_reason": str(get("verdict").verdict["reason"].iloc[0])}),
     Stage("report", ("ingest", "reconstruct", "weights", "simulate", "evaluate", "statistics",
                      "verdict"),
-          (), compute_report, outputs=lambda get: {"report.html": get("report").encode()}),
+          (), compute_report, outputs=lambda get: {"report.html": get("report")}),
 )  # fmt: skip
 STAGE_NAMES = tuple(s.name for s in STAGES)

@@ -111,13 +111,16 @@ class _Figures:
         self.jobs.extend(jobs)
         return "\n".join(f"\x00figure{job.key}\x00" for job in jobs)
 
-    def fill(self, text: str, draw_all: DrawAll) -> str:
-        """``text`` with each placeholder replaced by its figure (one pass: the page is large)."""
+    def fill(self, parts: list[str], draw_all: DrawAll) -> list[str]:
+        """``parts`` with each placeholder replaced by its figure.
+
+        Part by part, and only those with a placeholder: the explorer's is most of a large page.
+        """
         images = draw_all(self.jobs)
         drawn = {f"figure{job.key}": _img(data, job.alt)
                  for job, data in zip(self.jobs, images, strict=True)}  # fmt: skip
-        return re.sub("\x00(figure[^\x00]*)\x00", lambda m: drawn.get(m.group(1), m.group(0)),
-                      text)
+        return [re.sub("\x00(figure[^\x00]*)\x00", lambda m: drawn.get(m.group(1), m.group(0)),
+                       p) if "\x00" in p else p for p in parts]  # fmt: skip
 
 
 def draw_here(jobs: Sequence[FigureJob]) -> list[bytes]:
@@ -257,10 +260,9 @@ def render(inp: ReportInputs, draw_all: DrawAll = draw_here) -> str:
     shown = {k: v for k, v in inp.provenance.items() if v not in ({}, [], "", None)}
     parts.append(f"<pre>{html.escape(json.dumps(shown, indent=2, sort_keys=True))}</pre>"
                  "</details>")  # fmt: skip
-    body = figs.fill("\n".join(parts), draw_all)
-    return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>mocapik: '
-            f"{html.escape(inp.dataset_name)}</title><style>{CSS}</style></head><body>\n{body}\n"
-            "</body></html>\n")  # fmt: skip
+    head = (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>mocapik: '
+            f"{html.escape(inp.dataset_name)}</title><style>{CSS}</style></head><body>")
+    return "\n".join([head, *figs.fill(parts, draw_all), "</body></html>\n"])  # one copy
 
 
 def _data_sections(inp: ReportInputs, figs: _Figures) -> list[str]:
