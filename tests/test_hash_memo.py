@@ -48,7 +48,7 @@ def test_the_memo_gives_the_same_hash_without_reading(tmp_path: Path,
     def no_reading(path: Path) -> str:
         raise AssertionError(f"{path} was read again")
 
-    monkeypatch.setattr(cache, "_file_sha", no_reading)
+    monkeypatch.setattr(cache, "file_sha256", no_reading)
     assert dataset_hash(root, memo) == plain
 
 

@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -119,22 +120,31 @@ def test_disk_full_mid_run_leaves_nothing_that_looks_complete(
 
     import mocapik.pipeline.outputs as runner
 
-    real = runner.write_bytes_atomic
+    real, real_file = runner.write_bytes_atomic, runner.write_file_atomic
     calls = {"n": 0}
 
-    def failing(path: Path, data: bytes) -> None:
+    def full_disk(path: Path) -> None:  # the fourth output written, whichever way
         calls["n"] += 1
         if calls["n"] == 4:
             raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    def failing(path: Path, data: bytes) -> None:
+        full_disk(path)
         real(path, data)
 
+    def failing_file(path: Path, write: Any) -> str:
+        full_disk(path)
+        return real_file(path, write)
+
     monkeypatch.setattr(runner, "write_bytes_atomic", failing)
+    monkeypatch.setattr(runner, "write_file_atomic", failing_file)
     out = tmp_path / "full"
     with pytest.raises(OSError, match="No space left"):
         run_pipeline(dataset, out)
     assert not (out / "provenance.json").exists()
     assert not list(out.rglob("*.tmp"))
     monkeypatch.setattr(runner, "write_bytes_atomic", real)
+    monkeypatch.setattr(runner, "write_file_atomic", real_file)
     run_pipeline(dataset, out)  # the next run completes from the cache
     _assert_nothing_looks_finished_unless_it_is(out)
 

@@ -53,6 +53,15 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
         os.fsync(fh.fileno())
 
 
+def file_sha256(path: Path) -> str:
+    """The sha256 of a file's bytes, read 1 MB at a time (a large file costs no memory)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
 def write_file_atomic(path: Path, write: Callable[[Path], None]) -> str:
     """Atomically create ``path`` by ``write(temporary_path)``; returns the file's sha256.
 

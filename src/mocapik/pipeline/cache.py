@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from mocapik import __version__
-from mocapik.atomic import replacing, write_bytes_atomic
+from mocapik.atomic import file_sha256, replacing, write_bytes_atomic
 from mocapik.errors import MocapikError
 
 _PACKAGE = Path(__file__).resolve().parents[1]
@@ -73,7 +73,7 @@ def dataset_hash(root: Path, memo: Path | None = None) -> DatasetHash:
         st = path.stat()
         sig: list[object] = [st.st_size, st.st_mtime_ns, st.st_ctime_ns, st.st_ino]
         old = known.get(rel)
-        per_file[rel] = str(old[4]) if old is not None and old[:4] == sig else _file_sha(path)
+        per_file[rel] = str(old[4]) if old is not None and old[:4] == sig else file_sha256(path)
         if now - max(st.st_mtime, st.st_ctime) > SETTLE_S:
             kept[rel] = [*sig, per_file[rel]]
         total.update(rel.encode() + b"\0" + per_file[rel].encode())
@@ -86,14 +86,6 @@ def dataset_hash(root: Path, memo: Path | None = None) -> DatasetHash:
 
 
 SETTLE_S = 2.0
-
-
-def _file_sha(path: Path) -> str:
-    digest = hashlib.sha256()
-    with path.open("rb") as fh:  # read-only; streamed so a huge file costs no memory
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def _read_memo(memo: Path | None) -> dict[str, list[object]]:

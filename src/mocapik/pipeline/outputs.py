@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from mocapik import __version__
-from mocapik.atomic import write_bytes_atomic, write_text_atomic
-from mocapik.csv_bytes import csv_bytes
+from mocapik.atomic import file_sha256, write_bytes_atomic, write_file_atomic, write_text_atomic
+from mocapik.csv_bytes import csv_bytes, write_csv
 from mocapik.pipeline.record import Getter, Output, Stage
 
 if TYPE_CHECKING:
@@ -98,7 +98,7 @@ def outputs_current(out: Path, run_key: str) -> bool:
         return False
     for rel, digest in doc.get("outputs", {}).items():
         path = out / rel
-        if not path.is_file() or hashlib.sha256(path.read_bytes()).hexdigest() != digest:
+        if not path.is_file() or file_sha256(path) != digest:  # streamed: outputs are large
             return False
     return True
 
@@ -110,10 +110,8 @@ def _write_output(path: Path, content: Output) -> str:
     if isinstance(content, bytes):
         write_bytes_atomic(path, content)
         return hashlib.sha256(content).hexdigest()
-    if hasattr(content, "to_csv"):  # a table
-        data = csv_bytes(content)
-        write_bytes_atomic(path, data)
-        return hashlib.sha256(data).hexdigest()
+    if hasattr(content, "to_csv"):  # a table, written a few thousand rows at a time
+        return write_file_atomic(path, lambda tmp: write_csv(content, tmp))
     return write_parquet(path, content)
 
 
