@@ -31,8 +31,38 @@ TRIAL_COLUMNS = (
 )  # fmt: skip
 
 
+class TrialSamples:
+    """Where each trial's samples are, from ``table`` and ``trial_start`` (a mix-in).
+
+    For :class:`MeasuredTrials` and its stored form, whose samples are one after another.
+    """
+
+    table: pd.DataFrame
+    trial_start: IntArray
+
+    def rows(self, i: int) -> slice:
+        """The samples of trial ``i``."""
+        return slice(int(self.trial_start[i]), int(self.trial_start[i + 1]))
+
+    def movement(self, i: int) -> slice:
+        """The samples of trial ``i`` from onset to offset (inclusive)."""
+        start, stop = self.movement_bounds
+        return slice(int(start[i]), int(stop[i]))
+
+    @cached_property
+    def movement_bounds(self) -> tuple[IntArray, IntArray]:
+        """(n,) first and one-past-last sample of each trial's movement.
+
+        Computed once: a table row lookup per trial cost 0.1 ms, and the later stages ask
+        for every trial several times.
+        """
+        start = self.trial_start[:-1] + self.table["onset_index"].to_numpy(np.int64)
+        stop = self.trial_start[:-1] + self.table["offset_index"].to_numpy(np.int64) + 1
+        return start, stop
+
+
 @dataclass(frozen=True, eq=False)
-class MeasuredTrials:
+class MeasuredTrials(TrialSamples):
     """Reconstructed trials (SI, ``L``).
 
     Attributes:
@@ -58,26 +88,6 @@ class MeasuredTrials:
     linkages: dict[str, Linkage]
     sampling_hz: float
     residual_landmark_mm: NDArray[np.float32] | None = None
-
-    def rows(self, i: int) -> slice:
-        """The samples of trial ``i``."""
-        return slice(int(self.trial_start[i]), int(self.trial_start[i + 1]))
-
-    def movement(self, i: int) -> slice:
-        """The samples of trial ``i`` from onset to offset (inclusive)."""
-        start, stop = self.movement_bounds
-        return slice(int(start[i]), int(stop[i]))
-
-    @cached_property
-    def movement_bounds(self) -> tuple[IntArray, IntArray]:
-        """(n,) first and one-past-last sample of each trial's movement.
-
-        Computed once: a table row lookup per trial cost 0.1 ms, and the later stages ask
-        for every trial several times.
-        """
-        start = self.trial_start[:-1] + self.table["onset_index"].to_numpy(np.int64)
-        stop = self.trial_start[:-1] + self.table["offset_index"].to_numpy(np.int64) + 1
-        return start, stop
 
     def part(self, start: int, stop: int) -> MeasuredTrials:
         """Trials ``[start, stop)`` (:func:`trial_range`)."""

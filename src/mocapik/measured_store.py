@@ -22,14 +22,20 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.linkage import Linkage
-from mocapik.measured import SAMPLE_ARRAYS, MeasuredFile, MeasuredTrials, concat_measured
+from mocapik.measured import (
+    SAMPLE_ARRAYS,
+    MeasuredFile,
+    MeasuredTrials,
+    TrialSamples,
+    concat_measured,
+)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 
 @dataclass(frozen=True, eq=False)
-class StoredMeasured:
+class StoredMeasured(TrialSamples):
     """:class:`~mocapik.measured.MeasuredTrials` with the per-sample arrays in files.
 
     Attributes:
@@ -53,22 +59,6 @@ class StoredMeasured:
     residual_rms_mm: FloatArray
     folder: Path
 
-    def rows(self, i: int) -> slice:
-        """The samples of trial ``i`` (in the concatenation)."""
-        return slice(int(self.trial_start[i]), int(self.trial_start[i + 1]))
-
-    def movement(self, i: int) -> slice:
-        """The samples of trial ``i`` from onset to offset (inclusive)."""
-        start, stop = self.movement_bounds
-        return slice(int(start[i]), int(stop[i]))
-
-    @cached_property
-    def movement_bounds(self) -> tuple[IntArray, IntArray]:
-        """(n,) first and one-past-last sample of each trial's movement."""
-        start = self.trial_start[:-1] + self.table["onset_index"].to_numpy(np.int64)
-        stop = self.trial_start[:-1] + self.table["offset_index"].to_numpy(np.int64) + 1
-        return start, stop
-
     def part(self, start: int, stop: int) -> MeasuredTrials:
         """Trials ``[start, stop)`` in memory, read from their files."""
         pieces: dict[str, list[np.ndarray]] = {name: [] for name in SAMPLE_ARRAYS}
@@ -78,8 +68,9 @@ class StoredMeasured:
             samples = int(self.trial_start[b] - self.trial_start[a])
             rows = slice(first, first + samples)  # _runs: the trials lie end to end in the file
             for name in SAMPLE_ARRAYS:
-                if name in arrays:
-                    pieces[name].append(arrays[name][rows])
+                value = arrays[name]
+                if value is not None:
+                    pieces[name].append(value[rows])
         n = stop - start
 
         def joined(name: str, width: tuple[int, ...]) -> np.ndarray:
@@ -118,15 +109,16 @@ class StoredMeasured:
         for f, a, b in self._runs(start, stop):
             first = int(self.row_in_file[a])
             samples = int(self.trial_start[b] - self.trial_start[a])
-            pieces.append(_read(self.folder / self.files[f])["time_s"][first : first + samples])
+            times = _array(_read(self.folder / self.files[f], ("time_s",)), "time_s")
+            pieces.append(times[first : first + samples])
         return np.concatenate(pieces) if pieces else np.empty(0)
 
     def angles(self, i: int) -> tuple[FloatArray, FloatArray]:
         """Trial ``i``'s (k,) sample times [s] and (k, 14) angles [rad]."""
-        arrays = _read(self.folder / self.files[int(self.file_of[i])])
+        arrays = _read(self.folder / self.files[int(self.file_of[i])], ("time_s", "q_rad"))
         rows = slice(int(self.row_in_file[i]),
                      int(self.row_in_file[i] + self.trial_start[i + 1] - self.trial_start[i]))
-        return arrays["time_s"][rows], arrays["q_rad"][rows]
+        return _array(arrays, "time_s")[rows], _array(arrays, "q_rad")[rows]
 
     @cached_property
     def peak_speed_rad_s(self) -> FloatArray:
@@ -188,20 +180,34 @@ def stored_measured(parts: list[MeasuredFile], sampling_hz: float) -> StoredMeas
     )  # fmt: skip
 
 
-_READ: OrderedDict[tuple[str, int, int, int], dict[str, np.ndarray]] = OrderedDict()
+_READ: OrderedDict[tuple[str, int, int, int], dict[str, np.ndarray | None]] = OrderedDict()
 _READ_KEPT = 2  # subjects' files kept read: readers go through the trials in order
 
 
-def _read(path: Path) -> dict[str, np.ndarray]:
-    """A subject's arrays (the last few read are kept, keyed by the file's identity)."""
+def _read(path: Path, names: tuple[str, ...] = SAMPLE_ARRAYS) -> dict[str, np.ndarray | None]:
+    """A subject's arrays ``names`` (None: not in the file), read as first asked for.
+
+    The last few files' arrays are kept, keyed by the file's identity (a rerun rewrites them).
+    """
     st = os.stat(path)
     key = (str(path), st.st_ino, st.st_size, st.st_mtime_ns)
-    if key in _READ:
+    held = _READ.get(key)
+    if held is None:
+        held = _READ[key] = {}
+        while len(_READ) > _READ_KEPT:
+            _READ.popitem(last=False)
+    else:
         _READ.move_to_end(key)
-        return _READ[key]
-    with np.load(path) as arrays:
-        value = {name: arrays[name] for name in arrays.files}
-    _READ[key] = value
-    while len(_READ) > _READ_KEPT:
-        _READ.popitem(last=False)
+    missing = [name for name in names if name not in held]
+    if missing:
+        with np.load(path) as arrays:
+            for name in missing:
+                held[name] = arrays[name] if name in arrays.files else None
+    return held
+
+
+def _array(arrays: dict[str, np.ndarray | None], name: str) -> np.ndarray:
+    value = arrays[name]
+    if value is None:
+        raise KeyError(f"{name} is not in the subject's file")
     return value
