@@ -63,10 +63,7 @@ class StoredMeasured(TrialSamples):
         """Trials ``[start, stop)`` in memory, read from their files."""
         pieces: dict[str, list[np.ndarray]] = {name: [] for name in SAMPLE_ARRAYS}
         for f, a, b in self._runs(start, stop):
-            arrays = _read(self.folder / self.files[f])
-            first = int(self.row_in_file[a])
-            samples = int(self.trial_start[b] - self.trial_start[a])
-            rows = slice(first, first + samples)  # _runs: the trials lie end to end in the file
+            arrays, rows = _read(self.folder / self.files[f]), self._rows_in_file(a, b)
             for name in SAMPLE_ARRAYS:
                 value = arrays[name]
                 if value is not None:
@@ -99,25 +96,25 @@ class StoredMeasured(TrialSamples):
                 yield int(self.file_of[a]), a, i
                 a = i
 
+    def _rows_in_file(self, a: int, b: int) -> slice:
+        """The samples of trials ``[a, b)`` in their file (one of :meth:`_runs`'s)."""
+        first = int(self.row_in_file[a])
+        return slice(first, first + int(self.trial_start[b] - self.trial_start[a]))
+
     def chunks(self) -> list[tuple[int, int]]:
         """Runs of trials that share a file, ``[start, stop)``, in order."""
         return [(a, b) for _, a, b in self._runs(0, len(self.table))]
 
     def times(self, start: int, stop: int) -> FloatArray:
         """(samples,) the sample times [s] of trials ``[start, stop)``, one after another."""
-        pieces = []
-        for f, a, b in self._runs(start, stop):
-            first = int(self.row_in_file[a])
-            samples = int(self.trial_start[b] - self.trial_start[a])
-            times = _array(_read(self.folder / self.files[f], ("time_s",)), "time_s")
-            pieces.append(times[first : first + samples])
+        pieces = [_array(_read(self.folder / self.files[f], ("time_s",)), "time_s")[
+            self._rows_in_file(a, b)] for f, a, b in self._runs(start, stop)]  # fmt: skip
         return np.concatenate(pieces) if pieces else np.empty(0)
 
     def angles(self, i: int) -> tuple[FloatArray, FloatArray]:
         """Trial ``i``'s (k,) sample times [s] and (k, 14) angles [rad]."""
         arrays = _read(self.folder / self.files[int(self.file_of[i])], ("time_s", "q_rad"))
-        rows = slice(int(self.row_in_file[i]),
-                     int(self.row_in_file[i] + self.trial_start[i + 1] - self.trial_start[i]))
+        rows = self._rows_in_file(i, i + 1)
         return _array(arrays, "time_s")[rows], _array(arrays, "q_rad")[rows]
 
     @cached_property
@@ -133,13 +130,12 @@ class StoredMeasured(TrialSamples):
         if keep.all():
             return self
         index = np.flatnonzero(keep)
-        lengths = np.diff(self.trial_start)[index]
-        samples = np.concatenate([np.arange(self.trial_start[i], self.trial_start[i + 1])
-                                  for i in index]) if len(index) else np.zeros(0, np.int64)
+        lengths = np.diff(self.trial_start)
+        starts = np.concatenate([[0], np.cumsum(lengths[index])]).astype(np.int64)
         return replace(self, table=self.table.iloc[index].reset_index(drop=True),
-                       trial_start=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
-                       file_of=self.file_of[index], row_in_file=self.row_in_file[index],
-                       residual_rms_mm=self.residual_rms_mm[samples])  # fmt: skip
+                       trial_start=starts, file_of=self.file_of[index],
+                       row_in_file=self.row_in_file[index],
+                       residual_rms_mm=self.residual_rms_mm[np.repeat(keep, lengths)])  # fmt: skip
 
     def in_memory(self) -> MeasuredTrials:
         """Every trial in memory at once (for tools that want the whole arrays)."""

@@ -53,12 +53,12 @@ class StoredSimulation:
 
     def part(self, start: int, stop: int) -> SimulatedTrials:
         """Trials ``[start, stop)`` in memory (padded with each trial's last posture)."""
-        q = np.stack([self.angles(m, start, stop) for m in range(len(self.models))])
+        q = np.stack([self._angles(m, start, stop) for m in range(len(self.models))])
         return SimulatedTrials(self.models, q, self.n_samples[start:stop],
                                self.flags[:, start:stop], self.max_error_m[:, start:stop],
                                self.max_error_image[:, start:stop])  # fmt: skip
 
-    def angles(self, model: int, start: int, stop: int) -> FloatArray:
+    def _angles(self, model: int, start: int, stop: int) -> FloatArray:
         """(stop - start, T, 14) trials ``[start, stop)`` under ``models[model]`` [rad].
 
         Only those trials and that model are read (the files are mapped, not loaded).

@@ -54,10 +54,6 @@ class SimulatedTrials:
         """The trials in one run, ``[(0, n)]`` (as a stored simulation's files)."""
         return [(0, len(self.n_samples))]
 
-    def angles(self, model: int, start: int, stop: int) -> FloatArray:
-        """(stop - start, T, 14) trials ``[start, stop)`` under ``models[model]`` [rad]."""
-        return self.q_rad[model, start:stop]
-
     def movement_rows(self, model: int, start: int, stop: int) -> FloatArray:
         """(samples, 14) trials ``[start, stop)``'s movements under ``models[model]``."""
         return movement_rows(self.q_rad[model, start:stop], self.n_samples[start:stop])
