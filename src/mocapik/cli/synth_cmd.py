@@ -58,6 +58,11 @@ def synth(
         help="What the static trial holds: zero (upright, arm hanging, looking ahead) or seated "
              "(leaning forward, upper arm forward, elbow at 75 degrees, head down; trials.csv "
              "says posture = held)."),
+    marker_set: str = typer.Option(
+        "clusters", "--marker-set",
+        help="c3d-markers: clusters (4 markers per segment and one at each landmark), "
+             "plug-in-gait (Vicon Plug-in Gait's upper-body labels and places, the pelvis's "
+             "markers on the seat) or plug-in-gait-no-pelvis."),
     square: bool = typer.Option(
         False, "--square-sensors",
         help="Mount every sensor square to the transmitter at the zero posture: a static trial "
@@ -77,6 +82,7 @@ def synth(
             format=fmt, geometry=geometry, static=static, digitising=digitising,  # type: ignore[arg-type]
             skin_motion_m_per_rad=skin_motion_mm / 1000.0, occlusion=occlusion,
             square_sensors=square, static_posture=static_posture,  # type: ignore[arg-type]
+            marker_set=marker_set,  # type: ignore[arg-type]
         )  # fmt: skip
         dataset = generate(options)
         with Progress(

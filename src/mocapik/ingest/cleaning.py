@@ -347,7 +347,11 @@ def _on_time_base(t: FloatArray, pose: FloatArray, time_s: FloatArray, b: int,
     longest = int(np.argmax(gaps))
     if gaps[longest] > params.max_gap_s + 1.5 * period:
         hint = KINDS[spec.kind].gap_hint if spec.kind in KINDS else ""
-        seen = f" ({hint.format(segment=spec.birds[b])})" if hint and b in spec.birds else ""
+        pelvis = getattr(spec.markers, "pelvis", ())
+        also = (f", or the pelvis: fewer than 3 of {', '.join(pelvis)}" if isinstance(pelvis, tuple)
+                and pelvis else "")  # fmt: skip
+        seen = (f" ({hint.format(segment=spec.birds[b], pelvis=also)})" if hint
+                and b in spec.birds else "")  # fmt: skip
         raise GapError(f"bird {b} ({spec.sensor_name(b)}) has no records for "
                        f"{gaps[longest]:.3f} s from t = {t[longest]:.3f} s{seen}, longer than "
                        f"the {params.max_gap_s:.3f} s ingest.max_gap_s fills",

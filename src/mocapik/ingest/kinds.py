@@ -44,8 +44,9 @@ class RecordingKind:
         parse_table: that table's parser (dict -> its typed spec; raises a MocapikError).
         read_file: a per-subject kind's reader of one file into a trial.
         reference: a per-subject kind's reference of one subject, from a trial.
-        gap_hint: what a gap of a bird means for this kind, ``{segment}`` its segment (the
-            message of a gap too long to fill), or "".
+        gap_hint: what a gap of a bird means for this kind, ``{segment}`` its segment and
+            ``{pelvis}`` the pelvis markers' part, if any (the message of a gap too long to
+            fill), or "".
     """
 
     name: str
@@ -142,7 +143,7 @@ KINDS: dict[str, RecordingKind] = {kind.name: kind for kind in (
                   "[table]", _tracker_table, "table", _table_spec),
     RecordingKind("c3d-markers", "optical markers in C3D or TRC: clusters as virtual birds "
                   "([markers])", None, "markers", _marker_spec, _marker_file, _marker_reference,
-                  "the {segment} cluster: fewer than 3 of its markers seen"),
+                  "the {segment} cluster: fewer than 3 of its markers seen{pelvis}"),
     RecordingKind("c3d-segments", "segment poses in C3D's ROTATION group ([segments])", None,
                   "segments", _segment_spec, _segment_file, _segment_reference),
 )}  # fmt: skip

@@ -42,7 +42,7 @@ from mocapik.errors import MocapikError
 from mocapik.ingest.c3d_file import C3DError, read_c3d
 from mocapik.ingest.heading import FOLLOW_PELVIS, heading_rad, turned_note, turns_back
 from mocapik.ingest.pointer import PointerSpec, pointer_spec
-from mocapik.ingest.rigid import cluster_poses
+from mocapik.ingest.rigid import cluster_poses, rigid_fit
 from mocapik.ingest.spec import METRES_PER_UNIT
 from mocapik.joints import LANDMARKS
 
@@ -376,6 +376,8 @@ class MarkerModel:
         heading_rad: the pelvis's heading at the reference posture, when it is followed
             (:mod:`mocapik.ingest.heading`), else None.
         up_lab: the vertical (``L``'s z) in the lab frame, (3,).
+        pelvis_shape: LASI, RASI, LPSI, RPSI (4, 3) at the reference posture [m] (lab frame),
+            or None: fitted rigidly in each frame, so that 3 of them seen place HPT.
     """
 
     spec: MarkerSpec
@@ -385,6 +387,7 @@ class MarkerModel:
     hip_target_m: FloatArray | None = None
     heading_rad: float | None = None
     up_lab: FloatArray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    pelvis_shape: FloatArray | None = None
 
     def records(self, path: Path) -> tuple[FloatArray, list[str]]:
         """Records (time, bird, x, y, z [m], qx, qy, qz, qw) of one marker file, lab frame."""
@@ -432,8 +435,8 @@ def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],
     heading = None
     if pelvis and spec.follow_pelvis == "heading":
         heading = float(heading_rad(pelvis_forward(ref[None, len(used):]), up)[0])
-    return MarkerModel(spec, birds, shapes, (index, offset),
-                       hip_point_lab_m if pelvis else None, heading, up)  # fmt: skip
+    return MarkerModel(spec, birds, shapes, (index, offset), hip_point_lab_m if pelvis else None,
+                       heading, up, ref[len(used):] if pelvis else None)  # fmt: skip
 
 
 def _reference_frame(xyz: FloatArray, used: tuple[str, ...], pelvis: tuple[str, ...],
@@ -462,6 +465,19 @@ def _reference_frame(xyz: FloatArray, used: tuple[str, ...], pelvis: tuple[str, 
     return np.asarray(xyz[full[0]])
 
 
+def _pelvis_fitted(pelvis: FloatArray, shape: FloatArray | None) -> FloatArray:
+    """The four pelvis markers (T, 4, 3) from the rigid fit of their reference ``shape``.
+
+    A seated subject's thighs and the table hide the ASIS markers often; with one of the four
+    missing the other three still place the pelvis. NaN in frames that see fewer than 3.
+    """
+    if shape is None:
+        return pelvis
+    rot, pos, _ = rigid_fit(shape, pelvis)
+    centred = shape - shape.mean(axis=0)
+    return np.asarray(pos[:, None] + np.einsum("tij,kj->tki", rot, centred))
+
+
 def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, list[str]]:
     """Records (time, bird, x, y, z [m], qx, qy, qz, qw) of the virtual birds, lab frame.
 
@@ -471,8 +487,8 @@ def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, 
     shift = np.zeros((len(trial.time_s), 3))
     turn = None
     if model.hip_target_m is not None:
-        pelvis = trial.get(model.spec.pelvis, "pelvis")
-        shift = model.hip_target_m - hip_point(pelvis)  # NaN where a marker is not seen: a gap
+        pelvis = _pelvis_fitted(trial.get(model.spec.pelvis, "pelvis"), model.pelvis_shape)
+        shift = model.hip_target_m - hip_point(pelvis)  # NaN where fewer than 3 are seen: a gap
         if model.heading_rad is not None:
             heading = heading_rad(pelvis_forward(pelvis), model.up_lab)
             turn = turns_back(heading, model.heading_rad, model.up_lab)

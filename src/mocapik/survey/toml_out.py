@@ -146,11 +146,12 @@ def _markers(survey: Survey, frames: Frames) -> list[str]:
     turns = max(f.pelvis_turns_deg for f, _, _ in frames.values())
     follow = ([f'follow_pelvis = "heading"  # the pelvis turns by up to {turns:.0f} degrees: '
                "its turns are taken off every frame"] if turns else [])  # fmt: skip
-    if len(pig) == len(PLUG_IN_GAIT_LABELS):
-        return ["[markers]", f'preset = "plug-in-gait"  # its {len(pig)} upper-body labels in '
-                f"every file; its clusters and landmarks (docs/recordings.md)", *follow]
-    _, groups, loose = next(iter(frames.values()))
     pelvis = all(all(m in f.labels for m in PELVIS) for f in used)
+    if len(pig) == len(PLUG_IN_GAIT_LABELS):
+        seat = [] if pelvis else ["pelvis = []  # no pelvis markers: the seat gives HPT"]
+        return ["[markers]", f'preset = "plug-in-gait"  # its {len(pig)} upper-body labels in '
+                f"every file; its clusters and landmarks (docs/recordings.md)", *seat, *follow]
+    _, groups, loose = next(iter(frames.values()))
     lines = ["[markers]", 'preset = "none"  # not Plug-in Gait: clusters from the markers that '
              "move together", f"pelvis = {_list(list(PELVIS)) if pelvis else '[]'}  # "
              + ("the four pelvis markers" if pelvis else "no pelvis markers: the seat gives HPT"),

@@ -36,6 +36,7 @@ from mocapik.body import SEGMENT_JOINT
 from mocapik.ingest.metadata import read_spec
 from mocapik.ingest.reader import read_records
 from mocapik.linkage import Linkage, joint_frames
+from mocapik.synth.plug_in_gait import PELVIS_MARKERS, OnBirds, markers_on_birds, pelvis_in_l
 from mocapik.synth.rows import rows_by_sensor
 from mocapik.synth.sensors import Mounting
 
@@ -100,17 +101,36 @@ def cluster_names(segment: str) -> list[str]:
     return [f"{segment.upper()}{k + 1}" for k in range(len(CLUSTER_M))]
 
 
+@dataclass(frozen=True)
+class PlugInGait:
+    """Plug-in Gait's labels and places (:mod:`mocapik.synth.plug_in_gait`), not clusters.
+
+    Attributes:
+        pelvis: with LASI, RASI, LPSI and RPSI fixed to the seat (HPT from them).
+        noise_m: the pelvis markers' noise per axis [m] (the tracker's, as the birds carry).
+        seed: the dataset's seed (the pelvis's noise follows trials.csv's order).
+    """
+
+    pelvis: bool
+    noise_m: float
+    seed: int
+
+
 def convert_to_c3d_markers(root: Path, skin: SkinMotion | None = None,
                            mountings: dict[str, Mounting] | None = None,
                            linkages: dict[str, Linkage] | None = None,
-                           occlusion: Occlusion | None = None) -> None:  # fmt: skip
+                           occlusion: Occlusion | None = None,
+                           plug_in_gait: PlugInGait | None = None) -> None:  # fmt: skip
     """Rewrite the dataset being written at ``root`` as the c3d-markers kind (see above).
 
     ``skin``: the markers' soft-tissue artefact; it needs each subject's true ``mountings`` and
-    ``linkages`` (the segments' rotations). ``occlusion``: marker samples missing at random.
+    ``linkages`` (the segments' rotations), as ``plug_in_gait`` does (Plug-in Gait's markers,
+    placed on the subject's geometry). ``occlusion``: marker samples missing at random.
     """
     spec = read_spec(root)
     hidden = occlusion.rng() if occlusion is not None else None
+    pelvis_rng = (np.random.default_rng([plug_in_gait.seed, 0x9E1]) if plug_in_gait is not None
+                  else None)  # fmt: skip
 
     def write(c3d: Any, rows: np.ndarray, landmarks: pd.DataFrame, subject_id: str) -> None:
         per_bird, n, rot = _by_bird(rows, spec.birds)
@@ -119,8 +139,15 @@ def convert_to_c3d_markers(root: Path, skin: SkinMotion | None = None,
             assert mountings is not None and linkages is not None
             slide = _Slide(skin.m_per_rad, skin.rng(subject_id), _skin_angles(
                 rot, spec.birds, mountings[subject_id], linkages[subject_id], spec.rot_tx_to_L))
-        labels, xyz = _markers(per_bird, n, rot, spec.birds, landmarks, spec.metres_per_unit,
-                               slide)  # fmt: skip
+        if plug_in_gait is None:
+            on_birds = _cluster_markers(spec.birds, landmarks, spec.metres_per_unit)
+        else:
+            assert mountings is not None and linkages is not None
+            on_birds = markers_on_birds(linkages[subject_id], mountings[subject_id])
+        labels, xyz = _markers(per_bird, n, rot, on_birds, slide)
+        if plug_in_gait is not None and plug_in_gait.pelvis and pelvis_rng is not None:
+            labels += list(PELVIS_MARKERS)
+            xyz = np.concatenate([xyz, _pelvis(spec, n, plug_in_gait.noise_m, pelvis_rng)], axis=1)
         if hidden is not None and occlusion is not None:
             xyz[hidden.random(xyz.shape[:2]) < occlusion.fraction] = np.nan
         time_s = per_bird[min(per_bird)][:n, 0]
@@ -129,7 +156,16 @@ def convert_to_c3d_markers(root: Path, skin: SkinMotion | None = None,
         points[:3] = np.transpose(xyz, (2, 1, 0))
         c3d["data"]["points"] = points
 
-    _rewrite(root, "c3d-markers", write, _markers_table(spec.birds, _landmarks(root)))
+    table = (_markers_table(spec.birds, _landmarks(root)) if plug_in_gait is None
+             else _plug_in_gait_table(plug_in_gait.pelvis))  # fmt: skip
+    _rewrite(root, "c3d-markers", write, table)
+
+
+def _pelvis(spec: Any, n: int, noise_m: float, rng: np.random.Generator) -> np.ndarray:
+    """The seat's pelvis markers (n, 4, 3) [m] in the tx frame, with the tracker's noise."""
+    pelvis_l = pelvis_in_l(spec.hip_point_m)
+    pelvis_tx = (pelvis_l - spec.pos_tx_in_L_m) @ spec.rot_tx_to_L  # R^T (p - t), row-wise
+    return np.asarray(pelvis_tx[None] + rng.normal(0.0, noise_m, (n, 4, 3)))
 
 
 def convert_to_c3d_segments(root: Path, mountings: dict[str, Mounting],
@@ -287,24 +323,34 @@ class _Slide:
         return np.asarray(np.asarray(points)[None] + slid)
 
 
+def _cluster_markers(birds: dict[int, str], landmarks: pd.DataFrame,
+                     metres_per_unit: float) -> OnBirds:  # fmt: skip
+    """Per bird, its cluster's and its landmarks' labels and positions in its frame [m]."""
+    out = {}
+    for b, segment in birds.items():
+        labels, local = cluster_names(segment), [*CLUSTER_M]
+        for lm in landmarks[landmarks["bird"] == b].itertuples(index=False):
+            labels.append(str(lm.landmark))
+            local.append(np.array([lm.x, lm.y, lm.z], dtype=np.float64) * metres_per_unit)
+        out[b] = (labels, local)
+    return out
+
+
 def _markers(per_bird: dict[int, np.ndarray], n: int, rot_birds: dict[int, np.ndarray],
-             birds: dict[int, str], landmarks: pd.DataFrame, metres_per_unit: float,
+             on_birds: OnBirds,
              slide: _Slide | None = None) -> tuple[list[str], np.ndarray]:  # fmt: skip
     """Marker labels and positions (T, M, 3) [m] (tx frame, NaN for a dropout).
 
-    From the birds' rows and rotations (:func:`_by_bird`).
+    From the birds' rows and rotations (:func:`_by_bird`) and each bird's markers in its frame
+    (``on_birds``: labels, positions [m]).
     """
     labels: list[str] = []
     columns: list[np.ndarray] = []
     for b, r in per_bird.items():
         pos = r[:n, 2:5]
         rot = rot_birds[b]
-        local = [*CLUSTER_M]
-        labels += cluster_names(birds[b])
-        on_bird = landmarks[landmarks["bird"] == b]
-        for lm in on_bird.itertuples(index=False):
-            labels.append(str(lm.landmark))
-            local.append(np.array([lm.x, lm.y, lm.z], dtype=np.float64) * metres_per_unit)
+        labels += on_birds[b][0]
+        local = on_birds[b][1]
         if slide is None:
             columns += [pos + np.einsum("tab,b->ta", rot, p) for p in local]
         else:
@@ -321,6 +367,14 @@ def _markers_table(birds: dict[int, str], landmarks: pd.DataFrame) -> str:
     lines += ["", "[markers.landmarks]"]
     names = sorted(set(landmarks["landmark"].dropna().astype(str)) - {"HPT"})
     lines += [f'{name} = "{name}"' for name in names]
+    return "\n".join(lines) + "\n"
+
+
+def _plug_in_gait_table(pelvis: bool) -> str:
+    """dataset.toml's [markers]: the Plug-in Gait preset, with or without the pelvis's markers."""
+    lines = ["", "[markers]", 'preset = "plug-in-gait"']
+    if not pelvis:
+        lines.append("pelvis = []")
     return "\n".join(lines) + "\n"
 
 

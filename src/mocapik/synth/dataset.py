@@ -220,6 +220,7 @@ def _generator_toml(ds: SyntheticDataset) -> str:
         f"skin_motion_m_per_rad = {o.skin_motion_m_per_rad!r}  # c3d-markers' soft tissue",
         f"occlusion = {o.occlusion!r}  # c3d-markers' samples missing at random",
         f"square_sensors = {str(o.square_sensors).lower()}  # birds square at the zero posture",
+        f'marker_set = "{o.marker_set}"  # c3d-markers: clusters, or Plug-in Gait\'s markers',
     ]
     for s in ds.subjects:
         lines += [
@@ -265,15 +266,18 @@ def write_dataset(
     try:
         _write_into(ds, tmp, progress)
         if ds.options.format != "flock-of-birds":
-            from mocapik.synth.c3d_format import Occlusion, SkinMotion
+            from mocapik.synth.c3d_format import Occlusion, PlugInGait, SkinMotion
             from mocapik.synth.formats import convert_raw_files
 
             o = ds.options
             skin = SkinMotion(o.skin_motion_m_per_rad, o.seed) if o.skin_motion_m_per_rad else None
             hidden = Occlusion(o.occlusion, o.seed) if o.occlusion else None
+            pig = (None if o.marker_set == "clusters" else PlugInGait(
+                o.marker_set == "plug-in-gait",
+                sensors.POSITION_NOISE_RMS_M * o.noise_level / np.sqrt(3.0), o.seed))
             convert_raw_files(tmp, o.format, ds.mountings,
                               {s.subject_id: s.linkage for s in ds.subjects},
-                              skin=skin, occlusion=hidden)  # fmt: skip
+                              skin=skin, occlusion=hidden, plug_in_gait=pig)  # fmt: skip
         if out.exists():
             out.rmdir()
         os.replace(tmp, out)

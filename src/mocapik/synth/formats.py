@@ -28,7 +28,7 @@ from mocapik.synth.rows import rows_by_sensor
 from mocapik.synth.sensors import Mounting
 
 if TYPE_CHECKING:
-    from mocapik.synth.c3d_format import Occlusion, SkinMotion
+    from mocapik.synth.c3d_format import Occlusion, PlugInGait, SkinMotion
 
 FORMATS = tuple(KINDS)  # a writer for every kind the ingest reads (tests/test_trackers.py)
 # The layout `--format tracker-table` writes: the one no preset reads (wide, tab-separated,
@@ -49,21 +49,26 @@ orientation_columns = ["s{n}_r11", "s{n}_r12", "s{n}_r13", "s{n}_r21", "s{n}_r22
 def convert_raw_files(root: Path, kind: str, mountings: dict[str, Mounting] | None = None,
                       linkages: dict[str, Linkage] | None = None, *,
                       skin: SkinMotion | None = None,
-                      occlusion: Occlusion | None = None) -> None:  # fmt: skip
+                      occlusion: Occlusion | None = None,
+                      plug_in_gait: PlugInGait | None = None) -> None:  # fmt: skip
     """Rewrite every raw file of the dataset at ``root`` (being written) as ``kind``.
 
     ``mountings``, ``linkages``: each subject's truth, which ``c3d-segments`` needs (its
     segment frames are anatomical, not the birds'), and ``c3d-markers`` with ``skin``, its
-    markers' soft-tissue artefact; ``occlusion``: c3d-markers' samples missing at random.
+    markers' soft-tissue artefact, or with ``plug_in_gait`` (Plug-in Gait's markers on the
+    subject); ``occlusion``: c3d-markers' samples missing at random.
     """
     if kind == "flock-of-birds":
         return
     if kind == "c3d-markers":
         from mocapik.synth.c3d_format import convert_to_c3d_markers
 
-        if skin is not None and (mountings is None or linkages is None):
-            raise ValueError("skin motion needs the subjects' mountings and linkages")
-        convert_to_c3d_markers(root, skin, mountings or {}, linkages or {}, occlusion)
+        if (skin is not None or plug_in_gait is not None) and (mountings is None
+                                                               or linkages is None):  # fmt: skip
+            raise ValueError("skin motion and Plug-in Gait need the subjects' mountings and "
+                             "linkages")  # fmt: skip
+        convert_to_c3d_markers(root, skin, mountings or {}, linkages or {}, occlusion,
+                               plug_in_gait)  # fmt: skip
         return
     if kind == "c3d-segments":
         from mocapik.synth.c3d_format import convert_to_c3d_segments

@@ -14,6 +14,7 @@ from mocapik.ingest.spec import METRES_PER_UNIT
 Geometry = Literal["template", "departing"]  # mocapik.synth.population
 DIGITISING_SD_M = 0.002  # the landmarks' digitising error per axis [m] (mocapik.synth.sensors)
 LengthUnit = Literal["in", "cm", "mm", "m"]
+MARKER_SETS = ("clusters", "plug-in-gait", "plug-in-gait-no-pelvis")
 
 # coordinated: Eq. 9; noncoordinated: the sequential law; joint-space: neither model
 # (mocapik.synth.motion).
@@ -57,6 +58,9 @@ class SynthOptions:
     occlusion: float = 0.0  # c3d-markers: the share of marker samples missing at random
     square_sensors: bool = False  # every bird's frame the transmitter's at the zero posture
     static_posture: Literal["zero", "seated"] = "zero"  # what the static trial holds
+    # c3d-markers: "clusters" (4 markers per bird, one per landmark) or Plug-in Gait's labels and
+    # places (mocapik.synth.plug_in_gait), with the pelvis's markers or without them
+    marker_set: Literal["clusters", "plug-in-gait", "plug-in-gait-no-pelvis"] = "clusters"
     noise_scale: float = 1.0  # the tracker noise, as a multiple of mocapik.synth.sensors'
     variability_scale: float = 1.0  # the weights' and alpha's spread (mocapik.synth.population)
 
@@ -95,6 +99,12 @@ class SynthOptions:
         if self.occlusion > 0 and self.format != "c3d-markers":
             raise SynthError("--occlusion hides optical markers: it needs --format c3d-markers, "
                              f"not {self.format}")  # fmt: skip
+        if self.marker_set not in MARKER_SETS:
+            raise SynthError(f"--marker-set must be one of {', '.join(MARKER_SETS)}, got "
+                             f"{self.marker_set!r}")  # fmt: skip
+        if self.marker_set != "clusters" and self.format != "c3d-markers":
+            raise SynthError(f"--marker-set {self.marker_set} names optical markers: it needs "
+                             f"--format c3d-markers, not {self.format}")  # fmt: skip
         if self.format.startswith("c3d") and self.artifacts != "none":
             raise SynthError("--artifacts realistic writes a tracker's artifacts (hemisphere "
                              f"flips, wrapping, clock jitter); with --format {self.format} use "

@@ -1,0 +1,126 @@
+"""A Plug-in Gait folder as a lab records it: ``mocapik init`` then ``mocapik run``, no edit.
+
+The folders come from ``mocapik synth --marker-set plug-in-gait``: Plug-in Gait's upper-body
+labels placed on departing subjects, 2 mm of skin motion per radian, 5 % of marker samples
+missing at random, a static trial per subject, and the files re-expressed in a lab frame of
+their own (z up, the subject facing 35 degrees off the lab's x, the origin a metre away), so
+that nothing of the synthetic transmitter's frame is left for init to lean on.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from mocapik.cli.main import app
+from mocapik.ingest.metadata import read_spec
+from mocapik.synth import SynthOptions, generate, write_dataset
+
+HEADING_DEG = 35.0
+LAB_ORIGIN_M = np.array([1.2, -0.4, 0.0])  # L's origin (HPT) in the lab, before the floor
+DETERMINED = ["torso_extension", "torso_lateral_bend", "torso_axial_rotation",
+              "clavicle_horizontal", "clavicle_vertical", "shoulder_flexion",
+              "shoulder_abduction", "upperarm_axial_rotation", "elbow_flexion"]  # fmt: skip
+
+
+def _lab_rotation() -> np.ndarray:
+    """p_lab = R_lab p_L + o: the lab's z up, its x 35 degrees off the subject's forward."""
+    a = np.radians(HEADING_DEG)
+    return np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
+
+
+def _in_lab_frame(synth: Path, raw: Path) -> None:
+    """The synthetic files (transmitter frame) re-expressed in the lab frame, into ``raw``."""
+    import ezc3d
+
+    spec = read_spec(synth)
+    seat_height = 0.45  # HPT above the floor: the lab's z = 0 is the floor
+    for path in sorted((synth / "raw").rglob("*.c3d")):
+        c3d = ezc3d.c3d(str(path))
+        points = c3d["data"]["points"]
+        xyz_tx = np.transpose(points[:3], (2, 1, 0))  # (T, M, 3)
+        xyz_l = xyz_tx @ spec.rot_tx_to_L.T + spec.pos_tx_in_L_m
+        xyz_lab = xyz_l @ _lab_rotation().T + LAB_ORIGIN_M + [0.0, 0.0, seat_height]
+        points[:3] = np.transpose(xyz_lab, (2, 1, 0))
+        c3d["data"]["points"] = points
+        out = raw / path.relative_to(synth / "raw")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        c3d.write(str(out))
+
+
+@pytest.fixture(scope="module", params=["plug-in-gait", "plug-in-gait-no-pelvis"])
+def folder(request: pytest.FixtureRequest,
+           tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, bool]:  # fmt: skip
+    """A Plug-in Gait folder and its targets.csv, and whether it has the pelvis's markers."""
+    root = tmp_path_factory.mktemp("pig")
+    write_dataset(generate(SynthOptions(subjects=2, repetitions=1, seed=5, format="c3d-markers",
+                                        marker_set=request.param, skin_motion_m_per_rad=0.002,
+                                        occlusion=0.05, geometry="departing", static=True)),
+                  root / "synth")  # fmt: skip
+    _in_lab_frame(root / "synth", root / "raw")
+    trials = pd.read_csv(root / "synth" / "trials.csv")
+    reaches = trials[trials["kind"] == "reach"].copy()
+    reaches["file"] = reaches["file"].str.removeprefix("raw/")
+    for axis in "xyz":  # the synthetic targets are in inches, in L; the folder's in metres
+        reaches[f"target_{axis}"] = reaches[f"target_{axis}"] * 0.0254
+    reaches[["file", "target_azimuth_deg", "target_height", "target_distance_cm", "target_x",
+             "target_y", "target_z", "repetition"]].to_csv(root / "raw" / "targets.csv",
+                                                            index=False)  # fmt: skip
+    return root, request.param == "plug-in-gait"
+
+
+def test_the_synthetic_dataset_loses_no_trial_to_occlusions(folder: tuple[Path, bool],
+                                                            tmp_path: Path) -> None:  # fmt: skip
+    """Its own dataset.toml: every trial reconstructed. With the pelvis's markers, each frame
+    missing one of the four was a gap of every cluster (HPT placed by all four): on the main
+    of 2026-12-24 (5fc840a), 14 of these 56 trials were set aside at ingest, each blamed on a
+    cluster."""
+    root, _ = folder
+    done = CliRunner().invoke(app, ["reconstruct", str(root / "synth"), "--out",
+                                    str(tmp_path / "out")])  # fmt: skip
+    assert done.exit_code == 0, done.output
+    quarantine = pd.read_csv(tmp_path / "out" / "tables" / "quarantine.csv")
+    assert not len(quarantine), quarantine.reason.tolist()
+
+
+def test_init_then_run_with_no_edit(folder: tuple[Path, bool], tmp_path: Path) -> None:
+    """init recognises the preset, the pelvis (or its absence) and the lab's frame; run then
+    needs no edit: every trial reconstructed and modelled, the arm's and torso's angles within
+    2.5 degrees RMS of the truth (the issue's bound)."""
+    root, pelvis = folder
+    runner = CliRunner()
+    made = runner.invoke(app, ["init", str(root / "raw"), "--out", str(tmp_path / "ds")])
+    assert made.exit_code == 0, made.output
+    doc = tomllib.loads((tmp_path / "ds" / "dataset.toml").read_text())
+    text = (tmp_path / "ds" / "dataset.toml").read_text()
+    assert doc["markers"]["preset"] == "plug-in-gait"
+    if pelvis:
+        assert "pelvis" not in doc["markers"]  # the preset's four
+        assert "HPT from the pelvis markers (Harrington)" in text
+    else:
+        assert doc["markers"]["pelvis"] == []
+        assert "the point the torso cluster turns about in the reaches" in text
+    rotation = np.array(doc["transmitter"]["rotation"])  # p_L = R p_lab + t
+    true = _lab_rotation().T
+    angle = np.degrees(np.arccos(np.clip((np.trace(rotation @ true.T) - 1) / 2, -1, 1)))
+    assert angle < 3.0, angle
+    checked = runner.invoke(app, ["check", str(tmp_path / "ds")])
+    assert checked.exit_code == 0, checked.output
+    done = runner.invoke(app, ["run", str(tmp_path / "ds"), "--out", str(tmp_path / "out")])
+    assert done.exit_code == 0, done.output
+    quarantine = pd.read_csv(tmp_path / "out" / "tables" / "quarantine.csv")
+    assert not len(quarantine), quarantine.reason.tolist()
+    errors = pd.read_csv(tmp_path / "out" / "tables" / "trial_errors.csv")
+    assert errors.groupby(["subject_id", "trial_id"]).ngroups == 56
+    angles = pd.read_parquet(tmp_path / "out" / "data" / "joint_angles.parquet")
+    truth = pd.read_parquet(root / "synth" / "truth" / "joint_angles.parquet")
+    both = angles.merge(truth, on=["subject_id", "trial_id", "time_s"], suffixes=("", "_true"))
+    assert both.groupby(["subject_id", "trial_id"]).ngroups == 56
+    for joint in DETERMINED:
+        rms = np.degrees(np.sqrt(np.mean((both[joint] - both[f"{joint}_true"]) ** 2)))
+        assert rms < 2.5, (joint, rms)
