@@ -16,9 +16,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from mocapik.body import SEGMENT_JOINT
 from mocapik.ingest.load import ingest
 from mocapik.ingest.problems import quarantine_frame
 from mocapik.joints import JOINT_NAMES
+from mocapik.linkage import joint_frames
 from mocapik.reconstruct.solve import reconstruct
 from mocapik.synth import SynthOptions, generate, write_dataset
 from mocapik.synth.dataset import static_q_rad
@@ -28,14 +30,42 @@ ARM_AND_TRUNK = ("torso_extension", "torso_lateral_bend", "torso_axial_rotation"
                  "clavicle_horizontal", "clavicle_vertical", "elbow_flexion",
                  "neck_vertical")  # fmt: skip
 SHOULDER = ("shoulder_flexion", "shoulder_abduction", "upperarm_axial_rotation")
+TORSO, UPPER_ARM = SEGMENT_JOINT["torso"], SEGMENT_JOINT["upper_arm"]  # their joint frames
+
+
+def _options(posture: str) -> SynthOptions:
+    return SynthOptions(subjects=2, repetitions=1, geometry="departing", static=True,
+                        static_posture=posture, seed=4)  # type: ignore[arg-type]
 
 
 def _write(tmp: pytest.TempPathFactory, posture: str) -> Path:
     out = tmp.mktemp("held") / posture
-    write_dataset(generate(SynthOptions(subjects=2, repetitions=1, geometry="departing",
-                                        static=True, static_posture=posture,  # type: ignore[arg-type]
-                                        seed=4)), out)  # fmt: skip
+    write_dataset(generate(_options(posture)), out)
     return out
+
+
+def _polar(m: np.ndarray) -> np.ndarray:
+    """The rotation nearest ``m`` (3, 3)."""
+    u, _, vt = np.linalg.svd(m)
+    return np.asarray(u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))]) @ vt)
+
+
+def _beyond_a_convention_deg(est: np.ndarray, true: np.ndarray) -> float:
+    """RMS angle [deg] of ``est`` (T, 3, 3) against ``B true A``, the constant rotations A and
+    B that fit best: a segment's orientation in its parent's with each one's zero removed.
+
+    Constant angle offsets remove a different zero from a hinge, not from a 3-DOF joint: there
+    a different zero of the child's frame (A) or the parent's (B) changes every angle by an
+    amount that varies with the posture. Both are constant rotations, fitted here by
+    alternating orthogonal Procrustes.
+    """
+    a, b = np.eye(3), np.eye(3)
+    for _ in range(50):
+        b = _polar(np.einsum("tij,tkj->ik", est, true @ a))
+        a = _polar(np.einsum("tji,tjk->ik", b @ true, est))
+    left = np.swapaxes(b @ true @ a, 1, 2) @ est
+    cos = np.clip((np.trace(left, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    return float(np.degrees(np.sqrt(np.mean(np.arccos(cos) ** 2))))
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +84,10 @@ def _scores(root: Path) -> dict[str, Any]:
     ing = ingest(root)
     rec = reconstruct(ing.trials, ing.anthropometry, ing.dataset.spec.birds)
     truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
+    posture = "seated" if "seated" in root.name else "zero"
+    true_linkage = {s.subject_id: s.linkage for s in generate(_options(posture)).subjects}
     errors = []
+    upper_arm: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     for k, t in enumerate(ing.trials):
         tr = truth[(truth.subject_id == t.subject_id) & (truth.trial_id == t.trial_id)]
         q_true = np.stack([np.interp(t.poses.time_s, tr.time_s, tr[c]) for c in JOINT_NAMES], 1)
@@ -62,11 +95,20 @@ def _scores(root: Path) -> dict[str, Any]:
         frame = pd.DataFrame(np.degrees(q - q_true), columns=list(JOINT_NAMES))
         frame["subject_id"] = t.subject_id
         errors.append(frame)
+        _, est = joint_frames(rec.linkages[t.subject_id], q)
+        _, true = joint_frames(true_linkage[t.subject_id], q_true)
+        upper_arm.setdefault(t.subject_id, []).append(
+            (np.swapaxes(est[:, TORSO], 1, 2) @ est[:, UPPER_ARM],
+             np.swapaxes(true[:, TORSO], 1, 2) @ true[:, UPPER_ARM]))  # fmt: skip
     e = pd.concat(errors, ignore_index=True)
+    shoulder = [_beyond_a_convention_deg(np.concatenate([p[0] for p in pairs]),
+                                         np.concatenate([p[1] for p in pairs]))
+                for pairs in upper_arm.values()]  # fmt: skip
     centred = e[list(JOINT_NAMES)] - e.groupby("subject_id")[list(JOINT_NAMES)].transform("mean")
     return {
         "raw": {n: float(np.sqrt(np.mean(e[n] ** 2))) for n in JOINT_NAMES},
         "centred": {n: float(np.sqrt(np.mean(centred[n] ** 2))) for n in JOINT_NAMES},
+        "shoulder_deg": max(shoulder),  # the upper arm in the torso, each zero removed
         "residual_mm": float(np.median(rec.residual_rms_mm)),
         "calibration": ing.calibration,
         "problems": quarantine_frame(ing.problems),
@@ -123,11 +165,19 @@ def test_a_seated_static_gives_the_geometry_with_the_templates_zero(
     for name in ARM_AND_TRUNK:
         assert held["centred"][name] <= 1.5, (name, held["centred"])
     # The shoulder: flexion and abduction within the 2.5 degrees aimed at (2.2 and 0.6 here,
-    # 3.3 and 1.1 before the elbow's axis from the reaches turned the upper arm). Measured,
-    # not yet the 4 aimed at: its axial rotation, 4.4 (6.4 before; 0.5 upright).
+    # 3.3 and 1.1 before the elbow's axis from the reaches turned the upper arm). Its axial
+    # rotation is 4.4 (6.4 before; 0.5 upright), but not for want of geometry: the upper arm's
+    # orientation in the torso, each one's zero removed as a constant rotation, is within
+    # 0.71 degrees RMS of the truth (0.34 upright). What the angles' offsets cannot remove is
+    # the different zero itself (up to 12 degrees for one subject here), which the held
+    # posture cannot tell from flexion and abduction: the truth's zero is the synthetic
+    # subject's own arm hang, the run's the template's.
     assert held["centred"]["shoulder_flexion"] <= 2.5, held["centred"]
     assert held["centred"]["shoulder_abduction"] <= 2.5, held["centred"]
     assert held["centred"]["upperarm_axial_rotation"] <= 5.0, held["centred"]
+    assert held["shoulder_deg"] <= 1.0, held["shoulder_deg"]
+    assert held["shoulder_deg"] <= zero["shoulder_deg"] + 0.5, (held["shoulder_deg"],
+                                                                zero["shoulder_deg"])
 
 
 def test_a_declared_elbow_is_held_at_its_value(seated: Path, tmp_path: Path) -> None:
