@@ -1,6 +1,6 @@
 """``data/joint_angles.parquet`` and ``data/simulated.parquet``, written in row groups.
 
-The tables are built a few hundred thousand rows at a time from the stage results' arrays, as
+The tables are built 100,000 rows at a time from the stage results' arrays, as
 Arrow columns (ids as Arrow strings, not Python objects), so writing a 100-subject run needs no
 whole-table copy in memory.
 """
@@ -19,7 +19,7 @@ from mocapik.joints import JOINT_NAMES, LANDMARKS
 from mocapik.measured_store import Measured
 from mocapik.sim_store import Simulation
 
-ROWS_PER_GROUP = 250_000
+ROWS_PER_GROUP = 100_000
 
 
 def _ids(values: np.ndarray, index: np.ndarray) -> pa.Array:

@@ -340,7 +340,7 @@ def compute_report(ctx: StageContext) -> bytes:
         differences=st.differences, calibration=ing.calibration, design_note=st.design_note,
         verdict=ctx.get("verdict").verdict,
     )  # fmt: skip
-    return render(inputs, lambda jobs: local(draw, jobs)).encode()
+    return render(inputs, lambda jobs: local(draw, jobs))
 
 
 def _ingest_counts(get: Getter) -> dict[str, Any]:

@@ -110,30 +110,33 @@ def first_trial(table: pd.DataFrame) -> int:
     return int(hit[0]) if hit.size else 0
 
 
-def explorer_html(data: Iterable[dict[str, object]], first: int) -> str:
-    """The section's HTML: a picker, three plots, plotly inlined, the data and the drawing.
+def explorer_html(data: Iterable[dict[str, object]], first: int) -> list[str]:
+    """The section's HTML in pieces: a picker, three plots, plotly, the data and the drawing.
 
-    ``data``: the trials, each written to JSON as it comes (the same text as the list's).
+    The pieces are written back to back. ``data``: the trials, each written to JSON as it
+    comes (the same text as the list's), each a piece of its own, so that the data are not
+    copied again into one string.
     """
     from plotly.offline import get_plotlyjs
 
-    labels, texts = [], []
+    labels: list[str] = []
+    texts: list[str] = []
     for d in data:
         labels.append(str(d["label"]))
-        texts.append(json.dumps(d, separators=(",", ":")))
+        texts.append(("," if texts else "") + json.dumps(d, separators=(",", ":")))
     options = "".join(f'<option value="{k}"{" selected" if k == first else ""}>'
                       f"{_escape(label)}</option>"
                       for k, label in enumerate(labels))  # fmt: skip
-    return (
+    return [
         '<div class="explorer"><label for="trial-picker">Trial: </label>'
         f'<select id="trial-picker">{options}</select>'
         '<div id="fig3-side" class="plot"></div><div id="fig3-top" class="plot"></div>'
         '<div id="fig4" class="plot wide"></div></div>'
         f"<script>{get_plotlyjs()}</script>"
-        f"<script>const MOCAPIK_TRIALS = [{','.join(texts)}];"
-        f"const MOCAPIK_COLOURS = {json.dumps(SERIES_COLOURS)};"
-        f"const MOCAPIK_TORSO = {json.dumps(list(TORSO))};\n{DRAW_JS}</script>"
-    )
+        "<script>const MOCAPIK_TRIALS = [", *texts,
+        f"];const MOCAPIK_COLOURS = {json.dumps(SERIES_COLOURS)};"
+        f"const MOCAPIK_TORSO = {json.dumps(list(TORSO))};\n{DRAW_JS}</script>",
+    ]
 
 
 def _escape(text: str) -> str:

@@ -40,6 +40,9 @@ code{background:#f4f4f4;padding:0 .2em}
 @media (max-width:1000px){.explorer{grid-template-columns:1fr}}
 """
 DrawAll = Callable[[Sequence[FigureJob]], list[bytes]]
+# A part of the page: its text, or pieces of text written back to back (the explorer's many
+# trials: one string of them would be another copy of most of a large page).
+Part = str | list[str]
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,7 +114,7 @@ class _Figures:
         self.jobs.extend(jobs)
         return "\n".join(f"\x00figure{job.key}\x00" for job in jobs)
 
-    def fill(self, parts: list[str], draw_all: DrawAll) -> list[str]:
+    def fill(self, parts: list[Part], draw_all: DrawAll) -> list[Part]:
         """``parts`` with each placeholder replaced by its figure.
 
         Part by part, and only those with a placeholder: the explorer's is most of a large page.
@@ -120,7 +123,8 @@ class _Figures:
         drawn = {f"figure{job.key}": _img(data, job.alt)
                  for job, data in zip(self.jobs, images, strict=True)}  # fmt: skip
         return [re.sub("\x00(figure[^\x00]*)\x00", lambda m: drawn.get(m.group(1), m.group(0)),
-                       p) if "\x00" in p else p for p in parts]  # fmt: skip
+                       p) if isinstance(p, str) and "\x00" in p else p
+                for p in parts]  # fmt: skip
 
 
 def draw_here(jobs: Sequence[FigureJob]) -> list[bytes]:
@@ -241,15 +245,15 @@ def _p(p: float) -> str:
     return "< 0.001" if p < 0.001 else f"{p:.3f}"
 
 
-def render(inp: ReportInputs, draw_all: DrawAll = draw_here) -> str:
-    """The report as one HTML string.
+def render(inp: ReportInputs, draw_all: DrawAll = draw_here) -> bytes:
+    """The report's HTML, UTF-8.
 
     ``draw_all``: draws a list of figures, in order (in worker processes, or here); the images
     are the same bytes wherever they are drawn.
     """
     figs = _Figures()
-    parts = [f"<h1>mocapik report: {html.escape(inp.dataset_name)}</h1>", _banner(inp.source),
-             verdict_section(inp.verdict)]
+    parts: list[Part] = [f"<h1>mocapik report: {html.escape(inp.dataset_name)}</h1>",
+                         _banner(inp.source), verdict_section(inp.verdict)]
     if "coordinated" in inp.simulated.models:
         parts += _comparison(inp, figs)
     else:
@@ -262,7 +266,25 @@ def render(inp: ReportInputs, draw_all: DrawAll = draw_here) -> str:
                  "</details>")  # fmt: skip
     head = (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>mocapik: '
             f"{html.escape(inp.dataset_name)}</title><style>{CSS}</style></head><body>")
-    return "\n".join([head, *figs.fill(parts, draw_all), "</body></html>\n"])  # one copy
+    page = [head, *figs.fill(parts, draw_all), "</body></html>\n"]
+    del parts  # the page holds the parts now: each is let go as it is encoded
+    return _utf8(page)
+
+
+def _utf8(page: list[Part]) -> bytes:
+    """The page's parts joined by newlines (a part's pieces back to back), UTF-8.
+
+    Each part is encoded and let go in turn, so that the page is held twice at most (as text
+    and as bytes, then the bytes and their join), not three times.
+    """
+    out: list[bytes] = []
+    for k in range(len(page)):
+        part, page[k] = page[k], ""
+        if k:
+            out.append(b"\n")
+        out.extend(p.encode() for p in ([part] if isinstance(part, str) else part))
+        del part
+    return b"".join(out)
 
 
 def _data_sections(inp: ReportInputs, figs: _Figures) -> list[str]:
@@ -320,7 +342,7 @@ def _folded(table: str, n_rows: int, what: str) -> str:
 FOLD_ROWS = 12
 
 
-def _manual_only(inp: ReportInputs, figs: _Figures) -> list[str]:
+def _manual_only(inp: ReportInputs, figs: _Figures) -> list[Part]:
     """A run without a head sensor: the manual model's errors, described, nothing tested."""
     rows = []
     for r2, r3 in zip(inp.table2.itertuples(), inp.table3.itertuples(), strict=True):
@@ -348,23 +370,23 @@ def _manual_only(inp: ReportInputs, figs: _Figures) -> list[str]:
     ]
 
 
-def _explorer(inp: ReportInputs) -> str:
-    """Figures 3 and 4 of any trial, picked in the page (plotly, inlined)."""
+def _explorer(inp: ReportInputs) -> list[str]:
+    """Figures 3 and 4 of any trial, picked in the page (plotly, inlined): its pieces."""
     from mocapik.report.explorer import explorer_data, explorer_html, first_trial
 
     data = explorer_data(inp.measured, inp.simulated)
-    return ("<h2>Any trial: Figures 3 and 4</h2>"
+    return ["<h2>Any trial: Figures 3 and 4</h2>"
             '<p class="note">Pick a trial: its measured and simulated postures at the start '
             "(dotted) and the end (solid) of the movement, with each one's line of sight from "
             "the eye, from the side and from above, and its torso angles over the movement. "
-            "Drag to zoom, double-click to reset, click a legend entry to hide it.</p>"
-            + explorer_html(data, first_trial(inp.measured.table)))  # fmt: skip
+            "Drag to zoom, double-click to reset, click a legend entry to hide it.</p>",
+            *explorer_html(data, first_trial(inp.measured.table))]  # fmt: skip
 
 
-def _comparison(inp: ReportInputs, figs: _Figures) -> list[str]:
+def _comparison(inp: ReportInputs, figs: _Figures) -> list[Part]:
     """Coordinated against non-coordinated: Tables 2 and 3, their tests and figures."""
     m = inp.measured
-    parts: list[str] = []
+    parts: list[Part] = []
     eccentricities = ", ".join(f"{a:g}" for a in sorted(inp.errors["target_azimuth_deg"].unique()))
     parts.append(
         "<h2>Coordinated against non-coordinated</h2>"
