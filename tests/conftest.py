@@ -107,3 +107,19 @@ def truth_errors(root: Path, params: Any = None) -> tuple[dict[str, float], floa
         n += len(q)
     rms = dict(zip(JOINT_NAMES, np.degrees(np.sqrt(squares / n)), strict=True))
     return rms, float(np.degrees(np.sqrt(head / n))), ing, rec
+
+
+def quarantine_checked(root: Path) -> Any:
+    """The ingest's set-aside trials of ``root`` (quarantine rows), after asserting that
+    ``mocapik check`` names every one of them the same, to the letter, and nothing else: check
+    names what the run would (issue 35), on every bad input a test here makes."""
+    from mocapik.check import check_dataset
+    from mocapik.ingest.load import ingest
+    from mocapik.ingest.problems import quarantine_frame
+
+    q = quarantine_frame(ingest(root).problems)
+    report = check_dataset(root)
+    found = {(p.file, str(p)) for p in report.problems}
+    listed = q[~q.reason.str.contains("not listed in trials.csv")]
+    assert set(zip(listed.file, listed.reason, strict=True)) == found, (found, listed.reason)
+    return q

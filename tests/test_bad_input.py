@@ -18,7 +18,7 @@ from mocapik.cli.main import app
 from mocapik.ingest.load import ingest
 from mocapik.ingest.problems import IngestError, quarantine_frame
 
-from .conftest import edit_toml
+from .conftest import edit_toml, quarantine_checked
 
 
 @pytest.mark.parametrize(
@@ -143,7 +143,7 @@ def _first_raw(root: Path) -> tuple[Path, str]:
 
 
 def _reason_for(root: Path, trial_id: str) -> str:
-    q = quarantine_frame(ingest(root).problems)
+    q = quarantine_checked(root)
     return " | ".join(q[q.trial_id == trial_id].reason)
 
 
@@ -178,7 +178,7 @@ def test_a_declared_rate_far_off_the_time_stamps_is_named(copy_of: Path) -> None
 
 def test_degrees_declared_as_radians_are_named(copy_of: Path) -> None:
     edit_toml(copy_of, 'angle = "deg"', 'angle = "rad"')
-    q = quarantine_frame(ingest(copy_of).problems)
+    q = quarantine_checked(copy_of)
     assert q.reason.str.contains("they look like degrees, not 'rad'").any()
 
 
@@ -226,7 +226,7 @@ def test_trials_csv_that_contradicts_itself_or_repeats_a_file(copy_of: Path) -> 
     sid = lm.loc[lm.landmark == "EYE", "subject_id"].iloc[-1]
     lm.loc[(lm.landmark == "EYE") & (lm.subject_id == sid), "bird"] = "2.5"
     lm.to_csv(copy_of / "landmarks.csv", index=False)
-    q = quarantine_frame(ingest(copy_of).problems)
+    q = quarantine_checked(copy_of)
     reasons = q.groupby(["subject_id", "trial_id"])["reason"].agg(" | ".join)
 
     def reason(k: int) -> str:

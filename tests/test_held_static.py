@@ -24,6 +24,7 @@ from mocapik.linkage import joint_frames
 from mocapik.reconstruct.solve import reconstruct
 from mocapik.synth import SynthOptions, generate, write_dataset
 from mocapik.synth.dataset import static_q_rad
+from tests.conftest import quarantine_checked
 
 # The joints whose accuracy the tests hold (the neck-head split is decided by a prior).
 ARM_AND_TRUNK = ("torso_extension", "torso_lateral_bend", "torso_axial_rotation",
@@ -201,7 +202,7 @@ def test_a_posture_that_is_not_one_is_refused_by_row(seated: Path, tmp_path: Pat
     trials.loc[(trials.kind == "static") & (trials.subject_id == "S01"), "posture"] = "sitting"
     trials.loc[0, "posture"] = "held"  # a reach holds nothing
     trials.to_csv(root / "trials.csv", index=False)
-    q = quarantine_frame(ingest(root).problems)
+    q = quarantine_checked(root)
     reasons = " | ".join(q.reason)
     assert "posture must be zero or held (or empty for zero), got 'sitting'" in reasons
     assert "posture is for a static trial (kind = static): what it held" in reasons

@@ -34,12 +34,14 @@ def _lab_rotation() -> np.ndarray:
     return np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
 
 
-def _in_lab_frame(synth: Path, raw: Path) -> None:
-    """The synthetic files (transmitter frame) re-expressed in the lab frame, into ``raw``."""
+def _in_lab_frame(synth: Path, raw: Path, seat_height: float = 0.45) -> None:
+    """The synthetic files (transmitter frame) re-expressed in the lab frame, into ``raw``.
+
+    ``seat_height`` [m]: HPT above the floor (the lab's z = 0).
+    """
     import ezc3d
 
     spec = read_spec(synth)
-    seat_height = 0.45  # HPT above the floor: the lab's z = 0 is the floor
     for path in sorted((synth / "raw").rglob("*.c3d")):
         c3d = ezc3d.c3d(str(path))
         points = c3d["data"]["points"]
@@ -124,3 +126,19 @@ def test_init_then_run_with_no_edit(folder: tuple[Path, bool], tmp_path: Path) -
     for joint in DETERMINED:
         rms = np.degrees(np.sqrt(np.mean((both[joint] - both[f"{joint}_true"]) ** 2)))
         assert rms < 2.5, (joint, rms)
+
+
+def test_a_high_seat_is_not_taken_for_standing(folder: tuple[Path, bool], tmp_path: Path) -> None:
+    """On a seat 62 cm high (or a tall subject on a chair) a seated head is as high as a short
+    subject's standing (1.3-2.1 m above the floor); the pelvis markers, below 0.75 m, say
+    seated: the stature is left to the user (on the main of 2026-12-24, 5fc840a, it was
+    guessed from the head, standing: 130 and 132 cm)."""
+    root, pelvis = folder
+    if not pelvis:
+        pytest.skip("without pelvis markers the head's height alone is the guess (docs/init.md)")
+    _in_lab_frame(root / "synth", tmp_path / "raw", seat_height=0.62)
+    made = CliRunner().invoke(app, ["init", str(tmp_path / "raw"), "--out", str(tmp_path / "ds")])
+    assert made.exit_code == 0, made.output
+    subjects = pd.read_csv(tmp_path / "ds" / "subjects.csv")
+    assert (subjects["stature_cm"] == 170.0).all(), subjects
+    assert "stature_cm is a placeholder" in made.output

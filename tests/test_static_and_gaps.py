@@ -16,6 +16,7 @@ from mocapik.ingest.load import ingest
 from mocapik.ingest.problems import quarantine_frame
 from mocapik.joints import LANDMARKS
 from mocapik.synth import SynthOptions, generate, write_dataset
+from tests.conftest import quarantine_checked
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +70,7 @@ def test_a_gap_no_filling_can_bridge_names_its_cluster_and_times(
     points[:3, hand, 40:60] = np.nan  # 0.2 s at 100 Hz, from 0.4 s
     c3d["data"]["points"] = points
     c3d.write(str(path))
-    q = quarantine_frame(ingest(root).problems)
+    q = quarantine_checked(root)
     said = " | ".join(q[(q.subject_id == "S01") & (q.trial_id == "T003")].reason)
     assert "bird 5 (hand) has no records for 0.2" in said, said
     assert "(the hand cluster: fewer than 3 of its markers seen)" in said

@@ -18,7 +18,7 @@ from mocapik.cli.main import app
 from mocapik.ingest.load import ingest
 from mocapik.ingest.problems import IngestError, quarantine_frame
 
-from .conftest import edit_toml
+from .conftest import edit_toml, quarantine_checked
 
 
 @pytest.fixture()
@@ -33,7 +33,7 @@ def _trials(root: Path) -> pd.DataFrame:
 
 
 def _reasons(root: Path) -> pd.Series:
-    q = quarantine_frame(ingest(root).problems)
+    q = quarantine_checked(root)
     return q.groupby(["subject_id", "trial_id"])["reason"].agg(" | ".join)
 
 
@@ -166,7 +166,7 @@ def _first_raw(root: Path) -> tuple[Path, str]:
 
 
 def _reason_for(root: Path, trial_id: str) -> str:
-    q = quarantine_frame(ingest(root).problems)
+    q = quarantine_checked(root)
     return " | ".join(q[q.trial_id == trial_id].reason)
 
 
@@ -214,7 +214,7 @@ def test_messages_carry_no_numpy_reprs(copy_of: Path) -> None:
     trials = _trials(copy_of)
     trials.loc[1, "repetition"] = "1.5"
     trials.to_csv(copy_of / "trials.csv", index=False)
-    q = quarantine_frame(ingest(copy_of).problems)
+    q = quarantine_checked(copy_of)
     reasons = " | ".join(q.reason)
     assert "every time stamp is 1.25: the time column does not advance" in reasons
     assert "repetition must be a whole number, got 1.5" in reasons

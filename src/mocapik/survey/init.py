@@ -25,6 +25,7 @@ import pandas as pd
 
 from mocapik.atomic import write_bytes_atomic
 from mocapik.errors import MocapikError
+from mocapik.ingest.markers import PELVIS_MARKERS
 from mocapik.joints import LANDMARKS
 from mocapik.survey.files import (
     RECORDING_SUFFIXES,
@@ -234,15 +235,27 @@ def _subject_row(sid: str, files: list[FileFacts], survey: Survey) -> dict[str, 
     return {"subject_id": sid, "sex": "", "age_years": "", "stature_cm": stature}
 
 
+STANDING_PELVIS_M = 0.75  # the ASIS and PSIS higher above the floor than this: standing
+
+
 def _standing_stature_cm(files: list[FileFacts]) -> float | None:
-    """The top head markers' height above the lab floor (z = 0) + 2 cm, if it looks standing."""
+    """The top head markers' height above the lab floor (z = 0) + 2 cm, if it looks standing.
+
+    Standing: that height within 1.3-2.1 m, and the pelvis markers, where there are, above
+    :data:`STANDING_PELVIS_M` (a tall subject's head, seated, is as high as a short one's
+    standing; the seated pelvis is not).
+    """
     for f in files:
         index = {n: i for i, n in enumerate(f.labels)}
         head = [index[m] for m in ("LFHD", "RFHD", "LBHD", "RBHD") if m in index]
-        if len(head) == 4 and f.xyz_m.size:
-            top = float(np.nanmedian(np.nanmax(f.xyz_m[:, head, 2], axis=1)))
-            if 1.3 <= top + 0.02 <= 2.1:
-                return round(100.0 * (top + 0.02), 1)
+        if len(head) != 4 or not f.xyz_m.size:
+            continue
+        pelvis = [index[m] for m in PELVIS_MARKERS if m in index]
+        if len(pelvis) == 4 and not np.nanmedian(f.xyz_m[:, pelvis, 2]) > STANDING_PELVIS_M:
+            continue
+        top = float(np.nanmedian(np.nanmax(f.xyz_m[:, head, 2], axis=1)))
+        if 1.3 <= top + 0.02 <= 2.1:
+            return round(100.0 * (top + 0.02), 1)
     return None
 
 
