@@ -166,3 +166,23 @@ def test_identical_conditions_are_no_effect_not_a_significant_one() -> None:
     # A real difference, however small against the data, is tested.
     y[:, 1] += 1e-6 * rng.standard_normal(y[:, 1].shape)
     assert np.isfinite(rm_anova(y, ("coord", "height", "ecc"))[0].f)
+
+
+def test_the_distributions_are_scipy_stats_to_the_bit() -> None:
+    """mocapik.stats.distributions (scipy.special, so that a run needs no scipy.stats) gives
+    scipy.stats' numbers exactly, below the support too."""
+    from scipy import stats
+
+    from mocapik.stats.distributions import chi2_sf, f_sf, t_ppf, t_sf
+
+    rng = np.random.default_rng(11)
+    for _ in range(2000):
+        x, a, b = rng.exponential(3.0), rng.uniform(0.3, 30.0), rng.uniform(0.5, 300.0)
+        assert f_sf(x, a, b) == stats.f.sf(x, a, b)
+        assert chi2_sf(x, a) == stats.chi2.sf(x, a)
+        t, p = rng.normal(0.0, 3.0), rng.uniform(0.5, 0.9999)
+        assert t_sf(t, b) == stats.t.sf(t, b)
+        assert t_ppf(p, b) == stats.t.ppf(p, b)
+    assert f_sf(-1.0, 2, 5) == stats.f.sf(-1.0, 2, 5) == 1.0
+    assert chi2_sf(-3.0, 5) == stats.chi2.sf(-3.0, 5) == 1.0
+    assert np.isnan(f_sf(np.nan, 2, 5)) and np.isnan(chi2_sf(np.nan, 5))

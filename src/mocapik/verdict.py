@@ -29,7 +29,6 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
-from scipy import stats
 
 from mocapik.evaluate import normalise_time
 from mocapik.joints import JOINT_IDS, MANUAL, SHARED
@@ -37,6 +36,7 @@ from mocapik.measured import MeasuredTrials
 from mocapik.measured_store import Measured
 from mocapik.sim_store import Simulation, parts
 from mocapik.simulation import SimulatedTrials
+from mocapik.stats.distributions import t_ppf, t_sf
 from mocapik.trajectories import minimum_jerk
 from mocapik.verdict_params import VerdictParams
 
@@ -146,7 +146,7 @@ def _path_ratio(model: pd.Series, baseline: pd.Series,
     """Geometric mean ratio over subjects, its ``1 - 2 alpha`` interval, and what it says."""
     logs = np.log(model.to_numpy() / baseline.to_numpy())
     mean = float(logs.mean())
-    half = float(stats.t.ppf(1.0 - params.alpha, len(logs) - 1) * logs.std(ddof=1)
+    half = float(t_ppf(1.0 - params.alpha, len(logs) - 1) * logs.std(ddof=1)
                  / np.sqrt(len(logs)))  # fmt: skip
     low, high = np.exp(mean - half), np.exp(mean + half)
     bound = 1.0 - params.margin
@@ -159,18 +159,20 @@ def _paired_p(diff: FloatArray) -> float:
     if sd == 0.0:
         return 0.0 if diff.mean() != 0.0 else 1.0
     t = diff.mean() / (sd / np.sqrt(len(diff)))
-    return float(2.0 * stats.t.sf(abs(t), len(diff) - 1))
+    return 2.0 * t_sf(abs(t), len(diff) - 1)
 
 
 def subjects_for_power(diff: FloatArray, alpha: float, power: float = POWER) -> int | None:
     """Subjects a paired t-test needs for ``power`` at the effect ``diff`` shows (None: none)."""
+    from scipy import stats  # the noncentral t: only where the verdict is undecided
+
     sd = diff.std(ddof=1)
     if len(diff) < 2 or sd == 0.0 or diff.mean() == 0.0:
         return None
     effect = abs(diff.mean()) / sd
     for n in range(2, 10_001):
         df = n - 1
-        crit = stats.t.ppf(1.0 - alpha / 2.0, df)
+        crit = t_ppf(1.0 - alpha / 2.0, df)
         if stats.nct.sf(crit, df, effect * np.sqrt(n)) >= power:
             return n
     return None

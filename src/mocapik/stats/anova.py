@@ -26,7 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import stats
+
+from mocapik.stats.distributions import chi2_sf, f_sf
 
 FloatArray = NDArray[np.float64]
 
@@ -98,7 +99,7 @@ def effect_test(y: FloatArray, effect: tuple[int, ...], name: str) -> Effect:
     dev = z - mean
     ss_err = float(np.sum(dev**2))
     f = (ss_eff / df_eff) / (ss_err / df_err) if ss_err > 0 else np.nan
-    pval = float(stats.f.sf(f, df_eff, df_err)) if np.isfinite(f) else np.nan
+    pval = f_sf(f, df_eff, df_err) if np.isfinite(f) else np.nan
     eta = ss_eff / (ss_eff + ss_err) if ss_eff + ss_err > 0 else np.nan
     eps_gg = eps_hf = p_gg = p_hf = w = p_w = nan
     if p == 1:
@@ -111,8 +112,8 @@ def effect_test(y: FloatArray, effect: tuple[int, ...], name: str) -> Effect:
         eps_hf = min(1.0, (n * p * eps_gg - 2.0) / (p * (n - 1 - p * eps_gg)))
         if (n - 1 - p * eps_gg) <= 0:
             eps_hf = 1.0
-        p_gg = float(stats.f.sf(f, df_eff * eps_gg, df_err * eps_gg))
-        p_hf = float(stats.f.sf(f, df_eff * eps_hf, df_err * eps_hf))
+        p_gg = f_sf(f, df_eff * eps_gg, df_err * eps_gg)
+        p_hf = f_sf(f, df_eff * eps_hf, df_err * eps_hf)
         k = int(np.prod([y.shape[i + 1] for i in effect]))
         w, p_w = _mauchly(s, n - 1, k)
     return Effect(name, df_eff, df_err, ss_eff, ss_err, float(f), pval, eps_gg, p_gg, eps_hf,
@@ -134,8 +135,8 @@ def _mauchly(s: FloatArray, df: int, k: int) -> tuple[float, float]:
     w2 = (d + 2) * (d - 1) * (d - 2) * (2 * d**3 + 6 * d**2 + 3 * k + 2) / (288 * (df * d * f) ** 2)
     chi2 = -df * f * log_w
     dof = d * (d + 1) / 2 - 1
-    p1 = float(stats.chi2.sf(chi2, dof))
-    p2 = float(stats.chi2.sf(chi2, dof + 4))
+    p1 = chi2_sf(chi2, dof)
+    p2 = chi2_sf(chi2, dof + 4)
     return float(np.exp(log_w)), p1 + w2 * (p2 - p1)
 
 

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from mocapik.design_bins import DesignBins
 from mocapik.joints import JOINT_IDS, JOINT_NAMES
 from mocapik.stats import rm_anova
+from mocapik.stats.distributions import t_ppf
 
 FloatArray = NDArray[np.float64]
 
@@ -264,12 +265,10 @@ def subject_differences(errors: pd.DataFrame) -> pd.DataFrame:
 
 def _paired_difference(diff: pd.Series) -> dict[str, float]:
     """Mean paired difference over subjects [deg] and its 95 % confidence interval."""
-    from scipy import stats
-
     values = diff.dropna().to_numpy(np.float64)
     n = len(values)
     mean = float(values.mean()) if n else np.nan
-    half = (float(stats.t.ppf(0.975, n - 1) * values.std(ddof=1) / np.sqrt(n))
+    half = (float(t_ppf(0.975, n - 1) * values.std(ddof=1) / np.sqrt(n))
             if n > 1 else np.nan)  # fmt: skip
     return {"difference_mean_deg": mean, "difference_ci_low_deg": mean - half,
             "difference_ci_high_deg": mean + half}  # fmt: skip
