@@ -215,9 +215,9 @@ def test_joints_at_their_limits_end_where_bounded_least_squares_does() -> None:
 
 
 def test_a_first_run_compiles_the_simulation_beside_the_solver(tmp_path: Path) -> None:
-    """With numba's cache empty, the warm-up leaves the engine's kernels and the solver's
-    helpers in the cache (compiled by its helper process: this process compiles the solver's
-    loop alone, and then loads the rest), so the simulation starts from the cache."""
+    """With numba's cache empty, the warm-up leaves the engine's kernels (compiled by its
+    helper process, while this one compiles the solver and its helpers) and the solver's in the
+    cache, so the simulation starts from the cache."""
     import os
     import subprocess
     import sys
@@ -237,3 +237,25 @@ def test_a_first_run_compiles_the_simulation_beside_the_solver(tmp_path: Path) -
              "assert sum(kernel.simulate_trials.stats.cache_hits.values()) == 1\n"
              "assert not kernel.simulate_trials.stats.cache_misses\n")
     subprocess.run([sys.executable, "-c", again], env=env, check=True, timeout=600)
+
+
+def test_the_solvers_lu_fallback_solves_what_cholesky_cannot() -> None:
+    """A system that is not positive definite goes to the written-out LU with partial
+    pivoting: numpy's solution to 1e-10 on indefinite 14 x 14 systems, NaN (no step) on a
+    singular one; the matrix handed in is left as it was."""
+    from mocapik.reconstruct import kernel
+
+    rng = np.random.default_rng(5)
+    work, out = np.empty((14, 14)), np.empty(14)
+    for _ in range(50):
+        m = rng.normal(size=(14, 14))
+        a = m + m.T  # symmetric, indefinite
+        b = rng.normal(size=14)
+        kept = a.copy()
+        kernel._solve_into(a, b, work, out)
+        assert np.array_equal(a, kept)
+        assert np.allclose(out, np.linalg.solve(kept, b), rtol=0.0, atol=1e-10)
+    singular = np.zeros((14, 14))
+    singular[:13, :13] = np.eye(13)
+    kernel._solve_into(singular, np.ones(14), work, out)
+    assert np.isnan(out).all()

@@ -136,9 +136,9 @@ def warm_up_reconstruction() -> None:
     """Load the solver's compiled code here, once, so that forked workers inherit it.
 
     On a first run after install (numba's cache empty) compiling is most of the run: the
-    simulation's kernels and the solver's small ones then compile in a second process
-    meanwhile, into numba's cache, where this process and the simulation load them; whatever
-    it has not finished, this process compiles.
+    simulation's kernels then compile in a second process meanwhile, into numba's cache,
+    where the simulation loads them, while this process compiles the solver and its helpers
+    (about as long, measured: 5.5 s against 5.9).
     """
     from mocapik.engine.kernel import prepare_numba
     from mocapik.reconstruct import kernel
@@ -147,12 +147,12 @@ def warm_up_reconstruction() -> None:
     helper = _compiling_helper() if _uncached(kernel.solve_trials) else None
     try:
         kernel.prepare(helpers=False)
+        kernel.prepare(solver=False)
     finally:
         if helper is not None:
             helper.join(HELPER_TIMEOUT_S)
             if helper.is_alive():
                 helper.terminate()
-    kernel.prepare(solver=False)
 
 
 def _uncached(dispatcher: object) -> bool:
@@ -163,7 +163,7 @@ def _uncached(dispatcher: object) -> bool:
 
 
 def _compiling_helper() -> BaseProcess | None:
-    """A forked process compiling the engine's kernels and the solver's helpers.
+    """A forked process compiling the engine's kernels.
 
     None where processes cannot fork.
     """
@@ -178,10 +178,8 @@ def _compiling_helper() -> BaseProcess | None:
 
 def _compile_helpers() -> None:
     from mocapik.engine.integrate import compile_kernels
-    from mocapik.reconstruct import kernel
 
     compile_kernels()
-    kernel.prepare(solver=False)
 
 
 def ingest_and_reconstruct(

@@ -75,6 +75,42 @@ def _cholesky_solve(a, b, out):  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True)
+def _lu_solve(a, b, out):  # type: ignore[no-untyped-def]
+    """Solve ``a out = b`` by Gaussian elimination with partial pivoting, ``a`` overwritten.
+
+    ``b`` is left as it is. A zero pivot (a singular ``a``) gives NaN: no step. Written out
+    rather than ``np.linalg.solve``, whose compiled form took 4 of the solver's 6.5 s of
+    compilation on a first run.
+    """
+    n = a.shape[0]
+    for i in range(n):
+        out[i] = b[i]
+    for j in range(n):
+        p = j
+        for i in range(j + 1, n):
+            if abs(a[i, j]) > abs(a[p, j]):
+                p = i
+        if a[p, j] == 0.0:
+            for i in range(n):
+                out[i] = np.nan
+            return
+        if p != j:
+            for k in range(n):
+                a[j, k], a[p, k] = a[p, k], a[j, k]
+            out[j], out[p] = out[p], out[j]
+        for i in range(j + 1, n):
+            f = a[i, j] / a[j, j]
+            for k in range(j, n):
+                a[i, k] -= f * a[j, k]
+            out[i] -= f * out[j]
+    for i in range(n - 1, -1, -1):
+        s = out[i]
+        for k in range(i + 1, n):
+            s -= a[i, k] * out[k]
+        out[i] = s / a[i, i]
+
+
+@nb.njit(cache=True)
 def _solve_into(a, b, work, out):  # type: ignore[no-untyped-def]
     """``out = a^-1 b`` by Cholesky on a copy (``work``); LU if ``a`` is not definite."""
     n = a.shape[0]
@@ -82,7 +118,10 @@ def _solve_into(a, b, work, out):  # type: ignore[no-untyped-def]
         for k in range(n):
             work[i, k] = a[i, k]
     if not _cholesky_solve(work, b, out):
-        out[:] = np.linalg.solve(a, b)
+        for i in range(n):
+            for k in range(n):
+                work[i, k] = a[i, k]
+        _lu_solve(work, b, out)
 
 
 @nb.njit(cache=True)
@@ -407,7 +446,8 @@ def solve_trials(  # type: ignore[no-untyped-def]
                 step,
                 work,
             )
-            q_out[i] = q
+            for j in range(14):  # element by element: a row assignment compiles numba's
+                q_out[i, j] = q[j]  # shape-mismatch error message, 3 s of a first run
 
 
 @nb.njit(cache=True)
