@@ -466,16 +466,20 @@ def _reference_frame(xyz: FloatArray, used: tuple[str, ...], pelvis: tuple[str, 
 
 
 def _pelvis_fitted(pelvis: FloatArray, shape: FloatArray | None) -> FloatArray:
-    """The four pelvis markers (T, 4, 3) from the rigid fit of their reference ``shape``.
+    """The four pelvis markers (T, 4, 3), a frame missing one of them filled by a rigid fit.
 
     A seated subject's thighs and the table hide the ASIS markers often; with one of the four
-    missing the other three still place the pelvis. NaN in frames that see fewer than 3.
+    missing, the rigid fit of their reference ``shape`` to the other three places it. Frames
+    that see all four keep them as measured; NaN in frames that see fewer than 3.
     """
-    if shape is None:
+    seen = np.all(np.isfinite(pelvis), axis=(1, 2))
+    if shape is None or seen.all():
         return pelvis
-    rot, pos, _ = rigid_fit(shape, pelvis)
+    rot, pos, _ = rigid_fit(shape, pelvis[~seen])
     centred = shape - shape.mean(axis=0)
-    return np.asarray(pos[:, None] + np.einsum("tij,kj->tki", rot, centred))
+    out = pelvis.copy()
+    out[~seen] = pos[:, None] + np.einsum("tij,kj->tki", rot, centred)
+    return out
 
 
 def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, list[str]]:
