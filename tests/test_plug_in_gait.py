@@ -132,13 +132,17 @@ def test_a_high_seat_is_not_taken_for_standing(folder: tuple[Path, bool], tmp_pa
     """On a seat 62 cm high (or a tall subject on a chair) a seated head is as high as a short
     subject's standing (1.3-2.1 m above the floor); the pelvis markers, below 0.75 m, say
     seated: the stature is left to the user (on the main of 2026-12-24, 5fc840a, it was
-    guessed from the head, standing: 130 and 132 cm)."""
+    guessed from the head, standing: 130 and 132 cm). Without pelvis markers the head's height
+    is all there is: the guess is made, and said to be one (docs/init.md)."""
     root, pelvis = folder
-    if not pelvis:
-        pytest.skip("without pelvis markers the head's height alone is the guess (docs/init.md)")
     _in_lab_frame(root / "synth", tmp_path / "raw", seat_height=0.62)
     made = CliRunner().invoke(app, ["init", str(tmp_path / "raw"), "--out", str(tmp_path / "ds")])
     assert made.exit_code == 0, made.output
     subjects = pd.read_csv(tmp_path / "ds" / "subjects.csv")
-    assert (subjects["stature_cm"] == 170.0).all(), subjects
-    assert "stature_cm is a placeholder" in made.output
+    said = " ".join(made.output.split())
+    if pelvis:
+        assert (subjects["stature_cm"] == 170.0).all(), subjects
+        assert "stature_cm is a placeholder" in said
+    else:
+        assert subjects["stature_cm"].between(125.0, 140.0).all(), subjects
+        assert "from the head markers' height while standing (a guess)" in said
