@@ -13,9 +13,10 @@ Landmarks (``[markers.landmarks]``) are defined on the reference posture: the me
 more markers plus an offset in ``L``'s axes there (forward, left, up: at the zero posture each
 segment's own axes), and fixed from then on in their segment's bird frame. HPT: with pelvis
 markers, the midpoint of the two hip joint centres by the regression of Harrington et al.
-(2007, J Biomech 40:595-602), per frame; the whole trial is then translated so that it sits at
-``[seat].hip_point`` (the linkage's base does not translate; a standing subject's pelvis
-does). ``follow_pelvis = "heading"`` also turns each
+(2007, J Biomech 40:595-602), per frame (a frame that misses one of the four places it by the
+rigid fit of their static shape to the other three); the whole trial is then translated so
+that it sits at ``[seat].hip_point`` (the linkage's base does not translate; a standing
+subject's pelvis does). ``follow_pelvis = "heading"`` also turns each
 frame about the vertical by the pelvis's change of heading (:mod:`mocapik.ingest.heading`: for
 a standing subject who turns). Without pelvis markers, the seat gives HPT.
 
@@ -377,7 +378,7 @@ class MarkerModel:
             (:mod:`mocapik.ingest.heading`), else None.
         up_lab: the vertical (``L``'s z) in the lab frame, (3,).
         pelvis_shape: LASI, RASI, LPSI, RPSI (4, 3) at the reference posture [m] (lab frame),
-            or None: fitted rigidly in each frame, so that 3 of them seen place HPT.
+            or None: fitted rigidly to the other three where a frame misses one.
     """
 
     spec: MarkerSpec

@@ -12,6 +12,8 @@ The files are written with ezc3d in metres, in the transmitter frame (dataset.to
 [transmitter]); dataset.toml gets ``kind = "c3d-markers"`` and a ``[markers]`` table, and
 landmarks.csv and ``[birds]`` go (the table replaces them). With a :class:`SkinMotion` the
 markers also slide on their segments (a soft-tissue artefact): the clusters are no longer rigid.
+With :class:`PlugInGait` the markers are Plug-in Gait's instead (:mod:`mocapik.synth.plug_in_gait`),
+and dataset.toml's [markers] is its preset.
 
 With ``c3d-segments`` each bird's segment is written as a markerless system exports it: a 4x4
 pose in the ROTATION group whose rotation is the segment's anatomical frame (parallel to ``L``
