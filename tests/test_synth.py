@@ -286,6 +286,12 @@ def test_cli_synth_and_errors(tmp_path: Path) -> None:
     assert skin.exit_code == 2 and "needs --format c3d-markers, not flock-of-birds" in skin.output
     with pytest.raises(SynthError, match="--length-unit must be one of in, cm, mm, m"):
         SynthOptions(length_unit="ft")  # type: ignore[arg-type]
+    pig = runner.invoke(app, ["synth", str(tmp_path / "g"), "--marker-set", "plug-in-gait"])
+    assert pig.exit_code == 2
+    assert "--marker-set plug-in-gait names optical markers: it needs --format c3d-markers" in \
+        " ".join(pig.output.split())
+    with pytest.raises(SynthError, match="--marker-set must be one of clusters, plug-in-gait"):
+        SynthOptions(format="c3d-markers", marker_set="vicon")  # type: ignore[arg-type]
 
 
 def test_fk_of_truth_is_a_seated_reach() -> None:
