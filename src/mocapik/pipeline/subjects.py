@@ -138,7 +138,7 @@ def warm_up_reconstruction() -> None:
     On a first run after install (numba's cache empty) compiling is most of the run: the
     simulation's kernels then compile in a second process meanwhile, into numba's cache,
     where the simulation loads them, while this process compiles the solver and its helpers
-    (about as long, measured: 5.5 s against 5.9).
+    (about as long: bench/README.md has the first run's figure).
     """
     from mocapik.engine.kernel import prepare_numba
     from mocapik.reconstruct import kernel

@@ -79,8 +79,8 @@ def _lu_solve(a, b, out):  # type: ignore[no-untyped-def]
     """Solve ``a out = b`` by Gaussian elimination with partial pivoting, ``a`` overwritten.
 
     ``b`` is left as it is. A zero pivot (a singular ``a``) gives NaN: no step. Written out
-    rather than ``np.linalg.solve``, whose compiled form took 4 of the solver's 6.5 s of
-    compilation on a first run.
+    rather than ``np.linalg.solve``, whose compiled form (LAPACK's binding and its error
+    messages) was most of the solver's compile time on a first run.
     """
     n = a.shape[0]
     for i in range(n):
@@ -447,7 +447,7 @@ def solve_trials(  # type: ignore[no-untyped-def]
                 work,
             )
             for j in range(14):  # element by element: a row assignment compiles numba's
-                q_out[i, j] = q[j]  # shape-mismatch error message, 3 s of a first run
+                q_out[i, j] = q[j]  # shape-mismatch error message (slow, on a first run)
 
 
 @nb.njit(cache=True)

@@ -2,7 +2,7 @@
 
 The special functions that scipy.stats' distributions call for these very values (the same
 numbers to the bit, tested against scipy.stats), without importing scipy.stats: its import is
-0.45 s of a paper-size run's serial part, and nothing else there needs it.
+slow and falls in a run's serial part, where nothing else needs it.
 """
 
 from __future__ import annotations
