@@ -317,6 +317,9 @@ def test_trc_times_carry_no_float_noise() -> None:
     assert repr(float(time_s[9])) != "0.018"
     text = trc_text("t", time_s, np.zeros((10, 11, 3)), 500.0)
     assert "\n10\t0.018\t" in text
+    # A rate given as a numpy float is written as a number (its repr is "np.float64(500.0)").
+    numpy_rate = trc_text("t", time_s, np.zeros((10, 11, 3)), np.float64(500.0))
+    assert numpy_rate.splitlines()[2].startswith("500.0\t500.0\t10\t11\tm\t500.0\t")
 
 
 @pytest.mark.parametrize(

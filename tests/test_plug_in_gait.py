@@ -146,3 +146,39 @@ def test_a_high_seat_is_not_taken_for_standing(folder: tuple[Path, bool], tmp_pa
     else:
         assert subjects["stature_cm"].between(125.0, 140.0).all(), subjects
         assert "from the head markers' height while standing (a guess)" in said
+
+
+def test_the_same_folder_as_opensim_trc_files_runs_with_no_edit(folder: tuple[Path, bool],
+                                                                tmp_path: Path) -> None:
+    """The same recordings as TRC files in OpenSim's convention (y up, millimetres): init
+    finds the preset and the vertical, and run sets no trial aside."""
+    import ezc3d
+
+    from mocapik.export import trc_text
+
+    root, _ = folder
+    for path in sorted((root / "raw").rglob("*.c3d")):
+        c3d = ezc3d.c3d(str(path))
+        labels = tuple(c3d["parameters"]["POINT"]["LABELS"]["value"])
+        rate = float(c3d["parameters"]["POINT"]["RATE"]["value"][0])
+        xyz = np.transpose(c3d["data"]["points"][:3], (2, 1, 0))
+        y_up_mm = 1000.0 * np.stack([xyz[..., 0], xyz[..., 2], -xyz[..., 1]], axis=-1)
+        text = trc_text(path.stem, np.arange(len(xyz)) / rate, y_up_mm, rate, labels=labels)
+        out = tmp_path / "raw" / path.relative_to(root / "raw").with_suffix(".trc")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text.replace("\tm\t", "\tmm\t", 1))
+    targets = pd.read_csv(root / "raw" / "targets.csv")
+    targets["file"] = targets["file"].str.replace(".c3d", ".trc", regex=False)
+    targets.to_csv(tmp_path / "raw" / "targets.csv", index=False)
+    runner = CliRunner()
+    made = runner.invoke(app, ["init", str(tmp_path / "raw"), "--out", str(tmp_path / "ds")])
+    assert made.exit_code == 0, made.output
+    doc = tomllib.loads((tmp_path / "ds" / "dataset.toml").read_text())
+    assert doc["markers"]["preset"] == "plug-in-gait"
+    assert np.allclose(np.array(doc["transmitter"]["rotation"])[2], [0.0, 1.0, 0.0], atol=0.02)
+    done = runner.invoke(app, ["run", str(tmp_path / "ds"), "--out", str(tmp_path / "out")])
+    assert done.exit_code == 0, done.output
+    quarantine = pd.read_csv(tmp_path / "out" / "tables" / "quarantine.csv")
+    assert not len(quarantine), quarantine.reason.tolist()
+    errors = pd.read_csv(tmp_path / "out" / "tables" / "trial_errors.csv")
+    assert errors.groupby(["subject_id", "trial_id"]).ngroups == 56

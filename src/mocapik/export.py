@@ -27,6 +27,7 @@ def trc_text(name: str, time_s: FloatArray, landmarks_m: FloatArray, rate_hz: fl
     """
     n = len(time_s)
     names = list(labels)
+    rate_hz = float(rate_hz)  # a numpy float's repr is not a number to OpenSim
     head = [
         f"PathFileType\t4\t(X/Y/Z)\t{name}.trc",
         "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame"
