@@ -111,6 +111,8 @@ def test_init_then_run_with_no_edit(folder: tuple[Path, bool], tmp_path: Path) -
     true = _lab_rotation().T
     angle = np.degrees(np.arccos(np.clip((np.trace(rotation @ true.T) - 1) / 2, -1, 1)))
     assert angle < 3.0, angle
+    trials = pd.read_csv(tmp_path / "ds" / "trials.csv")
+    assert "posture" not in trials  # the zero posture: the elbow straight in the static trial
     checked = runner.invoke(app, ["check", str(tmp_path / "ds")])
     assert checked.exit_code == 0, checked.output
     done = runner.invoke(app, ["run", str(tmp_path / "ds"), "--out", str(tmp_path / "out")])
@@ -182,3 +184,29 @@ def test_the_same_folder_as_opensim_trc_files_runs_with_no_edit(folder: tuple[Pa
     assert not len(quarantine), quarantine.reason.tolist()
     errors = pd.read_csv(tmp_path / "out" / "tables" / "trial_errors.csv")
     assert errors.groupby(["subject_id", "trial_id"]).ngroups == 56
+
+
+def test_a_static_held_seated_is_said_to_be_held(tmp_path: Path) -> None:
+    """A static trial held seated (elbow at 75 degrees): init writes posture = held for it,
+    with the elbow's bend measured in its note, and the run calibrates it as held. Measured on
+    2 such subjects with skin motion and occlusions (seed 5): taken for the zero posture, as
+    init left it on the main of 2026-12-24 (5fc840a), the upper arm came out 3.9, 4.2 and 7.6
+    degrees RMS off the truth in flexion, abduction and axial rotation (each subject's offset
+    removed); held, 1.0, 2.2 and 2.3."""
+    write_dataset(generate(SynthOptions(subjects=1, repetitions=1, seed=5, format="c3d-markers",
+                                        marker_set="plug-in-gait", geometry="departing",
+                                        static=True, static_posture="seated")),
+                  tmp_path / "synth")  # fmt: skip
+    _in_lab_frame(tmp_path / "synth", tmp_path / "raw")
+    runner = CliRunner()
+    made = runner.invoke(app, ["init", str(tmp_path / "raw"), "--out", str(tmp_path / "ds")])
+    assert made.exit_code == 0, made.output
+    said = " ".join(made.output.split())
+    assert "the static trial holds the elbow bent" in said and "posture = held" in said
+    trials = pd.read_csv(tmp_path / "ds" / "trials.csv", dtype=str, keep_default_na=False)
+    assert set(trials.loc[trials["kind"] == "static", "posture"]) == {"held"}
+    assert set(trials.loc[trials["kind"] == "reach", "posture"]) == {""}
+    done = runner.invoke(app, ["reconstruct", str(tmp_path / "ds"), "--out", str(tmp_path / "o")])
+    assert done.exit_code == 0, done.output
+    calibration = pd.read_csv(tmp_path / "o" / "tables" / "calibration.csv")
+    assert calibration["static_posture"].str.startswith("held").all()

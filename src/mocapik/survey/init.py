@@ -141,6 +141,7 @@ def _write(survey: Survey, raw: Path, out: Path) -> None:
     (out / "raw").mkdir(parents=True, exist_ok=True)
     rows, subjects, frames = [], [], {}
     sources: dict[str, str] = {}  # the dataset's file -> its path under RAW_DIR
+    facts_of: dict[str, FileFacts] = {}  # the dataset's file -> what the survey found in it
     for sid, files in survey.subjects.items():
         (out / "raw" / sid).mkdir(parents=True, exist_ok=True)
         names: set[str] = set()
@@ -150,14 +151,17 @@ def _write(survey: Survey, raw: Path, out: Path) -> None:
             _link(raw / f.path, target)
             rows.append(_trial_row(sid, tid, target.relative_to(out).as_posix(), f))
             sources[target.relative_to(out).as_posix()] = f.path.as_posix()
+            facts_of[target.relative_to(out).as_posix()] = f
         if not any(r["kind"] == "static" for r in rows if r["subject_id"] == sid):
             rows += _static_from_a_stretch(sid, files, rows)
+        _held_statics(sid, rows, facts_of, survey)
         subjects.append(_subject_row(sid, files, survey))
         if survey.kind == "c3d-markers":
             with warnings.catch_warnings():  # markers never seen give all-NaN means: no group
                 warnings.simplefilter("ignore", RuntimeWarning)
                 frames[sid] = _subject_frame(files)
-    trials = pd.DataFrame(rows, columns=list(TRIAL_HEADER))
+    held = any(r.get("posture") for r in rows)
+    trials = pd.DataFrame(rows, columns=[*TRIAL_HEADER, "posture"] if held else list(TRIAL_HEADER))
     _targets(raw, trials, sources, survey)
     write_bytes_atomic(out / "trials.csv", trials.to_csv(index=False).encode())
     write_bytes_atomic(out / "subjects.csv", pd.DataFrame(subjects).to_csv(index=False).encode())
@@ -220,6 +224,47 @@ def _static_from_a_stretch(sid: str, files: list[FileFacts],
     row.update(subject_id=sid, trial_id="static", file=file, onset_s=start, offset_s=end,
                kind="static")  # fmt: skip
     return [row]
+
+
+HELD_ELBOW_DEG = 30.0  # a static elbow bent more than this is no zero posture (arm straight)
+# The elbow's three points: a landmark's marker, else Plug-in Gait's (the wrist bar's middle).
+ELBOW_POINTS = ((("GH",), ("RSHO",)), (("EJC",), ("RELB",)), (("WJC",), ("RWRA", "RWRB")))
+
+
+def _held_statics(sid: str, rows: list[dict[str, object]], facts_of: dict[str, FileFacts],
+                  survey: Survey) -> None:  # fmt: skip
+    """``posture = "held"`` on the subject's static rows whose elbow is bent, with a note.
+
+    The zero posture hangs the arm straight; a static trial held seated (hands on the thighs,
+    elbow bent) calibrates the geometry, with the angles' zero taken from the template
+    (docs/pipeline.md), only if trials.csv says it is held.
+    """
+    for r in rows:
+        f = facts_of.get(str(r["file"]))
+        if r["subject_id"] != sid or r["kind"] != "static" or f is None:
+            continue
+        angle = _elbow_deg(f, float(str(r["onset_s"]) or 0.0),
+                           float(str(r["offset_s"]) or f.duration_s))  # fmt: skip
+        if angle is not None and angle > HELD_ELBOW_DEG:
+            r["posture"] = "held"
+            survey.notes.append(f"{sid}: the static trial holds the elbow bent {angle:.0f} "
+                                "degrees, not the zero posture's straight arm: posture = "
+                                "held in trials.csv (the zero is the template's)")  # fmt: skip
+
+
+def _elbow_deg(f: FileFacts, start_s: float, end_s: float) -> float | None:
+    """The elbow's bend [deg] over a still stretch, from its markers; None without them."""
+    index = {n: i for i, n in enumerate(f.labels)}
+    frames = f.xyz_m[int(start_s * f.rate_hz):max(int(end_s * f.rate_hz), 1)]
+    points = []
+    for named, plug_in_gait in ELBOW_POINTS:
+        names = next((m for m in (named, plug_in_gait) if all(n in index for n in m)), None)
+        if names is None or not frames.size:
+            return None
+        points.append(np.nanmedian(np.mean(frames[:, [index[n] for n in names]], axis=1), axis=0))
+    upper, fore = points[1] - points[0], points[2] - points[1]
+    cos = float(upper @ fore / (np.linalg.norm(upper) * np.linalg.norm(fore)))
+    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))) if np.isfinite(cos) else None
 
 
 def _subject_row(sid: str, files: list[FileFacts], survey: Survey) -> dict[str, object]:
