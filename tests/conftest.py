@@ -123,3 +123,24 @@ def quarantine_checked(root: Path) -> Any:
     listed = q[~q.reason.str.contains("not listed in trials.csv")]
     assert set(zip(listed.file, listed.reason, strict=True)) == found, (found, listed.reason)
     return q
+
+
+def stop_checked(root: Path) -> str:
+    """The message the ingest of ``root`` stops with, after asserting that ``mocapik check``
+    names each of its problems (each line of it) among its own, to the letter (issue 35)."""
+    from mocapik.check import check_dataset
+    from mocapik.ingest.load import ingest
+    from mocapik.ingest.problems import IngestError
+
+    try:
+        ingest(root)
+    except IngestError as exc:
+        message = str(exc)
+    else:
+        raise AssertionError(f"{root}: the ingest did not stop")
+    said = " | ".join(" ".join(str(p).split()) for p in check_dataset(root).problems)
+    head, *problems = message.splitlines()  # "the dataset cannot be used (N problems):"
+    assert head.startswith("the dataset cannot be used"), head
+    for line in problems:
+        assert " ".join(line.split()).removeprefix("- ") in said, (line, said)
+    return message

@@ -16,9 +16,9 @@ from typer.testing import CliRunner
 
 from mocapik.cli.main import app
 from mocapik.ingest.load import ingest
-from mocapik.ingest.problems import IngestError, quarantine_frame
+from mocapik.ingest.problems import quarantine_frame
 
-from .conftest import edit_toml, quarantine_checked
+from .conftest import edit_toml, quarantine_checked, stop_checked
 
 
 @pytest.mark.parametrize(
@@ -46,9 +46,7 @@ def test_dataset_toml_mistakes_are_refused(copy_of: Path, old: str, new: str,
     if old not in text:  # the synthetic writer's exact spelling
         pytest.fail(f"dataset.toml has no {old!r}:\n{text}")
     edit_toml(copy_of, old, new)
-    with pytest.raises(IngestError) as info:
-        ingest(copy_of)
-    assert expect in str(info.value)
+    assert expect in stop_checked(copy_of)
 
 
 def _set_hpt(root: Path, bird: str, xyz: tuple[str, str, str]) -> None:
@@ -337,12 +335,11 @@ def test_trc_times_carry_no_float_noise() -> None:
 def test_every_catalogued_message_prints_verbatim(copy_of: Path, tmp_path: Path, old: str,
                                                   new: str) -> None:  # fmt: skip
     edit_toml(copy_of, old, new)
-    with pytest.raises(IngestError) as info:
-        ingest(copy_of)
+    message = stop_checked(copy_of)
     done = CliRunner().invoke(app, ["run", str(copy_of), "--out", str(tmp_path / "o"), "--quiet"])
     assert done.exit_code == 2
     printed = " ".join(done.output.split())  # the console may wrap long lines
-    for line in str(info.value).splitlines():
+    for line in message.splitlines():
         assert " ".join(line.split()) in printed, line
 
 

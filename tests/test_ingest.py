@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import re
 import shutil
 import tomllib
 from pathlib import Path
@@ -16,6 +17,7 @@ from mocapik.ingest.load import ingest
 from mocapik.ingest.problems import IngestError, quarantine_frame
 from mocapik.joints import LANDMARKS
 from mocapik.linkage import forward_kinematics
+from tests.conftest import stop_checked
 
 
 def _hashes(root: Path) -> dict[str, str]:
@@ -209,8 +211,7 @@ def test_fatal_dataset_problems_stop_with_the_reason(copy_of: Path, edit, expect
         path.unlink()
     else:
         path.write_text(new)
-    with pytest.raises(IngestError, match=expect):
-        ingest(copy_of)
+    assert re.search(expect, stop_checked(copy_of))
 
 
 def test_duplicate_trial_and_escaping_path(copy_of: Path) -> None:
@@ -221,8 +222,7 @@ def test_duplicate_trial_and_escaping_path(copy_of: Path) -> None:
     assert q.reason.str.contains("points outside the dataset directory").any()
     dup = pd.concat([trials, trials.iloc[[0]]])
     dup.to_csv(copy_of / "trials.csv", index=False)
-    with pytest.raises(IngestError, match="appears more than once"):
-        ingest(copy_of)
+    assert re.search("appears more than once", stop_checked(copy_of))
 
 
 def test_non_utf8_and_text_in_tables(copy_of: Path) -> None:
@@ -245,8 +245,7 @@ def test_landmark_names_are_the_contracts() -> None:
 def test_duplicate_subject_is_fatal(copy_of: Path) -> None:
     subjects = pd.read_csv(copy_of / "subjects.csv", dtype=str)
     pd.concat([subjects, subjects.iloc[[0]]]).to_csv(copy_of / "subjects.csv", index=False)
-    with pytest.raises(IngestError, match="subject_id 'S01' appears more than once"):
-        ingest(copy_of)
+    assert re.search("subject_id 'S01' appears more than once", stop_checked(copy_of))
 
 
 def _edit_bird(path: Path, bird: int, column: int, value: str) -> None:
@@ -319,8 +318,7 @@ def test_target_out_of_reach_or_wrong_is_set_aside(copy_of: Path) -> None:
 def test_missing_table_column_is_fatal(copy_of: Path) -> None:
     trials = pd.read_csv(copy_of / "trials.csv", dtype=str).drop(columns=["file"])
     trials.to_csv(copy_of / "trials.csv", index=False)
-    with pytest.raises(IngestError, match=r"trials.csv, line 1: missing column\(s\) file"):
-        ingest(copy_of)
+    assert re.search(r"trials.csv, line 1: missing column\(s\) file", stop_checked(copy_of))
 
 
 def test_unknown_bird_in_landmarks(copy_of: Path) -> None:

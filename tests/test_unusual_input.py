@@ -16,9 +16,9 @@ from typer.testing import CliRunner
 
 from mocapik.cli.main import app
 from mocapik.ingest.load import ingest
-from mocapik.ingest.problems import IngestError, quarantine_frame
+from mocapik.ingest.problems import quarantine_frame
 
-from .conftest import edit_toml, quarantine_checked
+from .conftest import edit_toml, quarantine_checked, stop_checked
 
 
 @pytest.fixture()
@@ -44,9 +44,7 @@ def _one_line(text: str) -> str:
 def test_a_seat_the_targets_contradict_stops_naming_it(copy_of: Path) -> None:
     # 5 m in front of where the subjects sit (the dataset is in inches).
     edit_toml(copy_of, "hip_point = [0.0, 0.0, 0.0]", "hip_point = [196.85, 0.0, 0.0]")
-    with pytest.raises(IngestError) as info:
-        ingest(copy_of)
-    said = str(info.value)
+    said = stop_checked(copy_of)
     assert "[seat].hip_point = [196.85, 0, 0] (in): seen from it, the targets of 56 of 56 reach " \
            "trials lie at other azimuths than trials.csv labels them" in said, said
 
@@ -155,9 +153,7 @@ def test_geometry_that_cannot_be_a_head_or_a_limb_is_refused(copy_of: Path, land
 def test_an_id_with_a_trailing_space_is_the_same_id(copy_of: Path) -> None:
     subjects = (copy_of / "subjects.csv").read_text()
     (copy_of / "subjects.csv").write_text(subjects + "S01 ,m,40,170.0\n")
-    with pytest.raises(IngestError) as info:
-        ingest(copy_of)
-    assert "subject_id 'S01' appears more than once" in str(info.value)
+    assert "subject_id 'S01' appears more than once" in stop_checked(copy_of)
 
 
 def _first_raw(root: Path) -> tuple[Path, str]:
