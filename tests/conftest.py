@@ -116,9 +116,10 @@ def quarantine_checked(root: Path) -> Any:
     from mocapik.check import check_dataset
     from mocapik.ingest.load import ingest
     from mocapik.ingest.problems import quarantine_frame
+    from mocapik.parallel import Execution
 
     q = quarantine_frame(ingest(root).problems)
-    report = check_dataset(root)
+    report = check_dataset(root, execution=Execution(workers=1))  # no pool: these are small
     found = {(p.file, str(p)) for p in report.problems}
     listed = q[~q.reason.str.contains("not listed in trials.csv")]
     assert set(zip(listed.file, listed.reason, strict=True)) == found, (found, listed.reason)
@@ -131,6 +132,7 @@ def stop_checked(root: Path) -> str:
     from mocapik.check import check_dataset
     from mocapik.ingest.load import ingest
     from mocapik.ingest.problems import IngestError
+    from mocapik.parallel import Execution
 
     try:
         ingest(root)
@@ -138,7 +140,8 @@ def stop_checked(root: Path) -> str:
         message = str(exc)
     else:
         raise AssertionError(f"{root}: the ingest did not stop")
-    said = " | ".join(" ".join(str(p).split()) for p in check_dataset(root).problems)
+    report = check_dataset(root, execution=Execution(workers=1))
+    said = " | ".join(" ".join(str(p).split()) for p in report.problems)
     head, *problems = message.splitlines()  # "the dataset cannot be used (N problems):"
     assert head.startswith("the dataset cannot be used"), head
     for line in problems:
