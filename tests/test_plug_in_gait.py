@@ -55,6 +55,16 @@ def _in_lab_frame(synth: Path, raw: Path, seat_height: float = 0.45) -> None:
         c3d.write(str(out))
 
 
+def _runs_every_trial(runner: CliRunner, dataset: Path, out: Path) -> None:
+    """``mocapik run`` with no edit: exit 0, no trial set aside, all 56 reaches modelled."""
+    done = runner.invoke(app, ["run", str(dataset), "--out", str(out)])
+    assert done.exit_code == 0, done.output
+    quarantine = pd.read_csv(out / "tables" / "quarantine.csv")
+    assert not len(quarantine), quarantine.reason.tolist()
+    errors = pd.read_csv(out / "tables" / "trial_errors.csv")
+    assert errors.groupby(["subject_id", "trial_id"]).ngroups == 56
+
+
 @pytest.fixture(scope="module", params=["plug-in-gait", "plug-in-gait-no-pelvis"])
 def folder(request: pytest.FixtureRequest,
            tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, bool]:  # fmt: skip
@@ -115,12 +125,7 @@ def test_init_then_run_with_no_edit(folder: tuple[Path, bool], tmp_path: Path) -
     assert "posture" not in trials  # the zero posture: the elbow straight in the static trial
     checked = runner.invoke(app, ["check", str(tmp_path / "ds")])
     assert checked.exit_code == 0, checked.output
-    done = runner.invoke(app, ["run", str(tmp_path / "ds"), "--out", str(tmp_path / "out")])
-    assert done.exit_code == 0, done.output
-    quarantine = pd.read_csv(tmp_path / "out" / "tables" / "quarantine.csv")
-    assert not len(quarantine), quarantine.reason.tolist()
-    errors = pd.read_csv(tmp_path / "out" / "tables" / "trial_errors.csv")
-    assert errors.groupby(["subject_id", "trial_id"]).ngroups == 56
+    _runs_every_trial(runner, tmp_path / "ds", tmp_path / "out")
     angles = pd.read_parquet(tmp_path / "out" / "data" / "joint_angles.parquet")
     truth = pd.read_parquet(root / "synth" / "truth" / "joint_angles.parquet")
     both = angles.merge(truth, on=["subject_id", "trial_id", "time_s"], suffixes=("", "_true"))
@@ -178,12 +183,7 @@ def test_the_same_folder_as_opensim_trc_files_runs_with_no_edit(folder: tuple[Pa
     doc = tomllib.loads((tmp_path / "ds" / "dataset.toml").read_text())
     assert doc["markers"]["preset"] == "plug-in-gait"
     assert np.allclose(np.array(doc["transmitter"]["rotation"])[2], [0.0, 1.0, 0.0], atol=0.02)
-    done = runner.invoke(app, ["run", str(tmp_path / "ds"), "--out", str(tmp_path / "out")])
-    assert done.exit_code == 0, done.output
-    quarantine = pd.read_csv(tmp_path / "out" / "tables" / "quarantine.csv")
-    assert not len(quarantine), quarantine.reason.tolist()
-    errors = pd.read_csv(tmp_path / "out" / "tables" / "trial_errors.csv")
-    assert errors.groupby(["subject_id", "trial_id"]).ngroups == 56
+    _runs_every_trial(runner, tmp_path / "ds", tmp_path / "out")
 
 
 def test_a_static_held_seated_is_said_to_be_held(tmp_path: Path) -> None:
