@@ -35,10 +35,11 @@ import numpy as np
 import pandas as pd
 
 from mocapik.body import SEGMENT_JOINT
+from mocapik.ingest.markers import PELVIS_MARKERS
 from mocapik.ingest.metadata import read_spec
 from mocapik.ingest.reader import read_records
 from mocapik.linkage import Linkage, joint_frames
-from mocapik.synth.plug_in_gait import PELVIS_MARKERS, OnBirds, markers_on_birds, pelvis_in_l
+from mocapik.synth.plug_in_gait import OnBirds, markers_on_birds, pelvis_in_l
 from mocapik.synth.rows import rows_by_sensor
 from mocapik.synth.sensors import Mounting
 
@@ -131,8 +132,7 @@ def convert_to_c3d_markers(root: Path, skin: SkinMotion | None = None,
     """
     spec = read_spec(root)
     hidden = occlusion.rng() if occlusion is not None else None
-    pelvis_rng = (np.random.default_rng([plug_in_gait.seed, 0x9E1]) if plug_in_gait is not None
-                  else None)  # fmt: skip
+    pelvis_rng = np.random.default_rng([plug_in_gait.seed if plug_in_gait else 0, 0x9E1])
 
     def write(c3d: Any, rows: np.ndarray, landmarks: pd.DataFrame, subject_id: str) -> None:
         per_bird, n, rot = _by_bird(rows, spec.birds)
@@ -147,7 +147,7 @@ def convert_to_c3d_markers(root: Path, skin: SkinMotion | None = None,
             assert mountings is not None and linkages is not None
             on_birds = markers_on_birds(linkages[subject_id], mountings[subject_id])
         labels, xyz = _markers(per_bird, n, rot, on_birds, slide)
-        if plug_in_gait is not None and plug_in_gait.pelvis and pelvis_rng is not None:
+        if plug_in_gait is not None and plug_in_gait.pelvis:
             labels += list(PELVIS_MARKERS)
             xyz = np.concatenate([xyz, _pelvis(spec, n, plug_in_gait.noise_m, pelvis_rng)], axis=1)
         if hidden is not None and occlusion is not None:

@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mocapik.body import SEGMENT_JOINT
+from mocapik.ingest.markers import PLUG_IN_GAIT
 from mocapik.joints import LANDMARKS
 from mocapik.linkage import Linkage, joint_frames, landmark_frames_from_joints
 from mocapik.synth.sensors import BIRDS, Mounting
@@ -36,13 +37,15 @@ from mocapik.synth.sensors import BIRDS, Mounting
 FloatArray = NDArray[np.float64]
 OnBirds = dict[int, tuple[list[str], list[FloatArray]]]  # bird -> its markers' labels, places
 FORWARD, LEFT, UP = np.eye(3)
-RAB_GH_FRACTION = 0.17  # GH below RSHO, over the LSHO-RSHO distance (the preset's rule)
-ELBOW_HALF_WIDTH_M = 0.035  # RELB lateral of EJC (the preset's rule)
+# The preset's own rules, read from it, so that the markers follow it where it changes.
+RAB_GH_FRACTION = PLUG_IN_GAIT.landmarks["GH"].below_acromions  # GH below RSHO, per LSHO-RSHO
+ELBOW_HALF_WIDTH_M = PLUG_IN_GAIT.landmarks["EJC"].offset_m[1]  # RELB lateral of EJC
+EYE_BELOW_FRONT_M = -PLUG_IN_GAIT.landmarks["EYE"].offset_m[2]  # EYE below LFHD-RFHD's middle
+TRAGION_BELOW_SIDE_M = -PLUG_IN_GAIT.landmarks["TRL"].offset_m[2]  # below each side's pair
 PELVIS_WIDTH_M = 0.24  # ASIS to ASIS
 PELVIS_DEPTH_M = 0.15  # the ASIS midpoint to the PSIS midpoint
 PSIS_WIDTH_M = 0.09
 PELVIS_TILT_DEG = 10.0  # a seated pelvis rolls back
-PELVIS_MARKERS = ("LASI", "RASI", "LPSI", "RPSI")
 
 
 def _unit(v: FloatArray) -> FloatArray:
@@ -65,7 +68,7 @@ def markers_in_l(linkage: Linkage) -> dict[str, tuple[str, FloatArray]]:
     radial = _unit(FORWARD - fore * float(fore @ FORWARD))
     lateral_fore = _unit(np.cross(fore, radial))
     half_head = (at["TRL"] - at["TRR"]) / 2.0
-    front = at["EYE"] + 0.035 * UP
+    front = at["EYE"] + EYE_BELOW_FRONT_M * UP
     lfhd, rfhd = front + half_head, front - half_head
     out = {
         "C7": ("torso", at["T1"]), "CLAV": ("torso", at["SC"]),
@@ -81,8 +84,8 @@ def markers_in_l(linkage: Linkage) -> dict[str, tuple[str, FloatArray]]:
         "RWRB": ("forearm", at["WJC"] - 0.025 * radial),
         "RFIN": ("hand", at["FT"]),
         "LFHD": ("head", lfhd), "RFHD": ("head", rfhd),
-        "LBHD": ("head", 2.0 * (at["TRL"] + 0.04 * UP) - lfhd),
-        "RBHD": ("head", 2.0 * (at["TRR"] + 0.04 * UP) - rfhd),
+        "LBHD": ("head", 2.0 * (at["TRL"] + TRAGION_BELOW_SIDE_M * UP) - lfhd),
+        "RBHD": ("head", 2.0 * (at["TRR"] + TRAGION_BELOW_SIDE_M * UP) - rfhd),
     }  # fmt: skip
     return out
 
