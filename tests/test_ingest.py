@@ -413,6 +413,64 @@ def test_linked_raw_files_resolve_like_their_targets(copy_of: Path) -> None:
     assert trials.loc[1, "trial_id"] in {t.trial_id for t in res.trials}
 
 
+def test_euler_zyx_quaternions_are_the_matrices_rotations() -> None:
+    from scipy.spatial.transform import Rotation
+
+    from mocapik.ingest.records import euler_zyx_matrix, euler_zyx_quaternions
+
+    rng = np.random.default_rng(9)
+    angles = rng.uniform(-np.pi, np.pi, (500, 3))
+    angles[:, 1] /= 2
+    angles[:3] = [[np.nan, 0.0, 0.0], [0.0, np.inf, 0.0], [0.0, 0.0, -np.inf]]
+    quat = euler_zyx_quaternions(*angles.T)
+    assert np.isnan(quat[:3]).all()
+    np.testing.assert_allclose(np.linalg.norm(quat[3:], axis=1), 1.0, rtol=0, atol=1e-15)
+    matrices = Rotation.from_quat(quat[3:]).as_matrix()
+    np.testing.assert_allclose(matrices, euler_zyx_matrix(*angles[3:].T), rtol=0, atol=1e-14)
+    oracle = Rotation.from_euler("ZYX", angles[3:]).as_quat()
+    sign = np.sign(np.sum(oracle * quat[3:], axis=1))
+    np.testing.assert_allclose(quat[3:] * sign[:, None], oracle, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("body", [
+    "1,2,3\n4,5,6\n", "1,,3\n", "1,nan,inf\n-inf,NA,N/A\n", " 1, 2 ,3\n", "1e3,.5,+2\n",
+    "1,2,3\r\n4,5,6\r\n", "1,2,3\n\n4,5,6\n", "1,2,3", "1,2\n", "1,2,3,4\n", "1,x,3\n",
+    "True,2,3\n", "0x10,2,3\n", "1_000,2,3\n", "#c\n1,2,3\n", "1;2,3,4\n", '"1",2,3\n', "",
+])  # fmt: skip
+def test_float_table_reads_what_pandas_reads(body: str) -> None:
+    """Arrow's fast reader takes a table only where it reads the same numbers as pandas; the
+    rest goes to pandas, so the errors and notes are the same as before it."""
+    import io
+
+    from mocapik.ingest.records import TrialError, float_table, rows_with_text
+
+    text, columns = "a,b,c\n" + body, ("a", "b", "c")
+
+    def pandas_way() -> tuple[object, list[str]]:
+        notes: list[str] = []
+        try:
+            got = pd.read_csv(io.StringIO(text), dtype=np.float64, engine="c",
+                              on_bad_lines="error").to_numpy(np.float64)  # fmt: skip
+        except pd.errors.ParserError as exc:
+            return f"not a CSV table of 3 columns: {exc}", notes
+        except ValueError:
+            got = rows_with_text(text, columns, notes)
+        return got, notes
+
+    notes: list[str] = []
+    expected, expected_notes = pandas_way()
+    try:
+        got: object = float_table(text, columns, notes)
+    except TrialError as exc:
+        got = str(exc)
+    if isinstance(expected, str):
+        assert got == expected
+    else:
+        assert isinstance(got, np.ndarray) and got.shape == np.shape(expected)
+        np.testing.assert_array_equal(got, expected)
+    assert [str(n) for n in notes] == [str(n) for n in expected_notes]
+
+
 def test_euler_zyx_matrix_equals_scipy_intrinsic_zyx() -> None:
     # CONTRACT: R_tx_bird = Rz(azimuth) @ Ry(elevation) @ Rx(roll), scipy's intrinsic "ZYX"
     # (capitals; lower-case "zyx" is extrinsic, another rotation for the same numbers).

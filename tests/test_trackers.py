@@ -129,12 +129,15 @@ def test_every_kind_of_log_reconstructs_as_the_flock_of_birds_records_do(
 
 
 @pytest.mark.parametrize(("fmt", "artifacts"), [("c3d-markers", "none"),
-                                                ("polhemus-liberty", "realistic")])  # fmt: skip
+                                                ("polhemus-liberty", "realistic"),
+                                                ("flock-of-birds", "none"),
+                                                ("flock-of-birds", "realistic")])  # fmt: skip
 def test_frames_are_cleaned_all_sensors_at_once_as_one_by_one(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, fmt: str,
         artifacts: str) -> None:  # fmt: skip
-    """Rows in frames (a C3D file's, a wide log's) are cleaned for every sensor at once, to
-    the same poses and notes as sensor by sensor; a frame needing a repair goes one by one."""
+    """Rows in frames (a C3D file's, a wide log's, a Flock of Birds polling its birds in turn,
+    each at its own time) are cleaned for every sensor at once, to the same poses and notes as
+    sensor by sensor; a frame needing a repair goes one by one."""
     import mocapik.ingest.cleaning as cleaning
     from mocapik.ingest.load import ingest
     from mocapik.synth import SynthOptions, generate, write_dataset

@@ -217,9 +217,10 @@ def _filtered(time_s: FloatArray, poses: FloatArray, birds: tuple[int, ...], spe
 def _common_clock(rows: FloatArray, sensors: tuple[int, ...]) -> NDArray[np.int64] | None:
     """(T, B) row numbers, in sensor order, when the rows are frames; else None.
 
-    Frames: every sensor has one finite row at each of the same strictly increasing times, a
-    frame's rows together (a C3D file's, a wide log's). Otherwise the per-sensor repairs are
-    needed.
+    Frames: the rows in groups of one finite row of every sensor, in the same order in every
+    group, the times never going back and each sensor's strictly increasing. A C3D file's or
+    a wide log's frames share one time; a tracker that polls its sensors in turn gives each
+    its own. Otherwise the per-sensor repairs are needed.
     """
     b = len(sensors)
     if b == 0 or len(rows) % b or len(rows) < 2 * b or not np.all(np.isfinite(rows)):
@@ -228,8 +229,7 @@ def _common_clock(rows: FloatArray, sensors: tuple[int, ...]) -> NDArray[np.int6
     first = rows[:b, 1]
     if sorted(first) != sorted(float(s) for s in sensors) or np.any(rows[grid, 1] != first):
         return None
-    t = rows[grid, 0]
-    if np.any(t != t[:, :1]) or np.any(np.diff(t[:, 0]) <= 0.0):
+    if np.any(np.diff(rows[:, 0]) < 0.0) or np.any(np.diff(rows[grid, 0], axis=0) <= 0.0):
         return None
     return grid[:, [int(np.flatnonzero(first == s)[0]) for s in sensors]]
 
@@ -243,18 +243,25 @@ def _clean_frames(rows: FloatArray, frames: NDArray[np.int64], spec: DatasetSpec
     the per-sensor way then repairs it and says so, or says what is wrong.
     """
     birds = spec.sensors
-    t = rows[frames[:, 0], 0]
+    t = rows[frames, 0]  # (T, B): each sensor's clock
     pos_tx = rows[frames, 2:5]  # (T, B, 3)
     period = 1.0 / spec.sampling_hz
     repeated = np.all(np.diff(rows[frames, 2:9], axis=0) == 0.0, axis=2)
     dead = not still and np.any(np.ptp(pos_tx, axis=0).max(axis=1) == 0.0)
-    if dead or repeated.any() or _flipped(pos_tx).any() or np.diff(t).max() > 1.5 * period:
+    if (dead or repeated.any() or _flipped(pos_tx).any()
+            or np.diff(t, axis=0).max() > 1.5 * period):  # fmt: skip
         return None
-    _check_time_base(t, birds[0], spec)
+    for k, b in enumerate(birds):
+        _check_time_base(t[:, k], b, spec)
     quat = _continuous(_in_L(rows[frames.ravel(), 5:9], spec).reshape(len(t), len(birds), 4))
     pose = np.concatenate([pos_tx @ spec.rot_tx_to_L.T + spec.pos_tx_in_L_m, quat], axis=2)
-    time_s = _time_base(t[0], t[-1], spec, params)
-    return _filtered(time_s, _resampled(t, pose, time_s), birds, spec, params, notes)
+    time_s = _time_base(float(t[0].max()), float(t[-1].min()), spec, params)
+    if np.all(t == t[:, :1]):
+        on_base = _resampled(t[:, 0], pose, time_s)
+    else:
+        on_base = np.stack([_resampled(t[:, k], pose[:, k], time_s)
+                            for k in range(len(birds))], axis=1)  # fmt: skip
+    return _filtered(time_s, on_base, birds, spec, params, notes)
 
 
 @lru_cache(maxsize=16)

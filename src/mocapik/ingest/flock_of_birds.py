@@ -6,10 +6,7 @@ Positions in the transmitter frame in [units].length, orientations as ZYX Euler 
 
 from __future__ import annotations
 
-import io
-
 import numpy as np
-import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.ingest.problems import Repair
@@ -18,11 +15,10 @@ from mocapik.ingest.records import (
     TrialError,
     check_angle_unit,
     csv_header,
-    euler_zyx_matrix,
-    quaternions_of,
+    euler_zyx_quaternions,
+    float_table,
     records,
     refuse_position_only,
-    rows_with_text,
 )
 from mocapik.ingest.spec import DatasetSpec
 
@@ -45,14 +41,7 @@ def read_flock_of_birds(text: str, spec: DatasetSpec,
         raise TrialError(f"line 1: the header must be {','.join(RAW_COLUMNS)} "
                          f"({'; '.join(detail) or 'in that order'})")  # fmt: skip
     notes: list[str] = []
-    try:
-        # Fast path: every field a number or blank (blank -> NaN, a dropout).
-        rows = pd.read_csv(io.StringIO(text), dtype=np.float64, engine="c",
-                           on_bad_lines="error").to_numpy(np.float64)  # fmt: skip
-    except pd.errors.ParserError as exc:  # a subclass of ValueError: first
-        raise TrialError(f"not a CSV table of {len(RAW_COLUMNS)} columns: {exc}") from None
-    except ValueError:
-        rows = rows_with_text(text, RAW_COLUMNS, notes)
+    rows = float_table(text, RAW_COLUMNS, notes)
     if len(rows) == 0:
         raise TrialError("no records after the header")
     if not text.endswith("\n"):
@@ -63,4 +52,4 @@ def read_flock_of_birds(text: str, spec: DatasetSpec,
     check_angle_unit(rows[:, 5:8], spec, still=still)
     rows[:, 2:5] *= spec.metres_per_unit
     angles = rows[:, 5:8] * spec.radians_per_unit
-    return records(rows[:, :5], quaternions_of(euler_zyx_matrix(*angles.T))), notes
+    return records(rows[:, :5], euler_zyx_quaternions(*angles.T)), notes

@@ -283,7 +283,7 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
     """Ingest some trials (rows of trials.csv) of one subject (``markers``: its reference)."""
     kept: list[IngestedTrial] = []
     problems: list[Problem] = []
-    for i, row in enumerate(trials.itertuples(index=False)):
+    for row in trials.itertuples(index=False):
         sid, tid, file = str(row.subject_id), str(row.trial_id), str(row.file)
         try:
             rows, notes = read_records(spec.root / file, spec, markers)
@@ -306,7 +306,7 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
             if miss > p.max_target_miss_m:
                 raise TrialError(missed_target(paths, end, target, p.max_target_miss_m))
             kept.append(IngestedTrial(sid, tid, poses, paths, onset, offset_s,
-                                      trials.iloc[i].to_dict()))  # fmt: skip
+                                      dict(zip(trials.columns, row, strict=True))))  # fmt: skip
         except TrialError as exc:
             problems.append(Problem(file, str(exc), subject_id=sid, trial_id=tid))
         except (OSError, ValueError, KeyError, IndexError, FloatingPointError) as exc:

@@ -81,6 +81,60 @@ def quaternions_of(matrices: FloatArray) -> FloatArray:
     return out
 
 
+def euler_zyx_quaternions(azimuth: FloatArray, elevation: FloatArray,
+                          roll: FloatArray) -> FloatArray:  # fmt: skip
+    """(N, 4) unit quaternions (x, y, z, w) of ``Rz(azimuth) @ Ry(elevation) @ Rx(roll)`` [rad].
+
+    The product of the three half-angle quaternions, written out: the rotation of
+    :func:`euler_zyx_matrix` without forming it (a trial's conversion through matrices costs
+    as much as reading its file). NaN wherever an angle is not finite.
+    """
+    with np.errstate(invalid="ignore"):  # an infinite angle: NaN, a dropout
+        ca, sa = np.cos(0.5 * azimuth), np.sin(0.5 * azimuth)
+        ce, se = np.cos(0.5 * elevation), np.sin(0.5 * elevation)
+        cr, sr = np.cos(0.5 * roll), np.sin(0.5 * roll)
+    out = np.empty((len(ca), 4))
+    out[:, 0] = sr * ce * ca - cr * se * sa
+    out[:, 1] = cr * se * ca + sr * ce * sa
+    out[:, 2] = cr * ce * sa - sr * se * ca
+    out[:, 3] = cr * ce * ca + sr * se * sa
+    return out
+
+
+def float_table(text: str, columns: tuple[str, ...], notes: list[str]) -> FloatArray:
+    """The rows below a CSV text's header as numbers, (N, len(columns)): blank is NaN.
+
+    Arrow's reader first, twice as fast as pandas' on a trial's file; a table it will not take
+    (a ragged row, a field that is not a number) is read as before, by pandas, whose messages
+    name the line, and a field that is not a number by :func:`rows_with_text` (noted). Where
+    Arrow takes a table, it reads the same numbers as pandas (tested).
+
+    Raises:
+        TrialError: not a CSV table of that many columns.
+    """
+    import pyarrow as pa
+    from pyarrow import csv as pa_csv
+
+    names = [f"c{k}" for k in range(len(columns))]
+    try:
+        table = pa_csv.read_csv(
+            pa.py_buffer(text.encode("utf-8")),
+            read_options=pa_csv.ReadOptions(use_threads=False, skip_rows=1, column_names=names),
+            convert_options=pa_csv.ConvertOptions(column_types=dict.fromkeys(names,
+                                                                             pa.float64())))
+        return np.column_stack([np.asarray(c.to_numpy(), dtype=np.float64)
+                                for c in table.columns]).reshape(table.num_rows, len(names))
+    except (pa.ArrowInvalid, ValueError):
+        pass
+    try:
+        return np.asarray(pd.read_csv(io.StringIO(text), dtype=np.float64, engine="c",
+                                      on_bad_lines="error").to_numpy(np.float64))  # fmt: skip
+    except pd.errors.ParserError as exc:  # a subclass of ValueError: first
+        raise TrialError(f"not a CSV table of {len(columns)} columns: {exc}") from None
+    except ValueError:
+        return rows_with_text(text, columns, notes)
+
+
 def euler_zyx_matrix(azimuth: FloatArray, elevation: FloatArray, roll: FloatArray) -> FloatArray:
     """``Rz(azimuth) @ Ry(elevation) @ Rx(roll)`` for arrays of angles [rad], (N, 3, 3)."""
     ca, sa = np.cos(azimuth), np.sin(azimuth)

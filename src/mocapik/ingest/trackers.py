@@ -22,22 +22,19 @@ information).
 
 from __future__ import annotations
 
-import io
 import re
 
 import numpy as np
-import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.ingest.records import (
     TrialError,
     check_angle_unit,
     csv_header,
-    euler_zyx_matrix,
-    quaternions_of,
+    euler_zyx_quaternions,
+    float_table,
     records,
     refuse_position_only,
-    rows_with_text,
 )
 from mocapik.ingest.spec import DatasetSpec
 from mocapik.ingest.tracker_table import unit_quaternions, with_quality_threshold
@@ -72,16 +69,6 @@ def read_long_log(text: str, spec: DatasetSpec,
     return _long(text, csv_header(text), spec, notes, still), notes
 
 
-def _table(text: str, columns: tuple[str, ...], notes: list[str]) -> FloatArray:
-    try:
-        return np.asarray(pd.read_csv(io.StringIO(text), dtype=np.float64, engine="c",
-                                      on_bad_lines="error").to_numpy(np.float64))  # fmt: skip
-    except pd.errors.ParserError as exc:
-        raise TrialError(f"not a CSV table of {len(columns)} columns: {exc}") from None
-    except ValueError:
-        return rows_with_text(text, columns, notes)
-
-
 def _polhemus(text: str, header: tuple[str, ...], spec: DatasetSpec,
               notes: list[str]) -> FloatArray:  # fmt: skip
     sensors = sorted(int(m.group(1)) for h in header if (m := re.fullmatch(r"w(\d+)", h)))
@@ -94,7 +81,7 @@ def _polhemus(text: str, header: tuple[str, ...], spec: DatasetSpec,
         raise TrialError("line 1: a polhemus-liberty log has the header Time,w1,x1,y1,z1,..., "
                          "loc1_x,loc1_y,loc1_z,... (one w, x, y, z and loc_x, loc_y, loc_z per "
                          f"sensor); got {','.join(header)}")  # fmt: skip
-    table = _table(text, header, notes)
+    table = float_table(text, header, notes)
     col = {h: k for k, h in enumerate(header)}
     parts = []
     for k in (*sensors, *tracks):
@@ -117,12 +104,12 @@ def _long(text: str, header: tuple[str, ...], spec: DatasetSpec,
     if header != columns:
         raise TrialError(f"line 1: a {spec.kind} log has the header {','.join(columns)}; got "
                          f"{','.join(header)}")  # fmt: skip
-    table = _table(text, columns, notes)
+    table = float_table(text, columns, notes)
     if spec.kind == "trakstar":
         time_s = table[:, 0] / 1000.0  # milliseconds
         check_angle_unit(table[:, 5:8], spec, still=still)
         angles = table[:, 5:8] * spec.radians_per_unit
-        quat = quaternions_of(euler_zyx_matrix(*angles.T))
+        quat = euler_zyx_quaternions(*angles.T)
         position = table[:, 2:5]
     else:
         time_s = table[:, 0]
