@@ -199,8 +199,9 @@ def _filtered(time_s: FloatArray, poses: FloatArray, birds: tuple[int, ...], spe
     """Poses (n, B, 7) on the time base, low-pass filtered, as :class:`TrialPoses`."""
     # scipy's submodules here are slow to load: imported where used, so that what reads no raw
     # file (mocapik check --quick) starts without them.
-    from scipy.signal import sosfiltfilt
     from scipy.spatial.transform import Rotation
+
+    from mocapik.ingest.lowpass import filtfilt
 
     n = len(time_s)
     if params.cutoff_hz > 0.0:
@@ -208,8 +209,11 @@ def _filtered(time_s: FloatArray, poses: FloatArray, birds: tuple[int, ...], spe
         if params.cutoff_hz >= nyquist:
             raise TrialError(f"cut-off {params.cutoff_hz} Hz is not below the Nyquist frequency "
                              f"{nyquist} Hz")  # fmt: skip
-        poses = sosfiltfilt(_low_pass(params.filter_order, params.cutoff_hz / nyquist), poses,
-                            axis=0)  # fmt: skip
+        try:
+            poses = filtfilt(_low_pass(params.filter_order, params.cutoff_hz / nyquist), poses)
+        except ValueError as exc:
+            raise TrialError(f"{exc} (an order-{params.filter_order} filter, ingest."
+                             "filter_order): a lower order, or a longer trial") from None
     rot = Rotation.from_quat(poses[..., 3:].reshape(-1, 4)).as_matrix().reshape(n, len(birds), 3, 3)
     return TrialPoses(time_s, birds, np.ascontiguousarray(poses[..., :3]), rot, notes)
 
@@ -283,10 +287,9 @@ def _low_pass(order: int, cutoff: float) -> FloatArray:
 
     Designed once per setting, not per trial: the design costs as much as the filtering.
     """
-    from scipy.signal import butter
+    from mocapik.ingest.lowpass import butterworth_sos
 
-    sos: FloatArray = butter(order, cutoff, output="sos")  # shared: never written to
-    return sos
+    return butterworth_sos(order, cutoff)  # shared: never written to
 
 
 def _bird_samples(rows: FloatArray, b: int, quat_all: FloatArray, spec: DatasetSpec,
