@@ -216,14 +216,14 @@ def test_joints_at_their_limits_end_where_bounded_least_squares_does() -> None:
 
 def test_a_first_run_compiles_the_simulation_beside_the_solver(tmp_path: Path) -> None:
     """With numba's cache empty, the warm-up leaves the engine's kernels (compiled by its
-    helper process, while this one compiles the solver and its helpers) and the solver's in the
-    cache, so the simulation starts from the cache."""
+    helper process, while this one compiles the solver and its helpers, then works on the
+    subjects) and the solver's in the cache, so the simulation starts from the cache."""
     import os
     import subprocess
     import sys
 
-    code = ("from mocapik.pipeline.subjects import warm_up_reconstruction\n"
-            "warm_up_reconstruction()\n"
+    code = ("from mocapik.pipeline.subjects import join_compiler, warm_up_reconstruction\n"
+            "join_compiler(warm_up_reconstruction())\n"
             "from mocapik.engine import kernel\n"
             "assert not kernel.simulate_trials.signatures  # not compiled in this process\n")
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}

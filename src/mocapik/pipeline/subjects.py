@@ -132,13 +132,15 @@ def run_subject(work: SubjectWork) -> SubjectOutcome:
 HELPER_TIMEOUT_S = 300.0  # a compiling helper that takes longer is stopped (this one compiles)
 
 
-def warm_up_reconstruction() -> None:
+def warm_up_reconstruction() -> BaseProcess | None:
     """Load the solver's compiled code here, once, so that forked workers inherit it.
 
     On a first run after install (numba's cache empty) compiling is most of the run: the
     simulation's kernels then compile in a second process meanwhile, into numba's cache,
     where the simulation loads them, while this process compiles the solver and its helpers
-    (about as long: bench/README.md has the first run's figure).
+    (bench/README.md has the first run's figure). Returns that process, still compiling
+    perhaps: :func:`join_compiler` it before the simulation, after the subjects' work,
+    which need not wait for it.
     """
     from mocapik.engine.kernel import prepare_numba
     from mocapik.reconstruct import kernel
@@ -148,11 +150,18 @@ def warm_up_reconstruction() -> None:
     try:
         kernel.prepare(helpers=False)
         kernel.prepare(solver=False)
-    finally:
-        if helper is not None:
-            helper.join(HELPER_TIMEOUT_S)
-            if helper.is_alive():
-                helper.terminate()
+    except BaseException:
+        join_compiler(helper)
+        raise
+    return helper
+
+
+def join_compiler(helper: BaseProcess | None) -> None:
+    """Wait for :func:`warm_up_reconstruction`'s compiling process (stopped if it hangs)."""
+    if helper is not None:
+        helper.join(HELPER_TIMEOUT_S)
+        if helper.is_alive():
+            helper.terminate()
 
 
 def _uncached(dispatcher: object) -> bool:
@@ -201,9 +210,11 @@ def ingest_and_reconstruct(
     tasks = [SubjectWork(str(task.rows["subject_id"].iloc[0]), Path(folder) / file, task,
                          inputs, path)
              for file, task, path in zip(work.files, work.tasks, paths, strict=True)]  # fmt: skip
-    if reconstruct_too:
-        warm_up_reconstruction()
-    outcomes = run_tasks(run_subject, tasks, trials_progress(work, progress))
+    helper = warm_up_reconstruction() if reconstruct_too else None
+    try:
+        outcomes = run_tasks(run_subject, tasks, trials_progress(work, progress))
+    finally:
+        join_compiler(helper)
     parts = [o.ingest for o in outcomes if o.ingest is not None]
     ing = manifest(work.dataset, list(zip(work.files, parts, strict=True)),
                    list(work.dataset.problems))  # fmt: skip
@@ -224,8 +235,11 @@ def reconstruct_ingested(ing: IngestManifest, folder: Path, params: StageParams,
                          ReconstructInputs(dict(spec.birds), spec.sampling_hz,
                                            params.reconstruct, ing.anthropometry[sid]), path)
              for (sid, file), path in zip(ing.files.items(), paths, strict=True)]  # fmt: skip
-    warm_up_reconstruction()
-    return run_tasks(run_subject, tasks, progress)
+    helper = warm_up_reconstruction()
+    try:
+        return run_tasks(run_subject, tasks, progress)
+    finally:
+        join_compiler(helper)
 
 
 
