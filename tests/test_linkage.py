@@ -187,3 +187,30 @@ def test_compiled_joint_frames_equal_numpy(linkage) -> None:  # type: ignore[no-
             joint_frames_nb(q[k], joff, jax, pos, rot)
             np.testing.assert_allclose(pos, pos_ref[k], atol=1e-14)
             np.testing.assert_allclose(rot, rot_ref[k], atol=1e-14)
+
+
+def test_head_in_torso_as_quaternions_is_the_matrices(linkage: Linkage) -> None:
+    from scipy.spatial.transform import Rotation
+
+    from mocapik.linkage import (
+        head_in_torso,
+        head_in_torso_quaternion,
+        quaternion_angle_rad,
+        rotation_angle_rad,
+    )
+
+    rng = np.random.default_rng(12)
+    q = rng.uniform(-1.5, 1.5, (300, 14))
+    quat = head_in_torso_quaternion(q, linkage.joint_axis)
+    np.testing.assert_allclose(np.linalg.norm(quat, axis=-1), 1.0, rtol=0, atol=1e-14)
+    as_matrix = Rotation.from_quat(quat[:, [1, 2, 3, 0]]).as_matrix()  # scipy: (x, y, z, w)
+    np.testing.assert_allclose(as_matrix, head_in_torso(q, linkage.joint_axis), atol=1e-14)
+    other = q + rng.normal(scale=0.2, size=q.shape)
+    np.testing.assert_allclose(
+        quaternion_angle_rad(quat, head_in_torso_quaternion(other, linkage.joint_axis)),
+        rotation_angle_rad(head_in_torso(q, linkage.joint_axis),
+                           head_in_torso(other, linkage.joint_axis)), rtol=0, atol=1e-9)
+    # A known small turn: the angle to the last digits, where the trace's arccos has half.
+    tiny = Rotation.from_rotvec([[3e-9, -4e-9, 0.0]]).as_quat()[:, [3, 0, 1, 2]]
+    np.testing.assert_allclose(quaternion_angle_rad(np.array([[1.0, 0, 0, 0]]), tiny), 5e-9,
+                               rtol=1e-12)  # fmt: skip

@@ -114,6 +114,36 @@ def test_report_is_self_contained(first_run: Path) -> None:
     assert text.count('alt="Figure 3: ') == 2
 
 
+def test_the_reports_accuracy_against_the_truth_sums_the_trials(small: Path,
+                                                                  first_run: Path) -> None:
+    """truth.reconstruction_error (the banner's table) against the plain per-trial sums: every
+    joint's angle and the head's orientation (matrices, its angle from the trace)."""
+    from mocapik.linkage import head_in_torso, rotation_angle_rad
+    from mocapik.pipeline.runner import load_stage
+    from mocapik.truth import reconstruction_error
+
+    measured = load_stage(small, first_run, "reconstruct").reaches
+    got = reconstruction_error(measured, small / "truth" / "joint_angles.parquet")
+    truth = pd.read_parquet(small / "truth" / "joint_angles.parquet")
+    squares, head, n = np.zeros(14), 0.0, 0
+    for i, (sid, tid) in enumerate(zip(measured.table["subject_id"], measured.table["trial_id"],
+                                       strict=True)):  # fmt: skip
+        t, q = measured.angles(i)
+        tr = truth[(truth.subject_id == sid) & (truth.trial_id == tid)]
+        q_true = np.stack([np.interp(t, tr.time_s, tr[c]) for c in JOINT_NAMES], axis=1)
+        squares += np.sum((q - q_true) ** 2, axis=0)
+        axes = measured.linkages[sid].joint_axis
+        head += float(np.sum(rotation_angle_rad(head_in_torso(q, axes),
+                                                head_in_torso(q_true, axes)) ** 2))  # fmt: skip
+        n += len(q)
+    assert n == int(measured.trial_start[-1]) and n > 1000
+    np.testing.assert_allclose(got["rms_deg"].to_numpy()[:14],
+                               np.degrees(np.sqrt(squares / n)), rtol=1e-12)  # fmt: skip
+    assert list(got["joint"])[-1] == "head"
+    np.testing.assert_allclose(got["rms_deg"].iloc[-1], np.degrees(np.sqrt(head / n)),
+                               rtol=1e-6)  # the trace's arccos: half the digits  # fmt: skip
+
+
 def test_a_dataset_without_truth_is_reported_as_recorded(tmp_path: Path) -> None:
     from mocapik.truth import data_source
 

@@ -354,6 +354,39 @@ def head_in_torso(q: FloatArray, joint_axis: FloatArray) -> FloatArray:
     return rot
 
 
+def head_in_torso_quaternion(q: FloatArray, joint_axis: FloatArray) -> FloatArray:
+    """:func:`head_in_torso` as unit quaternions (..., 4), (w, x, y, z).
+
+    The product of the neck and head joints' half-angle quaternions: a few operations per
+    sample where the matrices' product is five stacked 3 x 3 products (slow in numpy).
+    """
+    q = _check_q(q)
+    axes = np.broadcast_to(np.asarray(joint_axis, dtype=np.float64), (*q.shape[:-1], 14, 3))
+    w, x, y, z = (np.ones(q.shape[:-1]), *np.zeros((3, *q.shape[:-1])))
+    for j in NECK_HEAD:
+        c, s = np.cos(0.5 * q[..., j]), np.sin(0.5 * q[..., j])
+        u0, u1, u2 = s * axes[..., j, 0], s * axes[..., j, 1], s * axes[..., j, 2]
+        w, x, y, z = (w * c - x * u0 - y * u1 - z * u2, w * u0 + x * c + y * u2 - z * u1,
+                      w * u1 - x * u2 + y * c + z * u0, w * u2 + x * u1 - y * u0 + z * c)
+    return np.stack([w, x, y, z], axis=-1)
+
+
+def quaternion_angle_rad(quat_a: FloatArray, quat_b: FloatArray) -> FloatArray:
+    """Angle [rad] of the rotation between unit quaternions (..., 4), (...).
+
+    ``2 atan2(|a* b|'s vector part, |its scalar|)``: accurate for small angles too, where
+    :func:`rotation_angle_rad`'s ``arccos`` of the trace loses half the digits.
+    """
+    a, b = np.asarray(quat_a, dtype=np.float64), np.asarray(quat_b, dtype=np.float64)
+    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    w = aw * bw + ax * bx + ay * by + az * bz
+    v0 = aw * bx - ax * bw - ay * bz + az * by
+    v1 = aw * by + ax * bz - ay * bw - az * bx
+    v2 = aw * bz - ax * by + ay * bx - az * bw
+    return np.asarray(2.0 * np.arctan2(np.sqrt(v0 * v0 + v1 * v1 + v2 * v2), np.abs(w)))
+
+
 def rotation_angle_rad(rot_a: FloatArray, rot_b: FloatArray) -> FloatArray:
     """Angle [rad] of the rotation taking ``rot_a`` to ``rot_b`` (both (..., 3, 3)), (...)."""
     trace = np.einsum("...ji,...ji->...", rot_a, rot_b)
