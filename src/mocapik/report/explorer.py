@@ -33,13 +33,12 @@ TORSO_POINTS = 26  # instants of the movement for Figure 4
 TORSO = ("torso_extension", "torso_lateral_bend", "torso_axial_rotation")
 
 
-def trial_label(table: pd.DataFrame, i: int) -> str:
-    """``S01 T001: 45 deg, low, 60 cm`` for the picker."""
-    col = table.columns.get_loc
-    r = table.iloc[i].to_numpy()
-    return (f"{r[col('subject_id')]} {r[col('trial_id')]}: "
-            f"{float(r[col('target_azimuth_deg')]):g} deg, {r[col('target_height')]}, "
-            f"{float(r[col('target_distance_cm')]):g} cm")  # fmt: skip
+def trial_labels(table: pd.DataFrame) -> list[str]:
+    """``S01 T001: 45 deg, low, 60 cm`` for the picker, per row of ``table``."""
+    return [f"{sid} {tid}: {float(azimuth):g} deg, {height}, {float(distance):g} cm"
+            for sid, tid, azimuth, height, distance in zip(
+                table["subject_id"], table["trial_id"], table["target_azimuth_deg"],
+                table["target_height"], table["target_distance_cm"], strict=True)]  # fmt: skip
 
 
 def explorer_data(measured: Measured,
@@ -83,12 +82,13 @@ def _run_data(measured: Measured, a: int, b: int,
     sight_mm = np.round(sight * 1000).astype(int)
     torso_tenths = np.round(np.rad2deg(torso) * 10).astype(int)
     target_mm = np.round(target * 1000).astype(int)
+    labels = trial_labels(table.iloc[a:b])
     for i in range(b - a):
         drawn = {name: {"start": _stick(sticks[i, s, 0]), "end": _stick(sticks[i, s, 1]),
                         "gaze": sight_mm[i, s].T.tolist(),
                         "torso": torso_tenths[i, s].T.tolist()}
                  for s, name in enumerate(names)}  # fmt: skip
-        yield {"label": trial_label(table, a + i), "target": target_mm[i].tolist(),
+        yield {"label": labels[i], "target": target_mm[i].tolist(),
                "series": drawn}  # fmt: skip
 
 
