@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import scipy.signal
@@ -49,3 +51,23 @@ def test_too_short_to_filter_is_said() -> None:
     assert filtfilt(sos, np.zeros((16, 3))).shape == (16, 3)
     with pytest.raises(ValueError, match="cut-off in \\(0, 1\\)"):
         butterworth_sos(2, 1.0)
+
+
+def test_a_trial_too_short_for_the_filters_ends_is_set_aside_saying_so(tiny_clean: Path) -> None:
+    import pandas as pd
+
+    from mocapik.ingest.cleaning import CleaningParams, clean_records
+    from mocapik.ingest.dataset_toml import read_spec
+    from mocapik.ingest.reader import read_records
+    from mocapik.ingest.records import TrialError
+
+    spec = read_spec(tiny_clean)
+    trials = pd.read_csv(tiny_clean / "trials.csv")
+    rows, notes = read_records(tiny_clean / trials["file"].iloc[0], spec)
+    middle = float(np.median(rows[:, 0]))  # the reach under way: every bird moves
+    first = rows[(rows[:, 0] >= middle) & (rows[:, 0] < middle + 24.5 / spec.sampling_hz)]
+    order_10 = CleaningParams(filter_order=10, min_samples=10)  # 5 sections: 33 a side
+    with pytest.raises(TrialError, match=r"2[0-9] samples are too few to filter: the filter's "
+                                         r"ends take 33 samples each \(an order-10 filter"):
+        clean_records(first, spec, order_10, notes)
+    assert 20 <= len(clean_records(first, spec, CleaningParams(min_samples=10), notes).time_s) < 26
