@@ -20,7 +20,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.joints import JOINT_IDS, JOINT_NAMES
-from mocapik.linkage import NECK_HEAD, head_in_torso_quaternion, quaternion_angle_rad
+from mocapik.linkage import head_in_torso_quaternion, quaternion_angle_rad
 from mocapik.measured_store import Measured
 
 HEAD_ORIENTATION = "head_orientation_in_torso"  # the accuracy table's row for it
@@ -75,31 +75,38 @@ def reconstruction_error(measured: Measured, truth_path: Path) -> pd.DataFrame:
     squares = np.zeros((len(table), 14))
     head_squares = np.zeros(len(table))
     found = np.zeros(len(table), dtype=bool)
-    # The neck and head angles, measured and true, of each subject's trials: the head's
-    # orientation is composed a subject at a time (per trial, that was most of the time).
-    necks: dict[str, list[tuple[int, NDArray[np.float64], NDArray[np.float64]]]] = {}
+    # A subject's trials, (row, measured, true angles): the head's orientation is composed a
+    # subject at a time (per trial, that was most of the time), one subject held at once.
+    held: list[tuple[int, NDArray[np.float64], NDArray[np.float64]]] = []
+
+    def head_errors(sid: str) -> None:
+        if not held:
+            return
+        # Both through the calibrated linkage's axes: the truth's own are not in the dataset.
+        axes = measured.linkages[sid].joint_axis
+        angle = quaternion_angle_rad(
+            head_in_torso_quaternion(np.concatenate([t[1] for t in held]), axes),
+            head_in_torso_quaternion(np.concatenate([t[2] for t in held]), axes))
+        ends = np.cumsum([len(t[1]) for t in held])
+        for (i, _, _), part in zip(held, np.split(angle, ends[:-1]), strict=True):
+            head_squares[i] = float(np.sum(part**2))
+        held.clear()
+
+    sid = ""
     for key, time, true in true_trials(truth_path):
         i = index.get(key)
         if i is None:
             continue
+        if key[0] != sid:
+            head_errors(sid)
+            sid = key[0]
         t_meas, q_meas = measured.angles(i)
+        q_true = np.stack([np.interp(t_meas, time, true[:, j]) for j in range(14)], axis=1)
         for j in range(14):
-            est = np.interp(t_meas, time, true[:, j])
-            squares[i, j] = float(np.sum((q_meas[:, j] - est) ** 2))
-        q_true = np.zeros((len(t_meas), 14))
-        q_true[:, list(NECK_HEAD)] = np.stack([np.interp(t_meas, time, true[:, j])
-                                               for j in NECK_HEAD], axis=1)  # fmt: skip
-        necks.setdefault(key[0], []).append((i, q_meas, q_true))
+            squares[i, j] = float(np.sum((q_meas[:, j] - q_true[:, j]) ** 2))
+        held.append((i, q_meas, q_true))
         found[i] = True
-    for sid, trials in necks.items():
-        # Both through the calibrated linkage's axes: the truth's own are not in the dataset.
-        axes = measured.linkages[sid].joint_axis
-        angle = quaternion_angle_rad(
-            head_in_torso_quaternion(np.concatenate([t[1] for t in trials]), axes),
-            head_in_torso_quaternion(np.concatenate([t[2] for t in trials]), axes))
-        ends = np.cumsum([len(t[1]) for t in trials])
-        for (i, _, _), part in zip(trials, np.split(angle, ends[:-1]), strict=True):
-            head_squares[i] = float(np.sum(part**2))
+    head_errors(sid)
     total, head_ss, count = np.zeros(14), 0.0, 0
     for k in np.flatnonzero(found):  # one trial after another, as the sums always ran
         total += squares[k]
