@@ -260,11 +260,8 @@ def _clean_frames(rows: FloatArray, frames: NDArray[np.int64], spec: DatasetSpec
     quat = _continuous(_in_L(rows[frames.ravel(), 5:9], spec).reshape(len(t), len(birds), 4))
     pose = np.concatenate([pos_tx @ spec.rot_tx_to_L.T + spec.pos_tx_in_L_m, quat], axis=2)
     time_s = _time_base(float(t[0].max()), float(t[-1].min()), spec, params)
-    if np.all(t == t[:, :1]):
-        on_base = _resampled(t[:, 0], pose, time_s)
-    else:
-        on_base = np.stack([_resampled(t[:, k], pose[:, k], time_s)
-                            for k in range(len(birds))], axis=1)  # fmt: skip
+    on_base = np.stack([_resampled(t[:, k], pose[:, k], time_s)
+                        for k in range(len(birds))], axis=1)  # fmt: skip
     return _filtered(time_s, on_base, birds, spec, params, notes)
 
 

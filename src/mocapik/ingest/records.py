@@ -124,7 +124,7 @@ def float_table(text: str, columns: tuple[str, ...], notes: list[str]) -> FloatA
                                                                              pa.float64())))
         return np.column_stack([np.asarray(c.to_numpy(), dtype=np.float64)
                                 for c in table.columns]).reshape(table.num_rows, len(names))
-    except (pa.ArrowInvalid, ValueError):
+    except ValueError:  # pyarrow.ArrowInvalid among them
         pass
     try:
         return np.asarray(pd.read_csv(io.StringIO(text), dtype=np.float64, engine="c",
