@@ -78,9 +78,10 @@ def main() -> None:
         with (root / "dataset.toml").open("a") as toml:
             toml.write(f'[markers]\nfollow_pelvis = "{args.follow_pelvis}"\n')
         config = load_config(overrides=["reconstruct.limits=anatomical"])
-        params: ReconstructParams = stage_params(config).reconstruct
-        landmarks_only = replace(params, orientation_weight=0.0)
         ing = ingest(root)
+        params: ReconstructParams = stage_params(config).reconstruct.for_recording(
+            markers=ing.dataset.spec.birds_are_clusters)  # as the pipeline weighs the clusters
+        landmarks_only = replace(params, orientation_weight=0.0)
         trial = ing.trials[0]
         t_mk, t_os, t_import, t_lm = [], [], [], []
         rec = rec_lm = None

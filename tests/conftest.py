@@ -79,8 +79,9 @@ DETERMINED = ("torso_extension", "torso_lateral_bend", "torso_axial_rotation",
 
 
 def truth_errors(root: Path, params: Any = None) -> tuple[dict[str, float], float, Any, Any]:
-    """A synthetic dataset ingested and reconstructed (``params``: ReconstructParams, or the
-    defaults), against its truth.
+    """A synthetic dataset ingested and reconstructed as the pipeline does (``params``:
+    ReconstructParams, or the defaults; the orientation weight of the recording's birds),
+    against its truth.
 
     Returns per joint the RMS error [deg], the head orientation's in the torso [deg], the
     ingest result and the reconstruction.
@@ -90,10 +91,13 @@ def truth_errors(root: Path, params: Any = None) -> tuple[dict[str, float], floa
     from mocapik.ingest.load import ingest
     from mocapik.joints import JOINT_NAMES
     from mocapik.linkage import head_in_torso, rotation_angle_rad
+    from mocapik.reconstruct.params import ReconstructParams
     from mocapik.reconstruct.solve import reconstruct
 
     ing = ingest(root)
-    rec = reconstruct(ing.trials, ing.anthropometry, ing.dataset.spec.birds, params)
+    spec = ing.dataset.spec
+    p = (params or ReconstructParams()).for_recording(markers=spec.birds_are_clusters)
+    rec = reconstruct(ing.trials, ing.anthropometry, spec.birds, p)
     truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
     squares, head, n = np.zeros(14), 0.0, 0
     for k, t in enumerate(ing.trials):

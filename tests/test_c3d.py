@@ -289,8 +289,10 @@ def test_following_the_pelvis_heading_takes_a_standing_turn_off_the_trunk(
     # Measured: 1.1 degrees RMS (r = 0.9996) over a lean of -27..67 degrees; without following
     # the heading 8.4 (the serve turns the body, and a lean in L splits into lateral bend).
     assert np.sqrt(np.mean((trunk - marker) ** 2)) < 3.0
-    # Measured: median 17.7 mm, largest 43 mm (19.3 and 133 without following it).
-    assert np.median(angles["residual_rms_mm"]) < 19.0
+    # Measured: median 19.5 mm, largest 45 mm (21.2 and 69 without following it). At
+    # orientation_weight_markers 0.5: 17.7 mm, yet the lean above 1.12 degrees against 1.02 (0.92
+    # at 2): the landmark residual falls as the fit trusts sliding markers more (docs/pipeline.md).
+    assert np.median(angles["residual_rms_mm"]) < 20.5
     assert angles["residual_rms_mm"].max() < 60.0
     notes = pd.read_csv(out / "tables" / "trial_notes.csv")
     assert list(notes.columns) == ["subject_id", "trial_id", "note"]
@@ -468,14 +470,60 @@ def test_cluster_orientations_average_the_skin_motion_landmark_markers_carry(
                                         skin_motion_m_per_rad=0.01)), root)  # fmt: skip
     rms, head, ing, rec = truth_errors(root)
     assert not ing.problems
-    # Measured: determined joints 0.8-6.6 degrees RMS (mean 3.3; upperarm_axial_rotation the
-    # worst), head 3.2, landmark residual median 7.4 mm (1.05 without skin motion).
+    # Measured (orientation_weight_markers 1): determined joints 0.2-5.9 degrees RMS (mean 3.2;
+    # upperarm_axial_rotation the worst), head 3.3, landmark residual median 7.8 mm (at 0.5:
+    # 6.9 worst, head 3.1, 7.4 mm).
     assert max(rms[j] for j in DETERMINED) < 9.0 and head < 4.5, (rms, head)
     assert 4.0 < np.median(rec.residual_rms_mm) < 12.0
-    # Measured: landmarks alone 17.5 degrees on upperarm_axial_rotation, head 5.7.
-    alone, head_alone, _, _ = truth_errors(root, ReconstructParams(orientation_weight=0.0))
+    # Measured: landmarks alone 17.4 degrees on upperarm_axial_rotation, head 5.7.
+    alone, head_alone, _, _ = truth_errors(root, ReconstructParams(orientation_weight_markers=0.0))
     assert alone["upperarm_axial_rotation"] > 1.5 * rms["upperarm_axial_rotation"]
     assert head_alone > head
+    # The clusters' own default weight (1) against the sensors' (0.5): the worst joint 5.9 against
+    # 6.9 degrees, the mean 3.2 against 3.4.
+    half, _, _, _ = truth_errors(root, ReconstructParams(orientation_weight_markers=0.5))
+    assert max(rms[j] for j in DETERMINED) < max(half[j] for j in DETERMINED) - 0.5
+    assert np.mean([rms[j] for j in DETERMINED]) < np.mean([half[j] for j in DETERMINED])
+
+
+def test_the_pipeline_weighs_optical_clusters_with_their_own_weight(tmp_path: Path) -> None:
+    """`mocapik reconstruct` on a c3d-markers dataset fits with orientation_weight_markers, and
+    orientation_weight (the sensors') leaves it alone."""
+    from typer.testing import CliRunner
+
+    from mocapik.cli.main import app
+    from mocapik.ingest.load import ingest
+    from mocapik.joints import JOINT_NAMES
+    from mocapik.reconstruct.params import ReconstructParams
+    from mocapik.reconstruct.solve import reconstruct
+    from mocapik.synth import SynthOptions, generate, write_dataset
+
+    root = tmp_path / "optical"
+    write_dataset(generate(SynthOptions(subjects=1, repetitions=1, geometry="departing",
+                                        static=True, seed=5, format="c3d-markers",
+                                        skin_motion_m_per_rad=0.005)), root)  # fmt: skip
+    ing = ingest(root)
+    assert ing.dataset.spec.birds_are_clusters
+
+    def direct(weight: float) -> np.ndarray:
+        rec = reconstruct(ing.trials, ing.anthropometry, ing.dataset.spec.birds,
+                          ReconstructParams(orientation_weight=weight))  # fmt: skip
+        return rec.q_rad
+
+    def run(*sets: str) -> np.ndarray:
+        out = tmp_path / f"out{len(list(tmp_path.iterdir()))}"
+        args = ["reconstruct", str(root), "--out", str(out), "--quiet"]
+        result = CliRunner().invoke(app, args + [a for s in sets for a in ("--set", s)])
+        assert result.exit_code == 0, result.output
+        angles = pd.read_parquet(out / "data" / "joint_angles.parquet")
+        return angles[list(JOINT_NAMES)].to_numpy()
+
+    at_one, at_half = direct(1.0), direct(0.5)
+    assert np.abs(at_one - at_half).max() > 1e-3  # the weight matters here
+    default = run()
+    assert np.abs(default - at_one).max() < 1e-6
+    assert np.abs(run("reconstruct.orientation_weight_markers=0.5") - at_half).max() < 1e-6
+    assert np.abs(run("reconstruct.orientation_weight=2") - default).max() == 0.0
 
 
 def test_synthetic_segment_poses_are_anatomical_and_reconstruct_to_the_truth(

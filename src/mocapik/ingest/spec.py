@@ -77,6 +77,11 @@ class DatasetSpec:
         return self.birds.get(sensor) or f"{self.tracks[sensor]} track"
 
     @property
+    def birds_are_clusters(self) -> bool:
+        """Every bird is a rigid fit of optical markers (kind ``c3d-markers``)."""
+        return self.kind == "c3d-markers"
+
+    @property
     def head_observed(self) -> bool:
         """A bird on the head, or EYE, TRL and TRR tracked: the head's posture is measured."""
         return "head" in self.birds.values() or {"EYE", "TRL", "TRR"} <= set(self.tracks.values())

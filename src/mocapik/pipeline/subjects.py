@@ -204,7 +204,8 @@ def ingest_and_reconstruct(
     """
     work = subject_tasks(dataset, params.ingest, folder)
     spec = work.dataset.spec
-    inputs = (ReconstructInputs(dict(spec.birds), spec.sampling_hz, params.reconstruct)
+    recon = params.reconstruct.for_recording(markers=spec.birds_are_clusters)
+    inputs = (ReconstructInputs(dict(spec.birds), spec.sampling_hz, recon)
               if reconstruct_too else None)  # fmt: skip
     paths = _measured_paths(measured_folder, len(work.tasks))
     tasks = [SubjectWork(str(task.rows["subject_id"].iloc[0]), Path(folder) / file, task,
@@ -231,9 +232,10 @@ def reconstruct_ingested(ing: IngestManifest, folder: Path, params: StageParams,
     """
     spec = ing.dataset.spec
     paths = _measured_paths(measured_folder, len(ing.files))
+    recon = params.reconstruct.for_recording(markers=spec.birds_are_clusters)
     tasks = [SubjectWork(sid, Path(folder) / file, None,
                          ReconstructInputs(dict(spec.birds), spec.sampling_hz,
-                                           params.reconstruct, ing.anthropometry[sid]), path)
+                                           recon, ing.anthropometry[sid]), path)
              for (sid, file), path in zip(ing.files.items(), paths, strict=True)]  # fmt: skip
     helper = warm_up_reconstruction()
     try:

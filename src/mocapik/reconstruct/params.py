@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,7 +15,11 @@ class ReconstructParams:
     """Parameters of the IK (the ``[reconstruct]`` table of the pipeline config).
 
     Attributes:
-        orientation_weight: weight of each bird-axis point relative to a landmark.
+        orientation_weight: weight of each bird-axis point relative to a landmark, for birds
+            that are 6-DOF sensors (or a lab's segment poses).
+        orientation_weight_markers: the same for optical recordings (``c3d-markers``), whose
+            birds are rigid fits of marker clusters: a cluster's orientation averages its
+            markers' sliding on the skin, while a landmark carries its own (docs/pipeline.md).
         axis_length_m: distance of the axis points from the bird's origin [m].
         first_iterations: iteration cap for a trial's first sample (a cold start).
         max_iterations: iteration cap for the other samples (warm-started).
@@ -36,6 +41,7 @@ class ReconstructParams:
     """
 
     orientation_weight: float = 0.5
+    orientation_weight_markers: float = 1.0
     axis_length_m: float = 0.1
     first_iterations: int = 200
     max_iterations: int = 30
@@ -52,10 +58,21 @@ class ReconstructParams:
         w = np.asarray(self.prior_joint_weights, dtype=np.float64)
         if w.shape != (14,) or not np.all(np.isfinite(w)) or np.any(w < 0):
             raise ValueError("reconstruct.prior_joint_weights must be 14 non-negative numbers")
-        for name in ("orientation_weight", "axis_length_m", "tolerance_rad", "prior_weight"):
+        for name in ("orientation_weight", "orientation_weight_markers", "axis_length_m",
+                     "tolerance_rad", "prior_weight"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"reconstruct.{name} must be finite and >= 0, got {value}")
         if self.axis_length_m <= 0 or self.calibration_stride < 1 or self.max_iterations < 1:
             raise ValueError("reconstruct.axis_length_m must be > 0, calibration_stride and "
                              "max_iterations >= 1")  # fmt: skip
+
+    def for_recording(self, markers: bool) -> ReconstructParams:
+        """These parameters with the orientation weight of the recording's birds.
+
+        ``markers``: the birds are rigid fits of optical marker clusters; the weight used is
+        then ``orientation_weight_markers``.
+        """
+        if not markers:
+            return self
+        return dataclasses.replace(self, orientation_weight=self.orientation_weight_markers)
