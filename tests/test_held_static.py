@@ -165,20 +165,46 @@ def test_a_seated_static_gives_the_geometry_with_the_templates_zero(
     # elbow and neck within 1.5 degrees RMS.
     for name in ARM_AND_TRUNK:
         assert held["centred"][name] <= 1.5, (name, held["centred"])
-    # The shoulder: flexion and abduction within the 2.5 degrees aimed at (2.2 and 0.6 here,
-    # 3.3 and 1.1 before the elbow's axis from the reaches turned the upper arm). Its axial
-    # rotation is 4.4 (6.4 before; 0.5 upright), but not for want of geometry: the upper arm's
-    # orientation in the torso, each one's zero removed as a constant rotation, is within
-    # 0.71 degrees RMS of the truth (0.34 upright). What the angles' offsets cannot remove is
-    # the different zero itself (up to 12 degrees for one subject here), which the held
-    # posture cannot tell from flexion and abduction: the truth's zero is the synthetic
-    # subject's own arm hang, the run's the template's.
+    # The shoulder: flexion, abduction and axial rotation 0.45, 0.79 and 0.89 here (2.2, 0.6
+    # and 4.4 while the arm's landmarks were fitted where they sit rather than from GH: the
+    # template's GH, 6 cm off this subject's, bent the held elbow to 88 degrees, not 75). The
+    # upper arm's orientation in the torso, each one's zero removed as a constant rotation, is
+    # within 0.82 degrees RMS of the truth (0.34 upright). What the angles' offsets cannot
+    # remove is the different zero itself, which the held posture cannot tell from flexion and
+    # abduction: the truth's zero is the synthetic subject's own arm hang, the run's the
+    # template's.
     assert held["centred"]["shoulder_flexion"] <= 2.5, held["centred"]
     assert held["centred"]["shoulder_abduction"] <= 2.5, held["centred"]
-    assert held["centred"]["upperarm_axial_rotation"] <= 5.0, held["centred"]
+    assert held["centred"]["upperarm_axial_rotation"] <= 2.5, held["centred"]
+    # The elbow is a hinge whose zero, the arm straight in its plane, is the truth's too: no
+    # convention to remove. Measured: 1.8 degrees RMS (9.5 before).
+    assert held["raw"]["elbow_flexion"] <= 2.5, held["raw"]
     assert held["shoulder_deg"] <= 1.0, held["shoulder_deg"]
     assert held["shoulder_deg"] <= zero["shoulder_deg"] + 0.5, (held["shoulder_deg"],
                                                                 zero["shoulder_deg"])
+
+
+def test_a_parents_departure_does_not_bend_the_held_arm() -> None:
+    """The held posture from a subject whose GH sits 6 cm from where the template's clavicle
+    puts it: the arm's angles come from its own landmarks' vectors, not from the template's
+    GH. Before, the elbow held at 75 degrees was solved at 67, the shoulder's abduction 8.7
+    degrees off and its flexion 3.6."""
+    from mocapik.anthropometry import from_stature, from_zero_posture
+    from mocapik.ingest.held_posture import solve_held_posture
+    from mocapik.joints import LANDMARKS
+    from mocapik.linkage import build_linkage, forward_kinematics, zero_posture
+
+    template = build_linkage(from_stature(1.75))
+    zero = zero_posture(template)
+    arm = [LANDMARKS.index(n) for n in ("GH", "EJC", "WJC", "FT")]
+    zero[arm] += np.array([0.03, 0.05, -0.02])  # the whole arm hangs from a GH that departs
+    subject = build_linkage(from_zero_posture(1.75, zero))
+    q_true = np.radians([-12, 0, 0, 0, 0, 30, 8, 0, 75, -8, 0, -15, 0, 0.0])
+    held, _ = forward_kinematics(subject, q_true)
+    q = solve_held_posture(template, held)
+    for name in ("shoulder_flexion", "shoulder_abduction", "elbow_flexion"):
+        j = JOINT_NAMES.index(name)
+        assert abs(np.degrees(q[j] - q_true[j])) < 0.5, (name, np.degrees(q - q_true))
 
 
 def test_a_declared_elbow_is_held_at_its_value(seated: Path, tmp_path: Path) -> None:

@@ -59,7 +59,9 @@ HINGE_MAX_WOBBLE = 0.25  # the turns off the axis, as a share of those about it 
 # sits behind SC) that no constant offset undoes in the reaches: landmark residuals doubled.
 SEGMENT_GROUPS: tuple[tuple[tuple[int, ...], tuple[str, ...]], ...] = (
     ((0,), ("T1", "SC")),  # torso_extension
-    ((5, 6, 7, 8), ("EJC", "WJC", "FT")),  # shoulder and elbow (axial rotation with it bent)
+    # shoulder and elbow (axial rotation with it bent); not FT: the hand's angle on the forearm
+    # (up to 13 degrees in departing subjects) is the subject's, and bent the elbow's solve.
+    ((5, 6, 7, 8), ("EJC", "WJC")),
     ((9,), ("HNJ",)),  # neck_vertical
     ((11,), ("EYE", "TRL", "TRR")),  # head_extension
 )
@@ -117,12 +119,18 @@ def solve_held_posture(linkage: Linkage, held_m: FloatArray,
 
         axis = _signed_axis(linkage, q, elbow_axis_L) if ELBOW in free else None
 
+        ref, has_ref = _references(held_m, seen)
+        measured = held_m[seen] - np.where(has_ref, held_m[ref], 0.0)
+
         def residual(x: FloatArray, free: list[int] = free, seen: list[int] = seen,
+                     ref: list[int] = ref, has_ref: NDArray[np.bool_] = has_ref,
+                     measured: FloatArray = measured,
                      axis: FloatArray | None = axis) -> FloatArray:  # fmt: skip
             trial = q.copy()
             trial[free] = x
             pos, rot = forward_kinematics(linkage, trial)
-            parts = [(pos[seen] - held_m[seen]).ravel(), PRIOR_WEIGHT * x]
+            model = pos[seen] - np.where(has_ref, pos[ref], 0.0)
+            parts = [(model - measured).ravel(), PRIOR_WEIGHT * x]
             if axis is not None:  # the elbow's axis: joint 8's, turned by the upper arm (7)
                 parts.append(AXIS_LEVER_M * (rot[EJC] @ linkage.joint_axis[ELBOW] - axis))
             return np.concatenate(parts)
@@ -132,6 +140,22 @@ def solve_held_posture(linkage: Linkage, held_m: FloatArray,
                             xtol=1e-12, ftol=1e-12)  # fmt: skip
         q[free] = fit.x
     return q
+
+
+def _references(held_m: FloatArray, seen: list[int]) -> tuple[list[int], NDArray[np.bool_]]:
+    """Each seen landmark's reference landmark, and (k, 1) whether the reference is measured.
+
+    Where it is not, the landmark is fitted where it sits.
+
+    Each landmark is fitted as its vector from the joint centre it hangs from
+    (:data:`HANGS_FROM`), where that centre is measured: a parent segment's departure from the
+    template (GH 6 cm from where the template's clavicle puts it) then moves no child's
+    angles. Fitted where they sit, the arm's landmarks had followed the template's GH: a
+    75-degree elbow was solved at up to 90, and every reach's elbow carried the difference.
+    """
+    ref = [LANDMARKS.index(HANGS_FROM[LANDMARKS[i]]) for i in seen]
+    measured = np.all(np.isfinite(held_m[ref]), axis=1)[:, None]
+    return ref, measured
 
 
 def _signed_axis(linkage: Linkage, q: FloatArray,
