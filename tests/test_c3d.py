@@ -486,6 +486,40 @@ def test_cluster_orientations_average_the_skin_motion_landmark_markers_carry(
     assert np.mean([rms[j] for j in DETERMINED]) < np.mean([half[j] for j in DETERMINED])
 
 
+def test_the_heads_orientation_beats_the_rigid_fits_of_its_clusters(tmp_path: Path) -> None:
+    """Clusters sliding 2 mm per radian, 5 % occlusions: the head's orientation in the torso
+    from the fit is at least as close to the truth as the two clusters' rigid fits composed
+    (each segment's frame from its cluster's bird, the static trial's mounting removed)."""
+    from mocapik.joints import JOINT_NAMES
+    from mocapik.linkage import head_in_torso, rotation_angle_rad
+    from mocapik.synth import SynthOptions, generate, write_dataset
+
+    from .conftest import truth_errors
+
+    root = tmp_path / "optical"
+    write_dataset(generate(SynthOptions(subjects=2, repetitions=1, geometry="departing",
+                                        static=True, seed=7, format="c3d-markers",
+                                        skin_motion_m_per_rad=0.002, occlusion=0.05)), root)
+    _, head, ing, rec = truth_errors(root)
+    truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
+    order = {seg: k for k, (_, seg) in enumerate(sorted(ing.dataset.spec.birds.items()))}
+    squares, n = 0.0, 0
+    for t in ing.trials:
+        tr = truth[(truth.subject_id == t.subject_id) & (truth.trial_id == t.trial_id)]
+        q_true = np.stack([np.interp(t.poses.time_s, tr.time_s, tr[c]) for c in JOINT_NAMES], 1)
+        mount = np.asarray(ing.anthropometry[t.subject_id].birds_zero)[:, 3:].reshape(-1, 3, 3)
+        torso, head_frame = (t.poses.rot_bird_to_L[:, order[s]] @ mount[order[s]].T
+                             for s in ("torso", "head"))  # fmt: skip
+        rigid = np.swapaxes(torso, 1, 2) @ head_frame
+        axes = rec.linkages[t.subject_id].joint_axis
+        squares += float(np.sum(rotation_angle_rad(rigid, head_in_torso(q_true, axes)) ** 2))
+        n += len(q_true)
+    rigid_deg = float(np.degrees(np.sqrt(squares / n)))
+    # Measured: 0.71 against 0.83 degrees RMS (seeds 1, 3 and 7 of 4 subjects: 0.81 / 1.06,
+    # 1.12 / 1.41, 0.91 / 1.08).
+    assert head <= rigid_deg, (head, rigid_deg)
+
+
 def test_the_pipeline_weighs_optical_clusters_with_their_own_weight(tmp_path: Path) -> None:
     """`mocapik reconstruct` on a c3d-markers dataset fits with orientation_weight_markers, and
     orientation_weight (the sensors') leaves it alone."""
