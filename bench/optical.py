@@ -15,7 +15,9 @@ dataset), with the head's orientation in the torso.
 
 Keys: ``optical_rms_deg_mocapik``, ``optical_rms_deg_opensim`` (per joint),
 ``optical_rms_deg_head_orientation_*``, ``optical_joints_determined_at_least_as_accurate`` (of
-11: the 10 determined joints and the head), ``optical_frames_compared``.
+11: the 10 determined joints and the head), ``optical_frames_compared``: all on seed 7.
+``optical_by_seed``: the same comparison on other datasets (``--other-seeds``), each with the
+count, the worst determined joint of each and the joints where mocapik is behind.
 """
 
 from __future__ import annotations
@@ -177,9 +179,23 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=24)
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         help="a pipeline parameter, stage.key=value (repeatable)")
+    parser.add_argument("--other-seeds", default="1,2,3,4",
+                        help="more datasets (comma-separated seeds) for optical_by_seed; '' none")
     args = parser.parse_args()
     figures: dict[str, object] = {"machine": platform.platform(), "overrides": args.overrides}
     figures.update(optical_against_opensim(args.subjects, args.trials, overrides=args.overrides))
+    by_seed = {}
+    for seed in [int(v) for v in args.other_seeds.split(",") if v.strip()]:
+        other = optical_against_opensim(args.subjects, args.trials, seed, args.overrides)
+        mk, os_ = other["optical_rms_deg_mocapik"], other["optical_rms_deg_opensim"]
+        assert isinstance(mk, dict) and isinstance(os_, dict)
+        by_seed[str(seed)] = {
+            "at_least_as_accurate": other["optical_joints_determined_at_least_as_accurate"],
+            "worst_mocapik": round(float(other["optical_rms_deg_max_determined_mocapik"]), 3),  # type: ignore[arg-type]
+            "worst_opensim": round(float(other["optical_rms_deg_max_determined_opensim"]), 3),  # type: ignore[arg-type]
+            "behind": [JOINT_NAMES[j] for j in DETERMINED
+                       if mk[JOINT_NAMES[j]] > os_[JOINT_NAMES[j]]]}  # fmt: skip
+    figures["optical_by_seed"] = by_seed
     targets = {"optical_joints_determined_at_least_as_accurate": (">=", 11)}
     report(figures, targets, args.json)
 
