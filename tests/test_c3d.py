@@ -214,7 +214,7 @@ def test_a_real_plug_in_gait_serve_reconstructs(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     angles = pd.read_parquet(out / "data" / "joint_angles.parquet")
     assert len(angles) == 1092 and set(angles["trial_id"]) == {"serve"}
-    # Measured: median 19.3 mm, max 133 mm (a standing serve turns the whole body, which the
+    # Measured: median 21.2 mm, max 69 mm (a standing serve turns the whole body, which the
     # seated linkage's fixed base cannot); the static second fits at 0.4 mm.
     assert np.median(angles["residual_rms_mm"]) < 25.0
     assert angles["residual_rms_mm"].iloc[:40].mean() < 2.0
@@ -233,7 +233,7 @@ def test_a_sample_stops_where_what_is_left_is_below_the_tolerance(tmp_path: Path
     what is left is) on the serve, where large residuals make Gauss-Newton converge linearly:
     every determined joint within 0.02 degree of a solve to 1e-9 rad. Measured 0.004 (a rule
     1000 times too loose: 4.3 degrees). Without following the heading the fit is poor enough
-    (19 mm, 133 at worst) that samples end in other minima: 11-13 degrees either way."""
+    (19 mm, 69 at worst) that samples end in other minima: 11-13 degrees either way."""
     from dataclasses import replace
 
     from mocapik.ingest.load import ingest
@@ -286,8 +286,8 @@ def test_following_the_pelvis_heading_takes_a_standing_turn_off_the_trunk(
     marker = np.interp(angles["time_s"], times, lean)
     trunk = -np.degrees(angles["torso_extension"].to_numpy())
     trunk -= trunk[angles["time_s"].to_numpy() < 0.8].mean()
-    # Measured: 1.1 degrees RMS (r = 0.9996) over a lean of -27..67 degrees; without following
-    # the heading 8.4 (the serve turns the body, and a lean in L splits into lateral bend).
+    # Measured: 1.0 degree RMS (r = 0.9995) over a lean of -27..67 degrees; without following
+    # the heading 8.9 (the serve turns the body, and a lean in L splits into lateral bend).
     assert np.sqrt(np.mean((trunk - marker) ** 2)) < 3.0
     # Measured: median 19.5 mm, largest 45 mm (21.2 and 69 without following it). At
     # orientation_weight_markers 0.5: 17.7 mm, yet the lean above 1.12 degrees against 1.02 (0.92
