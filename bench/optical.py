@@ -191,8 +191,8 @@ def main() -> None:
         assert isinstance(mk, dict) and isinstance(os_, dict)
         by_seed[str(seed)] = {
             "at_least_as_accurate": other["optical_joints_determined_at_least_as_accurate"],
-            "worst_mocapik": round(float(other["optical_rms_deg_max_determined_mocapik"]), 3),  # type: ignore[arg-type]
-            "worst_opensim": round(float(other["optical_rms_deg_max_determined_opensim"]), 3),  # type: ignore[arg-type]
+            "worst_mocapik": round(float(other["optical_rms_deg_max_determined_mocapik"]), 3),
+            "worst_opensim": round(float(other["optical_rms_deg_max_determined_opensim"]), 3),
             "behind": [JOINT_NAMES[j] for j in DETERMINED
                        if mk[JOINT_NAMES[j]] > os_[JOINT_NAMES[j]]]}  # fmt: skip
     figures["optical_by_seed"] = by_seed

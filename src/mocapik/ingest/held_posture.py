@@ -60,7 +60,7 @@ HINGE_MAX_WOBBLE = 0.25  # the turns off the axis, as a share of those about it 
 SEGMENT_GROUPS: tuple[tuple[tuple[int, ...], tuple[str, ...]], ...] = (
     ((0,), ("T1", "SC")),  # torso_extension
     # shoulder and elbow (axial rotation with it bent); not FT: the hand's angle on the forearm
-    # (up to 13 degrees in departing subjects) is the subject's, and bent the elbow's solve.
+    # is the subject's own geometry (kept when turned back), and it bent the elbow's solve.
     ((5, 6, 7, 8), ("EJC", "WJC")),
     ((9,), ("HNJ",)),  # neck_vertical
     ((11,), ("EYE", "TRL", "TRR")),  # head_extension
@@ -143,15 +143,12 @@ def solve_held_posture(linkage: Linkage, held_m: FloatArray,
 
 
 def _references(held_m: FloatArray, seen: list[int]) -> tuple[list[int], NDArray[np.bool_]]:
-    """Each seen landmark's reference landmark, and (k, 1) whether the reference is measured.
+    """Each seen landmark's reference (:data:`HANGS_FROM`), and (k, 1) whether it is measured.
 
-    Where it is not, the landmark is fitted where it sits.
-
-    Each landmark is fitted as its vector from the joint centre it hangs from
-    (:data:`HANGS_FROM`), where that centre is measured: a parent segment's departure from the
-    template (GH 6 cm from where the template's clavicle puts it) then moves no child's
-    angles. Fitted where they sit, the arm's landmarks had followed the template's GH: a
-    75-degree elbow was solved at up to 90, and every reach's elbow carried the difference.
+    A landmark is fitted as its vector from the joint centre it hangs from where that centre
+    is measured, else where it sits. So a parent segment's departure from the template (a GH
+    cm from where the template's clavicle puts it) moves no child's angles: fitted where they
+    sit, the arm's landmarks followed the template's GH and bent the held elbow.
     """
     ref = [LANDMARKS.index(HANGS_FROM[LANDMARKS[i]]) for i in seen]
     measured = np.all(np.isfinite(held_m[ref]), axis=1)[:, None]
