@@ -83,6 +83,38 @@ def test_an_optical_folder_gives_its_clusters_static_trials_and_frame(optical: P
     assert "## To edit" in notes and notes.count(".c3d |") == 58  # a row per file
 
 
+def test_clusters_labelled_the_labs_own_way_are_found_and_named_from_the_motion(
+        optical: Path, tmp_path: Path) -> None:  # fmt: skip
+    """Cluster labels that name no segment (``CL3_1``, numbered in no body order) and no pelvis
+    or head markers to show the vertical: the groups are still exactly the clusters (the
+    rigidly joined forearm and hand apart by their numbers), up comes from the trunk's motion
+    (the hip it turns about lies below its cluster), and each group's segment from the motion."""
+    import ezc3d
+
+    truth = tomllib.loads((optical / "synth" / "dataset.toml").read_text())
+    clusters = truth["markers"]["clusters"]
+    order = ["torso", "upper_arm", "forearm", "hand", "head"]  # CL1 ... CL5
+    rename = {m: f"CL{k + 1}_{i + 1}" for k, seg in enumerate(order)
+              for i, m in enumerate(clusters[seg])}  # fmt: skip
+    raw = tmp_path / "raw"
+    shutil.copytree(optical / "raw", raw)
+    for path in raw.rglob("*.c3d"):
+        c3d = ezc3d.c3d(str(path))
+        labels = c3d["parameters"]["POINT"]["LABELS"]["value"]
+        c3d["parameters"]["POINT"]["LABELS"]["value"] = [rename.get(m, m) for m in labels]
+        c3d.write(str(path))
+    init_dataset(raw, tmp_path / "ds")
+    doc = tomllib.loads((tmp_path / "ds" / "dataset.toml").read_text())
+    found = doc["markers"]["clusters"]
+    assert found == {seg: [rename[m] for m in clusters[seg]] for seg in clusters}, found
+    rotation = np.array(doc["transmitter"]["rotation"])
+    true_rotation = np.array(truth["transmitter"]["rotation"])
+    angle = np.degrees(np.arccos(np.clip((np.trace(rotation @ true_rotation.T) - 1) / 2, -1, 1)))
+    assert angle < 3.0, angle
+    text = (tmp_path / "ds" / "dataset.toml").read_text()
+    assert "the point the torso cluster turns about (the hip) to the cluster" in text
+
+
 def test_init_never_replaces_a_dataset_nor_writes_into_the_raw_folder(optical: Path,
                                                                       tmp_path: Path) -> None:
     out = tmp_path / "ds"

@@ -48,7 +48,8 @@ def up_axis(labels: tuple[str, ...], rest: FloatArray,
 
     From the pelvis markers to the highest body markers (C7, the head's, CLAV); else from all
     markers' centroid to those whose labels name the head; both snapped to the nearest lab axis.
-    Without either, ``default_up`` (the format's convention), marked CHECK.
+    Without either, ``default_up`` (the format's convention), marked CHECK
+    (:data:`ASSUMED_UP`): :func:`up_from_pivot` may then tell.
     """
     index = {n: i for i, n in enumerate(labels)}
     pelvis = [index[m] for m in PELVIS if m in index]
@@ -65,8 +66,24 @@ def up_axis(labels: tuple[str, ...], rest: FloatArray,
         return up, (f"{name}: the lab axis nearest the direction from all markers' centroid to "
                     f"the head's ({', '.join(labels[i] for i in head[:4])})")  # fmt: skip
     k = AXES.index(default_up)
-    return np.eye(3)[k], (f"+{default_up}: assumed, the format's convention (no pelvis, C7 or "
-                          "head markers show it): CHECK")  # fmt: skip
+    return np.eye(3)[k], (f"+{default_up}: {ASSUMED_UP}, the format's convention (no pelvis, "
+                          "C7 or head markers show it): CHECK")  # fmt: skip
+
+
+ASSUMED_UP = "assumed"  # in how the up axis was found, where nothing showed it
+
+
+def up_from_pivot(torso_rest_m: FloatArray, pivot: Pivot) -> tuple[FloatArray, str]:
+    """Up as the lab axis nearest the direction from the torso's pivot to its cluster.
+
+    ``torso_rest_m`` (T, K, 3): the torso cluster at rest; ``pivot``: the point it turns about
+    in the reaches (the hip, :mod:`mocapik.survey.pivot`). A trunk's cluster sits on the chest
+    or the back, above the hip it turns about, seated or standing: no label is needed.
+    """
+    body = np.nanmedian(np.nanmean(torso_rest_m, axis=1), axis=0) - pivot.point_m
+    up, name = _signed_axis(body)
+    return up, (f"{name}: the lab axis nearest the direction from the point the torso cluster "
+                f"turns about (the hip) to the cluster, {100 * np.linalg.norm(body):.0f} cm")
 
 
 def forward_axis(labels: tuple[str, ...], rest: FloatArray, up: FloatArray,

@@ -100,13 +100,22 @@ def split_by_prefix(groups: list[Group]) -> list[Group]:
     for g in groups:
         by: dict[str, list[str]] = {}
         for label in g.markers:
-            by.setdefault(re.sub(r"[\d_\-\s]+$", "", label).upper(), []).append(label)
+            by.setdefault(_prefix(label), []).append(label)
         parts = [tuple(v) for v in by.values() if len(v) >= MIN_GROUP]
         if len(parts) >= 2 and sum(map(len, parts)) == len(g.markers):
             out += [Group(p, g.spread_m) for p in parts]
         else:
             out.append(g)
     return out
+
+
+def _prefix(label: str) -> str:
+    """A marker label without its index: ``FOREARM1`` and ``CL3_1`` -> ``FOREARM``, ``CL3``.
+
+    Only the last run of digits goes (and a separator before it), so a cluster's own number
+    stays: stripping every trailing digit and separator made ``CL3_1`` and ``CL4_1`` one.
+    """
+    return re.sub(r"[_\-\s]*\d+$", "", label.strip()).upper()
 
 
 def name_segments(groups: list[Group], xyz: FloatArray, labels: tuple[str, ...],

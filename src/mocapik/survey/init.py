@@ -36,11 +36,13 @@ from mocapik.survey.files import (
     transmitter_distance,
 )
 from mocapik.survey.frame import (
+    ASSUMED_UP,
     LabFrame,
     forward_axis,
     heading_range_deg,
     lab_frame,
     up_axis,
+    up_from_pivot,
 )
 from mocapik.survey.groups import Group, name_segments, pair_spread, rigid_groups, split_by_prefix
 from mocapik.survey.pivot import Pivot, torso_pivot
@@ -316,12 +318,19 @@ def _subject_frame(files: list[FileFacts]) -> tuple[LabFrame, list[Group], list[
     up = up_axis(tuple(common), rest, default_up)
     groups, loose = _groups(common, xyz, moving, up[0])
     torso = next((g.markers for g in groups if g.segment == "torso"), ())
+    pivot = _hip_pivot(files, columns, common, torso)
+    if ASSUMED_UP in up[1] and pivot is not None:  # no label shows up: the trunk's motion may
+        at = [common.index(m) for m in torso]
+        up = up_from_pivot(rest[:, at], pivot)
+        groups, loose = _groups(common, xyz, moving, up[0])  # the head: the highest group
+        torso = next((g.markers for g in groups if g.segment == "torso"), ())
+        pivot = _hip_pivot(files, columns, common, torso)
     hand: str | None = next((m for m in ("RFIN", "FT", "RHAND", "FIN") if m in common), None)
     if hand is None:
         hand = next((g.markers[0] for g in groups if g.segment == "hand"), None)
     forward = forward_axis(tuple(common), rest, up[0], torso, hand)
     frame = lab_frame(up, forward, heading_range_deg(tuple(common), xyz, up[0]))
-    frame = dataclasses.replace(frame, hip_pivot=_hip_pivot(files, columns, common, torso))
+    frame = dataclasses.replace(frame, hip_pivot=pivot)
     return frame, groups, loose + [m for m in labels if m not in common]
 
 
