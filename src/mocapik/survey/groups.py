@@ -90,23 +90,29 @@ def rigid_groups(labels: tuple[str, ...], spread: FloatArray,
     return groups, loose
 
 
-def split_by_prefix(groups: list[Group]) -> list[Group]:
-    """Groups whose labels fall into 2 or more prefixes of 3 or more markers each, split.
+def split_by_prefix(groups: list[Group]) -> tuple[list[Group], list[str]]:
+    """Groups split by their labels' prefixes, and the markers split off (landmark candidates).
 
-    Labs name a cluster's markers by a common prefix (FOREARM1, FOREARM2, ...); two clusters
-    that move rigidly together (a hand with the wrist held) stay apart by their names.
+    Labs name a cluster's markers by a common prefix (FOREARM1, FOREARM2, ...): a group holding
+    such a prefix of 3 or more markers is cut into those clusters. Two clusters that move
+    rigidly together (a hand with the wrist held) stay apart by their names, and a marker of
+    no such prefix riding rigidly with one (a marker on a bony landmark of the segment) is set
+    apart as a landmark candidate. A group with no prefix of 3 stays whole (C7, T10, CLAV, STRN).
     """
     out: list[Group] = []
+    apart: list[str] = []
     for g in groups:
         by: dict[str, list[str]] = {}
         for label in g.markers:
             by.setdefault(_prefix(label), []).append(label)
         parts = [tuple(v) for v in by.values() if len(v) >= MIN_GROUP]
-        if len(parts) >= 2 and sum(map(len, parts)) == len(g.markers):
+        held = {m for part in parts for m in part}
+        if parts and (len(parts) >= 2 or len(held) < len(g.markers)):
             out += [Group(p, g.spread_m) for p in parts]
+            apart += [m for m in g.markers if m not in held]
         else:
             out.append(g)
-    return out
+    return out, apart
 
 
 def _prefix(label: str) -> str:
@@ -123,13 +129,16 @@ def name_segments(groups: list[Group], xyz: FloatArray, labels: tuple[str, ...],
     """Each group's segment: from its labels where they say, else from the geometry (a guess).
 
     Geometry: the highest group is the head when it sits above the others by 10 cm or more;
-    the rest, by how far their centroid travels, torso (least) to hand (most).
+    the rest, by how far their centroid moves about its mean (RMS), torso (least) to hand
+    (most). Not by the length of its path: a tracker's noise adds to that in every frame, and
+    over a subject's files it hid the trunk among the arm's segments.
     """
     index = {n: i for i, n in enumerate(labels)}
     named = _by_labels(groups)
     centroid = [np.nanmean(xyz[:, [index[m] for m in g.markers]], axis=1) for g in groups]
     height = np.array([np.nanmedian(c @ up) for c in centroid])
-    travel = np.array([np.nansum(np.linalg.norm(np.diff(c, axis=0), axis=-1)) for c in centroid])
+    travel = np.array([np.sqrt(np.nanmean(np.sum((c - np.nanmean(c, axis=0)) ** 2, axis=-1)))
+                       for c in centroid])  # fmt: skip
     rest = [k for k in range(len(groups)) if k not in named]
     if "head" not in {s for s, _ in named.values()} and len(rest) >= 2:
         top = max(rest, key=lambda k: height[k])
@@ -141,9 +150,9 @@ def name_segments(groups: list[Group], xyz: FloatArray, labels: tuple[str, ...],
     free = [s for s in ORDER if s not in {s for s, _ in named.values()}]
     ranked = sorted(rest, key=lambda k: travel[k])
     for seg, k in zip(free, ranked, strict=False):
-        named[k] = (seg, f"a guess from the motion: its centroid travels {travel[k]:.2f} m, "
-                    f"rank {ranked.index(k) + 1} of {len(rest)} from the least (torso) to the "
-                    "most (hand)")
+        named[k] = (seg, f"a guess from the motion: its centroid moves {100 * travel[k]:.1f} cm "
+                    f"RMS, rank {ranked.index(k) + 1} of {len(rest)} from the least (torso) to "
+                    "the most (hand)")
     return [Group(g.markers, g.spread_m, *named.get(k, ("", "no segment left to give it")))
             for k, g in enumerate(groups)]  # fmt: skip
 

@@ -353,8 +353,9 @@ def _groups(common: list[str], xyz: np.ndarray, moving: np.ndarray,
     clustered = [m for m in common if m not in named]
     keep = [common.index(m) for m in clustered]
     groups, loose = rigid_groups(tuple(clustered), pair_spread(xyz[:, keep], moving))
-    groups = name_segments(split_by_prefix(groups), xyz[:, keep], tuple(clustered), up)
-    return groups, named + loose
+    groups, apart = split_by_prefix(groups)
+    groups = name_segments(groups, xyz[:, keep], tuple(clustered), up)
+    return groups, named + apart + loose
 
 
 def _reference(files: list[FileFacts], columns: list[list[int]]) -> np.ndarray:
