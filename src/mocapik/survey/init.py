@@ -317,21 +317,26 @@ def _subject_frame(files: list[FileFacts]) -> tuple[LabFrame, list[Group], list[
     default_up = "y" if all(f.path.suffix.lower() == ".trc" for f in files) else "z"
     up = up_axis(tuple(common), rest, default_up)
     groups, loose = _groups(common, xyz, moving, up[0])
-    torso = next((g.markers for g in groups if g.segment == "torso"), ())
-    pivot = _hip_pivot(files, columns, common, torso)
+    pivot = _hip_pivot(files, columns, common, _torso(groups))
     if ASSUMED_UP in up[1] and pivot is not None:  # no label shows up: the trunk's motion may
-        at = [common.index(m) for m in torso]
-        up = up_from_pivot(rest[:, at], pivot)
+        up = up_from_pivot(rest[:, [common.index(m) for m in _torso(groups)]], pivot)
         groups, loose = _groups(common, xyz, moving, up[0])  # the head: the highest group
-        torso = next((g.markers for g in groups if g.segment == "torso"), ())
-        pivot = _hip_pivot(files, columns, common, torso)
-    hand: str | None = next((m for m in ("RFIN", "FT", "RHAND", "FIN") if m in common), None)
-    if hand is None:
-        hand = next((g.markers[0] for g in groups if g.segment == "hand"), None)
-    forward = forward_axis(tuple(common), rest, up[0], torso, hand)
+        pivot = _hip_pivot(files, columns, common, _torso(groups))
+    forward = forward_axis(tuple(common), rest, up[0], _torso(groups), _hand(common, groups))
     frame = lab_frame(up, forward, heading_range_deg(tuple(common), xyz, up[0]))
     frame = dataclasses.replace(frame, hip_pivot=pivot)
     return frame, groups, loose + [m for m in labels if m not in common]
+
+
+def _torso(groups: list[Group]) -> tuple[str, ...]:
+    """The markers of the group named torso (none: empty)."""
+    return next((g.markers for g in groups if g.segment == "torso"), ())
+
+
+def _hand(common: list[str], groups: list[Group]) -> str | None:
+    """A marker on the hand: one named so, else the first of the group named hand."""
+    named = next((m for m in ("RFIN", "FT", "RHAND", "FIN") if m in common), None)
+    return named or next((g.markers[0] for g in groups if g.segment == "hand"), None)
 
 
 def _hip_pivot(files: list[FileFacts], columns: list[list[int]], common: list[str],
