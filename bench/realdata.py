@@ -80,7 +80,7 @@ def main() -> None:
         config = load_config(overrides=["reconstruct.limits=anatomical"])
         ing = ingest(root)
         params: ReconstructParams = stage_params(config).reconstruct.for_recording(
-            markers=ing.dataset.spec.birds_are_clusters)  # as the pipeline weighs the clusters
+            markers=ing.dataset.spec.birds_are_technical_clusters)  # as the pipeline does
         landmarks_only = replace(params, orientation_weight=0.0)
         trial = ing.trials[0]
         t_mk, t_os, t_import, t_lm = [], [], [], []

@@ -96,7 +96,7 @@ def truth_errors(root: Path, params: Any = None) -> tuple[dict[str, float], floa
 
     ing = ingest(root)
     spec = ing.dataset.spec
-    p = (params or ReconstructParams()).for_recording(markers=spec.birds_are_clusters)
+    p = (params or ReconstructParams()).for_recording(markers=spec.birds_are_technical_clusters)
     rec = reconstruct(ing.trials, ing.anthropometry, spec.birds, p)
     truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
     squares, head, n = np.zeros(14), 0.0, 0

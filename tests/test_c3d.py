@@ -214,7 +214,7 @@ def test_a_real_plug_in_gait_serve_reconstructs(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     angles = pd.read_parquet(out / "data" / "joint_angles.parquet")
     assert len(angles) == 1092 and set(angles["trial_id"]) == {"serve"}
-    # Measured: median 21.2 mm, max 69 mm (a standing serve turns the whole body, which the
+    # Measured: median 19.3 mm, max 69 mm (a standing serve turns the whole body, which the
     # seated linkage's fixed base cannot); the static second fits at 0.4 mm.
     assert np.median(angles["residual_rms_mm"]) < 25.0
     assert angles["residual_rms_mm"].iloc[:40].mean() < 2.0
@@ -286,13 +286,11 @@ def test_following_the_pelvis_heading_takes_a_standing_turn_off_the_trunk(
     marker = np.interp(angles["time_s"], times, lean)
     trunk = -np.degrees(angles["torso_extension"].to_numpy())
     trunk -= trunk[angles["time_s"].to_numpy() < 0.8].mean()
-    # Measured: 1.0 degree RMS (r = 0.9995) over a lean of -27..67 degrees; without following
+    # Measured: 1.1 degrees RMS (r = 0.9996) over a lean of -27..67 degrees; without following
     # the heading 8.9 (the serve turns the body, and a lean in L splits into lateral bend).
     assert np.sqrt(np.mean((trunk - marker) ** 2)) < 3.0
-    # Measured: median 19.5 mm, largest 45 mm (21.2 and 69 without following it). At
-    # orientation_weight_markers 0.5: 17.7 mm, yet the lean above 1.12 degrees against 1.02 (0.92
-    # at 2): the landmark residual falls as the fit trusts sliding markers more (docs/pipeline.md).
-    assert np.median(angles["residual_rms_mm"]) < 20.5
+    # Measured: median 17.7 mm, largest 43 mm (19.3 and 69 without following it).
+    assert np.median(angles["residual_rms_mm"]) < 19.0
     assert angles["residual_rms_mm"].max() < 60.0
     notes = pd.read_csv(out / "tables" / "trial_notes.csv")
     assert list(notes.columns) == ["subject_id", "trial_id", "note"]
@@ -486,6 +484,28 @@ def test_cluster_orientations_average_the_skin_motion_landmark_markers_carry(
     assert np.mean([rms[j] for j in DETERMINED]) < np.mean([half[j] for j in DETERMINED])
 
 
+def test_plug_in_gaits_segments_keep_the_sensors_weight(tmp_path: Path) -> None:
+    """Plug-in Gait's markers sit on the landmarks: its segments are not technical clusters,
+    and the sensors' orientation_weight (0.5) fits them better than the clusters' (1) when the
+    skin slides (5 mm per radian, 2 departing subjects)."""
+    from mocapik.reconstruct.params import ReconstructParams
+    from mocapik.synth import SynthOptions, generate, write_dataset
+
+    from .conftest import DETERMINED, truth_errors
+
+    root = tmp_path / "pig"
+    write_dataset(generate(SynthOptions(subjects=2, repetitions=1, geometry="departing",
+                                        static=True, seed=8, format="c3d-markers",
+                                        marker_set="plug-in-gait", skin_motion_m_per_rad=0.005,
+                                        occlusion=0.05)), root)  # fmt: skip
+    rms, _, ing, _ = truth_errors(root)
+    assert not ing.dataset.spec.birds_are_technical_clusters
+    forced, _, _, _ = truth_errors(root, ReconstructParams(orientation_weight=1.0))
+    mean = np.mean([rms[j] for j in DETERMINED])
+    # Measured: 1.26 against 1.48 degrees (3 subjects: 1.25 against 1.50).
+    assert mean < np.mean([forced[j] for j in DETERMINED]), (rms, forced)
+
+
 def test_the_heads_orientation_beats_the_rigid_fits_of_its_clusters(tmp_path: Path) -> None:
     """Clusters sliding 2 mm per radian, 5 % occlusions: the head's orientation in the torso
     from the fit is at least as close to the truth as the two clusters' rigid fits composed
@@ -537,7 +557,7 @@ def test_the_pipeline_weighs_optical_clusters_with_their_own_weight(tmp_path: Pa
                                         static=True, seed=5, format="c3d-markers",
                                         skin_motion_m_per_rad=0.005)), root)  # fmt: skip
     ing = ingest(root)
-    assert ing.dataset.spec.birds_are_clusters
+    assert ing.dataset.spec.birds_are_technical_clusters
 
     def direct(weight: float) -> np.ndarray:
         rec = reconstruct(ing.trials, ing.anthropometry, ing.dataset.spec.birds,

@@ -77,9 +77,19 @@ class DatasetSpec:
         return self.birds.get(sensor) or f"{self.tracks[sensor]} track"
 
     @property
-    def birds_are_clusters(self) -> bool:
-        """Every bird is a rigid fit of optical markers (kind ``c3d-markers``)."""
-        return self.kind == "c3d-markers"
+    def birds_are_technical_clusters(self) -> bool:
+        """Every bird is a rigid fit of optical markers of its own that place no landmark.
+
+        Kind ``c3d-markers`` with clusters on plates; not Plug-in Gait's segments, whose
+        markers sit on the landmarks themselves (RSHO, RELB, the wrist bar): the skin over a
+        bony landmark slides otherwise than a plate.
+        """
+        clusters = getattr(self.markers, "clusters", None)
+        landmarks = getattr(self.markers, "landmarks", None)
+        if self.kind != "c3d-markers" or clusters is None or landmarks is None:
+            return False
+        on_landmarks = {m for d in landmarks.values() for m in d.markers}
+        return not any(m in on_landmarks for c in clusters.values() for m in c)
 
     @property
     def head_observed(self) -> bool:

@@ -204,7 +204,7 @@ def ingest_and_reconstruct(
     """
     work = subject_tasks(dataset, params.ingest, folder)
     spec = work.dataset.spec
-    recon = params.reconstruct.for_recording(markers=spec.birds_are_clusters)
+    recon = params.reconstruct.for_recording(markers=spec.birds_are_technical_clusters)
     inputs = (ReconstructInputs(dict(spec.birds), spec.sampling_hz, recon)
               if reconstruct_too else None)  # fmt: skip
     paths = _measured_paths(measured_folder, len(work.tasks))
@@ -232,7 +232,7 @@ def reconstruct_ingested(ing: IngestManifest, folder: Path, params: StageParams,
     """
     spec = ing.dataset.spec
     paths = _measured_paths(measured_folder, len(ing.files))
-    recon = params.reconstruct.for_recording(markers=spec.birds_are_clusters)
+    recon = params.reconstruct.for_recording(markers=spec.birds_are_technical_clusters)
     tasks = [SubjectWork(sid, Path(folder) / file, None,
                          ReconstructInputs(dict(spec.birds), spec.sampling_hz,
                                            recon, ing.anthropometry[sid]), path)

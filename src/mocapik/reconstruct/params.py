@@ -16,10 +16,12 @@ class ReconstructParams:
 
     Attributes:
         orientation_weight: weight of each bird-axis point relative to a landmark, for birds
-            that are 6-DOF sensors (or a lab's segment poses).
-        orientation_weight_markers: the same for optical recordings (``c3d-markers``), whose
-            birds are rigid fits of marker clusters: a cluster's orientation averages its
-            markers' sliding on the skin, while a landmark carries its own (docs/pipeline.md).
+            that are 6-DOF sensors, a lab's segment poses or markers on the landmarks
+            (Plug-in Gait's segments).
+        orientation_weight_markers: the same for technical optical clusters (markers of
+            their own that place no landmark, :attr:`DatasetSpec.birds_are_technical_clusters`):
+            a plate's orientation averages its markers' sliding on the skin, while a landmark
+            carries its own (docs/pipeline.md).
         axis_length_m: distance of the axis points from the bird's origin [m].
         first_iterations: iteration cap for a trial's first sample (a cold start).
         max_iterations: iteration cap for the other samples (warm-started).
@@ -70,8 +72,8 @@ class ReconstructParams:
     def for_recording(self, markers: bool) -> ReconstructParams:
         """These parameters with the orientation weight of the recording's birds.
 
-        ``markers``: the birds are rigid fits of optical marker clusters; the weight used is
-        then ``orientation_weight_markers``.
+        ``markers``: the birds are rigid fits of technical optical clusters; the weight used
+        is then ``orientation_weight_markers``.
         """
         if not markers:
             return self
