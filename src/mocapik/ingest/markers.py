@@ -101,6 +101,16 @@ class MarkerSpec:
         """Our segments that have a bird (a cluster)."""
         return tuple(self.clusters)
 
+    @property
+    def clusters_place_no_landmark(self) -> bool:
+        """No cluster marker is a landmark's: plates of their own (technical clusters).
+
+        Not Plug-in Gait's segments, whose markers sit on the landmarks (RSHO, RELB, the wrist
+        bar): the skin over a bony landmark slides otherwise than a plate.
+        """
+        on_landmarks = {m for d in self.landmarks.values() for m in d.markers}
+        return not any(m in on_landmarks for c in self.clusters.values() for m in c)
+
     def used(self) -> tuple[str, ...]:
         """Every marker a cluster or landmark uses (the reference frame must see them all)."""
         names = {m for c in self.clusters.values() for m in c}

@@ -80,16 +80,11 @@ class DatasetSpec:
     def birds_are_technical_clusters(self) -> bool:
         """Every bird is a rigid fit of optical markers of its own that place no landmark.
 
-        Kind ``c3d-markers`` with clusters on plates; not Plug-in Gait's segments, whose
-        markers sit on the landmarks themselves (RSHO, RELB, the wrist bar): the skin over a
-        bony landmark slides otherwise than a plate.
+        Kind ``c3d-markers`` whose [markers] table says so
+        (:attr:`MarkerSpec.clusters_place_no_landmark`).
         """
-        clusters = getattr(self.markers, "clusters", None)
-        landmarks = getattr(self.markers, "landmarks", None)
-        if self.kind != "c3d-markers" or clusters is None or landmarks is None:
-            return False
-        on_landmarks = {m for d in landmarks.values() for m in d.markers}
-        return not any(m in on_landmarks for c in clusters.values() for m in c)
+        return self.kind == "c3d-markers" and bool(
+            getattr(self.markers, "clusters_place_no_landmark", False))
 
     @property
     def head_observed(self) -> bool:

@@ -137,7 +137,7 @@ def name_segments(groups: list[Group], xyz: FloatArray, labels: tuple[str, ...],
     named = _by_labels(groups)
     centroid = [np.nanmean(xyz[:, [index[m] for m in g.markers]], axis=1) for g in groups]
     height = np.array([np.nanmedian(c @ up) for c in centroid])
-    travel = np.array([np.sqrt(np.nanmean(np.sum((c - np.nanmean(c, axis=0)) ** 2, axis=-1)))
+    motion = np.array([np.sqrt(np.nanmean(np.sum((c - np.nanmean(c, axis=0)) ** 2, axis=-1)))
                        for c in centroid])  # fmt: skip
     rest = [k for k in range(len(groups)) if k not in named]
     if "head" not in {s for s, _ in named.values()} and len(rest) >= 2:
@@ -148,9 +148,9 @@ def name_segments(groups: list[Group], xyz: FloatArray, labels: tuple[str, ...],
                           f"{100 * above:.0f} cm above the others")
             rest.remove(top)
     free = [s for s in ORDER if s not in {s for s, _ in named.values()}]
-    ranked = sorted(rest, key=lambda k: travel[k])
+    ranked = sorted(rest, key=lambda k: motion[k])
     for seg, k in zip(free, ranked, strict=False):
-        named[k] = (seg, f"a guess from the motion: its centroid moves {100 * travel[k]:.1f} cm "
+        named[k] = (seg, f"a guess from the motion: its centroid moves {100 * motion[k]:.1f} cm "
                     f"RMS, rank {ranked.index(k) + 1} of {len(rest)} from the least (torso) to "
                     "the most (hand)")
     return [Group(g.markers, g.spread_m, *named.get(k, ("", "no segment left to give it")))

@@ -316,11 +316,12 @@ def _subject_frame(files: list[FileFacts]) -> tuple[LabFrame, list[Group], list[
     rest = _reference(files, columns)
     default_up = "y" if all(f.path.suffix.lower() == ".trc" for f in files) else "z"
     up = up_axis(tuple(common), rest, default_up)
-    groups, loose = _groups(common, xyz, moving, up[0])
+    rigid, loose = _groups(common, xyz, moving)
+    groups = name_segments(rigid, xyz, tuple(common), up[0])
     pivot = _hip_pivot(files, columns, common, _torso(groups))
     if ASSUMED_UP in up[1] and pivot is not None:  # no label shows up: the trunk's motion may
         up = up_from_pivot(rest[:, [common.index(m) for m in _torso(groups)]], pivot)
-        groups, loose = _groups(common, xyz, moving, up[0])  # the head: the highest group
+        groups = name_segments(rigid, xyz, tuple(common), up[0])  # the head: the highest
         pivot = _hip_pivot(files, columns, common, _torso(groups))
     forward = forward_axis(tuple(common), rest, up[0], _torso(groups), _hand(common, groups))
     frame = lab_frame(up, forward, heading_range_deg(tuple(common), xyz, up[0]))
@@ -348,9 +349,9 @@ def _hip_pivot(files: list[FileFacts], columns: list[list[int]], common: list[st
     return torso_pivot([f.xyz_m[:, c][:, at] for f, c in zip(files, columns, strict=True)])
 
 
-def _groups(common: list[str], xyz: np.ndarray, moving: np.ndarray,
-            up: np.ndarray) -> tuple[list[Group], list[str]]:  # fmt: skip
-    """The subject's rigid groups, each with its segment, and the markers none holds.
+def _groups(common: list[str], xyz: np.ndarray,
+            moving: np.ndarray) -> tuple[list[Group], list[str]]:  # fmt: skip
+    """The subject's rigid groups (their segments not yet named) and the markers none holds.
 
     A marker named as a landmark is that landmark, not a cluster's (it may ride on one).
     """
@@ -359,7 +360,6 @@ def _groups(common: list[str], xyz: np.ndarray, moving: np.ndarray,
     keep = [common.index(m) for m in clustered]
     groups, loose = rigid_groups(tuple(clustered), pair_spread(xyz[:, keep], moving))
     groups, apart = split_by_prefix(groups)
-    groups = name_segments(groups, xyz[:, keep], tuple(clustered), up)
     return groups, named + apart + loose
 
 
