@@ -115,6 +115,48 @@ def test_clusters_labelled_the_labs_own_way_are_found_and_named_from_the_motion(
     assert "the point the torso cluster turns about (the hip) to the cluster" in text
 
 
+def test_landmarks_seen_only_in_the_static_trial_leave_the_heading_to_the_reaches_start(
+        optical: Path, tmp_path: Path) -> None:  # fmt: skip
+    """Anatomical markers placed for the static trial alone (NaN in every reach) under the lab's
+    own names, and clusters labelled TH, RUA, RFA, RHND, HD: the clusters are found exactly,
+    the static-only markers are the landmark candidates, and forward comes from the hand where
+    the reaches start (on the thigh, ahead of the trunk), not from the static trial, whose arm
+    hangs at the side (52 degrees off here); the heading is marked CHECK."""
+    import ezc3d
+
+    truth = tomllib.loads((optical / "synth" / "dataset.toml").read_text())
+    clusters = truth["markers"]["clusters"]
+    prefix = {"torso": "TH", "head": "HD", "upper_arm": "RUA", "forearm": "RFA", "hand": "RHND"}
+    rename = {m: f"{prefix[seg]}{i + 1}" for seg, ms in clusters.items()
+              for i, m in enumerate(ms)}  # fmt: skip
+    anatomical = {"T1": "C7", "SC": "SJN", "HNJ": "NECK", "EYE": "NOSE", "TRL": "LEAR",
+                  "TRR": "REAR", "GH": "RSHO", "EJC": "RELB", "WJC": "RWRI", "FT": "RFIN"}
+    raw = tmp_path / "raw"
+    shutil.copytree(optical / "raw", raw)
+    for path in raw.rglob("*.c3d"):
+        c3d = ezc3d.c3d(str(path))
+        labels = c3d["parameters"]["POINT"]["LABELS"]["value"]
+        if path.stem != "static":
+            points = c3d["data"]["points"]
+            points[:3, [i for i, m in enumerate(labels) if m in anatomical], :] = np.nan
+            c3d["data"]["points"] = points
+        c3d["parameters"]["POINT"]["LABELS"]["value"] = [rename.get(m, anatomical.get(m, m))
+                                                         for m in labels]  # fmt: skip
+        c3d.write(str(path))
+    init_dataset(raw, tmp_path / "ds")
+    doc = tomllib.loads((tmp_path / "ds" / "dataset.toml").read_text())
+    assert doc["markers"]["clusters"] == {seg: [rename[m] for m in ms]
+                                          for seg, ms in clusters.items()}  # fmt: skip
+    text = (tmp_path / "ds" / "dataset.toml").read_text()
+    candidates = text.split("landmark candidates): ")[1].splitlines()[0]
+    assert sorted(candidates.split(", ")) == sorted(anatomical.values())
+    forward = np.array(doc["transmitter"]["rotation"])[0]
+    true_forward = np.array(truth["transmitter"]["rotation"])[0]
+    off = np.degrees(np.arccos(np.clip(forward @ true_forward, -1, 1)))
+    assert off < 20.0, off
+    assert "at the reaches' starts" in text and "CHECK" in text.split("# forward:")[1][:300]
+
+
 def test_init_never_replaces_a_dataset_nor_writes_into_the_raw_folder(optical: Path,
                                                                       tmp_path: Path) -> None:
     out = tmp_path / "ds"

@@ -87,13 +87,15 @@ def up_from_pivot(torso_rest_m: FloatArray, pivot: Pivot) -> tuple[FloatArray, s
 
 
 def forward_axis(labels: tuple[str, ...], rest: FloatArray, up: FloatArray,
-                 torso: tuple[str, ...], hand: str | None) -> tuple[FloatArray, str]:  # fmt: skip
+                 torso: tuple[str, ...], hands: tuple[str, ...],
+                 reach_starts: FloatArray | None = None) -> tuple[FloatArray, str]:  # fmt: skip
     """Forward (horizontal, unit) in the lab frame, and how.
 
     The pelvis's heading (its PSIS midpoint to its ASIS midpoint) at rest; else where the head
     faces (:func:`head_forward`); else the horizontal direction from the ``torso`` markers'
-    centroid to the ``hand`` at rest (the hand rests in front of the trunk); else the first lab
-    axis across ``up``, marked CHECK.
+    centroid to the first of ``hands`` seen at the reaches' starts (``reach_starts``, (T, M, 3):
+    a seated reach starts with the hand resting in front of the trunk; a static trial may hang
+    the arm at the side), marked CHECK; else the first lab axis across ``up``, marked CHECK.
     """
     index = {n: i for i, n in enumerate(labels)}
     forward, how = None, ""
@@ -102,10 +104,9 @@ def forward_axis(labels: tuple[str, ...], rest: FloatArray, up: FloatArray,
         how = "the pelvis's heading (PSIS to ASIS midpoints) at rest"
     elif (faces := head_forward(index, rest, up)) is not None:
         forward, how = faces
-    elif hand in index and torso and all(m in index for m in torso):
-        trunk = np.nanmean(rest[:, [index[m] for m in torso]], axis=1)
-        forward = np.nanmedian(rest[:, index[str(hand)]] - trunk, axis=0)
-        how = f"from the torso's markers to {hand} at rest (the hand rests in front of the trunk)"
+    elif (ahead := _hand_ahead(index, rest if reach_starts is None else reach_starts, torso,
+                               hands)) is not None:  # fmt: skip
+        forward, how = ahead
     first = np.eye(3)[next(k for k in range(3) if abs(up[k]) < 0.5)]  # a horizontal lab axis
     if forward is not None:
         forward = forward - (forward @ up) * up
@@ -114,6 +115,19 @@ def forward_axis(labels: tuple[str, ...], rest: FloatArray, up: FloatArray,
     forward = forward / np.linalg.norm(forward)
     heading = float(np.degrees(np.arctan2(forward @ np.cross(up, first), forward @ first)))
     return forward, f"{how}: {heading:.1f} degrees from +{AXES[int(np.argmax(first))]}"
+
+
+def _hand_ahead(index: dict[str, int], starts: FloatArray, torso: tuple[str, ...],
+                hands: tuple[str, ...]) -> tuple[FloatArray, str] | None:  # fmt: skip
+    """From the torso's centroid to the first of ``hands`` seen in ``starts``; None if none is."""
+    hand = next((m for m in hands if m in index
+                 and np.isfinite(starts[:, index[m]]).all(axis=-1).any()), None)  # fmt: skip
+    if hand is None or not torso or not all(m in index for m in torso):
+        return None
+    trunk = np.nanmean(starts[:, [index[m] for m in torso]], axis=1)
+    return np.nanmedian(starts[:, index[hand]] - trunk, axis=0), (
+        f"from the torso's markers to {hand} at the reaches' starts (the hand rests in front of "
+        "the trunk; CHECK: a right hand on the thigh sits 10-20 degrees to the right of ahead)")
 
 
 # (front, back) or, "across", (left, right): the head faces ahead of the back, or square to

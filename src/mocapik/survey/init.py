@@ -51,6 +51,7 @@ from mocapik.survey.toml_out import dataset_toml, landmarks_template, notes_text
 Progress = Callable[[int, int], None]
 WAND_WORDS = ("WAND", "POINTER", "PTR", "PROBE")
 STATIC_SHARE = 0.8  # a file still for this share of its length is a static trial
+REST_AT_START_S = 0.1  # a reach starts at rest: its first frames show the hand's rest
 PLACEHOLDER_STATURE_CM = 170.0
 TRIAL_HEADER = ("subject_id", "trial_id", "file", "target_azimuth_deg", "target_height",
                 "target_distance_cm", "target_x", "target_y", "target_z", "repetition",
@@ -323,7 +324,8 @@ def _subject_frame(files: list[FileFacts]) -> tuple[LabFrame, list[Group], list[
         up = up_from_pivot(rest[:, [common.index(m) for m in _torso(groups)]], pivot)
         groups = name_segments(rigid, xyz, tuple(common), up[0])  # the head: the highest
         pivot = _hip_pivot(files, columns, common, _torso(groups))
-    forward = forward_axis(tuple(common), rest, up[0], _torso(groups), _hand(common, groups))
+    forward = forward_axis(tuple(common), rest, up[0], _torso(groups), _hands(common, groups),
+                           _reach_starts(files, columns))  # fmt: skip
     frame = lab_frame(up, forward, heading_range_deg(tuple(common), xyz, up[0]))
     frame = dataclasses.replace(frame, hip_pivot=pivot)
     return frame, groups, loose + [m for m in labels if m not in common]
@@ -334,10 +336,10 @@ def _torso(groups: list[Group]) -> tuple[str, ...]:
     return next((g.markers for g in groups if g.segment == "torso"), ())
 
 
-def _hand(common: list[str], groups: list[Group]) -> str | None:
-    """A marker on the hand: one named so, else the first of the group named hand."""
-    named = next((m for m in ("RFIN", "FT", "RHAND", "FIN") if m in common), None)
-    return named or next((g.markers[0] for g in groups if g.segment == "hand"), None)
+def _hands(common: list[str], groups: list[Group]) -> tuple[str, ...]:
+    """Markers on the hand: those named so, then the group named hand's."""
+    named = tuple(m for m in ("RFIN", "FT", "RHAND", "FIN") if m in common)
+    return named + next((g.markers for g in groups if g.segment == "hand"), ())
 
 
 def _hip_pivot(files: list[FileFacts], columns: list[list[int]], common: list[str],
@@ -375,6 +377,14 @@ def _reference(files: list[FileFacts], columns: list[list[int]]) -> np.ndarray:
         return f.xyz_m[int(start * f.frame_rate_hz):int(end * f.frame_rate_hz)][:, c]
     f, c = files[0], columns[0]
     return f.xyz_m[:max(2, int(f.frame_rate_hz))][:, c]
+
+
+def _reach_starts(files: list[FileFacts], columns: list[list[int]]) -> np.ndarray | None:
+    """The first :data:`REST_AT_START_S` of each file that is not a static trial (T, M, 3)."""
+    starts = [f.xyz_m[:max(2, int(REST_AT_START_S * f.frame_rate_hz))][:, c]
+              for f, c in zip(files, columns, strict=True)
+              if f.still_share < STATIC_SHARE and f.xyz_m.size]  # fmt: skip
+    return np.concatenate(starts) if starts else None
 
 
 def _moving(f: FileFacts) -> np.ndarray:
