@@ -77,6 +77,7 @@ def test_an_optical_folder_gives_its_clusters_static_trials_and_frame(optical: P
     assert np.allclose(reaches.loc[expected.index, "target_x"].astype(float),
                        expected["target_x"] * 0.0254)  # from targets.csv  # fmt: skip
     text = (tmp_path / "ds" / "dataset.toml").read_text()
+    assert not any("[transmitter]" in e for e in survey.edits)  # the head shows forward
     assert "rate from POINT:RATE) in all 58 files" in text  # the evidence, as a comment
     assert "EDIT" in text and any("hip point" in e or "stature" in e for e in survey.edits)
     notes = (tmp_path / "ds" / "init_notes.md").read_text()
@@ -143,7 +144,9 @@ def test_landmarks_seen_only_in_the_static_trial_leave_the_heading_to_the_reache
         c3d["parameters"]["POINT"]["LABELS"]["value"] = [rename.get(m, anatomical.get(m, m))
                                                          for m in labels]  # fmt: skip
         c3d.write(str(path))
-    init_dataset(raw, tmp_path / "ds")
+    survey = init_dataset(raw, tmp_path / "ds")
+    assert any(e.startswith("dataset.toml [transmitter].rotation: forward guessed")
+               for e in survey.edits), survey.edits  # fmt: skip
     doc = tomllib.loads((tmp_path / "ds" / "dataset.toml").read_text())
     assert doc["markers"]["clusters"] == {seg: [rename[m] for m in ms]
                                           for seg, ms in clusters.items()}  # fmt: skip

@@ -135,6 +135,12 @@ def _transmitter(survey: Survey, frames: Frames, translation: str) -> list[str]:
                  default=0.0)  # fmt: skip
     agree = (f"; the other subjects' differ by up to {spread:.1f} degrees" if len(frames) > 1
              else "")
+    guessed = [w for w, how in (("up", frame.up_how), ("forward", frame.forward_how))
+               if "CHECK" in how]
+    if guessed:  # a heading off by 15 degrees turns the torso's and shoulder's angles as much
+        them = "it" if len(guessed) == 1 else "them"
+        survey.edits.append(f"dataset.toml [transmitter].rotation: {' and '.join(guessed)} "
+                            f"guessed (see its comments): check {them}, or give the lab's axes")
     return [*lines, f"# lab -> L (p_L = R p_lab), from subject {sid}{agree}",
             f"# up: {frame.up_how}", f"# forward: {frame.forward_how}",
             f"rotation = [{rows}]", translation]
