@@ -20,6 +20,12 @@ FloatArray = NDArray[np.float64]
 AXES = ("x", "y", "z")
 HIGH = ("C7", "LFHD", "RFHD", "LBHD", "RBHD", "T1", "CLAV")
 HEAD_WORDS = ("HEAD", "FHD", "BHD", "HAT")
+# The thorax's midline markers (ISB's IJ, PX, C7, T8; Plug-in Gait's CLAV, STRN, C7, T10): the
+# sternum's ahead of the spine's, the upper ones above the lower.
+CHEST = ("CLAV", "STRN", "IJ", "PX", "XIPH", "SJN")
+SPINE = ("C7", "T10", "T8", "T2")
+UPPER_TRUNK = ("C7", "IJ", "CLAV", "SJN", "T2")
+LOWER_TRUNK = ("T10", "T8", "PX", "XIPH", "STRN")
 TURNING_DEG = 20.0  # a pelvis whose heading ranges wider turns: follow it
 
 
@@ -47,27 +53,41 @@ def up_axis(labels: tuple[str, ...], rest: FloatArray,
     """Up in the lab frame, and how: from markers at rest ``rest`` (T, M, 3).
 
     From the pelvis markers to the highest body markers (C7, the head's, CLAV); else from all
-    markers' centroid to those whose labels name the head; both snapped to the nearest lab axis.
-    Without either, ``default_up`` (the format's convention), marked CHECK
-    (:data:`ASSUMED_UP`): :func:`up_from_pivot` may then tell.
+    markers' centroid to those whose labels name the head; else from the lower trunk's markers
+    to the upper's (T8 to C7, PX to IJ); each snapped to the nearest lab axis. Without these,
+    ``default_up`` (the format's convention), marked CHECK (:data:`ASSUMED_UP`):
+    :func:`up_from_pivot` may then tell.
     """
     index = {n: i for i, n in enumerate(labels)}
-    pelvis = [index[m] for m in PELVIS if m in index]
-    high = [index[m] for m in HIGH if m in index]
+    pelvis, high = _present(index, PELVIS), _present(index, HIGH)
+    upper, lower = _present(index, UPPER_TRUNK), _present(index, LOWER_TRUNK)
     head = [i for n, i in index.items() if any(w in n.upper() for w in HEAD_WORDS)]
     if len(pelvis) == 4 and high:
-        body = np.nanmedian(np.nanmean(rest[:, high], axis=1)
-                            - np.nanmean(rest[:, pelvis], axis=1), axis=0)  # fmt: skip
-        up, name = _signed_axis(body)
+        up, name = _signed_axis(_from_to(rest, pelvis, high))
         return up, f"{name}: the lab axis nearest the pelvis-to-{labels[high[0]]} direction"
     if head and len(head) < len(labels):
-        body = np.nanmedian(np.nanmean(rest[:, head], axis=1) - np.nanmean(rest, axis=1), axis=0)
-        up, name = _signed_axis(body)
+        up, name = _signed_axis(_from_to(rest, list(range(len(labels))), head))
         return up, (f"{name}: the lab axis nearest the direction from all markers' centroid to "
                     f"the head's ({', '.join(labels[i] for i in head[:4])})")  # fmt: skip
+    if upper and lower:
+        up, name = _signed_axis(_from_to(rest, lower, upper))
+        return up, (f"{name}: the lab axis nearest the direction from the lower trunk's markers "
+                    f"({', '.join(labels[i] for i in lower)}) to the upper's "
+                    f"({', '.join(labels[i] for i in upper)})")  # fmt: skip
     k = AXES.index(default_up)
     return np.eye(3)[k], (f"+{default_up}: {ASSUMED_UP}, the format's convention (no pelvis, "
-                          "C7 or head markers show it): CHECK")  # fmt: skip
+                          "C7, trunk or head markers show it): CHECK")  # fmt: skip
+
+
+def _present(index: dict[str, int], names: tuple[str, ...]) -> list[int]:
+    """The columns of those of ``names`` that ``index`` has."""
+    return [index[m] for m in names if m in index]
+
+
+def _from_to(rest: FloatArray, start: list[int], end: list[int]) -> FloatArray:
+    """From the ``start`` markers' centroid to the ``end`` ones', median over ``rest``."""
+    return np.asarray(np.nanmedian(np.nanmean(rest[:, end], axis=1)
+                                   - np.nanmean(rest[:, start], axis=1), axis=0))  # fmt: skip
 
 
 ASSUMED_UP = "assumed"  # in how the up axis was found, where nothing showed it
@@ -92,10 +112,11 @@ def forward_axis(labels: tuple[str, ...], rest: FloatArray, up: FloatArray,
     """Forward (horizontal, unit) in the lab frame, and how.
 
     The pelvis's heading (its PSIS midpoint to its ASIS midpoint) at rest; else where the head
-    faces (:func:`head_forward`); else the horizontal direction from the ``torso`` markers'
-    centroid to the first of ``hands`` seen at the reaches' starts (``reach_starts``, (T, M, 3):
-    a seated reach starts with the hand resting in front of the trunk; a static trial may hang
-    the arm at the side), marked CHECK; else the first lab axis across ``up``, marked CHECK.
+    faces (:func:`head_forward`); else the sternum's markers ahead of the spine's; else the
+    horizontal direction from the ``torso`` markers' centroid to the first of ``hands`` seen at
+    the reaches' starts (``reach_starts``, (T, M, 3): a seated reach starts with the hand
+    resting in front of the trunk; a static trial may hang the arm at the side), marked CHECK;
+    else the first lab axis across ``up``, marked CHECK.
     """
     index = {n: i for i, n in enumerate(labels)}
     forward, how = None, ""
@@ -104,6 +125,8 @@ def forward_axis(labels: tuple[str, ...], rest: FloatArray, up: FloatArray,
         how = "the pelvis's heading (PSIS to ASIS midpoints) at rest"
     elif (faces := head_forward(index, rest, up)) is not None:
         forward, how = faces
+    elif (chest := _chest_ahead(index, rest)) is not None:
+        forward, how = chest
     elif (ahead := _hand_ahead(index, rest if reach_starts is None else reach_starts, torso,
                                hands)) is not None:  # fmt: skip
         forward, how = ahead
@@ -115,6 +138,17 @@ def forward_axis(labels: tuple[str, ...], rest: FloatArray, up: FloatArray,
     forward = forward / np.linalg.norm(forward)
     heading = float(np.degrees(np.arctan2(forward @ np.cross(up, first), forward @ first)))
     return forward, f"{how}: {heading:.1f} degrees from +{AXES[int(np.argmax(first))]}"
+
+
+def _chest_ahead(index: dict[str, int], rest: FloatArray) -> tuple[FloatArray, str] | None:
+    """From the spine's markers to the sternum's (:data:`CHEST`, :data:`SPINE`) at rest."""
+    front = [m for m in CHEST if m in index]
+    back = [m for m in SPINE if m in index]
+    if not front or not back:
+        return None
+    line = _from_to(rest, [index[m] for m in back], [index[m] for m in front])
+    return line, (f"the sternum's markers ({', '.join(front)}) ahead of "
+                                        f"the spine's ({', '.join(back)}) at rest")
 
 
 def _hand_ahead(index: dict[str, int], starts: FloatArray, torso: tuple[str, ...],
