@@ -166,6 +166,26 @@ def test_listed_but_absent_and_unlisted_files(copy_of: Path) -> None:
     assert q[q.trial_id == "T999"].reason.str.contains("not listed in trials.csv").any()
 
 
+def test_a_raw_file_is_listed_by_its_path_or_through_a_link(tmp_path: Path) -> None:
+    """A raw file a row names by its own path, through a linked folder or with ``..`` is
+    listed, and so is a link no row names that leads to a listed file; any other is noted."""
+    from mocapik.ingest.problems import Problem
+    from mocapik.ingest.trials_table import unlisted_raw_files
+
+    raw = tmp_path / "raw" / "S01"
+    raw.mkdir(parents=True)
+    for name in ("T001.csv", "T002.csv", "T003.csv", "T004.c3d"):
+        (raw / name).write_text("x")
+    (tmp_path / "raw" / "alias").symlink_to("S01")
+    (raw / "link.csv").symlink_to("T003.csv")  # no row names it, but it leads to a listed file
+    (raw / "T005.trc").write_text("x")  # unlisted
+    problems: list[Problem] = []
+    unlisted_raw_files(tmp_path, ["raw/S01/T001.csv", "raw/alias/T002.csv",
+                                  "raw/S01/../S01/T003.csv", "raw/S01/T004.c3d"], problems)
+    noted = sorted(p.file for p in problems)
+    assert noted == ["raw/S01/T005.trc"], noted
+
+
 def test_landmark_missing_for_a_subject_sets_its_trials_aside(copy_of: Path) -> None:
     lm = pd.read_csv(copy_of / "landmarks.csv", dtype=str, keep_default_na=False)
     lm = lm[~((lm.subject_id == "S02") & (lm.landmark == "EJC"))]
