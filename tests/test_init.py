@@ -130,7 +130,7 @@ def test_landmarks_seen_only_in_the_static_trial_leave_the_heading_to_the_reache
     prefix = {"torso": "TH", "head": "HD", "upper_arm": "RUA", "forearm": "RFA", "hand": "RHND"}
     rename = {m: f"{prefix[seg]}{i + 1}" for seg, ms in clusters.items()
               for i, m in enumerate(ms)}  # fmt: skip
-    anatomical = {"T1": "C7", "SC": "SJN", "HNJ": "NECK", "EYE": "NOSE", "TRL": "LEAR",
+    anatomical = {"T1": "C7", "SC": "RSC", "HNJ": "NECK", "EYE": "NOSE", "TRL": "LEAR",
                   "TRR": "REAR", "GH": "RSHO", "EJC": "RELB", "WJC": "RWRI", "FT": "RFIN"}
     raw = tmp_path / "raw"
     shutil.copytree(optical / "raw", raw)
