@@ -160,6 +160,38 @@ def test_landmarks_seen_only_in_the_static_trial_leave_the_heading_to_the_reache
     assert "at the reaches' starts" in text and "CHECK" in text.split("# forward:")[1][:300]
 
 
+@pytest.mark.parametrize("clusters_too", [False, True])
+def test_landmark_markers_under_numbers_are_all_candidates(optical: Path, tmp_path: Path,
+                                                           clusters_too: bool) -> None:  # fmt: skip
+    """Landmark markers labelled LM01 ... LM10 (and, ``clusters_too``, the clusters CL1_1 ...
+    in no body order): the head's four (ears, eye, neck) ride it as a rigid group cut from its
+    cluster by their labels, which takes no segment (it made the head's family look level with
+    the head, so no head was found and every arm segment shifted); they are landmark candidates
+    with the other six, and the clusters are exactly the clusters, each named right."""
+    import ezc3d
+
+    truth = tomllib.loads((optical / "synth" / "dataset.toml").read_text())
+    clusters = truth["markers"]["clusters"]
+    landmarks = {m: f"LM{i + 1:02d}" for i, m in enumerate(truth["markers"]["landmarks"])}
+    order = ["torso", "upper_arm", "forearm", "hand", "head"]  # CL1 ... CL5
+    rename = ({m: f"CL{k + 1}_{i + 1}" for k, seg in enumerate(order)
+               for i, m in enumerate(clusters[seg])} if clusters_too else {})  # fmt: skip
+    raw = tmp_path / "raw"
+    shutil.copytree(optical / "raw", raw)
+    for path in raw.rglob("*.c3d"):
+        c3d = ezc3d.c3d(str(path))
+        labels = c3d["parameters"]["POINT"]["LABELS"]["value"]
+        c3d["parameters"]["POINT"]["LABELS"]["value"] = [rename.get(m, landmarks.get(m, m))
+                                                         for m in labels]  # fmt: skip
+        c3d.write(str(path))
+    survey = init_dataset(raw, tmp_path / "ds")
+    doc = tomllib.loads((tmp_path / "ds" / "dataset.toml").read_text())
+    assert doc["markers"]["clusters"] == {seg: [rename.get(m, m) for m in ms]
+                                          for seg, ms in clusters.items()}  # fmt: skip
+    edit = next(e for e in survey.edits if "[markers.landmarks]" in e)
+    assert sorted(edit.split("candidates: ")[1].split(", ")) == sorted(landmarks.values()), edit
+
+
 def test_init_never_replaces_a_dataset_nor_writes_into_the_raw_folder(optical: Path,
                                                                       tmp_path: Path) -> None:
     out = tmp_path / "ds"

@@ -33,12 +33,17 @@ ORDER = ("torso", "upper_arm", "forearm", "hand")  # least to most moving along 
 
 @dataclass(frozen=True)
 class Group:
-    """A rigid group: its markers, the largest pair spread [m], its segment guess and why."""
+    """A rigid group: its markers, the largest pair spread [m], its segment guess and why.
+
+    ``family``: groups cut by their labels from one rigid group share it (-1: not cut); they
+    ride one segment, or two the linkage joins rigidly (the forearm and the hand).
+    """
 
     markers: tuple[str, ...]
     spread_m: float
     segment: str = ""
     how: str = ""
+    family: int = -1
 
 
 def pair_spread(xyz: FloatArray, moving: NDArray[np.bool_]) -> FloatArray:
@@ -101,14 +106,14 @@ def split_by_prefix(groups: list[Group]) -> tuple[list[Group], list[str]]:
     """
     out: list[Group] = []
     apart: list[str] = []
-    for g in groups:
+    for k, g in enumerate(groups):
         by: dict[str, list[str]] = {}
         for label in g.markers:
             by.setdefault(_prefix(label), []).append(label)
         parts = [tuple(v) for v in by.values() if len(v) >= MIN_GROUP]
         held = {m for part in parts for m in part}
         if parts and (len(parts) >= 2 or len(held) < len(g.markers)):
-            out += [Group(p, g.spread_m) for p in parts]
+            out += [Group(p, g.spread_m, family=k if len(parts) >= 2 else -1) for p in parts]
             apart += [m for m in g.markers if m not in held]
         else:
             out.append(g)
@@ -128,33 +133,65 @@ def name_segments(groups: list[Group], xyz: FloatArray, labels: tuple[str, ...],
                   up: FloatArray) -> list[Group]:  # fmt: skip
     """Each group's segment: from its labels where they say, else from the geometry (a guess).
 
-    Geometry: the highest group is the head when it sits above the others by 10 cm or more;
-    the rest, by how far their centroid moves about its mean (RMS), torso (least) to hand
-    (most). Not by the length of its path: a tracker's noise adds to that in every frame, and
-    over a subject's files it hid the trunk among the arm's segments.
+    Geometry: the highest group is the head when it sits above the other families' groups by
+    10 cm or more (a head's landmark markers, cut from its cluster by their labels, ride it: they
+    take no segment); the rest, by how far their centroid moves about its mean (RMS), torso
+    (least) to hand (most). Not by the length of its path: a tracker's noise adds to that in
+    every frame, and over a subject's files it hid the trunk among the arm's segments.
     """
     index = {n: i for i, n in enumerate(labels)}
     named = _by_labels(groups)
+    riding: set[int] = set()
     centroid = [np.nanmean(xyz[:, [index[m] for m in g.markers]], axis=1) for g in groups]
     height = np.array([np.nanmedian(c @ up) for c in centroid])
     motion = np.array([np.sqrt(np.nanmean(np.sum((c - np.nanmean(c, axis=0)) ** 2, axis=-1)))
                        for c in centroid])  # fmt: skip
     rest = [k for k in range(len(groups)) if k not in named]
     if "head" not in {s for s, _ in named.values()} and len(rest) >= 2:
-        top = max(rest, key=lambda k: height[k])
-        above = height[top] - max(height[k] for k in range(len(groups)) if k != top)
-        if above >= 0.10:
-            named[top] = ("head", "a guess from the geometry: the highest group, "
-                          f"{100 * above:.0f} cm above the others")
-            rest.remove(top)
+        found = _highest(groups, rest, height)
+        if found is not None:
+            head, kin, above = found
+            named[head] = ("head", "a guess from the geometry: the highest group, "
+                           f"{100 * above:.0f} cm above the others")
+            rest = [k for k in rest if k not in kin]
+            riding.update(k for k in kin if k != head)
+    _by_motion(named, rest, motion)
+    left = ("", "no segment left to give it")
+    return [Group(g.markers, g.spread_m, *named.get(k, RIDES_HEAD if k in riding else left),
+                  family=g.family) for k, g in enumerate(groups)]  # fmt: skip
+
+
+def _by_motion(named: dict[int, tuple[str, str]], rest: list[int], motion: FloatArray) -> None:
+    """The arm's and trunk's segments not yet ``named``, to ``rest`` ranked by ``motion``."""
     free = [s for s in ORDER if s not in {s for s, _ in named.values()}]
     ranked = sorted(rest, key=lambda k: motion[k])
     for seg, k in zip(free, ranked, strict=False):
         named[k] = (seg, f"a guess from the motion: its centroid moves {100 * motion[k]:.1f} cm "
                     f"RMS, rank {ranked.index(k) + 1} of {len(rest)} from the least (torso) to "
                     "the most (hand)")
-    return [Group(g.markers, g.spread_m, *named.get(k, ("", "no segment left to give it")))
-            for k, g in enumerate(groups)]  # fmt: skip
+
+
+def _highest(groups: list[Group], rest: list[int],
+             height: FloatArray) -> tuple[int, list[int], float] | None:  # fmt: skip
+    """The head among ``rest``: the highest group's family, 10 cm or more above the others'.
+
+    Returns its group (the family's largest), the family, and how far above [m]; or None.
+    """
+    top = max(rest, key=lambda k: height[k])
+    kin = [k for k in range(len(groups)) if _kin(groups[k], groups[top])]
+    others = [height[k] for k in range(len(groups)) if k not in kin]
+    above = float(height[top] - max(others)) if others else 0.0
+    if above < 0.10:
+        return None
+    return max(kin, key=lambda k: (len(groups[k].markers), -k)), kin, above
+
+
+RIDES_HEAD = ("", "it rides the head's cluster: markers on the head's landmarks")
+
+
+def _kin(a: Group, b: Group) -> bool:
+    """Whether two groups are one, or were cut from one rigid group."""
+    return a is b or (a.family >= 0 and a.family == b.family)
 
 
 def _by_labels(groups: list[Group]) -> dict[int, tuple[str, str]]:

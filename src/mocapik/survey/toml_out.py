@@ -175,7 +175,7 @@ def _cluster_lines(groups: list[Group]) -> list[str]:
             lines.append(f"{g.segment} = {_list(list(g.markers))}  # spread "
                          f"{1000 * g.spread_m:.1f} mm; segment {g.how}")
         else:
-            lines.append(f"# another rigid group, no segment left for it: {_list(list(g.markers))}")
+            lines.append(f"# another rigid group ({g.how}): {_list(list(g.markers))}")
     if "head" not in {g.segment for g in groups}:
         lines.append("# no head group: an arm-only recording (the manual model alone)")
     return lines
@@ -190,9 +190,12 @@ def _landmark_lines(survey: Survey, groups: list[Group], loose: list[str]) -> li
     heads = "head" in {g.segment for g in groups}
     wanted = [n for n in LANDMARKS if n != "HPT" and n not in as_landmark
               and (heads or n not in ("HNJ", "EYE", "TRL", "TRR"))]
-    others = [m for m in loose if m not in as_landmark]
+    # A rigid group no segment takes is markers riding one segment together: landmarks on the
+    # head (its ears, eye and neck) ride it as rigidly as its cluster does.
+    spare = [m for g in groups if not g.segment for m in g.markers]
+    others = [m for m in loose if m not in as_landmark] + spare
     if wanted:
-        lines.append(f"# EDIT: {', '.join(wanted)}; markers no group holds (landmark "
+        lines.append(f"# EDIT: {', '.join(wanted)}; markers no cluster holds (landmark "
                      f"candidates): {', '.join(others) or 'none'}")
         survey.edits.append(f"dataset.toml [markers.landmarks]: place {', '.join(wanted)} at a "
                             "marker or the mean of markers plus an offset; candidates: "
