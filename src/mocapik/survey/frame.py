@@ -142,13 +142,13 @@ def forward_axis(labels: tuple[str, ...], rest: FloatArray, up: FloatArray,
 
 def _chest_ahead(index: dict[str, int], rest: FloatArray) -> tuple[FloatArray, str] | None:
     """From the spine's markers to the sternum's (:data:`CHEST`, :data:`SPINE`) at rest."""
-    front = [m for m in CHEST if m in index]
-    back = [m for m in SPINE if m in index]
+    front, back = _present(index, CHEST), _present(index, SPINE)
     if not front or not back:
         return None
-    line = _from_to(rest, [index[m] for m in back], [index[m] for m in front])
-    return line, (f"the sternum's markers ({', '.join(front)}) ahead of "
-                                        f"the spine's ({', '.join(back)}) at rest")
+    names = {i: n for n, i in index.items()}
+    return _from_to(rest, back, front), (
+        f"the sternum's markers ({', '.join(names[i] for i in front)}) ahead of the spine's "
+        f"({', '.join(names[i] for i in back)}) at rest")
 
 
 def _hand_ahead(index: dict[str, int], starts: FloatArray, torso: tuple[str, ...],
