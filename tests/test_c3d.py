@@ -135,6 +135,25 @@ def test_a_c3d_file_reads_with_its_labels_and_rate() -> None:
     assert np.isclose(c3d.time_s[1], 0.02)
 
 
+def test_a_c3d_file_cut_short_is_refused_with_both_frame_counts(tmp_path: Path) -> None:
+    """ezc3d reads a file whose end is missing (an interrupted copy) without a word, with
+    the frames it finds; the header's own count (frames 1-1092 here) tells it is cut short.
+    The whole file, and the rotation example, read as before."""
+    from mocapik.ingest.c3d_file import C3DError, declared_frames, read_c3d
+
+    assert declared_frames(SERVE) == 1092 == read_c3d(SERVE).points_m.shape[2]
+    rotations = DATA / "C3DRotationExample.c3d"
+    content = read_c3d(rotations, rotations=True)
+    assert content.rotations is not None
+    assert declared_frames(rotations) == content.rotations.shape[-1]
+    cut = tmp_path / "cut.c3d"
+    cut.write_bytes(SERVE.read_bytes()[: SERVE.stat().st_size // 2])
+    with pytest.raises(C3DError, match=r"cut short: its header lists 1092 frames, \d+ are in it"):
+        read_c3d(cut)
+    with pytest.raises(MarkerError, match="cut short"):
+        read_marker_file(cut)
+
+
 def test_trc_reader(tmp_path: Path) -> None:
     c3d = read_marker_file(SERVE)
     path = tmp_path / "serve.trc"
@@ -143,6 +162,13 @@ def test_trc_reader(tmp_path: Path) -> None:
     assert trc.labels == c3d.labels
     np.testing.assert_allclose(trc.xyz_m, c3d.xyz_m, atol=1e-12)
     np.testing.assert_allclose(trc.time_s, c3d.time_s, atol=1e-9)
+    lines = path.read_text().splitlines(keepends=True)
+    for keep in (len(lines) - 300, len(lines) - 1):  # cut at a line's end, or within the last
+        cut = tmp_path / "cut.trc"
+        cut.write_text("".join(lines[:keep]) + (lines[keep][:40] if keep < len(lines) - 1
+                                                else ""))  # fmt: skip
+        with pytest.raises(MarkerError, match=r"cut short: its header lists 1092 frames, \d+ are"):
+            read_marker_file(cut)
 
 
 def _marker_elbow_deg(path: Path, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

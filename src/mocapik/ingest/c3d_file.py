@@ -8,6 +8,7 @@ was not seen (NaN).
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -60,6 +61,10 @@ def read_c3d(path: Path, *, rotations: bool = False) -> C3DContent:
         raise C3DError(f"not a readable C3D file ({exc})") from None
     params = c3d.parameters()
     point = params.group("POINT")
+    declared, frames = declared_frames(path), int(c3d.header().nbFrames())
+    if declared is not None and frames < declared:
+        raise C3DError(f"the file is cut short: its header lists {declared} frames, {frames} "
+                       "are in it (an interrupted copy or export?)")  # fmt: skip
 
     def strings(group: Any, name: str) -> list[str]:
         return list(group.parameter(name).valuesAsString()) if group.isParameter(name) else []
@@ -85,3 +90,26 @@ def read_c3d(path: Path, *, rotations: bool = False) -> C3DContent:
     return C3DContent(content.point_labels, content.points_m, content.point_rate_hz,
                       tuple(strings(group, "LABELS")[: poses.shape[2]]), poses,
                       float(group.parameter("RATE").valuesAsDouble()[0]))  # fmt: skip
+
+
+MIPS_PROCESSOR = 86  # C3D's processor byte (83 + type): 84 Intel, 85 DEC, 86 MIPS (big-endian)
+
+
+def declared_frames(path: Path) -> int | None:
+    """The frame count a C3D file's header declares (its first and last frame), read raw.
+
+    ezc3d reads a file cut short without a word and reports the frames it found; the header's
+    own count tells. None where it cannot: the header's 16-bit last frame saturated (65535,
+    the count is then in POINT:FRAMES, which ezc3d rewrites) or the file is too short to say.
+    """
+    with path.open("rb") as f:
+        header = f.read(512)
+        if len(header) < 12 or header[1] != 0x50:
+            return None
+        f.seek(512 * (header[0] - 1) + 3)
+        processor = f.read(1)
+    order = ">" if processor and processor[0] == MIPS_PROCESSOR else "<"
+    first, last = struct.unpack(order + "HH", header[6:10])
+    if last == 0xFFFF or last < first:
+        return None
+    return int(last - first + 1)

@@ -332,9 +332,14 @@ def _read_trc(path: Path) -> MarkerTrial:
     try:
         lines = path.read_text(encoding="utf-8").splitlines()
         keys, values = lines[1].split("\t"), lines[2].split("\t")
-        unit = dict(zip(keys, values, strict=False)).get("Units", "mm").strip()
+        header = dict(zip((k.strip() for k in keys), values, strict=False))
+        unit = header.get("Units", "mm").strip()
         names = [n for n in lines[3].split("\t")[2:] if n.strip()]
         rows = [line.split("\t") for line in lines[5:] if line.strip()]
+        declared = header.get("NumFrames", "").strip()
+        if declared.isdigit() and len(rows) < int(declared):
+            raise MarkerError(f"the file is cut short: its header lists {declared} frames, "
+                              f"{len(rows)} are in it (an interrupted copy or export?)")
         table = np.array([[float(v) if v.strip() else np.nan for v in r[:2 + 3 * len(names)]]
                           for r in rows])  # fmt: skip
     except (OSError, UnicodeDecodeError, IndexError, ValueError) as exc:
