@@ -335,6 +335,20 @@ def test_target_out_of_reach_or_wrong_is_set_aside(copy_of: Path) -> None:
         in said, said
 
 
+def test_a_recording_ending_mid_reach_says_so(copy_of: Path) -> None:
+    """A log cut halfway through the reach (its last line cut too, which is dropped and noted)
+    leaves the fingertip short of the target while still moving: the reason says so, not that
+    the target's coordinates are wrong."""
+    path, _, tid = _first_raw(copy_of)
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2 + 7])
+    said = _set_aside(copy_of, tid)
+    assert re.search(r"the recording ends at t = [\d.]+ s while the fingertip still moves at "
+                     r"\d+ cm/s: the file is cut short", said), said
+    assert "coordinates in trials.csv are wrong" not in said
+    assert "out of the subject's reach" not in said  # the reach was not seen to its end
+
+
 def test_missing_table_column_is_fatal(copy_of: Path) -> None:
     trials = pd.read_csv(copy_of / "trials.csv", dtype=str).drop(columns=["file"])
     trials.to_csv(copy_of / "trials.csv", index=False)

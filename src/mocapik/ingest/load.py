@@ -246,11 +246,14 @@ def _clean_within_window(rows: FloatArray, spec: DatasetSpec, p: CleaningParams,
     return _clean_within_window(rows[keep], spec, p, notes, onset_s, offset_s, fingertip)
 
 
-def missed_target(paths: FloatArray, end: int, target_m: FloatArray, limit_m: float) -> str:
+def missed_target(paths: FloatArray, end: int, target_m: FloatArray, limit_m: float,
+                  time_s: FloatArray | None = None) -> str:  # fmt: skip
     """Why a trial whose fingertip ends far from its target is set aside: what was measured.
 
-    ``paths``: (T, 11, 3) landmark paths [m]; ``end``: the offset's sample; ``target_m``: (3,).
-    Out of reach only when the target lies beyond the arm's length from GH.
+    ``paths``: (T, 11, 3) landmark paths [m]; ``end``: the offset's sample; ``target_m``: (3,);
+    ``time_s``: (T,) the samples' times [s]. Out of reach only when the target lies beyond the
+    arm's length from GH; a recording that ends while the fingertip still moves at a tenth of
+    its peak speed or more is said to (a file cut short, or a recording stopped early).
     """
     def at(name: str) -> FloatArray:
         return np.asarray(paths[:, LANDMARKS.index(name)])
@@ -263,12 +266,31 @@ def missed_target(paths: FloatArray, end: int, target_m: FloatArray, limit_m: fl
     listed = ", ".join(f"{v:.2f}" for v in target_m)
     said = (f"the fingertip ends at ({where}) m in L, {np.linalg.norm(tip - target_m):.2f} m "
             f"from the listed target at ({listed}) m (more than {limit_m} m)")
+    moving = _moving_at_the_end(at("FT"), time_s) if end == len(paths) - 1 else None
+    if moving is not None:  # before the reach is judged: the reach was not seen to its end
+        return (f"{said}; the recording ends at t = {moving[1]:.3f} s while the fingertip "
+                f"still moves at {100 * moving[0]:.0f} cm/s: the file is cut short, or the "
+                f"recording stopped before the reach ended (the target is {from_gh:.2f} m "
+                f"from GH, the arm reaches {arm:.2f} m)")
     if np.isfinite(arm) and from_gh > arm:
         return (f"{said}: the target is out of the subject's reach, {from_gh:.2f} m from GH "
                 f"where the arm reaches {arm:.2f} m")
     return (f"{said}; the target is within reach ({from_gh:.2f} m from GH, the arm "
             f"{arm:.2f} m): its coordinates in trials.csv are wrong, or the subject reached "
             "elsewhere")
+
+
+def _moving_at_the_end(path_m: FloatArray,
+                       time_s: FloatArray | None) -> tuple[float, float] | None:  # fmt: skip
+    """(speed [m/s], time [s]) of ``path_m`` (T, 3) at its last sample, if still moving.
+
+    Still moving: at a tenth of its peak speed or more. None otherwise, or without times.
+    """
+    if time_s is None or len(time_s) < 3:
+        return None
+    speed = np.linalg.norm(np.gradient(path_m, time_s, axis=0), axis=1)
+    last, peak = float(speed[-1]), float(np.nanmax(speed))
+    return (last, float(time_s[-1])) if np.isfinite(last) and last >= 0.1 * peak else None
 
 
 def _fingertip_path(poses: TrialPoses, index: NDArray[np.int64],
@@ -304,7 +326,8 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
             target = np.array([row.target_x_m, row.target_y_m, row.target_z_m])
             miss = float(np.linalg.norm(paths[end, FT] - target))  # NaN: no target
             if miss > p.max_target_miss_m:
-                raise TrialError(missed_target(paths, end, target, p.max_target_miss_m))
+                raise TrialError(missed_target(paths, end, target, p.max_target_miss_m,
+                                               poses.time_s))  # fmt: skip
             kept.append(IngestedTrial(sid, tid, poses, paths, onset, offset_s,
                                       dict(zip(trials.columns, row, strict=True))))  # fmt: skip
         except TrialError as exc:
