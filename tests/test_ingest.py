@@ -349,6 +349,16 @@ def test_a_recording_ending_mid_reach_says_so(copy_of: Path) -> None:
     assert "out of the subject's reach" not in said  # the reach was not seen to its end
 
 
+@pytest.mark.parametrize("sep", [";", "\t"])
+def test_a_log_separated_otherwise_names_its_separator(copy_of: Path, sep: str) -> None:
+    """A spreadsheet's export with ';' (and decimal commas) or tabs between the fields."""
+    path, _, tid = _first_raw(copy_of)
+    text = path.read_text()
+    path.write_text(text.replace(",", sep).replace(".", "," if sep == ";" else "."))
+    said = _set_aside(copy_of, tid)
+    assert f"its fields are separated by {sep!r}, not commas" in said, said
+
+
 def test_missing_table_column_is_fatal(copy_of: Path) -> None:
     trials = pd.read_csv(copy_of / "trials.csv", dtype=str).drop(columns=["file"])
     trials.to_csv(copy_of / "trials.csv", index=False)

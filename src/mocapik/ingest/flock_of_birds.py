@@ -19,6 +19,7 @@ from mocapik.ingest.records import (
     float_table,
     records,
     refuse_position_only,
+    separator_hint,
 )
 from mocapik.ingest.spec import DatasetSpec
 
@@ -39,7 +40,7 @@ def read_flock_of_birds(text: str, spec: DatasetSpec,
         if extra:
             detail.append(f"unexpected {', '.join(repr(c) for c in extra)}")
         raise TrialError(f"line 1: the header must be {','.join(RAW_COLUMNS)} "
-                         f"({'; '.join(detail) or 'in that order'})")  # fmt: skip
+                         f"({'; '.join(detail) or 'in that order'}){separator_hint(header)}")
     notes: list[str] = []
     rows = float_table(text, RAW_COLUMNS, notes)
     if len(rows) == 0:
