@@ -359,6 +359,21 @@ def test_a_log_separated_otherwise_names_its_separator(copy_of: Path, sep: str) 
     assert f"its fields are separated by {sep!r}, not commas" in said, said
 
 
+def test_a_table_separated_by_semicolons_says_so_and_trailing_empty_rows_are_none(
+        copy_of: Path) -> None:  # fmt: skip
+    """A spreadsheet's export: ';' between the fields stops the run naming the separator;
+    trailing ',,,,' rows (no field filled) are no rows at all."""
+    table = copy_of / "trials.csv"
+    text = table.read_text()
+    empty = "," * text.split("\n", 1)[0].count(",")
+    table.write_text(text + f"{empty}\n{empty}\n")
+    ingest(copy_of)  # no problem from the empty rows: ingest would raise for a fatal one
+    table.write_text(text.replace(",", ";"))
+    said = stop_checked(copy_of)
+    assert "trials.csv" in said and "its fields are separated by ';', not commas" in said, said
+    assert "tracker-table" not in said  # that way out is for logs
+
+
 def test_missing_table_column_is_fatal(copy_of: Path) -> None:
     trials = pd.read_csv(copy_of / "trials.csv", dtype=str).drop(columns=["file"])
     trials.to_csv(copy_of / "trials.csv", index=False)

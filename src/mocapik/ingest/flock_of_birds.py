@@ -19,9 +19,9 @@ from mocapik.ingest.records import (
     float_table,
     records,
     refuse_position_only,
-    separator_hint,
 )
 from mocapik.ingest.spec import DatasetSpec
+from mocapik.ingest.table_fields import separator_hint
 
 FloatArray = NDArray[np.float64]
 

@@ -65,18 +65,6 @@ def csv_header(text: str) -> tuple[str, ...]:
     return tuple(h.strip() for h in next(csv.reader([first]), []))
 
 
-def separator_hint(header: tuple[str, ...] | list[str]) -> str:
-    """What to say of a header read as one field holding another separator (else "")."""
-    if len(header) != 1:
-        return ""
-    sep = next((c for c in (";", "\t", "|") if c in header[0]), None)
-    if sep is None:
-        return ""
-    return (f": its fields are separated by {sep!r}, not commas (a spreadsheet's export, "
-            "perhaps with decimal commas?); export it again with ',' between fields and '.' in "
-            "numbers, or read it as kind tracker-table, whose [table].delimiter takes any")
-
-
 def records(time_bird_pos: FloatArray, quat_xyzw: FloatArray) -> FloatArray:
     """Rows :data:`RECORD_COLUMNS` from (N, 5) time, bird, position [m] and (N, 4) quaternions."""
     return np.ascontiguousarray(np.concatenate([time_bird_pos, quat_xyzw], axis=1))

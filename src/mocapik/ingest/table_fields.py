@@ -44,11 +44,34 @@ def read_table_csv(root: Path, name: str, required: tuple[str, ...],
     missing = [c for c in required if c not in frame.columns]
     if missing:
         fatal.append(Problem(name, f"missing column(s) {', '.join(missing)}; expected at least "
-                             f"{', '.join(required)}", row=1, fatal=True))  # fmt: skip
+                             f"{', '.join(required)}{separator_hint(list(frame.columns), False)}",
+                             row=1, fatal=True))  # fmt: skip
         return None
+    # A spreadsheet's trailing ",,,," rows are no rows (those inside keep their line numbers).
+    blank = frame.apply(lambda col: col.str.strip().eq("")).all(axis=1).to_numpy()
+    keep = len(blank)
+    while keep and blank[keep - 1]:
+        keep -= 1
+    frame = frame.iloc[:keep]
     for col in ID_COLUMNS & set(frame.columns):  # "S01 " is S01: ids are compared as written
         frame[col] = frame[col].str.strip()
     return frame
+
+
+def separator_hint(header: tuple[str, ...] | list[str], log: bool = True) -> str:
+    """What to say of a CSV header read as one field holding another separator (else "").
+
+    The tracker logs' and the dataset's tables are comma-separated with decimal points.
+    """
+    if len(header) != 1:
+        return ""
+    sep = next((c for c in (";", "\t", "|") if c in header[0]), None)
+    if sep is None:
+        return ""
+    return (f": its fields are separated by {sep!r}, not commas (a spreadsheet's export, "
+            "perhaps with decimal commas?); export it again with ',' between fields and '.' in "
+            "numbers" + (", or read it as kind tracker-table, whose [table].delimiter takes any"
+                        if log else ""))
 
 
 def numbers_in(frame: pd.DataFrame, name: str, columns: tuple[str, ...], bad: list[Problem], *,
