@@ -154,6 +154,18 @@ def test_a_c3d_file_cut_short_is_refused_with_both_frame_counts(tmp_path: Path) 
         read_marker_file(cut)
 
 
+def test_a_marker_labelled_twice_is_refused_naming_its_columns() -> None:
+    """Two columns under one label the [markers] table uses: which is the marker? (The last
+    had been taken without a word.) A label used by nothing may repeat."""
+    from mocapik.ingest.markers import MarkerTrial
+
+    trial = MarkerTrial(np.arange(3.0), ("A1", "A2", "A1", "X", "X"), np.zeros((3, 5, 3)))
+    with pytest.raises(MarkerError, match=r"A1 \(the torso cluster\) are labelled more than "
+                                          r"once in the file \(A1 in columns 1, 3\)"):
+        trial.get(("A1", "A2"), "the torso cluster")
+    assert trial.get(("A2",), "the torso cluster").shape == (3, 1, 3)
+
+
 def test_trc_reader(tmp_path: Path) -> None:
     c3d = read_marker_file(SERVE)
     path = tmp_path / "serve.trc"

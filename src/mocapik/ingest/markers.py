@@ -296,9 +296,20 @@ class MarkerTrial:
         if absent:
             raise MarkerError(f"marker(s) {', '.join(absent)} ({where}) are not in the file; it "
                               f"has {', '.join(self.labels)}")  # fmt: skip
+        twice = [n for n in dict.fromkeys(names) if self.labels.count(n) > 1]
+        if twice:  # which column is the marker's? The last one had been taken, silently
+            columns = "; ".join(f"{n} in columns {_columns_of(self.labels, n)}" for n in twice)
+            raise MarkerError(f"marker(s) {', '.join(twice)} ({where}) are labelled more than "
+                              f"once in the file ({columns}): a labelling slip? Label each "
+                              "marker once")  # fmt: skip
         return self.xyz_m[:, [index[n] for n in names]]
 
 
+
+
+def _columns_of(labels: tuple[str, ...], name: str) -> str:
+    """The 1-based columns where ``labels`` has ``name``, as text."""
+    return ", ".join(str(i + 1) for i, m in enumerate(labels) if m == name)
 
 
 def read_marker_file(path: Path) -> MarkerTrial:
