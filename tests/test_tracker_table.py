@@ -148,6 +148,19 @@ def test_a_column_the_table_names_but_the_file_lacks_is_named_with_the_header(
         read_records(path, spec)
 
 
+def test_a_table_read_with_the_wrong_delimiter_names_the_files_own(tmp_path: Path) -> None:
+    """A tab-separated log under [table].delimiter ';': the header reads as one column."""
+    path = _write(tmp_path / "t.csv", ["t", "s", "x", "y", "z", "q0", "q1", "q2", "q3"],
+                  [TIME_MS, SENSOR, POS_MM, TURNS.as_quat()], sep="\t")  # fmt: skip
+    spec = _spec({"layout": "long", "time": "t", "sensor": "s", "position": ["x", "y", "z"],
+                  "orientation": "quaternion", "orientation_columns": ["q0", "q1", "q2", "q3"],
+                  "delimiter": ";"})  # fmt: skip
+    with pytest.raises(TrialError, match=r"its fields are separated by '\\t', not ';' as "
+                                         r"\[table\].delimiter says; set \[table\].delimiter "
+                                         r"to '\\t'"):  # fmt: skip
+        read_records(path, spec)
+
+
 @pytest.mark.parametrize(("table", "message"), [
     (None, "kind tracker-table needs a \\[table\\]"),
     ({"layout": "long", "time": "t", "position": ["x", "y", "z"], "orientation": "euler",

@@ -43,9 +43,9 @@ def read_table_csv(root: Path, name: str, required: tuple[str, ...],
         return None
     missing = [c for c in required if c not in frame.columns]
     if missing:
+        hint = separator_hint(list(frame.columns), EXPORT_WITH_COMMAS)
         fatal.append(Problem(name, f"missing column(s) {', '.join(missing)}; expected at least "
-                             f"{', '.join(required)}{separator_hint(list(frame.columns), False)}",
-                             row=1, fatal=True))  # fmt: skip
+                             f"{', '.join(required)}{hint}", row=1, fatal=True))  # fmt: skip
         return None
     # A spreadsheet's trailing ",,,," rows are no rows (those inside keep their line numbers).
     blank = frame.apply(lambda col: col.str.strip().eq("")).all(axis=1).to_numpy()
@@ -58,20 +58,28 @@ def read_table_csv(root: Path, name: str, required: tuple[str, ...],
     return frame
 
 
-def separator_hint(header: tuple[str, ...] | list[str], log: bool = True) -> str:
-    """What to say of a CSV header read as one field holding another separator (else "").
+EXPORT_WITH_COMMAS = "export it again with ',' between fields and '.' in numbers"
+LOG_WAYS_OUT = (f"{EXPORT_WITH_COMMAS}, or read it as kind tracker-table, whose "
+                "[table].delimiter takes any")  # fmt: skip
 
-    The tracker logs' and the dataset's tables are comma-separated with decimal points.
+
+def separator_hint(header: tuple[str, ...] | list[str], way_out: str = LOG_WAYS_OUT,
+                   expected: str = ",") -> str:  # fmt: skip
+    """What to say of a header read as one field holding another separator (else "").
+
+    ``expected``: the separator it was read with (the tracker logs' and the dataset's tables
+    are comma-separated with decimal points); ``way_out``: what the user can do (``{sep}``
+    there becomes the separator found).
     """
     if len(header) != 1:
         return ""
-    sep = next((c for c in (";", "\t", "|") if c in header[0]), None)
+    sep = next((c for c in (",", ";", "\t", "|") if c != expected and c in header[0]), None)
     if sep is None:
         return ""
-    return (f": its fields are separated by {sep!r}, not commas (a spreadsheet's export, "
-            "perhaps with decimal commas?); export it again with ',' between fields and '.' in "
-            "numbers" + (", or read it as kind tracker-table, whose [table].delimiter takes any"
-                        if log else ""))
+    instead = "commas" if expected == "," else f"{expected!r} as [table].delimiter says"
+    decimal = " (a spreadsheet's export, perhaps with decimal commas?)" if sep == ";" else ""
+    return (f": its fields are separated by {sep!r}, not {instead}{decimal}; "
+            f"{way_out.replace('{sep}', repr(sep))}")
 
 
 def numbers_in(frame: pd.DataFrame, name: str, columns: tuple[str, ...], bad: list[Problem], *,

@@ -42,6 +42,7 @@ from mocapik.ingest.records import (
     records,
 )
 from mocapik.ingest.spec import DatasetSpec
+from mocapik.ingest.table_fields import separator_hint
 
 FloatArray = NDArray[np.float64]
 
@@ -236,8 +237,11 @@ def _values(frame: pd.DataFrame, table: TableSpec, groups: list[tuple[int | None
         c for _, cols in groups for c in cols]  # fmt: skip
     missing = [c for c in dict.fromkeys(wanted) if c not in frame.columns]
     if missing:
+        hint = separator_hint([str(c) for c in frame.columns], "set [table].delimiter to {sep}",
+                              table.delimiter)  # fmt: skip
         raise TrialError(f"line {table.skip_rows + 1}: no column {', '.join(map(repr, missing))}"
-                         f" as [table] names; the header has {', '.join(map(str, frame.columns))}")
+                         f" as [table] names; the header has {', '.join(map(str, frame.columns))}"
+                         f"{hint}")  # fmt: skip
     named = table.layout == "long" and bool(table.sensor_labels)
     values = {c: column_numbers(frame[c], c, table.skip_rows, notes) for c in dict.fromkeys(wanted)
               if not (named and c == table.sensor)}
