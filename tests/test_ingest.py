@@ -374,6 +374,36 @@ def test_a_table_separated_by_semicolons_says_so_and_trailing_empty_rows_are_non
     assert "tracker-table" not in said  # that way out is for logs
 
 
+def test_targets_in_another_unit_are_named_by_the_scale_every_miss_shares(copy_of: Path,
+                                                                          ) -> None:  # fmt: skip
+    """Targets measured in cm while [units].length says inches: each of S01's reaches alone
+    reads as out of reach; all of them lie 2.54 times as far from HPT as the fingertips end."""
+    unit = tomllib.loads((copy_of / "dataset.toml").read_text())["units"]["length"]
+    assert unit == "in"
+    trials = pd.read_csv(copy_of / "trials.csv", dtype=str, keep_default_na=False)
+    mine = (trials.subject_id == "S01") & trials.target_x.ne("")
+    for axis in ("target_x", "target_y", "target_z"):
+        trials.loc[mine, axis] = [repr(2.54 * float(v)) for v in trials.loc[mine, axis]]
+    trials.to_csv(copy_of / "trials.csv", index=False)
+    q = _reasons(ingest(copy_of))
+    said = q[(q.subject_id == "S01") & q.reason.str.contains("fingertip ends")].reason
+    assert len(said) >= 20
+    assert said.str.contains(r"lies 2\.5\d times as far from HPT as the fingertip ends: are "
+                             r"trials\.csv's targets in cm, not \[units\]\.length 'in'\?").all()
+    q2 = q[q.subject_id == "S02"]
+    assert not q2.reason.str.contains("targets in cm").any()
+
+
+def test_a_unit_slip_needs_a_shared_scale_that_a_unit_explains() -> None:
+    from mocapik.ingest.target_units import unit_slip
+
+    assert unit_slip([2.5, 2.6, 2.54, 2.4], "in") == "cm"
+    assert unit_slip([0.1, 0.098, 0.103], "mm") == "cm"  # written in cm, read as mm
+    assert unit_slip([1.3, 1.25, 1.4], "in") is None  # reached elsewhere: no unit's scale
+    assert unit_slip([2.5, 1.1, 2.6], "in") is None  # no shared scale
+    assert unit_slip([2.5, 2.6], "in") is None  # too few misses to tell
+
+
 def test_missing_table_column_is_fatal(copy_of: Path) -> None:
     trials = pd.read_csv(copy_of / "trials.csv", dtype=str).drop(columns=["file"])
     trials.to_csv(copy_of / "trials.csv", index=False)

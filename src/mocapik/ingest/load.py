@@ -48,6 +48,7 @@ from mocapik.ingest.problems import (
     repair_rows,
 )
 from mocapik.ingest.spec import DatasetSpec
+from mocapik.ingest.target_units import unit_slip
 from mocapik.ingest.trial import IngestedTrial
 from mocapik.ingest.window import check_window
 from mocapik.joints import LANDMARKS
@@ -305,6 +306,7 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
     """Ingest some trials (rows of trials.csv) of one subject (``markers``: its reference)."""
     kept: list[IngestedTrial] = []
     problems: list[Problem] = []
+    misses: dict[int, float] = {}  # problem index -> |listed target| / |fingertip's end|
     for row in trials.itertuples(index=False):
         sid, tid, file = str(row.subject_id), str(row.trial_id), str(row.file)
         try:
@@ -326,6 +328,8 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
             target = np.array([row.target_x_m, row.target_y_m, row.target_z_m])
             miss = float(np.linalg.norm(paths[end, FT] - target))  # NaN: no target
             if miss > p.max_target_miss_m:
+                misses[len(problems)] = float(np.linalg.norm(target)
+                                              / np.linalg.norm(paths[end, FT]))  # fmt: skip
                 raise TrialError(missed_target(paths, end, target, p.max_target_miss_m,
                                                poses.time_s))  # fmt: skip
             kept.append(IngestedTrial(sid, tid, poses, paths, onset, offset_s,
@@ -335,6 +339,13 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
         except (OSError, ValueError, KeyError, IndexError, FloatingPointError) as exc:
             problems.append(Problem(file, f"unexpected problem ({type(exc).__name__}: {exc})",
                                     subject_id=sid, trial_id=tid))  # fmt: skip
+    unit = unit_slip(list(misses.values()), spec.length_unit)
+    for k in misses if unit else ():
+        problems[k] = replace(problems[k], message=(
+            f"{problems[k].message}; every one of the subject's {len(misses)} missed targets "
+            f"lies {np.median(list(misses.values())):.2f} times as far from HPT as the "
+            f"fingertip ends: are trials.csv's targets in {unit}, not [units].length "
+            f"{spec.length_unit!r}?"))  # fmt: skip
     return kept, problems
 
 
