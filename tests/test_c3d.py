@@ -166,6 +166,20 @@ def test_a_marker_labelled_twice_is_refused_naming_its_columns() -> None:
     assert trial.get(("A2",), "the torso cluster").shape == (3, 1, 3)
 
 
+def test_a_marker_file_at_another_rate_than_the_datasets_is_refused_naming_both() -> None:
+    """A C3D at 50 Hz in a 100 Hz dataset had its every other sample 'filled' as a gap."""
+    from mocapik.ingest.reader import check_rate
+    from mocapik.ingest.records import TrialError
+
+    time = np.repeat(np.arange(100) / 50.0, 3)  # three clusters' records per frame
+    rows = np.column_stack([time, np.tile([1.0, 2.0, 3.0], 100), np.zeros((300, 7))])
+    with pytest.raises(TrialError, match=r"the file is sampled at 50 Hz \(its own rate\), but "
+                                         r"\[tracker\]\.sampling_hz is 100"):
+        check_rate(rows, 100.0)
+    check_rate(rows, 50.0)
+    check_rate(rows, 49.0)  # within 5 %: a camera's 59.94 Hz against 60 passes too
+
+
 def test_trc_reader(tmp_path: Path) -> None:
     c3d = read_marker_file(SERVE)
     path = tmp_path / "serve.trc"

@@ -29,6 +29,7 @@ __all__ = ["RAW_COLUMNS", "RECORD_COLUMNS", "TrialError", "quaternions_of", "rea
 FloatArray = NDArray[np.float64]
 
 MAX_RAW_BYTES = 64 * 1024 * 1024  # a 5-bird, 100 Hz trial of 10 minutes is about 20 MB
+RATE_SLACK = 0.05  # 100 against 120 Hz is 20 % off; a C3D's 119.88 Hz against 120 is 0.1 %
 
 
 def read_records(path: Path, spec: DatasetSpec, markers: Any = None, *,
@@ -52,9 +53,10 @@ def read_records(path: Path, spec: DatasetSpec, markers: Any = None, *,
 
         try:
             read: tuple[FloatArray, list[str]] = markers.records(path)
-            return read
         except MarkerError as exc:
             raise TrialError(str(exc)) from None
+        check_rate(read[0], spec.sampling_hz)
+        return read
     data = path.read_bytes()
     if not data.strip():
         raise TrialError("the file is empty")
@@ -69,3 +71,31 @@ def read_records(path: Path, spec: DatasetSpec, markers: Any = None, *,
     if len(rows) == 0:
         raise TrialError("no records after the header")
     return rows, notes
+
+
+def check_rate(rows: FloatArray, sampling_hz: float) -> None:
+    """Refuse a marker file sampled at another rate than [tracker].sampling_hz.
+
+    ``rows``: :data:`RECORD_COLUMNS` of a C3D or TRC file, whose times come from its own rate
+    (POINT:RATE, DataRate), so each sensor's median time step is that rate exactly. Such a file
+    would otherwise be resampled onto the dataset's clock, its missing samples counted as gaps
+    filled. (A tracker log's stamps are the polling's, not the sampling's: its rate is judged
+    by :func:`mocapik.pipeline.config.check_for_dataset` and the time unit's checks.)
+
+    Raises:
+        TrialError: naming both rates.
+    """
+    steps = []
+    for bird in np.unique(rows[:, 1]):
+        t = np.unique(rows[rows[:, 1] == bird, 0])
+        t = t[np.isfinite(t)]
+        if len(t) >= 3:
+            steps.append(float(np.median(np.diff(t))))
+    if not steps or not np.median(steps) > 0:
+        return
+    rate = 1.0 / float(np.median(steps))
+    if abs(rate / sampling_hz - 1.0) > RATE_SLACK:
+        raise TrialError(f"the file is sampled at {rate:.4g} Hz (its own rate), but "
+                         f"[tracker].sampling_hz is {sampling_hz:g}: a file of another "
+                         "session or system? Give such files a dataset of their own, or set "
+                         "sampling_hz to the files' rate")  # fmt: skip
