@@ -178,6 +178,9 @@ def test_a_marker_file_at_another_rate_than_the_datasets_is_refused_naming_both(
         check_rate(rows, 100.0)
     check_rate(rows, 50.0)
     check_rate(rows, 49.0)  # within 5 %: a camera's 59.94 Hz against 60 passes too
+    rounded = rows.copy()  # a TRC's Time column at 120 Hz with two decimals: 0.01, 0.02, 0.03
+    rounded[:, 0] = np.round(np.repeat(np.arange(100) / 120.0, 3), 2)
+    check_rate(rounded, 120.0)
 
 
 def test_trc_reader(tmp_path: Path) -> None:

@@ -77,7 +77,8 @@ def check_rate(rows: FloatArray, sampling_hz: float) -> None:
     """Refuse a marker file sampled at another rate than [tracker].sampling_hz.
 
     ``rows``: :data:`RECORD_COLUMNS` of a C3D or TRC file, whose times come from its own rate
-    (POINT:RATE, DataRate), so each sensor's median time step is that rate exactly. Such a file
+    (POINT:RATE, or a TRC's Time column): each sensor's median time step, or its mean where
+    the times are rounded (0.008, 0.009 s at 120 Hz), gives that rate. Such a file
     would otherwise be resampled onto the dataset's clock, its missing samples counted as gaps
     filled. (A tracker log's stamps are the polling's, not the sampling's: its rate is judged
     by :func:`mocapik.pipeline.config.check_for_dataset` and the time unit's checks.)
@@ -85,16 +86,18 @@ def check_rate(rows: FloatArray, sampling_hz: float) -> None:
     Raises:
         TrialError: naming both rates.
     """
-    steps = []
+    medians, means = [], []  # a gap lengthens the mean step, times rounded off the median
     for bird in np.unique(rows[:, 1]):
-        t = np.unique(rows[rows[:, 1] == bird, 0])
+        t = np.sort(rows[rows[:, 1] == bird, 0])  # one row per frame: rounding may repeat one
         t = t[np.isfinite(t)]
         if len(t) >= 3:
-            steps.append(float(np.median(np.diff(t))))
-    if not steps or not np.median(steps) > 0:
+            medians.append(float(np.median(np.diff(t))))
+            means.append(float(t[-1] - t[0]) / (len(t) - 1))
+    steps = [float(np.median(v)) for v in (medians, means) if v and np.median(v) > 0]
+    if not steps:
         return
-    rate = 1.0 / float(np.median(steps))
-    if abs(rate / sampling_hz - 1.0) > RATE_SLACK:
+    if min(abs(1.0 / (step * sampling_hz) - 1.0) for step in steps) > RATE_SLACK:
+        rate = 1.0 / steps[0]
         raise TrialError(f"the file is sampled at {rate:.4g} Hz (its own rate), but "
                          f"[tracker].sampling_hz is {sampling_hz:g}: a file of another "
                          "session or system? Give such files a dataset of their own, or set "
