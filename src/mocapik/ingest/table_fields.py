@@ -48,9 +48,8 @@ def read_table_csv(root: Path, name: str, required: tuple[str, ...],
                              f"{', '.join(required)}{hint}", row=1, fatal=True))  # fmt: skip
         return None
     # A spreadsheet's trailing ",,,," rows are no rows (those inside keep their line numbers).
-    blank = frame.apply(lambda col: col.str.strip().eq("")).all(axis=1).to_numpy()
-    keep = len(blank)
-    while keep and blank[keep - 1]:
+    keep = len(frame)
+    while keep and not frame.iloc[keep - 1].str.strip().ne("").any():
         keep -= 1
     frame = frame.iloc[:keep]
     for col in ID_COLUMNS & set(frame.columns):  # "S01 " is S01: ids are compared as written
