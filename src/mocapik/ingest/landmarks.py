@@ -83,6 +83,11 @@ def landmark_paths(
     return out
 
 
+def path_speed(time_s: FloatArray, path_m: FloatArray) -> FloatArray:
+    """Speed [m/s] (T,) along a path (T, 3) [m] sampled at ``time_s`` (T,) [s]."""
+    return np.asarray(np.linalg.norm(np.gradient(path_m, time_s, axis=0), axis=1))
+
+
 def movement_window(
     time_s: FloatArray, fingertip_m: FloatArray, fraction: float
 ) -> tuple[float, float]:
@@ -91,7 +96,7 @@ def movement_window(
     Raises:
         TrialError: the fingertip does not move (peak speed under 5 cm/s).
     """
-    speed = np.linalg.norm(np.gradient(fingertip_m, time_s, axis=0), axis=1)
+    speed = path_speed(time_s, fingertip_m)
     peak = int(np.argmax(speed))
     if speed[peak] < 0.05:
         raise TrialError(f"the fingertip never moves faster than {speed[peak] * 100:.1f} cm/s: "

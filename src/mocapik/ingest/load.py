@@ -37,6 +37,7 @@ from mocapik.ingest.landmarks import (
     landmark_table_arrays,
     measured_anthropometry,
     movement_window,
+    path_speed,
 )
 from mocapik.ingest.metadata import Dataset, read_dataset
 from mocapik.ingest.problems import (
@@ -289,7 +290,7 @@ def _moving_at_the_end(path_m: FloatArray,
     """
     if time_s is None or len(time_s) < 3:
         return None
-    speed = np.linalg.norm(np.gradient(path_m, time_s, axis=0), axis=1)
+    speed = path_speed(time_s, path_m)
     last, peak = float(speed[-1]), float(np.nanmax(speed))
     return (last, float(time_s[-1])) if np.isfinite(last) and last >= 0.1 * peak else None
 

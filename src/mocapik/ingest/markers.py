@@ -305,8 +305,6 @@ class MarkerTrial:
         return self.xyz_m[:, [index[n] for n in names]]
 
 
-
-
 def _columns_of(labels: tuple[str, ...], name: str) -> str:
     """The 1-based columns where ``labels`` has ``name``, as text."""
     return ", ".join(str(i + 1) for i, m in enumerate(labels) if m == name)
