@@ -124,9 +124,10 @@ def _assert_s01_set_aside_naming(root: Path, expect: str) -> None:
 
 @pytest.mark.parametrize(
     ("landmark", "expect"),
-    [("EYE", "EYE lies"), ("swap", "left and right are swapped in TRL, TRR"),
+    [("EYE", "EYE lies 0.0 cm from the line"), ("swap", "left and right are swapped in TRL, TRR"),
+     ("back", "EYE lies behind the line through TRL and TRR"),
      ("GH", "GH and EJC lie 0.0 cm apart")],
-    ids=["eye-between-the-ears", "ears-swapped", "no-hand"],
+    ids=["eye-between-the-ears", "ears-swapped", "eye-behind-the-ears", "no-hand"],
 )  # fmt: skip
 def test_geometry_that_cannot_be_a_head_or_a_limb_is_refused(copy_of: Path, landmark: str,
                                                              expect: str) -> None:  # fmt: skip
@@ -139,6 +140,9 @@ def test_geometry_that_cannot_be_a_head_or_a_limb_is_refused(copy_of: Path, land
     if landmark == "EYE":  # midway between the tragions
         mid = [(a + b) / 2 for a, b in zip(xyz("TRL"), xyz("TRR"), strict=True)]
         lm.loc[s01 & (lm.landmark == "EYE"), ["x", "y", "z"]] = [repr(v) for v in mid]
+    elif landmark == "back":  # the eye's place mirrored through the tragions' midpoint
+        back = [a + b - e for a, b, e in zip(xyz("TRL"), xyz("TRR"), xyz("EYE"), strict=True)]
+        lm.loc[s01 & (lm.landmark == "EYE"), ["x", "y", "z"]] = [repr(v) for v in back]
     elif landmark == "swap":
         left, right = xyz("TRL"), xyz("TRR")
         lm.loc[s01 & (lm.landmark == "TRL"), ["x", "y", "z"]] = [repr(v) for v in right]

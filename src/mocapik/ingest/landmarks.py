@@ -208,6 +208,25 @@ def impossible_geometry(paths_m: FloatArray, *, hip_from_seat: bool = False) -> 
                 "tragions; check EYE, TRL and TRR")
     up = np.cross(ahead, across)[..., 2]
     if float(np.median(up)) < 0.0:
-        return ("TRL lies to the right of the head and TRR to its left (seen from EYE, the "
-                "head's up axis points down): left and right are swapped in TRL, TRR")
+        return _mirrored_head(across, at("GH") - at("T1"))
     return None
+
+
+def _mirrored_head(across: FloatArray, shoulder: FloatArray) -> str:
+    """Which landmark turns a head frame left-handed: the ears swapped, or the eye behind them.
+
+    ``across`` (T, 3): unit, TRR to TRL; ``shoulder`` (T, 3): T1 to the right shoulder's GH,
+    which lies on the head's right (TRR's side) in any posture a seated reach takes. Either
+    mistake alone points the head's up axis down; the shoulder tells them apart.
+    """
+    side = np.sum(across * shoulder, axis=-1)
+    seen = np.isfinite(side)
+    if not np.any(seen):
+        return ("the head frame is left-handed (seen from EYE, its up axis points down): left "
+                "and right are swapped in TRL, TRR, or EYE lies behind them")
+    if float(np.median(side[seen])) > 0.0:
+        return ("TRL lies to the right of the head and TRR to its left (TRR is on the side "
+                "away from the right shoulder's GH): left and right are swapped in TRL, TRR")
+    return ("EYE lies behind the line through TRL and TRR (TRR is on the right shoulder's "
+            "side, so the head would face backward): check EYE, digitised at the back of the "
+            "head or at another landmark's place")
