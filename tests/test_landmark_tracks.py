@@ -108,3 +108,33 @@ def test_a_track_in_a_polhemus_log_has_its_position_columns_only(tmp_path: Path)
     np.testing.assert_allclose(mine[:, 2:5], (log[["loc3_x", "loc3_y", "loc3_z"]] * 0.01))
     with pytest.raises(Exception, match="a polhemus-liberty log has the header"):
         read_records(path, _spec("polhemus-liberty"))  # undeclared, loc3 is not a sensor
+
+
+def _zero_posture_paths(stature_m: float = 1.75) -> np.ndarray:
+    """(1, 11, 3) landmark positions [m] in L of the stature template at the zero posture."""
+    from mocapik.anthropometry import from_stature
+    from mocapik.linkage import build_linkage, forward_kinematics
+
+    pos, _ = forward_kinematics(build_linkage(from_stature(stature_m)), np.zeros(14))
+    return np.asarray(pos)[None]
+
+
+def test_a_forearm_too_long_is_blamed_on_its_landmarks_where_the_unit_is_right() -> None:
+    """A wrong length unit scales every length; a misplaced EJC or WJC only the forearm."""
+    from mocapik.ingest.landmarks import LANDMARKS, measured_anthropometry
+    from mocapik.ingest.records import TrialError
+
+    paths = _zero_posture_paths()
+    assert measured_anthropometry(1.75, [paths], "in").forearm_m == pytest.approx(
+        np.linalg.norm(paths[0, LANDMARKS.index("WJC")] - paths[0, LANDMARKS.index("EJC")]))
+    wrist_far = paths.copy()
+    wrist_far[:, LANDMARKS.index("WJC"), 2] -= 0.3  # WJC 30 cm below its place
+    with pytest.raises(TrialError) as misplaced:
+        measured_anthropometry(1.75, [wrist_far], "in")
+    said = str(misplaced.value)
+    assert "the torso (HPT to T1) is 0.5" in said and "the head's breadth (TRL to TRR)" in said
+    assert "so EJC or WJC is misplaced" in said and "look like" not in said
+    with pytest.raises(TrialError) as unit:  # positions in cm read as inches: 2.54x too long
+        measured_anthropometry(1.75, [paths * 2.54], "in")
+    assert "the positions look like cm, not 'in'" in str(unit.value)
+    assert "misplaced" not in str(unit.value)

@@ -141,22 +141,45 @@ def measured_anthropometry(
             overrides[name] = length
     forearm = float(overrides["forearm_m"])  # type: ignore[arg-type]
     if not FOREARM_RANGE_M[0] <= forearm <= FOREARM_RANGE_M[1]:
-        declared = METRES_PER_UNIT.get(length_unit, 1.0)
-        fits = [u for u, m in METRES_PER_UNIT.items() if u != length_unit
-                and FOREARM_RANGE_M[0] <= forearm / declared * m <= FOREARM_RANGE_M[1]]  # fmt: skip
-        hint = (f"the positions look like {' or '.join(fits)}, not {length_unit!r} as "
-                "dataset.toml [units].length says" if fits else "check [units].length in "
-                "dataset.toml and the raw positions")  # fmt: skip
         raise TrialError(f"the elbow-to-wrist distance is {forearm:.3f} m, outside the human "
-                         f"{FOREARM_RANGE_M[0]}-{FOREARM_RANGE_M[1]} m: {hint}")  # fmt: skip
+                         f"{FOREARM_RANGE_M[0]}-{FOREARM_RANGE_M[1]} m: "
+                         f"{_forearm_hint(forearm, stacked, length_unit)}")  # fmt: skip
     why = impossible_geometry(stacked, hip_from_seat=hip_from_seat)
     if why is not None:
         raise TrialError(why)
     return from_stature(stature_m, **overrides)
 
 
+def _forearm_hint(forearm_m: float, paths_m: FloatArray, length_unit: str) -> str:
+    """What an implausible forearm (EJC to WJC) points to: the length unit, or those landmarks.
+
+    A wrong unit scales every length alike, so where the lengths that involve neither EJC nor
+    WJC (``paths_m`` (T, 11, 3) [m]: the torso, the head's breadth) are a body's, the unit is
+    right and one of the two landmarks is misplaced.
+    """
+    witnesses = []
+    for label, (a, b), (low, high) in UNIT_WITNESSES:
+        d = np.linalg.norm(paths_m[:, LANDMARKS.index(a)] - paths_m[:, LANDMARKS.index(b)], axis=1)
+        length = float(np.median(d))
+        if np.isfinite(length):
+            witnesses.append((f"{label} ({a} to {b}) is {length:.2f} m", low <= length <= high))
+    if witnesses and all(ok for _, ok in witnesses):
+        return (f"{' and '.join(w for w, _ in witnesses)}, a body's in [units].length "
+                f"{length_unit!r}, so EJC or WJC is misplaced: check where they are digitised "
+                "(their birds and coordinates) or placed")  # fmt: skip
+    declared = METRES_PER_UNIT.get(length_unit, 1.0)
+    fits = [u for u, m in METRES_PER_UNIT.items() if u != length_unit
+            and FOREARM_RANGE_M[0] <= forearm_m / declared * m <= FOREARM_RANGE_M[1]]  # fmt: skip
+    return (f"the positions look like {' or '.join(fits)}, not {length_unit!r} as dataset.toml "
+            "[units].length says" if fits else "check [units].length in dataset.toml and the "
+            "raw positions")  # fmt: skip
+
+
 TORSO_RANGE_M = (0.2, 1.0)  # HPT to T1: seated adults 0.45-0.65 m, children from about 0.3
 TRAGION_RANGE_M = (0.06, 0.25)  # the head's breadth at the tragions: adults 0.13-0.16 m
+# Lengths no unit mistake leaves a body's (a factor of 2.54 or more off): [m].
+UNIT_WITNESSES = (("the torso", ("HPT", "T1"), (0.3, 0.9)),
+                  ("the head's breadth", ("TRL", "TRR"), (0.1, 0.2)))  # fmt: skip
 MIN_EYE_FROM_EARS_M = 0.03  # the eyes lie 7-10 cm in front of the line through the tragions
 MIN_SEGMENT_M = 0.02
 LIMB_SEGMENTS = ("upper_arm_m", "forearm_m", "hand_m")
