@@ -154,6 +154,33 @@ def test_geometry_that_cannot_be_a_head_or_a_limb_is_refused(copy_of: Path, land
     _assert_s01_set_aside_naming(copy_of, expect)
 
 
+def test_a_misspelt_subject_in_landmarks_csv_is_named(copy_of: Path) -> None:
+    lm = pd.read_csv(copy_of / "landmarks.csv", dtype=str, keep_default_na=False)
+    lm.loc[lm.subject_id == "S01", "subject_id"] = "S1"
+    lm.to_csv(copy_of / "landmarks.csv", index=False)
+    _assert_s01_metadata_names(copy_of, "subject S01 has no rows; its trials are set aside "
+                               "(landmarks.csv has rows for S1, which subjects.csv does not "
+                               "list: a misspelt subject_id?)")  # fmt: skip
+
+
+def test_a_landmark_given_twice_names_both_lines(copy_of: Path) -> None:
+    lm = pd.read_csv(copy_of / "landmarks.csv", dtype=str, keep_default_na=False)
+    eye = lm[(lm.subject_id == "S01") & (lm.landmark == "EYE")]
+    pd.concat([lm, eye]).to_csv(copy_of / "landmarks.csv", index=False)
+    first = int(eye.index[0]) + 2
+    _assert_s01_metadata_names(copy_of, f"landmark EYE of subject S01 is given more than once "
+                               f"(lines {first}, {len(lm) + 2}): keep one")  # fmt: skip
+
+
+def _assert_s01_metadata_names(root: Path, expect: str) -> None:
+    """S01 alone is set aside, for what landmarks.csv says of it (``expect``, word for word)."""
+    res = ingest(root)
+    assert {t.subject_id for t in res.trials} == {"S02"}
+    q = quarantine_frame(res.problems)
+    said = q[(q.subject_id == "S01") & q.file.eq("landmarks.csv")].reason
+    assert said.str.contains(expect, regex=False).any(), list(said)
+
+
 def test_an_id_with_a_trailing_space_is_the_same_id(copy_of: Path) -> None:
     subjects = (copy_of / "subjects.csv").read_text()
     (copy_of / "subjects.csv").write_text(subjects + "S01 ,m,40,170.0\n")

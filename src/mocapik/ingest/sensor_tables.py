@@ -135,13 +135,24 @@ def check_landmarks(spec: DatasetSpec, subjects: pd.DataFrame, landmarks: pd.Dat
                                     f"[units].length = {spec.length_unit!r} right?", row=line,
                                     subject_id=sid))  # fmt: skip
             bad.add(sid)
+    listed = set(subjects["subject_id"].astype(str))
+    strangers = sorted(set(landmarks["subject_id"].astype(str)) - listed)
     for sid in subjects["subject_id"]:
         mine = landmarks[landmarks["subject_id"] == sid]
-        dups = mine["landmark"][mine["landmark"].duplicated()]
-        for name in dups:
-            problems.append(Problem("landmarks.csv", f"landmark {name} given twice",
+        for name in sorted(set(mine["landmark"][mine["landmark"].duplicated()])):
+            rows = (landmarks["subject_id"] == sid) & (landmarks["landmark"] == name)
+            lines = ", ".join(str(int(i) + 2) for i in np.flatnonzero(rows.to_numpy()))
+            problems.append(Problem("landmarks.csv", f"landmark {name} of subject {sid} is given "
+                                    f"more than once (lines {lines}): keep one",
                                     subject_id=str(sid)))  # fmt: skip
             bad.add(str(sid))
+        if mine.empty:
+            hint = (f" (landmarks.csv has rows for {', '.join(strangers)}, which subjects.csv does "
+                    "not list: a misspelt subject_id?)" if strangers else "")  # fmt: skip
+            problems.append(Problem("landmarks.csv", f"subject {sid} has no rows; its trials are "
+                                    f"set aside{hint}", subject_id=str(sid)))  # fmt: skip
+            bad.add(str(sid))
+            continue
         # Without a head sensor the head's landmarks cannot move with it: not needed.
         optional = {"HPT"} | set(spec.tracks.values()) | (
             set() if "head" in spec.birds.values() else set(HEAD_LANDMARKS))  # fmt: skip
