@@ -181,6 +181,43 @@ def _assert_s01_metadata_names(root: Path, expect: str) -> None:
     assert said.str.contains(expect, regex=False).any(), list(said)
 
 
+def test_a_trials_csv_written_on_windows_reads_its_paths(copy_of: Path) -> None:
+    before = ingest(copy_of)
+    trials = (copy_of / "trials.csv").read_text()
+    (copy_of / "trials.csv").write_text(trials.replace("raw/", "raw\\").replace("/", "\\"))
+    assert "raw\\S01\\T001.csv" in (copy_of / "trials.csv").read_text()
+    q = quarantine_checked(copy_of)
+    after = ingest(copy_of)
+    assert len(q) == len(quarantine_frame(before.problems))
+    assert [(t.subject_id, t.trial_id) for t in after.trials] == [
+        (t.subject_id, t.trial_id) for t in before.trials]
+    assert all((a.poses.pos_m == b.poses.pos_m).all()
+               for a, b in zip(after.trials, before.trials, strict=True))  # fmt: skip
+
+
+def test_a_file_listed_in_another_letter_case_names_the_one_there(copy_of: Path) -> None:
+    trials = _trials(copy_of)
+    trials.loc[0, "file"] = trials.loc[0, "file"].upper()
+    trials.to_csv(copy_of / "trials.csv", index=False)
+    reason = _reason_for(copy_of, str(trials.loc[0, "trial_id"]))
+    assert f"raw file {trials.loc[0, 'file']} is listed but does not exist; " \
+           f"{trials.loc[0, 'file'].replace('RAW', 'raw').replace('.CSV', '.csv')} does " \
+           "(file names are case-sensitive here)" in reason, reason
+
+
+@pytest.mark.parametrize(("given", "hint"), [("1.75", "in metres? give 175.0"),
+                                             ("69", "in inches? give 175.3"),
+                                             ("1750", "in mm? give 175.0")])
+def test_a_stature_in_another_unit_says_which(copy_of: Path, given: str, hint: str) -> None:
+    subjects = pd.read_csv(copy_of / "subjects.csv", dtype=str, keep_default_na=False)
+    subjects.loc[subjects.subject_id == "S01", "stature_cm"] = given
+    subjects.to_csv(copy_of / "subjects.csv", index=False)
+    q = quarantine_checked(copy_of)
+    said = q[q.file.eq("subjects.csv")].reason
+    assert said.str.contains(f"stature_cm {float(given)} is outside 100..250 cm: {hint} "
+                             "(stature_cm is in cm)", regex=False).any(), list(said)
+
+
 def test_an_id_with_a_trailing_space_is_the_same_id(copy_of: Path) -> None:
     subjects = (copy_of / "subjects.csv").read_text()
     (copy_of / "subjects.csv").write_text(subjects + "S01 ,m,40,170.0\n")

@@ -39,7 +39,7 @@ from mocapik.ingest.landmarks import (
     movement_window,
     path_speed,
 )
-from mocapik.ingest.metadata import Dataset, read_dataset
+from mocapik.ingest.metadata import Dataset, posix_path, read_dataset
 from mocapik.ingest.problems import (
     NOTE_COLUMNS,
     REPAIR_COLUMNS,
@@ -677,7 +677,7 @@ def first_time_step(spec: DatasetSpec) -> tuple[str, float] | None:
         files = pd.read_csv(spec.root / "trials.csv", dtype=str, keep_default_na=False)["file"]
     except (OSError, ValueError, KeyError):
         return None
-    for file in files[:5]:
+    for file in (posix_path(spec.root, str(f)) for f in files[:5]):
         try:
             if kind.read_file is None:
                 rows, _ = read_records(spec.root / file, spec)

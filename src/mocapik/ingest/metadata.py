@@ -90,6 +90,7 @@ def read_dataset(root: Path) -> Dataset:
     if fatal:
         raise IngestError(fatal)
     assert subjects is not None and landmarks is not None and trials is not None
+    trials["file"] = [posix_path(root, str(f)) for f in trials["file"]]
     problems: list[Problem] = []
     bad_subjects = _check_subjects(subjects, problems, fatal)
     if spec.markers is None:  # the marker kinds define landmarks in [markers]
@@ -135,11 +136,30 @@ def _check_subjects(subjects: pd.DataFrame, problems: list[Problem],
     stature = subjects["stature_cm"].to_numpy()
     for i in np.flatnonzero(~wrong & ((stature < 100.0) | (stature > 250.0))):
         sid = str(subjects["subject_id"].iloc[i])
-        problems.append(Problem("subjects.csv", f"stature_cm {stature[i]} is outside 100..250 cm",
-                                row=int(i) + 2, column="stature_cm", subject_id=sid))  # fmt: skip
+        problems.append(Problem("subjects.csv", f"stature_cm {stature[i]} is outside 100..250 cm"
+                                f"{_stature_unit_hint(float(stature[i]))}", row=int(i) + 2,
+                                column="stature_cm", subject_id=sid))  # fmt: skip
         bad.add(sid)
     subjects["stature_m"] = stature / 100.0
     return bad | bad_ids
+
+
+def _stature_unit_hint(stature: float) -> str:
+    """``: in metres? ...`` where another unit makes a stature a person's, else ``""``."""
+    for unit, cm_per_unit in (("metres", 100.0), ("inches", 2.54), ("mm", 0.1)):
+        if 100.0 <= stature * cm_per_unit <= 250.0:
+            return f": in {unit}? give {stature * cm_per_unit:.1f} (stature_cm is in cm)"
+    return ""
+
+
+def posix_path(root: Path, file: str) -> str:
+    """trials.csv's ``file`` with a Windows export's backslashes read as separators.
+
+    A path that exists as written is kept (a backslash may be part of a POSIX file name).
+    """
+    if "\\" not in file or (root / file).exists():
+        return file
+    return file.replace("\\", "/")
 
 
 # Re-exported: what callers outside ingest take from here.

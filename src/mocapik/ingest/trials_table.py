@@ -216,7 +216,9 @@ def _file_problem(dataset: Path, file: str, root: Path,
         if resolved.exists():
             what = "a folder" if resolved.is_dir() else "no regular file (a FIFO, socket, device)"
             return f"raw file {file} is listed but is {what}: a trial's file is a regular file"
-        return f"raw file {file} is listed but does not exist"
+        twin = _case_twin(dataset, file)
+        return f"raw file {file} is listed but does not exist" + (
+            f"; {twin} does (file names are case-sensitive here)" if twin else "")
     if static:  # a static trial may be a still stretch of a reach's file (onset_s..offset_s)
         return None
     if resolved in first_listing:
@@ -226,6 +228,23 @@ def _file_problem(dataset: Path, file: str, root: Path,
     if usable:
         first_listing[resolved] = listing
     return None
+
+
+def _case_twin(dataset: Path, file: str) -> str | None:
+    """The path under ``dataset`` that spells ``file`` in other letter case, if one exists."""
+    here, parts = dataset, []
+    for part in Path(file).parts:
+        if (here / part).exists():
+            here, found = here / part, part
+        else:
+            try:
+                found = next(p.name for p in sorted(here.iterdir())
+                             if p.name.lower() == part.lower())  # fmt: skip
+            except (OSError, StopIteration):
+                return None
+            here = here / found
+        parts.append(found)
+    return "/".join(parts)
 
 
 def _resolved(path: Path) -> Path | None:
