@@ -234,6 +234,27 @@ def _reason_for(root: Path, trial_id: str) -> str:
     return " | ".join(q[q.trial_id == trial_id].reason)
 
 
+@pytest.mark.parametrize(("damage", "hint"), [
+    ("upper", "the names differ from it only in letter case (they are case-sensitive)"),
+    ("no-header", "the first line holds numbers: the file has no header line (add it)"),
+    ("from-0", "the file numbers its sensors from 0, one below dataset.toml's; number them as "
+               "dataset.toml does, or renumber [birds]"),
+])  # fmt: skip
+def test_a_log_s_header_or_numbering_off_says_how(copy_of: Path, damage: str, hint: str) -> None:
+    path, trial_id = _first_raw(copy_of)
+    header, *rows = path.read_text().splitlines()
+    if damage == "upper":
+        header = header.upper()
+    elif damage == "no-header":
+        header, *rows = rows
+    else:
+        rows = [",".join([f, str(int(b) - 1), *rest]) for f, b, *rest in
+                (r.split(",") for r in rows)]  # fmt: skip
+    path.write_text("\n".join([header, *rows]) + "\n")
+    reason = _reason_for(copy_of, trial_id)
+    assert hint in reason, reason
+
+
 def test_a_file_with_one_record_says_so(copy_of: Path) -> None:
     path, trial_id = _first_raw(copy_of)
     lines = path.read_text().splitlines()

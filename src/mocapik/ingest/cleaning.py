@@ -151,11 +151,16 @@ def clean_records(
     if fraction.size:
         raise TrialError(f"bird must be a bird number, got {float(rows[fraction[0], 1]):g} "
                          f"(first in line {int(fraction[0]) + 2} of the rows kept)")  # fmt: skip
-    unknown = sorted(set(np.unique(rows[:, 1]).astype(int)) - set(birds))
+    present = set(np.unique(rows[:, 1]).astype(int))
+    unknown = sorted(present - set(birds))
     if unknown:
+        shifted = present == {b - 1 for b in birds}
         raise TrialError(f"bird number(s) {', '.join(map(str, unknown))} in column bird are not in "
                          f"dataset.toml [birds]{' or [landmark_tracks]' if spec.tracks else ''} "
-                         f"({', '.join(map(str, birds))})")  # fmt: skip
+                         f"({', '.join(map(str, birds))})" + (
+                             ": the file numbers its sensors from 0, one below dataset.toml's; "
+                             "number them as dataset.toml does, or renumber [birds]"
+                             if shifted else ""))  # fmt: skip
     quat_all = _in_L(rows[:, 5:9], spec)  # one composition for all birds
     per_bird = [_bird_samples(rows, b, quat_all, spec, notes, still) for b in birds]
     time_s = _time_base(max(t[0] for t, _ in per_bird), min(t[-1] for t, _ in per_bird), spec,

@@ -21,7 +21,7 @@ from mocapik.ingest.records import (
     refuse_position_only,
 )
 from mocapik.ingest.spec import DatasetSpec
-from mocapik.ingest.table_fields import separator_hint
+from mocapik.ingest.table_fields import header_hint
 
 FloatArray = NDArray[np.float64]
 
@@ -40,7 +40,8 @@ def read_flock_of_birds(text: str, spec: DatasetSpec,
         if extra:
             detail.append(f"unexpected {', '.join(repr(c) for c in extra)}")
         raise TrialError(f"line 1: the header must be {','.join(RAW_COLUMNS)} "
-                         f"({'; '.join(detail) or 'in that order'}){separator_hint(header)}")
+                         f"({'; '.join(detail) or 'in that order'})"
+                         f"{header_hint(header, RAW_COLUMNS)}")  # fmt: skip
     notes: list[str] = []
     rows = float_table(text, RAW_COLUMNS, notes)
     if len(rows) == 0:

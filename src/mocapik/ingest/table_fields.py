@@ -81,6 +81,27 @@ def separator_hint(header: tuple[str, ...] | list[str], way_out: str = LOG_WAYS_
             f"{way_out.replace('{sep}', repr(sep))}")
 
 
+def header_hint(header: tuple[str, ...] | list[str], expected: tuple[str, ...] | list[str]) -> str:
+    """What to say of a tracker log's first line that is not ``expected`` (else "").
+
+    Another separator (:func:`separator_hint`), a first line of numbers (no header line), or
+    the expected names in other letter case.
+    """
+    hint = separator_hint(header)
+    if hint:
+        return hint
+    fields = [h.strip() for h in header]
+    try:
+        [float(f) for f in fields]
+    except ValueError:
+        pass
+    else:
+        return ": the first line holds numbers: the file has no header line (add it)"
+    if sorted(f.lower() for f in fields) == sorted(e.lower() for e in expected):
+        return ": the names differ from it only in letter case (they are case-sensitive)"
+    return ""
+
+
 def numbers_in(frame: pd.DataFrame, name: str, columns: tuple[str, ...], bad: list[Problem], *,
              optional: bool | NDArray[np.bool_] = False) -> NDArray[np.bool_]:  # fmt: skip
     """Convert ``columns`` in place to float; rows with text or non-finite values come back True.

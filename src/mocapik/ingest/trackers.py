@@ -37,7 +37,7 @@ from mocapik.ingest.records import (
     refuse_position_only,
 )
 from mocapik.ingest.spec import DatasetSpec
-from mocapik.ingest.table_fields import separator_hint
+from mocapik.ingest.table_fields import header_hint
 from mocapik.ingest.tracker_table import unit_quaternions, with_quality_threshold
 
 FloatArray = NDArray[np.float64]
@@ -81,7 +81,7 @@ def _polhemus(text: str, header: tuple[str, ...], spec: DatasetSpec,
     if not sensors or sorted(header) != sorted(expected):
         raise TrialError("line 1: a polhemus-liberty log has the header Time,w1,x1,y1,z1,..., "
                          "loc1_x,loc1_y,loc1_z,... (one w, x, y, z and loc_x, loc_y, loc_z per "
-                         f"sensor); got {','.join(header)}{separator_hint(header)}")
+                         f"sensor); got {','.join(header)}{header_hint(header, expected)}")
     table = float_table(text, header, notes)
     col = {h: k for k, h in enumerate(header)}
     parts = []
@@ -104,7 +104,7 @@ def _long(text: str, header: tuple[str, ...], spec: DatasetSpec,
                          else ("Q0", "Qx", "Qy", "Qz"), spec.kind)  # fmt: skip
     if header != columns:
         raise TrialError(f"line 1: a {spec.kind} log has the header {','.join(columns)}; got "
-                         f"{','.join(header)}{separator_hint(header)}")  # fmt: skip
+                         f"{','.join(header)}{header_hint(header, columns)}")  # fmt: skip
     table = float_table(text, columns, notes)
     if spec.kind == "trakstar":
         time_s = table[:, 0] / 1000.0  # milliseconds
