@@ -166,6 +166,16 @@ def test_a_marker_labelled_twice_is_refused_naming_its_columns() -> None:
     assert trial.get(("A2",), "the torso cluster").shape == (3, 1, 3)
 
 
+def test_a_marker_labelled_in_another_letter_case_says_how_the_file_spells_it() -> None:
+    from mocapik.ingest.markers import MarkerTrial
+
+    trial = MarkerTrial(np.arange(3.0), ("rsho", "RELB"), np.zeros((3, 2, 3)))
+    with pytest.raises(MarkerError, match=r"marker\(s\) RSHO, RWRA \(the arm\) are not in the "
+                                          r"file \(labels are case-sensitive: the file spells "
+                                          r"RSHO as rsho\); it has rsho, RELB"):
+        trial.get(("RSHO", "RELB", "RWRA"), "the arm")
+
+
 def test_a_marker_file_at_another_rate_than_the_datasets_is_refused_naming_both() -> None:
     """A C3D at 50 Hz in a 100 Hz dataset had its every other sample 'filled' as a gap."""
     from mocapik.ingest.reader import check_rate

@@ -294,8 +294,12 @@ class MarkerTrial:
         index = {n: i for i, n in enumerate(self.labels)}
         absent = [n for n in names if n not in index]
         if absent:
-            raise MarkerError(f"marker(s) {', '.join(absent)} ({where}) are not in the file; it "
-                              f"has {', '.join(self.labels)}")  # fmt: skip
+            folded = {n.casefold(): n for n in self.labels}
+            cased = [f"{n} as {folded[n.casefold()]}" for n in absent if n.casefold() in folded]
+            hint = (f" (labels are case-sensitive: the file spells {', '.join(cased[:4])}"
+                    f"{', ...' if len(cased) > 4 else ''})" if cased else "")  # fmt: skip
+            raise MarkerError(f"marker(s) {', '.join(absent)} ({where}) are not in the file{hint};"
+                              f" it has {', '.join(self.labels)}")  # fmt: skip
         twice = [n for n in dict.fromkeys(names) if self.labels.count(n) > 1]
         if twice:  # which column is the marker's? The last one had been taken, silently
             columns = "; ".join(f"{n} in columns {_columns_of(self.labels, n)}" for n in twice)
