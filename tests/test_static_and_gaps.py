@@ -16,7 +16,7 @@ from mocapik.ingest.load import ingest
 from mocapik.ingest.problems import quarantine_frame
 from mocapik.joints import LANDMARKS
 from mocapik.synth import SynthOptions, generate, write_dataset
-from tests.conftest import quarantine_checked
+from tests.conftest import quarantine_checked, truth_errors
 
 
 @pytest.fixture(scope="module")
@@ -143,3 +143,35 @@ def test_an_arm_only_optical_recording_runs_the_manual_model_alone(tmp_path: Pat
     manual = table2.joint.str.match(r"q\d$|qm")  # the trunk and the arm: the manual model's
     assert table2[manual].noncoordinated_mean_deg.notna().all() and manual.sum() == 9
     assert table2[~manual].noncoordinated_mean_deg.isna().all()  # the head is not tracked
+
+
+def test_a_cluster_marker_the_static_trial_never_sees_is_left_out_not_the_subject(
+    occluded: Path, tmp_path: Path
+) -> None:
+    """A marker fallen off (or hidden) for the whole static trial, on two clusters that keep 3
+    seen: each cluster is placed and fitted with the other 3, every trial kept and noted, as
+    accurate as with all 4. On old main the subject was set aside ("seen in fewer than 10
+    frames of the static trial")."""
+    import ezc3d
+
+    root = _copy(occluded, tmp_path)
+    path = root / "raw" / "S01" / "static.c3d"
+    c3d = ezc3d.c3d(str(path))
+    labels = list(c3d["parameters"]["POINT"]["LABELS"]["value"])
+    points = c3d["data"]["points"]
+    for marker in ("HEAD1", "UPPER_ARM2"):
+        points[:3, labels.index(marker)] = np.nan
+    c3d["data"]["points"] = points
+    del c3d["data"]["meta_points"]
+    c3d.write(str(path))
+    assert quarantine_checked(root).empty
+    rms, head, ing, _ = truth_errors(root)
+    assert [t.subject_id for t in ing.trials].count("S01") == 28
+    notes = [n for t in ing.trials if t.subject_id == "S01" for n in map(str, t.poses.notes)]
+    assert sum("head cluster: fitted without HEAD1, which the static trial does not see" in n
+               for n in notes) == 28  # fmt: skip
+    assert sum("upper_arm cluster: fitted without UPPER_ARM2" in n for n in notes) == 28
+    # Measured: every joint within 0.07 degree of the dataset with all 4 seen; head 0.42 both.
+    rms_all, head_all, _, _ = truth_errors(occluded)
+    assert all(rms[j] <= rms_all[j] + 0.2 for j in rms), (rms, rms_all)
+    assert head <= head_all + 0.1

@@ -407,6 +407,8 @@ class MarkerModel:
         up_lab: the vertical (``L``'s z) in the lab frame, (3,).
         pelvis_shape: LASI, RASI, LPSI, RPSI (4, 3) at the reference posture [m] (lab frame),
             or None: fitted rigidly to the other three where a frame misses one.
+        unseen: cluster markers the static trial does not see (NaN in ``shapes``): their
+            clusters are fitted with the others (3 or more) in every trial.
     """
 
     spec: MarkerSpec
@@ -417,6 +419,7 @@ class MarkerModel:
     heading_rad: float | None = None
     up_lab: FloatArray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
     pelvis_shape: FloatArray | None = None
+    unseen: tuple[str, ...] = ()
 
     def records(self, path: Path) -> tuple[FloatArray, list[str]]:
         """Records (time, bird, x, y, z [m], qx, qy, qz, qw) of one marker file, lab frame."""
@@ -437,13 +440,15 @@ def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],
     used = spec.used()
     pelvis = spec.pelvis if all(p in trial.labels for p in spec.pelvis) and spec.pelvis else ()
     xyz = trial.get(used + pelvis, "the [markers] table")
-    ref = _reference_frame(xyz, used, pelvis, static)
+    needed = {m for d in spec.landmarks.values() for m in d.markers} | (
+        {"LSHO", "RSHO"} if any(d.below_acromions for d in spec.landmarks.values()) else set())
+    ref, unseen = _reference_frame(xyz, used, pelvis, static, spec.clusters, needed)
     at = dict(zip(used + pelvis, ref, strict=True))
     shift = np.zeros(3)
     if pelvis:
         shift = hip_point_lab_m - hip_point(ref[None, len(used):])[0]
     shapes = {b: np.stack([at[m] for m in spec.clusters[seg]]) + shift for b, seg in birds.items()}
-    centroid = {seg: shapes[b].mean(axis=0) for b, seg in birds.items()}
+    centroid = {seg: np.nanmean(shapes[b], axis=0) for b, seg in birds.items()}  # rigid_fit's
     index = np.full(len(LANDMARKS), -1, dtype=np.int64)
     offset = np.full((len(LANDMARKS), 3), np.nan)  # a landmark no cluster carries: not seen
     offset[LANDMARKS.index("HPT")] = hip_point_l_m
@@ -465,33 +470,42 @@ def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],
     if pelvis and spec.follow_pelvis == "heading":
         heading = float(heading_rad(pelvis_forward(ref[None, len(used):]), up)[0])
     return MarkerModel(spec, birds, shapes, (index, offset), hip_point_lab_m if pelvis else None,
-                       heading, up, ref[len(used):] if pelvis else None)  # fmt: skip
+                       heading, up, ref[len(used):] if pelvis else None, unseen)  # fmt: skip
 
 
 def _reference_frame(xyz: FloatArray, used: tuple[str, ...], pelvis: tuple[str, ...],
-                     static: bool) -> FloatArray:  # fmt: skip
+                     static: bool, clusters: dict[str, tuple[str, ...]], needed: set[str],
+                     ) -> tuple[FloatArray, tuple[str, ...]]:  # fmt: skip
     """The markers (M, 3), ``used`` then ``pelvis``, of the reference posture of a trial.
 
     ``xyz``: the trial's (T, M, 3). A static trial, held still: each marker's median over the
-    frames that see it. Otherwise the first frame that sees every marker.
+    frames that see it; a cluster's marker it does not see (fallen off, hidden) is left out
+    (NaN; returned) where 3 or more of that cluster are seen. Otherwise the first frame that
+    sees every marker. ``needed``: the markers that place a landmark (never left out).
 
     Raises:
-        MarkerError: a marker seen in too few static frames, or no frame sees them all.
+        MarkerError: a marker seen in too few static frames (a landmark's or the pelvis's, or
+            a cluster's that keeps fewer than 3), or no frame sees them all.
     """
     if static:
         seen = np.isfinite(xyz).all(axis=2).sum(axis=0)
-        rare = [m for m, n in zip(used + pelvis, seen, strict=True) if n < MIN_STATIC_FRAMES]
-        if rare:
-            raise MarkerError(f"marker(s) {', '.join(rare)} are seen in fewer than "
-                              f"{MIN_STATIC_FRAMES} frames of the static trial: the reference "
-                              "posture cannot be taken")  # fmt: skip
-        return np.asarray(np.nanmedian(xyz, axis=0))
+        rare = {m for m, n in zip(used + pelvis, seen, strict=True) if n < MIN_STATIC_FRAMES}
+        spared = {m for names in clusters.values() if len(set(names) - rare) >= 3
+                  for m in names if m in rare and m not in needed}  # fmt: skip
+        if rare - spared:
+            raise MarkerError(f"marker(s) {', '.join(m for m in used + pelvis if m in rare)} are "
+                              f"seen in fewer than {MIN_STATIC_FRAMES} frames of the static "
+                              "trial: the reference posture cannot be taken")  # fmt: skip
+        keep = np.array([m not in spared for m in used + pelvis])
+        ref = np.full(xyz.shape[1:], np.nan)
+        ref[keep] = np.nanmedian(xyz[:, keep], axis=0)
+        return ref, tuple(m for m in used if m in spared)
     full = np.flatnonzero(np.all(np.isfinite(xyz), axis=(1, 2)))
     if not full.size:
         raise MarkerError(f"no frame sees every marker the clusters and landmarks use "
                           f"({', '.join(used)}): the reference posture cannot be "
                           "taken")  # fmt: skip
-    return np.asarray(xyz[full[0]])
+    return np.asarray(xyz[full[0]]), ()
 
 
 def _pelvis_fitted(pelvis: FloatArray, shape: FloatArray | None) -> FloatArray:
@@ -541,6 +555,10 @@ def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, 
             at = np.einsum("tij,tkj->tki", turn, at - target) + target
         current[:, c, : len(names)] = at
     quat, origin, rms = cluster_poses(reference, current)  # origin: the centroid's
+    for seg in (seg for _, seg in birds if set(model.spec.clusters[seg]) & set(model.unseen)):
+        left_out = [m for m in model.spec.clusters[seg] if m in model.unseen]
+        notes.append(f"{seg} cluster: fitted without {', '.join(left_out)}, which the static "
+                     "trial does not see")  # fmt: skip
     rows = []
     for c, (b, seg) in enumerate(birds):
         block = np.empty((t_n, 9))
