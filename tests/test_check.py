@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import pandas as pd
@@ -103,3 +104,37 @@ def test_quick_loads_neither_the_cleaning_nor_the_statistics(tiny_clean: Path) -
     heavy = {"scipy.signal", "scipy.optimize", "scipy.stats", "scipy.interpolate", "numba",
              "statsmodels"}  # fmt: skip
     assert not loaded & heavy, sorted(loaded & heavy)
+
+
+def test_a_subject_with_no_reach_is_in_the_summary(tiny_clean: Path, tmp_path: Path) -> None:
+    root = tmp_path / "ds"
+    shutil.copytree(tiny_clean, root)
+    trials = pd.read_csv(root / "trials.csv", dtype=str, keep_default_na=False)
+    trials[trials.subject_id != "S02"].to_csv(root / "trials.csv", index=False)
+    done = CliRunner().invoke(app, ["check", str(root), "--workers", "1"])
+    said = _one_line(done.output)
+    assert done.exit_code == 0, said
+    assert "S02: no reach trial listed: it takes no part in the run" in said
+
+
+def test_nothing_left_to_reconstruct_stops_check_as_it_stops_the_run(
+    copy_of: Path, tmp_path: Path
+) -> None:
+    """A trials.csv with its header alone, then one whose every file is missing: check
+    passed the first ("no problem found") and named only the missing files of the second,
+    where the run stops."""
+    trials = pd.read_csv(copy_of / "trials.csv", dtype=str, keep_default_na=False)
+    for table, expect in ((trials.iloc[:0], "no reach trial is listed (kind reach, or empty): "
+                                            "there is nothing to reconstruct"),
+                          (trials.assign(file="raw/gone.csv"), "every listed trial was set "
+                           "aside at ingest: there is nothing to reconstruct")):  # fmt: skip
+        table.to_csv(copy_of / "trials.csv", index=False)
+        report = check_dataset(copy_of)
+        stops = [str(p) for p in report.problems if p.fatal]
+        assert stops == [f"trials.csv: {expect}"], stops
+        run = CliRunner().invoke(app, ["reconstruct", str(copy_of), "--out",
+                                       str(tmp_path / "o"), "--quiet"])  # fmt: skip
+        assert run.exit_code == 2 and f"error: {expect}" in _one_line(run.output), run.output
+        cli = CliRunner().invoke(app, ["check", str(copy_of), "--workers", "1"])
+        assert cli.exit_code == 2 and "[stops the run; next: edit trials.csv]" in _one_line(
+            cli.output)  # fmt: skip

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mocapik.errors import MocapikError
-from mocapik.ingest.problems import UNLISTED, IngestError, Problem
+from mocapik.ingest.problems import UNLISTED, IngestError, Problem, nothing_to_reconstruct
 from mocapik.parallel import Execution, map_ordered
 
 
@@ -98,6 +98,9 @@ def check_dataset(root: Path, config_file: Path | None = None, overrides: list[s
         return CheckReport(problems, notes, [] if problems else _summary(ds, None), False)
     parts = map_ordered(check_subject, work.tasks, execution or Execution(), progress)
     problems += [p for part in parts for p in part.problems]
+    if not any(part.kept for part in parts):  # the run stops there, as it says
+        problems.append(Problem("trials.csv", nothing_to_reconstruct(ds.n_trials_listed),
+                                fatal=True))  # fmt: skip
     return CheckReport(problems, notes, [] if problems else _summary(ds, parts), True)
 
 
@@ -132,4 +135,9 @@ def _summary(ds: object, parts: list[SubjectCheck] | None) -> list[str]:
         how = {"static": f"its static trial ({posture})", "template": "the template's "
                "directions with its reaches' lengths (no static trial)"}.get(source, source)
         lines.append(f"  {part.subject_id}: {part.kept} reach trials, calibrated from {how}")
+    static = set(ds.static_trials["subject_id"].astype(str)) if len(ds.static_trials) else set()
+    checked = {part.subject_id for part in parts}
+    for sid in sorted(set(ds.subjects["subject_id"].astype(str)) - checked):
+        only = " (a static trial only)" if sid in static else ""
+        lines.append(f"  {sid}: no reach trial listed{only}: it takes no part in the run")
     return lines

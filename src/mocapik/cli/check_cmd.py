@@ -27,6 +27,8 @@ RAW_STEP = ("fix or export the raw file again, or take its row out of trials.csv
 
 
 def _next_step(problem: Problem) -> str:
+    if problem.row is None and problem.file.endswith(".csv") and problem.file in NEXT_STEP:
+        return f"edit {problem.file}"  # of the table as a whole: no row to point at
     return NEXT_STEP.get(problem.file, RAW_STEP)
 
 

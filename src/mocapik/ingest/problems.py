@@ -22,6 +22,14 @@ NOTE_COLUMNS = ("subject_id", "trial_id", "note")
 UNLISTED = "raw file not listed in trials.csv: ignored"  # a file's problem, not a trial's
 
 
+def nothing_to_reconstruct(reaches_listed: int) -> str:
+    """Why a run stops after an ingest that kept no trial (``mocapik check`` says the same)."""
+    if reaches_listed == 0:
+        return ("no reach trial is listed (kind reach, or empty): there is nothing to "
+                "reconstruct")  # fmt: skip
+    return "every listed trial was set aside at ingest: there is nothing to reconstruct"
+
+
 class Repair(str):
     """A repair made to a trial's records: its note for people, and its row of repairs.csv.
 

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from mocapik.errors import MocapikError
+from mocapik.ingest.problems import nothing_to_reconstruct
 from mocapik.pipeline.config import Config, StageParams
 from mocapik.pipeline.record import Getter, Output, Stage, StageContext
 
@@ -396,7 +397,7 @@ def _ingest_leaves_trials(get: Getter) -> str | None:
     ing: IngestManifest = get("ingest")
     if ing.files:
         return None
-    return "every listed trial was set aside at ingest: there is nothing to reconstruct"
+    return nothing_to_reconstruct(ing.dataset.n_trials_listed)
 
 
 def _simulation_leaves_trials(get: Getter) -> str | None:
