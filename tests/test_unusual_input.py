@@ -218,6 +218,41 @@ def test_a_stature_in_another_unit_says_which(copy_of: Path, given: str, hint: s
                              "(stature_cm is in cm)", regex=False).any(), list(said)
 
 
+@pytest.mark.parametrize("decimals", [6, 4, 3])
+def test_a_transmitter_rotation_written_with_few_decimals_is_its_nearest_rotation(
+    copy_of: Path, decimals: int
+) -> None:
+    """Rounded (init writes 6 decimals; by hand, 3 or 4), R R^T departs from I by up to
+    1.7e-6, 1.6e-4, 1.7e-3. Old main refused any departure over 1e-6: 2.4 % of the headings
+    init wrote, every 4-decimal one."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    from mocapik.ingest.metadata import read_spec
+
+    exact = Rotation.random(2000, random_state=1).as_matrix()[23]  # a heading of 129 degrees
+    rounded = np.round(exact, decimals)
+    assert np.abs(rounded @ rounded.T - np.eye(3)).max() > 1e-6
+    rows = ", ".join("[" + ", ".join(repr(float(v)) for v in row) + "]" for row in rounded)
+    edit_toml(copy_of, "rotation = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]]",
+              f"rotation = [{rows}]")  # fmt: skip
+    rot = read_spec(copy_of).rot_tx_to_L
+    assert np.abs(rot @ rot.T - np.eye(3)).max() < 1e-12 and np.linalg.det(rot) > 0
+    assert np.abs(rot - exact).max() < 10.0 ** -decimals
+
+
+def test_a_transmitter_matrix_no_rounding_explains_is_refused_with_its_nearest_rotation(
+    copy_of: Path,
+) -> None:
+    edit_toml(copy_of, "rotation = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]]",
+              "rotation = [[0.99, 0.1, 0.0], [0.1, -0.99, 0.0], [0.0, 0.0, -1.0]]")  # fmt: skip
+    said = stop_checked(copy_of)
+    assert "[transmitter].rotation is not a rotation matrix (R R^T departs from I by up to " \
+           "0.0099, more than rounding to 3 decimals explains); the nearest rotation is " \
+           "[[0.994937, 0.100499, 0.000000], [0.100499, -0.994937, 0.000000], " \
+           "[0.000000, 0.000000, -1.000000]]" in said, said
+
+
 def test_an_id_with_a_trailing_space_is_the_same_id(copy_of: Path) -> None:
     subjects = (copy_of / "subjects.csv").read_text()
     (copy_of / "subjects.csv").write_text(subjects + "S01 ,m,40,170.0\n")

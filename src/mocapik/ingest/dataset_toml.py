@@ -236,14 +236,27 @@ def _tracker(doc: dict[str, Any], fatal: list[Problem]) -> tuple[Any, str, float
 def _transmitter(doc: dict[str, Any], fatal: list[Problem]) -> tuple[Any, Any]:
     tx = need_key(doc, "transmitter", dict, "", fatal) or {}
     rot = _matrix(tx.get("rotation"), (3, 3), "[transmitter].rotation", fatal)
-    if rot is not None and not np.allclose(rot @ rot.T, np.eye(3), atol=1e-6):
-        fatal.append(Problem("dataset.toml", "[transmitter].rotation is not a rotation matrix "
-                             "(R R^T != I)", fatal=True))  # fmt: skip
+    off = float(np.abs(rot @ rot.T - np.eye(3)).max()) if rot is not None else 0.0
+    if rot is not None and off > ROUNDED_ROTATION:
+        u, _, vt = np.linalg.svd(rot)
+        nearest = ", ".join("[" + ", ".join(f"{v:.6f}" for v in row) + "]" for row in u @ vt)
+        fatal.append(Problem("dataset.toml", f"[transmitter].rotation is not a rotation matrix "
+                             f"(R R^T departs from I by up to {off:.3g}, more than rounding to 3 "
+                             f"decimals explains); the nearest rotation is [{nearest}]",
+                             fatal=True))  # fmt: skip
     elif rot is not None and np.linalg.det(rot) < 0:
         fatal.append(Problem("dataset.toml", "[transmitter].rotation is a reflection "
                              "(determinant -1), not a rotation: flip the sign of one row to "
                              "keep the frame right-handed", fatal=True))  # fmt: skip
+    elif rot is not None and off > 1e-6:  # written with few decimals: the nearest rotation
+        u, _, vt = np.linalg.svd(rot)
+        rot = u @ vt
     return rot, _matrix(tx.get("translation"), (3,), "[transmitter].translation", fatal)
+
+
+# R R^T - I of a rotation rounded to 3 decimals is within 1.7e-3 (6: 1.7e-6, which init's
+# 6 decimals can exceed 1e-6 by): a matrix within this is taken as the nearest rotation.
+ROUNDED_ROTATION = 2e-3
 
 
 def _matrix(value: Any, shape: tuple[int, ...], where: str, fatal: list[Problem]) -> Any:
