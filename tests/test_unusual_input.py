@@ -253,6 +253,14 @@ def test_a_transmitter_matrix_no_rounding_explains_is_refused_with_its_nearest_r
            "[0.000000, 0.000000, -1.000000]]" in said, said
 
 
+def test_two_birds_on_one_segment_stop_naming_both(copy_of: Path) -> None:
+    """Old main took [birds] 1 = "torso", 2 = "torso" and set every subject aside for its head
+    landmarks on "bird 2 (torso)"."""
+    edit_toml(copy_of, '2 = "head"', '2 = "torso"')
+    assert "[birds]: torso is given to birds 1 and 2; a segment carries one bird (which of them " \
+           "is on the torso?)" in stop_checked(copy_of)
+
+
 def test_an_id_with_a_trailing_space_is_the_same_id(copy_of: Path) -> None:
     subjects = (copy_of / "subjects.csv").read_text()
     (copy_of / "subjects.csv").write_text(subjects + "S01 ,m,40,170.0\n")

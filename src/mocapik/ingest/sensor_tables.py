@@ -32,6 +32,11 @@ def birds_table(doc: dict[str, Any], fatal: list[Problem]) -> dict[int, str]:
         elif segment not in SEGMENTS:
             fatal.append(Problem("dataset.toml", f"[birds].{key} = {segment!r} is not a segment; "
                                  f"expected one of {', '.join(SEGMENTS)}", fatal=True))  # fmt: skip
+        elif segment in birds.values():
+            first = next(k for k, s in birds.items() if s == segment)
+            fatal.append(Problem("dataset.toml", f"[birds]: {segment} is given to birds {first} "
+                                 f"and {key}; a segment carries one bird (which of them is on "
+                                 f"the {segment}?)", fatal=True))  # fmt: skip
         else:
             birds[int(key)] = str(segment)
     if "birds" in doc and not table:
