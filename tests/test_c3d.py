@@ -210,6 +210,25 @@ def test_trc_reader(tmp_path: Path) -> None:
             read_marker_file(cut)
 
 
+def test_a_trc_row_ending_early_reads_its_missing_markers_as_unseen(tmp_path: Path) -> None:
+    """Exporters drop a row's trailing empty fields where its last markers are unseen; old
+    main refused the file ("not a TRC file (ValueError ...)")."""
+    c3d = read_marker_file(SERVE)
+    xyz = c3d.xyz_m.copy()
+    xyz[100:140, -2:] = np.nan  # the last two markers unseen for 0.8 s
+    path = tmp_path / "serve.trc"
+    path.write_text(trc_text("serve", c3d.time_s, xyz, 50.0, c3d.labels))
+    lines = path.read_text().splitlines()
+    first = next(k for k, line in enumerate(lines) if line.startswith("1\t"))  # frame 1
+    head, rows = lines[:first], lines[first:]
+    rows[100:140] = [r.replace("nan", "").rstrip("\t") for r in rows[100:140]]
+    assert all(len(r.split("\t")) == len(rows[0].split("\t")) - 6 for r in rows[100:140])
+    path.write_text("\n".join(head + rows) + "\n")
+    trc = read_marker_file(path)
+    np.testing.assert_array_equal(np.isnan(trc.xyz_m), np.isnan(xyz))
+    np.testing.assert_allclose(trc.xyz_m, xyz, atol=1e-12)
+
+
 def _marker_elbow_deg(path: Path, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The elbow angle straight from the markers (GH by Rab's rule, RELB, the wrist bar)."""
     t = read_marker_file(path)

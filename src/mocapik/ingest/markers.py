@@ -343,18 +343,22 @@ def _strip(labels: list[str]) -> list[str]:
 def _read_trc(path: Path) -> MarkerTrial:
     """An OpenSim TRC file: 5 header lines (the 3rd gives the units, the 4th the names)."""
     try:
-        lines = path.read_text(encoding="utf-8").splitlines()
+        text = path.read_text(encoding="utf-8")
+        lines = text.splitlines()
         keys, values = lines[1].split("\t"), lines[2].split("\t")
         header = dict(zip((k.strip() for k in keys), values, strict=False))
         unit = header.get("Units", "mm").strip()
         names = [n for n in lines[3].split("\t")[2:] if n.strip()]
         rows = [line.split("\t") for line in lines[5:] if line.strip()]
+        width = 2 + 3 * len(names)  # a row may end early: exporters drop trailing empty fields
+        if rows and len(rows[-1]) < width and not text.endswith(("\n", "\r")):
+            rows.pop()  # but a last line cut within, with no end of line, is not a frame
         declared = header.get("NumFrames", "").strip()
         if declared.isdigit() and len(rows) < int(declared):
             raise MarkerError(f"the file is cut short: its header lists {declared} frames, "
                               f"{len(rows)} are in it (an interrupted copy or export?)")
-        table = np.array([[float(v) if v.strip() else np.nan for v in r[:2 + 3 * len(names)]]
-                          for r in rows])  # fmt: skip
+        table = np.array([[float(v) if v.strip() else np.nan for v in r[:width]]
+                          + [np.nan] * (width - len(r)) for r in rows])  # fmt: skip
     except (OSError, UnicodeDecodeError, IndexError, ValueError) as exc:
         raise MarkerError(f"not a TRC file ({type(exc).__name__}: {exc})") from None
     if unit not in METRES_PER_UNIT:
