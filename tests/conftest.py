@@ -122,11 +122,15 @@ def quarantine_checked(root: Path) -> Any:
     from mocapik.ingest.problems import quarantine_frame
     from mocapik.parallel import Execution
 
-    q = quarantine_frame(ingest(root).problems)
+    res = ingest(root)
+    q = quarantine_frame(res.problems)
     report = check_dataset(root, execution=Execution(workers=1))  # no pool: these are small
     found = {(p.file, str(p)) for p in report.problems}
+    stops = {(p.file, str(p)) for p in report.problems if p.fatal}  # where the run stops
+    assert bool(stops) == (not res.trials), stops  # nothing left to reconstruct, said so
     listed = q[~q.reason.str.contains("not listed in trials.csv")]
-    assert set(zip(listed.file, listed.reason, strict=True)) == found, (found, listed.reason)
+    assert set(zip(listed.file, listed.reason, strict=True)) == found - stops, (found,
+                                                                                listed.reason)
     return q
 
 
