@@ -229,6 +229,24 @@ def test_a_trc_row_ending_early_reads_its_missing_markers_as_unseen(tmp_path: Pa
     np.testing.assert_allclose(trc.xyz_m, xyz, atol=1e-12)
 
 
+def test_a_c3d_gap_written_as_zeros_is_unseen(tmp_path: Path) -> None:
+    """Exporters that drop the residual write a gap as (0, 0, 0) (ezc3d#128); old main took
+    the lab origin for the marker's place."""
+    import ezc3d
+
+    c3d = ezc3d.c3d(str(SERVE))
+    points = c3d["data"]["points"]
+    points[:3, 0, 100:140] = 0.0  # the first marker at the origin for 0.8 s, residual 0
+    c3d["data"]["points"] = points
+    assert (c3d["data"]["meta_points"]["residuals"][0, 0, 100:140] >= 0).all()
+    path = tmp_path / "zeros.c3d"
+    c3d.write(str(path))
+    read, original = read_marker_file(path), read_marker_file(SERVE)
+    assert np.isnan(read.xyz_m[100:140, 0]).all()
+    np.testing.assert_array_equal(read.xyz_m[:100], original.xyz_m[:100])
+    np.testing.assert_array_equal(read.xyz_m[140:], original.xyz_m[140:])
+
+
 def _marker_elbow_deg(path: Path, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The elbow angle straight from the markers (GH by Rab's rule, RELB, the wrist bar)."""
     t = read_marker_file(path)

@@ -2,8 +2,8 @@
 
 Read through ezc3d's own classes, not its Python dictionaries: building those (every parameter,
 the camera masks, analogs) costs a third again of the parse, and only POINT and ROTATION are
-used. Lengths in [m] (POINT:UNITS, mm when absent); a marker sample whose residual is negative
-was not seen (NaN).
+used. Lengths in [m] (POINT:UNITS, mm when absent); a marker sample whose residual is negative,
+or that sits at exactly (0, 0, 0), was not seen (NaN).
 """
 
 from __future__ import annotations
@@ -78,7 +78,10 @@ def read_c3d(path: Path, *, rotations: bool = False) -> C3DContent:
     xyz = np.asarray(c3d.get_points()[:3], dtype=np.float64)  # (3, M, T)
     if xyz.shape[1]:
         residual = c3d.get_point_residuals()[0]  # (M, T); < 0: not seen
-        xyz = np.where((residual < 0)[None], np.nan, xyz) * metres
+        # So is a sample at exactly (0, 0, 0), the lab origin: exporters that drop the
+        # residual write a gap as zeros (ezc3d#128).
+        unseen = (residual < 0) | np.all(xyz == 0.0, axis=0)
+        xyz = np.where(unseen[None], np.nan, xyz) * metres
     rate = float(point.parameter("RATE").valuesAsDouble()[0]) if point.isParameter("RATE") else (
         float("nan"))  # fmt: skip
     content = C3DContent(tuple(labels[: xyz.shape[1]]), xyz, rate)

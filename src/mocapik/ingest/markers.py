@@ -364,6 +364,7 @@ def _read_trc(path: Path) -> MarkerTrial:
     if unit not in METRES_PER_UNIT:
         raise MarkerError(f"TRC Units {unit!r} is not a length unit mocapik knows")
     xyz = table[:, 2:].reshape(len(table), len(names), 3) * METRES_PER_UNIT[unit]
+    xyz[np.all(xyz == 0.0, axis=2)] = np.nan  # a gap written as zeros, as in a C3D (c3d_file)
     return MarkerTrial(table[:, 1] - table[0, 1], tuple(_strip(names)), xyz)
 
 
