@@ -236,20 +236,21 @@ def _tracker(doc: dict[str, Any], fatal: list[Problem]) -> tuple[Any, str, float
 def _transmitter(doc: dict[str, Any], fatal: list[Problem]) -> tuple[Any, Any]:
     tx = need_key(doc, "transmitter", dict, "", fatal) or {}
     rot = _matrix(tx.get("rotation"), (3, 3), "[transmitter].rotation", fatal)
-    off = float(np.abs(rot @ rot.T - np.eye(3)).max()) if rot is not None else 0.0
-    if rot is not None and off > ROUNDED_ROTATION:
-        u, _, vt = np.linalg.svd(rot)
-        nearest = ", ".join("[" + ", ".join(f"{v:.6f}" for v in row) + "]" for row in u @ vt)
+    if rot is None:
+        return None, _matrix(tx.get("translation"), (3,), "[transmitter].translation", fatal)
+    off = float(np.abs(rot @ rot.T - np.eye(3)).max())
+    u, _, vt = np.linalg.svd(rot)
+    if off > ROUNDED_ROTATION:
+        rows = ", ".join("[" + ", ".join(f"{v:.6f}" for v in row) + "]" for row in u @ vt)
+        nearest = f"; the nearest rotation is [{rows}]" if off < 0.5 else ""  # else: no slip
         fatal.append(Problem("dataset.toml", f"[transmitter].rotation is not a rotation matrix "
                              f"(R R^T departs from I by up to {off:.3g}, more than rounding to 3 "
-                             f"decimals explains); the nearest rotation is [{nearest}]",
-                             fatal=True))  # fmt: skip
-    elif rot is not None and np.linalg.det(rot) < 0:
+                             f"decimals explains){nearest}", fatal=True))  # fmt: skip
+    elif np.linalg.det(rot) < 0:
         fatal.append(Problem("dataset.toml", "[transmitter].rotation is a reflection "
                              "(determinant -1), not a rotation: flip the sign of one row to "
                              "keep the frame right-handed", fatal=True))  # fmt: skip
-    elif rot is not None and off > 1e-6:  # written with few decimals: the nearest rotation
-        u, _, vt = np.linalg.svd(rot)
+    elif off > 1e-6:  # written with few decimals: the nearest rotation (as before within 1e-6)
         rot = u @ vt
     return rot, _matrix(tx.get("translation"), (3,), "[transmitter].translation", fatal)
 

@@ -111,12 +111,16 @@ class MarkerSpec:
         on_landmarks = {m for d in self.landmarks.values() for m in d.markers}
         return not any(m in on_landmarks for c in self.clusters.values() for m in c)
 
-    def used(self) -> tuple[str, ...]:
-        """Every marker a cluster or landmark uses (the reference frame must see them all)."""
-        names = {m for c in self.clusters.values() for m in c}
+    def placing(self) -> set[str]:
+        """Every marker that places a landmark (its own, and the acromions for "below")."""
+        names: set[str] = set()
         for d in self.landmarks.values():
             names |= set(d.markers) | ({"LSHO", "RSHO"} if d.below_acromions else set())
-        return tuple(sorted(names))
+        return names
+
+    def used(self) -> tuple[str, ...]:
+        """Every marker a cluster or landmark uses (the reference frame must see them all)."""
+        return tuple(sorted({m for c in self.clusters.values() for m in c} | self.placing()))
 
 
 PLUG_IN_GAIT = MarkerSpec(
@@ -445,9 +449,7 @@ def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],
     used = spec.used()
     pelvis = spec.pelvis if all(p in trial.labels for p in spec.pelvis) and spec.pelvis else ()
     xyz = trial.get(used + pelvis, "the [markers] table")
-    needed = {m for d in spec.landmarks.values() for m in d.markers} | (
-        {"LSHO", "RSHO"} if any(d.below_acromions for d in spec.landmarks.values()) else set())
-    ref, unseen = _reference_frame(xyz, used, pelvis, static, spec.clusters, needed)
+    ref, unseen = _reference_frame(xyz, used, pelvis, static, spec.clusters, spec.placing())
     at = dict(zip(used + pelvis, ref, strict=True))
     shift = np.zeros(3)
     if pelvis:
@@ -498,9 +500,10 @@ def _reference_frame(xyz: FloatArray, used: tuple[str, ...], pelvis: tuple[str, 
         spared = {m for names in clusters.values() if len(set(names) - rare) >= 3
                   for m in names if m in rare and m not in needed}  # fmt: skip
         if rare - spared:
-            raise MarkerError(f"marker(s) {', '.join(m for m in used + pelvis if m in rare)} are "
-                              f"seen in fewer than {MIN_STATIC_FRAMES} frames of the static "
-                              "trial: the reference posture cannot be taken")  # fmt: skip
+            lacking = ", ".join(m for m in used + pelvis if m in rare - spared)
+            raise MarkerError(f"marker(s) {lacking} are seen in fewer than {MIN_STATIC_FRAMES} "
+                              "frames of the static trial: the reference posture cannot be "
+                              "taken")  # fmt: skip
         keep = np.array([m not in spared for m in used + pelvis])
         ref = np.full(xyz.shape[1:], np.nan)
         ref[keep] = np.nanmedian(xyz[:, keep], axis=0)
