@@ -140,33 +140,42 @@ def check_landmarks(spec: DatasetSpec, subjects: pd.DataFrame, landmarks: pd.Dat
                                     f"[units].length = {spec.length_unit!r} right?", row=line,
                                     subject_id=sid))  # fmt: skip
             bad.add(sid)
-    listed = set(subjects["subject_id"].astype(str))
-    strangers = sorted(set(landmarks["subject_id"].astype(str)) - listed)
+    strangers = sorted(set(landmarks["subject_id"].astype(str))
+                       - set(subjects["subject_id"].astype(str)))  # fmt: skip
     for sid in subjects["subject_id"]:
-        mine = landmarks[landmarks["subject_id"] == sid]
-        for name in sorted(set(mine["landmark"][mine["landmark"].duplicated()])):
-            rows = (landmarks["subject_id"] == sid) & (landmarks["landmark"] == name)
-            lines = ", ".join(str(int(i) + 2) for i in np.flatnonzero(rows.to_numpy()))
-            problems.append(Problem("landmarks.csv", f"landmark {name} of subject {sid} is given "
-                                    f"more than once (lines {lines}): keep one",
-                                    subject_id=str(sid)))  # fmt: skip
-            bad.add(str(sid))
-        if mine.empty:
-            hint = (f" (landmarks.csv has rows for {', '.join(strangers)}, which subjects.csv does "
-                    "not list: a misspelt subject_id?)" if strangers else "")  # fmt: skip
-            problems.append(Problem("landmarks.csv", f"subject {sid} has no rows; its trials are "
-                                    f"set aside{hint}", subject_id=str(sid)))  # fmt: skip
-            bad.add(str(sid))
-            continue
-        # Without a head sensor the head's landmarks cannot move with it: not needed.
-        optional = {"HPT"} | set(spec.tracks.values()) | (
-            set() if "head" in spec.birds.values() else set(HEAD_LANDMARKS))  # fmt: skip
-        missing = [n for n in LANDMARKS if n not in optional and n not in set(mine["landmark"])]
-        if missing:
-            problems.append(Problem("landmarks.csv", f"subject {sid} has no {', '.join(missing)}; "
-                                    "its trials are set aside", subject_id=str(sid)))  # fmt: skip
+        found = _subject_rows_problems(spec, str(sid), landmarks, strangers)
+        problems += found
+        if found:
             bad.add(str(sid))
     return bad
+
+
+def _subject_rows_problems(spec: DatasetSpec, sid: str, landmarks: pd.DataFrame,
+                           strangers: list[str]) -> list[Problem]:  # fmt: skip
+    """What one subject's rows of landmarks.csv lack or repeat.
+
+    ``strangers``: the ids the table has that subjects.csv does not list (a misspelt id).
+    """
+    mine = landmarks[landmarks["subject_id"] == sid]
+    if mine.empty:
+        hint = (f" (landmarks.csv has rows for {', '.join(strangers)}, which subjects.csv does "
+                "not list: a misspelt subject_id?)" if strangers else "")  # fmt: skip
+        return [Problem("landmarks.csv", f"subject {sid} has no rows; its trials are set aside"
+                        f"{hint}", subject_id=sid)]  # fmt: skip
+    found = []
+    for name in sorted(set(mine["landmark"][mine["landmark"].duplicated()])):
+        rows = (landmarks["subject_id"] == sid) & (landmarks["landmark"] == name)
+        lines = ", ".join(str(int(i) + 2) for i in np.flatnonzero(rows.to_numpy()))
+        found.append(Problem("landmarks.csv", f"landmark {name} of subject {sid} is given more "
+                             f"than once (lines {lines}): keep one", subject_id=sid))  # fmt: skip
+    # Without a head sensor the head's landmarks cannot move with it: not needed.
+    optional = {"HPT"} | set(spec.tracks.values()) | (
+        set() if "head" in spec.birds.values() else set(HEAD_LANDMARKS))  # fmt: skip
+    missing = [n for n in LANDMARKS if n not in optional and n not in set(mine["landmark"])]
+    if missing:
+        found.append(Problem("landmarks.csv", f"subject {sid} has no {', '.join(missing)}; its "
+                             "trials are set aside", subject_id=sid))  # fmt: skip
+    return found
 
 
 HEAD_LANDMARKS = ("HNJ", "EYE", "TRL", "TRR")
