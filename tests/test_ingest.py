@@ -543,7 +543,10 @@ def test_float_table_reads_what_pandas_reads(body: str) -> None:
         except pd.errors.ParserError as exc:
             return f"not a CSV table of 3 columns: {exc}", notes
         except ValueError:
-            got = rows_with_text(text, columns, notes)
+            try:
+                got = rows_with_text(text, columns, notes)
+            except TrialError as exc:  # a column with no number at all
+                return str(exc), notes
         return got, notes
 
     notes: list[str] = []

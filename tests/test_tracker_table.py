@@ -290,3 +290,21 @@ def test_a_time_unit_that_does_not_fit_the_rate_is_named(
     rows, notes = read_records(path, spec)
     with pytest.raises(TrialError, match=re.escape(says)):
         clean_records(rows, spec, CleaningParams(min_samples=5), notes)
+
+
+def test_a_column_with_no_number_says_why_not_that_a_sensor_has_no_records() -> None:
+    """A table exported with decimal commas (tab-separated, so it parses) had every row
+    dropped as text, then read "bird 1 (torso) has no records in this trial"."""
+    import pandas as pd
+
+    from mocapik.ingest.records import TrialError, column_numbers
+
+    with pytest.raises(TrialError, match=r"column s1_x holds no number \(line 3: '12,68744'\): "
+                                         r"decimal commas\? Export with decimal points"):
+        column_numbers(pd.Series(["12,68744", "12,66053"]), "s1_x", 1, [])
+    with pytest.raises(TrialError, match=r"column q holds no number \(line 2: 'ok'\)$"):
+        column_numbers(pd.Series(["ok", "ok"]), "q", 0, [])
+    notes: list[str] = []  # a sensor that saw nothing, and one text field among numbers
+    assert np.isnan(column_numbers(pd.Series(["NaN", "nan"]), "s3_x", 0, notes)).all()
+    assert np.isnan(column_numbers(pd.Series(["1.5", "x"]), "s2_x", 0, notes)[1])
+    assert len(notes) == 2

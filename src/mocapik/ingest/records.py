@@ -186,16 +186,30 @@ def rows_with_text(text: str, columns: tuple[str, ...], notes: list[str]) -> Flo
     return rows
 
 
+NOT_A_NUMBER = ("nan", "na", "n/a", "null", "none")  # what a sensor that saw nothing logs
+
+
 def column_numbers(column: pd.Series, name: str, skip_rows: int, notes: list[str]) -> FloatArray:
     """A text column as numbers: blank is NaN; text is NaN too, counted and named in ``notes``.
 
     ``skip_rows``: lines before the header (for the line numbers the note gives).
+
+    Raises:
+        TrialError: not one field is a number, and the first is text, not a NaN of a sensor
+            that saw nothing (decimal commas, a column of names).
     """
     text = column.str.strip()
     values = pd.to_numeric(text, errors="coerce").to_numpy(np.float64)
     wrong = np.isnan(values) & text.ne("").to_numpy()
     if wrong.any():
         first = int(np.flatnonzero(wrong)[0])
+        field = str(text.iloc[first])
+        if not np.isfinite(values).any() and field.lower().lstrip("+-") not in NOT_A_NUMBER:
+            # Every row would go: say why, not "no records" later (a column of NaN says that).
+            comma = re.fullmatch(r"[-+]?\d*,\d+", field) is not None
+            raise TrialError(f"column {name} holds no number (line {first + skip_rows + 2}: "
+                             f"{field!r})" + (": decimal commas? Export with decimal points"
+                                              if comma else ""))  # fmt: skip
         notes.append(Repair(f"{int(wrong.sum())} row(s) with text in {name} (first: line "
                             f"{first + skip_rows + 2}, {text.iloc[first]!r}) dropped", sensor=0,
                             kind="text_rows_dropped", number=int(wrong.sum())))  # fmt: skip
