@@ -306,5 +306,6 @@ def test_a_column_with_no_number_says_why_not_that_a_sensor_has_no_records() -> 
         column_numbers(pd.Series(["ok", "ok"]), "q", 0, [])
     notes: list[str] = []  # a sensor that saw nothing, and one text field among numbers
     assert np.isnan(column_numbers(pd.Series(["NaN", "nan"]), "s3_x", 0, notes)).all()
+    assert np.isnan(column_numbers(pd.Series(["MISSING"] * 2), "s4_x", 0, notes)).all()
     assert np.isnan(column_numbers(pd.Series(["1.5", "x"]), "s2_x", 0, notes)[1])
-    assert len(notes) == 2
+    assert len(notes) == 3

@@ -186,7 +186,8 @@ def rows_with_text(text: str, columns: tuple[str, ...], notes: list[str]) -> Flo
     return rows
 
 
-NOT_A_NUMBER = ("nan", "na", "n/a", "null", "none")  # what a sensor that saw nothing logs
+# What a sensor that saw nothing logs (NDI Track: "MISSING").
+NOT_A_NUMBER = ("nan", "na", "n/a", "null", "none", "missing")
 
 
 def column_numbers(column: pd.Series, name: str, skip_rows: int, notes: list[str]) -> FloatArray:
