@@ -166,7 +166,7 @@ def test_a_marker_labelled_twice_is_refused_naming_its_columns() -> None:
     assert trial.get(("A2",), "the torso cluster").shape == (3, 1, 3)
 
 
-def test_a_marker_labelled_in_another_letter_case_says_how_the_file_spells_it() -> None:
+def test_a_label_in_another_letter_case_says_how_the_file_spells_it() -> None:
     from mocapik.ingest.markers import MarkerTrial
 
     trial = MarkerTrial(np.arange(3.0), ("rsho", "RELB"), np.zeros((3, 2, 3)))
@@ -174,6 +174,14 @@ def test_a_marker_labelled_in_another_letter_case_says_how_the_file_spells_it() 
                                           r"file \(labels are case-sensitive: the file spells "
                                           r"RSHO as rsho\); it has rsho, RELB"):
         trial.get(("RSHO", "RELB", "RWRA"), "the arm")
+    from mocapik.ingest.segments import SegmentTrial
+
+    segments = SegmentTrial(np.arange(3.0), ("TORSO", "head"), np.zeros((3, 2, 3)),
+                            np.zeros((3, 2, 3, 3)))  # fmt: skip
+    with pytest.raises(MarkerError, match=r"segment 'torso' is not in the file's ROTATION group "
+                                          r"\(labels are case-sensitive: the file spells torso as "
+                                          r"TORSO\); it has TORSO, head"):
+        segments.index("torso")
 
 
 def test_a_marker_file_at_another_rate_than_the_datasets_is_refused_naming_both() -> None:

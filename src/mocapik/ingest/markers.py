@@ -298,12 +298,9 @@ class MarkerTrial:
         index = {n: i for i, n in enumerate(self.labels)}
         absent = [n for n in names if n not in index]
         if absent:
-            folded = {n.casefold(): n for n in self.labels}
-            cased = [f"{n} as {folded[n.casefold()]}" for n in absent if n.casefold() in folded]
-            hint = (f" (labels are case-sensitive: the file spells {', '.join(cased[:4])}"
-                    f"{', ...' if len(cased) > 4 else ''})" if cased else "")  # fmt: skip
-            raise MarkerError(f"marker(s) {', '.join(absent)} ({where}) are not in the file{hint};"
-                              f" it has {', '.join(self.labels)}")  # fmt: skip
+            raise MarkerError(f"marker(s) {', '.join(absent)} ({where}) are not in the file"
+                              f"{spelt_otherwise(absent, self.labels)}; it has "
+                              f"{', '.join(self.labels)}")  # fmt: skip
         twice = [n for n in dict.fromkeys(names) if self.labels.count(n) > 1]
         if twice:  # which column is the marker's? The last one had been taken, silently
             columns = "; ".join(f"{n} in columns {_columns_of(self.labels, n)}" for n in twice)
@@ -337,6 +334,19 @@ def read_marker_file(path: Path) -> MarkerTrial:
     time_s = np.arange(xyz.shape[2]) / content.point_rate_hz
     return MarkerTrial(time_s, tuple(_strip(list(content.point_labels))),
                        np.ascontiguousarray(np.transpose(xyz, (2, 1, 0))))  # fmt: skip
+
+
+def spelt_otherwise(absent: list[str], labels: tuple[str, ...]) -> str:
+    """What to add where the file's ``labels`` hold ``absent`` names in other letter case.
+
+    `` (labels are case-sensitive: the file spells X as x)``, else ``""``.
+    """
+    folded = {n.casefold(): n for n in labels}
+    cased = [f"{n} as {folded[n.casefold()]}" for n in absent if n.casefold() in folded]
+    if not cased:
+        return ""
+    more = ", ..." if len(cased) > 4 else ""
+    return f" (labels are case-sensitive: the file spells {', '.join(cased[:4])}{more})"
 
 
 def _strip(labels: list[str]) -> list[str]:

@@ -38,6 +38,7 @@ from mocapik.ingest.markers import (
     MarkerError,
     check_landmarks_covered,
     follow_pelvis_option,
+    spelt_otherwise,
     table_and_preset,
 )
 from mocapik.joints import LANDMARKS
@@ -164,7 +165,8 @@ class SegmentTrial:
     def index(self, label: str) -> int:
         """Position of a segment label."""
         if label not in self.labels:
-            raise MarkerError(f"segment {label!r} is not in the file's ROTATION group; it has "
+            raise MarkerError(f"segment {label!r} is not in the file's ROTATION group"
+                              f"{spelt_otherwise([label], self.labels)}; it has "
                               f"{', '.join(self.labels)}")  # fmt: skip
         return self.labels.index(label)
 
