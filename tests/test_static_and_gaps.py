@@ -5,6 +5,7 @@ Each test here failed on the main of 2026-12-23 (8a3d6c1).
 
 from __future__ import annotations
 
+import re
 import shutil
 from pathlib import Path
 
@@ -175,3 +176,37 @@ def test_a_cluster_marker_the_static_trial_never_sees_is_left_out_not_the_subjec
     rms_all, head_all, _, _ = truth_errors(occluded)
     assert all(rms[j] <= rms_all[j] + 0.2 for j in rms), (rms, rms_all)
     assert head <= head_all + 0.1
+
+
+@pytest.mark.parametrize("slip", ["swap", "loose"])
+def test_a_cluster_that_loses_its_shape_in_a_trial_is_named(occluded: Path, tmp_path: Path,
+                                                            slip: str) -> None:  # fmt: skip
+    """Two of a cluster's labels swapped in one file (or a marker moved 10 cm off its plate): old
+    main fitted the cluster anyway, and the trial was set aside as "the fingertip ends 0.25 m
+    from the listed target ...: its coordinates in trials.csv are wrong"."""
+    import ezc3d
+
+    root = _copy(occluded, tmp_path)
+    path = root / "raw" / "S01" / "T005.c3d"
+    c3d = ezc3d.c3d(str(path))
+    labels = list(c3d["parameters"]["POINT"]["LABELS"]["value"])
+    one, three = labels.index("HAND1"), labels.index("HAND3")
+    if slip == "swap":
+        labels[one], labels[three] = labels[three], labels[one]
+        c3d["parameters"]["POINT"]["LABELS"]["value"] = labels
+    else:
+        points = c3d["data"]["points"]
+        points[:3, one] += np.array([[0.10], [-0.08], [0.06]])  # m: hanging off the plate
+        c3d["data"]["points"] = points
+    del c3d["data"]["meta_points"]
+    c3d.write(str(path))
+    q = quarantine_checked(root)
+    said = " | ".join(q[(q.subject_id == "S01") & (q.trial_id == "T005")].reason)
+    assert "the hand cluster does not keep the shape of the reference posture: its rigid fit " \
+           "leaves" in said, said
+    if slip == "swap":
+        assert re.search(r"HAND1 and HAND3 look swapped in this file \(with their labels "
+                         r"exchanged it leaves [01]\.\d mm\)", said), said
+    else:
+        assert said.endswith("a marker mislabelled in this file, or come loose?"), said
+    assert len(q[q.subject_id == "S01"]) == 1  # the other trials and the static are kept

@@ -32,6 +32,7 @@ the front pair's midpoint: estimates from the stature template's proportions).
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -59,6 +60,9 @@ LANDMARK_SEGMENT = {"T1": "torso", "SC": "torso", "GH": "upper_arm", "EJC": "upp
 HEAD_LANDMARKS = ("HNJ", "EYE", "TRL", "TRR")  # optional without a head cluster
 RAB_GH_FRACTION = 0.17  # GH below the acromion marker, over the acromion distance
 MIN_STATIC_FRAMES = 10  # a static trial's marker seen in fewer frames gives no steady place
+# A cluster whose rigid fit leaves more (median over a trial) has not kept its reference shape:
+# skin clusters leave 1-8 mm (a scapula's 8), two labels swapped within a cluster 25.
+MAX_CLUSTER_FIT_M = 0.020
 
 
 class MarkerError(MocapikError):
@@ -526,6 +530,31 @@ def _reference_frame(xyz: FloatArray, used: tuple[str, ...], pelvis: tuple[str, 
     return np.asarray(xyz[full[0]]), ()
 
 
+def _misshapen(seg: str, names: tuple[str, ...], reference: FloatArray, current: FloatArray,
+               median_m: float) -> str:  # fmt: skip
+    """Why a cluster cannot be fitted rigidly, with the two labels whose exchange would fit it.
+
+    ``reference`` (K, 3) and ``current`` (T, K, 3) [m]: the cluster at the reference posture
+    and in the trial; ``median_m``: its fit's median residual there.
+    """
+    said = (f"the {seg} cluster does not keep the shape of the reference posture: its rigid fit "
+            f"leaves {median_m * 1000:.1f} mm (median over the trial; more than "
+            f"{MAX_CLUSTER_FIT_M * 1000:.0f} mm)")
+    best, pair = median_m, None
+    for i, j in itertools.combinations(range(len(names)), 2):
+        swapped = current.copy()
+        swapped[:, [i, j]] = current[:, [j, i]]
+        with np.errstate(invalid="ignore"):
+            fit = float(np.nanmedian(rigid_fit(reference, swapped)[2]))
+        if fit < best:
+            best, pair = fit, (names[i], names[j])
+    if pair is not None and best <= MAX_CLUSTER_FIT_M:
+        return (f"{said}: {pair[0]} and {pair[1]} look swapped in this file (with their labels "
+                f"exchanged it leaves {best * 1000:.1f} mm); label them as the reference "
+                "posture's file does")
+    return f"{said}: a marker mislabelled in this file, or come loose?"
+
+
 def _pelvis_fitted(pelvis: FloatArray, shape: FloatArray | None) -> FloatArray:
     """The four pelvis markers (T, 4, 3), a frame missing one of them filled by a rigid fit.
 
@@ -573,6 +602,12 @@ def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, 
             at = np.einsum("tij,tkj->tki", turn, at - target) + target
         current[:, c, : len(names)] = at
     quat, origin, rms = cluster_poses(reference, current)  # origin: the centroid's
+    for c, (_, seg) in enumerate(birds):
+        fits = rms[:, c][np.isfinite(rms[:, c])]
+        if fits.size and np.median(fits) > MAX_CLUSTER_FIT_M:
+            k = len(model.spec.clusters[seg])
+            raise MarkerError(_misshapen(seg, model.spec.clusters[seg], reference[c, :k],
+                                         current[:, c, :k], float(np.median(fits))))  # fmt: skip
     for seg in (seg for _, seg in birds if set(model.spec.clusters[seg]) & set(model.unseen)):
         left_out = [m for m in model.spec.clusters[seg] if m in model.unseen]
         notes.append(f"{seg} cluster: fitted without {', '.join(left_out)}, which the static "
