@@ -138,3 +138,19 @@ def test_a_forearm_too_long_is_blamed_on_its_landmarks_where_the_unit_is_right()
         measured_anthropometry(1.75, [paths * 2.54], "in")
     assert "the positions look like cm, not 'in'" in str(unit.value)
     assert "misplaced" not in str(unit.value)
+
+
+def test_a_recording_at_another_scale_is_named_before_its_reach_is_judged() -> None:
+    """Lengths read in the wrong unit: a C3D whose POINT:UNITS says mm over metres had every
+    reach set aside as "the fingertip never moves faster than 0.1 cm/s"."""
+    from mocapik.ingest.landmarks import implausible_scale
+
+    paths = np.repeat(_zero_posture_paths(), 5, axis=0)
+    assert implausible_scale(paths, "m") is None and implausible_scale(paths, None) is None
+    said = implausible_scale(paths / 1000.0, None)
+    assert said is not None and said.startswith("the fingertip lies 0.")
+    assert "mm from T1 (median over the trial; a seated arm puts it 300-1000 mm away): check " \
+           "the file's own length unit (a C3D's POINT:UNITS, a TRC's Units)" in said
+    in_mm = implausible_scale(paths * 25.4, "in")  # millimetres declared as inches
+    assert in_mm is not None and in_mm.endswith(
+        "the positions look like mm, not 'in' as dataset.toml [units].length says")

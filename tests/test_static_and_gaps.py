@@ -210,3 +210,33 @@ def test_a_cluster_that_loses_its_shape_in_a_trial_is_named(occluded: Path, tmp_
     else:
         assert said.endswith("a marker mislabelled in this file, or come loose?"), said
     assert len(q[q.subject_id == "S01"]) == 1  # the other trials and the static are kept
+
+
+def test_a_c3d_whose_unit_is_wrong_is_named_not_taken_for_a_still_hand(
+    occluded: Path, tmp_path: Path
+) -> None:
+    import ezc3d
+
+    root = _copy(occluded, tmp_path)
+    path = root / "raw" / "S01" / "T003.c3d"
+    c3d = ezc3d.c3d(str(path))
+    c3d["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]  # over positions in metres
+    del c3d["data"]["meta_points"]
+    c3d.write(str(path))
+    q = quarantine_checked(root)
+    said = " | ".join(q[(q.subject_id == "S01") & (q.trial_id == "T003")].reason)
+    assert re.search(r"the torso cluster does not keep the shape of the reference posture: its "
+                     r"rigid fit leaves [\d.]+ mm \(median over the trial; more than 20 mm\): it "
+                     r"is 0.001 times its size there, as if this file's lengths were in another "
+                     r"unit than the reference posture's file", said), said
+    assert "never moves" not in said
+    # The whole subject's files so (its static too): the scale itself is named.
+    for file in sorted((root / "raw" / "S01").glob("*.c3d")):
+        c3d = ezc3d.c3d(str(file))
+        c3d["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
+        del c3d["data"]["meta_points"]
+        c3d.write(str(file))
+    q = quarantine_checked(root)
+    said = " | ".join(q[(q.subject_id == "S01") & (q.trial_id == "T003")].reason)
+    assert "mm from T1 (median over the trial; a seated arm puts it 300-1000 mm away): check " \
+           "the file's own length unit (a C3D's POINT:UNITS, a TRC's Units)" in said, said

@@ -17,6 +17,7 @@ from mocapik.joints import LANDMARKS
 
 FloatArray = NDArray[np.float64]
 FT = LANDMARKS.index("FT")
+T1 = LANDMARKS.index("T1")
 
 # Lengths measured between landmark pairs, and the anthropometry field each one sets. Vectors
 # (clavicle, eye, tragion) keep the stature template's direction, scaled to the measured length.
@@ -86,6 +87,33 @@ def landmark_paths(
 def path_speed(time_s: FloatArray, path_m: FloatArray) -> FloatArray:
     """Speed [m/s] (T,) along a path (T, 3) [m] sampled at ``time_s`` (T,) [s]."""
     return np.asarray(np.linalg.norm(np.gradient(path_m, time_s, axis=0), axis=1))
+
+
+def implausible_scale(paths_m: FloatArray, length_unit: str | None) -> str | None:
+    """Why landmark paths (T, 11, 3) [m] cannot be a person's at their scale, or None.
+
+    The fingertip lies 0.3-1 m from T1 in any seated posture; a recording whose lengths are
+    read in the wrong unit puts it 10 or 1000 times nearer or farther, and every later check
+    (a reach that never moves, a target missed) would blame something else. ``length_unit``:
+    dataset.toml's [units].length where it gives the unit, None where each file does.
+    """
+    span = float(np.nanmedian(np.linalg.norm(paths_m[:, FT] - paths_m[:, T1], axis=1)))
+    if not np.isfinite(span) or SPAN_RANGE_M[0] <= span <= SPAN_RANGE_M[1]:
+        return None
+    said = (f"the fingertip lies {span * 1000:.3g} mm from T1 (median over the trial; a seated "
+            "arm puts it 300-1000 mm away)")
+    if length_unit is None:
+        return (f"{said}: check the file's own length unit (a C3D's POINT:UNITS, a TRC's "
+                "Units)")  # fmt: skip
+    declared = METRES_PER_UNIT.get(length_unit, 1.0)
+    fits = [u for u, m in METRES_PER_UNIT.items() if u != length_unit
+            and SPAN_RANGE_M[0] <= span / declared * m <= SPAN_RANGE_M[1]]  # fmt: skip
+    hint = (f"the positions look like {' or '.join(fits)}, not {length_unit!r} as dataset.toml "
+            "[units].length says" if fits else "check dataset.toml [units].length")  # fmt: skip
+    return f"{said}: {hint}"
+
+
+SPAN_RANGE_M = (0.1, 3.0)  # FT from T1: wide, so that only a unit's factor falls outside
 
 
 def movement_window(

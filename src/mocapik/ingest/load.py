@@ -33,6 +33,7 @@ from mocapik.ingest.held_posture import hinge_axis, static_declaration
 from mocapik.ingest.kinds import recording_kind
 from mocapik.ingest.landmarks import (
     FT,
+    implausible_scale,
     landmark_paths,
     landmark_table_arrays,
     measured_anthropometry,
@@ -318,6 +319,9 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
                 rows, spec, p, notes, float(row.onset_s), float(row.offset_s),
                 partial(_fingertip_path, index=index, offset=offset))  # fmt: skip
             paths = landmark_paths(poses, index, offset)
+            scale = implausible_scale(paths, None if markers else spec.length_unit)
+            if scale is not None:
+                raise TrialError(scale)
             poses = poses.first_sensors(len(spec.birds))  # the tracks are in the paths now
             onset, offset_s = float(row.onset_s), float(row.offset_s)
             if not (np.isfinite(onset) and np.isfinite(offset_s)):

@@ -540,6 +540,17 @@ def _misshapen(seg: str, names: tuple[str, ...], reference: FloatArray, current:
     said = (f"the {seg} cluster does not keep the shape of the reference posture: its rigid fit "
             f"leaves {median_m * 1000:.1f} mm (median over the trial; more than "
             f"{MAX_CLUSTER_FIT_M * 1000:.0f} mm)")
+    with np.errstate(invalid="ignore", divide="ignore"):  # each marker's reach from the centre
+        here = np.nanmedian(np.linalg.norm(current - np.nanmean(current, 1, keepdims=True), axis=2),
+                            axis=0)  # fmt: skip
+        there = np.linalg.norm(reference - np.nanmean(reference, axis=0), axis=1)
+        scales = here / there
+    ratio = float(np.nanmedian(scales))
+    if not 0.4 <= ratio <= 2.5 and np.nanmax(scales) <= 1.2 * np.nanmin(scales):
+        # every marker's distance scaled alike (the smallest unit factor is 2.54): a unit
+        return (f"{said}: it is {ratio:.3g} times its size there, as if this file's lengths "
+                "were in another unit than the reference posture's file (a C3D's POINT:UNITS, "
+                "a TRC's Units)")  # fmt: skip
     best, pair = median_m, None
     for i, j in itertools.combinations(range(len(names)), 2):
         swapped = current.copy()
