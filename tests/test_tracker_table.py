@@ -302,6 +302,9 @@ def test_a_column_with_no_number_says_why_not_that_a_sensor_has_no_records() -> 
     with pytest.raises(TrialError, match=r"column s1_x holds no number \(line 3: '12,68744'\): "
                                          r"decimal commas\? Export with decimal points"):
         column_numbers(pd.Series(["12,68744", "12,66053"]), "s1_x", 1, [])
+    with pytest.raises(TrialError, match=r"column Time holds no number \(line 2: '12:01:02.125'"
+                                         r"\): a clock time\? The column must hold numbers"):
+        column_numbers(pd.Series(["12:01:02.125", "12:01:02.129"]), "Time", 0, [])
     with pytest.raises(TrialError, match=r"column q holds no number \(line 2: 'ok'\)$"):
         column_numbers(pd.Series(["ok", "ok"]), "q", 0, [])
     notes: list[str] = []  # a sensor that saw nothing, and one text field among numbers

@@ -207,10 +207,12 @@ def column_numbers(column: pd.Series, name: str, skip_rows: int, notes: list[str
         field = str(text.iloc[first])
         if not np.isfinite(values).any() and field.lower().lstrip("+-") not in NOT_A_NUMBER:
             # Every row would go: say why, not "no records" later (a column of NaN says that).
-            comma = re.fullmatch(r"[-+]?\d*,\d+", field) is not None
+            hint = (": decimal commas? Export with decimal points"
+                    if re.fullmatch(r"[-+]?\d*,\d+", field) else
+                    ": a clock time? The column must hold numbers (seconds, or its unit)"
+                    if re.fullmatch(r"\d+:\d\d(:\d\d)?([.,]\d+)?", field) else "")  # fmt: skip
             raise TrialError(f"column {name} holds no number (line {first + skip_rows + 2}: "
-                             f"{field!r})" + (": decimal commas? Export with decimal points"
-                                              if comma else ""))  # fmt: skip
+                             f"{field!r}){hint}")  # fmt: skip
         notes.append(Repair(f"{int(wrong.sum())} row(s) with text in {name} (first: line "
                             f"{first + skip_rows + 2}, {text.iloc[first]!r}) dropped", sensor=0,
                             kind="text_rows_dropped", number=int(wrong.sum())))  # fmt: skip
