@@ -240,3 +240,25 @@ def test_a_c3d_whose_unit_is_wrong_is_named_not_taken_for_a_still_hand(
     said = " | ".join(q[(q.subject_id == "S01") & (q.trial_id == "T003")].reason)
     assert "mm from T1 (median over the trial; a seated arm puts it 300-1000 mm away): check " \
            "the file's own length unit (a C3D's POINT:UNITS, a TRC's Units)" in said, said
+
+
+def test_two_labels_swapped_in_the_static_trial_are_blamed_on_it(
+    occluded: Path, tmp_path: Path
+) -> None:
+    import ezc3d
+
+    root = _copy(occluded, tmp_path)
+    path = root / "raw" / "S01" / "static.c3d"
+    c3d = ezc3d.c3d(str(path))
+    labels = list(c3d["parameters"]["POINT"]["LABELS"]["value"])
+    one, three = labels.index("HAND1"), labels.index("HAND3")
+    labels[one], labels[three] = labels[three], labels[one]
+    c3d["parameters"]["POINT"]["LABELS"]["value"] = labels
+    del c3d["data"]["meta_points"]
+    c3d.write(str(path))
+    q = quarantine_checked(root)
+    mine = q[q.subject_id == "S01"].reason
+    blamed = mine.str.contains("HAND1 and HAND3 look swapped in this file", regex=False) & \
+        mine.str.contains("of the subject's 28 reaches exchange them alike: the reference "
+                          "posture's file more likely has them swapped", regex=False)  # fmt: skip
+    assert blamed.sum() >= 25, mine.tolist()[:2]  # a few may be set aside for a gap first

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pickle
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from functools import partial
@@ -351,7 +352,30 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
             f"lies {np.median(list(misses.values())):.2f} times as far from HPT as the "
             f"fingertip ends: are trials.csv's targets in {unit}, not [units].length "
             f"{spec.length_unit!r}?"))  # fmt: skip
-    return kept, problems
+    return kept, _swapped_in_reference(problems, len(trials))
+
+
+def _swapped_in_reference(problems: list[Problem], reaches: int) -> list[Problem]:
+    """``problems``, a swap that most of a subject's ``reaches`` share blamed on the reference.
+
+    Two labels of one cluster exchanged in the reference posture's file (the static trial) make
+    every reach look swapped; each such reason then says that file is the likelier culprit.
+    """
+    from mocapik.ingest.markers import SWAPPED
+
+    found = [(k, m.groups()) for k, p in enumerate(problems) if (m := SWAPPED.search(p.message))]
+    if not found:
+        return problems
+    common, count = Counter(g for _, g in found).most_common(1)[0]
+    if count < 3 or count < 0.8 * reaches:
+        return problems
+    out = list(problems)
+    for k, groups in found:
+        if groups == common:
+            out[k] = replace(out[k], message=f"{out[k].message}; {count} of the subject's "
+                             f"{reaches} reaches exchange them alike: the reference posture's "
+                             "file more likely has them swapped")  # fmt: skip
+    return out
 
 
 def ingest_one_subject(task: SubjectTask) -> SubjectIngest:
