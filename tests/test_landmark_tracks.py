@@ -154,3 +154,26 @@ def test_a_recording_at_another_scale_is_named_before_its_reach_is_judged() -> N
     in_mm = implausible_scale(paths * 25.4, "in")  # millimetres declared as inches
     assert in_mm is not None and in_mm.endswith(
         "the positions look like mm, not 'in' as dataset.toml [units].length says")
+
+
+def test_a_recording_not_in_l_is_named_before_its_reach_is_judged() -> None:
+    """A transmitter rotation that leaves z down or x backward: old main judged each reach in
+    that frame ("the fingertip ends ... from the listed target", "out of reach")."""
+    from scipy.spatial.transform import Rotation
+
+    from mocapik.ingest.landmarks import misturned_frame
+
+    paths = np.repeat(_zero_posture_paths(), 5, axis=0)
+    assert misturned_frame(paths) is None
+    for turn, expect in ((Rotation.from_euler("x", 90, degrees=True),
+                          "T1 lies 90 degrees from straight above HPT"),
+                         (Rotation.from_euler("z", 180, degrees=True),
+                          "the right shoulder (GH) lies 1")):  # fmt: skip
+        said = misturned_frame(turn.apply(paths.reshape(-1, 3)).reshape(paths.shape))
+        assert said is not None and said.startswith(expect), said
+        assert said.endswith("the recording is not in L (x ahead, y left, z up, the seat's hip "
+                             "point under the torso); check dataset.toml [transmitter].rotation "
+                             "(p_L = R p_lab), its translation and [seat].hip_point")
+    leaning = Rotation.from_euler("y", 40, degrees=True)  # forward 40 degrees, and turned 60
+    turned = Rotation.from_euler("z", -60, degrees=True) * leaning
+    assert misturned_frame(turned.apply(paths.reshape(-1, 3)).reshape(paths.shape)) is None

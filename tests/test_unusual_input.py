@@ -261,6 +261,19 @@ def test_two_birds_on_one_segment_stop_naming_both(copy_of: Path) -> None:
            "is on the torso?)" in stop_checked(copy_of)
 
 
+def test_a_transmitter_left_z_down_is_named_in_every_trial(copy_of: Path) -> None:
+    """The Flock of Birds' z-down flip forgotten (the identity for [transmitter].rotation):
+    old main judged every reach upside down, and blamed its target."""
+    edit_toml(copy_of, "rotation = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]]",
+              "rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]")  # fmt: skip
+    q = quarantine_checked(copy_of)
+    reasons = q[q.trial_id.ne("")].reason
+    named = reasons.str.contains("degrees from straight above HPT (median over the trial; a "
+                                 "seated torso leans 65 at most): the recording is not in L",
+                                 regex=False)  # fmt: skip
+    assert named.sum() >= 50, reasons.tolist()[:3]  # of 56; a few go for a gap first
+
+
 def test_an_id_with_a_trailing_space_is_the_same_id(copy_of: Path) -> None:
     subjects = (copy_of / "subjects.csv").read_text()
     (copy_of / "subjects.csv").write_text(subjects + "S01 ,m,40,170.0\n")

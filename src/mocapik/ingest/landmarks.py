@@ -18,6 +18,8 @@ from mocapik.joints import LANDMARKS
 FloatArray = NDArray[np.float64]
 FT = LANDMARKS.index("FT")
 T1 = LANDMARKS.index("T1")
+GH = LANDMARKS.index("GH")
+HPT = LANDMARKS.index("HPT")
 
 # Lengths measured between landmark pairs, and the anthropometry field each one sets. Vectors
 # (clavicle, eye, tragion) keep the stature template's direction, scaled to the measured length.
@@ -114,6 +116,36 @@ def implausible_scale(paths_m: FloatArray, length_unit: str | None) -> str | Non
 
 
 SPAN_RANGE_M = (0.1, 3.0)  # FT from T1: wide, so that only a unit's factor falls outside
+
+
+def misturned_frame(paths_m: FloatArray) -> str | None:
+    """Why landmark paths (T, 11, 3) [m] cannot be in ``L`` (x forward, z up), or None.
+
+    Medians over the trial: T1 above HPT (a seated torso leans up to 40 degrees; the synthetic
+    reaches up to 36), and GH on the subject's right (-y; T1 to GH turns up to 61 degrees from
+    it in the synthetic reaches, the shoulder being forward of T1 and the torso turning). Only a
+    frame turned further than either can be, a transmitter rotation that leaves z down or x
+    backward, is named.
+    """
+    torso = paths_m[:, T1] - paths_m[:, HPT]
+    with np.errstate(invalid="ignore"):
+        tilt = np.degrees(np.arccos(np.clip(torso[:, 2] / np.linalg.norm(torso, axis=1), -1, 1)))
+    shoulder = paths_m[:, GH] - paths_m[:, T1]
+    turn = np.degrees(np.arctan2(shoulder[:, 0], -shoulder[:, 1]))  # 0: GH due right of T1
+    where = (": the recording is not in L (x ahead, y left, z up, the seat's hip point under "
+             "the torso); check dataset.toml [transmitter].rotation (p_L = R p_lab), its "
+             "translation and [seat].hip_point")  # fmt: skip
+    if np.isfinite(np.nanmedian(tilt)) and np.nanmedian(tilt) > MAX_TILT_DEG:
+        return (f"T1 lies {np.nanmedian(tilt):.0f} degrees from straight above HPT (median over "
+                f"the trial; a seated torso leans {MAX_TILT_DEG:.0f} at most){where}")
+    if np.isfinite(np.nanmedian(turn)) and abs(np.nanmedian(turn)) > MAX_TURN_DEG:
+        return (f"the right shoulder (GH) lies {abs(np.nanmedian(turn)):.0f} degrees from the "
+                f"subject's right, -y in L (median over the trial){where}")
+    return None
+
+
+MAX_TILT_DEG = 65.0
+MAX_TURN_DEG = 120.0
 
 
 def movement_window(

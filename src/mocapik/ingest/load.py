@@ -38,6 +38,7 @@ from mocapik.ingest.landmarks import (
     landmark_paths,
     landmark_table_arrays,
     measured_anthropometry,
+    misturned_frame,
     movement_window,
     path_speed,
 )
@@ -320,9 +321,10 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
                 rows, spec, p, notes, float(row.onset_s), float(row.offset_s),
                 partial(_fingertip_path, index=index, offset=offset))  # fmt: skip
             paths = landmark_paths(poses, index, offset)
-            scale = implausible_scale(paths, None if markers else spec.length_unit)
-            if scale is not None:
-                raise TrialError(scale)
+            why = implausible_scale(paths, None if markers else spec.length_unit) or (
+                misturned_frame(paths))  # fmt: skip
+            if why is not None:
+                raise TrialError(why)
             poses = poses.first_sensors(len(spec.birds))  # the tracks are in the paths now
             onset, offset_s = float(row.onset_s), float(row.offset_s)
             if not (np.isfinite(onset) and np.isfinite(offset_s)):
