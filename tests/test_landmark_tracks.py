@@ -165,8 +165,8 @@ def test_a_recording_not_in_l_is_named_before_its_reach_is_judged() -> None:
 
     paths = np.repeat(_zero_posture_paths(), 5, axis=0)
     assert misturned_frame(paths) is None
-    for turn, expect in ((Rotation.from_euler("x", 90, degrees=True),
-                          "T1 lies 90 degrees from straight above HPT"),
+    for turn, expect in ((Rotation.from_euler("y", 180, degrees=True),  # z down, x backward
+                          "T1 lies 180 degrees from straight above HPT"),
                          (Rotation.from_euler("z", 180, degrees=True),
                           "the right shoulder (GH) lies 1")):  # fmt: skip
         said = misturned_frame(turn.apply(paths.reshape(-1, 3)).reshape(paths.shape))
@@ -174,6 +174,6 @@ def test_a_recording_not_in_l_is_named_before_its_reach_is_judged() -> None:
         assert said.endswith("the recording is not in L (x ahead, y left, z up, the seat's hip "
                              "point under the torso); check dataset.toml [transmitter].rotation "
                              "(p_L = R p_lab), its translation and [seat].hip_point")
-    leaning = Rotation.from_euler("y", 40, degrees=True)  # forward 40 degrees, and turned 60
+    leaning = Rotation.from_euler("y", 100, degrees=True)  # bent over the table, turned 60
     turned = Rotation.from_euler("z", -60, degrees=True) * leaning
     assert misturned_frame(turned.apply(paths.reshape(-1, 3)).reshape(paths.shape)) is None

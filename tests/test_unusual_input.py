@@ -268,9 +268,8 @@ def test_a_transmitter_left_z_down_is_named_in_every_trial(copy_of: Path) -> Non
               "rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]")  # fmt: skip
     q = quarantine_checked(copy_of)
     reasons = q[q.trial_id.ne("")].reason
-    named = reasons.str.contains("degrees from straight above HPT (median over the trial; a "
-                                 "seated torso leans 65 at most): the recording is not in L",
-                                 regex=False)  # fmt: skip
+    named = reasons.str.contains("degrees from the subject's right, -y in L (median over the "
+                                 "trial): the recording is not in L", regex=False)  # fmt: skip
     assert named.sum() >= 50, reasons.tolist()[:3]  # of 56; a few go for a gap first
 
 

@@ -121,11 +121,11 @@ SPAN_RANGE_M = (0.1, 3.0)  # FT from T1: wide, so that only a unit's factor fall
 def misturned_frame(paths_m: FloatArray) -> str | None:
     """Why landmark paths (T, 11, 3) [m] cannot be in ``L`` (x forward, z up), or None.
 
-    Medians over the trial: T1 above HPT (a seated torso leans up to 40 degrees; the synthetic
-    reaches up to 36), and GH on the subject's right (-y; T1 to GH turns up to 61 degrees from
-    it in the synthetic reaches, the shoulder being forward of T1 and the torso turning). Only a
-    frame turned further than either can be, a transmitter rotation that leaves z down or x
-    backward, is named.
+    Medians over the trial: T1 within 120 degrees of straight above HPT (the synthetic reaches
+    lean up to 36; a torso bent far over the table, 75 more, reaches 98), and GH on the
+    subject's right (-y; T1 to GH turns up to 61 degrees from it in the synthetic reaches, the
+    shoulder being forward of T1 and the torso turning). Only a frame turned further than a
+    seated body can be, a transmitter rotation that leaves z down or x backward, is named.
     """
     torso = paths_m[:, T1] - paths_m[:, HPT]
     with np.errstate(invalid="ignore"):
@@ -137,14 +137,14 @@ def misturned_frame(paths_m: FloatArray) -> str | None:
              "translation and [seat].hip_point")  # fmt: skip
     if np.isfinite(np.nanmedian(tilt)) and np.nanmedian(tilt) > MAX_TILT_DEG:
         return (f"T1 lies {np.nanmedian(tilt):.0f} degrees from straight above HPT (median over "
-                f"the trial; a seated torso leans {MAX_TILT_DEG:.0f} at most){where}")
+                f"the trial; a seated torso leans under {MAX_TILT_DEG:.0f}){where}")
     if np.isfinite(np.nanmedian(turn)) and abs(np.nanmedian(turn)) > MAX_TURN_DEG:
         return (f"the right shoulder (GH) lies {abs(np.nanmedian(turn)):.0f} degrees from the "
                 f"subject's right, -y in L (median over the trial){where}")
     return None
 
 
-MAX_TILT_DEG = 65.0
+MAX_TILT_DEG = 120.0
 MAX_TURN_DEG = 120.0
 
 
