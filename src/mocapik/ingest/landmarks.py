@@ -121,25 +121,28 @@ SPAN_RANGE_M = (0.1, 3.0)  # FT from T1: wide, so that only a unit's factor fall
 def misturned_frame(paths_m: FloatArray) -> str | None:
     """Why landmark paths (T, 11, 3) [m] cannot be in ``L`` (x forward, z up), or None.
 
-    Medians over the trial: T1 within 120 degrees of straight above HPT (the synthetic reaches
-    lean up to 36; a torso bent far over the table, 75 more, reaches 98), and GH on the
-    subject's right (-y; T1 to GH turns up to 61 degrees from it in the synthetic reaches, the
-    shoulder being forward of T1 and the torso turning). Only a frame turned further than a
+    From the trial's median vectors: T1 within 120 degrees of straight above HPT (the synthetic
+    reaches lean up to 36; a torso bent far over the table, 75 more, reaches 98), and GH on
+    the subject's right (-y; T1 to GH turns up to 61 degrees from it in the synthetic reaches,
+    the shoulder being forward of T1 and the torso turning). Only a frame turned further than a
     seated body can be, a transmitter rotation that leaves z down or x backward, is named.
     """
-    torso = paths_m[:, T1] - paths_m[:, HPT]
-    with np.errstate(invalid="ignore"):
-        tilt = np.degrees(np.arccos(np.clip(torso[:, 2] / np.linalg.norm(torso, axis=1), -1, 1)))
-    shoulder = paths_m[:, GH] - paths_m[:, T1]
-    turn = np.degrees(np.arctan2(shoulder[:, 0], -shoulder[:, 1]))  # 0: GH due right of T1
+    vectors = (paths_m[:, [T1, GH]] - paths_m[:, [HPT, T1]]).reshape(len(paths_m), 6)
+    seen = vectors[np.isfinite(vectors).all(axis=1)]
+    if not len(seen):  # no sample sees the four landmarks: nothing to say
+        return None
+    torso, shoulder = np.median(seen, axis=0).reshape(2, 3)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tilt = float(np.degrees(np.arccos(np.clip(torso[2] / np.linalg.norm(torso), -1, 1))))
+    turn = float(np.degrees(np.arctan2(shoulder[0], -shoulder[1])))  # 0: GH due right of T1
     where = (": the recording is not in L (x ahead, y left, z up, the seat's hip point under "
              "the torso); check dataset.toml [transmitter].rotation (p_L = R p_lab), its "
              "translation and [seat].hip_point")  # fmt: skip
-    if np.isfinite(np.nanmedian(tilt)) and np.nanmedian(tilt) > MAX_TILT_DEG:
-        return (f"T1 lies {np.nanmedian(tilt):.0f} degrees from straight above HPT (median over "
+    if np.isfinite(tilt) and tilt > MAX_TILT_DEG:
+        return (f"T1 lies {tilt:.0f} degrees from straight above HPT (median over "
                 f"the trial; a seated torso leans under {MAX_TILT_DEG:.0f}){where}")
-    if np.isfinite(np.nanmedian(turn)) and abs(np.nanmedian(turn)) > MAX_TURN_DEG:
-        return (f"the right shoulder (GH) lies {abs(np.nanmedian(turn)):.0f} degrees from the "
+    if np.isfinite(turn) and abs(turn) > MAX_TURN_DEG:
+        return (f"the right shoulder (GH) lies {abs(turn):.0f} degrees from the "
                 f"subject's right, -y in L (median over the trial){where}")
     return None
 

@@ -46,6 +46,7 @@ from mocapik.ingest.metadata import Dataset, posix_path, read_dataset
 from mocapik.ingest.problems import (
     NOTE_COLUMNS,
     REPAIR_COLUMNS,
+    SWAPPED,
     Problem,
     Repair,
     note_rows,
@@ -363,8 +364,6 @@ def _swapped_in_reference(problems: list[Problem], reaches: int) -> list[Problem
     Two labels of one cluster exchanged in the reference posture's file (the static trial) make
     every reach look swapped; each such reason then says that file is the likelier culprit.
     """
-    from mocapik.ingest.markers import SWAPPED
-
     found = [(k, m.groups()) for k, p in enumerate(problems) if (m := SWAPPED.search(p.message))]
     if not found:
         return problems

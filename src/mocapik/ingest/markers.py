@@ -33,7 +33,6 @@ the front pair's midpoint: estimates from the stature template's proportions).
 from __future__ import annotations
 
 import itertools
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -529,11 +528,6 @@ def _reference_frame(xyz: FloatArray, used: tuple[str, ...], pelvis: tuple[str, 
                           f"({', '.join(used)}): the reference posture cannot be "
                           "taken")  # fmt: skip
     return np.asarray(xyz[full[0]]), ()
-
-
-# How a reason of _misshapen names two labels whose exchange fits the cluster (seg, a, b).
-SWAPPED = re.compile(r"the (\w+) cluster does not keep .*: (\S+) and (\S+) look swapped in "
-                     r"this file")
 
 
 def _misshapen(seg: str, names: tuple[str, ...], reference: FloatArray, current: FloatArray,

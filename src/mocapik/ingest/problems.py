@@ -6,6 +6,7 @@ any other sets one trial (or one subject's trials) aside into quarantine, and th
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -124,3 +125,10 @@ def quarantine_frame(problems: list[Problem]) -> pd.DataFrame:
     rows = [(p.subject_id, p.trial_id, p.file, p.stage, str(p)) for p in problems if not p.fatal]
     frame = pd.DataFrame(rows, columns=list(QUARANTINE_COLUMNS))
     return frame.sort_values(["subject_id", "trial_id", "file", "stage"], kind="stable")
+
+
+# How a cluster's reason (markers._misshapen) names two labels whose exchange fits it
+# (segment, label, label): read where the subject's reaches are compared, without importing
+# the marker machinery (and numba) into a tracker dataset's workers.
+SWAPPED = re.compile(r"the (\w+) cluster does not keep .*: (\S+) and (\S+) look swapped in "
+                     r"this file")
