@@ -106,6 +106,24 @@ def test_quick_loads_neither_the_cleaning_nor_the_statistics(tiny_clean: Path) -
     assert not loaded & heavy, sorted(loaded & heavy)
 
 
+def test_a_tracker_datasets_full_check_loads_no_compiled_kernel(tiny_clean: Path) -> None:
+    """The full check of tracker logs reads and cleans every file without numba (0.3 s per
+    worker to import): the optical clusters' fitting, which needs it, has no part in them.
+    Old main imported it to read whether a reason named two swapped labels."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom pathlib import Path\nfrom mocapik.check import check_dataset\n"
+            "from mocapik.parallel import Execution\n"
+            f"report = check_dataset(Path({str(tiny_clean)!r}), execution=Execution(1))\n"
+            "assert report.read_raw and not report.problems, report.problems\n"
+            "print(' '.join(sorted(m for m in sys.modules if m.split('.')[0] == 'numba' or "
+            "m == 'mocapik.ingest.markers')))\n")  # fmt: skip
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True)  # fmt: skip
+    assert not done.stdout.split(), done.stdout.split()[:5]
+
+
 def test_a_subject_with_no_reach_is_in_the_summary(tiny_clean: Path, tmp_path: Path) -> None:
     root = tmp_path / "ds"
     shutil.copytree(tiny_clean, root)
