@@ -128,5 +128,5 @@ def test_dask_local_cluster_gives_identical_tables(dataset: Path, tmp_path: Path
 
 
 def test_unreachable_scheduler_is_a_clear_error(dataset: Path, tmp_path: Path) -> None:
-    with pytest.raises(ExecutionError, match="cannot reach the Dask scheduler"):
+    with pytest.raises(ExecutionError, match="cannot reach the Dask scheduler at tcp://127.0.0.1:9: connection refused"):
         map_ordered(_square, [[1], [2]], Execution(scheduler="tcp://127.0.0.1:9"))

@@ -16,6 +16,7 @@ import ctypes
 import multiprocessing
 import os
 import signal
+import socket
 import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -128,6 +129,7 @@ def _dask_map(fn: Callable[[T], R], tasks: Sequence[T], address: str,
         from distributed import Client
     except ImportError:
         raise ExecutionError("--scheduler needs Dask: pip install 'mocapik[dask]'") from None
+    _refused(address)
     try:
         client = Client(address, timeout=10, set_as_default=False)  # type: ignore[no-untyped-call]
     except OSError as exc:
@@ -142,3 +144,23 @@ def _dask_map(fn: Callable[[T], R], tasks: Sequence[T], address: str,
         return results
     finally:
         client.close()  # type: ignore[no-untyped-call]
+
+
+def _refused(address: str) -> None:
+    """Raise at once where nothing listens at a ``tcp://host:port`` address.
+
+    Dask's client retries a refused connection until its 10 s timeout; a refusal is final, so
+    the user hears of it without the wait. Other schemes, and a host that does not answer,
+    are left to the client.
+    """
+    scheme, _, rest = address.partition("://")
+    host, _, port = rest.rpartition(":")
+    if scheme != "tcp" or not host or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=2.0).close()
+    except ConnectionRefusedError:
+        raise ExecutionError(f"cannot reach the Dask scheduler at {address}: connection "
+                             "refused (is the scheduler running, on that port?)") from None
+    except OSError:
+        return
