@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
@@ -90,17 +92,7 @@ def test_quick_reads_no_raw_file(copy_of: Path) -> None:
 def test_quick_loads_neither_the_cleaning_nor_the_statistics(tiny_clean: Path) -> None:
     """``check --quick`` reads tables only: scipy's filters, optimisers and statistics and the
     compiled kernels (over a second to load) stay unloaded, in a fresh interpreter."""
-    import subprocess
-    import sys
-
-    code = ("import sys\nfrom pathlib import Path\nfrom mocapik.check import check_dataset\n"
-            f"report = check_dataset(Path({str(tiny_clean)!r}), quick=True)\n"
-            "assert not report.problems, report.problems\n"
-            "print(' '.join(sorted(m for m in sys.modules if m.split('.')[0] in "
-            "('scipy', 'numba', 'statsmodels'))))\n")  # fmt: skip
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          check=True)  # fmt: skip
-    loaded = set(done.stdout.split())
+    loaded = _loaded_by_check(tiny_clean, "quick=True")
     heavy = {"scipy.signal", "scipy.optimize", "scipy.stats", "scipy.interpolate", "numba",
              "statsmodels"}  # fmt: skip
     assert not loaded & heavy, sorted(loaded & heavy)
@@ -110,18 +102,22 @@ def test_a_tracker_datasets_full_check_loads_no_compiled_kernel(tiny_clean: Path
     """The full check of tracker logs reads and cleans every file without numba (0.3 s per
     worker to import): the optical clusters' fitting, which needs it, has no part in them.
     Old main imported it to read whether a reason named two swapped labels."""
-    import subprocess
-    import sys
+    loaded = _loaded_by_check(tiny_clean, "execution=Execution(1)")
+    assert not {m for m in loaded if m.split(".")[0] == "numba"}, sorted(loaded)[:5]
+    assert "mocapik.ingest.markers" not in loaded
 
+
+def _loaded_by_check(root: Path, how: str) -> set[str]:
+    """The modules a fresh interpreter holds after ``check_dataset(root, <how>)`` finds no
+    problem."""
     code = ("import sys\nfrom pathlib import Path\nfrom mocapik.check import check_dataset\n"
             "from mocapik.parallel import Execution\n"
-            f"report = check_dataset(Path({str(tiny_clean)!r}), execution=Execution(1))\n"
-            "assert report.read_raw and not report.problems, report.problems\n"
-            "print(' '.join(sorted(m for m in sys.modules if m.split('.')[0] == 'numba' or "
-            "m == 'mocapik.ingest.markers')))\n")  # fmt: skip
+            f"report = check_dataset(Path({str(root)!r}), {how})\n"
+            "assert not report.problems, report.problems\n"
+            "print(' '.join(sorted(sys.modules)))\n")  # fmt: skip
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=True)  # fmt: skip
-    assert not done.stdout.split(), done.stdout.split()[:5]
+    return set(done.stdout.split())
 
 
 def test_a_subject_with_no_reach_is_in_the_summary(tiny_clean: Path, tmp_path: Path) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -128,5 +129,6 @@ def test_dask_local_cluster_gives_identical_tables(dataset: Path, tmp_path: Path
 
 
 def test_unreachable_scheduler_is_a_clear_error(dataset: Path, tmp_path: Path) -> None:
-    with pytest.raises(ExecutionError, match="cannot reach the Dask scheduler at tcp://127.0.0.1:9: connection refused"):
+    said = re.escape("cannot reach the Dask scheduler at tcp://127.0.0.1:9: connection refused")
+    with pytest.raises(ExecutionError, match=said):
         map_ordered(_square, [[1], [2]], Execution(scheduler="tcp://127.0.0.1:9"))
