@@ -184,6 +184,31 @@ def test_a_seated_static_gives_the_geometry_with_the_templates_zero(
                                                                 zero["shoulder_deg"])
 
 
+def test_a_t_pose_static_calibrates_the_straight_arm(upright: Path, tmp_path: Path) -> None:
+    """The T-pose many labs calibrate in: the straight arm abducted 90 degrees, where shoulder
+    flexion and axial rotation turn about one line, so the landmarks cannot tell an upper arm
+    turned half a turn about it. Old main signed the elbow's axis from the zero posture, square
+    to it there: one subject's arm came out flexed 180 degrees and turned back (median residual
+    37 mm, the shoulder 44 degrees off). With the elbow declared straight it dropped the axis
+    altogether (15 mm, 39 degrees)."""
+    root = tmp_path / "t-pose"
+    write_dataset(generate(_options("t-pose")), root)
+    zero, held = _scores(upright), _scores(root)
+    assert not len(held["problems"])
+    # Measured: 1.76 mm (0.95 with the zero-posture static); the shoulder 0.81 degrees (0.34).
+    assert held["residual_mm"] <= zero["residual_mm"] + 1.0, (held["residual_mm"],
+                                                              zero["residual_mm"])
+    assert held["shoulder_deg"] <= 1.0, held["shoulder_deg"]
+    for name in ARM_AND_TRUNK + SHOULDER:  # measured: 0.14-0.79
+        assert held["centred"][name] <= 1.5, (name, held["centred"])
+    trials = pd.read_csv(root / "trials.csv", dtype=str, keep_default_na=False)
+    trials["elbow_flexion_deg"] = np.where(trials.kind == "static", "0.0", "")
+    trials.to_csv(root / "trials.csv", index=False)
+    elbow_known = _scores(root)  # measured: 2.67 mm, the shoulder 4.2 degrees
+    assert elbow_known["residual_mm"] <= 4.0, elbow_known["residual_mm"]
+    assert elbow_known["shoulder_deg"] <= 6.0, elbow_known["shoulder_deg"]
+
+
 def test_a_parents_departure_does_not_bend_the_held_arm() -> None:
     """The held posture from a subject whose GH sits 6 cm from where the template's clavicle
     puts it: the arm's angles come from its own landmarks' vectors, not from the template's
@@ -235,8 +260,9 @@ def test_a_posture_that_is_not_one_is_refused_by_row(seated: Path, tmp_path: Pat
 
 
 def test_the_elbows_axis_is_found_from_a_hinges_turns() -> None:
-    """The functional axis: a hinge's sensors give its axis to within noise; sensors that turn
-    about every axis, or a hinge that barely turns, give none."""
+    """The functional axis: a hinge's sensors give its axis to within noise, signed so that
+    turning about it bends the elbow as the landmarks show; sensors that turn about every
+    axis, a hinge that barely turns, or turns the landmarks' bend does not follow, give none."""
     from scipy.spatial.transform import Rotation
 
     from mocapik.ingest.held_posture import hinge_axis
@@ -247,11 +273,15 @@ def test_the_elbows_axis_is_found_from_a_hinges_turns() -> None:
     upper = Rotation.random(400, random_state=4).as_matrix()  # the upper arm anywhere
     mount = Rotation.random(random_state=5).as_matrix()
     flexion = rng.uniform(0.2, 2.2, 400)
+    bend = flexion + rng.normal(0, np.radians(1.0), 400)  # the landmarks' view of it
     noise = Rotation.from_rotvec(rng.normal(0, np.radians(0.3), (400, 3))).as_matrix()
+    for sign in (1.0, -1.0):  # the hinge's axis either way round in the sensor's frame
+        turn = Rotation.from_rotvec(flexion[:, None] * sign * axis).as_matrix()
+        found = hinge_axis(upper, upper @ turn @ mount @ noise, bend)
+        assert found is not None
+        assert np.degrees(np.arccos(min(1.0, float(found @ (sign * axis))))) < 1.0, sign
     fore = upper @ Rotation.from_rotvec(flexion[:, None] * axis).as_matrix() @ mount @ noise
-    found = hinge_axis(upper, fore)
-    assert found is not None
-    assert np.degrees(np.arccos(min(1.0, abs(float(found @ axis))))) < 1.0
-    assert hinge_axis(upper, Rotation.random(400, random_state=6).as_matrix()) is None
+    assert hinge_axis(upper, Rotation.random(400, random_state=6).as_matrix(), bend) is None
     still = upper @ Rotation.from_rotvec(0.05 * flexion[:, None] * axis).as_matrix() @ mount
-    assert hinge_axis(upper, still) is None
+    assert hinge_axis(upper, still, bend) is None
+    assert hinge_axis(upper, fore, rng.permutation(bend)) is None  # the bend is not its turns

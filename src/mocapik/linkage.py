@@ -404,16 +404,24 @@ def mean_rotation(rot: FloatArray) -> FloatArray:
     return np.asarray(np.einsum("...ij,...j,...jk->...ik", u, fix, vt))
 
 
+def turns_from_mean(rot: FloatArray) -> FloatArray:
+    """Each rotation's turn (N, 3) [rad] from the chordal mean of rotations (N, 3, 3).
+
+    The rotation vector of ``rot[n] @ mean.T``, in the frame the rotations map to.
+    """
+    from scipy.spatial.transform import Rotation  # only the calibration's checks need it
+
+    mean = mean_rotation(rot)
+    return np.asarray(Rotation.from_matrix(np.einsum("nij,kj->nik", rot, mean)).as_rotvec())
+
+
 def turn_spread(rot: FloatArray) -> tuple[FloatArray, FloatArray]:
     """How rotations (N, 3, 3) spread about their chordal mean.
 
     Returns the standard deviations [rad] (3,) of their turns from the mean (rotation
     vectors) along the principal directions, largest first, and those directions (3, 3), rows.
     """
-    from scipy.spatial.transform import Rotation  # only the calibration's checks need it
-
-    mean = mean_rotation(rot)
-    turns = Rotation.from_matrix(np.einsum("nij,kj->nik", rot, mean)).as_rotvec()
+    turns = turns_from_mean(rot)
     _, sd, vt = np.linalg.svd(turns - turns.mean(axis=0), full_matrices=False)
     return sd / np.sqrt(max(len(turns) - 1, 1)), vt
 

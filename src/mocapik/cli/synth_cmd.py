@@ -55,9 +55,10 @@ def synth(
              "optical systems lose markers to occlusion."),
     static_posture: str = typer.Option(
         "zero", "--static-posture",
-        help="What the static trial holds: zero (upright, arm hanging, looking ahead) or seated "
-             "(leaning forward, upper arm forward, elbow at 75 degrees, head down; trials.csv "
-             "says posture = held)."),
+        help="What the static trial holds: zero (upright, arm hanging, looking ahead), seated "
+             "(leaning forward, upper arm forward, elbow at 75 degrees, head down) or t-pose "
+             "(the arm abducted 90 degrees, straight); trials.csv says posture = held for "
+             "either of the last two."),
     marker_set: str = typer.Option(
         "clusters", "--marker-set",
         help="c3d-markers: clusters (4 markers per segment and one at each landmark), "

@@ -32,7 +32,7 @@ from mocapik.linkage import (
     Linkage,
     forward_kinematics,
     joint_frames,
-    turn_spread,
+    turns_from_mean,
 )
 
 FloatArray = NDArray[np.float64]
@@ -48,6 +48,7 @@ ELBOW, EJC = JOINT_NAMES.index("elbow_flexion"), LANDMARKS.index("EJC")
 AXIS_LEVER_M = 1.0
 HINGE_MIN_RANGE_DEG = 20.0  # the reaches must flex the elbow this far to show its axis
 HINGE_MAX_WOBBLE = 0.25  # the turns off the axis, as a share of those about it (SD ratio)
+HINGE_MIN_AGREEMENT = 0.8  # |correlation| of the turns about it with the landmarks' bend
 
 
 # The joints a still seated posture varies, per segment, solved in turn from the segment's own
@@ -67,25 +68,49 @@ SEGMENT_GROUPS: tuple[tuple[tuple[int, ...], tuple[str, ...]], ...] = (
 )
 
 
-def hinge_axis(rot_upper: FloatArray, rot_fore: FloatArray) -> FloatArray | None:
+def hinge_axis(rot_upper: FloatArray, rot_fore: FloatArray,
+               flexion_rad: FloatArray) -> FloatArray | None:  # fmt: skip
     """The elbow's axis (3,) in the upper-arm sensor's frame, from the reaches; or None.
 
     ``rot_upper``, ``rot_fore`` (N, 3, 3): the upper-arm and forearm (or hand) sensors'
-    rotations to ``L`` over the reaches' samples. A hinge turns the forearm's sensor, seen from
-    the upper arm's, about one axis fixed in both: ``R_u^T R_f = Rot(a, theta) A``, so each
-    sample's rotation from their mean turns about ``a`` alone (the functional axis of the
-    mean helical axis methods, Woltring 1990). None unless the reaches flex the elbow through
-    :data:`HINGE_MIN_RANGE_DEG` and the turns keep to one axis (:data:`HINGE_MAX_WOBBLE`).
-    The axis's sign is arbitrary.
+    rotations to ``L`` over the reaches' samples; ``flexion_rad`` (N,): the elbow's bend at
+    each, from the landmarks (:func:`landmark_flexion`). A hinge turns the forearm's sensor,
+    seen from the upper arm's, about one axis fixed in both: ``R_u^T R_f = Rot(a, theta) A``,
+    so each sample's rotation from their mean turns about ``a`` alone (the functional axis of
+    the mean helical axis methods, Woltring 1990). The axis is signed so that turning about
+    it bends the elbow, as the linkage's elbow axis does: a straight elbow's forearm lies on
+    the upper arm's line, and the sign is what tells an upper arm turned half a turn about
+    that line apart. None unless the reaches flex the elbow through
+    :data:`HINGE_MIN_RANGE_DEG`, the turns keep to one axis (:data:`HINGE_MAX_WOBBLE`) and
+    follow the landmarks' bend (correlation :data:`HINGE_MIN_AGREEMENT` either way).
     """
     relative = np.einsum("nji,njk->nik", rot_upper, rot_fore)
-    relative = relative[np.all(np.isfinite(relative), axis=(1, 2))]
-    if len(relative) < 10:
+    usable = np.all(np.isfinite(relative), axis=(1, 2)) & np.isfinite(flexion_rad)
+    if int(usable.sum()) < 10:
         return None
-    sd, vt = turn_spread(relative)
-    if np.degrees(4.0 * sd[0]) < HINGE_MIN_RANGE_DEG or sd[1] > HINGE_MAX_WOBBLE * sd[0]:
+    turns = turns_from_mean(relative[usable])
+    centred = turns - turns.mean(axis=0)
+    _, sd, vt = np.linalg.svd(centred, full_matrices=False)
+    if np.degrees(4.0 * sd[0] / np.sqrt(len(turns) - 1)) < HINGE_MIN_RANGE_DEG or (
+            sd[1] > HINGE_MAX_WOBBLE * sd[0]):  # fmt: skip
         return None
-    return np.asarray(vt[0], dtype=np.float64)
+    agreement = float(np.corrcoef(centred @ vt[0], flexion_rad[usable])[0, 1])
+    if not abs(agreement) >= HINGE_MIN_AGREEMENT:
+        return None
+    return np.asarray(np.sign(agreement) * vt[0], dtype=np.float64)
+
+
+def landmark_flexion(paths_m: FloatArray) -> FloatArray:
+    """The elbow's bend (T,) [rad] in landmark paths (T, 11, 3), NaN where one is not seen.
+
+    The angle between GH to EJC and EJC to WJC: 0 straight.
+    """
+    gh, ejc, wjc = (paths_m[:, LANDMARKS.index(n)] for n in ("GH", "EJC", "WJC"))
+    upper, fore = ejc - gh, wjc - ejc
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos = np.einsum("ti,ti->t", upper, fore) / (np.linalg.norm(upper, axis=1)
+                                                    * np.linalg.norm(fore, axis=1))  # fmt: skip
+    return np.asarray(np.arccos(np.clip(cos, -1.0, 1.0)), dtype=np.float64)
 
 
 def solve_held_posture(linkage: Linkage, held_m: FloatArray,
@@ -100,10 +125,11 @@ def solve_held_posture(linkage: Linkage, held_m: FloatArray,
         held_m: (11, 3) landmarks held in ``L`` [m]; a row of NaN is not measured.
         known_rad: joint index -> its declared angle [rad], held fixed.
         start_rad: (14,) where the search starts (zero by default).
-        elbow_axis_L: (3,) the elbow's axis in ``L`` at the held posture, either sign (from the
-            reaches, :func:`hinge_axis`), or None. A bent elbow's forearm alone cannot tell the
-            upper arm's axial rotation from a carrying angle (the template has none); its axis
-            can.
+        elbow_axis_L: (3,) the elbow's axis in ``L`` at the held posture, signed as the
+            linkage's (turning about it bends the elbow; from the reaches, :func:`hinge_axis`),
+            or None. A bent elbow's forearm alone cannot tell the upper arm's axial rotation
+            from a carrying angle (the template has none), nor a straight one's from a half
+            turn about its line; the signed axis can.
     """
     from scipy.optimize import least_squares  # slow to load; only a held static needs it
 
@@ -117,7 +143,10 @@ def solve_held_posture(linkage: Linkage, held_m: FloatArray,
         if not free or not seen:
             continue
 
-        axis = _signed_axis(linkage, q, elbow_axis_L) if ELBOW in free else None
+        # The axis turns with the upper arm: it decides the shoulder's angles (a straight arm's
+        # axial rotation) whether or not the elbow's own angle is declared.
+        axis = None if elbow_axis_L is None or ELBOW not in joints else (
+            np.asarray(elbow_axis_L, dtype=np.float64) / np.linalg.norm(elbow_axis_L))
 
         ref, has_ref = _references(held_m, seen)
         measured = held_m[seen] - np.where(has_ref, held_m[ref], 0.0)
@@ -153,17 +182,6 @@ def _references(held_m: FloatArray, seen: list[int]) -> tuple[list[int], NDArray
     ref = [LANDMARKS.index(HANGS_FROM[LANDMARKS[i]]) for i in seen]
     measured = np.all(np.isfinite(held_m[ref]), axis=1)[:, None]
     return ref, measured
-
-
-def _signed_axis(linkage: Linkage, q: FloatArray,
-                 axis_L: FloatArray | None) -> FloatArray | None:  # fmt: skip
-    """``axis_L`` (unit) with the sign of the linkage's elbow axis at ``q``, or None."""
-    if axis_L is None:
-        return None
-    _, rot = forward_kinematics(linkage, q)
-    model = rot[EJC] @ linkage.joint_axis[ELBOW]
-    unit = np.asarray(axis_L, dtype=np.float64) / np.linalg.norm(axis_L)
-    return unit if float(model @ unit) >= 0.0 else -unit
 
 
 def turned_to_zero(linkage: Linkage, held_m: FloatArray, q_held_rad: FloatArray) -> FloatArray:

@@ -30,7 +30,7 @@ from mocapik.ingest.cleaning import (
     clean_records,
     read_records,
 )
-from mocapik.ingest.held_posture import hinge_axis, static_declaration
+from mocapik.ingest.held_posture import hinge_axis, landmark_flexion, static_declaration
 from mocapik.ingest.kinds import recording_kind
 from mocapik.ingest.landmarks import (
     FT,
@@ -460,8 +460,10 @@ def _elbow_axis(spec: DatasetSpec, kept: list[IngestedTrial], birds_zero: FloatA
     fore = by_segment.get("forearm", by_segment.get("hand"))
     if upper is None or fore is None:
         return None
-    rot = np.concatenate([t.poses.rot_bird_to_L for t in kept if t.poses.birds == order])
-    axis = hinge_axis(rot[:, upper], rot[:, fore])
+    same = [t for t in kept if t.poses.birds == order]
+    rot = np.concatenate([t.poses.rot_bird_to_L for t in same])
+    bend = np.concatenate([landmark_flexion(t.landmarks_m) for t in same])
+    axis = hinge_axis(rot[:, upper], rot[:, fore], bend)
     if axis is None:
         return None
     return np.asarray(birds_zero[upper, 3:].reshape(3, 3) @ axis, dtype=np.float64)

@@ -25,13 +25,14 @@ class SynthError(MocapikError):
     """The synthetic dataset cannot be written as asked."""
 
 
-# What a synthetic static trial holds: the zero posture, or seated as a wheelchair user or a
+# What a synthetic static trial holds: the zero posture; seated as a wheelchair user or a
 # lab's chair keeps a subject (torso leaning forward, upper arm forward, elbow at 75 degrees,
-# head down).
+# head down); or the T-pose many labs calibrate in (the arm abducted 90 degrees, straight).
 STATIC_POSTURES_DEG: dict[str, dict[str, float]] = {
     "zero": {},
     "seated": {"torso_extension": -12.0, "shoulder_flexion": 30.0, "shoulder_abduction": 8.0,
                "elbow_flexion": 75.0, "neck_vertical": -8.0, "head_extension": -15.0},
+    "t-pose": {"shoulder_abduction": 90.0},
 }
 
 
@@ -57,7 +58,7 @@ class SynthOptions:
     skin_motion_m_per_rad: float = 0.0
     occlusion: float = 0.0  # c3d-markers: the share of marker samples missing at random
     square_sensors: bool = False  # every bird's frame the transmitter's at the zero posture
-    static_posture: Literal["zero", "seated"] = "zero"  # what the static trial holds
+    static_posture: Literal["zero", "seated", "t-pose"] = "zero"  # what the static trial holds
     # c3d-markers: "clusters" (4 markers per bird, one per landmark) or Plug-in Gait's labels and
     # places (mocapik.synth.plug_in_gait), with the pelvis's markers or without them
     marker_set: Literal["clusters", "plug-in-gait", "plug-in-gait-no-pelvis"] = "clusters"
