@@ -34,14 +34,14 @@ SHOULDER = ("shoulder_flexion", "shoulder_abduction", "upperarm_axial_rotation")
 TORSO, UPPER_ARM = SEGMENT_JOINT["torso"], SEGMENT_JOINT["upper_arm"]  # their joint frames
 
 
-def _options(posture: str) -> SynthOptions:
+def _options(posture: str, **extra: Any) -> SynthOptions:
     return SynthOptions(subjects=2, repetitions=1, geometry="departing", static=True,
-                        static_posture=posture, seed=4)  # type: ignore[arg-type]
+                        static_posture=posture, seed=4, **extra)  # type: ignore[arg-type]
 
 
-def _write(tmp: pytest.TempPathFactory, posture: str) -> Path:
+def _write(tmp: pytest.TempPathFactory, posture: str, **extra: Any) -> Path:
     out = tmp.mktemp("held") / posture
-    write_dataset(generate(_options(posture)), out)
+    write_dataset(generate(_options(posture, **extra)), out)
     return out
 
 
@@ -79,14 +79,16 @@ def seated(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return _write(tmp_path_factory, "seated")
 
 
-def _scores(root: Path) -> dict[str, Any]:
+def _scores(root: Path, **extra: Any) -> dict[str, Any]:
     """Per joint RMS error [deg] against the truth, raw and with each subject's mean error
-    removed (the zero as a convention); the median landmark residual [mm]; the calibration."""
+    removed (the zero as a convention); the median landmark residual [mm]; the calibration.
+    ``extra``: the synthetic options the dataset was written with besides :func:`_options`."""
     ing = ingest(root)
     rec = reconstruct(ing.trials, ing.anthropometry, ing.dataset.spec.birds)
     truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
     posture = "seated" if "seated" in root.name else "zero"
-    true_linkage = {s.subject_id: s.linkage for s in generate(_options(posture)).subjects}
+    true_linkage = {s.subject_id: s.linkage
+                    for s in generate(_options(posture, **extra)).subjects}  # fmt: skip
     errors = []
     upper_arm: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     for k, t in enumerate(ing.trials):
@@ -207,6 +209,25 @@ def test_a_t_pose_static_calibrates_the_straight_arm(upright: Path, tmp_path: Pa
     elbow_known = _scores(root)  # measured: 2.67 mm, the shoulder 4.2 degrees
     assert elbow_known["residual_mm"] <= 4.0, elbow_known["residual_mm"]
     assert elbow_known["shoulder_deg"] <= 6.0, elbow_known["shoulder_deg"]
+
+
+def test_plug_in_gaits_offsets_turn_with_a_held_static(tmp_path_factory: pytest.TempPathFactory,
+                                                     ) -> None:  # fmt: skip
+    """Plug-in Gait's landmarks sit off their markers (EJC medial of RELB, GH below RSHO, the
+    head's below its markers), offsets given in the segments' axes at the zero posture. Old
+    main placed them in L's axes at any static: held seated, 5.1 mm median residual and the
+    shoulder 14 degrees RMS off (offsets removed); in a T-pose, 19 mm."""
+    pig = {"format": "c3d-markers", "marker_set": "plug-in-gait"}
+    zero = _scores(_write(tmp_path_factory, "zero", **pig), **pig)
+    held = _scores(_write(tmp_path_factory, "seated", **pig), **pig)
+    assert not len(held["problems"])
+    # Measured: 1.23 mm against 0.79; the upper arm in the torso 0.64 degrees (0.46).
+    assert held["residual_mm"] <= zero["residual_mm"] + 0.5, (held["residual_mm"],
+                                                              zero["residual_mm"])
+    assert held["shoulder_deg"] <= 1.0, held["shoulder_deg"]
+    for name in ARM_AND_TRUNK + SHOULDER:  # measured: 0.09-0.74, neck_vertical 2.06
+        limit = 2.5 if name == "neck_vertical" else 1.5
+        assert held["centred"][name] <= limit, (name, held["centred"])
 
 
 def test_a_parents_departure_does_not_bend_the_held_arm() -> None:

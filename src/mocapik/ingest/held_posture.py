@@ -214,3 +214,35 @@ def static_declaration(static_rows: pd.DataFrame) -> tuple[str, dict[int, float]
         if value is not None and np.isfinite(float(value)):
             known[j] = float(np.radians(float(value)))
     return posture, known
+
+
+def turned_offsets(linkage: Linkage, q_held_rad: FloatArray, offsets_L: FloatArray,
+                   frames: NDArray[np.int64]) -> FloatArray:  # fmt: skip
+    """How far (11, 3) [m] in ``L`` each landmark moves once its offset turns with its segment.
+
+    ``offsets_L`` (11, 3): each landmark's offset from its markers as it was placed at the
+    static trial, in ``L``'s axes, and meant in the axes of its segment, which moves with
+    joint frame ``frames`` (11,) (:class:`mocapik.ingest.markers.MarkerModel`). Those are the
+    segment's axes at the zero posture only; at ``q_held_rad`` the segment is turned by its
+    joint frame's rotation (EJC 3.5 cm medial of the epicondyle marker is 3.5 cm up in a
+    T-pose, not along the arm).
+    """
+    _, rot = joint_frames(linkage, np.asarray(q_held_rad, dtype=np.float64))
+    turn = rot[np.asarray(frames, dtype=np.int64)] - np.eye(3)  # (11, 3, 3)
+    return np.asarray(np.einsum("lij,lj->li", turn, offsets_L), dtype=np.float64)
+
+
+def shifted_paths(paths_m: FloatArray, rot_bird_to_L: FloatArray, bird_of: NDArray[np.int64],
+                  moved_L: FloatArray, rot_held: FloatArray) -> FloatArray:  # fmt: skip
+    """Landmark paths (T, 11, 3) [m] with each landmark moved by ``moved_L`` at the static.
+
+    A landmark is fixed in its bird's frame: ``moved_L`` (11, 3), where it should have been
+    placed at the static trial, is turned into that frame by the bird's held rotation
+    (``rot_held`` (B, 3, 3), bird to ``L``) and back out by its rotation in each sample
+    (``rot_bird_to_L`` (T, B, 3, 3)). ``bird_of`` (11,): each landmark's bird, -1 for none.
+    """
+    out = np.array(paths_m, dtype=np.float64)
+    for i in np.flatnonzero((bird_of >= 0) & np.any(moved_L != 0.0, axis=1)):
+        b = int(bird_of[i])
+        out[:, i] += rot_bird_to_L[:, b] @ (rot_held[b].T @ moved_L[i])
+    return out

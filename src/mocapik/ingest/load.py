@@ -19,6 +19,7 @@ from mocapik.atomic import write_bytes_atomic
 from mocapik.ingest.calibration import (
     CALIBRATION_COLUMNS,
     MIN_STATIC_S,
+    Calibration,
     calibrate,
     held_bird_frames,
 )
@@ -30,7 +31,13 @@ from mocapik.ingest.cleaning import (
     clean_records,
     read_records,
 )
-from mocapik.ingest.held_posture import hinge_axis, landmark_flexion, static_declaration
+from mocapik.ingest.held_posture import (
+    hinge_axis,
+    landmark_flexion,
+    shifted_paths,
+    static_declaration,
+    turned_offsets,
+)
 from mocapik.ingest.kinds import recording_kind
 from mocapik.ingest.landmarks import (
     FT,
@@ -57,6 +64,7 @@ from mocapik.ingest.target_units import unit_slip
 from mocapik.ingest.trial import IngestedTrial
 from mocapik.ingest.window import check_window
 from mocapik.joints import LANDMARKS
+from mocapik.linkage import build_linkage
 from mocapik.parallel import Execution, map_ordered
 
 FloatArray = NDArray[np.float64]
@@ -419,22 +427,7 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
                                                       task.static_rows, markers)  # fmt: skip
         problems += static_problems
         try:
-            measured = measured_anthropometry(
-                task.stature_m, [t.landmarks_m for t in kept], spec.length_unit,
-                hip_from_seat=bool(lm_table[0][LANDMARKS.index("HPT")] < 0))  # fmt: skip
-            birds_zero = held_bird_frames([h.pos_m for h in held],
-                                          [h.rot_bird_to_L for h in held]) if held else None
-            source = "static"
-            zero = getattr(markers, "zero_posture_m", None)
-            if not static and zero is not None:
-                # Segment poses: every frame holds the zero posture's vectors (segments.py).
-                static, birds_zero = [zero[None]], getattr(markers, "birds_zero", None)
-                source = "segment frames"
-            posture, known = (static_declaration(task.static_rows) if source == "static"
-                              and len(task.static_rows) else ("zero", {}))  # fmt: skip
-            calibrated = calibrate(sid, measured, static, birds_zero, source, posture=posture,
-                                   known_rad=known,
-                                   elbow_axis_L=_elbow_axis(spec, kept, birds_zero, posture))
+            kept, calibrated = _calibrated_subject(task, markers, lm_table, kept, static, held)
             anthropometry, calibration = calibrated.anthropometry, calibrated.rows
         except (TrialError, AnthropometryError) as exc:
             problems += [Problem(str(t.info["file"]), f"subject {sid}: {exc}", subject_id=sid,
@@ -443,6 +436,79 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
     repairs = [row for t in kept for row in repair_rows(t.subject_id, t.trial_id, t.poses.notes)]
     notes = [row for t in kept for row in note_rows(t.subject_id, t.trial_id, t.poses.notes)]
     return SubjectIngest(sid, kept, anthropometry, problems, repairs, calibration, notes)
+
+
+OFFSET_PASSES = 3  # held static: the markers' offsets turned, the subject calibrated again
+
+
+def _calibrated_subject(task: SubjectTask, markers: Any, lm_table: tuple[Any, Any],
+                        kept: list[IngestedTrial], static: list[FloatArray],
+                        held: list[TrialPoses],
+                        ) -> tuple[list[IngestedTrial], Calibration]:  # fmt: skip
+    """A subject's calibration from its reaches and static trials, and the reaches it used.
+
+    Raises:
+        TrialError, AnthropometryError: the subject cannot be calibrated.
+    """
+    spec, sid = task.spec, str(task.rows["subject_id"].iloc[0])
+    birds_zero = held_bird_frames([h.pos_m for h in held],
+                                  [h.rot_bird_to_L for h in held]) if held else None
+    source = "static"
+    zero = getattr(markers, "zero_posture_m", None)
+    if not static and zero is not None:
+        # Segment poses: every frame holds the zero posture's vectors (segments.py).
+        static, birds_zero = [zero[None]], getattr(markers, "birds_zero", None)
+        source = "segment frames"
+    posture, known = (static_declaration(task.static_rows) if source == "static"
+                      and len(task.static_rows) else ("zero", {}))  # fmt: skip
+
+    def calibrated_from(kept: list[IngestedTrial], static: list[FloatArray]) -> Calibration:
+        measured = measured_anthropometry(
+            task.stature_m, [t.landmarks_m for t in kept], spec.length_unit,
+            hip_from_seat=bool(lm_table[0][LANDMARKS.index("HPT")] < 0))  # fmt: skip
+        return calibrate(sid, measured, static, birds_zero, source, posture=posture,
+                         known_rad=known,
+                         elbow_axis_L=_elbow_axis(spec, kept, birds_zero, posture))
+
+    calibrated = calibrated_from(kept, static)
+    placed = kept
+    for _ in range(OFFSET_PASSES if posture == "held" and source == "static"
+                   and markers is not None else 0):  # fmt: skip
+        turned = _offsets_turned(markers, calibrated.anthropometry, kept, static, held,
+                                 birds_zero)  # fmt: skip
+        if turned is None:
+            break
+        placed, static_placed = turned  # placed again, the subject is calibrated again
+        calibrated = calibrated_from(placed, static_placed)
+    return placed, calibrated
+
+
+def _offsets_turned(markers: Any, anthropometry: Anthropometry, kept: list[IngestedTrial],
+                    static: list[FloatArray], held: list[TrialPoses],
+                    birds_zero: FloatArray | None,
+                    ) -> tuple[list[IngestedTrial], list[FloatArray]] | None:  # fmt: skip
+    """The reaches and static paths with the markers' landmark offsets turned at the held posture.
+
+    A [markers] landmark's offset from its markers (EJC medial of the epicondyle, GH below the
+    acromion, the head's landmarks below its markers) is given in the segments' axes at the
+    zero posture, and was placed in ``L``'s axes at the static trial. Where the static holds
+    another posture, each offset turns with its segment there
+    (:func:`mocapik.ingest.held_posture.turned_offsets`). None where nothing moves by 0.1 mm.
+    """
+    q_held = anthropometry.static_q_rad
+    if q_held is None or birds_zero is None or len(static) != len(held):
+        return None
+    moved = turned_offsets(build_linkage(anthropometry), np.asarray(q_held), markers.offsets_L,
+                           markers.offset_frames)  # fmt: skip
+    if not np.abs(moved).max() >= 1e-4:
+        return None
+    bird_of = np.asarray(markers.landmark_table[0])
+    rot_held = birds_zero[:, 3:].reshape(-1, 3, 3)
+    kept = [replace(t, landmarks_m=shifted_paths(t.landmarks_m, t.poses.rot_bird_to_L, bird_of,
+                                                 moved, rot_held)) for t in kept]  # fmt: skip
+    static = [shifted_paths(path, h.rot_bird_to_L, bird_of, moved, rot_held)
+              for path, h in zip(static, held, strict=True)]  # fmt: skip
+    return kept, static
 
 
 def _elbow_axis(spec: DatasetSpec, kept: list[IngestedTrial], birds_zero: FloatArray | None,

@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mocapik.body import SEGMENT_JOINT
 from mocapik.errors import MocapikError
 from mocapik.ingest.c3d_file import C3DError, read_c3d
 from mocapik.ingest.heading import FOLLOW_PELVIS, heading_rad, turned_note, turns_back
@@ -432,6 +433,13 @@ class MarkerModel:
             or None: fitted rigidly to the other three where a frame misses one.
         unseen: cluster markers the static trial does not see (NaN in ``shapes``): their
             clusters are fitted with the others (3 or more) in every trial.
+        offsets_L: (11, 3) [m] each landmark's offset from its markers in ``L``'s axes, as
+            placed at the reference posture (``offset_m`` and ``below_acromions``), meant in
+            its own segment's axes (GH's below RSHO: the upper arm's, whose cluster carries
+            RSHO); zero for none. A static held in another posture turns them with their
+            segments (:func:`mocapik.ingest.held_posture.turned_offsets`).
+        offset_frames: (11,) the joint frame each landmark's segment moves with
+            (:data:`mocapik.body.SEGMENT_JOINT`; the torso's for HPT).
     """
 
     spec: MarkerSpec
@@ -443,6 +451,9 @@ class MarkerModel:
     up_lab: FloatArray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
     pelvis_shape: FloatArray | None = None
     unseen: tuple[str, ...] = ()
+    offsets_L: FloatArray = field(default_factory=lambda: np.zeros((len(LANDMARKS), 3)))
+    offset_frames: NDArray[np.int64] = field(default_factory=lambda: np.array(
+        [SEGMENT_JOINT[LANDMARK_SEGMENT.get(n, "torso")] for n in LANDMARKS]))
 
     def records(self, path: Path) -> tuple[FloatArray, list[str]]:
         """Records (time, bird, x, y, z [m], qx, qy, qz, qw) of one marker file, lab frame."""
@@ -474,6 +485,7 @@ def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],
     offset = np.full((len(LANDMARKS), 3), np.nan)  # a landmark no cluster carries: not seen
     offset[LANDMARKS.index("HPT")] = hip_point_l_m
     order = list(birds)
+    offsets_l = np.zeros((len(LANDMARKS), 3))
     for name, d in spec.landmarks.items():
         seg = LANDMARK_SEGMENT[name]
         b = next(k for k, s in birds.items() if s == seg)
@@ -484,14 +496,18 @@ def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],
         # The offset is in L's axes (forward, left, up) at the reference posture: at the zero
         # posture those are every segment's own axes, whichever way the lab's axes point.
         x = np.mean([at[m] for m in d.markers], axis=0) + shift + to_l.T @ np.array(d.offset_m)
+        offsets_l[LANDMARKS.index(name)] = d.offset_m
         if d.below_acromions:
-            x -= d.below_acromions * float(np.linalg.norm(at["LSHO"] - at["RSHO"])) * up
+            down = d.below_acromions * float(np.linalg.norm(at["LSHO"] - at["RSHO"]))
+            x -= down * up
+            offsets_l[LANDMARKS.index(name), 2] -= down
         offset[LANDMARKS.index(name)] = x - centroid[seg]
     heading = None
     if pelvis and spec.follow_pelvis == "heading":
         heading = float(heading_rad(pelvis_forward(ref[None, len(used):]), up)[0])
     return MarkerModel(spec, birds, shapes, (index, offset), hip_point_lab_m if pelvis else None,
-                       heading, up, ref[len(used):] if pelvis else None, unseen)  # fmt: skip
+                       heading, up, ref[len(used):] if pelvis else None, unseen,
+                       offsets_l)  # fmt: skip
 
 
 def _reference_frame(xyz: FloatArray, used: tuple[str, ...], pelvis: tuple[str, ...],
