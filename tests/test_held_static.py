@@ -230,6 +230,18 @@ def test_plug_in_gaits_offsets_turn_with_a_held_static(tmp_path_factory: pytest.
         assert held["centred"][name] <= limit, (name, held["centred"])
 
 
+def test_segment_poses_with_a_held_static_calibrate(tmp_path_factory: pytest.TempPathFactory,
+                                                   ) -> None:  # fmt: skip
+    """c3d-segments (segment poses from a C3D's ROTATION group) with a static held seated: its
+    landmarks are in the segments' own frames, so nothing is turned again. A slip on the way
+    to the markers' offsets (05444ec) stopped such a run with an AttributeError."""
+    segments = {"format": "c3d-segments"}
+    held = _scores(_write(tmp_path_factory, "seated", **segments), **segments)
+    assert not len(held["problems"])
+    assert held["residual_mm"] <= 1.5, held["residual_mm"]  # measured: 0.82 (zero static 1.07)
+    assert held["shoulder_deg"] <= 1.0, held["shoulder_deg"]  # measured: 0.80
+
+
 def test_a_parents_departure_does_not_bend_the_held_arm() -> None:
     """The held posture from a subject whose GH sits 6 cm from where the template's clavicle
     puts it: the arm's angles come from its own landmarks' vectors, not from the template's

@@ -578,3 +578,27 @@ def test_euler_zyx_matrix_equals_scipy_intrinsic_zyx() -> None:
     np.testing.assert_allclose(ours, oracle, rtol=0, atol=1e-14)
     extrinsic = Rotation.from_euler("zyx", angles).as_matrix()
     assert np.max(np.abs(ours - extrinsic)) > 0.1
+
+
+def test_a_subject_whose_calibration_fails_unexpectedly_is_set_aside_alone(
+    tiny_clean: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An error no check foresaw in one subject's calibration sets that subject's trials aside
+    with its reason, as one in a trial does; before, it escaped and stopped the run."""
+    import mocapik.ingest.load as load
+
+    real = load.calibrate
+
+    def failing(subject_id: str, *args: object, **kwargs: object) -> object:
+        if subject_id == "S01":
+            raise ValueError("a matrix no one expected")
+        return real(subject_id, *args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(load, "calibrate", failing)
+    res = ingest(tiny_clean)
+    q = quarantine_frame(res.problems)
+    assert {t.subject_id for t in res.trials} == {"S02"}
+    s01 = q[q.subject_id == "S01"]
+    assert len(s01) == 28
+    assert s01.reason.str.endswith(": subject S01: calibration: unexpected problem "
+                                   "(ValueError: a matrix no one expected)").all(), s01.reason

@@ -78,12 +78,17 @@ def test_a_gap_no_filling_can_bridge_names_its_cluster_and_times(
     assert "from t = 0.3" in said
 
 
-def test_a_static_trial_with_its_sensors_square_is_used(tmp_path: Path) -> None:
+@pytest.mark.parametrize("kind", ["flock-of-birds", "ndi", "trakstar"])
+def test_a_static_trial_with_its_sensors_square_is_used(tmp_path: Path, kind: str) -> None:
+    """Written and read in each tracker's own log: the writer had refused to write the
+    static of ndi and trakstar logs (its angles read back as radians)."""
     root = tmp_path / "square"
     write_dataset(generate(SynthOptions(subjects=1, repetitions=1, geometry="departing",
-                                        static=True, square_sensors=True, seed=6)), root)
-    raw = pd.read_csv(root / "raw" / "S01" / "static.csv")
-    assert raw[["azimuth", "elevation", "roll"]].abs().to_numpy().max() < 3.0  # looks like rad
+                                        static=True, square_sensors=True, seed=6,
+                                        format=kind)), root)  # fmt: skip
+    if kind == "flock-of-birds":
+        raw = pd.read_csv(root / "raw" / "S01" / "static.csv")
+        assert raw[["azimuth", "elevation", "roll"]].abs().to_numpy().max() < 3.0  # like rad
     res = ingest(root)
     q = quarantine_frame(res.problems)
     assert not q.reason.tolist()

@@ -433,6 +433,11 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
             problems += [Problem(str(t.info["file"]), f"subject {sid}: {exc}", subject_id=sid,
                                  trial_id=t.trial_id) for t in kept]  # fmt: skip
             kept = []
+        except (ValueError, KeyError, IndexError, FloatingPointError) as exc:  # as for a trial
+            problems += [Problem(str(t.info["file"]), f"subject {sid}: calibration: unexpected "
+                                 f"problem ({type(exc).__name__}: {exc})", subject_id=sid,
+                                 trial_id=t.trial_id) for t in kept]  # fmt: skip
+            kept = []
     repairs = [row for t in kept for row in repair_rows(t.subject_id, t.trial_id, t.poses.notes)]
     notes = [row for t in kept for row in note_rows(t.subject_id, t.trial_id, t.poses.notes)]
     return SubjectIngest(sid, kept, anthropometry, problems, repairs, calibration, notes)
@@ -472,8 +477,9 @@ def _calibrated_subject(task: SubjectTask, markers: Any, lm_table: tuple[Any, An
 
     calibrated = calibrated_from(kept, static)
     placed = kept
+    offsets = getattr(markers, "offsets_L", None)  # [markers] only: segment poses have none
     for _ in range(OFFSET_PASSES if posture == "held" and source == "static"
-                   and markers is not None else 0):  # fmt: skip
+                   and offsets is not None else 0):  # fmt: skip
         turned = _offsets_turned(markers, calibrated.anthropometry, kept, static, held,
                                  birds_zero)  # fmt: skip
         if turned is None:

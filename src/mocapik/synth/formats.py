@@ -80,7 +80,8 @@ def convert_raw_files(root: Path, kind: str, mountings: dict[str, Mounting] | No
     spec = read_spec(root)
     unit = spec.metres_per_unit
     for path in sorted((root / "raw").rglob("*.csv")):
-        rows, _ = read_records(path, spec)
+        # A static trial of sensors mounted square holds every angle near 0: read as one.
+        rows, _ = read_records(path, spec, still=path.stem == "static")
         path.write_text(_log(rows, kind, unit), encoding="utf-8")
     toml = root / "dataset.toml"
     text = re.sub(r'kind = "flock-of-birds"', f'kind = "{kind}"', toml.read_text("utf-8"), count=1)
