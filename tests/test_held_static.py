@@ -242,6 +242,25 @@ def test_segment_poses_with_a_held_static_calibrate(tmp_path_factory: pytest.Tem
     assert held["shoulder_deg"] <= 1.0, held["shoulder_deg"]  # measured: 0.80
 
 
+def test_a_held_static_not_declared_held_is_named(upright: Path, seated: Path,
+                                                 tmp_path: Path) -> None:  # fmt: skip
+    """A static held seated with trials.csv's posture left empty is taken as the zero posture,
+    as the contract says; calibration.csv's warning now says the upper arm is far from
+    hanging and how to declare it. Departing subjects' own zero postures turn it 7.6 degrees
+    at most (the built-in data, optical and tracker sets alike); this seated one 18 and 27."""
+    root = tmp_path / "undeclared"
+    shutil.copytree(seated, root)
+    trials = pd.read_csv(root / "trials.csv", dtype=str, keep_default_na=False)
+    trials["posture"] = ""
+    trials.to_csv(root / "trials.csv", index=False)
+    cal = ingest(root).calibration
+    said = cal[cal.landmark == "EJC"].warning
+    assert said.str.contains(r"the static trial holds the upper arm \d+ degrees from the zero "
+                             r"posture's \(upright, arm hanging\): if it is held in another "
+                             r"posture, say posture = held on its row of trials.csv").all(), said
+    assert not ingest(upright).calibration.warning.str.contains("zero posture's").any()
+
+
 def test_a_parents_departure_does_not_bend_the_held_arm() -> None:
     """The held posture from a subject whose GH sits 6 cm from where the template's clavicle
     puts it: the arm's angles come from its own landmarks' vectors, not from the template's

@@ -43,6 +43,7 @@ ELBOW = JOINT_NAMES.index("elbow_flexion")
 MIN_STATIC_S = 0.5  # a static trial shorter than this is set aside [s]
 TEMPLATE_WARNING_M = 0.03  # a landmark farther than this from the template's is named [m]
 STILL_WARNING_M = 0.01  # a static trial whose landmarks wander more than this is named [m]
+NOT_ZERO_POSTURE_DEG = 15.0  # a zero-posture static's torso or upper arm turned further: named
 # A held posture is solved with the template's axes, then again with the axes of the geometry
 # that gives (:func:`mocapik.linkage.segment_axes`): each pass turns an axis by the last's
 # change of the segment's direction, a few degrees at first.
@@ -168,6 +169,11 @@ def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[Flo
             warning = (f"{name} is {departure * 100:.1f} cm from where the stature template puts "
                        f"it relative to {ref}")  # fmt: skip
             warnings.append(f"subject {subject_id}: {warning}")
+        posture_warning = _not_zero_posture(name, vec, tvec) if (
+            posture == "zero" and source == "static") else ""  # fmt: skip
+        if posture_warning:
+            warnings.append(f"subject {subject_id}: {posture_warning}")
+            warning = f"{warning}; {posture_warning}" if warning else posture_warning
         if spread[i] > STILL_WARNING_M:
             still = (f"{name} wandered {spread[i] * 1000:.0f} mm (median) during the static "
                      "trial: the subject did not hold still")  # fmt: skip
@@ -177,6 +183,26 @@ def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[Flo
                      *np.round(tvec * 1000, 2), round(departure * 1000, 2),
                      round(float(spread[i]) * 1000, 2), warning, held_as))  # fmt: skip
     return Calibration(anthropometry, source, rows, warnings)
+
+
+def _not_zero_posture(name: str, vec: FloatArray, template_vec: FloatArray) -> str:
+    """Why a static trial taken as the zero posture may not hold it, or "".
+
+    ``vec``, ``template_vec`` (3,) [m]: the torso's (T1 from HPT) or the upper arm's (EJC from
+    GH) vector there and in the template's zero posture. A subject's own geometry turns them
+    by up to about 8 degrees (10 synthetic departing subjects); one turned past
+    :data:`NOT_ZERO_POSTURE_DEG` is likely held otherwise.
+    """
+    segment = {"T1": "the torso", "EJC": "the upper arm"}.get(name)
+    if segment is None:
+        return ""
+    cos = float(vec @ template_vec) / float(np.linalg.norm(vec) * np.linalg.norm(template_vec))
+    turned = float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    if not turned > NOT_ZERO_POSTURE_DEG:
+        return ""
+    return (f"the static trial holds {segment} {turned:.0f} degrees from the zero posture's "
+            f"(upright, arm hanging): if it is held in another posture, say posture = held on "
+            "its row of trials.csv, and it is solved as held")  # fmt: skip
 
 
 def _posture_note(posture: str, known_rad: dict[int, float] | None, axis: bool = False) -> str:
