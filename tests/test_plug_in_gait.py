@@ -9,6 +9,7 @@ that nothing of the synthetic transmitter's frame is left for init to lean on.
 
 from __future__ import annotations
 
+import re
 import tomllib
 from pathlib import Path
 
@@ -184,6 +185,25 @@ def test_the_same_folder_as_opensim_trc_files_runs_with_no_edit(folder: tuple[Pa
     assert doc["markers"]["preset"] == "plug-in-gait"
     assert np.allclose(np.array(doc["transmitter"]["rotation"])[2], [0.0, 1.0, 0.0], atol=0.02)
     _runs_every_trial(runner, tmp_path / "ds", tmp_path / "out")
+
+
+def test_a_t_pose_static_is_said_to_be_held(tmp_path: Path) -> None:
+    """A T-pose static (the straight arm abducted 90 degrees): the elbow's bend does not show
+    it, the upper arm's angle from hanging does. init had left its posture empty, and the run
+    took it for the zero posture."""
+    write_dataset(generate(SynthOptions(subjects=1, repetitions=1, seed=5, format="c3d-markers",
+                                        marker_set="plug-in-gait", geometry="departing",
+                                        static=True, static_posture="t-pose")),
+                  tmp_path / "synth")  # fmt: skip
+    _in_lab_frame(tmp_path / "synth", tmp_path / "raw")
+    made = CliRunner().invoke(app, ["init", str(tmp_path / "raw"), "--out",
+                                    str(tmp_path / "ds")])  # fmt: skip
+    assert made.exit_code == 0, made.output
+    said = " ".join(made.output.split())
+    assert re.search(r"the static trial holds the upper arm (8\d|9\d) degrees from hanging: "
+                     r"posture = held in trials.csv", said), said
+    trials = pd.read_csv(tmp_path / "ds" / "trials.csv", dtype=str, keep_default_na=False)
+    assert set(trials.loc[trials["kind"] == "static", "posture"]) == {"held"}
 
 
 def test_a_static_held_seated_is_said_to_be_held(tmp_path: Path) -> None:

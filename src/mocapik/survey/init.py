@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from numpy.typing import NDArray
 
 from mocapik.atomic import write_bytes_atomic
 from mocapik.errors import MocapikError
@@ -49,6 +50,8 @@ from mocapik.survey.pivot import Pivot, torso_pivot
 from mocapik.survey.toml_out import dataset_toml, landmarks_template, notes_text
 
 Progress = Callable[[int, int], None]
+FloatArray = NDArray[np.float64]
+
 WAND_WORDS = ("WAND", "POINTER", "PTR", "PROBE")
 STATIC_SHARE = 0.8  # a file still for this share of its length is a static trial
 REST_AT_START_S = 0.1  # a reach starts at rest: its first frames show the hand's rest
@@ -157,12 +160,13 @@ def _write(survey: Survey, raw: Path, out: Path) -> None:
             facts_of[target.relative_to(out).as_posix()] = f
         if not any(r["kind"] == "static" for r in rows if r["subject_id"] == sid):
             rows += _static_from_a_stretch(sid, files, rows)
-        _held_statics(sid, rows, facts_of, survey)
-        subjects.append(_subject_row(sid, files, survey))
         if survey.kind == "c3d-markers":
             with warnings.catch_warnings():  # markers never seen give all-NaN means: no group
                 warnings.simplefilter("ignore", RuntimeWarning)
                 frames[sid] = _subject_frame(files)
+        up = frames[sid][0].rotation[2] if sid in frames else None  # L's z in the lab frame
+        _held_statics(sid, rows, facts_of, survey, up)
+        subjects.append(_subject_row(sid, files, survey))
     held = any(r.get("posture") for r in rows)
     trials = pd.DataFrame(rows, columns=[*TRIAL_HEADER, "posture"] if held else list(TRIAL_HEADER))
     _targets(raw, trials, sources, survey)
@@ -230,33 +234,42 @@ def _static_from_a_stretch(sid: str, files: list[FileFacts],
 
 
 HELD_ELBOW_DEG = 30.0  # a static elbow bent more than this is no zero posture (arm straight)
+HELD_ARM_DEG = 30.0  # nor an upper arm this far from hanging (a T-pose, the arms forward)
 # The elbow's three points: a landmark's marker, else Plug-in Gait's (the wrist bar's middle).
 ELBOW_POINTS = ((("GH",), ("RSHO",)), (("EJC",), ("RELB",)), (("WJC",), ("RWRA", "RWRB")))
 
 
 def _held_statics(sid: str, rows: list[dict[str, object]], facts_of: dict[str, FileFacts],
-                  survey: Survey) -> None:  # fmt: skip
-    """``posture = "held"`` on the subject's static rows whose elbow is bent, with a note.
+                  survey: Survey, up: FloatArray | None = None) -> None:  # fmt: skip
+    """``posture = "held"`` on the subject's static rows not in the zero posture, with a note.
 
     The zero posture hangs the arm straight; a static trial held seated (hands on the thighs,
-    elbow bent) calibrates the geometry, with the angles' zero taken from the template
-    (docs/pipeline.md), only if trials.csv says it is held.
+    elbow bent) or in a T-pose (the arm raised) calibrates the geometry, with the angles' zero
+    taken from the template (docs/pipeline.md), only if trials.csv says it is held. The upper
+    arm is judged where ``up`` (3,), the vertical in the lab frame, is known.
     """
     for r in rows:
         f = facts_of.get(str(r["file"]))
         if r["subject_id"] != sid or r["kind"] != "static" or f is None:
             continue
-        angle = _elbow_deg(f, float(str(r["onset_s"]) or 0.0),
-                           float(str(r["offset_s"]) or f.duration_s))  # fmt: skip
-        if angle is not None and angle > HELD_ELBOW_DEG:
+        points = _arm_points(f, float(str(r["onset_s"]) or 0.0),
+                             float(str(r["offset_s"]) or f.duration_s))  # fmt: skip
+        if points is None:
+            continue
+        upper, fore = points[1] - points[0], points[2] - points[1]
+        held = [f"the elbow bent {angle:.0f} degrees, not the zero posture's straight arm"
+                for angle in [_angle_deg(upper, fore)] if angle > HELD_ELBOW_DEG]
+        held += [f"the upper arm {angle:.0f} degrees from hanging" for angle in
+                 ([] if up is None else [_angle_deg(upper, -np.asarray(up))])
+                 if angle > HELD_ARM_DEG]  # fmt: skip
+        if held:
             r["posture"] = "held"
-            survey.notes.append(f"{sid}: the static trial holds the elbow bent {angle:.0f} "
-                                "degrees, not the zero posture's straight arm: posture = "
-                                "held in trials.csv (the zero is the template's)")  # fmt: skip
+            survey.notes.append(f"{sid}: the static trial holds {' and '.join(held)}: posture "
+                                "= held in trials.csv (the zero is the template's)")  # fmt: skip
 
 
-def _elbow_deg(f: FileFacts, start_s: float, end_s: float) -> float | None:
-    """The elbow's bend [deg] over a still stretch, from its markers; None without them."""
+def _arm_points(f: FileFacts, start_s: float, end_s: float) -> list[FloatArray] | None:
+    """GH, EJC and WJC (3, 3) over a still stretch, from their markers; None without them."""
     index = {n: i for i, n in enumerate(f.labels)}
     frames = f.xyz_m[int(start_s * f.rate_hz):max(int(end_s * f.rate_hz), 1)]
     points = []
@@ -265,9 +278,13 @@ def _elbow_deg(f: FileFacts, start_s: float, end_s: float) -> float | None:
         if names is None or not frames.size:
             return None
         points.append(np.nanmedian(np.mean(frames[:, [index[n] for n in names]], axis=1), axis=0))
-    upper, fore = points[1] - points[0], points[2] - points[1]
-    cos = float(upper @ fore / (np.linalg.norm(upper) * np.linalg.norm(fore)))
-    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))) if np.isfinite(cos) else None
+    return points
+
+
+def _angle_deg(a: FloatArray, b: FloatArray) -> float:
+    """The angle [deg] between two vectors (3,); 0 where either is not finite."""
+    cos = float(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)))
+    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))) if np.isfinite(cos) else 0.0
 
 
 def _subject_row(sid: str, files: list[FileFacts], survey: Survey) -> dict[str, object]:
