@@ -387,6 +387,18 @@ def quaternion_angle_rad(quat_a: FloatArray, quat_b: FloatArray) -> FloatArray:
     return np.asarray(2.0 * np.arctan2(np.sqrt(v0 * v0 + v1 * v1 + v2 * v2), np.abs(w)))
 
 
+def vector_angle_rad(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Angle [rad] between vectors (..., 3) and (..., 3), (...).
+
+    NaN where either is zero or not finite.
+    """
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos = np.einsum("...i,...i->...", a, b) / (np.linalg.norm(a, axis=-1)
+                                                   * np.linalg.norm(b, axis=-1))  # fmt: skip
+    return np.asarray(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
 def rotation_angle_rad(rot_a: FloatArray, rot_b: FloatArray) -> FloatArray:
     """Angle [rad] of the rotation taking ``rot_a`` to ``rot_b`` (both (..., 3, 3)), (...)."""
     trace = np.einsum("...ji,...ji->...", rot_a, rot_b)

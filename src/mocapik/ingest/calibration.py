@@ -35,7 +35,7 @@ from mocapik.anthropometry import (
 )
 from mocapik.ingest.held_posture import solve_held_posture, turned_to_zero
 from mocapik.joints import JOINT_NAMES, LANDMARKS
-from mocapik.linkage import build_linkage, mean_rotation, zero_posture
+from mocapik.linkage import build_linkage, mean_rotation, vector_angle_rad, zero_posture
 
 FloatArray = NDArray[np.float64]
 
@@ -196,8 +196,7 @@ def _not_zero_posture(name: str, vec: FloatArray, template_vec: FloatArray) -> s
     segment = {"T1": "the torso", "EJC": "the upper arm"}.get(name)
     if segment is None:
         return ""
-    cos = float(vec @ template_vec) / float(np.linalg.norm(vec) * np.linalg.norm(template_vec))
-    turned = float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    turned = float(np.degrees(vector_angle_rad(vec, template_vec)))
     if not turned > NOT_ZERO_POSTURE_DEG:
         return ""
     return (f"the static trial holds {segment} {turned:.0f} degrees from the zero posture's "

@@ -33,6 +33,7 @@ from mocapik.linkage import (
     forward_kinematics,
     joint_frames,
     turns_from_mean,
+    vector_angle_rad,
 )
 
 FloatArray = NDArray[np.float64]
@@ -106,11 +107,7 @@ def landmark_flexion(paths_m: FloatArray) -> FloatArray:
     The angle between GH to EJC and EJC to WJC: 0 straight.
     """
     gh, ejc, wjc = (paths_m[:, LANDMARKS.index(n)] for n in ("GH", "EJC", "WJC"))
-    upper, fore = ejc - gh, wjc - ejc
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cos = np.einsum("ti,ti->t", upper, fore) / (np.linalg.norm(upper, axis=1)
-                                                    * np.linalg.norm(fore, axis=1))  # fmt: skip
-    return np.asarray(np.arccos(np.clip(cos, -1.0, 1.0)), dtype=np.float64)
+    return vector_angle_rad(ejc - gh, wjc - ejc)
 
 
 def solve_held_posture(linkage: Linkage, held_m: FloatArray,

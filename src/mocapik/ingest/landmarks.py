@@ -14,6 +14,7 @@ from mocapik.anthropometry import Anthropometry, from_stature
 from mocapik.ingest.cleaning import TrialError, TrialPoses
 from mocapik.ingest.spec import METRES_PER_UNIT
 from mocapik.joints import LANDMARKS
+from mocapik.linkage import vector_angle_rad
 
 FloatArray = NDArray[np.float64]
 FT = LANDMARKS.index("FT")
@@ -132,8 +133,7 @@ def misturned_frame(paths_m: FloatArray) -> str | None:
     if not len(seen):  # no sample sees the four landmarks: nothing to say
         return None
     torso, shoulder = np.median(seen, axis=0).reshape(2, 3)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        tilt = float(np.degrees(np.arccos(np.clip(torso[2] / np.linalg.norm(torso), -1, 1))))
+    tilt = float(np.degrees(vector_angle_rad(torso, np.array([0.0, 0.0, 1.0]))))
     turn = float(np.degrees(np.arctan2(shoulder[0], -shoulder[1])))  # 0: GH due right of T1
     where = (": the recording is not in L (x ahead, y left, z up, the seat's hip point under "
              "the torso); check dataset.toml [transmitter].rotation (p_L = R p_lab), its "

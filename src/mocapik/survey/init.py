@@ -28,6 +28,7 @@ from mocapik.atomic import write_bytes_atomic
 from mocapik.errors import MocapikError
 from mocapik.ingest.markers import PELVIS_MARKERS
 from mocapik.joints import LANDMARKS
+from mocapik.linkage import vector_angle_rad
 from mocapik.survey.files import (
     RECORDING_SUFFIXES,
     FileFacts,
@@ -283,8 +284,8 @@ def _arm_points(f: FileFacts, start_s: float, end_s: float) -> list[FloatArray] 
 
 def _angle_deg(a: FloatArray, b: FloatArray) -> float:
     """The angle [deg] between two vectors (3,); 0 where either is not finite."""
-    cos = float(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)))
-    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))) if np.isfinite(cos) else 0.0
+    angle = float(np.degrees(vector_angle_rad(a, b)))
+    return angle if np.isfinite(angle) else 0.0
 
 
 def _subject_row(sid: str, files: list[FileFacts], survey: Survey) -> dict[str, object]:
