@@ -108,11 +108,7 @@ def implausible_scale(paths_m: FloatArray, length_unit: str | None) -> str | Non
     if length_unit is None:
         return (f"{said}: check the file's own length unit (a C3D's POINT:UNITS, a TRC's "
                 "Units)")  # fmt: skip
-    declared = METRES_PER_UNIT.get(length_unit, 1.0)
-    fits = [u for u, m in METRES_PER_UNIT.items() if u != length_unit
-            and SPAN_RANGE_M[0] <= span / declared * m <= SPAN_RANGE_M[1]]  # fmt: skip
-    hint = (f"the positions look like {' or '.join(fits)}, not {length_unit!r} as dataset.toml "
-            "[units].length says" if fits else "check dataset.toml [units].length")  # fmt: skip
+    hint = _unit_hint(span, SPAN_RANGE_M, length_unit, "check dataset.toml [units].length")
     return f"{said}: {hint}"
 
 
@@ -230,12 +226,24 @@ def _forearm_hint(forearm_m: float, paths_m: FloatArray, length_unit: str) -> st
         return (f"{' and '.join(w for w, _ in witnesses)}, a body's in [units].length "
                 f"{length_unit!r}, so EJC or WJC is misplaced: check where they are digitised "
                 "(their birds and coordinates) or placed")  # fmt: skip
+    return _unit_hint(forearm_m, FOREARM_RANGE_M, length_unit,
+                      "check [units].length in dataset.toml and the raw positions")
+
+
+def _unit_hint(length_m: float, plausible_m: tuple[float, float], length_unit: str,
+               otherwise: str) -> str:  # fmt: skip
+    """The units that would make ``length_m`` (read in ``length_unit``) plausible, as a hint.
+
+    ``the positions look like X, not 'unit' as dataset.toml [units].length says``; where no
+    other unit does, ``otherwise``.
+    """
     declared = METRES_PER_UNIT.get(length_unit, 1.0)
     fits = [u for u, m in METRES_PER_UNIT.items() if u != length_unit
-            and FOREARM_RANGE_M[0] <= forearm_m / declared * m <= FOREARM_RANGE_M[1]]  # fmt: skip
+            and plausible_m[0] <= length_m / declared * m <= plausible_m[1]]  # fmt: skip
+    if not fits:
+        return otherwise
     return (f"the positions look like {' or '.join(fits)}, not {length_unit!r} as dataset.toml "
-            "[units].length says" if fits else "check [units].length in dataset.toml and the "
-            "raw positions")  # fmt: skip
+            "[units].length says")
 
 
 TORSO_RANGE_M = (0.2, 1.0)  # HPT to T1: seated adults 0.45-0.65 m, children from about 0.3
