@@ -8,6 +8,7 @@ from __future__ import annotations
 import re
 import shutil
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -45,6 +46,14 @@ def _copy(root: Path, tmp_path: Path) -> Path:
     return out
 
 
+def _c3d_and_labels(path: Path) -> tuple[Any, list[str]]:
+    """A C3D file read for editing (ezc3d), and its POINT labels."""
+    import ezc3d
+
+    c3d = ezc3d.c3d(str(path))
+    return c3d, list(c3d["parameters"]["POINT"]["LABELS"]["value"])
+
+
 def test_random_occlusions_lose_no_trial(occluded: Path) -> None:
     import ezc3d
 
@@ -60,12 +69,10 @@ def test_random_occlusions_lose_no_trial(occluded: Path) -> None:
 def test_a_gap_no_filling_can_bridge_names_its_cluster_and_times(
     occluded: Path, tmp_path: Path
 ) -> None:
-    import ezc3d
 
     root = _copy(occluded, tmp_path)
     path = root / "raw" / "S01" / "T003.c3d"
-    c3d = ezc3d.c3d(str(path))
-    labels = list(c3d["parameters"]["POINT"]["LABELS"]["value"])
+    c3d, labels = _c3d_and_labels(path)
     hand = [labels.index(f"HAND{k}") for k in (1, 2)]  # 2 of 4 left: fewer than 3 seen
     points = c3d["data"]["points"]
     points[:3, hand, 40:60] = np.nan  # 0.2 s at 100 Hz, from 0.4 s
@@ -158,12 +165,10 @@ def test_a_cluster_marker_the_static_trial_never_sees_is_left_out_not_the_subjec
     seen: each cluster is placed and fitted with the other 3, every trial kept and noted, as
     accurate as with all 4. On old main the subject was set aside ("seen in fewer than 10
     frames of the static trial")."""
-    import ezc3d
 
     root = _copy(occluded, tmp_path)
     path = root / "raw" / "S01" / "static.c3d"
-    c3d = ezc3d.c3d(str(path))
-    labels = list(c3d["parameters"]["POINT"]["LABELS"]["value"])
+    c3d, labels = _c3d_and_labels(path)
     points = c3d["data"]["points"]
     for marker in ("HEAD1", "UPPER_ARM2"):
         points[:3, labels.index(marker)] = np.nan
@@ -189,12 +194,10 @@ def test_a_cluster_that_loses_its_shape_in_a_trial_is_named(occluded: Path, tmp_
     """Two of a cluster's labels swapped in one file (or a marker moved 10 cm off its plate): old
     main fitted the cluster anyway, and the trial was set aside as "the fingertip ends 0.25 m
     from the listed target ...: its coordinates in trials.csv are wrong"."""
-    import ezc3d
 
     root = _copy(occluded, tmp_path)
     path = root / "raw" / "S01" / "T005.c3d"
-    c3d = ezc3d.c3d(str(path))
-    labels = list(c3d["parameters"]["POINT"]["LABELS"]["value"])
+    c3d, labels = _c3d_and_labels(path)
     one, three = labels.index("HAND1"), labels.index("HAND3")
     if slip == "swap":
         labels[one], labels[three] = labels[three], labels[one]
@@ -250,12 +253,10 @@ def test_a_c3d_whose_unit_is_wrong_is_named_not_taken_for_a_still_hand(
 def test_two_labels_swapped_in_the_static_trial_are_blamed_on_it(
     occluded: Path, tmp_path: Path
 ) -> None:
-    import ezc3d
 
     root = _copy(occluded, tmp_path)
     path = root / "raw" / "S01" / "static.c3d"
-    c3d = ezc3d.c3d(str(path))
-    labels = list(c3d["parameters"]["POINT"]["LABELS"]["value"])
+    c3d, labels = _c3d_and_labels(path)
     one, three = labels.index("HAND1"), labels.index("HAND3")
     labels[one], labels[three] = labels[three], labels[one]
     c3d["parameters"]["POINT"]["LABELS"]["value"] = labels
