@@ -60,7 +60,12 @@ def _assert_nothing_looks_finished_unless_it_is(out: Path) -> None:
         assert _digest(out / rel) == digest, rel
 
 
-KILL_AFTER_S = (1.5, 3.0, 4.5, 6.0, 8.0)
+# Where each kill lands: this long after the run's log shows the line (a stage begun, or the
+# last one done, before provenance.json is written). Each run resumes the one killed before it,
+# so the kills fall in ingest, the statistics, the report and after it, and a resumed run is
+# killed as a fresh one is.
+KILL_AFTER_LOG_LINE = (("stage ingest: running", 0.5), ("stage statistics: running", 0.5),
+                       ("stage report: running", 1.0), ("stage report: done", 0.0))  # fmt: skip
 FIXTURE_OK = [HealthCheck.function_scoped_fixture]  # each example copies into its own folder
 
 
@@ -78,33 +83,50 @@ def _processes_of(out: Path) -> list[int]:
     return found
 
 
+def _run_killed_after(code: str, dataset: Path, out: Path, line: str, delay_s: float) -> bool:
+    """Run ``code`` on ``dataset`` into ``out``; SIGKILL its main process ``delay_s`` after its
+    run.log shows ``line``. False if it ended first (then it must have succeeded)."""
+    log = out / "run.log"
+    start = log.stat().st_size if log.exists() else 0  # the log is appended to by each run
+    child = subprocess.Popen([sys.executable, "-c", code, str(dataset), str(out)],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.monotonic() + 120.0
+    while child.poll() is None and time.monotonic() < deadline:
+        if log.exists() and line.encode() in log.read_bytes()[start:]:
+            time.sleep(delay_s)
+            break
+        time.sleep(0.02)
+    killed = child.poll() is None
+    if killed:
+        os.kill(child.pid, signal.SIGKILL)  # the main process only
+    child.wait()
+    assert killed or child.returncode == 0, f"the run ended with {child.returncode} before {line!r}"
+    return killed
+
+
 def test_killed_runs_finish_byte_identical(dataset: Path, reference: Path, tmp_path: Path) -> None:
     """SIGKILL the main process of a 2-worker `mocapik run` at several moments, as the OOM killer
-    or a closed terminal does: no worker is left behind, the lock is free, and the rerun's
-    tables equal an uninterrupted run's."""
+    or a closed terminal does, each run resuming the one killed before it: no worker is left
+    behind, nothing looks finished that is not, the lock is free, and the last run's tables
+    equal an uninterrupted run's."""
     code = ("import sys; from mocapik.cli.main import app; "
             "sys.argv = ['mocapik', 'run', sys.argv[1], '--out', sys.argv[2], '--quiet', "
             "'--workers', '2']; app()")  # fmt: skip
+    out = tmp_path / "run"
     killed_at = []
-    for k, delay in enumerate(KILL_AFTER_S):
-        out = tmp_path / f"run{k}"
-        child = subprocess.Popen([sys.executable, "-c", code, str(dataset), str(out)],
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
-        time.sleep(delay)
-        if child.poll() is None:
-            os.kill(child.pid, signal.SIGKILL)  # the main process only
-            killed_at.append(delay)
-        child.wait()
+    for line, delay in KILL_AFTER_LOG_LINE:
+        if _run_killed_after(code, dataset, out, line, delay):
+            killed_at.append(line)
         deadline = time.monotonic() + 5.0
         while _processes_of(out) and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert _processes_of(out) == [], f"processes left behind after a kill at {delay} s"
+        assert _processes_of(out) == [], f"processes left behind after a kill at {line!r}"
         if out.exists():
             _assert_nothing_looks_finished_unless_it_is(out)
-        run_pipeline(dataset, out)
-        for name in TABLES:
-            assert _digest(out / "tables" / name) == _digest(reference / "tables" / name), name
-    assert len(killed_at) >= 3, "the run finished before most kill points: make them earlier"
+    run_pipeline(dataset, out)
+    for name in TABLES:
+        assert _digest(out / "tables" / name) == _digest(reference / "tables" / name), name
+    assert len(killed_at) >= 3, f"the runs ended before most kill points: killed at {killed_at}"
 
 
 def test_raw_input_is_never_modified(dataset: Path, reference: Path) -> None:
