@@ -71,6 +71,37 @@ def tiny_realistic(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+@pytest.fixture(scope="session")
+def small_realistic(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """3 subjects x 28 targets, default noise, every artifact class: a whole run in seconds.
+
+    Shared, read only: a test that changes it works on a copy.
+    """
+    from mocapik.synth import SynthOptions, generate, write_dataset
+
+    out = tmp_path_factory.mktemp("data") / "small_realistic"
+    write_dataset(generate(SynthOptions(subjects=3, repetitions=1, seed=3,
+                                        artifacts="realistic")), out)  # fmt: skip
+    return out
+
+
+@pytest.fixture(scope="session")
+def small_reference(small_realistic: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A whole run of :func:`small_realistic` on one process, every stage computed.
+
+    The run other runs of that dataset are compared with; read only (a test that reruns into
+    it works on a copy).
+    """
+    from mocapik.parallel import Execution
+    from mocapik.pipeline.runner import run_pipeline
+    from mocapik.pipeline.stages import STAGE_NAMES
+
+    out = tmp_path_factory.mktemp("runs") / "small_reference"
+    result = run_pipeline(small_realistic, out, execution=Execution(workers=1))
+    assert result.stages_run == list(STAGE_NAMES)
+    return out
+
+
 # The joints the data determine (not the neck/head split, nor the two joints it leaks into).
 DETERMINED = ("torso_extension", "torso_lateral_bend", "torso_axial_rotation",
               "clavicle_horizontal", "clavicle_vertical", "shoulder_flexion",

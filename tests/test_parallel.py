@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import re
+import shutil
 from pathlib import Path
 
 import pytest
@@ -12,7 +13,6 @@ import pytest
 from mocapik.parallel import Execution, ExecutionError, map_ordered
 from mocapik.pipeline.cache import dataset_hash
 from mocapik.pipeline.runner import run_pipeline
-from mocapik.synth import SynthOptions, generate, write_dataset
 
 TABLES = ("table2_rms.csv", "table3_end_posture.csv", "anova.csv", "trial_errors.csv",
           "visual_weights.csv", "quarantine.csv")  # fmt: skip
@@ -32,11 +32,8 @@ def _square(chunk: list[int]) -> list[int]:
 
 
 @pytest.fixture(scope="module")
-def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("par") / "ds"
-    write_dataset(generate(SynthOptions(subjects=3, repetitions=1, seed=21,
-                                        artifacts="realistic")), out)  # fmt: skip
-    return out
+def dataset(small_realistic: Path) -> Path:
+    return small_realistic
 
 
 def _digests(out: Path) -> dict[str, str]:
@@ -73,10 +70,11 @@ def test_every_executor_gives_the_results_in_task_order() -> None:
             Execution(workers=bad)
 
 
-def test_one_and_two_workers_give_identical_tables(dataset: Path, tmp_path: Path) -> None:
+def test_one_and_two_workers_give_identical_tables(dataset: Path, small_reference: Path,
+                                                   tmp_path: Path) -> None:  # fmt: skip
     # Two workers run the subjects' tasks and draw the figures in worker processes: the same
-    # bytes as the serial run.
-    run_pipeline(dataset, tmp_path / "w1", execution=Execution(workers=1))
+    # bytes as the serial run (the shared reference, made on one process).
+    shutil.copytree(small_reference, tmp_path / "w1")
     run_pipeline(dataset, tmp_path / "w2", execution=Execution(workers=2))
     assert _digests(tmp_path / "w1") == _digests(tmp_path / "w2")
     for rel in ("report.html", "data/joint_angles.parquet", "data/simulated.parquet"):
@@ -89,11 +87,15 @@ def test_one_and_two_workers_give_identical_tables(dataset: Path, tmp_path: Path
     assert len(prov[0]["input_files"]) > 4  # the metadata files and every raw file
     assert prov[1]["stages_run"] == prov[0]["stages_run"]
     # Reconstruction on its own, from a cached ingest (one task per subject reading its
-    # cleaned trials back), gives the bytes of the fused ingest-and-reconstruct tasks.
+    # cleaned trials back), gives the bytes of the fused ingest-and-reconstruct tasks, up to
+    # the models' errors (the statistics and the report read only those).
     run_pipeline(dataset, tmp_path / "w3", until="ingest", execution=Execution(workers=2))
-    again = run_pipeline(dataset, tmp_path / "w3", execution=Execution(workers=2))
+    again = run_pipeline(dataset, tmp_path / "w3", until="evaluate",
+                         execution=Execution(workers=2))  # fmt: skip
     assert again.stages_cached == ["ingest"] and "reconstruct" in again.stages_run
-    assert _digests(tmp_path / "w3") == _digests(tmp_path / "w1")
+    for name in ("trial_errors.csv", "visual_weights.csv", "quarantine.csv"):
+        w1, w3 = (tmp_path / w / "tables" / name for w in ("w1", "w3"))
+        assert w3.read_bytes() == w1.read_bytes(), name
     for rel in ("data/joint_angles.parquet", "data/simulated.parquet"):
         assert (tmp_path / "w1" / rel).read_bytes() == (tmp_path / "w3" / rel).read_bytes(), rel
 

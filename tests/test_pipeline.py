@@ -17,7 +17,6 @@ from mocapik.joints import JOINT_IDS, JOINT_NAMES
 from mocapik.pipeline.cache import LockedError, run_lock
 from mocapik.pipeline.config import ConfigError, load_config
 from mocapik.pipeline.runner import RunError, run_pipeline
-from mocapik.synth import SynthOptions, generate, write_dataset
 
 TABLES = ("table2_rms.csv", "table3_end_posture.csv", "anova.csv", "trial_errors.csv",
           "visual_weights.csv", "quarantine.csv", "verdict.csv")  # fmt: skip
@@ -27,20 +26,14 @@ PAPER_COLUMNS = ["joint", "name", "noncoordinated_mean_deg", "noncoordinated_se_
 
 
 @pytest.fixture(scope="module")
-def small(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("pipe") / "small"
-    write_dataset(generate(SynthOptions(subjects=3, repetitions=1, seed=3,
-                                        artifacts="realistic")), out)  # fmt: skip
-    return out
+def small(small_realistic: Path) -> Path:
+    return small_realistic
 
 
 @pytest.fixture(scope="module")
-def first_run(small: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("pipe") / "out"
-    result = run_pipeline(small, out)
-    assert result.stages_run == ["ingest", "reconstruct", "weights", "simulate", "evaluate",
-                                 "statistics", "verdict", "report"]  # fmt: skip
-    return out
+def first_run(small_reference: Path) -> Path:
+    """The dataset's first run, every stage computed (the fixture checks that)."""
+    return small_reference
 
 
 def _digest(path: Path) -> str:

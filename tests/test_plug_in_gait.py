@@ -56,9 +56,10 @@ def _in_lab_frame(synth: Path, raw: Path, seat_height: float = 0.45) -> None:
         c3d.write(str(out))
 
 
-def _runs_every_trial(runner: CliRunner, dataset: Path, out: Path) -> None:
-    """``mocapik run`` with no edit: exit 0, no trial set aside, all 56 reaches modelled."""
-    done = runner.invoke(app, ["run", str(dataset), "--out", str(out)])
+def _runs_every_trial(runner: CliRunner, dataset: Path, out: Path, command: str = "run") -> None:
+    """``mocapik run`` (or ``simulate``, the run up to the models' errors) with no edit: exit 0,
+    no trial set aside, all 56 reaches modelled."""
+    done = runner.invoke(app, [command, str(dataset), "--out", str(out)])
     assert done.exit_code == 0, done.output
     quarantine = pd.read_csv(out / "tables" / "quarantine.csv")
     assert not len(quarantine), quarantine.reason.tolist()
@@ -159,7 +160,8 @@ def test_a_high_seat_is_not_taken_for_standing(folder: tuple[Path, bool], tmp_pa
 def test_the_same_folder_as_opensim_trc_files_runs_with_no_edit(folder: tuple[Path, bool],
                                                                 tmp_path: Path) -> None:
     """The same recordings as TRC files in OpenSim's convention (y up, millimetres): init
-    finds the preset and the vertical, and run sets no trial aside."""
+    finds the preset and the vertical, and no trial is set aside (up to the models' errors:
+    the statistics and the report after them do not read the files)."""
     import ezc3d
 
     from mocapik.export import trc_text
@@ -184,7 +186,7 @@ def test_the_same_folder_as_opensim_trc_files_runs_with_no_edit(folder: tuple[Pa
     doc = tomllib.loads((tmp_path / "ds" / "dataset.toml").read_text())
     assert doc["markers"]["preset"] == "plug-in-gait"
     assert np.allclose(np.array(doc["transmitter"]["rotation"])[2], [0.0, 1.0, 0.0], atol=0.02)
-    _runs_every_trial(runner, tmp_path / "ds", tmp_path / "out")
+    _runs_every_trial(runner, tmp_path / "ds", tmp_path / "out", command="simulate")
 
 
 def test_a_t_pose_static_is_said_to_be_held(tmp_path: Path) -> None:

@@ -21,25 +21,19 @@ from hypothesis import strategies as st
 from mocapik.ingest.load import ingest
 from mocapik.ingest.problems import IngestError
 from mocapik.pipeline.runner import RunError, run_pipeline
-from mocapik.synth import SynthOptions, generate, write_dataset
 
 TABLES = ("table2_rms.csv", "table3_end_posture.csv", "anova.csv", "trial_errors.csv",
           "visual_weights.csv", "quarantine.csv")  # fmt: skip
 
 
 @pytest.fixture(scope="module")
-def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("rel") / "ds"
-    write_dataset(generate(SynthOptions(subjects=3, repetitions=1, seed=31,
-                                        artifacts="realistic")), out)  # fmt: skip
-    return out
+def dataset(small_realistic: Path) -> Path:
+    return small_realistic
 
 
 @pytest.fixture(scope="module")
-def reference(dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("rel") / "reference"
-    run_pipeline(dataset, out)
-    return out
+def reference(small_reference: Path) -> Path:
+    return small_reference
 
 
 def _digest(path: Path) -> str:
@@ -129,9 +123,10 @@ def test_killed_runs_finish_byte_identical(dataset: Path, reference: Path, tmp_p
     assert len(killed_at) >= 3, f"the runs ended before most kill points: killed at {killed_at}"
 
 
-def test_raw_input_is_never_modified(dataset: Path, reference: Path) -> None:
+def test_raw_input_is_never_modified(dataset: Path, reference: Path, tmp_path: Path) -> None:
     before = _tree_hashes(dataset)
-    run_pipeline(dataset, reference)  # a cached rerun reads everything again
+    shutil.copytree(reference, tmp_path / "out")
+    run_pipeline(dataset, tmp_path / "out")  # a cached rerun reads everything again
     assert _tree_hashes(dataset) == before
 
 
