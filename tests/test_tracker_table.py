@@ -312,3 +312,39 @@ def test_a_column_with_no_number_says_why_not_that_a_sensor_has_no_records() -> 
     assert np.isnan(column_numbers(pd.Series(["MISSING"] * 2), "s4_x", 0, notes)).all()
     assert np.isnan(column_numbers(pd.Series(["1.5", "x"]), "s2_x", 0, notes)[1])
     assert len(notes) == 3
+
+
+def test_columns_parsed_as_read_give_what_the_text_path_gives(tmp_path: Path) -> None:
+    """Columns of numbers are taken as the CSV parser reads them, a column with any text goes
+    field by field (:func:`column_numbers`): blank, "nan", "MISSING", padded, signed and
+    exponent fields, and a text field among numbers read alike either way, notes included."""
+    import io
+
+    import pandas as pd
+
+    from mocapik.ingest.records import column_numbers
+
+    fields = {"t": ["0", "8.333", "16.667", "25", "33.333", "41.667"],
+              "s": ["1"] * 6,
+              "x": ["1.5", " 2.5", "", "+3", "1e3", "-0"],  # numbers and one blank
+              "y": ["1", "nan", "2", "NaN", "3", "4"],  # "nan" is text here: noted
+              "z": ["MISSING"] * 6,  # a sensor out of view all along
+              "w": ["1", "1", "ok", "1", "1", "1"],  # one text field
+              "i": ["0"] * 6, "j": ["0"] * 6, "k": ["0"] * 6}  # fmt: skip
+    text = ",".join(fields) + "\n" + "\n".join(",".join(row) for row in zip(*fields.values(),
+                                                                          strict=True)) + "\n"
+    path = tmp_path / "t.csv"
+    path.write_text(text)
+    spec = _spec({"layout": "long", "time": "t", "time_unit": "ms", "sensor": "s",
+                  "position": ["x", "y", "z"], "orientation": "quaternion",
+                  "orientation_columns": ["w", "i", "j", "k"]}, birds={1: "torso"})  # fmt: skip
+    rows, notes = read_records(path, spec)
+    frame = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False)
+    expected: list[str] = []
+    by_text = {c: column_numbers(frame[c], c, 0, expected) for c in fields}
+    np.testing.assert_array_equal(rows[:, 0], by_text["t"] / 1000.0)
+    np.testing.assert_array_equal(rows[:, 2:5], np.column_stack([by_text[c] for c in "xyz"])
+                                  / 1000.0)  # fmt: skip
+    assert [str(n) for n in notes if getattr(n, "kind", "") == "text_rows_dropped"] == [
+        str(n) for n in expected]
+    assert len(expected) == 3  # y's two "nan", z's MISSING, w's "ok"

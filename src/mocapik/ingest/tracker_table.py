@@ -243,11 +243,23 @@ def _values(frame: pd.DataFrame, table: TableSpec, groups: list[tuple[int | None
                          f" as [table] names; the header has {', '.join(map(str, frame.columns))}"
                          f"{hint}")  # fmt: skip
     named = table.layout == "long" and bool(table.sensor_labels)
-    values = {c: column_numbers(frame[c], c, table.skip_rows, notes) for c in dict.fromkeys(wanted)
+    values = {c: _numbers(frame[c], c, table.skip_rows, notes) for c in dict.fromkeys(wanted)
               if not (named and c == table.sensor)}
     if named:
         values[table.sensor] = _sensor_numbers(frame[table.sensor], table, notes)
     return values
+
+
+def _numbers(column: pd.Series, name: str, skip_rows: int, notes: list[str]) -> FloatArray:
+    """A column as numbers: as the parser read it, or by :func:`column_numbers` if it holds text."""
+    if column.dtype.kind in "fiu":  # every field a number or blank (NaN)
+        return column.to_numpy(np.float64)
+    return column_numbers(_text(column), name, skip_rows, notes)
+
+
+def _text(column: pd.Series) -> pd.Series:
+    """A column the parser kept as text (a blank field is NaN there) as strings."""
+    return column.fillna("").astype(str)
 
 
 def _sensor_records(values: dict[str, FloatArray], time_s: FloatArray, sensor: int | None,
@@ -296,8 +308,10 @@ def _sensor_columns(table: TableSpec, sensor: int | None, track: bool = False) -
 
 def _sensor_numbers(column: pd.Series, table: TableSpec, notes: list[str]) -> FloatArray:
     """A long table's sensor column of names ([table].sensor_labels) or numbers, as numbers."""
+    if column.dtype.kind in "fiu":  # numbers only, no label
+        return column.to_numpy(np.float64)
     number = {label: float(k) for k, label in table.sensor_labels}
-    text = column.str.strip()
+    text = _text(column).str.strip()
     named = text.map(number)
     values = named.fillna(pd.to_numeric(text, errors="coerce")).to_numpy(np.float64)
     unknown = np.isnan(values) & text.ne("").to_numpy()
@@ -314,8 +328,10 @@ def _sensor_numbers(column: pd.Series, table: TableSpec, notes: list[str]) -> Fl
 def _frame(text: str, table: TableSpec) -> pd.DataFrame:
     sep = r"\s+" if table.delimiter == "whitespace" else table.delimiter
     try:
-        frame = pd.read_csv(io.StringIO(text), sep=sep, skiprows=table.skip_rows, dtype=str,
-                            keep_default_na=False, on_bad_lines="error",
+        # Numbers parsed as the file is read (a column with any text is kept as text, for
+        # column_numbers to name it): only a blank field is missing, "nan" is text.
+        frame = pd.read_csv(io.StringIO(text), sep=sep, skiprows=table.skip_rows,
+                            keep_default_na=False, na_values=[""], on_bad_lines="error",
                             engine="python" if sep == r"\s+" else "c")  # fmt: skip
     except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise TrialError(f"not a table separated by {table.delimiter!r}: {exc}") from None
