@@ -253,7 +253,7 @@ def _values(frame: pd.DataFrame, table: TableSpec, groups: list[tuple[int | None
 def _numbers(column: pd.Series, name: str, skip_rows: int, notes: list[str]) -> FloatArray:
     """A column as numbers: as the parser read it, or by :func:`column_numbers` if it holds text."""
     if column.dtype.kind in "fiu":  # every field a number or blank (NaN)
-        return column.to_numpy(np.float64)
+        return np.asarray(column.to_numpy(np.float64), dtype=np.float64)
     return column_numbers(_text(column), name, skip_rows, notes)
 
 
@@ -309,7 +309,7 @@ def _sensor_columns(table: TableSpec, sensor: int | None, track: bool = False) -
 def _sensor_numbers(column: pd.Series, table: TableSpec, notes: list[str]) -> FloatArray:
     """A long table's sensor column of names ([table].sensor_labels) or numbers, as numbers."""
     if column.dtype.kind in "fiu":  # numbers only, no label
-        return column.to_numpy(np.float64)
+        return np.asarray(column.to_numpy(np.float64), dtype=np.float64)
     number = {label: float(k) for k, label in table.sensor_labels}
     text = _text(column).str.strip()
     named = text.map(number)
