@@ -352,3 +352,20 @@ def test_builtin_dataset_race(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -
     monkeypatch.setenv("MOCAPIK_CACHE", str(tmp_path / "other"))
     with pytest.raises(OSError, match="No space left"):
         builtin.builtin_dataset(options)
+
+
+def test_the_format_writers_table_text_is_pandas_csv() -> None:
+    """The tracker logs' writer gives the bytes pandas' ``to_csv(float_format="%.10g")`` gives:
+    integers, negative zero, tiny and huge floats, either separator."""
+    import pandas as pd
+
+    from mocapik.synth.formats import table_text
+
+    rng = np.random.default_rng(3)
+    columns = {"time": np.arange(200) * 0.01, "sensor": np.tile(np.arange(1, 5), 50),
+               "x": rng.normal(0.0, 300.0, 200), "tiny": rng.normal(0.0, 1e-14, 200),
+               "huge": rng.normal(0.0, 1e13, 200), "zero": np.where(rng.random(200) < 0.5,
+                                                                     -0.0, 0.0)}  # fmt: skip
+    for sep in (",", "\t"):
+        assert table_text(columns, sep) == pd.DataFrame(columns).to_csv(
+            index=False, sep=sep, lineterminator="\n", float_format="%.10g")

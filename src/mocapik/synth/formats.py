@@ -17,7 +17,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 from scipy.spatial.transform import Rotation
 
 from mocapik.ingest.kinds import KINDS
@@ -95,30 +94,42 @@ def _log(rows: np.ndarray, kind: str, metres_per_unit: float) -> str:
     rows = rows[np.all(np.isfinite(rows), axis=1)]
     pos = rows[:, 2:5] / metres_per_unit
     quat_wxyz = rows[:, [8, 5, 6, 7]]
+    n = len(rows)
     if kind == "trakstar":
         with warnings.catch_warnings():  # gimbal lock: the angles still give the rotation
             warnings.simplefilter("ignore", UserWarning)
             euler = np.degrees(Rotation.from_quat(rows[:, 5:9]).as_euler("ZYX"))
-        frame = pd.DataFrame({"time": rows[:, 0] * 1000.0, "sensor": rows[:, 1].astype(int),
-                              "x": pos[:, 0], "y": pos[:, 1], "z": pos[:, 2],
-                              "azimuth": euler[:, 0], "elevation": euler[:, 1],
-                              "roll": euler[:, 2], "quality": 0.0})  # fmt: skip
+        columns = {"time": rows[:, 0] * 1000.0, "sensor": rows[:, 1].astype(int),
+                   "x": pos[:, 0], "y": pos[:, 1], "z": pos[:, 2], "azimuth": euler[:, 0],
+                   "elevation": euler[:, 1], "roll": euler[:, 2],
+                   "quality": np.zeros(n)}  # fmt: skip
     elif kind == "ndi":
-        frame = pd.DataFrame({"time": rows[:, 0], "tool": rows[:, 1].astype(int),
-                              "Q0": quat_wxyz[:, 0], "Qx": quat_wxyz[:, 1],
-                              "Qy": quat_wxyz[:, 2], "Qz": quat_wxyz[:, 3], "Tx": pos[:, 0],
-                              "Ty": pos[:, 1], "Tz": pos[:, 2], "Error": 0.0})  # fmt: skip
+        columns = {"time": rows[:, 0], "tool": rows[:, 1].astype(int), "Q0": quat_wxyz[:, 0],
+                   "Qx": quat_wxyz[:, 1], "Qy": quat_wxyz[:, 2], "Qz": quat_wxyz[:, 3],
+                   "Tx": pos[:, 0], "Ty": pos[:, 1], "Tz": pos[:, 2],
+                   "Error": np.zeros(n)}  # fmt: skip
     elif kind == "polhemus-liberty":
-        frame = _wide(rows, pos, quat_wxyz)
+        columns = _wide(rows, pos, quat_wxyz)
     elif kind == "tracker-table":
         return _matrix_table(rows, pos)
     else:
         raise ValueError(f"unknown format {kind!r}; expected one of {', '.join(FORMATS)}")
-    text: str = frame.to_csv(index=False, lineterminator="\n", float_format="%.10g")
-    return text
+    return table_text(columns)
 
 
-def _wide(rows: np.ndarray, pos: np.ndarray, quat_wxyz: np.ndarray) -> pd.DataFrame:
+def table_text(columns: dict[str, np.ndarray], sep: str = ",") -> str:
+    """Columns (equal lengths, no NaN) as a CSV table, a header line first.
+
+    Integers as they are, floats to 10 significant digits: what pandas'
+    ``to_csv(float_format="%.10g")`` writes, a row at a time here (several times faster).
+    """
+    values = [np.asarray(v) for v in columns.values()]
+    row = sep.join("%d" if v.dtype.kind in "iu" else "%.10g" for v in values)
+    lines = [row % r for r in zip(*(v.tolist() for v in values), strict=True)]
+    return sep.join(columns) + "\n" + "".join(line + "\n" for line in lines)
+
+
+def _wide(rows: np.ndarray, pos: np.ndarray, quat_wxyz: np.ndarray) -> dict[str, np.ndarray]:
     sensors, mine, n = rows_by_sensor(rows)
     columns: dict[str, np.ndarray] = {"Time": rows[mine[sensors[0]][:n], 0]}
     for k in sensors:
@@ -127,7 +138,7 @@ def _wide(rows: np.ndarray, pos: np.ndarray, quat_wxyz: np.ndarray) -> pd.DataFr
     for k in sensors:
         for c, axis in enumerate("xyz"):
             columns[f"loc{k}_{axis}"] = pos[mine[k][:n], c]
-    return pd.DataFrame(columns)
+    return columns
 
 
 def _matrix_table(rows: np.ndarray, pos: np.ndarray) -> str:
@@ -140,6 +151,4 @@ def _matrix_table(rows: np.ndarray, pos: np.ndarray) -> str:
             columns[f"s{k}_{axis}"] = pos[mine[k][:n], c]
         for c in range(9):
             columns[f"s{k}_r{c // 3 + 1}{c % 3 + 1}"] = matrices[mine[k][:n], c]
-    text: str = pd.DataFrame(columns).to_csv(index=False, sep="\t", lineterminator="\n",
-                                             float_format="%.10g")  # fmt: skip
-    return text
+    return table_text(columns, sep="\t")
