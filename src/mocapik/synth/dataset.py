@@ -29,6 +29,7 @@ from mocapik.synth.options import (
     SynthError,
     SynthOptions,
 )
+from mocapik.synth.rows import rows_text
 from mocapik.urdf import to_urdf
 
 FloatArray = NDArray[np.float64]
@@ -86,11 +87,6 @@ def generate(options: SynthOptions) -> SyntheticDataset:
     return SyntheticDataset(options, subjects, specs, truth, mountings, landmarks, planned)
 
 
-def _fmt(values: FloatArray, decimals: int) -> NDArray[np.str_]:
-    text = np.char.mod(f"%.{decimals}f", values)
-    return np.where(np.isnan(values), "", text)
-
-
 def raw_csv(ds: SyntheticDataset, index: int, rng: np.random.Generator) -> str:
     """The raw file of trial ``index`` as text (units of the dataset)."""
     spec = ds.specs[index]
@@ -140,17 +136,10 @@ def static_csv(ds: SyntheticDataset, subject: population.Subject,
 def _records_csv(ds: SyntheticDataset, rows: FloatArray) -> str:
     """Raw rows (:func:`sensors.records`) as the text of a raw file (units of the dataset)."""
     unit = METRES_PER_UNIT[ds.options.length_unit]
-    dec = POSITION_DECIMALS[ds.options.length_unit]
-    cols = [
-        _fmt(rows[:, 0], 4),
-        np.char.mod("%d", rows[:, 1].astype(np.int64)),
-        *(_fmt(rows[:, c] / unit, dec) for c in (2, 3, 4)),
-        *(_fmt(np.rad2deg(rows[:, c]), 3) for c in (5, 6, 7)),
-    ]
-    body = cols[0]
-    for col in cols[1:]:
-        body = np.char.add(np.char.add(body, ","), col)
-    return "time_s,bird,x,y,z,azimuth,elevation,roll\n" + "\n".join(body.tolist()) + "\n"
+    dec = f"%.{POSITION_DECIMALS[ds.options.length_unit]}f"
+    values = np.column_stack([rows[:, :2], rows[:, 2:5] / unit, np.rad2deg(rows[:, 5:8])])
+    formats = ("%.4f", "%d", dec, dec, dec, "%.3f", "%.3f", "%.3f")
+    return "time_s,bird,x,y,z,azimuth,elevation,roll\n" + rows_text(values, formats)
 
 
 def _dataset_toml(ds: SyntheticDataset) -> str:

@@ -23,7 +23,7 @@ from mocapik.ingest.kinds import KINDS
 from mocapik.ingest.metadata import read_spec
 from mocapik.ingest.reader import read_records
 from mocapik.linkage import Linkage
-from mocapik.synth.rows import rows_by_sensor
+from mocapik.synth.rows import rows_by_sensor, rows_text
 from mocapik.synth.sensors import Mounting
 
 if TYPE_CHECKING:
@@ -118,15 +118,14 @@ def _log(rows: np.ndarray, kind: str, metres_per_unit: float) -> str:
 
 
 def table_text(columns: dict[str, np.ndarray], sep: str = ",") -> str:
-    """Columns (equal lengths, no NaN) as a CSV table, a header line first.
+    """Columns (equal lengths) as a CSV table, a header line first.
 
-    Integers as they are, floats to 10 significant digits: what pandas'
-    ``to_csv(float_format="%.10g")`` writes, a row at a time here (several times faster).
+    Integers as they are, floats to 10 significant digits, NaN blank: what pandas'
+    ``to_csv(float_format="%.10g")`` writes.
     """
     values = [np.asarray(v) for v in columns.values()]
-    row = sep.join("%d" if v.dtype.kind in "iu" else "%.10g" for v in values)
-    lines = [row % r for r in zip(*(v.tolist() for v in values), strict=True)]
-    return sep.join(columns) + "\n" + "".join(line + "\n" for line in lines)
+    formats = tuple("%d" if v.dtype.kind in "iu" else "%.10g" for v in values)
+    return sep.join(columns) + "\n" + rows_text(np.column_stack(values), formats, sep)
 
 
 def _wide(rows: np.ndarray, pos: np.ndarray, quat_wxyz: np.ndarray) -> dict[str, np.ndarray]:
