@@ -113,7 +113,7 @@ def test_a_moved_output_folder_still_finds_its_stored_angles(tmp_path: Path,
     sim = load_stage(tiny_clean, moved, "simulate").sim
     assert sim.folder.is_relative_to(moved)
     fresh = tmp_path / "fresh"
-    run_pipeline(tiny_clean, fresh)
+    run_pipeline(tiny_clean, fresh, until="evaluate")  # what the two files come from
     for name in ("data/simulated.parquet", "tables/trial_errors.csv"):
         assert (moved / name).read_bytes() == (fresh / name).read_bytes(), name
 
