@@ -232,3 +232,49 @@ def test_a_static_held_seated_is_said_to_be_held(tmp_path: Path) -> None:
     assert done.exit_code == 0, done.output
     calibration = pd.read_csv(tmp_path / "o" / "tables" / "calibration.csv")
     assert calibration["static_posture"].str.startswith("held").all()
+
+
+def test_frames_without_the_pelvis_are_bridged_not_a_gap_of_every_cluster(tmp_path: Path) -> None:
+    """A frame seeing fewer than 3 of the pelvis's markers placed HPT nowhere: a gap in every
+    cluster, which beside a cluster's own short gaps made one too long to fill (on the main of
+    2026-12-25, 9db8dbf: this T004 set aside, "the hand cluster: fewer than 3 of its markers
+    seen, or the pelvis"). Stretches up to 0.2 s are interpolated and noted, and the trial's
+    angles stay with the truth; a longer stretch is still a gap, named."""
+    import ezc3d
+
+    from mocapik.ingest.load import ingest
+    from mocapik.ingest.problems import quarantine_frame
+    from mocapik.reconstruct.solve import joint_angle_frame, reconstruct
+
+    root = tmp_path / "pig"
+    write_dataset(generate(SynthOptions(subjects=1, repetitions=1, seed=5, format="c3d-markers",
+                                        marker_set="plug-in-gait", static=True)), root)  # fmt: skip
+
+    def hide(trial: str, names: list[str], frames: list[int]) -> None:
+        path = root / "raw" / "S01" / f"{trial}.c3d"
+        c3d = ezc3d.c3d(str(path))
+        labels = list(c3d["parameters"]["POINT"]["LABELS"]["value"])
+        points = c3d["data"]["points"]
+        points[:3, [labels.index(n) for n in names], np.array(frames)[:, None]] = np.nan
+        c3d["data"]["points"] = points
+        c3d.write(str(path))
+
+    hide("T004", ["LASI", "RASI"], list(range(60, 63)))  # 0.03 s without the pelvis
+    hide("T004", ["RFIN"], [*range(56, 60), *range(63, 67)])  # the hand's own gaps beside it
+    hide("T006", ["LASI", "RASI"], list(range(60, 90)))  # 0.3 s: longer than a bridge
+    res = ingest(root)
+    q = quarantine_frame(res.problems)
+    assert "T004" not in set(q.trial_id), q.reason.tolist()
+    said = " | ".join(q[q.trial_id == "T006"].reason)
+    assert "has no records for 0.3" in said and "or the pelvis: fewer than 3 of LASI" in said
+    kept = next(t for t in res.trials if t.trial_id == "T004")
+    assert [n.number for n in kept.poses.notes if getattr(n, "kind", "") == "pelvis_bridged"] == [3]
+    rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)
+    angles = joint_angle_frame(res.trials, rec)
+    truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
+    both = angles[angles.trial_id == "T004"].merge(truth, on=["subject_id", "trial_id", "time_s"],
+                                                   suffixes=("", "_true"))  # fmt: skip
+    assert len(both) > 100
+    for joint in DETERMINED:
+        rms = np.degrees(np.sqrt(np.mean((both[joint] - both[f"{joint}_true"]) ** 2)))
+        assert rms < 2.5, (joint, rms)

@@ -44,6 +44,7 @@ from mocapik.body import SEGMENT_JOINT
 from mocapik.errors import MocapikError
 from mocapik.ingest.c3d_file import C3DError, read_c3d
 from mocapik.ingest.heading import FOLLOW_PELVIS, heading_rad, turned_note, turns_back
+from mocapik.ingest.pelvis import pelvis_completed
 from mocapik.ingest.pointer import PointerSpec, pointer_spec
 from mocapik.ingest.rigid import cluster_poses, rigid_fit
 from mocapik.ingest.spec import METRES_PER_UNIT
@@ -582,23 +583,6 @@ def _misshapen(seg: str, names: tuple[str, ...], reference: FloatArray, current:
     return f"{said}: a marker mislabelled in this file, or come loose?"
 
 
-def _pelvis_fitted(pelvis: FloatArray, shape: FloatArray | None) -> FloatArray:
-    """The four pelvis markers (T, 4, 3), a frame missing one of them filled by a rigid fit.
-
-    A seated subject's thighs and the table hide the ASIS markers often; with one of the four
-    missing, the rigid fit of their reference ``shape`` to the other three places it. Frames
-    that see all four keep them as measured; NaN in frames that see fewer than 3.
-    """
-    seen = np.all(np.isfinite(pelvis), axis=(1, 2))
-    if shape is None or seen.all():
-        return pelvis
-    rot, pos, _ = rigid_fit(shape, pelvis[~seen])
-    centred = shape - shape.mean(axis=0)
-    out = pelvis.copy()
-    out[~seen] = pos[:, None] + np.einsum("tij,kj->tki", rot, centred)
-    return out
-
-
 def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, list[str]]:
     """Records (time, bird, x, y, z [m], qx, qy, qz, qw) of the virtual birds, lab frame.
 
@@ -608,7 +592,8 @@ def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, 
     shift = np.zeros((len(trial.time_s), 3))
     turn = None
     if model.hip_target_m is not None:
-        pelvis = _pelvis_fitted(trial.get(model.spec.pelvis, "pelvis"), model.pelvis_shape)
+        pelvis = pelvis_completed(trial.get(model.spec.pelvis, "pelvis"), model.pelvis_shape,
+                                  trial.time_s, notes)  # fmt: skip
         shift = model.hip_target_m - hip_point(pelvis)  # NaN where fewer than 3 are seen: a gap
         if model.heading_rad is not None:
             heading = heading_rad(pelvis_forward(pelvis), model.up_lab)
