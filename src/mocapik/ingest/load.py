@@ -19,9 +19,6 @@ from mocapik.atomic import write_bytes_atomic
 from mocapik.ingest.calibration import (
     CALIBRATION_COLUMNS,
     MIN_STATIC_S,
-    Calibration,
-    calibrate,
-    held_bird_frames,
 )
 from mocapik.ingest.cleaning import (
     CleaningParams,
@@ -31,24 +28,17 @@ from mocapik.ingest.cleaning import (
     clean_records,
     read_records,
 )
-from mocapik.ingest.held_posture import (
-    hinge_axis,
-    landmark_flexion,
-    shifted_paths,
-    static_declaration,
-    turned_offsets,
-)
 from mocapik.ingest.kinds import recording_kind
 from mocapik.ingest.landmarks import (
     FT,
     implausible_scale,
     landmark_paths,
     landmark_table_arrays,
-    measured_anthropometry,
     misturned_frame,
     movement_window,
     path_speed,
 )
+from mocapik.ingest.marker_reference import subject_marker_model
 from mocapik.ingest.metadata import Dataset, posix_path, read_dataset
 from mocapik.ingest.problems import (
     NOTE_COLUMNS,
@@ -60,11 +50,11 @@ from mocapik.ingest.problems import (
     repair_rows,
 )
 from mocapik.ingest.spec import DatasetSpec
+from mocapik.ingest.subject_calibration import calibrated_subject
 from mocapik.ingest.target_units import unit_slip
 from mocapik.ingest.trial import IngestedTrial
-from mocapik.ingest.window import check_window
+from mocapik.ingest.window import check_window, held_samples
 from mocapik.joints import LANDMARKS
-from mocapik.linkage import build_linkage
 from mocapik.parallel import Execution, map_ordered
 
 FloatArray = NDArray[np.float64]
@@ -167,13 +157,6 @@ class SubjectTask:
     pointer_rows: pd.DataFrame = field(default_factory=pd.DataFrame)
 
 
-def _held(time_s: FloatArray, onset_s: float, offset_s: float) -> NDArray[np.bool_]:
-    """The samples of a static trial in which the posture is held: onset_s..offset_s if given."""
-    lo = onset_s if np.isfinite(onset_s) else -np.inf
-    hi = offset_s if np.isfinite(offset_s) else np.inf
-    return np.asarray((time_s >= lo) & (time_s <= hi))
-
-
 WINDOW_MARGIN_S = 0.25  # kept around a given movement window when a gap outside it is cut off
 
 
@@ -186,7 +169,7 @@ def _within(records: FloatArray, onset_s: float, offset_s: float) -> FloatArray:
     if not (np.isfinite(onset_s) or np.isfinite(offset_s)):
         return records
     time_s = records[:, 0]  # NaN: a dropout, which the cleaning counts
-    return records[~np.isfinite(time_s) | _held(time_s, onset_s - WINDOW_MARGIN_S,
+    return records[~np.isfinite(time_s) | held_samples(time_s, onset_s - WINDOW_MARGIN_S,
                                                  offset_s + WINDOW_MARGIN_S)]
 
 
@@ -204,7 +187,7 @@ def _static_paths(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any
             check_window(float(row.onset_s), float(row.offset_s), records[:, 0])
             records = _within(records, float(row.onset_s), float(row.offset_s))
             poses = clean_records(records, spec, p, notes, still=True)
-            window = _held(poses.time_s, float(row.onset_s), float(row.offset_s))
+            window = held_samples(poses.time_s, float(row.onset_s), float(row.offset_s))
             poses = poses.select(window)
             held = float(poses.time_s[-1] - poses.time_s[0]) if len(poses.time_s) else 0.0
             if held < MIN_STATIC_S:
@@ -427,7 +410,8 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
                                                       task.static_rows, markers)  # fmt: skip
         problems += static_problems
         try:
-            kept, calibrated = _calibrated_subject(task, markers, lm_table, kept, static, held)
+            kept, calibrated = calibrated_subject(spec, sid, task.stature_m, task.static_rows,
+                                                  markers, lm_table, kept, static, held)
             anthropometry, calibration = calibrated.anthropometry, calibrated.rows
         except (TrialError, AnthropometryError) as exc:
             problems += [Problem(str(t.info["file"]), f"subject {sid}: {exc}", subject_id=sid,
@@ -441,183 +425,6 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
     repairs = [row for t in kept for row in repair_rows(t.subject_id, t.trial_id, t.poses.notes)]
     notes = [row for t in kept for row in note_rows(t.subject_id, t.trial_id, t.poses.notes)]
     return SubjectIngest(sid, kept, anthropometry, problems, repairs, calibration, notes)
-
-
-OFFSET_PASSES = 3  # held static: the markers' offsets turned, the subject calibrated again
-
-
-def _calibrated_subject(task: SubjectTask, markers: Any, lm_table: tuple[Any, Any],
-                        kept: list[IngestedTrial], static: list[FloatArray],
-                        held: list[TrialPoses],
-                        ) -> tuple[list[IngestedTrial], Calibration]:  # fmt: skip
-    """A subject's calibration from its reaches and static trials, and the reaches it used.
-
-    Raises:
-        TrialError, AnthropometryError: the subject cannot be calibrated.
-    """
-    spec, sid = task.spec, str(task.rows["subject_id"].iloc[0])
-    birds_zero = held_bird_frames([h.pos_m for h in held],
-                                  [h.rot_bird_to_L for h in held]) if held else None
-    source = "static"
-    zero = getattr(markers, "zero_posture_m", None)
-    if not static and zero is not None:
-        # Segment poses: every frame holds the zero posture's vectors (segments.py).
-        static, birds_zero = [zero[None]], getattr(markers, "birds_zero", None)
-        source = "segment frames"
-    posture, known = (static_declaration(task.static_rows) if source == "static"
-                      and len(task.static_rows) else ("zero", {}))  # fmt: skip
-
-    def calibrated_from(kept: list[IngestedTrial], static: list[FloatArray]) -> Calibration:
-        measured = measured_anthropometry(
-            task.stature_m, [t.landmarks_m for t in kept], spec.length_unit,
-            hip_from_seat=bool(lm_table[0][LANDMARKS.index("HPT")] < 0))  # fmt: skip
-        return calibrate(sid, measured, static, birds_zero, source, posture=posture,
-                         known_rad=known,
-                         elbow_axis_L=_elbow_axis(spec, kept, birds_zero, posture))
-
-    calibrated = calibrated_from(kept, static)
-    placed = kept
-    offsets = getattr(markers, "offsets_L", None)  # [markers] only: segment poses have none
-    for _ in range(OFFSET_PASSES if posture == "held" and source == "static"
-                   and offsets is not None else 0):  # fmt: skip
-        turned = _offsets_turned(markers, calibrated.anthropometry, kept, static, held,
-                                 birds_zero)  # fmt: skip
-        if turned is None:
-            break
-        placed, static_placed = turned  # placed again, the subject is calibrated again
-        calibrated = calibrated_from(placed, static_placed)
-    return placed, calibrated
-
-
-def _offsets_turned(markers: Any, anthropometry: Anthropometry, kept: list[IngestedTrial],
-                    static: list[FloatArray], held: list[TrialPoses],
-                    birds_zero: FloatArray | None,
-                    ) -> tuple[list[IngestedTrial], list[FloatArray]] | None:  # fmt: skip
-    """The reaches and static paths with the markers' landmark offsets turned at the held posture.
-
-    A [markers] landmark's offset from its markers (EJC medial of the epicondyle, GH below the
-    acromion, the head's landmarks below its markers) is given in the segments' axes at the
-    zero posture, and was placed in ``L``'s axes at the static trial. Where the static holds
-    another posture, each offset turns with its segment there
-    (:func:`mocapik.ingest.held_posture.turned_offsets`). None where nothing moves by 0.1 mm.
-    """
-    q_held = anthropometry.static_q_rad
-    if q_held is None or birds_zero is None or len(static) != len(held):
-        return None
-    moved = turned_offsets(build_linkage(anthropometry), np.asarray(q_held), markers.offsets_L,
-                           markers.offset_frames)  # fmt: skip
-    if not np.abs(moved).max() >= 1e-4:
-        return None
-    bird_of = np.asarray(markers.landmark_table[0])
-    rot_held = birds_zero[:, 3:].reshape(-1, 3, 3)
-    kept = [replace(t, landmarks_m=shifted_paths(t.landmarks_m, t.poses.rot_bird_to_L, bird_of,
-                                                 moved, rot_held)) for t in kept]  # fmt: skip
-    static = [shifted_paths(path, h.rot_bird_to_L, bird_of, moved, rot_held)
-              for path, h in zip(static, held, strict=True)]  # fmt: skip
-    return kept, static
-
-
-def _elbow_axis(spec: DatasetSpec, kept: list[IngestedTrial], birds_zero: FloatArray | None,
-                posture: str) -> FloatArray | None:  # fmt: skip
-    """The elbow's axis in ``L`` at a held static trial, from the reaches' sensors.
-
-    Those on the upper arm and on the forearm (or the hand); None for a zero-posture static,
-    without both sensors placed by the static, or if the reaches do not show it.
-    """
-    if posture != "held" or birds_zero is None:
-        return None
-    order = kept[0].poses.birds
-    by_segment = {spec.birds.get(b): k for k, b in enumerate(order)}
-    upper = by_segment.get("upper_arm")
-    fore = by_segment.get("forearm", by_segment.get("hand"))
-    if upper is None or fore is None:
-        return None
-    same = [t for t in kept if t.poses.birds == order]
-    rot = np.concatenate([t.poses.rot_bird_to_L for t in same])
-    bend = np.concatenate([landmark_flexion(t.landmarks_m) for t in same])
-    axis = hinge_axis(rot[:, upper], rot[:, fore], bend)
-    if axis is None:
-        return None
-    return np.asarray(birds_zero[upper, 3:].reshape(3, 3) @ axis, dtype=np.float64)
-
-
-def subject_marker_model(spec: DatasetSpec, static_rows: pd.DataFrame, rows: pd.DataFrame,
-                         pointer_rows: pd.DataFrame | None = None) -> Any:  # fmt: skip
-    """A marker subject's reference (:func:`mocapik.ingest.markers.reference_model`).
-
-    From its first static trial, else from the first reach trial's first frame that sees
-    every marker; the landmarks [markers.landmarks] marks ``{pointer = true}`` from the
-    subject's pointer trials (:func:`_probed`).
-
-    Raises:
-        TrialError: the reference or a pointer trial cannot be read or lacks markers, or a
-            probed landmark has no pointer trial.
-    """
-    from mocapik.ingest.markers import MarkerError
-
-    kind = recording_kind(spec.kind)
-    assert kind.read_file is not None and kind.reference is not None
-    static = len(static_rows) > 0
-    first = (static_rows if static else rows).iloc[0]
-    file = str(first["file"])
-    hip_lab = spec.rot_tx_to_L.T @ (spec.hip_point_m - spec.pos_tx_in_L_m)
-    try:
-        trial = kind.read_file(spec.root / file)
-        if static:
-            trial = trial.select(_held(trial.time_s, float(first["onset_s"]),
-                                       float(first["offset_s"])))  # fmt: skip
-        model = kind.reference(trial, spec.markers, spec.birds, hip_lab, spec.hip_point_m,
-                               static, spec.rot_tx_to_L)  # fmt: skip
-    except MarkerError as exc:
-        raise TrialError(f"the reference posture from {file}: {exc}") from None
-    if not getattr(spec.markers, "probed", ()):  # segment poses probe nothing
-        return model
-    return _probed(spec, model, pointer_rows if pointer_rows is not None else pd.DataFrame())
-
-
-def _probed(spec: DatasetSpec, model: Any, pointer_rows: pd.DataFrame) -> Any:
-    """``model`` with each probed landmark placed where its pointer trial's tip touched.
-
-    Raises:
-        TrialError: a probed landmark without a usable pointer trial, or the tip not seen.
-    """
-    from mocapik.ingest.markers import LANDMARK_SEGMENT, MarkerError, MarkerSpec, read_marker_file
-    from mocapik.ingest.pointer import MAX_PROBE_SPREAD_M, probed_offset
-    from mocapik.joints import LANDMARKS
-
-    markers, pointer = spec.markers, getattr(spec.markers, "pointer", None)
-    assert isinstance(markers, MarkerSpec) and pointer is not None  # as marker_spec checked
-    index, offset = (a.copy() for a in model.landmark_table)
-    for name in markers.probed:
-        rows = pointer_rows[pointer_rows["landmark"] == name] if len(pointer_rows) else (
-            pointer_rows)  # fmt: skip
-        if not len(rows):
-            raise TrialError(f"{name} is probed with a pointer ([markers.landmarks]), but the "
-                             f"subject has no pointer trial for it (trials.csv: kind = pointer, "
-                             f"landmark = {name})")  # fmt: skip
-        row = rows.iloc[0]
-        file = str(row["file"])
-        seg = LANDMARK_SEGMENT[name]
-        bird = next(b for b, s in model.birds.items() if s == seg)
-        try:
-            trial = read_marker_file(spec.root / file)
-            trial = trial.select(_held(trial.time_s, float(row["onset_s"]),
-                                       float(row["offset_s"])))  # fmt: skip
-            wand = trial.get(pointer.markers, "the pointer")
-            cluster = trial.get(markers.clusters[seg], f"the {seg} cluster")
-        except MarkerError as exc:
-            raise TrialError(f"pointer trial {file} ({name}): {exc}") from None
-        local, spread, frames = probed_offset(wand, cluster, model.shapes[bird], pointer)
-        if not np.all(np.isfinite(local)):
-            raise TrialError(f"pointer trial {file} ({name}): the pointer and the {seg} "
-                             f"cluster are seen together in {frames} frame(s); a probe needs "
-                             "5 or more")  # fmt: skip
-        if spread > MAX_PROBE_SPREAD_M:
-            raise TrialError(f"pointer trial {file} ({name}): the tip wandered "
-                             f"{spread * 1000:.1f} mm (median) about where it touched; more than "
-                             f"{MAX_PROBE_SPREAD_M * 1000:.0f} mm is no steady touch")  # fmt: skip
-        offset[LANDMARKS.index(name)] = local
-    return replace(model, landmark_table=(index, offset))
 
 
 @dataclass(frozen=True, eq=False)

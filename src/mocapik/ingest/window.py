@@ -1,4 +1,4 @@
-"""A movement window given in trials.csv (``onset_s, offset_s``) checked against its recording.
+"""A movement window given in trials.csv (``onset_s, offset_s``), checked against its recording.
 
 The rule (docs/bad_input.md): a window is the recording's own stretch. One that reaches more
 than :data:`WINDOW_SLACK_S` beyond the first or last time stamp is refused, not clipped, since
@@ -50,3 +50,14 @@ def check_window(onset_s: float, offset_s: float, time_s: NDArray[np.float64]) -
     raise TrialError(f"{names} reaches beyond the recording ({span}, "
                       f"+-{WINDOW_SLACK_S:g} s allowed): give a window inside it, or leave "
                       "onset_s and offset_s empty to have the movement detected")
+
+
+def held_samples(time_s: NDArray[np.float64], onset_s: float,
+                 offset_s: float) -> NDArray[np.bool_]:  # fmt: skip
+    """Which samples (times ``time_s`` [s]) a window holds: a static trial's held stretch.
+
+    ``onset_s..offset_s`` [s] where given; NaN: from the start, or to the end.
+    """
+    lo = onset_s if np.isfinite(onset_s) else -np.inf
+    hi = offset_s if np.isfinite(offset_s) else np.inf
+    return np.asarray((time_s >= lo) & (time_s <= hi))

@@ -1,0 +1,135 @@
+"""A subject's calibration at ingest: its reaches and static trials to its measured geometry.
+
+The I/O shell's step after cleaning (:mod:`mocapik.ingest.load`): segment lengths from the
+reaches' landmarks, the static trial's posture, and, for a static held in another posture than
+the zero one, the elbow's axis from the reaches and the markers' offsets turned with their
+segments (:mod:`mocapik.ingest.held_posture`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from mocapik.anthropometry import Anthropometry
+from mocapik.ingest.calibration import Calibration, calibrate, held_bird_frames
+from mocapik.ingest.cleaning import TrialPoses
+from mocapik.ingest.held_posture import (
+    hinge_axis,
+    landmark_flexion,
+    shifted_paths,
+    static_declaration,
+    turned_offsets,
+)
+from mocapik.ingest.landmarks import measured_anthropometry
+from mocapik.ingest.spec import DatasetSpec
+from mocapik.ingest.trial import IngestedTrial
+from mocapik.joints import LANDMARKS
+from mocapik.linkage import build_linkage
+
+FloatArray = NDArray[np.float64]
+
+OFFSET_PASSES = 3  # held static: the markers' offsets turned, the subject calibrated again
+
+
+def calibrated_subject(spec: DatasetSpec, sid: str, stature_m: float,
+                       static_rows: pd.DataFrame, markers: Any, lm_table: tuple[Any, Any],
+                       kept: list[IngestedTrial], static: list[FloatArray],
+                       held: list[TrialPoses],
+                       ) -> tuple[list[IngestedTrial], Calibration]:  # fmt: skip
+    """Subject ``sid``'s calibration from its reaches and static trials, and the reaches it used.
+
+    ``static_rows``: its static trials' rows of trials.csv; ``markers``: its marker or segment
+    model (None for trackers); ``lm_table``: where each landmark is (its bird and offset);
+    ``static``, ``held``: the static trials' landmark paths and bird poses.
+
+    Raises:
+        TrialError, AnthropometryError: the subject cannot be calibrated.
+    """
+    birds_zero = held_bird_frames([h.pos_m for h in held],
+                                  [h.rot_bird_to_L for h in held]) if held else None
+    source = "static"
+    zero = getattr(markers, "zero_posture_m", None)
+    if not static and zero is not None:
+        # Segment poses: every frame holds the zero posture's vectors (segments.py).
+        static, birds_zero = [zero[None]], getattr(markers, "birds_zero", None)
+        source = "segment frames"
+    posture, known = (static_declaration(static_rows) if source == "static"
+                      and len(static_rows) else ("zero", {}))  # fmt: skip
+
+    def calibrated_from(kept: list[IngestedTrial], static: list[FloatArray]) -> Calibration:
+        measured = measured_anthropometry(
+            stature_m, [t.landmarks_m for t in kept], spec.length_unit,
+            hip_from_seat=bool(lm_table[0][LANDMARKS.index("HPT")] < 0))  # fmt: skip
+        return calibrate(sid, measured, static, birds_zero, source, posture=posture,
+                         known_rad=known,
+                         elbow_axis_L=_elbow_axis(spec, kept, birds_zero, posture))
+
+    calibrated = calibrated_from(kept, static)
+    placed = kept
+    offsets = getattr(markers, "offsets_L", None)  # [markers] only: segment poses have none
+    for _ in range(OFFSET_PASSES if posture == "held" and source == "static"
+                   and offsets is not None else 0):  # fmt: skip
+        turned = _offsets_turned(markers, calibrated.anthropometry, kept, static, held,
+                                 birds_zero)  # fmt: skip
+        if turned is None:
+            break
+        placed, static_placed = turned  # placed again, the subject is calibrated again
+        calibrated = calibrated_from(placed, static_placed)
+    return placed, calibrated
+
+
+def _offsets_turned(markers: Any, anthropometry: Anthropometry, kept: list[IngestedTrial],
+                    static: list[FloatArray], held: list[TrialPoses],
+                    birds_zero: FloatArray | None,
+                    ) -> tuple[list[IngestedTrial], list[FloatArray]] | None:  # fmt: skip
+    """The reaches and static paths with the markers' landmark offsets turned at the held posture.
+
+    A [markers] landmark's offset from its markers (EJC medial of the epicondyle, GH below the
+    acromion, the head's landmarks below its markers) is given in the segments' axes at the
+    zero posture, and was placed in ``L``'s axes at the static trial. Where the static holds
+    another posture, each offset turns with its segment there
+    (:func:`mocapik.ingest.held_posture.turned_offsets`). None where nothing moves by 0.1 mm.
+    """
+    q_held = anthropometry.static_q_rad
+    if q_held is None or birds_zero is None or len(static) != len(held):
+        return None
+    moved = turned_offsets(build_linkage(anthropometry), np.asarray(q_held), markers.offsets_L,
+                           markers.offset_frames)  # fmt: skip
+    if not np.abs(moved).max() >= 1e-4:
+        return None
+    bird_of = np.asarray(markers.landmark_table[0])
+    rot_held = birds_zero[:, 3:].reshape(-1, 3, 3)
+    kept = [replace(t, landmarks_m=shifted_paths(t.landmarks_m, t.poses.rot_bird_to_L, bird_of,
+                                                 moved, rot_held)) for t in kept]  # fmt: skip
+    static = [shifted_paths(path, h.rot_bird_to_L, bird_of, moved, rot_held)
+              for path, h in zip(static, held, strict=True)]  # fmt: skip
+    return kept, static
+
+
+def _elbow_axis(spec: DatasetSpec, kept: list[IngestedTrial], birds_zero: FloatArray | None,
+                posture: str) -> FloatArray | None:  # fmt: skip
+    """The elbow's axis in ``L`` at a held static trial, from the reaches' sensors.
+
+    Those on the upper arm and on the forearm (or the hand); None for a zero-posture static,
+    without both sensors placed by the static, or if the reaches do not show it.
+    """
+    if posture != "held" or birds_zero is None:
+        return None
+    order = kept[0].poses.birds
+    by_segment = {spec.birds.get(b): k for k, b in enumerate(order)}
+    upper = by_segment.get("upper_arm")
+    fore = by_segment.get("forearm", by_segment.get("hand"))
+    if upper is None or fore is None:
+        return None
+    same = [t for t in kept if t.poses.birds == order]
+    rot = np.concatenate([t.poses.rot_bird_to_L for t in same])
+    bend = np.concatenate([landmark_flexion(t.landmarks_m) for t in same])
+    axis = hinge_axis(rot[:, upper], rot[:, fore], bend)
+    if axis is None:
+        return None
+    return np.asarray(birds_zero[upper, 3:].reshape(3, 3) @ axis, dtype=np.float64)
