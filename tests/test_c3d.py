@@ -67,6 +67,56 @@ def test_the_compiled_cluster_fit_equals_the_svd_reference() -> None:
     assert np.median(rms[fitted]) > 1e-3  # the noise is in the residual
 
 
+def test_two_markers_give_the_pose_where_the_turn_about_them_is_the_interpolated_one() -> None:
+    """A 3-marker cluster turning at a steady rate about a fixed axis (so slerp between two fits
+    is the truth) and moving steadily: frames that see two of its markers get the true pose
+    from them; a frame with one marker, and a stretch longer than TWO_MARKER_SPAN_S between
+    fits, stay gaps; a 4-marker cluster's frame with three seen keeps its rigid fit."""
+    from mocapik.ingest.partial_clusters import TWO_MARKER_SPAN_S, two_marker_poses
+
+    rng = np.random.default_rng(4)
+    t_n = 200
+    time_s = np.arange(t_n) / 100.0
+    ref = rng.normal(0.0, 0.05, (2, 4, 3))
+    ref[0, 3] = np.nan  # a cluster of 3 markers, padded
+    centred = ref - np.nanmean(ref, axis=1, keepdims=True)
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    true_rot = Rotation.from_rotvec(np.outer(1.5 * time_s, axis))  # 1.5 rad/s
+    true_pos = np.array([0.4, 0.1, 0.9]) + np.outer(time_s, [0.3, -0.2, 0.1])
+    matrices = true_rot.as_matrix()  # (T, 3, 3)
+    cur = true_pos[:, None, None] + np.einsum("tab,ckb->tcka", matrices, centred)  # (T, 2, 4, 3)
+    cur[:, 0, 3] = np.nan
+    cur[20:40, 0, 2] = np.nan  # two of three seen for 0.2 s
+    cur[60, 0, 1:3] = np.nan  # one seen
+    cur[100:100 + int(TWO_MARKER_SPAN_S * 100) + 5, 0, 0] = np.nan  # two seen, too long
+    cur[150, 1, 2] = np.nan  # three of four: a rigid fit
+    quat, pos, rms = cluster_poses(ref, cur)
+    before = quat.copy()
+    filled = two_marker_poses(ref, cur, quat, pos, rms, time_s)
+    assert filled.tolist() == [20, 0]
+    assert np.isnan(quat[60, 0]).all() and np.isnan(quat[100:150, 0]).all()
+    np.testing.assert_array_equal(quat[:, 1], before[:, 1])
+    got = Rotation.from_quat(quat[20:40, 0])
+    assert np.degrees((got.inv() * true_rot[20:40]).magnitude()).max() < 1e-6
+    np.testing.assert_allclose(pos[20:40, 0], true_pos[20:40], atol=1e-9)
+    assert rms[20:40, 0].max() < 1e-9
+    # A wobble on top (slerp no longer the truth): the two seen markers still exactly where
+    # they are seen, the hidden one near its place.
+    wobble = Rotation.from_rotvec(np.outer(0.2 * np.sin(2 * np.pi * 2.0 * time_s), [1, 0, 0]))
+    turned = (true_rot * wobble).as_matrix()
+    cur = true_pos[:, None, None] + np.einsum("tab,ckb->tcka", turned, centred)
+    cur[:, 0, 3] = np.nan
+    cur[20:40, 0, 2] = np.nan
+    quat, pos, rms = cluster_poses(ref, cur)
+    assert two_marker_poses(ref, cur, quat, pos, rms, time_s).tolist() == [20, 0]
+    placed = pos[20:40, 0, :, None] + Rotation.from_quat(quat[20:40, 0]).as_matrix() @ (
+        centred[0, :3].T)  # (20, 3, 3): columns the markers
+    np.testing.assert_allclose(np.swapaxes(placed, 1, 2)[:, :2], cur[20:40, 0, :2], atol=1e-9)
+    hidden_mm = 1000 * np.linalg.norm(np.swapaxes(placed, 1, 2)[:, 2] - (
+        true_pos[20:40] + np.einsum("tab,b->ta", turned[20:40], centred[0, 2])), axis=1)
+    assert 0.01 < hidden_mm.max() < 10.0, hidden_mm.max()
+
+
 def test_hip_point_follows_harrington() -> None:
     # ASIS 0.24 m apart at x = 0.1, PSIS 0.15 m behind them: PW 0.24, PD 0.15.
     pelvis = np.array([[[0.1, 0.12, 1.0], [0.1, -0.12, 1.0], [-0.05, 0.04, 1.0],

@@ -260,7 +260,7 @@ def test_frames_without_the_pelvis_are_bridged_not_a_gap_of_every_cluster(tmp_pa
         c3d.write(str(path))
 
     hide("T004", ["LASI", "RASI"], list(range(60, 63)))  # 0.03 s without the pelvis
-    hide("T004", ["RFIN"], [*range(56, 60), *range(63, 67)])  # the hand's own gaps beside it
+    hide("T004", ["RFIN", "RWRB"], [*range(56, 60), *range(63, 67)])  # the hand's own gaps
     hide("T006", ["LASI", "RASI"], list(range(60, 90)))  # 0.3 s: longer than a bridge
     res = ingest(root)
     q = quarantine_frame(res.problems)
@@ -277,4 +277,51 @@ def test_frames_without_the_pelvis_are_bridged_not_a_gap_of_every_cluster(tmp_pa
     assert len(both) > 100
     for joint in DETERMINED:
         rms = np.degrees(np.sqrt(np.mean((both[joint] - both[f"{joint}_true"]) ** 2)))
+        assert rms < 2.5, (joint, rms)
+
+
+def test_a_hand_seen_by_two_markers_is_fitted_to_them_not_a_gap(tmp_path: Path) -> None:
+    """RFIN hidden for 0.3 s (the hand's three markers down to two, as a grasp hides it) was a
+    gap of the hand, and the trial set aside (on the main of 2026-12-25, 9db8dbf). Now those
+    frames are fitted to the two wrist markers, the turn about their line interpolated: the
+    trial is kept, noted, and its angles stay with the truth. With one marker left it is still
+    a gap, named."""
+    import ezc3d
+
+    from mocapik.ingest.load import ingest
+    from mocapik.ingest.problems import quarantine_frame
+    from mocapik.reconstruct.solve import joint_angle_frame, reconstruct
+
+    root = tmp_path / "pig"
+    write_dataset(generate(SynthOptions(subjects=1, repetitions=1, seed=5, format="c3d-markers",
+                                        marker_set="plug-in-gait", static=True)), root)  # fmt: skip
+
+    def hide(trial: str, names: list[str], frames: range) -> None:
+        path = root / "raw" / "S01" / f"{trial}.c3d"
+        c3d = ezc3d.c3d(str(path))
+        labels = list(c3d["parameters"]["POINT"]["LABELS"]["value"])
+        points = c3d["data"]["points"]
+        points[:3, [labels.index(n) for n in names], np.array(frames)[:, None]] = np.nan
+        c3d["data"]["points"] = points
+        c3d.write(str(path))
+
+    hide("T004", ["RFIN"], range(50, 80))  # 0.3 s from 0.5 s, mid-reach
+    hide("T006", ["RFIN", "RWRB"], range(50, 80))  # one marker left: no pose
+    res = ingest(root)
+    q = quarantine_frame(res.problems)
+    assert "T004" not in set(q.trial_id), q.reason.tolist()
+    said = " | ".join(q[q.trial_id == "T006"].reason)
+    assert "bird 5 (hand) has no records for 0.3" in said, said
+    kept = next(t for t in res.trials if t.trial_id == "T004")
+    assert [n.number for n in kept.poses.notes if getattr(n, "kind", "") == "two_marker_fits"] == [
+        30]
+    rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)
+    angles = joint_angle_frame(res.trials, rec)
+    truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
+    both = angles[angles.trial_id == "T004"].merge(truth, on=["subject_id", "trial_id", "time_s"],
+                                                   suffixes=("", "_true"))  # fmt: skip
+    hidden = both[(both.time_s >= 0.5) & (both.time_s < 0.8)]
+    assert len(hidden) >= 25
+    for joint in DETERMINED:
+        rms = np.degrees(np.sqrt(np.mean((hidden[joint] - hidden[f"{joint}_true"]) ** 2)))
         assert rms < 2.5, (joint, rms)

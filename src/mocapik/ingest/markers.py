@@ -44,8 +44,10 @@ from mocapik.body import SEGMENT_JOINT
 from mocapik.errors import MocapikError
 from mocapik.ingest.c3d_file import C3DError, read_c3d
 from mocapik.ingest.heading import FOLLOW_PELVIS, heading_rad, turned_note, turns_back
+from mocapik.ingest.partial_clusters import two_marker_poses
 from mocapik.ingest.pelvis import pelvis_completed
 from mocapik.ingest.pointer import PointerSpec, pointer_spec
+from mocapik.ingest.problems import Repair
 from mocapik.ingest.rigid import cluster_poses, rigid_fit
 from mocapik.ingest.spec import METRES_PER_UNIT
 from mocapik.joints import LANDMARKS
@@ -620,6 +622,13 @@ def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, 
             k = len(model.spec.clusters[seg])
             raise MarkerError(_misshapen(seg, model.spec.clusters[seg], reference[c, :k],
                                          current[:, c, :k], float(np.median(fits))))  # fmt: skip
+    # After the shape check, which judges the full fits alone.
+    two = two_marker_poses(reference, current, quat, origin, rms, trial.time_s)
+    for c, (b, seg) in enumerate(birds):
+        if two[c]:
+            notes.append(Repair(f"{seg} cluster: {two[c]} frame(s) that see 2 of its markers "
+                                "fitted to them, the turn about their line interpolated", sensor=b,
+                                kind="two_marker_fits", number=int(two[c])))  # fmt: skip
     for seg in (seg for _, seg in birds if set(model.spec.clusters[seg]) & set(model.unseen)):
         left_out = [m for m in model.spec.clusters[seg] if m in model.unseen]
         notes.append(f"{seg} cluster: fitted without {', '.join(left_out)}, which the static "
