@@ -70,8 +70,9 @@ def test_the_compiled_cluster_fit_equals_the_svd_reference() -> None:
 def test_two_markers_give_the_pose_where_the_turn_about_them_is_the_interpolated_one() -> None:
     """A 3-marker cluster turning at a steady rate about a fixed axis (so slerp between two fits
     is the truth) and moving steadily: frames that see two of its markers get the true pose
-    from them; a frame with one marker, and a stretch longer than TWO_MARKER_SPAN_S between
-    fits, stay gaps; a 4-marker cluster's frame with three seen keeps its rigid fit."""
+    from them; a frame with one marker, a stretch the cleaning interpolates and one longer
+    than TWO_MARKER_SPAN_S between fits stay gaps; a 4-marker cluster's frame with three seen
+    keeps its rigid fit."""
     from mocapik.ingest.partial_clusters import TWO_MARKER_SPAN_S, two_marker_poses
 
     rng = np.random.default_rng(4)
@@ -88,6 +89,7 @@ def test_two_markers_give_the_pose_where_the_turn_about_them_is_the_interpolated
     cur[:, 0, 3] = np.nan
     cur[20:40, 0, 2] = np.nan  # two of three seen for 0.2 s
     cur[60, 0, 1:3] = np.nan  # one seen
+    cur[70:74, 0, 1] = np.nan  # two seen for 0.04 s: left to the cleaning's interpolation
     cur[100:100 + int(TWO_MARKER_SPAN_S * 100) + 5, 0, 0] = np.nan  # two seen, too long
     cur[150, 1, 2] = np.nan  # three of four: a rigid fit
     quat, pos, rms = cluster_poses(ref, cur)
@@ -95,6 +97,7 @@ def test_two_markers_give_the_pose_where_the_turn_about_them_is_the_interpolated
     filled = two_marker_poses(ref, cur, quat, pos, rms, time_s)
     assert filled.tolist() == [20, 0]
     assert np.isnan(quat[60, 0]).all() and np.isnan(quat[100:150, 0]).all()
+    assert np.isnan(quat[70:74, 0]).all()
     np.testing.assert_array_equal(quat[:, 1], before[:, 1])
     got = Rotation.from_quat(quat[20:40, 0])
     assert np.degrees((got.inv() * true_rot[20:40]).magnitude()).max() < 1e-6

@@ -325,3 +325,30 @@ def test_a_hand_seen_by_two_markers_is_fitted_to_them_not_a_gap(tmp_path: Path) 
     for joint in DETERMINED:
         rms = np.degrees(np.sqrt(np.mean((hidden[joint] - hidden[f"{joint}_true"]) ** 2)))
         assert rms < 2.5, (joint, rms)
+
+
+def test_plug_in_gait_with_15_percent_of_marker_samples_hidden_loses_no_trial(
+        tmp_path: Path) -> None:  # fmt: skip
+    """Real files miss 20-40 % of their samples; at 15 % missing at random, a 3-marker cluster
+    sees only 2 in 1 frame of 3 or so, and on the main of 2026-12-25 (9db8dbf) most trials of
+    this folder were set aside for gaps of a cluster. The two-marker fits and the pelvis's
+    bridges keep every trial, with the angles within the bound of 5 % occlusions."""
+    from mocapik.ingest.load import ingest
+    from mocapik.ingest.problems import quarantine_frame
+    from mocapik.reconstruct.solve import joint_angle_frame, reconstruct
+
+    root = tmp_path / "pig"
+    write_dataset(generate(SynthOptions(subjects=1, repetitions=1, seed=5, format="c3d-markers",
+                                        marker_set="plug-in-gait", skin_motion_m_per_rad=0.002,
+                                        occlusion=0.15, geometry="departing",
+                                        static=True)), root)  # fmt: skip
+    res = ingest(root)
+    q = quarantine_frame(res.problems)
+    assert not len(q), q.reason.tolist()
+    rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)
+    both = joint_angle_frame(res.trials, rec).merge(
+        pd.read_parquet(root / "truth" / "joint_angles.parquet"),
+        on=["subject_id", "trial_id", "time_s"], suffixes=("", "_true"))  # fmt: skip
+    for joint in DETERMINED:
+        rms = np.degrees(np.sqrt(np.mean((both[joint] - both[f"{joint}_true"]) ** 2)))
+        assert rms < 2.5, (joint, rms)

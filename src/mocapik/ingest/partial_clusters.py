@@ -3,7 +3,8 @@
 Three markers fix a cluster's pose; two fix all of it but the turn about the line through them.
 A frame that sees only two (one marker of a 3-marker cluster hidden, as a hand's often is while
 it grasps) was a gap, and a gap longer than ``ingest.max_gap_s`` set the trial aside. Between
-frames whose rigid fits are at most :data:`TWO_MARKER_SPAN_S` apart, such a frame takes the
+frames whose rigid fits are more than :data:`INTERPOLATED_S` (which the cleaning interpolates)
+and at most :data:`TWO_MARKER_SPAN_S` apart, such a frame takes the
 rotation interpolated between those fits (slerp), turned by the least rotation that lays the
 two markers' reference line along the line they are seen on, and the position that puts their
 midpoint where they are seen: the two markers as seen, the turn about their line interpolated.
@@ -17,6 +18,9 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 TWO_MARKER_SPAN_S = 0.5  # longest stretch [s] between full fits that two markers bridge
+# Shorter stretches are left to the cleaning's interpolation (ingest.max_gap_s's default, and
+# its 1.5 samples of slack): smoother there than a fit to two markers a few cm apart.
+INTERPOLATED_S = 0.05
 
 
 def two_marker_poses(reference: FloatArray, current: FloatArray, quat: FloatArray,
@@ -50,7 +54,9 @@ def two_marker_poses(reference: FloatArray, current: FloatArray, quat: FloatArra
         inside = (after > 0) & (after < len(fitted))
         at, after = two[inside], after[inside]
         prev, nxt = fitted[after - 1], fitted[after]
-        near = time_s[nxt] - time_s[prev] <= TWO_MARKER_SPAN_S
+        span = time_s[nxt] - time_s[prev]
+        period = float(np.median(np.diff(time_s))) if len(time_s) > 1 else 0.0
+        near = (span > INTERPOLATED_S + 1.5 * period) & (span <= TWO_MARKER_SPAN_S)
         at, prev, nxt = at[near], prev[near], nxt[near]
         if len(at):
             _fill(centred[c], current[:, c], seen[:, c], quat[:, c], pos[:, c], rms[:, c],
