@@ -585,16 +585,16 @@ def test_a_subject_whose_calibration_fails_unexpectedly_is_set_aside_alone(
 ) -> None:
     """An error no check foresaw in one subject's calibration sets that subject's trials aside
     with its reason, as one in a trial does; before, it escaped and stopped the run."""
-    import mocapik.ingest.load as load
+    import mocapik.ingest.subject_calibration as subject_calibration
 
-    real = load.calibrate
+    real = subject_calibration.calibrate
 
     def failing(subject_id: str, *args: object, **kwargs: object) -> object:
         if subject_id == "S01":
             raise ValueError("a matrix no one expected")
         return real(subject_id, *args, **kwargs)  # type: ignore[arg-type]
 
-    monkeypatch.setattr(load, "calibrate", failing)
+    monkeypatch.setattr(subject_calibration, "calibrate", failing)
     res = ingest(tiny_clean)
     q = quarantine_frame(res.problems)
     assert {t.subject_id for t in res.trials} == {"S02"}
