@@ -4,10 +4,10 @@ Three markers fix a cluster's pose; two fix all of it but the turn about the lin
 A frame that sees only two (one marker of a 3-marker cluster hidden, as a hand's often is while
 it grasps) was a gap, and a gap longer than ``ingest.max_gap_s`` set the trial aside. Between
 frames whose rigid fits are more than :data:`INTERPOLATED_S` (which the cleaning interpolates)
-and at most :data:`TWO_MARKER_SPAN_S` apart, such a frame takes the
-rotation interpolated between those fits (slerp), turned by the least rotation that lays the
-two markers' reference line along the line they are seen on, and the position that puts their
-midpoint where they are seen: the two markers as seen, the turn about their line interpolated.
+and at most :data:`TWO_MARKER_SPAN_S` apart, such a frame takes the rotation interpolated
+between those fits (slerp), turned by the least rotation that lays the two markers' reference
+line along the line they are seen on, and the position that puts their midpoint where they
+are seen: the two markers as seen, the turn about their line interpolated.
 """
 
 from __future__ import annotations
