@@ -252,6 +252,14 @@ def test_a_marker_file_at_another_rate_than_the_datasets_is_refused_naming_both(
     rounded = rows.copy()  # a TRC's Time column at 120 Hz with two decimals: 0.01, 0.02, 0.03
     rounded[:, 0] = np.round(np.repeat(np.arange(100) / 120.0, 3), 2)
     check_rate(rounded, 120.0)
+    # At 100 Hz with two of the three clusters hidden in 60 % of the frames (heavy occlusion):
+    # their steps are two frames or more, the best-seen cluster's one. It was refused as 50 Hz.
+    at_100 = rows.copy()
+    at_100[:, 0] = np.repeat(np.arange(100) / 100.0, 3)
+    hidden = (np.random.default_rng(2).random(300) < 0.6) & (at_100[:, 1] != 1.0)
+    check_rate(at_100[~hidden], 100.0)
+    with pytest.raises(TrialError, match="sampled at 100 Hz"):
+        check_rate(at_100[~hidden], 50.0)
 
 
 def test_trc_reader(tmp_path: Path) -> None:

@@ -77,23 +77,25 @@ def check_rate(rows: FloatArray, sampling_hz: float) -> None:
     """Refuse a marker file sampled at another rate than [tracker].sampling_hz.
 
     ``rows``: :data:`RECORD_COLUMNS` of a C3D or TRC file, whose times come from its own rate
-    (POINT:RATE, or a TRC's Time column): each sensor's median time step, or its mean where
-    the times are rounded (0.008, 0.009 s at 120 Hz), gives that rate. Such a file
-    would otherwise be resampled onto the dataset's clock, its missing samples counted as gaps
-    filled. (A tracker log's stamps are the polling's, not the sampling's: its rate is judged
-    by :func:`mocapik.pipeline.config.check_for_dataset` and the time unit's checks.)
+    (POINT:RATE, or a TRC's Time column): the median time step of the sensor with the most
+    records, or its mean where the times are rounded (0.008, 0.009 s at 120 Hz), gives that
+    rate (the best-seen sensor: a cluster hidden in half the frames steps two frames at a time).
+    Such a file would otherwise be resampled onto the dataset's clock, its missing samples
+    counted as gaps filled. (A tracker log's stamps are the polling's, not the sampling's: its
+    rate is judged by :func:`mocapik.pipeline.config.check_for_dataset` and the time unit's
+    checks.)
 
     Raises:
         TrialError: naming both rates.
     """
-    medians, means = [], []  # a gap lengthens the mean step, times rounded off the median
-    for bird in np.unique(rows[:, 1]):
-        t = np.sort(rows[rows[:, 1] == bird, 0])  # one row per frame: rounding may repeat one
-        t = t[np.isfinite(t)]
-        if len(t) >= 3:
-            medians.append(float(np.median(np.diff(t))))
-            means.append(float(t[-1] - t[0]) / (len(t) - 1))
-    steps = [float(np.median(v)) for v in (medians, means) if v and np.median(v) > 0]
+    times = [np.sort(rows[(rows[:, 1] == bird) & np.isfinite(rows[:, 0]), 0])
+             for bird in np.unique(rows[:, 1])]  # one row per frame: rounding may repeat one
+    t = max(times, key=len, default=np.empty(0))
+    if len(t) < 3:
+        return
+    # A gap lengthens the mean step, times rounded off the median.
+    steps = [v for v in (float(np.median(np.diff(t))), float(t[-1] - t[0]) / (len(t) - 1))
+             if v > 0]  # fmt: skip
     if not steps:
         return
     if min(abs(1.0 / (step * sampling_hz) - 1.0) for step in steps) > RATE_SLACK:
