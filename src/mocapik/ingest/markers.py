@@ -596,7 +596,7 @@ def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, 
     if model.hip_target_m is not None:
         pelvis = pelvis_completed(trial.get(model.spec.pelvis, "pelvis"), model.pelvis_shape,
                                   trial.time_s, notes)  # fmt: skip
-        shift = model.hip_target_m - hip_point(pelvis)  # NaN where fewer than 3 are seen: a gap
+        shift = model.hip_target_m - hip_point(pelvis)  # NaN where not completed: a gap
         if model.heading_rad is not None:
             heading = heading_rad(pelvis_forward(pelvis), model.up_lab)
             turn = turns_back(heading, model.heading_rad, model.up_lab)
@@ -622,7 +622,8 @@ def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, 
             k = len(model.spec.clusters[seg])
             raise MarkerError(_misshapen(seg, model.spec.clusters[seg], reference[c, :k],
                                          current[:, c, :k], float(np.median(fits))))  # fmt: skip
-    # After the shape check, which judges the full fits alone.
+    # After the shape check, which judges the full fits alone (as the residual note does).
+    full_rms = rms.copy()
     two = two_marker_poses(reference, current, quat, origin, rms, trial.time_s)
     for c, (b, seg) in enumerate(birds):
         if two[c]:
@@ -641,7 +642,7 @@ def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, 
         block[:, 2:5] = origin[:, c]
         block[:, 5:] = quat[:, c]
         rows.append(block[np.all(np.isfinite(block), axis=1)])
-        seen = rms[:, c][np.isfinite(rms[:, c])]
+        seen = full_rms[:, c][np.isfinite(full_rms[:, c])]
         if seen.size:
             notes.append(f"{seg} cluster: rigid-fit residual median {np.median(seen) * 1000:.1f} "
                          f"mm, max {seen.max() * 1000:.1f} mm over {seen.size} frames")  # fmt: skip
