@@ -67,13 +67,14 @@ def test_the_compiled_cluster_fit_equals_the_svd_reference() -> None:
     assert np.median(rms[fitted]) > 1e-3  # the noise is in the residual
 
 
-def test_two_markers_give_the_pose_where_the_turn_about_them_is_the_interpolated_one() -> None:
+def test_one_or_two_markers_place_the_pose_the_rest_interpolated() -> None:
     """A 3-marker cluster turning at a steady rate about a fixed axis (so slerp between two fits
-    is the truth) and moving steadily: frames that see two of its markers get the true pose
-    from them; a frame with one marker, a stretch the cleaning interpolates and one longer
-    than TWO_MARKER_SPAN_S between fits stay gaps; a 4-marker cluster's frame with three seen
-    keeps its rigid fit."""
-    from mocapik.ingest.partial_clusters import TWO_MARKER_SPAN_S, two_marker_poses
+    is the truth) and moving steadily: frames that see one or two of its markers get the true
+    pose from them; a frame with none, a stretch the cleaning interpolates and one longer than
+    PARTIAL_SPAN_S between fits stay gaps; a 4-marker cluster's frame with three seen keeps its
+    rigid fit. With a wobble (slerp no longer the truth) the markers seen are still placed
+    exactly: with two the turn about their line is the only thing interpolated."""
+    from mocapik.ingest.partial_clusters import PARTIAL_SPAN_S, partial_poses
 
     rng = np.random.default_rng(4)
     t_n = 200
@@ -88,35 +89,41 @@ def test_two_markers_give_the_pose_where_the_turn_about_them_is_the_interpolated
     cur = true_pos[:, None, None] + np.einsum("tab,ckb->tcka", matrices, centred)  # (T, 2, 4, 3)
     cur[:, 0, 3] = np.nan
     cur[20:40, 0, 2] = np.nan  # two of three seen for 0.2 s
-    cur[60, 0, 1:3] = np.nan  # one seen
+    cur[30:35, 0, 1] = np.nan  # one seen for 0.05 s inside it
+    cur[36, 0, :3] = np.nan  # none seen
     cur[70:74, 0, 1] = np.nan  # two seen for 0.04 s: left to the cleaning's interpolation
-    cur[100:100 + int(TWO_MARKER_SPAN_S * 100) + 5, 0, 0] = np.nan  # two seen, too long
+    cur[100:100 + int(PARTIAL_SPAN_S * 100) + 5, 0, 0] = np.nan  # two seen, too long
     cur[150, 1, 2] = np.nan  # three of four: a rigid fit
     quat, pos, rms = cluster_poses(ref, cur)
     before = quat.copy()
-    filled = two_marker_poses(ref, cur, quat, pos, rms, time_s)
-    assert filled.tolist() == [20, 0]
-    assert np.isnan(quat[60, 0]).all() and np.isnan(quat[100:150, 0]).all()
+    filled = partial_poses(ref, cur, quat, pos, rms, time_s)
+    assert filled.tolist() == [19, 0]
+    assert np.isnan(quat[36, 0]).all() and np.isnan(quat[100:150, 0]).all()
     assert np.isnan(quat[70:74, 0]).all()
     np.testing.assert_array_equal(quat[:, 1], before[:, 1])
-    got = Rotation.from_quat(quat[20:40, 0])
-    assert np.degrees((got.inv() * true_rot[20:40]).magnitude()).max() < 1e-6
-    np.testing.assert_allclose(pos[20:40, 0], true_pos[20:40], atol=1e-9)
-    assert rms[20:40, 0].max() < 1e-9
-    # A wobble on top (slerp no longer the truth): the two seen markers still exactly where
-    # they are seen, the hidden one near its place.
+    kept = np.r_[20:36, 37:40]
+    got = Rotation.from_quat(quat[kept, 0])
+    assert np.degrees((got.inv() * true_rot[kept]).magnitude()).max() < 1e-6
+    np.testing.assert_allclose(pos[kept, 0], true_pos[kept], atol=1e-9)
+    assert rms[kept, 0].max() < 1e-9
+
+    def placed(frames: np.ndarray) -> np.ndarray:  # (n, 3 markers, 3)
+        rot = Rotation.from_quat(quat[frames, 0]).as_matrix()
+        return pos[frames, 0, None] + np.einsum("tab,kb->tka", rot, centred[0, :3])
+
     wobble = Rotation.from_rotvec(np.outer(0.2 * np.sin(2 * np.pi * 2.0 * time_s), [1, 0, 0]))
     turned = (true_rot * wobble).as_matrix()
     cur = true_pos[:, None, None] + np.einsum("tab,ckb->tcka", turned, centred)
     cur[:, 0, 3] = np.nan
     cur[20:40, 0, 2] = np.nan
+    cur[30:35, 0, 1] = np.nan
     quat, pos, rms = cluster_poses(ref, cur)
-    assert two_marker_poses(ref, cur, quat, pos, rms, time_s).tolist() == [20, 0]
-    placed = pos[20:40, 0, :, None] + Rotation.from_quat(quat[20:40, 0]).as_matrix() @ (
-        centred[0, :3].T)  # (20, 3, 3): columns the markers
-    np.testing.assert_allclose(np.swapaxes(placed, 1, 2)[:, :2], cur[20:40, 0, :2], atol=1e-9)
-    hidden_mm = 1000 * np.linalg.norm(np.swapaxes(placed, 1, 2)[:, 2] - (
-        true_pos[20:40] + np.einsum("tab,b->ta", turned[20:40], centred[0, 2])), axis=1)
+    assert partial_poses(ref, cur, quat, pos, rms, time_s).tolist() == [20, 0]
+    two, one = np.r_[20:30, 35:40], np.r_[30:35]
+    np.testing.assert_allclose(placed(two)[:, :2], cur[two, 0, :2], atol=1e-9)
+    np.testing.assert_allclose(placed(one)[:, 0], cur[one, 0, 0], atol=1e-9)
+    truth = true_pos[two, None] + np.einsum("tab,kb->tka", turned[two], centred[0, :3])
+    hidden_mm = 1000 * np.linalg.norm(placed(two)[:, 2] - truth[:, 2], axis=1)
     assert 0.01 < hidden_mm.max() < 10.0, hidden_mm.max()
 
 

@@ -260,7 +260,7 @@ def test_frames_without_the_pelvis_are_bridged_not_a_gap_of_every_cluster(tmp_pa
         c3d.write(str(path))
 
     hide("T004", ["LASI", "RASI"], list(range(60, 63)))  # 0.03 s without the pelvis
-    hide("T004", ["RFIN", "RWRB"], [*range(56, 60), *range(63, 67)])  # the hand's own gaps
+    hide("T004", ["RFIN", "RWRB", "RWRA"], [*range(56, 60), *range(63, 67)])  # the hand's gaps
     hide("T006", ["LASI", "RASI"], list(range(60, 90)))  # 0.3 s: longer than a bridge
     res = ingest(root)
     q = quarantine_frame(res.problems)
@@ -280,12 +280,12 @@ def test_frames_without_the_pelvis_are_bridged_not_a_gap_of_every_cluster(tmp_pa
         assert rms < 2.5, (joint, rms)
 
 
-def test_a_hand_seen_by_two_markers_is_fitted_to_them_not_a_gap(tmp_path: Path) -> None:
-    """RFIN hidden for 0.3 s (the hand's three markers down to two, as a grasp hides it) was a
-    gap of the hand, and the trial set aside (on the main of 2026-12-25, 9db8dbf). Now those
-    frames are fitted to the two wrist markers, the turn about their line interpolated: the
-    trial is kept, noted, and its angles stay with the truth. With one marker left it is still
-    a gap, named."""
+def test_a_hand_seen_by_one_or_two_markers_is_placed_by_them_not_a_gap(tmp_path: Path) -> None:
+    """RFIN hidden for 0.3 s (the hand's three markers down to two, as a grasp hides it), or
+    RFIN and RWRB, was a gap of the hand, and the trial set aside (on the main of 2026-12-25,
+    9db8dbf). Now those frames are placed by the markers seen, the rest of the pose
+    interpolated: the trials are kept, noted, and their angles stay with the truth. With no
+    marker of the hand seen it is still a gap, named."""
     import ezc3d
 
     from mocapik.ingest.load import ingest
@@ -306,22 +306,24 @@ def test_a_hand_seen_by_two_markers_is_fitted_to_them_not_a_gap(tmp_path: Path) 
         c3d.write(str(path))
 
     hide("T004", ["RFIN"], range(50, 80))  # 0.3 s from 0.5 s, mid-reach
-    hide("T006", ["RFIN", "RWRB"], range(50, 80))  # one marker left: no pose
+    hide("T005", ["RFIN", "RWRB"], range(50, 80))  # one marker left
+    hide("T006", ["RFIN", "RWRB", "RWRA"], range(50, 80))  # none: no pose
     res = ingest(root)
     q = quarantine_frame(res.problems)
-    assert "T004" not in set(q.trial_id), q.reason.tolist()
+    assert not {"T004", "T005"} & set(q.trial_id), q.reason.tolist()
     said = " | ".join(q[q.trial_id == "T006"].reason)
     assert "bird 5 (hand) has no records for 0.3" in said, said
-    kept = next(t for t in res.trials if t.trial_id == "T004")
-    assert [n.number for n in kept.poses.notes if getattr(n, "kind", "") == "two_marker_fits"] == [
-        30]
+    for trial in ("T004", "T005"):
+        kept = next(t for t in res.trials if t.trial_id == trial)
+        assert [n.number for n in kept.poses.notes if getattr(n, "kind", "") == "partial_fits"
+                and n.sensor == 5] == [30], trial  # the hand's  # fmt: skip
     rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds)
     angles = joint_angle_frame(res.trials, rec)
     truth = pd.read_parquet(root / "truth" / "joint_angles.parquet")
-    both = angles[angles.trial_id == "T004"].merge(truth, on=["subject_id", "trial_id", "time_s"],
-                                                   suffixes=("", "_true"))  # fmt: skip
+    both = angles[angles.trial_id.isin(["T004", "T005"])].merge(
+        truth, on=["subject_id", "trial_id", "time_s"], suffixes=("", "_true"))  # fmt: skip
     hidden = both[(both.time_s >= 0.5) & (both.time_s < 0.8)]
-    assert len(hidden) >= 25
+    assert len(hidden) >= 50
     for joint in DETERMINED:
         rms = np.degrees(np.sqrt(np.mean((hidden[joint] - hidden[f"{joint}_true"]) ** 2)))
         assert rms < 2.5, (joint, rms)

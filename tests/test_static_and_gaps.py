@@ -73,7 +73,7 @@ def test_a_gap_no_filling_can_bridge_names_its_cluster_and_times(
     root = _copy(occluded, tmp_path)
     path = root / "raw" / "S01" / "T003.c3d"
     c3d, labels = _c3d_and_labels(path)
-    hand = [labels.index(f"HAND{k}") for k in (1, 2, 3)]  # 1 of 4 left: no pose
+    hand = [labels.index(f"HAND{k}") for k in (1, 2, 3, 4)]  # none left: no pose
     points = c3d["data"]["points"]
     points[:3, hand, 40:60] = np.nan  # 0.2 s at 100 Hz, from 0.4 s
     c3d["data"]["points"] = points
@@ -81,7 +81,7 @@ def test_a_gap_no_filling_can_bridge_names_its_cluster_and_times(
     q = quarantine_checked(root)
     said = " | ".join(q[(q.subject_id == "S01") & (q.trial_id == "T003")].reason)
     assert "bird 5 (hand) has no records for 0.2" in said, said
-    assert "(the hand cluster: fewer than 2 of its markers seen, or only 2 for over 0.5 s)" in said
+    assert "(the hand cluster: none of its markers seen, or fewer than 3 for over 0.5 s)" in said
     assert "from t = 0.3" in said
 
 

@@ -143,7 +143,7 @@ KINDS: dict[str, RecordingKind] = {kind.name: kind for kind in (
                   "[table]", _tracker_table, "table", _table_spec),
     RecordingKind("c3d-markers", "optical markers in C3D or TRC: clusters as virtual birds "
                   "([markers])", None, "markers", _marker_spec, _marker_file, _marker_reference,
-                  "the {segment} cluster: fewer than 2 of its markers seen, or only 2 for over "
+                  "the {segment} cluster: none of its markers seen, or fewer than 3 for over "
                   "0.5 s{pelvis}"),
     RecordingKind("c3d-segments", "segment poses in C3D's ROTATION group ([segments])", None,
                   "segments", _segment_spec, _segment_file, _segment_reference),

@@ -44,7 +44,7 @@ from mocapik.body import SEGMENT_JOINT
 from mocapik.errors import MocapikError
 from mocapik.ingest.c3d_file import C3DError, read_c3d
 from mocapik.ingest.heading import FOLLOW_PELVIS, heading_rad, turned_note, turns_back
-from mocapik.ingest.partial_clusters import two_marker_poses
+from mocapik.ingest.partial_clusters import partial_poses
 from mocapik.ingest.pelvis import pelvis_completed
 from mocapik.ingest.pointer import PointerSpec, pointer_spec
 from mocapik.ingest.problems import Repair
@@ -624,12 +624,12 @@ def marker_records(trial: MarkerTrial, model: MarkerModel) -> tuple[FloatArray, 
                                          current[:, c, :k], float(np.median(fits))))  # fmt: skip
     # After the shape check, which judges the full fits alone (as the residual note does).
     full_rms = rms.copy()
-    two = two_marker_poses(reference, current, quat, origin, rms, trial.time_s)
+    partial = partial_poses(reference, current, quat, origin, rms, trial.time_s)
     for c, (b, seg) in enumerate(birds):
-        if two[c]:
-            notes.append(Repair(f"{seg} cluster: {two[c]} frame(s) that see 2 of its markers "
-                                "fitted to them, the turn about their line interpolated", sensor=b,
-                                kind="two_marker_fits", number=int(two[c])))  # fmt: skip
+        if partial[c]:
+            notes.append(Repair(f"{seg} cluster: {partial[c]} frame(s) that see 1 or 2 of its "
+                                "markers placed by them, the rest of the pose interpolated",
+                                sensor=b, kind="partial_fits", number=int(partial[c])))  # fmt: skip
     for seg in (seg for _, seg in birds if set(model.spec.clusters[seg]) & set(model.unseen)):
         left_out = [m for m in model.spec.clusters[seg] if m in model.unseen]
         notes.append(f"{seg} cluster: fitted without {', '.join(left_out)}, which the static "
