@@ -234,13 +234,25 @@ def test_a_static_held_seated_is_said_to_be_held(tmp_path: Path) -> None:
     assert calibration["static_posture"].str.startswith("held").all()
 
 
+def _hide(root: Path, trial: str, names: list[str], frames: list[int] | range) -> None:
+    """Markers ``names`` of subject S01's ``trial`` made unseen (NaN) in ``frames``, in place."""
+    import ezc3d
+
+    path = root / "raw" / "S01" / f"{trial}.c3d"
+    c3d = ezc3d.c3d(str(path))
+    labels = list(c3d["parameters"]["POINT"]["LABELS"]["value"])
+    points = c3d["data"]["points"]
+    points[:3, [labels.index(n) for n in names], np.array(frames)[:, None]] = np.nan
+    c3d["data"]["points"] = points
+    c3d.write(str(path))
+
+
 def test_frames_without_the_pelvis_are_bridged_not_a_gap_of_every_cluster(tmp_path: Path) -> None:
     """A frame seeing fewer than 3 of the pelvis's markers placed HPT nowhere: a gap in every
     cluster, which beside a cluster's own short gaps made one too long to fill (on the main of
     2026-12-25, 9db8dbf: this T004 set aside, "the hand cluster: fewer than 3 of its markers
     seen, or the pelvis"). Stretches up to 0.2 s are interpolated and noted, and the trial's
     angles stay with the truth; a longer stretch is still a gap, named."""
-    import ezc3d
 
     from mocapik.ingest.load import ingest
     from mocapik.ingest.problems import quarantine_frame
@@ -250,18 +262,10 @@ def test_frames_without_the_pelvis_are_bridged_not_a_gap_of_every_cluster(tmp_pa
     write_dataset(generate(SynthOptions(subjects=1, repetitions=1, seed=5, format="c3d-markers",
                                         marker_set="plug-in-gait", static=True)), root)  # fmt: skip
 
-    def hide(trial: str, names: list[str], frames: list[int]) -> None:
-        path = root / "raw" / "S01" / f"{trial}.c3d"
-        c3d = ezc3d.c3d(str(path))
-        labels = list(c3d["parameters"]["POINT"]["LABELS"]["value"])
-        points = c3d["data"]["points"]
-        points[:3, [labels.index(n) for n in names], np.array(frames)[:, None]] = np.nan
-        c3d["data"]["points"] = points
-        c3d.write(str(path))
-
-    hide("T004", ["LASI", "RASI"], list(range(60, 63)))  # 0.03 s without the pelvis
-    hide("T004", ["RFIN", "RWRB", "RWRA"], [*range(56, 60), *range(63, 67)])  # the hand's gaps
-    hide("T006", ["LASI", "RASI"], list(range(60, 90)))  # 0.3 s: longer than a bridge
+    _hide(root, "T004", ["LASI", "RASI"], list(range(60, 63)))  # 0.03 s without the pelvis
+    hand = [*range(56, 60), *range(63, 67)]  # the hand's own gaps, beside the pelvis's
+    _hide(root, "T004", ["RFIN", "RWRB", "RWRA"], hand)
+    _hide(root, "T006", ["LASI", "RASI"], list(range(60, 90)))  # 0.3 s: longer than a bridge
     res = ingest(root)
     q = quarantine_frame(res.problems)
     assert "T004" not in set(q.trial_id), q.reason.tolist()
@@ -286,7 +290,6 @@ def test_a_hand_seen_by_one_or_two_markers_is_placed_by_them_not_a_gap(tmp_path:
     9db8dbf). Now those frames are placed by the markers seen, the rest of the pose
     interpolated: the trials are kept, noted, and their angles stay with the truth. With no
     marker of the hand seen it is still a gap, named."""
-    import ezc3d
 
     from mocapik.ingest.load import ingest
     from mocapik.ingest.problems import quarantine_frame
@@ -296,18 +299,9 @@ def test_a_hand_seen_by_one_or_two_markers_is_placed_by_them_not_a_gap(tmp_path:
     write_dataset(generate(SynthOptions(subjects=1, repetitions=1, seed=5, format="c3d-markers",
                                         marker_set="plug-in-gait", static=True)), root)  # fmt: skip
 
-    def hide(trial: str, names: list[str], frames: range) -> None:
-        path = root / "raw" / "S01" / f"{trial}.c3d"
-        c3d = ezc3d.c3d(str(path))
-        labels = list(c3d["parameters"]["POINT"]["LABELS"]["value"])
-        points = c3d["data"]["points"]
-        points[:3, [labels.index(n) for n in names], np.array(frames)[:, None]] = np.nan
-        c3d["data"]["points"] = points
-        c3d.write(str(path))
-
-    hide("T004", ["RFIN"], range(50, 80))  # 0.3 s from 0.5 s, mid-reach
-    hide("T005", ["RFIN", "RWRB"], range(50, 80))  # one marker left
-    hide("T006", ["RFIN", "RWRB", "RWRA"], range(50, 80))  # none: no pose
+    _hide(root, "T004", ["RFIN"], range(50, 80))  # 0.3 s from 0.5 s, mid-reach
+    _hide(root, "T005", ["RFIN", "RWRB"], range(50, 80))  # one marker left
+    _hide(root, "T006", ["RFIN", "RWRB", "RWRA"], range(50, 80))  # none: no pose
     res = ingest(root)
     q = quarantine_frame(res.problems)
     assert not {"T004", "T005"} & set(q.trial_id), q.reason.tolist()
