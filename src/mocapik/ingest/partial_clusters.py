@@ -45,24 +45,36 @@ def partial_poses(reference: FloatArray, current: FloatArray, quat: FloatArray,
     known = np.asarray(np.isfinite(reference).all(axis=-1))  # (C, K): not padding
     seen = np.asarray(np.isfinite(current).all(axis=-1)) & known[None]
     centred = reference - np.nanmean(reference, axis=1, keepdims=True)
+    period = float(np.median(np.diff(time_s))) if len(time_s) > 1 else 0.0
     for c in range(reference.shape[0]):
-        fitted = np.flatnonzero(np.isfinite(quat[:, c, 0]))
-        partial = np.flatnonzero(~np.isfinite(quat[:, c, 0]) & (seen[:, c].sum(axis=1) > 0))
-        if len(fitted) < 2 or not len(partial):
-            continue
-        after = np.searchsorted(fitted, partial)
-        inside = (after > 0) & (after < len(fitted))
-        at, after = partial[inside], after[inside]
-        prev, nxt = fitted[after - 1], fitted[after]
-        span = time_s[nxt] - time_s[prev]
-        period = float(np.median(np.diff(time_s))) if len(time_s) > 1 else 0.0
-        near = (span > INTERPOLATED_S + 1.5 * period) & (span <= PARTIAL_SPAN_S)
-        at, prev, nxt = at[near], prev[near], nxt[near]
+        fitted = np.isfinite(quat[:, c, 0])
+        at, prev, nxt = between_known(fitted, ~fitted & seen[:, c].any(axis=1), time_s,
+                                      INTERPOLATED_S + 1.5 * period, PARTIAL_SPAN_S)  # fmt: skip
         if len(at):
             _fill(centred[c], current[:, c], seen[:, c], quat[:, c], pos[:, c], rms[:, c],
                   time_s, at, prev, nxt)  # fmt: skip
             filled[c] = len(at)
     return filled
+
+
+def between_known(known: NDArray[np.bool_], wanted: NDArray[np.bool_], time_s: FloatArray,
+                  shortest_s: float, longest_s: float,
+                  ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:  # fmt: skip
+    """The frames ``wanted`` (T,) between two ``known`` (T,) frames, and those two frames.
+
+    Only stretches whose known frames are more than ``shortest_s`` and at most ``longest_s``
+    apart [s] (times ``time_s``, (T,)) count; frames before the first known frame or after the
+    last have none. Returns the frames, and the known frame before and after each.
+    """
+    known_at = np.flatnonzero(known)
+    wanted_at = np.flatnonzero(wanted)
+    after = np.searchsorted(known_at, wanted_at)
+    inside = (after > 0) & (after < len(known_at))
+    at, after = wanted_at[inside], after[inside]
+    prev, nxt = known_at[after - 1], known_at[after]
+    span = time_s[nxt] - time_s[prev]
+    keep = (span > shortest_s) & (span <= longest_s)
+    return at[keep], prev[keep], nxt[keep]
 
 
 def _fill(centred: FloatArray, current: FloatArray, seen: NDArray[np.bool_], quat: FloatArray,

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from mocapik.ingest.partial_clusters import between_known
 from mocapik.ingest.problems import Repair
 from mocapik.ingest.rigid import rigid_fit
 
@@ -51,16 +52,10 @@ def _bridged(points: FloatArray, time_s: FloatArray, longest_s: float) -> FloatA
     A frame not seen between seen frames at most ``longest_s`` apart is interpolated linearly
     between them; other frames are left as they are.
     """
-    seen = np.flatnonzero(np.all(np.isfinite(points), axis=(1, 2)))
-    missing = np.flatnonzero(~np.all(np.isfinite(points), axis=(1, 2)))
-    if len(seen) < 2 or not len(missing):
+    seen = np.all(np.isfinite(points), axis=(1, 2))
+    at, prev, nxt = between_known(seen, ~seen, time_s, -np.inf, longest_s)
+    if not len(at):
         return points
-    after = np.searchsorted(seen, missing)
-    inside = (after > 0) & (after < len(seen))
-    at, after = missing[inside], after[inside]
-    prev, nxt = seen[after - 1], seen[after]
-    short = time_s[nxt] - time_s[prev] <= longest_s
-    at, prev, nxt = at[short], prev[short], nxt[short]
     w = ((time_s[at] - time_s[prev]) / (time_s[nxt] - time_s[prev]))[:, None, None]
     out = points.copy()
     out[at] = (1.0 - w) * points[prev] + w * points[nxt]
