@@ -462,10 +462,14 @@ def marker_positions(q, sample_geometry, joff, jax, parent, offset, out):  # typ
 
 
 @nb.njit(cache=True)
-def marker_residuals(q, sample_geometry, joff, jax, parent, offset, meas, rms_mm, max_mm, each_mm):  # type: ignore[no-untyped-def]
-    """Per sample, the RMS and largest distance [mm] of model markers from ``meas`` (N, M, 3).
+def marker_residuals(  # type: ignore[no-untyped-def]
+    q, sample_geometry, joff, jax, parent, offset, meas, column, rms_mm, max_mm, each_mm
+):
+    """Per sample, the RMS and largest distance [mm] of model markers from their measurements.
 
-    ``each_mm`` (N, M) gets every marker's distance. A marker with a non-finite measurement
+    Marker k (``parent`` (K,), ``offset`` (S, K, 3)) is measured in column ``column[k]`` of
+    ``meas`` (N, C, 3), and ``each_mm`` (N, at least max(column) + 1) gets its distance in
+    that column (the others are left as they are). A marker with a non-finite measurement
     makes the RMS and the largest non-finite (as numpy's would).
     """
     pos = np.empty((14, 3))
@@ -478,11 +482,12 @@ def marker_residuals(q, sample_geometry, joff, jax, parent, offset, meas, rms_mm
         total = 0.0
         worst = -np.inf
         for m in range(parent.shape[0]):
-            d0 = x[m, 0] - meas[i, m, 0]
-            d1 = x[m, 1] - meas[i, m, 1]
-            d2 = x[m, 2] - meas[i, m, 2]
+            c = column[m]
+            d0 = x[m, 0] - meas[i, c, 0]
+            d1 = x[m, 1] - meas[i, c, 1]
+            d2 = x[m, 2] - meas[i, c, 2]
             e = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * 1000.0
-            each_mm[i, m] = e
+            each_mm[i, c] = e
             total += e * e
             if worst == worst and not e <= worst:  # larger, or NaN (kept once seen)
                 worst = e
@@ -531,5 +536,5 @@ def prepare(solver: bool = True, helpers: bool = True) -> None:
                      np.ones(14), limits, 1, 1, 1e-5, q, np.zeros(1, dtype=np.int64))  # fmt: skip
     if helpers:
         segment_points(q, one, joff, jax, one, meas, np.empty((1, 1, 3)))
-        marker_residuals(q, one, joff, jax, one, offset, meas, np.empty(1), np.empty(1),
-                         np.empty((1, 1)))  # fmt: skip
+        marker_residuals(q, one, joff, jax, one, offset, meas, np.zeros(1, dtype=np.int64),
+                         np.empty(1), np.empty(1), np.empty((1, 1), dtype=np.float32))  # fmt: skip

@@ -34,7 +34,9 @@ from mocapik.reconstruct.params import ReconstructParams
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-IK_LANDMARKS = tuple(i for i, name in enumerate(LANDMARKS) if name != "HPT")
+IK_COLUMNS = slice(1, len(LANDMARKS))  # every landmark but HPT (OpenSim weighs it 0 too)
+IK_LANDMARKS = tuple(range(len(LANDMARKS)))[IK_COLUMNS]
+assert LANDMARKS[0] == "HPT"
 ELBOW = JOINT_NAMES.index("elbow_flexion")
 
 
@@ -163,12 +165,14 @@ def _reconstruct_group(
     axis_joint = np.repeat(bird_joint, 3)
     lengths = np.array([len(t.poses.time_s) for t in trials], dtype=np.int64)
     trial_start = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
-    lm_meas = np.ascontiguousarray(np.concatenate([t.landmarks_m[:, list(IK_LANDMARKS)]
-                                                   for t in trials]))  # fmt: skip
-    axis_meas = np.ascontiguousarray(
-        np.concatenate([_axis_points(t.poses.pos_m, t.poses.rot_bird_to_L, p.axis_length_m)
-                        for t in trials])
-    )
+    # Pass 2's measurements, landmarks then bird-axis points, written in place: the dataset's
+    # largest arrays, so no stacked copies of them.
+    n_lm = len(IK_LANDMARKS)
+    meas = np.empty((int(trial_start[-1]), n_lm + len(axis_joint), 3))
+    for t, a, b in zip(trials, trial_start[:-1], trial_start[1:], strict=True):
+        meas[a:b, :n_lm] = t.landmarks_m[:, IK_COLUMNS]
+        meas[a:b, n_lm:] = _axis_points(t.poses.pos_m, t.poses.rot_bird_to_L, p.axis_length_m)
+    lm_meas = meas[:, :n_lm]
     prior = p.prior_weight * np.asarray(p.prior_joint_weights, dtype=np.float64)
     q_start = np.repeat(seated_start_posture()[None], len(trials), axis=0)
 
@@ -182,15 +186,14 @@ def _reconstruct_group(
     sub_start = np.concatenate([[0], np.cumsum(sub_len)]).astype(np.int64)
     q1 = np.empty((len(sub), 14))
     it1 = np.empty(len(sub), dtype=np.int64)
-    kernel.solve_trials(np.ascontiguousarray(lm_meas[sub]), sub_start, geom_index, q_start, joff,
+    kernel.solve_trials(lm_meas[sub], sub_start, geom_index, q_start, joff,
                         jax, lm_parent, lm_offset, np.ones(len(lm_parent)), prior, limits,
                         p.first_iterations, p.max_iterations, p.tolerance_rad, q1, it1)  # fmt: skip
 
     # Each bird-axis point in its segment's frame: the subject's mean over pass-1 samples.
     sample_geom = np.repeat(geom_index, sub_len)
     local = np.empty((len(sub), len(axis_joint), 3))
-    kernel.segment_points(q1, sample_geom, joff, jax, axis_joint,
-                          np.ascontiguousarray(axis_meas[sub]), local)  # fmt: skip
+    kernel.segment_points(q1, sample_geom, joff, jax, axis_joint, meas[sub, n_lm:], local)
     axis_offset = np.stack([local[sample_geom == s].mean(axis=0) for s in range(len(subjects))])
     for s, sid in enumerate(subjects):  # a static trial places the birds directly
         a = anthropometry[sid]
@@ -205,7 +208,6 @@ def _reconstruct_group(
     offset = np.ascontiguousarray(np.concatenate([lm_offset, axis_offset], axis=1))
     weight = np.concatenate([np.ones(len(lm_parent)),
                              np.full(len(axis_joint), p.orientation_weight)])  # fmt: skip
-    meas = np.ascontiguousarray(np.concatenate([lm_meas, axis_meas], axis=1))
     q = np.empty((len(meas), 14))
     iters = np.empty(len(meas), dtype=np.int64)
     q_first = np.ascontiguousarray(q1[sub_start[:-1]])
@@ -216,13 +218,10 @@ def _reconstruct_group(
     # Residuals over the landmarks measured (without a head sensor, not the head's).
     seen = np.flatnonzero(np.any(np.isfinite(lm_meas[..., 0]), axis=0))
     rms_mm, max_mm = np.empty(len(q)), np.empty(len(q))
-    each_mm = np.full((len(q), len(lm_parent)), np.nan)
-    seen_mm = np.empty((len(q), len(seen)))
+    each_mm = np.full((len(q), len(lm_parent)), np.nan, dtype=np.float32)
     kernel.marker_residuals(q, np.repeat(geom_index, lengths), joff, jax, lm_parent[seen],
-                            np.ascontiguousarray(lm_offset[:, seen]),
-                            np.ascontiguousarray(lm_meas[:, seen]), rms_mm, max_mm,
-                            seen_mm)  # fmt: skip
-    each_mm[:, seen] = seen_mm
+                            np.ascontiguousarray(lm_offset[:, seen]), meas, seen, rms_mm,
+                            max_mm, each_mm)  # fmt: skip
     return Reconstruction(
         q_rad=q,
         residual_rms_mm=rms_mm,
@@ -230,7 +229,7 @@ def _reconstruct_group(
         iterations=iters,
         trial_start=trial_start,
         linkages=linkages,
-        residual_landmark_mm=each_mm.astype(np.float32),
+        residual_landmark_mm=each_mm,
     )
 
 
