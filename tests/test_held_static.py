@@ -35,8 +35,10 @@ TORSO, UPPER_ARM = SEGMENT_JOINT["torso"], SEGMENT_JOINT["upper_arm"]  # their j
 
 
 def _options(posture: str, **extra: Any) -> SynthOptions:
-    return SynthOptions(subjects=2, repetitions=1, geometry="departing", static=True,
-                        static_posture=posture, seed=4, **extra)  # type: ignore[arg-type]
+    """The held-static datasets' options; ``extra`` adds to them or replaces them (``seed``)."""
+    chosen: dict[str, Any] = {"subjects": 2, "repetitions": 1, "geometry": "departing",
+                              "static": True, "static_posture": posture, "seed": 4}
+    return SynthOptions(**{**chosen, **extra})
 
 
 def _write(tmp: pytest.TempPathFactory, posture: str, **extra: Any) -> Path:
@@ -209,6 +211,26 @@ def test_a_t_pose_static_calibrates_the_straight_arm(upright: Path, tmp_path: Pa
     elbow_known = _scores(root)  # measured: 2.67 mm, the shoulder 4.2 degrees
     assert elbow_known["residual_mm"] <= 4.0, elbow_known["residual_mm"]
     assert elbow_known["shoulder_deg"] <= 6.0, elbow_known["shoulder_deg"]
+
+
+@pytest.mark.parametrize("seed", [2, 20])
+def test_a_t_pose_near_the_shoulders_gimbal_lock_calibrates_other_subjects(
+        tmp_path_factory: pytest.TempPathFactory, seed: int) -> None:  # fmt: skip
+    """With the arm held out sideways, shoulder flexion and axial rotation turn about one line
+    (the Euler angles' gimbal lock), and an arm whose own hang departs from the template's by
+    a few degrees forward is there only at flexion near 90 degrees. Old main started the held
+    solve at zero flexion and stopped in the valley, the arm a few degrees off: median
+    residuals 9.3 and 4.5 mm on these seeds' subjects (0.55 and 0.58 with a zero-posture
+    static), up to 28 mm at one subject's fingertip."""
+    zero = _scores(_write(tmp_path_factory, "zero", seed=seed), seed=seed)
+    held = _scores(_write(tmp_path_factory, "t-pose", seed=seed), seed=seed)
+    assert not len(held["problems"])
+    # Measured: 0.95 and 1.41 mm; the upper arm in the torso 1.36 and 0.88 degrees.
+    assert held["residual_mm"] <= zero["residual_mm"] + 1.0, (held["residual_mm"],
+                                                              zero["residual_mm"])
+    assert held["shoulder_deg"] <= 1.5, held["shoulder_deg"]
+    for name in ARM_AND_TRUNK + SHOULDER:  # measured: 0.1-2.3, upperarm_axial_rotation the worst
+        assert held["centred"][name] <= 2.5, (name, held["centred"])
 
 
 def test_plug_in_gaits_offsets_turn_with_a_held_static(tmp_path_factory: pytest.TempPathFactory,

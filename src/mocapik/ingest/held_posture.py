@@ -44,6 +44,8 @@ HANGS_FROM = {"T1": "HPT", "SC": "T1", "GH": "SC", "EJC": "GH", "WJC": "EJC", "F
               "HNJ": "T1", "EYE": "HNJ", "TRL": "HNJ", "TRR": "HNJ"}  # fmt: skip
 PRIOR_WEIGHT = 1e-3  # pulls the angles no landmark decides (the neck-head split) toward zero
 ELBOW, EJC = JOINT_NAMES.index("elbow_flexion"), LANDMARKS.index("EJC")
+SHOULDER_FLEXION = JOINT_NAMES.index("shoulder_flexion")
+FLEXION_STARTS_DEG = (-90.0, -45.0, 45.0, 90.0)  # the shoulder's other starts (:func:`_starts`)
 # The elbow's axis from the reaches (:func:`hinge_axis`) weighs as a landmark this far along it
 # [m]: one degree off it costs as much as 17 mm of a landmark.
 AXIS_LEVER_M = 1.0
@@ -162,10 +164,34 @@ def solve_held_posture(linkage: Linkage, held_m: FloatArray,
             return np.concatenate(parts)
 
         lo, hi = linkage.limits_rad[free, 0], linkage.limits_rad[free, 1]
-        fit = least_squares(residual, np.clip(q[free], lo, hi), bounds=(lo, hi),
-                            xtol=1e-12, ftol=1e-12)  # fmt: skip
-        q[free] = fit.x
+        best = None
+        for start in _starts(q, free):
+            fit = least_squares(residual, np.clip(start, lo, hi), bounds=(lo, hi),
+                                xtol=1e-12, ftol=1e-12)  # fmt: skip
+            if best is None or fit.cost < best.cost:
+                best = fit
+        assert best is not None
+        q[free] = best.x
     return q
+
+
+def _starts(q: FloatArray, free: list[int]) -> list[FloatArray]:
+    """Where a segment's solve starts (its free angles): ``q``, and for the shoulder more.
+
+    The shoulder's also start from flexion at :data:`FLEXION_STARTS_DEG` (clipped to the
+    limits by the caller). With the arm held out sideways, flexion turns the upper arm about
+    its own line, as axial rotation does (the Euler angles' gimbal lock): an arm a few
+    degrees forward of the template's there is reached only with flexion near 90 degrees,
+    and a search from zero stops in the valley between. The best fit of the starts is kept.
+    """
+    starts = [q[free].copy()]
+    if SHOULDER_FLEXION in free:
+        k = free.index(SHOULDER_FLEXION)
+        for f in np.radians(FLEXION_STARTS_DEG):
+            x = q[free].copy()
+            x[k] = f
+            starts.append(x)
+    return starts
 
 
 def _references(held_m: FloatArray, seen: list[int]) -> tuple[list[int], NDArray[np.bool_]]:
