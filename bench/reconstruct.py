@@ -13,7 +13,8 @@
     error's constant per-subject offsets are reported apart (``*_with_digitising_error``);
 (b2) biorbd's extended-Kalman-filter marker IK (``KalmanReconsMarkers``) on the same frames,
     its model written from each subject's linkage (tests/oracles/biorbd_ik.py, FK checked
-    against mocapik's to 1e-12), one thread, against mocapik's reconstruction on one process;
+    against mocapik's to 1e-12), one thread, against mocapik's reconstruction on one process
+    (``--repeats`` runs of each, interleaved; their medians count);
 (d) the optical variant (bench/optical.py, also run alone): synthetic C3D markers with skin motion
     and occlusions, mocapik and OpenSim's IK given the same markers, joint by joint (``optical_*``);
 (c) ``scipy.optimize.least_squares`` per sample (the same residuals as mocapik's landmark
@@ -49,7 +50,7 @@ from mocapik.joints import JOINT_NAMES, LIMITS_RAD
 from mocapik.linkage import forward_kinematics
 from mocapik.osim import to_osim
 from mocapik.parallel import Execution, default_workers
-from mocapik.pipeline.config import load_config, stage_params
+from mocapik.pipeline.config import StageParams, load_config, stage_params
 from mocapik.pipeline.record import TaskMap
 from mocapik.pipeline.subjects import ingest_and_reconstruct, reconstruct_ingested
 from mocapik.reconstruct.solve import Reconstruction, reconstruct
@@ -158,6 +159,34 @@ def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame
     return figures, t_os, n_os, t_bd
 
 
+def _one_thread_against_biorbd(res: IngestResult, rec: Reconstruction, params: StageParams,
+                               n_trials: int, repeats: int) -> tuple[list[float], list[float]]:
+    """Seconds of mocapik's whole reconstruction on one process and one thread, and of
+    biorbd's filter on the ``n_trials`` trials :func:`_against_opensim` compares, ``repeats``
+    runs of each, interleaved (this machine is shared: their ratio should not depend on which
+    ran at a busier moment). biorbd's models are built untimed, once per subject."""
+    picks = np.linspace(0, len(res.trials) - 1, n_trials).round().astype(int)
+    one, bd = [], []
+    with tempfile.TemporaryDirectory() as tmp, threadpool_limits(limits=1):
+        models: dict[str, object] = {}
+        for sid in sorted({res.trials[k].subject_id for k in picks}):
+            (Path(tmp) / sid).mkdir()
+            models[sid] = biorbd_ik.load(rec.linkages[sid], Path(tmp) / sid)
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            again = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds,
+                                params.reconstruct)  # fmt: skip
+            one.append(time.perf_counter() - t0)
+            assert np.array_equal(again.q_rad, rec.q_rad)
+            t0 = time.perf_counter()
+            for k in picks:
+                trial = res.trials[k]
+                biorbd_ik.solve(models[trial.subject_id], trial.landmarks_m,
+                                res.dataset.spec.sampling_hz)  # fmt: skip
+            bd.append(time.perf_counter() - t0)
+    return one, bd
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, help="write the figures to this file")
@@ -208,17 +237,13 @@ def main() -> None:
                                                     if o.measured is not None]))  # fmt: skip
     n_frames = len(staged_q)
     res = ingest(root, execution=execution)  # the trials in memory, for the comparisons
-    one_process = []  # the reconstruction on one process and one thread, as biorbd runs
-    for _ in range(args.repeats):
-        with threadpool_limits(limits=1):
-            t0 = time.perf_counter()
-            rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds,
-                              params.reconstruct)  # fmt: skip
-            one_process.append(time.perf_counter() - t0)
-    t_one = float(np.median(one_process))
+    rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds, params.reconstruct)
     assert np.array_equal(rec.q_rad, staged_q), "in-memory and streamed stages differ"
 
-    compared, t_os, n_os, t_bd = _against_opensim(res, rec, truth, args.opensim_trials)
+    compared, t_os, n_os, _ = _against_opensim(res, rec, truth, args.opensim_trials)
+    one_process, biorbd_runs = _one_thread_against_biorbd(res, rec, params, args.opensim_trials,
+                                                          args.repeats)  # fmt: skip
+    t_one, t_bd = float(np.median(one_process)), float(np.median(biorbd_runs))
     # The issue's accuracy targets hold for tracker noise without the digitising error (a
     # constant per subject, reported apart): the same subjects, motion and tracker noise.
     plain_root = builtin_dataset(replace(BUILTIN_OPTIONS, digitising=False))
@@ -257,6 +282,8 @@ def main() -> None:
         "frames_per_s_mocapik_one_process": n_frames / t_one,
         "frames_per_s_biorbd": n_os / t_bd,
         "ratio_over_biorbd": (n_frames / t_one) / (n_os / t_bd),
+        "seconds_one_process_runs": [round(t, 3) for t in one_process],
+        "seconds_biorbd_runs": [round(t, 3) for t in biorbd_runs],
         "biorbd": "KalmanReconsMarkers on the landmarks (HPT left out, as OpenSim weighs it 0), "
                   "one thread, from the seated start posture (tests/oracles/biorbd_ik.py)",
         **accuracy,
