@@ -63,17 +63,18 @@ TARGETS = {"ratio_over_opensim": (">=", 100.0), "seconds_ingest_and_reconstruct"
            "ratio_over_biorbd": (">=", 50.0),
            "joints_determined_at_least_as_accurate_as_biorbd": (">=", 11)}
 def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame,
-                     n_trials: int) -> tuple[dict[str, object], float, int, float]:  # fmt: skip
+                     n_trials: int) -> tuple[dict[str, object], float, int]:  # fmt: skip
     """Accuracy against the truth of mocapik's, OpenSim's and biorbd's IK on ``n_trials``
     trials spread over ``res`` (an ingest) and ``rec`` (its reconstruction): the figures,
-    OpenSim's seconds and its frames, biorbd's seconds (the same frames, one thread)."""
+    OpenSim's seconds and its frames (biorbd's are timed by
+    :func:`_one_thread_against_biorbd`)."""
     picks = np.linspace(0, len(res.trials) - 1, n_trials).round().astype(int)
     err_os, err_mk, q_os_all, q_mk_all, q_ref_all = [], [], [], [], []
     err_bd, q_bd_all, err_mk_bd, q_mk_bd, q_ref_bd = [], [], [], [], []
     ax_all: list[np.ndarray] = []
     ax_bd: list[np.ndarray] = []
     diverged = 0
-    t_os, n_os, t_bd = 0.0, 0, 0.0
+    t_os, n_os = 0.0, 0
     models: dict[str, object] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for k in picks:
@@ -90,10 +91,8 @@ def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame
                 folder.mkdir()
                 models[trial.subject_id] = biorbd_ik.load(rec.linkages[trial.subject_id], folder)
             with threadpool_limits(limits=1):
-                t0 = time.perf_counter()
                 q_bd = biorbd_ik.solve(models[trial.subject_id], trial.landmarks_m,
                                        res.dataset.spec.sampling_hz)  # fmt: skip
-                t_bd += time.perf_counter() - t0
             ref = truth_at(truth, trial.subject_id, trial.trial_id, times)
             q_mk = rec.q_rad[rec.trial_start[k] : rec.trial_start[k + 1]]
             err_os.append(q_os - ref)
@@ -156,7 +155,7 @@ def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame
             np.sum(rms_mk_bd[DETERMINED] <= rms_bd[DETERMINED]) + (head_mk_bd <= head_bd)),
         "biorbd_trials_diverged": diverged,
     }  # fmt: skip
-    return figures, t_os, n_os, t_bd
+    return figures, t_os, n_os
 
 
 def _one_thread_against_biorbd(res: IngestResult, rec: Reconstruction, params: StageParams,
@@ -240,7 +239,7 @@ def main() -> None:
     rec = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds, params.reconstruct)
     assert np.array_equal(rec.q_rad, staged_q), "in-memory and streamed stages differ"
 
-    compared, t_os, n_os, _ = _against_opensim(res, rec, truth, args.opensim_trials)
+    compared, t_os, n_os = _against_opensim(res, rec, truth, args.opensim_trials)
     one_process, biorbd_runs = _one_thread_against_biorbd(res, rec, params, args.opensim_trials,
                                                           args.repeats)  # fmt: skip
     t_one, t_bd = float(np.median(one_process)), float(np.median(biorbd_runs))
@@ -251,7 +250,7 @@ def main() -> None:
     plain_rec = reconstruct(plain.trials, plain.anthropometry, plain.dataset.spec.birds,
                             params.reconstruct)  # fmt: skip
     plain_truth = pd.read_parquet(plain_root / "truth" / "joint_angles.parquet")
-    accuracy, _, _, _ = _against_opensim(plain, plain_rec, plain_truth, args.opensim_trials)
+    accuracy, _, _ = _against_opensim(plain, plain_rec, plain_truth, args.opensim_trials)
     picks = np.linspace(0, len(res.trials) - 1, args.opensim_trials).round().astype(int)
 
     # scipy: landmark residuals per sample, warm-started, bounds = limits.

@@ -164,14 +164,9 @@ def solve_held_posture(linkage: Linkage, held_m: FloatArray,
             return np.concatenate(parts)
 
         lo, hi = linkage.limits_rad[free, 0], linkage.limits_rad[free, 1]
-        best = None
-        for start in _starts(q, free):
-            fit = least_squares(residual, np.clip(start, lo, hi), bounds=(lo, hi),
-                                xtol=1e-12, ftol=1e-12)  # fmt: skip
-            if best is None or fit.cost < best.cost:
-                best = fit
-        assert best is not None
-        q[free] = best.x
+        fits = [least_squares(residual, np.clip(start, lo, hi), bounds=(lo, hi),
+                              xtol=1e-12, ftol=1e-12) for start in _starts(q, free)]  # fmt: skip
+        q[free] = min(fits, key=lambda fit: fit.cost).x
     return q
 
 
