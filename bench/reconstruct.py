@@ -75,8 +75,8 @@ def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame
     ax_bd: list[np.ndarray] = []
     diverged = 0
     t_os, n_os = 0.0, 0
-    models: dict[str, object] = {}
     with tempfile.TemporaryDirectory() as tmp:
+        models = _biorbd_models(res, rec, picks, Path(tmp))
         for k in picks:
             trial = res.trials[k]
             (Path(tmp) / "m.osim").write_text(to_osim(rec.linkages[trial.subject_id]))
@@ -86,10 +86,6 @@ def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame
             q_os, times = solve(Path(tmp) / "m.osim", Path(tmp) / "m.trc")
             t_os += time.perf_counter() - t0
             n_os += len(times)
-            if trial.subject_id not in models:  # one model per subject, built untimed
-                folder = Path(tmp) / trial.subject_id
-                folder.mkdir()
-                models[trial.subject_id] = biorbd_ik.load(rec.linkages[trial.subject_id], folder)
             with threadpool_limits(limits=1):
                 q_bd = biorbd_ik.solve(models[trial.subject_id], trial.landmarks_m,
                                        res.dataset.spec.sampling_hz)  # fmt: skip
@@ -158,6 +154,16 @@ def _against_opensim(res: IngestResult, rec: Reconstruction, truth: pd.DataFrame
     return figures, t_os, n_os
 
 
+def _biorbd_models(res: IngestResult, rec: Reconstruction, picks: np.ndarray,
+                   folder: Path) -> dict[str, object]:  # fmt: skip
+    """biorbd's model of each subject of the trials ``picks``, written under ``folder``."""
+    models: dict[str, object] = {}
+    for sid in sorted({res.trials[k].subject_id for k in picks}):
+        (folder / sid).mkdir()
+        models[sid] = biorbd_ik.load(rec.linkages[sid], folder / sid)
+    return models
+
+
 def _one_thread_against_biorbd(res: IngestResult, rec: Reconstruction, params: StageParams,
                                n_trials: int, repeats: int) -> tuple[list[float], list[float]]:
     """Seconds of mocapik's whole reconstruction on one process and one thread, and of
@@ -167,10 +173,7 @@ def _one_thread_against_biorbd(res: IngestResult, rec: Reconstruction, params: S
     picks = np.linspace(0, len(res.trials) - 1, n_trials).round().astype(int)
     one, bd = [], []
     with tempfile.TemporaryDirectory() as tmp, threadpool_limits(limits=1):
-        models: dict[str, object] = {}
-        for sid in sorted({res.trials[k].subject_id for k in picks}):
-            (Path(tmp) / sid).mkdir()
-            models[sid] = biorbd_ik.load(rec.linkages[sid], Path(tmp) / sid)
+        models = _biorbd_models(res, rec, picks, Path(tmp))
         for _ in range(repeats):
             t0 = time.perf_counter()
             again = reconstruct(res.trials, res.anthropometry, res.dataset.spec.birds,
