@@ -258,11 +258,13 @@ def _held_statics(sid: str, rows: list[dict[str, object]], facts_of: dict[str, F
         if points is None:
             continue
         upper, fore = points[1] - points[0], points[2] - points[1]
-        held = [f"the elbow bent {angle:.0f} degrees, not the zero posture's straight arm"
-                for angle in [_angle_deg(upper, fore)] if angle > HELD_ELBOW_DEG]
-        held += [f"the upper arm {angle:.0f} degrees from hanging" for angle in
-                 ([] if up is None else [_angle_deg(upper, -np.asarray(up))])
-                 if angle > HELD_ARM_DEG]  # fmt: skip
+        held = []
+        elbow = _angle_deg(upper, fore)
+        if elbow > HELD_ELBOW_DEG:
+            held.append(f"the elbow bent {elbow:.0f} degrees, not the zero posture's straight arm")
+        arm = 0.0 if up is None else _angle_deg(upper, -np.asarray(up))
+        if arm > HELD_ARM_DEG:
+            held.append(f"the upper arm {arm:.0f} degrees from hanging")
         if held:
             r["posture"] = "held"
             survey.notes.append(f"{sid}: the static trial holds {' and '.join(held)}: posture "
