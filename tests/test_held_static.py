@@ -252,6 +252,35 @@ def test_plug_in_gaits_offsets_turn_with_a_held_static(tmp_path_factory: pytest.
         assert held["centred"][name] <= limit, (name, held["centred"])
 
 
+def test_a_held_statics_links_take_the_reaches_lengths(tmp_path_factory: pytest.TempPathFactory,
+                                                       ) -> None:  # fmt: skip
+    """Plug-in Gait's HNJ (9 cm below the head markers) rides on the head 2-3 cm off the
+    head-neck joint, so its distance from T1 changes with the head's angle on the neck. Held
+    seated (head 15 degrees down on the neck), every angle declared, seed 20: old main took
+    the neck 4.9 and 6.4 mm longer than the reaches' median and fitted at 2.65 mm median
+    residual, against 0.98 with the same subjects' zero-posture static."""
+    from mocapik.joints import LANDMARKS
+
+    pig = {"format": "c3d-markers", "marker_set": "plug-in-gait", "seed": 20}
+    seated = _write(tmp_path_factory, "seated", **pig)
+    root = _declare(seated, seated.parent / "seated_declared")
+    ing = ingest(root)
+    t1, hnj = LANDMARKS.index("T1"), LANDMARKS.index("HNJ")
+    for sid, anthropometry in ing.anthropometry.items():
+        assert anthropometry.zero_posture_m is not None
+        zero = np.asarray(anthropometry.zero_posture_m)
+        reaches = np.concatenate([t.landmarks_m for t in ing.trials if t.subject_id == sid])
+        median = float(np.nanmedian(np.linalg.norm(reaches[:, hnj] - reaches[:, t1], axis=1)))
+        calibrated = float(np.linalg.norm(zero[hnj] - zero[t1]))
+        assert abs(calibrated - median) < 1e-4, (sid, calibrated, median)
+    held = _scores(root, **pig)
+    assert not len(held["problems"])
+    assert held["residual_mm"] <= 1.48, held["residual_mm"]  # measured: 1.10
+    for name in ARM_AND_TRUNK + SHOULDER:  # the zero is the lab's: raw errors, the issue's
+        limit = 4.0 if name in ("neck_vertical", "upperarm_axial_rotation") else 2.5
+        assert held["raw"][name] <= limit, (name, held["raw"])  # measured: 0.2-1.8, neck 2.5
+
+
 def test_segment_poses_with_a_held_static_calibrate(tmp_path_factory: pytest.TempPathFactory,
                                                    ) -> None:  # fmt: skip
     """c3d-segments (segment poses from a C3D's ROTATION group) with a static held seated: its

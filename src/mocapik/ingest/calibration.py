@@ -33,7 +33,7 @@ from mocapik.anthropometry import (
     from_zero_posture,
     straight_elbow,
 )
-from mocapik.ingest.held_posture import solve_held_posture, turned_to_zero
+from mocapik.ingest.held_posture import solve_held_posture, turned_to_zero, with_reach_neck
 from mocapik.joints import JOINT_NAMES, LANDMARKS
 from mocapik.linkage import build_linkage, mean_rotation, vector_angle_rad, zero_posture
 
@@ -142,6 +142,7 @@ def calibrate(subject_id: str, measured: Anthropometry, static_paths_m: list[Flo
                 q = solve_held_posture(own, held, known_rad, start_rad=q,
                                        elbow_axis_L=elbow_axis_L)  # fmt: skip
                 straight = turned_to_zero(own, held, q)
+            straight = with_reach_neck(straight, measured.neck_m)
             elbow = float(q[ELBOW])
             held_q = tuple(float(v) for v in q)
         else:

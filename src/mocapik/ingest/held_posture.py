@@ -218,6 +218,28 @@ def turned_to_zero(linkage: Linkage, held_m: FloatArray, q_held_rad: FloatArray)
     return zero
 
 
+def with_reach_neck(zero_m: FloatArray, neck_m: float) -> FloatArray:
+    """The landmarks (11, 3) [m] ``zero_m`` with HNJ ``neck_m`` from T1, the head moved with it.
+
+    For a static held in another posture; ``neck_m``: the median T1-HNJ distance over the
+    subject's reaches. HNJ is carried by the head, and seldom exactly on the head-neck joint
+    (Plug-in Gait's, 9 cm below the head markers, is 2-3 cm off it), so its distance from T1
+    changes with the head's angle on the neck, and that angle held seated is not the reaches':
+    held 15 degrees down, the neck came out 4-6 mm longer than the reaches' median, and the
+    reaches fitted at 2.65 mm median residual against 0.98 with a zero-posture static (every
+    angle declared). The direction stays the static's. Only the neck: GH (carried by the upper
+    arm, off the shoulder's centre) taken at its reaches' distance from SC too made T-poses
+    fit worse (2.64 to 2.85 mm, 1.45 to 1.60); a zero-posture static keeps its own lengths.
+    """
+    out = np.array(zero_m, dtype=np.float64)
+    t1, hnj = LANDMARKS.index("T1"), LANDMARKS.index("HNJ")
+    neck = out[hnj] - out[t1]
+    moved = out[t1] + neck * (neck_m / np.linalg.norm(neck)) - out[hnj]
+    head = [LANDMARKS.index(n) for n, ref in HANGS_FROM.items() if ref == "HNJ"]
+    out[[hnj, *head]] += moved
+    return out
+
+
 def static_declaration(static_rows: pd.DataFrame) -> tuple[str, dict[int, float]]:
     """What a subject's static trial declares: posture and the angles it gives.
 
