@@ -233,21 +233,26 @@ def test_a_t_pose_near_the_shoulders_gimbal_lock_calibrates_other_subjects(
         assert held["centred"][name] <= 2.5, (name, held["centred"])
 
 
+@pytest.mark.parametrize("seed", [4, 20, 1])
 def test_plug_in_gaits_offsets_turn_with_a_held_static(tmp_path_factory: pytest.TempPathFactory,
-                                                     ) -> None:  # fmt: skip
+                                                     seed: int) -> None:  # fmt: skip
     """Plug-in Gait's landmarks sit off their markers (EJC medial of RELB, GH below RSHO, the
     head's below its markers), offsets given in the segments' axes at the zero posture. Old
     main placed them in L's axes at any static: held seated, 5.1 mm median residual and the
-    shoulder 14 degrees RMS off (offsets removed); in a T-pose, 19 mm."""
-    pig = {"format": "c3d-markers", "marker_set": "plug-in-gait"}
+    shoulder 14 degrees RMS off (offsets removed); in a T-pose, 19 mm. The head's offsets then
+    turned with its angle solved against the template's head, a convention: on seeds 20 and 1
+    (a subject's eye-to-tragion line 19 degrees off the template's) 5.81 and 1.92 mm against
+    0.98 and 0.86, until the head's turn came from its pivot in the reaches (head_pivot.py)."""
+    pig = {"format": "c3d-markers", "marker_set": "plug-in-gait", "seed": seed}
     zero = _scores(_write(tmp_path_factory, "zero", **pig), **pig)
     held = _scores(_write(tmp_path_factory, "seated", **pig), **pig)
     assert not len(held["problems"])
-    # Measured: 1.23 mm against 0.79; the upper arm in the torso 0.64 degrees (0.46).
+    # Measured (seeds 4, 20, 1): 0.88, 0.65, 0.78 mm against 0.79, 0.98, 0.86; the upper arm
+    # in the torso 0.68, 0.66, 0.90 degrees.
     assert held["residual_mm"] <= zero["residual_mm"] + 0.5, (held["residual_mm"],
                                                               zero["residual_mm"])
     assert held["shoulder_deg"] <= 1.0, held["shoulder_deg"]
-    for name in ARM_AND_TRUNK + SHOULDER:  # measured: 0.09-0.74, neck_vertical 2.06
+    for name in ARM_AND_TRUNK + SHOULDER:  # measured: up to 1.03, neck_vertical up to 1.66
         limit = 2.5 if name == "neck_vertical" else 1.5
         assert held["centred"][name] <= limit, (name, held["centred"])
 

@@ -18,7 +18,9 @@ from numpy.typing import NDArray
 from mocapik.anthropometry import Anthropometry
 from mocapik.ingest.calibration import Calibration, calibrate, held_bird_frames
 from mocapik.ingest.cleaning import TrialPoses
+from mocapik.ingest.head_pivot import steadiest_neck_turn
 from mocapik.ingest.held_posture import (
+    HEAD_JOINT,
     hinge_axis,
     landmark_flexion,
     shifted_paths,
@@ -29,7 +31,7 @@ from mocapik.ingest.landmarks import measured_anthropometry
 from mocapik.ingest.spec import DatasetSpec
 from mocapik.ingest.trial import IngestedTrial
 from mocapik.joints import LANDMARKS
-from mocapik.linkage import build_linkage
+from mocapik.linkage import Linkage, axis_rotation, build_linkage, joint_frames
 
 FloatArray = NDArray[np.float64]
 
@@ -98,17 +100,52 @@ def _offsets_turned(markers: Any, anthropometry: Anthropometry, kept: list[Inges
     q_held = anthropometry.static_q_rad
     if q_held is None or birds_zero is None or len(static) != len(held):
         return None
-    moved = turned_offsets(build_linkage(anthropometry), np.asarray(q_held), markers.offsets_L,
-                           markers.offset_frames)  # fmt: skip
+    linkage = build_linkage(anthropometry)
+    moved = turned_offsets(linkage, np.asarray(q_held), markers.offsets_L, markers.offset_frames)
     if not np.abs(moved).max() >= 1e-4:
         return None
     bird_of = np.asarray(markers.landmark_table[0])
     rot_held = birds_zero[:, 3:].reshape(-1, 3, 3)
+    turn = _head_turn(linkage, np.asarray(q_held), markers, kept, moved, bird_of, rot_held)
+    if turn is not None:
+        moved = turned_offsets(linkage, np.asarray(q_held), markers.offsets_L,
+                               markers.offset_frames, head_turn=turn)  # fmt: skip
     kept = [replace(t, landmarks_m=shifted_paths(t.landmarks_m, t.poses.rot_bird_to_L, bird_of,
                                                  moved, rot_held)) for t in kept]  # fmt: skip
     static = [shifted_paths(path, h.rot_bird_to_L, bird_of, moved, rot_held)
               for path, h in zip(static, held, strict=True)]  # fmt: skip
     return kept, static
+
+
+def _head_turn(linkage: Linkage, q_held: FloatArray, markers: Any, kept: list[IngestedTrial],
+               moved: FloatArray, bird_of: NDArray[np.int64], rot_held: FloatArray,
+               ) -> FloatArray | None:  # fmt: skip
+    """The head's turn (3, 3) from its solved frame at the static that its offsets take, or None.
+
+    Where HNJ is placed at an offset from the head's markers and the reaches show where the
+    head turns on the neck (:func:`mocapik.ingest.head_pivot.steadiest_neck_turn`); T1 as the
+    other offsets (``moved``, (11, 3) [m]) place it.
+    """
+    h, t1 = LANDMARKS.index("HNJ"), LANDMARKS.index("T1")
+    offset = np.asarray(markers.offsets_L[h], dtype=np.float64)
+    b = int(bird_of[h])
+    if b < 0 or int(markers.offset_frames[h]) != HEAD_JOINT or not (
+            np.linalg.norm(offset) >= 1e-3):  # fmt: skip
+        return None
+    hnj = np.concatenate([t.landmarks_m[:, h] for t in kept])
+    t1_m = np.concatenate([t.landmarks_m[:, t1] for t in kept])
+    if bird_of[t1] >= 0:
+        t1_m = t1_m + _carried(kept, int(bird_of[t1]), rot_held) @ moved[t1]
+    _, rot = joint_frames(linkage, q_held)
+    head = rot[HEAD_JOINT]
+    angle = steadiest_neck_turn(hnj, t1_m, _carried(kept, b, rot_held), offset, head)
+    return None if angle == 0.0 else np.asarray(axis_rotation(head[:, 1], np.asarray(angle)))
+
+
+def _carried(kept: list[IngestedTrial], bird: int, rot_held: FloatArray) -> FloatArray:
+    """(N, 3, 3) how a displacement at the static moves with ``bird`` over the reaches' samples."""
+    rot = np.concatenate([t.poses.rot_bird_to_L[:, bird] for t in kept])
+    return np.asarray(rot @ rot_held[bird].T, dtype=np.float64)
 
 
 def _elbow_axis(spec: DatasetSpec, kept: list[IngestedTrial], birds_zero: FloatArray | None,
