@@ -245,16 +245,18 @@ def test_plug_in_gaits_offsets_turn_with_a_held_static(tmp_path_factory: pytest.
     0.98 and 0.86, until the head's turn came from its pivot in the reaches (head_pivot.py)."""
     pig = {"format": "c3d-markers", "marker_set": "plug-in-gait", "seed": seed}
     zero = _scores(_write(tmp_path_factory, "zero", **pig), **pig)
-    held = _scores(_write(tmp_path_factory, "seated", **pig), **pig)
-    assert not len(held["problems"])
-    # Measured (seeds 4, 20, 1): 0.88, 0.65, 0.78 mm against 0.79, 0.98, 0.86; the upper arm
-    # in the torso 0.68, 0.66, 0.90 degrees.
-    assert held["residual_mm"] <= zero["residual_mm"] + 0.5, (held["residual_mm"],
-                                                              zero["residual_mm"])
-    assert held["shoulder_deg"] <= 1.0, held["shoulder_deg"]
-    for name in ARM_AND_TRUNK + SHOULDER:  # measured: up to 1.03, neck_vertical up to 1.66
-        limit = 2.5 if name == "neck_vertical" else 1.5
-        assert held["centred"][name] <= limit, (name, held["centred"])
+    # Measured seated (seeds 4, 20, 1): 0.88, 0.65, 0.78 mm against 0.79, 0.98, 0.86; the
+    # upper arm in the torso 0.68, 0.65, 0.88 degrees. T-pose: 1.06, 1.17, 0.93 mm (2.6, 4.7
+    # and 2.5 before the acromion distance was taken back to zero), 0.67, 1.14, 0.85 degrees.
+    for posture, shoulder_deg in (("seated", 1.0), ("t-pose", 1.25)):
+        held = _scores(_write(tmp_path_factory, posture, **pig), **pig)
+        assert not len(held["problems"])
+        assert held["residual_mm"] <= zero["residual_mm"] + 0.5, (posture, held["residual_mm"],
+                                                                  zero["residual_mm"])
+        assert held["shoulder_deg"] <= shoulder_deg, (posture, held["shoulder_deg"])
+        for name in ARM_AND_TRUNK + SHOULDER:  # measured: up to 1.03, neck_vertical up to 1.66
+            limit = 2.5 if name == "neck_vertical" else 1.5
+            assert held["centred"][name] <= limit, (posture, name, held["centred"])
 
 
 def test_a_held_statics_links_take_the_reaches_lengths(tmp_path_factory: pytest.TempPathFactory,
@@ -393,3 +395,24 @@ def test_the_elbows_axis_is_found_from_a_hinges_turns() -> None:
     still = upper @ Rotation.from_rotvec(0.05 * flexion[:, None] * axis).as_matrix() @ mount
     assert hinge_axis(upper, still, bend) is None
     assert hinge_axis(upper, fore, rng.permutation(bend)) is None  # the bend is not its turns
+
+
+def test_the_acromion_distance_is_taken_back_to_zero_with_the_arm() -> None:
+    """Plug-in Gait's GH is 0.17 of LSHO-RSHO below RSHO, which the upper arm's cluster
+    carries: abducted 90 degrees, RSHO turns in toward the neck about GH and LSHO-RSHO is 15 %
+    shorter, so GH was placed 1 cm too high; a T-pose fitted at 2.49 mm median residual
+    against 0.98 with a zero-posture static (seed 20), now 1.17."""
+    from mocapik.ingest.held_posture import acromions_at_zero_m
+    from mocapik.linkage import axis_rotation
+
+    fraction, width = 0.17, 0.36
+    gh = np.array([0.02, -0.18, 0.55])
+    rsho_zero = gh + np.array([0.0, 0.0, fraction * width])
+    lsho = rsho_zero + np.array([0.0, width, 0.0])
+    for abduction_deg in (90.0, 30.0, 0.0):
+        arm = axis_rotation(np.array([1.0, 0.0, 0.0]), np.radians(-abduction_deg))
+        held = lsho - (gh + arm @ (rsho_zero - gh))
+        assert acromions_at_zero_m(held, fraction, arm) == pytest.approx(width, abs=1e-8)
+        if abduction_deg == 90.0:
+            assert np.linalg.norm(held) < 0.86 * width  # what the static shows: 0.305 m
+    assert np.linalg.norm(held) == pytest.approx(width)  # at zero nothing to take back

@@ -278,6 +278,27 @@ def turned_offsets(linkage: Linkage, q_held_rad: FloatArray, offsets_L: FloatArr
     return np.asarray(np.einsum("lij,lj->li", turn, offsets_L), dtype=np.float64)
 
 
+def acromions_at_zero_m(acromions_L: FloatArray, fraction: float, rot_held: FloatArray) -> float:
+    """The acromion distance [m] at the zero posture of a static whose RSHO turned with the arm.
+
+    Plug-in Gait's GH sits ``fraction`` of the LSHO-RSHO distance below RSHO, in the axes of the
+    upper arm, whose cluster carries RSHO; ``acromions_L`` (3,) [m]: LSHO - RSHO held, in
+    ``L``; ``rot_held`` (3, 3): the upper arm's frame there. Held otherwise than at zero, RSHO
+    has turned about GH with the arm (abducted 90 degrees, in toward the neck by ``fraction``
+    of the distance), so the distance held is not the one the fraction is of: at zero, RSHO is
+    back above GH, ``d = |acromions_L + fraction d (R - I) z|``, solved by iteration (it
+    contracts by about ``fraction``). A T-pose placed GH 1 cm too high that way.
+    """
+    lift = (np.asarray(rot_held, dtype=np.float64) - np.eye(3))[:, 2] * fraction
+    d = float(np.linalg.norm(acromions_L))
+    for _ in range(50):
+        d_next = float(np.linalg.norm(acromions_L + d * lift))
+        if abs(d_next - d) < 1e-9:
+            return d_next
+        d = d_next
+    return d
+
+
 def shifted_paths(paths_m: FloatArray, rot_bird_to_L: FloatArray, bird_of: NDArray[np.int64],
                   moved_L: FloatArray, rot_held: FloatArray) -> FloatArray:  # fmt: skip
     """Landmark paths (T, 11, 3) [m] with each landmark moved by ``moved_L`` at the static.

@@ -443,6 +443,8 @@ class MarkerModel:
             segments (:func:`mocapik.ingest.held_posture.turned_offsets`).
         offset_frames: (11,) the joint frame each landmark's segment moves with
             (:data:`mocapik.body.SEGMENT_JOINT`; the torso's for HPT).
+        acromions_L: LSHO - RSHO [m] at the reference posture in ``L``'s axes, (3,), where a
+            landmark is placed below the acromions (the distance it is scaled by); else None.
     """
 
     spec: MarkerSpec
@@ -457,6 +459,7 @@ class MarkerModel:
     offsets_L: FloatArray = field(default_factory=lambda: np.zeros((len(LANDMARKS), 3)))
     offset_frames: NDArray[np.int64] = field(default_factory=lambda: np.array(
         [SEGMENT_JOINT[LANDMARK_SEGMENT.get(n, "torso")] for n in LANDMARKS]))
+    acromions_L: FloatArray | None = None
 
     def records(self, path: Path) -> tuple[FloatArray, list[str]]:
         """Records (time, bird, x, y, z [m], qx, qy, qz, qw) of one marker file, lab frame."""
@@ -489,6 +492,7 @@ def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],
     offset[LANDMARKS.index("HPT")] = hip_point_l_m
     order = list(birds)
     offsets_l = np.zeros((len(LANDMARKS), 3))
+    acromions = None
     for name, d in spec.landmarks.items():
         seg = LANDMARK_SEGMENT[name]
         b = next(k for k, s in birds.items() if s == seg)
@@ -504,13 +508,14 @@ def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],
             down = d.below_acromions * float(np.linalg.norm(at["LSHO"] - at["RSHO"]))
             x -= down * up
             offsets_l[LANDMARKS.index(name), 2] -= down
+            acromions = to_l @ (at["LSHO"] - at["RSHO"])
         offset[LANDMARKS.index(name)] = x - centroid[seg]
     heading = None
     if pelvis and spec.follow_pelvis == "heading":
         heading = float(heading_rad(pelvis_forward(ref[None, len(used):]), up)[0])
     return MarkerModel(spec, birds, shapes, (index, offset), hip_point_lab_m if pelvis else None,
                        heading, up, ref[len(used):] if pelvis else None, unseen,
-                       offsets_l)  # fmt: skip
+                       offsets_l, acromions_L=acromions)  # fmt: skip
 
 
 def _reference_frame(xyz: FloatArray, used: tuple[str, ...], pelvis: tuple[str, ...],

@@ -21,6 +21,7 @@ from mocapik.ingest.cleaning import TrialPoses
 from mocapik.ingest.head_pivot import steadiest_neck_turn
 from mocapik.ingest.held_posture import (
     HEAD_JOINT,
+    acromions_at_zero_m,
     hinge_axis,
     landmark_flexion,
     shifted_paths,
@@ -101,20 +102,44 @@ def _offsets_turned(markers: Any, anthropometry: Anthropometry, kept: list[Inges
     if q_held is None or birds_zero is None or len(static) != len(held):
         return None
     linkage = build_linkage(anthropometry)
-    moved = turned_offsets(linkage, np.asarray(q_held), markers.offsets_L, markers.offset_frames)
+    q = np.asarray(q_held)
+    offsets = _offsets_at_zero(linkage, q, markers)
+    rescaled = offsets - markers.offsets_L  # placed at the static: the distance held
+    moved = turned_offsets(linkage, q, offsets, markers.offset_frames) + rescaled
     if not np.abs(moved).max() >= 1e-4:
         return None
     bird_of = np.asarray(markers.landmark_table[0])
     rot_held = birds_zero[:, 3:].reshape(-1, 3, 3)
-    turn = _head_turn(linkage, np.asarray(q_held), markers, kept, moved, bird_of, rot_held)
+    turn = _head_turn(linkage, q, markers, kept, moved, bird_of, rot_held)
     if turn is not None:
-        moved = turned_offsets(linkage, np.asarray(q_held), markers.offsets_L,
-                               markers.offset_frames, head_turn=turn)  # fmt: skip
+        moved = turned_offsets(linkage, q, offsets, markers.offset_frames,
+                               head_turn=turn) + rescaled  # fmt: skip
     kept = [replace(t, landmarks_m=shifted_paths(t.landmarks_m, t.poses.rot_bird_to_L, bird_of,
                                                  moved, rot_held)) for t in kept]  # fmt: skip
     static = [shifted_paths(path, h.rot_bird_to_L, bird_of, moved, rot_held)
               for path, h in zip(static, held, strict=True)]  # fmt: skip
     return kept, static
+
+
+def _offsets_at_zero(linkage: Linkage, q_held: FloatArray, markers: Any) -> FloatArray:
+    """The markers' landmark offsets (11, 3) [m], in ``L``, with the acromion distance at zero.
+
+    A landmark placed below the acromions has it from the static (:attr:`MarkerModel.
+    acromions_L`); held otherwise than at zero, that is taken back to zero
+    (:func:`mocapik.ingest.held_posture.acromions_at_zero_m`).
+    """
+    offsets = np.array(markers.offsets_L, dtype=np.float64)
+    acromions = getattr(markers, "acromions_L", None)
+    if acromions is None:
+        return offsets
+    _, rot = joint_frames(linkage, q_held)
+    for name, d in markers.spec.landmarks.items():
+        if d.below_acromions and not d.pointer:
+            i = LANDMARKS.index(name)
+            zero = acromions_at_zero_m(np.asarray(acromions), d.below_acromions,
+                                       rot[int(markers.offset_frames[i])])  # fmt: skip
+            offsets[i, 2] = d.offset_m[2] - d.below_acromions * zero
+    return offsets
 
 
 def _head_turn(linkage: Linkage, q_held: FloatArray, markers: Any, kept: list[IngestedTrial],
