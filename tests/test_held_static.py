@@ -241,7 +241,7 @@ def test_plug_in_gaits_offsets_turn_with_a_held_static(tmp_path_factory: pytest.
     main placed them in L's axes at any static: held seated, 5.1 mm median residual and the
     shoulder 14 degrees RMS off (offsets removed); in a T-pose, 19 mm. The head's offsets then
     turned with its angle solved against the template's head, a convention: on seeds 20 and 1
-    (a subject's eye-to-tragion line 19 degrees off the template's) 5.81 and 1.92 mm against
+    (a subject's eye-to-tragion line 19 degrees off the template's) 5.81 and 5.32 mm against
     0.98 and 0.86, until the head's turn came from its pivot in the reaches (head_pivot.py)."""
     pig = {"format": "c3d-markers", "marker_set": "plug-in-gait", "seed": seed}
     zero = _scores(_write(tmp_path_factory, "zero", **pig), **pig)
@@ -254,6 +254,10 @@ def test_plug_in_gaits_offsets_turn_with_a_held_static(tmp_path_factory: pytest.
         assert held["residual_mm"] <= zero["residual_mm"] + 0.5, (posture, held["residual_mm"],
                                                                   zero["residual_mm"])
         assert held["shoulder_deg"] <= shoulder_deg, (posture, held["shoulder_deg"])
+        if posture == "seated":  # the head held down: its offsets' turn is said, per subject
+            said = held["calibration"].drop_duplicates("subject_id").static_posture
+            assert said.str.contains(r"; the head's offsets turned [+-]\d+\.\d degrees about "
+                                     "its left-right axis past the head solved").all(), said
         for name in ARM_AND_TRUNK + SHOULDER:  # measured: up to 1.03, neck_vertical up to 1.66
             limit = 2.5 if name == "neck_vertical" else 1.5
             assert held["centred"][name] <= limit, (posture, name, held["centred"])

@@ -75,22 +75,35 @@ def calibrated_subject(spec: DatasetSpec, sid: str, stature_m: float,
     calibrated = calibrated_from(kept, static)
     placed = kept
     offsets = getattr(markers, "offsets_L", None)  # [markers] only: segment poses have none
+    head_deg = 0.0
     for _ in range(OFFSET_PASSES if posture == "held" and source == "static"
                    and offsets is not None else 0):  # fmt: skip
         turned = _offsets_turned(markers, calibrated.anthropometry, kept, static, held,
                                  birds_zero)  # fmt: skip
         if turned is None:
             break
-        placed, static_placed = turned  # placed again, the subject is calibrated again
+        placed, static_placed, head_deg = turned  # placed again, calibrated again
         calibrated = calibrated_from(placed, static_placed)
+    if head_deg:
+        calibrated = _noted(calibrated, f"; the head's offsets turned {head_deg:+.1f} degrees "
+                            "about its left-right axis past the head solved, where HNJ keeps "
+                            "its distance from T1 steadiest over the reaches")  # fmt: skip
     return placed, calibrated
+
+
+def _noted(calibrated: Calibration, note: str) -> Calibration:
+    """``calibrated`` with ``note`` added to its rows' static_posture (their last column)."""
+    rows = [(*row[:-1], f"{row[-1]}{note}") for row in calibrated.rows]
+    return replace(calibrated, rows=rows)
 
 
 def _offsets_turned(markers: Any, anthropometry: Anthropometry, kept: list[IngestedTrial],
                     static: list[FloatArray], held: list[TrialPoses],
                     birds_zero: FloatArray | None,
-                    ) -> tuple[list[IngestedTrial], list[FloatArray]] | None:  # fmt: skip
+                    ) -> tuple[list[IngestedTrial], list[FloatArray], float] | None:  # fmt: skip
     """The reaches and static paths with the markers' landmark offsets turned at the held posture.
+
+    And the turn [deg] the head's offsets took past the head solved (:func:`_head_turn_rad`).
 
     A [markers] landmark's offset from its markers (EJC medial of the epicondyle, GH below the
     acromion, the head's landmarks below its markers) is given in the segments' axes at the
@@ -110,15 +123,17 @@ def _offsets_turned(markers: Any, anthropometry: Anthropometry, kept: list[Inges
         return None
     bird_of = np.asarray(markers.landmark_table[0])
     rot_held = birds_zero[:, 3:].reshape(-1, 3, 3)
-    turn = _head_turn(linkage, q, markers, kept, moved, bird_of, rot_held)
-    if turn is not None:
+    angle = _head_turn_rad(linkage, q, markers, kept, moved, bird_of, rot_held)
+    if angle:
+        _, rot = joint_frames(linkage, q)
+        turn = axis_rotation(rot[HEAD_JOINT][:, 1], np.asarray(angle))
         moved = turned_offsets(linkage, q, offsets, markers.offset_frames,
                                head_turn=turn) + rescaled  # fmt: skip
     kept = [replace(t, landmarks_m=shifted_paths(t.landmarks_m, t.poses.rot_bird_to_L, bird_of,
                                                  moved, rot_held)) for t in kept]  # fmt: skip
     static = [shifted_paths(path, h.rot_bird_to_L, bird_of, moved, rot_held)
               for path, h in zip(static, held, strict=True)]  # fmt: skip
-    return kept, static
+    return kept, static, float(np.degrees(angle))
 
 
 def _offsets_at_zero(linkage: Linkage, q_held: FloatArray, markers: Any) -> FloatArray:
@@ -142,10 +157,12 @@ def _offsets_at_zero(linkage: Linkage, q_held: FloatArray, markers: Any) -> Floa
     return offsets
 
 
-def _head_turn(linkage: Linkage, q_held: FloatArray, markers: Any, kept: list[IngestedTrial],
-               moved: FloatArray, bird_of: NDArray[np.int64], rot_held: FloatArray,
-               ) -> FloatArray | None:  # fmt: skip
-    """The head's turn (3, 3) from its solved frame at the static that its offsets take, or None.
+def _head_turn_rad(linkage: Linkage, q_held: FloatArray, markers: Any,
+                   kept: list[IngestedTrial], moved: FloatArray, bird_of: NDArray[np.int64],
+                   rot_held: FloatArray) -> float:  # fmt: skip
+    """The head's turn [rad] past its solved frame at the static that its offsets take, or 0.0.
+
+    About the head's left-right axis there.
 
     Where HNJ is placed at an offset from the head's markers and the reaches show where the
     head turns on the neck (:func:`mocapik.ingest.head_pivot.steadiest_neck_turn`); T1 as the
@@ -156,15 +173,13 @@ def _head_turn(linkage: Linkage, q_held: FloatArray, markers: Any, kept: list[In
     b = int(bird_of[h])
     if b < 0 or int(markers.offset_frames[h]) != HEAD_JOINT or not (
             np.linalg.norm(offset) >= 1e-3):  # fmt: skip
-        return None
+        return 0.0
     hnj = np.concatenate([t.landmarks_m[:, h] for t in kept])
     t1_m = np.concatenate([t.landmarks_m[:, t1] for t in kept])
     if bird_of[t1] >= 0:
         t1_m = t1_m + _carried(kept, int(bird_of[t1]), rot_held) @ moved[t1]
     _, rot = joint_frames(linkage, q_held)
-    head = rot[HEAD_JOINT]
-    angle = steadiest_neck_turn(hnj, t1_m, _carried(kept, b, rot_held), offset, head)
-    return None if angle == 0.0 else np.asarray(axis_rotation(head[:, 1], np.asarray(angle)))
+    return steadiest_neck_turn(hnj, t1_m, _carried(kept, b, rot_held), offset, rot[HEAD_JOINT])
 
 
 def _carried(kept: list[IngestedTrial], bird: int, rot_held: FloatArray) -> FloatArray:
