@@ -48,3 +48,18 @@ def test_a_head_held_still_on_the_neck_keeps_the_solved_turn() -> None:
     hnj, t1, carry, static = _reaches(head_moves=False)
     solved = axis_rotation(LEFT, np.radians(15.0)) @ static
     assert steadiest_neck_turn(hnj, t1, carry, OFFSET_M, solved) == 0.0
+
+
+def test_the_spread_matches_turning_the_offset_sample_by_sample() -> None:
+    """neck_spread_m's three-term form (Rodrigues) against the offset turned outright."""
+    hnj, t1, carry, static = _reaches(head_moves=True, n=50)
+    solved = axis_rotation(np.array([0.2, 0.9, 0.1]) / np.linalg.norm([0.2, 0.9, 0.1]),
+                           np.radians(25.0)) @ static  # fmt: skip
+    turns = np.radians([-40.0, -7.5, 0.0, 12.0, 55.0])
+    direct = []
+    for t in turns:
+        moved = (axis_rotation(solved[:, 1], np.asarray(t)) @ solved - np.eye(3)) @ OFFSET_M
+        at = hnj + np.einsum("nij,j->ni", carry, moved)
+        direct.append(np.std(np.linalg.norm(at - t1, axis=1)))
+    got = neck_spread_m(turns, hnj, t1, carry, OFFSET_M, solved)
+    np.testing.assert_allclose(got, direct, rtol=0, atol=1e-12)

@@ -19,16 +19,15 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from mocapik.linkage import axis_rotation
-
 FloatArray = NDArray[np.float64]
 
 SEARCH_DEG = 60.0  # the head's turn is searched this far either side of the solved one
-STEP_DEG = 0.5
+STEP_DEG = 2.5  # on this grid first, then to 0.01 degree between the best point's neighbours
 # The reaches show the pivot where HNJ's distance from T1 spreads this much more [m] at the
 # search's ends than at its steadiest; otherwise (a head held still on the neck) the solved
 # turn stays.
 MIN_SHOWN_M = 1e-3
+MAX_SAMPLES = 5000  # of the reaches' samples, evenly strided: the SD needs no more
 
 
 def neck_spread_m(turn_rad: FloatArray, hnj_m: FloatArray, t1_m: FloatArray,
@@ -46,10 +45,16 @@ def neck_spread_m(turn_rad: FloatArray, hnj_m: FloatArray, t1_m: FloatArray,
         offset_L: (3,) HNJ's offset from its markers, meant in the head's axes at zero.
         head_rot: (3, 3) the head's frame at the static, solved.
     """
-    turns = axis_rotation(head_rot[:, 1], np.asarray(turn_rad, dtype=np.float64))  # (K, 3, 3)
-    moved = (turns @ head_rot - np.eye(3)) @ offset_L  # (K, 3) at the static, in L
-    at = hnj_m[None] + np.einsum("nij,kj->kni", carry, moved)  # (K, N, 3)
-    return np.asarray(np.nanstd(np.linalg.norm(at - t1_m[None], axis=2), axis=1))
+    # Rodrigues: a turn by t about u is I + sin(t) [u]x + (1 - cos(t)) [u]x^2, so HNJ's vector
+    # from T1 is p0 + sin(t) p1 + (1 - cos(t)) p2 in every sample: memory as the samples.
+    cross = np.cross(np.eye(3), head_rot[:, 1])  # [u]x: row i is e_i x u
+    turned = head_rot @ offset_L
+    p0 = hnj_m - t1_m + np.einsum("nij,j->ni", carry, turned - offset_L)
+    p1 = np.einsum("nij,j->ni", carry, cross @ turned)
+    p2 = np.einsum("nij,j->ni", carry, cross @ cross @ turned)
+    turns = np.asarray(turn_rad, dtype=np.float64)
+    return np.array([np.nanstd(np.linalg.norm(p0 + np.sin(t) * p1 + (1.0 - np.cos(t)) * p2,
+                                              axis=1)) for t in turns])  # fmt: skip
 
 
 def steadiest_neck_turn(hnj_m: FloatArray, t1_m: FloatArray, carry: FloatArray,
@@ -57,9 +62,12 @@ def steadiest_neck_turn(hnj_m: FloatArray, t1_m: FloatArray, carry: FloatArray,
     """The turn [rad] to add to the head's solved one about its left-right axis, or 0.0.
 
     The turn within :data:`SEARCH_DEG` at which HNJ keeps its distance from T1 steadiest over
-    the reaches (:func:`neck_spread_m`, arguments as there); 0.0 where the reaches do not show
-    it (:data:`MIN_SHOWN_M`), or where the steadiest is at the search's end.
+    the reaches (:func:`neck_spread_m`, arguments as there, over at most :data:`MAX_SAMPLES`
+    of their samples); 0.0 where the reaches do not show it (:data:`MIN_SHOWN_M`), or where
+    the steadiest is at the search's end.
     """
+    stride = -(-len(hnj_m) // MAX_SAMPLES)
+    hnj_m, t1_m, carry = hnj_m[::stride], t1_m[::stride], carry[::stride]
     grid = np.radians(np.arange(-SEARCH_DEG, SEARCH_DEG + STEP_DEG / 2, STEP_DEG))
     spread = neck_spread_m(grid, hnj_m, t1_m, carry, offset_L, head_rot)
     if not np.all(np.isfinite(spread)):
@@ -67,4 +75,10 @@ def steadiest_neck_turn(hnj_m: FloatArray, t1_m: FloatArray, carry: FloatArray,
     best = int(np.argmin(spread))
     if best in (0, len(grid) - 1) or min(spread[0], spread[-1]) - spread[best] < MIN_SHOWN_M:
         return 0.0
-    return float(grid[best])
+    from scipy.optimize import minimize_scalar  # loaded already by the held solve
+
+    fit = minimize_scalar(lambda t: float(neck_spread_m(np.array([t]), hnj_m, t1_m, carry,
+                                                        offset_L, head_rot)[0]),
+                          bounds=(grid[best - 1], grid[best + 1]), method="bounded",
+                          options={"xatol": np.radians(0.01)})  # fmt: skip
+    return float(fit.x)

@@ -236,6 +236,8 @@ def with_reach_neck(zero_m: FloatArray, neck_m: float) -> FloatArray:
     out = np.array(zero_m, dtype=np.float64)
     t1, hnj = LANDMARKS.index("T1"), LANDMARKS.index("HNJ")
     neck = out[hnj] - out[t1]
+    if not np.linalg.norm(neck) > 1e-6 or not np.isfinite(neck_m):  # no direction to keep
+        return out
     moved = out[t1] + neck * (neck_m / np.linalg.norm(neck)) - out[hnj]
     head = [LANDMARKS.index(n) for n, ref in HANGS_FROM.items() if ref == "HNJ"]
     out[[hnj, *head]] += moved
