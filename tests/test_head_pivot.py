@@ -63,3 +63,14 @@ def test_the_spread_matches_turning_the_offset_sample_by_sample() -> None:
         direct.append(np.std(np.linalg.norm(at - t1, axis=1)))
     got = neck_spread_m(turns, hnj, t1, carry, OFFSET_M, solved)
     np.testing.assert_allclose(got, direct, rtol=0, atol=1e-12)
+
+
+def test_samples_not_seen_are_left_out_and_too_few_keep_the_solved_turn() -> None:
+    hnj, t1, carry, static = _reaches(head_moves=True)
+    solved = axis_rotation(LEFT, np.radians(15.0)) @ static
+    hnj[::3] = np.nan  # HNJ's markers hidden in a third of the samples
+    carry[1::7] = np.nan  # the head's bird not placed in others
+    turn = steadiest_neck_turn(hnj, t1, carry, OFFSET_M, solved)
+    assert abs(np.degrees(turn) + 15.0) <= 0.25, np.degrees(turn)
+    hnj[40:] = np.nan  # fewer than 50 samples left
+    assert steadiest_neck_turn(hnj, t1, carry, OFFSET_M, solved) == 0.0

@@ -286,7 +286,8 @@ def test_a_held_statics_links_take_the_reaches_lengths(tmp_path_factory: pytest.
         assert abs(calibrated - median) < 1e-4, (sid, calibrated, median)
     held = _scores(root, **pig)
     assert not len(held["problems"])
-    assert held["residual_mm"] <= 1.48, held["residual_mm"]  # measured: 1.10
+    # Measured: 1.10 with the neck's length alone; 0.47 with the head's turn (head_pivot.py).
+    assert held["residual_mm"] <= 1.48, held["residual_mm"]
     for name in ARM_AND_TRUNK + SHOULDER:  # the zero is the lab's: raw errors, the issue's
         limit = 4.0 if name in ("neck_vertical", "upperarm_axial_rotation") else 2.5
         assert held["raw"][name] <= limit, (name, held["raw"])  # measured: 0.2-1.8, neck 2.5

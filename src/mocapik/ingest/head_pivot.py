@@ -28,6 +28,7 @@ STEP_DEG = 2.5  # on this grid first, then to 0.01 degree between the best point
 # turn stays.
 MIN_SHOWN_M = 1e-3
 MAX_SAMPLES = 5000  # of the reaches' samples, evenly strided: the SD needs no more
+MIN_SAMPLES = 50  # fewer where HNJ, T1 and the head's bird are all seen: the solved turn stays
 
 
 def neck_spread_m(turn_rad: FloatArray, hnj_m: FloatArray, t1_m: FloatArray,
@@ -63,11 +64,15 @@ def steadiest_neck_turn(hnj_m: FloatArray, t1_m: FloatArray, carry: FloatArray,
 
     The turn within :data:`SEARCH_DEG` at which HNJ keeps its distance from T1 steadiest over
     the reaches (:func:`neck_spread_m`, arguments as there, over at most :data:`MAX_SAMPLES`
-    of their samples); 0.0 where the reaches do not show it (:data:`MIN_SHOWN_M`), or where
-    the steadiest is at the search's end.
+    of their samples where all are seen); 0.0 where the reaches do not show it
+    (:data:`MIN_SHOWN_M`, :data:`MIN_SAMPLES`), or where the steadiest is at the search's end.
     """
-    stride = -(-len(hnj_m) // MAX_SAMPLES)
-    hnj_m, t1_m, carry = hnj_m[::stride], t1_m[::stride], carry[::stride]
+    seen = (np.all(np.isfinite(hnj_m), axis=1) & np.all(np.isfinite(t1_m), axis=1)
+            & np.all(np.isfinite(carry), axis=(1, 2)))  # fmt: skip
+    if int(seen.sum()) < MIN_SAMPLES:
+        return 0.0
+    stride = -(-int(seen.sum()) // MAX_SAMPLES)
+    hnj_m, t1_m, carry = hnj_m[seen][::stride], t1_m[seen][::stride], carry[seen][::stride]
     grid = np.radians(np.arange(-SEARCH_DEG, SEARCH_DEG + STEP_DEG / 2, STEP_DEG))
     spread = neck_spread_m(grid, hnj_m, t1_m, carry, offset_L, head_rot)
     if not np.all(np.isfinite(spread)):
