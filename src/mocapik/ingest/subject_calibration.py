@@ -32,7 +32,7 @@ from mocapik.ingest.landmarks import measured_anthropometry
 from mocapik.ingest.spec import DatasetSpec
 from mocapik.ingest.trial import IngestedTrial
 from mocapik.joints import LANDMARKS
-from mocapik.linkage import Linkage, axis_rotation, build_linkage, joint_frames
+from mocapik.linkage import axis_rotation, build_linkage, joint_frames
 
 FloatArray = NDArray[np.float64]
 
@@ -116,17 +116,17 @@ def _offsets_turned(markers: Any, anthropometry: Anthropometry, kept: list[Inges
         return None
     linkage = build_linkage(anthropometry)
     q = np.asarray(q_held)
-    offsets = _offsets_at_zero(linkage, q, markers)
+    _, frames = joint_frames(linkage, q)  # each joint frame's rotation at the held posture
+    offsets = _offsets_at_zero(frames, markers)
     rescaled = offsets - markers.offsets_L  # placed at the static: the distance held
     moved = turned_offsets(linkage, q, offsets, markers.offset_frames) + rescaled
     if not np.abs(moved).max() >= 1e-4:
         return None
     bird_of = np.asarray(markers.landmark_table[0])
     rot_held = birds_zero[:, 3:].reshape(-1, 3, 3)
-    angle = _head_turn_rad(linkage, q, markers, kept, moved, bird_of, rot_held)
+    angle = _head_turn_rad(frames[HEAD_JOINT], markers, kept, moved, bird_of, rot_held)
     if angle:
-        _, rot = joint_frames(linkage, q)
-        turn = axis_rotation(rot[HEAD_JOINT][:, 1], np.asarray(angle))
+        turn = axis_rotation(frames[HEAD_JOINT][:, 1], np.asarray(angle))
         moved = turned_offsets(linkage, q, offsets, markers.offset_frames,
                                head_turn=turn) + rescaled  # fmt: skip
     kept = [replace(t, landmarks_m=shifted_paths(t.landmarks_m, t.poses.rot_bird_to_L, bird_of,
@@ -136,33 +136,33 @@ def _offsets_turned(markers: Any, anthropometry: Anthropometry, kept: list[Inges
     return kept, static, float(np.degrees(angle))
 
 
-def _offsets_at_zero(linkage: Linkage, q_held: FloatArray, markers: Any) -> FloatArray:
+def _offsets_at_zero(frames: FloatArray, markers: Any) -> FloatArray:
     """The markers' landmark offsets (11, 3) [m], in ``L``, with the acromion distance at zero.
 
-    A landmark placed below the acromions has it from the static (:attr:`MarkerModel.
-    acromions_L`); held otherwise than at zero, that is taken back to zero
+    ``frames`` (14, 3, 3): the joint frames' rotations at the held posture. A landmark placed
+    below the acromions has the distance from the static (:attr:`MarkerModel.acromions_L`);
+    held otherwise than at zero, it is taken back to zero
     (:func:`mocapik.ingest.held_posture.acromions_at_zero_m`).
     """
     offsets = np.array(markers.offsets_L, dtype=np.float64)
     acromions = getattr(markers, "acromions_L", None)
     if acromions is None:
         return offsets
-    _, rot = joint_frames(linkage, q_held)
     for name, d in markers.spec.landmarks.items():
         if d.below_acromions and not d.pointer:
             i = LANDMARKS.index(name)
             zero = acromions_at_zero_m(np.asarray(acromions), d.below_acromions,
-                                       rot[int(markers.offset_frames[i])])  # fmt: skip
+                                       frames[int(markers.offset_frames[i])])  # fmt: skip
             offsets[i, 2] = d.offset_m[2] - d.below_acromions * zero
     return offsets
 
 
-def _head_turn_rad(linkage: Linkage, q_held: FloatArray, markers: Any,
-                   kept: list[IngestedTrial], moved: FloatArray, bird_of: NDArray[np.int64],
+def _head_turn_rad(head: FloatArray, markers: Any, kept: list[IngestedTrial],
+                   moved: FloatArray, bird_of: NDArray[np.int64],
                    rot_held: FloatArray) -> float:  # fmt: skip
     """The head's turn [rad] past its solved frame at the static that its offsets take, or 0.0.
 
-    About the head's left-right axis there.
+    About the head's left-right axis there; ``head`` (3, 3): that frame's rotation.
 
     Where HNJ is placed at an offset from the head's markers and the reaches show where the
     head turns on the neck (:func:`mocapik.ingest.head_pivot.steadiest_neck_turn`); T1 as the
@@ -178,8 +178,7 @@ def _head_turn_rad(linkage: Linkage, q_held: FloatArray, markers: Any,
     t1_m = np.concatenate([t.landmarks_m[:, t1] for t in kept])
     if bird_of[t1] >= 0:
         t1_m = t1_m + _carried(kept, int(bird_of[t1]), rot_held) @ moved[t1]
-    _, rot = joint_frames(linkage, q_held)
-    return steadiest_neck_turn(hnj, t1_m, _carried(kept, b, rot_held), offset, rot[HEAD_JOINT])
+    return steadiest_neck_turn(hnj, t1_m, _carried(kept, b, rot_held), offset, head)
 
 
 def _carried(kept: list[IngestedTrial], bird: int, rot_held: FloatArray) -> FloatArray:
