@@ -26,7 +26,6 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from mocapik.body import SEGMENT_JOINT
 from mocapik.joints import JOINT_NAMES, LANDMARKS
 from mocapik.linkage import (
     LANDMARK_PARENT,
@@ -46,7 +45,6 @@ HANGS_FROM = {"T1": "HPT", "SC": "T1", "GH": "SC", "EJC": "GH", "WJC": "EJC", "F
 PRIOR_WEIGHT = 1e-3  # pulls the angles no landmark decides (the neck-head split) toward zero
 ELBOW, EJC = JOINT_NAMES.index("elbow_flexion"), LANDMARKS.index("EJC")
 SHOULDER_FLEXION = JOINT_NAMES.index("shoulder_flexion")
-HEAD_JOINT = SEGMENT_JOINT["head"]  # the joint frame the head moves with
 FLEXION_STARTS_DEG = (-90.0, -45.0, 45.0, 90.0)  # the shoulder's other starts (:func:`_starts`)
 # The elbow's axis from the reaches (:func:`hinge_axis`) weighs as a landmark this far along it
 # [m]: one degree off it costs as much as 17 mm of a landmark.
@@ -260,23 +258,18 @@ def static_declaration(static_rows: pd.DataFrame) -> tuple[str, dict[int, float]
     return posture, known
 
 
-def turned_offsets(linkage: Linkage, q_held_rad: FloatArray, offsets_L: FloatArray,
-                   frames: NDArray[np.int64], head_turn: FloatArray | None = None,
-                   ) -> FloatArray:  # fmt: skip
+def turned_offsets(rot_held: FloatArray, offsets_L: FloatArray,
+                   frames: NDArray[np.int64]) -> FloatArray:  # fmt: skip
     """How far (11, 3) [m] in ``L`` each landmark moves once its offset turns with its segment.
 
     ``offsets_L`` (11, 3): each landmark's offset from its markers as it was placed at the
     static trial, in ``L``'s axes, and meant in the axes of its segment, which moves with
     joint frame ``frames`` (11,) (:class:`mocapik.ingest.markers.MarkerModel`). Those are the
-    segment's axes at the zero posture only; at ``q_held_rad`` the segment is turned by its
-    joint frame's rotation (EJC 3.5 cm medial of the epicondyle marker is 3.5 cm up in a
-    T-pose, not along the arm). ``head_turn`` (3, 3): a turn in ``L`` of the head's frame
-    (:data:`HEAD_JOINT`) from the solved one (:mod:`mocapik.ingest.head_pivot`), or None.
+    segment's axes at the zero posture only; at the held posture the segment is turned by its
+    joint frame's rotation, ``rot_held`` (14, 3, 3) (:func:`mocapik.linkage.joint_frames`;
+    EJC 3.5 cm medial of the epicondyle marker is 3.5 cm up in a T-pose, not along the arm).
     """
-    _, rot = joint_frames(linkage, np.asarray(q_held_rad, dtype=np.float64))
-    if head_turn is not None:
-        rot[HEAD_JOINT] = head_turn @ rot[HEAD_JOINT]
-    turn = rot[np.asarray(frames, dtype=np.int64)] - np.eye(3)  # (11, 3, 3)
+    turn = np.asarray(rot_held)[np.asarray(frames, dtype=np.int64)] - np.eye(3)  # (11, 3, 3)
     return np.asarray(np.einsum("lij,lj->li", turn, offsets_L), dtype=np.float64)
 
 

@@ -16,11 +16,11 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from mocapik.anthropometry import Anthropometry
+from mocapik.body import SEGMENT_JOINT
 from mocapik.ingest.calibration import Calibration, calibrate, held_bird_frames
 from mocapik.ingest.cleaning import TrialPoses
 from mocapik.ingest.head_pivot import steadiest_neck_turn
 from mocapik.ingest.held_posture import (
-    HEAD_JOINT,
     acromions_at_zero_m,
     hinge_axis,
     landmark_flexion,
@@ -36,6 +36,7 @@ from mocapik.linkage import axis_rotation, build_linkage, joint_frames
 
 FloatArray = NDArray[np.float64]
 
+HEAD_JOINT = SEGMENT_JOINT["head"]  # the joint frame the head moves with
 OFFSET_PASSES = 3  # held static: the markers' offsets turned, the subject calibrated again
 
 
@@ -119,16 +120,17 @@ def _offsets_turned(markers: Any, anthropometry: Anthropometry, kept: list[Inges
     _, frames = joint_frames(linkage, q)  # each joint frame's rotation at the held posture
     offsets = _offsets_at_zero(frames, markers)
     rescaled = offsets - markers.offsets_L  # placed at the static: the distance held
-    moved = turned_offsets(linkage, q, offsets, markers.offset_frames) + rescaled
+    moved = turned_offsets(frames, offsets, markers.offset_frames) + rescaled
     if not np.abs(moved).max() >= 1e-4:
         return None
     bird_of = np.asarray(markers.landmark_table[0])
     rot_held = birds_zero[:, 3:].reshape(-1, 3, 3)
     angle = _head_turn_rad(frames[HEAD_JOINT], markers, kept, moved, bird_of, rot_held)
-    if angle:
-        turn = axis_rotation(frames[HEAD_JOINT][:, 1], np.asarray(angle))
-        moved = turned_offsets(linkage, q, offsets, markers.offset_frames,
-                               head_turn=turn) + rescaled  # fmt: skip
+    if angle:  # the head's frame turned as far as its pivot in the reaches says
+        frames = frames.copy()
+        frames[HEAD_JOINT] = axis_rotation(frames[HEAD_JOINT][:, 1],
+                                           np.asarray(angle)) @ frames[HEAD_JOINT]
+        moved = turned_offsets(frames, offsets, markers.offset_frames) + rescaled
     kept = [replace(t, landmarks_m=shifted_paths(t.landmarks_m, t.poses.rot_bird_to_L, bird_of,
                                                  moved, rot_held)) for t in kept]  # fmt: skip
     static = [shifted_paths(path, h.rot_bird_to_L, bird_of, moved, rot_held)
@@ -151,9 +153,11 @@ def _offsets_at_zero(frames: FloatArray, markers: Any) -> FloatArray:
     for name, d in markers.spec.landmarks.items():
         if d.below_acromions and not d.pointer:
             i = LANDMARKS.index(name)
-            zero = acromions_at_zero_m(np.asarray(acromions), d.below_acromions,
+            held = np.asarray(acromions, dtype=np.float64)
+            zero = acromions_at_zero_m(held, d.below_acromions,
                                        frames[int(markers.offset_frames[i])])  # fmt: skip
-            offsets[i, 2] = d.offset_m[2] - d.below_acromions * zero
+            # placed with the distance held (reference_model): that share, zero's instead
+            offsets[i, 2] += d.below_acromions * (float(np.linalg.norm(held)) - zero)
     return offsets
 
 
