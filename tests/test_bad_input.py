@@ -155,8 +155,14 @@ def _reason_for(root: Path, trial_id: str) -> str:
         (lambda raw: raw.assign(azimuth=raw.azimuth / 57.3, elevation=raw.elevation / 57.3,
                                 roll=raw.roll / 57.3),
          "they look like radians, not 'deg'"),
+        # A sensor lost for most of the trial (an occluded cluster's virtual bird): its few
+        # records are far apart on average, but each pair at the declared rate.
+        (lambda raw: raw[~((raw.bird == 5) & raw.time_s.between(raw.time_s.min() + 0.1,
+                                                                 raw.time_s.max() - 0.1))],
+         "bird 5 (hand) has no records for"),
     ],
-    ids=["time-in-ms", "identical-stamps", "pasted-files", "radians-declared-deg"],
+    ids=["time-in-ms", "identical-stamps", "pasted-files", "radians-declared-deg",
+         "sensor-lost-for-most-of-the-trial"],
 )  # fmt: skip
 def test_the_check_that_fires_is_the_one_that_explains(copy_of: Path, mutate,  # type: ignore[no-untyped-def]
                                                         expect: str) -> None:  # fmt: skip

@@ -164,6 +164,61 @@ def test_the_normal_equations_by_moments_equal_the_jacobians_columns() -> None:
 
 
 
+def test_each_sample_of_a_moving_trial_ends_at_the_least_squares_minimum() -> None:
+    """Samples solved in sequence (each warm-started from the last) against scipy's least
+    squares (to 1e-15, started at the truth) on every sample of 6 random linkages moving
+    smoothly through 60 samples of 1 mm marker noise, at the solver's default step tolerance
+    (1e-5 rad). Measured: all 360 samples in scipy's minimum, at most 1.5e-5 rad from it. A
+    step reusing the last step's factorisation (a chord step, 15 % faster on the built-in data)
+    ended up to 2.9e-3 rad away: its small step was taken for convergence."""
+    from scipy.optimize import least_squares
+
+    from mocapik.linkage import LANDMARK_PARENT
+    from mocapik.reconstruct import kernel
+    from mocapik.reconstruct.params import ReconstructParams
+    from mocapik.reconstruct.solve import IK_LANDMARKS
+
+    p = ReconstructParams()
+    rng = np.random.default_rng(4)
+    parent = np.concatenate([LANDMARK_PARENT[list(IK_LANDMARKS)],
+                             np.repeat([2, 7, 8, 13], 3)]).astype(np.int64)  # fmt: skip
+    weight, prior = np.ones(len(parent)), np.full(14, 1e-6)
+    limits = np.stack([np.full(14, -3.0), np.full(14, 3.0)], axis=1)
+    n, one = 60, np.zeros(1, dtype=np.int64)
+    same, worst = 0, 0.0
+    for amplitude in (1.0, 1.0, 1.0, 0.3, 0.3, 0.3):
+        offset, joff = rng.normal(0, 0.1, (1, len(parent), 3)), rng.normal(0, 0.15, (1, 14, 3))
+        jax = rng.normal(0, 1, (1, 14, 3))
+        jax /= np.linalg.norm(jax, axis=2, keepdims=True)
+        t = np.arange(n) / 100.0
+        q_true = rng.normal(0, 0.4, 14) + np.outer(np.sin(2.0 * t), rng.normal(0, amplitude, 14))
+        meas = np.empty((n, len(parent), 3))
+        kernel.marker_positions(q_true, np.zeros(n, dtype=np.int64), joff, jax, parent, offset,
+                                meas)  # fmt: skip
+        meas += rng.normal(0, 0.001, meas.shape)
+        q, iters = np.empty((n, 14)), np.empty(n, dtype=np.int64)
+        kernel.solve_trials(meas, np.array([0, n]), one, q_true[:1].copy(), joff, jax, parent,
+                            offset, weight, prior, limits, p.first_iterations, p.max_iterations,
+                            p.tolerance_rad, q, iters)  # fmt: skip
+        for i in range(n):
+            def residual(x: np.ndarray, y: np.ndarray = meas[i], joff: np.ndarray = joff,
+                         offset: np.ndarray = offset,
+                         jax: np.ndarray = jax) -> np.ndarray:  # fmt: skip
+                model = np.empty((1, len(parent), 3))
+                kernel.marker_positions(x[None], one, joff, jax, parent, offset, model)
+                return np.concatenate([(model[0] - y).ravel(), np.sqrt(prior) * x])
+
+            ref = least_squares(residual, q_true[i], xtol=1e-15, ftol=1e-15, gtol=1e-15).x
+            gap = float(np.abs(q[i] - ref).max())
+            if gap < 0.1:
+                same += 1
+                worst = max(worst, gap)
+            else:  # another local minimum: no worse than the oracle's
+                assert np.sum(residual(q[i]) ** 2) <= np.sum(residual(ref) ** 2) * (1 + 1e-9)
+    assert same >= 0.9 * 6 * n
+    assert worst < 1e-4
+
+
 def test_joints_at_their_limits_end_where_bounded_least_squares_does() -> None:
     """The projected solver's active set against scipy's bounded least squares (trust-region
     reflective, to 1e-15) on 30 random linkages and postures, about two joints of each held

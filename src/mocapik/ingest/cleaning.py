@@ -422,10 +422,19 @@ def _tracks_unturned(rows: FloatArray, spec: DatasetSpec) -> FloatArray:
 
 
 def _check_time_base(time: FloatArray, bird: int, spec: DatasetSpec) -> None:
-    """A bird's time stamps that cannot be seconds at the declared rate."""
-    step = float((time[-1] - time[0]) / (len(time) - 1))  # the mean: polled logs come in bursts
+    """A bird's time stamps that cannot be seconds at the declared rate.
+
+    Both their mean step and their median step must be off the declared period (by more than
+    3x) for that: polled logs come in bursts (the median far below, the mean right), and a
+    sensor lost for most of a trial, an occluded cluster's virtual bird, leaves few records,
+    far apart on average but a period apart where it was seen (the mean far above, the median
+    right): its gaps, not the rate, are what the cleaning then names.
+    """
+    step = float((time[-1] - time[0]) / (len(time) - 1))
     period = 1.0 / spec.sampling_hz
     if period / 3.0 <= step <= 3.0 * period:
+        return
+    if len(time) > 2 and period / 3.0 <= float(np.median(np.diff(time))) <= 3.0 * period:
         return
     hint = "check [tracker].sampling_hz and the time column"
     if spec.table is not None:  # a tracker-table: its time unit is declared in [table]
