@@ -268,3 +268,43 @@ def test_two_labels_swapped_in_the_static_trial_are_blamed_on_it(
         mine.str.contains("of the subject's 28 reaches exchange them alike: the reference "
                           "posture's file more likely has them swapped", regex=False)  # fmt: skip
     assert blamed.sum() >= 25, mine.tolist()[:2]  # a few may be set aside for a gap first
+
+
+def _hide_hand(root: Path, trial: str, first_frame: int) -> int:
+    """Hide the hand cluster of S01's ``trial`` from ``first_frame`` to the file's end."""
+    path = root / "raw" / "S01" / f"{trial}.c3d"
+    c3d, labels = _c3d_and_labels(path)
+    points = c3d["data"]["points"]
+    points[:3, [labels.index(f"HAND{k}") for k in (1, 2, 3, 4)], first_frame:] = np.nan
+    c3d["data"]["points"] = points
+    c3d.write(str(path))
+    return int(points.shape[2])
+
+
+def test_a_cluster_lost_to_the_files_end_is_a_gap_or_the_trials_end(occluded: Path,
+                                                                     tmp_path: Path) -> None:
+    """The hand hidden from mid-reach to the file's end: set aside for that, named (the common
+    time base had cut the trial there without a word, and the reach then read as a recording
+    stopped early, or passed cut short); hidden only after the reach ended: the trial kept,
+    ending where the hand's records do, and the rows dropped noted."""
+    root = _copy(occluded, tmp_path)
+    whole = ingest(root)
+    t003 = next(t for t in whole.trials if (t.subject_id, t.trial_id) == ("S01", "T003"))
+    t005 = next(t for t in whole.trials if (t.subject_id, t.trial_id) == ("S01", "T005"))
+    mid = round(0.5 * (t003.onset_s + t003.offset_s) * 100)  # 100 Hz, from t = 0
+    n_frames = _hide_hand(root, "T003", mid)
+    after = round((t005.offset_s + 0.1) * 100)
+    assert after + 20 < _hide_hand(root, "T005", after)
+    res = ingest(root)
+    q = quarantine_frame(res.problems)
+    said = " | ".join(q[(q.subject_id == "S01") & (q.trial_id == "T003")].reason)
+    gap_s = (n_frames - mid) / 100.0
+    assert re.search(rf"bird 5 \(hand\) has no records for {gap_s:.2f}\d s from t = "
+                     rf"{(mid - 1) / 100.0:.2f}\d s to the end of the file \(the hand cluster",
+                     said), said  # fmt: skip
+    kept = next(t for t in res.trials if (t.subject_id, t.trial_id) == ("S01", "T005"))
+    assert kept.poses.time_s[-1] == pytest.approx((after - 1) / 100.0, abs=1e-9)
+    assert (kept.onset_s, kept.offset_s) == pytest.approx((t005.onset_s, t005.offset_s),
+                                                          abs=0.011)  # fmt: skip
+    dropped = [n for n in kept.poses.notes if getattr(n, "kind", "") == "outside_window_dropped"]
+    assert len(dropped) == 1 and f"after t = {(after - 1) / 100.0:.3f} s dropped" in dropped[0]

@@ -33,11 +33,15 @@ __all__ = ["MAX_RAW_BYTES", "RAW_COLUMNS", "CleaningParams", "GapError", "TrialE
 
 
 class GapError(TrialError):
-    """A sensor's gap is longer than ``ingest.max_gap_s`` fills; ``start_s, end_s`` bound it."""
+    """A sensor's gap is longer than ``ingest.max_gap_s`` fills; ``start_s, end_s`` bound it.
 
-    def __init__(self, message: str, start_s: float, end_s: float) -> None:
+    ``edge``: "start" or "end" where the gap runs from the file's start or to its end (the
+    sensor seen later or lost earlier than the others), "" inside the file.
+    """
+
+    def __init__(self, message: str, start_s: float, end_s: float, edge: str = "") -> None:
         super().__init__(message)
-        self.start_s, self.end_s = start_s, end_s
+        self.start_s, self.end_s, self.edge = start_s, end_s, edge
 
 FloatArray = NDArray[np.float64]
 
@@ -163,6 +167,8 @@ def clean_records(
                              if shifted else ""))  # fmt: skip
     quat_all = _in_L(rows[:, 5:9], spec)  # one composition for all birds
     per_bird = [_bird_samples(rows, b, quat_all, spec, notes, still) for b in birds]
+    if not still:  # a static trial is any still stretch: its common span is enough
+        _ends_seen(per_bird, birds, spec, params)
     time_s = _time_base(max(t[0] for t, _ in per_bird), min(t[-1] for t, _ in per_bird), spec,
                         params)  # fmt: skip
     poses = np.empty((len(time_s), len(birds), 7))
@@ -349,6 +355,47 @@ def _bird_samples(rows: FloatArray, b: int, quat_all: FloatArray, spec: DatasetS
     return rows[mine, 0], pose
 
 
+def _gap_error(b: int, start_s: float, end_s: float, spec: DatasetSpec, params: CleaningParams,
+               edge: str = "") -> GapError:  # fmt: skip
+    """Bird ``b`` has no records from ``start_s`` to ``end_s`` [s], longer than the cleaning fills.
+
+    ``edge``: as :class:`GapError`'s.
+    """
+    where = {"end": " to the end of the file", "start": " (the start of the file)"}.get(edge, "")
+    hint = KINDS[spec.kind].gap_hint if spec.kind in KINDS else ""
+    pelvis = getattr(spec.markers, "pelvis", ())
+    also = (f", or the pelvis: fewer than 3 of {', '.join(pelvis)}" if isinstance(pelvis, tuple)
+            and pelvis else "")  # fmt: skip
+    seen = (f" ({hint.format(segment=spec.birds[b], pelvis=also)})" if hint
+            and b in spec.birds else "")  # fmt: skip
+    return GapError(f"bird {b} ({spec.sensor_name(b)}) has no records for "
+                    f"{end_s - start_s:.3f} s from t = {start_s:.3f} s{where}{seen}, longer than "
+                    f"the {params.max_gap_s:.3f} s ingest.max_gap_s fills", start_s, end_s, edge)
+
+
+def _ends_seen(per_bird: list[tuple[FloatArray, FloatArray]], birds: tuple[int, ...],
+               spec: DatasetSpec, params: CleaningParams) -> None:  # fmt: skip
+    """Refuse a bird whose records start later, or end earlier, than the file's by a gap.
+
+    The common time base would otherwise cut the trial short there without a word: a cluster
+    hidden from some time to the end looked like a recording stopped mid-reach.
+
+    Raises:
+        GapError: the longest such stretch, longer than ``params.max_gap_s`` fills.
+    """
+    first = min(float(t[0]) for t, _ in per_bird)
+    last = max(float(t[-1]) for t, _ in per_bird)
+    limit = params.max_gap_s + 1.5 / spec.sampling_hz
+    lead = [(float(t[0]) - first, k) for k, (t, _) in enumerate(per_bird)]
+    trail = [(last - float(t[-1]), k) for k, (t, _) in enumerate(per_bird)]
+    (lead_s, k_lead), (trail_s, k_trail) = max(lead), max(trail)
+    if max(lead_s, trail_s) <= limit:
+        return
+    if trail_s >= lead_s:
+        raise _gap_error(birds[k_trail], last - trail_s, last, spec, params, "end")
+    raise _gap_error(birds[k_lead], first, first + lead_s, spec, params, "start")
+
+
 def _on_time_base(t: FloatArray, pose: FloatArray, time_s: FloatArray, b: int,
                   spec: DatasetSpec, params: CleaningParams,
                   notes: list[str]) -> FloatArray:  # fmt: skip
@@ -358,16 +405,7 @@ def _on_time_base(t: FloatArray, pose: FloatArray, time_s: FloatArray, b: int,
     gaps = np.where(np.all(np.diff(pose, axis=0) == 0.0, axis=1), 0.0, np.diff(t))
     longest = int(np.argmax(gaps))
     if gaps[longest] > params.max_gap_s + 1.5 * period:
-        hint = KINDS[spec.kind].gap_hint if spec.kind in KINDS else ""
-        pelvis = getattr(spec.markers, "pelvis", ())
-        also = (f", or the pelvis: fewer than 3 of {', '.join(pelvis)}" if isinstance(pelvis, tuple)
-                and pelvis else "")  # fmt: skip
-        seen = (f" ({hint.format(segment=spec.birds[b], pelvis=also)})" if hint
-                and b in spec.birds else "")  # fmt: skip
-        raise GapError(f"bird {b} ({spec.sensor_name(b)}) has no records for "
-                       f"{gaps[longest]:.3f} s from t = {t[longest]:.3f} s{seen}, longer than "
-                       f"the {params.max_gap_s:.3f} s ingest.max_gap_s fills",
-                       float(t[longest]), float(t[longest + 1]))  # fmt: skip
+        raise _gap_error(b, float(t[longest]), float(t[longest + 1]), spec, params)
     out = np.empty((len(time_s), 7))
     n_filled = int(np.sum(gaps > 1.5 * period))
     if n_filled:

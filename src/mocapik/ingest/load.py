@@ -232,13 +232,25 @@ def _clean_within_window(rows: FloatArray, spec: DatasetSpec, p: CleaningParams,
             except TrialError:
                 raise exc from None
         lo, hi = onset_s - WINDOW_MARGIN_S, offset_s + WINDOW_MARGIN_S
+        # A sensor lost from the movement's end to the file's (or seen only from its start)
+        # leaves the movement whole: the trial ends (or starts) where the sensor does.
+        # A movement running into the loss was not seen to its end (or start): no crop then.
+        half = 0.5 / spec.sampling_hz
+        if exc.edge == "end" and offset_s < exc.start_s - half:
+            lo, hi = -np.inf, exc.start_s
+        if exc.edge == "start" and onset_s > exc.end_s + half:
+            lo, hi = exc.end_s, np.inf
         if exc.end_s > lo and exc.start_s < hi:
             raise exc from None
     keep = (rows[:, 0] >= lo) & (rows[:, 0] <= hi)
     dropped = int((~keep).sum())
-    notes = [*notes, Repair(f"{dropped} row(s) outside the movement window "
-                            f"({onset_s:g}-{offset_s:g} s, +-{WINDOW_MARGIN_S} s) dropped: a "
-                            "gap there was too long to fill", sensor=0,
+    where = (f"after t = {hi:.3f} s" if np.isinf(lo) else f"before t = {lo:.3f} s"
+             if np.isinf(hi) else f"outside the movement window ({onset_s:g}-{offset_s:g} s, "
+             f"+-{WINDOW_MARGIN_S} s)")  # fmt: skip
+    why = ("a sensor has none there, past the movement window "
+           f"({onset_s:g}-{offset_s:g} s)" if np.isinf(lo) or np.isinf(hi)
+           else "a gap there was too long to fill")  # fmt: skip
+    notes = [*notes, Repair(f"{dropped} row(s) {where} dropped: {why}", sensor=0,
                             kind="outside_window_dropped", number=dropped)]  # fmt: skip
     return _clean_within_window(rows[keep], spec, p, notes, onset_s, offset_s, fingertip)
 
