@@ -281,12 +281,13 @@ def _hide_hand(root: Path, trial: str, first_frame: int) -> int:
     return int(points.shape[2])
 
 
-def test_a_cluster_lost_to_the_files_end_is_a_gap_or_the_trials_end(occluded: Path,
+def test_a_cluster_lost_to_the_files_end_ends_the_trial_and_is_named(occluded: Path,
                                                                      tmp_path: Path) -> None:
-    """The hand hidden from mid-reach to the file's end: set aside for that, named (the common
-    time base had cut the trial there without a word, and the reach then read as a recording
-    stopped early, or passed cut short); hidden only after the reach ended: the trial kept,
-    ending where the hand's records do, and the rows dropped noted."""
+    """The hand hidden from mid-reach to the file's end: the trial ends there, and is set
+    aside as a reach not seen to its end, naming the hand's loss (the common time base had cut
+    it there without a word, and the reach read as a recording stopped early); hidden only
+    after the reach ended: the trial kept, ending where the hand's records do, the cut noted
+    in repairs.csv (lost_sensor_cut)."""
     root = _copy(occluded, tmp_path)
     whole = ingest(root)
     t003 = next(t for t in whole.trials if (t.subject_id, t.trial_id) == ("S01", "T003"))
@@ -302,9 +303,46 @@ def test_a_cluster_lost_to_the_files_end_is_a_gap_or_the_trials_end(occluded: Pa
     assert re.search(rf"bird 5 \(hand\) has no records for {gap_s:.2f}\d s from t = "
                      rf"{(mid - 1) / 100.0:.2f}\d s to the end of the file \(the hand cluster",
                      said), said  # fmt: skip
+    assert "the fingertip still moves" in said and "the reach was not seen to its end" in said
     kept = next(t for t in res.trials if (t.subject_id, t.trial_id) == ("S01", "T005"))
     assert kept.poses.time_s[-1] == pytest.approx((after - 1) / 100.0, abs=1e-9)
     assert (kept.onset_s, kept.offset_s) == pytest.approx((t005.onset_s, t005.offset_s),
                                                           abs=0.011)  # fmt: skip
-    dropped = [n for n in kept.poses.notes if getattr(n, "kind", "") == "outside_window_dropped"]
-    assert len(dropped) == 1 and f"after t = {(after - 1) / 100.0:.3f} s dropped" in dropped[0]
+    cut = [n for n in kept.poses.notes if getattr(n, "kind", "") == "lost_sensor_cut"]
+    assert len(cut) == 1, kept.poses.notes
+    assert f"after t = {(after - 1) / 100.0:.3f} s dropped: bird 5 (hand) has no records" in cut[0]
+
+
+def test_a_static_trial_with_a_long_gap_calibrates_from_the_rest(occluded: Path,
+                                                                tmp_path: Path) -> None:
+    """The forearm cluster hidden for 0.6 s in the middle of S01's 2 s static trial: the
+    subject is calibrated from the longer stretch without the gap, as from the whole static
+    trial (the static trial had been set aside, and the subject given the stature template),
+    and trial_notes.csv says which stretch."""
+    from typer.testing import CliRunner
+
+    from mocapik.cli.main import app
+
+    root = _copy(occluded, tmp_path)
+    before = ingest(root).anthropometry["S01"]
+    path = root / "raw" / "S01" / "static.c3d"
+    c3d, labels = _c3d_and_labels(path)
+    points = c3d["data"]["points"]
+    points[:3, [labels.index(f"FOREARM{k}") for k in (1, 2, 3, 4)], 50:110] = np.nan
+    c3d["data"]["points"] = points
+    c3d.write(str(path))
+    out = tmp_path / "out"
+    done = CliRunner().invoke(app, ["reconstruct", str(root), "--out", str(out), "--quiet"])
+    assert done.exit_code == 0, done.output
+    q = pd.read_csv(out / "tables" / "quarantine.csv")
+    assert not (q.trial_id == "static").any(), q.reason.tolist()
+    calibration = pd.read_csv(out / "tables" / "calibration.csv")
+    assert set(calibration.loc[calibration.subject_id == "S01", "source"]) == {"static"}
+    notes = pd.read_csv(out / "tables" / "trial_notes.csv")
+    said = " ".join(notes.loc[(notes.subject_id == "S01") & (notes.trial_id == "static"), "note"])
+    assert re.search(r"static trial: bird 4 \(forearm\) has no records for 0\.6\d0 s from "
+                     r"t = 0\.49\d s .*: the 1\.1\d\d-[\d.]+ s without it calibrates the subject",
+                     said), said  # fmt: skip
+    after = ingest(root).anthropometry["S01"]
+    for name in ("upper_arm_m", "forearm_m", "hand_m", "torso_m", "neck_m"):
+        assert getattr(after, name) == pytest.approx(getattr(before, name), abs=0.002), name

@@ -50,6 +50,7 @@ from mocapik.ingest.problems import (
     repair_rows,
 )
 from mocapik.ingest.spec import DatasetSpec
+from mocapik.ingest.static_stretch import cleaned_static
 from mocapik.ingest.subject_calibration import calibrated_subject
 from mocapik.ingest.target_units import unit_slip
 from mocapik.ingest.trial import IngestedTrial
@@ -158,6 +159,7 @@ class SubjectTask:
 
 
 WINDOW_MARGIN_S = 0.25  # kept around a given movement window when a gap outside it is cut off
+LOST_SENSOR_CUT = "lost_sensor_cut"  # repairs.csv: the rows past a sensor lost to the file's end
 
 
 def _within(records: FloatArray, onset_s: float, offset_s: float) -> FloatArray:
@@ -175,18 +177,24 @@ def _within(records: FloatArray, onset_s: float, offset_s: float) -> FloatArray:
 
 def _static_paths(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any],
                   rows: pd.DataFrame, markers: Any = None,
-                  ) -> tuple[list[FloatArray], list[TrialPoses], list[Problem]]:  # fmt: skip
-    """Landmark paths (T, 11, 3) and bird poses of a subject's static trials; the problems."""
+                  ) -> tuple[list[FloatArray], list[TrialPoses], list[Problem],
+                             list[tuple[object, ...]]]:  # fmt: skip
+    """Landmark paths (T, 11, 3) and bird poses of a subject's static trials, and more.
+
+    Also the problems, and rows of tables/trial_notes.csv (a static trial's stretch left out
+    for a gap).
+    """
     paths: list[FloatArray] = []
     poses_held: list[TrialPoses] = []
     problems: list[Problem] = []
+    notes_out: list[tuple[object, ...]] = []
     for row in rows.itertuples(index=False):
         sid, tid, file = str(row.subject_id), str(row.trial_id), str(row.file)
         try:
             records, notes = read_records(spec.root / file, spec, markers, still=True)
             check_window(float(row.onset_s), float(row.offset_s), records[:, 0])
             records = _within(records, float(row.onset_s), float(row.offset_s))
-            poses = clean_records(records, spec, p, notes, still=True)
+            poses, left_out = cleaned_static(records, spec, p, notes, MIN_STATIC_S)
             window = held_samples(poses.time_s, float(row.onset_s), float(row.offset_s))
             poses = poses.select(window)
             held = float(poses.time_s[-1] - poses.time_s[0]) if len(poses.time_s) else 0.0
@@ -196,6 +204,8 @@ def _static_paths(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any
                                  "usual)")  # fmt: skip
             paths.append(landmark_paths(poses, *lm_table))
             poses_held.append(poses.first_sensors(len(spec.birds)))
+            if left_out:
+                notes_out.append((sid, tid, f"static trial: {left_out}"))
         except TrialError as exc:
             problems.append(Problem(file, f"static trial: {exc}; the subject's geometry falls "
                                     "back to the stature template", subject_id=sid,
@@ -204,19 +214,21 @@ def _static_paths(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, Any
             problems.append(Problem(file, f"static trial: unexpected problem "
                                     f"({type(exc).__name__}: {exc})", subject_id=sid,
                                     trial_id=tid))  # fmt: skip
-    return paths, poses_held, problems
+    return paths, poses_held, problems, notes_out
 
 
 
 def _clean_within_window(rows: FloatArray, spec: DatasetSpec, p: CleaningParams,
                          notes: list[str], onset_s: float, offset_s: float,
-                         fingertip: Callable[[TrialPoses], FloatArray]) -> TrialPoses:  # fmt: skip
+                         fingertip: Callable[[TrialPoses], FloatArray],
+                         declared: bool | None = None) -> TrialPoses:  # fmt: skip
     """:func:`clean_records`, judging a gap too long to fill against the movement window.
 
     A gap outside the movement window does not sink the trial: the records beyond the window
     (and a margin) are dropped instead, and noted. The window is the one trials.csv gives;
     without one, the one detected on the fingertip path (``fingertip``: a trial's poses to
-    its (T, 3) path [m]) of a provisional cleaning that fills every gap.
+    its (T, 3) path [m]) of a provisional cleaning that fills every gap. ``declared``: whether
+    trials.csv gave the window (None: whether ``onset_s`` and ``offset_s`` are finite).
 
     Raises:
         TrialError: as :func:`clean_records` (and a gap inside the window).
@@ -224,6 +236,8 @@ def _clean_within_window(rows: FloatArray, spec: DatasetSpec, p: CleaningParams,
     try:
         return clean_records(rows, spec, p, notes)
     except GapError as exc:
+        if declared is None:
+            declared = bool(np.isfinite(onset_s) and np.isfinite(offset_s))
         if not (np.isfinite(onset_s) and np.isfinite(offset_s)):
             provisional = clean_records(rows, spec, replace(p, max_gap_s=np.inf), notes)
             try:
@@ -232,37 +246,41 @@ def _clean_within_window(rows: FloatArray, spec: DatasetSpec, p: CleaningParams,
             except TrialError:
                 raise exc from None
         lo, hi = onset_s - WINDOW_MARGIN_S, offset_s + WINDOW_MARGIN_S
-        # A sensor lost from the movement's end to the file's (or seen only from its start)
-        # leaves the movement whole: the trial ends (or starts) where the sensor does.
-        # A movement running into the loss was not seen to its end (or start): no crop then.
+        # A sensor lost to the file's end (or seen only from some time on): the trial ends
+        # (starts) where its records do, as a recording stopped there would, unless that cuts
+        # into the window trials.csv gives. A reach then not seen to its end is judged (and
+        # named) as one: see missed_target.
         half = 0.5 / spec.sampling_hz
-        if exc.edge == "end" and offset_s < exc.start_s - half:
+        if exc.edge == "end" and (not declared or offset_s < exc.start_s - half):
             lo, hi = -np.inf, exc.start_s
-        if exc.edge == "start" and onset_s > exc.end_s + half:
+        if exc.edge == "start" and (not declared or onset_s > exc.end_s + half):
             lo, hi = exc.end_s, np.inf
         if exc.end_s > lo and exc.start_s < hi:
             raise exc from None
-    keep = (rows[:, 0] >= lo) & (rows[:, 0] <= hi)
-    dropped = int((~keep).sum())
-    where = (f"after t = {hi:.3f} s" if np.isinf(lo) else f"before t = {lo:.3f} s"
-             if np.isinf(hi) else f"outside the movement window ({onset_s:g}-{offset_s:g} s, "
-             f"+-{WINDOW_MARGIN_S} s)")  # fmt: skip
-    why = ("a sensor has none there, past the movement window "
-           f"({onset_s:g}-{offset_s:g} s)" if np.isinf(lo) or np.isinf(hi)
-           else "a gap there was too long to fill")  # fmt: skip
-    notes = [*notes, Repair(f"{dropped} row(s) {where} dropped: {why}", sensor=0,
-                            kind="outside_window_dropped", number=dropped)]  # fmt: skip
-    return _clean_within_window(rows[keep], spec, p, notes, onset_s, offset_s, fingertip)
+        keep = (rows[:, 0] >= lo) & (rows[:, 0] <= hi)
+        dropped = int((~keep).sum())
+        if exc.edge:
+            cut = Repair(f"{dropped} row(s) {'after' if np.isinf(lo) else 'before'} t = "
+                         f"{hi if np.isinf(lo) else lo:.3f} s dropped: {exc}", sensor=0,
+                         kind=LOST_SENSOR_CUT, number=dropped)  # fmt: skip
+        else:
+            cut = Repair(f"{dropped} row(s) outside the movement window ({onset_s:g}-"
+                         f"{offset_s:g} s, +-{WINDOW_MARGIN_S} s) dropped: a gap there was too "
+                         "long to fill", sensor=0, kind="outside_window_dropped",
+                         number=dropped)  # fmt: skip
+    return _clean_within_window(rows[keep], spec, p, [*notes, cut], onset_s, offset_s,
+                                fingertip, declared)  # fmt: skip
 
 
 def missed_target(paths: FloatArray, end: int, target_m: FloatArray, limit_m: float,
-                  time_s: FloatArray | None = None) -> str:  # fmt: skip
+                  time_s: FloatArray | None = None, cut: str = "") -> str:  # fmt: skip
     """Why a trial whose fingertip ends far from its target is set aside: what was measured.
 
     ``paths``: (T, 11, 3) landmark paths [m]; ``end``: the offset's sample; ``target_m``: (3,);
     ``time_s``: (T,) the samples' times [s]. Out of reach only when the target lies beyond the
     arm's length from GH; a recording that ends while the fingertip still moves at a tenth of
-    its peak speed or more is said to (a file cut short, or a recording stopped early).
+    its peak speed or more is said to (a file cut short, or a recording stopped early; ``cut``:
+    or why the trial ends there, a sensor lost to the file's end).
     """
     def at(name: str) -> FloatArray:
         return np.asarray(paths[:, LANDMARKS.index(name)])
@@ -277,10 +295,12 @@ def missed_target(paths: FloatArray, end: int, target_m: FloatArray, limit_m: fl
             f"from the listed target at ({listed}) m (more than {limit_m} m)")
     moving = _moving_at_the_end(at("FT"), time_s) if end == len(paths) - 1 else None
     if moving is not None:  # before the reach is judged: the reach was not seen to its end
+        why = (f"the trial ends there because {cut}, so the reach was not seen to its end"
+               if cut else "the file is cut short, or the recording stopped before the reach "
+               "ended")  # fmt: skip
         return (f"{said}; the recording ends at t = {moving[1]:.3f} s while the fingertip "
-                f"still moves at {100 * moving[0]:.0f} cm/s: the file is cut short, or the "
-                f"recording stopped before the reach ended (the target is {from_gh:.2f} m "
-                f"from GH, the arm reaches {arm:.2f} m)")
+                f"still moves at {100 * moving[0]:.0f} cm/s: {why} (the target is "
+                f"{from_gh:.2f} m from GH, the arm reaches {arm:.2f} m)")
     if np.isfinite(arm) and from_gh > arm:
         return (f"{said}: the target is out of the subject's reach, {from_gh:.2f} m from GH "
                 f"where the arm reaches {arm:.2f} m")
@@ -342,8 +362,10 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
             if miss > p.max_target_miss_m:
                 misses[len(problems)] = float(np.linalg.norm(target)
                                               / np.linalg.norm(paths[end, FT]))  # fmt: skip
+                cut = next((str(n).split(" dropped: ", 1)[1] for n in poses.notes
+                            if getattr(n, "kind", "") == LOST_SENSOR_CUT), "")  # fmt: skip
                 raise TrialError(missed_target(paths, end, target, p.max_target_miss_m,
-                                               poses.time_s))  # fmt: skip
+                                               poses.time_s, cut))  # fmt: skip
             kept.append(IngestedTrial(sid, tid, poses, paths, onset, offset_s,
                                       dict(zip(trials.columns, row, strict=True))))  # fmt: skip
         except TrialError as exc:
@@ -418,8 +440,8 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
     anthropometry: Anthropometry | None = None
     calibration: list[tuple[object, ...]] = []
     if kept:
-        static, held, static_problems = _static_paths(spec, task.cleaning, lm_table,
-                                                      task.static_rows, markers)  # fmt: skip
+        static, held, static_problems, static_notes = _static_paths(
+            spec, task.cleaning, lm_table, task.static_rows, markers)  # fmt: skip
         problems += static_problems
         try:
             kept, calibrated = calibrated_subject(spec, sid, task.stature_m, task.static_rows,
@@ -436,6 +458,8 @@ def clean_subject(task: SubjectTask) -> SubjectIngest:
             kept = []
     repairs = [row for t in kept for row in repair_rows(t.subject_id, t.trial_id, t.poses.notes)]
     notes = [row for t in kept for row in note_rows(t.subject_id, t.trial_id, t.poses.notes)]
+    if kept and anthropometry is not None:
+        notes = static_notes + notes
     return SubjectIngest(sid, kept, anthropometry, problems, repairs, calibration, notes)
 
 
