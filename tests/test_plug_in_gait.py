@@ -348,3 +348,40 @@ def test_plug_in_gait_with_15_percent_of_marker_samples_hidden_loses_no_trial(
     for joint in DETERMINED:
         rms = np.degrees(np.sqrt(np.mean((both[joint] - both[f"{joint}_true"]) ** 2)))
         assert rms < 2.5, (joint, rms)
+
+
+def test_occlusions_in_runs_are_named_gaps_and_statics_still_calibrate(tmp_path: Path) -> None:
+    """`synth --occlusion 0.05 --occlusion-run 0.2`: each marker hidden in runs of 0.2 s on
+    average, 5 % of its samples, static trials included (an arm crossing a camera's view). No
+    trial is lost to an unexpected problem, and each set aside names its sensor and times;
+    S01's static trial, whose upper arm is unseen for 0.69 s, still calibrates S01 from the
+    rest of it (it had been set aside for the stature template), and the fit stays close.
+    Measured: 15 of 56 trials set aside, median residual 0.83 mm."""
+    import ezc3d
+
+    root, out = tmp_path / "pig", tmp_path / "out"
+    done = CliRunner().invoke(app, ["synth", str(root), "--subjects", "2", "--repetitions", "1",
+                                    "--format", "c3d-markers", "--marker-set", "plug-in-gait",
+                                    "--occlusion", "0.05", "--occlusion-run", "0.2", "--seed",
+                                    "6", "--quiet"])  # fmt: skip
+    assert done.exit_code == 0, done.output
+    seen = np.concatenate([np.isfinite(ezc3d.c3d(str(f))["data"]["points"][0]).ravel()
+                           for f in sorted((root / "raw" / "S01").glob("T00*.c3d"))])  # fmt: skip
+    assert 0.03 < 1.0 - seen.mean() < 0.07  # the option does what it says
+    runs = np.diff(np.flatnonzero(np.diff(np.concatenate([[1], seen.astype(int), [1]]))))[::2]
+    assert 10 <= np.mean(runs) <= 30  # frames at 100 Hz: runs, not single samples
+    done = CliRunner().invoke(app, ["reconstruct", str(root), "--out", str(out), "--quiet"])
+    assert done.exit_code == 0, done.output
+    q = pd.read_csv(out / "tables" / "quarantine.csv")
+    assert len(q) <= 20
+    named = r"bird \d \(\w+\) has no records for [\d.]+ s from t = [\d.]+ s"
+    for reason in q.reason:
+        assert re.search(named, reason), reason
+    calibration = pd.read_csv(out / "tables" / "calibration.csv")
+    assert set(calibration.source) == {"static"} and set(calibration.subject_id) == {"S01", "S02"}
+    notes = pd.read_csv(out / "tables" / "trial_notes.csv")
+    said = " ".join(notes.loc[notes.trial_id == "static", "note"])
+    assert re.search(r"static trial: bird 3 \(upper_arm\) has no records for 0\.69\d s .*"
+                     r"without it calibrates the subject", said), said  # fmt: skip
+    angles = pd.read_parquet(out / "data" / "joint_angles.parquet")
+    assert angles.residual_rms_mm.median() < 1.5

@@ -53,6 +53,10 @@ def synth(
         0.0, "--occlusion", metavar="SHARE",
         help="c3d-markers: the share of marker samples missing at random (0.05: 5 %), as "
              "optical systems lose markers to occlusion."),
+    occlusion_run_s: float = typer.Option(
+        0.0, "--occlusion-run", metavar="SECONDS",
+        help="c3d-markers, with --occlusion: each marker hidden in runs this long on average "
+             "(an arm crossing a camera's view); 0: every sample drawn on its own."),
     static_posture: str = typer.Option(
         "zero", "--static-posture",
         help="What the static trial holds: zero (upright, arm hanging, looking ahead), seated "
@@ -82,6 +86,7 @@ def synth(
             truth=truth, artifacts=artifacts, length_unit=length_unit, noise=noise, exact=exact,  # type: ignore[arg-type]
             format=fmt, geometry=geometry, static=static, digitising=digitising,  # type: ignore[arg-type]
             skin_motion_m_per_rad=skin_motion_mm / 1000.0, occlusion=occlusion,
+            occlusion_run_s=occlusion_run_s,
             square_sensors=square, static_posture=static_posture,  # type: ignore[arg-type]
             marker_set=marker_set,  # type: ignore[arg-type]
         )  # fmt: skip

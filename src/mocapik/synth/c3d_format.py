@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from numpy.typing import NDArray
 
 from mocapik.body import SEGMENT_JOINT
 from mocapik.ingest.markers import PELVIS_MARKERS
@@ -83,20 +84,39 @@ class SkinMotion:
 class Occlusion:
     """Optical occlusions: each marker sample is missing (NaN) with probability ``fraction``.
 
-    Independent draws, so a cluster of 4 sometimes shows fewer than 3 markers in a frame (a
-    gap of its virtual bird) and a long run of misses is rare, as in a lab with many cameras.
+    With ``run_s`` 0, independent draws: a cluster of 4 sometimes shows fewer than 3 markers in
+    a frame (a gap of its virtual bird) and a long run of misses is rare, as in a lab with many
+    cameras. Otherwise each marker is hidden in runs of ``run_s`` on average (a two-state
+    Markov chain per marker, in its stationary state at the first frame), as an arm crossing a
+    camera's view hides a marker for a while.
 
     Attributes:
         fraction: the share of marker samples missing, in [0, 1).
         seed: the dataset's seed (the draws follow trials.csv's order).
+        run_s: the mean length of a run of misses [s]; 0: independent samples.
     """
 
     fraction: float
     seed: int
+    run_s: float = 0.0
 
     def rng(self) -> np.random.Generator:
         """One generator for the whole dataset, drawn in trials.csv's order."""
         return np.random.default_rng([self.seed, 0x0CC1])
+
+    def hidden(self, rng: np.random.Generator, n_frames: int, n_markers: int,
+               rate_hz: float) -> NDArray[np.bool_]:  # fmt: skip
+        """Which samples (T, M) are missing, drawn from ``rng``."""
+        if self.run_s <= 0.0:
+            return np.asarray(rng.random((n_frames, n_markers)) < self.fraction)
+        leave = min(1.0, 1.0 / max(self.run_s * rate_hz, 1.0))  # P(hidden -> seen) per frame
+        enter = min(1.0, leave * self.fraction / (1.0 - self.fraction))  # stationary share
+        draws = rng.random((n_frames, n_markers))
+        out = np.empty((n_frames, n_markers), dtype=bool)
+        out[0] = draws[0] < self.fraction
+        for k in range(1, n_frames):
+            out[k] = np.where(out[k - 1], draws[k] >= leave, draws[k] < enter)
+        return out
 
 
 def cluster_names(segment: str) -> list[str]:
@@ -150,9 +170,9 @@ def convert_to_c3d_markers(root: Path, skin: SkinMotion | None = None,
         if plug_in_gait is not None and plug_in_gait.pelvis:
             labels += list(PELVIS_MARKERS)
             xyz = np.concatenate([xyz, _pelvis(spec, n, plug_in_gait.noise_m, pelvis_rng)], axis=1)
-        if hidden is not None and occlusion is not None:
-            xyz[hidden.random(xyz.shape[:2]) < occlusion.fraction] = np.nan
         time_s = per_bird[min(per_bird)][:n, 0]
+        if hidden is not None and occlusion is not None:
+            xyz[occlusion.hidden(hidden, xyz.shape[0], xyz.shape[1], spec.sampling_hz)] = np.nan
         c3d["parameters"]["POINT"]["LABELS"]["value"] = tuple(labels)
         points = np.ones((4, len(labels), len(time_s)))
         points[:3] = np.transpose(xyz, (2, 1, 0))

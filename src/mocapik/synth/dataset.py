@@ -208,6 +208,7 @@ def _generator_toml(ds: SyntheticDataset) -> str:
         f"bird_delay_s = {sensors.BIRD_DELAY_S}",
         f"skin_motion_m_per_rad = {o.skin_motion_m_per_rad!r}  # c3d-markers' soft tissue",
         f"occlusion = {o.occlusion!r}  # c3d-markers' samples missing at random",
+        f"occlusion_run_s = {o.occlusion_run_s!r}  # their mean run of misses (0: independent)",
         f"square_sensors = {str(o.square_sensors).lower()}  # birds square at the zero posture",
         f'marker_set = "{o.marker_set}"  # c3d-markers: clusters, or Plug-in Gait\'s markers',
     ]
@@ -260,7 +261,7 @@ def write_dataset(
 
             o = ds.options
             skin = SkinMotion(o.skin_motion_m_per_rad, o.seed) if o.skin_motion_m_per_rad else None
-            hidden = Occlusion(o.occlusion, o.seed) if o.occlusion else None
+            hidden = Occlusion(o.occlusion, o.seed, o.occlusion_run_s) if o.occlusion else None
             pig = (None if o.marker_set == "clusters" else PlugInGait(
                 o.marker_set == "plug-in-gait",
                 sensors.POSITION_NOISE_RMS_M * o.noise_level / np.sqrt(3.0), o.seed))

@@ -57,6 +57,7 @@ class SynthOptions:
     # turns from the zero posture relative to its parent (mocapik.synth.c3d_format.SkinMotion)
     skin_motion_m_per_rad: float = 0.0
     occlusion: float = 0.0  # c3d-markers: the share of marker samples missing at random
+    occlusion_run_s: float = 0.0  # their mean run of misses [s] (0: independent samples)
     square_sensors: bool = False  # every bird's frame the transmitter's at the zero posture
     static_posture: Literal["zero", "seated", "t-pose"] = "zero"  # what the static trial holds
     # c3d-markers: "clusters" (4 markers per bird, one per landmark) or Plug-in Gait's labels and
@@ -124,3 +125,9 @@ class SynthOptions:
                              f"{self.variability_scale}")  # fmt: skip
         if not (np.isfinite(self.occlusion) and 0.0 <= self.occlusion < 1.0):
             raise SynthError(f"--occlusion must be a share in [0, 1), got {self.occlusion}")
+        if not (np.isfinite(self.occlusion_run_s) and 0.0 <= self.occlusion_run_s <= 10.0):
+            raise SynthError("--occlusion-run must be a number of seconds in [0, 10], got "
+                             f"{self.occlusion_run_s}")  # fmt: skip
+        if self.occlusion_run_s > 0 and self.occlusion == 0:
+            raise SynthError("--occlusion-run sets how long an occlusion lasts: give "
+                             "--occlusion, the share of samples missing, too")  # fmt: skip
