@@ -152,3 +152,23 @@ def test_nothing_left_to_reconstruct_stops_check_as_it_stops_the_run(
         cli = CliRunner().invoke(app, ["check", str(copy_of), "--workers", "1"])
         assert cli.exit_code == 2 and "[stops the run; next: edit trials.csv]" in _one_line(
             cli.output)  # fmt: skip
+
+
+def test_a_gap_too_long_to_fill_says_what_would_fill_it(copy_of: Path) -> None:
+    """A bird's 0.29 s gap: the next step names the max_gap_s that fills it, and that setting
+    does (the run then keeps the trial; the dataset's own 0.41 s hand dropout stays named)."""
+    trials = pd.read_csv(copy_of / "trials.csv")
+    raw = copy_of / trials.loc[0, "file"]
+    frame = pd.read_csv(raw)
+    t0 = frame.time_s.min() + 0.2
+    frame[~((frame.bird == 2) & frame.time_s.between(t0, t0 + 0.28))].to_csv(raw, index=False)
+    cli = CliRunner().invoke(app, ["check", str(copy_of), "--workers", "1"])
+    assert cli.exit_code == 2
+    out = _one_line(cli.output)
+    assert "bird 2 (head) has no records for 0.29" in out, out
+    assert ("[set aside; next: fill the gap in the capture software, or let the run interpolate "
+            "across it (--set ingest.max_gap_s=0.3, every gap up to that), or take its row out "
+            "of trials.csv") in out, out
+    filled = CliRunner().invoke(app, ["check", str(copy_of), "--workers", "1", "--set",
+                                      "ingest.max_gap_s=0.3"])  # fmt: skip
+    assert trials.loc[0, "file"] in cli.output and trials.loc[0, "file"] not in filled.output

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import re
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -22,13 +24,22 @@ NEXT_STEP = {
     "landmarks.csv": "edit that row of landmarks.csv",
     "trials.csv": "edit that row of trials.csv",
 }
-RAW_STEP = ("fix or export the raw file again, or take its row out of trials.csv (the run sets "
-            "the trial aside and goes on)")  # fmt: skip
+TAKE_OUT = "take its row out of trials.csv (the run sets the trial aside and goes on)"
+RAW_STEP = f"fix or export the raw file again, or {TAKE_OUT}"
+
+
+GAP = re.compile(r"has no records for (\d+(?:\.\d+)?) s .*ingest\.max_gap_s fills")
 
 
 def _next_step(problem: Problem) -> str:
     if problem.row is None and problem.file.endswith(".csv") and problem.file in NEXT_STEP:
         return f"edit {problem.file}"  # of the table as a whole: no row to point at
+    gap = GAP.search(problem.message)
+    edge = any(e in problem.message for e in ("to the end of the file", "(the start of the file)"))
+    if gap and not edge and problem.file not in NEXT_STEP:  # an edge's loss: no filling helps
+        wider = math.ceil(float(gap.group(1)) * 20.0 + 1e-9) / 20.0  # the next 0.05 s up
+        return (f"fill the gap in the capture software, or let the run interpolate across it "
+                f"(--set ingest.max_gap_s={wider:g}, every gap up to that), or {TAKE_OUT}")
     return NEXT_STEP.get(problem.file, RAW_STEP)
 
 
