@@ -346,3 +346,26 @@ def test_a_static_trial_with_a_long_gap_calibrates_from_the_rest(occluded: Path,
     after = ingest(root).anthropometry["S01"]
     for name in ("upper_arm_m", "forearm_m", "hand_m", "torso_m", "neck_m"):
         assert getattr(after, name) == pytest.approx(getattr(before, name), abs=0.002), name
+
+
+def test_a_cluster_seen_in_one_frame_of_five_is_said_to_be_unseen_not_a_rate(
+        occluded: Path, tmp_path: Path) -> None:  # fmt: skip
+    """The hand cluster hidden in 4 of every 5 frames: its records are 5 frames apart on
+    median, which in a tracker log would be a rate declared wrong; a marker file's rate is its
+    own (checked on reading), so the reason says the cluster is unseen (it had said `check
+    [tracker].sampling_hz`)."""
+    root = _copy(occluded, tmp_path)
+    path = root / "raw" / "S01" / "T003.c3d"
+    c3d, labels = _c3d_and_labels(path)
+    points = c3d["data"]["points"]
+    hidden = np.ones(points.shape[2], dtype=bool)
+    hidden[::5] = False
+    points[np.ix_([0, 1, 2], [labels.index(f"HAND{k}") for k in (1, 2, 3, 4)],
+                  np.flatnonzero(hidden))] = np.nan  # fmt: skip
+    c3d["data"]["points"] = points
+    c3d.write(str(path))
+    q = quarantine_checked(root)
+    said = " | ".join(q[(q.subject_id == "S01") & (q.trial_id == "T003")].reason)
+    assert re.search(r"bird 5 \(hand\) is seen in only \d+ of the \d+ frames from t = [\d.]+ s "
+                     r"to [\d.]+ s \(the hand cluster: none of its markers seen", said), said
+    assert "sampling_hz" not in said

@@ -46,6 +46,9 @@ class GapError(TrialError):
 FloatArray = NDArray[np.float64]
 
 FLIP_MIN_JUMP_M = 0.2  # a jump this large between two samples is no human movement
+# Kinds whose time stamps are frames of the file's own rate, which is checked against
+# [tracker].sampling_hz on reading: sparse time stamps there are a sensor unseen, not a rate.
+FILE_RATE_KINDS = ("c3d-markers", "c3d-segments")
 
 
 @dataclass(frozen=True)
@@ -362,15 +365,20 @@ def _gap_error(b: int, start_s: float, end_s: float, spec: DatasetSpec, params: 
     ``edge``: as :class:`GapError`'s.
     """
     where = {"end": " to the end of the file", "start": " (the start of the file)"}.get(edge, "")
+    return GapError(f"bird {b} ({spec.sensor_name(b)}) has no records for "
+                    f"{end_s - start_s:.3f} s from t = {start_s:.3f} s{where}"
+                    f"{_seen_hint(b, spec)}, longer than the {params.max_gap_s:.3f} s "
+                    "ingest.max_gap_s fills", start_s, end_s, edge)  # fmt: skip
+
+
+def _seen_hint(b: int, spec: DatasetSpec) -> str:
+    """`` (the hand cluster: ...)``: when a virtual bird has no pose, by its recording kind."""
     hint = KINDS[spec.kind].gap_hint if spec.kind in KINDS else ""
     pelvis = getattr(spec.markers, "pelvis", ())
     also = (f", or the pelvis: fewer than 3 of {', '.join(pelvis)}" if isinstance(pelvis, tuple)
             and pelvis else "")  # fmt: skip
-    seen = (f" ({hint.format(segment=spec.birds[b], pelvis=also)})" if hint
+    return (f" ({hint.format(segment=spec.birds[b], pelvis=also)})" if hint
             and b in spec.birds else "")  # fmt: skip
-    return GapError(f"bird {b} ({spec.sensor_name(b)}) has no records for "
-                    f"{end_s - start_s:.3f} s from t = {start_s:.3f} s{where}{seen}, longer than "
-                    f"the {params.max_gap_s:.3f} s ingest.max_gap_s fills", start_s, end_s, edge)
 
 
 def _ends_seen(per_bird: list[tuple[FloatArray, FloatArray]], birds: tuple[int, ...],
@@ -466,7 +474,8 @@ def _check_time_base(time: FloatArray, bird: int, spec: DatasetSpec) -> None:
     3x) for that: polled logs come in bursts (the median far below, the mean right), and a
     sensor lost for most of a trial, an occluded cluster's virtual bird, leaves few records,
     far apart on average but a period apart where it was seen (the mean far above, the median
-    right): its gaps, not the rate, are what the cleaning then names.
+    right): its gaps, not the rate, are what the cleaning then names. In a marker or segment
+    file (:data:`FILE_RATE_KINDS`) a sensor seen in fewer frames than that is said to be.
     """
     step = float((time[-1] - time[0]) / (len(time) - 1))
     period = 1.0 / spec.sampling_hz
@@ -474,6 +483,11 @@ def _check_time_base(time: FloatArray, bird: int, spec: DatasetSpec) -> None:
         return
     if len(time) > 2 and period / 3.0 <= float(np.median(np.diff(time))) <= 3.0 * period:
         return
+    if spec.kind in FILE_RATE_KINDS and step > period:  # the file's own rate, already checked
+        frames = round((time[-1] - time[0]) / period) + 1
+        raise TrialError(f"bird {bird} ({spec.sensor_name(bird)}) is seen in only {len(time)} of "
+                         f"the {frames} frames from t = {time[0]:.3f} s to {time[-1]:.3f} s"
+                         f"{_seen_hint(bird, spec)}: too few to follow it")  # fmt: skip
     hint = "check [tracker].sampling_hz and the time column"
     if spec.table is not None:  # a tracker-table: its time unit is declared in [table]
         from mocapik.ingest.tracker_table import SECONDS_PER_TIME_UNIT
