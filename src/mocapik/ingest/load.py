@@ -363,7 +363,8 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
                 misses[len(problems)] = float(np.linalg.norm(target)
                                               / np.linalg.norm(paths[end, FT]))  # fmt: skip
                 cut = next((str(n).split(" dropped: ", 1)[1] for n in poses.notes
-                            if getattr(n, "kind", "") == LOST_SENSOR_CUT), "")  # fmt: skip
+                            if getattr(n, "kind", "") == LOST_SENSOR_CUT
+                            and "to the end of the file" in n), "")  # fmt: skip
                 raise TrialError(missed_target(paths, end, target, p.max_target_miss_m,
                                                poses.time_s, cut))  # fmt: skip
             kept.append(IngestedTrial(sid, tid, poses, paths, onset, offset_s,
