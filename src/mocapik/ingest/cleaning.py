@@ -46,9 +46,6 @@ class GapError(TrialError):
 FloatArray = NDArray[np.float64]
 
 FLIP_MIN_JUMP_M = 0.2  # a jump this large between two samples is no human movement
-# Kinds whose time stamps are frames of the file's own rate, which is checked against
-# [tracker].sampling_hz on reading: sparse time stamps there are a sensor unseen, not a rate.
-FILE_RATE_KINDS = ("c3d-markers", "c3d-segments")
 
 
 @dataclass(frozen=True)
@@ -475,7 +472,7 @@ def _check_time_base(time: FloatArray, bird: int, spec: DatasetSpec) -> None:
     sensor lost for most of a trial, an occluded cluster's virtual bird, leaves few records,
     far apart on average but a period apart where it was seen (the mean far above, the median
     right): its gaps, not the rate, are what the cleaning then names. In a marker or segment
-    file (:data:`FILE_RATE_KINDS`) a sensor seen in fewer frames than that is said to be.
+    file (a per-subject kind) a sensor seen in fewer frames than that is said to be.
     """
     step = float((time[-1] - time[0]) / (len(time) - 1))
     period = 1.0 / spec.sampling_hz
@@ -483,7 +480,8 @@ def _check_time_base(time: FloatArray, bird: int, spec: DatasetSpec) -> None:
         return
     if len(time) > 2 and period / 3.0 <= float(np.median(np.diff(time))) <= 3.0 * period:
         return
-    if spec.kind in FILE_RATE_KINDS and step > period:  # the file's own rate, already checked
+    # A per-subject kind's time stamps are its files' frames, whose rate the reading checks.
+    if spec.kind in KINDS and KINDS[spec.kind].per_subject and step > period:
         frames = round((time[-1] - time[0]) / period) + 1
         raise TrialError(f"bird {bird} ({spec.sensor_name(bird)}) is seen in only {len(time)} of "
                          f"the {frames} frames from t = {time[0]:.3f} s to {time[-1]:.3f} s"

@@ -272,6 +272,17 @@ def _clean_within_window(rows: FloatArray, spec: DatasetSpec, p: CleaningParams,
                                 fingertip, declared)  # fmt: skip
 
 
+def _lost_at_the_end(notes: list[str]) -> str:
+    """Why a trial ends early: the gap of a sensor lost to the file's end ("" for none).
+
+    That is what follows " dropped: " in its :data:`LOST_SENSOR_CUT` note (written by
+    :func:`_clean_within_window`).
+    """
+    return next((str(n).split(" dropped: ", 1)[1] for n in notes
+                 if getattr(n, "kind", "") == LOST_SENSOR_CUT
+                 and "to the end of the file" in n), "")  # fmt: skip
+
+
 def missed_target(paths: FloatArray, end: int, target_m: FloatArray, limit_m: float,
                   time_s: FloatArray | None = None, cut: str = "") -> str:  # fmt: skip
     """Why a trial whose fingertip ends far from its target is set aside: what was measured.
@@ -362,11 +373,8 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
             if miss > p.max_target_miss_m:
                 misses[len(problems)] = float(np.linalg.norm(target)
                                               / np.linalg.norm(paths[end, FT]))  # fmt: skip
-                cut = next((str(n).split(" dropped: ", 1)[1] for n in poses.notes
-                            if getattr(n, "kind", "") == LOST_SENSOR_CUT
-                            and "to the end of the file" in n), "")  # fmt: skip
                 raise TrialError(missed_target(paths, end, target, p.max_target_miss_m,
-                                               poses.time_s, cut))  # fmt: skip
+                                               poses.time_s, _lost_at_the_end(poses.notes)))
             kept.append(IngestedTrial(sid, tid, poses, paths, onset, offset_s,
                                       dict(zip(trials.columns, row, strict=True))))  # fmt: skip
         except TrialError as exc:
