@@ -160,9 +160,16 @@ def _reason_for(root: Path, trial_id: str) -> str:
         (lambda raw: raw[~((raw.bird == 5) & raw.time_s.between(raw.time_s.min() + 0.1,
                                                                  raw.time_s.max() - 0.1))],
          "bird 5 (hand) has no records for"),
+        # The hand's sensor stops updating mid-reach: the fingertip stops short of the target,
+        # which had been blamed on the target's coordinates.
+        (lambda raw: raw.assign(**{c: raw[c].where(~((raw.bird == 5) & (
+            raw.time_s > raw.time_s.min() + 0.5)), raw.loc[(raw.bird == 5) & (
+            raw.time_s > raw.time_s.min() + 0.5), c].iloc[0]) for c in (
+            "x", "y", "z", "azimuth", "elevation", "roll")}),
+         "bird 5 (hand) repeats one pose for"),
     ],
     ids=["time-in-ms", "identical-stamps", "pasted-files", "radians-declared-deg",
-         "sensor-lost-for-most-of-the-trial"],
+         "sensor-lost-for-most-of-the-trial", "sensor-frozen-mid-reach"],
 )  # fmt: skip
 def test_the_check_that_fires_is_the_one_that_explains(copy_of: Path, mutate,  # type: ignore[no-untyped-def]
                                                         expect: str) -> None:  # fmt: skip

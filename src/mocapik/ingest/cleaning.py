@@ -378,6 +378,29 @@ def _seen_hint(b: int, spec: DatasetSpec) -> str:
             and b in spec.birds else "")  # fmt: skip
 
 
+def frozen_sensor(rows: FloatArray, spec: DatasetSpec, params: CleaningParams) -> str:
+    """A bird that repeats one pose for longer than a gap may last, in words ("" for none).
+
+    ``rows``: a trial's records as read. The longest run of one pose repeated to the last digit
+    counts, where it is longer than ``params.max_gap_s`` and 1.5 samples. The cleaning takes
+    such a run for a pose held (the log polls faster than the tracker updates, or the segment
+    is still); this names it where a trial is judged on where its fingertip ended.
+    """
+    longest = (params.max_gap_s + 1.5 / spec.sampling_hz, -1, 0.0)
+    for b in spec.birds:
+        mine = rows[(rows[:, 1] == b) & np.all(np.isfinite(rows), axis=1)]
+        mine = mine[np.argsort(mine[:, 0], kind="stable")]
+        same = np.all(np.diff(mine[:, 2:9], axis=0) == 0.0, axis=1)  # sample k equals k + 1
+        edges = np.diff(np.concatenate([[0], same.astype(np.int64), [0]]))
+        starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        for k, held in zip(starts, mine[ends, 0] - mine[starts, 0], strict=True):
+            if held > longest[0]:
+                longest = (float(held), b, float(mine[k, 0]))
+    held, b, t0 = longest
+    return (f"bird {b} ({spec.sensor_name(b)}) repeats one pose for {held:.3f} s from "
+            f"t = {t0:.3f} s" if b >= 0 else "")
+
+
 def _ends_seen(per_bird: list[tuple[FloatArray, FloatArray]], birds: tuple[int, ...],
                spec: DatasetSpec, params: CleaningParams) -> None:  # fmt: skip
     """Refuse a bird whose records start later, or end earlier, than the file's by a gap.

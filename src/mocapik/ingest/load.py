@@ -26,6 +26,7 @@ from mocapik.ingest.cleaning import (
     TrialError,
     TrialPoses,
     clean_records,
+    frozen_sensor,
     read_records,
 )
 from mocapik.ingest.kinds import recording_kind
@@ -284,14 +285,16 @@ def _lost_at_the_end(notes: list[str]) -> str:
 
 
 def missed_target(paths: FloatArray, end: int, target_m: FloatArray, limit_m: float,
-                  time_s: FloatArray | None = None, cut: str = "") -> str:  # fmt: skip
+                  time_s: FloatArray | None = None, cut: str = "",
+                  frozen: str = "") -> str:  # fmt: skip
     """Why a trial whose fingertip ends far from its target is set aside: what was measured.
 
     ``paths``: (T, 11, 3) landmark paths [m]; ``end``: the offset's sample; ``target_m``: (3,);
     ``time_s``: (T,) the samples' times [s]. Out of reach only when the target lies beyond the
     arm's length from GH; a recording that ends while the fingertip still moves at a tenth of
     its peak speed or more is said to (a file cut short, or a recording stopped early; ``cut``:
-    or why the trial ends there, a sensor lost to the file's end).
+    or why the trial ends there, a sensor lost to the file's end). ``frozen``: a sensor that
+    repeats one pose for longer than a gap may last (:func:`frozen_sensor`), said first.
     """
     def at(name: str) -> FloatArray:
         return np.asarray(paths[:, LANDMARKS.index(name)])
@@ -304,6 +307,9 @@ def missed_target(paths: FloatArray, end: int, target_m: FloatArray, limit_m: fl
     listed = ", ".join(f"{v:.2f}" for v in target_m)
     said = (f"the fingertip ends at ({where}) m in L, {np.linalg.norm(tip - target_m):.2f} m "
             f"from the listed target at ({listed}) m (more than {limit_m} m)")
+    if frozen:
+        return (f"{said}; {frozen}: a sensor that stopped updating, so the fingertip ends where "
+                f"it froze (the target is {from_gh:.2f} m from GH, the arm reaches {arm:.2f} m)")
     moving = _moving_at_the_end(at("FT"), time_s) if end == len(paths) - 1 else None
     if moving is not None:  # before the reach is judged: the reach was not seen to its end
         why = (f"the trial ends there because {cut}, so the reach was not seen to its end"
@@ -374,7 +380,8 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
                 misses[len(problems)] = float(np.linalg.norm(target)
                                               / np.linalg.norm(paths[end, FT]))  # fmt: skip
                 raise TrialError(missed_target(paths, end, target, p.max_target_miss_m,
-                                               poses.time_s, _lost_at_the_end(poses.notes)))
+                                               poses.time_s, _lost_at_the_end(poses.notes),
+                                               frozen_sensor(rows, spec, p)))  # fmt: skip
             kept.append(IngestedTrial(sid, tid, poses, paths, onset, offset_s,
                                       dict(zip(trials.columns, row, strict=True))))  # fmt: skip
         except TrialError as exc:
