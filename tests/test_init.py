@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 import shutil
 import tomllib
 from pathlib import Path
@@ -279,6 +280,44 @@ def test_tracker_logs_give_their_kind_rate_and_static(kind: str, tmp_path: Path)
                                           "TRL", "TRR"}  # to fill in  # fmt: skip
 
 
+def test_a_tracker_table_gets_the_table_its_column_names_say(tmp_path: Path) -> None:
+    """`synth --format tracker-table` (a wide, tab-separated table of microseconds and rotation
+    matrices, named s1_x ... s5_r33): init writes the [table] the synth wrote, from the names
+    (it had stopped: `no file is a recording mocapik reads`). With what only the lab knows
+    copied in ([transmitter], [birds], [seat], the unit, landmarks.csv), check reads every
+    file with it and finds no problem."""
+    synth, ds = tmp_path / "synth", tmp_path / "ds"
+    write_dataset(generate(SynthOptions(subjects=1, repetitions=1, seed=2, format="tracker-table",
+                                        static=True)), synth)  # fmt: skip
+    init_dataset(synth / "raw", ds)
+    doc = tomllib.loads((ds / "dataset.toml").read_text())
+    truth = tomllib.loads((synth / "dataset.toml").read_text())
+    assert doc["tracker"] == {"kind": "tracker-table", "sampling_hz": 100.0}
+    for key in ("layout", "delimiter", "time", "time_unit", "position", "orientation",
+                "orientation_columns"):  # fmt: skip
+        assert doc["table"][key] == truth["table"][key], key
+    assert doc["table"].get("matrix_order", "row") == truth["table"].get("matrix_order", "row")
+    assert sorted(doc["birds"]) == ["1", "2", "3", "4", "5"]
+    text = (ds / "dataset.toml").read_text()
+    assert 'angle = "deg"                # unused: the orientations are rotation matrices' in text
+    for name in ("transmitter", "birds", "seat"):
+        doc[name] = truth[name]
+    doc["units"]["length"] = truth["units"]["length"]
+    lines = []
+    for name, table in doc.items():
+        if not isinstance(table, dict):
+            lines.append(f"{name} = {json.dumps(table)}")
+    for name, table in doc.items():
+        if isinstance(table, dict):
+            lines.append(f"[{name}]")
+            lines += [f"{json.dumps(str(k))} = {json.dumps(v)}" for k, v in table.items()]
+    (ds / "dataset.toml").write_text("\n".join(lines) + "\n")
+    shutil.copy(synth / "landmarks.csv", ds / "landmarks.csv")
+    checked = CliRunner().invoke(app, ["check", str(ds), "--workers", "1"])
+    assert checked.exit_code == 0, checked.output
+    assert "no problem found (the raw files read and cleaned as a run would" in checked.output
+
+
 def test_a_position_only_sensor_is_said_so(tmp_path: Path) -> None:
     raw = tmp_path / "raw" / "S1"
     raw.mkdir(parents=True)
@@ -307,3 +346,22 @@ def test_an_unreadable_folder_is_refused_with_its_reason(tmp_path: Path) -> None
         init_dataset(tmp_path / "raw", tmp_path / "ds")
     with pytest.raises(InitError, match="is not a folder"):
         init_dataset(tmp_path / "ds_missing_raw", tmp_path / "ds")
+
+
+def test_table_layouts_are_read_from_the_column_names_only_where_they_say() -> None:
+    from mocapik.survey.files import table_layout
+
+    ndi = table_layout(("Time (ms)", "Tool1 Tx", "Tool1 Ty", "Tool1 Tz", "Tool1 Q0", "Tool1 Qx",
+                        "Tool1 Qy", "Tool1 Qz"), ",")  # fmt: skip
+    assert ndi is not None and ndi["time_unit"] == "ms" and ndi["sensors"] == [1]
+    assert ndi["position"] == ["Tool{n} Tx", "Tool{n} Ty", "Tool{n} Tz"]  # as written
+    assert ndi["orientation"] == "quaternion" and ndi["quaternion_order"] == "wxyz"
+    fob = table_layout(("time", *(f"b{n}.{q}" for n in (1, 2) for q in (
+        "x", "y", "z", "azimuth", "elevation", "roll"))), ";")  # fmt: skip
+    assert fob is not None and fob["orientation"] == "euler" and fob["euler_order"] == "ZYX"
+    assert fob["time_unit"] == "s" and fob["sensors"] == [1, 2] and fob["delimiter"] == ";"
+    xyzw = table_layout(("t_us", "s3_x", "s3_y", "s3_z", "s3_qx", "s3_qy", "s3_qz", "s3_qw"),
+                        ",")  # fmt: skip
+    assert xyzw is None  # no column says "time": not guessed
+    assert table_layout(("timestamp", "s1_x", "s1_y", "s1_z"), ",") is None  # no orientation
+    assert table_layout(("time", "a", "b", "c"), ",") is None

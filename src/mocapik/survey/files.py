@@ -56,6 +56,7 @@ class FileFacts:
         xyz_m: (T, M, 3) positions [m] (markers or sensors), NaN where not seen.
         unit: the length unit of the file's numbers, and how it is known.
         position_only: sensors with no orientation (tracker logs).
+        table: a ``tracker-table``'s [table], as its column names gave it (:func:`table_layout`).
     """
 
     path: Path
@@ -70,6 +71,7 @@ class FileFacts:
     xyz_m: FloatArray = field(default_factory=lambda: np.zeros((0, 0, 3)))
     unit: tuple[str, str] = ("m", "")
     position_only: tuple[str, ...] = ()
+    table: dict[str, object] | None = None
 
     @property
     def frame_rate_hz(self) -> float:
@@ -119,6 +121,64 @@ def _optical(path: Path, rel: Path) -> FileFacts:
                      f"from {rate_note})", float(rate), len(trial.time_s) / float(rate),
                      len(trial.time_s), trial.labels, _missing(xyz),
                      still_stretches(xyz, float(rate)), xyz, ("m", unit_note))  # fmt: skip
+
+
+# A wide table's sensor columns: a prefix, the sensor's number, a separator, the quantity.
+SENSOR_COLUMN = re.compile(r"(?P<pre>.*?[^\d])?(?P<n>\d+)(?P<sep>[_ .]?)(?P<what>[A-Za-z]\w*)")
+POSITIONS = (("x", "y", "z"), ("tx", "ty", "tz"), ("px", "py", "pz"))
+ORIENTATIONS: tuple[tuple[str, tuple[str, ...], dict[str, str]], ...] = (  # [table].orientation,
+    # its columns' quantities, and their order's key
+    ("matrix", ("r11", "r12", "r13", "r21", "r22", "r23", "r31", "r32", "r33"), {}),
+    ("quaternion", ("qw", "qx", "qy", "qz"), {"quaternion_order": "wxyz"}),
+    ("quaternion", ("q0", "qx", "qy", "qz"), {"quaternion_order": "wxyz"}),
+    ("quaternion", ("q0", "q1", "q2", "q3"), {"quaternion_order": "wxyz"}),
+    ("quaternion", ("qx", "qy", "qz", "qw"), {"quaternion_order": "xyzw"}),
+    ("euler", ("azimuth", "elevation", "roll"), {"euler_order": "ZYX"}),
+)
+
+
+def table_layout(names: tuple[str, ...], sep: str) -> dict[str, object] | None:
+    """A ``[table]`` for a wide tracker table whose column names say what they hold, or None.
+
+    ``names``: its header as written. Wanted: a time column (``time`` in its name; ``us`` or
+    ``ms`` at its end, or ``micro``/``milli`` in it, give the unit, else seconds) and, for the
+    same sensor numbers, x, y, z position columns and an orientation's: a rotation matrix
+    (``r11`` ... ``r33``), a quaternion (``qw qx qy qz`` and the like) or the Flock of Birds'
+    Euler angles (``azimuth elevation roll``), each named prefix, number, separator, quantity
+    (``s1_x``, ``s1_r11``). Only what the names show is taken: the file's numbers are judged by
+    the reading, and by `mocapik check`.
+    """
+    time = next((c for c in names if "time" in c.lower()), None)
+    if time is None:
+        return None
+    low = time.lower()
+    unit = ("us" if re.search(r"(^|[^a-z])us\W*$|micro", low) else
+            "ms" if re.search(r"(^|[^a-z])ms\W*$|milli", low) else "s")  # fmt: skip
+    found: dict[tuple[str, str], dict[str, set[int]]] = {}
+    spelt: dict[tuple[str, str, str], str] = {}  # as the file writes each quantity
+    for c in names:
+        m = SENSOR_COLUMN.fullmatch(c)
+        if m:
+            key, what = (m.group("pre") or "", m.group("sep")), m.group("what")
+            found.setdefault(key, {}).setdefault(what.lower(), set()).add(int(m.group("n")))
+            spelt[(*key, what.lower())] = what
+    for (pre, between), quantities in found.items():
+        def column(what: str, pre: str = pre, between: str = between) -> str:
+            return f"{pre}{{n}}{between}{spelt[(pre, between, what)]}"
+
+        for axes in POSITIONS:
+            if not all(a in quantities for a in axes):
+                continue
+            sensors = set.intersection(*(quantities[a] for a in axes))
+            for orientation, parts, order in ORIENTATIONS:
+                if parts[0] in quantities and all(
+                        sensors <= quantities.get(q, set()) for q in parts):  # fmt: skip
+                    return {"layout": "wide", "delimiter": sep, "time": time,
+                            "time_unit": unit, "position": [column(a) for a in axes],
+                            "orientation": orientation,
+                            "orientation_columns": [column(q) for q in parts], **order,
+                            "sensors": sorted(sensors)}  # fmt: skip
+    return None
 
 
 def header_kind(first: str) -> tuple[str, tuple[str, ...], str]:
@@ -177,6 +237,9 @@ def _log(path: Path, rel: Path) -> FileFacts:
     first = path.read_text(encoding="utf-8-sig").split("\n", 1)[0]
     kind, header, sep = header_kind(first)
     if not kind:
+        table = table_layout(tuple(h.strip() for h in first.split(sep)), sep)
+        if table is not None:
+            return _table_log(path, rel, table)
         return FileFacts(rel, "", f"header {first[:60]!r} is no layout mocapik knows: describe "
                          "its columns in a [table] (kind tracker-table, docs/recordings.md)")
     frame = pd.read_csv(path, sep=sep, encoding="utf-8-sig")
@@ -189,6 +252,29 @@ def _log(path: Path, rel: Path) -> FileFacts:
                      float(t[-1] - t[0]) if len(t) else 0.0, len(t),
                      tuple(str(s) for s in sensors), _missing(xyz), (), xyz, ("", ""),
                      tuple(str(s) for s in sensors if s not in oriented))  # fmt: skip
+
+
+def _table_log(path: Path, rel: Path, table: dict[str, object]) -> FileFacts:
+    """A wide tracker table read by the ``[table]`` its column names gave."""
+    frame = pd.read_csv(path, sep=str(table["delimiter"]), encoding="utf-8-sig")
+    frame.columns = [str(c).strip() for c in frame.columns]
+    scale = {"us": 1e-6, "ms": 1e-3, "s": 1.0}[str(table["time_unit"])]
+    time = pd.to_numeric(frame[str(table["time"])], errors="coerce").to_numpy(np.float64) * scale
+    sensors = list(table["sensors"])  # type: ignore[call-overload]
+    position = [str(c) for c in table["position"]]  # type: ignore[attr-defined]
+    turns = [str(c) for c in table["orientation_columns"]]  # type: ignore[attr-defined]
+    xyz = np.stack([frame[[c.format(n=s) for c in position]].apply(
+        pd.to_numeric, errors="coerce").to_numpy(np.float64) for s in sensors], axis=1)  # fmt: skip
+    rates = [sample_rate_hz(time, frame[[c.format(n=s) for c in (*position, *turns)]].apply(
+        pd.to_numeric, errors="coerce").to_numpy(np.float64)) for s in sensors]  # fmt: skip
+    shown = ", ".join([str(table["time"]), *(c.format(n=sensors[0]) for c in position[:1]),
+                       turns[0].format(n=sensors[0])])  # fmt: skip
+    return FileFacts(rel, "tracker-table", f"a wide table whose column names say what they "
+                     f"hold ({shown}, ...: {table['orientation']} orientations, time in "
+                     f"{table['time_unit']})", float(np.nanmedian(rates)),
+                     float(time[-1] - time[0]) if len(time) else 0.0, len(time),
+                     tuple(str(s) for s in sensors), _missing(xyz), (), xyz, ("", ""),
+                     table=table)  # fmt: skip
 
 
 def in_unit(f: FileFacts, unit: tuple[str, str]) -> FileFacts:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from collections import Counter
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -16,6 +17,7 @@ from mocapik.survey.frame import LabFrame
 from mocapik.survey.groups import RIGID_SD_M, Group
 
 if TYPE_CHECKING:
+    from mocapik.survey.files import FileFacts
     from mocapik.survey.init import Survey
 
 QUATERNION_KINDS = ("polhemus-liberty", "ndi")
@@ -68,9 +70,13 @@ def dataset_toml(survey: Survey, raw: Path, frames: Frames) -> str:
                      "scales its markers by " + used[0].unit[1])
     else:
         lines.append(f"length = {_q(used[0].unit[0])}  # {used[0].unit[1]}; EDIT if not")
+    table = used[0].table if survey.kind == "tracker-table" else None
+    turns = str(table["orientation"]) if table else ""
     lines.append('angle = "deg"                # ' + (
                  "unused: the orientations come from the markers" if optical else
-                 "unused: the orientations are quaternions" if survey.kind in QUATERNION_KINDS else
+                 "unused: the orientations are quaternions" if survey.kind in QUATERNION_KINDS
+                 or turns == "quaternion" else "unused: the orientations are rotation "
+                 "matrices" if turns == "matrix" else
                  "EDIT: the log's Euler angles' unit (init does not judge it)"))  # fmt: skip
     lines += ["", "[tracker]", f"kind = {_q(survey.kind)}  # "
               + _in_files([f.kind for f in used], used[0].evidence), f"sampling_hz = {rate}  # "
@@ -81,12 +87,40 @@ def dataset_toml(survey: Survey, raw: Path, frames: Frames) -> str:
     translation, hip = (("translation = [0.0, 0.0, 0.0]", "hip_point = [0.0, 0.0, 0.0]  # HPT "
                          "from the pelvis markers (Harrington) is placed here") if pelvis
                         else _hip_point(frames))  # fmt: skip
+    if table is not None:
+        lines += ["", *_table(table, used)]
     lines += ["", *_transmitter(survey, frames, translation), "", "[seat]", hip]
     if survey.kind == "c3d-markers":
         lines += ["", *_markers(survey, frames)]
     elif survey.kind != "c3d-segments":
         lines += ["", *_birds(survey)]
     return "\n".join(lines) + "\n"
+
+
+def _table(table: dict[str, object], used: list[FileFacts]) -> list[str]:
+    """[table] of a tracker-table, from its column names (what they leave open: EDIT)."""
+    same = sum(f.table == table for f in used)
+    where = "all" if same == len(used) else f"{same} of {len(used)}"
+    lines = [f"[table]  # from the column names (the same in {where} files); EDIT what they "
+             "do not say", 'layout = "wide"  # a row per time, each sensor\'s columns '
+             "numbered", f"delimiter = {json.dumps(table['delimiter'])}",
+             f"time = {json.dumps(table['time'])}",
+             f"time_unit = {_q(str(table['time_unit']))}  # from the time column's name"
+             + ("" if table["time_unit"] != "s" else " (none said: seconds)"),
+             f"position = {json.dumps(table['position'])}",
+             f"orientation = {_q(str(table['orientation']))}",
+             f"orientation_columns = {json.dumps(table['orientation_columns'])}"]  # fmt: skip
+    if "quaternion_order" in table:
+        lines.append(f"quaternion_order = {_q(str(table['quaternion_order']))}  # the order "
+                     "of its columns' names")
+    if "euler_order" in table:
+        lines += [f"euler_order = {_q(str(table['euler_order']))}  # EDIT: a guess (the "
+                  "Flock of Birds' azimuth, elevation, roll: Rz Ry Rx); the names do not say",
+                  'euler_convention = "intrinsic"  # EDIT: a guess, as the Flock of Birds']
+    if table["orientation"] == "matrix":
+        lines.append('matrix_order = "row"  # r11, r12, r13, ...: rows first; EDIT if the '
+                     "matrix turns transmitter coordinates into the sensor's")
+    return lines
 
 
 SEAT_SPREAD_M = 0.03  # subjects' pivots farther apart than this did not share a seat
