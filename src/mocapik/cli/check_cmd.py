@@ -34,8 +34,10 @@ GAP = re.compile(r"has no records for (\d+(?:\.\d+)?) s .*ingest\.max_gap_s fill
 def _next_step(problem: Problem) -> str:
     if problem.row is None and problem.file.endswith(".csv") and problem.file in NEXT_STEP:
         return f"edit {problem.file}"  # of the table as a whole: no row to point at
+    from mocapik.ingest.cleaning import EDGE_WORDS  # loaded with the check already
+
     gap = GAP.search(problem.message)
-    edge = any(e in problem.message for e in ("to the end of the file", "(the start of the file)"))
+    edge = any(words in problem.message for words in EDGE_WORDS.values())
     if gap and not edge and problem.file not in NEXT_STEP:  # an edge's loss: no filling helps
         wider = math.ceil(float(gap.group(1)) * 20.0 + 1e-9) / 20.0  # the next 0.05 s up
         return (f"fill the gap in the capture software, or let the run interpolate across it "

@@ -46,6 +46,8 @@ class GapError(TrialError):
 FloatArray = NDArray[np.float64]
 
 FLIP_MIN_JUMP_M = 0.2  # a jump this large between two samples is no human movement
+# How a gap at a file's edge is said (GapError.edge -> the words after its times).
+EDGE_WORDS = {"end": " to the end of the file", "start": " (the start of the file)"}
 
 
 @dataclass(frozen=True)
@@ -361,7 +363,7 @@ def _gap_error(b: int, start_s: float, end_s: float, spec: DatasetSpec, params: 
 
     ``edge``: as :class:`GapError`'s.
     """
-    where = {"end": " to the end of the file", "start": " (the start of the file)"}.get(edge, "")
+    where = EDGE_WORDS.get(edge, "")
     return GapError(f"bird {b} ({spec.sensor_name(b)}) has no records for "
                     f"{end_s - start_s:.3f} s from t = {start_s:.3f} s{where}"
                     f"{_seen_hint(b, spec)}, longer than the {params.max_gap_s:.3f} s "

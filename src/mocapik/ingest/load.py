@@ -21,6 +21,7 @@ from mocapik.ingest.calibration import (
     MIN_STATIC_S,
 )
 from mocapik.ingest.cleaning import (
+    EDGE_WORDS,
     CleaningParams,
     GapError,
     TrialError,
@@ -281,7 +282,7 @@ def _lost_at_the_end(notes: list[str]) -> str:
     """
     return next((str(n).split(" dropped: ", 1)[1] for n in notes
                  if getattr(n, "kind", "") == LOST_SENSOR_CUT
-                 and "to the end of the file" in n), "")  # fmt: skip
+                 and EDGE_WORDS["end"] in n), "")  # fmt: skip
 
 
 def missed_target(paths: FloatArray, end: int, target_m: FloatArray, limit_m: float,

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from mocapik.errors import MocapikError
 from mocapik.ingest.records import RAW_COLUMNS
+from mocapik.ingest.tracker_table import SECONDS_PER_TIME_UNIT
 from mocapik.ingest.trackers import NDI, TRAKSTAR
 
 FloatArray = NDArray[np.float64]
@@ -132,7 +133,6 @@ ORIENTATIONS: tuple[tuple[str, tuple[str, ...], dict[str, str]], ...] = (  # [ta
     ("quaternion", ("qw", "qx", "qy", "qz"), {"quaternion_order": "wxyz"}),
     ("quaternion", ("q0", "qx", "qy", "qz"), {"quaternion_order": "wxyz"}),
     ("quaternion", ("q0", "q1", "q2", "q3"), {"quaternion_order": "wxyz"}),
-    ("quaternion", ("qx", "qy", "qz", "qw"), {"quaternion_order": "xyzw"}),
     ("euler", ("azimuth", "elevation", "roll"), {"euler_order": "ZYX"}),
 )
 
@@ -258,7 +258,7 @@ def _table_log(path: Path, rel: Path, table: dict[str, object]) -> FileFacts:
     """A wide tracker table read by the ``[table]`` its column names gave."""
     frame = pd.read_csv(path, sep=str(table["delimiter"]), encoding="utf-8-sig")
     frame.columns = [str(c).strip() for c in frame.columns]
-    scale = {"us": 1e-6, "ms": 1e-3, "s": 1.0}[str(table["time_unit"])]
+    scale = SECONDS_PER_TIME_UNIT[str(table["time_unit"])]
     time = pd.to_numeric(frame[str(table["time"])], errors="coerce").to_numpy(np.float64) * scale
     sensors = list(table["sensors"])  # type: ignore[call-overload]
     position = [str(c) for c in table["position"]]  # type: ignore[attr-defined]

@@ -101,15 +101,17 @@ def _table(table: dict[str, object], used: list[FileFacts]) -> list[str]:
     """[table] of a tracker-table, from its column names (what they leave open: EDIT)."""
     same = sum(f.table == table for f in used)
     where = "all" if same == len(used) else f"{same} of {len(used)}"
+    position = [str(c) for c in table["position"]]  # type: ignore[attr-defined]
+    turns = [str(c) for c in table["orientation_columns"]]  # type: ignore[attr-defined]
     lines = [f"[table]  # from the column names (the same in {where} files); EDIT what they "
              "do not say", 'layout = "wide"  # a row per time, each sensor\'s columns '
-             "numbered", f"delimiter = {json.dumps(table['delimiter'])}",
-             f"time = {json.dumps(table['time'])}",
+             "numbered", f"delimiter = {json.dumps(table['delimiter'])}",  # json escapes a tab
+             f"time = {_q(str(table['time']))}",
              f"time_unit = {_q(str(table['time_unit']))}  # from the time column's name"
              + ("" if table["time_unit"] != "s" else " (none said: seconds)"),
-             f"position = {json.dumps(table['position'])}",
+             f"position = {_list(position)}",
              f"orientation = {_q(str(table['orientation']))}",
-             f"orientation_columns = {json.dumps(table['orientation_columns'])}"]  # fmt: skip
+             f"orientation_columns = {_list(turns)}"]  # fmt: skip
     if "quaternion_order" in table:
         lines.append(f"quaternion_order = {_q(str(table['quaternion_order']))}  # the order "
                      "of its columns' names")
