@@ -167,9 +167,17 @@ def _reason_for(root: Path, trial_id: str) -> str:
             raw.time_s > raw.time_s.min() + 0.5), c].iloc[0]) for c in (
             "x", "y", "z", "azimuth", "elevation", "roll")}),
          "bird 5 (hand) repeats one pose for"),
+        # Frozen later, while the hand moves at 58 cm/s: its fingertip then 0.15 m or less
+        # from the target, old main kept the trial, its reach cut at the freeze, without a word.
+        (lambda raw: raw.assign(**{c: raw[c].where(~((raw.bird == 5) & (
+            raw.time_s > raw.time_s.min() + 1.0)), raw.loc[(raw.bird == 5) & (
+            raw.time_s > raw.time_s.min() + 1.0), c].iloc[0]) for c in (
+            "x", "y", "z", "azimuth", "elevation", "roll")}),
+         "stopped updating mid-movement, so its records there are stale"),
     ],
     ids=["time-in-ms", "identical-stamps", "pasted-files", "radians-declared-deg",
-         "sensor-lost-for-most-of-the-trial", "sensor-frozen-mid-reach"],
+         "sensor-lost-for-most-of-the-trial", "sensor-frozen-mid-reach",
+         "sensor-frozen-while-moving"],
 )  # fmt: skip
 def test_the_check_that_fires_is_the_one_that_explains(copy_of: Path, mutate,  # type: ignore[no-untyped-def]
                                                         expect: str) -> None:  # fmt: skip

@@ -65,6 +65,31 @@ def test_detected_movement_window_brackets_the_truth(tiny_clean: Path) -> None:
         assert speed[i] <= 0.06 * speed.max()
 
 
+def test_a_short_reach_is_found_past_the_filters_noisy_ends() -> None:
+    """A 3.5 cm reach (peak 0.13 m/s, from 0.4 to 1.0 s) between rests, 1 mm of noise and a
+    4 mm jolt in each end sample, through the ingest's low-pass: its ends follow their own
+    samples, and moved faster than the reach. Old main took a 0.1 s jolt at an end for the
+    movement on 3 of these 8 noise draws (and set such a trial aside as shorter than 10
+    samples, on a synthetic clusters dataset, seed 7); measured now: onsets 0.29-0.44 s,
+    offsets 0.94-1.05 s."""
+    from mocapik.ingest.cleaning import CleaningParams, _low_pass
+    from mocapik.ingest.landmarks import movement_window
+    from mocapik.ingest.lowpass import filtfilt
+    from mocapik.trajectories import minimum_jerk
+
+    p, hz = CleaningParams(), 100.0
+    reach = minimum_jerk(np.zeros(3), np.array([0.03, -0.02, -0.02]), 61)
+    path = np.concatenate([np.repeat(reach[:1], 40, 0), reach, np.repeat(reach[-1:], 40, 0)])
+    time_s = np.arange(len(path)) / hz
+    for seed in range(8):
+        noisy = path + np.random.default_rng(seed).normal(0, 0.001, path.shape)
+        noisy[0, 2] += 0.004
+        noisy[-1, 0] -= 0.004
+        smooth = filtfilt(_low_pass(p.filter_order, p.cutoff_hz / (hz / 2)), noisy)
+        onset, offset = movement_window(time_s, smooth, p.onset_fraction, p.filter_edge_s)
+        assert abs(onset - 0.4) < 0.12 and abs(offset - 1.0) < 0.1, (seed, onset, offset)
+
+
 def test_realistic_artifacts_are_repaired_or_set_aside(tiny_realistic: Path) -> None:
     before = _hashes(tiny_realistic)
     res = ingest(tiny_realistic)

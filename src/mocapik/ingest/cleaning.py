@@ -72,6 +72,14 @@ class CleaningParams:
     onset_fraction: float = 0.05
     max_target_miss_m: float = 0.15
 
+    @property
+    def filter_edge_s(self) -> float:
+        """How long [s] the low-pass's ends follow their own samples' noise.
+
+        One period of the cut-off: its step response settles within about half of one.
+        """
+        return 1.0 / self.cutoff_hz if self.cutoff_hz > 0.0 else 0.0
+
 
 @dataclass(frozen=True, eq=False)
 class TrialPoses:
@@ -380,15 +388,16 @@ def _seen_hint(b: int, spec: DatasetSpec) -> str:
             and b in spec.birds else "")  # fmt: skip
 
 
-def frozen_sensor(rows: FloatArray, spec: DatasetSpec, params: CleaningParams) -> str:
-    """A bird that repeats one pose for longer than a gap may last, in words ("" for none).
+def _frozen_runs(rows: FloatArray, spec: DatasetSpec,
+                 params: CleaningParams) -> list[tuple[float, int, float, float]]:  # fmt: skip
+    """Each bird's runs of one pose repeated to the last digit, longer than a gap may last.
 
-    ``rows``: a trial's records as read. The longest run of one pose repeated to the last digit
-    counts, where it is longer than ``params.max_gap_s`` and 1.5 samples. The cleaning takes
-    such a run for a pose held (the log polls faster than the tracker updates, or the segment
-    is still); this names it where a trial is judged on where its fingertip ended.
+    ``rows``: a trial's records as read. A run counts where it lasts longer than
+    ``params.max_gap_s`` and 1.5 samples. Returns (held [s], bird, start [s], speed [m/s] of
+    the bird's origin over the :data:`FROZEN_SPEED_S` before the run), per run.
     """
-    longest = (params.max_gap_s + 1.5 / spec.sampling_hz, -1, 0.0)
+    shortest = params.max_gap_s + 1.5 / spec.sampling_hz
+    runs = []
     for b in spec.birds:
         mine = rows[(rows[:, 1] == b) & np.all(np.isfinite(rows), axis=1)]
         mine = mine[np.argsort(mine[:, 0], kind="stable")]
@@ -396,11 +405,51 @@ def frozen_sensor(rows: FloatArray, spec: DatasetSpec, params: CleaningParams) -
         edges = np.diff(np.concatenate([[0], same.astype(np.int64), [0]]))
         starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
         for k, held in zip(starts, mine[ends, 0] - mine[starts, 0], strict=True):
-            if held > longest[0]:
-                longest = (float(held), b, float(mine[k, 0]))
-    held, b, t0 = longest
-    return (f"bird {b} ({spec.sensor_name(b)}) repeats one pose for {held:.3f} s from "
-            f"t = {t0:.3f} s" if b >= 0 else "")
+            if held > shortest:
+                j = max(int(np.searchsorted(mine[:, 0], mine[k, 0] - FROZEN_SPEED_S)), 0)
+                span = mine[k, 0] - mine[j, 0]
+                speed = float(np.linalg.norm(mine[k, 2:5] - mine[j, 2:5]) / span) if span else 0.0
+                runs.append((float(held), int(b), float(mine[k, 0]), speed))
+    return runs
+
+
+FROZEN_SPEED_S = 0.05  # how far back a frozen run's speed before it is measured [s]
+FROZEN_MOVING_M_S = 0.1  # a sensor this fast cannot then hold one pose to the last digit
+
+
+def _said(run: tuple[float, int, float, float], spec: DatasetSpec) -> str:
+    held, b, t0, _ = run
+    return f"bird {b} ({spec.sensor_name(b)}) repeats one pose for {held:.3f} s from t = {t0:.3f} s"
+
+
+def frozen_sensor(rows: FloatArray, spec: DatasetSpec, params: CleaningParams) -> str:
+    """A bird that repeats one pose for longer than a gap may last, in words ("" for none).
+
+    ``rows``: a trial's records as read; the longest run counts (:func:`_frozen_runs`). The
+    cleaning takes such a run for a pose held (the log polls faster than the tracker updates,
+    or the segment is still); this names it where a trial is judged on where its fingertip
+    ended.
+    """
+    runs = _frozen_runs(rows, spec, params)
+    return _said(max(runs), spec) if runs else ""
+
+
+def stopped_mid_motion(rows: FloatArray, spec: DatasetSpec, params: CleaningParams,
+                       before_s: float) -> str:  # fmt: skip
+    """A bird that stops updating while it moves, before ``before_s`` [s], in words ("" none).
+
+    A run of one pose (:func:`_frozen_runs`) that starts while the bird's origin moves at
+    :data:`FROZEN_MOVING_M_S` or faster is no pose held: a moving segment would have to stop
+    dead, and a real sensor's noise would still change its last digits. Its records are stale,
+    not measurements; the longest such run starting before ``before_s`` counts.
+    """
+    stale = [r for r in _frozen_runs(rows, spec, params)
+             if r[3] >= FROZEN_MOVING_M_S and r[2] < before_s]  # fmt: skip
+    if not stale:
+        return ""
+    run = max(stale)
+    return (f"{_said(run, spec)}, where it had moved at {100 * run[3]:.0f} cm/s: a sensor that "
+            "stopped updating mid-movement, so its records there are stale")
 
 
 def _ends_seen(per_bird: list[tuple[FloatArray, FloatArray]], birds: tuple[int, ...],

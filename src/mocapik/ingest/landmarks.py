@@ -148,15 +148,20 @@ MAX_TURN_DEG = 120.0
 
 
 def movement_window(
-    time_s: FloatArray, fingertip_m: FloatArray, fraction: float
+    time_s: FloatArray, fingertip_m: FloatArray, fraction: float, edge_s: float = 0.0
 ) -> tuple[float, float]:
     """Onset and offset [s] where fingertip speed crosses ``fraction`` of its peak.
+
+    The peak is sought at least ``edge_s`` [s] from either end of the trial (where that
+    leaves any sample): a zero-phase low-pass passes through each end's own noisy sample,
+    so the filtered path's first and last samples can move faster than a short reach does.
 
     Raises:
         TrialError: the fingertip does not move (peak speed under 5 cm/s).
     """
     speed = path_speed(time_s, fingertip_m)
-    peak = int(np.argmax(speed))
+    inner = np.flatnonzero((time_s >= time_s[0] + edge_s) & (time_s <= time_s[-1] - edge_s))
+    peak = int(inner[np.argmax(speed[inner])]) if inner.size else int(np.argmax(speed))
     if speed[peak] < 0.05:
         raise TrialError(f"the fingertip never moves faster than {speed[peak] * 100:.1f} cm/s: "
                          "no reach to detect")  # fmt: skip

@@ -29,6 +29,7 @@ from mocapik.ingest.cleaning import (
     clean_records,
     frozen_sensor,
     read_records,
+    stopped_mid_motion,
 )
 from mocapik.ingest.kinds import recording_kind
 from mocapik.ingest.landmarks import (
@@ -244,7 +245,7 @@ def _clean_within_window(rows: FloatArray, spec: DatasetSpec, p: CleaningParams,
             provisional = clean_records(rows, spec, replace(p, max_gap_s=np.inf), notes)
             try:
                 onset_s, offset_s = movement_window(provisional.time_s, fingertip(provisional),
-                                                    p.onset_fraction)  # fmt: skip
+                                                    p.onset_fraction, p.filter_edge_s)  # fmt: skip
             except TrialError:
                 raise exc from None
         lo, hi = onset_s - WINDOW_MARGIN_S, offset_s + WINDOW_MARGIN_S
@@ -340,6 +341,31 @@ def _moving_at_the_end(path_m: FloatArray,
     return (last, float(time_s[-1])) if np.isfinite(last) and last >= 0.1 * peak else None
 
 
+def _movement(onset_s: float, offset_s: float, time_s: FloatArray, fingertip_m: FloatArray,
+              rows: FloatArray, spec: DatasetSpec, p: CleaningParams) -> tuple[float, float]:
+    """A reach's movement window [s]: trials.csv's (``onset_s``, ``offset_s``), or detected.
+
+    ``time_s`` (T,), ``fingertip_m`` (T, 3): the cleaned trial's samples; ``rows``: its records
+    as read.
+
+    Raises:
+        TrialError: no movement detected (a frozen sensor named first), or a sensor that
+            stopped updating mid-movement before the window ends (its records are stale).
+    """
+    if not (np.isfinite(onset_s) and np.isfinite(offset_s)):
+        try:
+            onset_s, offset_s = movement_window(time_s, fingertip_m, p.onset_fraction,
+                                                p.filter_edge_s)  # fmt: skip
+        except TrialError as exc:
+            frozen = frozen_sensor(rows, spec, p)
+            raise TrialError(f"{frozen}: a sensor that stopped updating; {exc}"
+                             if frozen else str(exc)) from None  # fmt: skip
+    stale = stopped_mid_motion(rows, spec, p, offset_s + WINDOW_MARGIN_S)
+    if stale:
+        raise TrialError(f"{stale} (the movement ends at t = {offset_s:.3f} s)")
+    return onset_s, offset_s
+
+
 def _fingertip_path(poses: TrialPoses, index: NDArray[np.int64],
                     offset: FloatArray) -> FloatArray:  # fmt: skip
     """FT's path (T, 3) [m] of a trial's poses."""
@@ -368,9 +394,8 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
             if why is not None:
                 raise TrialError(why)
             poses = poses.first_sensors(len(spec.birds))  # the tracks are in the paths now
-            onset, offset_s = float(row.onset_s), float(row.offset_s)
-            if not (np.isfinite(onset) and np.isfinite(offset_s)):
-                onset, offset_s = movement_window(poses.time_s, paths[:, FT], p.onset_fraction)
+            onset, offset_s = _movement(float(row.onset_s), float(row.offset_s), poses.time_s,
+                                        paths[:, FT], rows, spec, p)  # fmt: skip
             if offset_s - onset < 10.0 / spec.sampling_hz:
                 raise TrialError(f"movement from {onset:.3f} s to {offset_s:.3f} s is shorter "
                                  "than 10 samples")  # fmt: skip
