@@ -231,6 +231,56 @@ def test_the_initialised_folder_passes_check_with_no_edit(optical: Path, tmp_pat
     assert "2 static" in checked.output
 
 
+def _static_rewritten(raw: Path, keep_s: float, move_from_s: float | None = None) -> None:
+    """Each subject's static.c3d cut to its first ``keep_s`` [s]; from ``move_from_s`` on,
+    every marker carried 10 cm forward over 0.3 s (the subject shifts in the chair)."""
+    import ezc3d
+
+    for path in sorted(raw.rglob("static.c3d")):
+        c3d = ezc3d.c3d(str(path))
+        rate = float(c3d["parameters"]["POINT"]["RATE"]["value"][0])
+        points = c3d["data"]["points"][:, :, : round(keep_s * rate)]
+        if move_from_s is not None:
+            t = np.arange(points.shape[2]) / rate
+            points[0] += 0.1 * np.clip((t - move_from_s) / 0.3, 0.0, 1.0)
+        new = ezc3d.c3d()
+        new["parameters"]["POINT"]["RATE"]["value"] = [rate]
+        new["parameters"]["POINT"]["LABELS"]["value"] = c3d["parameters"]["POINT"]["LABELS"][
+            "value"]
+        new.add_parameter("POINT", "UNITS", c3d["parameters"]["POINT"]["UNITS"]["value"])
+        new["data"]["points"] = points
+        new.write(str(path))
+
+
+def test_a_static_file_of_any_length_is_a_static_trial_with_an_id_of_its_own(
+        optical: Path, tmp_path: Path) -> None:  # fmt: skip
+    """Stillness was judged in whole 0.5 s blocks and a file's last part-block left out: a
+    1.3 s static file (or 2 s at 250 Hz) was 77 % still, short of the 80 % a static file is,
+    so init listed it as a reach and added its still stretch as a static trial under the same
+    id, ``static``, which check refused (twice, on the main of 2026-12-25, 6ab0967). A file
+    the subject shifts in is still listed both ways, under two ids."""
+    runner = CliRunner()
+    for keep_s, move_from_s, ids in ((1.3, None, ["static"]),
+                                     (2.0, 1.2, ["static", "static_2"])):  # fmt: skip
+        raw = tmp_path / f"raw_{keep_s}"
+        shutil.copytree(optical / "raw", raw)
+        _static_rewritten(raw, keep_s, move_from_s)
+        out = tmp_path / f"ds_{keep_s}"
+        assert runner.invoke(app, ["init", str(raw), "--out", str(out)]).exit_code == 0
+        trials = pd.read_csv(out / "trials.csv", keep_default_na=False)
+        mine = trials[(trials.subject_id == "S01") & trials.file.str.endswith("static.c3d")]
+        assert sorted(mine.trial_id) == ids, mine
+        statics = mine[mine.kind == "static"]
+        assert len(statics) == 1
+        if move_from_s is None:  # the whole file
+            assert float(statics.offset_s.iloc[0]) == pytest.approx(keep_s, abs=0.011)
+        else:
+            assert float(statics.offset_s.iloc[0]) <= move_from_s + 1e-9
+        checked = runner.invoke(app, ["check", str(out)])
+        assert "more than once" not in checked.output, checked.output
+        assert "2 static" in checked.output, checked.output
+
+
 def test_init_then_run_with_no_edit_reconstructs_every_trial(optical: Path,
                                                               tmp_path: Path) -> None:
     """A folder without targets: init, then run with no edit, gives every trial's angles

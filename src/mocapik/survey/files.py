@@ -331,12 +331,14 @@ def still_stretches(xyz: FloatArray, rate_hz: float) -> tuple[tuple[float, float
     """(start_s, end_s) of every still stretch of at least :data:`MIN_STILL_S`.
 
     ``xyz``: (T, M, 3) [m]. A block of :data:`STILL_BLOCK_S` is still when no point seen in it
-    spans more than :data:`STILL_RANGE_M`, and at least half the points are seen.
+    spans more than :data:`STILL_RANGE_M`, and at least half the points are seen. The file's
+    last samples, fewer than a block, are a block of their own where they are 2 or more (a
+    static file is any length: its tail had been left out, and a 1.3 s file was 77 % still).
     """
     if not (np.isfinite(rate_hz) and rate_hz > 0) or xyz.shape[0] == 0:
         return ()
     block = max(2, round(STILL_BLOCK_S * rate_hz))
-    n_blocks = xyz.shape[0] // block
+    n_blocks = xyz.shape[0] // block + (xyz.shape[0] % block >= 2)
     out: list[tuple[float, float]] = []
     run_start = None
     for b in range(n_blocks + 1):
@@ -353,7 +355,7 @@ def still_stretches(xyz: FloatArray, rate_hz: float) -> tuple[tuple[float, float
         if still and run_start is None:
             run_start = b
         elif not still and run_start is not None:
-            start_s, end_s = run_start * block / rate_hz, b * block / rate_hz
+            start_s, end_s = run_start * block / rate_hz, min(b * block, len(xyz)) / rate_hz
             if end_s - start_s >= MIN_STILL_S - 1e-9:
                 out.append((round(start_s, 3), round(end_s, 3)))
             run_start = None

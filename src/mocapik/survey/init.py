@@ -160,7 +160,7 @@ def _write(survey: Survey, raw: Path, out: Path) -> None:
             sources[target.relative_to(out).as_posix()] = f.path.as_posix()
             facts_of[target.relative_to(out).as_posix()] = f
         if not any(r["kind"] == "static" for r in rows if r["subject_id"] == sid):
-            rows += _static_from_a_stretch(sid, files, rows)
+            rows += _static_from_a_stretch(sid, files, rows, _unique("static", names))
         if survey.kind == "c3d-markers":
             with warnings.catch_warnings():  # markers never seen give all-NaN means: no group
                 warnings.simplefilter("ignore", RuntimeWarning)
@@ -215,9 +215,9 @@ def _trial_row(sid: str, tid: str, file: str, f: FileFacts) -> dict[str, object]
     return row
 
 
-def _static_from_a_stretch(sid: str, files: list[FileFacts],
-                           rows: list[dict[str, object]]) -> list[dict[str, object]]:  # fmt: skip
-    """A static row on the longest still stretch of the subject's files, if one is 1 s long."""
+def _static_from_a_stretch(sid: str, files: list[FileFacts], rows: list[dict[str, object]],
+                           tid: str) -> list[dict[str, object]]:  # fmt: skip
+    """A static row (trial ``tid``) on the subject's longest still stretch, if 1 s or longer."""
     best = None
     for f in files:
         for start, end in f.still:
@@ -229,7 +229,7 @@ def _static_from_a_stretch(sid: str, files: list[FileFacts],
     file = next(r["file"] for r in rows if r["subject_id"] == sid
                 and Path(str(r["file"])).stem.startswith(_safe(f.path.stem)))  # fmt: skip
     row: dict[str, object] = {c: "" for c in TRIAL_HEADER}
-    row.update(subject_id=sid, trial_id="static", file=file, onset_s=start, offset_s=end,
+    row.update(subject_id=sid, trial_id=tid, file=file, onset_s=start, offset_s=end,
                kind="static")  # fmt: skip
     return [row]
 
