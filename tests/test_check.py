@@ -172,3 +172,27 @@ def test_a_gap_too_long_to_fill_says_what_would_fill_it(copy_of: Path) -> None:
     filled = CliRunner().invoke(app, ["check", str(copy_of), "--workers", "1", "--set",
                                       "ingest.max_gap_s=0.3"])  # fmt: skip
     assert trials.loc[0, "file"] in cli.output and trials.loc[0, "file"] not in filled.output
+
+
+def test_a_subjects_bad_row_is_the_next_step_of_its_trials(copy_of: Path) -> None:
+    """A stature given in metres sets the subject's trials aside; each trial's next step is
+    the subject's row, not its raw file (on 6ab0967: 'subject S01 has bad metadata (see its
+    other rows) [...; next: fix or export the raw file again ...]'), and the same for a bird
+    of landmarks.csv that is no bird of the dataset."""
+    subjects = pd.read_csv(copy_of / "subjects.csv", dtype=str)
+    subjects.loc[0, "stature_cm"] = "1.75"
+    subjects.to_csv(copy_of / "subjects.csv", index=False)
+    landmarks = pd.read_csv(copy_of / "landmarks.csv", dtype=str)
+    other = landmarks.index[(landmarks.subject_id != subjects.loc[0, "subject_id"])
+                            & (landmarks.landmark == "EJC")][0]  # fmt: skip
+    landmarks.loc[other, "bird"] = "9"
+    landmarks.to_csv(copy_of / "landmarks.csv", index=False)
+    cli = CliRunner().invoke(app, ["check", str(copy_of), "--workers", "1"])
+    assert cli.exit_code == 2
+    out = _one_line(cli.output)
+    for sid, table in ((subjects.loc[0, "subject_id"], "subjects.csv"),
+                       (landmarks.loc[other, "subject_id"], "landmarks.csv")):  # fmt: skip
+        said = (f"set aside: subject {sid} in {table} cannot be used (said with its line) "
+                f"[set aside; next: edit subject {sid} in {table} (its problem is listed)]")
+        assert said in out, out
+    assert "fix or export the raw file again" not in out, out

@@ -29,6 +29,7 @@ RAW_STEP = f"fix or export the raw file again, or {TAKE_OUT}"
 
 
 GAP = re.compile(r"has no records for (\d+(?:\.\d+)?) s .*ingest\.max_gap_s fills")
+BAD_SUBJECT = re.compile(r"^set aside: subject (.*) in (.*) cannot be used")
 
 
 def _next_step(problem: Problem) -> str:
@@ -36,6 +37,9 @@ def _next_step(problem: Problem) -> str:
         return f"edit {problem.file}"  # of the table as a whole: no row to point at
     from mocapik.ingest.cleaning import EDGE_WORDS  # loaded with the check already
 
+    bad = BAD_SUBJECT.search(problem.message)
+    if bad:  # the subject's own rows are the problem, said above: not the raw file
+        return f"edit subject {bad.group(1)} in {bad.group(2)} (its problem is listed)"
     gap = GAP.search(problem.message)
     edge = any(words in problem.message for words in EDGE_WORDS.values())
     if gap and not edge and problem.file not in NEXT_STEP:  # an edge's loss: no filling helps

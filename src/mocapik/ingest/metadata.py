@@ -92,9 +92,11 @@ def read_dataset(root: Path) -> Dataset:
     assert subjects is not None and landmarks is not None and trials is not None
     trials["file"] = [posix_path(root, str(f)) for f in trials["file"]]
     problems: list[Problem] = []
-    bad_subjects = _check_subjects(subjects, problems, fatal)
+    bad_subjects = dict.fromkeys(_check_subjects(subjects, problems, fatal), "subjects.csv")
     if spec.markers is None:  # the marker kinds define landmarks in [markers]
-        bad_subjects |= check_landmarks(spec, subjects, landmarks, problems)
+        for sid in check_landmarks(spec, subjects, landmarks, problems):
+            bad_subjects[sid] = ("subjects.csv and landmarks.csv" if sid in bad_subjects
+                                 else "landmarks.csv")  # fmt: skip
     listed = [str(f) for f in trials["file"]]
     kinds = trials["kind"].str.strip() if "kind" in trials else pd.Series(dtype=str)
     n_static, n_pointer = int(kinds.eq("static").sum()), int(kinds.eq("pointer").sum())

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -74,9 +75,13 @@ def _fields(trials: pd.DataFrame,
 
 
 def check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFrame,
-                 bad_subjects: set[str], problems: list[Problem],
+                 bad_subjects: Mapping[str, str], problems: list[Problem],
                  fatal: list[Problem]) -> pd.DataFrame:  # fmt: skip
-    """trials.csv's usable rows (numbers parsed, targets in [m]); the others in ``problems``."""
+    """trials.csv's usable rows (numbers parsed, targets in [m]); the others in ``problems``.
+
+    ``bad_subjects``: subject -> the tables (subjects.csv, landmarks.csv) whose rows for it
+    are unusable; its trials are set aside naming them.
+    """
     trials, wrong = _fields(trials, problems)
     key = trials["subject_id"] + "/" + trials["trial_id"]
     for i in np.flatnonzero(key.duplicated().to_numpy()):
@@ -103,9 +108,9 @@ def check_trials(spec: DatasetSpec, subjects: pd.DataFrame, trials: pd.DataFrame
             reject(f"subject {sid!r} is not in subjects.csv", "subject_id")
         elif sid in bad_subjects:
             keep[k] = False
-            problems.append(Problem(str(row.file), f"set aside: subject {sid} has bad "
-                                    "metadata (see its other rows)", subject_id=sid,
-                                    trial_id=tid))  # fmt: skip
+            problems.append(Problem(str(row.file), f"set aside: subject {sid} in "
+                                    f"{bad_subjects[sid]} cannot be used (said with its line)",
+                                    subject_id=sid, trial_id=tid))  # fmt: skip
         for message, column in _row_problems(spec, row):
             reject(message, column)
         why = _azimuth_problem(spec, row)
