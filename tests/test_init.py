@@ -281,6 +281,31 @@ def test_a_static_file_of_any_length_is_a_static_trial_with_an_id_of_its_own(
         assert "2 static" in checked.output, checked.output
 
 
+def test_targets_that_do_not_fit_the_reaches_leave_the_heading_to_the_head(
+        optical: Path, tmp_path: Path) -> None:  # fmt: skip
+    """targets.csv in inches, not the metres init reads: turned onto them, the fingertip's
+    reach ends miss them by metres, so the heading comes from the head's markers, as without
+    targets.csv, and the comment asks about the unit; in metres, from the reaches (within
+    0.2 degrees of the truth: measured 0.0, where the first subject's head gave 2.5)."""
+    raw = tmp_path / "raw"
+    shutil.copytree(optical / "raw", raw)
+    targets = pd.read_csv(raw / "targets.csv")
+    for axis in "xyz":
+        targets[f"target_{axis}"] = targets[f"target_{axis}"] / 0.0254
+    targets.to_csv(raw / "targets.csv", index=False)
+    truth = np.array(tomllib.loads((optical / "synth" / "dataset.toml").read_text())
+                     ["transmitter"]["rotation"])  # fmt: skip
+    for folder, said, within in ((raw, "are targets.csv's coordinates in metres, in L?", 3.0),
+                                 (optical / "raw", "# forward: from the reaches", 0.2)):
+        out = tmp_path / f"ds_{len(str(folder))}"
+        init_dataset(folder, out)
+        text = (out / "dataset.toml").read_text()
+        assert said in text, text
+        rotation = np.array(tomllib.loads(text)["transmitter"]["rotation"])
+        angle = np.degrees(np.arccos(np.clip((np.trace(rotation @ truth.T) - 1) / 2, -1, 1)))
+        assert angle < within, angle
+
+
 def test_init_then_run_with_no_edit_reconstructs_every_trial(optical: Path,
                                                               tmp_path: Path) -> None:
     """A folder without targets: init, then run with no edit, gives every trial's angles

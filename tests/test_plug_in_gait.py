@@ -122,7 +122,11 @@ def test_init_then_run_with_no_edit(folder: tuple[Path, bool], tmp_path: Path) -
     rotation = np.array(doc["transmitter"]["rotation"])  # p_L = R p_lab + t
     true = _lab_rotation().T
     angle = np.degrees(np.arccos(np.clip((np.trace(rotation @ true.T) - 1) / 2, -1, 1)))
-    assert angle < 3.0, angle
+    # From the reaches onto targets.csv's targets: measured 0.05 degrees. The heads' markers
+    # gave 1.2 (the first subject's), 2.0 as the two subjects' mean; each degree turns the
+    # shoulder's abduction by about one degree RMS (0.9 at the truth's heading, 2.6 at 2.0).
+    assert angle < 0.5, angle
+    assert "# forward: from the reaches: the turn about up that carries RFIN's" in text
     trials = pd.read_csv(tmp_path / "ds" / "trials.csv")
     assert "posture" not in trials  # the zero posture: the elbow straight in the static trial
     checked = runner.invoke(app, ["check", str(tmp_path / "ds")])

@@ -109,7 +109,7 @@ def up_from_pivot(torso_rest_m: FloatArray, pivot: Pivot) -> tuple[FloatArray, s
 def forward_axis(labels: tuple[str, ...], rest: FloatArray, up: FloatArray,
                  torso: tuple[str, ...], hands: tuple[str, ...],
                  reach_starts: FloatArray | None = None) -> tuple[FloatArray, str]:  # fmt: skip
-    """Forward (horizontal, unit) in the lab frame, and how.
+    """Forward (horizontal, unit) in the lab frame, and how (not its heading: heading_words).
 
     The pelvis's heading (its PSIS midpoint to its ASIS midpoint) at rest; else where the head
     faces (:func:`head_forward`); else the sternum's markers ahead of the spine's; else the
@@ -135,9 +135,24 @@ def forward_axis(labels: tuple[str, ...], rest: FloatArray, up: FloatArray,
         forward = forward - (forward @ up) * up
     if forward is None or not np.isfinite(forward).all() or np.linalg.norm(forward) < 1e-6:
         forward, how = first, "assumed (nothing shows the heading): CHECK"
-    forward = forward / np.linalg.norm(forward)
+    return forward / np.linalg.norm(forward), how
+
+
+def heading_words(forward: FloatArray, up: FloatArray) -> str:
+    """``forward``'s heading (unit, horizontal) from the first lab axis across ``up``, in words."""
+    first = np.eye(3)[next(k for k in range(3) if abs(up[k]) < 0.5)]
     heading = float(np.degrees(np.arctan2(forward @ np.cross(up, first), forward @ first)))
-    return forward, f"{how}: {heading:.1f} degrees from +{AXES[int(np.argmax(first))]}"
+    return f"{heading:.1f} degrees from +{AXES[int(np.argmax(first))]}"
+
+
+def mean_rotation(rotations: list[FloatArray]) -> FloatArray:
+    """The rotation (3, 3) nearest, in the Frobenius norm, the mean of ``rotations``.
+
+    For rotations sharing one up axis (each subject's L, up snapped to a lab axis) that is the
+    rotation whose forward is the subjects' headings' circular mean.
+    """
+    u, _, vt = np.linalg.svd(np.sum(rotations, axis=0))
+    return np.asarray(u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))]) @ vt)
 
 
 def _chest_ahead(index: dict[str, int], rest: FloatArray) -> tuple[FloatArray, str] | None:
@@ -166,9 +181,11 @@ def _hand_ahead(index: dict[str, int], starts: FloatArray, torso: tuple[str, ...
 
 # (front, back) or, "across", (left, right): the head faces ahead of the back, or square to
 # the left-right line (the ear canals' line is 15 cm long and nearly symmetric; the eye sits
-# only 8 cm ahead of them and a cm or two to one side in real heads).
-HEAD_PAIRS = ((("LFHD", "RFHD"), ("LBHD", "RBHD"), "ahead", "the head's front markers (LFHD, "
-               "RFHD) ahead of its back ones"),
+# only 8 cm ahead of them and a cm or two to one side in real heads). A head band's four
+# markers give both: their mean direction.
+HEAD_PAIRS = ((("LFHD", "RFHD"), ("LBHD", "RBHD"), "ahead and across", "the head's front "
+               "markers (LFHD, RFHD) ahead of its back ones, and square to its left ones' "
+               "line to its right ones'"),
               (("TRL",), ("TRR",), "across", "square to the line from the right ear canal to the "
                "left (TRR to TRL)"),
               (("EYE",), ("HNJ",), "ahead",
@@ -188,8 +205,20 @@ def head_forward(index: dict[str, int], rest: FloatArray,
                 - np.nanmean(rest[:, [index[m] for m in second]], axis=1))  # fmt: skip
         if how == "across":
             line = np.cross(line, up)
+        if how == "ahead and across":  # left (LFHD, LBHD) to right (RFHD, RBHD), crossed
+            pairs: tuple[str, ...] = first + second  # LFHD, RFHD, LBHD, RBHD
+            left = rest[:, [index[pairs[0]], index[pairs[2]]]]
+            right = rest[:, [index[pairs[1]], index[pairs[3]]]]
+            across = np.cross(np.nanmean(left - right, axis=1), up)
+            line = _unit_rows(line) + _unit_rows(across)
         return np.nanmedian(line, axis=0), f"where the head faces at rest: {words}"
     return None
+
+
+def _unit_rows(v: FloatArray) -> FloatArray:
+    """Each row of ``v`` (T, 3) made unit (a zero row left zero, NaN left NaN)."""
+    norm = np.linalg.norm(v, axis=1, keepdims=True)
+    return np.asarray(v / np.where(norm > 0.0, norm, 1.0))
 
 
 def lab_frame(up: tuple[FloatArray, str], forward: tuple[FloatArray, str],

@@ -48,6 +48,12 @@ from mocapik.survey.frame import (
 )
 from mocapik.survey.groups import Group, name_segments, pair_spread, rigid_groups, split_by_prefix
 from mocapik.survey.pivot import Pivot, torso_pivot
+from mocapik.survey.reach_heading import (
+    FINGERTIP_MARKERS,
+    MAX_FIT_RMS_M,
+    heading_from_targets,
+    reach_end,
+)
 from mocapik.survey.toml_out import dataset_toml, landmarks_template, notes_text
 
 Progress = Callable[[int, int], None]
@@ -149,9 +155,11 @@ def _write(survey: Survey, raw: Path, out: Path) -> None:
     rows, subjects, frames = [], [], {}
     sources: dict[str, str] = {}  # the dataset's file -> its path under RAW_DIR
     facts_of: dict[str, FileFacts] = {}  # the dataset's file -> what the survey found in it
+    listed = _listed_targets(raw, survey)
     for sid, files in survey.subjects.items():
         (out / "raw" / sid).mkdir(parents=True, exist_ok=True)
         names: set[str] = set()
+        aims: list[FloatArray | None] = []  # each file's listed target [m] in L, if a reach's
         for f in files:
             tid = _unique(_safe(f.path.stem), names)
             target = out / "raw" / sid / f"{tid}{f.path.suffix.lower()}"
@@ -159,18 +167,20 @@ def _write(survey: Survey, raw: Path, out: Path) -> None:
             rows.append(_trial_row(sid, tid, target.relative_to(out).as_posix(), f))
             sources[target.relative_to(out).as_posix()] = f.path.as_posix()
             facts_of[target.relative_to(out).as_posix()] = f
+            aims.append(_target_point(listed(f.path.as_posix(), tid))
+                        if rows[-1]["kind"] == "reach" else None)  # fmt: skip
         if not any(r["kind"] == "static" for r in rows if r["subject_id"] == sid):
             rows += _static_from_a_stretch(sid, files, rows, _unique("static", names))
         if survey.kind == "c3d-markers":
             with warnings.catch_warnings():  # markers never seen give all-NaN means: no group
                 warnings.simplefilter("ignore", RuntimeWarning)
-                frames[sid] = _subject_frame(files)
+                frames[sid] = _subject_frame(files, aims)
         up = frames[sid][0].rotation[2] if sid in frames else None  # L's z in the lab frame
         _held_statics(sid, rows, facts_of, survey, up)
         subjects.append(_subject_row(sid, files, survey))
     held = any(r.get("posture") for r in rows)
     trials = pd.DataFrame(rows, columns=[*TRIAL_HEADER, "posture"] if held else list(TRIAL_HEADER))
-    _targets(raw, trials, sources, survey)
+    _targets(raw, trials, sources, listed, survey)
     write_bytes_atomic(out / "trials.csv", trials.to_csv(index=False).encode())
     write_bytes_atomic(out / "subjects.csv", pd.DataFrame(subjects).to_csv(index=False).encode())
     toml = dataset_toml(survey, raw, frames)
@@ -327,8 +337,13 @@ def _standing_stature_cm(files: list[FileFacts]) -> float | None:
     return None
 
 
-def _subject_frame(files: list[FileFacts]) -> tuple[LabFrame, list[Group], list[str]]:
-    """One subject's lab frame, rigid groups and loose markers, over its files."""
+def _subject_frame(files: list[FileFacts], aims: list[FloatArray | None] | None = None,
+                   ) -> tuple[LabFrame, list[Group], list[str]]:  # fmt: skip
+    """One subject's lab frame, rigid groups and loose markers, over its files.
+
+    ``aims``: each file's listed target (3,) [m] in L (None: none); with a fingertip marker,
+    the reaches fix the heading (:func:`_heading_from_reaches`).
+    """
     labels = files[0].labels
     common = [m for m in labels if all(m in f.labels for f in files)]
     columns = [[f.labels.index(m) for m in common] for f in files]
@@ -344,11 +359,47 @@ def _subject_frame(files: list[FileFacts]) -> tuple[LabFrame, list[Group], list[
         up = up_from_pivot(rest[:, [common.index(m) for m in _torso(groups)]], pivot)
         groups = name_segments(rigid, xyz, tuple(common), up[0])  # the head: the highest
         pivot = _hip_pivot(files, columns, common, _torso(groups))
-    forward = forward_axis(tuple(common), rest, up[0], _torso(groups), _hands(common, groups),
-                           _reach_starts(files, columns))  # fmt: skip
+    forward, unfit = _heading_from_reaches(files, columns, common, aims or [], up[0])
+    if forward is None:
+        forward = forward_axis(tuple(common), rest, up[0], _torso(groups),
+                               _hands(common, groups), _reach_starts(files, columns))  # fmt: skip
+        forward = (forward[0], forward[1] + unfit)
     frame = lab_frame(up, forward, heading_range_deg(tuple(common), xyz, up[0]))
     frame = dataclasses.replace(frame, hip_pivot=pivot)
     return frame, groups, loose + [m for m in labels if m not in common]
+
+
+def _heading_from_reaches(files: list[FileFacts], columns: list[list[int]], common: list[str],
+                          aims: list[FloatArray | None],
+                          up: FloatArray) -> tuple[tuple[FloatArray, str] | None, str]:  # fmt: skip
+    """Forward from where the fingertip's marker went and the listed targets, if they fit.
+
+    (forward, how), or None without a fingertip marker (:data:`FINGERTIP_MARKERS`), enough
+    spread targets, or a fit within :data:`MAX_FIT_RMS_M` (the other cues then give it); and
+    where the targets did not fit, words saying so.
+    """
+    tip = next((m for m in FINGERTIP_MARKERS if m in common), None)
+    if tip is None:
+        return None, ""
+    ends, targets = [], []
+    for f, c, aim in zip(files, columns, aims, strict=False):
+        end = None if aim is None else reach_end(f.xyz_m[:, c[common.index(tip)]],
+                                                 f.frame_rate_hz)  # fmt: skip
+        if end is not None:
+            ends.append(end)
+            targets.append(aim)
+    fit = heading_from_targets(np.array(ends).reshape(-1, 3), np.array(targets).reshape(-1, 3),
+                               up)  # fmt: skip
+    if fit is None:
+        return None, ""
+    forward, rms = fit
+    if rms > MAX_FIT_RMS_M:
+        return None, (f" (not from the listed targets: turned onto them, {tip}'s farthest "
+                      f"points in {len(ends)} reaches miss them by {100 * rms:.0f} cm RMS; "
+                      "are targets.csv's coordinates in metres, in L?)")
+    return (forward, f"from the reaches: the turn about up that carries {tip}'s farthest "
+            f"point in each of {len(ends)} reaches onto its listed target (within "
+            f"{100 * rms:.1f} cm RMS)"), ""
 
 
 def _torso(groups: list[Group]) -> tuple[str, ...]:
@@ -414,25 +465,47 @@ def _moving(f: FileFacts) -> np.ndarray:
     return keep
 
 
-def _targets(raw: Path, trials: pd.DataFrame, sources: dict[str, str], survey: Survey) -> None:
-    """Targets from RAW_DIR/targets.csv, where it has them.
+def _listed_targets(raw: Path, survey: Survey) -> Callable[[str, str], dict[str, str] | None]:
+    """RAW_DIR/targets.csv's row for a file (its path under RAW_DIR) and trial id, or None.
 
     Its rows name a file (its path under RAW_DIR, or a name no other file has) or a trial_id.
     """
     path = raw / "targets.csv"
+    if not path.is_file():
+        return lambda source, tid: None
+    table = pd.read_csv(path, dtype=str, keep_default_na=False)
+    key = "file" if "file" in table else "trial_id"
+    by = {Path(str(v)).as_posix(): r for v, r in zip(table[key], table.to_dict("records"),
+                                                      strict=True)}  # fmt: skip
+    stems = Counter(f.path.stem for files in survey.subjects.values() for f in files)
+
+    def find(source: str, tid: str) -> dict[str, str] | None:
+        unique = Path(source).stem if stems[Path(source).stem] == 1 else None
+        return by.get(source) or (by.get(unique) if unique else None) or by.get(tid)
+
+    return find
+
+
+def _target_point(row: dict[str, str] | None) -> FloatArray | None:
+    """A targets.csv row's target (3,) [m] in L, or None where it has none."""
+    try:
+        point = np.array([float(row[f"target_{a}"]) for a in "xyz"]) if row else None
+    except (KeyError, ValueError):
+        return None
+    return point if point is not None and np.isfinite(point).all() else None
+
+
+Listed = Callable[[str, str], "dict[str, str] | None"]  # a file and trial id -> its row
+
+
+def _targets(raw: Path, trials: pd.DataFrame, sources: dict[str, str], listed: Listed,
+             survey: Survey) -> None:  # fmt: skip
+    """Targets from RAW_DIR/targets.csv (``listed``: :func:`_listed_targets`), where it has them."""
     reaches = trials["kind"] == "reach"
-    if path.is_file():
-        table = pd.read_csv(path, dtype=str, keep_default_na=False)
-        key = "file" if "file" in table else "trial_id"
-        by = {Path(str(v)).as_posix(): r for v, r in zip(table[key], table.to_dict("records"),
-                                                          strict=True)}  # fmt: skip
-        stems = Counter(Path(v).stem for v in sources.values())
+    if (raw / "targets.csv").is_file():
         found = 0
         for i in np.flatnonzero(reaches.to_numpy()):
-            source = sources[str(trials.at[i, "file"])]
-            unique = Path(source).stem if stems[Path(source).stem] == 1 else None
-            r = (by.get(source) or (by.get(unique) if unique else None)
-                 or by.get(str(trials.at[i, "trial_id"])))  # fmt: skip
+            r = listed(sources[str(trials.at[i, "file"])], str(trials.at[i, "trial_id"]))
             if r is None:
                 continue
             found += 1

@@ -13,7 +13,7 @@ from mocapik.body import SEGMENTS
 from mocapik.ingest.markers import PELVIS_MARKERS as PELVIS
 from mocapik.ingest.markers import PLUG_IN_GAIT
 from mocapik.joints import LANDMARKS
-from mocapik.survey.frame import LabFrame
+from mocapik.survey.frame import FloatArray, LabFrame, heading_words, mean_rotation
 from mocapik.survey.groups import RIGID_SD_M, Group
 
 if TYPE_CHECKING:
@@ -125,6 +125,22 @@ def _table(table: dict[str, object], used: list[FileFacts]) -> list[str]:
     return lines
 
 
+def dataset_rotation(frames: Frames) -> tuple[FloatArray, float]:
+    """The lab-to-L rotation (3, 3) for all subjects, and how far [deg] the farthest's is off.
+
+    The mean of the subjects' own (:func:`mean_rotation`) that share the first subject's up
+    axis: one subject's heading is off by its head's asymmetry (the ear canals' line turned
+    2 degrees RMS from square over 12 departing synthetic heads, up to 5), the subjects'
+    mean by less. Where subjects sit turned in truth, the spread says so.
+    """
+    first = next(iter(frames.values()))[0].rotation
+    alike = [f.rotation for f, _, _ in frames.values() if np.allclose(f.rotation[2], first[2])]
+    rot = mean_rotation(alike)
+    spread = max(float(np.degrees(np.arccos(np.clip((np.trace(f.rotation @ rot.T) - 1) / 2,
+                                                    -1, 1)))) for f, _, _ in frames.values())
+    return rot, spread
+
+
 SEAT_SPREAD_M = 0.03  # subjects' pivots farther apart than this did not share a seat
 
 
@@ -140,7 +156,7 @@ def _hip_point(frames: Frames) -> tuple[str, str]:
         return zero, edit
     if any(f.hip_pivot is None for f, _, _ in frames.values()):
         return zero, edit + " (the trunk's motion does not fix the point it turns about)"
-    rot = next(iter(frames.values()))[0].rotation  # the [transmitter] rotation: p_L = R p_lab
+    rot = dataset_rotation(frames)[0]  # the [transmitter] rotation: p_L = R p_lab
     fits = [f.hip_pivot for f, _, _ in frames.values() if f.hip_pivot is not None]  # all
     points = np.array([rot @ p.point_m for p in fits])
     hip = np.median(points, axis=0)
@@ -163,22 +179,22 @@ def _transmitter(survey: Survey, frames: Frames, translation: str) -> list[str]:
         return [*lines, "rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # "
                 "EDIT: the transmitter's axes in L (x forward, y left, z up): p_L = R p_tx + t",
                 "translation = [0.0, 0.0, 0.0]  # EDIT: the transmitter's origin in L"]
-    sid, (frame, _, _) = next(iter(frames.items()))
-    rot = frame.rotation
+    rot, spread = dataset_rotation(frames)
+    frame = next(iter(frames.values()))[0]
     rows = ", ".join("[" + ", ".join(f"{v:.6f}" for v in r) + "]" for r in rot)
-    spread = max((float(np.degrees(np.arccos(np.clip((np.trace(f.rotation @ rot.T) - 1) / 2,
-                                                     -1, 1)))) for f, _, _ in frames.values()),
-                 default=0.0)  # fmt: skip
-    agree = (f"; the other subjects' differ by up to {spread:.1f} degrees" if len(frames) > 1
-             else "")
+    whose = (f"the mean of the {len(frames)} subjects' (each within {spread:.1f} degrees of it)"
+             if len(frames) > 1 else f"from subject {next(iter(frames))}")  # fmt: skip
+    forward = f"{frame.forward_how}: {heading_words(rot[0], rot[2])}"
+    if len(frames) > 1:  # each subject's heading found alike, the rotation their mean
+        forward = f"{frame.forward_how}, each subject's: {heading_words(rot[0], rot[2])} on average"
     guessed = [w for w, how in (("up", frame.up_how), ("forward", frame.forward_how))
                if "CHECK" in how]
     if guessed:  # a heading off by 15 degrees turns the torso's and shoulder's angles as much
         them = "it" if len(guessed) == 1 else "them"
         survey.edits.append(f"dataset.toml [transmitter].rotation: {' and '.join(guessed)} "
                             f"guessed (see its comments): check {them}, or give the lab's axes")
-    return [*lines, f"# lab -> L (p_L = R p_lab), from subject {sid}{agree}",
-            f"# up: {frame.up_how}", f"# forward: {frame.forward_how}",
+    return [*lines, f"# lab -> L (p_L = R p_lab), {whose}",
+            f"# up: {frame.up_how}", f"# forward: {forward}",
             f"rotation = [{rows}]", translation]
 
 
