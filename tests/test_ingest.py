@@ -90,6 +90,34 @@ def test_a_short_reach_is_found_past_the_filters_noisy_ends() -> None:
         assert abs(onset - 0.4) < 0.12 and abs(offset - 1.0) < 0.1, (seed, onset, offset)
 
 
+@pytest.mark.parametrize("pause_s", [0.0, 0.2])
+def test_a_reach_and_the_return_home_give_the_reach(pause_s: float) -> None:
+    """A 40 cm reach (0.8 s, from 0.3 s), a pause at the target, and the return home in 0.6 s
+    (the faster movement), 1 mm of noise, through the ingest's low-pass: the window is the
+    reach's, ending at the target. Old main (4afff5c) took the return for the movement (the
+    fingertip then 'ended' at home: on synthetic Plug-in Gait files made reach-and-return,
+    25-31 of 56 trials set aside as targets missed or out of reach, now none, their models'
+    errors as the reach-and-hold files' to 0.01 degree)."""
+    from mocapik.ingest.cleaning import CleaningParams, _low_pass
+    from mocapik.ingest.landmarks import movement_window
+    from mocapik.ingest.lowpass import filtfilt
+    from mocapik.trajectories import minimum_jerk
+
+    p, hz = CleaningParams(), 100.0
+    target = np.array([0.3, -0.25, 0.08])
+    out, back = minimum_jerk(np.zeros(3), target, 81), minimum_jerk(target, np.zeros(3), 61)
+    path = np.concatenate([np.zeros((30, 3)), out, np.repeat(out[-1:], round(pause_s * hz), 0),
+                           back, np.zeros((40, 3))])  # fmt: skip
+    time_s = np.arange(len(path)) / hz
+    noisy = path + np.random.default_rng(2).normal(0, 0.001, path.shape)
+    smooth = filtfilt(_low_pass(p.filter_order, p.cutoff_hz / (hz / 2)), noisy)
+    onset, offset = movement_window(time_s, smooth, p.onset_fraction, p.filter_edge_s)
+    assert abs(onset - 0.3) < 0.1, onset
+    assert 1.0 <= offset <= 1.1 + pause_s, offset  # the reach ends at 1.1 s
+    end = smooth[round(offset * hz)]
+    assert np.linalg.norm(end - target) < 0.02, end
+
+
 def test_realistic_artifacts_are_repaired_or_set_aside(tiny_realistic: Path) -> None:
     before = _hashes(tiny_realistic)
     res = ingest(tiny_realistic)

@@ -155,13 +155,25 @@ def movement_window(
     The peak is sought at least ``edge_s`` [s] from either end of the trial (where that
     leaves any sample): a zero-phase low-pass passes through each end's own noisy sample,
     so the filtered path's first and last samples can move faster than a short reach does.
+    A recording of a reach and the return home: the reach is the movement away from where the
+    fingertip started (the return may be the faster), and it ends where the fingertip turns
+    back, at the latest (a return without a pause at the target never slows below
+    ``fraction`` of the peak there).
 
     Raises:
         TrialError: the fingertip does not move (peak speed under 5 cm/s).
     """
     speed = path_speed(time_s, fingertip_m)
-    inner = np.flatnonzero((time_s >= time_s[0] + edge_s) & (time_s <= time_s[-1] - edge_s))
-    peak = int(inner[np.argmax(speed[inner])]) if inner.size else int(np.argmax(speed))
+    inner = (time_s >= time_s[0] + edge_s) & (time_s <= time_s[-1] - edge_s)
+    if not inner.any():
+        inner[:] = True
+    start = np.median(fingertip_m[time_s <= time_s[0] + max(edge_s, 0.1)], axis=0)
+    away = np.linalg.norm(fingertip_m - start, axis=1)
+    outward = np.gradient(away, time_s) > 0.0
+    peak = int(np.argmax(np.where(inner, speed, -1.0)))
+    if not outward[peak] and (inner & outward)[:peak].any():  # the return home is the faster
+        peak = int(np.argmax(np.where(inner & outward & (np.arange(len(speed)) < peak),
+                                      speed, -1.0)))  # fmt: skip
     if speed[peak] < 0.05:
         raise TrialError(f"the fingertip never moves faster than {speed[peak] * 100:.1f} cm/s: "
                          "no reach to detect")  # fmt: skip
@@ -170,7 +182,13 @@ def movement_window(
     after = np.flatnonzero(slow[peak:])
     onset = int(before[-1]) if before.size else 0
     offset = peak + int(after[0]) if after.size else len(time_s) - 1
+    farthest = peak + int(np.argmax(away[peak:offset + 1]))
+    if away[offset] < RETURNED * away[farthest]:  # turned back home within the window
+        offset = farthest
     return float(time_s[onset]), float(time_s[offset])
+
+
+RETURNED = 0.5  # a fingertip this near its start again (of its farthest) has turned back
 
 
 def measured_anthropometry(
