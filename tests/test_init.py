@@ -355,6 +355,40 @@ def test_tracker_logs_give_their_kind_rate_and_static(kind: str, tmp_path: Path)
                                           "TRL", "TRR"}  # to fill in  # fmt: skip
 
 
+def test_a_segment_pose_folder_finds_its_static_trial(tmp_path: Path) -> None:
+    """C3D files of segment poses (a ROTATION group, no markers): each segment's origin and
+    axis points judge the stillness, so the static file is a static trial. On 9426508 no
+    stretch of such a file was ever still: the static file was listed as a reach."""
+    write_dataset(generate(SynthOptions(subjects=1, repetitions=1, seed=3,
+                                        format="c3d-segments", static=True)),
+                  tmp_path / "synth")  # fmt: skip
+    init_dataset(tmp_path / "synth" / "raw", tmp_path / "ds")
+    doc = tomllib.loads((tmp_path / "ds" / "dataset.toml").read_text())
+    assert doc["tracker"]["kind"] == "c3d-segments"
+    trials = pd.read_csv(tmp_path / "ds" / "trials.csv", keep_default_na=False)
+    statics = trials[trials["kind"] == "static"]
+    assert list(statics["file"]) == ["raw/S01/static.c3d"], trials
+    assert (trials["kind"] == "reach").sum() == 28
+    assert float(statics["offset_s"].iloc[0]) == pytest.approx(2.0, abs=0.011)
+    # Its [segments] from the labels (on 9426508 none was written: the Theia3D preset's
+    # labels, r_clavicle first, were looked for and every trial set aside); with the lab's
+    # [transmitter] (what init marks EDIT) copied in, check passes.
+    truth = tomllib.loads((tmp_path / "synth" / "dataset.toml").read_text())
+    assert doc["segments"]["segments"] == truth["segments"]["segments"]
+    assert doc["segments"]["landmarks"] == truth["segments"]["landmarks"]
+    inch = 0.0254
+    lab = truth["transmitter"]
+    text = (tmp_path / "ds" / "dataset.toml").read_text().replace(
+        "rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # EDIT: the "
+        "transmitter's", f"rotation = {lab['rotation']}  # the transmitter's").replace(
+        "translation = [0.0, 0.0, 0.0]  # EDIT", f"translation = "
+        f"{[v * inch for v in lab['translation']]}  #")  # fmt: skip
+    (tmp_path / "ds" / "dataset.toml").write_text(text)
+    checked = CliRunner().invoke(app, ["check", str(tmp_path / "ds")])
+    assert checked.exit_code == 0, checked.output
+    assert "calibrated from its static trial (zero)" in checked.output
+
+
 def test_a_tracker_table_gets_the_table_its_column_names_say(tmp_path: Path) -> None:
     """`synth --format tracker-table` (a wide, tab-separated table of microseconds and rotation
     matrices, named s1_x ... s5_r33): init writes the [table] the synth wrote, from the names

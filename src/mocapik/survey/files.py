@@ -106,10 +106,13 @@ def _optical(path: Path, rel: Path) -> FileFacts:
         content = read_c3d(path, rotations=True)
         if content.rotations is not None and content.rotation_labels:
             n = content.rotations.shape[-1]
+            points = segment_points(content.rotations)
             return FileFacts(rel, "c3d-segments", "a C3D ROTATION group (segment poses): "
                              f"{len(content.rotation_labels)} segments",
                              content.rotation_rate_hz, n / content.rotation_rate_hz, n,
-                             content.rotation_labels, unit=("m", "POINT:UNITS"))  # fmt: skip
+                             content.rotation_labels, _missing(points),
+                             still_stretches(points, content.rotation_rate_hz),
+                             unit=("m", "POINT:UNITS"))  # fmt: skip
         unit_note = "its own POINT:UNITS"
         rate, rate_note = content.point_rate_hz, "POINT:RATE"
     trial = read_marker_file(path)
@@ -321,6 +324,21 @@ def sample_rate_hz(time_s: FloatArray, poses: FloatArray) -> float:
     same = np.all(np.diff(poses, axis=0) == 0, axis=1)
     inner = np.concatenate([[False], same[:-1] & same[1:], [False]])  # inside a run
     return float((len(time_s) - inner.sum() - 1) / (time_s[-1] - time_s[0]))
+
+
+SEGMENT_AXIS_M = 0.1  # a segment's stillness: its origin and points this far along its axes
+
+
+def segment_points(poses: FloatArray) -> FloatArray:
+    """(T, 4 S, 3) [m]: each segment's origin and points along its axes, from poses (4, 4, S, T).
+
+    C3D ROTATION poses; the points lie :data:`SEGMENT_AXIS_M` along each axis, so that a
+    segment turning on the spot moves them (8.6 degrees: the 15 mm a still block allows).
+    """
+    rot, origin = poses[:3, :3], poses[:3, 3]  # (3, 3, S, T), (3, S, T)
+    ends = origin[:, None] + SEGMENT_AXIS_M * rot  # (3, 3 axes, S, T)
+    points = np.concatenate([origin[:, None], ends], axis=1)  # (3, 4, S, T)
+    return np.ascontiguousarray(np.transpose(points, (3, 2, 1, 0)).reshape(poses.shape[-1], -1, 3))
 
 
 def _missing(xyz: FloatArray) -> float:

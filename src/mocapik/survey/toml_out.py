@@ -12,6 +12,7 @@ import numpy as np
 from mocapik.body import SEGMENTS
 from mocapik.ingest.markers import PELVIS_MARKERS as PELVIS
 from mocapik.ingest.markers import PLUG_IN_GAIT
+from mocapik.ingest.segments import THEIA3D
 from mocapik.joints import LANDMARKS
 from mocapik.survey.frame import FloatArray, LabFrame, heading_words, mean_rotation
 from mocapik.survey.groups import RIGID_SD_M, Group
@@ -92,9 +93,41 @@ def dataset_toml(survey: Survey, raw: Path, frames: Frames) -> str:
     lines += ["", *_transmitter(survey, frames, translation), "", "[seat]", hip]
     if survey.kind == "c3d-markers":
         lines += ["", *_markers(survey, frames)]
-    elif survey.kind != "c3d-segments":
+    elif survey.kind == "c3d-segments":
+        lines += ["", *_segments(used)]
+    else:
         lines += ["", *_birds(survey)]
     return "\n".join(lines) + "\n"
+
+
+def _segments(used: list[FileFacts]) -> list[str]:
+    """[segments]: Theia3D's preset where every file has its labels, else from the labels.
+
+    Our segments and landmarks where the files name them so (each landmark a segment's
+    origin); EDIT for the others, and for the segments' axes (init cannot tell them).
+    """
+    common = set.intersection(*(set(f.labels) for f in used))
+    theia = {*THEIA3D.segments.values(), *(s for s, _ in THEIA3D.landmarks.values())}
+    if theia <= common:
+        pelvis = "" if THEIA3D.pelvis in common else "  # no pelvis segment: EDIT pelvis = \"\""
+        return ["[segments]", 'preset = "theia3d"  # its segment labels in every file (docs/'
+                f"recordings.md){pelvis}"]
+    ours = [m for m in SEGMENTS if m in common]
+    marks = [m for m in LANDMARKS if m != "HPT" and m in common]
+    lines = ["[segments]", 'preset = "none"  # the files name the segments and landmarks as '
+             "mocapik does", 'pelvis = ""  # no pelvis segment: the seat gives HPT',
+             "axes = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # EDIT: rows forward, "
+             "left, up in the file's segment axes (init cannot tell)", "",
+             "[segments.segments]"]  # fmt: skip
+    lines += [f"{m} = {_q(m)}  # a segment so named in every file" for m in ours]
+    lines += [f"# EDIT: {m} = \"the file's label of the {m}\"" for m in SEGMENTS
+              if m not in ours]  # fmt: skip
+    lines += ["", "[segments.landmarks]  # a landmark -> a segment's label (its origin), or "
+              "{segment = ..., offset_m = [x, y, z]}"]  # fmt: skip
+    lines += [f"{m} = {_q(m)}  # a segment so named: its origin" for m in marks]
+    lines += [f"# EDIT: {m} = {{segment = ..., offset_m = [x, y, z]}}" for m in LANDMARKS
+              if m != "HPT" and m not in marks]  # fmt: skip
+    return lines
 
 
 def _table(table: dict[str, object], used: list[FileFacts]) -> list[str]:
