@@ -174,6 +174,15 @@ def test_a_recording_not_in_l_is_named_before_its_reach_is_judged() -> None:
         assert said.endswith("the recording is not in L (x ahead, y left, z up, the seat's hip "
                              "point under the torso); check dataset.toml [transmitter].rotation "
                              "(p_L = R p_lab), its translation and [seat].hip_point")
+    # A left arm's recording in L (the zero posture mirrored, left for right): upright and
+    # facing ahead, GH on the left. The reason also says mocapik models the right arm; the
+    # half turn above, facing backward, is not taken for one.
+    mirrored = paths * np.array([1.0, -1.0, 1.0])
+    said = misturned_frame(mirrored)
+    assert said is not None and said.startswith("the right shoulder (GH) lies 1"), said
+    assert said.endswith("or the arm recorded is the left one: mocapik models the right arm, "
+                         "so a left arm's recording is mirrored first (its y negated, left for "
+                         "right)"), said  # fmt: skip
     leaning = Rotation.from_euler("y", 100, degrees=True)  # bent over the table, turned 60
     turned = Rotation.from_euler("z", -60, degrees=True) * leaning
     assert misturned_frame(turned.apply(paths.reshape(-1, 3)).reshape(paths.shape)) is None

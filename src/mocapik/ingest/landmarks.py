@@ -138,9 +138,30 @@ def misturned_frame(paths_m: FloatArray) -> str | None:
         return (f"T1 lies {tilt:.0f} degrees from straight above HPT (median over "
                 f"the trial; a seated torso leans under {MAX_TILT_DEG:.0f}){where}")
     if np.isfinite(turn) and abs(turn) > MAX_TURN_DEG:
+        left = ("; or the arm recorded is the left one: mocapik models the right arm, so a "
+                "left arm's recording is mirrored first (its y negated, left for right)"
+                if abs(turn) > LEFT_ARM_DEG and tilt < UPRIGHT_DEG and _faces_ahead(paths_m)
+                else "")  # fmt: skip
         return (f"the right shoulder (GH) lies {abs(turn):.0f} degrees from the "
-                f"subject's right, -y in L (median over the trial){where}")
+                f"subject's right, -y in L (median over the trial){where}{left}")
     return None
+
+
+def _faces_ahead(paths_m: FloatArray) -> bool:
+    """The subject faces +x in L: the eye ahead of HNJ, else the fingertip ahead of T1.
+
+    Medians over the trial (no head sensor: the fingertip). A frame turned half round faces -x;
+    a left arm's recording in L, +x.
+    """
+    for a, b in ((LANDMARKS.index("EYE"), LANDMARKS.index("HNJ")), (FT, T1)):
+        ahead = paths_m[:, a, 0] - paths_m[:, b, 0]
+        if np.isfinite(ahead).any():
+            return bool(np.nanmedian(ahead) > 0.0)
+    return False
+
+
+LEFT_ARM_DEG = 150.0  # GH this far round from the right: on the left, as a left arm's is
+UPRIGHT_DEG = 45.0  # ... with the torso upright: L is right, the arm the left (not z down)
 
 
 MAX_TILT_DEG = 120.0
