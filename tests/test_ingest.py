@@ -118,6 +118,52 @@ def test_a_reach_and_the_return_home_give_the_reach(pause_s: float) -> None:
     assert np.linalg.norm(end - target) < 0.02, end
 
 
+def test_a_second_reach_in_the_file_is_noted() -> None:
+    """Two reaches in one file (out, home, out again more slowly), no window in trials.csv:
+    the faster is used and the other named with its time (it went unsaid before); a reach and
+    its return home, or a reach alone, name none."""
+    from mocapik.ingest.cleaning import CleaningParams, _low_pass
+    from mocapik.ingest.landmarks import movement_window, other_reaches
+    from mocapik.ingest.lowpass import filtfilt
+    from mocapik.trajectories import minimum_jerk
+
+    p, hz = CleaningParams(), 100.0
+    target = np.array([0.3, -0.25, 0.08])
+    out, back = minimum_jerk(np.zeros(3), target, 81), minimum_jerk(target, np.zeros(3), 81)
+    rest, hold = np.zeros((30, 3)), np.repeat(target[None], 30, 0)
+    slower = minimum_jerk(np.zeros(3), target, 111)
+    for parts, expect in (((rest, out, hold, back, rest, slower, hold), [3.07]),
+                          ((rest, out, hold, back, rest), []), ((rest, out, hold), [])):
+        path = np.concatenate(parts)
+        time_s = np.arange(len(path)) / hz
+        noisy = path + np.random.default_rng(5).normal(0, 0.001, path.shape)
+        smooth = filtfilt(_low_pass(p.filter_order, p.cutoff_hz / (hz / 2)), noisy)
+        onset, offset = movement_window(time_s, smooth, p.onset_fraction, p.filter_edge_s)
+        assert onset < 0.5 and offset < 1.25, (onset, offset)  # the first reach
+        found = other_reaches(time_s, smooth, onset, offset)
+        assert np.allclose(found, expect, atol=0.05), (found, expect)
+
+
+def test_a_file_of_two_reaches_says_so_in_trial_notes(tiny_clean: Path, tmp_path: Path) -> None:
+    """A Flock-of-Birds file holding its reach, the way home and the reach again: the trial is
+    kept, and tables/trial_notes.csv's row names the other reach (it went unsaid before)."""
+    root = tmp_path / "ds"
+    shutil.copytree(tiny_clean, root)
+    reach = pd.read_csv(root / "trials.csv").iloc[0]  # every row of tiny_clean a reach
+    raw = pd.read_csv(root / reach["file"])
+    end = raw["time_s"].max() + 0.01
+    home = raw.iloc[::-1].assign(time_s=lambda f: 2 * end - f["time_s"])
+    again = raw.assign(time_s=raw["time_s"] + 2 * end + 0.01)
+    pd.concat([raw, home, again]).to_csv(root / reach["file"], index=False, float_format="%.5f")
+    res = ingest(root)
+    mine = next(t for t in res.trials if (t.subject_id, t.trial_id)
+                == (reach["subject_id"], reach["trial_id"]))  # fmt: skip
+    said = [n for n in mine.poses.notes if "more reach(es) in the file" in n]
+    assert len(said) == 1 and said[0].startswith("1 more reach(es) in the file (peaking at"), said
+    assert "give onset_s, offset_s in trials.csv to choose another" in said[0]
+    assert sum("more reach(es)" in n for t in res.trials for n in t.poses.notes) == 1
+
+
 def test_realistic_artifacts_are_repaired_or_set_aside(tiny_realistic: Path) -> None:
     before = _hashes(tiny_realistic)
     res = ingest(tiny_realistic)

@@ -212,6 +212,34 @@ def movement_window(
 RETURNED = 0.5  # a fingertip this near its start again (of its farthest) has turned back
 
 
+def other_reaches(time_s: FloatArray, fingertip_m: FloatArray, onset_s: float,
+                  offset_s: float) -> list[float]:  # fmt: skip
+    """The peak times [s] of reaches outside the movement window (onset_s, offset_s).
+
+    ``time_s`` (T,), ``fingertip_m`` (T, 3) [m]. A reach: a movement faster than
+    :data:`OTHER_SPEED` of the window's peak, away from where the fingertip started by at
+    least :data:`OTHER_TRAVEL` of the window's travel (a return home moves back: not one).
+    """
+    speed = path_speed(time_s, fingertip_m)
+    inside = (time_s >= onset_s) & (time_s <= offset_s)
+    if inside.sum() < 2:
+        return []
+    peak = float(speed[inside].max())
+    travel = float(np.linalg.norm(fingertip_m[inside][-1] - fingertip_m[inside][0]))
+    away = np.linalg.norm(fingertip_m - fingertip_m[0], axis=1)
+    fast = (speed > OTHER_SPEED * peak) & ~inside
+    edges = np.diff(np.concatenate([[0], fast.astype(np.int64), [0]]))
+    found = []
+    for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1, strict=True):
+        if away[b] - away[a] > OTHER_TRAVEL * travel:
+            found.append(float(time_s[a + int(np.argmax(speed[a:b + 1]))]))
+    return found
+
+
+OTHER_SPEED = 0.3  # another movement this fast (of the reach's peak) may be another reach
+OTHER_TRAVEL = 0.4  # ... if it takes the fingertip this much of the reach's travel farther out
+
+
 def measured_anthropometry(
     stature_m: float, paths_m: list[FloatArray], length_unit: str = "m", *,
     hip_from_seat: bool = False,

@@ -39,6 +39,7 @@ from mocapik.ingest.landmarks import (
     landmark_table_arrays,
     misturned_frame,
     movement_window,
+    other_reaches,
     path_speed,
 )
 from mocapik.ingest.marker_reference import subject_marker_model
@@ -366,6 +367,18 @@ def _movement(onset_s: float, offset_s: float, time_s: FloatArray, fingertip_m: 
     return onset_s, offset_s
 
 
+def _other_reaches_note(time_s: FloatArray, fingertip_m: FloatArray, onset_s: float,
+                        offset_s: float) -> list[str]:  # fmt: skip
+    """A note (for tables/trial_notes.csv) where a file holds reaches besides the one detected."""
+    others = other_reaches(time_s, fingertip_m, onset_s, offset_s)
+    if not others:
+        return []
+    when = ", ".join(f"{t:.2f}" for t in others)
+    return [f"{len(others)} more reach(es) in the file (peaking at t = {when} s) besides the one "
+            f"used, from {onset_s:.3f} to {offset_s:.3f} s (the fastest away from the start): "
+            "give onset_s, offset_s in trials.csv to choose another, or one row per reach"]
+
+
 def _fingertip_path(poses: TrialPoses, index: NDArray[np.int64],
                     offset: FloatArray) -> FloatArray:  # fmt: skip
     """FT's path (T, 3) [m] of a trial's poses."""
@@ -396,6 +409,9 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
             poses = poses.first_sensors(len(spec.birds))  # the tracks are in the paths now
             onset, offset_s = _movement(float(row.onset_s), float(row.offset_s), poses.time_s,
                                         paths[:, FT], rows, spec, p)  # fmt: skip
+            if not (np.isfinite(row.onset_s) and np.isfinite(row.offset_s)):
+                poses.notes.extend(_other_reaches_note(poses.time_s, paths[:, FT], onset,
+                                                       offset_s))  # fmt: skip
             if offset_s - onset < 10.0 / spec.sampling_hz:
                 raise TrialError(f"movement from {onset:.3f} s to {offset_s:.3f} s is shorter "
                                  "than 10 samples")  # fmt: skip
