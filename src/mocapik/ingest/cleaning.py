@@ -397,20 +397,23 @@ def _frozen_runs(rows: FloatArray, spec: DatasetSpec,
     the bird's origin over the :data:`FROZEN_SPEED_S` before the run), per run.
     """
     shortest = params.max_gap_s + 1.5 / spec.sampling_hz
+    seen = rows[np.isin(rows[:, 1], list(spec.birds)) & np.all(np.isfinite(rows), axis=1)]
+    seen = seen[np.lexsort((seen[:, 0], seen[:, 1]))]  # by bird, then time (stable)
+    # Sample k equals k + 1 of the same bird: the runs of one pose, all birds at once.
+    same = np.all(np.diff(seen[:, 1:9], axis=0) == 0.0, axis=1)
+    edges = np.diff(np.concatenate([[0], same.astype(np.int64), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    held = seen[ends, 0] - seen[starts, 0]
     runs = []
-    for b in spec.birds:
-        mine = rows[(rows[:, 1] == b) & np.all(np.isfinite(rows), axis=1)]
-        mine = mine[np.argsort(mine[:, 0], kind="stable")]
-        same = np.all(np.diff(mine[:, 2:9], axis=0) == 0.0, axis=1)  # sample k equals k + 1
-        edges = np.diff(np.concatenate([[0], same.astype(np.int64), [0]]))
-        starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-        for k, held in zip(starts, mine[ends, 0] - mine[starts, 0], strict=True):
-            if held > shortest:
-                j = max(int(np.searchsorted(mine[:, 0], mine[k, 0] - FROZEN_SPEED_S)), 0)
-                span = mine[k, 0] - mine[j, 0]
-                speed = float(np.linalg.norm(mine[k, 2:5] - mine[j, 2:5]) / span) if span else 0.0
-                runs.append((float(held), int(b), float(mine[k, 0]), speed))
-    return runs
+    for k, h in zip(starts[held > shortest], held[held > shortest], strict=True):
+        b = seen[k, 1]
+        mine = seen[seen[:, 1] == b]
+        at = int(np.searchsorted(mine[:, 0], seen[k, 0]))
+        j = max(int(np.searchsorted(mine[:, 0], seen[k, 0] - FROZEN_SPEED_S)), 0)
+        span = mine[at, 0] - mine[j, 0]
+        speed = float(np.linalg.norm(mine[at, 2:5] - mine[j, 2:5]) / span) if span else 0.0
+        runs.append((float(h), int(b), float(seen[k, 0]), speed))
+    return sorted(runs, key=lambda r: (r[1], r[2]))
 
 
 FROZEN_SPEED_S = 0.05  # how far back a frozen run's speed before it is measured [s]
