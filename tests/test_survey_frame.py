@@ -102,3 +102,14 @@ def test_the_reaches_and_their_targets_give_the_heading(heading_deg: float, up_l
     assert heading_from_targets(bunched @ to_lab.T, bunched, to_lab[:, 2]) is None
     _, inches = heading_from_targets(ends, targets / 0.0254, to_lab[:, 2])
     assert inches > 10 * MAX_FIT_RMS_M
+
+
+def test_a_fingertip_marker_is_known_by_its_common_labels() -> None:
+    """FT, Plug-in Gait's RFIN and the spellings labs use for a finger's marker, in any case and
+    with separators; a hand cluster's markers are none."""
+    from mocapik.survey.reach_heading import fingertip_label
+
+    for labels, expect in ((["HAND1", "R_Finger"], "R_Finger"), (["C7", "RFIN"], "RFIN"),
+                           (["Index-Tip"], "Index-Tip"), (["r.fin"], "r.fin"),
+                           (["HAND1", "HAND2", "RWRA"], None)):  # fmt: skip
+        assert fingertip_label(labels) == expect, labels

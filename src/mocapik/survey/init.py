@@ -49,8 +49,8 @@ from mocapik.survey.frame import (
 from mocapik.survey.groups import Group, name_segments, pair_spread, rigid_groups, split_by_prefix
 from mocapik.survey.pivot import Pivot, torso_pivot
 from mocapik.survey.reach_heading import (
-    FINGERTIP_MARKERS,
     MAX_FIT_RMS_M,
+    fingertip_label,
     heading_from_targets,
     reach_end,
 )
@@ -374,11 +374,11 @@ def _heading_from_reaches(files: list[FileFacts], columns: list[list[int]], comm
                           up: FloatArray) -> tuple[tuple[FloatArray, str] | None, str]:  # fmt: skip
     """Forward from where the fingertip's marker went and the listed targets, if they fit.
 
-    (forward, how), or None without a fingertip marker (:data:`FINGERTIP_MARKERS`), enough
+    (forward, how), or None without a fingertip marker (:func:`fingertip_label`), enough
     spread targets, or a fit within :data:`MAX_FIT_RMS_M` (the other cues then give it); and
     where the targets did not fit, words saying so.
     """
-    tip = next((m for m in FINGERTIP_MARKERS if m in common), None)
+    tip = fingertip_label(common)
     if tip is None:
         return None, ""
     ends, targets = [], []

@@ -13,11 +13,22 @@ import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
-FINGERTIP_MARKERS = ("FT", "RFIN", "FIN")  # a marker on the fingertip, by its label
+# A marker on the (right) fingertip, by its label: upper case, without '_', '-', ' ' or '.'.
+FINGERTIP_MARKERS = ("FT", "RFIN", "FIN", "RFT", "RFINGER", "FINGER", "RFINGERTIP", "FINGERTIP",
+                     "RIF", "RINDEX", "RINDEXTIP", "INDEXTIP")  # fmt: skip
 MIN_REACHES = 3
 MIN_SPREAD_M = 0.1  # the targets' horizontal RMS distance from their centroid
 MAX_FIT_RMS_M = 0.05  # a fit worse than this: the targets are not in L, or not in metres
 AT_START_S = 0.2  # the fingertip's start: its median over the file's first frames
+
+
+def fingertip_label(labels: list[str]) -> str | None:
+    """The first of ``labels`` naming a fingertip marker (:data:`FINGERTIP_MARKERS`), or None."""
+    def key(label: str) -> str:
+        return "".join(c for c in label.upper() if c not in "_- .")
+
+    named = {key(label): label for label in reversed(labels)}  # the first of each spelling
+    return next((named[m] for m in FINGERTIP_MARKERS if m in named), None)
 
 
 def reach_end(fingertip_m: FloatArray, rate_hz: float) -> FloatArray | None:
