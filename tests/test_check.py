@@ -196,3 +196,34 @@ def test_a_subjects_bad_row_is_the_next_step_of_its_trials(copy_of: Path) -> Non
                 f"[set aside; next: edit subject {sid} in {table} (its problem is listed)]")
         assert said in out, out
     assert "fix or export the raw file again" not in out, out
+
+
+def test_a_transmitter_rotation_turned_off_the_targets_frame_is_noted(copy_of: Path) -> None:
+    """[transmitter].rotation turned 8 degrees about L's z (a heading measured by hand a little
+    off): every trial still passes each check, and went unsaid; the fingertip's reach ends,
+    turned onto their targets, say so now, per subject (measured 7.6 and 8.1 degrees). The
+    dataset as written gives no such note."""
+    import re
+    import tomllib
+
+    import numpy as np
+
+    plain = CliRunner().invoke(app, ["check", str(copy_of), "--workers", "1"])
+    assert "about L's z" not in plain.output, plain.output
+    doc = tomllib.loads((copy_of / "dataset.toml").read_text())
+    a = np.radians(8.0)
+    turn = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
+    rows = turn @ np.array(doc["transmitter"]["rotation"])
+    shift = turn @ np.array(doc["transmitter"]["translation"])
+    text = re.sub(r"^rotation = .*$", "rotation = " + str(rows.round(6).tolist()),
+                  (copy_of / "dataset.toml").read_text(), flags=re.M)  # fmt: skip
+    text = re.sub(r"^translation = .*$", "translation = " + str(shift.round(5).tolist()), text,
+                  flags=re.M)  # fmt: skip
+    (copy_of / "dataset.toml").write_text(text)
+    cli = CliRunner().invoke(app, ["check", str(copy_of), "--workers", "1"])
+    out = _one_line(cli.output)
+    said = re.findall(r"note: dataset.toml: subject (\w+): turned (\d+\.\d) degrees clockwise "
+                      r"about L's z \(seen from above\)", out)  # fmt: skip
+    assert sorted(s for s, _ in said) == ["S01", "S02"], out
+    assert all(7.0 <= float(d) <= 9.0 for _, d in said), said
+    assert "[transmitter].rotation turns the lab that much off the targets' frame" in out

@@ -84,7 +84,7 @@ def test_the_reaches_and_their_targets_give_the_heading(heading_deg: float, up_l
     found is within 0.5 degrees, the fit's RMS about the 1.7 cm put in. Fewer than 3 reaches,
     or targets bunched within 10 cm, fix no heading; targets in inches fit far worse than
     reach_heading.MAX_FIT_RMS_M."""
-    from mocapik.survey.reach_heading import MAX_FIT_RMS_M, heading_from_targets
+    from mocapik.ingest.reach_heading import MAX_FIT_RMS_M, heading_from_targets
 
     rng = np.random.default_rng(8)
     to_lab = _lab(heading_deg, up_lab)  # columns: L's axes in the lab
@@ -107,7 +107,7 @@ def test_the_reaches_and_their_targets_give_the_heading(heading_deg: float, up_l
 def test_a_fingertip_marker_is_known_by_its_common_labels() -> None:
     """FT, Plug-in Gait's RFIN and the spellings labs use for a finger's marker, in any case and
     with separators; a hand cluster's markers are none."""
-    from mocapik.survey.reach_heading import fingertip_label
+    from mocapik.ingest.reach_heading import fingertip_label
 
     for labels, expect in ((["HAND1", "R_Finger"], "R_Finger"), (["C7", "RFIN"], "RFIN"),
                            (["Index-Tip"], "Index-Tip"), (["r.fin"], "r.fin"),

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from mocapik.errors import MocapikError
 from mocapik.ingest.problems import UNLISTED, IngestError, Problem, nothing_to_reconstruct
@@ -34,6 +35,7 @@ class SubjectCheck:
     kept: int
     problems: list[Problem]
     calibration: tuple[str, str] = ("", "")
+    turn: tuple[float, float, int] | None = None  # (deg, fit RMS [m], reaches): reach_turn
 
 
 def check_subject(task: object) -> SubjectCheck:
@@ -46,7 +48,34 @@ def check_subject(task: object) -> SubjectCheck:
     if part.anthropometry is not None and part.calibration:
         row = part.calibration[0]
         how = (str(row[3]), str(row[-1]))
-    return SubjectCheck(part.subject_id, len(part.trials), part.problems, how)
+    return SubjectCheck(part.subject_id, len(part.trials), part.problems, how,
+                        reach_turn(part.trials))  # fmt: skip
+
+
+def reach_turn(trials: list[Any]) -> tuple[float, float, int] | None:
+    """The turn [deg] about L's z that carries the fingertip's reach ends onto their targets.
+
+    ``trials``: a subject's ingested reaches (those with a target count). With its fit's RMS
+    [m] and the number of reaches, or None where too few or too bunched fix it.
+    """
+    import numpy as np
+
+    from mocapik.ingest.landmarks import FT
+    from mocapik.ingest.reach_heading import turn_from_targets_deg
+
+    ends, targets = [], []
+    for t in trials:
+        aim = [float(t.info.get(f"target_{a}_m", np.nan)) for a in "xyz"]
+        if np.isfinite(aim).all():
+            end = int(np.clip(np.searchsorted(t.poses.time_s, t.offset_s), 0,
+                              len(t.landmarks_m) - 1))  # fmt: skip
+            ends.append(t.landmarks_m[end, FT])
+            targets.append(aim)
+    found = turn_from_targets_deg(np.array(ends).reshape(-1, 3), np.array(targets).reshape(-1, 3))
+    return None if found is None else (found[0], found[1], len(ends))
+
+
+TURN_NOTE_DEG = 3.0  # a dataset's L turned this far from the reaches' is worth a note
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,10 +127,25 @@ def check_dataset(root: Path, config_file: Path | None = None, overrides: list[s
         return CheckReport(problems, notes, [] if problems else _summary(ds, None), False)
     parts = map_ordered(check_subject, work.tasks, execution or Execution(), progress)
     problems += [p for part in parts for p in part.problems]
+    notes += [_turn_note(part) for part in parts
+              if part.turn is not None and abs(part.turn[0]) > TURN_NOTE_DEG]  # fmt: skip
     if not any(part.kept for part in parts):  # the run stops there, as it says
         problems.append(Problem("trials.csv", nothing_to_reconstruct(ds.n_trials_listed),
                                 fatal=True))  # fmt: skip
     return CheckReport(problems, notes, [] if problems else _summary(ds, parts), True)
+
+
+def _turn_note(part: SubjectCheck) -> Problem:
+    """The note that a subject's reaches put L's heading elsewhere than dataset.toml does."""
+    assert part.turn is not None
+    deg, rms, n = part.turn
+    return Problem("dataset.toml", (
+        f"subject {part.subject_id}: turned {abs(deg):.1f} degrees "
+        f"{'counter-clockwise' if deg > 0 else 'clockwise'} about L's z (seen from above), the "
+        f"fingertip's ends in its {n} reaches fall on their targets (within {100 * rms:.1f} cm "
+        "RMS): [transmitter].rotation turns the lab that much off the targets' frame, or "
+        "trials.csv's targets are in another frame (a heading off turns the torso's and "
+        "shoulder's angles by about as much)"), subject_id=part.subject_id)  # fmt: skip
 
 
 def _untargeted(ds: object) -> str:

@@ -27,6 +27,12 @@ from numpy.typing import NDArray
 from mocapik.atomic import write_bytes_atomic
 from mocapik.errors import MocapikError
 from mocapik.ingest.markers import PELVIS_MARKERS
+from mocapik.ingest.reach_heading import (
+    MAX_FIT_RMS_M,
+    fingertip_label,
+    heading_from_targets,
+    reach_end,
+)
 from mocapik.joints import LANDMARKS
 from mocapik.linkage import vector_angle_rad
 from mocapik.survey.files import (
@@ -48,12 +54,6 @@ from mocapik.survey.frame import (
 )
 from mocapik.survey.groups import Group, name_segments, pair_spread, rigid_groups, split_by_prefix
 from mocapik.survey.pivot import Pivot, torso_pivot
-from mocapik.survey.reach_heading import (
-    MAX_FIT_RMS_M,
-    fingertip_label,
-    heading_from_targets,
-    reach_end,
-)
 from mocapik.survey.toml_out import dataset_toml, landmarks_template, notes_text
 
 Progress = Callable[[int, int], None]

@@ -1,10 +1,11 @@
-"""L's heading in the lab from the reaches themselves: where the fingertip went, and the targets.
+"""L's heading from the reaches themselves: where the fingertip went, and the listed targets.
 
 A folder's targets.csv gives each reach's target in ``L``; the fingertip's marker reaches it in
 the lab frame. The turn about the (known) up axis that carries the reaches' ends onto their
 targets is L's heading, found to a fraction of a degree where the targets spread over tens of
-centimetres: a head's markers give it to a few degrees only (a head's asymmetry). Pure
-functions on positions [m].
+centimetres: a head's markers give it to a few degrees only (a head's asymmetry). ``mocapik
+init`` takes L's heading from it; ``mocapik check`` compares it with the dataset's L
+(:func:`turn_from_targets_deg`). Pure functions on positions [m].
 """
 
 from __future__ import annotations
@@ -78,3 +79,19 @@ def heading_from_targets(ends_lab_m: FloatArray, targets_l_m: FloatArray,
     miss = np.sum((turned - target_c) ** 2, axis=1) + (height - height.mean()) ** 2
     forward = c * e1 - s * e2  # L's x: p_L,x = c (p . e1) - s (p . e2)
     return forward, float(np.sqrt(np.mean(miss)))
+
+
+def turn_from_targets_deg(ends_l_m: FloatArray,
+                          targets_l_m: FloatArray) -> tuple[float, float] | None:  # fmt: skip
+    """How far [deg] L must turn about its z to carry the reaches' ends onto their targets.
+
+    ``ends_l_m``, ``targets_l_m`` (n, 3) [m], both in ``L``: the fingertip where each reach
+    ended, and its listed target. Positive: counter-clockwise seen from above. Returns it with
+    the fit's RMS distance [m], or None where :func:`heading_from_targets` fixes no heading.
+    A dataset whose ``[transmitter].rotation`` is right gives a fraction of a degree.
+    """
+    fit = heading_from_targets(ends_l_m, targets_l_m, np.array([0.0, 0.0, 1.0]))
+    if fit is None:
+        return None
+    forward, rms = fit
+    return float(np.degrees(np.arctan2(-forward[1], forward[0]))), rms
