@@ -186,3 +186,19 @@ def stop_checked(root: Path) -> str:
     for line in problems:
         assert " ".join(line.split()).removeprefix("- ") in said, (line, said)
     return message
+
+
+# The modules whose tests take longest (pytest --durations) run first, each kept whole:
+# pytest-xdist hands the rest out as workers free up, so no worker is left with one of them
+# at the end while the other idles.
+LONGEST_FIRST = ("test_held_static", "test_reconstruct", "test_reliability", "test_plug_in_gait",
+                 "test_parallel", "test_pipeline", "test_ingest", "test_trackers")
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Tests of :data:`LONGEST_FIRST`'s modules first, in its order; the others as collected."""
+    def rank(item: pytest.Item) -> int:
+        name = item.module.__name__.rsplit(".", 1)[-1] if item.module else ""
+        return LONGEST_FIRST.index(name) if name in LONGEST_FIRST else len(LONGEST_FIRST)
+
+    items.sort(key=rank)
