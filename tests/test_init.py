@@ -276,9 +276,8 @@ def test_a_static_file_of_any_length_is_a_static_trial_with_an_id_of_its_own(
             assert float(statics.offset_s.iloc[0]) == pytest.approx(keep_s, abs=0.011)
         else:
             assert float(statics.offset_s.iloc[0]) <= move_from_s + 1e-9
-        checked = runner.invoke(app, ["check", str(out)])
-        assert "more than once" not in checked.output, checked.output
-        assert "2 static" in checked.output, checked.output
+        assert not trials.duplicated(["subject_id", "trial_id"]).any(), trials  # check's refusal
+        assert (trials.kind == "static").sum() == 2, trials  # one per subject
 
 
 def test_targets_that_do_not_fit_the_reaches_leave_the_heading_to_the_head(
