@@ -67,9 +67,7 @@ def reach_turn(trials: list[Any]) -> tuple[float, float, int] | None:
     for t in trials:
         aim = [float(t.info.get(f"target_{a}_m", np.nan)) for a in "xyz"]
         if np.isfinite(aim).all():
-            end = int(np.clip(np.searchsorted(t.poses.time_s, t.offset_s), 0,
-                              len(t.landmarks_m) - 1))  # fmt: skip
-            ends.append(t.landmarks_m[end, FT])
+            ends.append(t.landmarks_m[t.end_sample, FT])
             targets.append(aim)
     found = turn_from_targets_deg(np.array(ends).reshape(-1, 3), np.array(targets).reshape(-1, 3))
     return None if found is None else (found[0], found[1], len(ends))

@@ -57,7 +57,7 @@ from mocapik.ingest.spec import DatasetSpec
 from mocapik.ingest.static_stretch import cleaned_static
 from mocapik.ingest.subject_calibration import calibrated_subject
 from mocapik.ingest.target_units import unit_slip
-from mocapik.ingest.trial import IngestedTrial
+from mocapik.ingest.trial import IngestedTrial, end_sample
 from mocapik.ingest.window import check_window, held_samples
 from mocapik.joints import LANDMARKS
 from mocapik.parallel import Execution, map_ordered
@@ -415,7 +415,7 @@ def _ingest_trials(spec: DatasetSpec, p: CleaningParams, lm_table: tuple[Any, An
             if offset_s - onset < 10.0 / spec.sampling_hz:
                 raise TrialError(f"movement from {onset:.3f} s to {offset_s:.3f} s is shorter "
                                  "than 10 samples")  # fmt: skip
-            end = int(np.clip(np.searchsorted(poses.time_s, offset_s), 0, len(paths) - 1))
+            end = end_sample(poses.time_s, offset_s)
             target = np.array([row.target_x_m, row.target_y_m, row.target_z_m])
             miss = float(np.linalg.norm(paths[end, FT] - target))  # NaN: no target
             if miss > p.max_target_miss_m:

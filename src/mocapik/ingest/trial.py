@@ -33,3 +33,13 @@ class IngestedTrial:
     onset_s: float
     offset_s: float
     info: dict[str, Any]
+
+    @property
+    def end_sample(self) -> int:
+        """The sample where the movement ends: the first at or after ``offset_s`` (the last)."""
+        return end_sample(self.poses.time_s, self.offset_s)
+
+
+def end_sample(time_s: FloatArray, offset_s: float) -> int:
+    """The first sample of ``time_s`` (T,) [s] at or after ``offset_s`` [s], else the last."""
+    return int(np.clip(np.searchsorted(time_s, offset_s), 0, len(time_s) - 1))
