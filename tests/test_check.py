@@ -26,7 +26,8 @@ def test_a_dataset_without_problems_gets_its_summary(tiny_clean: Path) -> None:
     assert "subjects 2; trials: 56 reach, 0 static, 0 pointer" in said
     assert "models: manual, visual and coordinated" in said
     assert "S01: 28 reach trials, calibrated from the template's directions with its reaches' " \
-           "lengths (no static trial)" in said
+           "lengths (no static trial); its reaches end on their targets in L as given (the turn " \
+           "that fits them best 0.0 degrees, within 0.3 cm RMS)" in said, said
     assert "no problem found (the raw files read and cleaned as a run would" in said
 
 

@@ -176,7 +176,11 @@ def _summary(ds: object, parts: list[SubjectCheck] | None) -> list[str]:
         source, posture = part.calibration
         how = {"static": f"its static trial ({posture})", "template": "the template's "
                "directions with its reaches' lengths (no static trial)"}.get(source, source)
-        lines.append(f"  {part.subject_id}: {part.kept} reach trials, calibrated from {how}")
+        fit = part.turn
+        turn = "" if fit is None or abs(fit[0]) > TURN_NOTE_DEG else (
+            f"; its reaches end on their targets in L as given (the turn that fits them best "
+            f"{abs(fit[0]):.1f} degrees, within {100 * fit[1]:.1f} cm RMS)")  # fmt: skip
+        lines.append(f"  {part.subject_id}: {part.kept} reach trials, calibrated from {how}{turn}")
     static = set(ds.static_trials["subject_id"].astype(str)) if len(ds.static_trials) else set()
     checked = {part.subject_id for part in parts}
     for sid in sorted(set(ds.subjects["subject_id"].astype(str)) - checked):
