@@ -188,8 +188,7 @@ def movement_window(
     inner = (time_s >= time_s[0] + edge_s) & (time_s <= time_s[-1] - edge_s)
     if not inner.any():
         inner[:] = True
-    start = np.median(fingertip_m[time_s <= time_s[0] + max(edge_s, 0.1)], axis=0)
-    away = np.linalg.norm(fingertip_m - start, axis=1)
+    away = _from_start(time_s, fingertip_m, edge_s)
     outward = np.gradient(away, time_s) > 0.0
     peak = int(np.argmax(np.where(inner, speed, -1.0)))
     if not outward[peak] and (inner & outward)[:peak].any():  # the return home is the faster
@@ -209,6 +208,16 @@ def movement_window(
     return float(time_s[onset]), float(time_s[offset])
 
 
+def _from_start(time_s: FloatArray, fingertip_m: FloatArray, edge_s: float = 0.0) -> FloatArray:
+    """The fingertip's distance (T,) [m] from where it started.
+
+    The start: its median over the trial's first ``edge_s`` [s], or 0.1 s if longer (one
+    noisy first sample is no start).
+    """
+    start = np.median(fingertip_m[time_s <= time_s[0] + max(edge_s, 0.1)], axis=0)
+    return np.asarray(np.linalg.norm(fingertip_m - start, axis=1))
+
+
 RETURNED = 0.5  # a fingertip this near its start again (of its farthest) has turned back
 
 
@@ -226,7 +235,7 @@ def other_reaches(time_s: FloatArray, fingertip_m: FloatArray, onset_s: float,
         return []
     peak = float(speed[inside].max())
     travel = float(np.linalg.norm(fingertip_m[inside][-1] - fingertip_m[inside][0]))
-    away = np.linalg.norm(fingertip_m - fingertip_m[0], axis=1)
+    away = _from_start(time_s, fingertip_m)
     fast = (speed > OTHER_SPEED * peak) & ~inside
     edges = np.diff(np.concatenate([[0], fast.astype(np.int64), [0]]))
     found = []

@@ -23,6 +23,11 @@ MAX_FIT_RMS_M = 0.05  # a fit worse than this: the targets are not in L, or not 
 AT_START_S = 0.2  # the fingertip's start: its median over the file's first frames
 
 
+def horizontal_axis(up: FloatArray) -> FloatArray:
+    """The first lab axis (3,) across ``up`` (unit, in the lab): headings are measured from it."""
+    return np.asarray(np.eye(3)[next(k for k in range(3) if abs(up[k]) < 0.5)])
+
+
 def fingertip_label(labels: list[str]) -> str | None:
     """The first of ``labels`` naming a fingertip marker (:data:`FINGERTIP_MARKERS`), or None."""
     def key(label: str) -> str:
@@ -63,7 +68,7 @@ def heading_from_targets(ends_lab_m: FloatArray, targets_l_m: FloatArray,
     ends, targets = ends_lab_m[keep], targets_l_m[keep]
     if len(ends) < MIN_REACHES:
         return None
-    across = np.eye(3)[next(k for k in range(3) if abs(up[k]) < 0.5)]
+    across = horizontal_axis(up)
     e1 = across - (across @ up) * up
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(up, e1)

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from mocapik.ingest.heading import heading_rad
 from mocapik.ingest.markers import PELVIS_MARKERS as PELVIS
 from mocapik.ingest.markers import pelvis_forward
+from mocapik.ingest.reach_heading import horizontal_axis
 from mocapik.survey.pivot import Pivot
 
 FloatArray = NDArray[np.float64]
@@ -130,7 +131,7 @@ def forward_axis(labels: tuple[str, ...], rest: FloatArray, up: FloatArray,
     elif (ahead := _hand_ahead(index, rest if reach_starts is None else reach_starts, torso,
                                hands)) is not None:  # fmt: skip
         forward, how = ahead
-    first = np.eye(3)[next(k for k in range(3) if abs(up[k]) < 0.5)]  # a horizontal lab axis
+    first = horizontal_axis(up)
     if forward is not None:
         forward = forward - (forward @ up) * up
     if forward is None or not np.isfinite(forward).all() or np.linalg.norm(forward) < 1e-6:
@@ -140,7 +141,7 @@ def forward_axis(labels: tuple[str, ...], rest: FloatArray, up: FloatArray,
 
 def heading_words(forward: FloatArray, up: FloatArray) -> str:
     """``forward``'s heading (unit, horizontal) from the first lab axis across ``up``, in words."""
-    first = np.eye(3)[next(k for k in range(3) if abs(up[k]) < 0.5)]
+    first = horizontal_axis(up)
     heading = float(np.degrees(np.arctan2(forward @ np.cross(up, first), forward @ first)))
     return f"{heading:.1f} degrees from +{AXES[int(np.argmax(first))]}"
 
