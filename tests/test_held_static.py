@@ -324,6 +324,43 @@ def test_a_held_static_not_declared_held_is_named(upright: Path, seated: Path,
     assert not ingest(upright).calibration.warning.str.contains("zero posture's").any()
 
 
+def test_the_held_solves_jacobian_is_its_residuals_derivative() -> None:
+    """The held posture's least squares is given its Jacobian (a point's column for joint j,
+    ``a_j x (p - o_j)``): against central differences of the residual, on a linkage whose axes
+    depart from the template's by ~10 degrees, postures away from zero, a landmark not seen
+    (its children fitted where they sit) and the elbow's axis. Old main's numerical Jacobian
+    took four residuals per step: 4.8 s to ingest two Plug-in Gait subjects held seated."""
+    from dataclasses import replace
+
+    from mocapik.anthropometry import from_stature
+    from mocapik.ingest.held_posture import SEGMENT_GROUPS, _references, _SegmentFit
+    from mocapik.joints import LANDMARKS
+    from mocapik.linkage import build_linkage, forward_kinematics
+
+    rng = np.random.default_rng(1)
+    template = build_linkage(from_stature(1.7))
+    axes = template.joint_axis + rng.normal(scale=0.2, size=template.joint_axis.shape)
+    linkage = replace(template, joint_axis=axes / np.linalg.norm(axes, axis=1, keepdims=True))
+    every = ((0, 5, 6, 7, 8, 9, 11), ("T1", "SC", "EJC", "WJC", "HNJ", "EYE", "TRL"))
+    for trial in range(6):
+        q = rng.normal(scale=0.5, size=14)
+        held, _ = forward_kinematics(linkage, q + rng.normal(scale=0.1, size=14))
+        if trial % 2:
+            held[LANDMARKS.index("GH")] = np.nan
+        for joints, names in (*SEGMENT_GROUPS, every):
+            free = list(joints)
+            seen = [i for i in map(LANDMARKS.index, names) if np.isfinite(held[i]).all()]
+            ref, has_ref = _references(held, seen)
+            axis = rng.normal(size=3)
+            fit = _SegmentFit(linkage, q.copy(), free, seen, ref, has_ref,
+                              axis / np.linalg.norm(axis) if 8 in free else None,
+                              held[seen] - np.where(has_ref, held[ref], 0.0))  # fmt: skip
+            x = q[free] + rng.normal(scale=0.3, size=len(free))
+            numeric = np.stack([(fit.residual(x + h) - fit.residual(x - h)) / 2e-6
+                                for h in 1e-6 * np.eye(len(free))], axis=1)  # fmt: skip
+            np.testing.assert_allclose(fit.jacobian(x), numeric, atol=1e-8)
+
+
 def test_a_parents_departure_does_not_bend_the_held_arm() -> None:
     """The held posture from a subject whose GH sits 6 cm from where the template's clavicle
     puts it: the arm's angles come from its own landmarks' vectors, not from the template's

@@ -28,10 +28,11 @@ from numpy.typing import NDArray
 
 from mocapik.joints import JOINT_NAMES, LANDMARKS
 from mocapik.linkage import (
+    JOINT_PARENT,
     LANDMARK_PARENT,
     Linkage,
-    forward_kinematics,
     joint_frames,
+    landmark_frames_from_joints,
     turns_from_mean,
     vector_angle_rad,
 )
@@ -148,26 +149,84 @@ def solve_held_posture(linkage: Linkage, held_m: FloatArray,
             np.asarray(elbow_axis_L, dtype=np.float64) / np.linalg.norm(elbow_axis_L))
 
         ref, has_ref = _references(held_m, seen)
-        measured = held_m[seen] - np.where(has_ref, held_m[ref], 0.0)
-
-        def residual(x: FloatArray, free: list[int] = free, seen: list[int] = seen,
-                     ref: list[int] = ref, has_ref: NDArray[np.bool_] = has_ref,
-                     measured: FloatArray = measured,
-                     axis: FloatArray | None = axis) -> FloatArray:  # fmt: skip
-            trial = q.copy()
-            trial[free] = x
-            pos, rot = forward_kinematics(linkage, trial)
-            model = pos[seen] - np.where(has_ref, pos[ref], 0.0)
-            parts = [(model - measured).ravel(), PRIOR_WEIGHT * x]
-            if axis is not None:  # the elbow's axis: joint 8's, turned by the upper arm (7)
-                parts.append(AXIS_LEVER_M * (rot[EJC] @ linkage.joint_axis[ELBOW] - axis))
-            return np.concatenate(parts)
-
+        fit = _SegmentFit(linkage, q, free, seen, ref, has_ref, axis,
+                          held_m[seen] - np.where(has_ref, held_m[ref], 0.0))  # fmt: skip
         lo, hi = linkage.limits_rad[free, 0], linkage.limits_rad[free, 1]
-        fits = [least_squares(residual, np.clip(start, lo, hi), bounds=(lo, hi),
-                              xtol=1e-12, ftol=1e-12) for start in _starts(q, free)]  # fmt: skip
-        q[free] = min(fits, key=lambda fit: fit.cost).x
+        fits = [least_squares(fit.residual, np.clip(start, lo, hi), jac=fit.jacobian,
+                              bounds=(lo, hi), xtol=1e-12, ftol=1e-12)
+                for start in _starts(q, free)]  # fmt: skip
+        q[free] = min(fits, key=lambda f: f.cost).x
     return q
+
+
+class _SegmentFit:
+    """One segment group's least squares in its free angles: the residual and its Jacobian.
+
+    The residual: each seen landmark's vector from its reference (or its place, where the
+    reference is not measured) against the held one [m], the prior's pull, and the elbow's
+    axis turned by the upper arm against ``axis`` (if given). The Jacobian is exact: a
+    point's column for joint j is ``a_j x (p - o_j)`` where j carries it, 0 where not (``a_j``
+    the joint's axis in ``L``, ``o_j`` its origin); a numerical one took four residuals per
+    step, most of a held static's calibration time.
+    """
+
+    def __init__(self, linkage: Linkage, q: FloatArray, free: list[int], seen: list[int],
+                 ref: list[int], has_ref: NDArray[np.bool_], axis: FloatArray | None,
+                 measured: FloatArray) -> None:  # fmt: skip
+        self.linkage, self.q, self.free, self.seen, self.ref = linkage, q, free, seen, ref
+        self.has_ref, self.axis, self.measured = has_ref, axis, measured
+        self._at: tuple[bytes, tuple[FloatArray, ...]] | None = None
+
+    def _frames(self, x: FloatArray) -> tuple[FloatArray, ...]:
+        """Joint origins, joint rotations, landmark places and rotations at ``x``.
+
+        The last ones are kept: scipy asks for the Jacobian where it has just asked for the
+        residual.
+        """
+        key = np.asarray(x, dtype=np.float64).tobytes()
+        if self._at is None or self._at[0] != key:
+            trial = self.q.copy()
+            trial[self.free] = x
+            joints = joint_frames(self.linkage, trial)
+            self._at = key, (*joints, *landmark_frames_from_joints(self.linkage, *joints))
+        return self._at[1]
+
+    def residual(self, x: FloatArray) -> FloatArray:
+        _, _, pos, rot = self._frames(x)
+        model = pos[self.seen] - np.where(self.has_ref, pos[self.ref], 0.0)
+        parts = [(model - self.measured).ravel(), PRIOR_WEIGHT * np.asarray(x)]
+        if self.axis is not None:  # the elbow's axis: joint 8's, turned by the upper arm (7)
+            parts.append(AXIS_LEVER_M * (rot[EJC] @ self.linkage.joint_axis[ELBOW] - self.axis))
+        return np.concatenate(parts)
+
+    def jacobian(self, x: FloatArray) -> FloatArray:
+        origin, joint_rot, pos, rot = self._frames(x)
+        free = self.free
+        axes = np.einsum("jab,jb->ja", joint_rot[free], self.linkage.joint_axis[free])  # (F, 3)
+
+        def columns(points: list[int]) -> FloatArray:  # (K, F, 3): d point / d angle
+            lever = pos[points][:, None, :] - origin[free][None, :, :]
+            return np.cross(axes[None], lever) * CARRIES[np.ix_(points, free)][..., None]
+
+        d = columns(self.seen) - self.has_ref[..., None] * columns(self.ref)
+        rows = [np.swapaxes(d, 1, 2).reshape(-1, len(free)), PRIOR_WEIGHT * np.eye(len(free))]
+        if self.axis is not None:
+            turned = rot[EJC] @ self.linkage.joint_axis[ELBOW]
+            rows.append(AXIS_LEVER_M * (np.cross(axes, turned) * CARRIES[EJC, free][:, None]).T)
+        return np.concatenate(rows)
+
+
+def _carries() -> NDArray[np.bool_]:
+    """(11, 14): whether joint j's rotation moves landmark i (j is its frame or an ancestor)."""
+    out = np.zeros((len(LANDMARKS), len(JOINT_NAMES)), dtype=bool)
+    for i, j in enumerate(LANDMARK_PARENT):
+        while j >= 0:
+            out[i, j] = True
+            j = JOINT_PARENT[j]
+    return out
+
+
+CARRIES = _carries()
 
 
 def _starts(q: FloatArray, free: list[int]) -> list[FloatArray]:
