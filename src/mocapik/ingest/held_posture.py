@@ -28,9 +28,9 @@ from numpy.typing import NDArray
 
 from mocapik.joints import JOINT_NAMES, LANDMARKS
 from mocapik.linkage import (
-    JOINT_PARENT,
     LANDMARK_PARENT,
     Linkage,
+    ancestors,
     joint_frames,
     landmark_frames_from_joints,
     turns_from_mean,
@@ -216,17 +216,10 @@ class _SegmentFit:
         return np.concatenate(rows)
 
 
-def _carries() -> NDArray[np.bool_]:
-    """(11, 14): whether joint j's rotation moves landmark i (j is its frame or an ancestor)."""
-    out = np.zeros((len(LANDMARKS), len(JOINT_NAMES)), dtype=bool)
-    for i, j in enumerate(LANDMARK_PARENT):
-        while j >= 0:
-            out[i, j] = True
-            j = JOINT_PARENT[j]
-    return out
-
-
-CARRIES = _carries()
+# (11, 14): whether joint j's rotation moves landmark i (j is its frame or an ancestor).
+CARRIES: NDArray[np.bool_] = np.array([[j in ancestors(parent)
+                                         for j in range(len(JOINT_NAMES))]
+                                        for parent in LANDMARK_PARENT])  # fmt: skip
 
 
 def _starts(q: FloatArray, free: list[int]) -> list[FloatArray]:
