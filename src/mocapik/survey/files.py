@@ -202,14 +202,25 @@ def _wide(frame: pd.DataFrame, time: FloatArray) -> Sensors:
     """A row per time, the sensors side by side (Polhemus)."""
     sensors = sorted({int(m.group(1)) for c in frame.columns
                       if (m := re.fullmatch(r"loc(\d+)_x", c))})  # fmt: skip
-    xyz = np.stack([frame[[f"loc{s}_{a}" for a in "xyz"]].to_numpy(np.float64)
-                    for s in sensors], axis=1)  # fmt: skip
+    numbers, col = _as_numbers(frame), {c: k for k, c in enumerate(frame.columns)}
+    xyz = np.stack([numbers[:, [col[f"loc{s}_{a}"] for a in "xyz"]] for s in sensors], axis=1)
     oriented = {s for s in sensors if f"w{s}" in frame.columns}
-    rates = [sample_rate_hz(time, frame[[c for c in (f"w{s}", f"x{s}", f"y{s}", f"z{s}",
-                                                      f"loc{s}_x", f"loc{s}_y", f"loc{s}_z")
-                                         if c in frame.columns]].to_numpy(np.float64))
-             for s in sensors]  # fmt: skip
+    rates = [sample_rate_hz(time, numbers[:, [col[c] for c in (
+        f"w{s}", f"x{s}", f"y{s}", f"z{s}", f"loc{s}_x", f"loc{s}_y", f"loc{s}_z") if c in col]])
+        for s in sensors]  # fmt: skip
     return xyz, sensors, oriented, time, float(np.nanmedian(rates)) if rates else np.nan
+
+
+def _as_numbers(frame: pd.DataFrame) -> FloatArray:
+    """(rows, columns) of ``frame`` as numbers, a field that is not one NaN.
+
+    Column by column: one already read as numbers is taken as it is (converting every column
+    of every sensor's rows took 80 % of init's time on tracker logs).
+    """
+    return np.column_stack([
+        frame[c].to_numpy(np.float64) if pd.api.types.is_numeric_dtype(frame[c])
+        else pd.to_numeric(frame[c], errors="coerce").to_numpy(np.float64)
+        for c in frame.columns]).reshape(len(frame), len(frame.columns))  # fmt: skip
 
 
 def _long(frame: pd.DataFrame, time: FloatArray, sensor_col: str, kind: str) -> Sensors:
@@ -217,21 +228,23 @@ def _long(frame: pd.DataFrame, time: FloatArray, sensor_col: str, kind: str) -> 
 
     The sensors are sampled a little apart in time: frame k of every sensor is its k-th sample.
     """
-    ids = pd.to_numeric(frame[sensor_col], errors="coerce").to_numpy()
+    numbers = _as_numbers(frame)
+    col = {c: k for k, c in enumerate(frame.columns)}
+    ids = numbers[:, col[sensor_col]]
     sensors = sorted(int(s) for s in np.unique(ids[np.isfinite(ids)]))
     pos_cols = ["x", "y", "z"] if kind != "ndi" else ["tx", "ty", "tz"]
     counts = [int(np.sum(ids == s)) for s in sensors]
     xyz = np.full((max(counts, default=0), len(sensors), 3), np.nan)
+    values, position = numbers[:, 1:], numbers[:, [col[c] for c in pos_cols]]
+    angle = numbers[:, col["azimuth" if kind != "ndi" else "q0"]]
     rates = []
+    oriented = set()
     for k, s in enumerate(sensors):
         rows = ids == s
-        xyz[:counts[k], k] = frame.loc[rows, pos_cols].to_numpy(np.float64)
-        numbers = frame.loc[rows].drop(columns=[frame.columns[0]]).apply(
-            pd.to_numeric, errors="coerce").to_numpy(np.float64)  # fmt: skip
-        rates.append(sample_rate_hz(time[rows], numbers))
-    angle = "azimuth" if kind != "ndi" else "q0"
-    oriented = {s for s in sensors
-                if np.isfinite(pd.to_numeric(frame.loc[ids == s, angle], errors="coerce")).any()}
+        xyz[:counts[k], k] = position[rows]
+        rates.append(sample_rate_hz(time[rows], values[rows]))
+        if np.isfinite(angle[rows]).any():
+            oriented.add(s)
     t = time[ids == sensors[0]] if sensors else time
     return xyz, sensors, oriented, t, float(np.nanmedian(rates)) if rates else np.nan
 
@@ -266,10 +279,10 @@ def _table_log(path: Path, rel: Path, table: dict[str, object]) -> FileFacts:
     sensors = list(table["sensors"])  # type: ignore[call-overload]
     position = [str(c) for c in table["position"]]  # type: ignore[attr-defined]
     turns = [str(c) for c in table["orientation_columns"]]  # type: ignore[attr-defined]
-    xyz = np.stack([frame[[c.format(n=s) for c in position]].apply(
-        pd.to_numeric, errors="coerce").to_numpy(np.float64) for s in sensors], axis=1)  # fmt: skip
-    rates = [sample_rate_hz(time, frame[[c.format(n=s) for c in (*position, *turns)]].apply(
-        pd.to_numeric, errors="coerce").to_numpy(np.float64)) for s in sensors]  # fmt: skip
+    numbers, col = _as_numbers(frame), {c: k for k, c in enumerate(frame.columns)}
+    xyz = np.stack([numbers[:, [col[c.format(n=s)] for c in position]] for s in sensors], axis=1)
+    rates = [sample_rate_hz(time, numbers[:, [col[c.format(n=s)] for c in (*position, *turns)]])
+             for s in sensors]  # fmt: skip
     shown = ", ".join([str(table["time"]), *(c.format(n=sensors[0]) for c in position[:1]),
                        turns[0].format(n=sensors[0])])  # fmt: skip
     return FileFacts(rel, "tracker-table", f"a wide table whose column names say what they "
