@@ -117,6 +117,41 @@ def test_clusters_labelled_the_labs_own_way_are_found_and_named_from_the_motion(
     assert "the point the torso cluster turns about (the hip) to the cluster" in text
 
 
+def test_c3d_files_with_empty_point_units_get_the_unit_their_markers_show(
+        optical: Path, tmp_path: Path) -> None:  # fmt: skip
+    """Files written by a script with POINT:UNITS left empty over metres were read as mm (C3D's
+    default): a body 1 mm across, so init found no rigid group at all and wrote a dataset that
+    check refused ("T1 belongs to the torso, which has no cluster"). init now reads their unit
+    from their markers' span, writes it as [markers].point_units with the evidence, and the
+    groups are the clusters again. A declared unit that gives no body's size is an edit."""
+    import ezc3d
+
+    raw = tmp_path / "raw"
+    shutil.copytree(optical / "raw", raw)
+    files = sorted(raw.rglob("*.c3d"))
+    for path in files:
+        c3d = ezc3d.c3d(str(path))
+        c3d["parameters"]["POINT"]["UNITS"]["value"] = [""]
+        del c3d["data"]["meta_points"]
+        c3d.write(str(path))
+    survey = init_dataset(raw, tmp_path / "ds")
+    doc = tomllib.loads((tmp_path / "ds" / "dataset.toml").read_text())
+    truth = tomllib.loads((optical / "synth" / "dataset.toml").read_text())
+    assert doc["markers"]["point_units"] == "m"
+    assert doc["markers"]["clusters"] == truth["markers"]["clusters"]
+    text = (tmp_path / "ds" / "dataset.toml").read_text()
+    assert f"POINT:UNITS empty in {len(files)} file(s): their markers span" in text
+    assert not any("POINT:UNITS" in e for e in survey.edits)
+    # One file declared mm over metres: no table can say otherwise, so it is an edit.
+    c3d = ezc3d.c3d(str(files[0]))
+    c3d["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
+    del c3d["data"]["meta_points"]
+    c3d.write(str(files[0]))
+    survey = init_dataset(raw, tmp_path / "ds2")
+    odd = [e for e in survey.edits if "export them again with the right one" in e]
+    assert len(odd) == 1 and "1 file(s) hold markers spanning 0.000" in odd[0], survey.edits
+
+
 def test_landmarks_seen_only_in_the_static_trial_leave_the_heading_to_the_reaches_start(
         optical: Path, tmp_path: Path) -> None:  # fmt: skip
     """Anatomical markers placed for the static trial alone (NaN in every reach) under the lab's

@@ -250,6 +250,45 @@ def test_a_c3d_whose_unit_is_wrong_is_named_not_taken_for_a_still_hand(
            "the file's own length unit (a C3D's POINT:UNITS, a TRC's Units)" in said, said
 
 
+def _set_point_units(files: list[Path], unit: str) -> None:
+    """Each C3D's POINT:UNITS set to ``unit`` ("" for empty), its numbers (metres) unchanged."""
+    import ezc3d
+
+    for file in files:
+        c3d = ezc3d.c3d(str(file))
+        c3d["parameters"]["POINT"]["UNITS"]["value"] = [unit]
+        del c3d["data"]["meta_points"]
+        c3d.write(str(file))
+
+
+def test_a_c3d_whose_point_units_are_empty_is_read_in_the_unit_dataset_toml_gives(
+    occluded: Path, tmp_path: Path
+) -> None:
+    """Scripts that write C3D (ezc3d, btk) often leave POINT:UNITS empty over metres; C3D's
+    default is mm, so every trial was set aside for its scale, and there was no way to say
+    otherwise short of exporting the files again. ``[markers].point_units`` gives the unit of
+    such files, and only of them: a declared POINT:UNITS is always the file's."""
+    root = _copy(occluded, tmp_path)
+    files = sorted((root / "raw").rglob("*.c3d"))
+    _set_point_units(files, "")
+    q = quarantine_checked(root)
+    assert len(q) == len(files) - 2  # every reach (the statics are no trials of their own)
+    assert q.reason.str.contains("a C3D whose POINT:UNITS is empty is read in dataset.toml's "
+                                 r"\[markers\].point_units, mm unless it says otherwise").all()
+    toml = root / "dataset.toml"
+    toml.write_text(toml.read_text().replace("[markers]\n", '[markers]\npoint_units = "m"\n', 1))
+    before, after = ingest(occluded), ingest(root)
+    assert not after.problems
+    for a, b in zip(before.trials, after.trials, strict=True):
+        np.testing.assert_array_equal(a.landmarks_m, b.landmarks_m)
+    _set_point_units([root / "raw" / "S01" / "T003.c3d"], "mm")  # declared: never overridden
+    said = " | ".join(str(p) for p in ingest(root).problems)
+    assert "T003.c3d" in said and "0.001 times its size there" in said, said
+    toml.write_text(toml.read_text().replace('point_units = "m"', 'point_units = "metres"'))
+    with pytest.raises(Exception, match=r"\[markers\].point_units 'metres': expected one of"):
+        ingest(root)
+
+
 def test_two_labels_swapped_in_the_static_trial_are_blamed_on_it(
     occluded: Path, tmp_path: Path
 ) -> None:

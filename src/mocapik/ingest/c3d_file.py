@@ -37,6 +37,9 @@ class C3DContent:
         rotation_labels: the segments' labels (ROTATION:LABELS), or () without the group.
         rotations: (4, 4, S, T) segment poses, translations in [m], or None without the group.
         rotation_rate_hz: ROTATION:RATE [Hz] (NaN without the group).
+        point_unit: the length unit the numbers were read in: POINT:UNITS, or where that is
+            empty or absent ``unit_if_absent`` (:func:`read_c3d`).
+        unit_declared: whether POINT:UNITS gave it.
     """
 
     point_labels: tuple[str, ...]
@@ -45,10 +48,16 @@ class C3DContent:
     rotation_labels: tuple[str, ...] = ()
     rotations: FloatArray | None = None
     rotation_rate_hz: float = float("nan")
+    point_unit: str = "mm"
+    unit_declared: bool = True
 
 
-def read_c3d(path: Path, *, rotations: bool = False) -> C3DContent:
+def read_c3d(path: Path, *, rotations: bool = False, unit_if_absent: str = "mm") -> C3DContent:
     """A C3D file's markers (and, with ``rotations``, its ROTATION group).
+
+    ``unit_if_absent``: the length unit where POINT:UNITS is empty or absent (C3D's own
+    default is mm; files written by scripts often leave it empty over metres). A declared
+    unit is always the file's.
 
     Raises:
         C3DError: not readable, or an unknown POINT:UNITS.
@@ -69,7 +78,8 @@ def read_c3d(path: Path, *, rotations: bool = False) -> C3DContent:
     def strings(group: Any, name: str) -> list[str]:
         return list(group.parameter(name).valuesAsString()) if group.isParameter(name) else []
 
-    unit = (strings(point, "UNITS") or ["mm"])[0].strip() or "mm"
+    declared_unit = (strings(point, "UNITS") or [""])[0].strip()
+    unit = declared_unit or unit_if_absent
     if unit not in METRES_PER_UNIT:
         raise C3DError(f"POINT:UNITS {unit!r} is not a length unit mocapik knows "
                        f"({', '.join(METRES_PER_UNIT)})")  # fmt: skip
@@ -84,7 +94,8 @@ def read_c3d(path: Path, *, rotations: bool = False) -> C3DContent:
         xyz = np.where(unseen[None], np.nan, xyz) * metres
     rate = float(point.parameter("RATE").valuesAsDouble()[0]) if point.isParameter("RATE") else (
         float("nan"))  # fmt: skip
-    content = C3DContent(tuple(labels[: xyz.shape[1]]), xyz, rate)
+    content = C3DContent(tuple(labels[: xyz.shape[1]]), xyz, rate, point_unit=unit,
+                         unit_declared=bool(declared_unit))  # fmt: skip
     if not rotations or not params.isGroup("ROTATION"):
         return content
     group = params.group("ROTATION")
@@ -92,7 +103,8 @@ def read_c3d(path: Path, *, rotations: bool = False) -> C3DContent:
     poses[:3, 3] *= metres
     return C3DContent(content.point_labels, content.points_m, content.point_rate_hz,
                       tuple(strings(group, "LABELS")[: poses.shape[2]]), poses,
-                      float(group.parameter("RATE").valuesAsDouble()[0]))  # fmt: skip
+                      float(group.parameter("RATE").valuesAsDouble()[0]), unit,
+                      bool(declared_unit))  # fmt: skip
 
 
 MIPS_PROCESSOR = 86  # C3D's processor byte (83 + type): 84 Intel, 85 DEC, 86 MIPS (big-endian)

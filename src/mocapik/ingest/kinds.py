@@ -54,7 +54,7 @@ class RecordingKind:
     read_text: TextReader | None = None
     table: str | None = None
     parse_table: Callable[[Any], Any] | None = None
-    read_file: Callable[[Path], Any] | None = None
+    read_file: Callable[[Path, Any], Any] | None = None
     reference: Callable[..., Any] | None = None
     gap_hint: str = ""
 
@@ -106,13 +106,13 @@ def _segment_spec(table: Any) -> Any:
     return segment_spec(table)
 
 
-def _marker_file(path: Path) -> Any:
+def _marker_file(path: Path, table: Any) -> Any:
     from mocapik.ingest.markers import read_marker_file
 
-    return read_marker_file(path)
+    return read_marker_file(path, table.point_units)
 
 
-def _segment_file(path: Path) -> Any:
+def _segment_file(path: Path, table: Any) -> Any:
     from mocapik.ingest.segments import read_segment_file
 
     return read_segment_file(path)

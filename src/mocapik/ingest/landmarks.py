@@ -107,7 +107,8 @@ def implausible_scale(paths_m: FloatArray, length_unit: str | None) -> str | Non
             "arm puts it 300-1000 mm away)")
     if length_unit is None:
         return (f"{said}: check the file's own length unit (a C3D's POINT:UNITS, a TRC's "
-                "Units)")  # fmt: skip
+                "Units); a C3D whose POINT:UNITS is empty is read in dataset.toml's "
+                "[markers].point_units, mm unless it says otherwise")  # fmt: skip
     hint = _unit_hint(span, SPAN_RANGE_M, length_unit, "check dataset.toml [units].length")
     return f"{said}: {hint}"
 

@@ -687,7 +687,7 @@ def first_time_step(spec: DatasetSpec) -> tuple[str, float] | None:
                 rows, _ = read_records(spec.root / file, spec)
                 time_s = rows[rows[:, 1] == rows[0, 1], 0]
             else:
-                time_s = kind.read_file(spec.root / file).time_s
+                time_s = kind.read_file(spec.root / file, spec.markers).time_s
         except (TrialError, MarkerError, OSError, ValueError, IndexError):
             continue
         steps = np.diff(np.sort(time_s[np.isfinite(time_s)]))

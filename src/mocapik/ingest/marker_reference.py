@@ -39,7 +39,7 @@ def subject_marker_model(spec: DatasetSpec, static_rows: pd.DataFrame, rows: pd.
     file = str(first["file"])
     hip_lab = spec.rot_tx_to_L.T @ (spec.hip_point_m - spec.pos_tx_in_L_m)
     try:
-        trial = kind.read_file(spec.root / file)
+        trial = kind.read_file(spec.root / file, spec.markers)
         if static:
             trial = trial.select(held_samples(trial.time_s, float(first["onset_s"]),
                                        float(first["offset_s"])))  # fmt: skip
@@ -77,7 +77,7 @@ def _probed(spec: DatasetSpec, model: Any, pointer_rows: pd.DataFrame) -> Any:
         seg = LANDMARK_SEGMENT[name]
         bird = next(b for b, s in model.birds.items() if s == seg)
         try:
-            trial = read_marker_file(spec.root / file)
+            trial = read_marker_file(spec.root / file, markers.point_units)
             trial = trial.select(held_samples(trial.time_s, float(row["onset_s"]),
                                        float(row["offset_s"])))  # fmt: skip
             wand = trial.get(pointer.markers, "the pointer")

@@ -54,7 +54,8 @@ from mocapik.joints import LANDMARKS
 
 FloatArray = NDArray[np.float64]
 
-MARKER_KEYS = ("preset", "clusters", "landmarks", "pelvis", "follow_pelvis", "pointer")
+MARKER_KEYS = ("preset", "clusters", "landmarks", "pelvis", "follow_pelvis", "pointer",
+               "point_units")  # fmt: skip
 PRESETS = ("plug-in-gait", "none")
 PELVIS_MARKERS = ("LASI", "RASI", "LPSI", "RPSI")
 # The segment each landmark is fixed to (its bird).
@@ -98,6 +99,9 @@ class MarkerSpec:
     pelvis: tuple[str, ...] = PELVIS_MARKERS
     follow_pelvis: str = "none"  # or "heading" (mocapik.ingest.heading)
     pointer: PointerSpec | None = None  # the wand of the pointer trials
+    # The length unit of a C3D file whose POINT:UNITS is empty or absent (a declared one is
+    # always the file's): C3D's default, mm, unless the table says otherwise.
+    point_units: str = "mm"
 
     @property
     def probed(self) -> tuple[str, ...]:
@@ -178,7 +182,13 @@ def marker_spec(table: Any) -> MarkerSpec:
         raise MarkerError(f"[markers.landmarks] {', '.join(probed)}: probed with a pointer, but "
                           "there is no [markers.pointer] (its markers, shape_m and "
                           "tip_m)")  # fmt: skip
-    return MarkerSpec(clusters, landmarks, tuple(str(p) for p in pelvis), follow, pointer)
+    units = table.get("point_units", "mm")
+    if units not in METRES_PER_UNIT:
+        raise MarkerError(f"[markers].point_units {units!r}: expected one of "
+                          f"{', '.join(METRES_PER_UNIT)} (the unit of a C3D file whose "
+                          "POINT:UNITS is empty)")  # fmt: skip
+    return MarkerSpec(clusters, landmarks, tuple(str(p) for p in pelvis), follow, pointer,
+                      str(units))  # fmt: skip
 
 
 def _clusters(preset: dict[str, tuple[str, ...]],
@@ -323,8 +333,11 @@ def _columns_of(labels: tuple[str, ...], name: str) -> str:
     return ", ".join(str(i + 1) for i, m in enumerate(labels) if m == name)
 
 
-def read_marker_file(path: Path) -> MarkerTrial:
+def read_marker_file(path: Path, unit_if_absent: str = "mm") -> MarkerTrial:
     """A C3D (read with ezc3d) or TRC file's markers.
+
+    ``unit_if_absent``: a C3D's length unit where its POINT:UNITS is empty or absent
+    (``[markers].point_units``).
 
     Raises:
         MarkerError: not a readable C3D/TRC file, no markers, or an unknown length unit.
@@ -332,7 +345,7 @@ def read_marker_file(path: Path) -> MarkerTrial:
     if path.suffix.lower() == ".trc":
         return _read_trc(path)
     try:
-        content = read_c3d(path)
+        content = read_c3d(path, unit_if_absent=unit_if_absent)
     except C3DError as exc:
         raise MarkerError(str(exc)) from None
     xyz = content.points_m
@@ -463,7 +476,7 @@ class MarkerModel:
 
     def records(self, path: Path) -> tuple[FloatArray, list[str]]:
         """Records (time, bird, x, y, z [m], qx, qy, qz, qw) of one marker file, lab frame."""
-        return marker_records(read_marker_file(path), self)
+        return marker_records(read_marker_file(path, self.spec.point_units), self)
 
 
 def reference_model(trial: MarkerTrial, spec: MarkerSpec, birds: dict[int, str],

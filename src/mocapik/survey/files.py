@@ -113,7 +113,7 @@ def _optical(path: Path, rel: Path) -> FileFacts:
                              content.rotation_labels, _missing(points),
                              still_stretches(points, content.rotation_rate_hz),
                              unit=("m", "POINT:UNITS"))  # fmt: skip
-        unit_note = "its own POINT:UNITS"
+        unit_note = "its own POINT:UNITS" if content.unit_declared else EMPTY_POINT_UNITS
         rate, rate_note = content.point_rate_hz, "POINT:RATE"
     trial = read_marker_file(path)
     if path.suffix.lower() == ".trc":
@@ -291,6 +291,50 @@ def _table_log(path: Path, rel: Path, table: dict[str, object]) -> FileFacts:
                      float(time[-1] - time[0]) if len(time) else 0.0, len(time),
                      tuple(str(s) for s in sensors), _missing(xyz), (), xyz, ("", ""),
                      table=table)  # fmt: skip
+
+
+EMPTY_POINT_UNITS = "POINT:UNITS empty"  # an optical file's unit note: read as mm, C3D's default
+BODY_SPAN_M = (0.15, 4.0)  # a seated upper body's markers: the diagonal of their bounding box
+
+
+def body_span_m(xyz_m: FloatArray) -> float:
+    """The median over frames of the diagonal of the markers' bounding box [m] (NaN if none).
+
+    ``xyz_m``: (T, M, 3); a frame that sees fewer than two markers does not count.
+    """
+    seen = np.sum(np.all(np.isfinite(xyz_m), axis=2), axis=1) >= 2
+    if not seen.any():
+        return float("nan")
+    box = np.nanmax(xyz_m[seen], axis=1) - np.nanmin(xyz_m[seen], axis=1)
+    return float(np.median(np.linalg.norm(box, axis=1)))
+
+
+def unit_of_empty(spans_mm_m: list[float]) -> tuple[str, str] | None:
+    """The length unit of C3D files whose POINT:UNITS is empty, from their markers' spans.
+
+    ``spans_mm_m``: each file's :func:`body_span_m` with its numbers read as mm (C3D's
+    default). mm where that puts the median in :data:`BODY_SPAN_M`; else the first of m, cm,
+    in that does, with the evidence; None where none does (the files are not a body's).
+    """
+    from mocapik.ingest.spec import METRES_PER_UNIT
+
+    span = float(np.nanmedian(spans_mm_m)) if spans_mm_m else float("nan")
+    if not np.isfinite(span):
+        return None
+    for unit in ("mm", "m", "cm", "in"):
+        scaled = span * METRES_PER_UNIT[unit] / METRES_PER_UNIT["mm"]
+        if BODY_SPAN_M[0] <= scaled <= BODY_SPAN_M[1]:
+            return unit, (f"POINT:UNITS empty in {len(spans_mm_m)} file(s): their markers span "
+                          f"{scaled:.2f} m read as {unit} (median; {span:.3g} m as mm, C3D's "
+                          f"default; a seated body spans {BODY_SPAN_M[0]:g}-{BODY_SPAN_M[1]:g} "
+                          "m)")  # fmt: skip
+    return None
+
+
+def rescaled(f: FileFacts, factor: float, unit: tuple[str, str]) -> FileFacts:
+    """An optical file's facts with its positions times ``factor``, its stillness judged again."""
+    xyz = f.xyz_m * factor
+    return dataclasses.replace(f, xyz_m=xyz, unit=unit, still=still_stretches(xyz, f.rate_hz))
 
 
 def in_unit(f: FileFacts, unit: tuple[str, str]) -> FileFacts:

@@ -36,12 +36,17 @@ from mocapik.ingest.reach_heading import (
 from mocapik.joints import LANDMARKS
 from mocapik.linkage import vector_angle_rad
 from mocapik.survey.files import (
+    BODY_SPAN_M,
+    EMPTY_POINT_UNITS,
     RECORDING_SUFFIXES,
     FileFacts,
+    body_span_m,
     guess_unit,
     in_unit,
+    rescaled,
     survey_file,
     transmitter_distance,
+    unit_of_empty,
 )
 from mocapik.survey.frame import (
     ASSUMED_UP,
@@ -63,6 +68,9 @@ WAND_WORDS = ("WAND", "POINTER", "PTR", "PROBE")
 STATIC_SHARE = 0.8  # a file still for this share of its length is a static trial
 REST_AT_START_S = 0.1  # a reach starts at rest: its first frames show the hand's rest
 PLACEHOLDER_STATURE_CM = 170.0
+# A file whose declared unit puts its markers' span outside this [m] is read in a wrong unit
+# (a unit's factor away from a body's 0.15-4 m; a file seeing one cluster alone stays inside).
+UNIT_OFF_M = (0.02, 30.0)
 TRIAL_HEADER = ("subject_id", "trial_id", "file", "target_azimuth_deg", "target_height",
                 "target_distance_cm", "target_x", "target_y", "target_z", "repetition",
                 "onset_s", "offset_s", "kind")  # fmt: skip
@@ -81,6 +89,7 @@ class Survey:
     subjects: dict[str, list[FileFacts]]
     edits: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    point_units: tuple[str, str] | None = None  # [markers].point_units and its evidence
 
 
 def init_dataset(raw: Path, out: Path, *, force: bool = False,
@@ -127,9 +136,44 @@ def _decide(facts: list[FileFacts]) -> Survey:
     if kind not in ("c3d-markers", "c3d-segments"):  # a log's numbers carry no unit
         unit = guess_unit([transmitter_distance(f) for f in used])
         used = [in_unit(f, unit) for f in used]
+    if kind == "c3d-markers":
+        used = _point_units(used, survey)
     for f, sid in zip(used, subject_ids([f.path for f in used]), strict=True):
         survey.subjects.setdefault(sid, []).append(f)
     return survey
+
+
+def _point_units(used: list[FileFacts], survey: Survey) -> list[FileFacts]:
+    """Optical files with their lengths in the unit their numbers show, where none is declared.
+
+    A C3D whose POINT:UNITS is empty was read as mm; where its markers' span says otherwise
+    (scripts writing C3D often leave the unit out over metres), its positions are scaled and
+    ``survey.point_units`` says so, for dataset.toml's [markers].point_units. A file whose
+    declared unit gives no body's span cannot be read right by any table: an edit.
+    """
+    from mocapik.ingest.spec import METRES_PER_UNIT
+
+    empty = [f for f in used if f.unit[1] == EMPTY_POINT_UNITS]
+    found = unit_of_empty([body_span_m(f.xyz_m) for f in empty]) if empty else None
+    if found is not None and found[0] != "mm":
+        survey.point_units = found
+        factor = METRES_PER_UNIT[found[0]] / METRES_PER_UNIT["mm"]
+        used = [rescaled(f, factor, ("m", f"POINT:UNITS empty: {found[0]}"))
+                if f.unit[1] == EMPTY_POINT_UNITS else f for f in used]  # fmt: skip
+    elif empty and found is None:
+        survey.edits.append(f"{len(empty)} C3D file(s) leave POINT:UNITS empty (e.g. "
+                            f"{empty[0].path.as_posix()}), and no length unit makes their "
+                            "markers a seated body's size: give [markers].point_units in "
+                            "dataset.toml, or export them again with their unit")  # fmt: skip
+    odd = [f for f in used if f.unit[1] != EMPTY_POINT_UNITS and not (
+        UNIT_OFF_M[0] <= body_span_m(f.xyz_m) <= UNIT_OFF_M[1])]  # fmt: skip
+    if odd:
+        survey.edits.append(
+            f"{len(odd)} file(s) hold markers spanning {body_span_m(odd[0].xyz_m):.3g} m in "
+            f"their own unit ({odd[0].unit[1]}; e.g. {odd[0].path.as_posix()}), where a seated "
+            f"body spans {BODY_SPAN_M[0]:g}-{BODY_SPAN_M[1]:g} m: a declared unit is read as it "
+            "is, so export them again with the right one")  # fmt: skip
+    return used
 
 
 def subject_ids(paths: list[Path]) -> list[str]:

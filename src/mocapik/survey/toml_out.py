@@ -238,15 +238,18 @@ def _markers(survey: Survey, frames: Frames) -> list[str]:
     follow = ([f'follow_pelvis = "heading"  # the pelvis turns by up to {turns:.0f} degrees: '
                "its turns are taken off every frame"] if turns else [])  # fmt: skip
     pelvis = all(all(m in f.labels for m in PELVIS) for f in used)
+    units = ([f"point_units = {_q(survey.point_units[0])}  # {survey.point_units[1]}"]
+             if survey.point_units else [])  # fmt: skip
     if len(pig) == len(PLUG_IN_GAIT_LABELS):
         seat = [] if pelvis else ["pelvis = []  # no pelvis markers: the seat gives HPT"]
         return ["[markers]", f'preset = "plug-in-gait"  # its {len(pig)} upper-body labels in '
-                f"every file; its clusters and landmarks (docs/recordings.md)", *seat, *follow]
+                f"every file; its clusters and landmarks (docs/recordings.md)", *seat, *follow,
+                *units]
     _, groups, loose = next(iter(frames.values()))
     lines = ["[markers]", 'preset = "none"  # not Plug-in Gait: clusters from the markers that '
              "move together", f"pelvis = {_list(list(PELVIS)) if pelvis else '[]'}  # "
              + ("the four pelvis markers" if pelvis else "no pelvis markers: the seat gives HPT"),
-             *follow,
+             *follow, *units,
              "", "[markers.clusters]  # rigid groups: every pair's distance within "
              f"{1000 * RIGID_SD_M:.0f} mm (sd over the moving frames)"]  # fmt: skip
     return lines + _cluster_lines(groups) + _landmark_lines(survey, groups, loose)
