@@ -154,17 +154,6 @@ def _point_units(used: list[FileFacts], survey: Survey) -> list[FileFacts]:
     from mocapik.ingest.spec import METRES_PER_UNIT
 
     empty = [f for f in used if f.unit[1] == EMPTY_POINT_UNITS]
-    found = unit_of_empty([body_span_m(f.xyz_m) for f in empty]) if empty else None
-    if found is not None and found[0] != "mm":
-        survey.point_units = found
-        factor = METRES_PER_UNIT[found[0]] / METRES_PER_UNIT["mm"]
-        used = [rescaled(f, factor, ("m", f"POINT:UNITS empty: {found[0]}"))
-                if f.unit[1] == EMPTY_POINT_UNITS else f for f in used]  # fmt: skip
-    elif empty and found is None:
-        survey.edits.append(f"{len(empty)} C3D file(s) leave POINT:UNITS empty (e.g. "
-                            f"{empty[0].path.as_posix()}), and no length unit makes their "
-                            "markers a seated body's size: give [markers].point_units in "
-                            "dataset.toml, or export them again with their unit")  # fmt: skip
     odd = [f for f in used if f.unit[1] != EMPTY_POINT_UNITS and not (
         UNIT_OFF_M[0] <= body_span_m(f.xyz_m) <= UNIT_OFF_M[1])]  # fmt: skip
     if odd:
@@ -173,7 +162,22 @@ def _point_units(used: list[FileFacts], survey: Survey) -> list[FileFacts]:
             f"their own unit ({odd[0].unit[1]}; e.g. {odd[0].path.as_posix()}), where a seated "
             f"body spans {BODY_SPAN_M[0]:g}-{BODY_SPAN_M[1]:g} m: a declared unit is read as it "
             "is, so export them again with the right one")  # fmt: skip
-    return used
+    if not empty:
+        return used
+    found = unit_of_empty([body_span_m(f.xyz_m) for f in empty])
+    if found is None:
+        survey.edits.append(f"{len(empty)} C3D file(s) leave POINT:UNITS empty (e.g. "
+                            f"{empty[0].path.as_posix()}), and no length unit makes their "
+                            "markers a seated body's size: give [markers].point_units in "
+                            "dataset.toml, or export them again with their unit")  # fmt: skip
+        return used
+    if found[0] != "mm":
+        survey.point_units = found
+    factor = METRES_PER_UNIT[found[0]] / METRES_PER_UNIT["mm"]
+    said = ("its own POINT:UNITS, or [markers].point_units where that is empty"
+            if found[0] != "mm" else "its own POINT:UNITS (mm, C3D's default, where empty)")
+    return [rescaled(f, factor, ("m", said)) if f.unit[1] == EMPTY_POINT_UNITS
+            else dataclasses.replace(f, unit=("m", said)) for f in used]  # fmt: skip
 
 
 def subject_ids(paths: list[Path]) -> list[str]:
