@@ -141,6 +141,8 @@ def test_c3d_files_with_empty_point_units_get_the_unit_their_markers_show(
     assert doc["markers"]["clusters"] == truth["markers"]["clusters"]
     text = (tmp_path / "ds" / "dataset.toml").read_text()
     assert f"POINT:UNITS empty in {len(files)} file(s): their markers span" in text
+    assert ("each file scales its markers by its own POINT:UNITS, or [markers].point_units "
+            "where that is empty") in text
     assert not any("POINT:UNITS" in e for e in survey.edits)
     # One file declared mm over metres: no table can say otherwise, so it is an edit.
     c3d = ezc3d.c3d(str(files[0]))
