@@ -332,18 +332,17 @@ def unit_of_empty(spans_mm_m: list[float]) -> tuple[str, str] | None:
 
 
 def rescaled(f: FileFacts, factor: float, unit: tuple[str, str]) -> FileFacts:
-    """An optical file's facts with its positions times ``factor``, its stillness judged again."""
+    """A file's facts with its positions times ``factor`` and ``unit``, its stillness judged."""
     xyz = f.xyz_m * factor
-    return dataclasses.replace(f, xyz_m=xyz, unit=unit, still=still_stretches(xyz, f.rate_hz))
+    return dataclasses.replace(f, xyz_m=xyz, unit=unit,
+                               still=still_stretches(xyz, f.frame_rate_hz))  # fmt: skip
 
 
 def in_unit(f: FileFacts, unit: tuple[str, str]) -> FileFacts:
     """A tracker log's facts with its positions in [m] by ``unit`` and its stillness judged."""
     from mocapik.ingest.spec import METRES_PER_UNIT
 
-    xyz = f.xyz_m * METRES_PER_UNIT[unit[0]]
-    return dataclasses.replace(f, xyz_m=xyz, unit=unit,
-                               still=still_stretches(xyz, f.frame_rate_hz))  # fmt: skip
+    return rescaled(f, METRES_PER_UNIT[unit[0]], unit)
 
 
 def guess_unit(distances: list[float]) -> tuple[str, str]:
