@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 
 from mocapik.body import SEGMENT_JOINT
 from mocapik.errors import MocapikError
-from mocapik.ingest.c3d_file import C3DError, read_c3d
+from mocapik.ingest.c3d_file import C3DContent, C3DError, read_c3d
 from mocapik.ingest.heading import FOLLOW_PELVIS, heading_rad, turned_note, turns_back
 from mocapik.ingest.partial_clusters import partial_poses
 from mocapik.ingest.pelvis import pelvis_completed
@@ -348,6 +348,15 @@ def read_marker_file(path: Path, unit_if_absent: str = "mm") -> MarkerTrial:
         content = read_c3d(path, unit_if_absent=unit_if_absent)
     except C3DError as exc:
         raise MarkerError(str(exc)) from None
+    return c3d_markers(content)
+
+
+def c3d_markers(content: C3DContent) -> MarkerTrial:
+    """A C3D file's markers, from what :func:`mocapik.ingest.c3d_file.read_c3d` read.
+
+    Raises:
+        MarkerError: no markers.
+    """
     xyz = content.points_m
     if xyz.shape[1] == 0:
         raise MarkerError("the C3D file has no markers (POINT data); segment poses in a "

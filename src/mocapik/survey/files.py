@@ -100,7 +100,7 @@ def survey_file(path: Path, root: Path) -> FileFacts:
 
 def _optical(path: Path, rel: Path) -> FileFacts:
     from mocapik.ingest.c3d_file import read_c3d
-    from mocapik.ingest.markers import read_marker_file
+    from mocapik.ingest.markers import c3d_markers, read_marker_file
 
     if path.suffix.lower() == ".c3d":
         content = read_c3d(path, rotations=True)
@@ -115,8 +115,9 @@ def _optical(path: Path, rel: Path) -> FileFacts:
                              unit=("m", "POINT:UNITS"))  # fmt: skip
         unit_note = "its own POINT:UNITS" if content.unit_declared else EMPTY_POINT_UNITS
         rate, rate_note = content.point_rate_hz, "POINT:RATE"
-    trial = read_marker_file(path)
-    if path.suffix.lower() == ".trc":
+        trial = c3d_markers(content)
+    else:
+        trial = read_marker_file(path)
         dt = np.diff(trial.time_s)
         rate = float(1.0 / np.median(dt)) if len(dt) else float("nan")
         unit_note, rate_note = "its Units field", "its Time column"
