@@ -814,3 +814,41 @@ def test_a_landmark_offset_is_in_the_axes_of_l_whichever_way_the_lab_points(
     shift = model.hip_target_m - hip_point(np.nanmedian(
         t.get(("LASI", "RASI", "LPSI", "RPSI"), "")[t.time_s <= 0.8], axis=0)[None])[0]
     np.testing.assert_allclose(rot @ (ejc - relb - shift), [0.0, 0.035, 0.0], atol=1e-9)
+
+
+def test_segment_poses_with_empty_point_units_are_read_in_the_unit_dataset_toml_gives(
+        tmp_path: Path) -> None:  # fmt: skip
+    """Segment poses (a ROTATION group) whose POINT:UNITS is empty are read as mm, C3D's
+    default, unless ``[segments].point_units`` says otherwise; with it, the same poses as the
+    files that declare their unit. init cannot judge their unit from a segment's span, so it
+    lists them as an edit."""
+    import ezc3d
+
+    from mocapik.ingest.load import ingest
+    from mocapik.ingest.segments import read_segment_file
+    from mocapik.survey.init import init_dataset
+    from mocapik.synth import SynthOptions, generate, write_dataset
+
+    root = tmp_path / "segments"
+    write_dataset(generate(SynthOptions(subjects=1, repetitions=1, static=True, seed=4,
+                                        format="c3d-segments", length_unit="m")), root)
+    before = ingest(root)
+    files = sorted((root / "raw").rglob("*.c3d"))
+    declared = read_segment_file(files[0])
+    for file in files:
+        c3d = ezc3d.c3d(str(file))
+        assert c3d["parameters"]["POINT"]["UNITS"]["value"] == ["m"]
+        c3d["parameters"]["POINT"]["UNITS"]["value"] = [""]
+        c3d.write(str(file))
+    np.testing.assert_allclose(read_segment_file(files[0]).pos_m, declared.pos_m / 1000.0)
+    np.testing.assert_array_equal(read_segment_file(files[0], "m").pos_m, declared.pos_m)
+    toml = root / "dataset.toml"
+    toml.write_text(toml.read_text().replace("[segments]\n", '[segments]\npoint_units = "m"\n', 1))
+    after = ingest(root)
+    assert not after.problems
+    for a, b in zip(before.trials, after.trials, strict=True):
+        np.testing.assert_array_equal(a.landmarks_m, b.landmarks_m)
+    survey = init_dataset(root / "raw", tmp_path / "ds")
+    said = [e for e in survey.edits if "[segments].point_units" in e]
+    assert len(said) == 1 and said[0].startswith(f"{len(files)} C3D file(s) leave POINT:UNITS "
+                                                 "empty"), survey.edits

@@ -115,7 +115,7 @@ def _marker_file(path: Path, table: Any) -> Any:
 def _segment_file(path: Path, table: Any) -> Any:
     from mocapik.ingest.segments import read_segment_file
 
-    return read_segment_file(path)
+    return read_segment_file(path, table.point_units)
 
 
 def _marker_reference(*args: Any) -> Any:

@@ -182,13 +182,8 @@ def marker_spec(table: Any) -> MarkerSpec:
         raise MarkerError(f"[markers.landmarks] {', '.join(probed)}: probed with a pointer, but "
                           "there is no [markers.pointer] (its markers, shape_m and "
                           "tip_m)")  # fmt: skip
-    units = table.get("point_units", "mm")
-    if units not in METRES_PER_UNIT:
-        raise MarkerError(f"[markers].point_units {units!r}: expected one of "
-                          f"{', '.join(METRES_PER_UNIT)} (the unit of a C3D file whose "
-                          "POINT:UNITS is empty)")  # fmt: skip
     return MarkerSpec(clusters, landmarks, tuple(str(p) for p in pelvis), follow, pointer,
-                      str(units))  # fmt: skip
+                      point_units_option(table, "markers"))  # fmt: skip
 
 
 def _clusters(preset: dict[str, tuple[str, ...]],
@@ -227,6 +222,22 @@ def follow_pelvis_option(table: dict[str, Any], name: str) -> str:
         raise MarkerError(f"[{name}].follow_pelvis {follow!r}: expected one of "
                           f"{', '.join(FOLLOW_PELVIS)}")  # fmt: skip
     return str(follow)
+
+
+def point_units_option(table: dict[str, Any], name: str) -> str:
+    """[markers] or [segments]'s ``point_units``: a C3D's unit where POINT:UNITS is empty.
+
+    mm, C3D's own default, unless the table says otherwise; a declared unit is the file's.
+
+    Raises:
+        MarkerError: not a length unit.
+    """
+    units = table.get("point_units", "mm")
+    if units not in METRES_PER_UNIT:
+        raise MarkerError(f"[{name}].point_units {units!r}: expected one of "
+                          f"{', '.join(METRES_PER_UNIT)} (the unit of a C3D file whose "
+                          "POINT:UNITS is empty)")  # fmt: skip
+    return str(units)
 
 
 def table_and_preset(table: Any, name: str, keys: tuple[str, ...],

@@ -38,6 +38,7 @@ from mocapik.ingest.markers import (
     MarkerError,
     check_landmarks_covered,
     follow_pelvis_option,
+    point_units_option,
     spelt_otherwise,
     table_and_preset,
 )
@@ -47,7 +48,7 @@ from mocapik.linkage import mean_rotation
 FloatArray = NDArray[np.float64]
 
 SEGMENT_KEYS = ("preset", "segments", "landmarks", "pelvis", "clavicle", "neck", "axes",
-                "follow_pelvis")  # fmt: skip
+                "follow_pelvis", "point_units")  # fmt: skip
 SEGMENT_PRESETS = ("theia3d", "none")
 
 
@@ -64,6 +65,7 @@ class SegmentSpec:
     axes: tuple[tuple[float, float, float], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0),
                                                     (0.0, 0.0, 1.0))  # fmt: skip
     follow_pelvis: str = "none"  # or "heading" (mocapik.ingest.heading)
+    point_units: str = "mm"  # a C3D's length unit where its POINT:UNITS is empty (as [markers])
 
     @property
     def tracked(self) -> tuple[str, ...]:
@@ -125,7 +127,8 @@ def segment_spec(table: Any) -> SegmentSpec:
                           "([segments].pelvis)")  # fmt: skip
     return SegmentSpec(segments, landmarks, **extra,
                        axes=tuple((float(r[0]), float(r[1]), float(r[2])) for r in axes),
-                       follow_pelvis=follow)  # fmt: skip
+                       follow_pelvis=follow,
+                       point_units=point_units_option(table, "segments"))  # fmt: skip
 
 
 def _landmark(name: str, value: Any) -> tuple[str, tuple[float, float, float]]:
@@ -171,14 +174,17 @@ class SegmentTrial:
         return self.labels.index(label)
 
 
-def read_segment_file(path: Path) -> SegmentTrial:
+def read_segment_file(path: Path, unit_if_absent: str = "mm") -> SegmentTrial:
     """A C3D file's ROTATION group (ezc3d): 4x4 segment poses per frame.
+
+    ``unit_if_absent``: the translations' unit where POINT:UNITS is empty
+    (``[segments].point_units``).
 
     Raises:
         MarkerError: not a readable C3D file, or no ROTATION group.
     """
     try:
-        content = read_c3d(path, rotations=True)
+        content = read_c3d(path, rotations=True, unit_if_absent=unit_if_absent)
     except C3DError as exc:
         raise MarkerError(str(exc)) from None
     data = content.rotations
@@ -221,7 +227,7 @@ class SegmentModel:
 
     def records(self, path: Path) -> tuple[FloatArray, list[str]]:
         """Records (time, bird, x, y, z [m], qx, qy, qz, qw) of one file, lab frame."""
-        return segment_records(read_segment_file(path), self)
+        return segment_records(read_segment_file(path, self.spec.point_units), self)
 
 
 def segment_reference(trial: SegmentTrial, spec: SegmentSpec, birds: dict[int, str],

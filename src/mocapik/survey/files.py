@@ -112,7 +112,8 @@ def _optical(path: Path, rel: Path) -> FileFacts:
                              content.rotation_rate_hz, n / content.rotation_rate_hz, n,
                              content.rotation_labels, _missing(points),
                              still_stretches(points, content.rotation_rate_hz),
-                             unit=("m", "POINT:UNITS"))  # fmt: skip
+                             unit=("m", "POINT:UNITS" if content.unit_declared
+                                   else EMPTY_POINT_UNITS))  # fmt: skip
         unit_note = "its own POINT:UNITS" if content.unit_declared else EMPTY_POINT_UNITS
         rate, rate_note = content.point_rate_hz, "POINT:RATE"
         trial = c3d_markers(content)

@@ -138,6 +138,12 @@ def _decide(facts: list[FileFacts]) -> Survey:
         used = [in_unit(f, unit) for f in used]
     if kind == "c3d-markers":
         used = _point_units(used, survey)
+    empty = [f for f in used if f.unit[1] == EMPTY_POINT_UNITS]
+    if kind == "c3d-segments" and empty:  # a segment file's span is not judged: said
+        survey.edits.append(f"{len(empty)} C3D file(s) leave POINT:UNITS empty (e.g. "
+                            f"{empty[0].path.as_posix()}): their segments' positions are read "
+                            "as mm, C3D's default; if they are in another unit, give "
+                            "[segments].point_units in dataset.toml")  # fmt: skip
     for f, sid in zip(used, subject_ids([f.path for f in used]), strict=True):
         survey.subjects.setdefault(sid, []).append(f)
     return survey
