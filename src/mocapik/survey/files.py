@@ -204,7 +204,7 @@ def _wide(frame: pd.DataFrame, time: FloatArray) -> Sensors:
     """A row per time, the sensors side by side (Polhemus)."""
     sensors = sorted({int(m.group(1)) for c in frame.columns
                       if (m := re.fullmatch(r"loc(\d+)_x", c))})  # fmt: skip
-    numbers, col = _as_numbers(frame), {c: k for k, c in enumerate(frame.columns)}
+    numbers, col = _as_numbers(frame)
     xyz = np.stack([numbers[:, [col[f"loc{s}_{a}"] for a in "xyz"]] for s in sensors], axis=1)
     oriented = {s for s in sensors if f"w{s}" in frame.columns}
     rates = [sample_rate_hz(time, numbers[:, [col[c] for c in (
@@ -213,16 +213,17 @@ def _wide(frame: pd.DataFrame, time: FloatArray) -> Sensors:
     return xyz, sensors, oriented, time, float(np.nanmedian(rates)) if rates else np.nan
 
 
-def _as_numbers(frame: pd.DataFrame) -> FloatArray:
-    """(rows, columns) of ``frame`` as numbers, a field that is not one NaN.
+def _as_numbers(frame: pd.DataFrame) -> tuple[FloatArray, dict[str, int]]:
+    """(rows, columns) of ``frame`` as numbers, a field that is not one NaN; each column's index.
 
     Column by column: one already read as numbers is taken as it is (converting every column
     of every sensor's rows took 80 % of init's time on tracker logs).
     """
-    return np.column_stack([
+    numbers = np.column_stack([
         frame[c].to_numpy(np.float64) if pd.api.types.is_numeric_dtype(frame[c])
         else pd.to_numeric(frame[c], errors="coerce").to_numpy(np.float64)
         for c in frame.columns]).reshape(len(frame), len(frame.columns))  # fmt: skip
+    return numbers, {str(c): k for k, c in enumerate(frame.columns)}
 
 
 def _long(frame: pd.DataFrame, time: FloatArray, sensor_col: str, kind: str) -> Sensors:
@@ -230,8 +231,7 @@ def _long(frame: pd.DataFrame, time: FloatArray, sensor_col: str, kind: str) -> 
 
     The sensors are sampled a little apart in time: frame k of every sensor is its k-th sample.
     """
-    numbers = _as_numbers(frame)
-    col = {c: k for k, c in enumerate(frame.columns)}
+    numbers, col = _as_numbers(frame)
     ids = numbers[:, col[sensor_col]]
     sensors = sorted(int(s) for s in np.unique(ids[np.isfinite(ids)]))
     pos_cols = ["x", "y", "z"] if kind != "ndi" else ["tx", "ty", "tz"]
@@ -281,7 +281,7 @@ def _table_log(path: Path, rel: Path, table: dict[str, object]) -> FileFacts:
     sensors = list(table["sensors"])  # type: ignore[call-overload]
     position = [str(c) for c in table["position"]]  # type: ignore[attr-defined]
     turns = [str(c) for c in table["orientation_columns"]]  # type: ignore[attr-defined]
-    numbers, col = _as_numbers(frame), {c: k for k, c in enumerate(frame.columns)}
+    numbers, col = _as_numbers(frame)
     xyz = np.stack([numbers[:, [col[c.format(n=s)] for c in position]] for s in sensors], axis=1)
     rates = [sample_rate_hz(time, numbers[:, [col[c.format(n=s)] for c in (*position, *turns)]])
              for s in sensors]  # fmt: skip
