@@ -58,6 +58,7 @@ class FileFacts:
         unit: the length unit of the file's numbers, and how it is known.
         position_only: sensors with no orientation (tracker logs).
         table: a ``tracker-table``'s [table], as its column names gave it (:func:`table_layout`).
+        unit_declared: False for a C3D whose POINT:UNITS is empty (read as mm, C3D's default).
     """
 
     path: Path
@@ -73,6 +74,7 @@ class FileFacts:
     unit: tuple[str, str] = ("m", "")
     position_only: tuple[str, ...] = ()
     table: dict[str, object] | None = None
+    unit_declared: bool = True
 
     @property
     def frame_rate_hz(self) -> float:
@@ -112,21 +114,22 @@ def _optical(path: Path, rel: Path) -> FileFacts:
                              content.rotation_rate_hz, n / content.rotation_rate_hz, n,
                              content.rotation_labels, _missing(points),
                              still_stretches(points, content.rotation_rate_hz),
-                             unit=("m", "POINT:UNITS" if content.unit_declared
-                                   else EMPTY_POINT_UNITS))  # fmt: skip
-        unit_note = "its own POINT:UNITS" if content.unit_declared else EMPTY_POINT_UNITS
+                             unit=("m", "POINT:UNITS"),
+                             unit_declared=content.unit_declared)  # fmt: skip
+        unit_note, declared = "its own POINT:UNITS", content.unit_declared
         rate, rate_note = content.point_rate_hz, "POINT:RATE"
         trial = c3d_markers(content)
     else:
         trial = read_marker_file(path)
         dt = np.diff(trial.time_s)
         rate = float(1.0 / np.median(dt)) if len(dt) else float("nan")
-        unit_note, rate_note = "its Units field", "its Time column"
+        unit_note, rate_note, declared = "its Units field", "its Time column", True
     xyz = trial.xyz_m
     return FileFacts(rel, "c3d-markers", f"marker positions ({len(trial.labels)} markers, rate "
                      f"from {rate_note})", float(rate), len(trial.time_s) / float(rate),
                      len(trial.time_s), trial.labels, _missing(xyz),
-                     still_stretches(xyz, float(rate)), xyz, ("m", unit_note))  # fmt: skip
+                     still_stretches(xyz, float(rate)), xyz, ("m", unit_note),
+                     unit_declared=declared)  # fmt: skip
 
 
 # A wide table's sensor columns: a prefix, the sensor's number, a separator, the quantity.
@@ -295,7 +298,6 @@ def _table_log(path: Path, rel: Path, table: dict[str, object]) -> FileFacts:
                      table=table)  # fmt: skip
 
 
-EMPTY_POINT_UNITS = "POINT:UNITS empty"  # an optical file's unit note: read as mm, C3D's default
 BODY_SPAN_M = (0.15, 4.0)  # a seated upper body's markers: the diagonal of their bounding box
 
 

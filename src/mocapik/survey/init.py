@@ -37,7 +37,6 @@ from mocapik.joints import LANDMARKS
 from mocapik.linkage import vector_angle_rad
 from mocapik.survey.files import (
     BODY_SPAN_M,
-    EMPTY_POINT_UNITS,
     RECORDING_SUFFIXES,
     FileFacts,
     body_span_m,
@@ -136,41 +135,46 @@ def _decide(facts: list[FileFacts]) -> Survey:
     if kind not in ("c3d-markers", "c3d-segments"):  # a log's numbers carry no unit
         unit = guess_unit([transmitter_distance(f) for f in used])
         used = [in_unit(f, unit) for f in used]
-    if kind == "c3d-markers":
-        used = _point_units(used, survey)
-    empty = [f for f in used if f.unit[1] == EMPTY_POINT_UNITS]
-    if kind == "c3d-segments" and empty:  # a segment file's span is not judged: said
-        survey.edits.append(f"{len(empty)} C3D file(s) leave POINT:UNITS empty (e.g. "
-                            f"{empty[0].path.as_posix()}): their segments' positions are read "
-                            "as mm, C3D's default; if they are in another unit, give "
-                            "[segments].point_units in dataset.toml")  # fmt: skip
+    else:
+        used = _point_units(used, survey, kind)
     for f, sid in zip(used, subject_ids([f.path for f in used]), strict=True):
         survey.subjects.setdefault(sid, []).append(f)
     return survey
 
 
-def _point_units(used: list[FileFacts], survey: Survey) -> list[FileFacts]:
+def _point_units(used: list[FileFacts], survey: Survey, kind: str) -> list[FileFacts]:
     """Optical files with their lengths in the unit their numbers show, where none is declared.
 
     A C3D whose POINT:UNITS is empty was read as mm; where its markers' span says otherwise
     (scripts writing C3D often leave the unit out over metres), its positions are scaled and
     ``survey.point_units`` says so, for dataset.toml's [markers].point_units. A file whose
-    declared unit gives no body's span cannot be read right by any table: an edit.
+    declared unit gives no body's span cannot be read right by any table: an edit. A segment
+    file's span is not judged (its axis points would hide a misread origin): an edit names
+    [segments].point_units where its POINT:UNITS is empty.
     """
     from mocapik.ingest.spec import METRES_PER_UNIT
 
-    empty = [f for f in used if f.unit[1] == EMPTY_POINT_UNITS]
-    odd = [f for f in used if f.unit[1] != EMPTY_POINT_UNITS and not (
-        UNIT_OFF_M[0] <= body_span_m(f.xyz_m) <= UNIT_OFF_M[1])]  # fmt: skip
+    empty = [f for f in used if not f.unit_declared]
+    if kind == "c3d-segments":
+        if empty:
+            survey.edits.append(f"{len(empty)} C3D file(s) leave POINT:UNITS empty (e.g. "
+                                f"{empty[0].path.as_posix()}): their segments' positions are "
+                                "read as mm, C3D's default; if they are in another unit, give "
+                                "[segments].point_units in dataset.toml")  # fmt: skip
+        return used
+    spans = [body_span_m(f.xyz_m) for f in used]
+    odd = [(f, span) for f, span in zip(used, spans, strict=True)
+           if f.unit_declared and not UNIT_OFF_M[0] <= span <= UNIT_OFF_M[1]]  # fmt: skip
     if odd:
         survey.edits.append(
-            f"{len(odd)} file(s) hold markers spanning {body_span_m(odd[0].xyz_m):.3g} m in "
-            f"their own unit ({odd[0].unit[1]}; e.g. {odd[0].path.as_posix()}), where a seated "
-            f"body spans {BODY_SPAN_M[0]:g}-{BODY_SPAN_M[1]:g} m: a declared unit is read as it "
-            "is, so export them again with the right one")  # fmt: skip
+            f"{len(odd)} file(s) hold markers spanning {odd[0][1]:.3g} m in their own unit "
+            f"({odd[0][0].unit[1]}; e.g. {odd[0][0].path.as_posix()}), where a seated body "
+            f"spans {BODY_SPAN_M[0]:g}-{BODY_SPAN_M[1]:g} m: a declared unit is read as it is, "
+            "so export them again with the right one")  # fmt: skip
     if not empty:
         return used
-    found = unit_of_empty([body_span_m(f.xyz_m) for f in empty])
+    found = unit_of_empty([span for f, span in zip(used, spans, strict=True)
+                           if not f.unit_declared])  # fmt: skip
     if found is None:
         survey.edits.append(f"{len(empty)} C3D file(s) leave POINT:UNITS empty (e.g. "
                             f"{empty[0].path.as_posix()}), and no length unit makes their "
@@ -182,8 +186,8 @@ def _point_units(used: list[FileFacts], survey: Survey) -> list[FileFacts]:
     factor = METRES_PER_UNIT[found[0]] / METRES_PER_UNIT["mm"]
     said = ("its own POINT:UNITS, or [markers].point_units where that is empty"
             if found[0] != "mm" else "its own POINT:UNITS (mm, C3D's default, where empty)")
-    return [rescaled(f, factor, ("m", said)) if f.unit[1] == EMPTY_POINT_UNITS
-            else dataclasses.replace(f, unit=("m", said)) for f in used]  # fmt: skip
+    return [dataclasses.replace(f, unit=("m", said)) if f.unit_declared
+            else rescaled(f, factor, ("m", said)) for f in used]  # fmt: skip
 
 
 def subject_ids(paths: list[Path]) -> list[str]:
