@@ -32,27 +32,28 @@ from mocapik.synth.builtin import builtin_dataset
 TARGETS = {"seconds_check": ("<", 1.0)}
 
 
-def _check(dataset: Path, *extra: str) -> float:
-    """Wall seconds of one `mocapik check` in a new process (it must find no problem)."""
+def _mocapik(*args: str) -> float:
+    """Wall seconds of one `mocapik ARGS` in a new process (it must exit 0)."""
     start = time.perf_counter()
-    child = subprocess.run([sys.executable, "-m", "mocapik", "check", str(dataset), *extra],
-                           capture_output=True, text=True, check=False)  # fmt: skip
+    child = subprocess.run([sys.executable, "-m", "mocapik", *args], capture_output=True,
+                           text=True, check=False)  # fmt: skip
     seconds = time.perf_counter() - start
     if child.returncode != 0:
-        raise SystemExit(f"mocapik check failed:\n{child.stdout}\n{child.stderr}")
+        raise SystemExit(f"mocapik {args[0]} failed:\n{child.stdout}\n{child.stderr}")
     return seconds
+
+
+def _check(dataset: Path, *extra: str) -> float:
+    """Wall seconds of one `mocapik check` in a new process (it must find no problem)."""
+    return _mocapik("check", str(dataset), *extra)
 
 
 def _init(raw: Path, out: Path) -> float:
     """Wall seconds of one `mocapik init RAW --out OUT` in a new process (OUT removed after)."""
-    start = time.perf_counter()
-    child = subprocess.run([sys.executable, "-m", "mocapik", "init", str(raw), "--out", str(out)],
-                           capture_output=True, text=True, check=False)  # fmt: skip
-    seconds = time.perf_counter() - start
-    shutil.rmtree(out, ignore_errors=True)
-    if child.returncode != 0:
-        raise SystemExit(f"mocapik init failed:\n{child.stdout}\n{child.stderr}")
-    return seconds
+    try:
+        return _mocapik("init", str(raw), "--out", str(out))
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
 
 
 def main() -> None:
